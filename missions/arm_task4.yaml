@@ -1,0 +1,22 @@
+# Section V-A, Task 4: 2-DoF arm in the vertical plane, drifting tool (SP-PGC, kinematics-free).
+# Tool l_t = l_t0 - 0.002 t, q_t = q_t0 - 0.002 t; q(0) = 0, tau(0) = 0; 1 kHz; the paper's gains for all tasks.
+# Arm preset vertical_2dof_115: 1.15 m links (1 m links cannot reach the circles, see sim/arm/params.py).
+version: 1
+name: arm_task4
+kind: arm
+seed: 4
+arm:
+  preset: vertical_2dof_115
+  q0: [0.0, 0.0]
+  tool: {length0: 0.8, angle0: 1.5707963267948966, length_rate: -0.002, angle_rate: -0.002}   # q_t0 = pi/2
+  reference: {center: [2.0, 0.9], radius: 0.2, omega: 1.0, phase: 0.0}
+  duration: 20.0
+  gains:
+    gbar: [[10.0, 0.0], [0.0, 10.0]]
+    L1: [1.0, 1.0]
+    L2: [2.0, 2.0]
+    eps_lo: [0.3, 0.3]
+    eps_hi: [0.3, 0.3]
+  # Restricted working region: the tool tip must stay in this box (obstacles buffered by eps = 0.3).
+  region: {lo: [1.45, 0.35], hi: [2.55, 1.45]}
+  rate_hz: 1000.0

@@ -1,0 +1,24 @@
+# Section VI: 3-DoF welding/cutting circle in the horizontal plane (no gravity). Load 960 g, 1 N m push on joint 1 for 0.3 s at 10 s, paper gbar.
+# x1(0) = (0.88, 0) from the bent pose q(0) = (-0.594, 1.188, -0.594) (q = 0 would be the stretched
+# singularity the circle returns to every lap); u(0) = 0; 1 kHz. Circle r = 0.05 m, period 20 s.
+version: 1
+name: arm_weld_960g_push1
+kind: arm
+seed: 7
+arm:
+  preset: horizontal_3dof
+  q0: [-0.594, 1.188, -0.594]
+  payload_mass: 0.96
+  reference: {center: [0.83, 0.0], radius: 0.05, omega: 0.3141592653589793, phase: 0.0}
+  duration: 25.0
+  gains:
+    gbar: [[120.0, 0.0, 0.0], [0.0, 120.0, 80.0]]
+    L1: [0.1, 0.1]
+    L2: [20.0, 20.0]
+    eps_lo: [0.01, 0.01]
+    eps_hi: [0.01, 0.01]
+  # Working region: obstacles inflated by eps = 0.01 around the cut.
+  region: {lo: [0.765, -0.065], hi: [0.895, 0.065]}
+  sensing: {differentiator: exact}
+  pushes: [{t_start: 10.0, duration: 0.3, torque: [1.0, 0.0, 0.0]}]   # external torque on joint 1
+  rate_hz: 1000.0

@@ -1,0 +1,444 @@
+"""PX4's multicopter control cascade, as a pure class: the autopilot's own flight control and the baseline.
+
+P position -> PID velocity -> acceleration/thrust vector -> attitude P -> rate PID -> normalised torque and
+thrust -> the same quad-X mixer the companion uses. Structure, limits and default gains follow PX4 v1.13/1.14:
+
+- ``src/modules/mc_pos_control/PositionControl/PositionControl.cpp`` (``_positionControl``,
+  ``_velocityControl`` with the horizontal tracking anti-windup, ``_accelerationControl``),
+  ``ControlMath.cpp`` (``limitTilt``, ``bodyzToAttitude``, ``constrainXY``);
+- ``src/modules/mc_att_control/AttitudeControl/AttitudeControl.cpp`` (reduced attitude with yaw weight);
+- ``src/lib/rate_control/rate_control.cpp`` (PID on body rates, I-term factor shrinking with large errors);
+- parameter defaults from ``mc_pos_control_params.c``, ``mc_att_control_params.c``,
+  ``mc_rate_control_params.c``.
+
+Not emulated: the EKF2 estimator (the state is taken as measured), PX4's jerk-limited trajectory generator
+(auto modes feed position setpoints with velocity limits instead), the hover-thrust estimator (its value is
+set from the nominal vehicle), notch and low-pass filters other than the D-term and velocity-derivative
+low-passes. Setpoint fields that are NaN are "not controlled", as in PX4's ``trajectory_setpoint``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+G = 9.80665  # PX4's CONSTANTS_ONE_G
+NAN3 = (math.nan, math.nan, math.nan)
+
+
+@dataclass(frozen=True)
+class PX4Gains:
+    """PX4 default gains and limits (parameter names as PX4 spells them, SI units, angles in radians)."""
+
+    MPC_XY_P: float = 0.95
+    MPC_Z_P: float = 1.0
+    MPC_XY_VEL_P_ACC: float = 1.8
+    MPC_XY_VEL_I_ACC: float = 0.4
+    MPC_XY_VEL_D_ACC: float = 0.2
+    MPC_Z_VEL_P_ACC: float = 4.0
+    MPC_Z_VEL_I_ACC: float = 2.0
+    MPC_Z_VEL_D_ACC: float = 0.0
+    MPC_XY_VEL_MAX: float = 12.0
+    MPC_Z_VEL_MAX_UP: float = 3.0
+    MPC_Z_VEL_MAX_DN: float = 1.5
+    MPC_TILTMAX_AIR: float = math.radians(45.0)
+    MPC_THR_MIN: float = 0.05
+    MPC_THR_MAX: float = 1.0
+    MPC_THR_XY_MARG: float = 0.3
+    MPC_VELD_LP: float = 5.0
+    MC_ROLL_P: float = 6.5
+    MC_PITCH_P: float = 6.5
+    MC_YAW_P: float = 2.8
+    MC_YAW_WEIGHT: float = 0.4
+    MC_ROLLRATE_MAX: float = math.radians(220.0)
+    MC_PITCHRATE_MAX: float = math.radians(220.0)
+    MC_YAWRATE_MAX: float = math.radians(200.0)
+    MC_ROLLRATE_P: float = 0.15
+    MC_ROLLRATE_I: float = 0.2
+    MC_ROLLRATE_D: float = 0.003
+    MC_ROLLRATE_FF: float = 0.0
+    MC_ROLLRATE_K: float = 1.0
+    MC_RR_INT_LIM: float = 0.30
+    MC_PITCHRATE_P: float = 0.15
+    MC_PITCHRATE_I: float = 0.2
+    MC_PITCHRATE_D: float = 0.003
+    MC_PITCHRATE_FF: float = 0.0
+    MC_PITCHRATE_K: float = 1.0
+    MC_PR_INT_LIM: float = 0.30
+    MC_YAWRATE_P: float = 0.2
+    MC_YAWRATE_I: float = 0.1
+    MC_YAWRATE_D: float = 0.0
+    MC_YAWRATE_FF: float = 0.0
+    MC_YAWRATE_K: float = 1.0
+    MC_YR_INT_LIM: float = 0.30
+    IMU_DGYRO_CUTOFF: float = 30.0
+
+
+@dataclass(frozen=True)
+class TrajectorySetpoint:
+    """PX4 ``trajectory_setpoint`` (NED, m, m/s, m/s^2, rad): NaN components are not controlled."""
+
+    position: tuple[float, float, float] = NAN3
+    velocity: tuple[float, float, float] = NAN3
+    acceleration: tuple[float, float, float] = NAN3
+    yaw: float = math.nan
+    yaw_rate: float = math.nan
+
+
+@dataclass(frozen=True)
+class AttitudeSetpoint:
+    """Attitude quaternion (w, x, y, z; body to NED) and normalised collective thrust in [0, 1]."""
+
+    q: tuple[float, float, float, float]
+    thrust: float
+    yaw_rate: float = math.nan
+
+
+@dataclass(frozen=True)
+class RatesSetpoint:
+    """Body rates (FRD, rad/s) and normalised collective thrust in [0, 1]."""
+
+    rates: tuple[float, float, float]
+    thrust: float
+
+
+@dataclass(frozen=True)
+class ActuatorSetpoint:
+    """Normalised roll, pitch, yaw torque in [-1, 1] and collective thrust in [0, 1], straight to the mixer."""
+
+    torque: tuple[float, float, float]
+    thrust: float
+
+
+Setpoint = TrajectorySetpoint | AttitudeSetpoint | RatesSetpoint | ActuatorSetpoint
+
+
+class VehicleState(Protocol):
+    """What the cascade reads: position, velocity (NED), attitude (w, x, y, z) and body rates (FRD)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+
+
+class NormalizedMixer(Protocol):
+    def from_normalized(self, torque_norm: np.ndarray, thrust_norm: float) -> np.ndarray: ...
+
+
+def quat_to_dcm(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (body to world) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def dcm_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix, Shepperd's method (numerically safe everywhere)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    out = np.array(q)
+    return out / np.linalg.norm(out)
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a * b."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def quat_inv(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Shortest rotation taking unit vector u onto unit vector v (matrix::Quaternion(src, dst))."""
+    cr = np.cross(u, v)
+    dt = float(np.dot(u, v))
+    if np.linalg.norm(cr) < 1e-6 and dt < 0:
+        # Opposite vectors: rotate pi about any axis orthogonal to u, as PX4 does.
+        axis = np.cross(u, [1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.cross(u, [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return np.array([0.0, *axis])
+    q = np.array([dt + math.sqrt(float(np.dot(u, u) * np.dot(v, v))), *cr])
+    return q / np.linalg.norm(q)
+
+
+def yaw_of(q: np.ndarray) -> float:
+    w, x, y, z = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def limit_tilt(body_z: np.ndarray, world_z: np.ndarray, tilt_max: float) -> np.ndarray:
+    """ControlMath::limitTilt: rotate body_z towards world_z until the angle between them is <= tilt_max."""
+    dot = float(np.clip(np.dot(body_z, world_z), -1.0, 1.0))
+    angle = math.acos(dot)
+    if angle <= tilt_max:
+        return body_z
+    rejection = body_z - dot * world_z
+    norm = np.linalg.norm(rejection)
+    if norm < 1e-9:
+        rejection = np.array([1.0, 0.0, 0.0])
+        norm = 1.0
+    rejection = rejection / norm
+    return math.cos(tilt_max) * world_z + math.sin(tilt_max) * rejection
+
+
+def bodyz_to_attitude(body_z: np.ndarray, yaw_sp: float) -> np.ndarray:
+    """ControlMath::bodyzToAttitude: attitude whose body z axis is body_z and whose heading is yaw_sp."""
+    if float(np.dot(body_z, body_z)) < 1e-12:
+        body_z = np.array([0.0, 0.0, 1.0])
+    body_z = body_z / np.linalg.norm(body_z)
+    y_c = np.array([-math.sin(yaw_sp), math.cos(yaw_sp), 0.0])
+    body_x = np.cross(y_c, body_z)
+    if body_z[2] < 0.0:
+        body_x = -body_x  # keep the nose forward while inverted
+    if abs(body_z[2]) < 1e-6:
+        body_x = np.array([0.0, 0.0, 1.0])
+    body_x = body_x / np.linalg.norm(body_x)
+    body_y = np.cross(body_z, body_x)
+    return dcm_to_quat(np.column_stack((body_x, body_y, body_z)))
+
+
+def constrain_xy(v0: np.ndarray, v1: np.ndarray, vmax: float) -> np.ndarray:
+    """ControlMath::constrainXY: v0 + v1 limited to vmax, keeping v0 (the position-error part) first."""
+    total = v0 + v1
+    if np.linalg.norm(total) <= vmax:
+        return total
+    if np.linalg.norm(v0) >= vmax:
+        return v0 / np.linalg.norm(v0) * vmax
+    if np.linalg.norm(v1) < 1e-3:
+        return v0
+    # Largest s with |v0 + s v1| = vmax.
+    u1 = v1 / np.linalg.norm(v1)
+    m = float(np.dot(u1, v0))
+    c = float(np.dot(v0, v0)) - vmax * vmax
+    s = -m + math.sqrt(max(m * m - c, 0.0))
+    return v0 + s * u1
+
+
+def _nan_to_zero(x: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(x), x, 0.0)
+
+
+class PX4Cascade:
+    """PX4's position, velocity, attitude and rate controllers feeding the quad-X mixer.
+
+    ``update(state, setpoint, dt) -> rotor_cmd`` takes any of the four setpoint levels; lower levels skip
+    the outer loops, as offboard attitude, rate or actuator setpoints do in PX4.
+    """
+
+    def __init__(self, gains: PX4Gains, mixer: NormalizedMixer, hover_thrust: float) -> None:
+        if not 0.0 < hover_thrust < 1.0:
+            raise ValueError(f"hover_thrust must be in (0, 1), got {hover_thrust} (is the vehicle too heavy?)")
+        self.gains = gains
+        self.mixer = mixer
+        self.hover_thrust = hover_thrust
+        self.landed = True
+        g = gains
+        self._pos_p = np.array([g.MPC_XY_P, g.MPC_XY_P, g.MPC_Z_P])
+        self._vel_p = np.array([g.MPC_XY_VEL_P_ACC, g.MPC_XY_VEL_P_ACC, g.MPC_Z_VEL_P_ACC])
+        self._vel_i = np.array([g.MPC_XY_VEL_I_ACC, g.MPC_XY_VEL_I_ACC, g.MPC_Z_VEL_I_ACC])
+        self._vel_d = np.array([g.MPC_XY_VEL_D_ACC, g.MPC_XY_VEL_D_ACC, g.MPC_Z_VEL_D_ACC])
+        yaw_w = min(max(g.MC_YAW_WEIGHT, 0.0), 1.0)
+        self._yaw_w = yaw_w
+        # AttitudeControl::setProportionalGain compensates the yaw weight's rescaling of the output.
+        self._att_p = np.array([g.MC_ROLL_P, g.MC_PITCH_P, g.MC_YAW_P / yaw_w if yaw_w > 1e-4 else g.MC_YAW_P])
+        self._rate_max = np.array([g.MC_ROLLRATE_MAX, g.MC_PITCHRATE_MAX, g.MC_YAWRATE_MAX])
+        self._rate_p = np.array([g.MC_ROLLRATE_P * g.MC_ROLLRATE_K, g.MC_PITCHRATE_P * g.MC_PITCHRATE_K,
+                                 g.MC_YAWRATE_P * g.MC_YAWRATE_K])
+        self._rate_i = np.array([g.MC_ROLLRATE_I * g.MC_ROLLRATE_K, g.MC_PITCHRATE_I * g.MC_PITCHRATE_K,
+                                 g.MC_YAWRATE_I * g.MC_YAWRATE_K])
+        self._rate_d = np.array([g.MC_ROLLRATE_D * g.MC_ROLLRATE_K, g.MC_PITCHRATE_D * g.MC_PITCHRATE_K,
+                                 g.MC_YAWRATE_D * g.MC_YAWRATE_K])
+        self._rate_ff = np.array([g.MC_ROLLRATE_FF, g.MC_PITCHRATE_FF, g.MC_YAWRATE_FF])
+        self._rate_int_lim = np.array([g.MC_RR_INT_LIM, g.MC_PR_INT_LIM, g.MC_YR_INT_LIM])
+        self.vel_limit_xy = g.MPC_XY_VEL_MAX
+        self.vel_limit_up = g.MPC_Z_VEL_MAX_UP
+        self.vel_limit_down = g.MPC_Z_VEL_MAX_DN
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear integrators and filters (PX4 does this on arming and when the controller is re-enabled)."""
+        self._vel_int = np.zeros(3)
+        self._rate_int = np.zeros(3)
+        self._vel_prev: np.ndarray | None = None
+        self._vel_dot = np.zeros(3)
+        self._w_prev: np.ndarray | None = None
+        self._w_dot = np.zeros(3)
+        self.last_attitude_sp: AttitudeSetpoint | None = None
+        self.last_torque = np.zeros(3)
+        self.last_thrust = 0.0
+
+    def set_velocity_limits(self, xy: float, up: float, down: float) -> None:
+        """What a flight task does each cycle (e.g. MPC_XY_CRUISE in auto modes); limits are magnitudes."""
+        self.vel_limit_xy, self.vel_limit_up, self.vel_limit_down = xy, up, down
+
+    # -- position and velocity (PositionControl.cpp) ---------------------------------------------------------
+
+    def _lowpass_derivative(self, x: np.ndarray, prev: np.ndarray | None, filt: np.ndarray, cutoff_hz: float,
+                            dt: float) -> np.ndarray:
+        if prev is None or dt <= 0.0:
+            return filt
+        alpha = dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
+        return filt + alpha * ((x - prev) / dt - filt)
+
+    def position_velocity(self, state: VehicleState, sp: TrajectorySetpoint, dt: float) -> AttitudeSetpoint:
+        """Position P, velocity PID and acceleration-to-thrust: the PX4 PositionControl::update chain."""
+        g = self.gains
+        pos = np.asarray(state.p, dtype=float)
+        vel = np.asarray(state.v, dtype=float)
+        self._vel_dot = self._lowpass_derivative(vel, self._vel_prev, self._vel_dot, g.MPC_VELD_LP, dt)
+        self._vel_prev = vel.copy()
+        pos_sp = np.asarray(sp.position, dtype=float)
+        vel_sp = np.asarray(sp.velocity, dtype=float).copy()
+        acc_sp = np.asarray(sp.acceleration, dtype=float).copy()
+
+        # _positionControl: NaN position components add nothing; feed-forward velocity is kept.
+        vel_sp_position = (pos_sp - pos) * self._pos_p
+        vel_sp = np.where(np.isfinite(vel_sp_position),
+                          np.where(np.isfinite(vel_sp), vel_sp, 0.0) + vel_sp_position, vel_sp)
+        vel_sp_position = _nan_to_zero(vel_sp_position)
+        if np.all(np.isfinite(vel_sp[:2])):
+            vel_sp[:2] = constrain_xy(vel_sp_position[:2], (vel_sp - vel_sp_position)[:2], self.vel_limit_xy)
+        if math.isfinite(vel_sp[2]):
+            vel_sp[2] = min(max(vel_sp[2], -self.vel_limit_up), self.vel_limit_down)
+
+        # _velocityControl
+        self._vel_int[2] = min(max(self._vel_int[2], -G), G)
+        vel_error = vel_sp - vel
+        acc_sp_velocity = vel_error * self._vel_p + self._vel_int - self._vel_dot * self._vel_d
+        acc_sp = np.where(np.isfinite(acc_sp_velocity),
+                          np.where(np.isfinite(acc_sp), acc_sp, 0.0) + acc_sp_velocity, acc_sp)
+        acc_sp = _nan_to_zero(acc_sp)
+        thr_sp = self._acceleration_control(acc_sp)
+
+        if (thr_sp[2] >= -g.MPC_THR_MIN and vel_error[2] >= 0.0) or (
+            thr_sp[2] <= -g.MPC_THR_MAX and vel_error[2] <= 0.0
+        ):
+            vel_error[2] = 0.0  # vertical anti-windup
+        # Prioritise vertical thrust while keeping a horizontal margin.
+        thr_xy_norm = float(np.hypot(thr_sp[0], thr_sp[1]))
+        thr_max_sq = g.MPC_THR_MAX**2
+        allocated_xy = min(thr_xy_norm, g.MPC_THR_XY_MARG)
+        thr_sp[2] = max(thr_sp[2], -math.sqrt(thr_max_sq - allocated_xy**2))
+        thr_max_xy_sq = thr_max_sq - thr_sp[2] ** 2
+        thr_max_xy = math.sqrt(thr_max_xy_sq) if thr_max_xy_sq > 0 else 0.0
+        if thr_xy_norm > thr_max_xy:
+            thr_sp[:2] = thr_sp[:2] / thr_xy_norm * thr_max_xy
+        # Tracking anti-windup in the horizontal plane (Rundqwist 1990), as PX4.
+        acc_xy_produced = thr_sp[:2] * (G / self.hover_thrust)
+        arw_gain = 2.0 / self._vel_p[0]
+        acc_xy = acc_sp[:2]
+        acc_limited = acc_xy_produced if float(acc_xy @ acc_xy) > float(acc_xy_produced @ acc_xy_produced) else acc_xy
+        vel_error[:2] = vel_error[:2] - arw_gain * (acc_xy - acc_limited)
+        vel_error = _nan_to_zero(vel_error)
+        if not self.landed:
+            self._vel_int = self._vel_int + vel_error * self._vel_i * dt
+
+        yaw_sp = sp.yaw if math.isfinite(sp.yaw) else yaw_of(np.asarray(state.q, dtype=float))
+        q_sp = bodyz_to_attitude(-thr_sp, yaw_sp)
+        return AttitudeSetpoint(q=tuple(q_sp), thrust=float(np.linalg.norm(thr_sp)), yaw_rate=sp.yaw_rate)
+
+    def _acceleration_control(self, acc_sp: np.ndarray) -> np.ndarray:
+        g = self.gains
+        z_specific_force = -G + acc_sp[2]
+        body_z = np.array([-acc_sp[0], -acc_sp[1], -z_specific_force])
+        body_z = body_z / np.linalg.norm(body_z)
+        body_z = limit_tilt(body_z, np.array([0.0, 0.0, 1.0]), g.MPC_TILTMAX_AIR)
+        thrust_ned_z = acc_sp[2] * (self.hover_thrust / G) - self.hover_thrust
+        cos_ned_body = float(body_z[2])
+        collective = min(thrust_ned_z / cos_ned_body, -g.MPC_THR_MIN)
+        return body_z * collective
+
+    # -- attitude (AttitudeControl.cpp) ----------------------------------------------------------------------
+
+    def attitude(self, q: np.ndarray, sp: AttitudeSetpoint) -> np.ndarray:
+        """Quaternion attitude P with reduced (tilt-first) attitude and yaw weight -> body rate setpoint."""
+        qd = np.asarray(sp.q, dtype=float)
+        qd = qd / np.linalg.norm(qd)
+        e_z = quat_to_dcm(q)[:, 2]
+        e_z_d = quat_to_dcm(qd)[:, 2]
+        qd_red = quat_between(e_z, e_z_d)
+        if abs(qd_red[1]) > 1 - 1e-5 or abs(qd_red[2]) > 1 - 1e-5:
+            qd_red = qd
+        else:
+            qd_red = quat_mul(qd_red, q)
+        q_mix = quat_mul(quat_inv(qd_red), qd)
+        if q_mix[0] < 0:
+            q_mix = -q_mix
+        w_mix = min(max(q_mix[0], -1.0), 1.0)
+        z_mix = min(max(q_mix[3], -1.0), 1.0)
+        qd = quat_mul(qd_red, np.array([math.cos(self._yaw_w * math.acos(w_mix)), 0.0, 0.0,
+                                        math.sin(self._yaw_w * math.asin(z_mix))]))
+        qe = quat_mul(quat_inv(q), qd)
+        if qe[0] < 0:
+            qe = -qe
+        rate_sp = 2.0 * qe[1:] * self._att_p
+        if math.isfinite(sp.yaw_rate):
+            rate_sp = rate_sp + quat_to_dcm(q).T[:, 2] * sp.yaw_rate
+        return np.clip(rate_sp, -self._rate_max, self._rate_max)
+
+    # -- rates (rate_control.cpp) ----------------------------------------------------------------------------
+
+    def rates(self, w: np.ndarray, rate_sp: np.ndarray, dt: float) -> np.ndarray:
+        """Rate PID with D on the filtered gyro derivative -> normalised torque (before mixer saturation)."""
+        self._w_dot = self._lowpass_derivative(w, self._w_prev, self._w_dot, self.gains.IMU_DGYRO_CUTOFF, dt)
+        self._w_prev = w.copy()
+        rate_error = rate_sp - w
+        torque = self._rate_p * rate_error + self._rate_int - self._rate_d * self._w_dot + self._rate_ff * rate_sp
+        if not self.landed:
+            i_factor = rate_error / math.radians(400.0)
+            i_factor = np.maximum(0.0, 1.0 - i_factor * i_factor)
+            rate_i = self._rate_int + i_factor * self._rate_i * rate_error * dt
+            self._rate_int = np.where(np.isfinite(rate_i), np.clip(rate_i, -self._rate_int_lim, self._rate_int_lim),
+                                      self._rate_int)
+        return torque
+
+    def update(self, state: VehicleState, setpoint: Setpoint, dt: float) -> np.ndarray:
+        """One control cycle: the setpoint at its level down to the rotor thrust command (N, PX4 order)."""
+        w = np.asarray(state.w, dtype=float)
+        if isinstance(setpoint, ActuatorSetpoint):
+            torque = np.clip(np.asarray(setpoint.torque, dtype=float), -1.0, 1.0)
+            thrust = min(max(setpoint.thrust, 0.0), 1.0)
+        else:
+            if isinstance(setpoint, TrajectorySetpoint):
+                att_sp = self.position_velocity(state, setpoint, dt)
+                setpoint = att_sp
+            if isinstance(setpoint, AttitudeSetpoint):
+                self.last_attitude_sp = setpoint
+                rate_sp = self.attitude(np.asarray(state.q, dtype=float), setpoint)
+            else:
+                rate_sp = np.asarray(setpoint.rates, dtype=float)
+            thrust = min(max(setpoint.thrust, 0.0), 1.0)
+            torque = np.clip(self.rates(w, rate_sp, dt), -1.0, 1.0)
+        self.last_torque = torque
+        self.last_thrust = thrust
+        return self.mixer.from_normalized(torque, thrust)

@@ -1,0 +1,266 @@
+"""MAVLink 2 over UDP: one socket, frame splitting, decoding, optional signing, and packing for sending.
+
+Hot-path notes: pymavlink's generated ``MAVLink`` class is used directly (no mavutil), each datagram is split
+into frames here and each frame goes through ``MAVLink.decode`` (CRC checked; with ``fastcrc`` installed
+pymavlink uses it automatically). Every frame due in one step goes out in one datagram, as PX4 batches them.
+
+Signing (MAVLink 2, optional): with a key, incoming frames must carry a valid signature whose timestamp
+increases per (link, sysid, compid) stream; the signature is verified *before* a timestamp is recorded, so a
+forged frame with a huge timestamp cannot lock a legitimate stream out. Outgoing frames are signed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import select
+import socket
+import struct
+import time
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+Address = tuple[str, int]
+SIGNING_EPOCH_S = 1420070400  # 2015-01-01, MAVLink signing timestamps count 10 us from here
+_V2_HEADER = 10
+_SIG_LEN = 13
+_MAX_PEERS = 8
+LOOPBACK_NETS = ("127.", "::1", "localhost")
+
+
+def is_loopback(host: str) -> bool:
+    return host.startswith(LOOPBACK_NETS)
+
+
+@dataclass
+class LinkStats:
+    """Counters a test or the log can read: nothing bad is dropped silently."""
+
+    datagrams: int = 0
+    frames: int = 0
+    bad_frames: int = 0
+    bad_crc: int = 0
+    unknown_ids: int = 0
+    unsigned_rejected: int = 0
+    bad_signature: int = 0
+    replayed: int = 0
+    sent_datagrams: int = 0
+    send_errors: int = 0
+    by_id: dict[int, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Received:
+    """One decoded frame with where it came from and whether it was signed."""
+
+    msg: mavlink.MAVLink_message
+    addr: Address
+    signed: bool
+    raw: bytes
+
+
+class Signing:
+    """MAVLink 2 message signing with a 32-byte secret key (HMAC-like SHA-256, 48-bit signature)."""
+
+    def __init__(self, key: bytes, link_id: int = 0) -> None:
+        if len(key) != 32:
+            raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
+        self.key = key
+        self.link_id = link_id
+        self.stream_timestamps: dict[tuple[int, int, int], int] = {}
+
+    @staticmethod
+    def now_timestamp() -> int:
+        return int((time.time() - SIGNING_EPOCH_S) * 1e5)
+
+    @staticmethod
+    def key_from_passphrase(passphrase: str) -> bytes:
+        """The same derivation as MAVProxy's ``signing setup``: SHA-256 of the passphrase."""
+        return hashlib.sha256(passphrase.encode()).digest()
+
+    def verify(self, frame: bytes, stats: LinkStats) -> bool:
+        """True if the frame is signed with our key and its timestamp moves its stream forward."""
+        if frame[0] != 0xFD or not frame[2] & mavlink.MAVLINK_IFLAG_SIGNED:
+            stats.unsigned_rejected += 1
+            return False
+        digest = hashlib.sha256(self.key + frame[:-6]).digest()[:6]
+        if digest != frame[-6:]:
+            stats.bad_signature += 1
+            return False
+        link_id = frame[-13]
+        timestamp = int.from_bytes(frame[-12:-6], "little")
+        key = (link_id, frame[5], frame[6])
+        last = self.stream_timestamps.get(key)
+        if last is None:
+            if timestamp + 6_000_000 < self.now_timestamp():  # new stream more than a minute old: a replay
+                stats.replayed += 1
+                return False
+        elif timestamp <= last:
+            stats.replayed += 1
+            return False
+        self.stream_timestamps[key] = timestamp
+        return True
+
+
+def split_frames(data: bytes, stats: LinkStats) -> list[bytes]:
+    """Cut a datagram into candidate MAVLink 1/2 frames; bytes that start no frame are skipped and counted."""
+    frames: list[bytes] = []
+    i, n = 0, len(data)
+    while i < n:
+        stx = data[i]
+        if stx == 0xFD and i + 3 <= n:
+            size = _V2_HEADER + data[i + 1] + 2 + (_SIG_LEN if data[i + 2] & mavlink.MAVLINK_IFLAG_SIGNED else 0)
+        elif stx == 0xFE and i + 2 <= n:
+            size = 6 + data[i + 1] + 2
+        else:
+            nxt = min((j for j in (data.find(b"\xfd", i + 1), data.find(b"\xfe", i + 1)) if j >= 0), default=n)
+            stats.bad_frames += 1
+            i = nxt
+            continue
+        if i + size > n:
+            stats.bad_frames += 1
+            i += 1
+            continue
+        frames.append(bytes(data[i:i + size]))
+        i += size
+    return frames
+
+
+class Transport:
+    """A UDP socket speaking MAVLink 2 as one component (sysid, compid), with extra sender components."""
+
+    def __init__(self, bind: Address, remote: Address | None, sysid: int, compid: int,
+                 signing: Signing | None = None, allow_remote_bind: bool = False) -> None:
+        if not is_loopback(bind[0]) and not allow_remote_bind:
+            raise ValueError(f"refusing to bind {bind[0]}: not loopback (pass --allow-remote to bind it anyway)")
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+        self.sock.bind(bind)
+        self.sock.setblocking(False)
+        self.local = self.sock.getsockname()
+        self.remote = remote
+        self.peers: list[Address] = []
+        self.stats = LinkStats()
+        self.sysid = sysid
+        self.signing = signing
+        self._decoder = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._decoder.robust_parsing = True
+        self._encoders: dict[int, mavlink.MAVLink] = {}
+        self.encoder(compid)
+        self.compid = compid
+
+    def encoder(self, compid: int) -> mavlink.MAVLink:
+        """The packer for messages sent as (sysid, compid); each keeps its own sequence number."""
+        enc = self._encoders.get(compid)
+        if enc is None:
+            enc = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=compid)
+            if self.signing is not None:
+                enc.signing.secret_key = self.signing.key
+                enc.signing.link_id = self.signing.link_id
+                enc.signing.sign_outgoing = True
+                enc.signing.timestamp = Signing.now_timestamp()
+            self._encoders[compid] = enc
+        return enc
+
+    def pack(self, msg: mavlink.MAVLink_message, compid: int | None = None) -> bytes:
+        return msg.pack(self.encoder(self.compid if compid is None else compid))
+
+    def pack_payload(self, msg: mavlink.MAVLink_message, payload: bytes, compid: int | None = None) -> bytes:
+        """Pack with a payload given as bytes (PARAM_VALUE from raw param bytes: no float round trip)."""
+        return msg._pack(self.encoder(self.compid if compid is None else compid), msg.crc_extra, payload)
+
+    def destinations(self) -> list[Address]:
+        dests = list(self.peers)
+        if self.remote is not None and self.remote not in dests:
+            dests.append(self.remote)
+        return dests
+
+    def send(self, data: bytes, to: Address | None = None) -> None:
+        if not data:
+            return
+        for addr in [to] if to is not None else self.destinations():
+            try:
+                self.sock.sendto(data, addr)
+                self.stats.sent_datagrams += 1
+            except OSError:
+                # ICMP port-unreachable from a peer that went away, or a full buffer: not fatal for a UDP link.
+                self.stats.send_errors += 1
+
+    def wait(self, timeout: float) -> bool:
+        try:
+            readable, _, _ = select.select([self.sock], [], [], max(timeout, 0.0))
+        except InterruptedError:
+            return False
+        return bool(readable)
+
+    def receive(self) -> list[Received]:
+        """Everything waiting on the socket, decoded; bad frames are counted, never raised."""
+        out: list[Received] = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:
+                self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
+                continue
+            self.stats.datagrams += 1
+            good = False
+            for frame in split_frames(data, self.stats):
+                rec = self._decode(frame, addr)
+                if rec is not None:
+                    out.append(rec)
+                    good = True
+            if good:
+                self._learn(addr)  # only a sender of valid (and, with a key, signed) MAVLink becomes a peer
+
+    def _learn(self, addr: Address) -> None:
+        if addr in self.peers:
+            return
+        self.peers.append(addr)
+        if len(self.peers) > _MAX_PEERS:
+            self.peers.pop(0)
+
+    def _decode(self, frame: bytes, addr: Address) -> Received | None:
+        signed = frame[0] == 0xFD and bool(frame[2] & mavlink.MAVLINK_IFLAG_SIGNED)
+        if self.signing is not None and not self.signing.verify(frame, self.stats):
+            return None
+        try:
+            msg = self._decoder.decode(bytearray(frame))
+        except mavlink.MAVError as exc:
+            if "CRC" in str(exc):
+                self.stats.bad_crc += 1
+            else:
+                self.stats.bad_frames += 1
+            return None
+        except Exception:  # noqa: BLE001 - a malformed frame must never take the autopilot down
+            self.stats.bad_frames += 1
+            return None
+        if isinstance(msg, mavlink.MAVLink_unknown):
+            self.stats.unknown_ids += 1
+            return None
+        self.stats.frames += 1
+        mid = msg.get_msgId()
+        self.stats.by_id[mid] = self.stats.by_id.get(mid, 0) + 1
+        return Received(msg, addr, signed, frame)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def payload_of(raw: bytes, length: int) -> bytes:
+    """The zero-padded payload of a raw frame (pymavlink's get_payload() is wrong for MAVLink 2)."""
+    header = _V2_HEADER if raw[0] == 0xFD else 6
+    mlen = raw[1]
+    payload = raw[header:header + mlen]
+    return payload + bytes(max(0, length - len(payload)))
+
+
+def unpack_float_raw(raw: bytes, offset: int = 0) -> bytes:
+    return bytes(raw[offset:offset + 4])
+
+
+def float_bits(value: float) -> bytes:
+    return struct.pack("<f", value)

@@ -1,0 +1,5 @@
+import sys
+
+from spgc_drone.cli import main
+
+sys.exit(main())

@@ -1,0 +1,177 @@
+"""Run one arm case: plant, tip sensing and differentiation, the SHARED SP-PGC core (or the comparison).
+
+Timing of the law (as the prototype and the paper's one-step-backward data): at sample k the tip position,
+velocity and acceleration are taken at t_k while tau_{k-1} still acts; x2dot_0 is that acceleration and
+u_0 = tau_{k-1}; tau_k = tau_{k-1} + du is applied over the next sample (zero-order hold).
+
+The controller sees only the (measured) tip position, its derivatives and the torques it applied: no
+kinematics, no dynamics, no tool. The plant's Jacobian and input matrix are used here only for the Lemma 1
+analysis (logged beside the run) and by the comparison controller, which needs them by construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.arm.dynamics import input_matrix, tip_jacobian
+from sim.arm.params import ArmPlantConfig, preset
+from sim.arm.plant import ArmPlant
+from spgc_drone.arm.case import ArmCase, ArmControllerKind, Differentiation
+from spgc_drone.arm.comparison import JacobianTransposePD
+from spgc_drone.arm.reference import CircleReference
+from spgc_drone.control.differentiators import BackwardDifference, LevantDifferentiator, StateVariableFilter
+from spgc_drone.control.position import SPGCController, SPGCGainsND, lemma1_report
+
+LOST_FACTOR = 20.0
+"""A run stops once the true tip error exceeds this many times eps (the loop has clearly diverged)."""
+
+
+@dataclass
+class ArmRun:
+    """Every sample of a run (true-tip errors, controller signals, joints) and the Lemma 1 trace."""
+
+    case: ArmCase
+    t: np.ndarray
+    p: np.ndarray  # true tool tip (K, 2)
+    p_meas: np.ndarray
+    p_d: np.ndarray
+    v_d: np.ndarray
+    a_d: np.ndarray
+    e1: np.ndarray  # true tip minus reference (K, 2)
+    e2: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+    P: np.ndarray
+    x2: np.ndarray
+    x2dot_0: np.ndarray
+    u: np.ndarray  # applied torque tau_k (K, n)
+    du: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    links: np.ndarray  # base, joints, flange, tip (K, n + 2, 2)
+    violation: np.ndarray
+    lemma_t: np.ndarray
+    lemma_l2: np.ndarray  # |I_n - gbar^+ g|_2, the paper's quantity
+    lemma_fro: np.ndarray  # |I_n - gbar^+ g|_F
+    lemma_task: np.ndarray  # rho(I_m - g gbar^+), the quantity that predicts tracking
+    stopped_at: float | None  # sim time the run stopped early (non-finite or lost), None if it completed
+    stop_reason: str
+
+
+def build_controller(case: ArmCase) -> SPGCController:
+    """The shared SP-PGC core with the case's gains (the same class the drone flies)."""
+    g = case.gains
+    return SPGCController(SPGCGainsND(
+        gbar=np.asarray(g.gbar, float), L1=np.asarray(g.L1, float), L2=np.asarray(g.L2, float),
+        eps_lo=np.asarray(g.eps_lo, float), eps_hi=np.asarray(g.eps_hi, float), barrier=g.barrier))
+
+
+def build_reference(case: ArmCase) -> CircleReference:
+    r = case.reference
+    return CircleReference((float(r.center[0]), float(r.center[1])), r.radius, r.omega, r.phase, case.duration)
+
+
+def plant_config(case: ArmCase, seed: int = 0) -> ArmPlantConfig:
+    return ArmPlantConfig(arm=preset(case.preset, case.payload_mass), tool=case.tool, q0=case.q0,
+                          pushes=case.pushes, position_noise=case.sensing.position_noise,
+                          rate_hz=case.rate_hz, substeps=case.substeps, seed=seed)
+
+
+def _differentiator(case: ArmCase):
+    s = case.sensing
+    if s.differentiator is Differentiation.SVF:
+        return StateVariableFilter(s.cutoff_hz)
+    if s.differentiator is Differentiation.BACKWARD:
+        return BackwardDifference()
+    if s.differentiator is Differentiation.LEVANT:
+        return LevantDifferentiator(s.levant_lipschitz)
+    return None
+
+
+def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> ArmRun:
+    """Simulate the case at case.rate_hz for ``duration`` (default: the case's) and return every sample."""
+    duration = case.duration if duration is None else float(duration)
+    plant = ArmPlant(plant_config(case, seed))
+    dt = plant.dt
+    K = int(round(duration * case.rate_hz)) + 1
+    n, m = plant.model.n, 2
+    ref = build_reference(case)
+    t_all = np.arange(K) * dt
+    P_D, V_D, A_D, _ = ref.evaluate(t_all)
+    eps_lo = np.asarray(case.gains.eps_lo, float)
+    eps_hi = np.asarray(case.gains.eps_hi, float)
+    lost = LOST_FACTOR * np.maximum(eps_lo, eps_hi)
+
+    spgc = case.controller is ArmControllerKind.SPGC
+    ctrl = build_controller(case) if spgc else None
+    gbar = np.asarray(case.gains.gbar, float)
+    jt = None if spgc else JacobianTransposePD(plant.model, case.tool, np.asarray(case.comparison.kp),
+                                               np.asarray(case.comparison.kd))
+    diff = _differentiator(case)
+
+    rec = {name: np.full((K, w), np.nan) for name, w in (
+        ("p", m), ("p_meas", m), ("e1", m), ("e2", m), ("z", m), ("z_dot", m), ("P", m), ("x2", m),
+        ("x2dot_0", m), ("u", n), ("du", n), ("q", n), ("qd", n))}
+    links = np.full((K, n + 2, 2), np.nan)
+    violation = np.zeros(K, bool)
+    lem_t, lem_l2, lem_fro, lem_task = [], [], [], []
+    tau = np.zeros(n)  # tau(0) = 0
+    stopped_at, reason = None, "completed"
+    k_end = K
+    for k in range(K):
+        t = t_all[k]
+        s = plant.state
+        kin = plant.tip(tau)  # tau_{k-1} acts now
+        p_meas = plant.measure_position(kin.p)
+        if diff is None:
+            x2, x2dot_0 = kin.v, kin.a
+        else:
+            _, x2, x2dot_0 = diff.update(p_meas, dt)
+        if spgc:
+            out = ctrl.update(p_meas, x2, x2dot_0, tau, P_D[k], V_D[k], A_D[k])
+            new_tau, du = out.u, out.du
+            rec["e2"][k], rec["z"][k], rec["z_dot"][k], rec["P"][k] = out.e2, out.z, out.z_dot, out.P
+        else:
+            new_tau = jt.update(s.q, s.qd, P_D[k], V_D[k])
+            du = new_tau - tau
+        e1 = kin.p - P_D[k]
+        rec["p"][k], rec["p_meas"][k], rec["e1"][k] = kin.p, p_meas, e1
+        rec["x2"][k], rec["x2dot_0"][k], rec["u"][k], rec["du"][k] = x2, x2dot_0, new_tau, du
+        rec["q"][k], rec["qd"][k] = s.q, s.qd
+        links[k] = plant.link_points()
+        violation[k] = bool(np.any(e1 <= -eps_lo) or np.any(e1 >= eps_hi))
+        if case.lemma_every > 0 and k % case.lemma_every == 0:
+            g = input_matrix(plant.model, case.tool, t, s.q)
+            rep = lemma1_report(gbar, g)
+            lem_t.append(t)
+            lem_l2.append(rep.l)
+            lem_fro.append(float(np.linalg.norm(np.eye(n) - np.linalg.pinv(gbar) @ g, "fro")))
+            lem_task.append(rep.l_task)
+        if not (np.all(np.isfinite(new_tau)) and np.all(np.isfinite(kin.p)) and np.all(np.isfinite(x2dot_0))):
+            stopped_at, reason, k_end = float(t), "non-finite value", k + 1
+            break
+        if np.any(np.abs(e1) > lost):
+            stopped_at, reason, k_end = float(t), f"tip error beyond {LOST_FACTOR:g} eps (diverged)", k + 1
+            break
+        tau = new_tau
+        plant.step(tau)
+
+    sl = slice(0, k_end)
+    return ArmRun(
+        case=case, t=t_all[sl], p_d=P_D[sl], v_d=V_D[sl], a_d=A_D[sl],
+        **{name: arr[sl] for name, arr in rec.items()},
+        links=links[sl], violation=violation[sl],
+        lemma_t=np.array(lem_t), lemma_l2=np.array(lem_l2), lemma_fro=np.array(lem_fro),
+        lemma_task=np.array(lem_task), stopped_at=stopped_at, stop_reason=reason,
+    )
+
+
+def jacobian_condition(run: ArmRun) -> np.ndarray:
+    """cond J of the tool tip along the run (singularity proximity), from the recorded joints."""
+    from sim.arm.dynamics import ArmModel
+
+    model = ArmModel.build(preset(run.case.preset, run.case.payload_mass))
+    return np.array([np.linalg.cond(tip_jacobian(model, run.case.tool, t, q)) for t, q in zip(run.t, run.q,
+                                                                                                  strict=True)])

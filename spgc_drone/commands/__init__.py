@@ -1,0 +1,1 @@
+"""Subcommands of ``spgc``: each module defines ``register(subparsers)``; cli.py discovers them."""

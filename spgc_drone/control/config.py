@@ -1,0 +1,97 @@
+"""Controller settings: what the companion knows of the vehicle, and the SP-PGC gains.
+
+Everything here is the controller's *nominal* view; the simulator's true plant (sim.params) may differ.
+Per-axis quantities accept a scalar or a 3-vector in missions and are stored as 3-tuples here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class NominalVehicle:
+    """The controller's model of the vehicle: mass, inertia, mixer geometry and motor time constant."""
+
+    mass: float = 1.5
+    inertia: Vec3 = (0.029, 0.029, 0.055)
+    arm_length: float = 0.275
+    rotor_thrust_max: float = 8.0
+    motor_tau: float = 0.03
+    yaw_torque_per_thrust: float = 0.016
+    thrust_coeff: float = 8.0 / 1000.0**2
+    gravity: float = 9.81
+
+
+@dataclass(frozen=True)
+class PositionGains:
+    """SP-PGC position loop, eqs. (16)-(22).
+
+    gbar is diagonal here (the drone's 3x3 case) and has units of 1/kg because u is the world-frame thrust
+    vector in newtons: the paper's 6.5 belongs to its own unstated units (see README, "Units of gbar").
+    ``barrier`` False gives the P = I ablation. ``stiffness_cap`` bounds the barrier's local stiffness so
+    it cannot outrun the attitude loop (None: the paper's law, uncapped). K1 >= 0 adds a plain proportional
+    term to the stabilising function, z = p_d_dot - P^-1 L1 e1 - K1 e1, which keeps (18) an upper bound of
+    V1_dot (the extra term is -e1' P K1 e1 <= 0), so Theorem 1's proof is unchanged (K1 = 0 is the paper).
+    """
+
+    gbar: Vec3 = (1.0 / 1.5, 1.0 / 1.5, 1.0 / 1.5)
+    L1: Vec3 = (6.0, 6.0, 6.0)
+    L2: Vec3 = (6.0, 6.0, 6.0)
+    barrier: bool = True
+    K1: Vec3 = (0.0, 0.0, 0.0)
+    design_fraction: float = 1.0
+    P_max: float | None = None
+    jerk_feedforward: bool = True
+    accel_filter_hz: float = 25.0
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    """INDI attitude loop: alpha_des = Kp * 2 q_e,vec - Kd * (omega - omega_ff)."""
+
+    Kp: Vec3 = (220.0, 220.0, 40.0)
+    Kd: Vec3 = (26.0, 26.0, 10.0)
+    gyro_filter_hz: float = 25.0
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The whole companion controller: which scheme, its gains and its nominal vehicle."""
+
+    preset: str = "default"
+    mode: str = "torque"
+    vehicle: NominalVehicle = field(default_factory=NominalVehicle)
+    position: PositionGains = field(default_factory=PositionGains)
+    attitude: AttitudeGains = field(default_factory=AttitudeGains)
+
+
+def paper_config() -> ControllerConfig:
+    """The paper's law as printed (eqs. 16-22): L1 = 0.25, L2 = 8, uncapped barrier, no feed-forward.
+
+    gbar is taken as the paper intends it for this vehicle's units: with u the thrust vector in newtons,
+    g = R/m, so gbar = 1/m_nominal (0.667 1/kg for 1.5 kg); the printed 6.5 belongs to the paper's own
+    unstated units and loses control here (reference/sp-pgc-feasibility.md).
+    """
+    return ControllerConfig(
+        preset="paper",
+        position=PositionGains(L1=(0.25,) * 3, L2=(8.0,) * 3, jerk_feedforward=False),
+    )
+
+
+def default_config() -> ControllerConfig:
+    """The product's tuned SP-PGC: see README "Controller design" for the reasons of each number."""
+    return ControllerConfig(preset="default")
+
+
+PRESETS = {"default": default_config, "paper": paper_config}
+
+
+def controller_preset(name: str) -> ControllerConfig:
+    """A named controller configuration ("default" or "paper")."""
+    try:
+        return PRESETS[name]()
+    except KeyError:
+        raise ValueError(f"unknown controller preset {name!r}; expected one of {sorted(PRESETS)}") from None

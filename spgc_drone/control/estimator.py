@@ -1,0 +1,39 @@
+"""The one-step-backward incremental estimator of eqs. (5)-(8).
+
+h_hat = h_0 = gbar^+ x2dot_0 - u_0 (7) needs the previous sample's state derivative x2dot_0 and the input
+u_0 that produced it. Both pass through the same low-pass filter (or none), so they stay synchronised.
+u_0 must be the *realised* input (from an actuator model or measured rotor speeds), not the last command:
+with an actuator lag in between, the last command is not what produced x2dot_0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from spgc_drone.control.filters import Butterworth2
+
+
+class IncrementalEstimator:
+    """Holds x2dot_0 and u_0 (eq. 6), filtered alike by a Butterworth2 at ``cutoff_hz`` (None: unfiltered)."""
+
+    def __init__(self, m: int, n: int, rate_hz: float, cutoff_hz: float | None) -> None:
+        self.m, self.n = m, n
+        self._fx = Butterworth2(cutoff_hz, rate_hz, m) if cutoff_hz else None
+        self._fu = Butterworth2(cutoff_hz, rate_hz, n) if cutoff_hz else None
+        self.x2dot_0 = [0.0] * m
+        self.u_0 = [0.0] * n
+        self._started = False
+
+    def update(self, x2dot: Sequence[float], u_realised: Sequence[float]) -> tuple[list[float], list[float]]:
+        """Take this sample's measured x2dot and realised u; return (x2dot_0, u_0) for the law."""
+        if self._fx is None:
+            self.x2dot_0, self.u_0 = [float(v) for v in x2dot], [float(v) for v in u_realised]
+        elif not self._started:
+            self._fx.reset(x2dot)
+            self._fu.reset(u_realised)
+            self.x2dot_0, self.u_0 = [float(v) for v in x2dot], [float(v) for v in u_realised]
+        else:
+            self.x2dot_0 = self._fx.update(x2dot)
+            self.u_0 = self._fu.update(u_realised)
+        self._started = True
+        return self.x2dot_0, self.u_0

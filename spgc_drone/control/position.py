@@ -1,0 +1,214 @@
+"""The SP-PGC tracking controller, eqs. (16)-(22), for any task dimension m and input dimension n.
+
+One class serves the drone (m = n = 3, u = thrust vector), the 2-DoF arm (2 x 2) and the 3-DoF arm (2 x 3):
+
+    e1 = x1 - p_d
+    z  = p_d_dot - P^-1 L1 e1 - K1 e1                (Step 1; K1 = 0 is the paper, see PositionGains)
+    e2 = x2 - z
+    du = gbar^+ (z_dot - x2dot_0 - L2 e2 - P e1)     (21)
+    u  = u_0 + du                                     (22)
+
+z_dot is analytic: z_dot = p_d_ddot - (L1 phi'(e1) + K1) (x2 - p_d_dot), with phi(e) = e / P(e).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from spgc_drone.control import blf
+
+
+class GainError(ValueError):
+    """Settings that the paper's conditions refuse (bounds, Theorem 1, rank of gbar)."""
+
+
+@dataclass(frozen=True)
+class SPGCGainsND:
+    """Gains of eqs. (16)-(22): gbar is m x n; L1, L2, K1, eps_lo, eps_hi are per task axis (m,).
+
+    ``barrier`` False gives the P = I ablation. ``P_max`` caps the barrier gain (None: uncapped, the paper).
+    """
+
+    gbar: np.ndarray
+    L1: np.ndarray
+    L2: np.ndarray
+    eps_lo: np.ndarray
+    eps_hi: np.ndarray
+    K1: np.ndarray | None = None
+    barrier: bool = True
+    P_max: float | None = None
+
+    @property
+    def m(self) -> int:
+        return int(np.shape(self.gbar)[0])
+
+    @property
+    def n(self) -> int:
+        return int(np.shape(self.gbar)[1])
+
+
+@dataclass(frozen=True)
+class SPGCOutput:
+    """One step of the law: the input and every internal signal the log and the report need."""
+
+    u: np.ndarray
+    du: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+    P: np.ndarray
+    violation: bool
+    margin: np.ndarray
+
+
+def validate_gains(gains: SPGCGainsND) -> None:
+    """Refuse settings the paper's results do not cover, with the reason (raises GainError)."""
+    gbar = np.atleast_2d(np.asarray(gains.gbar, dtype=float))
+    m, n = gbar.shape
+    if m > n:
+        raise GainError(f"gbar is {m} x {n}: it needs at least as many inputs as task axes (m <= n)")
+    if not np.all(np.isfinite(gbar)):
+        raise GainError("gbar has non-finite entries")
+    if np.linalg.matrix_rank(gbar) < m:
+        raise GainError(f"gbar = {gbar.tolist()} is not of full rank {m}: its pseudo-inverse cannot invert it")
+    for name in ("L1", "L2", "eps_lo", "eps_hi"):
+        value = np.asarray(getattr(gains, name), dtype=float)
+        if value.shape != (m,):
+            raise GainError(f"{name} has shape {value.shape}, expected ({m},) for a {m} x {n} gbar")
+        if not np.all(np.isfinite(value)):
+            raise GainError(f"{name} = {value.tolist()} has non-finite entries")
+    for name in ("eps_lo", "eps_hi"):
+        value = np.asarray(getattr(gains, name), dtype=float)
+        if np.any(value <= 0.0):
+            raise GainError(f"{name} = {value.tolist()}: the bounds must be positive (-eps_lo < e1 < eps_hi)")
+    if np.any(np.asarray(gains.L1, dtype=float) <= 0.0):
+        raise GainError(f"L1 = {np.asarray(gains.L1).tolist()} must be positive definite (Step 1)")
+    L2 = np.asarray(gains.L2, dtype=float)
+    if np.any(L2 <= 1.0):
+        raise GainError(
+            f"L2 = {L2.tolist()}: Theorem 1 needs L2 - I > 0, i.e. every L2 entry greater than 1"
+        )
+    if gains.K1 is not None:
+        K1 = np.asarray(gains.K1, dtype=float)
+        if K1.shape != (m,) or np.any(K1 < 0.0) or not np.all(np.isfinite(K1)):
+            raise GainError(f"K1 = {K1.tolist()} must be ({m},) and non-negative")
+    if gains.P_max is not None and not (gains.P_max >= 1.0 and np.isfinite(gains.P_max)):
+        raise GainError(f"P_max = {gains.P_max} must be finite and at least 1 (P(0) = 1)")
+
+
+@dataclass(frozen=True)
+class Lemma1Report:
+    """Lemma 1's contraction for a given plant effectiveness g (m x n)."""
+
+    l: float
+    l_task: float
+    holds: bool
+
+    def message(self) -> str:
+        verdict = "holds (l < 1)" if self.holds else "FAILS (l >= 1)"
+        return (
+            f"Lemma 1: l = |I - gbar^+ g|_2 = {self.l:.3f}, task-space rho(I - g gbar^+) = {self.l_task:.3f}: "
+            f"{verdict}"
+        )
+
+
+def lemma1_contraction(gbar: np.ndarray, g: np.ndarray) -> float:
+    """l = |I_n - gbar^+ g|_2 of Lemma 1 (the estimation error xi contracts by l per sample when l < 1)."""
+    gbar = np.atleast_2d(np.asarray(gbar, dtype=float))
+    g = np.atleast_2d(np.asarray(g, dtype=float))
+    n = gbar.shape[1]
+    return float(np.linalg.norm(np.eye(n) - np.linalg.pinv(gbar) @ g, 2))
+
+
+def lemma1_report(gbar: np.ndarray, g: np.ndarray) -> Lemma1Report:
+    """Lemma 1 in input space (the paper's l) and in task space.
+
+    For a redundant plant (n > m), I_n - gbar^+ g always has an eigenvalue 1 (the null space of g), so the
+    paper's l is never below 1 there; the spectral radius of I_m - g gbar^+ is what contracts the task-space
+    residual, and is reported beside it. ``holds`` uses l for square plants and the task-space value otherwise.
+    """
+    gbar = np.atleast_2d(np.asarray(gbar, dtype=float))
+    g = np.atleast_2d(np.asarray(g, dtype=float))
+    m, n = gbar.shape
+    l = lemma1_contraction(gbar, g)
+    l_task = float(np.max(np.abs(np.linalg.eigvals(np.eye(m) - g @ np.linalg.pinv(gbar)))))
+    holds = (l if n == m else l_task) < 1.0
+    return Lemma1Report(l=l, l_task=l_task, holds=holds)
+
+
+class SPGCController:
+    """SP-PGC tracking controller (16)-(22); ``update`` is one sample, pure apart from nothing (no state)."""
+
+    def __init__(self, gains: SPGCGainsND) -> None:
+        validate_gains(gains)
+        self.gains = gains
+        gbar = np.atleast_2d(np.asarray(gains.gbar, dtype=float))
+        self.m, self.n = gbar.shape
+        self.gbar_pinv = np.linalg.pinv(gbar)
+        self._pinv_rows = [list(map(float, row)) for row in self.gbar_pinv]
+        self._L1 = [float(x) for x in gains.L1]
+        self._L2 = [float(x) for x in gains.L2]
+        self._K1 = [float(x) for x in (gains.K1 if gains.K1 is not None else np.zeros(self.m))]
+        self._lo = [float(x) for x in gains.eps_lo]
+        self._hi = [float(x) for x in gains.eps_hi]
+        self._caps = [
+            blf.cap_error(lo, hi, gains.P_max) if (gains.barrier and gains.P_max is not None) else None
+            for lo, hi in zip(self._lo, self._hi, strict=True)
+        ]
+
+    def _axis(self, i: int, e: float, ed: float) -> tuple[float, float, float, bool]:
+        """P, phi, phi' for one axis, with the guard and the optional cap; and whether e is inside the bound."""
+        lo, hi = self._lo[i], self._hi[i]
+        eg, inside = blf.guard(e, lo, hi)
+        if not self.gains.barrier:
+            return 1.0, e, 1.0, inside
+        cap = self._caps[i]
+        if cap is not None and not (cap[0] < e < cap[1]):
+            P = float(self.gains.P_max)
+            return P, e / P, 1.0 / P, inside
+        P = blf.barrier_gain(eg, lo, hi)
+        ph = eg / P
+        # Beyond the guard phi is frozen: its slope is zero there, not the steep value at the clip.
+        dph = blf.phi_de(eg, lo, hi) if eg == e else 0.0
+        return P, ph, dph, inside
+
+    def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d) -> SPGCOutput:
+        """One sample of (21)-(22) from the measured x1, x2, the one-step-backward x2dot_0, u_0 and the reference."""
+        m = self.m
+        e1 = [0.0] * m
+        e2 = [0.0] * m
+        z = [0.0] * m
+        zd = [0.0] * m
+        Ps = [0.0] * m
+        margin = [0.0] * m
+        w = [0.0] * m
+        violation = False
+        for i in range(m):
+            e = float(x1[i]) - float(p_d[i])
+            ed = float(x2[i]) - float(v_d[i])
+            P, ph, dph, inside = self._axis(i, e, ed)
+            violation = violation or not inside
+            L1, L2, K1 = self._L1[i], self._L2[i], self._K1[i]
+            zi = float(v_d[i]) - L1 * ph - K1 * e
+            zdi = float(a_d[i]) - (L1 * dph + K1) * ed
+            e2i = float(x2[i]) - zi
+            eg = e if inside else blf.guard(e, self._lo[i], self._hi[i])[0]
+            w[i] = zdi - float(x2dot_0[i]) - L2 * e2i - P * eg
+            e1[i], e2[i], z[i], zd[i], Ps[i] = e, e2i, zi, zdi, P
+            margin[i] = min(self._hi[i] - e, e + self._lo[i])
+        du = [sum(r * wi for r, wi in zip(row, w, strict=True)) for row in self._pinv_rows]
+        u = [float(u_0[j]) + du[j] for j in range(self.n)]
+        return SPGCOutput(
+            u=np.array(u),
+            du=np.array(du),
+            e1=np.array(e1),
+            e2=np.array(e2),
+            z=np.array(z),
+            z_dot=np.array(zd),
+            P=np.array(Ps),
+            violation=violation,
+            margin=np.array(margin),
+        )

@@ -1,0 +1,158 @@
+"""The drone's SP-PGC controller: incremental estimator + position law (16)-(22) + INDI attitude.
+
+A plug-in controller in the RotorPy sense: ``update(measurement, reference) -> QuadStep``. It reads only what a
+companion computer gets over MAVLink (position, velocity, attitude, gyro, specific force, rotor speeds) and its
+own nominal vehicle; it never sees the simulator's true plant.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from spgc_drone.control.attitude import (
+    AttitudeOutput,
+    INDIAttitude,
+    QuadAllocation,
+    thrust_vector_to_attitude,
+)
+from spgc_drone.control.config import ControllerConfig
+from spgc_drone.control.estimator import IncrementalEstimator
+from spgc_drone.control.position import SPGCController, SPGCGainsND, SPGCOutput
+from spgc_drone.control.rotation import quat_to_rot
+
+MIN_THRUST_FRACTION = 0.2
+"""The thrust vector's upward component never drops below this fraction of the nominal weight (no free fall)."""
+
+
+@dataclass(frozen=True)
+class VehicleMeasurement:
+    """What the companion measures at time t (NED, body FRD, quaternion w-x-y-z body-to-world)."""
+
+    t: float
+    p: Sequence[float]
+    v: Sequence[float]
+    q: Sequence[float]
+    gyro: Sequence[float]
+    accel: Sequence[float]
+    rotor_speed: Sequence[float]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """p_d and its first three derivatives at one instant, and the heading."""
+
+    p: Sequence[float]
+    v: Sequence[float]
+    a: Sequence[float]
+    j: Sequence[float]
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class ActuatorCommand:
+    """SET_ACTUATOR_CONTROL_TARGET group 0: normalised roll, pitch, yaw torque in [-1, 1], thrust in [0, 1]."""
+
+    torque: tuple[float, float, float]
+    thrust: float
+
+
+@dataclass(frozen=True)
+class QuadStep:
+    """One control step: the command and the internals the log keeps."""
+
+    command: ActuatorCommand
+    position: SPGCOutput
+    attitude: AttitudeOutput
+    x2dot_0: list[float]
+    u_0: list[float]
+    u_applied: tuple[float, float, float]
+    q_des: tuple[float, float, float, float]
+    omega_ff: tuple[float, float, float]
+    thrust: float
+    saturated: bool
+
+
+def position_gains(config: ControllerConfig, eps_lo, eps_hi) -> SPGCGainsND:
+    """The drone's 3 x 3 gains of (16)-(22) from the mission's controller section and bounds."""
+    pg = config.position
+    f = pg.design_fraction
+    return SPGCGainsND(
+        gbar=np.diag(pg.gbar),
+        L1=np.asarray(pg.L1, float),
+        L2=np.asarray(pg.L2, float),
+        K1=np.asarray(pg.K1, float),
+        eps_lo=f * np.asarray(eps_lo, float),
+        eps_hi=f * np.asarray(eps_hi, float),
+        barrier=pg.barrier,
+        P_max=pg.P_max,
+    )
+
+
+class SPGCQuadController:
+    """Position (SP-PGC) and attitude (INDI) loops of the drone, at the measurement rate."""
+
+    def __init__(self, config: ControllerConfig, eps_lo, eps_hi, rate_hz: float) -> None:
+        self.config = config
+        self.vehicle = config.vehicle
+        self.rate_hz = rate_hz
+        self.position = SPGCController(position_gains(config, eps_lo, eps_hi))
+        self.estimator = IncrementalEstimator(3, 3, rate_hz, config.position.accel_filter_hz)
+        self.attitude = INDIAttitude(config.attitude, config.vehicle, rate_hz)
+        self.allocation = QuadAllocation(config.vehicle)
+        self._gbar_inv = [1.0 / g for g in config.position.gbar]
+        self._u_max = 0.95 * self.allocation.thrust_scale
+        self._u_up_min = MIN_THRUST_FRACTION * self.vehicle.mass * self.vehicle.gravity
+
+    def rotor_thrust(self, rotor_speed: Sequence[float]) -> list[float]:
+        """Realised rotor thrusts from measured rotor speeds, with the nominal thrust coefficient."""
+        k = self.vehicle.thrust_coeff
+        return [k * float(w) * float(w) for w in rotor_speed]
+
+    def _limit(self, u: Sequence[float]) -> tuple[tuple[float, float, float], bool]:
+        """Keep the thrust vector achievable: at least a minimum upward part, at most the total thrust."""
+        ux, uy, uz = float(u[0]), float(u[1]), float(u[2])
+        saturated = False
+        if uz > -self._u_up_min:  # NED: upward thrust has negative z
+            uz, saturated = -self._u_up_min, True
+        n = math.sqrt(ux * ux + uy * uy + uz * uz)
+        if n > self._u_max:
+            s = self._u_max / n
+            ux, uy, uz, saturated = ux * s, uy * s, uz * s, True
+        return (ux, uy, uz), saturated
+
+    def update(self, meas: VehicleMeasurement, ref: Reference) -> QuadStep:
+        R = quat_to_rot(meas.q)
+        f = meas.accel
+        g = self.vehicle.gravity
+        a_world = [R[i][0] * f[0] + R[i][1] * f[1] + R[i][2] * f[2] for i in range(3)]
+        a_world[2] += g
+        T = self.rotor_thrust(meas.rotor_speed)
+        T_total = T[0] + T[1] + T[2] + T[3]
+        u_real = [-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total]
+        x2dot_0, u_0 = self.estimator.update(a_world, u_real)
+        out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a)
+        u, saturated = self._limit(out.u)
+        u_dot = None
+        if self.config.position.jerk_feedforward:
+            u_dot = [self._gbar_inv[i] * float(ref.j[i]) for i in range(3)]
+        q_des, omega_ff = thrust_vector_to_attitude(u, ref.yaw, u_dot)
+        thrust = max(0.0, -(u[0] * R[0][2] + u[1] * R[1][2] + u[2] * R[2][2]))
+        tau_real, _ = self.allocation.wrench(T)
+        att = self.attitude.update(meas.q, meas.gyro, tau_real, q_des, omega_ff)
+        torque_n, thrust_n = self.allocation.normalise(att.tau, thrust)
+        return QuadStep(
+            command=ActuatorCommand(torque=torque_n, thrust=thrust_n),
+            position=out,
+            attitude=att,
+            x2dot_0=x2dot_0,
+            u_0=u_0,
+            u_applied=u,
+            q_des=q_des,
+            omega_ff=omega_ff,
+            thrust=thrust,
+            saturated=saturated,
+        )

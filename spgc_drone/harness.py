@@ -1,0 +1,127 @@
+"""The in-process closed loop: the simulator's physics and a controller wired without sockets.
+
+For unit tests and Monte Carlo sweeps. The timing is the MAVLink lockstep's: at step k the controller sees the
+measurement taken at t_k and its command acts over [t_k, t_k + dt], so both paths give the same trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.params import SimConfig
+from sim.physics.mixer import Mixer
+from sim.physics.quadrotor import Quadrotor
+from spgc_drone.control.quad import QuadStep, Reference, VehicleMeasurement
+
+DIVERGED_ERROR = 5.0
+"""A run whose true error exceeds this (m) has lost control; the loop stops there."""
+
+
+@dataclass
+class RunResult:
+    """Per-sample traces of one closed-loop run and its summary figures (true errors, from ground truth)."""
+
+    t: np.ndarray
+    p: np.ndarray
+    p_d: np.ndarray
+    e1_measured: np.ndarray
+    eps_lo: np.ndarray
+    eps_hi: np.ndarray
+    violations: int
+    saturated: int
+    collided: bool
+    min_distance: float
+    diverged: bool
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def e(self) -> np.ndarray:
+        return self.p - self.p_d
+
+    @property
+    def max_abs_e(self) -> np.ndarray:
+        return np.max(np.abs(self.e), axis=0)
+
+    @property
+    def rms_e(self) -> np.ndarray:
+        return np.sqrt(np.mean(self.e**2, axis=0))
+
+    @property
+    def margin(self) -> np.ndarray:
+        """Smallest distance of the true error to either bound per axis over the run (negative: broken)."""
+        e = self.e
+        return np.minimum(np.min(self.eps_hi - e, axis=0), np.min(e + self.eps_lo, axis=0))
+
+    @property
+    def inside(self) -> bool:
+        return bool(np.all(self.margin > 0)) and not self.diverged
+
+
+def measurement_of(m) -> VehicleMeasurement:
+    """The controller's view of a simulator measurement (what MAVLink would carry)."""
+    return VehicleMeasurement(t=m.t, p=m.p, v=m.v, q=m.q, gyro=m.gyro, accel=m.accel, rotor_speed=m.rotor_speed)
+
+
+def run_closed_loop(
+    sim: SimConfig,
+    controller,
+    reference,
+    duration: float,
+    eps_lo,
+    eps_hi,
+    world=None,
+    on_step: Callable[[float, object, QuadStep, object], None] | None = None,
+) -> RunResult:
+    """Fly ``reference`` (``evaluate(t) -> (p, v, a, j)``) for ``duration`` s, starting trimmed on it.
+
+    ``controller.update(VehicleMeasurement, Reference) -> QuadStep``. ``on_step(t, measurement, step, state)``
+    is called every sample (for logging). The plant starts in the air at the reference's first point, at
+    rest, with the rotors at the true hover thrust (as the paper's runs start with zero error).
+    """
+    dt = 1.0 / sim.rate_hz
+    n = int(round(duration * sim.rate_hz))
+    times = np.arange(n) * dt
+    P_d, V_d, A_d, J_d = reference.evaluate(times)
+    quad = Quadrotor(sim, start=tuple(P_d[0]), world=world, on_ground=False)
+    quad.trim()
+    mixer = Mixer(sim.vehicle)
+    p_log = np.empty((n, 3))
+    e1_log = np.empty((n, 3))
+    violations = saturated = 0
+    diverged = False
+    k_end = n
+    P_list, V_list, A_list, J_list = P_d.tolist(), V_d.tolist(), A_d.tolist(), J_d.tolist()
+    for k in range(n):
+        meas = quad.measure()
+        ref = Reference(p=P_list[k], v=V_list[k], a=A_list[k], j=J_list[k])
+        step = controller.update(measurement_of(meas), ref)
+        state = quad.state
+        p_log[k] = state.p
+        e1_log[k] = step.position.e1
+        violations += step.position.violation
+        saturated += step.saturated
+        if on_step is not None:
+            on_step(float(times[k]), meas, step, state)
+        err = state.p - P_d[k]
+        if not all(math.isfinite(x) for x in err) or max(abs(x) for x in err) > DIVERGED_ERROR:
+            diverged, k_end = True, k + 1
+            break
+        cmd = step.command
+        quad.step(mixer.from_normalized(cmd.torque, cmd.thrust))
+    return RunResult(
+        t=times[:k_end],
+        p=p_log[:k_end],
+        p_d=P_d[:k_end],
+        e1_measured=e1_log[:k_end],
+        eps_lo=np.asarray(eps_lo, float),
+        eps_hi=np.asarray(eps_hi, float),
+        violations=violations,
+        saturated=saturated,
+        collided=bool(quad.collisions),
+        min_distance=float(quad.min_distance),
+        diverged=diverged,
+    )

@@ -1,0 +1,62 @@
+"""Event texts on ``/events`` (foxglove.Log) that the report understands.
+
+Emitters (companion, harness, arm) write these exact texts, optionally followed by details after a colon
+or a space, e.g. ``"failsafe: offboard signal lost"``. Classification is by case-insensitive prefix.
+"""
+
+from __future__ import annotations
+
+from enum import Enum, IntEnum
+
+ARMED = "armed"
+TOOK_OFF = "took off"
+OFFBOARD = "offboard"
+LANDED = "landed"
+DISARMED = "disarmed"
+#: The window the performance guarantee covers starts and ends with these two events.
+TRACKING_START = "tracking start"
+TRACKING_END = "tracking end"
+FAILSAFE = "failsafe"
+SAFETY = "safety"
+COLLISION = "collision"
+
+
+class LogLevel(IntEnum):
+    """foxglove.Log levels."""
+
+    UNKNOWN = 0
+    DEBUG = 1
+    INFO = 2
+    WARNING = 3
+    ERROR = 4
+    FATAL = 5
+
+
+class EventKind(Enum):
+    TRACKING_START = TRACKING_START
+    TRACKING_END = TRACKING_END
+    FAILSAFE = FAILSAFE
+    SAFETY = SAFETY
+    COLLISION = COLLISION
+    OTHER = "other"
+
+
+def classify(text: str) -> EventKind:
+    low = text.strip().lower()
+    for kind in (EventKind.TRACKING_START, EventKind.TRACKING_END, EventKind.FAILSAFE, EventKind.SAFETY,
+                 EventKind.COLLISION):
+        if low.startswith(kind.value):
+            return kind
+    return EventKind.OTHER
+
+
+def level_of(level: int | str | LogLevel) -> LogLevel:
+    """Accept a LogLevel, its integer, or a name such as 'info' / 'WARNING' / 'warn'."""
+    if isinstance(level, str):
+        key = level.strip().upper()
+        key = {"WARN": "WARNING", "ERR": "ERROR", "CRITICAL": "FATAL"}.get(key, key)
+        try:
+            return LogLevel[key]
+        except KeyError:
+            raise ValueError(f"unknown log level {level!r}; expected one of {[m.name for m in LogLevel]}") from None
+    return LogLevel(int(level))

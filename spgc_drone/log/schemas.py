@@ -1,0 +1,232 @@
+"""Message schemas: Foxglove's well-known protobuf schemas and our signal topics as runtime protobuf types.
+
+Encoding choice: protobuf for every topic. Foxglove, Lichtblick, Rerun (Foxglove schemas in protobuf only)
+and PlotJuggler all decode it from the FileDescriptorSet stored in the file; the well-known schemas come
+from ``foxglove-schemas-protobuf`` (maintained by Foxglove) instead of hand-copied JSON. Stdlib JSON would
+cost about 9 us a message (measured 60k msg/s for the whole recorder); our signal encoder below writes the
+protobuf wire format directly from numpy buffers in about 2 us for a 13-field message.
+
+Signal topics (``/control/position`` and friends) get one message type per topic, inferred from the first
+message: field 1 is ``double t`` (seconds of sim time), then one field per keyword in call order:
+
+    float              -> double          bool            -> bool
+    int                -> sfixed64        str             -> string
+    float sequence     -> repeated double (packed)
+    bool sequence      -> repeated bool (packed)     int sequence -> repeated sfixed64 (packed)
+
+Every field is always written, zeros included (valid protobuf), so a topic's messages share one byte
+layout and the reader decodes a whole topic with numpy views instead of per-message parsing.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from google.protobuf import descriptor_pb2
+from mcap_protobuf.schema import build_file_descriptor_set
+
+SIGNAL_PACKAGE = "spgc.signals"
+MAVLINK_FRAME_TYPE = "spgc.MavlinkFrame"
+_F8 = np.dtype(np.float64)
+_PACK_D = struct.Struct("<d").pack
+_PACK_Q = struct.Struct("<q").pack
+
+
+class SignalError(ValueError):
+    """A signal call that does not match its topic's layout (names the topic and the field)."""
+
+
+class FieldKind(Enum):
+    FLOAT = "double"
+    BOOL = "bool"
+    INT = "sfixed64"
+    STR = "string"
+    FLOAT_ARRAY = "repeated double"
+    BOOL_ARRAY = "repeated bool"
+    INT_ARRAY = "repeated sfixed64"
+
+
+_PROTO_TYPE = {
+    FieldKind.FLOAT: descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+    FieldKind.BOOL: descriptor_pb2.FieldDescriptorProto.TYPE_BOOL,
+    FieldKind.INT: descriptor_pb2.FieldDescriptorProto.TYPE_SFIXED64,
+    FieldKind.STR: descriptor_pb2.FieldDescriptorProto.TYPE_STRING,
+    FieldKind.FLOAT_ARRAY: descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+    FieldKind.BOOL_ARRAY: descriptor_pb2.FieldDescriptorProto.TYPE_BOOL,
+    FieldKind.INT_ARRAY: descriptor_pb2.FieldDescriptorProto.TYPE_SFIXED64,
+}
+_WIRE = {
+    FieldKind.FLOAT: 1,
+    FieldKind.BOOL: 0,
+    FieldKind.INT: 1,
+    FieldKind.STR: 2,
+    FieldKind.FLOAT_ARRAY: 2,
+    FieldKind.BOOL_ARRAY: 2,
+    FieldKind.INT_ARRAY: 2,
+}
+_ARRAYS = (FieldKind.FLOAT_ARRAY, FieldKind.BOOL_ARRAY, FieldKind.INT_ARRAY)
+
+
+def varint(value: int) -> bytes:
+    """Protobuf base-128 varint of a non-negative integer."""
+    out = bytearray()
+    while value > 0x7F:
+        out.append((value & 0x7F) | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def kind_of(value: Any) -> FieldKind:
+    """The protobuf field kind a Python/numpy value is stored as."""
+    if isinstance(value, (bool, np.bool_)):
+        return FieldKind.BOOL
+    if isinstance(value, (int, np.integer)):
+        return FieldKind.INT
+    if isinstance(value, (float, np.floating)):
+        return FieldKind.FLOAT
+    if isinstance(value, str):
+        return FieldKind.STR
+    arr = np.asarray(value)
+    if arr.dtype.kind == "b":
+        return FieldKind.BOOL_ARRAY
+    if arr.dtype.kind in "iu":
+        return FieldKind.INT_ARRAY
+    if arr.dtype.kind == "f":
+        return FieldKind.FLOAT_ARRAY
+    raise TypeError(f"cannot log a value of type {type(value).__name__} (dtype {arr.dtype})")
+
+
+def message_name_for(topic: str) -> str:
+    """'/control/position' -> 'ControlPosition' (the protobuf message name inside SIGNAL_PACKAGE)."""
+    words = [w for w in re.split(r"[^0-9A-Za-z]+", topic) if w]
+    if not words:
+        raise SignalError(f"topic {topic!r} has no letters or digits to name its schema")
+    name = "".join(w[:1].upper() + w[1:] for w in words)
+    return name if name[0].isalpha() else "T" + name
+
+
+@dataclass(frozen=True)
+class SignalField:
+    name: str
+    kind: FieldKind
+    number: int
+
+
+class SignalLayout:
+    """The message type of one signal topic and its encoder (see the module docstring)."""
+
+    def __init__(self, topic: str, fields: tuple[SignalField, ...]) -> None:
+        self.topic = topic
+        self.fields = fields
+        self.message_name = message_name_for(topic)
+        self.full_name = f"{SIGNAL_PACKAGE}.{self.message_name}"
+        self._names = frozenset(f.name for f in fields)
+        # (name, kind, tag bytes, header cache by byte length) per field; tuples keep the hot loop cheap
+        self._plan = tuple(
+            (f.name, f.kind, varint((f.number << 3) | _WIRE[f.kind]), {}) for f in fields
+        )
+
+    @classmethod
+    def infer(cls, topic: str, fields: Mapping[str, Any]) -> SignalLayout:
+        if "t" in fields:
+            raise SignalError(f"signal {topic!r}: 't' is the time argument, not a field")
+        out = []
+        for number, (name, value) in enumerate(fields.items(), start=2):
+            if not name.isidentifier():
+                raise SignalError(f"signal {topic!r}: field name {name!r} is not an identifier")
+            try:
+                kind = kind_of(value)
+            except TypeError as exc:
+                raise SignalError(f"signal {topic!r}, field {name!r}: {exc}") from None
+            out.append(SignalField(name, kind, number))
+        return cls(topic, tuple(out))
+
+    def file_descriptor_set(self) -> bytes:
+        fdp = descriptor_pb2.FileDescriptorProto(
+            name=f"spgc/signals/{self.message_name}.proto", package=SIGNAL_PACKAGE, syntax="proto3"
+        )
+        msg = fdp.message_type.add(name=self.message_name)
+        msg.field.add(name="t", number=1, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+                      label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL, json_name="t")
+        for f in self.fields:
+            label = (descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED if f.kind in _ARRAYS
+                     else descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL)
+            msg.field.add(name=f.name, number=f.number, type=_PROTO_TYPE[f.kind], label=label, json_name=f.name)
+        fds = descriptor_pb2.FileDescriptorSet()
+        fds.file.append(fdp)
+        return fds.SerializeToString()
+
+    def encode(self, t: float, fields: Mapping[str, Any]) -> bytes:
+        """Protobuf bytes of one message. Raises SignalError naming the field on a mismatch."""
+        if len(fields) != len(self._plan) or not self._names.issuperset(fields):
+            self._raise_mismatch(fields)
+        parts = [b"\x09", _PACK_D(t)]
+        ap = parts.append
+        for name, kind, tag, cache in self._plan:
+            v = fields[name]
+            if kind is FieldKind.FLOAT_ARRAY:
+                if v.__class__ is not np.ndarray or v.dtype is not _F8:
+                    v = np.asarray(v, dtype=np.float64)
+                raw = v.tobytes()
+            elif kind is FieldKind.FLOAT:
+                ap(tag)
+                ap(_PACK_D(v))
+                continue
+            elif kind is FieldKind.BOOL:
+                ap(tag)
+                ap(b"\x01" if v else b"\x00")
+                continue
+            elif kind is FieldKind.BOOL_ARRAY:
+                raw = np.asarray(v, dtype=np.bool_).tobytes()
+            elif kind is FieldKind.INT_ARRAY:
+                raw = np.asarray(v, dtype="<i8").tobytes()
+            elif kind is FieldKind.INT:
+                ap(tag)
+                ap(_PACK_Q(int(v)))
+                continue
+            else:  # STR
+                raw = str(v).encode()
+            n = len(raw)
+            header = cache.get(n)
+            if header is None:
+                header = cache[n] = tag + varint(n)
+            ap(header)
+            ap(raw)
+        return b"".join(parts)
+
+    def _raise_mismatch(self, fields: Mapping[str, Any]) -> None:
+        missing = sorted(self._names - set(fields))
+        extra = sorted(set(fields) - self._names)
+        raise SignalError(
+            f"signal {self.topic!r}: fields are fixed by the topic's first message "
+            f"({', '.join(f.name for f in self.fields)}); missing {missing}, unexpected {extra}"
+        )
+
+
+def foxglove_schema(message_class: Any) -> tuple[str, bytes]:
+    """(schema name, FileDescriptorSet bytes) of a foxglove_schemas_protobuf message class."""
+    return message_class.DESCRIPTOR.full_name, build_file_descriptor_set(message_class).SerializeToString()
+
+
+def mavlink_frame_schema() -> bytes:
+    """FileDescriptorSet of ``spgc.MavlinkFrame {double t = 1; bytes data = 2;}``: one raw frame."""
+    fdp = descriptor_pb2.FileDescriptorProto(name="spgc/MavlinkFrame.proto", package="spgc", syntax="proto3")
+    msg = fdp.message_type.add(name="MavlinkFrame")
+    msg.field.add(name="t", number=1, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+                  label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL, json_name="t")
+    msg.field.add(name="data", number=2, type=descriptor_pb2.FieldDescriptorProto.TYPE_BYTES,
+                  label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL, json_name="data")
+    fds = descriptor_pb2.FileDescriptorSet()
+    fds.file.append(fdp)
+    return fds.SerializeToString()
+
+
+def encode_mavlink_frame(t: float, raw: bytes) -> bytes:
+    return b"\x09" + _PACK_D(t) + b"\x12" + varint(len(raw)) + raw

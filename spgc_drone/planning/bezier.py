@@ -1,0 +1,119 @@
+"""Piecewise Bezier curves: the reference p_d(t) and its derivatives, evaluated vectorised.
+
+Segment j covers [t_j, t_j+1] with duration T_j and local s = (t - t_j)/T_j in [0, 1]:
+p_j(t) = sum_k c_jk b_k^n(s). The r-th derivative is a Bezier of degree n - r whose control points are
+T_j^-r (D_r c_j) (the hodograph). Convex hull property: p_j(t) lies in the hull of c_j, and every
+derivative in the hull of its hodograph points, which gives exact bounds used by the certificate and the
+time scaling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from math import comb
+
+import numpy as np
+
+
+def diff_matrix(n: int) -> np.ndarray:
+    """D_1 for degree n: (n, n+1) matrix mapping Bezier control points to hodograph points / T."""
+    d = np.zeros((n, n + 1))
+    i = np.arange(n)
+    d[i, i], d[i, i + 1] = -n, n
+    return d
+
+
+def diff_matrix_r(n: int, r: int) -> np.ndarray:
+    """D_r = D_1^(n-r+1) ... D_1^(n): (n+1-r, n+1)."""
+    out = np.eye(n + 1)
+    for k in range(r):
+        out = diff_matrix(n - k) @ out
+    return out
+
+
+def bernstein(n: int, s: np.ndarray) -> np.ndarray:
+    """Bernstein basis b_k^n(s) for k = 0..n, shape (N, n+1)."""
+    s = np.asarray(s, float)[:, None]
+    k = np.arange(n + 1)[None]
+    coef = np.array([comb(n, i) for i in range(n + 1)], float)[None]
+    return coef * s**k * (1.0 - s) ** (n - k)
+
+
+def gram(m: int) -> np.ndarray:
+    """Bernstein Gram matrix G_m[a, b] = int_0^1 b_a^m b_b^m ds."""
+    a = np.arange(m + 1)
+    ca = np.array([comb(m, i) for i in a], float)
+    c2 = np.array([[comb(2 * m, i + j) for j in a] for i in a], float)
+    return np.outer(ca, ca) / ((2 * m + 1) * c2)
+
+
+@dataclass(frozen=True, eq=False)
+class PiecewiseBezier:
+    """Piecewise Bezier reference: knots (S+1,) from 0, control points (S, n+1, m).
+
+    ``evaluate(t)`` returns (p, v, a, j) for t (N,) as four (N, m) arrays; t is clamped to [0, duration], so
+    outside the interval the reference holds its end point at rest (the end derivatives are zero by design).
+    """
+
+    knots: np.ndarray
+    ctrl: np.ndarray
+
+    @property
+    def degree(self) -> int:
+        return self.ctrl.shape[1] - 1
+
+    @property
+    def dim(self) -> int:
+        return self.ctrl.shape[2]
+
+    @property
+    def duration(self) -> float:
+        return float(self.knots[-1])
+
+    @property
+    def durations(self) -> np.ndarray:
+        return np.diff(self.knots)
+
+    @cached_property
+    def hodographs(self) -> tuple[np.ndarray, ...]:
+        """Control points of p, v, a, j per segment: tuple of (S, n+1-r, m) arrays, already divided by T^r."""
+        n, T = self.degree, self.durations
+        return tuple(
+            np.einsum("ak,skm->sam", diff_matrix_r(n, r), self.ctrl) / T[:, None, None] ** r for r in range(4)
+        )
+
+    def segment_of(self, t: np.ndarray) -> np.ndarray:
+        """Segment index for each (clamped) time; junction times belong to the later segment."""
+        return np.clip(np.searchsorted(self.knots, t, side="right") - 1, 0, self.ctrl.shape[0] - 1)
+
+    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """p_d, and its first three time derivatives, at times t (N,) -> four (N, m) arrays."""
+        t = np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, self.duration)
+        seg = self.segment_of(t)
+        s = (t - self.knots[seg]) / self.durations[seg]
+        n = self.degree
+        return tuple(np.einsum("nk,nkm->nm", bernstein(n - r, s), h[seg]) for r, h in enumerate(self.hodographs))
+
+    def derivative_bound(self, r: int, t0: float = 0.0, t1: float | None = None) -> float:
+        """Upper bound of ||d^r p_d/dt^r||_2 over [t0, t1] from the hodograph hull (exact-safe, r = 0..3)."""
+        t1 = self.duration if t1 is None else t1
+        j0, j1 = self.segment_of(np.array([t0, t1]))
+        h = self.hodographs[r][j0 : j1 + 1]
+        return float(np.linalg.norm(h, axis=-1).max())
+
+    def speed_bound(self, t0: float = 0.0, t1: float | None = None) -> float:
+        """Upper bound of the speed ||v_d|| over [t0, t1] (used by the certificate between samples)."""
+        return self.derivative_bound(1, t0, t1)
+
+    def peak_per_axis(self, r: int) -> np.ndarray:
+        """Hull bound of |d^r p_d,i/dt^r| per axis over the whole curve, (m,)."""
+        return np.abs(self.hodographs[r]).max(axis=(0, 1))
+
+    def scaled(self, alpha: float) -> PiecewiseBezier:
+        """Same path, time stretched by alpha: control points unchanged, r-th derivative divided by alpha^r."""
+        return PiecewiseBezier(self.knots * alpha, self.ctrl)
+
+    def translated(self, offset) -> PiecewiseBezier:
+        """The same curve moved by a constant offset (m,); used in tests to push a reference into obstacles."""
+        return PiecewiseBezier(self.knots, self.ctrl + np.asarray(offset, float))

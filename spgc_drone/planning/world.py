@@ -1,0 +1,312 @@
+"""Obstacle geometry and the bounded world, in NED (or in the plane for the arm, m = 2).
+
+All shapes are solid. Distances are exact Euclidean distances to the real shapes (not to bounding boxes);
+the planner uses bounding boxes only where that is conservative (see ``Box.aabb`` users in corridor.py).
+A World of dimension m = 2 (the arm's plane) holds boxes and spheres (discs) only; cylinders need m = 3.
+The floor and the ceiling are the world box's z faces, so they count as obstacles like every wall.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+WALL = -1  # obstacle index reported when the nearest surface is a world-box wall (floor/ceiling included)
+
+
+def _vec(x, name: str, dim: int | None = None) -> np.ndarray:
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if dim is not None and a.shape != (dim,):
+        raise ValueError(f"{name}: expected {dim} numbers, found {a.shape[0]}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: expected finite numbers, found {a.tolist()}")
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Box:
+    """Axis-aligned box [lo, hi] (m,)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __post_init__(self) -> None:
+        lo, hi = _vec(self.lo, "box lo"), _vec(self.hi, "box hi")
+        if lo.shape != hi.shape or not np.all(hi > lo):
+            raise ValueError(f"box: expected lo < hi on every axis, found lo={lo.tolist()} hi={hi.tolist()}")
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+
+    @property
+    def dim(self) -> int:
+        return self.lo.shape[0]
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.lo, self.hi
+
+
+@dataclass(frozen=True, eq=False)
+class Sphere:
+    """Ball (disc when m = 2) of given centre (m,) and radius."""
+
+    center: np.ndarray
+    radius: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _vec(self.center, "sphere center"))
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"sphere radius: expected a positive number, found {self.radius}")
+        object.__setattr__(self, "radius", float(self.radius))
+
+    @property
+    def dim(self) -> int:
+        return self.center.shape[0]
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.center - self.radius, self.center + self.radius
+
+
+@dataclass(frozen=True, eq=False)
+class Cylinder:
+    """Vertical (NED z axis) solid cylinder: disc of centre center_xy (2,) and radius over z in [z_lo, z_hi]."""
+
+    center_xy: np.ndarray
+    radius: float
+    z_lo: float
+    z_hi: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_xy", _vec(self.center_xy, "cylinder center", 2))
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"cylinder radius: expected a positive number, found {self.radius}")
+        if not (self.z_hi > self.z_lo):
+            raise ValueError(f"cylinder: expected z_lo < z_hi, found z_lo={self.z_lo} z_hi={self.z_hi}")
+        for k in ("radius", "z_lo", "z_hi"):
+            object.__setattr__(self, k, float(getattr(self, k)))
+
+    @property
+    def dim(self) -> int:
+        return 3
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        c, r = self.center_xy, self.radius
+        return np.array([c[0] - r, c[1] - r, self.z_lo]), np.array([c[0] + r, c[1] + r, self.z_hi])
+
+
+Obstacle = Box | Sphere | Cylinder
+
+
+def _sdf_from_parts(d: np.ndarray) -> np.ndarray:
+    """Signed distance of a product of sets from per-factor signed distances d (..., k)."""
+    return np.linalg.norm(np.maximum(d, 0.0), axis=-1) + np.minimum(d.max(axis=-1), 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """World box [bounds_lo, bounds_hi] with solid obstacles inside. NED for m = 3."""
+
+    bounds_lo: np.ndarray
+    bounds_hi: np.ndarray
+    obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        lo, hi = _vec(self.bounds_lo, "world bounds lo"), _vec(self.bounds_hi, "world bounds hi")
+        if lo.shape != hi.shape or lo.shape[0] not in (2, 3) or not np.all(hi > lo):
+            raise ValueError(f"world bounds: expected lo < hi in 2 or 3 axes, found {lo.tolist()}, {hi.tolist()}")
+        object.__setattr__(self, "bounds_lo", lo)
+        object.__setattr__(self, "bounds_hi", hi)
+        obstacles = tuple(self.obstacles)
+        for i, o in enumerate(obstacles):
+            if o.dim != lo.shape[0]:
+                raise ValueError(f"obstacle {i}: {type(o).__name__} of dimension {o.dim} in a {lo.shape[0]}-D world")
+        object.__setattr__(self, "obstacles", obstacles)
+
+    @property
+    def dim(self) -> int:
+        return self.bounds_lo.shape[0]
+
+    # -- packed arrays, one group per shape, so every query is vectorised over obstacles ---------------
+    @cached_property
+    def _groups(self) -> dict[str, tuple[np.ndarray, ...]]:
+        idx = {"box": [], "sphere": [], "cylinder": []}
+        for i, o in enumerate(self.obstacles):
+            idx[{Box: "box", Sphere: "sphere", Cylinder: "cylinder"}[type(o)]].append(i)
+        m = self.dim
+        ob = [self.obstacles[i] for i in idx["box"]]
+        os_ = [self.obstacles[i] for i in idx["sphere"]]
+        oc = [self.obstacles[i] for i in idx["cylinder"]]
+        return {
+            "box": (np.array(idx["box"], int), np.array([o.lo for o in ob]).reshape(-1, m),
+                    np.array([o.hi for o in ob]).reshape(-1, m)),
+            "sphere": (np.array(idx["sphere"], int), np.array([o.center for o in os_]).reshape(-1, m),
+                       np.array([o.radius for o in os_])),
+            "cylinder": (np.array(idx["cylinder"], int), np.array([o.center_xy for o in oc]).reshape(-1, 2),
+                         np.array([o.radius for o in oc]), np.array([[o.z_lo, o.z_hi] for o in oc]).reshape(-1, 2)),
+        }
+
+    @cached_property
+    def aabbs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounding boxes of all obstacles, (n, m) lo and hi (conservative covers)."""
+        m = self.dim
+        lo = np.array([o.aabb()[0] for o in self.obstacles]).reshape(-1, m)
+        hi = np.array([o.aabb()[1] for o in self.obstacles]).reshape(-1, m)
+        return lo, hi
+
+    def _box_distances(self, qlo: np.ndarray, qhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-obstacle signed distances from query boxes (N, m) to every obstacle, (N, n_obs), and to walls (N,).
+
+        Exact Euclidean distance when disjoint; when overlapping, minus the smallest overlap depth (an
+        indication of how much, used only in messages). Points are boxes with lo == hi.
+        """
+        n, m = qlo.shape[0], self.dim
+        out = np.empty((n, len(self.obstacles)))
+        g = self._groups
+        ib, blo, bhi = g["box"]
+        if ib.size:
+            # per-axis gap between intervals; positive = separated along that axis
+            d = np.maximum(blo[None] - qhi[:, None], qlo[:, None] - bhi[None])
+            out[:, ib] = _sdf_from_parts(d)
+        isp, c, r = g["sphere"]
+        if isp.size:
+            near = np.clip(c[None], qlo[:, None], qhi[:, None])
+            inside = np.all((c[None] >= qlo[:, None]) & (c[None] <= qhi[:, None]), axis=-1)
+            d = np.linalg.norm(c[None] - near, axis=-1) - r[None]
+            out[:, isp] = np.where(inside, -r[None], d)
+        ic, cxy, cr, cz = g["cylinder"]
+        if ic.size:
+            near = np.clip(cxy[None], qlo[:, None, :2], qhi[:, None, :2])
+            d_xy = np.linalg.norm(cxy[None] - near, axis=-1) - cr[None]
+            d_z = np.maximum(cz[None, :, 0] - qhi[:, None, 2], qlo[:, None, 2] - cz[None, :, 1])
+            out[:, ic] = _sdf_from_parts(np.stack([d_xy, d_z], axis=-1))
+        walls = np.minimum(qlo - self.bounds_lo, self.bounds_hi - qhi).min(axis=1)
+        return out, walls
+
+    def box_distance(self, qlo: np.ndarray, qhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance from each query box [qlo, qhi] (N, m) to the nearest obstacle or wall, and its index.
+
+        Returns (distance (N,), obstacle_index (N,)) with index WALL (-1) for a world-box wall.
+        """
+        qlo = np.atleast_2d(np.asarray(qlo, float))
+        qhi = np.atleast_2d(np.asarray(qhi, float))
+        per, walls = self._box_distances(qlo, qhi)
+        if per.shape[1] == 0:
+            return walls, np.full(walls.shape, WALL)
+        j = per.argmin(axis=1)
+        d = per[np.arange(per.shape[0]), j]
+        use_wall = walls < d
+        return np.where(use_wall, walls, d), np.where(use_wall, WALL, j)
+
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (N,) from points (N, m) to the nearest obstacle surface or wall, and its index."""
+        p = np.atleast_2d(np.asarray(points, float))
+        d, j = self.box_distance(p, p)
+        # a point is a degenerate box; the box formula is exact outside, the SDF is needed inside
+        inside = d < 0
+        if np.any(inside):
+            d = d.copy()
+            d[inside] = self._point_sdf(p[inside]).min(axis=1)
+        return d, j
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Metres from each point (N, m) to the nearest obstacle surface or world wall; negative inside one."""
+        return self.nearest(points)[0]
+
+    def _point_sdf(self, p: np.ndarray) -> np.ndarray:
+        n = len(self.obstacles)
+        out = np.empty((p.shape[0], n + 1))
+        g = self._groups
+        ib, blo, bhi = g["box"]
+        if ib.size:
+            out[:, ib] = _sdf_from_parts(np.maximum(blo[None] - p[:, None], p[:, None] - bhi[None]))
+        isp, c, r = g["sphere"]
+        if isp.size:
+            out[:, isp] = np.linalg.norm(p[:, None] - c[None], axis=-1) - r[None]
+        ic, cxy, cr, cz = g["cylinder"]
+        if ic.size:
+            d_xy = np.linalg.norm(p[:, None, :2] - cxy[None], axis=-1) - cr[None]
+            d_z = np.maximum(cz[None, :, 0] - p[:, None, 2], p[:, None, 2] - cz[None, :, 1])
+            out[:, ic] = _sdf_from_parts(np.stack([d_xy, d_z], axis=-1))
+        out[:, n] = np.minimum(p - self.bounds_lo, self.bounds_hi - p).min(axis=1)
+        return out
+
+    def nearest_point(self, point: np.ndarray, index: int) -> np.ndarray:
+        """Closest point of obstacle `index` (or of the wall set for WALL) to one point (m,)."""
+        p = np.asarray(point, float)
+        if index == WALL:
+            gaps = np.concatenate([p - self.bounds_lo, self.bounds_hi - p])
+            k = int(gaps.argmin())
+            q = p.copy()
+            q[k % self.dim] = (self.bounds_lo if k < self.dim else self.bounds_hi)[k % self.dim]
+            return q
+        o = self.obstacles[index]
+        if isinstance(o, Box):
+            return np.clip(p, o.lo, o.hi)
+        if isinstance(o, Sphere):
+            v = p - o.center
+            nv = np.linalg.norm(v)
+            return o.center + (v / nv * o.radius if nv > 0 else 0.0)
+        v = p[:2] - o.center_xy
+        nv = np.linalg.norm(v)
+        xy = o.center_xy + (v * min(1.0, o.radius / nv) if nv > 0 else 0.0)
+        return np.array([xy[0], xy[1], np.clip(p[2], o.z_lo, o.z_hi)])
+
+
+def random_world(
+    seed: int,
+    bounds_lo,
+    bounds_hi,
+    n_cylinders: int = 12,
+    n_boxes: int = 12,
+    radius_range: tuple[float, float] = (0.2, 0.6),
+    *,
+    n_spheres: int = 0,
+    height_range: tuple[float, float] = (4.0, 6.0),
+    box_half_range: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.3, 0.3, 0.5),
+                                                                                   (1.5, 1.5, 2.5)),
+    sphere_radius_range: tuple[float, float] = (0.3, 1.0),
+    keep_clear: np.ndarray | None = None,
+    clearance: float = 1.5,
+    max_tries: int = 200,
+) -> World:
+    """Seeded random forest (NED): vertical cylinders and boxes standing on the floor, plus floating spheres.
+
+    The floor is the world's largest z (NED, z down). Heights are clipped to the world height. Obstacles whose
+    exact distance to any ``keep_clear`` point (start, goal, waypoints) is below ``clearance`` are redrawn
+    (up to ``max_tries`` times each, then dropped), so the same seed always gives the same world.
+    """
+    lo, hi = _vec(bounds_lo, "bounds lo", 3), _vec(bounds_hi, "bounds hi", 3)
+    rng = np.random.default_rng(seed)
+    clear = np.zeros((0, 3)) if keep_clear is None else np.atleast_2d(np.asarray(keep_clear, float))
+    floor, height = hi[2], hi[2] - lo[2]
+    hlo, hhi = np.asarray(box_half_range[0], float), np.asarray(box_half_range[1], float)
+
+    def draw(kind: str) -> Obstacle:
+        if kind == "cylinder":
+            r = rng.uniform(*radius_range)
+            c = rng.uniform(lo[:2], hi[:2])
+            h = min(rng.uniform(*height_range), height)
+            return Cylinder(c, r, floor - h, floor + 0.0)
+        if kind == "box":
+            half = rng.uniform(hlo, hhi)
+            c = rng.uniform(lo[:2], hi[:2])
+            top = floor - min(2.0 * half[2], height)
+            return Box(np.array([c[0] - half[0], c[1] - half[1], top]), np.array([c[0] + half[0], c[1] + half[1],
+                                                                                   floor]))
+        r = rng.uniform(*sphere_radius_range)
+        return Sphere(rng.uniform(lo + r, hi - r), r)
+
+    obstacles: list[Obstacle] = []
+    for kind, count in (("cylinder", n_cylinders), ("box", n_boxes), ("sphere", n_spheres)):
+        for _ in range(count):
+            for _ in range(max_tries):
+                o = draw(kind)
+                if clear.shape[0] == 0:
+                    obstacles.append(o)
+                    break
+                d = World(lo, hi, (o,))._point_sdf(clear)[:, 0]
+                if d.min() >= clearance:
+                    obstacles.append(o)
+                    break
+    return World(lo, hi, tuple(obstacles))
