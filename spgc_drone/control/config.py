@@ -38,12 +38,12 @@ class PositionGains:
     """
 
     gbar: Vec3 = (1.0 / 1.5, 1.0 / 1.5, 1.0 / 1.5)
-    L1: Vec3 = (6.0, 6.0, 6.0)
+    L1: Vec3 = (0.25, 0.25, 0.25)
     L2: Vec3 = (6.0, 6.0, 6.0)
     barrier: bool = True
-    K1: Vec3 = (0.0, 0.0, 0.0)
+    K1: Vec3 = (5.75, 5.75, 5.75)
     design_fraction: float = 1.0
-    P_max: float | None = None
+    P_max: float | None = 50.0
     jerk_feedforward: bool = True
     accel_filter_hz: float = 25.0
 
@@ -77,7 +77,9 @@ def paper_config() -> ControllerConfig:
     """
     return ControllerConfig(
         preset="paper",
-        position=PositionGains(L1=(0.25,) * 3, L2=(8.0,) * 3, jerk_feedforward=False),
+        position=PositionGains(
+            L1=(0.25,) * 3, L2=(8.0,) * 3, K1=(0.0,) * 3, P_max=None, jerk_feedforward=False
+        ),
     )
 
 
@@ -86,7 +88,12 @@ def default_config() -> ControllerConfig:
     return ControllerConfig(preset="default")
 
 
-PRESETS = {"default": default_config, "paper": paper_config}
+def ablation_config() -> ControllerConfig:
+    """The default controller with the barrier switched off (P = I): the ablation."""
+    return ControllerConfig(preset="no-barrier", position=PositionGains(barrier=False))
+
+
+PRESETS = {"default": default_config, "paper": paper_config, "no-barrier": ablation_config}
 
 
 def controller_preset(name: str) -> ControllerConfig:

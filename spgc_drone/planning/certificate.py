@@ -9,6 +9,10 @@ distance to each real obstacle (box, sphere, cylinder) and to the walls is compu
 hence |dg/dt| <= V with V an upper bound of ||v_d|| (the hodograph hull for Bezier references). Between two
 samples t_k, t_k+1 = t_k + dt: g(t) >= (g_k + g_k+1 - V dt) / 2. That lower bound, not the samples, is what
 must be positive; intervals where it is not are subdivided before giving up.
+
+Piecewise Bezier references get a cheaper exact first pass: segment j's curve lies in the box spanned by its
+control points (convex hull), so if that hull box grown by eps is d_q away from everything, the whole
+segment is proved at once. Only segments failing that test are sampled as above.
 """
 
 from __future__ import annotations
@@ -53,66 +57,112 @@ def _margins(reference: Reference, world: World, t: np.ndarray, eps_lo: np.ndarr
     return d - d_q, j, p
 
 
+@dataclass
+class _Worst:
+    bound: float = np.inf
+    g_min: float = np.inf
+    t: float = 0.0
+    p: np.ndarray | None = None
+    obstacle: int = WALL
+    samples: int = 0
+
+    def sample(self, g: np.ndarray, j: np.ndarray, t: np.ndarray, p: np.ndarray) -> None:
+        k = int(g.argmin())
+        if g[k] < self.g_min:
+            self.g_min, self.t, self.p, self.obstacle = float(g[k]), float(t[k]), p[k], int(j[k])
+        self.samples += t.size
+
+
+def _sampled(reference: Reference, world: World, eps_lo: np.ndarray, eps_hi: np.ndarray, d_q: float, t0: float,
+             t1: float, V: float, resolution: float, max_refine: int, worst: _Worst) -> float:
+    """Lipschitz-sampled lower bound of the margin on [t0, t1] (updates ``worst``); negative = not proved."""
+    V = max(V, 1e-9)
+    n = int(np.clip(np.ceil((t1 - t0) * V / resolution), 1, 200_000)) + 1
+    t = np.linspace(t0, t1, n)
+    g, idx, p = _margins(reference, world, t, eps_lo, eps_hi, d_q)
+    worst.sample(g, idx, t, p)
+    if g.min() < 0:
+        return float(g.min())
+    dt = (t1 - t0) / (n - 1)
+    lb = 0.5 * (g[:-1] + g[1:] - V * dt) if n > 1 else g
+    bound = float(lb.min())
+    if bound >= 0:
+        return bound
+    # refine only the intervals whose bound is not yet positive; keep the smallest retired bound
+    good_min = float(lb[lb >= 0].min(initial=np.inf))
+    starts, width, sub = t[:-1][lb < 0], dt, 16
+    for _ in range(max_refine):
+        width /= sub
+        tt = (starts[:, None] + width * np.arange(sub + 1)[None]).reshape(-1)
+        gg, jj, pp = _margins(reference, world, tt, eps_lo, eps_hi, d_q)
+        worst.sample(gg, jj, tt, pp)
+        if gg.min() < 0:
+            return float(gg.min())
+        gg = gg.reshape(-1, sub + 1)
+        llb = 0.5 * (gg[:, :-1] + gg[:, 1:] - V * width)
+        good_min = min(good_min, float(llb[llb >= 0].min(initial=np.inf)))
+        bad = llb < 0
+        if not bad.any():
+            return good_min
+        starts = (starts[:, None] + width * np.arange(sub)[None])[bad]
+        bound = float(llb.min())
+    return bound
+
+
 def certify(reference: Reference, world: World, eps_lo, eps_hi, d_q: float, t0: float = 0.0,
             t1: float | None = None, *, speed_bound: float | None = None, resolution: float = 0.01,
             max_refine: int = 4) -> Certificate:
     """Prove that the eps box around p_d(t), grown by d_q, is collision-free for all t in [t0, t1].
 
-    ``speed_bound`` defaults to ``reference.speed_bound(t0, t1)``; ``resolution`` is the distance p_d may
-    travel between samples (the bound loses at most half of it).
+    ``speed_bound`` (an upper bound of ||v_d|| on [t0, t1]) defaults to ``reference.speed_bound``;
+    ``resolution`` is the distance p_d may travel between samples (the bound loses at most half of it).
+    Certificate.min_margin is the proved lower bound of dist(eps box, obstacles) - d_q over [t0, t1].
     """
     m = world.dim
     eps_lo = np.broadcast_to(np.asarray(eps_lo, float), (m,))
     eps_hi = np.broadcast_to(np.asarray(eps_hi, float), (m,))
-    t1 = reference.duration if t1 is None else t1
-    if speed_bound is None:
-        if not hasattr(reference, "speed_bound"):
-            raise TypeError("certify: the reference has no speed_bound(); pass speed_bound=")
-        speed_bound = reference.speed_bound(t0, t1)
-    V = max(float(speed_bound), 1e-9)
-    n = int(np.clip(np.ceil((t1 - t0) * V / resolution), 1, 200_000)) + 1
-    t = np.linspace(t0, t1, n)
-    g, idx, p = _margins(reference, world, t, eps_lo, eps_hi, d_q)
-    k = int(g.argmin())
-    t_worst, p_worst, worst_obs, g_min = float(t[k]), p[k], int(idx[k]), float(g[k])
-    samples = n
-
-    dt = (t1 - t0) / (n - 1) if n > 1 else 0.0
-    lb = 0.5 * (g[:-1] + g[1:] - V * dt) if n > 1 else g.copy()
-    bound = float(lb.min()) if lb.size else g_min
-    if g_min >= 0 and bound < 0:
-        # refine only the intervals whose bound is not yet positive; keep the smallest retired bound
-        good_min = float(lb[lb >= 0].min(initial=np.inf))
-        starts, width, sub = t[:-1][lb < 0], dt, 16
-        for _ in range(max_refine):
-            width /= sub
-            tt = (starts[:, None] + width * np.arange(sub + 1)[None]).reshape(-1)
-            gg, jj, pp = _margins(reference, world, tt, eps_lo, eps_hi, d_q)
-            samples += tt.size
-            if gg.min() < 0:
-                k = int(gg.argmin())
-                t_worst, p_worst, worst_obs, g_min = float(tt[k]), pp[k], int(jj[k]), float(gg[k])
-                bound = g_min
-                break
-            gg = gg.reshape(-1, sub + 1)
-            llb = 0.5 * (gg[:, :-1] + gg[:, 1:] - V * width)
-            good_min = min(good_min, float(llb[llb >= 0].min(initial=np.inf)))
-            bad = llb < 0
-            if not bad.any():
-                bound = good_min
-                break
-            starts = (starts[:, None] + width * np.arange(sub)[None])[bad]
-            bound = float(llb.min())
-    ok = g_min >= 0 and bound >= 0
+    t1 = reference.duration if t1 is None else float(t1)
+    worst = _Worst()
+    bounds: list[float] = []
+    if hasattr(reference, "ctrl") and hasattr(reference, "knots") and speed_bound is None:
+        knots, ctrl = reference.knots, reference.ctrl
+        j0, j1 = reference.segment_of(np.array([t0, t1]))
+        segs = np.arange(j0, j1 + 1)
+        hlo, hhi = ctrl[segs].min(axis=1) - eps_lo, ctrl[segs].max(axis=1) + eps_hi
+        d, idx = world.box_distance(hlo, hhi)
+        hull = d - d_q
+        for k, j in enumerate(segs):
+            if hull[k] >= 0:
+                bounds.append(float(hull[k]))
+                if worst.p is None or hull[k] < worst.bound:
+                    worst.bound, worst.t, worst.obstacle = float(hull[k]), float(knots[j]), int(idx[k])
+                    worst.p = reference.evaluate(np.array([knots[j]]))[0][0]
+                continue
+            a, b = max(t0, float(knots[j])), min(t1, float(knots[j + 1]))
+            V = reference.speed_bound(a, b)
+            bounds.append(_sampled(reference, world, eps_lo, eps_hi, d_q, a, b, V, resolution, max_refine, worst))
+        if worst.g_min == np.inf:  # no segment needed sampling: report the tightest hull
+            worst.g_min = worst.bound
+    else:
+        if speed_bound is None:
+            if not hasattr(reference, "speed_bound"):
+                raise TypeError("certify: the reference has no speed_bound(); pass speed_bound=")
+            speed_bound = reference.speed_bound(t0, t1)
+        bounds.append(_sampled(reference, world, eps_lo, eps_hi, d_q, t0, t1, float(speed_bound), resolution,
+                               max_refine, worst))
+    bound = min(bounds)
+    g_min = worst.g_min
+    ok = bound >= 0 and g_min >= 0
+    p_worst, t_worst, worst_obs = worst.p, worst.t, worst.obstacle
     near = world.nearest_point(p_worst, worst_obs)
     axis = int(np.argmax(np.abs(near - p_worst)))
     what = "world wall" if worst_obs == WALL else f"obstacle {worst_obs} ({type(world.obstacles[worst_obs]).__name__})"
     where = f"t = {t_worst:.3f} s, p_d = {np.round(p_worst, 3).tolist()}"
     if ok:
-        msg = f"certified: margin >= {bound:.4f} m for t in [{t0:.2f}, {t1:.2f}] s (closest at {where}, {what})"
+        msg = f"certified: margin >= {bound:.4f} m for t in [{t0:.2f}, {t1:.2f}] s (tightest near {where}, {what})"
     elif g_min < 0:
         msg = (f"collision possible at {where}: the eps box grown by d_q = {d_q} m reaches {what} by "
                f"{-g_min:.4f} m (axis {'xyz'[axis]})")
     else:
         msg = f"not proved: margin bound {bound:.4f} m < 0 near {where} ({what}); samples are positive"
-    return Certificate(ok, bound if ok else min(bound, g_min), t_worst, p_worst, axis, msg, worst_obs, samples)
+    return Certificate(ok, min(bound, g_min), t_worst, p_worst, axis, msg, worst_obs, worst.samples)

@@ -1,0 +1,418 @@
+"""The autopilot's vehicle logic without sockets: arming, modes and their flight tasks, failsafes, physics step.
+
+The protocol modules (commands, params, mission, offboard, telemetry) act on an ``Autopilot``; the server
+loop feeds it messages and calls ``step()`` once per physics step. Everything here runs on sim time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from sim.autopilot.heartbeat_modes import FlightMode, LandedState
+from sim.autopilot.mission import MissionStore
+from sim.autopilot.offboard import OffboardState
+from sim.autopilot.params import ParamStore
+from sim.autopilot.px4_control import (
+    ActuatorSetpoint,
+    PX4Cascade,
+    PX4Gains,
+    Setpoint,
+    TrajectorySetpoint,
+    yaw_of,
+)
+from sim.params import SimConfig
+from sim.physics.mixer import Mixer
+from sim.physics.quadrotor import Quadrotor
+
+EARTH_RADIUS = 6_378_137.0
+POSITION_LOOP_HZ = 100.0  # PX4 runs mc_pos_control at the estimator rate; 100 Hz here, rate loop every step
+
+
+class Severity(int, Enum):
+    EMERGENCY = 0
+    ALERT = 1
+    CRITICAL = 2
+    ERROR = 3
+    WARNING = 4
+    NOTICE = 5
+    INFO = 6
+
+
+@dataclass(frozen=True)
+class GeoOrigin:
+    """Geodetic position of the local NED origin (PX4 SITL's default: Zurich airfield)."""
+
+    lat_deg: float = 47.397742
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
+
+    def to_global(self, p: np.ndarray) -> tuple[float, float, float]:
+        """(lat deg, lon deg, alt AMSL m) of a local NED point (flat earth, fine over kilometres)."""
+        lat = self.lat_deg + math.degrees(p[0] / EARTH_RADIUS)
+        lon = self.lon_deg + math.degrees(p[1] / (EARTH_RADIUS * math.cos(math.radians(self.lat_deg))))
+        return lat, lon, self.alt_m - p[2]
+
+    def to_local(self, lat: float, lon: float, alt: float) -> np.ndarray:
+        x = math.radians(lat - self.lat_deg) * EARTH_RADIUS
+        y = math.radians(lon - self.lon_deg) * EARTH_RADIUS * math.cos(math.radians(self.lat_deg))
+        return np.array([x, y, self.alt_m - alt])
+
+
+@dataclass(frozen=True)
+class AutopilotConfig:
+    sysid: int = 1
+    origin: GeoOrigin = field(default_factory=GeoOrigin)
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    start_yaw: float = 0.0
+    gains: PX4Gains = field(default_factory=PX4Gains)
+
+
+class RtlPhase(Enum):
+    CLIMB = 1
+    RETURN = 2
+    LAND = 3
+
+
+@dataclass
+class Event:
+    t: float
+    severity: Severity
+    text: str
+
+
+class Autopilot:
+    """One PX4-like vehicle: physics plus the emulated flight stack."""
+
+    def __init__(self, sim_config: SimConfig, config: AutopilotConfig | None = None, world: object | None = None,
+                 params: ParamStore | None = None) -> None:
+        self.config = config or AutopilotConfig()
+        self.sim_config = sim_config
+        self.params = params or ParamStore()
+        self.world = world
+        self.quad = Quadrotor(sim_config, start=self.config.start, yaw=self.config.start_yaw, world=world,
+                              on_ground=True)
+        self.dt = self.quad.dt
+        veh = sim_config.vehicle
+        self.mixer = Mixer(veh)
+        hover = veh.mass * veh.gravity / (4.0 * veh.rotor_thrust_max)
+        self.params.set("MPC_THR_HOVER", hover)
+        self.params.set("MAV_SYS_ID", self.config.sysid)
+        self.cascade = PX4Cascade(self.config.gains, self.mixer, hover)
+        self.offboard = OffboardState()
+        self.mission = MissionStore()
+        self.armed = False
+        self.terminated = False
+        self.mode = FlightMode.HOLD
+        self.failsafe = False
+        self.rotor_cmd = np.zeros(4)
+        self.meas = self.quad.measure()
+        self.home = self.quad.state.p.copy()
+        self.home_yaw = self.config.start_yaw
+        self.home_changed = True
+        self.events: deque[Event] = deque(maxlen=256)
+        self.landed_state = LandedState.ON_GROUND
+        self._on_ground_since = 0.0
+        self._landed_since: float | None = 0.0
+        self._armed_t = 0.0
+        self._has_flown = False
+        self._hold_target: np.ndarray | None = None
+        self._hold_yaw = self.config.start_yaw
+        self._rtl_phase = RtlPhase.CLIMB
+        self._cruise = self.params.get("MPC_XY_CRUISE")
+        self._pos_every = max(1, int(round(1.0 / (POSITION_LOOP_HZ * self.dt))))
+        self._att_sp = None
+        self._step_count = 0
+        self._collisions_seen = 0
+        self.battery_remaining = 1.0
+
+    # -- helpers ---------------------------------------------------------------------------------------------
+
+    @property
+    def t(self) -> float:
+        return self.quad.t
+
+    @property
+    def state(self):  # noqa: ANN201 - QuadState
+        return self.quad.state
+
+    def event(self, severity: Severity, text: str) -> None:
+        self.events.append(Event(self.t, severity, text))
+
+    def in_air(self) -> bool:
+        return self.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF, LandedState.LANDING)
+
+    # -- arming and modes ------------------------------------------------------------------------------------
+
+    def arm(self) -> tuple[bool, str]:
+        """PX4 pre-arm checks that matter here; returns (ok, reason)."""
+        if self.armed:
+            return True, "already armed"
+        if self.terminated:
+            return False, "flight termination active"
+        if self.mode in (FlightMode.LAND, FlightMode.RTL):
+            return False, f"arming denied in {self.mode.name}"
+        if self.mode is FlightMode.OFFBOARD and not self.offboard.fresh(self.t, self.params.get("COM_OF_LOSS_T")):
+            return False, "arming denied: no offboard setpoints"
+        if self.mode is FlightMode.MISSION and not self.mission.items:
+            return False, "arming denied: no valid mission"
+        self.armed = True
+        self._armed_t = self.t
+        self._has_flown = False
+        self.cascade.reset()
+        self.battery_remaining = max(self.battery_remaining, 0.0)
+        self.event(Severity.INFO, "Armed by external command")
+        self._enter_mode(self.mode)
+        return True, ""
+
+    def disarm(self, force: bool, reason: str = "external command") -> tuple[bool, str]:
+        if not self.armed:
+            return True, "already disarmed"
+        if self.in_air() and not force:
+            return False, "disarming denied: not landed"
+        self.armed = False
+        self.rotor_cmd = np.zeros(4)
+        self.event(Severity.INFO, f"Disarmed by {reason}")
+        return True, ""
+
+    def terminate(self) -> None:
+        self.terminated = True
+        self.armed = False
+        self.rotor_cmd = np.zeros(4)
+        self.event(Severity.EMERGENCY, "Flight termination active")
+
+    def set_mode(self, mode: FlightMode) -> tuple[bool, str]:
+        if mode in (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED):
+            if self.armed:
+                return False, f"{mode.name} needs manual control (no RC simulated)"
+        if mode is FlightMode.OFFBOARD and self.armed:
+            if not self.offboard.fresh(self.t, self.params.get("COM_OF_LOSS_T")):
+                return False, "offboard rejected: no recent setpoints"
+        if mode is FlightMode.MISSION and not self.mission.items and self.armed:
+            return False, "mission rejected: no mission uploaded"
+        self._enter_mode(mode)
+        return True, ""
+
+    def _enter_mode(self, mode: FlightMode) -> None:
+        if mode is not self.mode:
+            self.event(Severity.INFO, f"Mode {mode.name}")
+        self.mode = mode
+        p = self.quad.state.p
+        self._hold_yaw = yaw_of(self.quad.state.q)
+        self._cruise = self.params.get("MPC_XY_CRUISE")
+        if mode is FlightMode.HOLD:
+            self._hold_target = p.copy()
+        elif mode is FlightMode.TAKEOFF:
+            self._hold_target = np.array([p[0], p[1], self.home[2] - self.params.get("MIS_TAKEOFF_ALT")])
+        elif mode is FlightMode.LAND:
+            self._hold_target = p.copy()
+        elif mode is FlightMode.RTL:
+            self._rtl_phase = RtlPhase.CLIMB
+            self._hold_target = None
+        elif mode is FlightMode.MISSION:
+            self.mission.start()
+
+    def takeoff(self, altitude_amsl: float = math.nan, lat: float = math.nan, lon: float = math.nan) -> None:
+        self._enter_mode(FlightMode.TAKEOFF)
+        assert self._hold_target is not None
+        if math.isfinite(altitude_amsl):
+            self._hold_target[2] = self.config.origin.to_local(self.config.origin.lat_deg,
+                                                                self.config.origin.lon_deg, altitude_amsl)[2]
+        if math.isfinite(lat) and math.isfinite(lon):
+            tgt = self.config.origin.to_local(lat, lon, 0.0)
+            self._hold_target[:2] = tgt[:2]
+
+    def reposition(self, target: np.ndarray, yaw: float, speed: float) -> None:
+        """DO_REPOSITION: fly to target (NaN components keep the current value) in Hold."""
+        self._enter_mode(FlightMode.HOLD)
+        p = self.quad.state.p
+        self._hold_target = np.where(np.isfinite(target), target, p)
+        if math.isfinite(yaw):
+            self._hold_yaw = yaw
+        if math.isfinite(speed) and speed > 0:
+            self._cruise = speed
+
+    def offboard_fallback(self) -> None:
+        """COM_OBL_RC_ACT after offboard loss; 0-2 (Position/Altitude/Manual) become Hold without RC."""
+        action = int(self.params.get("COM_OBL_RC_ACT"))
+        self.event(Severity.CRITICAL, "Failsafe: offboard control lost")
+        if action == 3:
+            self._enter_mode(FlightMode.RTL)
+        elif action == 4:
+            self._enter_mode(FlightMode.LAND)
+        elif action == 6:
+            self.terminate()
+        elif action == 7:
+            self.disarm(force=True, reason="offboard loss failsafe")
+            self._enter_mode(FlightMode.HOLD)
+        else:
+            self._enter_mode(FlightMode.HOLD)
+
+    # -- flight tasks ----------------------------------------------------------------------------------------
+
+    def _limits(self, xy: float, up: float, down: float) -> None:
+        self.cascade.set_velocity_limits(xy, up, down)
+
+    def _auto_setpoint(self) -> TrajectorySetpoint:
+        """The trajectory setpoint of the current auto mode (a simplified FlightTaskAuto / navigator)."""
+        p = self.quad.state.p
+        up, down = self.params.get("MPC_Z_V_AUTO_UP"), self.params.get("MPC_Z_V_AUTO_DN")
+        mode = self.mode
+        if mode is FlightMode.TAKEOFF:
+            assert self._hold_target is not None
+            self._limits(self._cruise, self.params.get("MPC_TKO_SPEED"), down)
+            if abs(p[2] - self._hold_target[2]) < 0.1 * max(self.params.get("MIS_TAKEOFF_ALT"), 1.0) and self.in_air():
+                target = self._hold_target
+                self.event(Severity.INFO, "Takeoff complete")
+                self._enter_mode(FlightMode.HOLD)
+                self._hold_target = target
+            return TrajectorySetpoint(position=tuple(self._hold_target), yaw=self._hold_yaw)
+        if mode is FlightMode.LAND or (mode is FlightMode.RTL and self._rtl_phase is RtlPhase.LAND):
+            assert self._hold_target is not None
+            self._limits(self._cruise, up, self.params.get("MPC_LAND_SPEED"))
+            return TrajectorySetpoint(position=(self._hold_target[0], self._hold_target[1], math.nan),
+                                      velocity=(math.nan, math.nan, self.params.get("MPC_LAND_SPEED")),
+                                      yaw=self._hold_yaw)
+        if mode is FlightMode.RTL:
+            return self._rtl_setpoint(p, up, down)
+        if mode is FlightMode.MISSION:
+            self._limits(self._cruise, up, down)
+            sp = self.mission.setpoint(self, p)
+            if sp is not None:
+                return sp
+            self.event(Severity.INFO, "Mission finished, loitering")
+            self._enter_mode(FlightMode.HOLD)
+        if self._hold_target is None:
+            self._hold_target = p.copy()
+        self._limits(self._cruise, up, down)
+        if not self.in_air() and self.mode is FlightMode.HOLD and self._hold_target[2] >= self.home[2] - 0.3:
+            # Hold on the ground: stay down (PX4 keeps idle thrust until a takeoff).
+            return TrajectorySetpoint(velocity=(0.0, 0.0, self.params.get("MPC_LAND_SPEED")), yaw=self._hold_yaw)
+        return TrajectorySetpoint(position=tuple(self._hold_target), yaw=self._hold_yaw)
+
+    def _rtl_setpoint(self, p: np.ndarray, up: float, down: float) -> TrajectorySetpoint:
+        self._limits(self._cruise, up, down)
+        if self._rtl_phase is RtlPhase.CLIMB:
+            if self._hold_target is None:
+                # Climb to RTL_RETURN_ALT above home unless already higher (NED: more negative z).
+                self._hold_target = np.array([p[0], p[1], min(self.home[2] - self.params.get("RTL_RETURN_ALT"),
+                                                              p[2])])
+            if abs(p[2] - self._hold_target[2]) < 0.3:
+                self._rtl_phase = RtlPhase.RETURN
+                self._hold_target = np.array([self.home[0], self.home[1], self._hold_target[2]])
+        elif self._rtl_phase is RtlPhase.RETURN:
+            if float(np.hypot(*(p[:2] - self.home[:2]))) < 0.5:
+                self._rtl_phase = RtlPhase.LAND
+                self._hold_target = np.array([self.home[0], self.home[1], p[2]])
+        return TrajectorySetpoint(position=tuple(self._hold_target), yaw=self._hold_yaw)
+
+    # -- the step --------------------------------------------------------------------------------------------
+
+    def _setpoint(self) -> Setpoint | None:
+        if self.mode is FlightMode.OFFBOARD:
+            sp = self.offboard.setpoint
+            if isinstance(sp, TrajectorySetpoint):
+                g = self.params
+                self._limits(g.get("MPC_XY_VEL_MAX"), g.get("MPC_Z_VEL_MAX_UP"), g.get("MPC_Z_VEL_MAX_DN"))
+            return sp
+        if self.mode.is_auto:
+            return self._auto_setpoint()
+        return TrajectorySetpoint(position=tuple(self.quad.state.p), yaw=self._hold_yaw)  # no RC: hold
+
+    def _control(self) -> None:
+        if not self.armed:
+            self.rotor_cmd = np.zeros(4)
+            return
+        sp = self._setpoint()
+        if sp is None:
+            self.rotor_cmd = self.mixer.from_normalized((0.0, 0.0, 0.0), 0.0)
+            return
+        self.cascade.landed = not self.in_air()
+        state = self.meas_state()
+        if isinstance(sp, ActuatorSetpoint):
+            self.rotor_cmd = self.cascade.update(state, sp, self.dt)
+            return
+        if isinstance(sp, TrajectorySetpoint):
+            if self._att_sp is None or self._step_count % self._pos_every == 0:
+                self._att_sp = self.cascade.position_velocity(state, sp, self.dt * self._pos_every)
+            sp = self._att_sp
+        else:
+            self._att_sp = None
+        self.rotor_cmd = self.cascade.update(state, sp, self.dt)
+
+    def meas_state(self) -> _MeasState:
+        m = self.meas
+        return _MeasState(m.p, m.v, m.q, m.gyro)
+
+    def step(self) -> None:
+        """One physics step: control from the latest setpoint and measurement, physics, then bookkeeping."""
+        self._control()
+        self.quad.step(self.rotor_cmd)
+        self._step_count += 1
+        self.meas = self.quad.measure()
+        self._land_detector()
+        self._failsafes()
+        self._check_collisions()
+        if self.armed:
+            drain = self.params.get("SIM_BAT_DRAIN")
+            self.battery_remaining = max(0.0, self.battery_remaining - drain / 100.0 / 60.0 * self.dt)
+
+    def _land_detector(self) -> None:
+        t = self.t
+        on_ground = self.quad.landed
+        if on_ground:
+            if self._landed_since is None:
+                self._landed_since = t
+            landed = t - self._landed_since >= 0.3 or not self._has_flown
+        else:
+            self._landed_since = None
+            landed = False
+        if not landed and not on_ground:
+            self._has_flown = True
+        if landed:
+            new = LandedState.ON_GROUND
+        elif self.mode is FlightMode.TAKEOFF:
+            new = LandedState.TAKEOFF
+        elif self.mode is FlightMode.LAND or (self.mode is FlightMode.RTL and self._rtl_phase is RtlPhase.LAND):
+            new = LandedState.LANDING
+        else:
+            new = LandedState.IN_AIR
+        if new is LandedState.ON_GROUND and self.landed_state is not LandedState.ON_GROUND and self._has_flown:
+            self.event(Severity.INFO, "Landing detected")
+        self.landed_state = new
+
+    def _failsafes(self) -> None:
+        t = self.t
+        if self.armed and self.mode is FlightMode.OFFBOARD:
+            if not self.offboard.fresh(t, self.params.get("COM_OF_LOSS_T")):
+                self.offboard_fallback()
+        if self.armed and self.landed_state is LandedState.ON_GROUND and self._landed_since is not None:
+            if self._has_flown:
+                delay = self.params.get("COM_DISARM_LAND")
+                if delay >= 0 and t - self._landed_since >= max(delay, 0.0) + 0.3:
+                    self.disarm(force=True, reason="auto disarm on land")
+                    self._has_flown = False
+            else:
+                delay = self.params.get("COM_DISARM_PRFLT")
+                if delay > 0 and t - self._armed_t >= delay:
+                    self.disarm(force=True, reason="auto disarm: no takeoff")
+
+    def _check_collisions(self) -> None:
+        events = self.quad.collisions
+        while self._collisions_seen < len(events):
+            ev = events[self._collisions_seen]
+            self._collisions_seen += 1
+            self.event(Severity.CRITICAL, f"COLLISION at t={ev.t:.3f} s p=({ev.p[0]:.2f}, {ev.p[1]:.2f}, "
+                                          f"{ev.p[2]:.2f}) clearance {ev.distance:.3f} m")
+
+
+@dataclass
+class _MeasState:
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    w: np.ndarray

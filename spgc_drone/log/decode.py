@@ -1,0 +1,176 @@
+"""Decode one channel's protobuf payloads into numpy columns.
+
+Fast path: when all messages of a channel share one byte layout (our recorder always writes every field,
+so the signal topics do), the layout is read from the first message and the whole channel decodes as
+numpy views: no per-message Python. Otherwise every message is parsed with the protobuf class built from
+the schema stored in the file, and flattened ("pose.position.x").
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import numpy as np
+from google.protobuf import descriptor_pb2
+from google.protobuf.descriptor import FieldDescriptor
+from google.protobuf.descriptor_pool import DescriptorPool
+from google.protobuf.message_factory import GetMessageClass
+
+_FIXED64 = {FieldDescriptor.TYPE_DOUBLE: "<f8", FieldDescriptor.TYPE_SFIXED64: "<i8",
+            FieldDescriptor.TYPE_FIXED64: "<u8"}
+_FIXED32 = {FieldDescriptor.TYPE_FLOAT: "<f4", FieldDescriptor.TYPE_SFIXED32: "<i4",
+            FieldDescriptor.TYPE_FIXED32: "<u4"}
+
+
+def message_class(schema_name: str, schema_data: bytes) -> Any:
+    """The protobuf class of ``schema_name`` from a FileDescriptorSet (own pool: no global clashes)."""
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema_data)
+    pool = DescriptorPool()
+    by_name = {fd.name: fd for fd in fds.file}
+    dup = [n for n, c in Counter(fd.name for fd in fds.file).items() if c > 1]
+    if dup:
+        raise ValueError(f"schema {schema_name}: FileDescriptorSet repeats {dup}")
+
+    def add(fd: descriptor_pb2.FileDescriptorProto) -> None:
+        for dep in fd.dependency:
+            if dep in by_name:
+                add(by_name.pop(dep))
+        pool.Add(fd)
+
+    while by_name:
+        add(by_name.popitem()[1])
+    return GetMessageClass(pool.FindMessageTypeByName(schema_name))
+
+
+def _varint(buf: bytes, pos: int) -> tuple[int, int]:
+    value = shift = 0
+    while True:
+        b = buf[pos]
+        pos += 1
+        value |= (b & 0x7F) << shift
+        if b < 0x80:
+            return value, pos
+        shift += 7
+
+
+def wire_layout(msg: bytes) -> list[tuple[int, int, int, int]] | None:
+    """[(field number, wire type, value start, value end)] of a serialized message; None if malformed."""
+    out = []
+    pos = 0
+    try:
+        while pos < len(msg):
+            key, pos = _varint(msg, pos)
+            number, wire = key >> 3, key & 7
+            if wire == 0:
+                _, end = _varint(msg, pos)
+            elif wire == 1:
+                end = pos + 8
+            elif wire == 2:
+                n, pos = _varint(msg, pos)
+                end = pos + n
+            elif wire == 5:
+                end = pos + 4
+            else:
+                return None
+            if end > len(msg):
+                return None
+            out.append((number, wire, pos, end))
+            pos = end
+    except IndexError:
+        return None
+    return out
+
+
+def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | None:
+    """Decode an (N, L) uint8 array of same-length payloads; None if they do not share one layout."""
+    n, length = rows.shape
+    if n == 0:
+        return None
+    layout = wire_layout(rows[0].tobytes())
+    if layout is None:
+        return None
+    numbers = [entry[0] for entry in layout]
+    if len(set(numbers)) != len(numbers):
+        return None
+    structure = np.ones(length, dtype=bool)
+    for _, _, a, b in layout:
+        structure[a:b] = False
+    cols = np.flatnonzero(structure)
+    if cols.size and not np.array_equal(rows[:, cols], np.broadcast_to(rows[0, cols], (n, cols.size))):
+        return None
+    out: dict[str, np.ndarray] = {}
+    by_number = descriptor.fields_by_number
+    for number, wire, a, b in layout:
+        fd = by_number.get(number)
+        if fd is None:
+            return None
+        repeated = fd.label == FieldDescriptor.LABEL_REPEATED
+        block = rows[:, a:b]
+        if fd.type in _FIXED64 and (wire == 1 or (repeated and wire == 2)):
+            col = np.ascontiguousarray(block).view(_FIXED64[fd.type])
+        elif fd.type in _FIXED32 and (wire == 5 or (repeated and wire == 2)):
+            col = np.ascontiguousarray(block).view(_FIXED32[fd.type])
+        elif fd.type == FieldDescriptor.TYPE_BOOL and (wire == 0 or (repeated and wire == 2)):
+            if not repeated and b - a != 1:
+                return None
+            col = block != 0
+        elif fd.type in (FieldDescriptor.TYPE_STRING, FieldDescriptor.TYPE_BYTES) and wire == 2:
+            raw = [r.tobytes() for r in block]
+            out[fd.name] = np.array([x.decode() for x in raw] if fd.type == FieldDescriptor.TYPE_STRING else raw,
+                                    dtype=object)
+            continue
+        else:
+            return None
+        out[fd.name] = col.reshape(n, -1) if repeated else col.reshape(n)
+    # proto3 leaves defaults out; a field absent from the shared layout is its default everywhere
+    for fd in descriptor.fields:
+        if fd.name in out or fd.type == FieldDescriptor.TYPE_MESSAGE:
+            continue
+        if fd.label == FieldDescriptor.LABEL_REPEATED:
+            out[fd.name] = np.zeros((n, 0))
+        elif fd.type == FieldDescriptor.TYPE_BOOL:
+            out[fd.name] = np.zeros(n, dtype=bool)
+        elif fd.type in _FIXED64 or fd.type in _FIXED32:
+            out[fd.name] = np.zeros(n, dtype=np.dtype(_FIXED64.get(fd.type) or _FIXED32[fd.type]))
+        else:
+            return None
+    return out
+
+
+def flatten(msg: Any, prefix: str = "") -> dict[str, Any]:
+    """A protobuf message as {dotted path: scalar or list}; Timestamps become float seconds."""
+    out: dict[str, Any] = {}
+    for fd in msg.DESCRIPTOR.fields:
+        value = getattr(msg, fd.name)
+        key = prefix + fd.name
+        if fd.type == FieldDescriptor.TYPE_MESSAGE:
+            if fd.label == FieldDescriptor.LABEL_REPEATED:
+                continue  # lists of messages (scene entities, transforms) are not series
+            if fd.message_type.full_name in ("google.protobuf.Timestamp", "google.protobuf.Duration"):
+                out[key] = value.seconds + value.nanos * 1e-9
+            else:
+                out.update(flatten(value, key + "."))
+        elif fd.label == FieldDescriptor.LABEL_REPEATED:
+            out[key] = list(value)
+        else:
+            out[key] = value
+    return out
+
+
+def decode_each(cls: Any, payloads: list[bytes]) -> dict[str, np.ndarray]:
+    rows = []
+    for p in payloads:
+        m = cls()
+        m.ParseFromString(p)
+        rows.append(flatten(m))
+    if not rows:
+        return {}
+    out = {}
+    for key in rows[0]:
+        values = [r[key] for r in rows]
+        try:
+            out[key] = np.asarray(values)
+        except ValueError:  # ragged repeated fields
+            out[key] = np.array(values, dtype=object)
+    return out

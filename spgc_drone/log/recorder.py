@@ -1,0 +1,382 @@
+"""The run recorder: one MCAP file per run, every topic of the log contract (DESIGN.md, contract 6).
+
+    with Recorder.create("logs", "forest_1", collect_metadata(mission)) as rec:
+        rec.event(0.0, "info", events.ARMED)
+        rec.signal("/control/position", t, e1=out.e1, e2=out.e2, ...)   # any keywords; layout fixed by the
+        rec.mavlink(t, "in", raw_frame)                                  # topic's first message
+        rec.pose(t, p, q)
+        rec.scene(t, world, path_points, (k_lo, k_hi))
+
+Timestamps: MCAP log_time = publish_time = sim time in ns; ``sequence`` is a recorder-wide counter, so
+the exact order of all messages (MAVLink in against out, for replay) survives the per-topic split.
+Foxglove: /vehicle/pose (foxglove.PoseInFrame, frame "world" = NED) and /tf (foxglove.FrameTransforms:
+"map" (ENU, z up, for the 3D panel) -> "world" (NED) -> "base_link" (FRD)) are rate-limited to
+``pose_rate_hz`` (100 Hz default: the 3D panel needs no more and /truth has every sample); /scene
+(foxglove.SceneUpdate) and the static transform are re-published once per simulated second, as players
+only backfill the last message of a topic on seek. Events are foxglove.Log on /events.
+
+Crash safety: every finished chunk is on disk; the chunk in progress is closed once per simulated second,
+so a killed process loses at most about a second (``spgc log recover`` rebuilds the index). ``close()``
+runs from the context manager and at interpreter exit. One lock guards writes, so a MAVLink receive
+thread may record while the control loop does.
+"""
+
+from __future__ import annotations
+
+import atexit
+import datetime as _dt
+import math
+import re
+import threading
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
+from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.Point3_pb2 import Point3
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.duration_pb2 import Duration
+from google.protobuf.timestamp_pb2 import Timestamp
+
+from spgc_drone import __version__
+from spgc_drone.log import events as ev
+from spgc_drone.log.container import FastMcapWriter
+from spgc_drone.log.metadata import (
+    METADATA_NAME,
+    MISSION_ATTACHMENT,
+    collect_metadata,
+    encode_metadata,
+    world_to_dict,
+)
+from spgc_drone.log.schemas import (
+    MAVLINK_FRAME_TYPE,
+    SignalLayout,
+    encode_mavlink_frame,
+    foxglove_schema,
+    mavlink_frame_schema,
+)
+
+WORLD_FRAME = "world"  # NED
+BODY_FRAME = "base_link"  # FRD
+MAP_FRAME = "map"  # ENU, z up: the display frame for Foxglove's 3D panel
+TOPIC_POSE = "/vehicle/pose"
+TOPIC_TF = "/tf"
+TOPIC_SCENE = "/scene"
+TOPIC_EVENTS = "/events"
+TOPIC_MAVLINK = {"in": "/mavlink/in", "out": "/mavlink/out"}
+_SQRT_HALF = math.sqrt(0.5)
+_MAX_TUBE_CUBES = 300
+
+
+def _stamp(ns: int) -> Timestamp:
+    return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
+
+
+def _slug(name: str) -> str:
+    slug = re.sub(r"[^0-9A-Za-z_.-]+", "_", name).strip("_.")
+    return slug or "run"
+
+
+def _unique_path(log_dir: Path, mission_name: str) -> tuple[Path, Any]:
+    """Open a new file named by UTC time and mission; never overwrites (exclusive create)."""
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+    base = f"{stamp}_{_slug(mission_name)}"
+    for k in range(1000):
+        path = log_dir / (f"{base}.mcap" if k == 0 else f"{base}-{k}.mcap")
+        try:
+            return path, open(path, "xb")  # noqa: SIM115 - closed by Recorder.close
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{log_dir}: could not find a free file name for {base}.mcap")
+
+
+class Recorder:
+    """Writes one run to one MCAP file; see the module docstring for topics and timing."""
+
+    def __init__(self, path: Path, stream: Any, metadata: Mapping[str, Any], *, chunk_size: int = 256 * 1024,
+                 compression: str = "zstd", pose_rate_hz: float | None = 100.0,
+                 republish_period: float = 1.0) -> None:
+        self.path = Path(path)
+        self._stream = stream
+        self._writer = FastMcapWriter(stream, chunk_size=chunk_size, compression=compression)
+        self._writer.start(profile="", library=f"spgc-drone/{__version__}")
+        self._lock = threading.Lock()
+        self._seq = 0
+        self._closed = False
+        self._signals: dict[str, tuple[int, Any]] = {}
+        self._channels: dict[str, int] = {}
+        self._period_ns = int(republish_period * 1e9)
+        self._next_periodic_ns = 0
+        self._pose_interval_ns = int(1e9 / pose_rate_hz) if pose_rate_hz else 0
+        self._next_pose_ns = 0
+        self._scene: SceneUpdate | None = None
+        meta = dict(metadata)
+        meta.setdefault("recorder", {"pose_rate_hz": pose_rate_hz, "chunk_size": chunk_size,
+                                     "compression": compression or "none", "encoding": "protobuf"})
+        self._writer.add_metadata(METADATA_NAME, encode_metadata(meta))
+        if isinstance(meta.get("mission_text"), str):
+            self._writer.add_attachment(MISSION_ATTACHMENT, "application/yaml", meta["mission_text"].encode())
+        atexit.register(self.close)
+
+    @classmethod
+    def create(cls, log_dir: str | Path, mission_name: str, metadata: Mapping[str, Any] | None = None,
+               **options: Any) -> Recorder:
+        """New file ``<log_dir>/<UTC time>_<mission>.mcap`` (directory created; never overwrites).
+
+        ``metadata``: a mapping such as collect_metadata(mission) returns; None collects the basics
+        (code revision, package versions). Options: chunk_size, compression ('zstd' or ''),
+        pose_rate_hz (None: every pose), republish_period (s).
+        """
+        log_dir = Path(log_dir)
+        log_dir.mkdir(parents=True, exist_ok=True)
+        meta = dict(collect_metadata() if metadata is None else metadata)
+        meta.setdefault("mission_name", mission_name)
+        path, stream = _unique_path(log_dir, mission_name)
+        return cls(path, stream, meta, **options)
+
+    # -- context manager ---------------------------------------------------------------------------------
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc is not None and not self._closed:
+            try:
+                self.event(self._last_time(), ev.LogLevel.ERROR, f"recorder closed by exception: {exc!r}")
+            except Exception:  # noqa: BLE001 - never mask the original exception
+                pass
+        self.close()
+
+    @property
+    def message_count(self) -> int:
+        return self._writer.message_count
+
+    def _last_time(self) -> float:
+        return max(self._next_periodic_ns - self._period_ns, 0) / 1e9
+
+    # -- topics -------------------------------------------------------------------------------------------
+    def signal(self, topic: str, t: float, **fields: Any) -> None:
+        """One sample of a signal topic (contract 6: /control/position, /control/attitude, /reference,
+        /tube, /truth, or any other). Arrays are per-axis; the first call fixes the topic's fields."""
+        ns = round(t * 1e9)
+        with self._lock:
+            entry = self._signals.get(topic)
+            if entry is None:
+                entry = self._new_signal(topic, fields)
+            if ns >= self._next_periodic_ns:
+                self._periodic(ns)
+            self._seq += 1
+            self._writer.add_message(entry[0], ns, entry[1](t, fields), ns, self._seq)
+
+    def mavlink(self, t: float, direction: str, raw: bytes) -> None:
+        """One raw MAVLink frame received ('in') or sent ('out') by the companion."""
+        topic = TOPIC_MAVLINK.get(direction)
+        if topic is None:
+            raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")
+        ns = round(t * 1e9)
+        with self._lock:
+            channel = self._channels.get(topic)
+            if channel is None:
+                channel = self._new_channel(topic, MAVLINK_FRAME_TYPE, mavlink_frame_schema(),
+                                            {"direction": direction})
+            if ns >= self._next_periodic_ns:
+                self._periodic(ns)
+            self._seq += 1
+            self._writer.add_message(channel, ns, encode_mavlink_frame(t, bytes(raw)), ns, self._seq)
+
+    def event(self, t: float, level: int | str | ev.LogLevel, text: str) -> None:
+        """A mission event (foxglove.Log on /events); use the texts in spgc_drone.log.events."""
+        ns = round(t * 1e9)
+        msg = Log(timestamp=_stamp(ns), level=int(ev.level_of(level)), message=str(text), name="spgc")
+        self._foxglove(TOPIC_EVENTS, Log, ns, msg.SerializeToString())
+
+    def pose(self, t: float, p: Sequence[float], q: Sequence[float]) -> None:
+        """Vehicle pose: p NED (m), q Hamilton (w, x, y, z) body FRD to world NED. Rate-limited."""
+        ns = round(t * 1e9)
+        if ns < self._next_pose_ns:
+            return
+        self._next_pose_ns = ns + self._pose_interval_ns
+        p = np.asarray(p, dtype=float)
+        if p.size == 2:  # planar cases (the arm's end effector): z = 0
+            p = np.append(p, 0.0)
+        w, x, y, z = (float(c) for c in q)
+        position = Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+        orientation = Quaternion(x=x, y=y, z=z, w=w)
+        pose = PoseInFrame(timestamp=_stamp(ns), frame_id=WORLD_FRAME, pose=Pose(position=position,
+                                                                                  orientation=orientation))
+        self._foxglove(TOPIC_POSE, PoseInFrame, ns, pose.SerializeToString())
+        body = FrameTransform(timestamp=_stamp(ns), parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME,
+                              translation=position, rotation=orientation)
+        tf = FrameTransforms(transforms=[self._map_transform(ns), body])
+        self._foxglove(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
+
+    def scene(self, t: float, world: Any, path_points: np.ndarray | None = None,
+              tube: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """Obstacles, world box, planned path and tube (k_lo, k_hi per path point) as foxglove.SceneUpdate;
+        re-published once per simulated second from then on."""
+        ns = round(t * 1e9)
+        self._scene = build_scene(world, path_points, tube)
+        self._publish_scene(ns)
+
+    def close(self) -> None:
+        """Finish the file (summary, indexes, footer). Idempotent; also runs at interpreter exit."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._stream.close()
+                atexit.unregister(self.close)
+
+    # -- internals ----------------------------------------------------------------------------------------
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"recorder for {self.path} is closed")
+
+    def _new_signal(self, topic: str, fields: Mapping[str, Any]) -> tuple[int, Any]:
+        self._check_open()
+        if topic in self._channels:
+            raise ValueError(f"topic {topic!r} is already used by a non-signal message type")
+        layout = SignalLayout.infer(topic, fields)
+        channel = self._new_channel(topic, layout.full_name, layout.file_descriptor_set(), {})
+        entry = (channel, layout.encode)
+        self._signals[topic] = entry
+        return entry
+
+    def _new_channel(self, topic: str, schema_name: str, schema_data: bytes, metadata: dict[str, str]) -> int:
+        self._check_open()
+        schema_id = self._writer.register_schema(schema_name, "protobuf", schema_data)
+        channel = self._writer.register_channel(topic, "protobuf", schema_id, metadata)
+        self._channels[topic] = channel
+        return channel
+
+    def _foxglove(self, topic: str, cls: Any, ns: int, data: bytes) -> None:
+        with self._lock:
+            channel = self._channels.get(topic)
+            if channel is None:
+                name, fds = foxglove_schema(cls)
+                channel = self._new_channel(topic, name, fds, {})
+            if ns >= self._next_periodic_ns and topic != TOPIC_SCENE:
+                self._periodic(ns)
+            self._seq += 1
+            self._writer.add_message(channel, ns, data, ns, self._seq)
+
+    def _periodic(self, ns: int) -> None:
+        """Once per simulated second: close the chunk (bounds crash loss) and re-publish static content."""
+        self._check_open()
+        first = self._next_periodic_ns == 0 and self._seq == 0
+        self._next_periodic_ns = ns + self._period_ns
+        if not first:
+            self._writer.flush()
+        if self._scene is not None:
+            self._stamp_scene(ns)
+            self._add_locked(TOPIC_SCENE, SceneUpdate, ns, self._scene.SerializeToString())
+        tf = FrameTransforms(transforms=[self._map_transform(ns)])
+        self._add_locked(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
+
+    def _add_locked(self, topic: str, cls: Any, ns: int, data: bytes) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            name, fds = foxglove_schema(cls)
+            channel = self._new_channel(topic, name, fds, {})
+        self._seq += 1
+        self._writer.add_message(channel, ns, data, ns, self._seq)
+
+    def _publish_scene(self, ns: int) -> None:
+        self._stamp_scene(ns)
+        self._foxglove(TOPIC_SCENE, SceneUpdate, ns, self._scene.SerializeToString())
+
+    def _stamp_scene(self, ns: int) -> None:
+        for entity in self._scene.entities:
+            entity.timestamp.CopyFrom(_stamp(ns))
+
+    @staticmethod
+    def _map_transform(ns: int) -> FrameTransform:
+        # map (ENU) <- world (NED): R = [[0,1,0],[1,0,0],[0,0,-1]], a half turn about (1,1,0)/sqrt(2)
+        return FrameTransform(timestamp=_stamp(ns), parent_frame_id=MAP_FRAME, child_frame_id=WORLD_FRAME,
+                              translation=Vector3(x=0.0, y=0.0, z=0.0),
+                              rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0))
+
+
+def _color(r: float, g: float, b: float, a: float) -> Color:
+    return Color(r=r, g=g, b=b, a=a)
+
+
+def _identity_pose(center: Sequence[float]) -> Pose:
+    return Pose(position=Vector3(x=float(center[0]), y=float(center[1]), z=float(center[2])),
+                orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+
+
+def build_scene(world: Any, path_points: np.ndarray | None = None,
+                tube: tuple[np.ndarray, np.ndarray] | None = None) -> SceneUpdate:
+    """foxglove.SceneUpdate in frame "world" (NED): entities 'obstacles', 'world_box', 'path', 'tube'."""
+    wd = world if isinstance(world, Mapping) else world_to_dict(world)
+    forever = Duration(seconds=0, nanos=0)
+    obstacles = SceneEntity(frame_id=WORLD_FRAME, id="obstacles", lifetime=forever)
+    grey = _color(0.55, 0.45, 0.35, 0.9)
+    for ob in wd.get("obstacles", []):
+        kind = ob["type"]
+        if kind == "box":
+            lo, hi = np.asarray(ob["lo"], float), np.asarray(ob["hi"], float)
+            size = hi - lo
+            obstacles.cubes.append(CubePrimitive(pose=_identity_pose((lo + hi) / 2),
+                                                 size=Vector3(x=size[0], y=size[1], z=size[2]), color=grey))
+        elif kind == "sphere":
+            d = 2.0 * float(ob["radius"])
+            obstacles.spheres.append(SpherePrimitive(pose=_identity_pose(ob["center"]),
+                                                     size=Vector3(x=d, y=d, z=d), color=grey))
+        elif kind == "cylinder":
+            d = 2.0 * float(ob["radius"])
+            cx, cy = (float(c) for c in ob["center_xy"])
+            z_lo, z_hi = float(ob["z_lo"]), float(ob["z_hi"])
+            obstacles.cylinders.append(CylinderPrimitive(
+                pose=_identity_pose((cx, cy, (z_lo + z_hi) / 2)), size=Vector3(x=d, y=d, z=z_hi - z_lo),
+                bottom_scale=1.0, top_scale=1.0, color=grey))
+    entities = [obstacles]
+    if "bounds_lo" in wd:
+        lo, hi = np.asarray(wd["bounds_lo"], float), np.asarray(wd["bounds_hi"], float)
+        corners = [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+        box = LinePrimitive(type=LinePrimitive.LINE_LIST, pose=_identity_pose((0, 0, 0)), thickness=0.03,
+                            scale_invariant=False, color=_color(0.6, 0.6, 0.6, 1.0))
+        for a, b in edges:
+            for c in (corners[a], corners[b]):
+                box.points.append(Point3(x=float(c[0]), y=float(c[1]), z=float(c[2])))
+        entities.append(SceneEntity(frame_id=WORLD_FRAME, id="world_box", lifetime=forever, lines=[box]))
+    if path_points is not None and len(path_points):
+        pts = np.asarray(path_points, dtype=float)
+        if pts.shape[1] == 2:
+            pts = np.column_stack([pts, np.zeros(len(pts))])
+        line = LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_identity_pose((0, 0, 0)), thickness=0.04,
+                             scale_invariant=False, color=_color(0.1, 0.4, 1.0, 1.0),
+                             points=[Point3(x=p[0], y=p[1], z=p[2]) for p in pts.tolist()])
+        entities.append(SceneEntity(frame_id=WORLD_FRAME, id="path", lifetime=forever, lines=[line]))
+        if tube is not None:
+            k_lo, k_hi = (np.asarray(k, dtype=float).reshape(len(pts), -1) for k in tube)
+            if k_lo.shape[1] == 2:
+                k_lo = np.column_stack([k_lo, np.zeros(len(k_lo))])
+                k_hi = np.column_stack([k_hi, np.zeros(len(k_hi))])
+            step = max(1, math.ceil(len(pts) / _MAX_TUBE_CUBES))
+            tube_entity = SceneEntity(frame_id=WORLD_FRAME, id="tube", lifetime=forever)
+            cyan = _color(0.2, 0.8, 0.9, 0.15)
+            for p, lo_, hi_ in zip(pts[::step], k_lo[::step], k_hi[::step], strict=True):
+                size = lo_ + hi_
+                tube_entity.cubes.append(CubePrimitive(pose=_identity_pose(p + (hi_ - lo_) / 2),
+                                                       size=Vector3(x=size[0], y=size[1], z=size[2]),
+                                                       color=cyan))
+            entities.append(tube_entity)
+    return SceneUpdate(entities=entities)
