@@ -5,6 +5,10 @@ version: 1
 name: arm_task1
 kind: arm
 seed: 1
+# Restricted working region of the tool tip in the arm plane (the planner's certificate proves the
+# eps box around the circle stays inside it).
+world:
+  bounds: {lo: [1.55, -0.55], hi: [2.65, 0.55]}
 arm:
   preset: vertical_2dof_115
   q0: [0.0, 0.0]
@@ -17,6 +21,4 @@ arm:
     L2: [2.0, 2.0]
     eps_lo: [0.3, 0.3]
     eps_hi: [0.3, 0.3]
-  # Restricted working region: the tool tip must stay in this box (obstacles buffered by eps = 0.3).
-  region: {lo: [1.55, -0.55], hi: [2.65, 0.55]}
   rate_hz: 1000.0

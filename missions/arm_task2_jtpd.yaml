@@ -5,6 +5,10 @@ version: 1
 name: arm_task2_jtpd
 kind: arm
 seed: 2
+# Restricted working region of the tool tip in the arm plane (the planner's certificate proves the
+# eps box around the circle stays inside it).
+world:
+  bounds: {lo: [1.75, -0.45], hi: [2.85, 0.65]}
 arm:
   preset: vertical_2dof_115
   q0: [0.0, 0.0]
@@ -17,8 +21,6 @@ arm:
     L2: [2.0, 2.0]
     eps_lo: [0.3, 0.3]
     eps_hi: [0.3, 0.3]
-  # Restricted working region: the tool tip must stay in this box (obstacles buffered by eps = 0.3).
-  region: {lo: [1.75, -0.45], hi: [2.85, 0.65]}
   rate_hz: 1000.0
   controller: jt_pd   # comparison: Jacobian-transpose PD with the NOMINAL tool (needs kinematics)
   comparison: {kp: [3000.0, 3000.0], kd: [150.0, 150.0]}

@@ -5,6 +5,10 @@ version: 1
 name: arm_task4
 kind: arm
 seed: 4
+# Restricted working region of the tool tip in the arm plane (the planner's certificate proves the
+# eps box around the circle stays inside it).
+world:
+  bounds: {lo: [1.45, 0.35], hi: [2.55, 1.45]}
 arm:
   preset: vertical_2dof_115
   q0: [0.0, 0.0]
@@ -17,6 +21,4 @@ arm:
     L2: [2.0, 2.0]
     eps_lo: [0.3, 0.3]
     eps_hi: [0.3, 0.3]
-  # Restricted working region: the tool tip must stay in this box (obstacles buffered by eps = 0.3).
-  region: {lo: [1.45, 0.35], hi: [2.55, 1.45]}
   rate_hz: 1000.0

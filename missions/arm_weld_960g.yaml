@@ -5,6 +5,12 @@ version: 1
 name: arm_weld_960g
 kind: arm
 seed: 7
+# Restricted working region of the tool tip in the arm plane (obstacles inflated by eps = 0.01: the planner's certificate proves the
+# eps box around the circle stays inside it).
+world:
+  bounds: {lo: [0.765, -0.065], hi: [0.895, 0.065]}
+  obstacles:
+    - {type: box, lo: [0.81, -0.02], hi: [0.85, 0.02]}   # the clamp inside the cut circle
 arm:
   preset: horizontal_3dof
   q0: [-0.594, 1.188, -0.594]
@@ -17,7 +23,5 @@ arm:
     L2: [20.0, 20.0]
     eps_lo: [0.01, 0.01]
     eps_hi: [0.01, 0.01]
-  # Working region: obstacles inflated by eps = 0.01 around the cut.
-  region: {lo: [0.765, -0.065], hi: [0.895, 0.065]}
   sensing: {differentiator: exact}
   rate_hz: 1000.0

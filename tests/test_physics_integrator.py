@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.params import QuadParams
-from sim.physics import rigid_body
+from sim.physics import reference, rigid_body
 
 P = QuadParams()
 WIND = (1.0, -0.5, 0.2)
@@ -22,34 +22,10 @@ def commands(t: float) -> np.ndarray:
                                     0.8 * math.cos(6 * k), -0.9 * math.cos(3 * k)]), 0.0, 8.0)
 
 
-def rhs(x: np.ndarray, c: np.ndarray) -> np.ndarray:
-    p, v, q, w, T = x[0:3], x[3:6], x[6:10], x[10:13], x[13:17]
-    a = P.arm_length / math.sqrt(2)
-    J = np.array(P.inertia)
-    tau = np.array([a * (-T[0] + T[1] + T[2] - T[3]), a * (T[0] - T[1] + T[2] - T[3]),
-                    P.yaw_torque_per_thrust * (T[0] + T[1] - T[2] - T[3])])
-    qw, qx, qy, qz = q
-    R = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)],
-                  [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
-                  [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)]])
-    vdot = np.array([0, 0, P.gravity]) - T.sum() / P.mass * R[:, 2] - P.drag_coeff / P.mass * (v - WIND)
-    wx, wy, wz = w
-    qdot = 0.5 * np.array([-qx * wx - qy * wy - qz * wz, qw * wx + qy * wz - qz * wy,
-                           qw * wy - qx * wz + qz * wx, qw * wz + qx * wy - qy * wx])
-    wdot = (tau - np.cross(w, J * w)) / J
-    return np.concatenate([v, vdot, qdot, wdot, (c - T) / P.motor_tau])
-
-
 def rk4(x0: np.ndarray, duration: float, dt: float) -> np.ndarray:
     x = x0.copy()
     for k in range(int(round(duration / dt))):
-        c = commands(k * dt)
-        k1 = rhs(x, c)
-        k2 = rhs(x + 0.5 * dt * k1, c)
-        k3 = rhs(x + 0.5 * dt * k2, c)
-        k4 = rhs(x + dt * k3, c)
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        x[6:10] /= np.linalg.norm(x[6:10])
+        x = reference.rk4_step(x, commands(k * dt), dt, P, np.array(WIND))
     return x
 
 
@@ -72,7 +48,6 @@ def test_second_order_and_close_to_rk4_at_1khz():
     assert np.abs(ref[10:13]).max() > 1.0 and np.linalg.norm(ref[0:3] - X0[0:3]) > 0.5
     err = {dt: ours(X0, DURATION, dt) - ref for dt in (1e-3, 2e-3)}
     e1 = np.abs(err[1e-3])
-    e2 = np.abs(err[2e-3])
     assert e1[0:3].max() < 1e-4  # position within 0.1 mm after 1.5 s of manoeuvring
     assert e1[3:6].max() < 1e-4 and e1[6:13].max() < 1e-4 and e1[13:17].max() < 1e-9
     ratio = np.linalg.norm(err[2e-3][0:13]) / np.linalg.norm(err[1e-3][0:13])
@@ -81,16 +56,12 @@ def test_second_order_and_close_to_rk4_at_1khz():
 
 def test_torque_free_spin_conserves_angular_momentum_and_unit_quaternion():
     dt = 1e-3
-    consts = rigid_body.BodyConstants.make(dt, 0.0, P.inertia, P.arm_length, P.yaw_torque_per_thrust, 0.0, 0.03)
+    consts = rigid_body.BodyConstants.make(dt, 0.0, P.inertia, P.arm_length, 0.016, 0.0, 0.03)
     J = np.array(P.inertia)
     s = (0, 0, 0, 0, 0, 0, 1.0, 0, 0, 0, 2.0, 0.1, 3.0, 0, 0, 0, 0)
 
     def world_momentum(s):
-        qw, qx, qy, qz = s[6:10]
-        R = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)],
-                      [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
-                      [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)]])
-        return R @ (J * np.array(s[10:13]))
+        return reference.rotation(np.array(s[6:10])) @ (J * np.array(s[10:13]))
 
     L0 = world_momentum(s)
     for _ in range(5000):

@@ -83,3 +83,21 @@ def test_infeasible_roll_pitch_drops_yaw_and_clips():
     c = 0.25 * 3.0 / A
     expect = np.clip([t - c, t + c, t + c, t - c], 0.0, P.rotor_thrust_max)
     np.testing.assert_allclose(cmd, expect)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-1.0, 1.0), st.floats(0.0, 34.0))
+def test_saturation_priority_for_any_demand(r, p, y, f):
+    cmd = MIX.from_wrench([r, p, y], f)
+    assert cmd.min() >= 0.0 and cmd.max() <= P.rotor_thrust_max
+    rp = 0.25 * f + 0.25 / A * (r * np.array([-1, 1, 1, -1]) + p * np.array([1, -1, 1, -1]))
+    tau, thrust = MIX.wrench(cmd)
+    if rp.min() >= 0.0 and rp.max() <= P.rotor_thrust_max:
+        # roll, pitch and thrust kept exactly; yaw same sign, no more than asked, and maximal
+        assert abs(tau[0] - r) < 1e-9 and abs(tau[1] - p) < 1e-9 and abs(thrust - f) < 1e-9
+        assert tau[2] * y >= -1e-15 and abs(tau[2]) <= abs(y) + 1e-12
+        if abs(tau[2]) < abs(y) - 1e-12:
+            assert cmd.max() > P.rotor_thrust_max - 1e-9 or cmd.min() < 1e-9
+    else:
+        # yaw dropped, each rotor clipped
+        np.testing.assert_allclose(cmd, np.clip(rp, 0.0, P.rotor_thrust_max), atol=1e-12)

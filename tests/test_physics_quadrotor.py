@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sim.params import Disturbances, Gust, Payload, Push, QuadParams, SimConfig
-from sim.physics import Mixer, Quadrotor
+from sim.physics import CollisionKind, Mixer, Quadrotor
 
 G = 9.81
 
@@ -26,8 +26,6 @@ def test_hover_trim_holds_position():
 
 
 def test_free_fall_matches_g():
-    q = air()
-    q.set_state(p=[0.0, 0.0, -100.0], rotor_thrust=[0.0] * 4)
     cfg = replace(SimConfig().vehicle, drag_coeff=0.0)
     q = air(SimConfig(vehicle=cfg), start=(0.0, 0.0, -100.0))
     q.set_state(p=[0.0, 0.0, -100.0], rotor_thrust=[0.0] * 4)
@@ -126,7 +124,8 @@ def test_motor_tau_override_and_saturation():
 
 def test_push_force_and_torque_over_their_window():
     push = Push(t_start=0.1, duration=0.2, force=(3.0, 0.0, 0.0), torque=(0.0, 0.0, 0.05))
-    q = air(SimConfig(vehicle=replace(QuadParams(), drag_coeff=0.0), disturbances=Disturbances(pushes=(push,))))
+    cfg = SimConfig(vehicle=replace(QuadParams(), drag_coeff=0.0), disturbances=Disturbances(pushes=(push,)))
+    q = air(cfg)
     h = [q.hover_thrust()] * 4
     q.run(h, 0.1)
     assert np.linalg.norm(q.state.v) < 1e-12
@@ -201,3 +200,19 @@ def test_state_snapshot_is_a_copy():
     assert q.state.p[0] == 99.0  # same snapshot until the next step ...
     q.step([q.hover_thrust()] * 4)
     assert q.state.p[0] == 0.0  # ... and the plant itself was never touched
+
+
+def test_a_fall_from_height_is_a_ground_crash_not_a_landing():
+    q = air(start=(0.0, 0.0, -3.0))
+    q.set_state(p=[0.0, 0.0, -3.0], rotor_thrust=[0.0] * 4)
+    q.run([0.0] * 4, 1.5)
+    assert q.landed and len(q.touchdowns) == 1 and q.touchdowns[0].hard
+    assert len(q.collisions) == 1 and q.collisions[0].kind is CollisionKind.GROUND
+    assert q.collisions[0].t == pytest.approx(q.touchdowns[0].t)
+
+
+def test_a_gentle_descent_is_a_landing_not_a_crash():
+    q = air(start=(0.0, 0.0, -0.5))
+    q.set_state(p=[0.0, 0.0, -0.5], v=[0.0, 0.0, 0.5], rotor_thrust=[q.hover_thrust()] * 4)
+    q.run([q.hover_thrust()] * 4, 1.5)
+    assert q.landed and not q.touchdowns[0].hard and q.collisions == []

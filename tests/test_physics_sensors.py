@@ -52,7 +52,7 @@ def test_block_draws_equal_one_draw_per_sample():
     sens = Sensors(NOISE, seed=11, thrust_coeff=8e-6)
     rng = np.random.default_rng(11)
     for _ in range(1500):  # crosses a block boundary
-        m = sens.measure(0.0, (0, 0, 0), (0, 0, 0), (1, 0, 0, 0), (0, 0, 0), (0, 0, 9.81), 9.81, (2, 2, 2, 2))
+        m = sens.measure(0.0, (0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 2, 2, 2, 2), (0, 0, 9.81), 9.81)
         z = rng.standard_normal(16)
     np.testing.assert_allclose(m.p, NOISE.position * z[0:3])
     np.testing.assert_allclose(m.accel, np.array(NOISE.accel_bias) + NOISE.accel * z[9:12])
@@ -71,5 +71,32 @@ def test_specific_force_is_rotated_into_the_body():
     # virtual support, f = R^T (0 - g): body y points down, so f_body = (0, -g, 0)
     sens = Sensors(SensorNoise(), 0, 8e-6)
     c = math.cos(math.pi / 4)
-    m = sens.measure(0.0, (0, 0, 0), (0, 0, 0), (c, c, 0.0, 0.0), (0, 0, 0), (0, 0, 0), 9.81, (0, 0, 0, 0))
+    m = sens.measure(0.0, (0, 0, 0, 0, 0, 0, c, c, 0, 0, 0, 0, 0, 0, 0, 0, 0), (0, 0, 0), 9.81)
     np.testing.assert_allclose(m.accel, [0.0, -9.81, 0.0], atol=1e-12)
+
+
+def test_specific_force_matches_R_transpose_for_any_attitude():
+    from sim.physics.reference import rotation
+
+    rng = np.random.default_rng(0)
+    sens = Sensors(SensorNoise(), 0, 8e-6)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        a = rng.normal(size=3) * 5
+        m = sens.measure(0.0, (0,) * 6 + tuple(q) + (0,) * 7, tuple(a), 9.81)
+        np.testing.assert_allclose(m.accel, rotation(q).T @ (a - [0, 0, 9.81]), atol=1e-12)
+
+
+def test_position_and_velocity_biases_when_configured():
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Noise(SensorNoise):  # what SensorNoise looks like once it carries the optional fields
+        position_bias: tuple = (0.1, 0.0, -0.2)
+        velocity_bias: tuple = (0.0, 0.05, 0.0)
+
+    sens = Sensors(Noise(), 0, 8e-6)
+    m = sens.measure(0.0, (1, 2, 3, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), (0, 0, 9.81), 9.81)
+    np.testing.assert_allclose(m.p, [1.1, 2.0, 2.8])
+    np.testing.assert_allclose(m.v, [0.0, 0.05, 0.0])

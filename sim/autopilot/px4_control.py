@@ -129,6 +129,15 @@ class NormalizedMixer(Protocol):
     def from_normalized(self, torque_norm: np.ndarray, thrust_norm: float) -> np.ndarray: ...
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~30 us on 3-vectors; this runs every step)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(float(v @ v))
+
+
 def quat_to_dcm(q: np.ndarray) -> np.ndarray:
     """Rotation matrix (body to world) of a unit quaternion (w, x, y, z)."""
     w, x, y, z = q
@@ -157,7 +166,7 @@ def dcm_to_quat(R: np.ndarray) -> np.ndarray:
         s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
         q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
     out = np.array(q)
-    return out / np.linalg.norm(out)
+    return out / _norm(out)
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -180,15 +189,15 @@ def quat_inv(q: np.ndarray) -> np.ndarray:
 
 def quat_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Shortest rotation taking unit vector u onto unit vector v (matrix::Quaternion(src, dst))."""
-    cr = np.cross(u, v)
+    cr = _cross(u, v)
     dt = float(np.dot(u, v))
-    if np.linalg.norm(cr) < 1e-6 and dt < 0:
+    if _norm(cr) < 1e-6 and dt < 0:
         # Opposite vectors: rotate pi about any axis orthogonal to u, as PX4 does.
-        axis = np.cross(u, [1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.cross(u, [0.0, 1.0, 0.0])
-        axis /= np.linalg.norm(axis)
+        axis = _cross(u, [1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else _cross(u, [0.0, 1.0, 0.0])
+        axis /= _norm(axis)
         return np.array([0.0, *axis])
     q = np.array([dt + math.sqrt(float(np.dot(u, u) * np.dot(v, v))), *cr])
-    return q / np.linalg.norm(q)
+    return q / _norm(q)
 
 
 def yaw_of(q: np.ndarray) -> float:
@@ -203,7 +212,7 @@ def limit_tilt(body_z: np.ndarray, world_z: np.ndarray, tilt_max: float) -> np.n
     if angle <= tilt_max:
         return body_z
     rejection = body_z - dot * world_z
-    norm = np.linalg.norm(rejection)
+    norm = _norm(rejection)
     if norm < 1e-9:
         rejection = np.array([1.0, 0.0, 0.0])
         norm = 1.0
@@ -215,29 +224,29 @@ def bodyz_to_attitude(body_z: np.ndarray, yaw_sp: float) -> np.ndarray:
     """ControlMath::bodyzToAttitude: attitude whose body z axis is body_z and whose heading is yaw_sp."""
     if float(np.dot(body_z, body_z)) < 1e-12:
         body_z = np.array([0.0, 0.0, 1.0])
-    body_z = body_z / np.linalg.norm(body_z)
+    body_z = body_z / _norm(body_z)
     y_c = np.array([-math.sin(yaw_sp), math.cos(yaw_sp), 0.0])
-    body_x = np.cross(y_c, body_z)
+    body_x = _cross(y_c, body_z)
     if body_z[2] < 0.0:
         body_x = -body_x  # keep the nose forward while inverted
     if abs(body_z[2]) < 1e-6:
         body_x = np.array([0.0, 0.0, 1.0])
-    body_x = body_x / np.linalg.norm(body_x)
-    body_y = np.cross(body_z, body_x)
+    body_x = body_x / _norm(body_x)
+    body_y = _cross(body_z, body_x)
     return dcm_to_quat(np.column_stack((body_x, body_y, body_z)))
 
 
 def constrain_xy(v0: np.ndarray, v1: np.ndarray, vmax: float) -> np.ndarray:
     """ControlMath::constrainXY: v0 + v1 limited to vmax, keeping v0 (the position-error part) first."""
     total = v0 + v1
-    if np.linalg.norm(total) <= vmax:
+    if _norm(total) <= vmax:
         return total
-    if np.linalg.norm(v0) >= vmax:
-        return v0 / np.linalg.norm(v0) * vmax
-    if np.linalg.norm(v1) < 1e-3:
+    if _norm(v0) >= vmax:
+        return v0 / _norm(v0) * vmax
+    if _norm(v1) < 1e-3:
         return v0
     # Largest s with |v0 + s v1| = vmax.
-    u1 = v1 / np.linalg.norm(v1)
+    u1 = v1 / _norm(v1)
     m = float(np.dot(u1, v0))
     c = float(np.dot(v0, v0)) - vmax * vmax
     s = -m + math.sqrt(max(m * m - c, 0.0))
@@ -365,13 +374,13 @@ class PX4Cascade:
 
         yaw_sp = sp.yaw if math.isfinite(sp.yaw) else yaw_of(np.asarray(state.q, dtype=float))
         q_sp = bodyz_to_attitude(-thr_sp, yaw_sp)
-        return AttitudeSetpoint(q=tuple(q_sp), thrust=float(np.linalg.norm(thr_sp)), yaw_rate=sp.yaw_rate)
+        return AttitudeSetpoint(q=tuple(q_sp), thrust=float(_norm(thr_sp)), yaw_rate=sp.yaw_rate)
 
     def _acceleration_control(self, acc_sp: np.ndarray) -> np.ndarray:
         g = self.gains
         z_specific_force = -G + acc_sp[2]
         body_z = np.array([-acc_sp[0], -acc_sp[1], -z_specific_force])
-        body_z = body_z / np.linalg.norm(body_z)
+        body_z = body_z / _norm(body_z)
         body_z = limit_tilt(body_z, np.array([0.0, 0.0, 1.0]), g.MPC_TILTMAX_AIR)
         thrust_ned_z = acc_sp[2] * (self.hover_thrust / G) - self.hover_thrust
         cos_ned_body = float(body_z[2])
@@ -383,7 +392,7 @@ class PX4Cascade:
     def attitude(self, q: np.ndarray, sp: AttitudeSetpoint) -> np.ndarray:
         """Quaternion attitude P with reduced (tilt-first) attitude and yaw weight -> body rate setpoint."""
         qd = np.asarray(sp.q, dtype=float)
-        qd = qd / np.linalg.norm(qd)
+        qd = qd / _norm(qd)
         e_z = quat_to_dcm(q)[:, 2]
         e_z_d = quat_to_dcm(qd)[:, 2]
         qd_red = quat_between(e_z, e_z_d)

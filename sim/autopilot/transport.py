@@ -195,10 +195,10 @@ class Transport:
             return False
         return bool(readable)
 
-    def receive(self) -> list[Received]:
-        """Everything waiting on the socket, decoded; bad frames are counted, never raised."""
+    def receive_bounded(self, max_datagrams: int = 1 << 30) -> list[Received]:
+        """What is waiting on the socket (up to max_datagrams), decoded; bad frames are counted, never raised."""
         out: list[Received] = []
-        while True:
+        for _ in range(max_datagrams):
             try:
                 data, addr = self.sock.recvfrom(65536)
             except (BlockingIOError, InterruptedError):
@@ -215,6 +215,7 @@ class Transport:
                     good = True
             if good:
                 self._learn(addr)  # only a sender of valid (and, with a key, signed) MAVLink becomes a peer
+        return out
 
     def _learn(self, addr: Address) -> None:
         if addr in self.peers:

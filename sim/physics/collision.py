@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any, Protocol
 
 import numpy as np
@@ -28,13 +29,19 @@ class SignedDistanceWorld(Protocol):
     def signed_distance(self, points: np.ndarray) -> np.ndarray: ...
 
 
+class CollisionKind(Enum):
+    OBSTACLE = "obstacle"  # an obstacle, a wall or the ceiling of the world box
+    GROUND = "ground"  # a touchdown too fast or too tilted to be a landing (see sim.physics.quadrotor)
+
+
 @dataclass(frozen=True)
 class CollisionEvent:
-    """Start of one contact episode: time, vehicle centre (NED) and clearance (signed distance - radius, < 0)."""
+    """Start of one contact episode: time, vehicle centre (NED), clearance (sd - radius < 0; 0 for ground)."""
 
     t: float
     p: tuple[float, float, float]
     distance: float
+    kind: CollisionKind = CollisionKind.OBSTACLE
 
 
 # How far below the world box a floorless copy puts its floor (m): far enough never to be the nearest surface.
@@ -62,9 +69,11 @@ class CollisionMonitor:
     """Tracks clearance to obstacles along the trajectory and records contact episodes."""
 
     def __init__(self, world: SignedDistanceWorld, radius: float, recheck_fraction: float = 0.1,
-                 hysteresis: float = 1e-3) -> None:
+                 hysteresis: float = 1e-3, events: list[CollisionEvent] | None = None) -> None:
+        """``events``: the list to append episodes to (shared with the plant's other collision sources)."""
         if not hasattr(world, "signed_distance"):
-            raise TypeError(f"world must have signed_distance(points (N,3)) -> (N,), got {type(world).__name__}")
+            raise TypeError(
+                f"world must have signed_distance(points (N,3)) -> (N,), got {type(world).__name__}")
         if not 0.0 < recheck_fraction <= 1.0:
             raise ValueError(f"recheck_fraction must be in (0, 1], got {recheck_fraction}")
         self.world = without_floor(world)
@@ -72,7 +81,7 @@ class CollisionMonitor:
         self.recheck_fraction = recheck_fraction
         # A contact episode ends only once the clearance is back above this (m), so grazing is one event.
         self.hysteresis = hysteresis
-        self.events: list[CollisionEvent] = []
+        self.events: list[CollisionEvent] = [] if events is None else events
         self.min_distance = math.inf
         self.n_checks = 0
         self.in_contact = False
@@ -109,7 +118,7 @@ class CollisionMonitor:
             self._move2 = r * r if r > 0.0 else -1.0
 
     def clearance_bound(self, x: float, y: float, z: float) -> float:
-        """A lower bound of the current clearance at (x, y, z) from the last check, without a new evaluation."""
+        """A lower bound of the clearance at (x, y, z) from the last check, without a new evaluation."""
         cx, cy, cz = self._pc
         moved = math.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2)
         return self.clearance - moved if math.isfinite(moved) else -math.inf

@@ -70,12 +70,13 @@ class Mixer:
         self.thrust_scale = 4.0 * self.thrust_max
 
     def from_normalized(self, torque_norm: ArrayLike, thrust_norm: float) -> np.ndarray:
-        """Rotor thrusts (4,) N from normalised torque in [-1, 1]^3 and thrust in [0, 1] (clipped to those)."""
-        r, p, y = (min(1.0, max(-1.0, float(c))) for c in _three(torque_norm))
-        f = min(1.0, max(0.0, float(thrust_norm)))
-        return self.from_wrench(
-            (r * self.roll_pitch_scale, p * self.roll_pitch_scale, y * self.yaw_scale), f * self.thrust_scale
-        )
+        """Rotor thrusts (4,) N from normalised torque in [-1, 1]^3 and thrust in [0, 1] (clipped to them)."""
+        r, p, y = _three(torque_norm)
+        r = min(1.0, max(-1.0, r)) * self.roll_pitch_scale
+        p = min(1.0, max(-1.0, p)) * self.roll_pitch_scale
+        y = min(1.0, max(-1.0, y)) * self.yaw_scale
+        f = min(1.0, max(0.0, float(thrust_norm))) * self.thrust_scale
+        return np.array(self.from_wrench_scalar(r, p, y, f))
 
     def to_normalized(self, torque: ArrayLike, thrust: float) -> tuple[np.ndarray, float]:
         """Inverse of the normalisation (no clipping): (torque_norm (3,), thrust_norm)."""
@@ -86,7 +87,7 @@ class Mixer:
         )
 
     def from_wrench(self, torque: ArrayLike, thrust: float) -> np.ndarray:
-        """Rotor thrusts (4,) N for body torque (3,) N m and collective thrust N, with the saturation priority."""
+        """Rotor thrusts (4,) N for body torque (3,) N m and collective thrust N (saturation: see class)."""
         return np.array(self.from_wrench_scalar(*_three(torque), float(thrust)))
 
     def from_wrench_scalar(self, roll: float, pitch: float, yaw: float, thrust: float) -> tuple[float, ...]:
@@ -96,20 +97,22 @@ class Mixer:
         cr = 0.25 * roll / self.lever
         cp = 0.25 * pitch / self.lever
         cy = 0.25 * yaw / self.k_yaw
-        rp = [base + sr * cr + sp * cp for sr, sp in zip(ROLL_SIGN, PITCH_SIGN, strict=True)]
-        if min(rp) < 0.0 or max(rp) > t_max:
-            return tuple(min(t_max, max(0.0, x)) for x in rp)
-        # Largest s in [0, 1] with rp_i + s * yaw_i inside [0, t_max] for every rotor.
-        s = 1.0
-        for x, sy in zip(rp, YAW_SIGN, strict=True):
-            dy = sy * cy
-            if dy > 0.0 and x + s * dy > t_max:
-                s = (t_max - x) / dy
-            elif dy < 0.0 and x + s * dy < 0.0:
-                s = -x / dy
-        s = max(0.0, s)
+        # Roll/pitch/thrust part per rotor (signs: ROLL_SIGN, PITCH_SIGN), then yaw with YAW_SIGN (+ + - -).
+        r1 = base - cr + cp
+        r2 = base + cr - cp
+        r3 = base + cr + cp
+        r4 = base - cr - cp
+        if (r1 < 0.0 or r2 < 0.0 or r3 < 0.0 or r4 < 0.0
+                or r1 > t_max or r2 > t_max or r3 > t_max or r4 > t_max):
+            return _clip(r1, t_max), _clip(r2, t_max), _clip(r3, t_max), _clip(r4, t_max)
+        # Largest s in [0, 1] keeping every rotor in [0, t_max]: rotors 1, 2 get +s cy, rotors 3, 4 -s cy.
+        y = cy
+        if cy > 0.0:
+            y = min(cy, t_max - r1, t_max - r2, r3, r4)
+        elif cy < 0.0:
+            y = max(cy, -r1, -r2, r3 - t_max, r4 - t_max)
         # The final clip only removes rounding at the bounds.
-        return tuple(min(t_max, max(0.0, x + s * sy * cy)) for x, sy in zip(rp, YAW_SIGN, strict=True))
+        return _clip(r1 + y, t_max), _clip(r2 + y, t_max), _clip(r3 - y, t_max), _clip(r4 - y, t_max)
 
     def wrench(self, rotor_thrust: ArrayLike) -> tuple[np.ndarray, float]:
         """(torque (3,) N m, collective thrust N) produced by rotor thrusts (4,) N."""
@@ -118,11 +121,15 @@ class Mixer:
         return np.array([r, p, y]), f
 
 
+def _clip(x: float, hi: float) -> float:
+    return 0.0 if x < 0.0 else (hi if x > hi else x)
+
+
 def _three(x: ArrayLike) -> tuple[float, float, float]:
-    v = x.tolist() if isinstance(x, np.ndarray) else list(x)  # type: ignore[union-attr]
-    if len(v) != 3:
+    v = x.tolist() if isinstance(x, np.ndarray) else x  # type: ignore[union-attr]
+    if len(v) != 3:  # type: ignore[arg-type]
         raise ValueError(f"expected a 3-vector (roll, pitch, yaw), got {len(v)} values: {v!r}")
-    return float(v[0]), float(v[1]), float(v[2])
+    return float(v[0]), float(v[1]), float(v[2])  # type: ignore[index]
 
 
 def _four(x: ArrayLike | Sequence[float]) -> tuple[float, float, float, float]:

@@ -1,13 +1,15 @@
 """The simulated quadrotor: true state, one fixed step at a time, sensors, ground contact and collisions.
 
-Uncertainty the controller does not see comes from SimConfig.disturbances: mass and inertia scale, a payload
-attached mid-flight, motor efficiency (achieved thrust = efficiency * command), motor_tau override, steady wind
-and gusts (through the drag), external force/torque pushes.
+Uncertainty the controller does not see comes from SimConfig.disturbances: mass and inertia scale, a
+payload attached mid-flight, motor efficiency (achieved thrust = efficiency * command), motor_tau override,
+steady wind and gusts (through the drag), external force/torque pushes.
 
-Ground: the plane z = ground_z (NED; 0, or the floor bounds_hi z of a world box). The vehicle's centre rests on
-it: contact is inelastic and sticky (velocity and body rate zeroed, roll and pitch levelled, yaw kept), so it
-neither penetrates nor slides; it lifts off as soon as the net force points up. Obstacles are not solid: the
-vehicle passes through them and each contact episode is recorded (sim.physics.collision).
+Ground: the plane z = ground_z (NED; 0, or the floor bounds_hi z of a world box). The vehicle's centre rests
+on it: contact is inelastic and sticky (velocity and body rate zeroed, roll and pitch levelled, yaw kept), so
+it neither penetrates nor slides; it lifts off as soon as the net force points up. A touchdown faster than
+``crash_speed`` or more tilted than ``crash_tilt`` is a crash: it is recorded in ``collisions`` (kind GROUND)
+as well as in ``touchdowns``, so a fall out of the sky is never reported as a clean flight. Obstacles are
+not solid: the vehicle passes through them and each contact episode is recorded (sim.physics.collision).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from numpy.typing import ArrayLike
 
 from sim.params import SimConfig
 from sim.physics import rigid_body
-from sim.physics.collision import CollisionEvent, CollisionMonitor, SignedDistanceWorld
+from sim.physics.collision import CollisionEvent, CollisionKind, CollisionMonitor, SignedDistanceWorld
 from sim.physics.disturbances import Schedule
 from sim.physics.mixer import Mixer
 from sim.physics.sensors import Measurement, Sensors
@@ -44,11 +46,13 @@ class QuadState:
 
 @dataclass(frozen=True)
 class Touchdown:
-    """The vehicle reached the ground at time t, position p, with velocity v (NED) just before contact."""
+    """The vehicle reached the ground at time t, position p, with velocity v (NED) just before contact;
+    ``hard``: too fast or too tilted for a landing (also recorded as a GROUND collision)."""
 
     t: float
     p: tuple[float, float, float]
     v: tuple[float, float, float]
+    hard: bool = False
 
 
 def ground_height(world: object | None) -> float:
@@ -61,10 +65,13 @@ class Quadrotor:
     """6-DoF quadrotor plant at a fixed step of 1 / config.rate_hz seconds; see sim.physics.rigid_body."""
 
     def __init__(self, config: SimConfig, start: ArrayLike = (0.0, 0.0, 0.0), yaw: float = 0.0,
-                 world: SignedDistanceWorld | None = None, on_ground: bool = True) -> None:
+                 world: SignedDistanceWorld | None = None, on_ground: bool = True,
+                 crash_speed: float = 2.0, crash_tilt: float = math.radians(45.0)) -> None:
         """``on_ground``: rest on the ground below ``start`` with rotors stopped; else hover at ``start``
         with the rotors spinning at hover thrust (trimmed). ``world``: anything with
-        signed_distance((N,3)) -> (N,); it sets the ground height and enables collision checks."""
+        signed_distance((N,3)) -> (N,); it sets the ground height and enables collision checks.
+        ``crash_speed`` (m/s) and ``crash_tilt`` (rad): touchdowns beyond either are crashes. 2 m/s is about
+        three times PX4's default landing speed (MPC_LAND_SPEED 0.7 m/s), the impact of a 0.2 m drop."""
         if config.rate_hz <= 0.0:
             raise ValueError(f"SimConfig.rate_hz must be > 0, got {config.rate_hz}")
         veh, dist = config.vehicle, config.disturbances
@@ -86,8 +93,12 @@ class Quadrotor:
         self.sensors = Sensors(config.sensors, config.seed, veh.thrust_coeff)
         self.world = world
         self.ground_z = ground_height(world)
-        self.collision = None if world is None else CollisionMonitor(world, veh.radius)
+        self._collisions: list[CollisionEvent] = []
+        self.collision = None if world is None else CollisionMonitor(world, veh.radius,
+                                                                     events=self._collisions)
         self.touchdowns: list[Touchdown] = []
+        self.crash_speed = float(crash_speed)
+        self._crash_cos = math.cos(crash_tilt)
         self._t_max = float(veh.rotor_thrust_max)
         self._k = 0  # step count; t = k * dt avoids accumulating rounding
         x, y, z = (float(c) for c in np.asarray(start, dtype=float).reshape(3))
@@ -95,7 +106,7 @@ class Quadrotor:
         self.on_ground = bool(on_ground)
         if self.on_ground:
             z = self.ground_z
-        self._s: rigid_body.State = (x, y, z, 0.0, 0.0, 0.0, qw, 0.0, 0.0, qz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._s: rigid_body.State = (x, y, z, 0.0, 0.0, 0.0, qw, 0.0, 0.0, qz, 0.0, 0.0, 0.0) + (0.0,) * 4
         if not self.on_ground:
             self.trim()
         self._snapshot: QuadState | None = None
@@ -168,11 +179,11 @@ class Quadrotor:
         self._k += 1
         if s[2] >= self.ground_z:  # at or below the ground: contact
             if not self.on_ground:
-                self.touchdowns.append(Touchdown(self.t, (s[0], s[1], self.ground_z), (s[3], s[4], s[5])))
+                self._touch_down(s)
             qw, qx, qy, qz = rigid_body.level(s[6], s[7], s[8], s[9])
             old = self._s
             x, y = (old[0], old[1]) if self.on_ground else (s[0], s[1])
-            s = (x, y, self.ground_z, 0.0, 0.0, 0.0, qw, qx, qy, qz, 0.0, 0.0, 0.0, s[13], s[14], s[15], s[16])
+            s = (x, y, self.ground_z, 0.0, 0.0, 0.0, qw, qx, qy, qz, 0.0, 0.0, 0.0) + s[13:17]
             self.on_ground = True
         else:
             self.on_ground = False
@@ -180,6 +191,15 @@ class Quadrotor:
         self._snapshot = None
         if self.collision is not None:
             self.collision.update(self.t, s[0], s[1], s[2])
+
+    def _touch_down(self, s: rigid_body.State) -> None:
+        p = (s[0], s[1], self.ground_z)
+        speed = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
+        upright = 1.0 - 2.0 * (s[7] * s[7] + s[8] * s[8])  # cos of the tilt: body z against world z
+        hard = speed > self.crash_speed or upright < self._crash_cos
+        self.touchdowns.append(Touchdown(self.t, p, (s[3], s[4], s[5]), hard))
+        if hard:
+            self._collisions.append(CollisionEvent(self.t, p, 0.0, CollisionKind.GROUND))
 
     def run(self, rotor_cmd: ArrayLike, duration: float) -> None:
         """Step with a constant command for ``duration`` seconds (rounded to whole steps)."""
@@ -199,19 +219,18 @@ class Quadrotor:
 
     def measure(self) -> Measurement:
         """Sensor readings now (noise per SimConfig.sensors, one draw per call)."""
-        s = self._s
-        return self.sensors.measure(self.t, s[0:3], s[3:6], s[6:10], s[10:13], self.acceleration(),
-                                    self.params.gravity, s[13:17])
+        return self.sensors.measure(self._k * self.dt, self._s, self.acceleration(), self.params.gravity)
 
     # --- collisions -------------------------------------------------------------------------------------
     @property
     def collisions(self) -> list[CollisionEvent]:
-        """One event per contact episode with an obstacle or wall (empty without a world)."""
-        return [] if self.collision is None else self.collision.events
+        """One event per contact episode with an obstacle or wall, and one per crash on the ground, in time
+        order (the same list object for the whole run: readers may keep an index into it)."""
+        return self._collisions
 
     @property
     def min_distance(self) -> float:
-        """Running minimum of the clearance (centre distance to obstacles minus radius), m; inf without world."""
+        """Running min of the clearance (centre distance to obstacles minus radius), m; inf without world."""
         return math.inf if self.collision is None else self.collision.min_distance
 
     @property

@@ -57,7 +57,8 @@ class BodyConstants:
         else:
             decay = math.exp(-dt / motor_tau)
             mean_weight = motor_tau / dt * (1.0 - decay)
-        return BodyConstants(dt, gravity, *inertia, arm_length / math.sqrt(2.0), k_yaw, drag, decay, mean_weight)
+        lever = arm_length / math.sqrt(2.0)
+        return BodyConstants(dt, gravity, *inertia, lever, k_yaw, drag, decay, mean_weight)
 
 
 def step(s: State, c1: float, c2: float, c3: float, c4: float, mass: float, c: BodyConstants,
@@ -65,7 +66,7 @@ def step(s: State, c1: float, c2: float, c3: float, c4: float, mass: float, c: B
          push: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> State:
     """Advance S by c.dt with actual-thrust targets c1..c4 (N, already saturated) held over the step.
 
-    ``wind`` is the wind velocity (NED) to use over the step, ``push`` the external (force world, torque body).
+    ``wind`` is the wind velocity (NED) over the step, ``push`` the external (force world, torque body).
     Free flight only; ground contact is resolved by the caller.
     """
     px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s

@@ -1,10 +1,11 @@
 """What the vehicle's sensors report: IMU (specific force, gyro), position, velocity, attitude, rotor speeds.
 
 Noise is white Gaussian with the 1-sigma values of sim.params.SensorNoise plus constant biases (accel, gyro).
-One draw of 16 standard normals per sample from a numpy Generator seeded with SimConfig.seed, always drawn
-(even when every sigma is zero) so that the stream, and hence a run, depends only on the seed and the number of
-samples. The draws are made in blocks of _BLOCK samples for speed; numpy's Generator yields the same numbers
-in blocks as one sample at a time, so this is invisible (tests/test_physics_sensors.py checks it). Attitude is reported without noise (it stands for a converged estimator's output); rotor speeds stand
+One draw of 16 standard normals per sample from a numpy Generator seeded with SimConfig.seed, always
+drawn (even when every sigma is zero) so that the stream, and hence a run, depends only on the seed and the
+number of samples. The draws are made in blocks of _BLOCK samples for speed; numpy's Generator yields the
+same numbers in blocks as one sample at a time, so this is invisible (tests/test_physics_sensors.py checks
+it). Attitude is reported without noise (it stands for a converged estimator's output); rotor speeds stand
 for ESC rpm feedback, omega_i = sqrt(T_i / thrust_coeff), with their own noise.
 """
 
@@ -52,44 +53,39 @@ class Sensors:
         n = noise
         self._sigma = np.array([n.position] * 3 + [n.velocity] * 3 + [n.gyro] * 3 + [n.accel] * 3
                                + [n.rotor_speed] * 4)
-        self._bias = np.array([0.0] * 6 + list(n.gyro_bias) + list(n.accel_bias) + [0.0] * 4)
-        self._errors = np.zeros((0, 20))
+        # position_bias / velocity_bias are honoured when SensorNoise has them (optional fields).
+        p_bias = tuple(getattr(n, "position_bias", (0.0, 0.0, 0.0)))
+        v_bias = tuple(getattr(n, "velocity_bias", (0.0, 0.0, 0.0)))
+        self._bias = np.array([*p_bias, *v_bias, *n.gyro_bias, *n.accel_bias, 0.0, 0.0, 0.0, 0.0], float)
+        self._errors = np.zeros((_BLOCK, 20))
+        self._row = _BLOCK
+
+    def _refill(self) -> None:
+        """Bias plus noise for the next _BLOCK samples, (BLOCK, 20); q's channels are zero."""
+        self._errors = np.zeros((_BLOCK, 20))
+        self._errors[:, _NOISY] = self._bias + self._sigma * self.rng.standard_normal((_BLOCK, 16))
         self._row = 0
 
-    def _next_error(self) -> np.ndarray:
-        """Bias plus noise (20,) for the next sample; q's channels are zero."""
-        if self._row >= len(self._errors):
-            self._errors = np.zeros((_BLOCK, 20))
-            self._errors[:, _NOISY] = self._bias + self._sigma * self.rng.standard_normal((_BLOCK, 16))
-            self._row = 0
-        e = self._errors[self._row]
+    def measure(self, t: float, s: tuple[float, ...], a: tuple[float, float, float],
+                gravity: float) -> Measurement:
+        """Readings for the true state s (17-tuple of sim.physics.rigid_body) and world acceleration a."""
+        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
+        # Specific force a - g in world, rotated to body by R^T: f_b = f + 2 w (f x u) + 2 u x (u x f)
+        # with u the vector part of q (the rotation of f by q's conjugate), cheaper than building R.
+        fx, fy, fz = a[0], a[1], a[2] - gravity
+        cx = 2.0 * (qy * fz - qz * fy)  # 2 (u x f)
+        cy = 2.0 * (qz * fx - qx * fz)
+        cz = 2.0 * (qx * fy - qy * fx)
+        k = self._inv_kt
+        sqrt = math.sqrt
+        y = np.array((
+            px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz,
+            fx - qw * cx + (qy * cz - qz * cy), fy - qw * cy + (qz * cx - qx * cz),
+            fz - qw * cz + (qx * cy - qy * cx),
+            sqrt(t1 * k), sqrt(t2 * k), sqrt(t3 * k), sqrt(t4 * k),
+        ))
+        if self._row >= _BLOCK:
+            self._refill()
+        y += self._errors[self._row]
         self._row += 1
-        return e
-
-    def measure(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float],
-                q: tuple[float, float, float, float], w: tuple[float, float, float],
-                a: tuple[float, float, float], gravity: float,
-                rotor_thrust: tuple[float, float, float, float]) -> Measurement:
-        """Readings for true position p, velocity v, attitude q, body rate w, world acceleration a, thrusts."""
-        qw, qx, qy, qz = q
-        # Specific force in world, then rotated to body with R^T.
-        sx, sy, sz = a[0], a[1], a[2] - gravity
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r02 = 2.0 * (qx * qz + qw * qy)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qw * qx)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        inv_kt = self._inv_kt
-        y = np.array([
-            p[0], p[1], p[2], v[0], v[1], v[2], q[0], q[1], q[2], q[3], w[0], w[1], w[2],
-            r00 * sx + r10 * sy + r20 * sz, r01 * sx + r11 * sy + r21 * sz, r02 * sx + r12 * sy + r22 * sz,
-            math.sqrt(max(0.0, rotor_thrust[0]) * inv_kt), math.sqrt(max(0.0, rotor_thrust[1]) * inv_kt),
-            math.sqrt(max(0.0, rotor_thrust[2]) * inv_kt), math.sqrt(max(0.0, rotor_thrust[3]) * inv_kt),
-        ])
-        y += self._next_error()
-        return Measurement(t=t, p=y[0:3], v=y[3:6], q=y[6:10], gyro=y[10:13], accel=y[13:16],
-                           rotor_speed=y[16:20])
+        return Measurement(t, y[0:3], y[3:6], y[6:10], y[10:13], y[13:16], y[16:20])

@@ -49,7 +49,8 @@ class Wind:
             shape = gust_shape(g)
             if shape is GustShape.ONE_MINUS_COS and g.duration <= 0.0:
                 raise ValueError(f"Gust with shape one_minus_cos needs duration > 0, got {g.duration}")
-            self._gusts.append((shape, float(g.t_start), float(g.duration), tuple(float(c) for c in g.velocity)))
+            vel = tuple(float(c) for c in g.velocity)
+            self._gusts.append((shape, float(g.t_start), float(g.duration), vel))
         # Constant wind needs no per-step work: the simulator skips the call.
         self.is_constant = not self._gusts
 

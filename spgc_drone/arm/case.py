@@ -1,29 +1,25 @@
 """An arm case: what a ``kind: arm`` mission's ``arm`` node holds, as typed frozen dataclasses.
 
 The mission loader keeps the raw ``arm`` node and its generic ``from_node`` maps it onto ``ArmCase`` (type
-checks, unknown keys, line numbers). Until that loader is importable, ``load_arm_case`` falls back to a
-plain YAML read with the small mapper below, which gives the same errors without line numbers.
+checks, unknown keys, line numbers). The mission's top-level 2-D ``world`` (bounds and obstacles in the arm
+plane) is the restricted working region the reference is certified against.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import enum
-import math
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from sim.arm.params import PRESETS, ToolParams, TorquePush
+from spgc_drone.mission import MissionKind, from_node, load_mission
+from spgc_drone.planning.world import World
 
 Vec = tuple[float, ...]
 
 
 class ArmCaseError(ValueError):
-    """A bad arm mission: the message names the file, the key, what was expected and what was found."""
+    """A bad arm mission beyond types (those raise MissionError): names the file, key, expected and found."""
 
 
 class Differentiation(enum.StrEnum):
@@ -69,21 +65,6 @@ class SensingSpec:
 
 
 @dataclass(frozen=True)
-class Disc:
-    center: Vec
-    radius: float
-
-
-@dataclass(frozen=True)
-class RegionSpec:
-    """The restricted working region in the arm plane: a box the tip must stay in, minus discs and boxes."""
-
-    lo: Vec
-    hi: Vec
-    discs: tuple[Disc, ...] = ()
-
-
-@dataclass(frozen=True)
 class ComparisonSpec:
     """The conventional Cartesian controller: tau = J_nom^T (Kp e + Kd e_dot) + G_nom(q)."""
 
@@ -93,12 +74,11 @@ class ComparisonSpec:
 
 @dataclass(frozen=True)
 class ArmCase:
-    """One arm run: plant preset and tool, reference, controller and sensing, working region."""
+    """One arm run: plant preset and tool, reference, controller and sensing (the region is the mission's world)."""
 
     preset: str
     reference: CircleSpec
     gains: GainsSpec
-    region: RegionSpec
     duration: float = 20.0
     q0: Vec = ()
     payload_mass: float = 0.0
@@ -114,12 +94,13 @@ class ArmCase:
 
 @dataclass(frozen=True)
 class ArmMissionFile:
-    """The arm mission as read: file, verbatim text, name, seed and the case."""
+    """The arm mission as read: file, verbatim text, name, seed, the 2-D working region and the case."""
 
     path: str
     text: str
     name: str
     seed: int
+    world: World | None
     case: ArmCase
 
 
@@ -143,77 +124,16 @@ def check_case(case: ArmCase, source: str) -> ArmCase:
     return case
 
 
-def _convert(tp, value, where: str):
-    origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise ArmCaseError(f"{where}: expected a mapping for {tp.__name__}, found {value!r}")
-        hints = typing.get_type_hints(tp)
-        names = {f.name for f in dataclasses.fields(tp)}
-        unknown = set(value) - names
-        if unknown:
-            raise ArmCaseError(f"{where}: unknown key(s) {sorted(unknown)}; expected some of {sorted(names)}")
-        kwargs = {k: _convert(hints[k], v, f"{where}.{k}") for k, v in value.items()}
-        try:
-            return tp(**kwargs)
-        except (TypeError, ValueError) as exc:
-            raise ArmCaseError(f"{where}: {exc}") from exc
-    if isinstance(tp, type) and issubclass(tp, enum.Enum):
-        try:
-            return tp(value)
-        except ValueError:
-            raise ArmCaseError(f"{where}: expected one of {[e.value for e in tp]}, found {value!r}") from None
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, list | tuple):
-            raise ArmCaseError(f"{where}: expected a list, found {value!r}")
-        inner = args[0]
-        return tuple(_convert(inner, v, f"{where}[{i}]") for i, v in enumerate(value))
-    if origin in (typing.Union, types.UnionType):
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ArmCaseError(f"{where}: expected a number, found {value!r}")
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ArmCaseError(f"{where}: expected an integer, found {value!r}")
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ArmCaseError(f"{where}: expected true or false, found {value!r}")
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise ArmCaseError(f"{where}: expected a string, found {value!r}")
-        return value
-    return value
-
-
-def case_from_dict(data: dict, source: str) -> ArmCase:
-    """Map a plain dict (the ``arm`` node) onto ArmCase with type and unknown-key checks."""
-    return check_case(_convert(ArmCase, data, f"{source}: arm"), source)
-
-
 def load_arm_case(path: str | Path) -> ArmMissionFile:
-    """Read a ``kind: arm`` mission: through the mission loader when it is available, else plain YAML."""
-    path = Path(path)
-    text = path.read_text()
-    try:
-        from spgc_drone.mission import from_node, load_mission
-    except ImportError:
-        from_node = load_mission = None
-    if load_mission is not None:
-        mission = load_mission(path)
-        if mission.kind != "arm":
-            raise ArmCaseError(f"{path}: kind: expected 'arm', found {mission.kind!r}")
-        case = check_case(from_node(ArmCase, mission.arm, str(path)), str(path))
-        return ArmMissionFile(str(path), text, mission.name, int(mission.seed), case)
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ArmCaseError(f"{path}: not valid YAML: {exc}") from exc
-    if not isinstance(doc, dict) or doc.get("kind") != "arm" or "arm" not in doc:
-        raise ArmCaseError(f"{path}: expected a mapping with kind: arm and an arm: section")
-    case = case_from_dict(doc["arm"], str(path))
-    return ArmMissionFile(str(path), text, str(doc.get("name", path.stem)), int(doc.get("seed", 0)), case)
+    """Read a ``kind: arm`` mission with the mission loader; the ``arm`` node maps onto ArmCase.
+
+    Raises MissionError (file, line, key, expected, found) for bad YAML or types, ArmCaseError for
+    cross-field problems (gbar shape against the preset's joints, ...).
+    """
+    mission = load_mission(path)
+    if mission.kind != MissionKind.ARM:
+        raise ArmCaseError(f"{path}: kind: expected 'arm', found {mission.kind.value!r}")
+    case = check_case(from_node(ArmCase, mission.arm, str(path), "arm"), str(path))
+    if mission.world is not None and mission.world.dim != 2:
+        raise ArmCaseError(f"{path}: world: expected a 2-D world (the arm plane), found {mission.world.dim}-D")
+    return ArmMissionFile(str(path), mission.text, mission.name, int(mission.seed), mission.world, case)

@@ -12,23 +12,29 @@ import numpy as np
 
 
 def plot_arm(out_dir: str | Path, name: str, t: np.ndarray, p: np.ndarray, p_d: np.ndarray, e1: np.ndarray,
-             eps_lo: np.ndarray, eps_hi: np.ndarray, region_lo=None, region_hi=None) -> list[Path]:
+             eps_lo: np.ndarray, eps_hi: np.ndarray, world=None) -> list[Path]:
     """Write ``<name>_path.png`` and ``<name>_error.png`` into out_dir and return their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Circle, Rectangle
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     eps_lo, eps_hi = np.asarray(eps_lo, float), np.asarray(eps_hi, float)
 
     fig, ax = plt.subplots(figsize=(5.5, 5.0))
-    if region_lo is not None:
-        lo, hi = np.asarray(region_lo, float), np.asarray(region_hi, float)
+    if world is not None:
+        lo, hi = np.asarray(world.bounds_lo, float), np.asarray(world.bounds_hi, float)
         ax.add_patch(Rectangle(lo, *(hi - lo), fill=False, ec="k", lw=1.5, label="working region"))
+        for ob in world.obstacles:
+            if hasattr(ob, "radius"):
+                ax.add_patch(Circle(np.asarray(ob.center, float), ob.radius, fc="0.4", ec="k"))
+            else:
+                blo, bhi = np.asarray(ob.lo, float), np.asarray(ob.hi, float)
+                ax.add_patch(Rectangle(blo, *(bhi - blo), fc="0.4", ec="k"))
     # The safe set D = {p_d - eps_lo < p < p_d + eps_hi}: the union of the eps boxes swept along p_d.
     idx = np.linspace(0, len(p_d) - 1, min(len(p_d), 400)).astype(int)
     boxes = [[(x - eps_lo[0], y - eps_lo[1]), (x + eps_hi[0], y - eps_lo[1]), (x + eps_hi[0], y + eps_hi[1]),

@@ -71,3 +71,17 @@ def compute_metrics(run: ArmRun) -> ArmMetrics:
         lemma_l2_range=_range(run.lemma_l2), lemma_task_range=_range(run.lemma_task),
         stop_reason=run.stop_reason if not completed else ("bound violated" if viol.size else "completed"),
     )
+
+
+def lemma_summary(run: ArmRun, met: ArmMetrics) -> str:
+    """Lemma 1 along the run with the plant's g = J M^-1: the paper's l and the task-space radius, and which
+    one decides (the paper's for n = m; rho(I_m - g gbar^+) for a redundant arm, where l >= 1 always)."""
+    n = run.u.shape[1]
+    l_lo, l_hi = met.lemma_l2_range
+    r_lo, r_hi = met.lemma_task_range
+    used = "l" if n == 2 else "rho"
+    value_hi = l_hi if used == "l" else r_hi
+    verdict = "below 1 throughout" if value_hi < 1.0 else "reaches 1 or more"
+    why = "" if n == 2 else " (n > m: I_n - gbar^+ g has an eigenvalue 1, so l < 1 is impossible)"
+    return (f"Lemma 1 with g = J M^-1: l = |I_n - gbar^+ g|_2 in [{l_lo:.3f}, {l_hi:.3f}], "
+            f"rho(I_m - g gbar^+) in [{r_lo:.3f}, {r_hi:.3f}]; used {used}{why}: {verdict}")

@@ -34,6 +34,6 @@ class CircleReference:
         j = r * w**3 * np.hstack([s, -c]) * inside
         return p, v, a, j
 
-    @property
-    def speed(self) -> float:
+    def speed_bound(self, t0: float = 0.0, t1: float | None = None) -> float:
+        """An upper bound of |v_d| on [t0, t1] (the certificate's Lipschitz constant): r |omega|."""
         return abs(self.radius * self.omega)

@@ -1,65 +1,31 @@
-"""The arm's restricted working region (a box minus discs) and its certificate for a reference with bound eps.
+"""The arm's restricted working region: the mission's 2-D World, certified with the planner's certificate.
 
-Section V-A plans the circle under obstacles buffered by eps; here the certificate checks the planned circle
-against the real region: min over t of (clearance of p_d(t) per axis) >= eps, sampled densely with the motion
-between samples accounted for (speed * dt / 2 is subtracted from every sampled clearance).
+Section V-A plans the circle under obstacles buffered by eps. Here the shared certificate
+(spgc_drone.planning.certificate.certify) proves that the eps box around p_d(t) stays inside the world box and
+clear of every obstacle for all t, with d_q = 0 (the tool tip is a point).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from spgc_drone.arm.case import RegionSpec
+from spgc_drone.planning.certificate import Certificate, certify
+from spgc_drone.planning.world import World
 
 
-def signed_distance(region: RegionSpec, points: np.ndarray) -> np.ndarray:
-    """Metres from each (N, 2) point to the nearest wall or disc surface; negative outside the region or in a disc."""
-    pts = np.atleast_2d(np.asarray(points, float))
-    lo, hi = np.asarray(region.lo, float), np.asarray(region.hi, float)
-    d = np.min(np.hstack([pts - lo, hi - pts]), axis=1)
-    for disc in region.discs:
-        d = np.minimum(d, np.linalg.norm(pts - np.asarray(disc.center, float), axis=1) - disc.radius)
-    return d
+def certify_region(reference, world: World, eps_lo, eps_hi, duration: float) -> Certificate:
+    """The planner's certificate for the arm reference in its 2-D working region (d_q = 0).
 
-
-def box_clearance(region: RegionSpec, points: np.ndarray) -> np.ndarray:
-    """Per-axis clearance of the (N, 2) points to the box walls, (N, 2): what a per-axis error bound must respect."""
-    pts = np.atleast_2d(np.asarray(points, float))
-    return np.minimum(pts - np.asarray(region.lo, float), np.asarray(region.hi, float) - pts)
-
-
-@dataclass(frozen=True)
-class RegionCertificate:
-    """Planner-style certificate: ok, min margin (clearance - eps), when and where, and a message."""
-
-    ok: bool
-    min_margin: float
-    t_worst: float
-    p_worst: np.ndarray
-    message: str
-
-
-def certify_region(reference, region: RegionSpec, eps: np.ndarray, duration: float,
-                   samples_per_second: float = 200.0) -> RegionCertificate:
-    """Check that the eps box around p_d(t) stays inside the region for every t in [0, duration].
-
-    A box wall must be at least eps_i away along its axis; a disc must be at least |eps| away (the corner of
-    the error box). ``reference.evaluate(t)`` gives (p, v, a, j).
+    The sampling resolution is a tenth of the smallest bound, so the proved margin loses at most 5 % of eps.
     """
-    eps = np.asarray(eps, float)
-    n = max(int(duration * samples_per_second), 2)
-    t = np.linspace(0.0, duration, n + 1)
-    p, v, _, _ = reference.evaluate(t)
-    slack = float(np.max(np.linalg.norm(v, axis=1))) * (t[1] - t[0]) / 2.0
-    margin = np.min(box_clearance(region, p) - eps[None, :], axis=1) - slack
-    for disc in region.discs:
-        gap = np.linalg.norm(p - np.asarray(disc.center, float), axis=1) - disc.radius
-        margin = np.minimum(margin, gap - float(np.linalg.norm(eps)) - slack)
-    k = int(np.argmin(margin))
-    ok = bool(margin[k] >= 0.0)
-    verdict = "certified" if ok else "REFUSED"
-    msg = (f"working region {verdict}: min margin {margin[k]:+.4f} m (clearance minus eps) "
-           f"at t = {t[k]:.2f} s, p_d = ({p[k, 0]:.3f}, {p[k, 1]:.3f})")
-    return RegionCertificate(ok, float(margin[k]), float(t[k]), p[k], msg)
+    eps_lo, eps_hi = np.asarray(eps_lo, float), np.asarray(eps_hi, float)
+    resolution = 0.1 * float(min(eps_lo.min(), eps_hi.min()))
+    return certify(reference, world, eps_lo, eps_hi, 0.0, 0.0, duration, resolution=resolution)
+
+
+def tip_clearance(world: World | None, points: np.ndarray) -> np.ndarray:
+    """Signed distance of each tool-tip point to the region's walls and obstacles (inf without a world)."""
+    pts = np.atleast_2d(np.asarray(points, float))
+    if world is None:
+        return np.full(len(pts), np.inf)
+    return world.signed_distance(pts)

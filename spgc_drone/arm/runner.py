@@ -35,6 +35,7 @@ class ArmRun:
     case: ArmCase
     t: np.ndarray
     p: np.ndarray  # true tool tip (K, 2)
+    v: np.ndarray  # true tool-tip velocity (K, 2)
     p_meas: np.ndarray
     p_d: np.ndarray
     v_d: np.ndarray
@@ -112,7 +113,7 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
     diff = _differentiator(case)
 
     rec = {name: np.full((K, w), np.nan) for name, w in (
-        ("p", m), ("p_meas", m), ("e1", m), ("e2", m), ("z", m), ("z_dot", m), ("P", m), ("x2", m),
+        ("p", m), ("v", m), ("p_meas", m), ("e1", m), ("e2", m), ("z", m), ("z_dot", m), ("P", m), ("x2", m),
         ("x2dot_0", m), ("u", n), ("du", n), ("q", n), ("qd", n))}
     links = np.full((K, n + 2, 2), np.nan)
     violation = np.zeros(K, bool)
@@ -137,7 +138,7 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
             new_tau = jt.update(s.q, s.qd, P_D[k], V_D[k])
             du = new_tau - tau
         e1 = kin.p - P_D[k]
-        rec["p"][k], rec["p_meas"][k], rec["e1"][k] = kin.p, p_meas, e1
+        rec["p"][k], rec["v"][k], rec["p_meas"][k], rec["e1"][k] = kin.p, kin.v, p_meas, e1
         rec["x2"][k], rec["x2dot_0"][k], rec["u"][k], rec["du"][k] = x2, x2dot_0, new_tau, du
         rec["q"][k], rec["qd"][k] = s.q, s.qd
         links[k] = plant.link_points()

@@ -20,36 +20,35 @@ def register(subparsers) -> None:
 
 
 def _handler(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from spgc_drone.arm.case import ArmCaseError, load_arm_case
+    from spgc_drone.arm.case import ArmCaseError, ArmControllerKind, load_arm_case
     from spgc_drone.arm.figures import plot_arm
-    from spgc_drone.arm.metrics import HEADER, compute_metrics
+    from spgc_drone.arm.metrics import HEADER, compute_metrics, lemma_summary
     from spgc_drone.arm.region import certify_region
     from spgc_drone.arm.runner import build_reference, run_case
+    from spgc_drone.mission import MissionError
 
     rows, status = [], 0
     for path in args.missions:
         try:
             mf = load_arm_case(path)
-        except (ArmCaseError, OSError) as exc:
+        except (ArmCaseError, MissionError) as exc:
             print(f"error: {exc}")
             return 2
         case = mf.case
-        eps = np.maximum(np.asarray(case.gains.eps_lo), np.asarray(case.gains.eps_hi))
-        cert = certify_region(build_reference(case), case.region, eps, case.duration)
-        print(f"{mf.name}: {cert.message}")
-        if not cert.ok:
-            print(f"{mf.name}: refused before the run")
-            status = 1
-            continue
+        if mf.world is None:
+            print(f"{mf.name}: no world in the mission: the working region is not certified")
+        else:
+            cert = certify_region(build_reference(case), mf.world, case.gains.eps_lo, case.gains.eps_hi,
+                                  case.duration)
+            print(f"{mf.name}: {cert.message}")
+            if not cert.ok:
+                print(f"{mf.name}: refused before the run")
+                status = 1
+                continue
         run = run_case(case, seed=mf.seed if args.seed is None else args.seed, duration=args.duration)
         met = compute_metrics(run)
-        lo, hi = met.lemma_task_range
-        l2lo, l2hi = met.lemma_l2_range
-        print(f"{mf.name}: Lemma 1 (plant g = J M^-1 along the run): paper's |I_n - gbar^+ g|_2 in "
-              f"[{l2lo:.3f}, {l2hi:.3f}]; rho(I_m - g gbar^+) in [{lo:.3f}, {hi:.3f}] "
-              f"(the quantity used{' for n > m' if run.u.shape[1] > 2 else ''}: it must stay below 1)")
+        if case.controller is ArmControllerKind.SPGC:
+            print(f"{mf.name}: {lemma_summary(run, met)}")
         rows.append(met.row(mf.name))
         if not met.held:
             status = 1
@@ -59,10 +58,10 @@ def _handler(args: argparse.Namespace) -> int:
             except ImportError as exc:
                 print(f"{mf.name}: not logged ({exc})")
             else:
-                print(f"{mf.name}: log {write_run_log(run, mf, args.log_dir)}")
+                print(f"{mf.name}: log {write_run_log(run, mf, args.log_dir, met)}")
         if args.plot:
             files = plot_arm(args.plot, mf.name, run.t, run.p, run.p_d, run.e1, case.gains.eps_lo,
-                             case.gains.eps_hi, case.region.lo, case.region.hi)
+                             case.gains.eps_hi, mf.world)
             print(f"{mf.name}: figures {', '.join(str(f) for f in files)}")
     print()
     print(HEADER)

@@ -105,7 +105,7 @@ def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | N
         fd = by_number.get(number)
         if fd is None:
             return None
-        repeated = fd.label == FieldDescriptor.LABEL_REPEATED
+        repeated = fd.is_repeated
         block = rows[:, a:b]
         if fd.type in _FIXED64 and (wire == 1 or (repeated and wire == 2)):
             col = np.ascontiguousarray(block).view(_FIXED64[fd.type])
@@ -127,7 +127,7 @@ def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | N
     for fd in descriptor.fields:
         if fd.name in out or fd.type == FieldDescriptor.TYPE_MESSAGE:
             continue
-        if fd.label == FieldDescriptor.LABEL_REPEATED:
+        if fd.is_repeated:
             out[fd.name] = np.zeros((n, 0))
         elif fd.type == FieldDescriptor.TYPE_BOOL:
             out[fd.name] = np.zeros(n, dtype=bool)
@@ -145,13 +145,13 @@ def flatten(msg: Any, prefix: str = "") -> dict[str, Any]:
         value = getattr(msg, fd.name)
         key = prefix + fd.name
         if fd.type == FieldDescriptor.TYPE_MESSAGE:
-            if fd.label == FieldDescriptor.LABEL_REPEATED:
+            if fd.is_repeated:
                 continue  # lists of messages (scene entities, transforms) are not series
             if fd.message_type.full_name in ("google.protobuf.Timestamp", "google.protobuf.Duration"):
                 out[key] = value.seconds + value.nanos * 1e-9
             else:
                 out.update(flatten(value, key + "."))
-        elif fd.label == FieldDescriptor.LABEL_REPEATED:
+        elif fd.is_repeated:
             out[key] = list(value)
         else:
             out[key] = value

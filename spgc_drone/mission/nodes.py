@@ -83,6 +83,18 @@ def items(node: yaml.Node, source, key: str) -> list[tuple[str, yaml.Node, yaml.
     return out
 
 
+def child(node: yaml.Node | None, *names: str) -> yaml.Node | None:
+    """The value node at the path of keys, or the deepest node that exists on the way (for error lines)."""
+    for name in names:
+        if not isinstance(node, yaml.MappingNode):
+            return node
+        nxt = next((v for k, v in node.value if k.value == name), None)
+        if nxt is None:
+            return node
+        node = nxt
+    return node
+
+
 def _join(key: str, name: str) -> str:
     return f"{key}.{name}" if key else name
 

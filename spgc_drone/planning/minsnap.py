@@ -155,13 +155,24 @@ def _clarabel_qp(H: np.ndarray, eqs: list, lo: np.ndarray, hi: np.ndarray) -> li
     return [x[i * nv: (i + 1) * nv] for i in range(k)]
 
 
-def time_scale(ref: PiecewiseBezier, limits: Limits) -> tuple[PiecewiseBezier, float]:
-    """Stretch time uniformly so that the hull bounds of ||v||, ||a||, ||j|| meet the limits (exact, global).
+def sampled_peaks(ref: PiecewiseBezier, per_segment: int = 48) -> list[float]:
+    """Max of ||v||, ||a||, ||j|| over a dense sample (per_segment points per segment, ends included)."""
+    s = np.linspace(0.0, 1.0, per_segment)
+    t = (ref.knots[:-1, None] + ref.durations[:, None] * s[None]).reshape(-1)
+    _, v, a, j = ref.evaluate(t)
+    return [float(np.linalg.norm(x, axis=1).max()) for x in (v, a, j)]
 
-    alpha = max(1, max_r (peak_r / lim_r)^(1/r)); also shrinks when the allocation was too slow, so the
-    tightest limit is met with equality. Returns (scaled reference, alpha).
+
+def time_scale(ref: PiecewiseBezier, limits: Limits, headroom: float = 1.03) -> tuple[PiecewiseBezier, float]:
+    """Stretch time uniformly so that the peak ||v||, ||a||, ||j|| meet the limits (the tightest one exactly).
+
+    alpha = max_r (headroom * peak_r / lim_r)^(1/r); the r-th derivative scales by alpha^-r and the path, hence
+    the corridor and the certificate, is unchanged. Peaks come from a dense sample (the hodograph hull bound
+    is up to 3x too conservative for a lone rest-to-rest segment); ``headroom`` covers what lies between
+    samples. Limits are dynamic feasibility targets, not part of the safety proof. Returns (scaled, alpha).
     """
-    peaks = [ref.derivative_bound(r) for r in (1, 2, 3)]
+    peaks = sampled_peaks(ref)
     lims = (limits.v_max, limits.a_max, limits.j_max)
-    alpha = max((p / lim) ** (1.0 / r) for r, (p, lim) in enumerate(zip(peaks, lims, strict=True), start=1))
+    alpha = max((headroom * p / lim) ** (1.0 / r) for r, (p, lim) in enumerate(zip(peaks, lims, strict=True),
+                                                                                 start=1))
     return ref.scaled(alpha), alpha

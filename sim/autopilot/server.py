@@ -1,0 +1,321 @@
+"""The small server loop: receive, dispatch to the protocol modules, step physics, send what is due.
+
+Two clocks:
+- real time: step k runs at wall time t0 + k dt (sleeping in select() meanwhile, so messages are handled as
+  they arrive); a stall longer than 0.1 s slips the schedule instead of bursting to catch up;
+- lockstep: after each step the step's telemetry goes out and the next step waits until one setpoint message
+  (SET_ACTUATOR_CONTROL_TARGET, SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED) has arrived since the last
+  step; other messages are handled whenever they arrive. Until the first setpoint, the last batch is repeated
+  every 0.5 s of wall time so that a peer started later can find the simulator.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass
+
+from sim.autopilot import commands, params, telemetry
+from sim.autopilot.core import Autopilot, Severity
+from sim.autopilot.offboard import SETPOINT_IDS
+from sim.autopilot.telemetry import COMPID_SIM_TRUTH, Streams
+from sim.autopilot.transport import Address, Received, Signing, Transport, mavlink
+
+M = mavlink
+MAX_DATAGRAM = 1400  # MAVSDK reads 2 kB datagrams; stay under a typical MTU like PX4
+MAX_DATAGRAMS_PER_POLL = 512  # a flood cannot starve the physics
+MISSION_IDS = frozenset({
+    M.MAVLINK_MSG_ID_MISSION_COUNT, M.MAVLINK_MSG_ID_MISSION_ITEM_INT, M.MAVLINK_MSG_ID_MISSION_ITEM,
+    M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST, M.MAVLINK_MSG_ID_MISSION_REQUEST_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST,
+    M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL, M.MAVLINK_MSG_ID_MISSION_SET_CURRENT, M.MAVLINK_MSG_ID_MISSION_ACK,
+})
+PARAM_IDS = frozenset({M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                       M.MAVLINK_MSG_ID_PARAM_SET})
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    bind: Address = ("127.0.0.1", 14580)
+    remote: Address | None = ("127.0.0.1", 14540)
+    lockstep: bool = False
+    signing_key: bytes | None = None
+    allow_remote: bool = False
+    unix_epoch_us: int | None = None
+    duration: float | None = None  # sim seconds, then stop (None: until a signal)
+    lockstep_timeout: float | None = None  # wall seconds without a setpoint before giving up (None: wait)
+
+
+@dataclass
+class Counters:
+    not_for_us: int = 0
+    own_echo: int = 0
+    commands: int = 0
+    setpoints: int = 0
+    overruns: int = 0
+    handler_errors: int = 0
+
+
+class Server:
+    """Runs one Autopilot on one UDP socket; ``run()`` returns when stopped, ``stop()`` is signal-safe."""
+
+    def __init__(self, autopilot: Autopilot, config: ServerConfig) -> None:
+        self.ap = autopilot
+        self.config = config
+        signing = Signing(config.signing_key) if config.signing_key else None
+        self.transport = Transport(config.bind, config.remote, autopilot.config.sysid, 1, signing,
+                                   allow_remote_bind=config.allow_remote)
+        self.sysid = autopilot.config.sysid
+        self.streams = Streams(config.lockstep, autopilot.params.get("SIM_FAST_RATE_HZ"))
+        self.unix_epoch_us = config.unix_epoch_us if config.unix_epoch_us is not None else int(time.time() * 1e6)
+        self.counters = Counters()
+        self.running = False
+        self.step_periods: deque[float] = deque(maxlen=200_000)
+        self._setpoint_seen = False
+        self._outbox: list[bytes] = []
+        self._gt_next = 0.0
+        self._last_batch = b""
+        autopilot.params.on_change.append(self._param_changed)
+
+    # -- lifecycle -------------------------------------------------------------------------------------------
+
+    def stop(self, *_args: object) -> None:
+        self.running = False
+
+    def close(self) -> None:
+        self.transport.close()
+
+    @property
+    def address(self) -> Address:
+        return self.transport.local
+
+    def run(self) -> int:
+        self.running = True
+        self._send_due()
+        self._flush()
+        try:
+            if self.config.lockstep:
+                return self._run_lockstep()
+            return self._run_realtime()
+        finally:
+            self.running = False
+
+    def _done(self) -> bool:
+        return self.config.duration is not None and self.ap.t >= self.config.duration - 1e-9
+
+    def _run_realtime(self) -> int:
+        dt = self.ap.dt
+        t0 = time.monotonic()
+        k = 0
+        last = t0
+        while self.running and not self._done():
+            due = t0 + k * dt
+            while self.running:
+                remaining = due - time.monotonic()
+                if remaining <= 0:
+                    break
+                if self.transport.wait(min(remaining, 0.05)):
+                    self.poll()
+            self.poll()
+            now = time.monotonic()
+            if now - due > 0.1:
+                self.counters.overruns += 1
+                t0 += now - due
+            self.step_periods.append(now - last)
+            last = now
+            self.step()
+            k += 1
+        return 0
+
+    def _run_lockstep(self) -> int:
+        waited_since = time.monotonic()
+        beacon_at = waited_since + 0.5
+        ever = False
+        while self.running and not self._done():
+            while self.running and not self._setpoint_seen:
+                if self.transport.wait(0.1):
+                    self.poll()
+                    continue
+                now = time.monotonic()
+                if not ever and now >= beacon_at and self._last_batch:
+                    self._send_datagrams(self._last_batch)
+                    beacon_at = now + 0.5
+                if self.config.lockstep_timeout is not None and now - waited_since > self.config.lockstep_timeout:
+                    return 3
+            if not self.running:
+                break
+            ever = True
+            self._setpoint_seen = False
+            self.step()
+            waited_since = time.monotonic()
+        return 0
+
+    # -- stepping and sending --------------------------------------------------------------------------------
+
+    def step(self) -> None:
+        self.ap.step()
+        self._send_due()
+        for reply in self.ap.mission.retry(self.ap.t):
+            self._queue(reply)
+        self._flush()
+
+    def _param_changed(self, name: str, value: float) -> None:
+        if name == "SIM_FAST_RATE_HZ":
+            self.streams.set_fast_rate(value)
+        elif name == "SIM_GT_RATE_HZ":
+            self._gt_next = self.ap.t
+
+    def _queue(self, msg: M.MAVLink_message, compid: int | None = None) -> None:
+        self._outbox.append(self.transport.pack(msg, compid))
+
+    def _send_due(self) -> None:
+        ap = self.ap
+        t = ap.t
+        for mid in self.streams.due(t):
+            if mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                self._queue(telemetry.system_time(ap, self.unix_epoch_us))
+            else:
+                self._queue(telemetry.BUILDERS[mid](ap))
+        if ap.home_changed:
+            ap.home_changed = False
+            self._queue(telemetry.home_position(ap))
+        if ap.mission.changed:
+            ap.mission.changed = False
+            while ap.mission.reached:
+                self._queue(M.MAVLink_mission_item_reached_message(ap.mission.reached.pop(0)))
+            self._queue(telemetry.mission_current(ap))
+        gt_rate = ap.params.get("SIM_GT_RATE_HZ")
+        if gt_rate > 0 and t + 1e-9 >= self._gt_next:
+            self._gt_next = max(self._gt_next + 1.0 / gt_rate, t + 0.5 / gt_rate)
+            self._queue(telemetry.odometry(ap, truth=True), COMPID_SIM_TRUTH)
+        while ap.events:
+            ev = ap.events.popleft()
+            for chunk in _statustext(ev.severity, ev.text, self._statustext_id()):
+                self._queue(chunk)
+
+    _text_id = 0
+
+    def _statustext_id(self) -> int:
+        self._text_id = (self._text_id % 65535) + 1
+        return self._text_id
+
+    def _flush(self) -> None:
+        if not self._outbox:
+            return
+        batch = b"".join(self._outbox)
+        self._outbox.clear()
+        self._last_batch = batch
+        self._send_datagrams(batch)
+
+    def _send_datagrams(self, batch: bytes, to: Address | None = None) -> None:
+        if len(batch) <= MAX_DATAGRAM:
+            self.transport.send(batch, to)
+            return
+        # Split on frame boundaries.
+        for chunk in _chunks(batch):
+            self.transport.send(chunk, to)
+
+    def _reply(self, rec: Received, msgs: list[M.MAVLink_message]) -> None:
+        data = b"".join(self.transport.pack(m) for m in msgs)
+        if data:
+            self._send_datagrams(data, rec.addr)
+
+    # -- receiving -------------------------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        for rec in self.transport.receive_bounded(MAX_DATAGRAMS_PER_POLL):
+            try:
+                self.dispatch(rec)
+            except Exception as exc:  # noqa: BLE001 - one bad message must not stop the vehicle
+                self.counters.handler_errors += 1
+                self.ap.event(Severity.ERROR, f"handler error: {type(exc).__name__}")
+
+    def dispatch(self, rec: Received) -> None:
+        msg = rec.msg
+        src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
+        if src_sys == self.sysid and src_comp == 1:
+            self.counters.own_echo += 1
+            return
+        target = getattr(msg, "target_system", None)
+        if target is not None and target not in (0, self.sysid):
+            self.counters.not_for_us += 1
+            return
+        tcomp = getattr(msg, "target_component", None)
+        if tcomp is not None and tcomp not in (0, 1):
+            self.counters.not_for_us += 1
+            return
+        mid = msg.get_msgId()
+        ap = self.ap
+        if mid in SETPOINT_IDS:
+            self.counters.setpoints += 1
+            self._setpoint_seen = True
+            ap.offboard.handle(msg, ap.t, ap.meas.q)
+        elif mid in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
+            self._command(rec)
+        elif mid in PARAM_IDS:
+            self._param(rec)
+        elif mid in MISSION_IDS:
+            self._reply(rec, ap.mission.handle(msg, ap.t))
+        elif mid == M.MAVLINK_MSG_ID_PING:
+            if msg.target_system == 0:
+                self._reply(rec, [M.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
+        elif mid == M.MAVLINK_MSG_ID_TIMESYNC:
+            if msg.tc1 == 0:
+                now_ns = int(ap.t * 1e9) if self.config.lockstep else time.monotonic_ns()
+                self._reply(rec, [M.MAVLink_timesync_message(now_ns, msg.ts1)])
+
+    def _command(self, rec: Received) -> None:
+        msg = rec.msg
+        self.counters.commands += 1
+        cmd = commands.from_message(msg)
+        res = commands.handle(self.ap, cmd)
+        if res.interval_changed is not None:
+            mid, interval = res.interval_changed
+            if not self.streams.set_interval(mid, interval):
+                res = commands.CommandResult(commands.FAILED, f"cannot stream message {mid}")
+        out: list[M.MAVLink_message] = [M.MAVLink_command_ack_message(
+            cmd.command, res.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())]
+        for mid in res.send_after:
+            if mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                out.append(telemetry.system_time(self.ap, self.unix_epoch_us))
+            else:
+                out.append(telemetry.BUILDERS[mid](self.ap))
+        if res.result != commands.ACCEPTED and res.text:
+            self.ap.event(Severity.WARNING, res.text)
+        self._reply(rec, out)
+
+    def _param(self, rec: Received) -> None:
+        store = self.ap.params
+        reply = params.handle(store, rec.msg, rec.raw)
+        if reply is None:
+            return
+        chunks: list[bytes] = []
+        for name in reply.values:
+            msg, payload = store.value_message(name)
+            chunks.append(self.transport.pack_payload(msg, payload))
+        if reply.error_id is not None:
+            chunks.append(self.transport.pack(M.MAVLink_param_error_message(
+                rec.msg.get_srcSystem(), rec.msg.get_srcComponent(), reply.error_id, reply.error_index,
+                params.MAV_PARAM_ERROR_DOES_NOT_EXIST)))
+        self._send_datagrams(b"".join(chunks), rec.addr)
+
+
+def _statustext(severity: int, text: str, text_id: int) -> list[M.MAVLink_message]:
+    data = text.encode("ascii", errors="replace")
+    if len(data) <= 50:
+        return [M.MAVLink_statustext_message(int(severity), data, 0, 0)]
+    return [M.MAVLink_statustext_message(int(severity), data[i:i + 50], text_id, n)
+            for n, i in enumerate(range(0, len(data), 50))]
+
+
+def _chunks(batch: bytes) -> list[bytes]:
+    """Split concatenated frames into datagrams of at most MAX_DATAGRAM bytes, on frame boundaries."""
+    out, start, i = [], 0, 0
+    n = len(batch)
+    while i < n:
+        size = 10 + batch[i + 1] + 2 + (13 if batch[i + 2] & M.MAVLINK_IFLAG_SIGNED else 0)
+        if i + size - start > MAX_DATAGRAM and i > start:
+            out.append(batch[start:i])
+            start = i
+        i += size
+    out.append(batch[start:])
+    return out

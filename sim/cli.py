@@ -1,0 +1,176 @@
+"""``python -m sim`` / ``spgc sim``: one simulated PX4-like vehicle per process, MAVLink 2 over UDP.
+
+PX4 SITL's conventions by default: the simulator binds 127.0.0.1:14580 and sends to 127.0.0.1:14540 (where
+MAVSDK/the companion listen with ``udpin://0.0.0.0:14540``), receiving on the same socket. Several vehicles:
+start several processes with their own ``--sysid`` and ports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+from dataclasses import replace
+
+from sim.params import Disturbances, SensorNoise, SimConfig
+
+
+def _address(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT (e.g. 127.0.0.1:14540), got {text!r}")
+    return host or "127.0.0.1", int(port)
+
+
+def _vec3(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers N,E,D (e.g. 1.0,0,0), got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _key(text: str) -> bytes:
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    from sim.autopilot.transport import Signing
+
+    return Signing.key_from_passphrase(text)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mission", help="mission YAML: vehicle, world, disturbances, sensors, start, seed")
+    parser.add_argument("--bind", type=_address, default=("127.0.0.1", 14580),
+                        help="local HOST:PORT to receive on and send from (default 127.0.0.1:14580)")
+    parser.add_argument("--remote", type=_address, default=("127.0.0.1", 14540),
+                        help="HOST:PORT to send to (default PX4 SITL's onboard 127.0.0.1:14540)")
+    parser.add_argument("--no-remote", action="store_true", help="send only to peers that have sent to us")
+    parser.add_argument("--allow-remote", action="store_true",
+                        help="allow --bind on a non-loopback address (off: loopback only)")
+    parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="advance physics one step per received setpoint (deterministic, faster than real time)")
+    parser.add_argument("--rate", type=float, default=None, help="physics rate in Hz (default 1000 or mission)")
+    parser.add_argument("--seed", type=int, default=None, help="noise seed (default 0 or mission)")
+    parser.add_argument("--start", type=_vec3, default=None, help="start position N,E,D in m (default 0,0,0)")
+    parser.add_argument("--yaw", type=float, default=0.0, help="start heading (deg)")
+    parser.add_argument("--wind", type=_vec3, default=None, help="steady wind N,E,D in m/s")
+    parser.add_argument("--mass-scale", type=float, default=None, help="true mass / nominal mass")
+    parser.add_argument("--accel-noise", type=float, default=None, help="accelerometer noise (m/s^2, 1 sigma)")
+    parser.add_argument("--gyro-noise", type=float, default=None, help="gyro noise (rad/s, 1 sigma)")
+    parser.add_argument("--origin", type=_vec3, default=None,
+                        help="geodetic origin LAT,LON,ALT_AMSL of local NED (default PX4 SITL's Zurich)")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="set an autopilot parameter at start (repeatable), e.g. COM_OF_LOSS_T=0.5")
+    parser.add_argument("--signing-key", type=_key, default=None,
+                        help="MAVLink 2 signing: 64 hex digits or a passphrase (SHA-256, as MAVProxy)")
+    parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
+    parser.add_argument("--unix-epoch-us", type=int, default=None,
+                        help="SYSTEM_TIME at sim t=0 (default: wall clock at start); fix it for bit-identical runs")
+    parser.add_argument("--lockstep-timeout", type=float, default=None,
+                        help="in lockstep, exit with code 3 after this many wall seconds without a setpoint")
+    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.server.Server
+    """The Server for parsed arguments (mission first, flags override)."""
+    from sim.autopilot.core import Autopilot, AutopilotConfig, GeoOrigin
+    from sim.autopilot.params import ParamStore
+    from sim.autopilot.server import Server, ServerConfig
+
+    world = None
+    sim_config = SimConfig()
+    start = (0.0, 0.0, 0.0)
+    if args.mission:
+        from spgc_drone.mission import load_mission
+
+        mission = load_mission(args.mission)
+        if mission.kind != "quadrotor":
+            raise SystemExit(f"{args.mission}: the simulator flies quadrotor missions, this one is kind "
+                             f"{mission.kind!r}")
+        sim_config = mission.sim
+        world = mission.world
+        if mission.start is not None:
+            start = tuple(float(c) for c in mission.start)
+    dist, sens = sim_config.disturbances, sim_config.sensors
+    if args.wind is not None:
+        dist = replace(dist, wind=args.wind)
+    if args.mass_scale is not None:
+        dist = replace(dist, mass_scale=args.mass_scale)
+    if args.accel_noise is not None:
+        sens = replace(sens, accel=args.accel_noise)
+    if args.gyro_noise is not None:
+        sens = replace(sens, gyro=args.gyro_noise)
+    sim_config = replace(sim_config, disturbances=dist if isinstance(dist, Disturbances) else dist,
+                         sensors=sens if isinstance(sens, SensorNoise) else sens)
+    if args.rate is not None:
+        sim_config = replace(sim_config, rate_hz=args.rate)
+    if args.seed is not None:
+        sim_config = replace(sim_config, seed=args.seed)
+    if args.start is not None:
+        start = args.start
+    origin = GeoOrigin(*args.origin) if args.origin else GeoOrigin()
+    store = ParamStore()
+    for item in args.param:
+        name, sep, value = item.partition("=")
+        if not sep or name not in store:
+            raise SystemExit(f"--param {item!r}: expected NAME=VALUE with a known NAME (e.g. MIS_TAKEOFF_ALT=5)")
+        try:
+            store.set(name, float(value))
+        except ValueError:
+            raise SystemExit(f"--param {item!r}: value {value!r} is not a number") from None
+    store.set("SIM_WIND_N", sim_config.disturbances.wind[0])
+    store.set("SIM_WIND_E", sim_config.disturbances.wind[1])
+    store.set("SIM_WIND_D", sim_config.disturbances.wind[2])
+    store.set("SIM_MASS_SCALE", sim_config.disturbances.mass_scale)
+    store.set("SIM_ACC_NOISE", sim_config.sensors.accel)
+    store.set("SIM_GYRO_NOISE", sim_config.sensors.gyro)
+    ap_config = AutopilotConfig(sysid=args.sysid, origin=origin, start=start, start_yaw=math.radians(args.yaw))
+    autopilot = Autopilot(sim_config, ap_config, world=world, params=store)
+    server_config = ServerConfig(bind=args.bind, remote=None if args.no_remote else args.remote,
+                                 lockstep=args.lockstep, signing_key=args.signing_key,
+                                 allow_remote=args.allow_remote, unix_epoch_us=args.unix_epoch_us,
+                                 duration=args.duration, lockstep_timeout=args.lockstep_timeout)
+    return Server(autopilot, server_config)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point shared by ``python -m sim`` and ``spgc sim``."""
+    if not 1 <= args.sysid <= 250:
+        print(f"--sysid must be in 1..250, got {args.sysid}", file=sys.stderr)
+        return 2
+    try:
+        server = build(args)
+    except (OSError, ValueError) as exc:
+        print(f"sim: {exc}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGINT, server.stop)
+    signal.signal(signal.SIGTERM, server.stop)
+    if not args.quiet:
+        host, port = server.address
+        mode = "lockstep" if args.lockstep else "real time"
+        print(f"sim: sysid {args.sysid} on udp {host}:{port} -> {args.remote[0]}:{args.remote[1]} ({mode}, "
+              f"{server.ap.sim_config.rate_hz:g} Hz physics)", flush=True)
+    try:
+        code = server.run()
+    finally:
+        server.close()
+    if not args.quiet:
+        c, s = server.counters, server.transport.stats
+        print(f"sim: stopped at t={server.ap.t:.3f} s; frames {s.frames}, bad {s.bad_frames + s.bad_crc}, "
+              f"unknown {s.unknown_ids}, rejected setpoints {server.ap.offboard.rejected}, overruns {c.overruns}",
+              flush=True)
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sim", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))

@@ -1,0 +1,32 @@
+"""``spgc fly MISSION.yaml``: plan, certify, fly over MAVLink, log, and print the safety report."""
+
+from __future__ import annotations
+
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("fly", help="plan, fly and prove a mission (starts the bundled simulator)")
+    p.add_argument("mission", help="mission YAML file")
+    p.add_argument("--connect", metavar="URL", help="fly an already running autopilot (udpin://, udpout://, "
+                   "tcp:, serial) instead of starting the simulator")
+    p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock")
+    p.add_argument("--mode", choices=["torque", "attitude", "baseline"], default=None,
+                   help="how to command the autopilot (default: the mission's controller.mode)")
+    p.add_argument("--preset", default=None, help="controller preset (default, paper, no-barrier)")
+    p.add_argument("--log-dir", default=None, help="where to write the MCAP log (default: the mission's)")
+    p.add_argument("--safety-response", choices=["log", "hold", "land"], default="log")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=fly)
+
+
+def fly(args) -> int:
+    from spgc_drone.companion.run import FlyRequest, fly_mission
+
+    req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
+                     preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
+                     quiet=args.quiet)
+    outcome = fly_mission(req)
+    if outcome.error:
+        print(f"spgc fly: {outcome.error}", file=sys.stderr)
+    return outcome.exit_code

@@ -1,0 +1,183 @@
+"""`spgc log info|report|plot|compare|export|recover` (and the aliases `spgc info`, `spgc report`).
+
+A LOG argument may be a directory: its newest .mcap is used. Exit status: 0 fine, 1 the run broke its
+guarantee (report, compare), 2 unreadable input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _resolve(path: str) -> Path:
+    p = Path(path)
+    if p.is_dir():
+        files = sorted(p.glob("*.mcap"), key=lambda f: f.stat().st_mtime)
+        if not files:
+            raise FileNotFoundError(f"{p}: no .mcap files in this directory")
+        return files[-1]
+    if not p.exists():
+        raise FileNotFoundError(f"{p}: no such file")
+    return p
+
+
+def _open(path: str):
+    from spgc_drone.log.reader import open_log
+
+    return open_log(_resolve(path))
+
+
+def _fail(exc: Exception) -> int:
+    print(f"spgc: {exc}", file=sys.stderr)
+    return 2
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    try:
+        run = _open(args.log)
+    except (OSError, ValueError) as exc:
+        return _fail(exc)
+    meta = run.metadata
+    print(f"file       {run.path}")
+    print(f"state      {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (spgc log recover)'}")
+    print(f"time       {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
+          f"{run.message_count} messages in {run.chunks} chunks")
+    for key in ("name", "mission_name", "kind", "seed", "code_revision", "wall_start_utc", "mission_path"):
+        if key in meta:
+            print(f"{key:<10} {meta[key]}")
+    if "packages" in meta:
+        print("packages   " + ", ".join(f"{k} {v}" for k, v in meta["packages"].items()))
+    print(f"\n{'topic':<22} {'schema':<34} {'messages':>9} {'rate Hz':>8}")
+    for info in run.topics.values():
+        rate = info.count / run.duration if run.duration > 0 else 0.0
+        print(f"{info.topic:<22} {info.schema_name:<34} {info.count:>9} {rate:>8.1f}")
+    if args.events:
+        print("\nevents")
+        for e in run.events:
+            print(f"  {e.t:10.3f}  {e.level.name:<7} {e.text}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from spgc_drone.log.report import safety_report
+
+    try:
+        run = _open(args.log)
+    except (OSError, ValueError) as exc:
+        return _fail(exc)
+    rep = safety_report(run)
+    print(json.dumps(rep.to_dict(), indent=2) if args.json else rep.text())
+    return 0 if rep.ok else 1
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from spgc_drone.log.plots import plot_run
+
+    try:
+        run = _open(args.log)
+    except (OSError, ValueError) as exc:
+        return _fail(exc)
+    out = Path(args.out) if args.out else run.path.with_suffix("")
+    for p in plot_run(run, out):
+        print(p)
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from spgc_drone.log.report import compare_runs
+
+    try:
+        runs = [_open(p) for p in args.logs]
+    except (OSError, ValueError) as exc:
+        return _fail(exc)
+    labels = args.labels.split(",") if args.labels else None
+    if labels is not None and len(labels) != len(runs):
+        return _fail(ValueError(f"--labels has {len(labels)} names for {len(runs)} logs"))
+    cmp = compare_runs(runs, labels)
+    print(json.dumps(cmp.to_dict(), indent=2) if args.json else cmp.text())
+    if args.plot:
+        from spgc_drone.log.plots import plot_compare
+
+        print(plot_compare(runs, list(cmp.labels), args.plot))
+    return 0 if all(r.ok for r in cmp.reports) else 1
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from spgc_drone.log.export import export_csv, export_tlog
+
+    try:
+        run = _open(args.log)
+    except (OSError, ValueError) as exc:
+        return _fail(exc)
+    out = Path(args.out) if args.out else run.path.with_suffix("")
+    if args.format in ("csv", "all"):
+        topics = args.topics.split(",") if args.topics else None
+        for p in export_csv(run, out, topics):
+            print(p)
+    if args.format in ("tlog", "all"):
+        out.mkdir(parents=True, exist_ok=True)
+        tlog = out / (run.path.stem + ".tlog")
+        n = export_tlog(run, tlog, time_base=args.time_base)
+        print(f"{tlog} ({n} frames)")
+    return 0
+
+
+def cmd_recover(args: argparse.Namespace) -> int:
+    from spgc_drone.log.recover import recover
+
+    try:
+        res = recover(_resolve(args.log), args.out)
+    except (OSError, ValueError) as exc:
+        return _fail(exc)
+    print(res.text())
+    return 0
+
+
+def _add_report(sub, name: str, help_text: str) -> None:
+    p = sub.add_parser(name, help=help_text, description=help_text)
+    p.add_argument("log", help="MCAP log file, or a directory (its newest log)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=cmd_report)
+
+
+def _add_info(sub, name: str, help_text: str) -> None:
+    p = sub.add_parser(name, help=help_text, description=help_text)
+    p.add_argument("log", help="MCAP log file, or a directory (its newest log)")
+    p.add_argument("--events", action="store_true", help="also list the events")
+    p.set_defaults(func=cmd_info)
+
+
+def register(subparsers) -> None:
+    log = subparsers.add_parser("log", help="inspect, judge, plot, compare, export or recover run logs",
+                                description="Run logs (MCAP): the evidence of a run.")
+    sub = log.add_subparsers(dest="log_command", metavar="SUBCOMMAND", required=True)
+    _add_info(sub, "info", "topics, counts, duration, metadata of a log")
+    _add_report(sub, "report", "safety and performance report; exit status 1 if the run broke its guarantee")
+    p = sub.add_parser("plot", help="PNG figures: errors against bounds, tracking, top/side views, inputs")
+    p.add_argument("log")
+    p.add_argument("-o", "--out", help="output directory (default: next to the log, named after it)")
+    p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("compare", help="two or more runs side by side")
+    p.add_argument("logs", nargs="+")
+    p.add_argument("--labels", help="comma-separated names, one per log")
+    p.add_argument("--plot", metavar="PNG", help="also draw the errors of all runs into this file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("export", help="CSV per topic and/or a .tlog of the MAVLink stream")
+    p.add_argument("log")
+    p.add_argument("-o", "--out", help="output directory (default: next to the log, named after it)")
+    p.add_argument("--format", choices=("csv", "tlog", "all"), default="all")
+    p.add_argument("--topics", help="comma-separated topics for CSV (default: all numeric topics)")
+    p.add_argument("--time-base", choices=("wall", "sim"), default="wall",
+                   help="tlog timestamps: wall clock of the run start + sim time, or sim time from 0")
+    p.set_defaults(func=cmd_export)
+    p = sub.add_parser("recover", help="rebuild the index of a truncated log (a crashed or killed run)")
+    p.add_argument("log")
+    p.add_argument("-o", "--out", help="output file (default: <log>.recovered.mcap; never overwrites)")
+    p.set_defaults(func=cmd_recover)
+    # top-level aliases
+    _add_report(subparsers, "report", "alias of `spgc log report`")
+    _add_info(subparsers, "info", "alias of `spgc log info`")

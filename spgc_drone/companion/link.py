@@ -1,0 +1,178 @@
+"""The companion's MAVLink 2 endpoint: one socket, pymavlink's generated codec, every frame counted and logged.
+
+URLs as MAVSDK and mavutil spell them: ``udpin://HOST:PORT`` (listen; reply to whoever talks to us, as PX4 SITL's
+peer does on 14540), ``udpout://HOST:PORT`` (send there from an ephemeral port), and, through pymavlink's
+mavutil, ``tcp:HOST:PORT`` and serial devices (``/dev/ttyUSB0:921600``). The fast path (UDP) parses with
+pymavlink's MAVLink class directly: mavutil's per-message bookkeeping costs too much at 1 kHz.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import socket
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+COMPANION_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+AUTOPILOT_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+
+class LinkError(RuntimeError):
+    """The link could not be opened (bad URL, port in use, device missing)."""
+
+
+@dataclass
+class LinkStats:
+    """What came in and what was dropped, so a user sees a noisy or hostile link."""
+
+    received: int = 0
+    sent: int = 0
+    bad_frames: int = 0
+    other_system: int = 0
+    bytes_in: int = 0
+    by_type: dict[str, int] = field(default_factory=dict)
+
+
+def parse_url(url: str) -> tuple[str, str, int]:
+    """(kind, host, port) of a udpin/udpout URL; kind 'mavutil' for anything else (host = the URL)."""
+    for kind in ("udpin", "udpout"):
+        prefix = f"{kind}://"
+        if url.startswith(prefix):
+            host, sep, port = url[len(prefix):].rpartition(":")
+            if not sep or not port.isdigit():
+                raise LinkError(f"bad MAVLink URL {url!r}: expected {prefix}HOST:PORT")
+            return kind, host or "0.0.0.0", int(port)
+    return "mavutil", url, 0
+
+
+class MavlinkLink:
+    """Send and receive MAVLink 2 as (source_system, source_component); keep only ``target_system``'s frames.
+
+    ``on_frame(direction, raw)`` sees every raw frame in ('in') and out ('out'), for the log.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        source_system: int = 1,
+        source_component: int = COMPANION_COMPID,
+        target_system: int = 1,
+        on_frame: Callable[[str, bytes], None] | None = None,
+    ) -> None:
+        self.url = url
+        self.target_system = target_system
+        self.stats = LinkStats()
+        self.on_frame = on_frame
+        self.mav = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        self.mav.robust_parsing = True
+        self._parser = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        self._parser.robust_parsing = True
+        kind, host, port = parse_url(url)
+        self._mavutil = None
+        self._peer: tuple[str, int] | None = None
+        if kind == "mavutil":
+            from pymavlink import mavutil
+
+            try:
+                self._mavutil = mavutil.mavlink_connection(url, source_system=source_system,
+                                                           source_component=source_component)
+            except Exception as exc:  # pymavlink raises many kinds for a bad device or address
+                raise LinkError(f"cannot open MAVLink connection {url!r}: {exc}") from exc
+            self._sock = None
+            return
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        try:
+            if kind == "udpin":
+                self._sock.bind((host, port))
+            else:
+                self._sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+                self._peer = (host, port)
+        except OSError as exc:
+            self._sock.close()
+            raise LinkError(f"cannot open {url!r}: {exc}") from exc
+        self._sock.setblocking(False)
+
+    @property
+    def local_port(self) -> int:
+        return self._sock.getsockname()[1] if self._sock else 0
+
+    def send(self, msg: mavlink.MAVLink_message) -> bytes:
+        """Pack and send one message; returns the raw frame (also given to on_frame)."""
+        raw = msg.pack(self.mav)
+        if self._mavutil is not None:
+            self._mavutil.write(raw)
+        elif self._peer is not None:
+            self._sock.sendto(raw, self._peer)
+        else:
+            return raw  # udpin with nobody heard yet: there is nowhere to send
+        self.stats.sent += 1
+        if self.on_frame is not None:
+            self.on_frame("out", raw)
+        return raw
+
+    @property
+    def connected(self) -> bool:
+        return self._mavutil is not None or self._peer is not None
+
+    def receive(self, timeout: float) -> list[mavlink.MAVLink_message]:
+        """Messages from the target system that arrived within ``timeout`` s (all that are queued)."""
+        if self._mavutil is not None:
+            return self._receive_mavutil(timeout)
+        out: list[mavlink.MAVLink_message] = []
+        ready, _, _ = select.select([self._sock], [], [], timeout)
+        if not ready:
+            return out
+        while True:
+            try:
+                data, addr = self._sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            if self._peer is None:
+                self._peer = addr
+            self.stats.bytes_in += len(data)
+            self._accept(self._parse(data), out)
+        return out
+
+    def _parse(self, data: bytes) -> list:
+        try:
+            return self._parser.parse_buffer(data) or []
+        except Exception:  # a frame pymavlink cannot even delimit
+            self.stats.bad_frames += 1
+            return []
+
+    def _accept(self, msgs: list, out: list) -> None:
+        for msg in msgs:
+            name = msg.get_type()
+            if name == "BAD_DATA":
+                self.stats.bad_frames += 1
+                continue
+            if msg.get_srcSystem() != self.target_system:
+                self.stats.other_system += 1
+                continue
+            self.stats.received += 1
+            self.stats.by_type[name] = self.stats.by_type.get(name, 0) + 1
+            if self.on_frame is not None:
+                self.on_frame("in", msg.get_msgbuf())
+            out.append(msg)
+
+    def _receive_mavutil(self, timeout: float) -> list:
+        out: list = []
+        msg = self._mavutil.recv_msg()
+        if msg is None:
+            self._mavutil.select(timeout)
+            msg = self._mavutil.recv_msg()
+        while msg is not None:
+            self._accept([msg], out)
+            msg = self._mavutil.recv_msg()
+        return out
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+        if self._mavutil is not None:
+            self._mavutil.close()

@@ -1,0 +1,135 @@
+"""``spgc fly`` end to end: mission -> plan and certificate -> simulator -> flight -> log -> report.
+
+Exit codes: 0 the run kept its guarantee; 1 it broke it (or collided); 2 bad mission file; 3 the plan was refused
+before arming; 4 the flight was aborted (telemetry lost, simulator died, autopilot refused).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class FlyRequest:
+    mission: str
+    connect: str | None = None
+    lockstep: bool = True
+    mode: str | None = None
+    preset: str | None = None
+    log_dir: str | None = None
+    safety_response: str = "log"
+    quiet: bool = False
+
+
+@dataclass
+class FlyOutcome:
+    exit_code: int
+    error: str = ""
+    log_path: Path | None = None
+    report: object | None = None
+    flight: object | None = None
+
+
+def _say(req: FlyRequest, text: str) -> None:
+    if not req.quiet:
+        print(text, flush=True)
+
+
+def fly_mission(req: FlyRequest) -> FlyOutcome:
+    from dataclasses import replace
+
+    import numpy as np
+
+    from spgc_drone.companion.flight import FlightOptions, FlightRunner, SafetyResponse
+    from spgc_drone.companion.launcher import start_sim
+    from spgc_drone.companion.link import LinkError, MavlinkLink
+    from spgc_drone.companion.setpoints import ControlMode
+    from spgc_drone.control.config import controller_preset
+    from spgc_drone.control.position import GainError
+    from spgc_drone.control.quad import SPGCQuadController
+    from spgc_drone.log.metadata import collect_metadata
+    from spgc_drone.log.reader import open_log
+    from spgc_drone.log.recorder import Recorder
+    from spgc_drone.log.report import safety_report
+    from spgc_drone.mission import MissionError, load_mission
+    from spgc_drone.planning import PlanError, plan_mission
+
+    try:
+        mission = load_mission(req.mission)
+    except (MissionError, OSError) as exc:
+        return FlyOutcome(EXIT_BAD_MISSION, str(exc))
+    if str(mission.kind) != "quadrotor":
+        return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: kind {mission.kind} missions run with `spgc arm`")
+    config = mission.controller if req.preset is None else controller_preset(req.preset)
+    mode = ControlMode(req.mode or config.mode)
+    t0 = time.perf_counter()
+    try:
+        plan = plan_mission(mission)
+    except PlanError as exc:
+        return FlyOutcome(EXIT_REFUSED, str(exc))
+    _say(req, f"plan: {plan.length:.1f} m in {plan.duration:.1f} s, min tube margin per axis "
+              f"{np.round(plan.min_tube_margin * 1e3, 1).tolist()} mm, certified in "
+              f"{(time.perf_counter() - t0) * 1e3:.0f} ms")
+    rate = mission.sim.rate_hz
+    controller = None
+    if mode is not ControlMode.BASELINE:
+        try:
+            controller = SPGCQuadController(config, mission.eps_lo, mission.eps_hi, rate)
+        except GainError as exc:
+            return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: controller: {exc}")
+    ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
+    options = FlightOptions(mode=mode, takeoff_altitude=ground_z - float(mission.start[2]),
+                            hold_time=mission.duration_hold, safety_response=SafetyResponse(req.safety_response),
+                            truth_rate_hz=rate if req.connect is None else 0.0,
+                            telemetry_timeout=2.0 if req.connect is None else 5.0)
+    meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
+                            lockstep=req.lockstep, connect=req.connect or "bundled simulator")
+    log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
+    rec = Recorder.create(log_dir, mission.name, meta)
+    sim = None
+    runner: FlightRunner | None = None
+    try:
+        rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
+        url = req.connect
+        if url is None:
+            sim = start_sim(mission.path, lockstep=req.lockstep)
+            url = sim.url
+            _say(req, f"simulator started ({'lockstep' if req.lockstep else 'real time'}), companion on {url}")
+        try:
+            link = MavlinkLink(url, on_frame=lambda d, raw: rec.mavlink(runner.t if runner else 0.0, d, raw))
+        except LinkError as exc:
+            return FlyOutcome(EXIT_ABORTED, str(exc), rec.path)
+        runner = FlightRunner(link, mission, plan, controller, rec, options, world=mission.world,
+                              progress=None if req.quiet else (lambda s: print(s, flush=True)))
+        previous = signal.signal(signal.SIGINT, lambda *_: runner.interrupt())
+        try:
+            wall = time.perf_counter()
+            result = runner.run()
+            wall = time.perf_counter() - wall
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            link.close()
+        if sim is not None and not sim.alive() and result.phase.value != "done":
+            result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
+        _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
+                  f"({result.sim_time / max(wall, 1e-9):.1f}x real time); link: {result.stats}")
+    finally:
+        if sim is not None:
+            sim.stop()
+        rec.close()
+    report = safety_report(open_log(rec.path))
+    print(report.text())
+    print(f"log: {rec.path}")
+    if not result.ok:
+        return FlyOutcome(EXIT_ABORTED, result.reason, rec.path, report, result)
+    return FlyOutcome(EXIT_OK if report.ok else EXIT_BROKEN, "", rec.path, report, result)
+
+
+def main() -> None:  # pragma: no cover - convenience for `python -m spgc_drone.companion.run`
+    sys.exit(fly_mission(FlyRequest(mission=sys.argv[1])).exit_code)

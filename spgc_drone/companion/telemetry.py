@@ -1,0 +1,148 @@
+"""Turn the autopilot's MAVLink telemetry into the controller's measurements and the vehicle's status.
+
+A measurement is complete when HIGHRES_IMU, ODOMETRY and ACTUATOR_OUTPUT_STATUS of the same ``time_usec`` have
+arrived (the simulator sends them together after every physics step; a real autopilot's streams are merged on
+the newest sample of each, which is what ``strict=False`` does). Time comes from the messages, never the clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from spgc_drone.companion.link import AUTOPILOT_COMPID, mavlink
+from spgc_drone.control.quad import VehicleMeasurement
+from spgc_drone.control.rotation import quat_to_rot
+
+SIM_TRUTH_COMPID = 25
+"""The simulator's ground-truth ODOMETRY comes from this component (MAV_COMP_ID_USER1)."""
+
+PX4_MAIN_MODE_OFFBOARD = 6
+PX4_MAIN_MODE_AUTO = 4
+PX4_SUB_MODE = {2: "TAKEOFF", 3: "HOLD", 4: "MISSION", 5: "RTL", 6: "LAND"}
+PX4_MAIN_MODE = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
+
+
+def px4_mode_name(custom_mode: int) -> str:
+    """PX4's flight mode name from a heartbeat's custom_mode (main mode in byte 2, sub mode in byte 3)."""
+    main = (custom_mode >> 16) & 0xFF
+    sub = (custom_mode >> 24) & 0xFF
+    if main == PX4_MAIN_MODE_AUTO:
+        return PX4_SUB_MODE.get(sub, f"AUTO.{sub}")
+    return PX4_MAIN_MODE.get(main, f"MODE{main}")
+
+
+@dataclass(frozen=True)
+class TruthSample:
+    """Ground truth from the simulator (only a simulator sends it)."""
+
+    t: float
+    p: tuple[float, float, float]
+    v: tuple[float, float, float]
+    q: tuple[float, float, float, float]
+    w: tuple[float, float, float]
+
+
+def _velocity_world(msg, q) -> tuple[float, float, float]:
+    v = (msg.vx, msg.vy, msg.vz)
+    if msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:
+        R = quat_to_rot(q)
+        return tuple(R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3))
+    return v
+
+
+@dataclass
+class VehicleStatus:
+    """What the autopilot says of itself: heartbeat, landed state, acks, text."""
+
+    heartbeat_count: int = 0
+    armed: bool = False
+    mode: str = "UNKNOWN"
+    landed_state: int = 0
+    home_received: bool = False
+    acks: dict[int, int] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+    texts: list[tuple[int, str]] = field(default_factory=list)
+
+
+class TelemetryAssembler:
+    """Feeds on messages; yields a VehicleMeasurement each time a new sample is complete."""
+
+    def __init__(self, strict: bool = True) -> None:
+        self.strict = strict
+        self.status = VehicleStatus()
+        self._imu = None
+        self._odom = None
+        self._act = None
+        self._last_time_usec = -1
+        self.truth: TruthSample | None = None
+        self.new_texts: list[tuple[int, str]] = []
+
+    def feed(self, msg) -> VehicleMeasurement | None:
+        name = msg.get_type()
+        comp = msg.get_srcComponent()
+        if name == "ODOMETRY" and comp == SIM_TRUTH_COMPID:
+            q = tuple(msg.q)
+            self.truth = TruthSample(msg.time_usec * 1e-6, (msg.x, msg.y, msg.z), _velocity_world(msg, q), q,
+                                     (msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+            return None
+        if name == "HIGHRES_IMU":
+            self._imu = msg
+        elif name == "ODOMETRY":
+            self._odom = msg
+        elif name == "ACTUATOR_OUTPUT_STATUS":
+            self._act = msg
+        else:
+            self._status(name, msg, comp)
+            return None
+        return self._complete()
+
+    def _complete(self) -> VehicleMeasurement | None:
+        imu, odom, act = self._imu, self._odom, self._act
+        if imu is None or odom is None or act is None:
+            return None
+        t_us = imu.time_usec
+        if self.strict and not (odom.time_usec == t_us == act.time_usec):
+            return None
+        t_us = max(t_us, odom.time_usec, act.time_usec)
+        if t_us <= self._last_time_usec:
+            return None
+        self._last_time_usec = t_us
+        q = tuple(odom.q)
+        return VehicleMeasurement(
+            t=t_us * 1e-6,
+            p=(odom.x, odom.y, odom.z),
+            v=_velocity_world(odom, q),
+            q=q,
+            gyro=(imu.xgyro, imu.ygyro, imu.zgyro),
+            accel=(imu.xacc, imu.yacc, imu.zacc),
+            rotor_speed=tuple(act.actuator[:4]),
+        )
+
+    def _status(self, name: str, msg, comp: int) -> None:
+        s = self.status
+        if name == "HEARTBEAT":
+            if comp != AUTOPILOT_COMPID:
+                return
+            s.heartbeat_count += 1
+            s.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            s.mode = px4_mode_name(msg.custom_mode)
+        elif name == "EXTENDED_SYS_STATE":
+            s.landed_state = msg.landed_state
+        elif name == "HOME_POSITION":
+            s.home_received = True
+        elif name == "COMMAND_ACK":
+            s.acks[msg.command] = msg.result
+        elif name == "PARAM_VALUE":
+            s.params[msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id] = (
+                msg.param_value
+            )
+        elif name == "STATUSTEXT":
+            entry = (msg.severity, msg.text.rstrip("\x00"))
+            s.texts.append(entry)
+            self.new_texts.append(entry)
+
+
+def is_finite_measurement(m: VehicleMeasurement) -> bool:
+    """Refuse to control on NaN/inf telemetry (a broken estimator or a corrupted message)."""
+    return all(math.isfinite(x) for part in (m.p, m.v, m.q, m.gyro, m.accel, m.rotor_speed) for x in part)

@@ -1,0 +1,92 @@
+"""Rebuild a log whose writer died: ``recover(path) -> RecoverResult``.
+
+A killed process leaves no summary and no footer, so indexed readers (Foxglove, ``mcap.reader``) refuse
+the file. Every chunk written before the kill is intact: scan them (spgc_drone.log.scan) and write them
+again, in the original order with the original times and sequence numbers, into a complete, indexed file.
+The chunk that was being filled when the process died is lost (the recorder closes one every simulated
+second, so about a second at most).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from spgc_drone.log.container import FastMcapWriter
+from spgc_drone.log.scan import _gather_u64, message_fields, scan
+
+
+@dataclass(frozen=True)
+class RecoverResult:
+    source: Path
+    output: Path
+    messages: int
+    chunks: int
+    channels: int
+    was_complete: bool
+    stopped: str  # where and why the source ended early ("" if it did not)
+    bytes_unread: int  # bytes of the source after the last whole record
+
+    def text(self) -> str:
+        state = "was already complete" if self.was_complete else f"was truncated ({self.stopped})"
+        return (f"{self.source} {state}; recovered {self.messages} messages on {self.channels} channels from "
+                f"{self.chunks} chunks into {self.output}; {self.bytes_unread} trailing bytes could not be used")
+
+
+def _default_output(src: Path) -> Path:
+    out = src.with_name(src.stem + ".recovered.mcap")
+    k = 1
+    while out.exists():
+        out = src.with_name(f"{src.stem}.recovered-{k}.mcap")
+        k += 1
+    return out
+
+
+def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult:
+    """Write the readable part of ``path`` to ``output`` (default ``<stem>.recovered.mcap``; never
+    overwrites). Raises LogFormatError if ``path`` is not MCAP at all."""
+    src = Path(path)
+    result = scan(src)
+    out = Path(output) if output is not None else _default_output(src)
+    schema_ids: dict[int, int] = {}
+    channel_ids: dict[int, int] = {}
+    # messages of all channels in their original file order
+    per_channel = {cid: message_fields(result, cid) for cid in result.offsets}
+    offs = np.concatenate([f[0] for f in per_channel.values()]) if per_channel else np.zeros(0, np.int64)
+    order = np.argsort(offs, kind="stable")
+    offs = offs[order]
+    lengths = np.concatenate([f[3] for f in per_channel.values()])[order] if per_channel else offs
+    log_time = np.concatenate([f[1] for f in per_channel.values()])[order] if per_channel else offs
+    seq = np.concatenate([f[2] for f in per_channel.values()])[order] if per_channel else offs
+    chan = (np.concatenate([np.full(f[0].size, cid) for cid, f in per_channel.items()])[order]
+            if per_channel else offs)
+    publish = _gather_u64(result.buffer, offs + 23) if offs.size else offs
+    with open(out, "xb") as f:
+        w = FastMcapWriter(f)
+        w.start(library="spgc-drone recover")
+        for sid in sorted(result.schemas):
+            s = result.schemas[sid]
+            schema_ids[sid] = w.register_schema(s.name, s.encoding, s.data)
+        for cid in sorted(result.channels):
+            c = result.channels[cid]
+            channel_ids[cid] = w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
+                                                  dict(c.metadata))
+        for m in result.metadata:
+            w.add_metadata(m.name, dict(m.metadata))
+        for a in result.attachments:
+            w.add_attachment(a.name, a.media_type, a.data, a.log_time, a.create_time)
+        blob = result.blob
+        written = 0
+        for o, n, lt, pt, sq, c in zip(offs.tolist(), lengths.tolist(), log_time.tolist(), publish.tolist(),
+                                       seq.tolist(), chan.tolist(), strict=True):
+            new = channel_ids.get(c)
+            if new is None:  # a message whose channel record was lost cannot be decoded: skip it
+                continue
+            w.add_message(new, lt, blob[o + 31:o + 31 + n], pt, sq)
+            written += 1
+        w.finish()
+    return RecoverResult(source=src, output=out, messages=written, chunks=result.chunks,
+                         channels=len(result.channels), was_complete=result.complete, stopped=result.stopped,
+                         bytes_unread=result.bytes_total - result.bytes_used)
