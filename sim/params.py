@@ -38,7 +38,11 @@ class QuadParams:
 
 @dataclass(frozen=True)
 class Gust:
-    """A wind gust added to the steady wind: ``step`` (on at t_start) or ``one_minus_cos`` over duration."""
+    """A wind gust added to the steady wind, switched on at t_start and staying on (MIL-F-8785C discrete gust).
+
+    Shapes: ``step`` (full at once), ``one_minus_cos`` (builds up over ``duration``), ``ramp`` (linear over
+    ``duration``: a bounded rate of change, for mapping the one-step-backward guarantee).
+    """
 
     t_start: float = 8.0
     velocity: Vec3 = (2.0, 0.0, 0.0)
@@ -88,6 +92,8 @@ class SensorNoise:
     velocity: float = 0.0
     accel_bias: Vec3 = (0.0, 0.0, 0.0)
     gyro_bias: Vec3 = (0.0, 0.0, 0.0)
+    position_bias: Vec3 = (0.0, 0.0, 0.0)
+    velocity_bias: Vec3 = (0.0, 0.0, 0.0)
     rotor_speed: float = 0.0
 
 

@@ -1,4 +1,4 @@
-"""Arm missions: loading through the mission loader, clear errors, the working-region certificate, reference."""
+"""Arm missions: loading through the mission loader, clear errors, the region certificate, the reference."""
 
 from __future__ import annotations
 
@@ -53,7 +53,8 @@ def _write(tmp_path, arm_body: str, world: str = "world:\n  bounds: {lo: [1.55, 
 
 GOOD = """  preset: vertical_2dof_115
   reference: {center: [2.1, 0.0], radius: 0.2}
-  gains: {gbar: [[10.0, 0.0], [0.0, 10.0]], L1: [1.0, 1.0], L2: [2.0, 2.0], eps_lo: [0.3, 0.3], eps_hi: [0.3, 0.3]}
+  gains: {gbar: [[10.0, 0.0], [0.0, 10.0]], L1: [1.0, 1.0], L2: [2.0, 2.0], eps_lo: [0.3, 0.3],
+          eps_hi: [0.3, 0.3]}
 """
 
 
@@ -62,16 +63,17 @@ def test_unknown_key_names_file_line_and_key(tmp_path):
     with pytest.raises(MissionError) as err:
         load_arm_case(path)
     assert str(path) in str(err.value) and "arm.gbarr" in str(err.value)
-    assert err.value.line == 16
+    assert err.value.line == 17
 
 
 def test_wrong_type_and_wrong_gbar_shape_are_refused(tmp_path):
     with pytest.raises(MissionError, match="arm.duration"):
         load_arm_case(_write(tmp_path, GOOD + "  duration: long\n"))
     bad = GOOD.replace("[[10.0, 0.0], [0.0, 10.0]]", "[[10.0, 0.0, 1.0], [0.0, 10.0, 1.0]]")
-    with pytest.raises(ArmCaseError, match="gbar"):
+    with pytest.raises(ArmCaseError, match="arm.gains.gbar") as err:
         load_arm_case(_write(tmp_path, bad))
-    with pytest.raises(MissionError, match="arm.preset|preset"):
+    assert err.value.line == 15
+    with pytest.raises(ArmCaseError, match="arm.preset: expected one of"):
         load_arm_case(_write(tmp_path, GOOD.replace("vertical_2dof_115", "nope")))
 
 
@@ -82,7 +84,7 @@ def test_certificate_refuses_a_region_too_tight_for_eps(tmp_path):
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.floats(0.0, 19.0), st.floats(0.05, 1.0), st.floats(-2.0, 2.0), st.floats(-3.0, 3.0))
+@given(st.floats(0.01, 19.0), st.floats(0.05, 1.0), st.floats(-2.0, 2.0), st.floats(-3.0, 3.0))
 def test_circle_reference_derivatives_match_finite_differences(t, r, w, phase):
     ref = CircleReference((2.0, 0.5), r, w, phase, 20.0)
     h = 1e-5

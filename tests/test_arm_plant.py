@@ -1,4 +1,4 @@
-"""The planar arm plant: eq. (14) against an independent Lagrangian check, tip kinematics by finite differences."""
+"""The planar arm plant: eq. (14) against an independent Lagrangian check, tip kinematics by finite diffs."""
 
 from __future__ import annotations
 
@@ -89,8 +89,8 @@ def test_coriolis_from_lagrange_equations_by_finite_differences():
     q, qd = np.array([0.4, -0.7, 1.1]), np.array([0.9, -1.3, 0.6])
     h = 1e-5
     dM_dt = (mass_matrix(model, q + h * qd) - mass_matrix(model, q - h * qd)) / (2 * h)
-    dT_dq = np.array([0.5 * qd @ ((mass_matrix(model, q + h * e) - mass_matrix(model, q - h * e)) / (2 * h)) @ qd
-                      for e in np.eye(3)])
+    dM_dq = [(mass_matrix(model, q + h * e) - mass_matrix(model, q - h * e)) / (2 * h) for e in np.eye(3)]
+    dT_dq = np.array([0.5 * qd @ dM @ qd for dM in dM_dq])
     assert np.allclose(bias_torque(model, q, qd), dM_dt @ qd - dT_dq, atol=1e-6)
 
 
@@ -107,8 +107,10 @@ def test_tool_tip_derivatives_match_finite_differences_with_drift():
     assert np.allclose(k.v, (at(h).p - at(-h).p) / (2 * h), atol=1e-7)
     assert np.allclose(k.a, (at(h).v - at(-h).v) / (2 * h), atol=1e-6)
     J = tip_jacobian(model, tool, t, q)
-    Jfd = np.column_stack([(tool_tip(model, tool, t, q + h * e, qd).p - tool_tip(model, tool, t, q - h * e, qd).p)
-                           / (2 * h) for e in np.eye(2)])
+    def tip(qq):
+        return tool_tip(model, tool, t, qq, qd).p
+
+    Jfd = np.column_stack([(tip(q + h * e) - tip(q - h * e)) / (2 * h) for e in np.eye(2)])
     assert np.allclose(J, Jfd, atol=1e-7)
 
 

@@ -58,6 +58,7 @@ def test_lazy_min_distance_is_within_the_documented_fraction_and_cheap():
     true_min = brute.min()
     assert true_min > 0.0
     assert true_min <= mon.min_distance <= true_min / (1.0 - mon.recheck_fraction) + 1e-12
+    assert (1.0 - mon.recheck_fraction) * true_min - 2e-3 <= mon.min_distance_bound <= true_min
     assert mon.n_checks < 0.25 * len(brute)
 
 
@@ -120,3 +121,13 @@ def test_clearance_bound_is_a_lower_bound():
         exact = mon.distance(x, 0.0, -2.0)
         assert mon.clearance_bound(x, 0.0, -2.0) <= exact + 1e-12
     assert math.isinf(CollisionMonitor(w, 0.27).clearance_bound(0, 0, 0))
+
+
+def test_quadrotor_clearance_bound_never_exceeds_the_exact_clearance():
+    w = SphereBoxWorld(center=(3.0, 0.0, -5.0), radius=0.5)
+    q = Quadrotor(SimConfig(), start=(0.0, 0.0, -5.0), world=w, on_ground=False)
+    q.set_state(p=[0.0, 0.0, -5.0], v=[3.0, 0.0, 0.0], rotor_thrust=[q.hover_thrust()] * 4)
+    for _ in range(60):  # reaches the sphere after about 0.8 s
+        q.run([q.hover_thrust()] * 4, 0.02)
+        assert q.clearance_bound() <= q.clearance() + 1e-12
+    assert q.collisions and q.clearance_bound() < 0.0

@@ -216,3 +216,23 @@ def test_a_gentle_descent_is_a_landing_not_a_crash():
     q.set_state(p=[0.0, 0.0, -0.5], v=[0.0, 0.0, 0.5], rotor_thrust=[q.hover_thrust()] * 4)
     q.run([q.hover_thrust()] * 4, 1.5)
     assert q.landed and not q.touchdowns[0].hard and q.collisions == []
+
+
+def test_nan_command_is_refused():
+    q = air()
+    with pytest.raises(ValueError, match="NaN"):
+        q.step([1.0, float("nan"), 1.0, 1.0])
+    q.step(np.array([-1.0, 1e9, 4.0, 4.0]))  # out of range is clipped, not refused
+    assert q.state.rotor_thrust.min() >= 0.0 and q.state.rotor_thrust.max() <= 8.0
+
+
+def test_roll_right_accelerates_east_and_pitch_up_accelerates_south():
+    q = air()
+    h = [q.hover_thrust()] * 4
+    phi = math.radians(10.0)
+    q.set_state(p=[0, 0, -10], q=[math.cos(phi / 2), math.sin(phi / 2), 0, 0], rotor_thrust=h)
+    a = q.acceleration()
+    assert a[1] == pytest.approx(G * math.sin(phi), rel=1e-9) and abs(a[0]) < 1e-12
+    q.set_state(p=[0, 0, -10], q=[math.cos(phi / 2), 0, math.sin(phi / 2), 0], rotor_thrust=h)
+    a = q.acceleration()
+    assert a[0] == pytest.approx(-G * math.sin(phi), rel=1e-9) and abs(a[1]) < 1e-12

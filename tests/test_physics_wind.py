@@ -43,3 +43,12 @@ def test_gust_factor_bounds():
 def test_zero_duration_one_minus_cos_is_refused():
     with pytest.raises(ValueError, match="duration"):
         Wind((0, 0, 0), [Gust(shape="one_minus_cos", duration=0.0)])
+
+
+def test_ramp_gust_rises_linearly_at_the_stated_rate():
+    w = Wind((0.0, 0.0, 0.0), [Gust(t_start=1.0, velocity=(0.0, -3.0, 0.0), shape="ramp", duration=0.5)])
+    assert w.at(1.0)[1] == 0.0
+    assert w.at(1.25)[1] == pytest.approx(-1.5)
+    assert w.at(1.5)[1] == -3.0 and w.at(4.0)[1] == -3.0
+    rate = (w.at(1.3)[1] - w.at(1.2)[1]) / 0.1
+    assert rate == pytest.approx(-6.0)

@@ -113,7 +113,9 @@ def test_bezier_derivatives_match_finite_differences(seed, segments):
     vals = ref.evaluate(t)
     for r in range(3):
         fd = (ref.evaluate(t + h)[r] - ref.evaluate(t - h)[r]) / (2 * h)
-        np.testing.assert_allclose(fd, vals[r + 1], rtol=1e-4, atol=1e-4 * max(1.0, np.abs(vals[r + 1]).max()))
+        np.testing.assert_allclose(
+            fd, vals[r + 1], rtol=1e-4, atol=1e-4 * max(1.0, np.abs(vals[r + 1]).max())
+        )
 
 
 def _line(a, b, T=5.0) -> PiecewiseBezier:
@@ -123,8 +125,9 @@ def _line(a, b, T=5.0) -> PiecewiseBezier:
 
 
 def test_reference_pushed_into_an_obstacle_is_caught_with_where_and_how_much():
-    world = World(np.array([0.0, -5.0, -5.0]), np.array([10.0, 5.0, 0.0]),
-                  (Sphere(np.array([5.0, 0.0, -2.5]), 0.5),))
+    world = World(
+        np.array([0.0, -5.0, -5.0]), np.array([10.0, 5.0, 0.0]), (Sphere(np.array([5.0, 0.0, -2.5]), 0.5),)
+    )
     # straight line passing 0.72 m from the sphere centre: box distance 0.72 - eps - r = 0.17 < d_q by 0.10
     ref = _line([1.0, 0.72, -2.5], [9.0, 0.72, -2.5], T=4.0)
     cert = certify(ref, world, EPS, EPS, D_Q)
@@ -161,8 +164,9 @@ def test_sampled_certificate_for_generic_reference_needs_speed_bound():
             p = np.stack([5 + 2 * np.cos(t), 2 * np.sin(t), -2.5 + 0 * t], -1)
             return p, p, p, p
 
-    world = World(np.array([0.0, -5.0, -5.0]), np.array([10.0, 5.0, 0.0]), (Sphere(np.array([5.0, 0.0, -2.5]),
-                                                                                     1.0),))
+    world = World(
+        np.array([0.0, -5.0, -5.0]), np.array([10.0, 5.0, 0.0]), (Sphere(np.array([5.0, 0.0, -2.5]), 1.0),)
+    )
     with pytest.raises(TypeError):
         certify(Circle(), world, EPS, EPS, D_Q)
     cert = certify(Circle(), world, EPS, EPS, D_Q, speed_bound=2.0)
@@ -171,16 +175,19 @@ def test_sampled_certificate_for_generic_reference_needs_speed_bound():
 
 
 def test_coarse_sampling_refines_instead_of_failing():
-    world = World(np.array([0.0, -5.0, -5.0]), np.array([10.0, 5.0, 0.0]), (Sphere(np.array([5.0, 0.0, -2.5]),
-                                                                                     0.5),))
+    world = World(
+        np.array([0.0, -5.0, -5.0]), np.array([10.0, 5.0, 0.0]), (Sphere(np.array([5.0, 0.0, -2.5]), 0.5),)
+    )
     ref = _line([1.0, 0.9, -2.5], [9.0, 0.9, -2.5], T=4.0)  # margin 0.9 - 0.05 - 0.5 - 0.27 = 0.08
     cert = certify(ref, world, EPS, EPS, D_Q, speed_bound=2.0, resolution=1.0)
     assert cert.ok and 0.0 <= cert.min_margin <= 0.08 + 1e-9
 
 
 def test_narrow_gap_fits_small_eps_but_not_large():
-    walls = (Box(np.array([7.0, -5.0, -4.0]), np.array([8.0, -0.55, 0.0])),
-             Box(np.array([7.0, 0.55, -4.0]), np.array([8.0, 5.0, 0.0])))
+    walls = (
+        Box(np.array([7.0, -5.0, -4.0]), np.array([8.0, -0.55, 0.0])),
+        Box(np.array([7.0, 0.55, -4.0]), np.array([8.0, 5.0, 0.0])),
+    )
     world = World(np.array([0.0, -5.0, -4.0]), np.array([16.0, 5.0, 0.0]), walls)
     a, b = np.array([2.0, 3.0, -2.0]), np.array([14.0, -3.0, -1.5])
     p = plan(world, a, b, 0.05, 0.05, D_Q, LIMITS)
@@ -195,8 +202,16 @@ def test_asymmetric_eps_and_waypoints():
     wp = np.array([[6.0, 8.0, -3.0]])
     if world.signed_distance(wp)[0] < 1.0:
         pytest.skip("waypoint landed in an obstacle for this seed")
-    p = plan(world, START, GOAL, np.array([0.05, 0.1, 0.02]), np.array([0.15, 0.05, 0.08]), D_Q, LIMITS,
-             waypoints=wp)
+    p = plan(
+        world,
+        START,
+        GOAL,
+        np.array([0.05, 0.1, 0.02]),
+        np.array([0.15, 0.05, 0.08]),
+        D_Q,
+        LIMITS,
+        waypoints=wp,
+    )
     assert p.certificate.ok
     d = np.linalg.norm(p.evaluate(p.reference.knots)[0] - wp, axis=1)
     assert d.min() < 1e-6  # passes through the waypoint at a junction

@@ -6,22 +6,30 @@ from hypothesis import strategies as st
 
 from spgc_drone.planning.world import WALL, Box, Cylinder, Sphere, World, random_world
 
-W = World(np.array([0.0, 0.0, -6.0]), np.array([20.0, 20.0, 0.0]), (
-    Box(np.array([5.0, 5.0, -3.0]), np.array([6.0, 7.0, 0.0])),
-    Sphere(np.array([10.0, 10.0, -3.0]), 1.0),
-    Cylinder(np.array([15.0, 5.0]), 0.5, -4.0, 0.0),
-))
+W = World(
+    np.array([0.0, 0.0, -6.0]),
+    np.array([20.0, 20.0, 0.0]),
+    (
+        Box(np.array([5.0, 5.0, -3.0]), np.array([6.0, 7.0, 0.0])),
+        Sphere(np.array([10.0, 10.0, -3.0]), 1.0),
+        Cylinder(np.array([15.0, 5.0]), 0.5, -4.0, 0.0),
+    ),
+)
 
 coord = st.floats(-2.0, 22.0, allow_nan=False)
 
 
 def test_signed_distance_known_points():
-    pts = np.array([[4.0, 6.0, -1.0],     # 1 m west of the box face
-                    [5.5, 6.0, -1.0],     # inside the box, 0.5 m from x faces
-                    [10.0, 12.0, -3.0],   # 1 m outside the sphere
-                    [15.0, 6.5, -2.0],    # 1 m outside the cylinder side
-                    [15.0, 5.0, -5.0],    # 1 m above the cylinder top (z down)
-                    [10.0, 10.0, -5.5]])  # 0.5 m below the ceiling, sphere 1.5 m away
+    pts = np.array(
+        [
+            [4.0, 6.0, -1.0],  # 1 m west of the box face
+            [5.5, 6.0, -1.0],  # inside the box, 0.5 m from x faces
+            [10.0, 12.0, -3.0],  # 1 m outside the sphere
+            [15.0, 6.5, -2.0],  # 1 m outside the cylinder side
+            [15.0, 5.0, -5.0],  # 1 m above the cylinder top (z down)
+            [10.0, 10.0, -5.5],
+        ]
+    )  # 0.5 m below the ceiling, sphere 1.5 m away
     d, j = W.nearest(pts)
     np.testing.assert_allclose(d, [1.0, -0.5, 1.0, 1.0, 1.0, 0.5], atol=1e-12)
     assert list(j[:5]) == [0, 0, 1, 2, 2] and j[5] == WALL
@@ -64,7 +72,9 @@ def test_signed_distance_is_one_lipschitz():
     rng = np.random.default_rng(0)
     a = rng.uniform([0, 0, -6], [20, 20, 0], (500, 3))
     b = a + rng.normal(scale=0.1, size=a.shape)
-    assert np.all(np.abs(W.signed_distance(a) - W.signed_distance(b)) <= np.linalg.norm(a - b, axis=1) + 1e-12)
+    assert np.all(
+        np.abs(W.signed_distance(a) - W.signed_distance(b)) <= np.linalg.norm(a - b, axis=1) + 1e-12
+    )
 
 
 def test_random_world_reproducible_and_keeps_clear():
@@ -83,10 +93,12 @@ def test_random_world_reproducible_and_keeps_clear():
 
 
 def test_world_rejects_bad_shapes():
-    for bad in (lambda: Box(np.array([1.0, 0, 0]), np.array([0.0, 1, 1])),
-                lambda: Sphere(np.array([0.0, 0, 0]), -1.0),
-                lambda: Cylinder(np.array([0.0, 0]), 0.5, 1.0, 0.0),
-                lambda: World(np.zeros(3), np.ones(3), (Box(np.zeros(2), np.ones(2)),))):
+    for bad in (
+        lambda: Box(np.array([1.0, 0, 0]), np.array([0.0, 1, 1])),
+        lambda: Sphere(np.array([0.0, 0, 0]), -1.0),
+        lambda: Cylinder(np.array([0.0, 0]), 0.5, 1.0, 0.0),
+        lambda: World(np.zeros(3), np.ones(3), (Box(np.zeros(2), np.ones(2)),)),
+    ):
         try:
             bad()
         except ValueError as exc:
@@ -96,7 +108,10 @@ def test_world_rejects_bad_shapes():
 
 
 def test_two_dimensional_world():
-    w = World(np.array([0.0, 0.0]), np.array([4.0, 4.0]), (Sphere(np.array([2.0, 2.0]), 0.5),
-                                                           Box(np.array([0.0, 3.0]), np.array([1.0, 4.0]))))
+    w = World(
+        np.array([0.0, 0.0]),
+        np.array([4.0, 4.0]),
+        (Sphere(np.array([2.0, 2.0]), 0.5), Box(np.array([0.0, 3.0]), np.array([1.0, 4.0]))),
+    )
     d = w.signed_distance(np.array([[2.0, 1.0], [0.5, 2.5], [2.0, 2.0]]))
     np.testing.assert_allclose(d, [0.5, 0.5, -0.5])

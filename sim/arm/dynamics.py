@@ -56,26 +56,38 @@ class ArmModel:
         return self.params.n
 
 
+def _trig(model: ArmModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """cos and sin of the absolute link angles theta = cumsum(q), and cos(theta_j - theta_k)."""
+    theta = np.cumsum(q)
+    c, s = np.cos(theta), np.sin(theta)
+    return c, s, np.outer(c, c) + np.outer(s, s)
+
+
 def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
     """M(q) of eq. (14), symmetric positive definite (n, n)."""
-    theta = np.cumsum(q)
-    C = np.cos(theta[:, None] - theta[None, :])
+    _, _, C = _trig(model, q)
     return model.T @ (model.W * C) @ model.T.T + model.M_rot
+
+
+def _bias(model: ArmModel, c: np.ndarray, s: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    thetad = np.cumsum(qd)
+    S = np.outer(c, s) - np.outer(s, c)  # S[j, k] = sin(theta_k - theta_j)
+    coriolis = -model.T @ ((model.W * S) @ (thetad * thetad))
+    gravity = model.params.gravity * (model.T @ (model.w * c))
+    return coriolis + gravity + model.friction * qd
 
 
 def bias_torque(model: ArmModel, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """C(q, qd) qd + G(q) + F_v(qd) of eq. (14)."""
-    theta = np.cumsum(q)
-    thetad = np.cumsum(qd)
-    S = np.sin(theta[None, :] - theta[:, None])
-    coriolis = -model.T @ ((model.W * S) @ (thetad * thetad))
-    gravity = model.params.gravity * (model.T @ (model.w * np.cos(theta)))
-    return coriolis + gravity + model.friction * qd
+    c, s, _ = _trig(model, q)
+    return _bias(model, c, s, qd)
 
 
 def joint_acceleration(model: ArmModel, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """qdd = M^-1 (tau - C qd - G - F_v); tau already includes any external torque tau_d."""
-    return np.linalg.solve(mass_matrix(model, q), tau - bias_torque(model, q, qd))
+    c, s, C = _trig(model, q)
+    M = model.T @ (model.W * C) @ model.T.T + model.M_rot
+    return np.linalg.solve(M, tau - _bias(model, c, s, qd))
 
 
 def joint_positions(model: ArmModel, q: np.ndarray) -> np.ndarray:
@@ -119,7 +131,7 @@ def tool_tip(model: ArmModel, tool: ToolParams, t: float, q: np.ndarray, qd: np.
 
 
 def tip_jacobian(model: ArmModel, tool: ToolParams, t: float, q: np.ndarray) -> np.ndarray:
-    """J = dh/dq of the tool tip, (2, n). Used by the plant analysis and the comparison case, never by SP-PGC."""
+    """J = dh/dq of the tool tip, (2, n). For the plant analysis and the comparison case, never SP-PGC."""
     theta = np.cumsum(q)
     nrm = np.stack([-np.sin(theta), np.cos(theta)], axis=1)
     phi = theta[-1] + tool.angle(t)

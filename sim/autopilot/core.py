@@ -265,7 +265,7 @@ class Autopilot:
         if mode is FlightMode.TAKEOFF:
             assert self._hold_target is not None
             self._limits(self._cruise, self.params.get("MPC_TKO_SPEED"), down)
-            if abs(p[2] - self._hold_target[2]) < 0.1 * max(self.params.get("MIS_TAKEOFF_ALT"), 1.0) and self.in_air():
+            if abs(p[2] - self._hold_target[2]) < 0.2 and self.in_air():
                 target = self._hold_target
                 self.event(Severity.INFO, "Takeoff complete")
                 self._enter_mode(FlightMode.HOLD)
@@ -332,10 +332,11 @@ class Autopilot:
             self.rotor_cmd = self.mixer.from_normalized((0.0, 0.0, 0.0), 0.0)
             return
         self.cascade.landed = not self.in_air()
-        state = self.meas_state()
         if isinstance(sp, ActuatorSetpoint):
-            self.rotor_cmd = self.cascade.update(state, sp, self.dt)
+            # Straight to the mixer (validated in range on receipt); the cascade is bypassed, as in PX4 <= 1.13.
+            self.rotor_cmd = self.mixer.from_normalized(sp.torque, sp.thrust)
             return
+        state = self.meas_state()
         if isinstance(sp, TrajectorySetpoint):
             if self._att_sp is None or self._step_count % self._pos_every == 0:
                 self._att_sp = self.cascade.position_velocity(state, sp, self.dt * self._pos_every)

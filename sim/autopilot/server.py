@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from sim.autopilot import commands, params, telemetry
 from sim.autopilot.core import Autopilot, Severity
 from sim.autopilot.offboard import SETPOINT_IDS
-from sim.autopilot.telemetry import COMPID_SIM_TRUTH, Streams
+from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
 from sim.autopilot.transport import Address, Received, Signing, Transport, mavlink
 
 M = mavlink
@@ -73,6 +73,7 @@ class Server:
         self._setpoint_seen = False
         self._outbox: list[bytes] = []
         self._gt_next = 0.0
+        self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
         self._last_batch = b""
         autopilot.params.on_change.append(self._param_changed)
 
@@ -162,19 +163,20 @@ class Server:
         if name == "SIM_FAST_RATE_HZ":
             self.streams.set_fast_rate(value)
         elif name == "SIM_GT_RATE_HZ":
+            self._gt_rate = value
             self._gt_next = self.ap.t
 
     def _queue(self, msg: M.MAVLink_message, compid: int | None = None) -> None:
         self._outbox.append(self.transport.pack(msg, compid))
 
     def _send_due(self) -> None:
+        """Queue this step's messages; the fast trio goes last, ACTUATOR_OUTPUT_STATUS closing the step."""
         ap = self.ap
         t = ap.t
-        for mid in self.streams.due(t):
-            if mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-                self._queue(telemetry.system_time(ap, self.unix_epoch_us))
-            else:
-                self._queue(telemetry.BUILDERS[mid](ap))
+        while ap.events:
+            ev = ap.events.popleft()
+            for chunk in _statustext(ev.severity, ev.text, self._statustext_id()):
+                self._queue(chunk)
         if ap.home_changed:
             ap.home_changed = False
             self._queue(telemetry.home_position(ap))
@@ -183,14 +185,25 @@ class Server:
             while ap.mission.reached:
                 self._queue(M.MAVLink_mission_item_reached_message(ap.mission.reached.pop(0)))
             self._queue(telemetry.mission_current(ap))
-        gt_rate = ap.params.get("SIM_GT_RATE_HZ")
+        fast = []
+        for mid in self.streams.due(t):
+            if mid in FAST_IDS:
+                fast.append(mid)
+            elif mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                self._queue(telemetry.system_time(ap, self.unix_epoch_us))
+            else:
+                self._queue(telemetry.BUILDERS[mid](ap))
+        pack = self.transport.pack_fields
+        if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
+            self._outbox.append(pack(telemetry.HIGHRES_IMU, telemetry.highres_imu_fields(ap)))
+        if M.MAVLINK_MSG_ID_ODOMETRY in fast:
+            self._outbox.append(pack(telemetry.ODOMETRY, telemetry.odometry_fields(ap)))
+        gt_rate = self._gt_rate
         if gt_rate > 0 and t + 1e-9 >= self._gt_next:
             self._gt_next = max(self._gt_next + 1.0 / gt_rate, t + 0.5 / gt_rate)
-            self._queue(telemetry.odometry(ap, truth=True), COMPID_SIM_TRUTH)
-        while ap.events:
-            ev = ap.events.popleft()
-            for chunk in _statustext(ev.severity, ev.text, self._statustext_id()):
-                self._queue(chunk)
+            self._outbox.append(pack(telemetry.ODOMETRY, telemetry.odometry_fields(ap, truth=True), COMPID_SIM_TRUTH))
+        if M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS in fast:
+            self._outbox.append(pack(telemetry.ACTUATOR_OUTPUT_STATUS, telemetry.actuator_output_status_fields(ap)))
 
     _text_id = 0
 

@@ -22,8 +22,7 @@ from sim.autopilot.heartbeat_modes import (
     base_mode,
     system_status,
 )
-from sim.autopilot.px4_control import quat_to_dcm
-from sim.autopilot.transport import mavlink
+from sim.autopilot.transport import FastSpec, mavlink
 
 if TYPE_CHECKING:
     from sim.autopilot.core import Autopilot
@@ -46,7 +45,7 @@ SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | 
            | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
            | M.MAV_SYS_STATUS_SENSOR_BATTERY | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_PREARM_CHECK)
 FAST_IDS = (M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS)
-MAG_NED = np.array([0.21, 0.0, 0.43])  # gauss, roughly Zurich's field
+MAG_NED_T = (0.21, 0.0, 0.43)  # gauss, roughly Zurich's field
 _NAN_COV = [math.nan] + [0.0] * 20
 
 # PX4 onboard-mode default rates (Hz); fast ones are handled separately.
@@ -172,16 +171,36 @@ def mission_current(ap: Autopilot) -> M.MAVLink_message:
     return M.MAVLink_mission_current_message(min(ms.current, max(n - 1, 0)), n, state, 0)
 
 
-def highres_imu(ap: Autopilot) -> M.MAVLink_message:
+def _rotate_to_body(q: np.ndarray, v: np.ndarray | tuple) -> tuple[float, float, float]:
+    """R(q)^T v on plain floats (numpy on 3-vectors costs more than the arithmetic at 1 kHz)."""
+    w, x, y, z = (float(c) for c in q)
+    a, b, c = (float(e) for e in v)
+    return (
+        (1 - 2 * (y * y + z * z)) * a + 2 * (x * y + w * z) * b + 2 * (x * z - w * y) * c,
+        2 * (x * y - w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z + w * x) * c,
+        2 * (x * z + w * y) * a + 2 * (y * z - w * x) * b + (1 - 2 * (x * x + y * y)) * c,
+    )
+
+
+HIGHRES_IMU = FastSpec.of(M.MAVLink_highres_imu_message)
+ODOMETRY = FastSpec.of(M.MAVLink_odometry_message)
+ACTUATOR_OUTPUT_STATUS = FastSpec.of(M.MAVLink_actuator_output_status_message)
+_ZEROS28 = (0.0,) * 28
+
+
+def highres_imu_fields(ap: Autopilot) -> tuple:
+    """HIGHRES_IMU in wire order: specific force and gyro (body FRD), a magnetometer and a barometer."""
     m = ap.meas
-    mag = quat_to_dcm(m.q).T @ MAG_NED
-    alt = ap.config.origin.alt_m - m.p[2]
+    mag = _rotate_to_body(m.q, MAG_NED_T)
+    alt = ap.config.origin.alt_m - float(m.p[2])
     pressure = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
-    return M.MAVLink_highres_imu_message(_us(ap.t), *map(float, m.accel), *map(float, m.gyro), *map(float, mag),
-                                         pressure, 0.0, alt, 25.0, 0x1FFF, 0)
+    a, g = m.accel, m.gyro
+    return (_us(ap.t), float(a[0]), float(a[1]), float(a[2]), float(g[0]), float(g[1]), float(g[2]), *mag,
+            pressure, 0.0, alt, 25.0, 0x1FFF, 0)
 
 
-def odometry(ap: Autopilot, truth: bool = False) -> M.MAVLink_message:
+def odometry_fields(ap: Autopilot, truth: bool = False) -> tuple:
+    """ODOMETRY in wire order: position NED, q, velocity and rates in body FRD (as PX4)."""
     if truth:
         s = ap.quad.state
         p, v, q, w = s.p, s.v, s.q, s.w
@@ -190,15 +209,32 @@ def odometry(ap: Autopilot, truth: bool = False) -> M.MAVLink_message:
         m = ap.meas
         p, v, q, w = m.p, m.v, m.q, m.gyro
         est = M.MAV_ESTIMATOR_TYPE_AUTOPILOT
-    v_body = quat_to_dcm(q).T @ v
-    return M.MAVLink_odometry_message(_us(ap.t), M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_FRD, *map(float, p),
-                                      [float(c) for c in q], *map(float, v_body), *map(float, w), _NAN_COV,
-                                      _NAN_COV, 0, est, 100)
+    vb = _rotate_to_body(q, v)
+    return (_us(ap.t), float(p[0]), float(p[1]), float(p[2]), float(q[0]), float(q[1]), float(q[2]), float(q[3]),
+            *vb, float(w[0]), float(w[1]), float(w[2]), *_NAN_COV, *_NAN_COV, M.MAV_FRAME_LOCAL_NED,
+            M.MAV_FRAME_BODY_FRD, 0, est, 100)
+
+
+def actuator_output_status_fields(ap: Autopilot) -> tuple:
+    """ACTUATOR_OUTPUT_STATUS in wire order: the four rotor speeds (rad/s, PX4 motor order)."""
+    r = ap.meas.rotor_speed
+    return (_us(ap.t), 0b1111, float(r[0]), float(r[1]), float(r[2]), float(r[3]), *_ZEROS28)
+
+
+def highres_imu(ap: Autopilot) -> M.MAVLink_message:
+    f = highres_imu_fields(ap)
+    return M.MAVLink_highres_imu_message(*f)
+
+
+def odometry(ap: Autopilot, truth: bool = False) -> M.MAVLink_message:
+    f = odometry_fields(ap, truth)
+    return M.MAVLink_odometry_message(f[0], f[-5], f[-4], f[1], f[2], f[3], list(f[4:8]), f[8], f[9], f[10], f[11],
+                                      f[12], f[13], list(f[14:35]), list(f[35:56]), f[-3], f[-2], f[-1])
 
 
 def actuator_output_status(ap: Autopilot) -> M.MAVLink_message:
-    speeds = [float(c) for c in ap.meas.rotor_speed] + [0.0] * 28
-    return M.MAVLink_actuator_output_status_message(_us(ap.t), 0b1111, speeds)
+    f = actuator_output_status_fields(ap)
+    return M.MAVLink_actuator_output_status_message(f[0], f[1], list(f[2:]))
 
 
 def autopilot_version(ap: Autopilot) -> M.MAVLink_message:
@@ -236,6 +272,7 @@ class Streams:
     next_due: dict[int, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        self._earliest = 0.0
         for mid, hz in DEFAULT_RATES_HZ.items():
             self.intervals_us[mid] = int(1e6 / hz)
         self.set_fast_rate(self.fast_rate_hz)
@@ -244,6 +281,7 @@ class Streams:
         self.fast_rate_hz = hz
         for mid in FAST_IDS:
             self.intervals_us[mid] = 0 if self.lockstep else (int(1e6 / hz) if hz > 0 else -1)
+        self._earliest = 0.0
 
     def default_interval(self, mid: int) -> int:
         if mid in FAST_IDS:
@@ -263,12 +301,16 @@ class Streams:
         else:
             self.intervals_us[mid] = max(int(interval_us), 1000 if not self.lockstep else 0)
         self.next_due.pop(mid, None)
+        self._earliest = 0.0
         return True
 
     def due(self, t: float) -> list[int]:
-        out = []
+        """Message ids due at sim time t; fast ones with interval 0 (lockstep) are due every step."""
+        out = [mid for mid in FAST_IDS if self.intervals_us.get(mid, -1) == 0]
+        if t + 1e-9 < self._earliest:
+            return out
         for mid, iv in self.intervals_us.items():
-            if iv < 0:
+            if iv <= 0:
                 continue
             nxt = self.next_due.get(mid, 0.0)
             if t + 1e-9 >= nxt:
@@ -276,4 +318,6 @@ class Streams:
                 step = iv * 1e-6
                 # Keep a fixed grid, but never queue a burst after a stall.
                 self.next_due[mid] = nxt + step if nxt + step > t else t + step
+        self._earliest = min((self.next_due.get(m, 0.0) for m, iv in self.intervals_us.items() if iv > 0),
+                             default=math.inf)
         return out

@@ -28,6 +28,8 @@ _V2_HEADER = 10
 _SIG_LEN = 13
 _MAX_PEERS = 8
 LOOPBACK_NETS = ("127.", "::1", "localhost")
+_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
 
 
 def is_loopback(host: str) -> bool:
@@ -70,6 +72,7 @@ class Signing:
         self.key = key
         self.link_id = link_id
         self.stream_timestamps: dict[tuple[int, int, int], int] = {}
+        self._tx_timestamp = 0
 
     @staticmethod
     def now_timestamp() -> int:
@@ -79,6 +82,17 @@ class Signing:
     def key_from_passphrase(passphrase: str) -> bytes:
         """The same derivation as MAVProxy's ``signing setup``: SHA-256 of the passphrase."""
         return hashlib.sha256(passphrase.encode()).digest()
+
+    def sign(self, frame: bytes, crc_extra: int) -> bytes:
+        """Turn an unsigned MAVLink 2 frame into a signed one (flag, CRC, 13-byte signature block)."""
+        if frame[0] != 0xFD:
+            return frame
+        body = bytearray(frame[:-2])
+        body[2] |= mavlink.MAVLINK_IFLAG_SIGNED
+        crc = x25(bytes(body[1:]) + bytes((crc_extra,)))
+        self._tx_timestamp = max(self._tx_timestamp + 1, self.now_timestamp())
+        head = bytes(body) + struct.pack("<H", crc) + bytes((self.link_id,)) + self._tx_timestamp.to_bytes(6, "little")
+        return head + hashlib.sha256(self.key + head).digest()[:6]
 
     def verify(self, frame: bytes, stats: LinkStats) -> bool:
         """True if the frame is signed with our key and its timestamp moves its stream forward."""
@@ -102,6 +116,29 @@ class Signing:
             return False
         self.stream_timestamps[key] = timestamp
         return True
+
+
+_MCRF4XX = getattr(mavlink, "mcrf4xx", None)
+
+
+def x25(data: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX (fastcrc's when installed, as pymavlink picks it)."""
+    if _MCRF4XX is not None:
+        return _MCRF4XX(data, 0xFFFF)
+    return mavlink.x25crc(data).crc
+
+
+@dataclass(frozen=True)
+class FastSpec:
+    """A message type packed straight from field values in wire order (the per-step hot path)."""
+
+    msgid: int
+    crc_extra: int
+    fmt: struct.Struct
+
+    @classmethod
+    def of(cls, msg_cls: type) -> FastSpec:
+        return cls(msg_cls.id, msg_cls.crc_extra, struct.Struct(msg_cls.unpacker.format))
 
 
 def split_frames(data: bytes, stats: LinkStats) -> list[bytes]:
@@ -155,21 +192,34 @@ class Transport:
         """The packer for messages sent as (sysid, compid); each keeps its own sequence number."""
         enc = self._encoders.get(compid)
         if enc is None:
+            # Unsigned: signing is applied here (one timestamp counter for every stream we send).
             enc = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=compid)
-            if self.signing is not None:
-                enc.signing.secret_key = self.signing.key
-                enc.signing.link_id = self.signing.link_id
-                enc.signing.sign_outgoing = True
-                enc.signing.timestamp = Signing.now_timestamp()
             self._encoders[compid] = enc
         return enc
 
+    def _finish(self, enc: mavlink.MAVLink, raw: bytes, crc_extra: int) -> bytes:
+        enc.seq = (enc.seq + 1) & 0xFF
+        return raw if self.signing is None else self.signing.sign(raw, crc_extra)
+
     def pack(self, msg: mavlink.MAVLink_message, compid: int | None = None) -> bytes:
-        return msg.pack(self.encoder(self.compid if compid is None else compid))
+        enc = self.encoder(self.compid if compid is None else compid)
+        return self._finish(enc, msg.pack(enc), msg.crc_extra)
 
     def pack_payload(self, msg: mavlink.MAVLink_message, payload: bytes, compid: int | None = None) -> bytes:
         """Pack with a payload given as bytes (PARAM_VALUE from raw param bytes: no float round trip)."""
-        return msg._pack(self.encoder(self.compid if compid is None else compid), msg.crc_extra, payload)
+        enc = self.encoder(self.compid if compid is None else compid)
+        return self._finish(enc, msg._pack(enc, msg.crc_extra, payload), msg.crc_extra)
+
+    def pack_fields(self, spec: FastSpec, values: tuple, compid: int | None = None) -> bytes:
+        """Pack a FastSpec message from its field values in wire order, without building a message object."""
+        comp = self.compid if compid is None else compid
+        enc = self.encoder(comp)
+        payload = spec.fmt.pack(*values).rstrip(b"\0") or b"\0"
+        header = _HEADER.pack(0xFD, len(payload), 0, 0, enc.seq, self.sysid, comp, spec.msgid & 0xFFFF,
+                              spec.msgid >> 16)
+        body = header + payload
+        raw = body + _CRC.pack(x25(body[1:] + bytes((spec.crc_extra,))))
+        return self._finish(enc, raw, spec.crc_extra)
 
     def destinations(self) -> list[Address]:
         dests = list(self.peers)

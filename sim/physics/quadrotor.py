@@ -165,17 +165,22 @@ class Quadrotor:
         """
         cmd = rotor_cmd.tolist() if isinstance(rotor_cmd, np.ndarray) else rotor_cmd
         c1, c2, c3, c4 = cmd
+        if not (c1 == c1 and c2 == c2 and c3 == c3 and c4 == c4):  # NaN: a bug upstream, never fly it
+            raise ValueError(f"Quadrotor.step: rotor command contains NaN at t={self.t:.6f} s: {list(cmd)}")
         t_max, eff = self._t_max, self.efficiency
-        c1 = eff * min(t_max, max(0.0, float(c1)))
-        c2 = eff * min(t_max, max(0.0, float(c2)))
-        c3 = eff * min(t_max, max(0.0, float(c3)))
-        c4 = eff * min(t_max, max(0.0, float(c4)))
+        c1 = 0.0 if c1 < 0.0 else eff * (t_max if c1 > t_max else c1)
+        c2 = 0.0 if c2 < 0.0 else eff * (t_max if c2 > t_max else c2)
+        c3 = 0.0 if c3 < 0.0 else eff * (t_max if c3 > t_max else c3)
+        c4 = 0.0 if c4 < 0.0 else eff * (t_max if c4 > t_max else c4)
         # Time-varying inputs are sampled at mid-step: second order for smooth ones, and a window edge (push,
         # payload) falls on whole steps without rounding surprises.
+        sched = self.schedule
         tm = (self._k + 0.5) * self.dt
         wind = self.wind.steady if self.wind.is_constant else self.wind.at(tm)
-        push = self.schedule.push(tm) if self.schedule.has_pushes else _ZERO6
-        s = rigid_body.step(self._s, c1, c2, c3, c4, self.schedule.mass(tm), self.consts, wind, push)
+        push = sched.push(tm) if sched.has_pushes else _ZERO6
+        mass = sched.base_mass if sched.payload is None else sched.mass(tm)
+        c1, c2, c3, c4 = float(c1), float(c2), float(c3), float(c4)
+        s = rigid_body.step(self._s, c1, c2, c3, c4, mass, self.consts, wind, push)
         self._k += 1
         if s[2] >= self.ground_z:  # at or below the ground: contact
             if not self.on_ground:
@@ -230,8 +235,14 @@ class Quadrotor:
 
     @property
     def min_distance(self) -> float:
-        """Running min of the clearance (centre distance to obstacles minus radius), m; inf without world."""
+        """Running min of the clearance (centre distance to obstacles minus radius), m, over the checked
+        samples (an upper bound of the true minimum, within 10 % of it); inf without a world."""
         return math.inf if self.collision is None else self.collision.min_distance
+
+    @property
+    def min_distance_bound(self) -> float:
+        """Certified lower bound (m) of the minimum clearance over every step; inf without a world."""
+        return math.inf if self.collision is None else self.collision.min_distance_bound
 
     @property
     def in_collision(self) -> bool:
@@ -244,6 +255,14 @@ class Quadrotor:
         s = self._s
         return self.collision.distance(s[0], s[1], s[2])
 
+    def clearance_bound(self) -> float:
+        """A cheap lower bound (m) of the clearance now, from the last check and the motion since; for logging
+        every sample without a signed-distance call. Exact right after a check; inf without a world."""
+        if self.collision is None:
+            return math.inf
+        s = self._s
+        return self.collision.clearance_bound(s[0], s[1], s[2])
+
     @property
     def landed(self) -> bool:
         """Resting on the ground."""
@@ -252,5 +271,4 @@ class Quadrotor:
     def _track_collision(self) -> None:
         if self.collision is not None:
             s = self._s
-            self.collision._move2 = -1.0  # a jump in state: check now
-            self.collision.update(self.t, s[0], s[1], s[2])
+            self.collision.jump(self.t, s[0], s[1], s[2])

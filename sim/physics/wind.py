@@ -3,7 +3,9 @@
 Gust shapes (sim.params.Gust.shape), both "turn-on" gusts as in MIL-F-8785C's discrete gust model:
 - ``step``: the full gust velocity from t_start on (a sharp-edged gust; ``duration`` is not used);
 - ``one_minus_cos``: v_g (1 - cos(pi (t - t_start) / duration)) / 2 while it builds up over ``duration``,
-  then the full v_g (MIL-F-8785C, section 3.7.5: the "1 - cosine" ramp to the gust magnitude).
+  then the full v_g (MIL-F-8785C, section 3.7.5: the "1 - cosine" ramp to the gust magnitude);
+- ``ramp``: linear from 0 to v_g over ``duration``, then v_g: a disturbance of bounded rate
+  |v_g| / duration, the class in which the one-step-backward residual (about d_dot * dt) is bounded.
 Several gusts add up, and add to the steady wind.
 """
 
@@ -19,6 +21,7 @@ from sim.params import Gust
 class GustShape(Enum):
     STEP = "step"
     ONE_MINUS_COS = "one_minus_cos"
+    RAMP = "ramp"
 
 
 def gust_shape(gust: Gust) -> GustShape:
@@ -36,6 +39,8 @@ def gust_factor(shape: GustShape, t_start: float, duration: float, t: float) -> 
         return 0.0
     if shape is GustShape.STEP or t >= t_start + duration:
         return 1.0
+    if shape is GustShape.RAMP:
+        return (t - t_start) / duration
     return 0.5 * (1.0 - math.cos(math.pi * (t - t_start) / duration))
 
 
@@ -47,8 +52,8 @@ class Wind:
         self._gusts = []
         for g in gusts:
             shape = gust_shape(g)
-            if shape is GustShape.ONE_MINUS_COS and g.duration <= 0.0:
-                raise ValueError(f"Gust with shape one_minus_cos needs duration > 0, got {g.duration}")
+            if shape is not GustShape.STEP and g.duration <= 0.0:
+                raise ValueError(f"Gust with shape {shape.value} needs duration > 0, got {g.duration}")
             vel = tuple(float(c) for c in g.velocity)
             self._gusts.append((shape, float(g.t_start), float(g.duration), vel))
         # Constant wind needs no per-step work: the simulator skips the call.

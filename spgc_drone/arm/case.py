@@ -12,14 +12,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sim.arm.params import PRESETS, ToolParams, TorquePush
-from spgc_drone.mission import MissionKind, from_node, load_mission
+from spgc_drone.mission import MissionError, MissionKind, from_node, load_mission
 from spgc_drone.planning.world import World
 
 Vec = tuple[float, ...]
 
 
-class ArmCaseError(ValueError):
-    """A bad arm mission beyond types (those raise MissionError): names the file, key, expected and found."""
+class ArmCaseError(MissionError):
+    """A bad arm mission beyond types: names the file, line, key, what was expected and what was found."""
 
 
 class Differentiation(enum.StrEnum):
@@ -74,7 +74,7 @@ class ComparisonSpec:
 
 @dataclass(frozen=True)
 class ArmCase:
-    """One arm run: plant preset and tool, reference, controller and sensing (the region is the mission's world)."""
+    """One arm run: plant preset and tool, reference, controller, sensing (region: the mission's world)."""
 
     preset: str
     reference: CircleSpec
@@ -104,23 +104,37 @@ class ArmMissionFile:
     case: ArmCase
 
 
-def check_case(case: ArmCase, source: str) -> ArmCase:
-    """Cross-field checks the type mapper cannot do; raises ArmCaseError naming the key."""
+def check_case(case: ArmCase, source: str, line_of=lambda key: None) -> ArmCase:
+    """Cross-field checks the type mapper cannot do; raises ArmCaseError naming file, line and key.
+
+    ``line_of(dotted_key)`` gives the line of a key in the file (Mission.key_line).
+    """
+
+    def bad(key: str, expected: str, found: str):
+        raise ArmCaseError(source, line_of(key), key, expected, found)
+
     if case.preset not in PRESETS:
-        raise ArmCaseError(f"{source}: arm.preset: expected one of {sorted(PRESETS)}, found {case.preset!r}")
+        bad("arm.preset", f"one of {sorted(PRESETS)}", repr(case.preset))
     n = len(PRESETS[case.preset].lengths)
     m = len(case.gains.gbar)
-    if any(len(row) != n for row in case.gains.gbar):
-        raise ArmCaseError(f"{source}: arm.gains.gbar: expected {m} rows of {n} (the arm has {n} joints)")
+    if m != 2 or any(len(row) != n for row in case.gains.gbar):
+        bad("arm.gains.gbar", f"2 rows of {n} (task axes x, y; the {case.preset} arm has {n} joints)",
+            str([list(r) for r in case.gains.gbar]))
+    for key in ("L1", "L2", "eps_lo", "eps_hi"):
+        if len(getattr(case.gains, key)) != 2:
+            bad(f"arm.gains.{key}", "2 entries (task axes x, y)", str(list(getattr(case.gains, key))))
     if case.q0 and len(case.q0) != n:
-        raise ArmCaseError(f"{source}: arm.q0: expected {n} joint angles, found {len(case.q0)}")
-    for push in case.pushes:
+        bad("arm.q0", f"{n} joint angles", str(list(case.q0)))
+    for i, push in enumerate(case.pushes):
         if len(push.torque) != n:
-            raise ArmCaseError(f"{source}: arm.pushes.torque: expected {n} joint torques, found {push.torque}")
+            bad(f"arm.pushes[{i}].torque", f"{n} joint torques (N m)", str(list(push.torque)))
     if len(case.reference.center) != 2 or case.reference.radius <= 0:
-        raise ArmCaseError(f"{source}: arm.reference: expected a 2-D center and a positive radius")
-    if not (case.duration > 0 and case.rate_hz > 0 and case.substeps >= 1):
-        raise ArmCaseError(f"{source}: arm.duration, rate_hz, substeps must be positive")
+        bad("arm.reference", "a 2-D center and a positive radius", str(case.reference))
+    for key in ("duration", "rate_hz"):
+        if not getattr(case, key) > 0:
+            bad(f"arm.{key}", "a positive number", str(getattr(case, key)))
+    if case.substeps < 1:
+        bad("arm.substeps", "an integer >= 1", str(case.substeps))
     return case
 
 
@@ -132,8 +146,6 @@ def load_arm_case(path: str | Path) -> ArmMissionFile:
     """
     mission = load_mission(path)
     if mission.kind != MissionKind.ARM:
-        raise ArmCaseError(f"{path}: kind: expected 'arm', found {mission.kind.value!r}")
-    case = check_case(from_node(ArmCase, mission.arm, str(path), "arm"), str(path))
-    if mission.world is not None and mission.world.dim != 2:
-        raise ArmCaseError(f"{path}: world: expected a 2-D world (the arm plane), found {mission.world.dim}-D")
+        raise ArmCaseError(str(path), mission.key_line("kind"), "kind", "'arm'", repr(mission.kind.value))
+    case = check_case(from_node(ArmCase, mission.arm, str(path), "arm"), str(path), mission.key_line)
     return ArmMissionFile(str(path), mission.text, mission.name, int(mission.seed), mission.world, case)

@@ -1,4 +1,4 @@
-"""Paper-style arm figures: the tool-tip path inside the safe region (Fig. 2b) and e_x, e_y with bounds (3, 6).
+"""Paper-style arm figures: tool-tip path inside the safe region (Fig. 2b), e_x and e_y with bounds (3, 6).
 
 Plain arrays in, PNG files out (matplotlib Agg), so the same code draws from a fresh ArmRun or from the
 series of an MCAP log.

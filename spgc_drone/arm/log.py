@@ -25,6 +25,7 @@ from spgc_drone.arm.region import tip_clearance
 from spgc_drone.arm.runner import ArmRun, plant_config
 from spgc_drone.planning.world import Box, Sphere, World
 
+PLANE_TEXT = {True: "vertical: x north, y up", False: "horizontal: x north, y east"}
 TF_EVERY = 10
 """Per-link transforms every 10 samples (100 Hz at 1 kHz): the 3D panel needs no more."""
 
@@ -43,7 +44,7 @@ def plane_to_ned(points: np.ndarray, vertical: bool) -> np.ndarray:
 
 
 def joint_quaternion(angle: float, vertical: bool) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of a rotation by ``angle`` in the arm plane (about +y east if vertical, +z down if not)."""
+    """(w, x, y, z) of a turn by ``angle`` in the arm plane (about +y east if vertical, else +z down)."""
     c, s = float(np.cos(angle / 2)), float(np.sin(angle / 2))
     return (c, 0.0, s, 0.0) if vertical else (c, 0.0, 0.0, s)
 
@@ -84,7 +85,7 @@ def _publish_tf(rec, t: float, msg) -> None:
 
 
 def region_world(world: World | None, vertical: bool, thickness: float = 0.05) -> dict:
-    """The 2-D working region as a 3-D NED world dict (thin slab around the arm plane) for /scene and metadata.
+    """The 2-D working region as a 3-D NED world dict (a thin slab around the arm plane), for /scene.
 
     Boxes stay boxes; discs become cylinders about the joint axis when the arm is horizontal, spheres when it
     is vertical (the 3D panel has no disc primitive in the x-z plane).
@@ -128,10 +129,11 @@ def write_run_log(run: ArmRun, mission: ArmMissionFile, log_dir: str | Path = "l
     eps_hi = np.asarray(case.gains.eps_hi, float)
     world = region_world(mission.world, vertical)
     extra = {"metrics": to_jsonable(metrics)} if metrics is not None else {}
-    meta = collect_metadata(None, seed=mission.seed, parameters={"arm_case": case, "plant": plant_config(case)},
+    params = {"arm_case": case, "plant": plant_config(case)}
+    meta = collect_metadata(None, seed=mission.seed, parameters=params,
                             world=world, name=mission.name, kind="arm", eps_lo=eps_lo, eps_hi=eps_hi,
                             mission_path=mission.path, mission_text=mission.text, frame="arm plane",
-                            arm_plane="vertical: x north, y up" if vertical else "horizontal: x north, y east",
+                            arm_plane=PLANE_TEXT[vertical],
                             controller_kind=case.controller.value, stop_reason=run.stop_reason, **extra)
     cfg = plant_config(case)
     dist = tip_clearance(mission.world, run.p)
@@ -139,7 +141,7 @@ def write_run_log(run: ArmRun, mission: ArmMissionFile, log_dir: str | Path = "l
     with Recorder.create(log_dir, mission.name, meta) as rec:
         ref_ned = plane_to_ned(run.p_d, vertical)
         sub = ref_ned[:: max(1, len(ref_ned) // 500)]
-        tube = (np.tile(_axes_abs(eps_lo, vertical), (len(sub), 1)), np.tile(_axes_abs(eps_hi, vertical), (len(sub), 1)))
+        tube = tuple(np.tile(_axes_abs(e, vertical), (len(sub), 1)) for e in (eps_lo, eps_hi))
         rec.scene(0.0, world, sub, tube)
         rec.event(0.0, "info", f"{ev.TRACKING_START}: arm case {mission.name} ({case.controller.value})")
         tip_ned = plane_to_ned(run.p, vertical)
@@ -158,25 +160,26 @@ def write_run_log(run: ArmRun, mission: ArmMissionFile, log_dir: str | Path = "l
             rec.signal("/arm/joints", t, q=run.q[k], qd=run.qd[k], tau=run.u[k],
                        tau_d=external_torque(cfg, t))
             if run.violation[k] and not was_violating:
-                rec.event(t, "warning", f"{ev.SAFETY}: tool-tip error left the bound, e1 = {run.e1[k].tolist()}")
+                rec.event(t, "warning", f"{ev.SAFETY}: tool-tip error left bound: e1 = {run.e1[k].tolist()}")
             was_violating = bool(run.violation[k])
             if dist[k] < 0.0 and (k == 0 or dist[k - 1] >= 0.0):
-                rec.event(t, "error", f"{ev.COLLISION}: tool tip outside the working region by {-dist[k]:.4f} m")
+                rec.event(t, "error", f"{ev.COLLISION}: tool tip out of the region by {-dist[k]:.4f} m")
             if k % TF_EVERY == 0:
-                rec.pose(t, tip_ned[k], joint_quaternion(float(np.sum(run.q[k])) + case.tool.angle(t), vertical))
+                tip_angle = float(np.sum(run.q[k])) + case.tool.angle(t)
+                rec.pose(t, tip_ned[k], joint_quaternion(tip_angle, vertical))
                 _publish_tf(rec, t, _link_transforms(run, k, vertical, round(t * 1e9)))
         for tl, l2, fro, task in zip(run.lemma_t, run.lemma_l2, run.lemma_fro, run.lemma_task, strict=True):
             rec.signal("/arm/lemma1", float(tl), l_input_2norm=float(l2), l_input_fro=float(fro),
                        rho_task=float(task))
         t_end = float(run.t[-1])
         if run.stopped_at is not None:
-            rec.event(t_end, "error", f"{ev.FAILSAFE}: run stopped at {run.stopped_at:.3f} s: {run.stop_reason}")
+            rec.event(t_end, "error", f"{ev.FAILSAFE}: stopped at {run.stopped_at:.3f} s, {run.stop_reason}")
         rec.event(t_end, "info", f"{ev.TRACKING_END}: {run.stop_reason}")
         return rec.path
 
 
 def _axes_abs(v: np.ndarray, vertical: bool) -> np.ndarray:
-    """A per-plane-axis positive quantity (like eps) mapped onto NED axes (absolute values, 0 out of plane)."""
+    """A positive per-plane-axis quantity (like eps) on the NED axes (absolute values, 0 out of plane)."""
     return np.abs(plane_to_ned(np.asarray(v, float)[None], vertical)[0])
 
 

@@ -26,6 +26,8 @@ from spgc_drone.control.position import SPGCController, SPGCGainsND, lemma1_repo
 
 LOST_FACTOR = 20.0
 """A run stops once the true tip error exceeds this many times eps (the loop has clearly diverged)."""
+MAX_JOINT_RATE = 1000.0
+"""... or once a joint turns faster than this (rad/s): the arm is spinning, the closed loop has diverged."""
 
 
 @dataclass
@@ -71,7 +73,8 @@ def build_controller(case: ArmCase) -> SPGCController:
 
 def build_reference(case: ArmCase) -> CircleReference:
     r = case.reference
-    return CircleReference((float(r.center[0]), float(r.center[1])), r.radius, r.omega, r.phase, case.duration)
+    center = (float(r.center[0]), float(r.center[1]))
+    return CircleReference(center, r.radius, r.omega, r.phase, case.duration)
 
 
 def plant_config(case: ArmCase, seed: int = 0) -> ArmPlantConfig:
@@ -156,8 +159,13 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
         if np.any(np.abs(e1) > lost):
             stopped_at, reason, k_end = float(t), f"tip error beyond {LOST_FACTOR:g} eps (diverged)", k + 1
             break
+        if np.any(np.abs(s.qd) > MAX_JOINT_RATE):
+            reason = f"joint rate beyond {MAX_JOINT_RATE:g} rad/s (diverged)"
+            stopped_at, k_end = float(t), k + 1
+            break
         tau = new_tau
-        plant.step(tau)
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging loop is caught on the next sample
+            plant.step(tau)
 
     sl = slice(0, k_end)
     return ArmRun(

@@ -1,4 +1,4 @@
-"""Studies over arm cases: the largest push a gain set holds, and variants of a mission (shorter, no drift)."""
+"""Studies over arm cases: the largest push a gain set holds, and variants of a case (no drift, ...)."""
 
 from __future__ import annotations
 

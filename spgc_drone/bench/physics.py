@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 
 def _per_call_us(fn: Callable[[], object], n: int, repeats: int = 3) -> float:
@@ -92,9 +93,25 @@ def run(quick: bool = False) -> list[dict]:
     n_checks = qc.collision.n_checks - checks0  # type: ignore[union-attr]
     sd_us = _per_call_us(lambda: world.signed_distance(np.array([[0.0, 0.0, -9.5]])), 500)
     row("step_with_world", with_world_us, "us",
-        f"24-obstacle world at 2 m/s: {n_checks} distance checks in {steps} steps "
-        f"(baseline: checking every step)", step_us + sd_us)
+        f"24-obstacle world at 2 m/s: {n_checks} one-obstacle evaluations in {steps} steps "
+        f"(baseline: step + World.signed_distance every step)", step_us + sd_us)
     row("signed_distance", sd_us, "us", "one World.signed_distance call (1 point, 24 obstacles)")
+
+    # The hard case for lazy checks: skimming along an obstacle at a 5 cm clearance.
+    from spgc_drone.planning.world import Box, World
+
+    wall = World(np.array([-50.0, -50.0, -20.0]), np.array([50.0, 50.0, 0.0]),
+                 (Box(np.array([-40.0, 1.0, -15.0]), np.array([40.0, 2.0, 0.0])),))
+    qn = Quadrotor(SimConfig(vehicle=replace(q.params, drag_coeff=0.0)), world=wall, on_ground=False,
+                   start=(-30.0, 1.0 - 0.27 - 0.05, -5.0))
+    qn.set_state(p=[-30.0, 1.0 - 0.27 - 0.05, -5.0], v=[2.0, 0.0, 0.0], rotor_thrust=hover)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        qn.step(hover)
+    near_us = (time.perf_counter() - t0) / steps * 1e6
+    row("step_skimming_obstacle", near_us, "us",
+        f"2 m/s along a wall at 5 cm clearance: {qn.collision.n_checks} one-obstacle evaluations in {steps} "
+        "steps", step_us + sd_us)  # type: ignore[union-attr]
     return rows
 
 

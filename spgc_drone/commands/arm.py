@@ -9,62 +9,58 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "arm", help="run a robot-arm case (kind: arm mission) with the shared SP-PGC core",
         description="Simulate a planar arm case at 1 kHz with the SP-PGC controller (or the comparison "
-                    "controller the mission names), certify its working region, print the table row, log MCAP.")
+                    "controller the mission names), certify its working region, log MCAP, and print the "
+                    "table: case, max |e_x|, max |e_y|, margin, RMS after 2 s.")
     p.add_argument("missions", nargs="+", help="kind: arm mission YAML file(s)")
     p.add_argument("--duration", type=float, default=None, help="override the run length (s)")
-    p.add_argument("--log-dir", default="logs", help="where to write the MCAP log (default: logs)")
-    p.add_argument("--no-log", action="store_true", help="do not write an MCAP log")
-    p.add_argument("--plot", metavar="DIR", default=None, help="also write the paper-style figures (PNG) here")
+    p.add_argument("--log-dir", default="logs", help="where to write the MCAP logs (default: logs)")
+    p.add_argument("--no-log", action="store_true", help="do not write MCAP logs")
+    p.add_argument("--plot", metavar="DIR", default=None, help="also write the paper-style PNG figures here")
     p.add_argument("--seed", type=int, default=None, help="override the mission's seed (tip noise)")
+    p.add_argument("--push-limit", action="store_true",
+                   help="instead of the run: bisect the largest joint-1 push (0.3 s, N m) the gains hold")
+    p.add_argument("--gbar-scale", type=float, nargs="+", default=[1.0],
+                   help="with --push-limit: gbar scale factors to try (default 1.0)")
     p.set_defaults(func=_handler)
 
 
 def _handler(args: argparse.Namespace) -> int:
-    from spgc_drone.arm.case import ArmCaseError, ArmControllerKind, load_arm_case
-    from spgc_drone.arm.figures import plot_arm
-    from spgc_drone.arm.metrics import HEADER, compute_metrics, lemma_summary
-    from spgc_drone.arm.region import certify_region
-    from spgc_drone.arm.runner import build_reference, run_case
+    from spgc_drone.arm.api import run_arm_mission
+    from spgc_drone.arm.metrics import HEADER
     from spgc_drone.mission import MissionError
 
+    if args.push_limit:
+        return _push_limits(args)
     rows, status = [], 0
     for path in args.missions:
         try:
-            mf = load_arm_case(path)
-        except (ArmCaseError, MissionError) as exc:
+            res = run_arm_mission(path, duration=args.duration, seed=args.seed,
+                                  log_dir=None if args.no_log else args.log_dir, plot_dir=args.plot)
+        except MissionError as exc:
             print(f"error: {exc}")
             return 2
-        case = mf.case
-        if mf.world is None:
-            print(f"{mf.name}: no world in the mission: the working region is not certified")
-        else:
-            cert = certify_region(build_reference(case), mf.world, case.gains.eps_lo, case.gains.eps_hi,
-                                  case.duration)
-            print(f"{mf.name}: {cert.message}")
-            if not cert.ok:
-                print(f"{mf.name}: refused before the run")
-                status = 1
-                continue
-        run = run_case(case, seed=mf.seed if args.seed is None else args.seed, duration=args.duration)
-        met = compute_metrics(run)
-        if case.controller is ArmControllerKind.SPGC:
-            print(f"{mf.name}: {lemma_summary(run, met)}")
-        rows.append(met.row(mf.name))
-        if not met.held:
+        if res.metrics is not None:
+            rows.append(res.metrics.row(res.mission.name))
+        if not res.ok:
             status = 1
-        if not args.no_log:
-            try:
-                from spgc_drone.arm.log import write_run_log
-            except ImportError as exc:
-                print(f"{mf.name}: not logged ({exc})")
-            else:
-                print(f"{mf.name}: log {write_run_log(run, mf, args.log_dir, met)}")
-        if args.plot:
-            files = plot_arm(args.plot, mf.name, run.t, run.p, run.p_d, run.e1, case.gains.eps_lo,
-                             case.gains.eps_hi, mf.world)
-            print(f"{mf.name}: figures {', '.join(str(f) for f in files)}")
     print()
     print(HEADER)
     for row in rows:
         print(row)
     return status
+
+
+def _push_limits(args: argparse.Namespace) -> int:
+    from spgc_drone.arm.case import load_arm_case
+    from spgc_drone.arm.studies import push_limit, scaled_gbar
+
+    print(f"{'case':<28} {'gbar x':>6} {'held (N m)':>10} {'broke (N m)':>11}  max |e| at the held push")
+    for path in args.missions:
+        mf = load_arm_case(path)
+        for scale in args.gbar_scale:
+            res = push_limit(scaled_gbar(mf.case, scale), seed=mf.seed)
+            held = [m for mag, m in res.trials if mag == res.held]
+            peak = f"{held[0].max_abs_e.max() * 1e3:.2f} mm" if held else "(not run: 0 assumed held)"
+            broke = f"{res.broke:.3f}" if res.broke is not None else "none"
+            print(f"{mf.name:<28} {scale:>6.3g} {res.held:>10.3f} {broke:>11}  {peak}")
+    return 0

@@ -43,8 +43,10 @@ def cmd_info(args: argparse.Namespace) -> int:
     meta = run.metadata
     print(f"file       {run.path}")
     print(f"state      {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (spgc log recover)'}")
-    print(f"time       {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
-          f"{run.message_count} messages in {run.chunks} chunks")
+    print(
+        f"time       {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
+        f"{run.message_count} messages in {run.chunks} chunks"
+    )
     for key in ("name", "mission_name", "kind", "seed", "code_revision", "wall_start_utc", "mission_path"):
         if key in meta:
             print(f"{key:<10} {meta[key]}")
@@ -151,8 +153,11 @@ def _add_info(sub, name: str, help_text: str) -> None:
 
 
 def register(subparsers) -> None:
-    log = subparsers.add_parser("log", help="inspect, judge, plot, compare, export or recover run logs",
-                                description="Run logs (MCAP): the evidence of a run.")
+    log = subparsers.add_parser(
+        "log",
+        help="inspect, judge, plot, compare, export or recover run logs",
+        description="Run logs (MCAP): the evidence of a run.",
+    )
     sub = log.add_subparsers(dest="log_command", metavar="SUBCOMMAND", required=True)
     _add_info(sub, "info", "topics, counts, duration, metadata of a log")
     _add_report(sub, "report", "safety and performance report; exit status 1 if the run broke its guarantee")
@@ -171,8 +176,12 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--out", help="output directory (default: next to the log, named after it)")
     p.add_argument("--format", choices=("csv", "tlog", "all"), default="all")
     p.add_argument("--topics", help="comma-separated topics for CSV (default: all numeric topics)")
-    p.add_argument("--time-base", choices=("wall", "sim"), default="wall",
-                   help="tlog timestamps: wall clock of the run start + sim time, or sim time from 0")
+    p.add_argument(
+        "--time-base",
+        choices=("wall", "sim"),
+        default="wall",
+        help="tlog timestamps: wall clock of the run start + sim time, or sim time from 0",
+    )
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("recover", help="rebuild the index of a truncated log (a crashed or killed run)")
     p.add_argument("log")

@@ -50,6 +50,7 @@ class SafetyResponse(str, Enum):
 class FlightOptions:
     mode: setpoints.ControlMode = setpoints.ControlMode.TORQUE
     takeoff_altitude: float = 5.0
+    ground_z: float = 0.0
     capture_time: float = 3.0
     hold_time: float = 2.0
     telemetry_timeout: float = 2.0
@@ -327,13 +328,16 @@ class FlightRunner:
                     return
                 self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         elif ph is Phase.TAKEOFF:
-            target = self._ground_z() - self.opt.takeoff_altitude
+            target = self.opt.ground_z - self.opt.takeoff_altitude
             speed = math.sqrt(sum(v * v for v in meas.v))
-            if abs(meas.p[2] - target) < 0.05 and speed < 0.05 and self.t - self._phase_t > 1.0:
+            # PX4 switches to Hold when its take-off is done; the capture then absorbs what offset remains.
+            settled = speed < 0.1 and abs(meas.p[2] - target) < 0.3
+            if settled and s.mode == "HOLD" and self.t - self._phase_t > 1.0:
                 self.event("info", ev.TOOK_OFF)
                 self._goto(Phase.OFFBOARD_SWITCH)
             elif self.t - self._phase_t > 30.0:
-                self._abort("take-off did not reach its altitude in 30 s")
+                self._abort(f"take-off did not settle at {target:.2f} m in 30 s (z = {meas.p[2]:.2f} m, "
+                            f"speed {speed:.2f} m/s, mode {s.mode})")
         elif ph is Phase.OFFBOARD_SWITCH:
             if s.mode == "OFFBOARD":
                 self.event("info", ev.OFFBOARD)
@@ -366,10 +370,6 @@ class FlightRunner:
             elif self.t - self._phase_t > 60.0:
                 self._abort("landing did not finish in 60 s")
 
-    def _ground_z(self) -> float:
-        hi = getattr(self.world, "bounds_hi", None)
-        return 0.0 if hi is None else float(np.asarray(hi)[2])
-
     def _abort(self, reason: str) -> None:
         self.event("error", f"aborted: {reason}")
         self.phase = Phase.ABORTED
@@ -377,9 +377,13 @@ class FlightRunner:
     def _report_progress(self, meas: VehicleMeasurement, ref: Reference) -> None:
         if self.progress is None or self.t - self._last_progress < 2.0:
             return
+        tracking = self.phase in (Phase.CAPTURE, Phase.TRACK, Phase.HOLD)
         self._last_progress = self.t
         goal = np.asarray(self.mission.goal, float)
         dist = float(np.linalg.norm(np.asarray(meas.p) - goal))
-        e = max(abs(meas.p[i] - ref.p[i]) for i in range(3))
-        self.progress(f"  phase {self.phase.value:<16} t = {self.t:6.1f} s  to goal {dist:6.2f} m  "
-                      f"max|e| {e * 1e3:6.1f} mm")
+        line = f"  phase {self.phase.value:<16} t = {self.t:6.1f} s  to goal {dist:6.2f} m"
+        if tracking:
+            e = [meas.p[i] - ref.p[i] for i in range(3)]
+            margin = min(min(self.eps_hi[i] - e[i], e[i] + self.eps_lo[i]) for i in range(3))
+            line += f"  error margin {margin * 1e3:5.1f} mm"
+        self.progress(line)

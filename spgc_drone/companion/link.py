@@ -8,14 +8,13 @@ pymavlink's MAVLink class directly: mavutil's per-message bookkeeping costs too 
 
 from __future__ import annotations
 
-import os
 import select
 import socket
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from spgc_drone.companion.codec import mavlink
+from spgc_drone.companion.fastmav import FastDecoder
 
 COMPANION_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 AUTOPILOT_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -71,6 +70,7 @@ class MavlinkLink:
         self.mav.robust_parsing = True
         self._parser = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self._parser.robust_parsing = True
+        self._decoder = FastDecoder(self._parser)
         kind, host, port = parse_url(url)
         self._mavutil = None
         self._peer: tuple[str, int] | None = None
@@ -132,21 +132,22 @@ class MavlinkLink:
                 data, addr = self._sock.recvfrom(65535)
             except BlockingIOError:
                 break
-            if self._peer is None:
-                self._peer = addr
             self.stats.bytes_in += len(data)
+            before = len(out)
             self._accept(self._parse(data), out)
+            if self._peer is None and len(out) > before:
+                # Learn where to reply only from a valid frame of the target system, never from noise.
+                self._peer = addr
         return out
 
     def _parse(self, data: bytes) -> list:
-        try:
-            return self._parser.parse_buffer(data) or []
-        except Exception:  # a frame pymavlink cannot even delimit
-            self.stats.bad_frames += 1
-            return []
+        return self._decoder.decode(data)
 
     def _accept(self, msgs: list, out: list) -> None:
         for msg in msgs:
+            if msg is None:
+                self.stats.bad_frames += 1
+                continue
             name = msg.get_type()
             if name == "BAD_DATA":
                 self.stats.bad_frames += 1

@@ -42,7 +42,6 @@ def _say(req: FlyRequest, text: str) -> None:
 
 
 def fly_mission(req: FlyRequest) -> FlyOutcome:
-    from dataclasses import replace
 
     import numpy as np
 
@@ -84,7 +83,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         except GainError as exc:
             return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: controller: {exc}")
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
-    options = FlightOptions(mode=mode, takeoff_altitude=ground_z - float(mission.start[2]),
+    options = FlightOptions(mode=mode, takeoff_altitude=ground_z - float(mission.start[2]), ground_z=ground_z,
                             hold_time=mission.duration_hold, safety_response=SafetyResponse(req.safety_response),
                             truth_rate_hz=rate if req.connect is None else 0.0,
                             telemetry_timeout=2.0 if req.connect is None else 5.0)
@@ -105,7 +104,9 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             link = MavlinkLink(url, on_frame=lambda d, raw: rec.mavlink(runner.t if runner else 0.0, d, raw))
         except LinkError as exc:
             return FlyOutcome(EXIT_ABORTED, str(exc), rec.path)
-        runner = FlightRunner(link, mission, plan, controller, rec, options, world=mission.world,
+        from sim.physics.collision import without_floor  # resting on the floor is not a collision
+
+        runner = FlightRunner(link, mission, plan, controller, rec, options, world=without_floor(mission.world),
                               progress=None if req.quiet else (lambda s: print(s, flush=True)))
         previous = signal.signal(signal.SIGINT, lambda *_: runner.interrupt())
         try:

@@ -74,13 +74,13 @@ class FastMcapWriter:
 
     # -- chunk state -------------------------------------------------------------------------------------
     def _reset_chunk(self) -> None:
-        self._parts: list[bytes] = []
+        self._parts: list[bytes] = []  # schema and channel records of the chunk
         self._chunk_bytes = 0
         self._chunk_count = 0
         self._chunk_start = 0
         self._chunk_end = 0
-        # per channel: flat list [log_time, offset, log_time, offset, ...] (cheaper than tuples)
-        self._index: dict[int, list[int]] = {}
+        # per channel: (record pieces, flat [log_time, payload size, ...]); see _finalize_chunk
+        self._lanes: dict[int, tuple[list[bytes], list[int]]] = {}
 
     def _write(self, data: bytes) -> None:
         self._stream.write(data)
@@ -129,8 +129,10 @@ class FastMcapWriter:
         self._add_to_chunk(channel)
         return channel_id
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
-        """The hot path: one struct pack, two list appends, a few integer compares."""
+    def add_message(
+        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int
+    ) -> None:
+        """The hot path: one struct pack, four list appends, a few integer compares."""
         n = len(data)
         if self._chunk_count:
             if log_time < self._chunk_start:
@@ -139,14 +141,19 @@ class FastMcapWriter:
                 self._chunk_end = log_time
         else:
             self._chunk_start = self._chunk_end = log_time
-        index = self._index.get(channel_id)
-        if index is None:
-            index = self._index[channel_id] = []
-        index.append(log_time)
-        index.append(self._chunk_bytes)
-        parts = self._parts
-        parts.append(MESSAGE_HEADER.pack(5, _MESSAGE_FIXED + n, channel_id, sequence, log_time, publish_time))
+        lane = self._lanes.get(channel_id)
+        if lane is None:
+            lane = self._lanes[channel_id] = ([], [])
+        parts, index = lane
+        try:
+            header = MESSAGE_HEADER.pack(5, _MESSAGE_FIXED + n, channel_id, sequence, log_time, publish_time)
+        except struct.error:
+            raise ValueError(f"message time {log_time} ns / sequence {sequence} out of range: MCAP times are "
+                             f"unsigned 64-bit ns, so sim time must be >= 0") from None
+        parts.append(header)
         parts.append(data)
+        index.append(log_time)
+        index.append(n)
         self._chunk_bytes += MESSAGE_HEADER_SIZE + n
         self._chunk_count += 1
         self._channel_counts[channel_id] += 1
@@ -166,8 +173,12 @@ class FastMcapWriter:
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=len(raw), name=name))
         self._metadata_count += 1
 
-    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0, create_time: int = 0) -> None:
-        record = Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
+    def add_attachment(
+        self, name: str, media_type: str, data: bytes, log_time: int = 0, create_time: int = 0
+    ) -> None:
+        record = Attachment(
+            create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data
+        )
         builder = RecordBuilder()
         record.write(builder)
         raw = builder.end()
@@ -195,14 +206,32 @@ class FastMcapWriter:
     def message_count(self) -> int:
         return self._message_count + self._chunk_count
 
+    @property
+    def last_time(self) -> int:
+        """Latest log_time written so far (ns)."""
+        return max(self._end_time, self._chunk_end)
+
     def _finalize_chunk(self) -> None:
         if not self._chunk_count:
             return  # schemas/channels registered but no message yet stay for the next chunk
-        raw = b"".join(self._parts)
-        if self._zstd is not None:
-            compressed = self._zstd.compress(raw)
-        else:
-            compressed = raw
+        # Messages are grouped by channel inside the chunk (MCAP does not require time order inside a
+        # chunk; readers merge by log_time through the message indexes). A channel's records are then
+        # contiguous and, for fixed-layout topics, equally spaced: the reader decodes them as one numpy view,
+        # and zstd compresses alike records better.
+        order = sorted(self._lanes)
+        pieces_raw = list(self._parts)
+        cursor_raw = sum(len(p) for p in pieces_raw)
+        entries: dict[int, bytes] = {}
+        for channel_id in order:
+            parts, index = self._lanes[channel_id]
+            flat = np.asarray(index, dtype=np.int64).reshape(-1, 2)
+            sizes = flat[:, 1] + MESSAGE_HEADER_SIZE
+            offsets = cursor_raw + np.concatenate([[0], np.cumsum(sizes[:-1])])
+            entries[channel_id] = np.column_stack([flat[:, 0], offsets]).astype("<u8").tobytes()
+            cursor_raw += int(sizes.sum())
+            pieces_raw.append(b"".join(parts))
+        raw = b"".join(pieces_raw)
+        compressed = self._zstd.compress(raw) if self._zstd is not None else raw
         chunk = Chunk(
             compression=self._compression,
             data=compressed,
@@ -220,8 +249,8 @@ class FastMcapWriter:
         index_offsets: dict[int, int] = {}
         pieces: list[bytes] = []
         cursor = index_start
-        for channel_id in sorted(self._index):
-            flat = np.asarray(self._index[channel_id], dtype="<u8").tobytes()
+        for channel_id in order:
+            flat = entries[channel_id]
             content = struct.pack("<HI", channel_id, len(flat)) + flat
             record = struct.pack("<BQ", Opcode.MESSAGE_INDEX, len(content)) + content
             index_offsets[channel_id] = cursor
@@ -268,8 +297,13 @@ class FastMcapWriter:
             for record in records:
                 record.write(builder)
             if builder.count > start:
-                offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                                             group_length=builder.count - start))
+                offsets.append(
+                    SummaryOffset(
+                        group_opcode=opcode,
+                        group_start=summary_start + start,
+                        group_length=builder.count - start,
+                    )
+                )
 
         stats = Statistics(
             message_count=self._message_count,
@@ -295,7 +329,8 @@ class FastMcapWriter:
         crc = zlib.crc32(summary)
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
         self._write(summary)
-        self._write_record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
-                                  summary_crc=crc))
+        self._write_record(
+            Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
+        )
         self._write(MAGIC)
         self._stream.flush()

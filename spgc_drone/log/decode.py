@@ -17,10 +17,16 @@ from google.protobuf.descriptor import FieldDescriptor
 from google.protobuf.descriptor_pool import DescriptorPool
 from google.protobuf.message_factory import GetMessageClass
 
-_FIXED64 = {FieldDescriptor.TYPE_DOUBLE: "<f8", FieldDescriptor.TYPE_SFIXED64: "<i8",
-            FieldDescriptor.TYPE_FIXED64: "<u8"}
-_FIXED32 = {FieldDescriptor.TYPE_FLOAT: "<f4", FieldDescriptor.TYPE_SFIXED32: "<i4",
-            FieldDescriptor.TYPE_FIXED32: "<u4"}
+_FIXED64 = {
+    FieldDescriptor.TYPE_DOUBLE: "<f8",
+    FieldDescriptor.TYPE_SFIXED64: "<i8",
+    FieldDescriptor.TYPE_FIXED64: "<u8",
+}
+_FIXED32 = {
+    FieldDescriptor.TYPE_FLOAT: "<f4",
+    FieldDescriptor.TYPE_SFIXED32: "<i4",
+    FieldDescriptor.TYPE_FIXED32: "<u4",
+}
 
 
 def message_class(schema_name: str, schema_data: bytes) -> Any:
@@ -117,8 +123,9 @@ def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | N
             col = block != 0
         elif fd.type in (FieldDescriptor.TYPE_STRING, FieldDescriptor.TYPE_BYTES) and wire == 2:
             raw = [r.tobytes() for r in block]
-            out[fd.name] = np.array([x.decode() for x in raw] if fd.type == FieldDescriptor.TYPE_STRING else raw,
-                                    dtype=object)
+            out[fd.name] = np.array(
+                [x.decode() for x in raw] if fd.type == FieldDescriptor.TYPE_STRING else raw, dtype=object
+            )
             continue
         else:
             return None

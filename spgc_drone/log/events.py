@@ -43,8 +43,13 @@ class EventKind(Enum):
 
 def classify(text: str) -> EventKind:
     low = text.strip().lower()
-    for kind in (EventKind.TRACKING_START, EventKind.TRACKING_END, EventKind.FAILSAFE, EventKind.SAFETY,
-                 EventKind.COLLISION):
+    for kind in (
+        EventKind.TRACKING_START,
+        EventKind.TRACKING_END,
+        EventKind.FAILSAFE,
+        EventKind.SAFETY,
+        EventKind.COLLISION,
+    ):
         if low.startswith(kind.value):
             return kind
     return EventKind.OTHER
@@ -58,5 +63,7 @@ def level_of(level: int | str | LogLevel) -> LogLevel:
         try:
             return LogLevel[key]
         except KeyError:
-            raise ValueError(f"unknown log level {level!r}; expected one of {[m.name for m in LogLevel]}") from None
+            raise ValueError(
+                f"unknown log level {level!r}; expected one of {[m.name for m in LogLevel]}"
+            ) from None
     return LogLevel(int(level))

@@ -84,8 +84,9 @@ def _epoch_us(run: RunLog, time_base: str) -> int:
     return int(_dt.datetime.fromisoformat(stamp).timestamp() * 1e6)
 
 
-def export_tlog(run: RunLog, out: str | Path, directions: tuple[str, ...] = ("in", "out"),
-                time_base: str = "wall") -> int:
+def export_tlog(
+    run: RunLog, out: str | Path, directions: tuple[str, ...] = ("in", "out"), time_base: str = "wall"
+) -> int:
     """Write the recorded MAVLink frames (both directions, recorded order) to a .tlog; returns frames."""
     if time_base not in ("wall", "sim"):
         raise ValueError(f"time_base must be 'wall' or 'sim', got {time_base!r}")

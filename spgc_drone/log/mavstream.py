@@ -26,8 +26,12 @@ class MavlinkRecord:
     msg: Any  # pymavlink MAVLink_message, or None if the frame does not decode
 
 
-def iter_mavlink(run: RunLog, directions: tuple[str, ...] = ("in", "out"), dialect: str = "common",
-                 types: set[str] | None = None) -> Iterator[MavlinkRecord]:
+def iter_mavlink(
+    run: RunLog,
+    directions: tuple[str, ...] = ("in", "out"),
+    dialect: str = "common",
+    types: set[str] | None = None,
+) -> Iterator[MavlinkRecord]:
     """Decoded frames in recorded order; ``types`` keeps only those message names (e.g. {"ODOMETRY"})."""
     mod = importlib.import_module(f"pymavlink.dialects.v20.{dialect}")
     parser = mod.MAVLink(None)

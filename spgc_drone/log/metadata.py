@@ -24,8 +24,18 @@ import numpy as np
 METADATA_NAME = "spgc.run"
 JSON_KEYS = "__json_keys__"
 MISSION_ATTACHMENT = "mission.yaml"
-_PACKAGES = ("spgc-drone", "numpy", "scipy", "pymavlink", "mavsdk", "mcap", "protobuf",
-             "foxglove-schemas-protobuf", "pyyaml", "matplotlib")
+_PACKAGES = (
+    "spgc-drone",
+    "numpy",
+    "scipy",
+    "pymavlink",
+    "mavsdk",
+    "mcap",
+    "protobuf",
+    "foxglove-schemas-protobuf",
+    "pyyaml",
+    "matplotlib",
+)
 
 
 def to_jsonable(value: Any) -> Any:
@@ -77,8 +87,11 @@ def world_from_dict(data: Mapping[str, Any]) -> Any | None:
     classes = {"box": pw.Box, "sphere": pw.Sphere, "cylinder": pw.Cylinder}
     obstacles = []
     for entry in data.get("obstacles", []):
-        kwargs = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
-                  for k, v in entry.items() if k != "type"}
+        kwargs = {
+            k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
+            for k, v in entry.items()
+            if k != "type"
+        }
         obstacles.append(classes[entry["type"]](**kwargs))
     return pw.World(np.asarray(data["bounds_lo"], float), np.asarray(data["bounds_hi"], float), obstacles)
 
@@ -87,8 +100,13 @@ def code_revision(repo: Path | None = None) -> str:
     """`git describe --always --dirty` of the source tree, else 'unknown'."""
     where = repo or Path(__file__).resolve().parents[2]
     try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty", "--tags"], cwd=where,
-                             capture_output=True, text=True, timeout=5)
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--tags"],
+            cwd=where,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
@@ -104,8 +122,14 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def collect_metadata(mission: Any | None = None, *, seed: int | None = None, parameters: Any = None,
-                     world: Any = None, **extra: Any) -> dict[str, Any]:
+def collect_metadata(
+    mission: Any | None = None,
+    *,
+    seed: int | None = None,
+    parameters: Any = None,
+    world: Any = None,
+    **extra: Any,
+) -> dict[str, Any]:
     """Everything a run's metadata should hold; pass the result to Recorder.create.
 
     ``mission`` is a spgc_drone.mission.Mission (duck-typed: path, text, name, kind, seed, world, eps_lo,
@@ -124,7 +148,11 @@ def collect_metadata(mission: Any | None = None, *, seed: int | None = None, par
             meta["mission_path"] = str(mission.path)
         if getattr(mission, "text", None) is not None:
             meta["mission_text"] = mission.text
-        params = {k: to_jsonable(getattr(mission, k)) for k in ("sim", "controller", "limits") if hasattr(mission, k)}
+        params = {
+            k: to_jsonable(getattr(mission, k))
+            for k in ("sim", "controller", "limits")
+            if hasattr(mission, k)
+        }
         if params:
             meta["parameters"] = params
         if world is None and getattr(mission, "world", None) is not None:

@@ -80,11 +80,17 @@ def plot_errors(run: RunLog, path: str | Path) -> Path | None:
     for k in range(m):
         ax = axes[k, 0]
         ax.axvspan(w0, w1, color="0.93", zorder=0, label="tracking window")
-        ax.plot(*envelope(t, e[:, k]), color="C0", lw=1.0, label=label)
+        ax.plot(*envelope(t, e[:, k]), color="C0", lw=1.0, label=label, zorder=3)
         if pos is not None and "e1" in pos and label != "measured e1":
             ax.plot(*envelope(pos["t"], pos["e1"][:, k]), color="C1", lw=0.8, alpha=0.8, label="measured e1")
         if pos is not None and "eps_lo" in pos:
-            ax.plot(*envelope(pos["t"], -pos["eps_lo"][:, k]), color="C3", lw=1.2, ls="--", label="bound -eps_lo, +eps_hi")
+            ax.plot(
+                *envelope(pos["t"], -pos["eps_lo"][:, k]),
+                color="C3",
+                lw=1.2,
+                ls="--",
+                label="bound -eps_lo, +eps_hi",
+            )
             ax.plot(*envelope(pos["t"], pos["eps_hi"][:, k]), color="C3", lw=1.2, ls="--")
         elif "eps_lo" in run.metadata:
             lo = np.broadcast_to(np.asarray(run.metadata["eps_lo"], float), (m,))[k]
@@ -92,13 +98,20 @@ def plot_errors(run: RunLog, path: str | Path) -> Path | None:
             ax.axhline(-lo, color="C3", ls="--", lw=1.2, label="bound -eps_lo, +eps_hi")
             ax.axhline(hi, color="C3", ls="--", lw=1.2)
         if tube is not None and "k_lo" in tube:
-            ax.plot(*envelope(tube["t"], -tube["k_lo"][:, k]), color="C2", lw=0.8, ls=":", label="tube -k_lo, +k_hi")
+            ax.plot(
+                *envelope(tube["t"], -tube["k_lo"][:, k]),
+                color="C2",
+                lw=0.8,
+                ls=":",
+                label="tube -k_lo, +k_hi",
+            )
             ax.plot(*envelope(tube["t"], tube["k_hi"][:, k]), color="C2", lw=0.8, ls=":")
         ax.set_ylabel(f"e {names[k]} [{unit}]")
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(f"Tracking error against its bound: {run.metadata.get('name') or run.metadata.get('mission_name', '')}")
+    title = run.metadata.get("name") or run.metadata.get("mission_name", "")
+    fig.suptitle(f"Tracking error against its bound: {title}")
     fig.savefig(path)
     return Path(path)
 
@@ -116,7 +129,9 @@ def plot_tracking(run: RunLog, path: str | Path) -> Path | None:
         ax = axes[k, 0]
         ax.plot(*envelope(ref["t"], ref["p_d"][:, k]), color="C0", lw=1.2, label="setpoint p_d")
         if truth is not None and "p" in truth:
-            ax.plot(*envelope(truth["t"], truth["p"][:, k]), color="C1", lw=0.9, ls="--", label="flown p (truth)")
+            ax.plot(
+                *envelope(truth["t"], truth["p"][:, k]), color="C1", lw=0.9, ls="--", label="flown p (truth)"
+            )
         ax.set_ylabel(names[k])
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8)
@@ -143,8 +158,11 @@ def _draw_obstacles(ax, world: dict, view: str) -> None:
             if view == "top":
                 ax.add_patch(Circle((cy, cx), r, **style))
             else:
-                ax.add_patch(Rectangle((cx - r, -float(ob["z_hi"])), 2 * r, float(ob["z_hi"]) - float(ob["z_lo"]),
-                                       **style))
+                ax.add_patch(
+                    Rectangle(
+                        (cx - r, -float(ob["z_hi"])), 2 * r, float(ob["z_hi"]) - float(ob["z_lo"]), **style
+                    )
+                )
         elif kind == "sphere":
             c, r = np.asarray(ob["center"], float), float(ob["radius"])
             ax.add_patch(Circle((c[1], c[0]) if view == "top" else (c[0], -c[2]), r, **style))
@@ -173,17 +191,39 @@ def plot_views(run: RunLog, path: str | Path) -> Path | None:
             p_at = _interp(ref["t"], ref["p_d"], tube["t"][::step])
             for p, lo, hi in zip(p_at, tube["k_lo"][::step], tube["k_hi"][::step], strict=True):
                 if view == "top":
-                    ax.add_patch(Rectangle((p[1] - lo[1], p[0] - lo[0]), lo[1] + hi[1], lo[0] + hi[0],
-                                           facecolor="C2", alpha=0.05, edgecolor="none"))
+                    ax.add_patch(
+                        Rectangle(
+                            (p[1] - lo[1], p[0] - lo[0]),
+                            lo[1] + hi[1],
+                            lo[0] + hi[0],
+                            facecolor="C2",
+                            alpha=0.05,
+                            edgecolor="none",
+                        )
+                    )
                 else:
-                    ax.add_patch(Rectangle((p[0] - lo[0], -(p[2] + hi[2])), lo[0] + hi[0], lo[2] + hi[2],
-                                           facecolor="C2", alpha=0.05, edgecolor="none"))
+                    ax.add_patch(
+                        Rectangle(
+                            (p[0] - lo[0], -(p[2] + hi[2])),
+                            lo[0] + hi[0],
+                            lo[2] + hi[2],
+                            facecolor="C2",
+                            alpha=0.05,
+                            edgecolor="none",
+                        )
+                    )
         if ref is not None:
             ax.plot(ref["p_d"][:, h], sign * ref["p_d"][:, v], color="C0", lw=1.2, label="planned p_d")
         if truth is not None and "p" in truth:
             step = max(1, len(truth["t"]) // 20000)
-            ax.plot(truth["p"][::step, h], sign * truth["p"][::step, v], color="C1", lw=0.9, ls="--",
-                    label="flown (truth)")
+            ax.plot(
+                truth["p"][::step, h],
+                sign * truth["p"][::step, v],
+                color="C1",
+                lw=0.9,
+                ls="--",
+                label="flown (truth)",
+            )
         if "bounds_lo" in world:
             lo, hi = np.asarray(world["bounds_lo"], float), np.asarray(world["bounds_hi"], float)
             if view == "top":
@@ -244,8 +284,12 @@ def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> lis
     out_dir.mkdir(parents=True, exist_ok=True)
     prefix = prefix or run.path.stem
     made = []
-    for name, fn in (("errors", plot_errors), ("tracking", plot_tracking), ("views", plot_views),
-                     ("controls", plot_controls)):
+    for name, fn in (
+        ("errors", plot_errors),
+        ("tracking", plot_tracking),
+        ("views", plot_views),
+        ("controls", plot_controls),
+    ):
         p = fn(run, out_dir / f"{prefix}_{name}.png")
         if p is not None:
             made.append(p)

@@ -25,10 +25,9 @@ from spgc_drone.log import decode
 from spgc_drone.log.events import EventKind, LogLevel, classify
 from spgc_drone.log.metadata import METADATA_NAME, MISSION_ATTACHMENT, decode_metadata
 from spgc_drone.log.recorder import TOPIC_EVENTS, TOPIC_MAVLINK
-from spgc_drone.log.scan import LogFormatError, ScanResult, message_fields, scan
+from spgc_drone.log.scan import LogFormatError, ScanResult, _gather_u64, message_fields, scan
 
 _PAYLOAD = 31  # message record header bytes before the payload
-_BLOCK_ROWS = 1 << 15  # rows per vectorised gather (bounds the temporary index array)
 
 __all__ = ["Event", "LogFormatError", "MavlinkFrames", "RunLog", "TopicInfo", "open_log"]
 
@@ -75,7 +74,18 @@ class RunLog:
             if ch.topic in self._by_topic and result.offsets.get(cid) is not None:
                 raise LogFormatError(f"{self.path}: topic {ch.topic!r} is on two channels; not a spgc log")
             self._by_topic.setdefault(ch.topic, cid)
-        self._fields = {cid: message_fields(result, cid) for cid in result.channels}
+        self._field_cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def _fields(self, cid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(record offsets, log_time ns, sequence, payload length) of a channel, gathered on first use."""
+        out = self._field_cache.get(cid)
+        if out is None:
+            out = self._field_cache[cid] = message_fields(self._r, cid)
+        return out
+
+    def _count(self, cid: int) -> int:
+        offs = self._r.offsets.get(cid)
+        return 0 if offs is None else int(offs.size)
 
     # -- overview -----------------------------------------------------------------------------------------
     @cached_property
@@ -84,20 +94,27 @@ class RunLog:
         for topic, cid in sorted(self._by_topic.items()):
             ch = self._r.channels[cid]
             schema = self._r.schemas.get(ch.schema_id)
-            out[topic] = TopicInfo(topic, schema.name if schema else "", ch.message_encoding,
-                                   int(self._fields[cid][0].size), cid)
+            out[topic] = TopicInfo(
+                topic, schema.name if schema else "", ch.message_encoding, self._count(cid), cid
+            )
         return out
 
     @property
     def message_count(self) -> int:
-        return int(sum(f[0].size for f in self._fields.values()))
+        return int(sum(o.size for o in self._r.offsets.values()))
 
     @cached_property
     def _time_range(self) -> tuple[float, float]:
-        times = [f[1] for f in self._fields.values() if f[1].size]
-        if not times:
-            return 0.0, 0.0
-        return min(int(t.min()) for t in times) / 1e9, max(int(t.max()) for t in times) / 1e9
+        # messages are written in time order per channel: its first and last record bound its times
+        lo, hi = None, None
+        buf = self._r.buffer
+        for offs in self._r.offsets.values():
+            if offs.size:
+                ends = offs[[0, -1]]
+                t = _gather_u64(buf, ends + 15)
+                lo = int(t[0]) if lo is None else min(lo, int(t[0]))
+                hi = int(t[1]) if hi is None else max(hi, int(t[1]))
+        return (0.0, 0.0) if lo is None else (lo / 1e9, hi / 1e9)
 
     @property
     def start_time(self) -> float:
@@ -144,7 +161,7 @@ class RunLog:
         return text if isinstance(text, str) else None
 
     def has(self, topic: str) -> bool:
-        return topic in self._by_topic and self._fields[self._by_topic[topic]][0].size > 0
+        return topic in self._by_topic and self._count(self._by_topic[topic]) > 0
 
     # -- decoding -----------------------------------------------------------------------------------------
     def _channel(self, topic: str) -> int:
@@ -158,21 +175,23 @@ class RunLog:
         ch = self._r.channels[cid]
         schema = self._r.schemas.get(ch.schema_id)
         if ch.message_encoding != "protobuf" or schema is None or schema.encoding != "protobuf":
-            raise LogFormatError(f"{self.path}: topic {ch.topic!r} is not protobuf-encoded "
-                                 f"({ch.message_encoding!r}); cannot decode")
+            raise LogFormatError(
+                f"{self.path}: topic {ch.topic!r} is not protobuf-encoded "
+                f"({ch.message_encoding!r}); cannot decode"
+            )
         return decode.message_class(schema.name, schema.data)
 
     def payloads(self, topic: str) -> list[bytes]:
         """Raw message payloads of a topic, in file order."""
         cid = self._channel(topic)
-        offs, _, _, lengths = self._fields[cid]
+        offs, _, _, lengths = self._fields(cid)
         blob = self._r.blob
         starts = (offs + _PAYLOAD).tolist()
-        return [blob[a:a + n] for a, n in zip(starts, lengths.tolist(), strict=True)]
+        return [blob[a : a + n] for a, n in zip(starts, lengths.tolist(), strict=True)]
 
     def log_times(self, topic: str) -> np.ndarray:
         """MCAP log_time of each message, seconds."""
-        return self._fields[self._channel(topic)][1] / 1e9
+        return self._fields(self._channel(topic))[1] / 1e9
 
     def series(self, topic: str) -> dict[str, np.ndarray]:
         """Every field of a topic as numpy arrays (N,) or (N, k), plus 't' (seconds): the message's own t
@@ -182,7 +201,7 @@ class RunLog:
             return cached
         cid = self._channel(topic)
         cls = self._message_class(cid)
-        offs, log_time, _, lengths = self._fields[cid]
+        offs, log_time, _, lengths = self._fields(cid)
         out = None
         if offs.size and np.all(lengths == lengths[0]):
             out = self._decode_fixed(cls.DESCRIPTOR, offs, int(lengths[0]))
@@ -193,20 +212,28 @@ class RunLog:
         self._cache[topic] = out
         return out
 
-    def _decode_fixed(self, descriptor: Any, offs: np.ndarray, length: int) -> dict[str, np.ndarray] | None:
+    def _rows(self, offs: np.ndarray, length: int) -> np.ndarray:
+        """(N, length) payload bytes of equal-length messages at record offsets ``offs``.
+
+        The recorder groups a channel's records inside each chunk, so they sit at a constant stride:
+        each such run is a reshaped view of the buffer and only the concatenation copies.
+        """
         buf = self._r.buffer
-        cols = np.arange(length)
-        parts: list[dict[str, np.ndarray]] = []
-        for a in range(0, offs.size, _BLOCK_ROWS):
-            rows = buf[(offs[a:a + _BLOCK_ROWS] + _PAYLOAD)[:, None] + cols]
-            block = decode.decode_fixed(descriptor, rows)
-            if block is None:
-                return None
-            if parts and (block.keys() != parts[0].keys()
-                          or any(block[k].shape[1:] != parts[0][k].shape[1:] for k in block)):
-                return None
-            parts.append(block)
-        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        stride = _PAYLOAD + length
+        breaks = np.flatnonzero(np.diff(offs) != stride) + 1
+        bounds = np.concatenate([[0], breaks, [offs.size]])
+        if bounds.size - 1 > offs.size // 4 + 1:  # mostly scattered (a foreign file): gather by slicing
+            blob = self._r.blob
+            joined = b"".join([blob[s : s + length] for s in (offs + _PAYLOAD).tolist()])
+            return np.frombuffer(joined, np.uint8).reshape(-1, length)
+        blocks = []
+        for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+            start = int(offs[a])
+            blocks.append(buf[start : start + (b - a) * stride].reshape(b - a, stride)[:, _PAYLOAD:])
+        return np.concatenate(blocks) if len(blocks) > 1 else blocks[0].copy()
+
+    def _decode_fixed(self, descriptor: Any, offs: np.ndarray, length: int) -> dict[str, np.ndarray] | None:
+        return decode.decode_fixed(descriptor, self._rows(offs, length))
 
     def messages(self, topic: str) -> list[tuple[float, Any]]:
         """(log time s, decoded protobuf message) for every message of a topic."""
@@ -225,8 +252,14 @@ class RunLog:
         out = []
         for t, m in self.messages(TOPIC_EVENTS):
             ts = m.timestamp.seconds + m.timestamp.nanos * 1e-9 if m.HasField("timestamp") else t
-            out.append(Event(ts, LogLevel(m.level) if m.level in LogLevel._value2member_map_ else LogLevel.UNKNOWN,
-                             m.message, classify(m.message)))
+            out.append(
+                Event(
+                    ts,
+                    LogLevel(m.level) if m.level in LogLevel._value2member_map_ else LogLevel.UNKNOWN,
+                    m.message,
+                    classify(m.message),
+                )
+            )
         return out
 
     def mavlink(self, direction: str) -> MavlinkFrames:
@@ -236,22 +269,22 @@ class RunLog:
             raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
         if not self.has(topic):
             return MavlinkFrames(np.zeros(0), np.zeros(0, np.int64), [])
-        offs, log_time, seq, lengths = self._fields[self._channel(topic)]
+        offs, log_time, seq, lengths = self._fields(self._channel(topic))
         buf, blob = self._r.buffer, self._r.blob
         base = offs + _PAYLOAD
         frames: list[bytes] = []
         ts: list[float] = []
         for a, n in zip(base.tolist(), lengths.tolist(), strict=True):
             if blob[a] != 0x09 or blob[a + 9] != 0x12:  # not our fixed field order: parse properly
-                layout = decode.wire_layout(blob[a:a + n]) or []
+                layout = decode.wire_layout(blob[a : a + n]) or []
                 fields = {num: (s, e) for num, _, s, e in layout}
                 s, e = fields.get(2, (0, 0))
-                frames.append(blob[a + s:a + e])
+                frames.append(blob[a + s : a + e])
                 t0 = fields.get(1)
                 ts.append(struct.unpack_from("<d", blob, a + t0[0])[0] if t0 else float("nan"))
                 continue
             start = a + 11 if buf[a + 10] < 0x80 else a + 12
-            frames.append(blob[start:a + n])
+            frames.append(blob[start : a + n])
             ts.append(struct.unpack_from("<d", blob, a + 1)[0])
         t = np.asarray(ts, dtype=float)
         missing = np.isnan(t)

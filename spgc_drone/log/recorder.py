@@ -24,6 +24,7 @@ thread may record while the control loop does.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import datetime as _dt
 import math
 import re
@@ -106,9 +107,17 @@ def _unique_path(log_dir: Path, mission_name: str) -> tuple[Path, Any]:
 class Recorder:
     """Writes one run to one MCAP file; see the module docstring for topics and timing."""
 
-    def __init__(self, path: Path, stream: Any, metadata: Mapping[str, Any], *, chunk_size: int = 256 * 1024,
-                 compression: str = "zstd", pose_rate_hz: float | None = 100.0,
-                 republish_period: float = 1.0) -> None:
+    def __init__(
+        self,
+        path: Path,
+        stream: Any,
+        metadata: Mapping[str, Any],
+        *,
+        chunk_size: int = 256 * 1024,
+        compression: str = "zstd",
+        pose_rate_hz: float | None = 100.0,
+        republish_period: float = 1.0,
+    ) -> None:
         self.path = Path(path)
         self._stream = stream
         self._writer = FastMcapWriter(stream, chunk_size=chunk_size, compression=compression)
@@ -124,25 +133,38 @@ class Recorder:
         self._next_pose_ns = 0
         self._scene: SceneUpdate | None = None
         meta = dict(metadata)
-        meta.setdefault("recorder", {"pose_rate_hz": pose_rate_hz, "chunk_size": chunk_size,
-                                     "compression": compression or "none", "encoding": "protobuf"})
+        meta.setdefault(
+            "recorder",
+            {
+                "pose_rate_hz": pose_rate_hz,
+                "chunk_size": chunk_size,
+                "compression": compression or "none",
+                "encoding": "protobuf",
+            },
+        )
         self._writer.add_metadata(METADATA_NAME, encode_metadata(meta))
         if isinstance(meta.get("mission_text"), str):
             self._writer.add_attachment(MISSION_ATTACHMENT, "application/yaml", meta["mission_text"].encode())
         atexit.register(self.close)
 
     @classmethod
-    def create(cls, log_dir: str | Path, mission_name: str, metadata: Mapping[str, Any] | None = None,
-               **options: Any) -> Recorder:
+    def create(
+        cls, log_dir: str | Path, mission_name: str, metadata: Any = None, **options: Any
+    ) -> Recorder:
         """New file ``<log_dir>/<UTC time>_<mission>.mcap`` (directory created; never overwrites).
 
-        ``metadata``: a mapping such as collect_metadata(mission) returns; None collects the basics
-        (code revision, package versions). Options: chunk_size, compression ('zstd' or ''),
-        pose_rate_hz (None: every pose), republish_period (s).
+        ``metadata``: a mapping such as collect_metadata(mission) returns, or a Mission (collected for
+        you); None collects the basics (code revision, package versions). Options: chunk_size,
+        compression ('zstd' or ''), pose_rate_hz (None: every pose), republish_period (s).
         """
         log_dir = Path(log_dir)
         log_dir.mkdir(parents=True, exist_ok=True)
-        meta = dict(collect_metadata() if metadata is None else metadata)
+        if metadata is None:
+            meta = collect_metadata()
+        elif isinstance(metadata, Mapping):
+            meta = dict(metadata)
+        else:  # a Mission: collect what it holds
+            meta = collect_metadata(metadata)
         meta.setdefault("mission_name", mission_name)
         path, stream = _unique_path(log_dir, mission_name)
         return cls(path, stream, meta, **options)
@@ -153,18 +175,13 @@ class Recorder:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc is not None and not self._closed:
-            try:
-                self.event(self._last_time(), ev.LogLevel.ERROR, f"recorder closed by exception: {exc!r}")
-            except Exception:  # noqa: BLE001 - never mask the original exception
-                pass
+            with contextlib.suppress(Exception):  # never mask the original exception
+                self.event(self._writer.last_time / 1e9, ev.LogLevel.ERROR, f"run ended by {exc!r}")
         self.close()
 
     @property
     def message_count(self) -> int:
         return self._writer.message_count
-
-    def _last_time(self) -> float:
-        return max(self._next_periodic_ns - self._period_ns, 0) / 1e9
 
     # -- topics -------------------------------------------------------------------------------------------
     def signal(self, topic: str, t: float, **fields: Any) -> None:
@@ -189,8 +206,9 @@ class Recorder:
         with self._lock:
             channel = self._channels.get(topic)
             if channel is None:
-                channel = self._new_channel(topic, MAVLINK_FRAME_TYPE, mavlink_frame_schema(),
-                                            {"direction": direction})
+                channel = self._new_channel(
+                    topic, MAVLINK_FRAME_TYPE, mavlink_frame_schema(), {"direction": direction}
+                )
             if ns >= self._next_periodic_ns:
                 self._periodic(ns)
             self._seq += 1
@@ -214,16 +232,27 @@ class Recorder:
         w, x, y, z = (float(c) for c in q)
         position = Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
         orientation = Quaternion(x=x, y=y, z=z, w=w)
-        pose = PoseInFrame(timestamp=_stamp(ns), frame_id=WORLD_FRAME, pose=Pose(position=position,
-                                                                                  orientation=orientation))
+        pose = PoseInFrame(
+            timestamp=_stamp(ns), frame_id=WORLD_FRAME, pose=Pose(position=position, orientation=orientation)
+        )
         self._foxglove(TOPIC_POSE, PoseInFrame, ns, pose.SerializeToString())
-        body = FrameTransform(timestamp=_stamp(ns), parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME,
-                              translation=position, rotation=orientation)
+        body = FrameTransform(
+            timestamp=_stamp(ns),
+            parent_frame_id=WORLD_FRAME,
+            child_frame_id=BODY_FRAME,
+            translation=position,
+            rotation=orientation,
+        )
         tf = FrameTransforms(transforms=[self._map_transform(ns), body])
         self._foxglove(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
 
-    def scene(self, t: float, world: Any, path_points: np.ndarray | None = None,
-              tube: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    def scene(
+        self,
+        t: float,
+        world: Any,
+        path_points: np.ndarray | None = None,
+        tube: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
         """Obstacles, world box, planned path and tube (k_lo, k_hi per path point) as foxglove.SceneUpdate;
         re-published once per simulated second from then on."""
         ns = round(t * 1e9)
@@ -307,9 +336,13 @@ class Recorder:
     @staticmethod
     def _map_transform(ns: int) -> FrameTransform:
         # map (ENU) <- world (NED): R = [[0,1,0],[1,0,0],[0,0,-1]], a half turn about (1,1,0)/sqrt(2)
-        return FrameTransform(timestamp=_stamp(ns), parent_frame_id=MAP_FRAME, child_frame_id=WORLD_FRAME,
-                              translation=Vector3(x=0.0, y=0.0, z=0.0),
-                              rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0))
+        return FrameTransform(
+            timestamp=_stamp(ns),
+            parent_frame_id=MAP_FRAME,
+            child_frame_id=WORLD_FRAME,
+            translation=Vector3(x=0.0, y=0.0, z=0.0),
+            rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0),
+        )
 
 
 def _color(r: float, g: float, b: float, a: float) -> Color:
@@ -317,12 +350,15 @@ def _color(r: float, g: float, b: float, a: float) -> Color:
 
 
 def _identity_pose(center: Sequence[float]) -> Pose:
-    return Pose(position=Vector3(x=float(center[0]), y=float(center[1]), z=float(center[2])),
-                orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+    return Pose(
+        position=Vector3(x=float(center[0]), y=float(center[1]), z=float(center[2])),
+        orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+    )
 
 
-def build_scene(world: Any, path_points: np.ndarray | None = None,
-                tube: tuple[np.ndarray, np.ndarray] | None = None) -> SceneUpdate:
+def build_scene(
+    world: Any, path_points: np.ndarray | None = None, tube: tuple[np.ndarray, np.ndarray] | None = None
+) -> SceneUpdate:
     """foxglove.SceneUpdate in frame "world" (NED): entities 'obstacles', 'world_box', 'path', 'tube'."""
     wd = world if isinstance(world, Mapping) else world_to_dict(world)
     forever = Duration(seconds=0, nanos=0)
@@ -333,26 +369,45 @@ def build_scene(world: Any, path_points: np.ndarray | None = None,
         if kind == "box":
             lo, hi = np.asarray(ob["lo"], float), np.asarray(ob["hi"], float)
             size = hi - lo
-            obstacles.cubes.append(CubePrimitive(pose=_identity_pose((lo + hi) / 2),
-                                                 size=Vector3(x=size[0], y=size[1], z=size[2]), color=grey))
+            obstacles.cubes.append(
+                CubePrimitive(
+                    pose=_identity_pose((lo + hi) / 2),
+                    size=Vector3(x=size[0], y=size[1], z=size[2]),
+                    color=grey,
+                )
+            )
         elif kind == "sphere":
             d = 2.0 * float(ob["radius"])
-            obstacles.spheres.append(SpherePrimitive(pose=_identity_pose(ob["center"]),
-                                                     size=Vector3(x=d, y=d, z=d), color=grey))
+            obstacles.spheres.append(
+                SpherePrimitive(pose=_identity_pose(ob["center"]), size=Vector3(x=d, y=d, z=d), color=grey)
+            )
         elif kind == "cylinder":
             d = 2.0 * float(ob["radius"])
             cx, cy = (float(c) for c in ob["center_xy"])
             z_lo, z_hi = float(ob["z_lo"]), float(ob["z_hi"])
-            obstacles.cylinders.append(CylinderPrimitive(
-                pose=_identity_pose((cx, cy, (z_lo + z_hi) / 2)), size=Vector3(x=d, y=d, z=z_hi - z_lo),
-                bottom_scale=1.0, top_scale=1.0, color=grey))
+            obstacles.cylinders.append(
+                CylinderPrimitive(
+                    pose=_identity_pose((cx, cy, (z_lo + z_hi) / 2)),
+                    size=Vector3(x=d, y=d, z=z_hi - z_lo),
+                    bottom_scale=1.0,
+                    top_scale=1.0,
+                    color=grey,
+                )
+            )
     entities = [obstacles]
     if "bounds_lo" in wd:
         lo, hi = np.asarray(wd["bounds_lo"], float), np.asarray(wd["bounds_hi"], float)
-        corners = [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        corners = [
+            np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])
+        ]
         edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-        box = LinePrimitive(type=LinePrimitive.LINE_LIST, pose=_identity_pose((0, 0, 0)), thickness=0.03,
-                            scale_invariant=False, color=_color(0.6, 0.6, 0.6, 1.0))
+        box = LinePrimitive(
+            type=LinePrimitive.LINE_LIST,
+            pose=_identity_pose((0, 0, 0)),
+            thickness=0.03,
+            scale_invariant=False,
+            color=_color(0.6, 0.6, 0.6, 1.0),
+        )
         for a, b in edges:
             for c in (corners[a], corners[b]):
                 box.points.append(Point3(x=float(c[0]), y=float(c[1]), z=float(c[2])))
@@ -361,9 +416,14 @@ def build_scene(world: Any, path_points: np.ndarray | None = None,
         pts = np.asarray(path_points, dtype=float)
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.zeros(len(pts))])
-        line = LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_identity_pose((0, 0, 0)), thickness=0.04,
-                             scale_invariant=False, color=_color(0.1, 0.4, 1.0, 1.0),
-                             points=[Point3(x=p[0], y=p[1], z=p[2]) for p in pts.tolist()])
+        line = LinePrimitive(
+            type=LinePrimitive.LINE_STRIP,
+            pose=_identity_pose((0, 0, 0)),
+            thickness=0.04,
+            scale_invariant=False,
+            color=_color(0.1, 0.4, 1.0, 1.0),
+            points=[Point3(x=p[0], y=p[1], z=p[2]) for p in pts.tolist()],
+        )
         entities.append(SceneEntity(frame_id=WORLD_FRAME, id="path", lifetime=forever, lines=[line]))
         if tube is not None:
             k_lo, k_hi = (np.asarray(k, dtype=float).reshape(len(pts), -1) for k in tube)
@@ -375,8 +435,12 @@ def build_scene(world: Any, path_points: np.ndarray | None = None,
             cyan = _color(0.2, 0.8, 0.9, 0.15)
             for p, lo_, hi_ in zip(pts[::step], k_lo[::step], k_hi[::step], strict=True):
                 size = lo_ + hi_
-                tube_entity.cubes.append(CubePrimitive(pose=_identity_pose(p + (hi_ - lo_) / 2),
-                                                       size=Vector3(x=size[0], y=size[1], z=size[2]),
-                                                       color=cyan))
+                tube_entity.cubes.append(
+                    CubePrimitive(
+                        pose=_identity_pose(p + (hi_ - lo_) / 2),
+                        size=Vector3(x=size[0], y=size[1], z=size[2]),
+                        color=cyan,
+                    )
+                )
             entities.append(tube_entity)
     return SceneUpdate(entities=entities)

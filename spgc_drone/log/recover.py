@@ -31,8 +31,10 @@ class RecoverResult:
 
     def text(self) -> str:
         state = "was already complete" if self.was_complete else f"was truncated ({self.stopped})"
-        return (f"{self.source} {state}; recovered {self.messages} messages on {self.channels} channels from "
-                f"{self.chunks} chunks into {self.output}; {self.bytes_unread} trailing bytes could not be used")
+        return (
+            f"{self.source} {state}; recovered {self.messages} messages on {self.channels} channels from "
+            f"{self.chunks} chunks into {self.output}; {self.bytes_unread} trailing bytes could not be used"
+        )
 
 
 def _default_output(src: Path) -> Path:
@@ -52,16 +54,19 @@ def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult
     out = Path(output) if output is not None else _default_output(src)
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
-    # messages of all channels in their original file order
     per_channel = {cid: message_fields(result, cid) for cid in result.offsets}
     offs = np.concatenate([f[0] for f in per_channel.values()]) if per_channel else np.zeros(0, np.int64)
-    order = np.argsort(offs, kind="stable")
-    offs = offs[order]
-    lengths = np.concatenate([f[3] for f in per_channel.values()])[order] if per_channel else offs
-    log_time = np.concatenate([f[1] for f in per_channel.values()])[order] if per_channel else offs
-    seq = np.concatenate([f[2] for f in per_channel.values()])[order] if per_channel else offs
-    chan = (np.concatenate([np.full(f[0].size, cid) for cid, f in per_channel.items()])[order]
-            if per_channel else offs)
+    lengths = np.concatenate([f[3] for f in per_channel.values()]) if per_channel else offs
+    log_time = np.concatenate([f[1] for f in per_channel.values()]) if per_channel else offs
+    seq = np.concatenate([f[2] for f in per_channel.values()]) if per_channel else offs
+    # original order: by time, then by the writer's sequence number, then by position in the file
+    order = np.lexsort((offs, seq, log_time))
+    offs, lengths, log_time, seq = offs[order], lengths[order], log_time[order], seq[order]
+    chan = (
+        np.concatenate([np.full(f[0].size, cid) for cid, f in per_channel.items()])[order]
+        if per_channel
+        else offs
+    )
     publish = _gather_u64(result.buffer, offs + 23) if offs.size else offs
     with open(out, "xb") as f:
         w = FastMcapWriter(f)
@@ -71,22 +76,37 @@ def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult
             schema_ids[sid] = w.register_schema(s.name, s.encoding, s.data)
         for cid in sorted(result.channels):
             c = result.channels[cid]
-            channel_ids[cid] = w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
-                                                  dict(c.metadata))
+            channel_ids[cid] = w.register_channel(
+                c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), dict(c.metadata)
+            )
         for m in result.metadata:
             w.add_metadata(m.name, dict(m.metadata))
         for a in result.attachments:
             w.add_attachment(a.name, a.media_type, a.data, a.log_time, a.create_time)
         blob = result.blob
         written = 0
-        for o, n, lt, pt, sq, c in zip(offs.tolist(), lengths.tolist(), log_time.tolist(), publish.tolist(),
-                                       seq.tolist(), chan.tolist(), strict=True):
+        for o, n, lt, pt, sq, c in zip(
+            offs.tolist(),
+            lengths.tolist(),
+            log_time.tolist(),
+            publish.tolist(),
+            seq.tolist(),
+            chan.tolist(),
+            strict=True,
+        ):
             new = channel_ids.get(c)
             if new is None:  # a message whose channel record was lost cannot be decoded: skip it
                 continue
-            w.add_message(new, lt, blob[o + 31:o + 31 + n], pt, sq)
+            w.add_message(new, lt, blob[o + 31 : o + 31 + n], pt, sq)
             written += 1
         w.finish()
-    return RecoverResult(source=src, output=out, messages=written, chunks=result.chunks,
-                         channels=len(result.channels), was_complete=result.complete, stopped=result.stopped,
-                         bytes_unread=result.bytes_total - result.bytes_used)
+    return RecoverResult(
+        source=src,
+        output=out,
+        messages=written,
+        chunks=result.chunks,
+        channels=len(result.channels),
+        was_complete=result.complete,
+        stopped=result.stopped,
+        bytes_unread=result.bytes_total - result.bytes_used,
+    )

@@ -80,37 +80,57 @@ class SafetyReport:
     def text(self) -> str:
         L = []
         L.append(f"SP-PGC run report: {self.path}")
-        L.append(f"mission {self.mission}  seed {self.seed}  revision {self.revision}  log {self.duration:.2f} s"
-                 + ("" if self.complete else "  (TRUNCATED log)"))
-        L.append(f"window {self.window[0]:.3f}-{self.window[1]:.3f} s ({self.window_source}); error from "
-                 + ("ground truth (/truth.p - /reference.p_d)" if self.source == "truth"
-                    else "the controller's measured e1 (no ground truth in this log)")
-                 + f", {self.samples} samples")
+        L.append(
+            f"mission {self.mission}  seed {self.seed}  revision {self.revision}  log {self.duration:.2f} s"
+            + ("" if self.complete else "  (TRUNCATED log)")
+        )
+        L.append(
+            f"window {self.window[0]:.3f}-{self.window[1]:.3f} s ({self.window_source}); error from "
+            + (
+                "ground truth (/truth.p - /reference.p_d)"
+                if self.source == "truth"
+                else "the controller's measured e1 (no ground truth in this log)"
+            )
+            + f", {self.samples} samples"
+        )
         if self.axes:
             L.append("")
-            L.append(f"{'axis':<5} {'bound [-lo, +hi]':>18} {'max|e|':>9} {'RMS':>9} {'min margin (at s)':>21} "
-                     f"{'inside %':>9} {'max|e1|':>9} {'tube mrg':>9}")
+            L.append(
+                f"{'axis':<5} {'bound [-lo, +hi]':>18} {'max|e|':>9} {'RMS':>9} {'min margin (at s)':>21} "
+                f"{'inside %':>9} {'max|e1|':>9} {'tube mrg':>9}"
+            )
             for a in self.axes:
                 e1 = f"{a.max_abs_e1:9.4f}" if a.max_abs_e1 is not None else f"{'-':>9}"
                 tube = f"{a.min_tube_margin:9.4f}" if a.min_tube_margin is not None else f"{'-':>9}"
-                L.append(f"{a.axis:<5} {f'[-{a.eps_lo:.4f}, +{a.eps_hi:.4f}]':>18} {a.max_abs_e:9.4f} "
-                         f"{a.rms_e:9.4f} {f'{a.min_margin:.4f} ({a.t_min_margin:.3f})':>21} {a.inside_pct:9.3f} "
-                         f"{e1} {tube}")
+                L.append(
+                    f"{a.axis:<5} {f'[-{a.eps_lo:.4f}, +{a.eps_hi:.4f}]':>18} {a.max_abs_e:9.4f} "
+                    f"{a.rms_e:9.4f} {f'{a.min_margin:.4f} ({a.t_min_margin:.3f})':>21} {a.inside_pct:9.3f} "
+                    f"{e1} {tube}"
+                )
             L.append("")
-            L.append(f"inside the bound on every axis: {self.inside_pct:.3f} % of samples; tightest margin "
-                     f"{self.min_margin:.4f} m on {self.axis_min_margin} at {self.t_min_margin:.3f} s")
+            L.append(
+                f"inside the bound on every axis: {self.inside_pct:.3f} % of samples; tightest margin "
+                f"{self.min_margin:.4f} m on {self.axis_min_margin} at {self.t_min_margin:.3f} s"
+            )
         if self.min_tube_margin is not None:
             L.append(f"tube (planner's free space minus d_q): min margin {self.min_tube_margin:.4f} m")
         if self.min_distance is not None:
-            L.append(f"obstacles: min distance of the vehicle body {self.min_distance:.4f} m at "
-                     f"{self.t_min_distance:.3f} s (ground truth)")
+            L.append(
+                f"obstacles: min distance of the vehicle body {self.min_distance:.4f} m at "
+                f"{self.t_min_distance:.3f} s (ground truth)"
+            )
         L.append("collisions: " + (", ".join(f"{c.text} at {c.t:.3f} s" for c in self.collisions) or "none"))
         L.append("failsafes: " + (", ".join(f"{c.text} at {c.t:.3f} s" for c in self.failsafes) or "none"))
-        L.append("safety events: " + (", ".join(f"{c.text} at {c.t:.3f} s" for c in self.safety_events) or "none")
-                 + f"; controller violation flags: {self.violation_flags}")
+        L.append(
+            "safety events: "
+            + (", ".join(f"{c.text} at {c.t:.3f} s" for c in self.safety_events) or "none")
+            + f"; controller violation flags: {self.violation_flags}"
+        )
         if self.ok:
-            L.append("VERDICT: PASS - the vehicle stayed strictly inside its bound for the whole window, no "
-                     "collision, no failsafe")
+            L.append(
+                "VERDICT: PASS - the vehicle stayed strictly inside its bound for the whole window, no "
+                "collision, no failsafe"
+            )
         else:
             L.append("VERDICT: FAIL - " + "; ".join(self.reasons))
         return "\n".join(L)
@@ -224,7 +244,9 @@ def safety_report(run: RunLog) -> SafetyReport:
         if run.has(TOPIC_TUBE):
             tube = run.series(TOPIC_TUBE)
             if tube.get("k_lo") is not None and tube["k_lo"].ndim == 2 and tube["k_lo"].shape[1] == m:
-                tube_margin = np.minimum(e + _hold(tube["t"], tube["k_lo"], t), _hold(tube["t"], tube["k_hi"], t) - e)
+                tube_margin = np.minimum(
+                    e + _hold(tube["t"], tube["k_lo"], t), _hold(tube["t"], tube["k_hi"], t) - e
+                )
                 min_tube = float(tube_margin.min())
         e1_abs = None
         if pos is not None and "e1" in pos and pos["e1"].ndim == 2 and pos["e1"].shape[1] == m:
@@ -233,13 +255,20 @@ def safety_report(run: RunLog) -> SafetyReport:
                 e1_abs = np.abs(pos["e1"][psel]).max(axis=0)
         for k in range(m):
             j = int(np.argmin(margin[:, k]))
-            axes.append(AxisReport(
-                axis=names[k], eps_lo=float(lo[:, k].min()), eps_hi=float(hi[:, k].min()),
-                max_abs_e=float(np.abs(e[:, k]).max()), rms_e=float(np.sqrt(np.mean(e[:, k] ** 2))),
-                min_margin=float(margin[j, k]), t_min_margin=float(t[j]),
-                inside_pct=float(100.0 * inside[:, k].mean()),
-                max_abs_e1=None if e1_abs is None else float(e1_abs[k]),
-                min_tube_margin=None if tube_margin is None else float(tube_margin[:, k].min())))
+            axes.append(
+                AxisReport(
+                    axis=names[k],
+                    eps_lo=float(lo[:, k].min()),
+                    eps_hi=float(hi[:, k].min()),
+                    max_abs_e=float(np.abs(e[:, k]).max()),
+                    rms_e=float(np.sqrt(np.mean(e[:, k] ** 2))),
+                    min_margin=float(margin[j, k]),
+                    t_min_margin=float(t[j]),
+                    inside_pct=float(100.0 * inside[:, k].mean()),
+                    max_abs_e1=None if e1_abs is None else float(e1_abs[k]),
+                    min_tube_margin=None if tube_margin is None else float(tube_margin[:, k].min()),
+                )
+            )
         all_inside = inside.all(axis=1)
         inside_pct = float(100.0 * all_inside.mean())
         flat = int(np.argmin(margin))
@@ -247,8 +276,10 @@ def safety_report(run: RunLog) -> SafetyReport:
         min_margin, t_min, axis_min = float(margin[jrow, kcol]), float(t[jrow]), names[kcol]
         if not all_inside.all():
             first = float(t[np.argmax(~all_inside)])
-            reasons.append(f"left the bound: {100.0 - inside_pct:.3f} % of samples outside, first at {first:.3f} s, "
-                           f"worst {min_margin:.4f} m on {axis_min} at {t_min:.3f} s")
+            reasons.append(
+                f"left the bound: {100.0 - inside_pct:.3f} % of samples outside, first at {first:.3f} s, "
+                f"worst {min_margin:.4f} m on {axis_min} at {t_min:.3f} s"
+            )
         if min_tube is not None and min_tube <= 0:
             reasons.append(f"left the planned tube: margin {min_tube:.4f} m")
 
@@ -259,8 +290,12 @@ def safety_report(run: RunLog) -> SafetyReport:
         if violations:
             reasons.append(f"controller flagged {violations} bound violations (measured e1)")
 
-    collisions = [Incident(c, "collision (ground truth)") for c in
-                  (_episodes(truth["t"], truth["collision"]) if truth is not None and "collision" in truth else [])]
+    collisions = [
+        Incident(c, "collision (ground truth)")
+        for c in (
+            _episodes(truth["t"], truth["collision"]) if truth is not None and "collision" in truth else []
+        )
+    ]
     collisions += [Incident(ev.t, ev.text) for ev in run.events if ev.kind is EventKind.COLLISION]
     collisions.sort(key=lambda c: c.t)
     if collisions:
@@ -276,13 +311,31 @@ def safety_report(run: RunLog) -> SafetyReport:
         reasons.append("the log is truncated (the run did not finish cleanly; see `spgc log recover`)")
 
     return SafetyReport(
-        path=str(run.path), ok=not reasons, reasons=tuple(reasons), source=source, window=(float(w0), float(w1)),
-        window_source=wsrc, samples=0 if t is None else len(t), axes=tuple(axes), inside_pct=inside_pct,
-        min_margin=min_margin, t_min_margin=t_min, axis_min_margin=axis_min, min_tube_margin=min_tube,
-        min_distance=dmin, t_min_distance=tdmin, collisions=tuple(collisions), failsafes=failsafes,
-        safety_events=safety, violation_flags=violations, complete=run.complete,
-        mission=str(meta.get("name") or meta.get("mission_name") or "?"), seed=meta.get("seed"),
-        revision=str(meta.get("code_revision", "unknown")), duration=run.duration)
+        path=str(run.path),
+        ok=not reasons,
+        reasons=tuple(reasons),
+        source=source,
+        window=(float(w0), float(w1)),
+        window_source=wsrc,
+        samples=0 if t is None else len(t),
+        axes=tuple(axes),
+        inside_pct=inside_pct,
+        min_margin=min_margin,
+        t_min_margin=t_min,
+        axis_min_margin=axis_min,
+        min_tube_margin=min_tube,
+        min_distance=dmin,
+        t_min_distance=tdmin,
+        collisions=tuple(collisions),
+        failsafes=failsafes,
+        safety_events=safety,
+        violation_flags=violations,
+        complete=run.complete,
+        mission=str(meta.get("name") or meta.get("mission_name") or "?"),
+        seed=meta.get("seed"),
+        revision=str(meta.get("code_revision", "unknown")),
+        duration=run.duration,
+    )
 
 
 @dataclass(frozen=True)
@@ -300,12 +353,24 @@ class Comparison:
         n_axes = max((len(r.axes) for r in self.reports), default=0)
         for k in range(n_axes):
             name = next(r.axes[k].axis for r in self.reports if len(r.axes) > k)
-            rows.append((f"max|e| {name} m", [f"{r.axes[k].max_abs_e:.4f}" if len(r.axes) > k else "-"
-                                              for r in self.reports]))
-            rows.append((f"RMS {name} m", [f"{r.axes[k].rms_e:.4f}" if len(r.axes) > k else "-"
-                                           for r in self.reports]))
-        rows.append(("min distance m", [f"{r.min_distance:.4f}" if r.min_distance is not None else "-"
-                                        for r in self.reports]))
+            rows.append(
+                (
+                    f"max|e| {name} m",
+                    [f"{r.axes[k].max_abs_e:.4f}" if len(r.axes) > k else "-" for r in self.reports],
+                )
+            )
+            rows.append(
+                (
+                    f"RMS {name} m",
+                    [f"{r.axes[k].rms_e:.4f}" if len(r.axes) > k else "-" for r in self.reports],
+                )
+            )
+        rows.append(
+            (
+                "min distance m",
+                [f"{r.min_distance:.4f}" if r.min_distance is not None else "-" for r in self.reports],
+            )
+        )
         rows.append(("collisions", [str(len(r.collisions)) for r in self.reports]))
         rows.append(("failsafes", [str(len(r.failsafes)) for r in self.reports]))
         width = max(14, *(len(lb) for lb in self.labels))

@@ -84,7 +84,11 @@ class _Walker:
         ok = bool(index)
         if ok:
             allofs = np.sort(np.concatenate(list(index.values()))).astype(np.int64)
-            ok = allofs.size > 0 and int(allofs[-1]) + 9 <= len(raw) and bool(np.all(arr[allofs] == Opcode.MESSAGE))
+            ok = (
+                allofs.size > 0
+                and int(allofs[-1]) + 9 <= len(raw)
+                and bool(np.all(arr[allofs] == Opcode.MESSAGE))
+            )
         if ok:
             lengths = _gather_u64(arr, allofs + 1)
             ends = allofs + 9 + lengths.astype(np.int64)
@@ -117,19 +121,26 @@ class _Walker:
             if op == Opcode.MESSAGE:
                 found.setdefault(struct.unpack_from("<H", raw, pos + 9)[0], []).append(pos)
             else:
-                self.record(op, raw[pos + 9:end])
+                self.record(op, raw[pos + 9 : end])
             pos = end
         return {cid: np.asarray(v, np.int64) for cid, v in found.items()}
 
 
+def _gather(arr: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
+    """(n, width) bytes starting at each offset: rows of a sliding-window view (no index array)."""
+    if offsets.size == 0:
+        return np.zeros((0, width), np.uint8)
+    if int(offsets.max()) + width > arr.size:
+        raise IndexError("gather past the end of the buffer")
+    return np.lib.stride_tricks.sliding_window_view(arr, width)[offsets]
+
+
 def _gather_u64(arr: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    idx = offsets[:, None] + np.arange(8)
-    return arr[idx].copy().view("<u8").ravel()
+    return _gather(arr, offsets, 8).view("<u8").ravel()
 
 
 def _gather_u32(arr: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    idx = offsets[:, None] + np.arange(4)
-    return arr[idx].copy().view("<u4").ravel()
+    return _gather(arr, offsets, 4).view("<u4").ravel()
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
@@ -178,9 +189,9 @@ def scan(path: str | Path, validate_crcs: bool = False) -> ScanResult:
                 pending = None
             if op == Opcode.CHUNK:
                 t0, t1, size, crc, clen = _CHUNK_HEAD.unpack_from(data, start)
-                compression = data[start + 32:start + 32 + clen].decode()
+                compression = data[start + 32 : start + 32 + clen].decode()
                 dlen = struct.unpack_from("<Q", data, start + 32 + clen)[0]
-                payload = data[start + 40 + clen:start + 40 + clen + dlen]
+                payload = data[start + 40 + clen : start + 40 + clen + dlen]
                 try:
                     raw = _decompress(compression, payload, size)
                 except zstandard.ZstdError as exc:
@@ -211,7 +222,9 @@ def scan(path: str | Path, validate_crcs: bool = False) -> ScanResult:
     return result
 
 
-def message_fields(result: ScanResult, channel_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def message_fields(
+    result: ScanResult, channel_id: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(record offsets, log_time ns, sequence, payload length) of a channel's messages, in file order."""
     offs = result.offsets.get(channel_id, np.zeros(0, np.int64))
     buf = result.buffer

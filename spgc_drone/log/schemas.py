@@ -129,9 +129,7 @@ class SignalLayout:
         self.full_name = f"{SIGNAL_PACKAGE}.{self.message_name}"
         self._names = frozenset(f.name for f in fields)
         # (name, kind, tag bytes, header cache by byte length) per field; tuples keep the hot loop cheap
-        self._plan = tuple(
-            (f.name, f.kind, varint((f.number << 3) | _WIRE[f.kind]), {}) for f in fields
-        )
+        self._plan = tuple((f.name, f.kind, varint((f.number << 3) | _WIRE[f.kind]), {}) for f in fields)
 
     @classmethod
     def infer(cls, topic: str, fields: Mapping[str, Any]) -> SignalLayout:
@@ -153,12 +151,22 @@ class SignalLayout:
             name=f"spgc/signals/{self.message_name}.proto", package=SIGNAL_PACKAGE, syntax="proto3"
         )
         msg = fdp.message_type.add(name=self.message_name)
-        msg.field.add(name="t", number=1, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
-                      label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL, json_name="t")
+        msg.field.add(
+            name="t",
+            number=1,
+            type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+            label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL,
+            json_name="t",
+        )
         for f in self.fields:
-            label = (descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED if f.kind in _ARRAYS
-                     else descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL)
-            msg.field.add(name=f.name, number=f.number, type=_PROTO_TYPE[f.kind], label=label, json_name=f.name)
+            label = (
+                descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED
+                if f.kind in _ARRAYS
+                else descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL
+            )
+            msg.field.add(
+                name=f.name, number=f.number, type=_PROTO_TYPE[f.kind], label=label, json_name=f.name
+            )
         fds = descriptor_pb2.FileDescriptorSet()
         fds.file.append(fdp)
         return fds.SerializeToString()
@@ -219,10 +227,20 @@ def mavlink_frame_schema() -> bytes:
     """FileDescriptorSet of ``spgc.MavlinkFrame {double t = 1; bytes data = 2;}``: one raw frame."""
     fdp = descriptor_pb2.FileDescriptorProto(name="spgc/MavlinkFrame.proto", package="spgc", syntax="proto3")
     msg = fdp.message_type.add(name="MavlinkFrame")
-    msg.field.add(name="t", number=1, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
-                  label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL, json_name="t")
-    msg.field.add(name="data", number=2, type=descriptor_pb2.FieldDescriptorProto.TYPE_BYTES,
-                  label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL, json_name="data")
+    msg.field.add(
+        name="t",
+        number=1,
+        type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+        label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL,
+        json_name="t",
+    )
+    msg.field.add(
+        name="data",
+        number=2,
+        type=descriptor_pb2.FieldDescriptorProto.TYPE_BYTES,
+        label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL,
+        json_name="data",
+    )
     fds = descriptor_pb2.FileDescriptorSet()
     fds.file.append(fdp)
     return fds.SerializeToString()

@@ -45,17 +45,38 @@ def _frames(n: int, rng: np.random.Generator) -> tuple[list[bytes], list[bytes]]
     comp = mav.MAVLink(None, srcSystem=1, srcComponent=191)
     ins, outs = [], []
     for k in range(n):
-        ins.append(bytes(sim.highres_imu_encode(k * 1000, *rng.normal(size=9).tolist(), 1013.0, 0.0, 0.0,
-                                                 20.0, 0xFFFF, 0).pack(sim)))
-        outs.append(bytes(comp.set_actuator_control_target_encode(
-            k * 1000, 0, 1, 1, rng.uniform(-1, 1, 8).tolist()).pack(comp)))
+        ins.append(
+            bytes(
+                sim.highres_imu_encode(
+                    k * 1000, *rng.normal(size=9).tolist(), 1013.0, 0.0, 0.0, 20.0, 0xFFFF, 0
+                ).pack(sim)
+            )
+        )
+        outs.append(
+            bytes(
+                comp.set_actuator_control_target_encode(
+                    k * 1000, 0, 1, 1, rng.uniform(-1, 1, 8).tolist()
+                ).pack(comp)
+            )
+        )
     return ins, outs
 
 
-def write_synthetic_run(log_dir: str | Path, duration: float = 3.0, rate_hz: float = 1000.0, *, m: int = 3,
-                        eps: float = 0.05, violation_at: float | None = None, collision_at: float | None = None,
-                        failsafe_at: float | None = None, mavlink: bool = True, seed: int = 0,
-                        name: str = "synthetic", window: tuple[float, float] | None = None) -> SyntheticRun:
+def write_synthetic_run(
+    log_dir: str | Path,
+    duration: float = 3.0,
+    rate_hz: float = 1000.0,
+    *,
+    m: int = 3,
+    eps: float = 0.05,
+    violation_at: float | None = None,
+    collision_at: float | None = None,
+    failsafe_at: float | None = None,
+    mavlink: bool = True,
+    seed: int = 0,
+    name: str = "synthetic",
+    window: tuple[float, float] | None = None,
+) -> SyntheticRun:
     """Write one run; returns its file and the exact arrays that went in (for round-trip checks)."""
     rng = np.random.default_rng(seed)
     n = int(round(duration * rate_hz))
@@ -77,9 +98,17 @@ def write_synthetic_run(log_dir: str | Path, duration: float = 3.0, rate_hz: flo
         min_distance[hit] = -0.01
     ins, outs = _frames(n, rng) if mavlink else ([], [])
     t0, t1 = window if window is not None else (0.1 * duration, 0.9 * duration)
-    meta = {"name": name, "kind": "arm" if m == 2 else "quadrotor", "seed": seed, "eps_lo": [eps] * m,
-            "eps_hi": [eps] * m, "d_q": 0.27, "world": WORLD, "code_revision": "synthetic",
-            "mission_text": f"# synthetic mission\nname: {name}\nseed: {seed}\n"}
+    meta = {
+        "name": name,
+        "kind": "arm" if m == 2 else "quadrotor",
+        "seed": seed,
+        "eps_lo": [eps] * m,
+        "eps_hi": [eps] * m,
+        "d_q": 0.27,
+        "world": WORLD,
+        "code_revision": "synthetic",
+        "mission_text": f"# synthetic mission\nname: {name}\nseed: {seed}\n",
+    }
     eps_v = np.full(m, eps)
     k_v = np.full(m, 4.0 * eps)
     zeros = np.zeros(m)
@@ -105,18 +134,48 @@ def write_synthetic_run(log_dir: str | Path, duration: float = 3.0, rate_hz: flo
             if mavlink:
                 rec.mavlink(tk, "in", ins[k])
             margin = np.minimum(e1[k] + eps_v, eps_v - e1[k])
-            rec.signal("/control/position", tk, e1=e1[k], e2=zeros, P=np.ones(m), z=zeros, z_dot=zeros,
-                       u=p_d[k] * 0.1, du=zeros, x2dot_0=zeros, u_0=zeros, eps_lo=eps_v, eps_hi=eps_v,
-                       violation=bool(np.any(margin <= 0)), margin=margin)
+            rec.signal(
+                "/control/position",
+                tk,
+                e1=e1[k],
+                e2=zeros,
+                P=np.ones(m),
+                z=zeros,
+                z_dot=zeros,
+                u=p_d[k] * 0.1,
+                du=zeros,
+                x2dot_0=zeros,
+                u_0=zeros,
+                eps_lo=eps_v,
+                eps_hi=eps_v,
+                violation=bool(np.any(margin <= 0)),
+                margin=margin,
+            )
             rec.signal("/reference", tk, p_d=p_d[k], v_d=zeros, a_d=zeros, j_d=zeros)
             rec.signal("/tube", tk, k_lo=k_v, k_hi=k_v)
-            rec.signal("/truth", tk, p=p[k], v=zeros, q=np.array([1.0, 0.0, 0.0, 0.0]), w=np.zeros(3),
-                       min_distance=float(min_distance[k]), collision=bool(collision[k]))
+            rec.signal(
+                "/truth",
+                tk,
+                p=p[k],
+                v=zeros,
+                q=np.array([1.0, 0.0, 0.0, 0.0]),
+                w=np.zeros(3),
+                min_distance=float(min_distance[k]),
+                collision=bool(collision[k]),
+            )
             if m == 3:
                 rec.pose(tk, p[k], (1.0, 0.0, 0.0, 0.0))
             if mavlink:
                 rec.mavlink(tk, "out", outs[k])
         rec.event(float(t[-1]), "info", ev.LANDED)
         path = rec.path
-    return SyntheticRun(path, t, p_d, p, e1, eps, list(zip(t.tolist(), ins, strict=True)),
-                        list(zip(t.tolist(), outs, strict=True)))
+    return SyntheticRun(
+        path,
+        t,
+        p_d,
+        p,
+        e1,
+        eps,
+        list(zip(t.tolist(), ins, strict=False)),
+        list(zip(t.tolist(), outs, strict=False)),
+    )

@@ -20,6 +20,18 @@ from spgc_drone.mission.schema import (
 )
 
 __all__ = [
-    "SCHEMA_VERSION", "Connection", "ForestGenerator", "Frame", "LoggingSettings", "Mission", "MissionError",
-    "MissionKind", "child", "enu_to_ned", "from_node", "line_of", "load_mission", "preset_config",
+    "SCHEMA_VERSION",
+    "Connection",
+    "ForestGenerator",
+    "Frame",
+    "LoggingSettings",
+    "Mission",
+    "MissionError",
+    "MissionKind",
+    "child",
+    "enu_to_ned",
+    "from_node",
+    "line_of",
+    "load_mission",
+    "preset_config",
 ]

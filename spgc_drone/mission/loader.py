@@ -9,7 +9,8 @@ import numpy as np
 import yaml
 
 from sim.params import Disturbances, SimConfig
-from spgc_drone.control.config import ControllerConfig, PositionGains
+from sim.physics.wind import GustShape
+from spgc_drone.control.config import PRESETS, ControllerConfig, controller_preset
 from spgc_drone.mission.nodes import (
     MissionError,
     as_float,
@@ -34,11 +35,30 @@ from spgc_drone.planning.minsnap import Limits
 from spgc_drone.planning.planner import PlannerSettings
 from spgc_drone.planning.world import WALL, Box, Cylinder, Sphere, World, random_world
 
-TOP_KEYS = ("version", "name", "description", "kind", "frame", "seed", "world", "start", "goal", "waypoints",
-            "eps", "d_q", "limits", "planner", "sim", "controller", "connection", "logging", "duration_hold",
-            "arm")
-PRESETS = ("default", "paper")
+TOP_KEYS = (
+    "version",
+    "name",
+    "description",
+    "kind",
+    "frame",
+    "seed",
+    "world",
+    "start",
+    "goal",
+    "waypoints",
+    "eps",
+    "d_q",
+    "limits",
+    "planner",
+    "sim",
+    "controller",
+    "connection",
+    "logging",
+    "duration_hold",
+    "arm",
+)
 MODES = ("torque", "attitude", "baseline")
+GUST_SHAPES = tuple(shape.value for shape in GustShape)
 
 
 # -- frame conversion (ENU x east, y north, z up -> NED x north, y east, z down) --------------------------
@@ -91,13 +111,16 @@ def load_mission(path) -> Mission:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise MissionError(src, None, "", "a readable mission file", f"{type(exc).__name__}: {exc.strerror}") from exc
+        raise MissionError(
+            src, None, "", "a readable mission file", f"{type(exc).__name__}: {exc.strerror}"
+        ) from exc
     try:
         root = yaml.compose(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        raise MissionError(src, mark.line + 1 if mark else None, "", "valid YAML",
-                           str(getattr(exc, "problem", exc))) from exc
+        raise MissionError(
+            src, mark.line + 1 if mark else None, "", "valid YAML", str(getattr(exc, "problem", exc))
+        ) from exc
     if root is None:
         raise MissionError(src, None, "", "a mission mapping", "an empty file")
     top = {name: (k, v) for name, k, v in items(root, src, "")}
@@ -151,14 +174,27 @@ def load_mission(path) -> Mission:
     wp_node = get("waypoints")
     if wp_node is not None and not isinstance(wp_node, yaml.SequenceNode):
         fail(src, wp_node, "waypoints", "a list of points")
-    waypoints = (np.array([point(f"waypoints[{i}]", v) for i, v in enumerate(wp_node.value)]).reshape(-1, dim)
-                 if wp_node is not None else np.zeros((0, dim)))
+    waypoints = (
+        np.array([point(f"waypoints[{i}]", v) for i, v in enumerate(wp_node.value)]).reshape(-1, dim)
+        if wp_node is not None
+        else np.zeros((0, dim))
+    )
     if kind == MissionKind.QUADROTOR:
         required("start")
         required("goal")
     keep = [p for p in (start, goal) if p is not None] + list(waypoints)
-    world = _world(required("world") if kind == MissionKind.QUADROTOR else get("world"), src, dim, fr, seed,
-                   np.array(keep).reshape(-1, dim)) if (get("world") or kind == MissionKind.QUADROTOR) else None
+    world = (
+        _world(
+            required("world") if kind == MissionKind.QUADROTOR else get("world"),
+            src,
+            dim,
+            fr,
+            seed,
+            np.array(keep).reshape(-1, dim),
+        )
+        if (get("world") or kind == MissionKind.QUADROTOR)
+        else None
+    )
 
     if world is not None:
         named = [("start", start, get("start")), ("goal", goal, get("goal"))]
@@ -173,36 +209,93 @@ def load_mission(path) -> Mission:
     limits = from_node(Limits, get("limits"), src, "limits") if get("limits") else Limits()
     for f in dataclasses.fields(Limits):
         if getattr(limits, f.name) <= 0:
-            fail(src, child(get("limits"), f.name), f"limits.{f.name}", "a positive number", str(getattr(limits, f.name)))
-    planner = from_node(PlannerSettings, get("planner"), src, "planner") if get("planner") else PlannerSettings()
+            fail(
+                src,
+                child(get("limits"), f.name),
+                f"limits.{f.name}",
+                "a positive number",
+                str(getattr(limits, f.name)),
+            )
+    planner = (
+        from_node(PlannerSettings, get("planner"), src, "planner") if get("planner") else PlannerSettings()
+    )
     for f in dataclasses.fields(PlannerSettings):
         v = getattr(planner, f.name)
         if v < 0 or (v == 0 and f.name != "clearance"):
             fail(src, child(get("planner"), f.name), f"planner.{f.name}", "a positive number", str(v))
-    connection = from_node(Connection, get("connection"), src, "connection") if get("connection") else Connection()
-    logging = from_node(LoggingSettings, get("logging"), src, "logging") if get("logging") else LoggingSettings()
+    connection = (
+        from_node(Connection, get("connection"), src, "connection") if get("connection") else Connection()
+    )
+    logging = (
+        from_node(LoggingSettings, get("logging"), src, "logging") if get("logging") else LoggingSettings()
+    )
     hold = as_float(get("duration_hold"), src, "duration_hold") if get("duration_hold") else 2.0
     if hold < 0:
         fail(src, get("duration_hold"), "duration_hold", "a time >= 0 (s)", str(hold))
     arm = get("arm")
     if arm is not None and kind != MissionKind.ARM:
-        fail(src, top["arm"][0], "arm", "no 'arm' section in a quadrotor mission (set kind: arm)", "an arm section")
+        fail(
+            src,
+            top["arm"][0],
+            "arm",
+            "no 'arm' section in a quadrotor mission (set kind: arm)",
+            "an arm section",
+        )
     if kind == MissionKind.ARM and arm is None:
         fail(src, root, "arm", "the required key 'arm' for kind: arm", "it missing")
-    return Mission(src, text, version, name, kind, frame, seed, world, start, goal, waypoints, eps_lo, eps_hi, d_q,
-                   limits, sim, controller, connection, logging, hold, planner, description, arm, lines)
+    return Mission(
+        src,
+        text,
+        version,
+        name,
+        kind,
+        frame,
+        seed,
+        world,
+        start,
+        goal,
+        waypoints,
+        eps_lo,
+        eps_hi,
+        d_q,
+        limits,
+        sim,
+        controller,
+        connection,
+        logging,
+        hold,
+        planner,
+        description,
+        arm,
+        lines,
+    )
 
 
 def _check_point(src: str, key: str, node: yaml.Node, p: np.ndarray, world: World, d_q: float) -> None:
     d, j = world.nearest(p[None])
-    what = "the world box wall" if j[0] == WALL else f"obstacle {int(j[0])} ({type(world.obstacles[j[0]]).__name__})"
+    what = (
+        "the world box wall"
+        if j[0] == WALL
+        else f"obstacle {int(j[0])} ({type(world.obstacles[j[0]]).__name__})"
+    )
     shown = np.round(p, 3).tolist()
     if d[0] < 0:
         where = "outside the world box" if j[0] == WALL else f"inside {what} by {-d[0]:.3f} m"
-        fail(src, node, key, "a point inside the world and outside every obstacle (NED " + str(shown) + ")", where)
+        fail(
+            src,
+            node,
+            key,
+            "a point inside the world and outside every obstacle (NED " + str(shown) + ")",
+            where,
+        )
     if d[0] < d_q:
-        fail(src, node, key, f"at least d_q = {d_q} m from every obstacle and wall",
-             f"{d[0]:.3f} m from {what} (NED {shown})")
+        fail(
+            src,
+            node,
+            key,
+            f"at least d_q = {d_q} m from every obstacle and wall",
+            f"{d[0]:.3f} m from {what} (NED {shown})",
+        )
 
 
 def _eps(node: yaml.Node, src: str, dim: int, fr: _Frame) -> tuple[np.ndarray, np.ndarray]:
@@ -223,8 +316,13 @@ def _eps(node: yaml.Node, src: str, dim: int, fr: _Frame) -> tuple[np.ndarray, n
         nodes = {"eps": (node, lo)}
     for key, (n, v) in nodes.items():
         if not np.all(v > 0):
-            fail(src, n, key, "positive bounds (m) on every axis (the safe set -eps_lo < e1 < eps_hi)",
-                 str(v.tolist()))
+            fail(
+                src,
+                n,
+                key,
+                "positive bounds (m) on every axis (the safe set -eps_lo < e1 < eps_hi)",
+                str(v.tolist()),
+            )
     return fr.bounds(lo, hi) if dim == 3 else (lo, hi)
 
 
@@ -260,24 +358,48 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
         for key in ("radius", "height", "sphere_radius"):
             lo, hi = getattr(g, key)
             if not 0 < lo <= hi:
-                fail(src, child(gnode, key), f"world.generator.{key}", "a range [lo, hi] with 0 < lo <= hi", f"[{lo}, {hi}]")
+                fail(
+                    src,
+                    child(gnode, key),
+                    f"world.generator.{key}",
+                    "a range [lo, hi] with 0 < lo <= hi",
+                    f"[{lo}, {hi}]",
+                )
         for key in ("n_cylinders", "n_boxes", "n_spheres"):
             if getattr(g, key) < 0:
                 fail(src, gnode, f"world.generator.{key}", "a count >= 0", str(getattr(g, key)))
         half_lo, half_hi = fr.sizes(g.box_half_lo), fr.sizes(g.box_half_hi)
         if not (np.all(half_lo > 0) and np.all(half_hi >= half_lo)):
-            fail(src, gnode, "world.generator.box_half_lo", "0 < box_half_lo <= box_half_hi on each axis",
-                 f"{list(g.box_half_lo)} / {list(g.box_half_hi)}")
-        gen = random_world(seed if g.seed is None else g.seed, wlo, whi, g.n_cylinders, g.n_boxes, g.radius,
-                           n_spheres=g.n_spheres, height_range=g.height,
-                           box_half_range=(tuple(half_lo), tuple(half_hi)), sphere_radius_range=g.sphere_radius,
-                           keep_clear=keep, clearance=g.clearance)
+            fail(
+                src,
+                gnode,
+                "world.generator.box_half_lo",
+                "0 < box_half_lo <= box_half_hi on each axis",
+                f"{list(g.box_half_lo)} / {list(g.box_half_hi)}",
+            )
+        gen = random_world(
+            seed if g.seed is None else g.seed,
+            wlo,
+            whi,
+            g.n_cylinders,
+            g.n_boxes,
+            g.radius,
+            n_spheres=g.n_spheres,
+            height_range=g.height,
+            box_half_range=(tuple(half_lo), tuple(half_hi)),
+            sphere_radius_range=g.sphere_radius,
+            keep_clear=keep,
+            clearance=g.clearance,
+        )
         obstacles += list(gen.obstacles)
     return World(wlo, whi, tuple(obstacles))
 
 
-OBSTACLE_KEYS = {"box": ("lo", "hi", "center", "size"), "sphere": ("center", "radius"),
-                 "cylinder": ("center", "radius", "z")}
+OBSTACLE_KEYS = {
+    "box": ("lo", "hi", "center", "size"),
+    "sphere": ("center", "radius"),
+    "cylinder": ("center", "radius", "z"),
+}
 
 
 def _obstacle(node: yaml.Node, src: str, key: str, dim: int, fr: _Frame):
@@ -290,8 +412,13 @@ def _obstacle(node: yaml.Node, src: str, key: str, dim: int, fr: _Frame):
         fail(src, tnode, f"{key}.type", "box, sphere or cylinder (cylinder in 3-D only)", repr(kind))
     for name, (k, _) in parts.items():
         if name not in OBSTACLE_KEYS[kind]:
-            fail(src, k, f"{key}.{name}", f"one of {', '.join(OBSTACLE_KEYS[kind])} for a {kind}",
-                 f"unknown key '{name}'")
+            fail(
+                src,
+                k,
+                f"{key}.{name}",
+                f"one of {', '.join(OBSTACLE_KEYS[kind])} for a {kind}",
+                f"unknown key '{name}'",
+            )
 
     def need(name: str) -> yaml.Node:
         if name not in parts:
@@ -337,10 +464,17 @@ def _sim(node: yaml.Node | None, src: str, seed: int, fr: _Frame) -> SimConfig:
     if cfg.rate_hz <= 0:
         fail(src, child(node, "rate_hz"), "sim.rate_hz", "a positive rate (Hz)", str(cfg.rate_hz))
     if cfg.vehicle.mass <= 0 or cfg.vehicle.radius <= 0:
-        fail(src, child(node, "vehicle"), "sim.vehicle", "positive mass and radius", f"{cfg.vehicle.mass}, {cfg.vehicle.radius}")
+        fail(
+            src,
+            child(node, "vehicle"),
+            "sim.vehicle",
+            "positive mass and radius",
+            f"{cfg.vehicle.mass}, {cfg.vehicle.radius}",
+        )
     for i, g in enumerate(cfg.disturbances.gusts):
-        if g.shape not in ("step", "one_minus_cos"):
-            fail(src, node, f"sim.disturbances.gusts[{i}].shape", "'step' or 'one_minus_cos'", repr(g.shape))
+        if g.shape not in GUST_SHAPES:
+            fail(src, node, f"sim.disturbances.gusts[{i}].shape", " or ".join(map(repr, GUST_SHAPES)),
+                 repr(g.shape))
     if fr.enu:  # world-frame vectors of the disturbances; torques are body FRD and stay
         d = cfg.disturbances
         vec = lambda v: tuple(float(x) for x in fr.point(v))  # noqa: E731
@@ -348,21 +482,19 @@ def _sim(node: yaml.Node | None, src: str, seed: int, fr: _Frame) -> SimConfig:
             wind=vec(d.wind),
             gusts=tuple(dataclasses.replace(g, velocity=vec(g.velocity)) for g in d.gusts),
             pushes=tuple(dataclasses.replace(p, force=vec(p.force)) for p in d.pushes),
-            payload=d.payload, mass_scale=d.mass_scale, inertia_scale=d.inertia_scale,
-            motor_efficiency=d.motor_efficiency, motor_tau=d.motor_tau)
+            payload=d.payload,
+            mass_scale=d.mass_scale,
+            inertia_scale=d.inertia_scale,
+            motor_efficiency=d.motor_efficiency,
+            motor_tau=d.motor_tau,
+        )
         cfg = dataclasses.replace(cfg, disturbances=d)
     return cfg
 
 
 def preset_config(name: str) -> ControllerConfig:
-    """The controller presets: 'default' (tuned for the bundled 1.5 kg quad) and 'paper' (L1 0.25, L2 8).
-
-    The paper's gbar = 6.5 belongs to its own units; with u in newtons gbar stays ~ 1/mass (see DESIGN.md).
-    """
-    if name == "paper":
-        return ControllerConfig(preset="paper", position=dataclasses.replace(
-            PositionGains(), L1=(0.25, 0.25, 0.25), L2=(8.0, 8.0, 8.0)))
-    return ControllerConfig()
+    """The controller preset of that name (spgc_drone.control.config holds them and says why)."""
+    return controller_preset(name)
 
 
 def _controller(node: yaml.Node | None, src: str) -> ControllerConfig:
@@ -379,13 +511,35 @@ def _controller(node: yaml.Node | None, src: str) -> ControllerConfig:
         fail(src, parts.get("mode"), "controller.mode", " or ".join(repr(m) for m in MODES), repr(cfg.mode))
     g = cfg.position
     if any(v <= 1.0 for v in g.L2):
-        fail(src, child(node, "position", "L2"), "controller.position.L2", "every entry > 1 (Theorem 1 needs L2 - I > 0)", str(list(g.L2)))
+        fail(
+            src,
+            child(node, "position", "L2"),
+            "controller.position.L2",
+            "every entry > 1 (Theorem 1 needs L2 - I > 0)",
+            str(list(g.L2)),
+        )
     if any(v <= 0.0 for v in g.L1):
-        fail(src, child(node, "position", "L1"), "controller.position.L1", "every entry > 0 (P^-1 L1 must be positive definite)",
-             str(list(g.L1)))
+        fail(
+            src,
+            child(node, "position", "L1"),
+            "controller.position.L1",
+            "every entry > 0 (P^-1 L1 must be positive definite)",
+            str(list(g.L1)),
+        )
     if any(v <= 0.0 for v in g.gbar):
-        fail(src, child(node, "position", "gbar"), "controller.position.gbar", "every entry > 0 (gbar must share the sign of g, Lemma 1)",
-             str(list(g.gbar)))
+        fail(
+            src,
+            child(node, "position", "gbar"),
+            "controller.position.gbar",
+            "every entry > 0 (gbar must share the sign of g, Lemma 1)",
+            str(list(g.gbar)),
+        )
     if cfg.vehicle.mass <= 0:
-        fail(src, child(node, "vehicle", "mass"), "controller.vehicle.mass", "a positive mass (kg)", str(cfg.vehicle.mass))
+        fail(
+            src,
+            child(node, "vehicle", "mass"),
+            "controller.vehicle.mass",
+            "a positive mass (kg)",
+            str(cfg.vehicle.mass),
+        )
     return cfg

@@ -42,7 +42,9 @@ def describe(node: yaml.Node) -> str:
     return "a mapping with keys " + ", ".join(repr(k.value) for k, _ in node.value)
 
 
-def fail(source, node: yaml.Node | None, key: str, expected: str, found: str | None = None) -> typing.NoReturn:
+def fail(
+    source, node: yaml.Node | None, key: str, expected: str, found: str | None = None
+) -> typing.NoReturn:
     raise MissionError(str(source), line_of(node), key, expected, describe(node) if found is None else found)
 
 
@@ -126,8 +128,10 @@ def convert(tp, node: yaml.Node, source, key: str):
             return as_floats(node, source, key, len(args), broadcast=True)
         if not isinstance(node, yaml.SequenceNode) or len(node.value) != len(args):
             fail(source, node, key, f"a list of {len(args)} items")
-        return tuple(convert(a, v, source, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, node.value,
-                                                                                          strict=True)))
+        return tuple(
+            convert(a, v, source, f"{key}[{i}]")
+            for i, (a, v) in enumerate(zip(args, node.value, strict=True))
+        )
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
         allowed = [e.value for e in tp]
         if isinstance(node, yaml.ScalarNode) and node.value in allowed:

@@ -63,7 +63,8 @@ class ForestGenerator:
 class Mission:
     """A loaded, validated mission. Every vector is already in NED (or the arm plane).
 
-    start/goal (m,), waypoints (K, m), eps_lo/eps_hi (m,) positive (None: an arm mission without eps); arm: the raw ``arm`` YAML node (kind arm
+    start/goal (m,), waypoints (K, m), eps_lo/eps_hi (m,) positive (None: an arm mission without
+    eps); arm: the raw ``arm`` YAML node (kind arm
     only) for the arm module to read with ``from_node``. lines: dotted key -> 1-based line in ``path``.
     """
 

@@ -19,7 +19,22 @@ from spgc_drone.planning.planner import (
 from spgc_drone.planning.world import WALL, Box, Cylinder, Sphere, World, random_world
 
 __all__ = [
-    "WALL", "Box", "Certificate", "Cylinder", "Limits", "PiecewiseBezier", "Plan", "PlanError", "PlanFailure",
-    "PlanTimings", "PlannerSettings", "Sphere", "World", "certify", "check", "plan", "plan_mission",
+    "WALL",
+    "Box",
+    "Certificate",
+    "Cylinder",
+    "Limits",
+    "PiecewiseBezier",
+    "Plan",
+    "PlanError",
+    "PlanFailure",
+    "PlanTimings",
+    "PlannerSettings",
+    "Sphere",
+    "World",
+    "certify",
+    "check",
+    "plan",
+    "plan_mission",
     "random_world",
 ]

@@ -93,7 +93,9 @@ class PiecewiseBezier:
         seg = self.segment_of(t)
         s = (t - self.knots[seg]) / self.durations[seg]
         n = self.degree
-        return tuple(np.einsum("nk,nkm->nm", bernstein(n - r, s), h[seg]) for r, h in enumerate(self.hodographs))
+        return tuple(
+            np.einsum("nk,nkm->nm", bernstein(n - r, s), h[seg]) for r, h in enumerate(self.hodographs)
+        )
 
     def derivative_bound(self, r: int, t0: float = 0.0, t1: float | None = None) -> float:
         """Upper bound of ||d^r p_d/dt^r||_2 over [t0, t1] from the hodograph hull (exact-safe, r = 0..3)."""
@@ -111,9 +113,9 @@ class PiecewiseBezier:
         return np.abs(self.hodographs[r]).max(axis=(0, 1))
 
     def scaled(self, alpha: float) -> PiecewiseBezier:
-        """Same path, time stretched by alpha: control points unchanged, r-th derivative divided by alpha^r."""
+        """Same path, time stretched by alpha: control points unchanged, r-th derivative / alpha^r."""
         return PiecewiseBezier(self.knots * alpha, self.ctrl)
 
     def translated(self, offset) -> PiecewiseBezier:
-        """The same curve moved by a constant offset (m,); used in tests to push a reference into obstacles."""
+        """The same curve moved by a constant offset (m,); tests push a reference into obstacles."""
         return PiecewiseBezier(self.knots, self.ctrl + np.asarray(offset, float))

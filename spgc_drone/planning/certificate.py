@@ -50,8 +50,9 @@ class Certificate:
     samples: int = 0
 
 
-def _margins(reference: Reference, world: World, t: np.ndarray, eps_lo: np.ndarray, eps_hi: np.ndarray,
-             d_q: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _margins(
+    reference: Reference, world: World, t: np.ndarray, eps_lo: np.ndarray, eps_hi: np.ndarray, d_q: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     p = reference.evaluate(t)[0]
     d, j = world.box_distance(p - eps_lo, p + eps_hi)
     return d - d_q, j, p
@@ -73,8 +74,19 @@ class _Worst:
         self.samples += t.size
 
 
-def _sampled(reference: Reference, world: World, eps_lo: np.ndarray, eps_hi: np.ndarray, d_q: float, t0: float,
-             t1: float, V: float, resolution: float, max_refine: int, worst: _Worst) -> float:
+def _sampled(
+    reference: Reference,
+    world: World,
+    eps_lo: np.ndarray,
+    eps_hi: np.ndarray,
+    d_q: float,
+    t0: float,
+    t1: float,
+    V: float,
+    resolution: float,
+    max_refine: int,
+    worst: _Worst,
+) -> float:
     """Lipschitz-sampled lower bound of the margin on [t0, t1] (updates ``worst``); negative = not proved."""
     V = max(V, 1e-9)
     n = int(np.clip(np.ceil((t1 - t0) * V / resolution), 1, 200_000)) + 1
@@ -109,9 +121,19 @@ def _sampled(reference: Reference, world: World, eps_lo: np.ndarray, eps_hi: np.
     return bound
 
 
-def certify(reference: Reference, world: World, eps_lo, eps_hi, d_q: float, t0: float = 0.0,
-            t1: float | None = None, *, speed_bound: float | None = None, resolution: float = 0.01,
-            max_refine: int = 4) -> Certificate:
+def certify(
+    reference: Reference,
+    world: World,
+    eps_lo,
+    eps_hi,
+    d_q: float,
+    t0: float = 0.0,
+    t1: float | None = None,
+    *,
+    speed_bound: float | None = None,
+    resolution: float = 0.01,
+    max_refine: int = 4,
+) -> Certificate:
     """Prove that the eps box around p_d(t), grown by d_q, is collision-free for all t in [t0, t1].
 
     ``speed_bound`` (an upper bound of ||v_d|| on [t0, t1]) defaults to ``reference.speed_bound``;
@@ -140,7 +162,9 @@ def certify(reference: Reference, world: World, eps_lo, eps_hi, d_q: float, t0: 
                 continue
             a, b = max(t0, float(knots[j])), min(t1, float(knots[j + 1]))
             V = reference.speed_bound(a, b)
-            bounds.append(_sampled(reference, world, eps_lo, eps_hi, d_q, a, b, V, resolution, max_refine, worst))
+            bounds.append(
+                _sampled(reference, world, eps_lo, eps_hi, d_q, a, b, V, resolution, max_refine, worst)
+            )
         if worst.g_min == np.inf:  # no segment needed sampling: report the tightest hull
             worst.g_min = worst.bound
     else:
@@ -148,21 +172,43 @@ def certify(reference: Reference, world: World, eps_lo, eps_hi, d_q: float, t0: 
             if not hasattr(reference, "speed_bound"):
                 raise TypeError("certify: the reference has no speed_bound(); pass speed_bound=")
             speed_bound = reference.speed_bound(t0, t1)
-        bounds.append(_sampled(reference, world, eps_lo, eps_hi, d_q, t0, t1, float(speed_bound), resolution,
-                               max_refine, worst))
+        bounds.append(
+            _sampled(
+                reference,
+                world,
+                eps_lo,
+                eps_hi,
+                d_q,
+                t0,
+                t1,
+                float(speed_bound),
+                resolution,
+                max_refine,
+                worst,
+            )
+        )
     bound = min(bounds)
     g_min = worst.g_min
     ok = bound >= 0 and g_min >= 0
     p_worst, t_worst, worst_obs = worst.p, worst.t, worst.obstacle
     near = world.nearest_point(p_worst, worst_obs)
     axis = int(np.argmax(np.abs(near - p_worst)))
-    what = "world wall" if worst_obs == WALL else f"obstacle {worst_obs} ({type(world.obstacles[worst_obs]).__name__})"
+    what = (
+        "world wall"
+        if worst_obs == WALL
+        else f"obstacle {worst_obs} ({type(world.obstacles[worst_obs]).__name__})"
+    )
     where = f"t = {t_worst:.3f} s, p_d = {np.round(p_worst, 3).tolist()}"
     if ok:
-        msg = f"certified: margin >= {bound:.4f} m for t in [{t0:.2f}, {t1:.2f}] s (tightest near {where}, {what})"
+        msg = (
+            f"certified: margin >= {bound:.4f} m for t in [{t0:.2f}, {t1:.2f}] s "
+            f"(tightest near {where}, {what})"
+        )
     elif g_min < 0:
-        msg = (f"collision possible at {where}: the eps box grown by d_q = {d_q} m reaches {what} by "
-               f"{-g_min:.4f} m (axis {'xyz'[axis]})")
+        msg = (
+            f"collision possible at {where}: the eps box grown by d_q = {d_q} m reaches {what} by "
+            f"{-g_min:.4f} m (axis {'xyz'[axis]})"
+        )
     else:
         msg = f"not proved: margin bound {bound:.4f} m < 0 near {where} ({what}); samples are positive"
     return Certificate(ok, min(bound, g_min), t_worst, p_worst, axis, msg, worst_obs, worst.samples)

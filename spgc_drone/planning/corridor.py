@@ -27,13 +27,24 @@ def _seed_boxes(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, de
     if boxes_free(blo[None], bhi[None], lo, hi)[0]:
         return [(a, b, blo, bhi)]
     if depth > 12:
-        raise CorridorError(f"cannot cover segment {a.round(3).tolist()} -> {b.round(3).tolist()} with free boxes")
+        raise CorridorError(
+            f"cannot cover segment {a.round(3).tolist()} -> {b.round(3).tolist()} with free boxes"
+        )
     mid = 0.5 * (a + b)
     return _seed_boxes(a, mid, lo, hi, depth + 1) + _seed_boxes(mid, b, lo, hi, depth + 1)
 
 
-def inflate(blo: np.ndarray, bhi: np.ndarray, lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray,
-            step: float = 0.5, reach: float = 3.0, passes: int = 6) -> tuple[np.ndarray, np.ndarray]:
+def inflate(
+    blo: np.ndarray,
+    bhi: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    wlo: np.ndarray,
+    whi: np.ndarray,
+    step: float = 0.5,
+    reach: float = 3.0,
+    passes: int = 6,
+) -> tuple[np.ndarray, np.ndarray]:
     """Grow a free box face by face (round robin) up to ``reach`` per face, stopping at boxes and walls."""
     blo, bhi = blo.copy(), bhi.copy()
     start_lo, start_hi = blo.copy(), bhi.copy()
@@ -56,9 +67,10 @@ def inflate(blo: np.ndarray, bhi: np.ndarray, lo: np.ndarray, hi: np.ndarray, wl
     return blo, bhi
 
 
-def build_corridor(path: np.ndarray, fixed: np.ndarray, lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray,
-                   whi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Boxes along a free polyline. Returns (junction points (S+1, m), fixed (S+1,), box lo (S, m), box hi)."""
+def build_corridor(
+    path: np.ndarray, fixed: np.ndarray, lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Boxes along a free polyline -> (junction points (S+1, m), fixed (S+1,), box lo (S, m), box hi)."""
     pts, fx, blos, bhis = [path[0]], [bool(fixed[0])], [], []
     for k in range(path.shape[0] - 1):
         pieces = _seed_boxes(path[k], path[k + 1], lo, hi)

@@ -1,4 +1,4 @@
-"""Geometric front end: occupancy grid of inflated obstacle boxes, breadth-first search, line-of-sight shortcut.
+"""Geometric front end: occupancy grid of grown obstacle boxes, breadth-first search, line-of-sight shortcut.
 
 Configuration space: obstacles are replaced by their axis-aligned bounding boxes and grown by a margin in
 the L-infinity sense (a box stays a box), the world box shrinks by the same margin. Every test here is an
@@ -13,7 +13,7 @@ from scipy.sparse.csgraph import breadth_first_order
 
 
 def segments_free(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Slab test: True where segment a_k -> b_k (K, m) misses every box [lo, hi] (n, m). Touching counts as hit."""
+    """Slab test: True where segment a_k -> b_k (K, m) misses every box [lo, hi] (n, m); touching = hit."""
     a, b = np.atleast_2d(a), np.atleast_2d(b)
     if lo.shape[0] == 0:
         return np.ones(a.shape[0], bool)
@@ -32,7 +32,9 @@ def segments_free(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
     return ~hit.any(axis=1)
 
 
-def points_free(p: np.ndarray, lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray) -> np.ndarray:
+def points_free(
+    p: np.ndarray, lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray
+) -> np.ndarray:
     """True where points (K, m) are outside every closed box and strictly inside the world box [wlo, whi]."""
     p = np.atleast_2d(p)
     inw = np.all((p > wlo) & (p < whi), axis=1)
@@ -45,8 +47,9 @@ def points_free(p: np.ndarray, lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, 
 class Grid:
     """Regular grid over the shrunk world, aligned so that ``anchor`` is a node, with closed-box occupancy."""
 
-    def __init__(self, wlo: np.ndarray, whi: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float,
-                 anchor: np.ndarray) -> None:
+    def __init__(
+        self, wlo: np.ndarray, whi: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float, anchor: np.ndarray
+    ) -> None:
         self.h = h
         k0 = np.ceil((wlo - anchor) / h - 1e-9)
         k1 = np.floor((whi - anchor) / h + 1e-9)
@@ -122,7 +125,7 @@ def shortcut(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     out, i = [p[0]], 0
     while i < p.shape[0] - 1:
         cand = np.arange(i + 1, p.shape[0])
-        ok = segments_free(np.repeat(p[i:i + 1], cand.size, axis=0), p[cand], lo, hi)
+        ok = segments_free(np.repeat(p[i : i + 1], cand.size, axis=0), p[cand], lo, hi)
         ok[0] = True  # consecutive points of a free path are connected by construction
         i = int(cand[np.nonzero(ok)[0].max()])
         out.append(p[i])
@@ -147,8 +150,9 @@ def connect(grid: Grid, p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int | 
     return None
 
 
-def find_path(points: np.ndarray, wlo: np.ndarray, whi: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-              h: float) -> tuple[np.ndarray, np.ndarray] | None:
+def find_path(
+    points: np.ndarray, wlo: np.ndarray, whi: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Shortcut polyline through the given points (start, waypoints..., goal) in the free space of the boxes.
 
     Returns (polyline (K, m), fixed (K,) True at the given points), or None if some leg has no grid path.

@@ -59,14 +59,14 @@ def _constraints(points: np.ndarray, T: np.ndarray, fixed: np.ndarray) -> tuple[
         rows.append(a)
         rhs.append(points[0] if r == 0 else 0.0)
         a = row()
-        a[(S - 1) * (n + 1):] = D[r][-1]
+        a[(S - 1) * (n + 1) :] = D[r][-1]
         rows.append(a)
         rhs.append(points[-1] if r == 0 else 0.0)
     for j in range(S - 1):
         for r in range(CONTINUITY + 1):
             a = row()
-            a[j * (n + 1): (j + 1) * (n + 1)] = D[r][-1] / T[j] ** r
-            a[(j + 1) * (n + 1): (j + 2) * (n + 1)] = -D[r][0] / T[j + 1] ** r
+            a[j * (n + 1) : (j + 1) * (n + 1)] = D[r][-1] / T[j] ** r
+            a[(j + 1) * (n + 1) : (j + 2) * (n + 1)] = -D[r][0] / T[j + 1] ** r
             rows.append(a)
             rhs.append(0.0)
         if fixed[j + 1]:
@@ -87,7 +87,7 @@ def _cost(T: np.ndarray) -> np.ndarray:
     Q = D4.T @ gram(n - 4) @ D4
     H = np.zeros((T.shape[0] * (n + 1),) * 2)
     for j, Tj in enumerate(T):
-        H[j * (n + 1): (j + 1) * (n + 1), j * (n + 1): (j + 1) * (n + 1)] = Q / Tj ** (2 * 4 - 1)
+        H[j * (n + 1) : (j + 1) * (n + 1), j * (n + 1) : (j + 1) * (n + 1)] = Q / Tj ** (2 * 4 - 1)
     return H / np.abs(H).max()
 
 
@@ -144,15 +144,20 @@ def _clarabel_qp(H: np.ndarray, eqs: list, lo: np.ndarray, hi: np.ndarray) -> li
     rhs = np.concatenate([beq, ub, -lb])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    solver = clarabel.DefaultSolver(P, np.zeros(k * nv), A, rhs,
-                                    [clarabel.ZeroConeT(Aeq.shape[0]), clarabel.NonnegativeConeT(2 * k * nv)],
-                                    settings)
+    solver = clarabel.DefaultSolver(
+        P,
+        np.zeros(k * nv),
+        A,
+        rhs,
+        [clarabel.ZeroConeT(Aeq.shape[0]), clarabel.NonnegativeConeT(2 * k * nv)],
+        settings,
+    )
     sol = solver.solve()
     status = str(sol.status)
     if "Solved" not in status:
         raise TrajectoryError(f"corridor QP not solved: {status}")
     x = np.asarray(sol.x)
-    return [x[i * nv: (i + 1) * nv] for i in range(k)]
+    return [x[i * nv : (i + 1) * nv] for i in range(k)]
 
 
 def sampled_peaks(ref: PiecewiseBezier, per_segment: int = 48) -> list[float]:
@@ -166,13 +171,14 @@ def sampled_peaks(ref: PiecewiseBezier, per_segment: int = 48) -> list[float]:
 def time_scale(ref: PiecewiseBezier, limits: Limits, headroom: float = 1.03) -> tuple[PiecewiseBezier, float]:
     """Stretch time uniformly so that the peak ||v||, ||a||, ||j|| meet the limits (the tightest one exactly).
 
-    alpha = max_r (headroom * peak_r / lim_r)^(1/r); the r-th derivative scales by alpha^-r and the path, hence
+    alpha = max_r (headroom * peak_r / lim_r)^(1/r); the r-th derivative scales by alpha^-r, the path, hence
     the corridor and the certificate, is unchanged. Peaks come from a dense sample (the hodograph hull bound
     is up to 3x too conservative for a lone rest-to-rest segment); ``headroom`` covers what lies between
     samples. Limits are dynamic feasibility targets, not part of the safety proof. Returns (scaled, alpha).
     """
     peaks = sampled_peaks(ref)
     lims = (limits.v_max, limits.a_max, limits.j_max)
-    alpha = max((headroom * p / lim) ** (1.0 / r) for r, (p, lim) in enumerate(zip(peaks, lims, strict=True),
-                                                                                 start=1))
+    alpha = max(
+        (headroom * p / lim) ** (1.0 / r) for r, (p, lim) in enumerate(zip(peaks, lims, strict=True), start=1)
+    )
     return ref.scaled(alpha), alpha

@@ -33,6 +33,7 @@ class PlanFailure(Enum):
     UNREACHABLE = "unreachable"
     CERTIFICATE = "certificate"
     TUBE = "tube"
+    TRAJECTORY = "trajectory"
 
 
 class PlanError(ValueError):
@@ -131,11 +132,22 @@ class Plan:
 def _grown(world: World, q_lo: np.ndarray, q_hi: np.ndarray, extra: float) -> tuple[np.ndarray, ...]:
     """C-space for the reference point: AABBs grown by -Q (see module doc) and the world shrunk by Q."""
     lo, hi = world.aabbs
-    return (lo - q_hi - extra, hi + q_lo + extra, world.bounds_lo + q_lo + extra, world.bounds_hi - q_hi - extra)
+    return (
+        lo - q_hi - extra,
+        hi + q_lo + extra,
+        world.bounds_lo + q_lo + extra,
+        world.bounds_hi - q_hi - extra,
+    )
 
 
-def tube_margins(ref: PiecewiseBezier, tube_lo: np.ndarray, tube_hi: np.ndarray, d_q: float,
-                 eps_lo: np.ndarray, eps_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def tube_margins(
+    ref: PiecewiseBezier,
+    tube_lo: np.ndarray,
+    tube_hi: np.ndarray,
+    d_q: float,
+    eps_lo: np.ndarray,
+    eps_hi: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Exact min over t of k - eps per axis and side, from the control-point hull of each segment."""
     c = ref.ctrl
     k_lo = (c.min(axis=1) - tube_lo - d_q).min(axis=0)
@@ -143,10 +155,21 @@ def tube_margins(ref: PiecewiseBezier, tube_lo: np.ndarray, tube_hi: np.ndarray,
     return k_lo - eps_lo, k_hi - eps_hi
 
 
-def plan(world: World, start, goal, eps_lo, eps_hi, d_q: float, limits: Limits = Limits(),
-         waypoints=None, settings: PlannerSettings = PlannerSettings()) -> Plan:
+def plan(
+    world: World,
+    start,
+    goal,
+    eps_lo,
+    eps_hi,
+    d_q: float,
+    limits: Limits | None = None,
+    waypoints=None,
+    settings: PlannerSettings | None = None,
+) -> Plan:
     """Plan a certified rest-to-rest reference from start through waypoints to goal, or raise PlanError."""
     t_start = time.perf_counter()
+    limits = Limits() if limits is None else limits
+    settings = PlannerSettings() if settings is None else settings
     m = world.dim
     eps_lo = np.broadcast_to(np.asarray(eps_lo, float), (m,)).copy()
     eps_hi = np.broadcast_to(np.asarray(eps_hi, float), (m,)).copy()
@@ -158,16 +181,24 @@ def plan(world: World, start, goal, eps_lo, eps_hi, d_q: float, limits: Limits =
     free = points_free(points, lo, hi, wlo, whi)
     if not free.all():
         i = int(np.nonzero(~free)[0][0])
-        d, j = world.box_distance(points[i:i + 1] - eps_lo, points[i:i + 1] + eps_hi)
+        d, j = world.box_distance(points[i : i + 1] - eps_lo, points[i : i + 1] + eps_hi)
         what = "the world wall" if j[0] == WALL else f"obstacle {int(j[0])}"
-        kind, key = ((PlanFailure.START_BLOCKED, "start") if i == 0 else
-                     (PlanFailure.GOAL_BLOCKED, "goal") if i == len(points) - 1 else
-                     (PlanFailure.WAYPOINT_BLOCKED, f"waypoints[{i - 1}]"))
-        raise PlanError(kind, f"{key} {np.round(points[i], 3).tolist()} is too close to {what}: the eps box grown "
-                              f"by d_q + margin needs {d_q + settings.margin:.3f} m of clearance, it has "
-                              f"{d[0]:.3f} m", key)
+        kind, key = (
+            (PlanFailure.START_BLOCKED, "start")
+            if i == 0
+            else (PlanFailure.GOAL_BLOCKED, "goal")
+            if i == len(points) - 1
+            else (PlanFailure.WAYPOINT_BLOCKED, f"waypoints[{i - 1}]")
+        )
+        raise PlanError(
+            kind,
+            f"{key} {np.round(points[i], 3).tolist()} is too close to {what}: the eps box grown "
+            f"by d_q + margin needs {d_q + settings.margin:.3f} m of clearance, it has "
+            f"{d[0]:.3f} m",
+            key,
+        )
 
-    found = None
+    found, qp_error = None, ""
     for h, cl in settings.levels():
         glo, ghi, gwlo, gwhi = _grown(world, q_lo, q_hi, cl)
         if cl > 0 and not points_free(points, glo, ghi, gwlo, gwhi).all():
@@ -180,22 +211,31 @@ def plan(world: World, start, goal, eps_lo, eps_hi, d_q: float, limits: Limits =
             pts, fixed, blo, bhi = build_corridor(res[0], res[1], lo, hi, wlo, whi)
         except CorridorError:
             continue
+        t_corr = time.perf_counter()
+        try:  # a corridor with a too thin junction can make the QP infeasible: try the next level
+            ref = solve_min_snap(pts, allocate_times(pts, limits), blo, bhi, fixed)
+        except TrajectoryError as exc:
+            qp_error = str(exc)
+            continue
         found = (h, cl, res[0], pts, fixed, blo, bhi)
         break
+    if found is None and qp_error:
+        raise PlanError(
+            PlanFailure.TRAJECTORY,
+            f"a path exists but no C^3 reference fit its box corridor at any front-end level ({qp_error}); "
+            "a planner limitation, not a proof that the goal is unreachable",
+            "goal",
+        )
     if found is None:
         h, cl = settings.levels()[-1]
-        raise PlanError(PlanFailure.UNREACHABLE,
-                        f"goal unreachable: no path keeps eps_lo = {eps_lo.tolist()}, eps_hi = {eps_hi.tolist()} "
-                        f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m); "
-                        f"a smaller eps or a wider passage is needed", "goal")
+        raise PlanError(
+            PlanFailure.UNREACHABLE,
+            f"goal unreachable: no path keeps eps_lo = {eps_lo.tolist()}, eps_hi = {eps_hi.tolist()} "
+            f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m); "
+            f"a smaller eps or a wider passage is needed",
+            "goal",
+        )
     h, cl, path, pts, fixed, blo, bhi = found
-    t_corr = time.perf_counter()
-
-    T = allocate_times(pts, limits)
-    try:
-        ref = solve_min_snap(pts, T, blo, bhi, fixed)
-    except TrajectoryError as exc:
-        raise PlanError(PlanFailure.UNREACHABLE, f"no smooth reference fits the corridor: {exc}", "goal") from exc
     ref, alpha = time_scale(ref, limits)
     t_traj = time.perf_counter()
 
@@ -203,22 +243,44 @@ def plan(world: World, start, goal, eps_lo, eps_hi, d_q: float, limits: Limits =
     m_lo, m_hi = tube_margins(ref, tube_lo, tube_hi, d_q, eps_lo, eps_hi)
     cert = certify(ref, world, eps_lo, eps_hi, d_q, resolution=settings.certificate_resolution)
     t_end = time.perf_counter()
-    timings = PlanTimings(t_front - t_start, t_corr - t_front, t_traj - t_corr, t_end - t_traj, t_end - t_start)
-    result = Plan(ref, world, eps_lo, eps_hi, d_q, path, blo, bhi, tube_lo, tube_hi, cert, m_lo, m_hi, timings,
-                  h, cl, alpha, settings)
+    timings = PlanTimings(
+        t_front - t_start, t_corr - t_front, t_traj - t_corr, t_end - t_traj, t_end - t_start
+    )
+    result = Plan(
+        ref,
+        world,
+        eps_lo,
+        eps_hi,
+        d_q,
+        path,
+        blo,
+        bhi,
+        tube_lo,
+        tube_hi,
+        cert,
+        m_lo,
+        m_hi,
+        timings,
+        h,
+        cl,
+        alpha,
+        settings,
+    )
     check(result)
     return result
 
 
 def check(p: Plan) -> None:
-    """Refuse a plan whose certificate failed or whose tube is narrower than eps somewhere (raise PlanError)."""
+    """Refuse (raise PlanError) a plan whose certificate failed or whose tube is narrower than eps."""
     if not p.certificate.ok:
         raise PlanError(PlanFailure.CERTIFICATE, f"certificate failed: {p.certificate.message}")
     for side, marg in (("lower", p.tube_margin_lo), ("upper", p.tube_margin_hi)):
         if np.any(marg < 0):
             ax = int(np.argmin(marg))
-            raise PlanError(PlanFailure.TUBE, f"tube narrower than eps on the {side} side of axis {'xyz'[ax]} by "
-                                              f"{-marg[ax]:.4f} m")
+            raise PlanError(
+                PlanFailure.TUBE,
+                f"tube narrower than eps on the {side} side of axis {'xyz'[ax]} by {-marg[ax]:.4f} m",
+            )
 
 
 def plan_mission(mission) -> Plan:
@@ -227,8 +289,17 @@ def plan_mission(mission) -> Plan:
     lim = mission.limits
     limits = lim if isinstance(lim, Limits) else Limits(lim.v_max, lim.a_max, lim.j_max)
     try:
-        return plan(mission.world, mission.start, mission.goal, mission.eps_lo, mission.eps_hi, mission.d_q,
-                    limits, mission.waypoints, settings)
+        return plan(
+            mission.world,
+            mission.start,
+            mission.goal,
+            mission.eps_lo,
+            mission.eps_hi,
+            mission.d_q,
+            limits,
+            mission.waypoints,
+            settings,
+        )
     except PlanError as exc:
         line = mission.key_line(exc.key) if exc.key and hasattr(mission, "key_line") else None
         loc = f"{mission.path}:{line}" if line else f"{mission.path}"

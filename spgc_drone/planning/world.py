@@ -70,7 +70,7 @@ class Sphere:
 
 @dataclass(frozen=True, eq=False)
 class Cylinder:
-    """Vertical (NED z axis) solid cylinder: disc of centre center_xy (2,) and radius over z in [z_lo, z_hi]."""
+    """Vertical (NED z) solid cylinder: disc (center_xy (2,), radius) over z in [z_lo, z_hi]."""
 
     center_xy: np.ndarray
     radius: float
@@ -114,13 +114,17 @@ class World:
     def __post_init__(self) -> None:
         lo, hi = _vec(self.bounds_lo, "world bounds lo"), _vec(self.bounds_hi, "world bounds hi")
         if lo.shape != hi.shape or lo.shape[0] not in (2, 3) or not np.all(hi > lo):
-            raise ValueError(f"world bounds: expected lo < hi in 2 or 3 axes, found {lo.tolist()}, {hi.tolist()}")
+            raise ValueError(
+                f"world bounds: expected lo < hi in 2 or 3 axes, found {lo.tolist()}, {hi.tolist()}"
+            )
         object.__setattr__(self, "bounds_lo", lo)
         object.__setattr__(self, "bounds_hi", hi)
         obstacles = tuple(self.obstacles)
         for i, o in enumerate(obstacles):
             if o.dim != lo.shape[0]:
-                raise ValueError(f"obstacle {i}: {type(o).__name__} of dimension {o.dim} in a {lo.shape[0]}-D world")
+                raise ValueError(
+                    f"obstacle {i}: {type(o).__name__} of dimension {o.dim} in a {lo.shape[0]}-D world"
+                )
         object.__setattr__(self, "obstacles", obstacles)
 
     @property
@@ -138,12 +142,22 @@ class World:
         os_ = [self.obstacles[i] for i in idx["sphere"]]
         oc = [self.obstacles[i] for i in idx["cylinder"]]
         return {
-            "box": (np.array(idx["box"], int), np.array([o.lo for o in ob]).reshape(-1, m),
-                    np.array([o.hi for o in ob]).reshape(-1, m)),
-            "sphere": (np.array(idx["sphere"], int), np.array([o.center for o in os_]).reshape(-1, m),
-                       np.array([o.radius for o in os_])),
-            "cylinder": (np.array(idx["cylinder"], int), np.array([o.center_xy for o in oc]).reshape(-1, 2),
-                         np.array([o.radius for o in oc]), np.array([[o.z_lo, o.z_hi] for o in oc]).reshape(-1, 2)),
+            "box": (
+                np.array(idx["box"], int),
+                np.array([o.lo for o in ob]).reshape(-1, m),
+                np.array([o.hi for o in ob]).reshape(-1, m),
+            ),
+            "sphere": (
+                np.array(idx["sphere"], int),
+                np.array([o.center for o in os_]).reshape(-1, m),
+                np.array([o.radius for o in os_]),
+            ),
+            "cylinder": (
+                np.array(idx["cylinder"], int),
+                np.array([o.center_xy for o in oc]).reshape(-1, 2),
+                np.array([o.radius for o in oc]),
+                np.array([[o.z_lo, o.z_hi] for o in oc]).reshape(-1, 2),
+            ),
         }
 
     @cached_property
@@ -155,12 +169,12 @@ class World:
         return lo, hi
 
     def _box_distances(self, qlo: np.ndarray, qhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-obstacle signed distances from query boxes (N, m) to every obstacle, (N, n_obs), and to walls (N,).
+        """Signed distances from query boxes (N, m) to every obstacle, (N, n_obs), and to the walls, (N,).
 
         Exact Euclidean distance when disjoint; when overlapping, minus the smallest overlap depth (an
         indication of how much, used only in messages). Points are boxes with lo == hi.
         """
-        n, m = qlo.shape[0], self.dim
+        n = qlo.shape[0]
         out = np.empty((n, len(self.obstacles)))
         g = self._groups
         ib, blo, bhi = g["box"]
@@ -184,7 +198,7 @@ class World:
         return out, walls
 
     def box_distance(self, qlo: np.ndarray, qhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distance from each query box [qlo, qhi] (N, m) to the nearest obstacle or wall, and its index.
+        """Signed distance from each query box [qlo, qhi] (N, m) to the nearest obstacle or wall, and which.
 
         Returns (distance (N,), obstacle_index (N,)) with index WALL (-1) for a world-box wall.
         """
@@ -210,7 +224,7 @@ class World:
         return d, j
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
-        """Metres from each point (N, m) to the nearest obstacle surface or world wall; negative inside one."""
+        """Metres from each point (N, m) to the nearest obstacle surface or world wall; negative inside."""
         return self.nearest(points)[0]
 
     def _point_sdf(self, p: np.ndarray) -> np.ndarray:
@@ -263,8 +277,10 @@ def random_world(
     *,
     n_spheres: int = 0,
     height_range: tuple[float, float] = (4.0, 6.0),
-    box_half_range: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.3, 0.3, 0.5),
-                                                                                   (1.5, 1.5, 2.5)),
+    box_half_range: tuple[tuple[float, float, float], tuple[float, float, float]] = (
+        (0.3, 0.3, 0.5),
+        (1.5, 1.5, 2.5),
+    ),
     sphere_radius_range: tuple[float, float] = (0.3, 1.0),
     keep_clear: np.ndarray | None = None,
     clearance: float = 1.5,
@@ -285,15 +301,17 @@ def random_world(
     def draw(kind: str) -> Obstacle:
         if kind == "cylinder":
             r = rng.uniform(*radius_range)
-            c = rng.uniform(lo[:2], hi[:2])
+            c = rng.uniform(lo[:2] + r, np.maximum(hi[:2] - r, lo[:2] + r))  # inside the world box
             h = min(rng.uniform(*height_range), height)
             return Cylinder(c, r, floor - h, floor + 0.0)
         if kind == "box":
             half = rng.uniform(hlo, hhi)
-            c = rng.uniform(lo[:2], hi[:2])
+            c = rng.uniform(lo[:2] + half[:2], np.maximum(hi[:2] - half[:2], lo[:2] + half[:2]))
             top = floor - min(2.0 * half[2], height)
-            return Box(np.array([c[0] - half[0], c[1] - half[1], top]), np.array([c[0] + half[0], c[1] + half[1],
-                                                                                   floor]))
+            return Box(
+                np.array([c[0] - half[0], c[1] - half[1], top]),
+                np.array([c[0] + half[0], c[1] + half[1], floor]),
+            )
         r = rng.uniform(*sphere_radius_range)
         return Sphere(rng.uniform(lo + r, hi - r), r)
 

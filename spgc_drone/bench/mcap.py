@@ -1,0 +1,127 @@
+"""Benchmarks of the run log: recorder throughput, container cost against mcap's Writer, report time.
+
+The workload is a full-rate 1 kHz step as the companion logs it: /control/position (13 fields),
+/control/attitude, /reference, /tube, /truth, 3 MAVLink frames in and 1 out, and the (rate-limited) pose.
+"""
+
+from __future__ import annotations
+
+import io
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+AREA = "mcap"
+
+
+def _frames() -> tuple[list[bytes], bytes]:
+    from pymavlink.dialects.v20 import common as mav
+
+    sim = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    comp = mav.MAVLink(None, srcSystem=1, srcComponent=191)
+    q = [1.0, 0.0, 0.0, 0.0]
+    ins = [
+        bytes(sim.highres_imu_encode(1, *[0.1] * 9, 1013.0, 0.0, 0.0, 20.0, 0xFFFF, 0).pack(sim)),
+        bytes(sim.odometry_encode(1, 1, 2, 1.0, 2.0, 3.0, q, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, [0.0] * 21,
+                                  [0.0] * 21, 0, 0, 100).pack(sim)),
+        bytes(sim.actuator_output_status_encode(1, 4, [500.0] * 4 + [0.0] * 28).pack(sim)),
+    ]
+    out = bytes(comp.set_actuator_control_target_encode(1, 0, 1, 1, [0.1] * 8).pack(comp))
+    return ins, out
+
+
+def write_workload(log_dir: Path, seconds: float, rate_hz: float = 1000.0) -> tuple[Path, int, float]:
+    """Log `seconds` of sim time at `rate_hz`; returns (file, messages, wall seconds of recorder calls)."""
+    from spgc_drone.log import events
+    from spgc_drone.log.recorder import Recorder
+    from spgc_drone.log.synthetic import WORLD
+
+    ins, out = _frames()
+    rng = np.random.default_rng(0)
+    v = [rng.normal(size=3) for _ in range(16)]
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    n = int(seconds * rate_hz)
+    eps = np.full(3, 0.05)
+    k_tube = np.full(3, 0.2)
+    meta = {"name": "bench", "world": WORLD, "eps_lo": [0.05] * 3, "eps_hi": [0.05] * 3}
+    with Recorder.create(log_dir, "bench", meta) as rec:
+        rec.scene(0.0, WORLD, np.zeros((10, 3)), (np.ones((10, 3)), np.ones((10, 3))))
+        rec.event(0.0, "info", events.TRACKING_START)
+        t0 = time.perf_counter()
+        for k in range(n):
+            t = k / rate_hz
+            for f in ins:
+                rec.mavlink(t, "in", f)
+            rec.signal("/control/position", t, e1=v[0] * 0.001, e2=v[1], P=v[2], z=v[3], z_dot=v[4], u=v[5],
+                       du=v[6], x2dot_0=v[7], u_0=v[8], eps_lo=eps, eps_hi=eps, violation=False, margin=v[9])
+            rec.signal("/control/attitude", t, q_des=q, omega=v[10], alpha_des=v[11], alpha_f=v[12], tau=v[13],
+                       thrust=14.7)
+            rec.signal("/reference", t, p_d=v[0], v_d=v[1], a_d=v[2], j_d=v[3])
+            rec.signal("/tube", t, k_lo=k_tube, k_hi=k_tube)
+            rec.signal("/truth", t, p=v[0], v=v[1], q=q, w=v[2], min_distance=0.5, collision=False)
+            rec.pose(t, v[0], q)
+            rec.mavlink(t, "out", out)
+        wall = time.perf_counter() - t0
+        count = rec.message_count
+        path = rec.path
+    return path, count, wall
+
+
+def _container_rows(quick: bool) -> list[dict]:
+    from mcap.writer import CompressionType, Writer
+
+    from spgc_drone.log.container import FastMcapWriter
+
+    n = 50_000 if quick else 200_000
+    payload = np.random.default_rng(1).normal(size=40).tobytes()  # ~320 B, like /control/position
+    results = {}
+    for name in ("mcap.Writer", "FastMcapWriter"):
+        buf = io.BytesIO()
+        if name == "mcap.Writer":
+            w = Writer(buf, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
+        else:
+            w = FastMcapWriter(buf)
+        w.start()
+        sid = w.register_schema("x", "protobuf", b"")
+        cid = w.register_channel("/x", "protobuf", sid)
+        t0 = time.perf_counter()
+        for k in range(n):
+            w.add_message(cid, k * 1000, payload, k * 1000, k)
+        w.finish()
+        results[name] = n / (time.perf_counter() - t0)
+    fast, ref = results["FastMcapWriter"], results["mcap.Writer"]
+    return [{"area": AREA, "name": "container add_message (zstd, 320 B)", "value": round(fast), "unit": "msg/s",
+             "baseline": round(ref), "ratio": round(fast / ref, 2), "note": "baseline: mcap.writer.Writer"}]
+
+
+def run(quick: bool = False) -> list[dict]:
+    from spgc_drone.log.reader import open_log
+    from spgc_drone.log.report import safety_report
+
+    rows = _container_rows(quick)
+    with tempfile.TemporaryDirectory() as d:
+        seconds = 30.0 if quick else 600.0
+        path, count, wall = write_workload(Path(d), seconds)
+        rows.append({"area": AREA, "name": f"recorder, 1 kHz mix ({count} msgs)", "value": round(count / wall),
+                     "unit": "msg/s", "note": "target >= 100k msg/s"})
+        rows.append({"area": AREA, "name": "recorder cost per 1 kHz step", "value": round(wall / (seconds * 1000) * 1e6, 1),
+                     "unit": "us", "note": f"{count / (seconds * 1000):.1f} messages a step"})
+        size = path.stat().st_size
+        rows.append({"area": AREA, "name": f"file size, {seconds:.0f} s at 1 kHz", "value": round(size / 1e6, 1),
+                     "unit": "MB", "note": f"{size / count:.0f} B/message, zstd"})
+        t0 = time.perf_counter()
+        rep = safety_report(open_log(path))
+        elapsed = time.perf_counter() - t0
+        rows.append({"area": AREA, "name": f"open + report, {seconds:.0f} s log", "value": round(elapsed, 2),
+                     "unit": "s", "note": ("target < 5 s for 600 s" if not quick else "full run measures 600 s")
+                     + f"; report ok={rep.ok}"})
+    return rows
+
+
+if __name__ == "__main__":
+    import sys
+
+    for row in run(quick="--quick" in sys.argv):
+        print(row)

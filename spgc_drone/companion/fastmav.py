@@ -1,0 +1,105 @@
+"""A fast decoder for the few MAVLink 2 messages that arrive at 1 kHz; pymavlink decodes everything else.
+
+pymavlink's generic parser walks every frame byte by byte in Python (about 40 us a message here); the
+companion receives four such frames per 1 kHz step. This decoder checks the frame's CRC with fastcrc (the
+same X.25 / MCRF4XX checksum and crc_extra byte as pymavlink) and unpacks the payload with the message's own
+``struct`` format from pymavlink's generated class, restoring MAVLink 2's trimmed trailing zeros. Signed
+frames and any other message go to pymavlink unchanged, so nothing is decoded two ways.
+"""
+
+from __future__ import annotations
+
+from fastcrc import crc16
+
+from spgc_drone.companion.codec import mavlink
+
+HOT_MESSAGES = (
+    mavlink.MAVLink_highres_imu_message,
+    mavlink.MAVLink_odometry_message,
+    mavlink.MAVLink_actuator_output_status_message,
+)
+_STX2 = 0xFD
+_SIGNED = 0x01
+
+
+class FastMessage:
+    """The attributes and the few methods of a pymavlink message that the companion uses."""
+
+    __slots__ = ("_raw", "_src_component", "_src_system", "_type", "__dict__")
+
+    def get_type(self) -> str:
+        return self._type
+
+    def get_srcSystem(self) -> int:
+        return self._src_system
+
+    def get_srcComponent(self) -> int:
+        return self._src_component
+
+    def get_msgbuf(self) -> bytes:
+        return self._raw
+
+
+class _Spec:
+    def __init__(self, cls) -> None:
+        self.name = cls.msgname
+        self.crc_extra = bytes([cls.crc_extra])
+        self.unpacker = cls.unpacker
+        self.size = cls.unpacker.size
+        self.fields: list[tuple[str, int]] = list(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+
+
+class FastDecoder:
+    """Split a datagram into frames; decode the hot ones here and hand the others to ``fallback``."""
+
+    def __init__(self, fallback: mavlink.MAVLink) -> None:
+        self.fallback = fallback
+        self._specs = {cls.id: _Spec(cls) for cls in HOT_MESSAGES}
+
+    def decode(self, data: bytes) -> list:
+        out: list = []
+        n = len(data)
+        i = 0
+        while i < n:
+            if data[i] != _STX2 or i + 12 > n:
+                out.extend(self._slow(data[i:]))
+                break
+            length = data[i + 1]
+            incompat = data[i + 2]
+            end = i + 12 + length + (13 if incompat & _SIGNED else 0)
+            msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+            spec = self._specs.get(msgid)
+            if spec is None or incompat & _SIGNED or end > n:
+                out.extend(self._slow(data[i:end]))
+                i = end
+                continue
+            crc = crc16.mcrf4xx(spec.crc_extra, crc16.mcrf4xx(data[i + 1:i + 10 + length]))
+            if crc != data[i + 10 + length] | (data[i + 11 + length] << 8):
+                out.append(None)
+                i = end
+                continue
+            payload = data[i + 10:i + 10 + length]
+            if length < spec.size:
+                payload = payload + bytes(spec.size - length)
+            values = spec.unpacker.unpack(payload[:spec.size])
+            msg = FastMessage()
+            msg._type, msg._src_system, msg._src_component = spec.name, data[i + 5], data[i + 6]
+            msg._raw = data[i:end]
+            d = msg.__dict__
+            k = 0
+            for name, count in spec.fields:
+                if count:
+                    d[name] = values[k:k + count]
+                    k += count
+                else:
+                    d[name] = values[k]
+                    k += 1
+            out.append(msg)
+            i = end
+        return out
+
+    def _slow(self, frame: bytes) -> list:
+        try:
+            return self.fallback.parse_buffer(frame) or []
+        except Exception:  # a frame pymavlink cannot even delimit
+            return [None]

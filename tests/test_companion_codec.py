@@ -1,0 +1,50 @@
+"""The companion's fast decoder agrees with pymavlink on every field, and refuses what pymavlink refuses."""
+
+import random
+
+import pytest
+
+from spgc_drone.companion.codec import mavlink
+from spgc_drone.companion.fastmav import FastDecoder, FastMessage
+
+
+def _frames():
+    enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=25)
+    imu = enc.highres_imu_encode(123456789, 0.1, -0.2, -9.81, 0.01, 0.0, -0.03, 0, 0, 0, 1013.0, 0, 0, 21.5, 0xFFFF, 0)
+    odo = enc.odometry_encode(987654321, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, 1.5, -2.25,
+                              -5.0, [0.9, 0.1, -0.2, 0.3], 0.5, 0.0, -0.1, 0.01, 0.02, 0.0, [0.0] * 21, [0.0] * 21,
+                              0, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+    act = enc.actuator_output_status_encode(55, 4, [800.0, 801.5, 799.25, 810.0] + [0.0] * 28)
+    return [m.pack(enc) for m in (imu, odo, act)]
+
+
+@pytest.mark.parametrize("index", [0, 1, 2])
+def test_fast_decoder_matches_pymavlink_field_by_field(index):
+    raw = _frames()[index]
+    ref = mavlink.MAVLink(None).parse_buffer(raw)[0]
+    fast = FastDecoder(mavlink.MAVLink(None)).decode(raw)[0]
+    assert isinstance(fast, FastMessage)
+    assert fast.get_type() == ref.get_type() and fast.get_srcComponent() == 25 and fast.get_srcSystem() == 1
+    assert fast.get_msgbuf() == raw
+    for name in ref.fieldnames:
+        assert list(getattr(fast, name)) == list(getattr(ref, name)) if isinstance(getattr(ref, name), list) \
+            else getattr(fast, name) == getattr(ref, name), name
+
+
+def test_a_corrupted_hot_frame_is_refused():
+    raw = bytearray(_frames()[1])
+    raw[15] ^= 0x40
+    assert FastDecoder(mavlink.MAVLink(None)).decode(bytes(raw)) == [None]
+
+
+def test_other_messages_and_noise_go_through_pymavlink():
+    enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    hb = enc.heartbeat_encode(2, 12, 1, 0, 4).pack(enc)
+    dec = mavlink.MAVLink(None)
+    dec.robust_parsing = True
+    out = FastDecoder(dec).decode(hb)
+    assert out[0].get_type() == "HEARTBEAT"
+    rng = random.Random(3)
+    noise = bytes(rng.randrange(256) for _ in range(200))
+    for msg in FastDecoder(dec).decode(noise):
+        assert msg is None or msg.get_type() == "BAD_DATA"

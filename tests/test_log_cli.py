@@ -1,0 +1,46 @@
+"""`spgc log ...` end to end on real files (in process, through the real argparse CLI)."""
+
+from __future__ import annotations
+
+from spgc_drone.cli import main
+from spgc_drone.log.synthetic import write_synthetic_run
+
+
+def test_info_lists_topics_and_metadata(tmp_path, capsys):
+    src = write_synthetic_run(tmp_path, 0.3, mavlink=False)
+    assert main(["info", str(tmp_path), "--events"]) == 0  # a directory means its newest log
+    out = capsys.readouterr().out
+    assert str(src.path) in out and "/control/position" in out and "spgc.signals.ControlPosition" in out
+    assert "tracking start" in out and "complete" in out
+
+
+def test_plot_writes_the_four_figures(tmp_path, capsys):
+    src = write_synthetic_run(tmp_path, 0.5, mavlink=False)
+    assert main(["log", "plot", str(src.path), "-o", str(tmp_path / "fig")]) == 0
+    pngs = sorted(p.name.rsplit("_", 1)[1] for p in (tmp_path / "fig").glob("*.png"))
+    assert pngs == ["controls.png", "errors.png", "tracking.png", "views.png"]
+    assert all(p.stat().st_size > 10_000 for p in (tmp_path / "fig").glob("*.png"))
+
+
+def test_compare_and_export(tmp_path, capsys):
+    a = write_synthetic_run(tmp_path, 0.4, name="a")
+    b = write_synthetic_run(tmp_path, 0.4, name="b", violation_at=0.2)
+    assert (
+        main(
+            [
+                "log",
+                "compare",
+                str(a.path),
+                str(b.path),
+                "--labels",
+                "good,bad",
+                "--plot",
+                str(tmp_path / "cmp.png"),
+            ]
+        )
+        == 1
+    )
+    assert (tmp_path / "cmp.png").exists()
+    assert main(["log", "export", str(a.path), "-o", str(tmp_path / "exp")]) == 0
+    out = capsys.readouterr().out
+    assert "frames)" in out and (tmp_path / "exp" / "truth.csv").exists()
