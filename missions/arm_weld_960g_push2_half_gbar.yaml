@@ -5,8 +5,8 @@ version: 1
 name: arm_weld_960g_push2_half_gbar
 kind: arm
 seed: 7
-# Restricted working region of the tool tip in the arm plane (obstacles inflated by eps = 0.01: the planner's certificate proves the
-# eps box around the circle stays inside it).
+# Restricted working region of the tool tip in the arm plane, obstacles inflated by eps = 0.01: the
+# planner's certificate proves the eps box around the circle stays inside it.
 world:
   bounds: {lo: [0.765, -0.065], hi: [0.895, 0.065]}
   obstacles:

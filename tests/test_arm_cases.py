@@ -83,6 +83,7 @@ def test_noise_with_state_variable_filter_holds_without_torque_chatter():
     raw_case = replace(c, sensing=SensingSpec(position_noise=1e-4, differentiator=Differentiation.BACKWARD))
     raw = compute_metrics(run_case(raw_case, seed=3, duration=3.3))
     assert svf.held and svf.margin > 0.001
+    assert svf.finite and svf.tau_max < 5.0
     assert svf.dtau_rms < 0.05  # N m per sample
     assert raw.dtau_rms > 10 * svf.dtau_rms  # raw differences make the torque chatter
 

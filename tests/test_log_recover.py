@@ -35,9 +35,7 @@ WRITER = textwrap.dedent("""
 @pytest.fixture
 def killed_log(tmp_path: Path) -> Path:
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
-    proc = subprocess.Popen(
-        [sys.executable, "-c", WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True, env=env
-    )
+    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True, env=env)
     try:
         path = Path(proc.stdout.readline().strip())
         assert proc.stdout.readline().strip() == "written"

@@ -79,8 +79,6 @@ def test_report_exit_status_gates_ci(logs, capsys):
 
 
 def test_compare_lists_each_run(logs):
-    cmp = compare_runs(
-        [open_log(logs["clean"].path), open_log(logs["violation"].path)], ["sp-pgc", "baseline"]
-    )
+    cmp = compare_runs([open_log(logs["clean"].path), open_log(logs["violation"].path)], ["sp-pgc", "baseline"])
     text = cmp.text()
     assert "sp-pgc" in text and "baseline" in text and "PASS" in text and "FAIL" in text

@@ -13,6 +13,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -97,6 +98,7 @@ class MavClient:
         self._decoder = mavlink.MAVLink(None)
         self._stats = LinkStats()
         self.log: list[mavlink.MAVLink_message] = []
+        self._pending: deque[mavlink.MAVLink_message] = deque()  # received, not yet looked at by wait_for
         self.keep_log = False
 
     def send(self, *msgs: mavlink.MAVLink_message) -> None:
@@ -104,6 +106,11 @@ class MavClient:
 
     def send_raw(self, data: bytes) -> None:
         self.sock.sendto(data, self.sim)
+
+    def recv_raw(self, timeout: float) -> bytes | None:
+        """One datagram as received (waiting up to timeout); None on timeout."""
+        ready, _, _ = select.select([self.sock], [], [], timeout)
+        return self.sock.recv(65536) if ready else None
 
     def recv(self, timeout: float) -> list[mavlink.MAVLink_message]:
         """Messages of one datagram (waiting up to timeout); [] on timeout."""
@@ -126,12 +133,14 @@ class MavClient:
                  what: str = "message") -> mavlink.MAVLink_message:
         deadline = time.monotonic() + timeout
         while True:
+            while self._pending:
+                msg = self._pending.popleft()
+                if predicate(msg):
+                    return msg
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise TimeoutError(f"no {what} within {timeout} s")
-            for msg in self.recv(remaining):
-                if predicate(msg):
-                    return msg
+            self._pending.extend(self.recv(remaining))
 
     def wait_type(self, name: str, timeout: float = 5.0,
                   cond: Callable[[mavlink.MAVLink_message], bool] | None = None) -> mavlink.MAVLink_message:

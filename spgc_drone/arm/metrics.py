@@ -32,12 +32,12 @@ class ArmMetrics:
 
     def row(self, name: str) -> str:
         held = "held" if self.held else f"NOT held ({self.stop_reason})"
-        return (f"{name:<26} {self.max_abs_e[0] * 1e3:9.2f} {self.max_abs_e[1] * 1e3:9.2f} "
+        return (f"{name:<30} {self.max_abs_e[0] * 1e3:9.2f} {self.max_abs_e[1] * 1e3:9.2f} "
                 f"{self.margin * 1e3:+9.2f} {self.rms_after[0] * 1e3:7.2f} / {self.rms_after[1] * 1e3:<7.2f} "
                 f"{self.max_after.max() * 1e3:8.2f} {self.tau_max:8.2f}  {held}")
 
 
-HEADER = (f"{'case':<26} {'max|ex|mm':>9} {'max|ey|mm':>9} {'margin mm':>9} {'RMS x / y (t>2s) mm':>17} "
+HEADER = (f"{'case':<30} {'max|ex|mm':>9} {'max|ey|mm':>9} {'margin mm':>9} {'RMS x / y (t>2s) mm':>17} "
           f"{'max>2s mm':>8} {'max|tau|':>8}  result")
 
 
@@ -74,14 +74,18 @@ def compute_metrics(run: ArmRun) -> ArmMetrics:
 
 
 def lemma_summary(run: ArmRun, met: ArmMetrics) -> str:
-    """Lemma 1 along the run with the plant's g = J M^-1: the paper's l and the task-space radius, and which
-    one decides (the paper's for n = m; rho(I_m - g gbar^+) for a redundant arm, where l >= 1 always)."""
+    """Lemma 1 along the run with the plant's true g = J M^-1, and which quantity decides.
+
+    The paper's sufficient condition is l = |I_n - gbar^+ g| < 1. The residual that enters the task-space
+    dynamics is g xi, which evolves by (I_m - g gbar^+) per sample; its spectral radius rho is what predicts
+    tracking (used here, for square and redundant arms alike). For n = m both matrices have the same
+    eigenvalues, so the paper's l can exceed 1 while rho < 1; for n > m, I_n - gbar^+ g has an eigenvalue 1
+    on the null space of g, so l < 1 is impossible whatever gbar.
+    """
     n = run.u.shape[1]
     l_lo, l_hi = met.lemma_l2_range
     r_lo, r_hi = met.lemma_task_range
-    used = "l" if n == 2 else "rho"
-    value_hi = l_hi if used == "l" else r_hi
-    verdict = "below 1 throughout" if value_hi < 1.0 else "reaches 1 or more"
-    why = "" if n == 2 else " (n > m: I_n - gbar^+ g has an eigenvalue 1, so l < 1 is impossible)"
-    return (f"Lemma 1 with g = J M^-1: l = |I_n - gbar^+ g|_2 in [{l_lo:.3f}, {l_hi:.3f}], "
-            f"rho(I_m - g gbar^+) in [{r_lo:.3f}, {r_hi:.3f}]; used {used}{why}: {verdict}")
+    paper = "holds" if l_hi < 1.0 else ("can never hold (n > m)" if n > 2 else "fails at times")
+    verdict = "below 1 throughout" if r_hi < 1.0 else "reaches 1 or more (expect loss of tracking)"
+    return (f"Lemma 1 with g = J M^-1: paper's l = |I_n - gbar^+ g|_2 in [{l_lo:.3f}, {l_hi:.3f}] ({paper}); "
+            f"used rho(I_m - g gbar^+) in [{r_lo:.3f}, {r_hi:.3f}]: {verdict}")

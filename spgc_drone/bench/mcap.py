@@ -24,8 +24,11 @@ def _frames() -> tuple[list[bytes], bytes]:
     q = [1.0, 0.0, 0.0, 0.0]
     ins = [
         bytes(sim.highres_imu_encode(1, *[0.1] * 9, 1013.0, 0.0, 0.0, 20.0, 0xFFFF, 0).pack(sim)),
-        bytes(sim.odometry_encode(1, 1, 2, 1.0, 2.0, 3.0, q, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, [0.0] * 21,
-                                  [0.0] * 21, 0, 0, 100).pack(sim)),
+        bytes(
+            sim.odometry_encode(
+                1, 1, 2, 1.0, 2.0, 3.0, q, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, [0.0] * 21, [0.0] * 21, 0, 0, 100
+            ).pack(sim)
+        ),
         bytes(sim.actuator_output_status_encode(1, 4, [500.0] * 4 + [0.0] * 28).pack(sim)),
     ]
     out = bytes(comp.set_actuator_control_target_encode(1, 0, 1, 1, [0.1] * 8).pack(comp))
@@ -54,10 +57,26 @@ def write_workload(log_dir: Path, seconds: float, rate_hz: float = 1000.0) -> tu
             t = k / rate_hz
             for f in ins:
                 rec.mavlink(t, "in", f)
-            rec.signal("/control/position", t, e1=v[0] * 0.001, e2=v[1], P=v[2], z=v[3], z_dot=v[4], u=v[5],
-                       du=v[6], x2dot_0=v[7], u_0=v[8], eps_lo=eps, eps_hi=eps, violation=False, margin=v[9])
-            rec.signal("/control/attitude", t, q_des=q, omega=v[10], alpha_des=v[11], alpha_f=v[12], tau=v[13],
-                       thrust=14.7)
+            rec.signal(
+                "/control/position",
+                t,
+                e1=v[0] * 0.001,
+                e2=v[1],
+                P=v[2],
+                z=v[3],
+                z_dot=v[4],
+                u=v[5],
+                du=v[6],
+                x2dot_0=v[7],
+                u_0=v[8],
+                eps_lo=eps,
+                eps_hi=eps,
+                violation=False,
+                margin=v[9],
+            )
+            rec.signal(
+                "/control/attitude", t, q_des=q, omega=v[10], alpha_des=v[11], alpha_f=v[12], tau=v[13], thrust=14.7
+            )
             rec.signal("/reference", t, p_d=v[0], v_d=v[1], a_d=v[2], j_d=v[3])
             rec.signal("/tube", t, k_lo=k_tube, k_hi=k_tube)
             rec.signal("/truth", t, p=v[0], v=v[1], q=q, w=v[2], min_distance=0.5, collision=False)
@@ -92,8 +111,17 @@ def _container_rows(quick: bool) -> list[dict]:
         w.finish()
         results[name] = n / (time.perf_counter() - t0)
     fast, ref = results["FastMcapWriter"], results["mcap.Writer"]
-    return [{"area": AREA, "name": "container add_message (zstd, 320 B)", "value": round(fast), "unit": "msg/s",
-             "baseline": round(ref), "ratio": round(fast / ref, 2), "note": "baseline: mcap.writer.Writer"}]
+    return [
+        {
+            "area": AREA,
+            "name": "container add_message (zstd, 320 B)",
+            "value": round(fast),
+            "unit": "msg/s",
+            "baseline": round(ref),
+            "ratio": round(fast / ref, 2),
+            "note": "baseline: mcap.writer.Writer",
+        }
+    ]
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -104,19 +132,47 @@ def run(quick: bool = False) -> list[dict]:
     with tempfile.TemporaryDirectory() as d:
         seconds = 30.0 if quick else 600.0
         path, count, wall = write_workload(Path(d), seconds)
-        rows.append({"area": AREA, "name": f"recorder, 1 kHz mix ({count} msgs)", "value": round(count / wall),
-                     "unit": "msg/s", "note": "target >= 100k msg/s"})
-        rows.append({"area": AREA, "name": "recorder cost per 1 kHz step", "value": round(wall / (seconds * 1000) * 1e6, 1),
-                     "unit": "us", "note": f"{count / (seconds * 1000):.1f} messages a step"})
+        rows.append(
+            {
+                "area": AREA,
+                "name": f"recorder, 1 kHz mix ({count} msgs)",
+                "value": round(count / wall),
+                "unit": "msg/s",
+                "note": "target >= 100k msg/s",
+            }
+        )
+        rows.append(
+            {
+                "area": AREA,
+                "name": "recorder cost per 1 kHz step",
+                "value": round(wall / (seconds * 1000) * 1e6, 1),
+                "unit": "us",
+                "note": f"{count / (seconds * 1000):.1f} messages a step",
+            }
+        )
         size = path.stat().st_size
-        rows.append({"area": AREA, "name": f"file size, {seconds:.0f} s at 1 kHz", "value": round(size / 1e6, 1),
-                     "unit": "MB", "note": f"{size / count:.0f} B/message, zstd"})
-        t0 = time.perf_counter()
+        rows.append(
+            {
+                "area": AREA,
+                "name": f"file size, {seconds:.0f} s at 1 kHz",
+                "value": round(size / 1e6, 1),
+                "unit": "MB",
+                "note": f"{size / count:.0f} B/message, zstd",
+            }
+        )
+        c0, t0 = time.process_time(), time.perf_counter()
         rep = safety_report(open_log(path))
-        elapsed = time.perf_counter() - t0
-        rows.append({"area": AREA, "name": f"open + report, {seconds:.0f} s log", "value": round(elapsed, 2),
-                     "unit": "s", "note": ("target < 5 s for 600 s" if not quick else "full run measures 600 s")
-                     + f"; report ok={rep.ok}"})
+        cpu, elapsed = time.process_time() - c0, time.perf_counter() - t0
+        rows.append(
+            {
+                "area": AREA,
+                "name": f"open + report, {seconds:.0f} s log",
+                "value": round(elapsed, 2),
+                "unit": "s",
+                "note": ("target < 5 s for 600 s" if not quick else "full run measures 600 s")
+                + f"; CPU {cpu:.2f} s; report ok={rep.ok}",
+            }
+        )
     return rows
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from spgc_drone.companion import setpoints
 from spgc_drone.companion.link import MavlinkLink, mavlink
 from spgc_drone.companion.telemetry import TelemetryAssembler, is_finite_measurement
-from spgc_drone.companion.timeline import Timeline
+from spgc_drone.companion.timeline import SampledTimeline, Timeline
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
 from spgc_drone.log import events as ev
 
@@ -49,6 +49,7 @@ class SafetyResponse(str, Enum):
 @dataclass(frozen=True)
 class FlightOptions:
     mode: setpoints.ControlMode = setpoints.ControlMode.TORQUE
+    rate_hz: float = 1000.0
     takeoff_altitude: float = 5.0
     ground_z: float = 0.0
     capture_time: float = 3.0
@@ -93,6 +94,7 @@ class FlightRunner:
         self._last_cmd_t = -1e9
         self._last_hb_t = -1e9
         self._timeline: Timeline | None = None
+        self._sampled: SampledTimeline | None = None
         self._t_switch = 0.0
         self._hold_p: tuple | None = None
         self._in_warning = [False] * 3
@@ -206,12 +208,9 @@ class FlightRunner:
         """The reference for this sample: the timeline once offboard, else a shadow hold at the vehicle."""
         if self._timeline is not None and self.phase in (Phase.CAPTURE, Phase.TRACK, Phase.HOLD):
             tl = self.t - self._t_switch
-            p, v, a, j = (x[0] for x in self._timeline.evaluate(np.array([tl])))
-            tube = None
-            if self.phase is Phase.TRACK and hasattr(self.plan, "tube"):
-                k_lo, k_hi = self.plan.tube(np.array([tl - self._timeline.tracking_start]))
-                tube = (k_lo[0], k_hi[0])
-            return Reference(p=tuple(p), v=tuple(v), a=tuple(a), j=tuple(j)), tube
+            p, v, a, j = self._sampled.at(tl)
+            tube = self._sampled.tube_at(tl - self._timeline.tracking_start) if self.phase is Phase.TRACK else None
+            return Reference(p=p, v=v, a=a, j=j), tube
         if self._hold_p is None or self.phase in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARMING, Phase.TAKEOFF,
                                                    Phase.OFFBOARD_SWITCH):
             self._hold_p = tuple(meas.p)
@@ -343,6 +342,7 @@ class FlightRunner:
                 self.event("info", ev.OFFBOARD)
                 self._t_switch = self.t
                 self._timeline = Timeline(meas.p, self.plan.reference, self.plan.duration, self.opt.capture_time)
+                self._sampled = SampledTimeline(self._timeline, self.opt.rate_hz, getattr(self.plan, "tube", None))
                 self._goto(Phase.CAPTURE)
             elif self._retry_due():
                 self._command(mavlink.MAV_CMD_DO_SET_MODE, PX4_CUSTOM_MODE_ENABLED, 6, 0)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import select
 import socket
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -65,6 +66,7 @@ class MavlinkLink:
         self.url = url
         self.target_system = target_system
         self.stats = LinkStats()
+        self.spin_s = 0.0
         self.on_frame = on_frame
         self.mav = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self.mav.robust_parsing = True
@@ -124,9 +126,10 @@ class MavlinkLink:
         if self._mavutil is not None:
             return self._receive_mavutil(timeout)
         out: list[mavlink.MAVLink_message] = []
-        ready, _, _ = select.select([self._sock], [], [], timeout)
-        if not ready:
-            return out
+        if not self._spin_until_readable():
+            ready, _, _ = select.select([self._sock], [], [], timeout)
+            if not ready:
+                return out
         while True:
             try:
                 data, addr = self._sock.recvfrom(65535)
@@ -139,6 +142,19 @@ class MavlinkLink:
                 # Learn where to reply only from a valid frame of the target system, never from noise.
                 self._peer = addr
         return out
+
+    def _spin_until_readable(self) -> bool:
+        """Poll briefly before sleeping: in lockstep the answer comes within tens of microseconds, and a
+        sleeping process costs a wake-up per datagram (expensive on virtual machines)."""
+        if self.spin_s <= 0:
+            return False
+        deadline = time.perf_counter() + self.spin_s
+        poll = select.select
+        sock = [self._sock]
+        while time.perf_counter() < deadline:
+            if poll(sock, [], [], 0)[0]:
+                return True
+        return False
 
     def _parse(self, data: bytes) -> list:
         return self._decoder.decode(data)

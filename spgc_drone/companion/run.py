@@ -8,9 +8,13 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+LOCKSTEP_SPIN_S = 0.002
+"""In lockstep the companion polls this long for the simulator's next sample before it sleeps."""
 
 EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED = 0, 1, 2, 3, 4
 
@@ -83,9 +87,9 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         except GainError as exc:
             return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: controller: {exc}")
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
-    options = FlightOptions(mode=mode, takeoff_altitude=ground_z - float(mission.start[2]), ground_z=ground_z,
+    options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]), ground_z=ground_z,
                             hold_time=mission.duration_hold, safety_response=SafetyResponse(req.safety_response),
-                            truth_rate_hz=rate if req.connect is None else 0.0,
+                            truth_rate_hz=rate,
                             telemetry_timeout=2.0 if req.connect is None else 5.0)
     meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
                             lockstep=req.lockstep, connect=req.connect or "bundled simulator")
@@ -104,22 +108,29 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             link = MavlinkLink(url, on_frame=lambda d, raw: rec.mavlink(runner.t if runner else 0.0, d, raw))
         except LinkError as exc:
             return FlyOutcome(EXIT_ABORTED, str(exc), rec.path)
+        if req.lockstep and req.connect is None:
+            link.spin_s = LOCKSTEP_SPIN_S
         from sim.physics.collision import without_floor  # resting on the floor is not a collision
 
         runner = FlightRunner(link, mission, plan, controller, rec, options, world=without_floor(mission.world),
                               progress=None if req.quiet else (lambda s: print(s, flush=True)))
-        previous = signal.signal(signal.SIGINT, lambda *_: runner.interrupt())
+        main_thread = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, lambda *_: runner.interrupt()) if main_thread else None
         try:
-            wall = time.perf_counter()
+            wall, cpu = time.perf_counter(), time.process_time()
             result = runner.run()
-            wall = time.perf_counter() - wall
+            wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+            result.stats["companion_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
+            result.stats["wall_s"] = round(wall, 2)
         finally:
-            signal.signal(signal.SIGINT, previous)
+            if main_thread:
+                signal.signal(signal.SIGINT, previous)
             link.close()
         if sim is not None and not sim.alive() and result.phase.value != "done":
             result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
         _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
-                  f"({result.sim_time / max(wall, 1e-9):.1f}x real time); link: {result.stats}")
+                  f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion CPU "
+                  f"{result.stats['companion_cpu_per_step_us']:.0f} us per step")
     finally:
         if sim is not None:
             sim.stop()

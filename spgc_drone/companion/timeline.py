@@ -63,3 +63,38 @@ class Timeline:
                     v = np.where(held[:, None], 0.0, v)
                 out[k][rest] = v
         return tuple(out)
+
+
+class SampledTimeline:
+    """The timeline (and the plan's tube) sampled once on the control grid, so the 1 kHz loop only indexes.
+
+    Telemetry timestamps are the simulator's step times (multiples of 1/rate after the switch), so the lookup
+    is exact; between grid points (a real autopilot's jittered samples) it takes the nearest one.
+    """
+
+    def __init__(self, timeline: Timeline, rate_hz: float, tube=None, margin_s: float = 60.0) -> None:
+        self.timeline = timeline
+        self.rate = float(rate_hz)
+        n = int((timeline.tracking_end + margin_s) * self.rate) + 1
+        t = np.arange(n) / self.rate
+        self._p, self._v, self._a, self._j = (x.tolist() for x in timeline.evaluate(t))
+        self._tube = None
+        if tube is not None:
+            k = np.arange(int(timeline.T_plan * self.rate) + 1) / self.rate
+            lo, hi = tube(k)
+            self._tube = (np.asarray(lo).tolist(), np.asarray(hi).tolist())
+
+    def index(self, t: float) -> int:
+        return min(max(int(round(t * self.rate)), 0), len(self._p) - 1)
+
+    def at(self, t: float) -> tuple[list, list, list, list]:
+        """(p, v, a, j) at time t since the switch."""
+        k = self.index(t)
+        return self._p[k], self._v[k], self._a[k], self._j[k]
+
+    def tube_at(self, t_plan: float) -> tuple[list, list] | None:
+        """(k_lo, k_hi) at time t_plan since tracking start, or None without a tube."""
+        if self._tube is None:
+            return None
+        k = min(max(int(round(t_plan * self.rate)), 0), len(self._tube[0]) - 1)
+        return self._tube[0][k], self._tube[1][k]

@@ -129,9 +129,7 @@ class FastMcapWriter:
         self._add_to_chunk(channel)
         return channel_id
 
-    def add_message(
-        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int
-    ) -> None:
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
         """The hot path: one struct pack, four list appends, a few integer compares."""
         n = len(data)
         if self._chunk_count:
@@ -148,8 +146,10 @@ class FastMcapWriter:
         try:
             header = MESSAGE_HEADER.pack(5, _MESSAGE_FIXED + n, channel_id, sequence, log_time, publish_time)
         except struct.error:
-            raise ValueError(f"message time {log_time} ns / sequence {sequence} out of range: MCAP times are "
-                             f"unsigned 64-bit ns, so sim time must be >= 0") from None
+            raise ValueError(
+                f"message time {log_time} ns / sequence {sequence} out of range: MCAP times are "
+                f"unsigned 64-bit ns, so sim time must be >= 0"
+            ) from None
         parts.append(header)
         parts.append(data)
         index.append(log_time)
@@ -173,12 +173,8 @@ class FastMcapWriter:
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=len(raw), name=name))
         self._metadata_count += 1
 
-    def add_attachment(
-        self, name: str, media_type: str, data: bytes, log_time: int = 0, create_time: int = 0
-    ) -> None:
-        record = Attachment(
-            create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data
-        )
+    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0, create_time: int = 0) -> None:
+        record = Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
         builder = RecordBuilder()
         record.write(builder)
         raw = builder.end()

@@ -107,29 +107,43 @@ def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | N
         return None
     out: dict[str, np.ndarray] = {}
     by_number = descriptor.fields_by_number
+    names, formats, offsets = [], [], []
     for number, wire, a, b in layout:
         fd = by_number.get(number)
         if fd is None:
             return None
         repeated = fd.is_repeated
-        block = rows[:, a:b]
-        if fd.type in _FIXED64 and (wire == 1 or (repeated and wire == 2)):
-            col = np.ascontiguousarray(block).view(_FIXED64[fd.type])
-        elif fd.type in _FIXED32 and (wire == 5 or (repeated and wire == 2)):
-            col = np.ascontiguousarray(block).view(_FIXED32[fd.type])
+        width = b - a
+        if fd.type in _FIXED64 and (wire == 1 or (repeated and wire == 2)) and width % 8 == 0:
+            fmt = (_FIXED64[fd.type], (width // 8,)) if repeated else _FIXED64[fd.type]
+        elif fd.type in _FIXED32 and (wire == 5 or (repeated and wire == 2)) and width % 4 == 0:
+            fmt = (_FIXED32[fd.type], (width // 4,)) if repeated else _FIXED32[fd.type]
         elif fd.type == FieldDescriptor.TYPE_BOOL and (wire == 0 or (repeated and wire == 2)):
-            if not repeated and b - a != 1:
+            if not repeated and width != 1:
                 return None
-            col = block != 0
+            fmt = ("?", (width,)) if repeated else "?"
         elif fd.type in (FieldDescriptor.TYPE_STRING, FieldDescriptor.TYPE_BYTES) and wire == 2:
-            raw = [r.tobytes() for r in block]
-            out[fd.name] = np.array(
-                [x.decode() for x in raw] if fd.type == FieldDescriptor.TYPE_STRING else raw, dtype=object
-            )
+            raw = [r.tobytes() for r in rows[:, a:b]]
+            is_str = fd.type == FieldDescriptor.TYPE_STRING
+            out[fd.name] = np.array([x.decode() for x in raw] if is_str else raw, dtype=object)
             continue
         else:
             return None
-        out[fd.name] = col.reshape(n, -1) if repeated else col.reshape(n)
+        names.append(fd.name)
+        formats.append(fmt)
+        offsets.append(a)
+    if names:
+        # one structured view over the rows: every numeric field is a (strided) view, no copies
+        view = (
+            np.ascontiguousarray(rows)
+            .view(np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": length}))
+            .reshape(n)
+        )
+        for name in names:
+            col = view[name]
+            if col.dtype == np.bool_ and np.any(rows[:, offsets[names.index(name)]] > 1):
+                col = col != 0
+            out[name] = col
     # proto3 leaves defaults out; a field absent from the shared layout is its default everywhere
     for fd in descriptor.fields:
         if fd.name in out or fd.type == FieldDescriptor.TYPE_MESSAGE:

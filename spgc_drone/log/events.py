@@ -63,7 +63,5 @@ def level_of(level: int | str | LogLevel) -> LogLevel:
         try:
             return LogLevel[key]
         except KeyError:
-            raise ValueError(
-                f"unknown log level {level!r}; expected one of {[m.name for m in LogLevel]}"
-            ) from None
+            raise ValueError(f"unknown log level {level!r}; expected one of {[m.name for m in LogLevel]}") from None
     return LogLevel(int(level))

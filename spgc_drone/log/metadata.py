@@ -88,9 +88,7 @@ def world_from_dict(data: Mapping[str, Any]) -> Any | None:
     obstacles = []
     for entry in data.get("obstacles", []):
         kwargs = {
-            k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
-            for k, v in entry.items()
-            if k != "type"
+            k: (np.asarray(v, dtype=float) if isinstance(v, list) else v) for k, v in entry.items() if k != "type"
         }
         obstacles.append(classes[entry["type"]](**kwargs))
     return pw.World(np.asarray(data["bounds_lo"], float), np.asarray(data["bounds_hi"], float), obstacles)
@@ -148,11 +146,7 @@ def collect_metadata(
             meta["mission_path"] = str(mission.path)
         if getattr(mission, "text", None) is not None:
             meta["mission_text"] = mission.text
-        params = {
-            k: to_jsonable(getattr(mission, k))
-            for k in ("sim", "controller", "limits")
-            if hasattr(mission, k)
-        }
+        params = {k: to_jsonable(getattr(mission, k)) for k in ("sim", "controller", "limits") if hasattr(mission, k)}
         if params:
             meta["parameters"] = params
         if world is None and getattr(mission, "world", None) is not None:

@@ -129,9 +129,7 @@ def plot_tracking(run: RunLog, path: str | Path) -> Path | None:
         ax = axes[k, 0]
         ax.plot(*envelope(ref["t"], ref["p_d"][:, k]), color="C0", lw=1.2, label="setpoint p_d")
         if truth is not None and "p" in truth:
-            ax.plot(
-                *envelope(truth["t"], truth["p"][:, k]), color="C1", lw=0.9, ls="--", label="flown p (truth)"
-            )
+            ax.plot(*envelope(truth["t"], truth["p"][:, k]), color="C1", lw=0.9, ls="--", label="flown p (truth)")
         ax.set_ylabel(names[k])
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8)
@@ -159,9 +157,7 @@ def _draw_obstacles(ax, world: dict, view: str) -> None:
                 ax.add_patch(Circle((cy, cx), r, **style))
             else:
                 ax.add_patch(
-                    Rectangle(
-                        (cx - r, -float(ob["z_hi"])), 2 * r, float(ob["z_hi"]) - float(ob["z_lo"]), **style
-                    )
+                    Rectangle((cx - r, -float(ob["z_hi"])), 2 * r, float(ob["z_hi"]) - float(ob["z_lo"]), **style)
                 )
         elif kind == "sphere":
             c, r = np.asarray(ob["center"], float), float(ob["radius"])

@@ -25,9 +25,9 @@ from spgc_drone.log import decode
 from spgc_drone.log.events import EventKind, LogLevel, classify
 from spgc_drone.log.metadata import METADATA_NAME, MISSION_ATTACHMENT, decode_metadata
 from spgc_drone.log.recorder import TOPIC_EVENTS, TOPIC_MAVLINK
-from spgc_drone.log.scan import LogFormatError, ScanResult, _gather_u64, message_fields, scan
+from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFormatError, ScanResult, scan
 
-_PAYLOAD = 31  # message record header bytes before the payload
+_PAYLOAD = PAYLOAD_OFFSET
 
 __all__ = ["Event", "LogFormatError", "MavlinkFrames", "RunLog", "TopicInfo", "open_log"]
 
@@ -61,6 +61,27 @@ class MavlinkFrames:
         return len(self.frames)
 
 
+class _Selection:
+    """Where one channel's messages are: per chunk, the indices of its messages in the chunk's arrays."""
+
+    def __init__(self, result: ScanResult, cid: int) -> None:
+        self.parts: list[tuple[int, np.ndarray]] = []
+        for k, ref in enumerate(result.chunks):
+            idx = np.flatnonzero(ref.channel == cid)
+            if idx.size:
+                self.parts.append((k, idx))
+        chunks = result.chunks
+
+        def cat(name: str, dtype) -> np.ndarray:
+            if not self.parts:
+                return np.zeros(0, dtype)
+            return np.concatenate([getattr(chunks[k], name)[idx] for k, idx in self.parts])
+
+        self.log_time = cat("log_time", np.uint64)
+        self.sequence = cat("sequence", np.uint32)
+        self.length = cat("length", np.int64)
+
+
 class RunLog:
     """A decoded view of one MCAP run log (see module docstring)."""
 
@@ -69,23 +90,22 @@ class RunLog:
         self.path = result.path
         self.complete = result.complete
         self._cache: dict[str, dict[str, np.ndarray]] = {}
+        self._payload_cache: dict[str, list[bytes]] = {}
+        self._selections: dict[int, _Selection] = {}
         self._by_topic: dict[str, int] = {}
-        for cid, ch in result.channels.items():
-            if ch.topic in self._by_topic and result.offsets.get(cid) is not None:
+        for cid, ch in sorted(result.channels.items()):
+            if ch.topic in self._by_topic and result.counts.get(cid):
                 raise LogFormatError(f"{self.path}: topic {ch.topic!r} is on two channels; not a spgc log")
             self._by_topic.setdefault(ch.topic, cid)
-        self._field_cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def _fields(self, cid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(record offsets, log_time ns, sequence, payload length) of a channel, gathered on first use."""
-        out = self._field_cache.get(cid)
-        if out is None:
-            out = self._field_cache[cid] = message_fields(self._r, cid)
-        return out
+    def _select(self, cid: int) -> _Selection:
+        sel = self._selections.get(cid)
+        if sel is None:
+            sel = self._selections[cid] = _Selection(self._r, cid)
+        return sel
 
     def _count(self, cid: int) -> int:
-        offs = self._r.offsets.get(cid)
-        return 0 if offs is None else int(offs.size)
+        return self._r.counts.get(cid, 0)
 
     # -- overview -----------------------------------------------------------------------------------------
     @cached_property
@@ -94,27 +114,19 @@ class RunLog:
         for topic, cid in sorted(self._by_topic.items()):
             ch = self._r.channels[cid]
             schema = self._r.schemas.get(ch.schema_id)
-            out[topic] = TopicInfo(
-                topic, schema.name if schema else "", ch.message_encoding, self._count(cid), cid
-            )
+            out[topic] = TopicInfo(topic, schema.name if schema else "", ch.message_encoding, self._count(cid), cid)
         return out
 
     @property
     def message_count(self) -> int:
-        return int(sum(o.size for o in self._r.offsets.values()))
+        return self._r.message_count
 
     @cached_property
     def _time_range(self) -> tuple[float, float]:
-        # messages are written in time order per channel: its first and last record bound its times
-        lo, hi = None, None
-        buf = self._r.buffer
-        for offs in self._r.offsets.values():
-            if offs.size:
-                ends = offs[[0, -1]]
-                t = _gather_u64(buf, ends + 15)
-                lo = int(t[0]) if lo is None else min(lo, int(t[0]))
-                hi = int(t[1]) if hi is None else max(hi, int(t[1]))
-        return (0.0, 0.0) if lo is None else (lo / 1e9, hi / 1e9)
+        times = [(int(c.log_time.min()), int(c.log_time.max())) for c in self._r.chunks if c.log_time.size]
+        if not times:
+            return 0.0, 0.0
+        return min(a for a, _ in times) / 1e9, max(b for _, b in times) / 1e9
 
     @property
     def start_time(self) -> float:
@@ -130,7 +142,7 @@ class RunLog:
 
     @property
     def chunks(self) -> int:
-        return self._r.chunks
+        return sum(1 for c in self._r.chunks if c.compression or c.raw is None)
 
     @property
     def stopped(self) -> str:
@@ -176,22 +188,82 @@ class RunLog:
         schema = self._r.schemas.get(ch.schema_id)
         if ch.message_encoding != "protobuf" or schema is None or schema.encoding != "protobuf":
             raise LogFormatError(
-                f"{self.path}: topic {ch.topic!r} is not protobuf-encoded "
-                f"({ch.message_encoding!r}); cannot decode"
+                f"{self.path}: topic {ch.topic!r} is not protobuf-encoded ({ch.message_encoding!r}); cannot decode"
             )
         return decode.message_class(schema.name, schema.data)
 
-    def payloads(self, topic: str) -> list[bytes]:
-        """Raw message payloads of a topic, in file order."""
-        cid = self._channel(topic)
-        offs, _, _, lengths = self._fields(cid)
-        blob = self._r.blob
-        starts = (offs + _PAYLOAD).tolist()
-        return [blob[a : a + n] for a, n in zip(starts, lengths.tolist(), strict=True)]
-
     def log_times(self, topic: str) -> np.ndarray:
         """MCAP log_time of each message, seconds."""
-        return self._fields(self._channel(topic))[1] / 1e9
+        return self._select(self._channel(topic)).log_time / 1e9
+
+    def sequences(self, topic: str) -> np.ndarray:
+        """MCAP sequence of each message (the recorder's run-wide counter)."""
+        return self._select(self._channel(topic)).sequence.astype(np.int64)
+
+    def load(self, topics: list[str]) -> None:
+        """Decode several topics in one pass over the chunks (what the report does); unknown or empty
+        topics are skipped. series() and payloads() then answer from the cache."""
+        todo: dict[str, tuple[Any, _Selection, int | None]] = {}
+        for topic in topics:
+            if topic in self._cache or not self.has(topic):
+                continue
+            cid = self._channel(topic)
+            sel = self._select(cid)
+            fixed = int(sel.length[0]) if np.all(sel.length == sel.length[0]) else None
+            todo[topic] = (self._message_class(cid), sel, fixed)
+        if not todo:
+            return
+        rows = {t: np.empty((s.length.size, fixed), np.uint8) for t, (_, s, fixed) in todo.items() if fixed is not None}
+        varying: dict[str, list[bytes]] = {t: [] for t, (_, _, fixed) in todo.items() if fixed is None}
+        cursor = dict.fromkeys(todo, 0)
+        by_chunk: dict[int, list[tuple[str, np.ndarray]]] = {}
+        for topic, (_, sel, _) in todo.items():
+            for k, idx in sel.parts:
+                by_chunk.setdefault(k, []).append((topic, idx))
+        for k in sorted(by_chunk):
+            ref = self._r.chunks[k]
+            raw = self._r.raw(k)
+            arr = np.frombuffer(raw, np.uint8)
+            for topic, idx in by_chunk[k]:
+                offs = ref.offset[idx]
+                if topic in rows:
+                    n = _copy_rows(arr, raw, offs, rows[topic], cursor[topic])
+                    cursor[topic] += n
+                else:
+                    lens = ref.length[idx]
+                    varying[topic] += [
+                        raw[o + _PAYLOAD : o + _PAYLOAD + n] for o, n in zip(offs.tolist(), lens.tolist(), strict=True)
+                    ]
+        for topic, (cls, sel, fixed) in todo.items():
+            out = decode.decode_fixed(cls.DESCRIPTOR, rows[topic]) if fixed is not None else None
+            if out is None:
+                payloads = varying.get(topic)
+                if payloads is None:
+                    payloads = [r.tobytes() for r in rows[topic]]
+                self._payload_cache[topic] = payloads
+                out = decode.decode_each(cls, payloads)
+            if "t" not in out or np.asarray(out["t"]).dtype.kind != "f":
+                out["t"] = sel.log_time / 1e9
+            self._cache[topic] = out
+            if topic in varying:
+                self._payload_cache[topic] = varying[topic]
+
+    def payloads(self, topic: str) -> list[bytes]:
+        """Raw message payloads of a topic, in file order."""
+        cached = self._payload_cache.get(topic)
+        if cached is not None:
+            return cached
+        cid = self._channel(topic)
+        sel = self._select(cid)
+        out: list[bytes] = []
+        for k, idx in sel.parts:
+            ref = self._r.chunks[k]
+            raw = self._r.raw(k)
+            out += [
+                raw[o + _PAYLOAD : o + _PAYLOAD + n]
+                for o, n in zip(ref.offset[idx].tolist(), ref.length[idx].tolist(), strict=True)
+            ]
+        return out
 
     def series(self, topic: str) -> dict[str, np.ndarray]:
         """Every field of a topic as numpy arrays (N,) or (N, k), plus 't' (seconds): the message's own t
@@ -200,40 +272,10 @@ class RunLog:
         if cached is not None:
             return cached
         cid = self._channel(topic)
-        cls = self._message_class(cid)
-        offs, log_time, _, lengths = self._fields(cid)
-        out = None
-        if offs.size and np.all(lengths == lengths[0]):
-            out = self._decode_fixed(cls.DESCRIPTOR, offs, int(lengths[0]))
-        if out is None:
-            out = decode.decode_each(cls, self.payloads(topic)) if offs.size else {}
-        if "t" not in out or np.asarray(out["t"]).dtype.kind != "f":
-            out["t"] = log_time / 1e9
-        self._cache[topic] = out
-        return out
-
-    def _rows(self, offs: np.ndarray, length: int) -> np.ndarray:
-        """(N, length) payload bytes of equal-length messages at record offsets ``offs``.
-
-        The recorder groups a channel's records inside each chunk, so they sit at a constant stride:
-        each such run is a reshaped view of the buffer and only the concatenation copies.
-        """
-        buf = self._r.buffer
-        stride = _PAYLOAD + length
-        breaks = np.flatnonzero(np.diff(offs) != stride) + 1
-        bounds = np.concatenate([[0], breaks, [offs.size]])
-        if bounds.size - 1 > offs.size // 4 + 1:  # mostly scattered (a foreign file): gather by slicing
-            blob = self._r.blob
-            joined = b"".join([blob[s : s + length] for s in (offs + _PAYLOAD).tolist()])
-            return np.frombuffer(joined, np.uint8).reshape(-1, length)
-        blocks = []
-        for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
-            start = int(offs[a])
-            blocks.append(buf[start : start + (b - a) * stride].reshape(b - a, stride)[:, _PAYLOAD:])
-        return np.concatenate(blocks) if len(blocks) > 1 else blocks[0].copy()
-
-    def _decode_fixed(self, descriptor: Any, offs: np.ndarray, length: int) -> dict[str, np.ndarray] | None:
-        return decode.decode_fixed(descriptor, self._rows(offs, length))
+        if not self._count(cid):
+            return {"t": np.zeros(0)}
+        self.load([topic])
+        return self._cache[topic]
 
     def messages(self, topic: str) -> list[tuple[float, Any]]:
         """(log time s, decoded protobuf message) for every message of a topic."""
@@ -252,14 +294,8 @@ class RunLog:
         out = []
         for t, m in self.messages(TOPIC_EVENTS):
             ts = m.timestamp.seconds + m.timestamp.nanos * 1e-9 if m.HasField("timestamp") else t
-            out.append(
-                Event(
-                    ts,
-                    LogLevel(m.level) if m.level in LogLevel._value2member_map_ else LogLevel.UNKNOWN,
-                    m.message,
-                    classify(m.message),
-                )
-            )
+            level = LogLevel(m.level) if m.level in LogLevel._value2member_map_ else LogLevel.UNKNOWN
+            out.append(Event(ts, level, m.message, classify(m.message)))
         return out
 
     def mavlink(self, direction: str) -> MavlinkFrames:
@@ -269,38 +305,53 @@ class RunLog:
             raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
         if not self.has(topic):
             return MavlinkFrames(np.zeros(0), np.zeros(0, np.int64), [])
-        offs, log_time, seq, lengths = self._fields(self._channel(topic))
-        buf, blob = self._r.buffer, self._r.blob
-        base = offs + _PAYLOAD
         frames: list[bytes] = []
         ts: list[float] = []
-        for a, n in zip(base.tolist(), lengths.tolist(), strict=True):
-            if blob[a] != 0x09 or blob[a + 9] != 0x12:  # not our fixed field order: parse properly
-                layout = decode.wire_layout(blob[a : a + n]) or []
-                fields = {num: (s, e) for num, _, s, e in layout}
-                s, e = fields.get(2, (0, 0))
-                frames.append(blob[a + s : a + e])
-                t0 = fields.get(1)
-                ts.append(struct.unpack_from("<d", blob, a + t0[0])[0] if t0 else float("nan"))
+        unpack = struct.Struct("<d").unpack_from
+        for p in self.payloads(topic):
+            if len(p) > 11 and p[0] == 0x09 and p[9] == 0x12:  # our field order: t, then data
+                frames.append(p[11:] if p[10] < 0x80 else p[12:])
+                ts.append(unpack(p, 1)[0])
                 continue
-            start = a + 11 if buf[a + 10] < 0x80 else a + 12
-            frames.append(blob[start : a + n])
-            ts.append(struct.unpack_from("<d", blob, a + 1)[0])
+            fields = {num: (a, b) for num, _, a, b in (decode.wire_layout(p) or [])}
+            a, b = fields.get(2, (0, 0))
+            frames.append(p[a:b])
+            ts.append(unpack(p, fields[1][0])[0] if 1 in fields else float("nan"))
         t = np.asarray(ts, dtype=float)
         missing = np.isnan(t)
-        t[missing] = log_time[missing] / 1e9
-        return MavlinkFrames(t, seq.astype(np.int64), frames)
+        t[missing] = self.log_times(topic)[missing]
+        return MavlinkFrames(t, self.sequences(topic), frames)
 
     def mavlink_sequence(self) -> Iterator[tuple[float, str, bytes]]:
         """(t, 'in'|'out', raw frame) for every recorded frame, in the exact order they were recorded."""
         streams = [(d, self.mavlink(d)) for d in ("in", "out")]
-        seqs = np.concatenate([s.seq for _, s in streams]) if streams else np.zeros(0)
+        seqs = np.concatenate([s.seq for _, s in streams])
         which = np.concatenate([np.full(len(s), k) for k, (_, s) in enumerate(streams)])
         index = np.concatenate([np.arange(len(s)) for _, s in streams])
         for k in np.argsort(seqs, kind="stable").tolist():
             direction, frames = streams[which[k]]
             i = index[k]
             yield float(frames.t[i]), direction, frames.frames[i]
+
+
+def _copy_rows(arr: np.ndarray, raw: bytes, offs: np.ndarray, out: np.ndarray, at: int) -> int:
+    """Copy the payloads of equal-length records at ``offs`` into out[at:]; returns how many.
+
+    The recorder groups a channel's records inside a chunk, so they sit at a constant stride and each
+    run is one reshaped view of the chunk; anything else is copied record by record.
+    """
+    length = out.shape[1]
+    stride = _PAYLOAD + length
+    breaks = np.flatnonzero(np.diff(offs) != stride) + 1
+    bounds = [0, *breaks.tolist(), offs.size]
+    if len(bounds) - 1 > offs.size // 4 + 1:
+        joined = b"".join([raw[o + _PAYLOAD : o + stride] for o in offs.tolist()])
+        out[at : at + offs.size] = np.frombuffer(joined, np.uint8).reshape(-1, length)
+        return offs.size
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        start = int(offs[a])
+        out[at + a : at + b] = arr[start : start + (b - a) * stride].reshape(b - a, stride)[:, _PAYLOAD:]
+    return offs.size
 
 
 def open_log(path: str | Path, validate_crcs: bool = False) -> RunLog:

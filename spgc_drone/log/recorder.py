@@ -148,9 +148,7 @@ class Recorder:
         atexit.register(self.close)
 
     @classmethod
-    def create(
-        cls, log_dir: str | Path, mission_name: str, metadata: Any = None, **options: Any
-    ) -> Recorder:
+    def create(cls, log_dir: str | Path, mission_name: str, metadata: Any = None, **options: Any) -> Recorder:
         """New file ``<log_dir>/<UTC time>_<mission>.mcap`` (directory created; never overwrites).
 
         ``metadata``: a mapping such as collect_metadata(mission) returns, or a Mission (collected for
@@ -206,9 +204,7 @@ class Recorder:
         with self._lock:
             channel = self._channels.get(topic)
             if channel is None:
-                channel = self._new_channel(
-                    topic, MAVLINK_FRAME_TYPE, mavlink_frame_schema(), {"direction": direction}
-                )
+                channel = self._new_channel(topic, MAVLINK_FRAME_TYPE, mavlink_frame_schema(), {"direction": direction})
             if ns >= self._next_periodic_ns:
                 self._periodic(ns)
             self._seq += 1
@@ -397,9 +393,7 @@ def build_scene(
     entities = [obstacles]
     if "bounds_lo" in wd:
         lo, hi = np.asarray(wd["bounds_lo"], float), np.asarray(wd["bounds_hi"], float)
-        corners = [
-            np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])
-        ]
+        corners = [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
         edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
         box = LinePrimitive(
             type=LinePrimitive.LINE_LIST,

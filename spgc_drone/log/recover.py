@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from spgc_drone.log.container import FastMcapWriter
-from spgc_drone.log.scan import _gather_u64, message_fields, scan
+from spgc_drone.log.scan import PAYLOAD_OFFSET, _gather_u64, scan
 
 
 @dataclass(frozen=True)
@@ -54,20 +54,6 @@ def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult
     out = Path(output) if output is not None else _default_output(src)
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
-    per_channel = {cid: message_fields(result, cid) for cid in result.offsets}
-    offs = np.concatenate([f[0] for f in per_channel.values()]) if per_channel else np.zeros(0, np.int64)
-    lengths = np.concatenate([f[3] for f in per_channel.values()]) if per_channel else offs
-    log_time = np.concatenate([f[1] for f in per_channel.values()]) if per_channel else offs
-    seq = np.concatenate([f[2] for f in per_channel.values()]) if per_channel else offs
-    # original order: by time, then by the writer's sequence number, then by position in the file
-    order = np.lexsort((offs, seq, log_time))
-    offs, lengths, log_time, seq = offs[order], lengths[order], log_time[order], seq[order]
-    chan = (
-        np.concatenate([np.full(f[0].size, cid) for cid, f in per_channel.items()])[order]
-        if per_channel
-        else offs
-    )
-    publish = _gather_u64(result.buffer, offs + 23) if offs.size else offs
     with open(out, "xb") as f:
         w = FastMcapWriter(f)
         w.start(library="spgc-drone recover")
@@ -83,22 +69,26 @@ def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult
             w.add_metadata(m.name, dict(m.metadata))
         for a in result.attachments:
             w.add_attachment(a.name, a.media_type, a.data, a.log_time, a.create_time)
-        blob = result.blob
         written = 0
-        for o, n, lt, pt, sq, c in zip(
-            offs.tolist(),
-            lengths.tolist(),
-            log_time.tolist(),
-            publish.tolist(),
-            seq.tolist(),
-            chan.tolist(),
-            strict=True,
-        ):
-            new = channel_ids.get(c)
-            if new is None:  # a message whose channel record was lost cannot be decoded: skip it
-                continue
-            w.add_message(new, lt, blob[o + 31 : o + 31 + n], pt, sq)
-            written += 1
+        for k, ref in enumerate(result.chunks):
+            raw = result.raw(k)
+            # original order: by time, then by the writer's sequence number, then by position
+            order = np.lexsort((ref.offset, ref.sequence, ref.log_time))
+            pub = _gather_u64(np.frombuffer(raw, np.uint8), ref.offset[order] + 23)
+            for o, n, lt, pt, sq, c in zip(
+                ref.offset[order].tolist(),
+                ref.length[order].tolist(),
+                ref.log_time[order].tolist(),
+                pub.tolist(),
+                ref.sequence[order].tolist(),
+                ref.channel[order].tolist(),
+                strict=True,
+            ):
+                new = channel_ids.get(c)
+                if new is None:  # a message whose channel record was lost cannot be decoded: skip it
+                    continue
+                w.add_message(new, lt, raw[o + PAYLOAD_OFFSET : o + PAYLOAD_OFFSET + n], pt, sq)
+                written += 1
         w.finish()
     return RecoverResult(
         source=src,

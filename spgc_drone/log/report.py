@@ -205,6 +205,7 @@ def safety_report(run: RunLog) -> SafetyReport:
     reasons: list[str] = []
     meta = run.metadata
     w0, w1, wsrc = tracking_window(run)
+    run.load([TOPIC_TRUTH, TOPIC_POSITION, TOPIC_REFERENCE, TOPIC_TUBE])  # one pass over the file
     truth = run.series(TOPIC_TRUTH) if run.has(TOPIC_TRUTH) else None
     pos = run.series(TOPIC_POSITION) if run.has(TOPIC_POSITION) else None
     ref = run.series(TOPIC_REFERENCE) if run.has(TOPIC_REFERENCE) else None
@@ -244,9 +245,7 @@ def safety_report(run: RunLog) -> SafetyReport:
         if run.has(TOPIC_TUBE):
             tube = run.series(TOPIC_TUBE)
             if tube.get("k_lo") is not None and tube["k_lo"].ndim == 2 and tube["k_lo"].shape[1] == m:
-                tube_margin = np.minimum(
-                    e + _hold(tube["t"], tube["k_lo"], t), _hold(tube["t"], tube["k_hi"], t) - e
-                )
+                tube_margin = np.minimum(e + _hold(tube["t"], tube["k_lo"], t), _hold(tube["t"], tube["k_hi"], t) - e)
                 min_tube = float(tube_margin.min())
         e1_abs = None
         if pos is not None and "e1" in pos and pos["e1"].ndim == 2 and pos["e1"].shape[1] == m:
@@ -292,9 +291,7 @@ def safety_report(run: RunLog) -> SafetyReport:
 
     collisions = [
         Incident(c, "collision (ground truth)")
-        for c in (
-            _episodes(truth["t"], truth["collision"]) if truth is not None and "collision" in truth else []
-        )
+        for c in (_episodes(truth["t"], truth["collision"]) if truth is not None and "collision" in truth else [])
     ]
     collisions += [Incident(ev.t, ev.text) for ev in run.events if ev.kind is EventKind.COLLISION]
     collisions.sort(key=lambda c: c.t)

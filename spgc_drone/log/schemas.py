@@ -164,9 +164,7 @@ class SignalLayout:
                 if f.kind in _ARRAYS
                 else descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL
             )
-            msg.field.add(
-                name=f.name, number=f.number, type=_PROTO_TYPE[f.kind], label=label, json_name=f.name
-            )
+            msg.field.add(name=f.name, number=f.number, type=_PROTO_TYPE[f.kind], label=label, json_name=f.name)
         fds = descriptor_pb2.FileDescriptorSet()
         fds.file.append(fdp)
         return fds.SerializeToString()

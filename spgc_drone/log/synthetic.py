@@ -47,17 +47,13 @@ def _frames(n: int, rng: np.random.Generator) -> tuple[list[bytes], list[bytes]]
     for k in range(n):
         ins.append(
             bytes(
-                sim.highres_imu_encode(
-                    k * 1000, *rng.normal(size=9).tolist(), 1013.0, 0.0, 0.0, 20.0, 0xFFFF, 0
-                ).pack(sim)
+                sim.highres_imu_encode(k * 1000, *rng.normal(size=9).tolist(), 1013.0, 0.0, 0.0, 20.0, 0xFFFF, 0).pack(
+                    sim
+                )
             )
         )
         outs.append(
-            bytes(
-                comp.set_actuator_control_target_encode(
-                    k * 1000, 0, 1, 1, rng.uniform(-1, 1, 8).tolist()
-                ).pack(comp)
-            )
+            bytes(comp.set_actuator_control_target_encode(k * 1000, 0, 1, 1, rng.uniform(-1, 1, 8).tolist()).pack(comp))
         )
     return ins, outs
 

@@ -1,0 +1,150 @@
+"""`spgc fly` end to end over real UDP with the real simulator process, in lockstep.
+
+Each flight: mission -> plan and certificate -> `python -m sim` child -> arm, take off, offboard, track, hold,
+land, disarm -> MCAP log -> safety report from the log.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spgc_drone.companion.launcher import start_sim
+from spgc_drone.companion.run import EXIT_ABORTED, EXIT_OK, EXIT_REFUSED, FlyRequest, fly_mission
+from spgc_drone.log import events as ev
+from spgc_drone.log.reader import open_log
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+
+
+def _texts(log) -> list[str]:
+    return [e.text for e in log.events]
+
+
+@pytest.fixture(scope="module")
+def paper_world_flight(tmp_path_factory):
+    """One lockstep flight of the paper's first world as the mission file sets it, shared by several tests."""
+    out = fly_mission(FlyRequest(mission=str(MISSIONS / "paper_world_1.yaml"), quiet=True,
+                                 log_dir=str(tmp_path_factory.mktemp("logs"))))
+    return out, open_log(out.log_path)
+
+
+def test_hover_mission_flies_and_keeps_its_bound(tmp_path):
+    out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), quiet=True, log_dir=str(tmp_path)))
+    assert out.exit_code == EXIT_OK, out.error
+    assert out.report.ok
+    texts = _texts(open_log(out.log_path))
+    for text in (ev.ARMED, ev.TOOK_OFF, ev.OFFBOARD, ev.TRACKING_START, ev.TRACKING_END, ev.LANDED, ev.DISARMED):
+        assert any(t.startswith(text) for t in texts), text
+
+
+def test_paper_world_reaches_the_goal_inside_the_bound_without_collision(paper_world_flight):
+    out, log = paper_world_flight
+    assert out.exit_code == EXIT_OK, out.error
+    truth = log.series("/truth")
+    ref = log.series("/reference")
+    assert len(truth["t"]) > 10_000 and len(ref["t"]) > 10_000
+    assert not np.any(truth["collision"])
+    assert np.min(truth["min_distance"]) > 0.0
+    # The guarantee window: max |e_i| < eps_i for every tracking sample (true error, ground truth).
+    t0, t1 = (next(e.t for e in log.events if e.text.startswith(name))
+              for name in (ev.TRACKING_START, ev.TRACKING_END))
+    window = (ref["t"] >= t0) & (ref["t"] <= t1)
+    idx = np.searchsorted(truth["t"], ref["t"][window])
+    e = truth["p"][idx] - ref["p_d"][window]
+    assert np.all(np.max(np.abs(e), axis=0) < 0.05), np.max(np.abs(e), axis=0)
+    # The vehicle ends at the goal (it lands below it): horizontal distance from the goal.
+    from spgc_drone.mission import load_mission
+
+    goal = load_mission(MISSIONS / "paper_world_1.yaml").goal
+    assert np.linalg.norm(truth["p"][-1][:2] - goal[:2]) < 0.3
+
+
+def test_the_log_holds_the_whole_run(paper_world_flight):
+    out, log = paper_world_flight
+    texts = _texts(log)
+    assert texts.index(next(t for t in texts if t.startswith(ev.ARMED))) < texts.index(
+        next(t for t in texts if t.startswith(ev.DISARMED)))
+    frames_in = log.mavlink("in")
+    frames_out = log.mavlink("out")
+    assert len(frames_in) == out.flight.stats["received"]
+    assert len(frames_out) == out.flight.stats["sent"]
+    assert "mission_text" in log.metadata
+
+
+def test_baseline_mode_flies_the_same_world_and_reports_its_figures(tmp_path):
+    out = fly_mission(FlyRequest(mission=str(MISSIONS / "paper_world_1.yaml"), mode="baseline", quiet=True,
+                                 log_dir=str(tmp_path)))
+    assert out.exit_code in (0, 1), out.error  # its own verdict, whatever it is; it must fly and report
+    assert out.flight.phase.value == "done"
+    assert out.report.axes and all(np.isfinite(a.max_abs_e) for a in out.report.axes)
+
+
+def test_an_infeasible_mission_is_refused_before_arming(tmp_path):
+    text = (MISSIONS / "narrow_gap.yaml").read_text()
+    bad = tmp_path / "narrow_gap_eps03.yaml"
+    bad.write_text(text.replace("eps: 0.05", "eps: 0.3"))
+    out = fly_mission(FlyRequest(mission=str(bad), quiet=True, log_dir=str(tmp_path)))
+    assert out.exit_code == EXIT_REFUSED
+    assert "refused" in out.error
+    assert out.log_path is None  # nothing flew, nothing was started
+
+
+def _fly_in_thread(request: FlyRequest) -> tuple[threading.Thread, dict]:
+    box: dict = {}
+
+    def target():
+        box["out"] = fly_mission(request)
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    return th, box
+
+
+def test_the_simulator_killed_mid_flight_ends_the_run_with_a_clear_message(tmp_path):
+    sim = start_sim(str(MISSIONS / "hover.yaml"), lockstep=True)
+    try:
+        th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
+                                            log_dir=str(tmp_path)))
+        time.sleep(3.0)
+        sim.process.kill()
+        th.join(60)
+        assert not th.is_alive()
+        out = box["out"]
+        assert out.exit_code == EXIT_ABORTED
+        assert "telemetry lost" in out.error
+        log = open_log(out.log_path)  # the log is complete and readable
+        assert any(ev.FAILSAFE in t for t in _texts(log))
+    finally:
+        sim.stop()
+
+
+def test_a_stream_of_garbage_packets_is_ignored_and_counted(tmp_path):
+    sim = start_sim(str(MISSIONS / "hover.yaml"), lockstep=True)
+    port = int(sim.url.rsplit(":", 1)[1])
+    stop = threading.Event()
+
+    def garbage():
+        rng = np.random.default_rng(7)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            while not stop.is_set():
+                s.sendto(rng.integers(0, 256, int(rng.integers(1, 280)), dtype=np.uint8).tobytes(),
+                         ("127.0.0.1", port))
+                time.sleep(0.002)
+
+    g = threading.Thread(target=garbage, daemon=True)
+    try:
+        g.start()
+        out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
+                                     log_dir=str(tmp_path)))
+    finally:
+        stop.set()
+        g.join(5)
+        sim.stop()
+    assert out.exit_code == EXIT_OK, out.error
+    assert out.flight.stats["bad_frames"] > 100
