@@ -47,16 +47,28 @@ def _key(text: str) -> bytes:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", help="mission YAML: vehicle, world, disturbances, sensors, start, seed")
-    parser.add_argument("--bind", type=_address, default=("127.0.0.1", 14580),
-                        help="local HOST:PORT to receive on and send from (default 127.0.0.1:14580)")
-    parser.add_argument("--remote", type=_address, default=("127.0.0.1", 14540),
-                        help="HOST:PORT to send to (default PX4 SITL's onboard 127.0.0.1:14540)")
+    parser.add_argument(
+        "--bind",
+        type=_address,
+        default=("127.0.0.1", 14580),
+        help="local HOST:PORT to receive on and send from (default 127.0.0.1:14580)",
+    )
+    parser.add_argument(
+        "--remote",
+        type=_address,
+        default=("127.0.0.1", 14540),
+        help="HOST:PORT to send to (default PX4 SITL's onboard 127.0.0.1:14540)",
+    )
     parser.add_argument("--no-remote", action="store_true", help="send only to peers that have sent to us")
-    parser.add_argument("--allow-remote", action="store_true",
-                        help="allow --bind on a non-loopback address (off: loopback only)")
+    parser.add_argument(
+        "--allow-remote", action="store_true", help="allow --bind on a non-loopback address (off: loopback only)"
+    )
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
-    parser.add_argument("--lockstep", action="store_true",
-                        help="advance physics one step per received setpoint (deterministic, faster than real time)")
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="advance physics one step per received setpoint (deterministic, faster than real time)",
+    )
     parser.add_argument("--rate", type=float, default=None, help="physics rate in Hz (default 1000 or mission)")
     parser.add_argument("--seed", type=int, default=None, help="noise seed (default 0 or mission)")
     parser.add_argument("--start", type=_vec3, default=None, help="start position N,E,D in m (default 0,0,0)")
@@ -65,17 +77,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mass-scale", type=float, default=None, help="true mass / nominal mass")
     parser.add_argument("--accel-noise", type=float, default=None, help="accelerometer noise (m/s^2, 1 sigma)")
     parser.add_argument("--gyro-noise", type=float, default=None, help="gyro noise (rad/s, 1 sigma)")
-    parser.add_argument("--origin", type=_vec3, default=None,
-                        help="geodetic origin LAT,LON,ALT_AMSL of local NED (default PX4 SITL's Zurich)")
-    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                        help="set an autopilot parameter at start (repeatable), e.g. COM_OF_LOSS_T=0.5")
-    parser.add_argument("--signing-key", type=_key, default=None,
-                        help="MAVLink 2 signing: 64 hex digits or a passphrase (SHA-256, as MAVProxy)")
+    parser.add_argument(
+        "--origin",
+        type=_vec3,
+        default=None,
+        help="geodetic origin LAT,LON,ALT_AMSL of local NED (default PX4 SITL's Zurich)",
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set an autopilot parameter at start (repeatable), e.g. COM_OF_LOSS_T=0.5",
+    )
+    parser.add_argument(
+        "--signing-key",
+        type=_key,
+        default=None,
+        help="MAVLink 2 signing: 64 hex digits or a passphrase (SHA-256, as MAVProxy)",
+    )
     parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
-    parser.add_argument("--unix-epoch-us", type=int, default=None,
-                        help="SYSTEM_TIME at sim t=0 (default: wall clock at start); fix it for bit-identical runs")
-    parser.add_argument("--lockstep-timeout", type=float, default=None,
-                        help="in lockstep, exit with code 3 after this many wall seconds without a setpoint")
+    parser.add_argument(
+        "--unix-epoch-us",
+        type=int,
+        default=None,
+        help="SYSTEM_TIME at sim t=0 (default: wall clock at start); fix it for bit-identical runs",
+    )
+    parser.add_argument(
+        "--lockstep-timeout",
+        type=float,
+        default=None,
+        help="in lockstep, exit with code 3 after this many wall seconds without a setpoint",
+    )
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -93,8 +126,9 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
 
         mission = load_mission(args.mission)
         if mission.kind != "quadrotor":
-            raise SystemExit(f"{args.mission}: the simulator flies quadrotor missions, this one is kind "
-                             f"{mission.kind!r}")
+            raise SystemExit(
+                f"{args.mission}: the simulator flies quadrotor missions, this one is kind {mission.kind!r}"
+            )
         sim_config = mission.sim
         world = mission.world
         if mission.start is not None:
@@ -108,8 +142,11 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
         sens = replace(sens, accel=args.accel_noise)
     if args.gyro_noise is not None:
         sens = replace(sens, gyro=args.gyro_noise)
-    sim_config = replace(sim_config, disturbances=dist if isinstance(dist, Disturbances) else dist,
-                         sensors=sens if isinstance(sens, SensorNoise) else sens)
+    sim_config = replace(
+        sim_config,
+        disturbances=dist if isinstance(dist, Disturbances) else dist,
+        sensors=sens if isinstance(sens, SensorNoise) else sens,
+    )
     if args.rate is not None:
         sim_config = replace(sim_config, rate_hz=args.rate)
     if args.seed is not None:
@@ -134,10 +171,16 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
     store.set("SIM_GYRO_NOISE", sim_config.sensors.gyro)
     ap_config = AutopilotConfig(sysid=args.sysid, origin=origin, start=start, start_yaw=math.radians(args.yaw))
     autopilot = Autopilot(sim_config, ap_config, world=world, params=store)
-    server_config = ServerConfig(bind=args.bind, remote=None if args.no_remote else args.remote,
-                                 lockstep=args.lockstep, signing_key=args.signing_key,
-                                 allow_remote=args.allow_remote, unix_epoch_us=args.unix_epoch_us,
-                                 duration=args.duration, lockstep_timeout=args.lockstep_timeout)
+    server_config = ServerConfig(
+        bind=args.bind,
+        remote=None if args.no_remote else args.remote,
+        lockstep=args.lockstep,
+        signing_key=args.signing_key,
+        allow_remote=args.allow_remote,
+        unix_epoch_us=args.unix_epoch_us,
+        duration=args.duration,
+        lockstep_timeout=args.lockstep_timeout,
+    )
     return Server(autopilot, server_config)
 
 
@@ -156,17 +199,25 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         host, port = server.address
         mode = "lockstep" if args.lockstep else "real time"
-        print(f"sim: sysid {args.sysid} on udp {host}:{port} -> {args.remote[0]}:{args.remote[1]} ({mode}, "
-              f"{server.ap.sim_config.rate_hz:g} Hz physics)", flush=True)
+        print(
+            f"sim: sysid {args.sysid} on udp {host}:{port} -> {args.remote[0]}:{args.remote[1]} ({mode}, "
+            f"{server.ap.sim_config.rate_hz:g} Hz physics)",
+            flush=True,
+        )
     try:
         code = server.run()
     finally:
         server.close()
     if not args.quiet:
         c, s = server.counters, server.transport.stats
-        print(f"sim: stopped at t={server.ap.t:.3f} s; frames {s.frames}, bad {s.bad_frames + s.bad_crc}, "
-              f"unknown {s.unknown_ids}, rejected setpoints {server.ap.offboard.rejected}, overruns {c.overruns}",
-              flush=True)
+        print(
+            f"sim: stopped at t={server.ap.t:.3f} s; datagrams {s.datagrams}, frames {s.frames}, "
+            f"bad {s.bad_frames + s.bad_crc}, unknown {s.unknown_ids}, not for us {c.not_for_us}, "
+            f"rejected setpoints {server.ap.offboard.rejected}, unsigned/bad signature "
+            f"{s.unsigned_rejected + s.bad_signature + s.replayed}, handler errors {c.handler_errors}, "
+            f"overruns {c.overruns}",
+            flush=True,
+        )
     return code
 
 

@@ -25,10 +25,12 @@ def case(name: str):
     return load_arm_case(MISSIONS / f"{name}.yaml").case
 
 
-@pytest.mark.parametrize("task", [1, 2, 3, 4])
-def test_2dof_task_holds_bound_and_tracks_after_transient(task):
-    run = run_case(case(f"arm_task{task}"), duration=4.0)
+# Task 2 runs its full 20 s (its circle is the one nearest the reach limit as the tool wears); the others 4 s.
+@pytest.mark.parametrize(("task", "duration"), [(1, 4.0), (2, None), (3, 4.0), (4, 4.0)])
+def test_2dof_task_holds_bound_and_tracks_after_transient(task, duration):
+    run = run_case(case(f"arm_task{task}"), duration=duration)
     met = compute_metrics(run)
+    assert run.t[-1] == pytest.approx(duration or 20.0)
     assert met.completed and met.finite
     assert met.held, met.stop_reason
     assert np.all(met.max_abs_e < 0.3)

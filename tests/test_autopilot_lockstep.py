@@ -17,8 +17,21 @@ def _actuators(thrust: float) -> M.MAVLink_message:
 
 def _run(seed: int, steps: int) -> tuple[list[bytes], list[int], list[float]]:
     """Fly a trivial altitude controller in lockstep; return every frame from step 1 on, step times, accel z."""
-    args = ["--lockstep", "--seed", str(seed), "--accel-noise", "0.3", "--gyro-noise", "0.02",
-            "--unix-epoch-us", "1700000000000000", "--param", "SIM_GT_RATE_HZ=250", "--lockstep-timeout", "20"]
+    args = [
+        "--lockstep",
+        "--seed",
+        str(seed),
+        "--accel-noise",
+        "0.3",
+        "--gyro-noise",
+        "0.02",
+        "--unix-epoch-us",
+        "1700000000000000",
+        "--param",
+        "SIM_GT_RATE_HZ=250",
+        "--lockstep-timeout",
+        "20",
+    ]
     frames: list[bytes] = []
     times: list[int] = []
     accel_z: list[float] = []

@@ -32,11 +32,20 @@ def _decoded(msg):
     return M.MAVLink(None).decode(bytearray(raw)), raw
 
 
-@pytest.mark.parametrize(("mode", "custom"), [
-    (FlightMode.MANUAL, 65536), (FlightMode.POSCTL, 196608), (FlightMode.TAKEOFF, 33816576),
-    (FlightMode.HOLD, 50593792), (FlightMode.MISSION, 67371008), (FlightMode.RTL, 84148224),
-    (FlightMode.LAND, 100925440), (FlightMode.OFFBOARD, 393216), (FlightMode.STABILIZED, 458752),
-])
+@pytest.mark.parametrize(
+    ("mode", "custom"),
+    [
+        (FlightMode.MANUAL, 65536),
+        (FlightMode.POSCTL, 196608),
+        (FlightMode.TAKEOFF, 33816576),
+        (FlightMode.HOLD, 50593792),
+        (FlightMode.MISSION, 67371008),
+        (FlightMode.RTL, 84148224),
+        (FlightMode.LAND, 100925440),
+        (FlightMode.OFFBOARD, 393216),
+        (FlightMode.STABILIZED, 458752),
+    ],
+)
 def test_custom_mode_matches_px4_encoding(mode, custom):
     assert mode.custom_mode == custom
     assert FlightMode.from_px4(*mode.value) is mode
@@ -99,8 +108,11 @@ Q0 = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _pos_target(frame=M.MAV_FRAME_LOCAL_NED, mask=2552, x=1.0, y=2.0, z=-3.0, vx=0.0, yaw=0.0):
-    msg, _ = _decoded(M.MAVLink_set_position_target_local_ned_message(
-        0, 1, 1, frame, mask, x, y, z, vx, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0))
+    msg, _ = _decoded(
+        M.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, frame, mask, x, y, z, vx, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0
+        )
+    )
     return msg
 
 
@@ -112,10 +124,18 @@ def test_position_setpoint_is_decoded_with_type_mask():
     assert sp.position == (1.0, 2.0, -3.0) and all(math.isnan(v) for v in sp.velocity)
 
 
-@pytest.mark.parametrize("bad", [
-    dict(x=NAN), dict(z=math.inf), dict(x=1e7), dict(frame=M.MAV_FRAME_GLOBAL_INT), dict(mask=0b111111111),
-    dict(mask=2503, vx=NAN), dict(yaw=NAN),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(x=NAN),
+        dict(z=math.inf),
+        dict(x=1e7),
+        dict(frame=M.MAV_FRAME_GLOBAL_INT),
+        dict(mask=0b111111111),
+        dict(mask=2503, vx=NAN),
+        dict(yaw=NAN),
+    ],
+)
 def test_bad_position_setpoints_are_rejected_and_last_valid_kept(bad):
     off = OffboardState()
     off.handle(_pos_target(), 0.0, Q0)
@@ -199,8 +219,11 @@ def test_lockstep_streams_send_fast_trio_every_step():
     streams = Streams(lockstep=True, fast_rate_hz=250.0)
     for t in np.arange(0, 0.01, 0.001):
         due = streams.due(t)
-        assert {M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ODOMETRY,
-                M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS} <= set(due)
+        assert {
+            M.MAVLINK_MSG_ID_HIGHRES_IMU,
+            M.MAVLINK_MSG_ID_ODOMETRY,
+            M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
+        } <= set(due)
 
 
 def test_split_frames_skips_garbage_between_frames():

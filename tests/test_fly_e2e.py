@@ -148,3 +148,18 @@ def test_a_stream_of_garbage_packets_is_ignored_and_counted(tmp_path):
         sim.stop()
     assert out.exit_code == EXIT_OK, out.error
     assert out.flight.stats["bad_frames"] > 100
+
+
+def test_in_process_harness_and_udp_lockstep_give_the_same_trajectory(tmp_path):
+    """Same mission, same seed: the in-memory harness and the UDP lockstep path fly bit-identical truths."""
+    mission = str(MISSIONS / "hover.yaml")
+    udp = fly_mission(FlyRequest(mission=mission, quiet=True, log_dir=str(tmp_path / "udp")))
+    mem = fly_mission(FlyRequest(mission=mission, quiet=True, inprocess=True, log_dir=str(tmp_path / "mem")))
+    assert udp.exit_code == mem.exit_code == EXIT_OK
+    a, b = open_log(udp.log_path).series("/truth"), open_log(mem.log_path).series("/truth")
+    assert len(a["t"]) == len(b["t"]) > 10_000
+    np.testing.assert_array_equal(a["t"], b["t"])
+    np.testing.assert_allclose(a["p"], b["p"], rtol=0, atol=1e-9)
+    out_a = open_log(udp.log_path).mavlink("out")
+    out_b = open_log(mem.log_path).mavlink("out")
+    assert len(out_a) == len(out_b)

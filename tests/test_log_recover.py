@@ -82,7 +82,8 @@ def test_recover_command_prints_the_count_and_never_overwrites(killed_log, capsy
 
     assert cmd_recover(Args) == 0
     first = capsys.readouterr().out
-    assert "recovered" in first and "messages" in first
+    assert "recovered" in first and "messages" in first and "ChunkRef" not in first
+    assert len(first.splitlines()) == 1
     assert cmd_recover(Args) == 0
     outputs = sorted(killed_log.parent.glob("*.recovered*.mcap"))
     assert len(outputs) == 2

@@ -29,13 +29,16 @@ finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
     t=finite,
 )
 def test_signal_encoding_matches_protobuf_library(x, flag, k, vec, bools, text, t):
-    fields = {"x": x, "flag": flag, "k": k, "vec": np.array(vec, dtype=float), "bools": bools, "text": text}
-    layout = SignalLayout.infer("/any/topic", {**fields, "vec": np.zeros(1), "bools": [True]})
+    # vec goes in once as a numpy array and once as a plain list (two encoder paths)
+    fields = {"x": x, "flag": flag, "k": k, "vec": np.array(vec, dtype=float), "lst": vec, "bools": bools, "text": text}
+    layout = SignalLayout.infer("/any/topic", {**fields, "vec": np.zeros(1), "lst": [0.0], "bools": [True]})
     cls = message_class(layout.full_name, layout.file_descriptor_set())
-    msg = cls.FromString(layout.encode(t, fields))
-    assert msg.t == t or (np.isnan(msg.t) and np.isnan(t))
+    data = layout.encode(t, fields)
+    assert data == layout.encode_reference(t, fields)  # the unrolled hot path matches the definition
+    msg = cls.FromString(data)
+    assert msg.t == t
     assert (msg.x, msg.flag, msg.k, msg.text) == (x, flag, k, text)
-    assert list(msg.vec) == vec
+    assert list(msg.vec) == vec and list(msg.lst) == vec
     assert list(msg.bools) == bools
 
 
@@ -121,3 +124,17 @@ def test_variable_length_fields_fall_back_to_per_message_decoding(tmp_path):
     s = open_log(rec.path).series("/s")
     assert list(s["name"]) == ["x", "longer"] and list(s["a"][1]) == [1.0, 2.0, 3.0]
     np.testing.assert_array_equal(s["t"], [0.0, 0.5])
+
+
+def test_extra_transforms_go_to_tf_with_the_map_frame(tmp_path):
+    from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+
+    with Recorder.create(tmp_path, "tf", pose_rate_hz=None) as rec:
+        link = FrameTransform(parent_frame_id="world", child_frame_id="link1")
+        link.translation.x = 0.5
+        rec.transforms(0.25, [link])
+    msgs = open_log(rec.path).messages("/tf")
+    last = msgs[-1][1]
+    assert msgs[-1][0] == 0.25
+    assert [(f.parent_frame_id, f.child_frame_id) for f in last.transforms] == [("map", "world"), ("world", "link1")]
+    assert last.transforms[1].translation.x == 0.5

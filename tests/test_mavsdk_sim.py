@@ -128,14 +128,24 @@ def test_arm_takeoff_hold_goto_offboard_position_attitude_and_loss_fallback(dron
     home = d.run(first(d.telemetry.subscribe_home()), 5.0)
     north = home.latitude_deg + 3.0 / 111_195
     d.run(d.action.goto_location(north, home.longitude_deg, home.absolute_altitude_m + 2.5, 0.0))
-    d.run(first(d.telemetry.subscribe_position_velocity_ned(),
-                lambda pv: abs(pv.position.north_m - 3.0) < 0.3 and abs(pv.position.down_m + 2.5) < 0.3), 10.0)
+    d.run(
+        first(
+            d.telemetry.subscribe_position_velocity_ned(),
+            lambda pv: abs(pv.position.north_m - 3.0) < 0.3 and abs(pv.position.down_m + 2.5) < 0.3,
+        ),
+        10.0,
+    )
     # Offboard with position setpoints.
     d.run(d.offboard.set_position_ned(PositionNedYaw(3.0, 2.0, -2.0, 0.0)))
     d.run(d.offboard.start())
     _wait_mode(d, FlightMode.OFFBOARD, 3.0)
-    d.run(first(d.telemetry.subscribe_position_velocity_ned(),
-                lambda pv: abs(pv.position.east_m - 2.0) < 0.15 and abs(pv.position.down_m + 2.0) < 0.15), 8.0)
+    d.run(
+        first(
+            d.telemetry.subscribe_position_velocity_ned(),
+            lambda pv: abs(pv.position.east_m - 2.0) < 0.15 and abs(pv.position.down_m + 2.0) < 0.15,
+        ),
+        8.0,
+    )
     # Attitude setpoints: level at above-hover thrust climbs.
     z0 = _position_ned(d).down_m
     d.run(d.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.55)))

@@ -19,8 +19,16 @@ HOLD, OFFBOARD, RTL, LAND = 50593792, 393216, 84148224, 100925440
 
 @pytest.fixture(scope="module")
 def sim():
-    proc = SimProcess("--param", "MIS_TAKEOFF_ALT=2.0", "--param", "RTL_RETURN_ALT=3.0",
-                      "--param", "COM_DISARM_LAND=0.5", "--param", "MPC_XY_CRUISE=4.0")
+    proc = SimProcess(
+        "--param",
+        "MIS_TAKEOFF_ALT=2.0",
+        "--param",
+        "RTL_RETURN_ALT=3.0",
+        "--param",
+        "COM_DISARM_LAND=0.5",
+        "--param",
+        "MPC_XY_CRUISE=4.0",
+    )
     proc.start()
     yield proc
     proc.stop()
@@ -56,8 +64,9 @@ class Streamer:
 
 
 def _pos(x, y, z, yaw=0.0):
-    return M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 2552, x, y, z,
-                                                           0, 0, 0, 0, 0, 0, yaw, 0)
+    return M.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, M.MAV_FRAME_LOCAL_NED, 2552, x, y, z, 0, 0, 0, 0, 0, 0, yaw, 0
+    )
 
 
 def _local(gcs, timeout=2.0):
@@ -133,8 +142,11 @@ def test_param_read_set_list_and_unknown(gcs):
         seen.add(gcs.wait_type("PARAM_VALUE", 2.0).param_index)
     assert seen == set(range(first.param_count))
     # An INT32 set arrives bytewise (the int's bits in the float field) and is echoed bit-exact.
-    gcs.send(M.MAVLink_param_set_message(1, 1, b"COM_OBL_RC_ACT", struct.unpack("<f", struct.pack("<i", 5))[0],
-                                         M.MAV_PARAM_TYPE_INT32))
+    gcs.send(
+        M.MAVLink_param_set_message(
+            1, 1, b"COM_OBL_RC_ACT", struct.unpack("<f", struct.pack("<i", 5))[0], M.MAV_PARAM_TYPE_INT32
+        )
+    )
     pv = gcs.wait_type("PARAM_VALUE", 2.0, lambda m: m.param_id == "COM_OBL_RC_ACT")
     assert struct.unpack("<i", struct.pack("<f", pv.param_value))[0] == 5
     gcs.send(M.MAVLink_param_set_message(1, 1, b"COM_OBL_RC_ACT", 0.0, M.MAV_PARAM_TYPE_INT32))
@@ -165,8 +177,11 @@ def test_takeoff_goto_disarm_denied_in_air_then_rtl_lands_and_disarms(gcs):
     home = gcs.wait_type("HOME_POSITION", 3.0)
     # DO_REPOSITION as MAVSDK's goto_location sends it: COMMAND_INT, frame 0, yaw in radians, alt AMSL.
     lat = home.latitude + int(3.0 / 111_195 * 1e7)
-    gcs.send(M.MAVLink_command_int_message(1, 1, 0, M.MAV_CMD_DO_REPOSITION, 0, 0, NAN, 1, NAN, 0.0,
-                                           lat, home.longitude, home.altitude / 1000 + 2.5))
+    gcs.send(
+        M.MAVLink_command_int_message(
+            1, 1, 0, M.MAV_CMD_DO_REPOSITION, 0, 0, NAN, 1, NAN, 0.0, lat, home.longitude, home.altitude / 1000 + 2.5
+        )
+    )
     assert gcs.wait_type("COMMAND_ACK", 2.0, lambda m: m.command == M.MAV_CMD_DO_REPOSITION).result == 0
     _wait_position(gcs, lambda m: abs(m.x - 3.0) < 0.3 and abs(m.z + 2.5) < 0.3, 8.0, "goto target")
     assert gcs.command(M.MAV_CMD_DO_SET_MODE, [129, 4, 5]) == M.MAV_RESULT_ACCEPTED  # RTL as MAVSDK sends it
@@ -226,8 +241,11 @@ def test_mission_upload_download_clear_and_fly(gcs):
     for seq, (cmd, lat, lon, alt) in enumerate(items):
         req = gcs.wait_type("MISSION_REQUEST_INT", 2.0)
         assert req.seq == seq
-        gcs.send(M.MAVLink_mission_item_int_message(1, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd,
-                                                    int(seq == 0), 1, 0, 0.5, 0, NAN, lat, lon, alt, 0))
+        gcs.send(
+            M.MAVLink_mission_item_int_message(
+                1, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, int(seq == 0), 1, 0, 0.5, 0, NAN, lat, lon, alt, 0
+            )
+        )
     assert gcs.wait_type("MISSION_ACK", 2.0).type == M.MAV_MISSION_ACCEPTED
     gcs.send(M.MAVLink_mission_request_list_message(1, 1, 0))
     assert gcs.wait_type("MISSION_COUNT", 2.0).count == 3

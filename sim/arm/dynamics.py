@@ -10,7 +10,8 @@ C qd = -T (W o sin(theta_k - theta_j)) thetadot^2, and gravity G = g T (w o cos 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from math import cos, sin, sqrt
 
 import numpy as np
 
@@ -28,6 +29,10 @@ class ArmModel:
     M_rot: np.ndarray
     lengths: np.ndarray
     friction: np.ndarray
+    W_l: list = field(default_factory=list, repr=False)
+    w_l: list = field(default_factory=list, repr=False)
+    M_rot_l: list = field(default_factory=list, repr=False)
+    friction_l: list = field(default_factory=list, repr=False)
 
     @classmethod
     def build(cls, params: ArmParams) -> ArmModel:
@@ -49,45 +54,102 @@ class ArmModel:
         tail = np.cumsum(inertia[::-1])[::-1]
         idx = np.maximum.outer(np.arange(n), np.arange(n))
         M_rot = tail[idx]
-        return cls(params, T, W, w, M_rot, lengths, np.asarray(params.friction, float))
+        friction = np.asarray(params.friction, float)
+        return cls(params, T, W, w, M_rot, lengths, friction, W.tolist(), w.tolist(), M_rot.tolist(),
+                   friction.tolist())
 
     @property
     def n(self) -> int:
         return self.params.n
 
 
-def _trig(model: ArmModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """cos and sin of the absolute link angles theta = cumsum(q), and cos(theta_j - theta_k)."""
-    theta = np.cumsum(q)
-    c, s = np.cos(theta), np.sin(theta)
-    return c, s, np.outer(c, c) + np.outer(s, s)
+# The 1 kHz loop evaluates eq. (14) eight times a sample on 2- and 3-vectors, where numpy's per-call overhead
+# dominates; the core below is plain Python floats (about 4x faster here) and the public functions wrap it.
+
+
+def _terms(model: ArmModel, q, qd) -> tuple[list[list[float]], list[float]]:
+    """M(q) as nested lists and the bias C(q, qd) qd + G(q) + F_v(qd) as a list, from the sums above."""
+    n = model.n
+    W, w, Mr, fr, g = model.W_l, model.w_l, model.M_rot_l, model.friction_l, model.params.gravity
+    c, s, td2 = [0.0] * n, [0.0] * n, [0.0] * n
+    th = thd = 0.0
+    for j in range(n):
+        th += q[j]
+        thd += qd[j]
+        c[j], s[j], td2[j] = cos(th), sin(th), thd * thd
+    # X = W o cos(theta_j - theta_k); M = T X T^T + M_rot as suffix sums over both indices.
+    R = [[0.0] * n for _ in range(n)]
+    y = [0.0] * n
+    for j in range(n):
+        Wj, cj, sj = W[j], c[j], s[j]
+        acc = 0.0
+        yj = 0.0
+        for k in range(n - 1, -1, -1):
+            acc += Wj[k] * (cj * c[k] + sj * s[k])
+            R[j][k] = acc
+            yj += Wj[k] * (s[k] * cj - c[k] * sj) * td2[k]
+        y[j] = yj
+    M = [[0.0] * n for _ in range(n)]
+    col = [0.0] * n
+    bias = [0.0] * n
+    cor = grav = 0.0
+    for k in range(n - 1, -1, -1):
+        Rk = R[k]
+        for m_ in range(n):
+            col[m_] += Rk[m_]
+        M[k] = [col[m_] + Mr[k][m_] for m_ in range(n)]
+        cor += y[k]
+        grav += w[k] * c[k]
+        bias[k] = -cor + g * grav + fr[k] * qd[k]
+    return M, bias
+
+
+def _solve_spd(M: list[list[float]], b: list[float]) -> list[float]:
+    """Solve M x = b for a small symmetric positive definite M by Cholesky (plain floats)."""
+    n = len(b)
+    L = [[0.0] * n for _ in range(n)]
+    z = [0.0] * n
+    for i in range(n):
+        Li = L[i]
+        for j in range(i + 1):
+            Lj = L[j]
+            acc = M[i][j]
+            for k in range(j):
+                acc -= Li[k] * Lj[k]
+            Li[j] = sqrt(acc) if i == j else acc / Lj[j]
+        acc = b[i]
+        for k in range(i):
+            acc -= Li[k] * z[k]
+        z[i] = acc / Li[i]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        acc = z[i]
+        for k in range(i + 1, n):
+            acc -= L[k][i] * x[k]
+        x[i] = acc / L[i][i]
+    return x
 
 
 def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
     """M(q) of eq. (14), symmetric positive definite (n, n)."""
-    _, _, C = _trig(model, q)
-    return model.T @ (model.W * C) @ model.T.T + model.M_rot
-
-
-def _bias(model: ArmModel, c: np.ndarray, s: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    thetad = np.cumsum(qd)
-    S = np.outer(c, s) - np.outer(s, c)  # S[j, k] = sin(theta_k - theta_j)
-    coriolis = -model.T @ ((model.W * S) @ (thetad * thetad))
-    gravity = model.params.gravity * (model.T @ (model.w * c))
-    return coriolis + gravity + model.friction * qd
+    return np.array(_terms(model, [float(v) for v in q], [0.0] * model.n)[0])
 
 
 def bias_torque(model: ArmModel, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """C(q, qd) qd + G(q) + F_v(qd) of eq. (14)."""
-    c, s, _ = _trig(model, q)
-    return _bias(model, c, s, qd)
+    return np.array(_terms(model, [float(v) for v in q], [float(v) for v in qd])[1])
+
+
+def joint_acceleration_list(model: ArmModel, q, qd, tau) -> list[float]:
+    """qdd = M^-1 (tau - C qd - G - F_v) on plain float sequences (the integrator's fast path)."""
+    M, bias = _terms(model, q, qd)
+    return _solve_spd(M, [tau[i] - bias[i] for i in range(model.n)])
 
 
 def joint_acceleration(model: ArmModel, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """qdd = M^-1 (tau - C qd - G - F_v); tau already includes any external torque tau_d."""
-    c, s, C = _trig(model, q)
-    M = model.T @ (model.W * C) @ model.T.T + model.M_rot
-    return np.linalg.solve(M, tau - _bias(model, c, s, qd))
+    f = float
+    return np.array(joint_acceleration_list(model, [f(v) for v in q], [f(v) for v in qd], [f(v) for v in tau]))
 
 
 def joint_positions(model: ArmModel, q: np.ndarray) -> np.ndarray:

@@ -12,7 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.arm.dynamics import ArmModel, TipKinematics, joint_acceleration, joint_positions, tool_tip
+from sim.arm.dynamics import (
+    ArmModel,
+    TipKinematics,
+    joint_acceleration,
+    joint_acceleration_list,
+    joint_positions,
+    tool_tip,
+)
 from sim.arm.params import ArmPlantConfig
 
 
@@ -36,23 +43,28 @@ def external_torque(config: ArmPlantConfig, t: float) -> np.ndarray:
 
 def rk4_step(model: ArmModel, state: ArmState, tau: np.ndarray, dt: float, substeps: int) -> ArmState:
     """Advance eq. (14) by dt with tau held constant (ZOH), in ``substeps`` RK4 sub-steps."""
-    q, qd = state.q, state.qd
+    n = model.n
+    q = [float(v) for v in state.q]
+    v = [float(x) for x in state.qd]
+    u = [float(x) for x in tau]
     h = dt / substeps
+    hh = 0.5 * h
+    r = range(n)
 
-    def f(qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        return joint_acceleration(model, qq, vv, tau)
+    def f(qq: list[float], vv: list[float]) -> list[float]:
+        return joint_acceleration_list(model, qq, vv, u)
 
     for _ in range(substeps):
-        a1 = f(q, qd)
-        a2 = f(q + 0.5 * h * qd, qd + 0.5 * h * a1)
-        v2 = qd + 0.5 * h * a1
-        v3 = qd + 0.5 * h * a2
-        a3 = f(q + 0.5 * h * v2, v3)
-        v4 = qd + h * a3
-        a4 = f(q + h * v3, v4)
-        q = q + h / 6.0 * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd = qd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return ArmState(state.t + dt, q, qd)
+        a1 = f(q, v)
+        v2 = [v[i] + hh * a1[i] for i in r]
+        a2 = f([q[i] + hh * v[i] for i in r], v2)
+        v3 = [v[i] + hh * a2[i] for i in r]
+        a3 = f([q[i] + hh * v2[i] for i in r], v3)
+        v4 = [v[i] + h * a3[i] for i in r]
+        a4 = f([q[i] + h * v3[i] for i in r], v4)
+        q = [q[i] + h / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in r]
+        v = [v[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in r]
+    return ArmState(state.t + dt, np.array(q), np.array(v))
 
 
 class ArmPlant:

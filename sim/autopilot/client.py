@@ -34,16 +34,25 @@ class SimProcess:
     def __init__(self, *args: str, sim_port: int | None = None, client_port: int | None = None) -> None:
         self.sim_port = sim_port or free_udp_port()
         self.client_port = client_port or free_udp_port()
-        self.args = [sys.executable, "-m", "sim", "--bind", f"127.0.0.1:{self.sim_port}",
-                     "--remote", f"127.0.0.1:{self.client_port}", *args]
+        self.args = [
+            sys.executable,
+            "-m",
+            "sim",
+            "--bind",
+            f"127.0.0.1:{self.sim_port}",
+            "--remote",
+            f"127.0.0.1:{self.client_port}",
+            *args,
+        ]
         self.proc: subprocess.Popen[str] | None = None
         self.output = ""
 
     def start(self, timeout: float = 20.0) -> SimProcess:
         env = dict(os.environ)
         env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-        self.proc = subprocess.Popen(self.args, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True)
+        self.proc = subprocess.Popen(
+            self.args, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
         assert self.proc.stdout is not None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -84,8 +93,9 @@ class SimProcess:
 class MavClient:
     """A pymavlink peer on a raw UDP socket: listens on ``listen_port`` and sends to the simulator."""
 
-    def __init__(self, listen_port: int, sim_port: int, sysid: int = 255, compid: int = 190,
-                 signing_key: bytes | None = None) -> None:
+    def __init__(
+        self, listen_port: int, sim_port: int, sysid: int = 255, compid: int = 190, signing_key: bytes | None = None
+    ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.sock.bind(("127.0.0.1", listen_port))
@@ -129,8 +139,9 @@ class MavClient:
             self.log.extend(out)
         return out
 
-    def wait_for(self, predicate: Callable[[mavlink.MAVLink_message], bool], timeout: float = 5.0,
-                 what: str = "message") -> mavlink.MAVLink_message:
+    def wait_for(
+        self, predicate: Callable[[mavlink.MAVLink_message], bool], timeout: float = 5.0, what: str = "message"
+    ) -> mavlink.MAVLink_message:
         deadline = time.monotonic() + timeout
         while True:
             while self._pending:
@@ -142,8 +153,9 @@ class MavClient:
                 raise TimeoutError(f"no {what} within {timeout} s")
             self._pending.extend(self.recv(remaining))
 
-    def wait_type(self, name: str, timeout: float = 5.0,
-                  cond: Callable[[mavlink.MAVLink_message], bool] | None = None) -> mavlink.MAVLink_message:
+    def wait_type(
+        self, name: str, timeout: float = 5.0, cond: Callable[[mavlink.MAVLink_message], bool] | None = None
+    ) -> mavlink.MAVLink_message:
         return self.wait_for(lambda m: m.get_type() == name and (cond is None or cond(m)), timeout, name)
 
     def command(self, command: int, params: Sequence[float] = (), timeout: float = 3.0, target: int = 1) -> int:

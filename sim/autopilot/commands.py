@@ -50,10 +50,20 @@ class CommandResult:
 
 def from_message(msg: M.MAVLink_message) -> Command:
     if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_INT:
-        return Command(int(msg.command), (msg.param1, msg.param2, msg.param3, msg.param4, msg.x * 1e-7,
-                                          msg.y * 1e-7, msg.z), int(msg.frame), True, int(msg.x), int(msg.y))
-    return Command(int(msg.command), (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
-                                      msg.param7), M.MAV_FRAME_GLOBAL, False)
+        return Command(
+            int(msg.command),
+            (msg.param1, msg.param2, msg.param3, msg.param4, msg.x * 1e-7, msg.y * 1e-7, msg.z),
+            int(msg.frame),
+            True,
+            int(msg.x),
+            int(msg.y),
+        )
+    return Command(
+        int(msg.command),
+        (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7),
+        M.MAV_FRAME_GLOBAL,
+        False,
+    )
 
 
 def _finite(x: float) -> bool:

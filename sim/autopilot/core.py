@@ -88,14 +88,20 @@ class Event:
 class Autopilot:
     """One PX4-like vehicle: physics plus the emulated flight stack."""
 
-    def __init__(self, sim_config: SimConfig, config: AutopilotConfig | None = None, world: object | None = None,
-                 params: ParamStore | None = None) -> None:
+    def __init__(
+        self,
+        sim_config: SimConfig,
+        config: AutopilotConfig | None = None,
+        world: object | None = None,
+        params: ParamStore | None = None,
+    ) -> None:
         self.config = config or AutopilotConfig()
         self.sim_config = sim_config
         self.params = params or ParamStore()
         self.world = world
-        self.quad = Quadrotor(sim_config, start=self.config.start, yaw=self.config.start_yaw, world=world,
-                              on_ground=True)
+        self.quad = Quadrotor(
+            sim_config, start=self.config.start, yaw=self.config.start_yaw, world=world, on_ground=True
+        )
         self.dt = self.quad.dt
         veh = sim_config.vehicle
         self.mixer = Mixer(veh)
@@ -220,8 +226,9 @@ class Autopilot:
         self._enter_mode(FlightMode.TAKEOFF)
         assert self._hold_target is not None
         if math.isfinite(altitude_amsl):
-            self._hold_target[2] = self.config.origin.to_local(self.config.origin.lat_deg,
-                                                                self.config.origin.lon_deg, altitude_amsl)[2]
+            self._hold_target[2] = self.config.origin.to_local(
+                self.config.origin.lat_deg, self.config.origin.lon_deg, altitude_amsl
+            )[2]
         if math.isfinite(lat) and math.isfinite(lon):
             tgt = self.config.origin.to_local(lat, lon, 0.0)
             self._hold_target[:2] = tgt[:2]
@@ -274,9 +281,11 @@ class Autopilot:
         if mode is FlightMode.LAND or (mode is FlightMode.RTL and self._rtl_phase is RtlPhase.LAND):
             assert self._hold_target is not None
             self._limits(self._cruise, up, self.params.get("MPC_LAND_SPEED"))
-            return TrajectorySetpoint(position=(self._hold_target[0], self._hold_target[1], math.nan),
-                                      velocity=(math.nan, math.nan, self.params.get("MPC_LAND_SPEED")),
-                                      yaw=self._hold_yaw)
+            return TrajectorySetpoint(
+                position=(self._hold_target[0], self._hold_target[1], math.nan),
+                velocity=(math.nan, math.nan, self.params.get("MPC_LAND_SPEED")),
+                yaw=self._hold_yaw,
+            )
         if mode is FlightMode.RTL:
             return self._rtl_setpoint(p, up, down)
         if mode is FlightMode.MISSION:
@@ -299,8 +308,7 @@ class Autopilot:
         if self._rtl_phase is RtlPhase.CLIMB:
             if self._hold_target is None:
                 # Climb to RTL_RETURN_ALT above home unless already higher (NED: more negative z).
-                self._hold_target = np.array([p[0], p[1], min(self.home[2] - self.params.get("RTL_RETURN_ALT"),
-                                                              p[2])])
+                self._hold_target = np.array([p[0], p[1], min(self.home[2] - self.params.get("RTL_RETURN_ALT"), p[2])])
             if abs(p[2] - self._hold_target[2]) < 0.3:
                 self._rtl_phase = RtlPhase.RETURN
                 self._hold_target = np.array([self.home[0], self.home[1], self._hold_target[2]])
@@ -407,8 +415,11 @@ class Autopilot:
         while self._collisions_seen < len(events):
             ev = events[self._collisions_seen]
             self._collisions_seen += 1
-            self.event(Severity.CRITICAL, f"COLLISION at t={ev.t:.3f} s p=({ev.p[0]:.2f}, {ev.p[1]:.2f}, "
-                                          f"{ev.p[2]:.2f}) clearance {ev.distance:.3f} m")
+            self.event(
+                Severity.CRITICAL,
+                f"COLLISION at t={ev.t:.3f} s p=({ev.p[0]:.2f}, {ev.p[1]:.2f}, "
+                f"{ev.p[2]:.2f}) clearance {ev.distance:.3f} m",
+            )
 
 
 @dataclass

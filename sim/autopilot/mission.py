@@ -22,8 +22,7 @@ if TYPE_CHECKING:
 
 NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RTL, NAV_LAND, NAV_TAKEOFF = 16, 17, 19, 20, 21, 22
 DO_CHANGE_SPEED = 178
-SUPPORTED_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RTL, NAV_LAND, NAV_TAKEOFF,
-                      DO_CHANGE_SPEED}
+SUPPORTED_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RTL, NAV_LAND, NAV_TAKEOFF, DO_CHANGE_SPEED}
 GLOBAL_AMSL = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
 GLOBAL_REL = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 SUPPORTED_FRAMES = GLOBAL_AMSL | GLOBAL_REL | {mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_MISSION}
@@ -48,14 +47,40 @@ class MissionItem:
 
     def message(self, target_system: int, target_component: int) -> mavlink.MAVLink_mission_item_int_message:
         return mavlink.MAVLink_mission_item_int_message(
-            target_system, target_component, self.seq, self.frame, self.command, self.current, self.autocontinue,
-            self.param1, self.param2, self.param3, self.param4, self.x, self.y, self.z, self.mission_type)
+            target_system,
+            target_component,
+            self.seq,
+            self.frame,
+            self.command,
+            self.current,
+            self.autocontinue,
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x,
+            self.y,
+            self.z,
+            self.mission_type,
+        )
 
 
 def item_from_msg(msg: mavlink.MAVLink_message) -> MissionItem:
-    return MissionItem(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current), int(msg.autocontinue),
-                       float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4), int(msg.x),
-                       int(msg.y), float(msg.z), int(getattr(msg, "mission_type", 0)))
+    return MissionItem(
+        int(msg.seq),
+        int(msg.frame),
+        int(msg.command),
+        int(msg.current),
+        int(msg.autocontinue),
+        float(msg.param1),
+        float(msg.param2),
+        float(msg.param3),
+        float(msg.param4),
+        int(msg.x),
+        int(msg.y),
+        float(msg.z),
+        int(getattr(msg, "mission_type", 0)),
+    )
 
 
 def validate(item: MissionItem) -> int:
@@ -179,8 +204,9 @@ class MissionStore:
             return []
         if up.retries >= 5:
             self.upload = None
-            return [mavlink.MAVLink_mission_ack_message(*up.peer, mavlink.MAV_MISSION_OPERATION_CANCELLED,
-                                                        up.mission_type)]
+            return [
+                mavlink.MAVLink_mission_ack_message(*up.peer, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+            ]
         up.retries += 1
         up.last_request_t = t
         return [mavlink.MAVLink_mission_request_int_message(*up.peer, len(up.items), up.mission_type)]
@@ -235,14 +261,17 @@ class MissionStore:
                     continue
                 if float(np.hypot(*(p[:2] - target[:2]))) > 0.5:
                     return TrajectorySetpoint(position=(target[0], target[1], p[2]), yaw=ap._hold_yaw)
-                return TrajectorySetpoint(position=(target[0], target[1], math.nan),
-                                          velocity=(math.nan, math.nan, ap.params.get("MPC_LAND_SPEED")),
-                                          yaw=ap._hold_yaw)
+                return TrajectorySetpoint(
+                    position=(target[0], target[1], math.nan),
+                    velocity=(math.nan, math.nan, ap.params.get("MPC_LAND_SPEED")),
+                    yaw=ap._hold_yaw,
+                )
             if item.command == NAV_TAKEOFF:
                 target = np.array([p[0], p[1], target[2]]) if item.x == 0 and item.y == 0 else target
             acc = item.param2 if item.command == NAV_WAYPOINT and item.param2 > 0 else ap.params.get("NAV_ACC_RAD")
-            reached = (float(np.hypot(*(p[:2] - target[:2]))) <= acc
-                       and abs(p[2] - target[2]) <= ap.params.get("NAV_MC_ALT_RAD"))
+            reached = float(np.hypot(*(p[:2] - target[:2]))) <= acc and abs(p[2] - target[2]) <= ap.params.get(
+                "NAV_MC_ALT_RAD"
+            )
             if item.command == NAV_TAKEOFF:
                 reached = abs(p[2] - target[2]) <= ap.params.get("NAV_MC_ALT_RAD")
             if reached and item.command != NAV_LOITER_UNLIM:
@@ -252,8 +281,11 @@ class MissionStore:
                 if ap.t >= self._hold_until:
                     self._advance()
                     continue
-            yaw = (math.radians(item.param4) if item.command == NAV_WAYPOINT and math.isfinite(item.param4)
-                   else ap._hold_yaw)
+            yaw = (
+                math.radians(item.param4)
+                if item.command == NAV_WAYPOINT and math.isfinite(item.param4)
+                else ap._hold_yaw
+            )
             return TrajectorySetpoint(position=tuple(target), yaw=yaw)
         return None
 

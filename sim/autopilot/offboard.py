@@ -24,11 +24,13 @@ from sim.autopilot.px4_control import (
 )
 from sim.autopilot.transport import mavlink
 
-SETPOINT_IDS = frozenset({
-    mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
-    mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
-    mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
-})
+SETPOINT_IDS = frozenset(
+    {
+        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+        mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
+        mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+    }
+)
 
 # POSITION_TARGET_TYPEMASK bits
 _IGNORE_POS = 0b111
@@ -120,12 +122,17 @@ def decode_attitude(msg: mavlink.MAVLink_message) -> AttitudeSetpoint | RatesSet
                 raise Rejected("yaw rate feed-forward not finite or out of range")
             yaw_rate = rates[2]
         return AttitudeSetpoint(q=q, thrust=thrust, yaw_rate=yaw_rate)
-    used = [r for r, bit in zip(rates, (_IGNORE_ROLL_RATE, _IGNORE_PITCH_RATE, _IGNORE_YAW_RATE_ATT), strict=True)
-            if not mask & bit]
+    used = [
+        r
+        for r, bit in zip(rates, (_IGNORE_ROLL_RATE, _IGNORE_PITCH_RATE, _IGNORE_YAW_RATE_ATT), strict=True)
+        if not mask & bit
+    ]
     if not all(math.isfinite(r) and abs(r) <= MAX_RATE for r in used):
         raise Rejected(f"body rates not finite or out of range: {rates}")
-    rates = tuple(0.0 if mask & bit else r for r, bit in
-                  zip(rates, (_IGNORE_ROLL_RATE, _IGNORE_PITCH_RATE, _IGNORE_YAW_RATE_ATT), strict=True))
+    rates = tuple(
+        0.0 if mask & bit else r
+        for r, bit in zip(rates, (_IGNORE_ROLL_RATE, _IGNORE_PITCH_RATE, _IGNORE_YAW_RATE_ATT), strict=True)
+    )
     return RatesSetpoint(rates=rates, thrust=thrust)
 
 

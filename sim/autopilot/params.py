@@ -38,8 +38,14 @@ I, F = ParamType.INT32, ParamType.REAL32
 # PX4's names and defaults for what this autopilot emulates, plus the simulator's own (SIM_*).
 PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("COM_OF_LOSS_T", F, 1.0, 0.0, 60.0, "offboard loss timeout (s)"),
-    ParamSpec("COM_OBL_RC_ACT", I, 0, 0, 7, "offboard loss action (0-2: Hold without RC, 3 RTL, 4 Land, 5 Hold, "
-              "6 terminate, 7 disarm)"),
+    ParamSpec(
+        "COM_OBL_RC_ACT",
+        I,
+        0,
+        0,
+        7,
+        "offboard loss action (0-2: Hold without RC, 3 RTL, 4 Land, 5 Hold, 6 terminate, 7 disarm)",
+    ),
     ParamSpec("COM_RCL_EXCEPT", I, 0, 0, 7, "RC loss exceptions bitmask"),
     ParamSpec("COM_RC_IN_MODE", I, 4, 0, 4, "RC input mode (4: none, as SITL without RC)"),
     ParamSpec("COM_DISARM_LAND", F, 2.0, -1.0, 20.0, "auto-disarm delay after landing (s, < 0 off)"),
@@ -62,8 +68,14 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MAV_SYS_ID", I, 1, 1, 250, "system id (read at start)"),
     ParamSpec("SYS_HAS_GPS", I, 1, 0, 1, "GPS present"),
     ParamSpec("SIM_GT_RATE_HZ", F, 0.0, 0.0, 1000.0, "ground-truth ODOMETRY from compid 25 (Hz, 0 off)"),
-    ParamSpec("SIM_FAST_RATE_HZ", F, 250.0, 0.0, 1000.0, "HIGHRES_IMU/ODOMETRY/ACTUATOR_OUTPUT_STATUS rate "
-              "in real time (Hz; lockstep sends every step)"),
+    ParamSpec(
+        "SIM_FAST_RATE_HZ",
+        F,
+        250.0,
+        0.0,
+        1000.0,
+        "HIGHRES_IMU/ODOMETRY/ACTUATOR_OUTPUT_STATUS rate in real time (Hz; lockstep sends every step)",
+    ),
     ParamSpec("SIM_WIND_N", F, 0.0, -30.0, 30.0, "steady wind north (m/s, read at start)"),
     ParamSpec("SIM_WIND_E", F, 0.0, -30.0, 30.0, "steady wind east (m/s, read at start)"),
     ParamSpec("SIM_WIND_D", F, 0.0, -30.0, 30.0, "steady wind down (m/s, read at start)"),
@@ -130,8 +142,13 @@ class ParamStore:
         spec = self.specs[name]
         idx, count = self._index[name], len(self.names)
         raw = self._raw[name]
-        msg = mavlink.MAVLink_param_value_message(_id_bytes(name), decode(spec.ptype, raw) if spec.ptype is
-                                                  ParamType.REAL32 else 0.0, int(spec.ptype), count, idx)
+        msg = mavlink.MAVLink_param_value_message(
+            _id_bytes(name),
+            decode(spec.ptype, raw) if spec.ptype is ParamType.REAL32 else 0.0,
+            int(spec.ptype),
+            count,
+            idx,
+        )
         payload = raw + struct.pack("<HH16sB", count, idx, _id_bytes(name), int(spec.ptype))
         return msg, payload
 

@@ -281,12 +281,15 @@ class PX4Cascade:
         # AttitudeControl::setProportionalGain compensates the yaw weight's rescaling of the output.
         self._att_p = np.array([g.MC_ROLL_P, g.MC_PITCH_P, g.MC_YAW_P / yaw_w if yaw_w > 1e-4 else g.MC_YAW_P])
         self._rate_max = np.array([g.MC_ROLLRATE_MAX, g.MC_PITCHRATE_MAX, g.MC_YAWRATE_MAX])
-        self._rate_p = np.array([g.MC_ROLLRATE_P * g.MC_ROLLRATE_K, g.MC_PITCHRATE_P * g.MC_PITCHRATE_K,
-                                 g.MC_YAWRATE_P * g.MC_YAWRATE_K])
-        self._rate_i = np.array([g.MC_ROLLRATE_I * g.MC_ROLLRATE_K, g.MC_PITCHRATE_I * g.MC_PITCHRATE_K,
-                                 g.MC_YAWRATE_I * g.MC_YAWRATE_K])
-        self._rate_d = np.array([g.MC_ROLLRATE_D * g.MC_ROLLRATE_K, g.MC_PITCHRATE_D * g.MC_PITCHRATE_K,
-                                 g.MC_YAWRATE_D * g.MC_YAWRATE_K])
+        self._rate_p = np.array(
+            [g.MC_ROLLRATE_P * g.MC_ROLLRATE_K, g.MC_PITCHRATE_P * g.MC_PITCHRATE_K, g.MC_YAWRATE_P * g.MC_YAWRATE_K]
+        )
+        self._rate_i = np.array(
+            [g.MC_ROLLRATE_I * g.MC_ROLLRATE_K, g.MC_PITCHRATE_I * g.MC_PITCHRATE_K, g.MC_YAWRATE_I * g.MC_YAWRATE_K]
+        )
+        self._rate_d = np.array(
+            [g.MC_ROLLRATE_D * g.MC_ROLLRATE_K, g.MC_PITCHRATE_D * g.MC_PITCHRATE_K, g.MC_YAWRATE_D * g.MC_YAWRATE_K]
+        )
         self._rate_ff = np.array([g.MC_ROLLRATE_FF, g.MC_PITCHRATE_FF, g.MC_YAWRATE_FF])
         self._rate_int_lim = np.array([g.MC_RR_INT_LIM, g.MC_PR_INT_LIM, g.MC_YR_INT_LIM])
         self.vel_limit_xy = g.MPC_XY_VEL_MAX
@@ -312,8 +315,9 @@ class PX4Cascade:
 
     # -- position and velocity (PositionControl.cpp) ---------------------------------------------------------
 
-    def _lowpass_derivative(self, x: np.ndarray, prev: np.ndarray | None, filt: np.ndarray, cutoff_hz: float,
-                            dt: float) -> np.ndarray:
+    def _lowpass_derivative(
+        self, x: np.ndarray, prev: np.ndarray | None, filt: np.ndarray, cutoff_hz: float, dt: float
+    ) -> np.ndarray:
         if prev is None or dt <= 0.0:
             return filt
         alpha = dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
@@ -332,8 +336,9 @@ class PX4Cascade:
 
         # _positionControl: NaN position components add nothing; feed-forward velocity is kept.
         vel_sp_position = (pos_sp - pos) * self._pos_p
-        vel_sp = np.where(np.isfinite(vel_sp_position),
-                          np.where(np.isfinite(vel_sp), vel_sp, 0.0) + vel_sp_position, vel_sp)
+        vel_sp = np.where(
+            np.isfinite(vel_sp_position), np.where(np.isfinite(vel_sp), vel_sp, 0.0) + vel_sp_position, vel_sp
+        )
         vel_sp_position = _nan_to_zero(vel_sp_position)
         if np.all(np.isfinite(vel_sp[:2])):
             vel_sp[:2] = constrain_xy(vel_sp_position[:2], (vel_sp - vel_sp_position)[:2], self.vel_limit_xy)
@@ -344,8 +349,9 @@ class PX4Cascade:
         self._vel_int[2] = min(max(self._vel_int[2], -G), G)
         vel_error = vel_sp - vel
         acc_sp_velocity = vel_error * self._vel_p + self._vel_int - self._vel_dot * self._vel_d
-        acc_sp = np.where(np.isfinite(acc_sp_velocity),
-                          np.where(np.isfinite(acc_sp), acc_sp, 0.0) + acc_sp_velocity, acc_sp)
+        acc_sp = np.where(
+            np.isfinite(acc_sp_velocity), np.where(np.isfinite(acc_sp), acc_sp, 0.0) + acc_sp_velocity, acc_sp
+        )
         acc_sp = _nan_to_zero(acc_sp)
         thr_sp = self._acceleration_control(acc_sp)
 
@@ -405,8 +411,10 @@ class PX4Cascade:
             q_mix = -q_mix
         w_mix = min(max(q_mix[0], -1.0), 1.0)
         z_mix = min(max(q_mix[3], -1.0), 1.0)
-        qd = quat_mul(qd_red, np.array([math.cos(self._yaw_w * math.acos(w_mix)), 0.0, 0.0,
-                                        math.sin(self._yaw_w * math.asin(z_mix))]))
+        qd = quat_mul(
+            qd_red,
+            np.array([math.cos(self._yaw_w * math.acos(w_mix)), 0.0, 0.0, math.sin(self._yaw_w * math.asin(z_mix))]),
+        )
         qe = quat_mul(quat_inv(q), qd)
         if qe[0] < 0:
             qe = -qe
@@ -427,8 +435,9 @@ class PX4Cascade:
             i_factor = rate_error / math.radians(400.0)
             i_factor = np.maximum(0.0, 1.0 - i_factor * i_factor)
             rate_i = self._rate_int + i_factor * self._rate_i * rate_error * dt
-            self._rate_int = np.where(np.isfinite(rate_i), np.clip(rate_i, -self._rate_int_lim, self._rate_int_lim),
-                                      self._rate_int)
+            self._rate_int = np.where(
+                np.isfinite(rate_i), np.clip(rate_i, -self._rate_int_lim, self._rate_int_lim), self._rate_int
+            )
         return torque
 
     def update(self, state: VehicleState, setpoint: Setpoint, dt: float) -> np.ndarray:

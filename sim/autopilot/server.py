@@ -24,13 +24,22 @@ from sim.autopilot.transport import Address, Received, Signing, Transport, mavli
 M = mavlink
 MAX_DATAGRAM = 1400  # MAVSDK reads 2 kB datagrams; stay under a typical MTU like PX4
 MAX_DATAGRAMS_PER_POLL = 512  # a flood cannot starve the physics
-MISSION_IDS = frozenset({
-    M.MAVLINK_MSG_ID_MISSION_COUNT, M.MAVLINK_MSG_ID_MISSION_ITEM_INT, M.MAVLINK_MSG_ID_MISSION_ITEM,
-    M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST, M.MAVLINK_MSG_ID_MISSION_REQUEST_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST,
-    M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL, M.MAVLINK_MSG_ID_MISSION_SET_CURRENT, M.MAVLINK_MSG_ID_MISSION_ACK,
-})
-PARAM_IDS = frozenset({M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                       M.MAVLINK_MSG_ID_PARAM_SET})
+MISSION_IDS = frozenset(
+    {
+        M.MAVLINK_MSG_ID_MISSION_COUNT,
+        M.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+        M.MAVLINK_MSG_ID_MISSION_ITEM,
+        M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+        M.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
+        M.MAVLINK_MSG_ID_MISSION_REQUEST,
+        M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
+        M.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
+        M.MAVLINK_MSG_ID_MISSION_ACK,
+    }
+)
+PARAM_IDS = frozenset(
+    {M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ, M.MAVLINK_MSG_ID_PARAM_SET}
+)
 
 
 @dataclass(frozen=True)
@@ -62,8 +71,9 @@ class Server:
         self.ap = autopilot
         self.config = config
         signing = Signing(config.signing_key) if config.signing_key else None
-        self.transport = Transport(config.bind, config.remote, autopilot.config.sysid, 1, signing,
-                                   allow_remote_bind=config.allow_remote)
+        self.transport = Transport(
+            config.bind, config.remote, autopilot.config.sysid, 1, signing, allow_remote_bind=config.allow_remote
+        )
         self.sysid = autopilot.config.sysid
         self.streams = Streams(config.lockstep, autopilot.params.get("SIM_FAST_RATE_HZ"))
         self.unix_epoch_us = config.unix_epoch_us if config.unix_epoch_us is not None else int(time.time() * 1e6)
@@ -285,8 +295,9 @@ class Server:
             mid, interval = res.interval_changed
             if not self.streams.set_interval(mid, interval):
                 res = commands.CommandResult(commands.FAILED, f"cannot stream message {mid}")
-        out: list[M.MAVLink_message] = [M.MAVLink_command_ack_message(
-            cmd.command, res.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())]
+        out: list[M.MAVLink_message] = [
+            M.MAVLink_command_ack_message(cmd.command, res.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        ]
         for mid in res.send_after:
             if mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
                 out.append(telemetry.system_time(self.ap, self.unix_epoch_us))
@@ -306,9 +317,17 @@ class Server:
             msg, payload = store.value_message(name)
             chunks.append(self.transport.pack_payload(msg, payload))
         if reply.error_id is not None:
-            chunks.append(self.transport.pack(M.MAVLink_param_error_message(
-                rec.msg.get_srcSystem(), rec.msg.get_srcComponent(), reply.error_id, reply.error_index,
-                params.MAV_PARAM_ERROR_DOES_NOT_EXIST)))
+            chunks.append(
+                self.transport.pack(
+                    M.MAVLink_param_error_message(
+                        rec.msg.get_srcSystem(),
+                        rec.msg.get_srcComponent(),
+                        reply.error_id,
+                        reply.error_index,
+                        params.MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                    )
+                )
+            )
         self._send_datagrams(b"".join(chunks), rec.addr)
 
 
@@ -316,8 +335,10 @@ def _statustext(severity: int, text: str, text_id: int) -> list[M.MAVLink_messag
     data = text.encode("ascii", errors="replace")
     if len(data) <= 50:
         return [M.MAVLink_statustext_message(int(severity), data, 0, 0)]
-    return [M.MAVLink_statustext_message(int(severity), data[i:i + 50], text_id, n)
-            for n, i in enumerate(range(0, len(data), 50))]
+    return [
+        M.MAVLink_statustext_message(int(severity), data[i : i + 50], text_id, n)
+        for n, i in enumerate(range(0, len(data), 50))
+    ]
 
 
 def _chunks(batch: bytes) -> list[bytes]:

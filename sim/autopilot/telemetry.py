@@ -30,20 +30,37 @@ if TYPE_CHECKING:
 M = mavlink
 COMPID_SIM_TRUTH = 25
 FLIGHT_SW_VERSION = (1 << 24) | (13 << 16) | (3 << 8) | 255  # reports as PX4 1.13.3, official
-CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | 1024  # SET_ACTUATOR_TARGET (RESERVED3 in pymavlink's common): PX4 <= 1.13 had it
-                | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
-SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_3D_MAG
-           | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS
-           | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-           | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-           | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-           | M.MAV_SYS_STATUS_SENSOR_BATTERY | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_PREARM_CHECK)
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | 1024  # SET_ACTUATOR_TARGET (RESERVED3 in pymavlink's common): PX4 <= 1.13 had it
+    | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
+SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_PREARM_CHECK
+)
 FAST_IDS = (M.MAVLINK_MSG_ID_HIGHRES_IMU, M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS)
 MAG_NED_T = (0.21, 0.0, 0.43)  # gauss, roughly Zurich's field
 _NAN_COV = [math.nan] + [0.0] * 20
@@ -74,16 +91,34 @@ def _us(t: float) -> int:
 
 
 def heartbeat(ap: Autopilot) -> M.MAVLink_message:
-    return M.MAVLink_heartbeat_message(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, base_mode(ap.mode, ap.armed),
-                                       ap.mode.custom_mode, int(system_status(ap.armed, ap.failsafe, ap.terminated)),
-                                       3)
+    return M.MAVLink_heartbeat_message(
+        MAV_TYPE_QUADROTOR,
+        MAV_AUTOPILOT_PX4,
+        base_mode(ap.mode, ap.armed),
+        ap.mode.custom_mode,
+        int(system_status(ap.armed, ap.failsafe, ap.terminated)),
+        3,
+    )
 
 
 def sys_status(ap: Autopilot) -> M.MAVLink_message:
     health = SENSORS if not ap.terminated else SENSORS & ~M.MAV_SYS_STATUS_PREARM_CHECK
     voltage = int(1000 * battery_voltage(ap))
-    return M.MAVLink_sys_status_message(SENSORS, SENSORS, health, 200, voltage, 500 if ap.armed else 50,
-                                        int(round(100 * ap.battery_remaining)), 0, 0, 0, 0, 0, 0)
+    return M.MAVLink_sys_status_message(
+        SENSORS,
+        SENSORS,
+        health,
+        200,
+        voltage,
+        500 if ap.armed else 50,
+        int(round(100 * ap.battery_remaining)),
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 def battery_voltage(ap: Autopilot) -> float:
@@ -93,8 +128,17 @@ def battery_voltage(ap: Autopilot) -> float:
 def battery_status(ap: Autopilot) -> M.MAVLink_message:
     cell = int(1000 * battery_voltage(ap) / 4)
     voltages = [cell] * 4 + [65535] * 6
-    return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, voltages,
-                                            1500 if ap.armed else 50, -1, -1, int(round(100 * ap.battery_remaining)))
+    return M.MAVLink_battery_status_message(
+        0,
+        M.MAV_BATTERY_FUNCTION_ALL,
+        M.MAV_BATTERY_TYPE_LIPO,
+        2500,
+        voltages,
+        1500 if ap.armed else 50,
+        -1,
+        -1,
+        int(round(100 * ap.battery_remaining)),
+    )
 
 
 def extended_sys_state(ap: Autopilot) -> M.MAVLink_message:
@@ -104,9 +148,19 @@ def extended_sys_state(ap: Autopilot) -> M.MAVLink_message:
 def home_position(ap: Autopilot) -> M.MAVLink_message:
     lat, lon, alt = ap.config.origin.to_global(ap.home)
     qz = (math.cos(ap.home_yaw / 2), 0.0, 0.0, math.sin(ap.home_yaw / 2))
-    return M.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-                                           float(ap.home[0]), float(ap.home[1]), float(ap.home[2]), qz,
-                                           0.0, 0.0, 0.0, _us(ap.t))
+    return M.MAVLink_home_position_message(
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round(alt * 1000)),
+        float(ap.home[0]),
+        float(ap.home[1]),
+        float(ap.home[2]),
+        qz,
+        0.0,
+        0.0,
+        0.0,
+        _us(ap.t),
+    )
 
 
 def global_position_int(ap: Autopilot) -> M.MAVLink_message:
@@ -114,9 +168,16 @@ def global_position_int(ap: Autopilot) -> M.MAVLink_message:
     lat, lon, alt = ap.config.origin.to_global(m.p)
     hdg = int(round(math.degrees(_yaw(m.q)) * 100)) % 36000
     return M.MAVLink_global_position_int_message(
-        _ms(ap.t), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-        int(round((ap.home[2] - m.p[2]) * 1000)), _clip16(m.v[0] * 100), _clip16(m.v[1] * 100),
-        _clip16(m.v[2] * 100), hdg)
+        _ms(ap.t),
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round(alt * 1000)),
+        int(round((ap.home[2] - m.p[2]) * 1000)),
+        _clip16(m.v[0] * 100),
+        _clip16(m.v[1] * 100),
+        _clip16(m.v[2] * 100),
+        hdg,
+    )
 
 
 def _clip16(x: float) -> int:
@@ -159,15 +220,32 @@ def gps_raw_int(ap: Autopilot) -> M.MAVLink_message:
     lat, lon, alt = ap.config.origin.to_global(m.p)
     vel = int(round(100 * math.hypot(m.v[0], m.v[1])))
     cog = int(round(math.degrees(math.atan2(m.v[1], m.v[0])) * 100)) % 36000 if vel > 0 else 65535
-    return M.MAVLink_gps_raw_int_message(_us(ap.t), 3, int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                         int(round(alt * 1000)), 70, 90, min(vel, 65534), cog, 12)
+    return M.MAVLink_gps_raw_int_message(
+        _us(ap.t),
+        3,
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round(alt * 1000)),
+        70,
+        90,
+        min(vel, 65534),
+        cog,
+        12,
+    )
 
 
 def mission_current(ap: Autopilot) -> M.MAVLink_message:
     ms = ap.mission
     n = len(ms.items)
-    state = (M.MISSION_STATE_NO_MISSION if n == 0 else M.MISSION_STATE_COMPLETE if ms.current >= n
-             else M.MISSION_STATE_ACTIVE if ap.mode.name == "MISSION" else M.MISSION_STATE_NOT_STARTED)
+    state = (
+        M.MISSION_STATE_NO_MISSION
+        if n == 0
+        else M.MISSION_STATE_COMPLETE
+        if ms.current >= n
+        else M.MISSION_STATE_ACTIVE
+        if ap.mode.name == "MISSION"
+        else M.MISSION_STATE_NOT_STARTED
+    )
     return M.MAVLink_mission_current_message(min(ms.current, max(n - 1, 0)), n, state, 0)
 
 
@@ -195,8 +273,22 @@ def highres_imu_fields(ap: Autopilot) -> tuple:
     alt = ap.config.origin.alt_m - float(m.p[2])
     pressure = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
     a, g = m.accel, m.gyro
-    return (_us(ap.t), float(a[0]), float(a[1]), float(a[2]), float(g[0]), float(g[1]), float(g[2]), *mag,
-            pressure, 0.0, alt, 25.0, 0x1FFF, 0)
+    return (
+        _us(ap.t),
+        float(a[0]),
+        float(a[1]),
+        float(a[2]),
+        float(g[0]),
+        float(g[1]),
+        float(g[2]),
+        *mag,
+        pressure,
+        0.0,
+        alt,
+        25.0,
+        0x1FFF,
+        0,
+    )
 
 
 def odometry_fields(ap: Autopilot, truth: bool = False) -> tuple:
@@ -210,9 +302,27 @@ def odometry_fields(ap: Autopilot, truth: bool = False) -> tuple:
         p, v, q, w = m.p, m.v, m.q, m.gyro
         est = M.MAV_ESTIMATOR_TYPE_AUTOPILOT
     vb = _rotate_to_body(q, v)
-    return (_us(ap.t), float(p[0]), float(p[1]), float(p[2]), float(q[0]), float(q[1]), float(q[2]), float(q[3]),
-            *vb, float(w[0]), float(w[1]), float(w[2]), *_NAN_COV, *_NAN_COV, M.MAV_FRAME_LOCAL_NED,
-            M.MAV_FRAME_BODY_FRD, 0, est, 100)
+    return (
+        _us(ap.t),
+        float(p[0]),
+        float(p[1]),
+        float(p[2]),
+        float(q[0]),
+        float(q[1]),
+        float(q[2]),
+        float(q[3]),
+        *vb,
+        float(w[0]),
+        float(w[1]),
+        float(w[2]),
+        *_NAN_COV,
+        *_NAN_COV,
+        M.MAV_FRAME_LOCAL_NED,
+        M.MAV_FRAME_BODY_FRD,
+        0,
+        est,
+        100,
+    )
 
 
 def actuator_output_status_fields(ap: Autopilot) -> tuple:
@@ -228,8 +338,26 @@ def highres_imu(ap: Autopilot) -> M.MAVLink_message:
 
 def odometry(ap: Autopilot, truth: bool = False) -> M.MAVLink_message:
     f = odometry_fields(ap, truth)
-    return M.MAVLink_odometry_message(f[0], f[-5], f[-4], f[1], f[2], f[3], list(f[4:8]), f[8], f[9], f[10], f[11],
-                                      f[12], f[13], list(f[14:35]), list(f[35:56]), f[-3], f[-2], f[-1])
+    return M.MAVLink_odometry_message(
+        f[0],
+        f[-5],
+        f[-4],
+        f[1],
+        f[2],
+        f[3],
+        list(f[4:8]),
+        f[8],
+        f[9],
+        f[10],
+        f[11],
+        f[12],
+        f[13],
+        list(f[14:35]),
+        list(f[35:56]),
+        f[-3],
+        f[-2],
+        f[-1],
+    )
 
 
 def actuator_output_status(ap: Autopilot) -> M.MAVLink_message:
@@ -238,8 +366,9 @@ def actuator_output_status(ap: Autopilot) -> M.MAVLink_message:
 
 
 def autopilot_version(ap: Autopilot) -> M.MAVLink_message:
-    return M.MAVLink_autopilot_version_message(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                               0, 0, 0x5350474300000000 | ap.config.sysid)
+    return M.MAVLink_autopilot_version_message(
+        CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5350474300000000 | ap.config.sysid
+    )
 
 
 BUILDERS = {
@@ -318,6 +447,7 @@ class Streams:
                 step = iv * 1e-6
                 # Keep a fixed grid, but never queue a burst after a stall.
                 self.next_due[mid] = nxt + step if nxt + step > t else t + step
-        self._earliest = min((self.next_due.get(m, 0.0) for m, iv in self.intervals_us.items() if iv > 0),
-                             default=math.inf)
+        self._earliest = min(
+            (self.next_due.get(m, 0.0) for m, iv in self.intervals_us.items() if iv > 0), default=math.inf
+        )
         return out

@@ -160,7 +160,7 @@ def split_frames(data: bytes, stats: LinkStats) -> list[bytes]:
             stats.bad_frames += 1
             i += 1
             continue
-        frames.append(bytes(data[i:i + size]))
+        frames.append(bytes(data[i : i + size]))
         i += size
     return frames
 
@@ -168,8 +168,15 @@ def split_frames(data: bytes, stats: LinkStats) -> list[bytes]:
 class Transport:
     """A UDP socket speaking MAVLink 2 as one component (sysid, compid), with extra sender components."""
 
-    def __init__(self, bind: Address, remote: Address | None, sysid: int, compid: int,
-                 signing: Signing | None = None, allow_remote_bind: bool = False) -> None:
+    def __init__(
+        self,
+        bind: Address,
+        remote: Address | None,
+        sysid: int,
+        compid: int,
+        signing: Signing | None = None,
+        allow_remote_bind: bool = False,
+    ) -> None:
         if not is_loopback(bind[0]) and not allow_remote_bind:
             raise ValueError(f"refusing to bind {bind[0]}: not loopback (pass --allow-remote to bind it anyway)")
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -215,8 +222,9 @@ class Transport:
         comp = self.compid if compid is None else compid
         enc = self.encoder(comp)
         payload = spec.fmt.pack(*values).rstrip(b"\0") or b"\0"
-        header = _HEADER.pack(0xFD, len(payload), 0, 0, enc.seq, self.sysid, comp, spec.msgid & 0xFFFF,
-                              spec.msgid >> 16)
+        header = _HEADER.pack(
+            0xFD, len(payload), 0, 0, enc.seq, self.sysid, comp, spec.msgid & 0xFFFF, spec.msgid >> 16
+        )
         body = header + payload
         raw = body + _CRC.pack(x25(body[1:] + bytes((spec.crc_extra,))))
         return self._finish(enc, raw, spec.crc_extra)
@@ -305,12 +313,12 @@ def payload_of(raw: bytes, length: int) -> bytes:
     """The zero-padded payload of a raw frame (pymavlink's get_payload() is wrong for MAVLink 2)."""
     header = _V2_HEADER if raw[0] == 0xFD else 6
     mlen = raw[1]
-    payload = raw[header:header + mlen]
+    payload = raw[header : header + mlen]
     return payload + bytes(max(0, length - len(payload)))
 
 
 def unpack_float_raw(raw: bytes, offset: int = 0) -> bytes:
-    return bytes(raw[offset:offset + 4])
+    return bytes(raw[offset : offset + 4])
 
 
 def float_bits(value: float) -> bytes:

@@ -49,9 +49,9 @@ def joint_quaternion(angle: float, vertical: bool) -> tuple[float, float, float,
     return (c, 0.0, s, 0.0) if vertical else (c, 0.0, 0.0, s)
 
 
-def _link_transforms(run: ArmRun, k: int, vertical: bool, ns: int):
+def _link_transforms(run: ArmRun, k: int, vertical: bool, ns: int) -> list:
+    """world -> arm_link1 -> ... -> arm_linkN -> arm_tool -> arm_tip at sample k (foxglove.FrameTransform)."""
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
-    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
     from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
     from google.protobuf.timestamp_pb2 import Timestamp
@@ -71,17 +71,7 @@ def _link_transforms(run: ArmRun, k: int, vertical: bool, ns: int):
         out.append(FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
                                   translation=Vector3(x=offset, y=0.0, z=0.0),
                                   rotation=Quaternion(x=x, y=y, z=z, w=w)))
-    return FrameTransforms(transforms=out)
-
-
-def _publish_tf(rec, t: float, msg) -> None:
-    """Per-link transforms on /tf through the recorder (public ``transforms`` when it has one)."""
-    if hasattr(rec, "transforms"):
-        rec.transforms(t, list(msg.transforms))
-        return
-    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-
-    rec._foxglove("/tf", FrameTransforms, round(t * 1e9), msg.SerializeToString())  # noqa: SLF001
+    return out
 
 
 def region_world(world: World | None, vertical: bool, thickness: float = 0.05) -> dict:
@@ -167,7 +157,7 @@ def write_run_log(run: ArmRun, mission: ArmMissionFile, log_dir: str | Path = "l
             if k % TF_EVERY == 0:
                 tip_angle = float(np.sum(run.q[k])) + case.tool.angle(t)
                 rec.pose(t, tip_ned[k], joint_quaternion(tip_angle, vertical))
-                _publish_tf(rec, t, _link_transforms(run, k, vertical, round(t * 1e9)))
+                rec.transforms(t, _link_transforms(run, k, vertical, round(t * 1e9)))
         for tl, l2, fro, task in zip(run.lemma_t, run.lemma_l2, run.lemma_fro, run.lemma_task, strict=True):
             rec.signal("/arm/lemma1", float(tl), l_input_2norm=float(l2), l_input_fro=float(fro),
                        rho_task=float(task))

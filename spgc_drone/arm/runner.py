@@ -53,7 +53,6 @@ class ArmRun:
     du: np.ndarray
     q: np.ndarray
     qd: np.ndarray
-    links: np.ndarray  # base, joints, flange, tip (K, n + 2, 2)
     violation: np.ndarray
     lemma_t: np.ndarray
     lemma_l2: np.ndarray  # |I_n - gbar^+ g|_2, the paper's quantity
@@ -118,7 +117,6 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
     rec = {name: np.full((K, w), np.nan) for name, w in (
         ("p", m), ("v", m), ("p_meas", m), ("e1", m), ("e2", m), ("z", m), ("z_dot", m), ("P", m), ("x2", m),
         ("x2dot_0", m), ("u", n), ("du", n), ("q", n), ("qd", n))}
-    links = np.full((K, n + 2, 2), np.nan)
     violation = np.zeros(K, bool)
     lem_t, lem_l2, lem_fro, lem_task = [], [], [], []
     tau = np.zeros(n)  # tau(0) = 0
@@ -144,7 +142,6 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
         rec["p"][k], rec["v"][k], rec["p_meas"][k], rec["e1"][k] = kin.p, kin.v, p_meas, e1
         rec["x2"][k], rec["x2dot_0"][k], rec["u"][k], rec["du"][k] = x2, x2dot_0, new_tau, du
         rec["q"][k], rec["qd"][k] = s.q, s.qd
-        links[k] = plant.link_points()
         violation[k] = bool(np.any(e1 <= -eps_lo) or np.any(e1 >= eps_hi))
         if case.lemma_every > 0 and k % case.lemma_every == 0:
             g = input_matrix(plant.model, case.tool, t, s.q)
@@ -171,7 +168,7 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
     return ArmRun(
         case=case, t=t_all[sl], p_d=P_D[sl], v_d=V_D[sl], a_d=A_D[sl],
         **{name: arr[sl] for name, arr in rec.items()},
-        links=links[sl], violation=violation[sl],
+        violation=violation[sl],
         lemma_t=np.array(lem_t), lemma_l2=np.array(lem_l2), lemma_fro=np.array(lem_fro),
         lemma_task=np.array(lem_task), stopped_at=stopped_at, stop_reason=reason,
     )

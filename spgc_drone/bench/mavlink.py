@@ -55,8 +55,7 @@ def realtime_jitter(seconds: float) -> tuple[float, float, float]:
     """(p50, p99, max) in ms of HIGHRES_IMU arrival intervals at 1 kHz fast telemetry in real time."""
     from sim.autopilot.client import MavClient, SimProcess
 
-    with SimProcess("--param", "SIM_FAST_RATE_HZ=1000") as sim, \
-            MavClient(sim.client_port, sim.sim_port) as client:
+    with SimProcess("--param", "SIM_FAST_RATE_HZ=1000") as sim, MavClient(sim.client_port, sim.sim_port) as client:
         client.wait_type("HEARTBEAT", 5.0)
         arrivals: list[float] = []
         t_end = time.monotonic() + seconds
@@ -73,12 +72,17 @@ def run(quick: bool = False) -> list[dict]:
     rate, done = lockstep_rate(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     return [
-        {"area": AREA, "name": "lockstep steps/s (1 kHz physics, 3 msgs out + 1 in per step)", "value": rate,
-         "unit": "steps/s", "baseline": 3000.0, "ratio": rate / 3000.0,
-         "note": f"{done} steps; baseline is the 3x-real-time target"},
+        {
+            "area": AREA,
+            "name": "lockstep steps/s (1 kHz physics, 3 msgs out + 1 in per step)",
+            "value": rate,
+            "unit": "steps/s",
+            "baseline": 3000.0,
+            "ratio": rate / 3000.0,
+            "note": f"{done} steps; baseline is the 3x-real-time target",
+        },
         {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "note": "nominal 1.0"},
-        {"area": AREA, "name": "real-time step period p99", "value": p99, "unit": "ms",
-         "note": f"max {worst:.1f} ms"},
+        {"area": AREA, "name": "real-time step period p99", "value": p99, "unit": "ms", "note": f"max {worst:.1f} ms"},
     ]
 
 

@@ -124,11 +124,97 @@ def _container_rows(quick: bool) -> list[dict]:
     ]
 
 
+def _loop_rows(quick: bool) -> list[dict]:
+    """The in-process 1 kHz loop (physics + controller) with and without logging every sample."""
+    try:
+        from sim.params import SimConfig
+        from spgc_drone.control.config import controller_preset
+        from spgc_drone.control.quad import SPGCQuadController
+        from spgc_drone.harness import run_closed_loop
+        from spgc_drone.planning.circle import CircleReference
+    except ImportError as exc:  # another area not there yet
+        return [
+            {
+                "area": AREA,
+                "name": "1 kHz loop with logging",
+                "value": float("nan"),
+                "unit": "%",
+                "note": f"skipped: {exc}",
+            }
+        ]
+    from spgc_drone.log.recorder import Recorder
+
+    eps = np.full(3, 0.05)
+    duration = 3.0 if quick else 10.0
+    reference = CircleReference()
+
+    def fly(on_step=None) -> float:
+        ctrl = SPGCQuadController(controller_preset("default"), eps, eps, 1000.0)
+        t0 = time.process_time()
+        run_closed_loop(SimConfig(), ctrl, reference, duration, eps, eps, on_step=on_step)
+        return time.process_time() - t0
+
+    with tempfile.TemporaryDirectory() as d:
+        rec = Recorder.create(d, "loop")
+        P_d, V_d, A_d, J_d = reference.evaluate(np.arange(int(duration * 1000)) / 1000.0)
+
+        def log_step(t, meas, step, state) -> None:
+            k = min(int(round(t * 1000)), len(P_d) - 1)
+            o = step.position
+            rec.signal("/reference", t, p_d=P_d[k], v_d=V_d[k], a_d=A_d[k], j_d=J_d[k])
+            rec.signal(
+                "/control/position",
+                t,
+                e1=o.e1,
+                e2=o.e2,
+                P=o.P,
+                z=o.z,
+                z_dot=o.z_dot,
+                u=step.u_applied,
+                du=o.du,
+                x2dot_0=step.x2dot_0,
+                u_0=step.u_0,
+                eps_lo=eps,
+                eps_hi=eps,
+                violation=bool(o.violation),
+                margin=o.margin,
+            )
+            a = step.attitude
+            rec.signal(
+                "/control/attitude",
+                t,
+                q_des=step.q_des,
+                omega=meas.gyro,
+                alpha_des=a.alpha_des,
+                alpha_f=a.alpha_f,
+                tau=a.tau,
+                thrust=step.thrust,
+            )
+            rec.signal("/truth", t, p=state.p, v=state.v, q=state.q, w=state.w, min_distance=1.0, collision=False)
+            rec.pose(t, state.p, state.q)
+
+        bare = min(fly() for _ in range(2))
+        logged = min(fly(log_step) for _ in range(2))
+        rec.close()
+    extra = 100.0 * (logged / bare - 1.0)
+    return [
+        {
+            "area": AREA,
+            "name": "1 kHz in-process loop, logging every sample",
+            "value": round(extra, 1),
+            "unit": "% slower",
+            "baseline": round(bare / duration * 1e3, 1),
+            "ratio": round(logged / bare, 3),
+            "note": f"target <= 25 %; {logged / duration * 1e3:.1f} us/step logged, baseline = us/step bare, CPU time",
+        }
+    ]
+
+
 def run(quick: bool = False) -> list[dict]:
     from spgc_drone.log.reader import open_log
     from spgc_drone.log.report import safety_report
 
-    rows = _container_rows(quick)
+    rows = _container_rows(quick) + _loop_rows(quick)
     with tempfile.TemporaryDirectory() as d:
         seconds = 30.0 if quick else 600.0
         path, count, wall = write_workload(Path(d), seconds)

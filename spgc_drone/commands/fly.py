@@ -11,6 +11,8 @@ def register(subparsers) -> None:
     p.add_argument("--connect", metavar="URL", help="fly an already running autopilot (udpin://, udpout://, "
                    "tcp:, serial) instead of starting the simulator")
     p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock")
+    p.add_argument("--inprocess", action="store_true",
+                   help="run the simulator's autopilot inside this process (lockstep, no sockets)")
     p.add_argument("--mode", choices=["torque", "attitude", "baseline"], default=None,
                    help="how to command the autopilot (default: the mission's controller.mode)")
     p.add_argument("--preset", default=None, help="controller preset (default, paper, no-barrier)")
@@ -25,7 +27,7 @@ def fly(args) -> int:
 
     req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
-                     quiet=args.quiet)
+                     quiet=args.quiet, inprocess=args.inprocess)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

@@ -199,9 +199,11 @@ class FlightRunner:
         if self.t > self.opt.max_sim_time and self.phase is not Phase.LAND:
             self.event("error", f"mission exceeded {self.opt.max_sim_time:.0f} s of sim time: landing")
             self._goto(Phase.LAND)
+        # Commands first, the setpoint last: in lockstep the setpoint closes the step, so the autopilot
+        # handles this sample's commands before it advances, over UDP and in-process alike.
+        self._advance(meas)
         ref, tube = self._reference(meas)
         self._send_setpoint(meas, ref, tube)
-        self._advance(meas)
         self._report_progress(meas, ref)
 
     def _reference(self, meas: VehicleMeasurement):

@@ -63,16 +63,7 @@ class MavlinkLink:
         target_system: int = 1,
         on_frame: Callable[[str, bytes], None] | None = None,
     ) -> None:
-        self.url = url
-        self.target_system = target_system
-        self.stats = LinkStats()
-        self.spin_s = 0.0
-        self.on_frame = on_frame
-        self.mav = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
-        self.mav.robust_parsing = True
-        self._parser = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
-        self._parser.robust_parsing = True
-        self._decoder = FastDecoder(self._parser)
+        self._init_codec(url, source_system, source_component, target_system, on_frame)
         kind, host, port = parse_url(url)
         self._mavutil = None
         self._peer: tuple[str, int] | None = None
@@ -98,6 +89,18 @@ class MavlinkLink:
             self._sock.close()
             raise LinkError(f"cannot open {url!r}: {exc}") from exc
         self._sock.setblocking(False)
+
+    def _init_codec(self, url, source_system, source_component, target_system, on_frame) -> None:
+        self.url = url
+        self.target_system = target_system
+        self.stats = LinkStats()
+        self.spin_s = 0.0
+        self.on_frame = on_frame
+        self.mav = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        self.mav.robust_parsing = True
+        self._parser = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        self._parser.robust_parsing = True
+        self._decoder = FastDecoder(self._parser)
 
     @property
     def local_port(self) -> int:

@@ -29,6 +29,8 @@ class FlyRequest:
     log_dir: str | None = None
     safety_response: str = "log"
     quiet: bool = False
+    inprocess: bool = False
+    telemetry_timeout: float | None = None
 
 
 @dataclass
@@ -87,10 +89,11 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         except GainError as exc:
             return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: controller: {exc}")
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
-    options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]), ground_z=ground_z,
-                            hold_time=mission.duration_hold, safety_response=SafetyResponse(req.safety_response),
-                            truth_rate_hz=rate,
-                            telemetry_timeout=2.0 if req.connect is None else 5.0)
+    timeout = req.telemetry_timeout or (2.0 if req.connect is None else 5.0)
+    options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
+                            ground_z=ground_z, hold_time=mission.duration_hold,
+                            safety_response=SafetyResponse(req.safety_response), truth_rate_hz=rate,
+                            telemetry_timeout=timeout)
     meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
                             lockstep=req.lockstep, connect=req.connect or "bundled simulator")
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
@@ -99,17 +102,26 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     runner: FlightRunner | None = None
     try:
         rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
-        url = req.connect
-        if url is None:
-            sim = start_sim(mission.path, lockstep=req.lockstep)
-            url = sim.url
-            _say(req, f"simulator started ({'lockstep' if req.lockstep else 'real time'}), companion on {url}")
-        try:
-            link = MavlinkLink(url, on_frame=lambda d, raw: rec.mavlink(runner.t if runner else 0.0, d, raw))
-        except LinkError as exc:
-            return FlyOutcome(EXIT_ABORTED, str(exc), rec.path)
-        if req.lockstep and req.connect is None:
-            link.spin_s = LOCKSTEP_SPIN_S
+        def log_frame(direction: str, raw: bytes) -> None:
+            rec.mavlink(runner.t if runner else 0.0, direction, raw)
+
+        if req.inprocess:
+            from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
+
+            link = InProcessLink(inprocess_server(mission.path), on_frame=log_frame)
+            _say(req, "simulator in-process (lockstep, no sockets)")
+        else:
+            url = req.connect
+            if url is None:
+                sim = start_sim(mission.path, lockstep=req.lockstep)
+                url = sim.url
+                _say(req, f"simulator started ({'lockstep' if req.lockstep else 'real time'}), companion on {url}")
+            try:
+                link = MavlinkLink(url, on_frame=log_frame)
+            except LinkError as exc:
+                return FlyOutcome(EXIT_ABORTED, str(exc), rec.path)
+            if req.lockstep and req.connect is None:
+                link.spin_s = LOCKSTEP_SPIN_S
         from sim.physics.collision import without_floor  # resting on the floor is not a collision
 
         runner = FlightRunner(link, mission, plan, controller, rec, options, world=without_floor(mission.world),

@@ -106,6 +106,12 @@ def plot_errors(run: RunLog, path: str | Path) -> Path | None:
                 label="tube -k_lo, +k_hi",
             )
             ax.plot(*envelope(tube["t"], tube["k_hi"][:, k]), color="C2", lw=0.8, ls=":")
+        # scale to the bound (what the guarantee is about); a wide tube runs off the axes
+        sel = (t >= w0) & (t <= w1)
+        peak = float(np.abs(e[sel if sel.any() else slice(None), k]).max()) if len(t) else 0.0
+        bound = _bound_scale(run, pos, k, m)
+        top = 1.5 * max(bound, peak, 1e-9)
+        ax.set_ylim(-top, top)
         ax.set_ylabel(f"e {names[k]} [{unit}]")
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
@@ -114,6 +120,32 @@ def plot_errors(run: RunLog, path: str | Path) -> Path | None:
     fig.suptitle(f"Tracking error against its bound: {title}")
     fig.savefig(path)
     return Path(path)
+
+
+def _bound_scale(run: RunLog, pos: dict | None, k: int, m: int) -> float:
+    if pos is not None and "eps_lo" in pos and len(pos["eps_lo"]):
+        return float(max(np.max(pos["eps_lo"][:, k]), np.max(pos["eps_hi"][:, k])))
+    if "eps_lo" in run.metadata:
+        lo = np.broadcast_to(np.asarray(run.metadata["eps_lo"], float), (m,))[k]
+        hi = np.broadcast_to(np.asarray(run.metadata["eps_hi"], float), (m,))[k]
+        return float(max(lo, hi))
+    return 0.0
+
+
+def _tube_boxes(ref: dict, tube: dict, view: str) -> list[tuple[float, float, float, float]]:
+    """Distinct (x0, y0, width, height) rectangles of the tube in a view, to the centimetre."""
+    step = max(1, len(tube["t"]) // 300)
+    p_at = _interp(ref["t"], ref["p_d"], tube["t"][::step])
+    lo, hi = tube["k_lo"][::step], tube["k_hi"][::step]
+    if view == "top":  # horizontal east (y), vertical north (x)
+        boxes = np.column_stack(
+            [p_at[:, 1] - lo[:, 1], p_at[:, 0] - lo[:, 0], lo[:, 1] + hi[:, 1], lo[:, 0] + hi[:, 0]]
+        )
+    else:  # horizontal north (x), vertical altitude (-z)
+        boxes = np.column_stack(
+            [p_at[:, 0] - lo[:, 0], -(p_at[:, 2] + hi[:, 2]), lo[:, 0] + hi[:, 0], lo[:, 2] + hi[:, 2]]
+        )
+    return [tuple(b) for b in np.unique(np.round(boxes, 2), axis=0).tolist()]
 
 
 def plot_tracking(run: RunLog, path: str | Path) -> Path | None:
@@ -164,6 +196,28 @@ def _draw_obstacles(ax, world: dict, view: str) -> None:
             ax.add_patch(Circle((c[1], c[0]) if view == "top" else (c[0], -c[2]), r, **style))
 
 
+def _near_path(world: dict, ref: dict | None, truth: dict | None, margin: float = 1.0) -> dict:
+    """The obstacles whose east extent comes within `margin` of the flight's (for the side view)."""
+    pts = [d[key] for d, key in ((ref, "p_d"), (truth, "p")) if d is not None and key in d and len(d[key])]
+    if not pts:
+        return world
+    y = np.concatenate([p[:, 1] for p in pts])
+    y_lo, y_hi = float(y.min()) - margin, float(y.max()) + margin
+    keep = []
+    for ob in world.get("obstacles", []):
+        if ob["type"] == "box":
+            a, b = ob["lo"][1], ob["hi"][1]
+        elif ob["type"] == "cylinder":
+            a, b = ob["center_xy"][1] - ob["radius"], ob["center_xy"][1] + ob["radius"]
+        elif ob["type"] == "sphere":
+            a, b = ob["center"][1] - ob["radius"], ob["center"][1] + ob["radius"]
+        else:
+            continue
+        if b >= y_lo and a <= y_hi:
+            keep.append(ob)
+    return {**world, "obstacles": keep}
+
+
 def plot_views(run: RunLog, path: str | Path) -> Path | None:
     """Top (north up, east right) and side (north against altitude) views: obstacles, paths, tube."""
     ref = run.series(TOPIC_REFERENCE) if run.has(TOPIC_REFERENCE) else None
@@ -177,37 +231,27 @@ def plot_views(run: RunLog, path: str | Path) -> Path | None:
     tube = run.series(TOPIC_TUBE) if run.has(TOPIC_TUBE) and ref is not None else None
     fig, axes = _figure(1, 2, (12.0, 5.5))
     for ax, view in zip(axes[0], ("top", "side"), strict=True):
-        _draw_obstacles(ax, world, view)
+        _draw_obstacles(ax, _near_path(world, ref, truth) if view == "side" else world, view)
         h, v = (1, 0) if view == "top" else (0, 2)
         sign = 1.0 if view == "top" else -1.0
         if tube is not None and "k_lo" in tube:
             from matplotlib.patches import Rectangle
 
-            step = max(1, len(tube["t"]) // 150)
-            p_at = _interp(ref["t"], ref["p_d"], tube["t"][::step])
-            for p, lo, hi in zip(p_at, tube["k_lo"][::step], tube["k_hi"][::step], strict=True):
-                if view == "top":
-                    ax.add_patch(
-                        Rectangle(
-                            (p[1] - lo[1], p[0] - lo[0]),
-                            lo[1] + hi[1],
-                            lo[0] + hi[0],
-                            facecolor="C2",
-                            alpha=0.05,
-                            edgecolor="none",
-                        )
+            boxes = _tube_boxes(ref, tube, view)
+            few = len(boxes) <= 30  # a corridor of boxes: outline each; a smooth tube: a light swept band
+            for i, (x0, y0, w, hgt) in enumerate(boxes):
+                ax.add_patch(
+                    Rectangle(
+                        (x0, y0),
+                        w,
+                        hgt,
+                        facecolor="C2",
+                        alpha=0.12 if few else 0.03,
+                        edgecolor="C2" if few else "none",
+                        lw=0.6,
+                        label="tube" if i == 0 else None,
                     )
-                else:
-                    ax.add_patch(
-                        Rectangle(
-                            (p[0] - lo[0], -(p[2] + hi[2])),
-                            lo[0] + hi[0],
-                            lo[2] + hi[2],
-                            facecolor="C2",
-                            alpha=0.05,
-                            edgecolor="none",
-                        )
-                    )
+                )
         if ref is not None:
             ax.plot(ref["p_d"][:, h], sign * ref["p_d"][:, v], color="C0", lw=1.2, label="planned p_d")
         if truth is not None and "p" in truth:
@@ -231,7 +275,7 @@ def plot_views(run: RunLog, path: str | Path) -> Path | None:
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("east y [m]" if view == "top" else "north x [m]")
         ax.set_ylabel("north x [m]" if view == "top" else "altitude -z [m]")
-        ax.set_title("top view" if view == "top" else "side view")
+        ax.set_title("top view" if view == "top" else "side view (obstacles within 1 m of the flight's east range)")
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="best", fontsize=8)
     fig.savefig(path)

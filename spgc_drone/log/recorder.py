@@ -242,6 +242,13 @@ class Recorder:
         tf = FrameTransforms(transforms=[self._map_transform(ns), body])
         self._foxglove(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
 
+    def transforms(self, t: float, transforms: Sequence[FrameTransform]) -> None:
+        """Extra frames on /tf (e.g. the arm's links from forward kinematics), as one FrameTransforms
+        message that also carries the map -> world transform. Not rate-limited."""
+        ns = round(t * 1e9)
+        tf = FrameTransforms(transforms=[self._map_transform(ns), *transforms])
+        self._foxglove(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
+
     def scene(
         self,
         t: float,

@@ -73,6 +73,38 @@ _WIRE = {
 _ARRAYS = (FieldKind.FLOAT_ARRAY, FieldKind.BOOL_ARRAY, FieldKind.INT_ARRAY)
 
 
+_DOUBLES: dict[int, Any] = {}
+
+
+def _pack_doubles(n: int) -> Any:
+    pack = _DOUBLES.get(n)
+    if pack is None:
+        pack = _DOUBLES[n] = struct.Struct(f"<{n}d").pack
+    return pack
+
+
+def _float_array_bytes(v: Any) -> bytes:
+    """Little-endian doubles of a list/tuple (struct is ~3x faster than numpy for short ones) or array."""
+    if v.__class__ is list or v.__class__ is tuple:
+        try:
+            return _pack_doubles(len(v))(*v)
+        except struct.error:  # nested or non-numeric: let numpy say what is wrong
+            pass
+    return np.asarray(v, dtype=np.float64).tobytes()
+
+
+class _Headers(dict):
+    """tag + varint(length) by payload length, computed once per length."""
+
+    def __init__(self, tag: bytes) -> None:
+        super().__init__()
+        self.tag = tag
+
+    def __missing__(self, n: int) -> bytes:
+        value = self[n] = self.tag + varint(n)
+        return value
+
+
 def varint(value: int) -> bytes:
     """Protobuf base-128 varint of a non-negative integer."""
     out = bytearray()
@@ -130,6 +162,48 @@ class SignalLayout:
         self._names = frozenset(f.name for f in fields)
         # (name, kind, tag bytes, header cache by byte length) per field; tuples keep the hot loop cheap
         self._plan = tuple((f.name, f.kind, varint((f.number << 3) | _WIRE[f.kind]), {}) for f in fields)
+        self.encode = self._compile()
+
+    def _compile(self):
+        """encode_reference unrolled for this topic (no per-field dispatch): about twice as fast."""
+        env: dict[str, Any] = {
+            "_pd": _PACK_D,
+            "_pq": _PACK_Q,
+            "_nd": np.ndarray,
+            "_f8": _F8,
+            "_farr": _float_array_bytes,
+            "_np": np,
+            "_mismatch": self._raise_mismatch,
+        }
+        lines = ["def encode(t, f):", f"    if len(f) != {len(self._plan)}:", "        _mismatch(f)", "    try:"]
+        out = ["b'\\x09'", "_pd(t)"]
+        for i, (name, kind, tag, _) in enumerate(self._plan):
+            env[f"_t{i}"] = tag
+            lines.append(f"        v{i} = f[{name!r}]")
+            if kind is FieldKind.FLOAT:
+                out += [f"_t{i}", f"_pd(v{i})"]
+                continue
+            if kind is FieldKind.BOOL:
+                out += [f"_t{i}", f"(b'\\x01' if v{i} else b'\\x00')"]
+                continue
+            if kind is FieldKind.INT:
+                out += [f"_t{i}", f"_pq(int(v{i}))"]
+                continue
+            if kind is FieldKind.FLOAT_ARRAY:
+                lines.append(
+                    f"        r{i} = v{i}.tobytes() if v{i}.__class__ is _nd and v{i}.dtype is _f8 else _farr(v{i})"
+                )
+            elif kind is FieldKind.BOOL_ARRAY:
+                lines.append(f"        r{i} = _np.asarray(v{i}, dtype=_np.bool_).tobytes()")
+            elif kind is FieldKind.INT_ARRAY:
+                lines.append(f"        r{i} = _np.asarray(v{i}, dtype='<i8').tobytes()")
+            else:
+                lines.append(f"        r{i} = str(v{i}).encode()")
+            env[f"_h{i}"] = _Headers(tag)
+            out += [f"_h{i}[len(r{i})]", f"r{i}"]
+        lines += ["    except KeyError:", "        _mismatch(f)", f"    return b''.join(({', '.join(out)},))"]
+        exec("\n".join(lines), env)  # noqa: S102 - source built above from validated identifiers only
+        return env["encode"]
 
     @classmethod
     def infer(cls, topic: str, fields: Mapping[str, Any]) -> SignalLayout:
@@ -169,8 +243,12 @@ class SignalLayout:
         fds.file.append(fdp)
         return fds.SerializeToString()
 
-    def encode(self, t: float, fields: Mapping[str, Any]) -> bytes:
-        """Protobuf bytes of one message. Raises SignalError naming the field on a mismatch."""
+    def encode_reference(self, t: float, fields: Mapping[str, Any]) -> bytes:
+        """Protobuf bytes of one message, field by field: the readable definition of the encoding.
+
+        ``encode`` (the hot path) is the same loop unrolled for this topic's fields; tests check that both
+        give the same bytes. Raises SignalError naming the field on a mismatch.
+        """
         if len(fields) != len(self._plan) or not self._names.issuperset(fields):
             self._raise_mismatch(fields)
         parts = [b"\x09", _PACK_D(t)]
@@ -178,9 +256,16 @@ class SignalLayout:
         for name, kind, tag, cache in self._plan:
             v = fields[name]
             if kind is FieldKind.FLOAT_ARRAY:
-                if v.__class__ is not np.ndarray or v.dtype is not _F8:
-                    v = np.asarray(v, dtype=np.float64)
-                raw = v.tobytes()
+                cls = v.__class__
+                if cls is np.ndarray and v.dtype is _F8:
+                    raw = v.tobytes()
+                elif cls is list or cls is tuple:  # struct is ~3x faster than numpy for short lists
+                    try:
+                        raw = _pack_doubles(len(v))(*v)
+                    except struct.error:  # nested or non-numeric: let numpy say what is wrong
+                        raw = np.asarray(v, dtype=np.float64).tobytes()
+                else:
+                    raw = np.asarray(v, dtype=np.float64).tobytes()
             elif kind is FieldKind.FLOAT:
                 ap(tag)
                 ap(_PACK_D(v))

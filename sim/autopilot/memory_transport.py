@@ -1,0 +1,57 @@
+"""A Transport without a socket: datagrams pass through two in-memory queues.
+
+The in-process harness runs the very same Server and protocol modules as ``python -m sim``, so a flight through
+it sends the same bytes as one over UDP, minus the kernel; the two can be compared sample for sample.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from sim.autopilot.transport import Address, LinkStats, Received, Transport, mavlink, split_frames
+
+PEER: Address = ("inprocess", 0)
+
+
+class MemoryTransport(Transport):
+    """``inbox`` holds datagrams for the autopilot; ``outbox`` what it sent, for the peer to take."""
+
+    def __init__(self, sysid: int, compid: int) -> None:
+        self.sock = None
+        self.local: Address = ("inprocess", 1)
+        self.remote = PEER
+        self.peers: list[Address] = [PEER]
+        self.stats = LinkStats()
+        self.sysid = sysid
+        self.signing = None
+        self._decoder = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._decoder.robust_parsing = True
+        self._encoders: dict[int, mavlink.MAVLink] = {}
+        self.encoder(compid)
+        self.compid = compid
+        self.inbox: deque[bytes] = deque()
+        self.outbox: deque[bytes] = deque()
+
+    def send(self, data: bytes, to: Address | None = None) -> None:
+        if data:
+            self.outbox.append(data)
+            self.stats.sent_datagrams += 1
+
+    def wait(self, timeout: float) -> bool:
+        return bool(self.inbox)
+
+    def receive_bounded(self, max_datagrams: int = 1 << 30) -> list[Received]:
+        out: list[Received] = []
+        while self.inbox and max_datagrams > 0:
+            max_datagrams -= 1
+            data = self.inbox.popleft()
+            self.stats.datagrams += 1
+            for frame in split_frames(data, self.stats):
+                rec = self._decode(frame, PEER)
+                if rec is not None:
+                    out.append(rec)
+        return out
+
+    def close(self) -> None:
+        self.inbox.clear()
+        self.outbox.clear()

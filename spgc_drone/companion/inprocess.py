@@ -1,0 +1,74 @@
+"""The in-process MAVLink harness: the companion and the simulator's autopilot in one process, no sockets.
+
+``InProcessLink`` has the companion link's interface; behind it runs the same ``sim.autopilot`` Server (physics,
+PX4 emulation, telemetry) as ``python -m sim --lockstep``, on an in-memory transport, stepping one physics step
+per setpoint. The bytes exchanged are those of a UDP lockstep flight, so the two give the same trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from spgc_drone.companion.link import COMPANION_COMPID, MavlinkLink
+
+
+class InProcessLink(MavlinkLink):
+    """A MavlinkLink whose far end is a lockstep ``sim.autopilot.server.Server`` in this process."""
+
+    def __init__(self, server, on_frame: Callable[[str, bytes], None] | None = None, source_system: int = 1,
+                 source_component: int = COMPANION_COMPID, target_system: int = 1) -> None:
+        from sim.autopilot.memory_transport import MemoryTransport
+
+        self._init_codec("inprocess", source_system, source_component, target_system, on_frame)
+        self._sock = None
+        self._mavutil = None
+        self._peer = ("inprocess", 1)
+        self.server = server
+        self.transport = MemoryTransport(server.sysid, 1)
+        server.transport.close()  # the UDP socket it was built with; the memory queues replace it
+        server.transport = self.transport
+        # What Server.run() does before its lockstep loop: publish step 0, then wait for a setpoint.
+        server.running = True
+        server._send_due()
+        server._flush()
+
+    @property
+    def connected(self) -> bool:
+        return True
+
+    def send(self, msg) -> bytes:
+        raw = msg.pack(self.mav)
+        self.stats.sent += 1
+        if self.on_frame is not None:
+            self.on_frame("out", raw)
+        self.transport.inbox.append(raw)
+        server = self.server
+        server.poll()
+        if server._setpoint_seen:  # lockstep: one setpoint, one physics step
+            server._setpoint_seen = False
+            server.step()
+        return raw
+
+    def receive(self, timeout: float) -> list:
+        out: list = []
+        box = self.transport.outbox
+        while box:
+            data = box.popleft()
+            self.stats.bytes_in += len(data)
+            self._accept(self._parse(data), out)
+        return out
+
+    def close(self) -> None:
+        self.transport.close()
+
+
+def inprocess_server(mission_path: str):
+    """A lockstep simulator Server for a mission, built the way ``python -m sim --mission`` builds it."""
+    import argparse
+
+    from sim.cli import add_arguments, build
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return build(parser.parse_args(["--mission", str(mission_path), "--lockstep", "--quiet", "--no-remote",
+                                    "--bind", "127.0.0.1:0"]))
