@@ -163,3 +163,55 @@ def test_in_process_harness_and_udp_lockstep_give_the_same_trajectory(tmp_path):
     out_a = open_log(udp.log_path).mavlink("out")
     out_b = open_log(mem.log_path).mavlink("out")
     assert len(out_a) == len(out_b)
+
+
+def test_telemetry_that_stalls_stops_the_commands_and_fails_the_run(tmp_path):
+    """SIGSTOP the simulator for longer than the telemetry timeout: the companion stops commanding."""
+    import os
+    import signal as sig
+
+    sim = start_sim(str(MISSIONS / "hover.yaml"), lockstep=True)
+    try:
+        th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
+                                            log_dir=str(tmp_path), telemetry_timeout=1.0))
+        time.sleep(3.0)
+        os.kill(sim.process.pid, sig.SIGSTOP)
+        th.join(30)
+        os.kill(sim.process.pid, sig.SIGCONT)
+        assert not th.is_alive()
+        out = box["out"]
+        assert out.exit_code == EXIT_ABORTED and "telemetry lost" in out.error
+        log = open_log(out.log_path)
+        assert any(ev.FAILSAFE in t for t in _texts(log))
+        # After the last sample that came in, only that sample's own reply went out (setpoint, at most a
+        # command and a heartbeat): nothing was computed from stale data.
+        seq = [direction for _, direction, _ in log.mavlink_sequence()]
+        last_in = len(seq) - 1 - seq[::-1].index("in")
+        assert len(seq) - 1 - last_in <= 3
+    finally:
+        sim.stop()
+
+
+def test_ctrl_c_lands_disarms_and_leaves_a_complete_log(tmp_path):
+    import signal as sig
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(MISSIONS / "paper_world_1.yaml"),
+                             "--log-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    try:
+        deadline = time.time() + 120
+        for line in proc.stdout:
+            if "tracking start" in line or time.time() > deadline:
+                break
+        proc.send_signal(sig.SIGINT)
+        output, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == EXIT_ABORTED, output
+    log = open_log(next(tmp_path.glob("*.mcap")))
+    texts = _texts(log)
+    assert any("interrupted" in t for t in texts)
+    assert any(t.startswith(ev.DISARMED) for t in texts)

@@ -6,8 +6,10 @@
     run.mavlink("in")                           # MavlinkFrames(t, seq, frames)
     run.metadata["seed"], run.world             # metadata record; world as a dict
 
-The file is read and decompressed once; each topic is decoded on first use and cached. Truncated files
-(a killed writer) open too, with ``complete`` False: every fully written chunk is there.
+The file is mapped and scanned once (spgc_drone.log.scan: where every message is, all topics at once);
+a topic is decoded on first use and cached, and ``load([...])`` decodes several topics in one pass over
+the chunks (what the report does). Truncated files (a killed writer) open too, with ``complete`` False:
+every fully written chunk is there.
 """
 
 from __future__ import annotations

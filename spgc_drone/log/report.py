@@ -128,8 +128,8 @@ class SafetyReport:
         )
         if self.ok:
             L.append(
-                "VERDICT: PASS - the vehicle stayed strictly inside its bound for the whole window, no "
-                "collision, no failsafe"
+                f"VERDICT: PASS - strictly inside the bound at all {self.samples} samples of the window "
+                f"({'ground truth' if self.source == 'truth' else 'measured e1'}), no collision, no failsafe"
             )
         else:
             L.append("VERDICT: FAIL - " + "; ".join(self.reasons))
