@@ -97,6 +97,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="MAVLink 2 signing: 64 hex digits or a passphrase (SHA-256, as MAVProxy)",
     )
     parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="real time only: sim seconds per wall second, like PX4_SIM_SPEED_FACTOR (default 1; "
+                             "keep 1 for MAVSDK, whose timers are wall-clock)")
     parser.add_argument(
         "--unix-epoch-us",
         type=int,
@@ -179,6 +182,7 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
         allow_remote=args.allow_remote,
         unix_epoch_us=args.unix_epoch_us,
         duration=args.duration,
+        speed=args.speed,
         lockstep_timeout=args.lockstep_timeout,
     )
     return Server(autopilot, server_config)
@@ -186,6 +190,9 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
 
 def run(args: argparse.Namespace) -> int:
     """Entry point shared by ``python -m sim`` and ``spgc sim``."""
+    if not (math.isfinite(args.speed) and 0.01 <= args.speed <= 100):
+        print(f"--speed must be in [0.01, 100], got {args.speed}", file=sys.stderr)
+        return 2
     if not 1 <= args.sysid <= 250:
         print(f"--sysid must be in 1..250, got {args.sysid}", file=sys.stderr)
         return 2

@@ -6,7 +6,6 @@ measurement taken at t_k and its command acts over [t_k, t_k + dt], so both path
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -89,34 +88,37 @@ def run_closed_loop(
     quad = Quadrotor(sim, start=tuple(P_d[0]), world=world, on_ground=False)
     quad.trim()
     mixer = Mixer(sim.vehicle)
-    p_log = np.empty((n, 3))
-    e1_log = np.empty((n, 3))
     violations = saturated = 0
     diverged = False
     k_end = n
     P_list, V_list, A_list, J_list = P_d.tolist(), V_d.tolist(), A_d.tolist(), J_d.tolist()
+    p_rows = [None] * n
+    e1_rows = [None] * n
     for k in range(n):
         meas = quad.measure()
-        ref = Reference(p=P_list[k], v=V_list[k], a=A_list[k], j=J_list[k])
+        pk = P_list[k]
+        ref = Reference(p=pk, v=V_list[k], a=A_list[k], j=J_list[k])
         step = controller.update(measurement_of(meas), ref)
-        state = quad.state
-        p_log[k] = state.p
-        e1_log[k] = step.position.e1
+        p = quad.position
+        p_rows[k] = p
+        e1_rows[k] = step.position.e1
         violations += step.position.violation
         saturated += step.saturated
         if on_step is not None:
-            on_step(float(times[k]), meas, step, state)
-        err = state.p - P_d[k]
-        if not all(math.isfinite(x) for x in err) or max(abs(x) for x in err) > DIVERGED_ERROR:
+            on_step(float(times[k]), meas, step, quad.state)
+        err = max(abs(p[0] - pk[0]), abs(p[1] - pk[1]), abs(p[2] - pk[2]))
+        if not err <= DIVERGED_ERROR:  # also catches NaN
             diverged, k_end = True, k + 1
             break
         cmd = step.command
         quad.step(mixer.from_normalized(cmd.torque, cmd.thrust))
+    p_log = np.array(p_rows[:k_end], dtype=float)
+    e1_log = np.array(e1_rows[:k_end], dtype=float)
     return RunResult(
         t=times[:k_end],
-        p=p_log[:k_end],
+        p=p_log,
         p_d=P_d[:k_end],
-        e1_measured=e1_log[:k_end],
+        e1_measured=e1_log,
         eps_lo=np.asarray(eps_lo, float),
         eps_hi=np.asarray(eps_hi, float),
         violations=violations,

@@ -20,6 +20,8 @@ HOLD, OFFBOARD, RTL, LAND = 50593792, 393216, 84148224, 100925440
 @pytest.fixture(scope="module")
 def sim():
     proc = SimProcess(
+        "--speed",
+        "2",  # twice real time: plain pymavlink needs no wall-clock pacing (MAVSDK does)
         "--param",
         "MIS_TAKEOFF_ALT=2.0",
         "--param",
@@ -108,10 +110,11 @@ def test_request_message_acks_then_sends_autopilot_version(gcs):
 def test_set_message_interval_changes_the_rate(gcs):
     lpn = M.MAVLINK_MSG_ID_LOCAL_POSITION_NED
     assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, [lpn, 100_000]) == M.MAV_RESULT_ACCEPTED
-    t0, n = time.monotonic(), 0
-    while time.monotonic() - t0 < 1.0:
-        n += sum(m.get_msgId() == lpn for m in gcs.recv(0.1))
-    assert 7 <= n <= 13
+    # Count over one second of sim time (the message timestamps), not of wall time.
+    stamps = [gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms]
+    while stamps[-1] - stamps[0] < 1000:
+        stamps.append(gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms)
+    assert 10 <= len(stamps) <= 12  # 10 Hz: 11 samples span 1 s
     assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, [lpn, 0]) == M.MAV_RESULT_ACCEPTED
     assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, [4242, 1000]) == M.MAV_RESULT_FAILED
 
@@ -222,9 +225,13 @@ def test_offboard_needs_setpoints_flies_position_attitude_actuators_and_falls_ba
         _wait_position(gcs, lambda m: abs(m.z + 2.0) < 0.2, 6.0, "back on position setpoints")
     finally:
         streamer.stop()
-    t_lost = time.monotonic()
+    # Offboard loss: COM_OF_LOSS_T (1 s of sim time) after the last setpoint, the fallback is Hold (no RC).
+    t_last = gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms
+    text = gcs.wait_type("STATUSTEXT", 5.0, lambda m: "offboard control lost" in m.text)
+    assert text.severity == M.MAV_SEVERITY_CRITICAL
+    t_fail = gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms
+    assert 900 <= t_fail - t_last <= 1400
     _heartbeat(gcs, lambda m: m.custom_mode == HOLD, 3.0)
-    assert 0.8 < time.monotonic() - t_lost < 2.5  # COM_OF_LOSS_T = 1 s, then Hold (no RC)
     assert gcs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
     _heartbeat(gcs, lambda m: m.custom_mode == LAND, 2.0)
     _wait_disarmed(gcs, 10.0)

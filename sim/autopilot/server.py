@@ -51,6 +51,7 @@ class ServerConfig:
     allow_remote: bool = False
     unix_epoch_us: int | None = None
     duration: float | None = None  # sim seconds, then stop (None: until a signal)
+    speed: float = 1.0  # real time only: sim seconds per wall second (PX4_SIM_SPEED_FACTOR)
     lockstep_timeout: float | None = None  # wall seconds without a setpoint before giving up (None: wait)
 
 
@@ -114,7 +115,7 @@ class Server:
         return self.config.duration is not None and self.ap.t >= self.config.duration - 1e-9
 
     def _run_realtime(self) -> int:
-        dt = self.ap.dt
+        dt = self.ap.dt / self.config.speed
         t0 = time.monotonic()
         k = 0
         last = t0

@@ -119,6 +119,12 @@ class Quadrotor:
         return self._k * self.dt
 
     @property
+    def position(self) -> tuple[float, float, float]:
+        """True position (NED, m) as plain floats: the cheap accessor for per-step loops."""
+        s = self._s
+        return (s[0], s[1], s[2])
+
+    @property
     def state(self) -> QuadState:
         """The current true state (a fresh snapshot, cached until the next step)."""
         if self._snapshot is None:

@@ -93,7 +93,7 @@ class QuadAllocation:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class AttitudeOutput:
     """One INDI step: the torque command and the signals the log keeps."""
 

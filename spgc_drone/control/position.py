@@ -49,7 +49,7 @@ class SPGCGainsND:
         return int(np.shape(self.gbar)[1])
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SPGCOutput:
     """One step of the law: the input and every internal signal the log and the report need."""
 
@@ -201,14 +201,17 @@ class SPGCController:
             margin[i] = min(self._hi[i] - e, e + self._lo[i])
         du = [sum(r * wi for r, wi in zip(row, w, strict=True)) for row in self._pinv_rows]
         u = [float(u_0[j]) + du[j] for j in range(self.n)]
+        # Two array constructions instead of seven: this runs at 1 kHz.
+        inputs = np.array((u, du))
+        task = np.array((e1, e2, z, zd, Ps, margin))
         return SPGCOutput(
-            u=np.array(u),
-            du=np.array(du),
-            e1=np.array(e1),
-            e2=np.array(e2),
-            z=np.array(z),
-            z_dot=np.array(zd),
-            P=np.array(Ps),
+            u=inputs[0],
+            du=inputs[1],
+            e1=task[0],
+            e2=task[1],
+            z=task[2],
+            z_dot=task[3],
+            P=task[4],
             violation=violation,
-            margin=np.array(margin),
+            margin=task[5],
         )

@@ -28,7 +28,7 @@ MIN_THRUST_FRACTION = 0.2
 """The thrust vector's upward component never drops below this fraction of the nominal weight (no free fall)."""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class VehicleMeasurement:
     """What the companion measures at time t (NED, body FRD, quaternion w-x-y-z body-to-world)."""
 
@@ -41,7 +41,7 @@ class VehicleMeasurement:
     rotor_speed: Sequence[float]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Reference:
     """p_d and its first three derivatives at one instant, and the heading."""
 
@@ -52,7 +52,7 @@ class Reference:
     yaw: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ActuatorCommand:
     """SET_ACTUATOR_CONTROL_TARGET group 0: normalised roll, pitch, yaw torque in [-1, 1], thrust in [0, 1]."""
 
@@ -60,7 +60,7 @@ class ActuatorCommand:
     thrust: float
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class QuadStep:
     """One control step: the command and the internals the log keeps."""
 
