@@ -34,6 +34,8 @@ def test_arm_run_writes_contract_topics_and_link_frames(tmp_path):
     assert {"arm_link1", "arm_link2", "arm_tool", "arm_tip"} <= frames
     assert log.metadata["kind"] == "arm" and "arm_task4" in log.metadata["mission_text"]
     assert safety_report(log).ok  # the log engineer's report reads an arm run like a flight
+    assert main(["log", "plot", str(path), "-o", str(tmp_path / "plots")]) == 0
+    assert len(list((tmp_path / "plots").glob("*.png"))) >= 2
 
 
 def test_link_frames_compose_to_the_tool_tip():

@@ -85,7 +85,8 @@ def _fly(setpoint, seconds: float, start_in_air: bool = True, mass_scale: float 
     from dataclasses import replace
 
     cfg = SimConfig()
-    cfg = replace(cfg, disturbances=replace(cfg.disturbances, mass_scale=mass_scale))
+    # 500 Hz physics keeps these closed-loop checks quick; the cascade runs every step as in the sim.
+    cfg = replace(cfg, rate_hz=500.0, disturbances=replace(cfg.disturbances, mass_scale=mass_scale))
     quad = Quadrotor(cfg, start=(0.0, 0.0, -5.0), on_ground=not start_in_air)
     veh = cfg.vehicle
     cascade = PX4Cascade(PX4Gains(), Mixer(veh), veh.mass * veh.gravity / (4 * veh.rotor_thrust_max))

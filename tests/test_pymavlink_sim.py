@@ -208,11 +208,12 @@ def test_offboard_needs_setpoints_flies_position_attitude_actuators_and_falls_ba
         _wait_position(gcs, lambda m: abs(m.z + 2.0) < 0.15, 8.0, "offboard position 2 m up")
         streamer.msg = _pos(1.5, -1.0, -2.5)
         _wait_position(gcs, lambda m: abs(m.x - 1.5) < 0.15 and abs(m.y + 1.0) < 0.15, 8.0, "offboard position")
-        # NaN setpoints are rejected: the vehicle keeps the last valid one.
+        # NaN setpoints are rejected: the vehicle keeps the last valid one (for less than COM_OF_LOSS_T, since
+        # rejected setpoints are no proof of life).
         streamer.msg = _pos(NAN, 5.0, -2.5)
-        time.sleep(0.6)
+        time.sleep(0.2)
         m = _local(gcs)
-        assert abs(m.x - 1.5) < 0.2 and abs(m.y + 1.0) < 0.2
+        assert abs(m.x - 1.5) < 0.2 and abs(m.y + 1.0) < 0.2  # (still offboard: the climb below needs it)
         # Attitude + thrust (level, slightly above hover thrust): it climbs.
         z0 = _local(gcs).z
         streamer.msg = M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.55)

@@ -1,0 +1,162 @@
+"""Replay a flight log through a fresh companion: same measurements in, are the same commands out?
+
+The recorded MAVLink stream is fed, in its recorded order, to a new FlightRunner built from the mission text in
+the log's metadata. Every frame the runner sends is compared with the frame the original run sent at that
+point. A lockstep run replays bit for bit with its own controller; with other gains (``preset``), the same
+measurements give other commands, and the difference is reported per actuator channel. The replay is open
+loop: the recorded vehicle did not see the new commands.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from spgc_drone.companion.link import COMPANION_COMPID, MavlinkLink
+from spgc_drone.companion.setpoints import ControlMode
+
+
+class ReplayFinished(Exception):
+    """The recorded stream is exhausted."""
+
+
+@dataclass
+class ReplayResult:
+    frames_compared: int = 0
+    identical: int = 0
+    first_mismatch: int | None = None
+    missing: int = 0
+    extra: int = 0
+    setpoint_diff: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def bit_identical(self) -> bool:
+        return self.frames_compared > 0 and self.identical == self.frames_compared and not (
+            self.missing or self.extra)
+
+    def text(self) -> str:
+        lines = [f"replayed {self.frames_compared} commands: {self.identical} identical"
+                 + (f", first difference at command {self.first_mismatch}" if self.first_mismatch is not None
+                    else "")]
+        if self.missing or self.extra:
+            lines.append(f"{self.missing} recorded commands were not reproduced, {self.extra} new ones were sent")
+        if self.setpoint_diff:
+            lines.append("actuator command difference (new - recorded), RMS / max over the run:")
+            for name, (rms, peak) in self.setpoint_diff.items():
+                lines.append(f"  {name:<8} {rms:.6f} / {peak:.6f}")
+        lines.append("verdict: BIT-IDENTICAL" if self.bit_identical else "verdict: commands differ")
+        return "\n".join(lines)
+
+
+class ReplayLink(MavlinkLink):
+    """A link that delivers the recorded incoming frames batch by batch and collects what is sent."""
+
+    def __init__(self, sequence: list[tuple[float, str, bytes]], target_system: int = 1) -> None:
+        self._init_codec("replay", 1, COMPANION_COMPID, target_system, None)
+        self._sock = None
+        self._mavutil = None
+        self._peer = ("replay", 0)
+        self._batches: list[list[bytes]] = []
+        self.recorded_out: list[bytes] = []
+        batch: list[bytes] = []
+        for _, direction, raw in sequence:
+            if direction == "in":
+                batch.append(raw)
+            else:
+                if batch:
+                    self._batches.append(batch)
+                    batch = []
+                self.recorded_out.append(raw)
+        if batch:
+            self._batches.append(batch)
+        self._next = 0
+        self.sent: list[bytes] = []
+
+    def send(self, msg) -> bytes:
+        raw = msg.pack(self.mav)
+        self.stats.sent += 1
+        self.sent.append(raw)
+        return raw
+
+    def receive(self, timeout: float) -> list:
+        if self._next >= len(self._batches):
+            raise ReplayFinished
+        out: list = []
+        for raw in self._batches[self._next]:
+            self._accept(self._parse(raw), out)
+        self._next += 1
+        return out
+
+    def close(self) -> None:
+        pass
+
+
+def _actuator_controls(frames: list[bytes]) -> np.ndarray:
+    from spgc_drone.companion.codec import mavlink
+
+    dec = mavlink.MAVLink(None)
+    rows = []
+    for raw in frames:
+        msgs = dec.parse_buffer(raw) or []
+        for m in msgs:
+            if m.get_type() == "SET_ACTUATOR_CONTROL_TARGET":
+                rows.append(list(m.controls[:4]))
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
+    """Replay the flight in ``path``; ``preset`` other than the recorded one replays with other gains."""
+    from spgc_drone.companion.flight import FlightOptions, FlightRunner
+    from spgc_drone.control.config import controller_preset
+    from spgc_drone.control.quad import SPGCQuadController
+    from spgc_drone.log.reader import open_log
+    from spgc_drone.mission import load_mission
+    from spgc_drone.planning import plan_mission
+
+    log = open_log(path)
+    meta = log.metadata
+    text = log.mission_text
+    if not text:
+        raise ValueError(f"{path}: the log holds no mission text; cannot rebuild the flight")
+    with tempfile.TemporaryDirectory() as tmp:
+        mfile = Path(tmp) / Path(meta.get("mission_path", "mission.yaml")).name
+        mfile.write_text(text)
+        mission = load_mission(mfile)
+    plan = plan_mission(mission)
+    mode = ControlMode(meta.get("controller_mode", mission.controller.mode))
+    recorded_preset = meta.get("controller_preset", mission.controller.preset)
+    config = mission.controller if preset in (None, recorded_preset) else controller_preset(preset)
+    rate = mission.sim.rate_hz
+    controller = None if mode is ControlMode.BASELINE else SPGCQuadController(
+        config, mission.eps_lo, mission.eps_hi, rate)
+    ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
+    options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
+                            ground_z=ground_z, hold_time=mission.duration_hold, truth_rate_hz=rate,
+                            telemetry_timeout=1e9)
+    link = ReplayLink(list(log.mavlink_sequence()))
+    runner = FlightRunner(link, mission, plan, controller, None, options)
+    try:
+        runner.run()
+    except ReplayFinished:
+        pass
+    result = ReplayResult()
+    rec, new = link.recorded_out, link.sent
+    n = min(len(rec), len(new))
+    result.frames_compared = n
+    for i in range(n):
+        if rec[i] == new[i]:
+            result.identical += 1
+        elif result.first_mismatch is None:
+            result.first_mismatch = i
+    result.missing = max(0, len(rec) - len(new))
+    result.extra = max(0, len(new) - len(rec))
+    a, b = _actuator_controls(rec), _actuator_controls(new)
+    k = min(len(a), len(b))
+    if k and result.identical != n:
+        d = b[:k] - a[:k]
+        for i, name in enumerate(("roll", "pitch", "yaw", "thrust")):
+            result.setpoint_diff[name] = (float(np.sqrt(np.mean(d[:, i] ** 2))), float(np.max(np.abs(d[:, i]))))
+    return result

@@ -1,0 +1,30 @@
+"""Replay of a lockstep flight log reproduces the companion's commands bit for bit; other gains differ."""
+
+from pathlib import Path
+
+import pytest
+
+from spgc_drone.companion.replay import replay_log
+from spgc_drone.companion.run import EXIT_OK, FlyRequest, fly_mission
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+
+
+@pytest.fixture(scope="module")
+def hover_log(tmp_path_factory):
+    out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), quiet=True, inprocess=True,
+                                 log_dir=str(tmp_path_factory.mktemp("replay"))))
+    assert out.exit_code == EXIT_OK, out.error
+    return out.log_path
+
+
+def test_replay_reproduces_every_command_bit_for_bit(hover_log):
+    result = replay_log(hover_log)
+    assert result.frames_compared > 15_000
+    assert result.bit_identical, result.text()
+
+
+def test_replay_with_other_gains_shows_the_difference(hover_log):
+    result = replay_log(hover_log, preset="paper")
+    assert not result.bit_identical
+    assert result.setpoint_diff["thrust"][0] > 0.0
