@@ -23,10 +23,14 @@ def _hover_setpoint(thrust: float):  # noqa: ANN202
     return mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.0, 0.0, 0.0, thrust, 0, 0, 0, 0])
 
 
-def lockstep_rate(steps: int) -> tuple[float, int]:
-    """(steps per second, steps done) of a lockstep run with a trivial hover controller on the other end."""
+def lockstep_rate(steps: int, decode_all: bool = False) -> tuple[float, int]:
+    """(steps per second, steps done) of a lockstep run with a trivial hover controller on the other end.
+
+    decode_all: the controller decodes every frame with pymavlink (as a companion would) instead of only
+    spotting the step's closing message.
+    """
     from sim.autopilot.client import MavClient, SimProcess
-    from sim.autopilot.transport import mavlink
+    from sim.autopilot.transport import LinkStats, mavlink, split_frames
 
     args = ["--lockstep"]
     with SimProcess(*args) as sim, MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
@@ -38,14 +42,23 @@ def lockstep_rate(steps: int) -> tuple[float, int]:
         client.send(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, *[float("nan")] * 6), sp)
         client.wait_type("ACTUATOR_OUTPUT_STATUS", 5.0)
         client.send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *[float("nan")] * 4), sp)
+        # The trivial controller only looks for the step's closing ACTUATOR_OUTPUT_STATUS (msgid bytes in
+        # the MAVLink 2 header) and answers with a pre-packed setpoint: the figure is the simulator's.
+        sp_raw = sp.pack(client.mav)
+        marker = aos.to_bytes(3, "little")
+        stats = LinkStats()
         done = 0
         t0 = time.perf_counter()
         while done < steps:
-            msgs = client.recv(5.0)
-            if not msgs:
+            data = client.recv_raw(5.0)
+            if data is None:
                 raise TimeoutError("lockstep stalled")
-            if any(m.get_msgId() == aos for m in msgs):
-                client.send(sp)
+            frames = split_frames(data, stats)
+            if decode_all:
+                for f in frames:
+                    client._decoder.decode(bytearray(f))
+            if any(f[7:10] == marker for f in frames):
+                client.send_raw(sp_raw)
                 done += 1
         elapsed = time.perf_counter() - t0
     return done / elapsed, done
@@ -70,6 +83,7 @@ def realtime_jitter(seconds: float) -> tuple[float, float, float]:
 def run(quick: bool = False) -> list[dict]:
     steps = 3000 if quick else 20000
     rate, done = lockstep_rate(steps)
+    rate_dec, _ = lockstep_rate(steps, decode_all=True)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     return [
         {
@@ -81,6 +95,8 @@ def run(quick: bool = False) -> list[dict]:
             "ratio": rate / 3000.0,
             "note": f"{done} steps; baseline is the 3x-real-time target",
         },
+        {"area": AREA, "name": "lockstep steps/s, controller decodes every frame (pymavlink)", "value": rate_dec,
+         "unit": "steps/s", "baseline": rate, "ratio": rate_dec / rate, "note": "baseline: the row above"},
         {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "note": "nominal 1.0"},
         {"area": AREA, "name": "real-time step period p99", "value": p99, "unit": "ms", "note": f"max {worst:.1f} ms"},
     ]

@@ -145,7 +145,7 @@ def _loop_rows(quick: bool) -> list[dict]:
     from spgc_drone.log.recorder import Recorder
 
     eps = np.full(3, 0.05)
-    duration = 3.0 if quick else 10.0
+    duration = 2.0 if quick else 10.0
     reference = CircleReference()
 
     def fly(on_step=None) -> float:
@@ -193,8 +193,11 @@ def _loop_rows(quick: bool) -> list[dict]:
             rec.signal("/truth", t, p=state.p, v=state.v, q=state.q, w=state.w, min_distance=1.0, collision=False)
             rec.pose(t, state.p, state.q)
 
-        bare = min(fly() for _ in range(2))
-        logged = min(fly(log_step) for _ in range(2))
+        # interleaved, best of 3 each: the machine is shared and CPU time still jitters by tens of %
+        bare, logged = float("inf"), float("inf")
+        for _ in range(3):
+            bare = min(bare, fly())
+            logged = min(logged, fly(log_step))
         rec.close()
     extra = 100.0 * (logged / bare - 1.0)
     return [

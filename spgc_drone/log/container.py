@@ -76,9 +76,6 @@ class FastMcapWriter:
     def _reset_chunk(self) -> None:
         self._parts: list[bytes] = []  # schema and channel records of the chunk
         self._chunk_bytes = 0
-        self._chunk_count = 0
-        self._chunk_start = 0
-        self._chunk_end = 0
         # per channel: (record pieces, flat [log_time, payload size, ...]); see _finalize_chunk
         self._lanes: dict[int, tuple[list[bytes], list[int]]] = {}
 
@@ -130,19 +127,8 @@ class FastMcapWriter:
         return channel_id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
-        """The hot path: one struct pack, four list appends, a few integer compares."""
+        """The hot path: one struct pack and four list appends; times and counts are taken per chunk."""
         n = len(data)
-        if self._chunk_count:
-            if log_time < self._chunk_start:
-                self._chunk_start = log_time
-            elif log_time > self._chunk_end:
-                self._chunk_end = log_time
-        else:
-            self._chunk_start = self._chunk_end = log_time
-        lane = self._lanes.get(channel_id)
-        if lane is None:
-            lane = self._lanes[channel_id] = ([], [])
-        parts, index = lane
         try:
             header = MESSAGE_HEADER.pack(5, _MESSAGE_FIXED + n, channel_id, sequence, log_time, publish_time)
         except struct.error:
@@ -150,13 +136,17 @@ class FastMcapWriter:
                 f"message time {log_time} ns / sequence {sequence} out of range: MCAP times are "
                 f"unsigned 64-bit ns, so sim time must be >= 0"
             ) from None
-        parts.append(header)
-        parts.append(data)
+        lane = self._lanes.get(channel_id)
+        if lane is None:
+            if channel_id not in self._channels:
+                raise ValueError(f"message on unregistered channel {channel_id}")
+            lane = self._lanes[channel_id] = ([], [])
+        lane[0].append(header)
+        lane[0].append(data)
+        index = lane[1]
         index.append(log_time)
         index.append(n)
         self._chunk_bytes += MESSAGE_HEADER_SIZE + n
-        self._chunk_count += 1
-        self._channel_counts[channel_id] += 1
         if self._chunk_bytes > self._chunk_size:
             self._finalize_chunk()
 
@@ -200,15 +190,16 @@ class FastMcapWriter:
 
     @property
     def message_count(self) -> int:
-        return self._message_count + self._chunk_count
+        return self._message_count + sum(len(index) // 2 for _, index in self._lanes.values())
 
     @property
     def last_time(self) -> int:
         """Latest log_time written so far (ns)."""
-        return max(self._end_time, self._chunk_end)
+        pending = [max(index[0::2]) for _, index in self._lanes.values() if index]
+        return max([self._end_time, *pending])
 
     def _finalize_chunk(self) -> None:
-        if not self._chunk_count:
+        if not self._lanes:
             return  # schemas/channels registered but no message yet stay for the next chunk
         # Messages are grouped by channel inside the chunk (MCAP does not require time order inside a
         # chunk; readers merge by log_time through the message indexes). A channel's records are then
@@ -218,9 +209,15 @@ class FastMcapWriter:
         pieces_raw = list(self._parts)
         cursor_raw = sum(len(p) for p in pieces_raw)
         entries: dict[int, bytes] = {}
+        start, end, count = None, 0, 0
         for channel_id in order:
             parts, index = self._lanes[channel_id]
             flat = np.asarray(index, dtype=np.int64).reshape(-1, 2)
+            lo, hi = int(flat[:, 0].min()), int(flat[:, 0].max())
+            start = lo if start is None else min(start, lo)
+            end = max(end, hi)
+            count += len(flat)
+            self._channel_counts[channel_id] += len(flat)
             sizes = flat[:, 1] + MESSAGE_HEADER_SIZE
             offsets = cursor_raw + np.concatenate([[0], np.cumsum(sizes[:-1])])
             entries[channel_id] = np.column_stack([flat[:, 0], offsets]).astype("<u8").tobytes()
@@ -231,8 +228,8 @@ class FastMcapWriter:
         chunk = Chunk(
             compression=self._compression,
             data=compressed,
-            message_start_time=self._chunk_start,
-            message_end_time=self._chunk_end,
+            message_start_time=start,
+            message_end_time=end,
             uncompressed_crc=zlib.crc32(raw),
             uncompressed_size=len(raw),
         )
@@ -255,8 +252,8 @@ class FastMcapWriter:
         self._write(b"".join(pieces))
         self._chunk_indexes.append(
             ChunkIndex(
-                message_start_time=self._chunk_start,
-                message_end_time=self._chunk_end,
+                message_start_time=start,
+                message_end_time=end,
                 chunk_start_offset=chunk_offset,
                 chunk_length=len(chunk_raw),
                 message_index_offsets=index_offsets,
@@ -266,10 +263,10 @@ class FastMcapWriter:
                 uncompressed_size=len(raw),
             )
         )
-        if self._start_time is None or self._chunk_start < self._start_time:
-            self._start_time = self._chunk_start
-        self._end_time = max(self._end_time, self._chunk_end)
-        self._message_count += self._chunk_count
+        if self._start_time is None or start < self._start_time:
+            self._start_time = start
+        self._end_time = max(self._end_time, end)
+        self._message_count += count
         self._stream.flush()
         self._reset_chunk()
 
@@ -277,7 +274,7 @@ class FastMcapWriter:
         """Write the last chunk, DataEnd, the summary section and the footer. Idempotent."""
         if self._finished:
             return
-        if self._parts and not self._chunk_count:
+        if self._parts and not self._lanes:
             # schemas or channels registered after the last message: they must still be in the data section
             self._write(b"".join(self._parts))
             self._reset_chunk()
