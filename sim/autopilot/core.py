@@ -149,6 +149,12 @@ class Autopilot:
     def event(self, severity: Severity, text: str) -> None:
         self.events.append(Event(self.t, severity, text))
 
+    def global_to_local(self, lat: float, lon: float, alt: float, ref: str) -> np.ndarray:
+        """NED position of a geodetic point; alt is AMSL (ref "amsl") or above home (ref "home")."""
+        p = self.config.origin.to_local(lat, lon, 0.0)
+        p[2] = self.home[2] - alt if ref == "home" else self.config.origin.alt_m - alt
+        return p
+
     def in_air(self) -> bool:
         return self.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF, LandedState.LANDING)
 
@@ -162,6 +168,8 @@ class Autopilot:
             return False, "flight termination active"
         if self.mode in (FlightMode.LAND, FlightMode.RTL):
             return False, f"arming denied in {self.mode.name}"
+        if self.mode in (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED):
+            return False, f"arming denied: {self.mode.name} needs manual control (no RC simulated)"
         if self.mode is FlightMode.OFFBOARD and not self.offboard.fresh(self.t, self.params.get("COM_OF_LOSS_T")):
             return False, "arming denied: no offboard setpoints"
         if self.mode is FlightMode.MISSION and not self.mission.items:

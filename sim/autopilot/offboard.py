@@ -10,6 +10,7 @@ counted; the vehicle keeps flying the last valid one (or falls back when none ar
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,8 +30,14 @@ SETPOINT_IDS = frozenset(
         mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
         mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
         mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT,
     }
 )
+GLOBAL_FRAMES = {
+    mavlink.MAV_FRAME_GLOBAL_INT: "amsl",
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: "home",
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: "home",  # flat ground here: terrain is home's height
+}
 
 # POSITION_TARGET_TYPEMASK bits
 _IGNORE_POS = 0b111
@@ -48,6 +55,9 @@ MAX_POSITION = 10_000.0  # m from the local origin
 MAX_VELOCITY = 50.0  # m/s
 MAX_ACCELERATION = 50.0  # m/s^2
 MAX_RATE = 20.0  # rad/s
+
+# (lat deg, lon deg, alt m, "amsl" | "home") -> NED position
+ToLocal = Callable[[float, float, float, str], np.ndarray]
 
 
 class Rejected(ValueError):
@@ -94,6 +104,35 @@ def decode_local_ned(msg: mavlink.MAVLink_message, q_now: np.ndarray) -> Traject
     yaw_rate = math.nan if mask & _IGNORE_YAW_RATE else float(msg.yaw_rate)
     if not (mask & _IGNORE_YAW) and not math.isfinite(yaw):
         raise Rejected("yaw not finite")
+    if not (mask & _IGNORE_YAW_RATE) and not (math.isfinite(yaw_rate) and abs(yaw_rate) <= MAX_RATE):
+        raise Rejected("yaw_rate not finite or out of range")
+    return TrajectorySetpoint(position=pos, velocity=vel, acceleration=acc, yaw=yaw, yaw_rate=yaw_rate)
+
+
+def decode_global_int(msg: mavlink.MAVLink_message, to_local: ToLocal) -> TrajectorySetpoint:
+    """SET_POSITION_TARGET_GLOBAL_INT (MAVSDK's set_position_global) -> a NED TrajectorySetpoint."""
+    frame = int(msg.coordinate_frame)
+    if frame not in GLOBAL_FRAMES:
+        raise Rejected(f"unsupported coordinate_frame {frame} (GLOBAL_INT 5, RELATIVE_ALT_INT 6, TERRAIN 11)")
+    mask = int(msg.type_mask)
+    pos: tuple[float, ...] = (math.nan,) * 3
+    if (mask & _IGNORE_POS) != _IGNORE_POS:
+        lat, lon, alt = msg.lat_int * 1e-7, msg.lon_int * 1e-7, float(msg.alt)
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180 and math.isfinite(alt)):
+            raise Rejected(f"global position out of range: {lat}, {lon}, {alt}")
+        pos = tuple(float(c) for c in to_local(lat, lon, alt, GLOBAL_FRAMES[frame]))
+        if max(abs(c) for c in pos) > MAX_POSITION:
+            raise Rejected("global position too far from the local origin")
+    ignore_vel = (mask & _IGNORE_VEL) == _IGNORE_VEL
+    ignore_acc = (mask & _IGNORE_ACC) == _IGNORE_ACC
+    vel = _vec((msg.vx, msg.vy, msg.vz), ignore_vel, MAX_VELOCITY, "velocity")
+    acc = _vec((msg.afx, msg.afy, msg.afz), ignore_acc, MAX_ACCELERATION, "acceleration")
+    if all(math.isnan(c) for c in pos) and ignore_vel and ignore_acc:
+        raise Rejected("setpoint has neither position, velocity nor acceleration")
+    yaw = math.nan if mask & _IGNORE_YAW else float(msg.yaw)
+    if not (mask & _IGNORE_YAW) and not math.isfinite(yaw):
+        raise Rejected("yaw not finite")
+    yaw_rate = math.nan if mask & _IGNORE_YAW_RATE else float(msg.yaw_rate)
     if not (mask & _IGNORE_YAW_RATE) and not (math.isfinite(yaw_rate) and abs(yaw_rate) <= MAX_RATE):
         raise Rejected("yaw_rate not finite or out of range")
     return TrajectorySetpoint(position=pos, velocity=vel, acceleration=acc, yaw=yaw, yaw_rate=yaw_rate)
@@ -173,12 +212,17 @@ class OffboardState:
     def fresh(self, t: float, timeout: float) -> bool:
         return self.setpoint is not None and t - self.last_valid_t <= timeout
 
-    def handle(self, msg: mavlink.MAVLink_message, t: float, q_now: np.ndarray) -> bool:
+    def handle(self, msg: mavlink.MAVLink_message, t: float, q_now: np.ndarray,
+               to_local: ToLocal | None = None) -> bool:
         """Decode one setpoint message; True if it was valid (and became the current setpoint)."""
         mid = msg.get_msgId()
         try:
             if mid == mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
                 sp: Setpoint | None = decode_local_ned(msg, q_now)
+            elif mid == mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
+                if to_local is None:
+                    raise Rejected("global setpoints need a geodetic origin")
+                sp = decode_global_int(msg, to_local)
             elif mid == mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
                 sp = decode_attitude(msg)
             else:

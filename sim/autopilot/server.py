@@ -272,7 +272,7 @@ class Server:
         if mid in SETPOINT_IDS:
             self.counters.setpoints += 1
             self._setpoint_seen = True
-            ap.offboard.handle(msg, ap.t, ap.meas.q)
+            ap.offboard.handle(msg, ap.t, ap.meas.q, ap.global_to_local)
         elif mid in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
             self._command(rec)
         elif mid in PARAM_IDS:

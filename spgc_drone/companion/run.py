@@ -69,8 +69,11 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         mission = load_mission(req.mission)
     except (MissionError, OSError) as exc:
         return FlyOutcome(EXIT_BAD_MISSION, str(exc))
-    if str(mission.kind) != "quadrotor":
-        return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: kind {mission.kind} missions run with `spgc arm`")
+    if str(mission.kind) == "arm":
+        from spgc_drone.arm.api import run_arm_mission
+
+        arm = run_arm_mission(req.mission, log_dir=req.log_dir or "logs", say=(lambda *_: None) if req.quiet else print)
+        return FlyOutcome(EXIT_OK if arm.ok else EXIT_BROKEN, "", arm.log_path)
     config = mission.controller if req.preset is None else controller_preset(req.preset)
     mode = ControlMode(req.mode or config.mode)
     t0 = time.perf_counter()
