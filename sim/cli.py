@@ -97,9 +97,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="MAVLink 2 signing: 64 hex digits or a passphrase (SHA-256, as MAVProxy)",
     )
     parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
-    parser.add_argument("--speed", type=float, default=1.0,
-                        help="real time only: sim seconds per wall second, like PX4_SIM_SPEED_FACTOR (default 1; "
-                             "keep 1 for MAVSDK, whose timers are wall-clock)")
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="real time only: sim seconds per wall second, like PX4_SIM_SPEED_FACTOR (default 1; "
+        "keep 1 for MAVSDK, whose timers are wall-clock)",
+    )
     parser.add_argument(
         "--unix-epoch-us",
         type=int,
@@ -130,7 +134,7 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
         mission = load_mission(args.mission)
         if mission.kind != "quadrotor":
             raise SystemExit(
-                f"{args.mission}: the simulator flies quadrotor missions, this one is kind {mission.kind!r}"
+                f"{args.mission}: the simulator flies quadrotor missions, this one is kind '{mission.kind}'"
             )
         sim_config = mission.sim
         world = mission.world

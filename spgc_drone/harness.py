@@ -65,6 +65,20 @@ def measurement_of(m) -> VehicleMeasurement:
     return VehicleMeasurement(t=m.t, p=m.p, v=m.v, q=m.q, gyro=m.gyro, accel=m.accel, rotor_speed=m.rotor_speed)
 
 
+def control_hold(physics_rate_hz: float, control_rate_hz: float | None) -> int:
+    """Physics steps per control sample for a zero-order-hold controller; the rates must divide evenly."""
+    if control_rate_hz is None:
+        return 1
+    if not control_rate_hz > 0.0 or control_rate_hz > physics_rate_hz:
+        raise ValueError(f"control_rate_hz must be in (0, {physics_rate_hz:g}] (the physics rate), "
+                         f"got {control_rate_hz}")
+    hold = int(round(physics_rate_hz / control_rate_hz))
+    if abs(hold * control_rate_hz - physics_rate_hz) > 1e-6 * physics_rate_hz:
+        raise ValueError(f"control_rate_hz {control_rate_hz:g} does not divide the physics rate "
+                         f"{physics_rate_hz:g} Hz; use {physics_rate_hz / hold:g} Hz or another divisor")
+    return hold
+
+
 def run_closed_loop(
     sim: SimConfig,
     controller,
@@ -74,15 +88,24 @@ def run_closed_loop(
     eps_hi,
     world=None,
     on_step: Callable[[float, object, QuadStep, object], None] | None = None,
+    control_rate_hz: float | None = None,
 ) -> RunResult:
     """Fly ``reference`` (``evaluate(t) -> (p, v, a, j)``) for ``duration`` s, starting trimmed on it.
 
     ``controller.update(VehicleMeasurement, Reference) -> QuadStep``. ``on_step(t, measurement, step, state)``
     is called every sample (for logging). The plant starts in the air at the reference's first point, at
     rest, with the rotors at the true hover thrust (as the paper's runs start with zero error).
+
+    ``control_rate_hz`` (None: every physics step) runs the controller at a slower rate that divides the
+    physics rate: it measures and commands every ``sim.rate_hz / control_rate_hz`` steps and the rotor command
+    is held in between (zero-order hold); ``on_step`` is then called at the control samples only. The true
+    error is still checked at every physics step. Any plug-in whose step has ``command`` (normalised torque
+    and thrust), ``position.e1``, ``position.violation`` and ``saturated`` can be flown
+    (spgc_drone.evaluation.registry).
     """
     dt = 1.0 / sim.rate_hz
     n = int(round(duration * sim.rate_hz))
+    hold = control_hold(sim.rate_hz, control_rate_hz)
     times = np.arange(n) * dt
     P_d, V_d, A_d, J_d = reference.evaluate(times)
     quad = Quadrotor(sim, start=tuple(P_d[0]), world=world, on_ground=False)
@@ -94,24 +117,27 @@ def run_closed_loop(
     P_list, V_list, A_list, J_list = P_d.tolist(), V_d.tolist(), A_d.tolist(), J_d.tolist()
     p_rows = [None] * n
     e1_rows = [None] * n
+    rotors = None
     for k in range(n):
-        meas = quad.measure()
         pk = P_list[k]
-        ref = Reference(p=pk, v=V_list[k], a=A_list[k], j=J_list[k])
-        step = controller.update(measurement_of(meas), ref)
+        if hold == 1 or k % hold == 0:
+            meas = quad.measure()
+            ref = Reference(p=pk, v=V_list[k], a=A_list[k], j=J_list[k])
+            step = controller.update(measurement_of(meas), ref)
+            violations += step.position.violation
+            saturated += step.saturated
+            if on_step is not None:
+                on_step(float(times[k]), meas, step, quad.state)
+            cmd = step.command
+            rotors = mixer.from_normalized(cmd.torque, cmd.thrust)
         p = quad.position
         p_rows[k] = p
         e1_rows[k] = step.position.e1
-        violations += step.position.violation
-        saturated += step.saturated
-        if on_step is not None:
-            on_step(float(times[k]), meas, step, quad.state)
         err = max(abs(p[0] - pk[0]), abs(p[1] - pk[1]), abs(p[2] - pk[2]))
         if not err <= DIVERGED_ERROR:  # also catches NaN
             diverged, k_end = True, k + 1
             break
-        cmd = step.command
-        quad.step(mixer.from_normalized(cmd.torque, cmd.thrust))
+        quad.step(rotors)
     p_log = np.array(p_rows[:k_end], dtype=float)
     e1_log = np.array(e1_rows[:k_end], dtype=float)
     return RunResult(

@@ -60,8 +60,9 @@ def test_armed_without_takeoff_disarms_after_com_disarm_prflt():
     assert not ap.armed
 
 
-@pytest.mark.parametrize(("action", "mode"), [(3, FlightMode.RTL), (4, FlightMode.LAND), (5, FlightMode.HOLD),
-                                              (0, FlightMode.HOLD)])
+@pytest.mark.parametrize(
+    ("action", "mode"), [(3, FlightMode.RTL), (4, FlightMode.LAND), (5, FlightMode.HOLD), (0, FlightMode.HOLD)]
+)
 def test_offboard_loss_runs_com_obl_rc_act(action, mode):
     ap = _airborne()
     ap.params.set("COM_OBL_RC_ACT", action)
@@ -95,20 +96,29 @@ def test_manual_modes_are_refused_without_rc_and_unknown_modes_unsupported():
 
 def test_nan_and_garbage_params_never_raise():
     ap = _airborne()
-    for command in (400, 22, 21, 176, 192, 178, 511, 512, 185, 179, 20, 17, 300, 31337):
+    for command in (400, 22, 21, 176, 192, 178, 511, 512, 179, 20, 17, 300, 31337):
         for p in ((NAN,) * 7, (math.inf,) * 7, (-1e30,) * 7, (1e30,) * 7):
             commands.handle(ap, Command(command, p, 0, False))
     assert ap.armed  # none of those is a valid disarm
+    commands.handle(ap, _cmd(185, NAN))  # flight termination needs a finite param1 > 0.5
+    commands.handle(ap, _cmd(185, math.inf))
+    assert ap.armed and not ap.terminated
+    commands.handle(ap, _cmd(185, 1.0))
+    assert ap.terminated and not ap.armed
 
 
 def test_reposition_flies_to_the_target_and_land_disarms_after_com_disarm_land():
     ap = _airborne()
     lat, lon, _ = ap.config.origin.to_global(np.array([2.0, -1.0, 0.0]))
-    res = commands.handle(ap, Command(192, (NAN, 1, NAN, 0.5, lat, lon, ap.config.origin.alt_m + 3.0), 0, True))
+    msg = M.MAVLink_command_int_message(
+        1, 1, 0, 192, 0, 0, NAN, 1, NAN, 0.5, int(round(lat * 1e7)), int(round(lon * 1e7)), ap.config.origin.alt_m + 3.0
+    )
+    msg = M.MAVLink(None).decode(bytearray(msg.pack(M.MAVLink(None, 255, 190))))
+    res = commands.handle(ap, commands.from_message(msg))
     assert res.result == M.MAV_RESULT_ACCEPTED
     _run(ap, 5.0)
     assert np.allclose(ap.quad.state.p, [2.0, -1.0, -3.0], atol=0.15)
-    assert abs(math.remainder(ap.cascade.last_attitude_sp and _yaw(ap) - 0.5, 2 * math.pi)) < 0.2
+    assert abs(_yaw(ap) - 0.5) < 0.25  # yaw from param4 in radians (PX4's convention); PX4 yaw gains are slow
     ap.params.set("COM_DISARM_LAND", 1.0)
     assert commands.handle(ap, _cmd(21)).result == M.MAV_RESULT_ACCEPTED
     _run(ap, 6.0)
@@ -123,10 +133,41 @@ def _yaw(ap: Autopilot) -> float:
 def test_global_position_setpoint_is_converted_to_local_ned():
     ap = Autopilot(SimConfig())
     lat, lon, _ = ap.config.origin.to_global(np.array([3.0, 4.0, 0.0]))
-    msg = M.MAVLink_set_position_target_global_int_message(0, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 2552,
-                                                            int(round(lat * 1e7)), int(round(lon * 1e7)), 5.0,
-                                                            0, 0, 0, 0, 0, 0, 0, 0)
+    msg = M.MAVLink_set_position_target_global_int_message(
+        0,
+        1,
+        1,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        2552,
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        5.0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
     msg = M.MAVLink(None).decode(bytearray(msg.pack(M.MAVLink(None, 255, 190))))
     off = OffboardState()
     assert off.handle(msg, 0.0, ap.meas.q, ap.global_to_local)
     assert np.allclose(off.setpoint.position, (3.0, 4.0, -5.0), atol=0.02)
+
+
+def test_sim_wind_params_are_live_and_hold_fights_the_wind():
+    import struct
+
+    ap = _airborne()
+    p0 = ap.quad.state.p.copy()
+    assert ap.params.try_set_raw("SIM_WIND_E", M.MAV_PARAM_TYPE_REAL32, struct.pack("<f", 4.0))
+    assert ap.quad.wind.steady == (0.0, 4.0, 0.0)
+    _run(ap, 6.0)
+    p = ap.quad.state.p
+    roll = math.atan2(
+        2 * (ap.quad.state.q[0] * ap.quad.state.q[1] + ap.quad.state.q[2] * ap.quad.state.q[3]),
+        1 - 2 * (ap.quad.state.q[1] ** 2 + ap.quad.state.q[2] ** 2),
+    )
+    assert np.linalg.norm(p - p0) < 0.5 and roll < -0.02  # it leans into the wind (roll left, into +E wind)

@@ -93,3 +93,30 @@ def test_bad_flags_give_a_clear_error():
         timeout=30,
     )
     assert res.returncode != 0 and "NOPE=1" in res.stderr
+
+
+def test_two_vehicles_in_two_processes_each_answer_only_for_their_sysid():
+    with (
+        SimProcess("--sysid", "1") as a,
+        SimProcess("--sysid", "2") as b,
+        MavClient(a.client_port, a.sim_port) as ca,
+        MavClient(b.client_port, b.sim_port) as cb,
+    ):
+        assert ca.wait_type("HEARTBEAT", 5.0).get_srcSystem() == 1
+        assert cb.wait_type("HEARTBEAT", 5.0).get_srcSystem() == 2
+        assert cb.command(400, [1], target=2) == 0
+        with pytest.raises(TimeoutError):
+            cb.command(400, [1], timeout=1.0, target=1)  # vehicle 2 ignores commands for vehicle 1
+        assert cb.command(400, [0], target=2) == 0
+
+
+def test_spgc_help_lists_the_sim_command():
+    res = subprocess.run(
+        [sys.executable, "-m", "spgc_drone", "sim", "--help"],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert res.returncode == 0 and "--lockstep" in res.stdout and "--signing-key" in res.stdout

@@ -17,7 +17,7 @@ import threading
 import time
 
 from sim.autopilot.client import MavClient, SimProcess
-from sim.autopilot.transport import mavlink
+from sim.autopilot.transport import LinkStats, mavlink, split_frames
 
 M = mavlink
 NAN, INF = math.nan, math.inf
@@ -103,6 +103,26 @@ def _fuzz_frame(enc, dangerous: list[bytes], rng: random.Random) -> bytes:
     return _harmless_valid(enc, rng)
 
 
+def _sync(fuzz: socket.socket, port: int, enc, token: int) -> None:
+    fuzz.sendto(M.MAVLink_ping_message(token, 0, 0, 0).pack(enc), ("127.0.0.1", port))
+    decoder = M.MAVLink(None)
+    deadline = time.monotonic() + 10.0
+    fuzz.settimeout(1.0)
+    while time.monotonic() < deadline:
+        try:
+            data = fuzz.recv(65536)
+        except TimeoutError:
+            continue
+        for frame in split_frames(data, LinkStats()):
+            try:
+                msg = decoder.decode(bytearray(frame))
+            except M.MAVError:
+                continue
+            if msg.get_type() == "PING" and msg.time_usec == token:
+                return
+    raise AssertionError("the simulator stopped answering PING during the fuzz")
+
+
 class Streamer(threading.Thread):
     def __init__(self, client: MavClient) -> None:
         super().__init__(daemon=True)
@@ -149,7 +169,9 @@ def test_sim_keeps_flying_its_setpoint_through_100k_fuzzed_frames():
             sent_frames += len(batch)
             sent_datagrams += 1
             if sent_datagrams % 40 == 0:
-                time.sleep(0.004)  # stay under what one core can parse, so the frames really arrive
+                # Flow control: a PING is answered only after everything queued before it was parsed, so
+                # the fuzz never overruns the socket buffer (the frames really reach the parser).
+                _sync(fuzz, sim.sim_port, enc, sent_datagrams)
                 for msg in gcs.recv(0.0):
                     if msg.get_type() == "LOCAL_POSITION_NED":
                         worst = max(worst, math.dist((msg.x, msg.y, msg.z), TARGET))
@@ -168,6 +190,7 @@ def test_sim_keeps_flying_its_setpoint_through_100k_fuzzed_frames():
             streamer.join()
         sim.stop()
     line = sim.output.strip().splitlines()[-1]
+    print(line, f"(sent {sent_frames} frames in {sent_datagrams} datagrams)")
     got = re.search(
         r"datagrams (\d+), frames (\d+), bad (\d+), unknown (\d+), not for us (\d+), "
         r"rejected setpoints (\d+).*handler errors (\d+)",

@@ -59,7 +59,7 @@ def test_failsafe_fails_the_run(logs):
 
 def test_arm_case_with_two_axes(logs):
     rep = safety_report(open_log(logs["arm"].path))
-    assert rep.ok and [a.axis for a in rep.axes] == ["q1", "q2"]
+    assert rep.ok and [a.axis for a in rep.axes] == ["x", "y"]
 
 
 def test_measured_error_is_judged_when_there_is_no_ground_truth(tmp_path):

@@ -29,6 +29,8 @@ def sim():
         "--param",
         "COM_DISARM_LAND=0.5",
         "--param",
+        "COM_OF_LOSS_T=2.0",  # at --speed 2 this is 1 s of wall clock, as PX4's default at real time
+        "--param",
         "MPC_XY_CRUISE=4.0",
     )
     proc.start()
@@ -226,12 +228,12 @@ def test_offboard_needs_setpoints_flies_position_attitude_actuators_and_falls_ba
         _wait_position(gcs, lambda m: abs(m.z + 2.0) < 0.2, 6.0, "back on position setpoints")
     finally:
         streamer.stop()
-    # Offboard loss: COM_OF_LOSS_T (1 s of sim time) after the last setpoint, the fallback is Hold (no RC).
+    # Offboard loss: COM_OF_LOSS_T (2 s of sim time here) after the last setpoint, the fallback is Hold (no RC).
     t_last = gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms
     text = gcs.wait_type("STATUSTEXT", 5.0, lambda m: "offboard control lost" in m.text)
     assert text.severity == M.MAV_SEVERITY_CRITICAL
     t_fail = gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms
-    assert 900 <= t_fail - t_last <= 1400
+    assert 1900 <= t_fail - t_last <= 2400
     _heartbeat(gcs, lambda m: m.custom_mode == HOLD, 3.0)
     assert gcs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
     _heartbeat(gcs, lambda m: m.custom_mode == LAND, 2.0)

@@ -28,6 +28,7 @@ from sim.autopilot.px4_control import (
 from sim.params import SimConfig
 from sim.physics.mixer import Mixer
 from sim.physics.quadrotor import Quadrotor
+from sim.physics.wind import Wind
 
 EARTH_RADIUS = 6_378_137.0
 POSITION_LOOP_HZ = 100.0  # PX4 runs mc_pos_control at the estimator rate; 100 Hz here, rate loop every step
@@ -135,6 +136,15 @@ class Autopilot:
         self._step_count = 0
         self._collisions_seen = 0
         self.battery_remaining = 1.0
+        self.params.on_change.append(self._param_changed)
+
+    def _param_changed(self, name: str, value: float) -> None:
+        if name in ("SIM_WIND_N", "SIM_WIND_E", "SIM_WIND_D"):
+            # Steady wind is live; gusts from the mission stay as they were.
+            g = self.params.get
+            self.quad.wind = Wind(
+                (g("SIM_WIND_N"), g("SIM_WIND_E"), g("SIM_WIND_D")), self.sim_config.disturbances.gusts
+            )
 
     # -- helpers ---------------------------------------------------------------------------------------------
 

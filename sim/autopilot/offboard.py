@@ -212,8 +212,9 @@ class OffboardState:
     def fresh(self, t: float, timeout: float) -> bool:
         return self.setpoint is not None and t - self.last_valid_t <= timeout
 
-    def handle(self, msg: mavlink.MAVLink_message, t: float, q_now: np.ndarray,
-               to_local: ToLocal | None = None) -> bool:
+    def handle(
+        self, msg: mavlink.MAVLink_message, t: float, q_now: np.ndarray, to_local: ToLocal | None = None
+    ) -> bool:
         """Decode one setpoint message; True if it was valid (and became the current setpoint)."""
         mid = msg.get_msgId()
         try:

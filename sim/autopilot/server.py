@@ -12,7 +12,6 @@ Two clocks:
 from __future__ import annotations
 
 import time
-from collections import deque
 from dataclasses import dataclass
 
 from sim.autopilot import commands, params, telemetry
@@ -80,10 +79,10 @@ class Server:
         self.unix_epoch_us = config.unix_epoch_us if config.unix_epoch_us is not None else int(time.time() * 1e6)
         self.counters = Counters()
         self.running = False
-        self.step_periods: deque[float] = deque(maxlen=200_000)
         self._setpoint_seen = False
         self._outbox: list[bytes] = []
         self._gt_next = 0.0
+        self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
         self._last_batch = b""
         autopilot.params.on_change.append(self._param_changed)
@@ -118,7 +117,6 @@ class Server:
         dt = self.ap.dt / self.config.speed
         t0 = time.monotonic()
         k = 0
-        last = t0
         while self.running and not self._done():
             due = t0 + k * dt
             while self.running:
@@ -132,8 +130,6 @@ class Server:
             if now - due > 0.1:
                 self.counters.overruns += 1
                 t0 += now - due
-            self.step_periods.append(now - last)
-            last = now
             self.step()
             k += 1
         return 0
@@ -272,7 +268,12 @@ class Server:
         if mid in SETPOINT_IDS:
             self.counters.setpoints += 1
             self._setpoint_seen = True
-            ap.offboard.handle(msg, ap.t, ap.meas.q, ap.global_to_local)
+            if not ap.offboard.handle(msg, ap.t, ap.meas.q, ap.global_to_local) and ap.offboard.last_reason:
+                # Say why, at most once a second of sim time (PX4 sends a critical STATUSTEXT per bad frame).
+                if ap.t - self._last_reject_text >= 1.0:
+                    self._last_reject_text = ap.t
+                    ap.event(Severity.WARNING, f"setpoint rejected: {ap.offboard.last_reason}")
+                ap.offboard.last_reason = ""
         elif mid in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
             self._command(rec)
         elif mid in PARAM_IDS:

@@ -95,8 +95,15 @@ def run(quick: bool = False) -> list[dict]:
             "ratio": rate / 3000.0,
             "note": f"{done} steps; baseline is the 3x-real-time target",
         },
-        {"area": AREA, "name": "lockstep steps/s, controller decodes every frame (pymavlink)", "value": rate_dec,
-         "unit": "steps/s", "baseline": rate, "ratio": rate_dec / rate, "note": "baseline: the row above"},
+        {
+            "area": AREA,
+            "name": "lockstep steps/s, controller decodes every frame (pymavlink)",
+            "value": rate_dec,
+            "unit": "steps/s",
+            "baseline": rate,
+            "ratio": rate_dec / rate,
+            "note": "baseline: the row above",
+        },
         {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "note": "nominal 1.0"},
         {"area": AREA, "name": "real-time step period p99", "value": p99, "unit": "ms", "note": f"max {worst:.1f} ms"},
     ]

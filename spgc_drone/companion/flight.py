@@ -100,6 +100,7 @@ class FlightRunner:
         self._in_warning = [False] * 3
         self.safety_events = 0
         self.samples = 0
+        self.step_seconds = 0.0  # time spent handling samples (control, commands, logging), for the benchmark
         self._truth_buf: list = []
         self._last_progress = -1e9
         self._interrupted = False
@@ -162,15 +163,18 @@ class FlightRunner:
                         self._log_truth()
                 self._texts()
                 if meas is not None:
+                    t_step = time.perf_counter()
                     self._on_measurement(meas)
+                    self.step_seconds += time.perf_counter() - t_step
         finally:
             self._flush_truth()
         ok = self.phase is Phase.DONE and not self._interrupted
         if self.phase is Phase.DONE and not reason:
             reason = "mission complete" if ok else "stopped by the user"
+        stats = vars(self.link.stats).copy()
+        stats["step_us"] = round(self.step_seconds / max(self.samples, 1) * 1e6, 1)
         return FlightResult(ok=ok, phase=self.phase, reason=reason, sim_time=self.t,
-                            safety_events=self.safety_events, samples=self.samples,
-                            stats=vars(self.link.stats).copy())
+                            safety_events=self.safety_events, samples=self.samples, stats=stats)
 
     def _texts(self) -> None:
         for severity, text in self.asm.new_texts:
@@ -238,19 +242,17 @@ class FlightRunner:
         rec = self.rec
         e = [meas.p[i] - ref.p[i] for i in range(3)]
         if rec is not None:
-            rec.signal("/reference", self.t, p_d=list(ref.p), v_d=list(ref.v), a_d=list(ref.a), j_d=list(ref.j))
+            rec.signal("/reference", self.t, p_d=ref.p, v_d=ref.v, a_d=ref.a, j_d=ref.j)
             if tube is not None:
-                rec.signal("/tube", self.t, k_lo=[float(x) for x in tube[0]], k_hi=[float(x) for x in tube[1]])
+                rec.signal("/tube", self.t, k_lo=tube[0], k_hi=tube[1])
             if step is not None:
                 o = step.position
-                rec.signal("/control/position", self.t, e1=o.e1.tolist(), e2=o.e2.tolist(), P=o.P.tolist(),
-                           z=o.z.tolist(), z_dot=o.z_dot.tolist(), u=list(step.u_applied), du=o.du.tolist(),
-                           x2dot_0=list(step.x2dot_0), u_0=list(step.u_0), eps_lo=self.eps_lo.tolist(),
-                           eps_hi=self.eps_hi.tolist(), violation=bool(o.violation), margin=o.margin.tolist())
+                rec.signal("/control/position", self.t, e1=o.e1, e2=o.e2, P=o.P, z=o.z, z_dot=o.z_dot,
+                           u=step.u_applied, du=o.du, x2dot_0=step.x2dot_0, u_0=step.u_0, eps_lo=self.eps_lo,
+                           eps_hi=self.eps_hi, violation=bool(o.violation), margin=o.margin)
                 a = step.attitude
-                rec.signal("/control/attitude", self.t, q_des=list(step.q_des), omega=list(meas.gyro),
-                           alpha_des=list(a.alpha_des), alpha_f=list(a.alpha_f), tau=list(a.tau),
-                           thrust=step.thrust)
+                rec.signal("/control/attitude", self.t, q_des=step.q_des, omega=meas.gyro,
+                           alpha_des=a.alpha_des, alpha_f=a.alpha_f, tau=a.tau, thrust=step.thrust)
             if self.samples % 20 == 0:
                 rec.pose(self.t, meas.p, meas.q)
         if self.phase is Phase.TRACK:
@@ -296,7 +298,7 @@ class FlightRunner:
         else:
             dist = np.full(len(P), math.inf)
         for tr, d in zip(self._truth_buf, dist, strict=True):
-            self.rec.signal("/truth", tr.t, p=list(tr.p), v=list(tr.v), q=list(tr.q), w=list(tr.w),
+            self.rec.signal("/truth", tr.t, p=tr.p, v=tr.v, q=tr.q, w=tr.w,
                             min_distance=float(d), collision=bool(d < 0.0))
         self._truth_buf.clear()
 

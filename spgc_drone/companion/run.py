@@ -135,7 +135,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             wall, cpu = time.perf_counter(), time.process_time()
             result = runner.run()
             wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-            result.stats["companion_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
+            result.stats["process_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
             result.stats["wall_s"] = round(wall, 2)
         finally:
             if main_thread:
@@ -144,8 +144,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         if sim is not None and not sim.alive() and result.phase.value != "done":
             result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
         _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
-                  f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion CPU "
-                  f"{result.stats['companion_cpu_per_step_us']:.0f} us per step")
+                  f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion "
+                  f"{result.stats['step_us']:.0f} us per control step")
     finally:
         if sim is not None:
             sim.stop()

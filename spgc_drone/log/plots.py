@@ -76,7 +76,7 @@ def plot_errors(run: RunLog, path: str | Path) -> Path | None:
     tube = run.series(TOPIC_TUBE) if run.has(TOPIC_TUBE) else None
     w0, w1, _ = tracking_window(run)
     fig, axes = _figure(m, 1, (9.0, 2.3 * m + 0.8))
-    unit = "rad" if run.metadata.get("kind") == "arm" else "m"
+    unit = "m"  # task-space position error, drone and arm alike
     for k in range(m):
         ax = axes[k, 0]
         ax.axvspan(w0, w1, color="0.93", zorder=0, label="tracking window")

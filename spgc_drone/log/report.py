@@ -137,10 +137,14 @@ class SafetyReport:
 
 
 def axis_names(m: int, kind: str | None = None) -> list[str]:
-    """x, y, z (NED) for the drone; q1..qm for the arm (joint space) or any other dimension."""
-    if m == 3 and kind != "arm":
-        return ["x", "y", "z"]
-    return [f"q{i + 1}" for i in range(m)]
+    """Task-space axes: x, y, z (NED) for the drone, x, y of the tool tip in the arm's plane; e1..em otherwise.
+
+    The arm's error is the tool-tip position error in metres (the controller is kinematics-free: it works in
+    task space), not a joint angle.
+    """
+    if m <= 3:
+        return ["x", "y", "z"][:m]
+    return [f"e{i + 1}" for i in range(m)]
 
 
 def _hold(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:

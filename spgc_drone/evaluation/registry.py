@@ -1,0 +1,75 @@
+"""The controllers a campaign compares, by name: one argument away from each other, one loop for all.
+
+Every entry builds an object with ``update(VehicleMeasurement, Reference) -> step`` whose ``step.command`` is
+the normalised torque and thrust of SET_ACTUATOR_CONTROL_TARGET (what the companion sends in torque mode),
+flown by spgc_drone.harness.run_closed_loop. Each sees only the nominal vehicle of its ControllerConfig.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from spgc_drone.control.config import ControllerConfig, controller_preset
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """A named controller: what it is, and how to build it for given bounds and control rate."""
+
+    name: str
+    description: str
+    build: Callable[[np.ndarray, np.ndarray, float, ControllerConfig | None], object]
+
+
+def _spgc(preset: str):
+    def build(eps_lo, eps_hi, rate_hz, config):
+        from spgc_drone.control.quad import SPGCQuadController
+
+        return SPGCQuadController(config or controller_preset(preset), eps_lo, eps_hi, rate_hz)
+
+    return build
+
+
+def _px4(eps_lo, eps_hi, rate_hz, config):
+    from spgc_drone.evaluation.baseline import PX4Baseline
+
+    return PX4Baseline((config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz)
+
+
+def _se3(eps_lo, eps_hi, rate_hz, config):
+    from spgc_drone.evaluation.se3 import SE3Controller
+
+    return SE3Controller((config or ControllerConfig()).vehicle, eps_lo, eps_hi)
+
+
+CONTROLLERS: dict[str, ControllerEntry] = {
+    e.name: e
+    for e in (
+        ControllerEntry("spgc", "SP-PGC, the product's tuned gains (torque mode, INDI attitude)", _spgc("default")),
+        ControllerEntry("spgc-no-barrier", "SP-PGC with P = I (the barrier switched off): the ablation",
+                        _spgc("no-barrier")),
+        ControllerEntry("spgc-paper", "SP-PGC with the paper's printed gains (L1 0.25, L2 8, no feed-forward)",
+                        _spgc("paper")),
+        ControllerEntry("px4", "the simulator's PX4 cascade fed position + velocity + acceleration setpoints",
+                        _px4),
+        ControllerEntry("se3", "geometric SE(3) control (Lee, Leok, McClamroch 2010) with jerk feed-forward",
+                        _se3),
+    )
+}
+
+
+def make_controller(name: str, eps_lo, eps_hi, rate_hz: float, config: ControllerConfig | None = None):
+    """A fresh controller ``name`` (see CONTROLLERS) for bounds eps_lo/eps_hi (m, (3,)) at ``rate_hz``.
+
+    ``config`` overrides the nominal vehicle (all) and the gains (SP-PGC entries); None: the entry's default.
+    """
+    try:
+        entry = CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}") from None
+    lo = np.broadcast_to(np.asarray(eps_lo, float), (3,)).copy()
+    hi = np.broadcast_to(np.asarray(eps_hi, float), (3,)).copy()
+    return entry.build(lo, hi, float(rate_hz), config)
