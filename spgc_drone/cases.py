@@ -57,4 +57,7 @@ def stress_cases() -> list[Case]:
         Case("step gust 8", _sim(gusts=(Gust(8.0, (8.0, 0, 0), "step"),)), _CIRCLE, stress=True),
         Case("step gust 10", _sim(gusts=(Gust(8.0, (10.0, 0, 0), "step"),)), _CIRCLE, stress=True),
         Case("step gust 12", _sim(gusts=(Gust(8.0, (12.0, 0, 0), "step"),)), _CIRCLE, stress=True),
+        Case("step gust 16", _sim(gusts=(Gust(8.0, (16.0, 0, 0), "step"),)), _CIRCLE, stress=True),
+        Case("step gust 18", _sim(gusts=(Gust(8.0, (18.0, 0, 0), "step"),)), _CIRCLE, stress=True),
+        Case("circle 4 m/s", _sim(), replace(_CIRCLE, speed=4.0), stress=True),
     ]

@@ -16,8 +16,8 @@ from sim.physics.mixer import Mixer
 from sim.physics.quadrotor import Quadrotor
 from spgc_drone.control.quad import QuadStep, Reference, VehicleMeasurement
 
-DIVERGED_ERROR = 5.0
-"""A run whose true error exceeds this (m) has lost control; the loop stops there."""
+DIVERGED_ERROR = 1.0
+"""A run whose true error exceeds this (m, twenty bounds) has lost control; the loop stops there."""
 
 
 @dataclass

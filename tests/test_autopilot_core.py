@@ -171,3 +171,37 @@ def test_sim_wind_params_are_live_and_hold_fights_the_wind():
         1 - 2 * (ap.quad.state.q[1] ** 2 + ap.quad.state.q[2] ** 2),
     )
     assert np.linalg.norm(p - p0) < 0.5 and roll < -0.02  # it leans into the wind (roll left, into +E wind)
+
+
+def _circle_error(feed_forward: bool) -> float:
+    """Max position error flying a 1 m circle at 1 m/s in OFFBOARD from SET_POSITION_TARGET_LOCAL_NED."""
+    ap = _airborne()
+    enc, dec = M.MAVLink(None, 255, 190), M.MAVLink(None)
+    r, w, z = 1.0, 1.0, -2.0
+
+    def setpoint(t: float):
+        p = (r * math.cos(w * t) - r, r * math.sin(w * t), z)
+        v = (-r * w * math.sin(w * t), r * w * math.cos(w * t), 0.0)
+        a = (-r * w * w * math.cos(w * t), -r * w * w * math.sin(w * t), 0.0)
+        mask = 0b110000000000 if feed_forward else 0b110111111000  # ignore yaw, yaw rate (+ vel, acc)
+        msg = M.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, mask, *p, *v, *a, 0.0, 0.0)
+        return dec.decode(bytearray(msg.pack(enc))), p
+
+    msg, _ = setpoint(0.0)
+    ap.offboard.handle(msg, ap.t, ap.meas.q)
+    assert ap.set_mode(FlightMode.OFFBOARD)[0]
+    lap = 2 * math.pi / w
+    worst = 0.0
+    for k in range(int(1.5 * lap / ap.dt)):
+        msg, p = setpoint(k * ap.dt)
+        ap.offboard.handle(msg, ap.t, ap.meas.q)
+        ap.step()
+        if k * ap.dt > lap:  # past the start-up transient
+            worst = max(worst, float(np.linalg.norm(ap.quad.state.p - p)))
+    return worst
+
+
+def test_offboard_velocity_and_acceleration_feed_forward_are_honoured():
+    with_ff, without = _circle_error(True), _circle_error(False)
+    assert with_ff < 0.5 * without  # PX4's cascade tracks far better with the feed-forward it is given
+    assert with_ff < 0.2  # PX4 defaults: ~0.15 m here (reference/sim-control.md measured 22 cm elsewhere)

@@ -9,6 +9,7 @@ loop: the recorded vehicle did not see the new commands.
 
 from __future__ import annotations
 
+import contextlib
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,10 +139,8 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
                             telemetry_timeout=1e9)
     link = ReplayLink(list(log.mavlink_sequence()))
     runner = FlightRunner(link, mission, plan, controller, None, options)
-    try:
+    with contextlib.suppress(ReplayFinished):  # the recorded stream ran out: the replay is complete
         runner.run()
-    except ReplayFinished:
-        pass
     result = ReplayResult()
     rec, new = link.recorded_out, link.sent
     n = min(len(rec), len(new))

@@ -131,9 +131,9 @@ def _empty(status: str, message: str, plan_duration: float = math.nan) -> dict:
 def run_scenario(spec: CampaignSpec, sc: Scenario, controllers: Iterable[str], mcap_dir: str | None = None
                  ) -> list[CaseRow]:
     """Plan the scenario's world once and fly each named controller on it (in-process harness)."""
+    from spgc_drone.evaluation.registry import make_controller
     from spgc_drone.harness import run_closed_loop
     from spgc_drone.planning import Limits, PlanError, plan
-    from spgc_drone.evaluation.registry import make_controller
 
     names = list(controllers)
     index = {c: i for i, c in enumerate(spec.controllers)}
