@@ -101,8 +101,7 @@ class Server:
 
     def run(self) -> int:
         self.running = True
-        self._send_due()
-        self._flush()
+        self.publish_initial()
         try:
             if self.config.lockstep:
                 return self._run_lockstep()
@@ -158,6 +157,19 @@ class Server:
         return 0
 
     # -- stepping and sending --------------------------------------------------------------------------------
+
+    def publish_initial(self) -> None:
+        """Send step 0's telemetry: what a lockstep peer waits for before its first setpoint."""
+        self._send_due()
+        self._flush()
+
+    def step_if_commanded(self) -> bool:
+        """Lockstep: advance one physics step if a setpoint arrived since the last one; True if it did."""
+        if not self._setpoint_seen:
+            return False
+        self._setpoint_seen = False
+        self.step()
+        return True
 
     def step(self) -> None:
         self.ap.step()

@@ -27,10 +27,8 @@ class InProcessLink(MavlinkLink):
         self.transport = MemoryTransport(server.sysid, 1)
         server.transport.close()  # the UDP socket it was built with; the memory queues replace it
         server.transport = self.transport
-        # What Server.run() does before its lockstep loop: publish step 0, then wait for a setpoint.
         server.running = True
-        server._send_due()
-        server._flush()
+        server.publish_initial()
 
     @property
     def connected(self) -> bool:
@@ -42,11 +40,8 @@ class InProcessLink(MavlinkLink):
         if self.on_frame is not None:
             self.on_frame("out", raw)
         self.transport.inbox.append(raw)
-        server = self.server
-        server.poll()
-        if server._setpoint_seen:  # lockstep: one setpoint, one physics step
-            server._setpoint_seen = False
-            server.step()
+        self.server.poll()
+        self.server.step_if_commanded()  # lockstep: one setpoint, one physics step
         return raw
 
     def receive(self, timeout: float) -> list:

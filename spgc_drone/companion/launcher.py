@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 from dataclasses import dataclass
 
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nobody holds right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from sim.autopilot.client import free_udp_port
 
 
 @dataclass
