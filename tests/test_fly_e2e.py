@@ -215,3 +215,12 @@ def test_ctrl_c_lands_disarms_and_leaves_a_complete_log(tmp_path):
     texts = _texts(log)
     assert any("interrupted" in t for t in texts)
     assert any(t.startswith(ev.DISARMED) for t in texts)
+
+
+def test_attitude_mode_flies_through_the_autopilots_own_attitude_loop(tmp_path):
+    """SET_ATTITUDE_TARGET (PX4 1.14+ style): the autopilot's attitude and rate loops close the inner loop."""
+    out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), mode="attitude", quiet=True,
+                                 inprocess=True, log_dir=str(tmp_path)))
+    assert out.exit_code == EXIT_OK, out.error
+    sent = {f[7] | (f[8] << 8) | (f[9] << 16) for f in open_log(out.log_path).mavlink("out").frames}
+    assert 82 in sent and 139 not in sent  # SET_ATTITUDE_TARGET, never SET_ACTUATOR_CONTROL_TARGET

@@ -19,6 +19,7 @@ HOT_MESSAGES = (
     mavlink.MAVLink_actuator_output_status_message,
 )
 _STX2 = 0xFD
+_FRESH_EXPECTED_LENGTH = mavlink.MAVLink(None).expected_length
 _SIGNED = 0x01
 
 
@@ -99,7 +100,16 @@ class FastDecoder:
         return out
 
     def _slow(self, frame: bytes) -> list:
+        parser = self.fallback
         try:
-            return self.fallback.parse_buffer(frame) or []
+            out = parser.parse_buffer(frame) or []
         except Exception:  # a frame pymavlink cannot even delimit
-            return [None]
+            out = [None]
+        if parser.buf_len() > 0:
+            # A UDP datagram carries whole frames: a partial one left over is noise, not the start of the next
+            # datagram. Drop it, so it cannot swallow a good frame that arrives later.
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            parser.expected_length = _FRESH_EXPECTED_LENGTH
+            out.append(None)
+        return out

@@ -76,6 +76,10 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         return FlyOutcome(EXIT_OK if arm.ok else EXIT_BROKEN, "", arm.log_path)
     config = mission.controller if req.preset is None else controller_preset(req.preset)
     mode = ControlMode(req.mode or config.mode)
+    if mode is ControlMode.ATTITUDE and config.preset == "default":
+        # The torque-mode default is too stiff for an autopilot's own, slower attitude loop.
+        config = controller_preset("attitude")
+        _say(req, "attitude mode: using the 'attitude' controller preset (see spgc_drone/control/config.py)")
     t0 = time.perf_counter()
     try:
         plan = plan_mission(mission)

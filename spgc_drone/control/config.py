@@ -93,7 +93,20 @@ def ablation_config() -> ControllerConfig:
     return ControllerConfig(preset="no-barrier", position=PositionGains(barrier=False))
 
 
-PRESETS = {"default": default_config, "paper": paper_config, "no-barrier": ablation_config}
+def attitude_mode_config() -> ControllerConfig:
+    """SP-PGC for autopilots that run their own attitude loop (SET_ATTITUDE_TARGET, PX4 1.14+).
+
+    PX4's attitude P and rate PID respond several times slower than the companion's INDI loop and ignore the
+    roll/pitch rate feed-forward, so the position loop's stiffness must stay well under that bandwidth: the
+    paper's L1 = 0.25, L2 = 8 (stiffness 1 + L1 L2 = 3 s^-2, damping 8.25 s^-1) with the capped barrier,
+    instead of the torque-mode default's 35.5 s^-2, which oscillates against PX4's loop.
+    """
+    return ControllerConfig(preset="attitude", mode="attitude",
+                            position=PositionGains(K1=(0.0,) * 3, L2=(8.0,) * 3))
+
+
+PRESETS = {"default": default_config, "paper": paper_config, "no-barrier": ablation_config,
+           "attitude": attitude_mode_config}
 
 
 def controller_preset(name: str) -> ControllerConfig:

@@ -1,0 +1,38 @@
+"""The companion's MAVLink link over real UDP sockets: URLs, other systems ignored and counted, noise."""
+
+import socket
+
+import pytest
+
+from spgc_drone.companion.codec import mavlink
+from spgc_drone.companion.link import LinkError, MavlinkLink, parse_url
+
+
+def test_urls_parse_and_bad_ones_say_what_was_expected():
+    assert parse_url("udpin://127.0.0.1:14540") == ("udpin", "127.0.0.1", 14540)
+    assert parse_url("udpout://localhost:14580") == ("udpout", "localhost", 14580)
+    assert parse_url("tcp:127.0.0.1:5760")[0] == "mavutil"
+    with pytest.raises(LinkError, match="udpin://HOST:PORT"):
+        parse_url("udpin://127.0.0.1")
+
+
+def test_frames_from_another_system_and_garbage_are_ignored_and_counted():
+    link = MavlinkLink("udpin://127.0.0.1:0", target_system=1)
+    port = link.local_port
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for sysid in (1, 2, 1, 7):
+                enc = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=1)
+                s.sendto(enc.heartbeat_encode(2, 12, 1, 0, 4).pack(enc), ("127.0.0.1", port))
+            s.sendto(b"\xfd\x09garbage-not-mavlink", ("127.0.0.1", port))
+            msgs = []
+            for _ in range(20):
+                msgs += link.receive(0.05)
+                if link.stats.other_system == 2 and link.stats.bad_frames >= 1 and len(msgs) == 2:
+                    break
+        assert [m.get_srcSystem() for m in msgs] == [1, 1]
+        assert link.stats.other_system == 2
+        assert link.stats.bad_frames >= 1
+        assert link.connected  # it learned where to reply from a valid frame of its system
+    finally:
+        link.close()
