@@ -224,3 +224,14 @@ def test_attitude_mode_flies_through_the_autopilots_own_attitude_loop(tmp_path):
     assert out.exit_code == EXIT_OK, out.error
     sent = {f[7] | (f[8] << 8) | (f[9] << 16) for f in open_log(out.log_path).mavlink("out").frames}
     assert 82 in sent and 139 not in sent  # SET_ATTITUDE_TARGET, never SET_ACTUATOR_CONTROL_TARGET
+
+
+def test_a_predicted_violation_triggers_the_configured_landing(tmp_path):
+    """margin_threshold 0.999: any error at all is 'nearly violating', so the response fires at once."""
+    out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), quiet=True, inprocess=True,
+                                 log_dir=str(tmp_path), safety_response="land", margin_threshold=0.999))
+    texts = _texts(open_log(out.log_path))
+    assert any(t.startswith(ev.SAFETY) for t in texts)
+    assert "safety response: land" in texts
+    assert not any(t.startswith(ev.TRACKING_END) for t in texts)  # it never finished the plan
+    assert any(t.startswith(ev.DISARMED) for t in texts)

@@ -17,7 +17,10 @@ def register(subparsers) -> None:
                    help="how to command the autopilot (default: the mission's controller.mode)")
     p.add_argument("--preset", default=None, help="controller preset (default, paper, no-barrier)")
     p.add_argument("--log-dir", default=None, help="where to write the MCAP log (default: the mission's)")
-    p.add_argument("--safety-response", choices=["log", "hold", "land"], default="log")
+    p.add_argument("--safety-response", choices=["log", "hold", "land"], default="log",
+                   help="what a violated or predicted violation triggers (default: log it)")
+    p.add_argument("--margin-threshold", type=float, default=0.2, metavar="F",
+                   help="predicted violation: margin under F x eps on an axis (default 0.2)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=fly)
 
@@ -27,7 +30,7 @@ def fly(args) -> int:
 
     req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
-                     quiet=args.quiet, inprocess=args.inprocess)
+                     quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

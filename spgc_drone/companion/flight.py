@@ -116,11 +116,13 @@ class FlightRunner:
             self.progress(f"[{self.t:7.2f} s] {text}")
 
     def _goto(self, phase: Phase, text: str | None = None) -> None:
+        if text:
+            self.event("info", text)
+        if self.rec is not None:
+            self.rec.event(self.t, "debug", f"phase: {self.phase.value} -> {phase.value}")
         self.phase = phase
         self._phase_t = self.t
         self._last_cmd_t = -1e9
-        if text:
-            self.event("info", text)
 
     def _command(self, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))
@@ -315,8 +317,13 @@ class FlightRunner:
                                                               float(value), mavlink.MAV_PARAM_TYPE_REAL32))
                 self._goto(Phase.PREFLIGHT)
         elif ph is Phase.PREFLIGHT:
-            if s.home_received or self.t - self._phase_t > 2.0:
+            # Healthy enough to fly: heartbeats, a position (this sample) and a home position.
+            if s.home_received:
                 self._goto(Phase.ARMING)
+            elif self.t - self._phase_t > 15.0:
+                self._abort("the autopilot sent no HOME_POSITION in 15 s")
+            elif self._retry_due():
+                self._command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
         elif ph is Phase.ARMING:
             if s.armed:
                 self.event("info", ev.ARMED)

@@ -31,6 +31,7 @@ class FlyRequest:
     quiet: bool = False
     inprocess: bool = False
     telemetry_timeout: float | None = None
+    margin_threshold: float = 0.2
 
 
 @dataclass
@@ -100,6 +101,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
                             ground_z=ground_z, hold_time=mission.duration_hold,
                             safety_response=SafetyResponse(req.safety_response), truth_rate_hz=rate,
+                            margin_threshold=req.margin_threshold,
                             telemetry_timeout=timeout)
     meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
                             lockstep=req.lockstep, connect=req.connect or "bundled simulator")
