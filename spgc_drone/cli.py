@@ -10,6 +10,14 @@ import sys
 from spgc_drone import __version__, commands
 
 
+FIRST = ("fly", "sim", "plan", "log", "replay", "arm")
+"""Command modules listed first in ``spgc --help``, the main job first; the rest follow alphabetically."""
+
+
+def _help_order(module: pkgutil.ModuleInfo) -> tuple[int, str]:
+    return (FIRST.index(module.name) if module.name in FIRST else len(FIRST), module.name)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="spgc",
@@ -17,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"spgc {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=_help_order):
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
         register = getattr(module, "register", None)
         if register is not None:
