@@ -235,3 +235,13 @@ def test_a_predicted_violation_triggers_the_configured_landing(tmp_path):
     assert "safety response: land" in texts
     assert not any(t.startswith(ev.TRACKING_END) for t in texts)  # it never finished the plan
     assert any(t.startswith(ev.DISARMED) for t in texts)
+
+
+def test_a_registry_controller_flies_the_same_loop_over_mavlink(tmp_path):
+    """One argument away: the geometric SE(3) controller in the companion's torque-mode loop."""
+    out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), controller="se3", quiet=True,
+                                 inprocess=True, log_dir=str(tmp_path)))
+    assert out.flight.phase.value == "done", out.error
+    log = open_log(out.log_path)
+    assert log.metadata["controller_name"] == "se3"
+    assert out.report.samples > 4000

@@ -15,7 +15,10 @@ def register(subparsers) -> None:
                    help="run the simulator's autopilot inside this process (lockstep, no sockets)")
     p.add_argument("--mode", choices=["torque", "attitude", "baseline"], default=None,
                    help="how to command the autopilot (default: the mission's controller.mode)")
-    p.add_argument("--preset", default=None, help="controller preset (default, paper, no-barrier)")
+    p.add_argument("--preset", default=None, help="controller preset (default, paper, no-barrier, attitude)")
+    p.add_argument("--controller", default=None, metavar="NAME",
+                   help="a registry controller in torque mode instead of the mission's SP-PGC "
+                        "(spgc, spgc-no-barrier, spgc-paper, px4, se3)")
     p.add_argument("--log-dir", default=None, help="where to write the MCAP log (default: the mission's)")
     p.add_argument("--safety-response", choices=["log", "hold", "land"], default="log",
                    help="what a violated or predicted violation triggers (default: log it)")
@@ -30,7 +33,8 @@ def fly(args) -> int:
 
     req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
-                     quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold)
+                     quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
+                     controller=args.controller)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

@@ -247,7 +247,10 @@ class FlightRunner:
             rec.signal("/reference", self.t, p_d=ref.p, v_d=ref.v, a_d=ref.a, j_d=ref.j)
             if tube is not None:
                 rec.signal("/tube", self.t, k_lo=tube[0], k_hi=tube[1])
-            if step is not None:
+            if step is not None and not hasattr(step, "attitude"):  # a registry baseline: its error only
+                rec.signal("/control/position", self.t, e1=step.position.e1, eps_lo=self.eps_lo,
+                           eps_hi=self.eps_hi, violation=bool(step.position.violation))
+            elif step is not None:
                 o = step.position
                 rec.signal("/control/position", self.t, e1=o.e1, e2=o.e2, P=o.P, z=o.z, z_dot=o.z_dot,
                            u=step.u_applied, du=o.du, x2dot_0=step.x2dot_0, u_0=step.u_0, eps_lo=self.eps_lo,

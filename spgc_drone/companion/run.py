@@ -32,6 +32,7 @@ class FlyRequest:
     inprocess: bool = False
     telemetry_timeout: float | None = None
     margin_threshold: float = 0.2
+    controller: str | None = None
 
 
 @dataclass
@@ -91,7 +92,16 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
               f"{(time.perf_counter() - t0) * 1e3:.0f} ms")
     rate = mission.sim.rate_hz
     controller = None
-    if mode is not ControlMode.BASELINE:
+    if req.controller is not None:
+        from spgc_drone.evaluation.registry import make_controller
+
+        if mode is not ControlMode.TORQUE:
+            return FlyOutcome(EXIT_BAD_MISSION, f"--controller {req.controller} flies in torque mode only")
+        try:
+            controller = make_controller(req.controller, mission.eps_lo, mission.eps_hi, rate)
+        except ValueError as exc:
+            return FlyOutcome(EXIT_BAD_MISSION, str(exc))
+    elif mode is not ControlMode.BASELINE:
         try:
             controller = SPGCQuadController(config, mission.eps_lo, mission.eps_hi, rate)
         except GainError as exc:
@@ -104,6 +114,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                             margin_threshold=req.margin_threshold,
                             telemetry_timeout=timeout)
     meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
+                            controller_name=req.controller or f"spgc ({config.preset})",
                             lockstep=req.lockstep, connect=req.connect or "bundled simulator")
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
     rec = Recorder.create(log_dir, mission.name, meta)
