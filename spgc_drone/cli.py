@@ -9,7 +9,6 @@ import sys
 
 from spgc_drone import __version__, commands
 
-
 FIRST = ("fly", "sim", "plan", "log", "replay", "arm")
 """Command modules listed first in ``spgc --help``, the main job first; the rest follow alphabetically."""
 
