@@ -62,7 +62,9 @@ class RunResult:
 
 def measurement_of(m) -> VehicleMeasurement:
     """The controller's view of a simulator measurement (what MAVLink would carry)."""
-    return VehicleMeasurement(t=m.t, p=m.p, v=m.v, q=m.q, gyro=m.gyro, accel=m.accel, rotor_speed=m.rotor_speed)
+    # Plain floats, as MAVLink delivers them: the controller's scalar code is several times faster on them.
+    return VehicleMeasurement(t=m.t, p=m.p.tolist(), v=m.v.tolist(), q=m.q.tolist(), gyro=m.gyro.tolist(),
+                              accel=m.accel.tolist(), rotor_speed=m.rotor_speed.tolist())
 
 
 def control_hold(physics_rate_hz: float, control_rate_hz: float | None) -> int:

@@ -75,3 +75,12 @@ def test_cap_error_is_where_P_reaches_the_cap():
     assert -lo < e_lo < 0 < e_hi < hi
     assert math.isclose(blf.barrier_gain(e_hi, lo, hi), 4.0, rel_tol=1e-6)
     assert math.isclose(blf.barrier_gain(e_lo, lo, hi), 4.0, rel_tol=1e-6)
+
+
+@given(bounds, bounds, fraction)
+def test_the_one_pass_terms_equal_the_separate_functions(lo, hi, frac):
+    e = _e(frac, lo, hi)
+    P, ph, dph = blf.barrier_terms(e, lo, hi)
+    assert math.isclose(P, blf.barrier_gain(e, lo, hi), rel_tol=1e-12)
+    assert math.isclose(ph, blf.phi(e, lo, hi), rel_tol=1e-12, abs_tol=1e-15)
+    assert math.isclose(dph, blf.phi_de(e, lo, hi), rel_tol=1e-9, abs_tol=1e-12)

@@ -168,8 +168,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             sim.stop()
         rec.close()
     report = safety_report(open_log(rec.path))
-    print(report.text())
-    print(f"log: {rec.path}")
+    _say(req, report.text())
+    _say(req, f"log: {rec.path}")
     if not result.ok:
         return FlyOutcome(EXIT_ABORTED, result.reason, rec.path, report, result)
     return FlyOutcome(EXIT_OK if report.ok else EXIT_BROKEN, "", rec.path, report, result)

@@ -43,6 +43,18 @@ def barrier_gain_de(e, eps_lo, eps_hi):
     return (dnum * den - num * dden) / (den * den)
 
 
+def barrier_terms(e: float, eps_lo: float, eps_hi: float) -> tuple[float, float, float]:
+    """P, phi = e/P and phi' = (P - e P')/P^2 in one pass (the 1 kHz loop's form of the functions above)."""
+    ab = eps_hi * eps_lo
+    hi, lo = eps_hi - e, eps_lo + e
+    hl = hi * lo
+    num = ab * ab * (ab + e * e)
+    den = hl * hl * hl
+    P = num / den
+    dP = (2.0 * ab * ab * e * den - num * 3.0 * hl * hl * (hi - lo)) / (den * den)
+    return P, e / P, (P - e * dP) / (P * P)
+
+
 def phi(e, eps_lo, eps_hi):
     """P^-1 e, one axis: the barrier-shaped error inside z of Step 1 (before L1)."""
     return e / barrier_gain(e, eps_lo, eps_hi)

@@ -154,26 +154,29 @@ class SPGCController:
         self._K1 = [float(x) for x in (gains.K1 if gains.K1 is not None else np.zeros(self.m))]
         self._lo = [float(x) for x in gains.eps_lo]
         self._hi = [float(x) for x in gains.eps_hi]
+        self._P_max = float(gains.P_max) if gains.P_max is not None else 0.0
         self._caps = [
             blf.cap_error(lo, hi, gains.P_max) if (gains.barrier and gains.P_max is not None) else None
             for lo, hi in zip(self._lo, self._hi, strict=True)
         ]
 
-    def _axis(self, i: int, e: float, ed: float) -> tuple[float, float, float, bool]:
+    def _axis(self, i: int, e: float) -> tuple[float, float, float, bool]:
         """P, phi, phi' for one axis, with the guard and the optional cap; and whether e is inside the bound."""
         lo, hi = self._lo[i], self._hi[i]
-        eg, inside = blf.guard(e, lo, hi)
+        inside = -lo < e < hi
         if not self.gains.barrier:
             return 1.0, e, 1.0, inside
         cap = self._caps[i]
         if cap is not None and not (cap[0] < e < cap[1]):
-            P = float(self.gains.P_max)
+            P = self._P_max
             return P, e / P, 1.0 / P, inside
-        P = blf.barrier_gain(eg, lo, hi)
-        ph = eg / P
+        if inside and -blf.GUARD_FRACTION * lo <= e <= blf.GUARD_FRACTION * hi:
+            P, ph, dph = blf.barrier_terms(e, lo, hi)
+            return P, ph, dph, inside
         # Beyond the guard phi is frozen: its slope is zero there, not the steep value at the clip.
-        dph = blf.phi_de(eg, lo, hi) if eg == e else 0.0
-        return P, ph, dph, inside
+        eg = blf.guard(e, lo, hi)[0]
+        P, ph, _ = blf.barrier_terms(eg, lo, hi)
+        return P, ph, 0.0, inside
 
     def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d) -> SPGCOutput:
         """One sample of (21)-(22) from the measured x1, x2, the one-step-backward x2dot_0, u_0 and the reference."""
@@ -188,18 +191,24 @@ class SPGCController:
         violation = False
         for i in range(m):
             e = float(x1[i]) - float(p_d[i])
-            ed = float(x2[i]) - float(v_d[i])
-            P, ph, dph, inside = self._axis(i, e, ed)
+            x2i = float(x2[i])
+            ed = x2i - float(v_d[i])
+            P, ph, dph, inside = self._axis(i, e)
             violation = violation or not inside
-            L1, L2, K1 = self._L1[i], self._L2[i], self._K1[i]
+            L1, K1 = self._L1[i], self._K1[i]
             zi = float(v_d[i]) - L1 * ph - K1 * e
             zdi = float(a_d[i]) - (L1 * dph + K1) * ed
-            e2i = float(x2[i]) - zi
+            e2i = x2i - zi
             eg = e if inside else blf.guard(e, self._lo[i], self._hi[i])[0]
-            w[i] = zdi - float(x2dot_0[i]) - L2 * e2i - P * eg
+            w[i] = zdi - float(x2dot_0[i]) - self._L2[i] * e2i - P * eg
             e1[i], e2[i], z[i], zd[i], Ps[i] = e, e2i, zi, zdi, P
             margin[i] = min(self._hi[i] - e, e + self._lo[i])
-        du = [sum(r * wi for r, wi in zip(row, w, strict=True)) for row in self._pinv_rows]
+        du = [0.0] * self.n
+        for j, row in enumerate(self._pinv_rows):
+            acc = 0.0
+            for i in range(m):
+                acc += row[i] * w[i]
+            du[j] = acc
         u = [float(u_0[j]) + du[j] for j in range(self.n)]
         # Two array constructions instead of seven: this runs at 1 kHz.
         inputs = np.array((u, du))
