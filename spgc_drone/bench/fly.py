@@ -25,4 +25,13 @@ def run(quick: bool = False) -> list[dict]:
                          "note": "control + commands + MCAP logging per sample"})
             if quick:
                 break
+        # What logging costs on the main job: the same in-process flight without the recorder.
+        if not quick:
+            bare = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, inprocess=True, record=False)).flight
+            logged = rows[-2]["value"]
+            unlogged = bare.sim_time / bare.stats["wall_s"]
+            rows.append({"area": "fly", "name": "logging overhead, in-process flight (all topics, every frame)",
+                         "value": (unlogged / logged - 1.0) * 100.0, "unit": "% slower", "baseline": 25.0,
+                         "ratio": (unlogged / logged - 1.0) * 100.0 / 25.0,
+                         "note": f"{unlogged:.2f}x real time without the recorder; baseline = the 25 % target"})
     return rows

@@ -163,6 +163,8 @@ class MavlinkLink:
         return self._decoder.decode(data)
 
     def _accept(self, msgs: list, out: list) -> None:
+        """Keep the target system's frames of one datagram; log them as one record (cheaper at 1 kHz)."""
+        raws = []
         for msg in msgs:
             if msg is None:
                 self.stats.bad_frames += 1
@@ -176,9 +178,10 @@ class MavlinkLink:
                 continue
             self.stats.received += 1
             self.stats.by_type[name] = self.stats.by_type.get(name, 0) + 1
-            if self.on_frame is not None:
-                self.on_frame("in", msg.get_msgbuf())
+            raws.append(msg.get_msgbuf())
             out.append(msg)
+        if raws and self.on_frame is not None:
+            self.on_frame("in", b"".join(raws))
 
     def _receive_mavutil(self, timeout: float) -> list:
         out: list = []

@@ -33,6 +33,7 @@ class FlyRequest:
     telemetry_timeout: float | None = None
     margin_threshold: float = 0.2
     controller: str | None = None
+    record: bool = True  # False only to measure what logging costs (spgc bench): no log, no report
 
 
 @dataclass
@@ -117,18 +118,19 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                             controller_name=req.controller or f"spgc ({config.preset})",
                             lockstep=req.lockstep, connect=req.connect or "bundled simulator")
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
-    rec = Recorder.create(log_dir, mission.name, meta)
+    rec = Recorder.create(log_dir, mission.name, meta) if req.record else None
     sim = None
     runner: FlightRunner | None = None
     try:
-        rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
+        if rec is not None:
+            rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
         def log_frame(direction: str, raw: bytes) -> None:
             rec.mavlink(runner.t if runner else 0.0, direction, raw)
 
         if req.inprocess:
             from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 
-            link = InProcessLink(inprocess_server(mission.path), on_frame=log_frame)
+            link = InProcessLink(inprocess_server(mission.path), on_frame=log_frame if rec else None)
             _say(req, "simulator in-process (lockstep, no sockets)")
         else:
             url = req.connect
@@ -137,9 +139,9 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                 url = sim.url
                 _say(req, f"simulator started ({'lockstep' if req.lockstep else 'real time'}), companion on {url}")
             try:
-                link = MavlinkLink(url, on_frame=log_frame)
+                link = MavlinkLink(url, on_frame=log_frame if rec else None)
             except LinkError as exc:
-                return FlyOutcome(EXIT_ABORTED, str(exc), rec.path)
+                return FlyOutcome(EXIT_ABORTED, str(exc), rec.path if rec else None)
             if req.lockstep and req.connect is None:
                 link.spin_s = LOCKSTEP_SPIN_S
         from sim.physics.collision import without_floor  # resting on the floor is not a collision
@@ -166,7 +168,11 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     finally:
         if sim is not None:
             sim.stop()
-        rec.close()
+        if rec is not None:
+            rec.close()
+    if rec is None:
+        return FlyOutcome(EXIT_OK if result.ok else EXIT_ABORTED, result.reason if not result.ok else "", None,
+                          None, result)
     report = safety_report(open_log(rec.path))
     _say(req, report.text())
     _say(req, f"log: {rec.path}")

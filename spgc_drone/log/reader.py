@@ -309,20 +309,26 @@ class RunLog:
             return MavlinkFrames(np.zeros(0), np.zeros(0, np.int64), [])
         frames: list[bytes] = []
         ts: list[float] = []
+        owner: list[int] = []  # the record each frame came from (a record may hold a datagram's frames)
         unpack = struct.Struct("<d").unpack_from
-        for p in self.payloads(topic):
+        for k, p in enumerate(self.payloads(topic)):
             if len(p) > 11 and p[0] == 0x09 and p[9] == 0x12:  # our field order: t, then data
-                frames.append(p[11:] if p[10] < 0x80 else p[12:])
-                ts.append(unpack(p, 1)[0])
-                continue
-            fields = {num: (a, b) for num, _, a, b in (decode.wire_layout(p) or [])}
-            a, b = fields.get(2, (0, 0))
-            frames.append(p[a:b])
-            ts.append(unpack(p, fields[1][0])[0] if 1 in fields else float("nan"))
+                data = p[11:] if p[10] < 0x80 else p[12:]
+                t_k = unpack(p, 1)[0]
+            else:
+                fields = {num: (a, b) for num, _, a, b in (decode.wire_layout(p) or [])}
+                a, b = fields.get(2, (0, 0))
+                data = p[a:b]
+                t_k = unpack(p, fields[1][0])[0] if 1 in fields else float("nan")
+            for frame in split_mavlink(data):
+                frames.append(frame)
+                ts.append(t_k)
+                owner.append(k)
         t = np.asarray(ts, dtype=float)
+        idx = np.asarray(owner, dtype=np.int64)
         missing = np.isnan(t)
-        t[missing] = self.log_times(topic)[missing]
-        return MavlinkFrames(t, self.sequences(topic), frames)
+        t[missing] = self.log_times(topic)[idx[missing]]
+        return MavlinkFrames(t, self.sequences(topic)[idx] if len(idx) else np.zeros(0, np.int64), frames)
 
     def mavlink_sequence(self) -> Iterator[tuple[float, str, bytes]]:
         """(t, 'in'|'out', raw frame) for every recorded frame, in the exact order they were recorded."""
@@ -334,6 +340,28 @@ class RunLog:
             direction, frames = streams[which[k]]
             i = index[k]
             yield float(frames.t[i]), direction, frames.frames[i]
+
+
+def split_mavlink(data: bytes) -> list[bytes]:
+    """The MAVLink 1/2 frames of a record's bytes (one frame, or a datagram's worth recorded together).
+
+    Bytes that start no frame stay one piece, so nothing recorded is ever dropped.
+    """
+    out: list[bytes] = []
+    i, n = 0, len(data)
+    while i < n:
+        stx = data[i]
+        if stx == 0xFD and i + 3 <= n:
+            size = 12 + data[i + 1] + (13 if data[i + 2] & 0x01 else 0)
+        elif stx == 0xFE and i + 2 <= n:
+            size = 8 + data[i + 1]
+        else:
+            size = n - i
+        if i + size > n:
+            size = n - i
+        out.append(bytes(data[i:i + size]))
+        i += size
+    return out
 
 
 def _copy_rows(arr: np.ndarray, raw: bytes, offs: np.ndarray, out: np.ndarray, at: int) -> int:

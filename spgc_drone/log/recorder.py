@@ -196,7 +196,8 @@ class Recorder:
             self._writer.add_message(entry[0], ns, entry[1](t, fields), ns, self._seq)
 
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
-        """One raw MAVLink frame received ('in') or sent ('out') by the companion."""
+        """Raw MAVLink frames received ("in") or sent ("out") by the companion: one frame, or the accepted frames
+        of one datagram back to back (the reader splits them again)."""
         topic = TOPIC_MAVLINK.get(direction)
         if topic is None:
             raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")

@@ -1,0 +1,313 @@
+"""The drone's SP-PGC controller for N vehicles at once: spgc_drone.control.quad.SPGCQuadController, vectorised.
+
+The same law, term for term and in the same order of operations (so one vehicle here equals the scalar
+controller to rounding; tests/test_batch_control.py checks it): the incremental estimator of (5)-(8) with its
+Butterworth filters, the position law (16)-(22) with the guard and the stiffness cap of
+spgc_drone.control.position, the thrust-vector limit, the attitude target with jerk feed-forward and the INDI
+attitude loop. The barrier itself is spgc_drone.control.blf.barrier_terms, which is plain arithmetic and
+takes arrays.
+
+All vehicles share one ControllerConfig (gains, nominal vehicle) and rate; the bounds eps_lo, eps_hi may
+differ per vehicle. Arrays are (N, 3) per vehicle and axis, (N,) per vehicle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from spgc_drone.control import blf
+from spgc_drone.control.config import ControllerConfig
+from spgc_drone.control.filters import Butterworth2
+from spgc_drone.control.position import SPGCController
+from spgc_drone.control.quad import MIN_THRUST_FRACTION, position_gains
+
+
+@dataclass
+class BatchReference:
+    """p_d and its first three derivatives (N, 3) at one instant for N vehicles, and the headings (N,)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    j: np.ndarray
+    yaw: np.ndarray | float = 0.0
+
+
+@dataclass
+class BatchStep:
+    """One control step of N vehicles: the normalised command and what the harness and the log use."""
+
+    torque: np.ndarray  # (N, 3) normalised roll, pitch, yaw torque in [-1, 1]
+    thrust_norm: np.ndarray  # (N,) normalised thrust in [0, 1]
+    u: np.ndarray  # (N, 3) the law's u = u_0 + du (22), before the limit
+    du: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+    P: np.ndarray
+    margin: np.ndarray
+    violation: np.ndarray  # (N,) bool
+    x2dot_0: np.ndarray
+    u_0: np.ndarray
+    u_applied: np.ndarray  # (N, 3) after the limit
+    q_des: np.ndarray  # (N, 4)
+    omega_ff: np.ndarray
+    thrust: np.ndarray  # (N,) N
+    tau: np.ndarray  # (N, 3) N m
+    saturated: np.ndarray  # (N,) bool
+
+
+class BatchButterworth2:
+    """Butterworth2 over (N, channels) arrays: the same coefficients and recursion, per row."""
+
+    def __init__(self, cutoff_hz: float, rate_hz: float, shape: tuple[int, int]) -> None:
+        ref = Butterworth2(cutoff_hz, rate_hz, 1)
+        self.b0, self.b1, self.b2, self.a1, self.a2 = ref.b0, ref.b1, ref.b2, ref.a1, ref.a2
+        self._s1 = np.zeros(shape)
+        self._s2 = np.zeros(shape)
+
+    def reset(self, x: np.ndarray) -> None:
+        self._s2 = (self.b2 - self.a2) * x
+        self._s1 = (self.b1 - self.a1) * x + self._s2
+
+    def update(self, x: np.ndarray) -> np.ndarray:
+        y = self.b0 * x + self._s1
+        self._s1 = self.b1 * x - self.a1 * y + self._s2
+        self._s2 = self.b2 * x - self.a2 * y
+        return y
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def rot_to_quat_batch(R) -> np.ndarray:
+    """rotation.rot_to_quat (Shepperd, w >= 0) for R given as nested 3 x 3 of (N,) arrays; returns (4, N)."""
+    tr = R[0][0] + R[1][1] + R[2][2]
+    with np.errstate(invalid="ignore", divide="ignore"):  # every branch is computed, one is kept
+        s0 = 2.0 * np.sqrt(1.0 + tr)
+        q0 = (0.25 * s0, (R[2][1] - R[1][2]) / s0, (R[0][2] - R[2][0]) / s0, (R[1][0] - R[0][1]) / s0)
+        s1 = 2.0 * np.sqrt(1.0 + R[0][0] - R[1][1] - R[2][2])
+        q1 = ((R[2][1] - R[1][2]) / s1, 0.25 * s1, (R[0][1] + R[1][0]) / s1, (R[0][2] + R[2][0]) / s1)
+        s2 = 2.0 * np.sqrt(1.0 + R[1][1] - R[0][0] - R[2][2])
+        q2 = ((R[0][2] - R[2][0]) / s2, (R[0][1] + R[1][0]) / s2, 0.25 * s2, (R[1][2] + R[2][1]) / s2)
+        s3 = 2.0 * np.sqrt(1.0 + R[2][2] - R[0][0] - R[1][1])
+        q3 = ((R[1][0] - R[0][1]) / s3, (R[0][2] + R[2][0]) / s3, (R[1][2] + R[2][1]) / s3, 0.25 * s3)
+    c0 = tr > 0
+    c1 = ~c0 & (R[0][0] > R[1][1]) & (R[0][0] > R[2][2])
+    c2 = ~c0 & ~c1 & (R[1][1] > R[2][2])
+    q = np.select([c0, c1, c2], [np.stack(q0), np.stack(q1), np.stack(q2)], np.stack(q3))
+    return np.where(q[0] < 0, -q, q)
+
+
+def thrust_vector_to_attitude_batch(u: np.ndarray, yaw, u_dot: np.ndarray | None):
+    """attitude.thrust_vector_to_attitude for (3, N) u: (q_des (4, N), omega_ff (3, N))."""
+    n = np.sqrt(_dot(u, u))
+    tiny = n < 1e-6
+    if tiny.any():
+        u = np.where(tiny, np.array([[0.0], [0.0], [-1.0]]), u)
+        n = np.where(tiny, 1.0, n)
+    zb = (-u[0] / n, -u[1] / n, -u[2] / n)
+    yaw = np.broadcast_to(np.asarray(yaw, float), n.shape)
+    zero = np.zeros_like(n)
+    heading = (np.cos(yaw), np.sin(yaw), zero)
+    yb = _cross(zb, heading)
+    flat = _dot(yb, yb) < 1e-12
+    if flat.any():
+        alt = _cross(zb, (zero, zero, zero + 1.0))
+        yb = tuple(np.where(flat, a, b) for a, b in zip(alt, yb, strict=True))
+    ny = np.sqrt(_dot(yb, yb))
+    yb = (yb[0] / ny, yb[1] / ny, yb[2] / ny)
+    xb = _cross(yb, zb)
+    R = ((xb[0], yb[0], zb[0]), (xb[1], yb[1], zb[1]), (xb[2], yb[2], zb[2]))
+    q_des = rot_to_quat_batch(R)
+    if u_dot is None:
+        return q_des, np.zeros((3, n.shape[0]))
+    k = _dot(zb, u_dot)
+    zdot = (-(u_dot[0] + k * zb[0]) / n, -(u_dot[1] + k * zb[1]) / n, -(u_dot[2] + k * zb[2]) / n)
+    return q_des, np.stack((-_dot(zdot, yb), _dot(zdot, xb), zero))
+
+
+class BatchSPGCQuadController:
+    """SPGCQuadController for N vehicles: ``update(measurement, reference) -> BatchStep``.
+
+    ``measurement`` is anything with (N, k) arrays p, v, q, gyro, accel, rotor_speed (sim.physics.batch's
+    BatchMeasurement, or a stack of what MAVLink carries); eps_lo, eps_hi are (N, 3) or (3,) (m).
+    """
+
+    def __init__(self, config: ControllerConfig, eps_lo: ArrayLike, eps_hi: ArrayLike, rate_hz: float,
+                 n: int | None = None) -> None:
+        lo = np.atleast_2d(np.asarray(eps_lo, float))
+        hi = np.atleast_2d(np.asarray(eps_hi, float))
+        n = n if n is not None else max(lo.shape[0], hi.shape[0])
+        lo = np.broadcast_to(lo, (n, 3)).copy()
+        hi = np.broadcast_to(hi, (n, 3)).copy()
+        self.n = n
+        self.config = config
+        self.vehicle = config.vehicle
+        self.rate_hz = rate_hz
+        pg = config.position
+        # Validation and the pinv of gbar come from the scalar controller, built once per distinct bound.
+        scalar: dict[tuple, SPGCController] = {}
+        caps = np.zeros((n, 2, 3))
+        for i in range(n):
+            key = (*lo[i].tolist(), *hi[i].tolist())
+            if key not in scalar:
+                scalar[key] = SPGCController(position_gains(config, lo[i], hi[i]))
+            ctrl = scalar[key]
+            for ax in range(3):
+                cap = ctrl._caps[ax]
+                caps[i, :, ax] = cap if cap is not None else (-np.inf, np.inf)
+        first = next(iter(scalar.values()))
+        self.gains = first.gains
+        self.gbar_pinv = first.gbar_pinv
+        f = pg.design_fraction
+        self.eps_lo = f * lo  # what the law uses (position_gains scales by design_fraction)
+        self.eps_hi = f * hi
+        self.L1 = np.asarray(pg.L1, float)
+        self.L2 = np.asarray(pg.L2, float)
+        self.K1 = np.asarray(pg.K1, float)
+        self.barrier = bool(pg.barrier)
+        self.P_max = float(pg.P_max) if pg.P_max is not None else 0.0
+        self.capped = self.barrier and pg.P_max is not None
+        self.cap_lo, self.cap_hi = caps[:, 0, :], caps[:, 1, :]
+        cut = pg.accel_filter_hz
+        self._fx = BatchButterworth2(cut, rate_hz, (n, 3)) if cut else None
+        self._fu = BatchButterworth2(cut, rate_hz, (n, 3)) if cut else None
+        self._started = False
+        att = config.attitude
+        self.Kp = np.asarray(att.Kp, float)
+        self.Kd = np.asarray(att.Kd, float)
+        self.J = np.asarray(self.vehicle.inertia, float)
+        self.dt = 1.0 / rate_hz
+        self._gyro_f = BatchButterworth2(att.gyro_filter_hz, rate_hz, (n, 3))
+        self._tau_f = BatchButterworth2(att.gyro_filter_hz, rate_hz, (n, 3))
+        self._w_prev: np.ndarray | None = None
+        v = self.vehicle
+        self.a = v.arm_length / np.sqrt(2.0)
+        self.k_yaw = v.yaw_torque_per_thrust
+        T_max = v.rotor_thrust_max
+        self.torque_scale = np.array([2 * self.a * T_max, 2 * self.a * T_max, 2 * self.k_yaw * T_max])
+        self.thrust_scale = 4 * T_max
+        self._gbar_inv = np.array([1.0 / g for g in pg.gbar])
+        self._u_max = 0.95 * self.thrust_scale
+        self._u_up_min = MIN_THRUST_FRACTION * v.mass * v.gravity
+
+    def _estimate(self, x2dot: np.ndarray, u_real: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """IncrementalEstimator.update: x2dot_0, u_0 through the same filter (eq. 6)."""
+        if self._fx is None:
+            return x2dot, u_real
+        if not self._started:
+            self._fx.reset(x2dot)
+            self._fu.reset(u_real)
+            self._started = True
+            return x2dot, u_real
+        return self._fx.update(x2dot), self._fu.update(u_real)
+
+    def _position(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d):
+        """SPGCController.update, eqs. (16)-(22), per vehicle and axis."""
+        lo, hi = self.eps_lo, self.eps_hi
+        e = x1 - p_d
+        ed = x2 - v_d
+        inside = (-lo < e) & (e < hi)
+        g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
+        eg = np.where(e > g_hi, g_hi, np.where(e < g_lo, g_lo, e))  # blf.guard
+        if self.barrier:
+            with np.errstate(all="ignore"):
+                P, ph, dph = blf.barrier_terms(eg, lo, hi)
+            within = inside & (g_lo <= e) & (e <= g_hi)
+            dph = np.where(within, dph, 0.0)  # beyond the guard phi is frozen
+            if self.capped:
+                cap = ~((self.cap_lo < e) & (e < self.cap_hi))
+                Pm = self.P_max
+                P = np.where(cap, Pm, P)
+                ph = np.where(cap, e / Pm, ph)
+                dph = np.where(cap, 1.0 / Pm, dph)
+        else:
+            P, ph, dph = np.ones_like(e), e, np.ones_like(e)
+        L1, K1 = self.L1, self.K1
+        z = v_d - L1 * ph - K1 * e
+        zd = a_d - (L1 * dph + K1) * ed
+        e2 = x2 - z
+        e_used = np.where(inside, e, eg)
+        w = zd - x2dot_0 - self.L2 * e2 - P * e_used
+        rows = self.gbar_pinv
+        du = np.empty((e.shape[0], rows.shape[0]))
+        for j in range(rows.shape[0]):
+            acc = 0.0
+            for i in range(rows.shape[1]):
+                acc = acc + rows[j, i] * w[:, i]
+            du[:, j] = acc
+        u = u_0 + du
+        margin = np.minimum(hi - e, e + lo)
+        return u, du, e, e2, z, zd, P, margin, ~inside.all(axis=1)
+
+    def _limit(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
+        low = uz > -self._u_up_min
+        uz = np.where(low, -self._u_up_min, uz)
+        n = np.sqrt(ux * ux + uy * uy + uz * uz)
+        big = n > self._u_max
+        s = np.where(big, self._u_max / n, 1.0)
+        out = np.stack((np.where(big, ux * s, ux), np.where(big, uy * s, uy), np.where(big, uz * s, uz)), axis=1)
+        return out, low | big
+
+    def update(self, meas, ref: BatchReference) -> BatchStep:
+        q = np.asarray(meas.q, float).T  # (4, N)
+        w_, x, y, zq = q
+        R = ((1 - 2 * (y * y + zq * zq), 2 * (x * y - w_ * zq), 2 * (x * zq + w_ * y)),
+             (2 * (x * y + w_ * zq), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - w_ * x)),
+             (2 * (x * zq - w_ * y), 2 * (y * zq + w_ * x), 1 - 2 * (x * x + y * y)))
+        f = np.asarray(meas.accel, float).T
+        a_world = np.stack([R[i][0] * f[0] + R[i][1] * f[1] + R[i][2] * f[2] for i in range(3)], axis=1)
+        a_world[:, 2] += self.vehicle.gravity
+        ws = np.asarray(meas.rotor_speed, float).T
+        T = self.vehicle.thrust_coeff * ws * ws  # (4, N)
+        T_total = T[0] + T[1] + T[2] + T[3]
+        u_real = np.stack((-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total), axis=1)
+        x2dot_0, u_0 = self._estimate(a_world, u_real)
+        u, du, e1, e2, z, zd, P, margin, violation = self._position(
+            np.asarray(meas.p, float), np.asarray(meas.v, float), x2dot_0, u_0, ref.p, ref.v, ref.a)
+        ul, saturated = self._limit(u)
+        u_dot = (self._gbar_inv * ref.j).T if self.config.position.jerk_feedforward else None
+        q_des, omega_ff = thrust_vector_to_attitude_batch(ul.T, ref.yaw, u_dot)
+        thrust = np.maximum(0.0, -(ul[:, 0] * R[0][2] + ul[:, 1] * R[1][2] + ul[:, 2] * R[2][2]))
+        t1, t2, t3, t4 = T
+        a, k = self.a, self.k_yaw
+        tau_real = np.stack((a * (-t1 + t2 + t3 - t4), a * (t1 - t2 + t3 - t4), k * (t1 + t2 - t3 - t4)), axis=1)
+        tau = self._attitude(q, np.asarray(meas.gyro, float), tau_real, q_des, omega_ff)
+        torque_n = np.clip(tau / self.torque_scale, -1.0, 1.0)
+        thrust_n = np.clip(thrust / self.thrust_scale, 0.0, 1.0)
+        return BatchStep(torque=torque_n, thrust_norm=thrust_n, u=u, du=du, e1=e1, e2=e2, z=z, z_dot=zd, P=P,
+                         margin=margin, violation=violation, x2dot_0=x2dot_0, u_0=u_0, u_applied=ul,
+                         q_des=q_des.T, omega_ff=omega_ff.T, thrust=thrust, tau=tau, saturated=saturated)
+
+    def _attitude(self, q: np.ndarray, gyro: np.ndarray, tau_real: np.ndarray, q_des: np.ndarray,
+                  omega_ff: np.ndarray) -> np.ndarray:
+        """INDIAttitude.update: tau = tau_0f + J (alpha_des - alpha_f)."""
+        if self._w_prev is None:
+            self._gyro_f.reset(gyro)
+            self._tau_f.reset(tau_real)
+            self._w_prev = gyro
+        wf = self._gyro_f.update(gyro)
+        tau0 = self._tau_f.update(tau_real)
+        alpha_f = (wf - self._w_prev) * (1.0 / self.dt)
+        self._w_prev = wf
+        aw, ax, ay, az = q[0], -q[1], -q[2], -q[3]  # conj(q)
+        bw, bx, by, bz = q_des
+        qe_w = aw * bw - ax * bx - ay * by - az * bz
+        qe = np.stack((aw * bx + ax * bw + ay * bz - az * by,
+                       aw * by - ax * bz + ay * bw + az * bx,
+                       aw * bz + ax * by - ay * bx + az * bw), axis=1)
+        s = np.where(qe_w >= 0, 2.0, -2.0)[:, None]
+        err = s * qe
+        alpha_des = self.Kp * err + self.Kd * (omega_ff.T - gyro)
+        return tau0 + self.J * (alpha_des - alpha_f)
