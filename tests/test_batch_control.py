@@ -23,12 +23,21 @@ def _random_inputs(rng, n, k, err_scale):
         q = q + 0.01 * rng.standard_normal((n, 4))
         qn = q / np.linalg.norm(q, axis=1, keepdims=True)
         p_d = rng.uniform(-3, 3, (n, 3))
-        meas = _Meas(p=p_d + err_scale * rng.uniform(-1, 1, (n, 3)), v=rng.standard_normal((n, 3)), q=qn,
-                     gyro=0.5 * rng.standard_normal((n, 3)),
-                     accel=np.array([0.0, 0.0, -9.81]) + rng.standard_normal((n, 3)),
-                     rotor_speed=rng.uniform(500.0, 900.0, (n, 4)))
-        ref = BatchReference(p=p_d, v=rng.standard_normal((n, 3)), a=rng.standard_normal((n, 3)),
-                             j=rng.standard_normal((n, 3)), yaw=rng.uniform(-3, 3, n))
+        meas = _Meas(
+            p=p_d + err_scale * rng.uniform(-1, 1, (n, 3)),
+            v=rng.standard_normal((n, 3)),
+            q=qn,
+            gyro=0.5 * rng.standard_normal((n, 3)),
+            accel=np.array([0.0, 0.0, -9.81]) + rng.standard_normal((n, 3)),
+            rotor_speed=rng.uniform(500.0, 900.0, (n, 4)),
+        )
+        ref = BatchReference(
+            p=p_d,
+            v=rng.standard_normal((n, 3)),
+            a=rng.standard_normal((n, 3)),
+            j=rng.standard_normal((n, 3)),
+            yaw=rng.uniform(-3, 3, n),
+        )
         out.append((meas, ref))
     return out
 
@@ -47,15 +56,49 @@ def test_batch_controller_matches_scalar(preset):
     for meas, ref in _random_inputs(rng, n, k, err_scale=0.09):
         got = batch.update(meas, ref)
         for i, c in enumerate(singles):
-            vm = VehicleMeasurement(t=0.0, p=meas.p[i].tolist(), v=meas.v[i].tolist(), q=meas.q[i].tolist(),
-                                    gyro=meas.gyro[i].tolist(), accel=meas.accel[i].tolist(),
-                                    rotor_speed=meas.rotor_speed[i].tolist())
-            st = c.update(vm, Reference(p=ref.p[i].tolist(), v=ref.v[i].tolist(), a=ref.a[i].tolist(),
-                                        j=ref.j[i].tolist(), yaw=float(ref.yaw[i])))
-            want = np.concatenate([st.command.torque, [st.command.thrust], st.position.u, st.position.P,
-                                   st.position.z_dot, st.q_des, st.omega_ff, st.attitude.tau])
-            have = np.concatenate([got.torque[i], [got.thrust_norm[i]], got.u[i], got.P[i], got.z_dot[i],
-                                   got.q_des[i], got.omega_ff[i], got.tau[i]])
+            vm = VehicleMeasurement(
+                t=0.0,
+                p=meas.p[i].tolist(),
+                v=meas.v[i].tolist(),
+                q=meas.q[i].tolist(),
+                gyro=meas.gyro[i].tolist(),
+                accel=meas.accel[i].tolist(),
+                rotor_speed=meas.rotor_speed[i].tolist(),
+            )
+            st = c.update(
+                vm,
+                Reference(
+                    p=ref.p[i].tolist(),
+                    v=ref.v[i].tolist(),
+                    a=ref.a[i].tolist(),
+                    j=ref.j[i].tolist(),
+                    yaw=float(ref.yaw[i]),
+                ),
+            )
+            want = np.concatenate(
+                [
+                    st.command.torque,
+                    [st.command.thrust],
+                    st.position.u,
+                    st.position.P,
+                    st.position.z_dot,
+                    st.q_des,
+                    st.omega_ff,
+                    st.attitude.tau,
+                ]
+            )
+            have = np.concatenate(
+                [
+                    got.torque[i],
+                    [got.thrust_norm[i]],
+                    got.u[i],
+                    got.P[i],
+                    got.z_dot[i],
+                    got.q_des[i],
+                    got.omega_ff[i],
+                    got.tau[i],
+                ]
+            )
             scale = np.maximum(1.0, np.abs(want))
             worst = max(worst, float(np.max(np.abs(have - want) / scale)))
             assert bool(got.violation[i]) == st.position.violation

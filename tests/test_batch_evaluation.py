@@ -1,6 +1,6 @@
 """run_batch against spgc_drone.harness.run_closed_loop, case by case (same plants, same noise seeds)."""
 
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -16,8 +16,11 @@ from spgc_drone.planning.world import Cylinder, World
 
 # A circle that starts turning early, so a short run exercises the whole loop.
 CIRCLE = CircleReference(t_hover=0.2, t_ramp=0.8)
-WORLD = World(np.array([-10.0, -10.0, -10.0]), np.array([10.0, 10.0, 0.0]),
-              (Cylinder(np.array([4.0, 2.0]), 0.5, -10.0, 0.0),))
+WORLD = World(
+    np.array([-10.0, -10.0, -10.0]),
+    np.array([10.0, 10.0, 0.0]),
+    (Cylinder(np.array([4.0, 2.0]), 0.5, -10.0, 0.0),),
+)
 EPS = np.full(3, 0.05)
 DURATION = 1.5
 
@@ -30,10 +33,17 @@ def _sim(seed=0, sensors=None, **dist):
 CASES = [
     BatchCase(_sim(), CIRCLE, DURATION, EPS, EPS),
     BatchCase(_sim(mass_scale=1.3, wind=(3.0, 0.0, 0.0)), CIRCLE, DURATION, EPS, EPS, world=WORLD),
-    BatchCase(_sim(payload=Payload(0.3, 0.5), gusts=(Gust(0.6, (2.0, 0.0, 0.0), "one_minus_cos", 0.3),)), CIRCLE,
-              DURATION, EPS, 0.8 * EPS),
+    BatchCase(
+        _sim(payload=Payload(0.3, 0.5), gusts=(Gust(0.6, (2.0, 0.0, 0.0), "one_minus_cos", 0.3),)),
+        CIRCLE,
+        DURATION,
+        EPS,
+        0.8 * EPS,
+    ),
     BatchCase(_sim(seed=1, sensors=PAPER_NOISE, motor_tau=0.06), CIRCLE, DURATION, EPS, EPS),
-    BatchCase(_sim(seed=2, sensors=PAPER_NOISE, pushes=(Push(0.4, 0.2, (4.0, 0.0, 0.0)),)), CIRCLE, 1.0, EPS, EPS),
+    BatchCase(
+        _sim(seed=2, sensors=PAPER_NOISE, pushes=(Push(0.4, 0.2, (4.0, 0.0, 0.0)),)), CIRCLE, 1.0, EPS, EPS
+    ),
     BatchCase(_sim(mass_scale=3.0), CIRCLE, DURATION, EPS, EPS),  # cannot hover: falls and diverges
     BatchCase(_sim(gusts=(Gust(0.3, (5.0, 0.0, 0.0), "step"),)), CIRCLE, DURATION, 0.2 * EPS, 0.2 * EPS),
 ]
@@ -45,8 +55,9 @@ def test_batch_gives_the_same_summary_as_each_case_alone(preset, rate):
     got = run_batch(CASES, cfg, control_rate_hz=rate, batch_size=4, chunk=300)  # several batches and chunks
     for i, c in enumerate(CASES):
         ctrl = SPGCQuadController(cfg, c.eps_lo, c.eps_hi, rate or c.sim.rate_hz)
-        want = run_closed_loop(c.sim, ctrl, c.reference, c.duration, c.eps_lo, c.eps_hi, world=c.world,
-                               control_rate_hz=rate)
+        want = run_closed_loop(
+            c.sim, ctrl, c.reference, c.duration, c.eps_lo, c.eps_hi, world=c.world, control_rate_hz=rate
+        )
         r = got[i]
         assert r.samples == len(want.t), i
         assert r.diverged == want.diverged, i
@@ -66,3 +77,51 @@ def test_batch_gives_the_same_summary_as_each_case_alone(preset, rate):
 def test_bad_bounds_are_refused():
     with pytest.raises(ValueError, match="case 0: eps_lo must be positive"):
         run_batch([BatchCase(SimConfig(), CIRCLE, 0.1, -EPS, EPS)])
+
+
+TINY = """\
+version: 1
+name: tiny-batch
+seed: 3
+sampling: random
+cases: 4
+controllers: [spgc, spgc-paper, px4]
+duration: 0.6
+world:
+  bounds_lo: [0.0, -3.0, -4.0]
+  bounds_hi: [6.0, 3.0, 0.0]
+  n_cylinders: 2
+  n_boxes: 1
+  n_spheres: 0
+  start: [1.0, 0.0, -2.0]
+  goal: [5.0, 1.0, -2.0]
+eps: 0.05
+uncertainty:
+  mass_scale: {lo: 0.9, hi: 1.1}
+  wind_speed: {lo: 0.0, hi: 2.0}
+  noise_scale: [0.0, 1.0]
+  control_rate_hz: [500, 1000]
+"""
+
+
+def test_campaign_rows_match_run_scenario(tmp_path):
+    from spgc_drone.evaluation.batch import campaign_rows
+    from spgc_drone.evaluation.campaign import run_scenario
+    from spgc_drone.evaluation.spec import load_campaign, scenarios
+
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    spec = load_campaign(path)
+    scs = scenarios(spec)
+    got = campaign_rows(spec, scs)
+    want = sorted((r for sc in scs for r in run_scenario(spec, sc, spec.controllers)), key=lambda r: r.case)
+    assert [r.case for r in got] == [r.case for r in want]
+    flown = [r for r in got if r.status == "flown" and r.controller == "spgc"]
+    assert len({r.control_rate_hz for r in flown}) == 2 and any(r.noise_scale > 0 for r in flown)
+    for a, b in zip(got, want, strict=True):
+        for f in fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if isinstance(x, float) and not (np.isnan(x) and np.isnan(y)):
+                assert x == pytest.approx(y, rel=1e-9, abs=1e-12), (a.case_id, f.name)
+            elif not isinstance(x, float):
+                assert x == y, (a.case_id, f.name)

@@ -13,13 +13,25 @@ from spgc_drone.planning.world import Cylinder, World
 
 CONFIGS = [
     SimConfig(),
-    SimConfig(disturbances=Disturbances(wind=(3.0, -1.0, 0.0), mass_scale=1.3, inertia_scale=0.8,
-                                        motor_efficiency=0.9, motor_tau=0.06)),
-    SimConfig(disturbances=Disturbances(
-        gusts=(Gust(0.05, (2.0, 1.0, 0.0), "one_minus_cos", 0.1), Gust(0.1, (0.0, -1.0, 0.5), "ramp", 0.05)),
-        pushes=(Push(0.02, 0.05, (1.0, 0.0, -2.0), (0.01, -0.02, 0.005)),), payload=Payload(0.3, 0.08))),
-    SimConfig(vehicle=QuadParams(mass=1.2, inertia=(0.02, 0.025, 0.04), arm_length=0.25, drag_coeff=0.1),
-              disturbances=Disturbances(gusts=(Gust(0.03, (4.0, 0.0, 0.0), "step"),))),
+    SimConfig(
+        disturbances=Disturbances(
+            wind=(3.0, -1.0, 0.0), mass_scale=1.3, inertia_scale=0.8, motor_efficiency=0.9, motor_tau=0.06
+        )
+    ),
+    SimConfig(
+        disturbances=Disturbances(
+            gusts=(
+                Gust(0.05, (2.0, 1.0, 0.0), "one_minus_cos", 0.1),
+                Gust(0.1, (0.0, -1.0, 0.5), "ramp", 0.05),
+            ),
+            pushes=(Push(0.02, 0.05, (1.0, 0.0, -2.0), (0.01, -0.02, 0.005)),),
+            payload=Payload(0.3, 0.08),
+        )
+    ),
+    SimConfig(
+        vehicle=QuadParams(mass=1.2, inertia=(0.02, 0.025, 0.04), arm_length=0.25, drag_coeff=0.1),
+        disturbances=Disturbances(gusts=(Gust(0.03, (4.0, 0.0, 0.0), "step"),)),
+    ),
 ]
 
 
@@ -50,8 +62,20 @@ def test_batch_matches_scalar_quadrotor_step_for_step():
 
 
 def test_batch_measurements_match_with_noise():
-    noisy = [SimConfig(sensors=SensorNoise(accel=0.1, gyro=0.01, position=0.003, velocity=0.02, rotor_speed=2.0,
-                                           accel_bias=(0.1, 0.0, -0.1)), seed=s) for s in (1, 2, 3)]
+    noisy = [
+        SimConfig(
+            sensors=SensorNoise(
+                accel=0.1,
+                gyro=0.01,
+                position=0.003,
+                velocity=0.02,
+                rotor_speed=2.0,
+                accel_bias=(0.1, 0.0, -0.1),
+            ),
+            seed=s,
+        )
+        for s in (1, 2, 3)
+    ]
     starts = np.array([[0.0, 0.0, -5.0]] * 3)
     batch = BatchQuadrotor(noisy, starts)
     singles = [Quadrotor(c, start=(0.0, 0.0, -5.0), on_ground=False) for c in noisy]
@@ -80,8 +104,11 @@ def test_inactive_vehicles_are_frozen_and_nan_is_refused():
 
 
 def test_ground_contact_and_collisions_match():
-    world = World(np.array([-10.0, -10.0, -10.0]), np.array([10.0, 10.0, 0.0]),
-                  (Cylinder(np.array([2.0, 0.0]), 0.5, -10.0, 0.0),))
+    world = World(
+        np.array([-10.0, -10.0, -10.0]),
+        np.array([10.0, 10.0, 0.0]),
+        (Cylinder(np.array([2.0, 0.0]), 0.5, -10.0, 0.0),),
+    )
     cfg = SimConfig()
     batch = BatchQuadrotor([cfg, cfg], np.array([[0.0, 0.0, -0.3], [0.0, 0.0, -5.0]]), worlds=[None, world])
     low = Quadrotor(cfg, start=(0.0, 0.0, -0.3), on_ground=False)
@@ -95,14 +122,20 @@ def test_ground_contact_and_collisions_match():
         near.step(hov)
         batch.step(np.array([drop, hov]).T)
     assert low.landed and bool(batch.on_ground[0])
-    np.testing.assert_allclose(batch.s[:, 0], np.concatenate([low.state.p, low.state.v, low.state.q,
-                                                              low.state.w, low.state.rotor_thrust]), atol=1e-9)
+    np.testing.assert_allclose(
+        batch.s[:, 0],
+        np.concatenate([low.state.p, low.state.v, low.state.q, low.state.w, low.state.rotor_thrust]),
+        atol=1e-9,
+    )
     assert near.collisions and batch.collisions[1]  # flew into the cylinder
     assert batch.collisions[1][0].t == near.collisions[0].t
     assert batch.min_distance[1] == pytest.approx(near.min_distance, abs=1e-12)
     assert math.isinf(batch.min_distance[0])
-    np.testing.assert_allclose(batch.s[:, 1], np.concatenate([near.state.p, near.state.v, near.state.q,
-                                                              near.state.w, near.state.rotor_thrust]), atol=1e-9)
+    np.testing.assert_allclose(
+        batch.s[:, 1],
+        np.concatenate([near.state.p, near.state.v, near.state.q, near.state.w, near.state.rotor_thrust]),
+        atol=1e-9,
+    )
 
 
 def test_batch_mixer_matches_scalar_mixer():

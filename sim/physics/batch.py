@@ -66,8 +66,14 @@ class BatchMeasurement:
     rotor_speed: np.ndarray
 
 
-def step_batch(s: np.ndarray, c: np.ndarray, mass: np.ndarray, k: BatchConstants, wind: np.ndarray,
-               push: np.ndarray | None) -> np.ndarray:
+def step_batch(
+    s: np.ndarray,
+    c: np.ndarray,
+    mass: np.ndarray,
+    k: BatchConstants,
+    wind: np.ndarray,
+    push: np.ndarray | None,
+) -> np.ndarray:
     """rigid_body.step for N vehicles: s (17, N), actual-thrust targets c (4, N), mass (N,), wind (3, N),
     push (6, N) or None (no push). Returns the new (17, N) state."""
     px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
@@ -142,8 +148,27 @@ def step_batch(s: np.ndarray, c: np.ndarray, mass: np.ndarray, k: BatchConstants
     nvx = (vx + dt * (ex - kd * 0.5 * vx)) * den
     nvy = (vy + dt * (ey - kd * 0.5 * vy)) * den
     nvz = (vz + dt * (ez - kd * 0.5 * vz)) * den
-    return np.stack((px + h * (vx + nvx), py + h * (vy + nvy), pz + h * (vz + nvz),
-                     nvx, nvy, nvz, nqw, nqx, nqy, nqz, nwx, nwy, nwz, t1, t2, t3, t4))
+    return np.stack(
+        (
+            px + h * (vx + nvx),
+            py + h * (vy + nvy),
+            pz + h * (vz + nvz),
+            nvx,
+            nvy,
+            nvz,
+            nqw,
+            nqx,
+            nqy,
+            nqz,
+            nwx,
+            nwy,
+            nwz,
+            t1,
+            t2,
+            t3,
+            t4,
+        )
+    )
 
 
 def level_batch(q: np.ndarray) -> np.ndarray:
@@ -169,15 +194,22 @@ class _Disturbances:
         ng = max((len(c.disturbances.gusts) for c in configs), default=0)
         self.gusts = []  # per slot: (shape code (N,), t0, duration, velocity (3, N), present (N,))
         for g in range(ng):
-            code, t0, dur, vel, present = (np.zeros(n, int), np.full(n, math.inf), np.ones(n),
-                                           np.zeros((3, n)), np.zeros(n, bool))
+            code, t0, dur, vel, present = (
+                np.zeros(n, int),
+                np.full(n, math.inf),
+                np.ones(n),
+                np.zeros((3, n)),
+                np.zeros(n, bool),
+            )
             for i, c in enumerate(configs):
                 if g < len(c.disturbances.gusts):
                     gu = c.disturbances.gusts[g]
                     shape = gust_shape(gu)
                     if shape is not GustShape.STEP and gu.duration <= 0.0:
-                        raise ValueError(f"vehicle {i}: Gust with shape {shape.value} needs duration > 0, "
-                                         f"got {gu.duration}")
+                        raise ValueError(
+                            f"vehicle {i}: Gust with shape {shape.value} needs duration > 0, "
+                            f"got {gu.duration}"
+                        )
                     code[i], t0[i], dur[i] = _SHAPE_CODE[shape], float(gu.t_start), float(gu.duration)
                     vel[:, i] = [float(x) for x in gu.velocity]
                     present[i] = True
@@ -238,8 +270,15 @@ class BatchQuadrotor:
     as Quadrotor's; touchdowns too fast or too tilted are recorded as GROUND collisions.
     """
 
-    def __init__(self, configs: Sequence[SimConfig], starts: ArrayLike, worlds: Sequence[object | None] | None = None,
-                 on_ground: bool = False, crash_speed: float = 2.0, crash_tilt: float = math.radians(45.0)) -> None:
+    def __init__(
+        self,
+        configs: Sequence[SimConfig],
+        starts: ArrayLike,
+        worlds: Sequence[object | None] | None = None,
+        on_ground: bool = False,
+        crash_speed: float = 2.0,
+        crash_tilt: float = math.radians(45.0),
+    ) -> None:
         configs = list(configs)
         if not configs:
             raise ValueError("BatchQuadrotor needs at least one SimConfig")
@@ -264,10 +303,14 @@ class BatchQuadrotor:
         dist = [c.disturbances for c in configs]
         for i, (v, d) in enumerate(zip(veh, dist, strict=True)):
             if d.motor_efficiency <= 0.0:
-                raise ValueError(f"vehicle {i}: Disturbances.motor_efficiency must be > 0, got {d.motor_efficiency}")
+                raise ValueError(
+                    f"vehicle {i}: Disturbances.motor_efficiency must be > 0, got {d.motor_efficiency}"
+                )
             if v.mass <= 0.0 or v.rotor_thrust_max <= 0.0 or v.radius < 0.0 or v.drag_coeff < 0.0:
-                raise ValueError(f"vehicle {i}: QuadParams: mass and rotor_thrust_max must be > 0, radius and "
-                                 "drag_coeff >= 0")
+                raise ValueError(
+                    f"vehicle {i}: QuadParams: mass and rotor_thrust_max must be > 0, radius and "
+                    "drag_coeff >= 0"
+                )
             if min(v.inertia) * d.inertia_scale <= 0.0:
                 raise ValueError(f"vehicle {i}: inertia must be > 0 on every axis")
         taus = [v.motor_tau if d.motor_tau is None else d.motor_tau for v, d in zip(veh, dist, strict=True)]
@@ -277,13 +320,17 @@ class BatchQuadrotor:
         mw = np.array([0.0 if tau == 0.0 else tau / dt * (1.0 - math.exp(-dt / tau)) for tau in taus])
         arr = np.array
         self.consts = BatchConstants(
-            dt, arr([v.gravity for v in veh], float),
+            dt,
+            arr([v.gravity for v in veh], float),
             arr([v.inertia[0] * d.inertia_scale for v, d in zip(veh, dist, strict=True)], float),
             arr([v.inertia[1] * d.inertia_scale for v, d in zip(veh, dist, strict=True)], float),
             arr([v.inertia[2] * d.inertia_scale for v, d in zip(veh, dist, strict=True)], float),
             arr([v.arm_length / math.sqrt(2.0) for v in veh], float),
-            arr([v.yaw_torque_per_thrust for v in veh], float), arr([v.drag_coeff for v in veh], float),
-            decay, mw)
+            arr([v.yaw_torque_per_thrust for v in veh], float),
+            arr([v.drag_coeff for v in veh], float),
+            decay,
+            mw,
+        )
         self.t_max = arr([v.rotor_thrust_max for v in veh], float)
         self.efficiency = arr([d.motor_efficiency for d in dist], float)
         self.dist = _Disturbances(configs)
@@ -299,7 +346,8 @@ class BatchQuadrotor:
         self.collisions: list[list[CollisionEvent]] = [[] for _ in range(n)]
         self.monitors: list[CollisionMonitor | None] = [
             None if w is None else CollisionMonitor(w, v.radius, events=self.collisions[i])
-            for i, (w, v) in enumerate(zip(worlds, veh, strict=True))]
+            for i, (w, v) in enumerate(zip(worlds, veh, strict=True))
+        ]
         self._k = 0
         self.on_ground = np.full(n, bool(on_ground))
         s = np.zeros((17, n))
@@ -356,8 +404,10 @@ class BatchQuadrotor:
             bad &= active
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"BatchQuadrotor.step: rotor command of vehicle {i} contains NaN at t={self.t:.6f} s: "
-                             f"{c[:, i].tolist()}")
+            raise ValueError(
+                f"BatchQuadrotor.step: rotor command of vehicle {i} contains NaN at t={self.t:.6f} s: "
+                f"{c[:, i].tolist()}"
+            )
         c = np.where(c < 0.0, 0.0, self.efficiency * np.where(c > self.t_max, self.t_max, c))
         d = self.dist
         tm = (self._k + 0.5) * self.dt
@@ -385,9 +435,14 @@ class BatchQuadrotor:
             speed = math.sqrt(vx * vx + vy * vy + vz * vz)
             upright = 1.0 - 2.0 * (s[7, i] * s[7, i] + s[8, i] * s[8, i])
             if speed > self.crash_speed or upright < self._crash_cos:
-                self.collisions[i].append(CollisionEvent(self.t, (float(s[0, i]), float(s[1, i]),
-                                                                  float(self.ground_z[i])), 0.0,
-                                                         CollisionKind.GROUND))
+                self.collisions[i].append(
+                    CollisionEvent(
+                        self.t,
+                        (float(s[0, i]), float(s[1, i]), float(self.ground_z[i])),
+                        0.0,
+                        CollisionKind.GROUND,
+                    )
+                )
         rest = s.copy()
         rest[0:2] = np.where(self.on_ground, old[0:2], s[0:2])
         rest[2] = self.ground_z
@@ -428,7 +483,7 @@ class BatchQuadrotor:
 
     # --- sensing ----------------------------------------------------------------------------------------
     def acceleration(self) -> np.ndarray:
-        """(3, N) true world acceleration now, as Quadrotor.acceleration (zero while resting on the ground)."""
+        """(3, N) true world acceleration now, as Quadrotor.acceleration (zero resting on the ground)."""
         t = self.t
         d = self.dist
         s = self.s
@@ -440,11 +495,16 @@ class BatchQuadrotor:
         ft = (s[13] + s[14] + s[15] + s[16]) * inv_m
         kd = self.consts.drag * inv_m
         f = np.zeros((3, self.n)) if push is None else push[0:3]
-        a = np.stack((
-            f[0] * inv_m - ft * 2.0 * (qx * qz + qw * qy) - kd * (s[3] - wind[0]),
-            f[1] * inv_m - ft * 2.0 * (qy * qz - qw * qx) - kd * (s[4] - wind[1]),
-            f[2] * inv_m - ft * (1.0 - 2.0 * (qx * qx + qy * qy)) - kd * (s[5] - wind[2]) + self.consts.gravity,
-        ))
+        a = np.stack(
+            (
+                f[0] * inv_m - ft * 2.0 * (qx * qz + qw * qy) - kd * (s[3] - wind[0]),
+                f[1] * inv_m - ft * 2.0 * (qy * qz - qw * qx) - kd * (s[4] - wind[1]),
+                f[2] * inv_m
+                - ft * (1.0 - 2.0 * (qx * qx + qy * qy))
+                - kd * (s[5] - wind[2])
+                + self.consts.gravity,
+            )
+        )
         rest = self.on_ground & (a[2] >= 0.0)
         return np.where(rest, 0.0, a)
 
@@ -467,24 +527,43 @@ class BatchQuadrotor:
         cz = 2.0 * (qx * fy - qy * fx)
         k = self._inv_kt
         with np.errstate(invalid="ignore"):
-            y = np.stack((
-                px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz,
-                fx - qw * cx + (qy * cz - qz * cy), fy - qw * cy + (qz * cx - qx * cz),
-                fz - qw * cz + (qx * cy - qy * cx),
-                np.sqrt(t1 * k), np.sqrt(t2 * k), np.sqrt(t3 * k), np.sqrt(t4 * k),
-            ))
+            y = np.stack(
+                (
+                    px,
+                    py,
+                    pz,
+                    vx,
+                    vy,
+                    vz,
+                    qw,
+                    qx,
+                    qy,
+                    qz,
+                    wx,
+                    wy,
+                    wz,
+                    fx - qw * cx + (qy * cz - qz * cy),
+                    fy - qw * cy + (qz * cx - qx * cz),
+                    fz - qw * cz + (qx * cy - qy * cx),
+                    np.sqrt(t1 * k),
+                    np.sqrt(t2 * k),
+                    np.sqrt(t3 * k),
+                    np.sqrt(t4 * k),
+                )
+            )
         if self._row >= _BLOCK:
             self._refill()
         y = y + self._errors[self._row]
         self._row += 1
         yt = y.T
-        return BatchMeasurement(self.t, yt[:, 0:3], yt[:, 3:6], yt[:, 6:10], yt[:, 10:13], yt[:, 13:16],
-                                yt[:, 16:20])
+        return BatchMeasurement(
+            self.t, yt[:, 0:3], yt[:, 3:6], yt[:, 6:10], yt[:, 10:13], yt[:, 13:16], yt[:, 16:20]
+        )
 
     # --- collisions -------------------------------------------------------------------------------------
     @property
     def min_distance(self) -> np.ndarray:
-        """(N,) running min clearance over checked samples (as Quadrotor.min_distance); inf without a world."""
+        """(N,) running min clearance over checked samples (Quadrotor.min_distance); inf without a world."""
         return np.array([math.inf if m is None else m.min_distance for m in self.monitors])
 
     @property
@@ -499,7 +578,9 @@ class BatchMixer:
         veh = [c.vehicle for c in configs]
         for v in veh:
             if v.arm_length <= 0.0 or v.rotor_thrust_max <= 0.0 or v.yaw_torque_per_thrust <= 0.0:
-                raise ValueError("BatchMixer: arm_length, rotor_thrust_max and yaw_torque_per_thrust must be > 0")
+                raise ValueError(
+                    "BatchMixer: arm_length, rotor_thrust_max and yaw_torque_per_thrust must be > 0"
+                )
         self.lever = np.array([v.arm_length / math.sqrt(2.0) for v in veh])
         self.k_yaw = np.array([v.yaw_torque_per_thrust for v in veh], float)
         self.thrust_max = np.array([v.rotor_thrust_max for v in veh], float)
@@ -516,7 +597,9 @@ class BatchMixer:
         f = np.clip(np.asarray(thrust_norm, float), 0.0, 1.0) * self.thrust_scale
         return self.from_wrench(r, p, y, f)
 
-    def from_wrench(self, roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, thrust: np.ndarray) -> np.ndarray:
+    def from_wrench(
+        self, roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, thrust: np.ndarray
+    ) -> np.ndarray:
         t_max = self.thrust_max
         base = 0.25 * thrust
         cr = 0.25 * roll / self.lever

@@ -1,4 +1,4 @@
-"""The drone's SP-PGC controller for N vehicles at once: spgc_drone.control.quad.SPGCQuadController, vectorised.
+"""The drone's SP-PGC controller for N vehicles at once: control.quad.SPGCQuadController, vectorised.
 
 The same law, term for term and in the same order of operations (so one vehicle here equals the scalar
 controller to rounding; tests/test_batch_control.py checks it): the incremental estimator of (5)-(8) with its
@@ -143,8 +143,14 @@ class BatchSPGCQuadController:
     BatchMeasurement, or a stack of what MAVLink carries); eps_lo, eps_hi are (N, 3) or (3,) (m).
     """
 
-    def __init__(self, config: ControllerConfig, eps_lo: ArrayLike, eps_hi: ArrayLike, rate_hz: float,
-                 n: int | None = None) -> None:
+    def __init__(
+        self,
+        config: ControllerConfig,
+        eps_lo: ArrayLike,
+        eps_hi: ArrayLike,
+        rate_hz: float,
+        n: int | None = None,
+    ) -> None:
         lo = np.atleast_2d(np.asarray(eps_lo, float))
         hi = np.atleast_2d(np.asarray(eps_hi, float))
         n = n if n is not None else max(lo.shape[0], hi.shape[0])
@@ -257,15 +263,19 @@ class BatchSPGCQuadController:
         n = np.sqrt(ux * ux + uy * uy + uz * uz)
         big = n > self._u_max
         s = np.where(big, self._u_max / n, 1.0)
-        out = np.stack((np.where(big, ux * s, ux), np.where(big, uy * s, uy), np.where(big, uz * s, uz)), axis=1)
+        out = np.stack(
+            (np.where(big, ux * s, ux), np.where(big, uy * s, uy), np.where(big, uz * s, uz)), axis=1
+        )
         return out, low | big
 
     def update(self, meas, ref: BatchReference) -> BatchStep:
         q = np.asarray(meas.q, float).T  # (4, N)
         w_, x, y, zq = q
-        R = ((1 - 2 * (y * y + zq * zq), 2 * (x * y - w_ * zq), 2 * (x * zq + w_ * y)),
-             (2 * (x * y + w_ * zq), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - w_ * x)),
-             (2 * (x * zq - w_ * y), 2 * (y * zq + w_ * x), 1 - 2 * (x * x + y * y)))
+        R = (
+            (1 - 2 * (y * y + zq * zq), 2 * (x * y - w_ * zq), 2 * (x * zq + w_ * y)),
+            (2 * (x * y + w_ * zq), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - w_ * x)),
+            (2 * (x * zq - w_ * y), 2 * (y * zq + w_ * x), 1 - 2 * (x * x + y * y)),
+        )
         f = np.asarray(meas.accel, float).T
         a_world = np.stack([R[i][0] * f[0] + R[i][1] * f[1] + R[i][2] * f[2] for i in range(3)], axis=1)
         a_world[:, 2] += self.vehicle.gravity
@@ -275,23 +285,45 @@ class BatchSPGCQuadController:
         u_real = np.stack((-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total), axis=1)
         x2dot_0, u_0 = self._estimate(a_world, u_real)
         u, du, e1, e2, z, zd, P, margin, violation = self._position(
-            np.asarray(meas.p, float), np.asarray(meas.v, float), x2dot_0, u_0, ref.p, ref.v, ref.a)
+            np.asarray(meas.p, float), np.asarray(meas.v, float), x2dot_0, u_0, ref.p, ref.v, ref.a
+        )
         ul, saturated = self._limit(u)
         u_dot = (self._gbar_inv * ref.j).T if self.config.position.jerk_feedforward else None
         q_des, omega_ff = thrust_vector_to_attitude_batch(ul.T, ref.yaw, u_dot)
         thrust = np.maximum(0.0, -(ul[:, 0] * R[0][2] + ul[:, 1] * R[1][2] + ul[:, 2] * R[2][2]))
         t1, t2, t3, t4 = T
         a, k = self.a, self.k_yaw
-        tau_real = np.stack((a * (-t1 + t2 + t3 - t4), a * (t1 - t2 + t3 - t4), k * (t1 + t2 - t3 - t4)), axis=1)
+        tau_real = np.stack(
+            (a * (-t1 + t2 + t3 - t4), a * (t1 - t2 + t3 - t4), k * (t1 + t2 - t3 - t4)), axis=1
+        )
         tau = self._attitude(q, np.asarray(meas.gyro, float), tau_real, q_des, omega_ff)
         torque_n = np.clip(tau / self.torque_scale, -1.0, 1.0)
         thrust_n = np.clip(thrust / self.thrust_scale, 0.0, 1.0)
-        return BatchStep(torque=torque_n, thrust_norm=thrust_n, u=u, du=du, e1=e1, e2=e2, z=z, z_dot=zd, P=P,
-                         margin=margin, violation=violation, x2dot_0=x2dot_0, u_0=u_0, u_applied=ul,
-                         q_des=q_des.T, omega_ff=omega_ff.T, thrust=thrust, tau=tau, saturated=saturated)
+        return BatchStep(
+            torque=torque_n,
+            thrust_norm=thrust_n,
+            u=u,
+            du=du,
+            e1=e1,
+            e2=e2,
+            z=z,
+            z_dot=zd,
+            P=P,
+            margin=margin,
+            violation=violation,
+            x2dot_0=x2dot_0,
+            u_0=u_0,
+            u_applied=ul,
+            q_des=q_des.T,
+            omega_ff=omega_ff.T,
+            thrust=thrust,
+            tau=tau,
+            saturated=saturated,
+        )
 
-    def _attitude(self, q: np.ndarray, gyro: np.ndarray, tau_real: np.ndarray, q_des: np.ndarray,
-                  omega_ff: np.ndarray) -> np.ndarray:
+    def _attitude(
+        self, q: np.ndarray, gyro: np.ndarray, tau_real: np.ndarray, q_des: np.ndarray, omega_ff: np.ndarray
+    ) -> np.ndarray:
         """INDIAttitude.update: tau = tau_0f + J (alpha_des - alpha_f)."""
         if self._w_prev is None:
             self._gyro_f.reset(gyro)
@@ -304,9 +336,14 @@ class BatchSPGCQuadController:
         aw, ax, ay, az = q[0], -q[1], -q[2], -q[3]  # conj(q)
         bw, bx, by, bz = q_des
         qe_w = aw * bw - ax * bx - ay * by - az * bz
-        qe = np.stack((aw * bx + ax * bw + ay * bz - az * by,
-                       aw * by - ax * bz + ay * bw + az * bx,
-                       aw * bz + ax * by - ay * bx + az * bw), axis=1)
+        qe = np.stack(
+            (
+                aw * bx + ax * bw + ay * bz - az * by,
+                aw * by - ax * bz + ay * bw + az * bx,
+                aw * bz + ax * by - ay * bx + az * bw,
+            ),
+            axis=1,
+        )
         s = np.where(qe_w >= 0, 2.0, -2.0)[:, None]
         err = s * qe
         alpha_des = self.Kp * err + self.Kd * (omega_ff.T - gyro)

@@ -57,9 +57,14 @@ class BatchResult:
         return bool(np.all(self.margin > 0)) and not self.diverged
 
 
-def run_batch(cases: Sequence[BatchCase], config: ControllerConfig | None = None,
-              control_rate_hz: float | None = None, batch_size: int = 256, chunk: int = 1000) -> list[BatchResult]:
-    """Fly every case with the SP-PGC controller ``config`` (default preset if None); results in case order."""
+def run_batch(
+    cases: Sequence[BatchCase],
+    config: ControllerConfig | None = None,
+    control_rate_hz: float | None = None,
+    batch_size: int = 256,
+    chunk: int = 1000,
+) -> list[BatchResult]:
+    """Fly every case with SP-PGC ``config`` (default preset if None); results in case order."""
     cases = list(cases)
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
@@ -69,9 +74,10 @@ def run_batch(cases: Sequence[BatchCase], config: ControllerConfig | None = None
     results: list[BatchResult | None] = [None] * len(cases)
     for idx in by_rate.values():
         for b in range(0, len(idx), batch_size):
-            part = idx[b:b + batch_size]
-            for i, r in zip(part, _run_one_batch([cases[i] for i in part], config, control_rate_hz, chunk),
-                            strict=True):
+            part = idx[b : b + batch_size]
+            for i, r in zip(
+                part, _run_one_batch([cases[i] for i in part], config, control_rate_hz, chunk), strict=True
+            ):
                 results[i] = r
     return results  # type: ignore[return-value]
 
@@ -83,8 +89,9 @@ def _bounds(x: ArrayLike, what: str, i: int) -> np.ndarray:
     return a
 
 
-def _run_one_batch(cases: list[BatchCase], config: ControllerConfig | None, control_rate_hz: float | None,
-                   chunk: int) -> list[BatchResult]:
+def _run_one_batch(
+    cases: list[BatchCase], config: ControllerConfig | None, control_rate_hz: float | None, chunk: int
+) -> list[BatchResult]:
     from sim.physics.batch import BatchMixer, BatchQuadrotor
     from spgc_drone.control.batch import BatchReference, BatchSPGCQuadController
     from spgc_drone.control.config import default_config
@@ -119,7 +126,7 @@ def _run_one_batch(cases: list[BatchCase], config: ControllerConfig | None, cont
         for k in range(n_max):
             c = k % chunk
             if c == 0:
-                t_chunk = times[k:k + chunk]
+                t_chunk = times[k : k + chunk]
                 evals = [c_.reference.evaluate(t_chunk) for c_ in cases]
                 P, V, A, J = (np.stack([np.asarray(e[j], float) for e in evals]) for j in range(4))
             act = active & (k < steps)
@@ -153,9 +160,105 @@ def _run_one_batch(cases: list[BatchCase], config: ControllerConfig | None, cont
     for i in range(n_cases):
         s = max(int(samples[i]), 1)
         ms = sum_sq[i] / s
-        out.append(BatchResult(
-            samples=int(samples[i]), max_abs_e=max_abs[i].copy(), rms_e=np.sqrt(ms), rms_norm=float(np.sqrt(ms.sum())),
-            margin=margin[i].copy(), violation_samples=int(outside_count[i]), violations=int(violations[i]),
-            saturated=int(saturated[i]), collided=bool(collided[i]), min_distance=float(md[i]),
-            diverged=bool(diverged[i])))
+        out.append(
+            BatchResult(
+                samples=int(samples[i]),
+                max_abs_e=max_abs[i].copy(),
+                rms_e=np.sqrt(ms),
+                rms_norm=float(np.sqrt(ms.sum())),
+                margin=margin[i].copy(),
+                violation_samples=int(outside_count[i]),
+                violations=int(violations[i]),
+                saturated=int(saturated[i]),
+                collided=bool(collided[i]),
+                min_distance=float(md[i]),
+                diverged=bool(diverged[i]),
+            )
+        )
     return out
+
+
+# -- campaigns ---------------------------------------------------------------------------------------------
+
+BATCHABLE = {"spgc": "default", "spgc-no-barrier": "no-barrier", "spgc-paper": "paper"}
+"""Campaign controller names that run_batch can fly (the SP-PGC presets), and their presets."""
+
+
+def campaign_rows(spec, scs, controllers=None, batch_size: int = 256) -> list:
+    """The campaign rows (evaluation.campaign.CaseRow) of scenarios ``scs``, as run_scenario would give them.
+
+    SP-PGC controllers (BATCHABLE) are flown batched, grouped by control rate; any other controller is
+    flown case by case through run_scenario. Every world is planned once here. Rows in case order.
+    """
+    from spgc_drone.control.config import controller_preset
+    from spgc_drone.evaluation.campaign import CaseRow, _base, _empty, run_scenario, sim_config, world_of
+    from spgc_drone.planning import Limits, PlanError, plan
+
+    names = list(spec.controllers if controllers is None else controllers)
+    index = {c: i for i, c in enumerate(spec.controllers)}
+    batched = [c for c in names if c in BATCHABLE]
+    scalar = [c for c in names if c not in BATCHABLE]
+    rows: list = []
+    flown = []  # (scenario, world, plan, duration)
+    lim = spec.limits
+    for sc in scs:
+        if scalar:
+            rows.extend(run_scenario(spec, sc, scalar))
+        if not batched:
+            continue
+        world = world_of(spec, sc)
+        eps = np.full(3, sc.eps)
+        try:
+            p = plan(
+                world,
+                spec.world.start,
+                spec.world.goal,
+                eps,
+                eps,
+                spec.d_q,
+                Limits(lim.v_max, lim.a_max, lim.j_max),
+            )
+        except PlanError as exc:
+            rows.extend(
+                CaseRow(**_base(spec, sc, index[c], c), **_empty("refused", f"{exc.failure.value}: {exc}"))
+                for c in batched
+            )
+            continue
+        duration = p.duration if spec.duration is None else min(spec.duration, p.duration)
+        flown.append((sc, world, p, duration))
+    for c in batched:
+        by_rate: dict[float, list] = {}
+        for item in flown:
+            by_rate.setdefault(float(item[0].control_rate_hz), []).append(item)
+        for rate, items in by_rate.items():
+            cases = [
+                BatchCase(sim_config(spec, sc), p.reference, d, np.full(3, sc.eps), np.full(3, sc.eps), w)
+                for sc, w, p, d in items
+            ]
+            results = run_batch(
+                cases, controller_preset(BATCHABLE[c]), control_rate_hz=rate, batch_size=batch_size
+            )
+            for (sc, _, p, d), r in zip(items, results, strict=True):
+                rows.append(
+                    CaseRow(
+                        **_base(spec, sc, index[c], c),
+                        status="flown",
+                        duration=float(d),
+                        plan_duration=float(p.duration),
+                        samples=r.samples,
+                        max_e_x=float(r.max_abs_e[0]),
+                        max_e_y=float(r.max_abs_e[1]),
+                        max_e_z=float(r.max_abs_e[2]),
+                        max_e=float(r.max_abs_e.max()),
+                        rms_e=r.rms_norm,
+                        margin=float(r.margin.min()),
+                        violation_samples=r.violation_samples,
+                        inside=r.inside,
+                        collided=r.collided,
+                        min_distance=r.min_distance,
+                        diverged=r.diverged,
+                        saturated=r.saturated,
+                        message="",
+                    )
+                )
+    return sorted(rows, key=lambda r: r.case)
