@@ -25,13 +25,21 @@ def run(quick: bool = False) -> list[dict]:
                          "note": "control + commands + MCAP logging per sample"})
             if quick:
                 break
-        # What logging costs on the main job: the same in-process flight without the recorder.
+        # What logging costs on the main job: the same in-process flight without the recorder, best of
+        # three each (this machine is shared: the best run is the one least disturbed).
         if not quick:
-            bare = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, inprocess=True, record=False)).flight
-            logged = rows[-2]["value"]
-            unlogged = bare.sim_time / bare.stats["wall_s"]
+            def best(record: bool) -> float:
+                rates = []
+                for _ in range(3):
+                    f = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=True,
+                                               record=record)).flight
+                    rates.append(f.sim_time / f.stats["wall_s"])
+                return max(rates)
+
+            logged, unlogged = best(True), best(False)
+            overhead = (unlogged / logged - 1.0) * 100.0
             rows.append({"area": "fly", "name": "logging overhead, in-process flight (all topics, every frame)",
-                         "value": (unlogged / logged - 1.0) * 100.0, "unit": "% slower", "baseline": 25.0,
-                         "ratio": (unlogged / logged - 1.0) * 100.0 / 25.0,
-                         "note": f"{unlogged:.2f}x real time without the recorder; baseline = the 25 % target"})
+                         "value": overhead, "unit": "% slower", "baseline": 25.0, "ratio": overhead / 25.0,
+                         "note": f"best of 3: {logged:.2f}x real time logged, {unlogged:.2f}x without the "
+                                 "recorder; baseline = the 25 % target"})
     return rows
