@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spgc_drone.evaluation.spec import CampaignSpec, Scenario, load_campaign, scenarios
+from spgc_drone.evaluation.spec import CampaignSpec, Runner, Scenario, load_campaign, scenarios
 
 ROWS = "rows.csv"
 SPEC = "campaign.yaml"
@@ -130,7 +130,12 @@ def _empty(status: str, message: str, plan_duration: float = math.nan) -> dict:
 
 def run_scenario(spec: CampaignSpec, sc: Scenario, controllers: Iterable[str], mcap_dir: str | None = None
                  ) -> list[CaseRow]:
-    """Plan the scenario's world once and fly each named controller on it (in-process harness)."""
+    """Plan the scenario's world once and fly each named controller on it (in-process harness, or the full
+    MAVLink stack when the campaign's runner is lockstep)."""
+    if spec.runner is Runner.LOCKSTEP:
+        from spgc_drone.evaluation.lockstep import run_scenario_lockstep
+
+        return run_scenario_lockstep(spec, sc, controllers, mcap_dir)
     from spgc_drone.evaluation.registry import make_controller
     from spgc_drone.harness import run_closed_loop
     from spgc_drone.planning import Limits, PlanError, plan

@@ -173,9 +173,6 @@ def load_campaign(path) -> CampaignSpec:
         if name not in CONTROLLERS:
             node = nodes["controllers"].value[i]
             fail(src, node, f"controllers[{i}]", "one of " + ", ".join(CONTROLLERS), repr(name))
-    if spec.runner is Runner.LOCKSTEP:
-        fail(src, nodes.get("runner"), "runner", "'inprocess' (the MAVLink lockstep runner is not built yet; "
-             "fly single missions over MAVLink with spgc fly)")
     if spec.duration is not None and not spec.duration > 0:
         fail(src, nodes.get("duration"), "duration", "a duration > 0 s or null (the whole plan)")
     unc = {name: v for name, _, v in items(nodes["uncertainty"], src, "uncertainty")} if "uncertainty" in nodes \
