@@ -492,11 +492,6 @@ def _sim(node: yaml.Node | None, src: str, seed: int, fr: _Frame) -> SimConfig:
     return cfg
 
 
-def preset_config(name: str) -> ControllerConfig:
-    """The controller preset of that name (spgc_drone.control.config holds them and says why)."""
-    return controller_preset(name)
-
-
 def _controller(node: yaml.Node | None, src: str) -> ControllerConfig:
     if node is None:
         return ControllerConfig()
@@ -506,40 +501,18 @@ def _controller(node: yaml.Node | None, src: str) -> ControllerConfig:
         preset = convert(str, parts["preset"], src, "controller.preset")
         if preset not in PRESETS:
             fail(src, parts["preset"], "controller.preset", " or ".join(repr(p) for p in PRESETS))
-    cfg = from_node(ControllerConfig, node, src, "controller", base=preset_config(preset))
+    cfg = from_node(ControllerConfig, node, src, "controller", base=controller_preset(preset))
     if cfg.mode not in MODES:
         fail(src, parts.get("mode"), "controller.mode", " or ".join(repr(m) for m in MODES), repr(cfg.mode))
     g = cfg.position
-    if any(v <= 1.0 for v in g.L2):
-        fail(
-            src,
-            child(node, "position", "L2"),
-            "controller.position.L2",
-            "every entry > 1 (Theorem 1 needs L2 - I > 0)",
-            str(list(g.L2)),
-        )
-    if any(v <= 0.0 for v in g.L1):
-        fail(
-            src,
-            child(node, "position", "L1"),
-            "controller.position.L1",
-            "every entry > 0 (P^-1 L1 must be positive definite)",
-            str(list(g.L1)),
-        )
-    if any(v <= 0.0 for v in g.gbar):
-        fail(
-            src,
-            child(node, "position", "gbar"),
-            "controller.position.gbar",
-            "every entry > 0 (gbar must share the sign of g, Lemma 1)",
-            str(list(g.gbar)),
-        )
-    if cfg.vehicle.mass <= 0:
-        fail(
-            src,
-            child(node, "vehicle", "mass"),
-            "controller.vehicle.mass",
-            "a positive mass (kg)",
-            str(cfg.vehicle.mass),
-        )
+    checks = (
+        (("position", "L2"), g.L2, 1.0, "every entry > 1 (Theorem 1 needs L2 - I > 0)"),
+        (("position", "L1"), g.L1, 0.0, "every entry > 0 (P^-1 L1 must be positive definite)"),
+        (("position", "gbar"), g.gbar, 0.0, "every entry > 0 (gbar must share the sign of g, Lemma 1)"),
+        (("vehicle", "mass"), (cfg.vehicle.mass,), 0.0, "a positive mass (kg)"),
+    )
+    for path, values, floor, expected in checks:
+        if any(v <= floor for v in values):
+            found = str(list(values)) if len(values) > 1 else str(values[0])
+            fail(src, child(node, *path), "controller." + ".".join(path), expected, found)
     return cfg
