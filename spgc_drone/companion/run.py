@@ -1,7 +1,8 @@
 """``spgc fly`` end to end: mission -> plan and certificate -> simulator -> flight -> log -> report.
 
 Exit codes: 0 the run kept its guarantee; 1 it broke it (or collided); 2 bad mission file; 3 the plan was refused
-before arming; 4 the flight was aborted (telemetry lost, simulator died, autopilot refused).
+before arming; 4 the flight was aborted (telemetry lost, simulator died, autopilot refused); 5 the evidence is
+incomplete (interrupted, capped or otherwise unfinished flight), so no PASS can be given.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 LOCKSTEP_SPIN_S = 0.002
 """In lockstep the companion polls this long for the simulator's next sample before it sleeps."""
 
-EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED, EXIT_INCOMPLETE = 0, 1, 2, 3, 4, 5
 
 
 @dataclass(frozen=True)

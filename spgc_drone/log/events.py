@@ -19,6 +19,12 @@ TRACKING_END = "tracking end"
 FAILSAFE = "failsafe"
 SAFETY = "safety"
 COLLISION = "collision"
+#: Every phase change of the flight: ``"phase: <from> -> <to>"`` (phase names of the companion's state machine).
+PHASE = "phase"
+#: The companion's last word on a flight, exactly once: ``"flight end: <outcome>: <reason>"``, where outcome is
+#: one of FLIGHT_OUTCOMES. A log without it (killed, crashed, recovered) is an incomplete flight.
+FLIGHT_END = "flight end"
+FLIGHT_OUTCOMES = ("complete", "interrupted", "aborted", "time cap")
 
 
 class LogLevel(IntEnum):
@@ -38,6 +44,8 @@ class EventKind(Enum):
     FAILSAFE = FAILSAFE
     SAFETY = SAFETY
     COLLISION = COLLISION
+    PHASE = PHASE
+    FLIGHT_END = FLIGHT_END
     OTHER = "other"
 
 
@@ -49,6 +57,8 @@ def classify(text: str) -> EventKind:
         EventKind.FAILSAFE,
         EventKind.SAFETY,
         EventKind.COLLISION,
+        EventKind.PHASE,
+        EventKind.FLIGHT_END,
     ):
         if low.startswith(kind.value):
             return kind
