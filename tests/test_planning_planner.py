@@ -133,10 +133,12 @@ def test_reference_pushed_into_an_obstacle_is_caught_with_where_and_how_much():
     cert = certify(ref, world, EPS, EPS, D_Q)
     assert not cert.ok
     assert cert.min_margin == pytest.approx(-0.10, abs=2e-3)
-    assert cert.t_worst == pytest.approx(2.0, abs=0.02)
-    np.testing.assert_allclose(cert.p_worst, [5.0, 0.72, -2.5], atol=0.03)
+    # The eps box's flat face makes the minimum a plateau |x - 5| <= eps (|t - 2| <= eps / 2 m/s): any sample on
+    # it is the worst one, up to one sample spacing.
+    assert cert.t_worst == pytest.approx(2.0, abs=EPS / 2.0 + 0.01)
+    np.testing.assert_allclose(cert.p_worst, [5.0, 0.72, -2.5], atol=EPS + 0.02)
     assert cert.axis == 1 and cert.obstacle == 0
-    assert "t = 1.99" in cert.message and "by 0.1000 m" in cert.message and "Sphere" in cert.message
+    assert f"t = {cert.t_worst:.3f}" in cert.message and "by 0.1000 m" in cert.message and "Sphere" in cert.message
     # the same line moved 0.3 m further out is certified, with the expected margin
     ok = certify(ref.translated([0.0, 0.3, 0.0]), world, EPS, EPS, D_Q)
     assert ok.ok and ok.min_margin == pytest.approx(0.20, abs=2e-3)
