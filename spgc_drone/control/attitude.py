@@ -109,7 +109,9 @@ class INDIAttitude:
     alpha_des = Kp * 2 sign(q_e,w) q_e,vec + Kd * (omega_ff - omega)
     tau       = tau_0f + J (alpha_des - alpha_f)
     with q_e = q^-1 q_des, alpha_f the backward difference of the filtered gyro, and tau_0f the realised torque
-    through the same filter (synchronised).
+    through the same filter (synchronised). Both use the sample's actual interval ``dt`` (None: 1 / rate_hz):
+    an autopilot's stream at 250 Hz differenced as if it were 1 kHz overstates alpha_f fourfold, and the
+    increment then fights the vehicle instead of inverting it.
     """
 
     def __init__(self, gains: AttitudeGains, vehicle: NominalVehicle, rate_hz: float) -> None:
@@ -128,14 +130,16 @@ class INDIAttitude:
         tau_realised: Sequence[float],
         q_des: Sequence[float],
         omega_ff: Sequence[float],
+        dt: float | None = None,
     ) -> AttitudeOutput:
         if self._w_prev is None:
             self._gyro_f.reset(gyro)
             self._tau_f.reset(tau_realised)
             self._w_prev = [float(g) for g in gyro]
-        wf = self._gyro_f.update(gyro)
-        tau0 = self._tau_f.update(tau_realised)
-        inv_dt = 1.0 / self.dt
+        dt = self.dt if dt is None else dt
+        wf = self._gyro_f.update(gyro, dt)
+        tau0 = self._tau_f.update(tau_realised, dt)
+        inv_dt = 1.0 / dt
         alpha_f = tuple((wf[i] - self._w_prev[i]) * inv_dt for i in range(3))
         self._w_prev = wf
         qe = quat_mul(quat_conj(q), q_des)

@@ -3,7 +3,8 @@
 h_hat = h_0 = gbar^+ x2dot_0 - u_0 (7) needs the previous sample's state derivative x2dot_0 and the input
 u_0 that produced it. Both pass through the same low-pass filter (or none), so they stay synchronised.
 u_0 must be the *realised* input (from an actuator model or measured rotor speeds), not the last command:
-with an actuator lag in between, the last command is not what produced x2dot_0.
+with an actuator lag in between, the last command is not what produced x2dot_0. ``dt`` is the interval since
+the previous sample (the stream's actual rate and jitter); None steps the design period 1 / rate_hz.
 """
 
 from __future__ import annotations
@@ -24,8 +25,9 @@ class IncrementalEstimator:
         self.u_0 = [0.0] * n
         self._started = False
 
-    def update(self, x2dot: Sequence[float], u_realised: Sequence[float]) -> tuple[list[float], list[float]]:
-        """Take this sample's measured x2dot and realised u; return (x2dot_0, u_0) for the law."""
+    def update(self, x2dot: Sequence[float], u_realised: Sequence[float],
+               dt: float | None = None) -> tuple[list[float], list[float]]:
+        """Take this sample's measured x2dot and realised u, ``dt`` after the previous one; return (x2dot_0, u_0)."""
         if self._fx is None:
             self.x2dot_0, self.u_0 = [float(v) for v in x2dot], [float(v) for v in u_realised]
         elif not self._started:
@@ -33,7 +35,7 @@ class IncrementalEstimator:
             self._fu.reset(u_realised)
             self.x2dot_0, self.u_0 = [float(v) for v in x2dot], [float(v) for v in u_realised]
         else:
-            self.x2dot_0 = self._fx.update(x2dot)
-            self.u_0 = self._fu.update(u_realised)
+            self.x2dot_0 = self._fx.update(x2dot, dt)
+            self.u_0 = self._fu.update(u_realised, dt)
         self._started = True
         return self.x2dot_0, self.u_0

@@ -3,6 +3,11 @@
 The accelerometer-derived x2dot_0 and the realised input u_0 must pass through the *same* filter, so the
 increment du is computed against signals with the same delay; that is what makes eq. (7)'s estimate h_0
 consistent when the raw signals are noisy.
+
+An autopilot streams its samples at its own rate (PX4: 100-250 Hz) with jitter, not at the rate a controller
+was configured for, so the filters take each sample's actual interval ``dt``: the filter is the continuous
+Butterworth, integrated from one sample to the next, and a filter designed for 25 Hz stays a 25 Hz filter
+whatever the stream's rate.
 """
 
 from __future__ import annotations
@@ -10,12 +15,44 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+PREWARPED_TRAPEZOID_MAX = 1.2
+"""Up to w_c dt / 2 = 1.2 rad (15 ms at 25 Hz) a step is the prewarped trapezoid (bilinear); longer gaps (a
+stalled stream) take a backward-Euler step, which settles towards the input instead of ringing."""
+
+
+def _step_coefficients(w: float, zeta: float, dt: float) -> tuple[float, ...]:
+    """The affine map (y, v), u_prev, u -> (y+, v+) of y'' = w^2 (u - y) - 2 zeta w y' over one step dt.
+
+    Returns (p00, p01, p10, p11, c0, c1, d0, d1): y+ = p00 y + p01 v + c0 u_prev + d0 u, likewise v+.
+    """
+    half_angle = 0.5 * w * dt
+    w2 = w * w
+    if half_angle <= PREWARPED_TRAPEZOID_MAX:
+        # Trapezoid with the prewarped step h: exactly the bilinear transform matched at the cutoff.
+        a = math.tan(half_angle) / w  # h / 2
+        d = 1.0 + 2.0 * zeta * w * a + a * a * w2
+        m00, m01, m10, m11 = (1.0 + 2.0 * zeta * w * a) / d, a / d, -a * w2 / d, 1.0 / d
+        # rhs = (y + a v, -a w^2 y + (1 - 2 zeta w a) v + a w^2 (u_prev + u))
+        r00, r01, r10, r11, ru = 1.0, a, -a * w2, 1.0 - 2.0 * zeta * w * a, a * w2
+        p00 = m00 * r00 + m01 * r10
+        p01 = m00 * r01 + m01 * r11
+        p10 = m10 * r00 + m11 * r10
+        p11 = m10 * r01 + m11 * r11
+        return p00, p01, p10, p11, m01 * ru, m11 * ru, m01 * ru, m11 * ru
+    h = dt
+    d = 1.0 + 2.0 * zeta * w * h + h * h * w2
+    m00, m01, m10, m11 = (1.0 + 2.0 * zeta * w * h) / d, h / d, -h * w2 / d, 1.0 / d
+    return m00, m01, m10, m11, 0.0, 0.0, m01 * h * w2, m11 * h * w2
+
 
 class Butterworth2:
-    """Second-order Butterworth low-pass per channel, bilinear transform with pre-warping.
+    """Second-order Butterworth low-pass per channel; unity DC gain.
 
-    Direct form II transposed; unity DC gain. ``reset(x)`` starts it at steady state x, so a filter
-    started at hover does not produce a transient.
+    ``update(x)`` steps one design period 1 / rate_hz; ``update(x, dt)`` steps the actual interval dt. Its
+    states are the output and its rate (physical quantities), so a changing dt never disturbs a steady signal,
+    and at a constant dt it is the bilinear transform with prewarping of the analog filter. ``reset(x)``
+    starts it at steady state x, so a filter started at hover does not produce a transient. b0..a2 are the
+    design-rate difference-equation coefficients (the vectorised controller's recursion).
     """
 
     def __init__(self, cutoff_hz: float, rate_hz: float, channels: int) -> None:
@@ -30,25 +67,37 @@ class Butterworth2:
         self.a1 = 2.0 * (k * k - 1.0) * norm
         self.a2 = (1.0 - k / q + k * k) * norm
         self.channels = channels
-        self._s1 = [0.0] * channels
-        self._s2 = [0.0] * channels
+        self.cutoff_hz = cutoff_hz
+        self.dt = 1.0 / rate_hz
+        self._w = 2.0 * math.pi * cutoff_hz
+        self._zeta = q
+        self._coef: dict[float, tuple[float, ...]] = {}
+        self._v = [0.0] * channels
+        self._u = [0.0] * channels
         self.y = [0.0] * channels
 
     def reset(self, x: Sequence[float]) -> None:
         for i in range(self.channels):
             xi = float(x[i])
-            # Steady state of DF-II transposed for a constant input xi (output xi).
-            self._s2[i] = (self.b2 - self.a2) * xi
-            self._s1[i] = (self.b1 - self.a1) * xi + self._s2[i]
-            self.y[i] = xi
+            self.y[i], self._v[i], self._u[i] = xi, 0.0, xi
 
-    def update(self, x: Sequence[float]) -> list[float]:
-        b0, b1, b2, a1, a2 = self.b0, self.b1, self.b2, self.a1, self.a2
-        s1, s2, y = self._s1, self._s2, self.y
+    def coefficients(self, dt: float) -> tuple[float, ...]:
+        c = self._coef.get(dt)
+        if c is None:
+            if not dt > 0.0:
+                raise ValueError(f"filter step dt must be positive, got {dt}")
+            if len(self._coef) > 4096:  # a jittered stream has a few hundred distinct intervals
+                self._coef.clear()
+            c = self._coef[dt] = _step_coefficients(self._w, self._zeta, dt)
+        return c
+
+    def update(self, x: Sequence[float], dt: float | None = None) -> list[float]:
+        p00, p01, p10, p11, c0, c1, d0, d1 = self.coefficients(self.dt if dt is None else dt)
+        y, v, u = self.y, self._v, self._u
         for i in range(self.channels):
             xi = float(x[i])
-            yi = b0 * xi + s1[i]
-            s1[i] = b1 * xi - a1 * yi + s2[i]
-            s2[i] = b2 * xi - a2 * yi
-            y[i] = yi
+            yi, vi, ui = y[i], v[i], u[i]
+            y[i] = p00 * yi + p01 * vi + c0 * ui + d0 * xi
+            v[i] = p10 * yi + p11 * vi + c1 * ui + d1 * xi
+            u[i] = xi
         return list(y)

@@ -3,6 +3,11 @@
 A plug-in controller in the RotorPy sense: ``update(measurement, reference) -> QuadStep``. It reads only what a
 companion computer gets over MAVLink (position, velocity, attitude, gyro, specific force, rotor speeds) and its
 own nominal vehicle; it never sees the simulator's true plant.
+
+Sample times come from the measurements' timestamps: ``rate_hz`` is only the nominal rate, used for the first
+sample and for a sample whose timestamp does not advance. An autopilot streams at its own rate (PX4: 100-250
+Hz), with jitter and dropped samples, so every sample-time-dependent part (the estimator's and INDI's filters,
+the angular-acceleration difference) takes the actual interval since the previous sample.
 """
 
 from __future__ import annotations
@@ -92,8 +97,17 @@ def position_gains(config: ControllerConfig, eps_lo, eps_hi) -> SPGCGainsND:
     )
 
 
+def sample_interval(t: float, t_prev: float | None, nominal: float) -> float:
+    """The interval since the previous sample, in whole microseconds (MAVLink's time_usec grain); ``nominal``
+    when there is no previous sample or the timestamp did not advance."""
+    if t_prev is None:
+        return nominal
+    us = round((t - t_prev) * 1e6)
+    return us / 1e6 if us > 0 else nominal
+
+
 class SPGCQuadController:
-    """Position (SP-PGC) and attitude (INDI) loops of the drone, at the measurement rate."""
+    """Position (SP-PGC) and attitude (INDI) loops of the drone, at the measurement rate (timestamps)."""
 
     def __init__(self, config: ControllerConfig, eps_lo, eps_hi, rate_hz: float) -> None:
         self.config = config
@@ -106,6 +120,9 @@ class SPGCQuadController:
         self._gbar_inv = [1.0 / g for g in config.position.gbar]
         self._u_max = 0.95 * self.allocation.thrust_scale
         self._u_up_min = MIN_THRUST_FRACTION * self.vehicle.mass * self.vehicle.gravity
+        self._dt_nominal = 1.0 / rate_hz
+        self._t_prev: float | None = None
+        self.dt = self._dt_nominal  # the last sample's interval
 
     def rotor_thrust(self, rotor_speed: Sequence[float]) -> list[float]:
         """Realised rotor thrusts from measured rotor speeds, with the nominal thrust coefficient."""
@@ -125,6 +142,8 @@ class SPGCQuadController:
         return (ux, uy, uz), saturated
 
     def update(self, meas: VehicleMeasurement, ref: Reference) -> QuadStep:
+        dt = self.dt = sample_interval(float(meas.t), self._t_prev, self._dt_nominal)
+        self._t_prev = float(meas.t)
         R = quat_to_rot(meas.q)
         f = meas.accel
         g = self.vehicle.gravity
@@ -133,7 +152,7 @@ class SPGCQuadController:
         T = self.rotor_thrust(meas.rotor_speed)
         T_total = T[0] + T[1] + T[2] + T[3]
         u_real = [-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total]
-        x2dot_0, u_0 = self.estimator.update(a_world, u_real)
+        x2dot_0, u_0 = self.estimator.update(a_world, u_real, dt)
         out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a)
         u, saturated = self._limit(out.u)
         u_dot = None
@@ -142,7 +161,7 @@ class SPGCQuadController:
         q_des, omega_ff = thrust_vector_to_attitude(u, ref.yaw, u_dot)
         thrust = max(0.0, -(u[0] * R[0][2] + u[1] * R[1][2] + u[2] * R[2][2]))
         tau_real, _ = self.allocation.wrench(T)
-        att = self.attitude.update(meas.q, meas.gyro, tau_real, q_des, omega_ff)
+        att = self.attitude.update(meas.q, meas.gyro, tau_real, q_des, omega_ff, dt)
         torque_n, thrust_n = self.allocation.normalise(att.tau, thrust)
         return QuadStep(
             command=ActuatorCommand(torque=torque_n, thrust=thrust_n),
