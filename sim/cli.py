@@ -116,6 +116,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="in lockstep, exit with code 3 after this many wall seconds without a setpoint",
     )
+    parser.add_argument(
+        "--telemetry-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="real time only: HIGHRES_IMU/ODOMETRY/ACTUATOR_OUTPUT_STATUS rate, as a PX4 streams them "
+        "(default 250, the SIM_FAST_RATE_HZ parameter)",
+    )
+    parser.add_argument(
+        "--telemetry-jitter",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="real time only: each of those samples is taken up to S seconds late (uniform), e.g. 0.002",
+    )
+    parser.add_argument(
+        "--latency",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="real time only: one-way link latency in seconds, each way (telemetry out, commands in)",
+    )
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -170,6 +192,8 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
             store.set(name, float(value))
         except ValueError:
             raise SystemExit(f"--param {item!r}: value {value!r} is not a number") from None
+    if args.telemetry_rate is not None:
+        store.set("SIM_FAST_RATE_HZ", args.telemetry_rate)
     store.set("SIM_WIND_N", sim_config.disturbances.wind[0])
     store.set("SIM_WIND_E", sim_config.disturbances.wind[1])
     store.set("SIM_WIND_D", sim_config.disturbances.wind[2])
@@ -188,8 +212,23 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
         duration=args.duration,
         speed=args.speed,
         lockstep_timeout=args.lockstep_timeout,
+        telemetry_jitter=args.telemetry_jitter,
+        latency=args.latency,
     )
     return Server(autopilot, server_config)
+
+
+def _timing_error(args: argparse.Namespace) -> str | None:
+    """Why the real-time stream options are refused, or None."""
+    rate, jitter, latency = getattr(args, "telemetry_rate", None), args.telemetry_jitter, args.latency
+    if args.lockstep and (rate is not None or jitter or latency):
+        return "--telemetry-rate, --telemetry-jitter and --latency emulate a real-time link: not with --lockstep"
+    if rate is not None and not (math.isfinite(rate) and 1.0 <= rate <= 1000.0):
+        return f"--telemetry-rate must be in [1, 1000] Hz, got {rate}"
+    for name, value in (("--telemetry-jitter", jitter), ("--latency", latency)):
+        if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+            return f"{name} must be in [0, 1] s, got {value}"
+    return None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -199,6 +238,10 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if not 1 <= args.sysid <= 250:
         print(f"--sysid must be in 1..250, got {args.sysid}", file=sys.stderr)
+        return 2
+    timing_error = _timing_error(args)
+    if timing_error:
+        print(timing_error, file=sys.stderr)
         return 2
     try:
         server = build(args)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from sim.autopilot import commands, params, telemetry
 from sim.autopilot.core import Autopilot, Severity
+from sim.autopilot.link_timing import LinkTiming
 from sim.autopilot.offboard import SETPOINT_IDS
 from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
 from sim.autopilot.transport import Address, Received, Signing, Transport, mavlink
@@ -52,6 +53,8 @@ class ServerConfig:
     duration: float | None = None  # sim seconds, then stop (None: until a signal)
     speed: float = 1.0  # real time only: sim seconds per wall second (PX4_SIM_SPEED_FACTOR)
     lockstep_timeout: float | None = None  # wall seconds without a setpoint before giving up (None: wait)
+    telemetry_jitter: float = 0.0  # real time only: fast-trio sampling jitter, s (see link_timing)
+    latency: float = 0.0  # real time only: one-way latency each way, s
 
 
 @dataclass
@@ -85,6 +88,10 @@ class Server:
         self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
         self._last_batch = b""
+        self.timing = None
+        if not config.lockstep and (config.telemetry_jitter > 0 or config.latency > 0):
+            self.timing = LinkTiming(config.telemetry_jitter, config.latency, autopilot.dt,
+                                     autopilot.sim_config.seed)
         autopilot.params.on_change.append(self._param_changed)
 
     # -- lifecycle -------------------------------------------------------------------------------------------
@@ -212,6 +219,8 @@ class Server:
                 self._queue(telemetry.system_time(ap, self.unix_epoch_us))
             else:
                 self._queue(telemetry.BUILDERS[mid](ap))
+        if self.timing is not None:
+            fast = self.timing.fast_ids(t, fast)
         pack = self.transport.pack_fields
         if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
             self._outbox.append(pack(telemetry.HIGHRES_IMU, telemetry.highres_imu_fields(ap)))
@@ -231,12 +240,14 @@ class Server:
         return self._text_id
 
     def _flush(self) -> None:
-        if not self._outbox:
-            return
         batch = b"".join(self._outbox)
         self._outbox.clear()
-        self._last_batch = batch
-        self._send_datagrams(batch)
+        if batch:
+            self._last_batch = batch
+        if self.timing is not None:
+            batch = self.timing.downlink(self.ap.t, batch)
+        if batch:
+            self._send_datagrams(batch)
 
     def _send_datagrams(self, batch: bytes, to: Address | None = None) -> None:
         if len(batch) <= MAX_DATAGRAM:
@@ -254,7 +265,10 @@ class Server:
     # -- receiving -------------------------------------------------------------------------------------------
 
     def poll(self) -> None:
-        for rec in self.transport.receive_bounded(MAX_DATAGRAMS_PER_POLL):
+        received = self.transport.receive_bounded(MAX_DATAGRAMS_PER_POLL)
+        if self.timing is not None:
+            received = self.timing.uplink(self.ap.t, received)
+        for rec in received:
             try:
                 self.dispatch(rec)
             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the vehicle

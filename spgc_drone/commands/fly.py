@@ -24,17 +24,38 @@ def register(subparsers) -> None:
                    help="what a violated or predicted violation triggers (default: log it)")
     p.add_argument("--margin-threshold", type=float, default=0.2, metavar="F",
                    help="predicted violation: margin under F x eps on an axis (default 0.2)")
+    p.add_argument("--telemetry-rate", type=float, default=None, metavar="HZ",
+                   help="with --realtime: the simulator streams the vehicle's state at HZ, as a PX4 does "
+                        "(default 250)")
+    p.add_argument("--telemetry-jitter", type=float, default=None, metavar="S",
+                   help="with --realtime: each sample taken up to S seconds late (e.g. 0.002)")
+    p.add_argument("--latency", type=float, default=None, metavar="S",
+                   help="with --realtime: one-way link latency in seconds, each way")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=fly)
+
+
+def _sim_args(args) -> tuple[str, ...]:
+    out: list[str] = []
+    for flag, value in (("--telemetry-rate", args.telemetry_rate), ("--telemetry-jitter", args.telemetry_jitter),
+                        ("--latency", args.latency)):
+        if value is not None:
+            out += [flag, repr(float(value))]
+    return tuple(out)
 
 
 def fly(args) -> int:
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
+    sim_args = _sim_args(args)
+    if sim_args and (not args.realtime or args.connect or args.inprocess):
+        print("spgc fly: --telemetry-rate, --telemetry-jitter and --latency set the bundled simulator's "
+              "real-time link: they need --realtime (and no --connect or --inprocess)", file=sys.stderr)
+        return 2
     req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
-                     controller=args.controller)
+                     controller=args.controller, sim_args=sim_args)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

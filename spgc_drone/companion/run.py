@@ -35,6 +35,7 @@ class FlyRequest:
     margin_threshold: float = 0.2
     controller: str | None = None
     record: bool = True  # False only to measure what logging costs (spgc bench): no log, no report
+    sim_args: tuple[str, ...] = ()  # extra `python -m sim` flags for the bundled simulator (stream timing)
 
 
 @dataclass
@@ -136,7 +137,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         else:
             url = req.connect
             if url is None:
-                sim = start_sim(mission.path, lockstep=req.lockstep)
+                sim = start_sim(mission.path, lockstep=req.lockstep, extra=list(req.sim_args))
                 url = sim.url
                 _say(req, f"simulator started ({'lockstep' if req.lockstep else 'real time'}), companion on {url}")
             try:

@@ -66,35 +66,50 @@ class Timeline:
 
 
 class SampledTimeline:
-    """The timeline (and the plan's tube) sampled once on the control grid, so the 1 kHz loop only indexes.
+    """The timeline (and the plan's tube) sampled on the control grid, so the 1 kHz loop only indexes.
 
     Telemetry timestamps are the simulator's step times (multiples of 1/rate after the switch), so the lookup
-    is exact; between grid points (a real autopilot's jittered samples) it takes the nearest one.
+    is exact; between grid points (a real autopilot's jittered samples) it takes the nearest one. The grid is
+    filled one block (``block_s`` seconds) at a time, when first needed: sampling a whole flight at once costs
+    a few hundred milliseconds, and in real time the vehicle would fly that long on a stale command.
     """
 
-    def __init__(self, timeline: Timeline, rate_hz: float, tube=None, margin_s: float = 60.0) -> None:
+    def __init__(self, timeline: Timeline, rate_hz: float, tube=None, margin_s: float = 60.0,
+                 block_s: float = 0.1) -> None:
         self.timeline = timeline
         self.rate = float(rate_hz)
-        n = int((timeline.tracking_end + margin_s) * self.rate) + 1
-        t = np.arange(n) / self.rate
-        self._p, self._v, self._a, self._j = (x.tolist() for x in timeline.evaluate(t))
-        self._tube = None
-        if tube is not None:
-            k = np.arange(int(timeline.T_plan * self.rate) + 1) / self.rate
-            lo, hi = tube(k)
-            self._tube = (np.asarray(lo).tolist(), np.asarray(hi).tolist())
+        self._n = int((timeline.tracking_end + margin_s) * self.rate) + 1
+        self._block = max(1, int(block_s * self.rate))
+        self._blocks: dict[int, tuple[list, list, list, list]] = {}
+        self._n_tube = int(timeline.T_plan * self.rate) + 1
+        self._tube_blocks: dict[int, tuple[list, list]] = {}
+        self._tube = tube
+        self.at(0.0)
 
     def index(self, t: float) -> int:
-        return min(max(int(round(t * self.rate)), 0), len(self._p) - 1)
+        return min(max(int(round(t * self.rate)), 0), self._n - 1)
+
+    def _rows(self, b: int) -> tuple[list, list, list, list]:
+        rows = self._blocks.get(b)
+        if rows is None:
+            k = np.arange(b * self._block, min((b + 1) * self._block, self._n))
+            rows = self._blocks[b] = tuple(x.tolist() for x in self.timeline.evaluate(k / self.rate))
+        return rows
 
     def at(self, t: float) -> tuple[list, list, list, list]:
         """(p, v, a, j) at time t since the switch."""
-        k = self.index(t)
-        return self._p[k], self._v[k], self._a[k], self._j[k]
+        b, r = divmod(self.index(t), self._block)
+        p, v, a, j = self._rows(b)
+        return p[r], v[r], a[r], j[r]
 
     def tube_at(self, t_plan: float) -> tuple[list, list] | None:
         """(k_lo, k_hi) at time t_plan since tracking start, or None without a tube."""
         if self._tube is None:
             return None
-        k = min(max(int(round(t_plan * self.rate)), 0), len(self._tube[0]) - 1)
-        return self._tube[0][k], self._tube[1][k]
+        k = min(max(int(round(t_plan * self.rate)), 0), self._n_tube - 1)
+        b, r = divmod(k, self._block)
+        rows = self._tube_blocks.get(b)
+        if rows is None:
+            lo, hi = self._tube(np.arange(b * self._block, min((b + 1) * self._block, self._n_tube)) / self.rate)
+            rows = self._tube_blocks[b] = (np.asarray(lo).tolist(), np.asarray(hi).tolist())
+        return rows[0][r], rows[1][r]
