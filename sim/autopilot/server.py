@@ -2,7 +2,9 @@
 
 Two clocks:
 - real time: step k runs at wall time t0 + k dt (sleeping in select() meanwhile, so messages are handled as
-  they arrive); a stall longer than 0.1 s slips the schedule instead of bursting to catch up;
+  they arrive); it catches up at most REALTIME_MAX_LAG after a stall and slips the schedule by the rest: the
+  steps of a catch-up burst run without the companion in the loop, so on a busy machine a long burst would
+  add its length to the command's latency in sim time, which no real vehicle's physics does;
 - lockstep: after each step the step's telemetry goes out and the next step waits until one setpoint message
   (SET_ACTUATOR_CONTROL_TARGET, SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED) has arrived since the last
   step; other messages are handled whenever they arrive. Until the first setpoint, the last batch is repeated
@@ -24,6 +26,7 @@ from sim.autopilot.transport import Address, Received, Signing, Transport, mavli
 M = mavlink
 MAX_DATAGRAM = 1400  # MAVSDK reads 2 kB datagrams; stay under a typical MTU like PX4
 MAX_DATAGRAMS_PER_POLL = 512  # a flood cannot starve the physics
+REALTIME_MAX_LAG = 0.004  # wall s of catch-up burst at most (one sample at 250 Hz); beyond, real time slips
 MISSION_IDS = frozenset(
     {
         M.MAVLINK_MSG_ID_MISSION_COUNT,
@@ -133,9 +136,9 @@ class Server:
                     self.poll()
             self.poll()
             now = time.monotonic()
-            if now - due > 0.1:
+            if now - due > REALTIME_MAX_LAG:
                 self.counters.overruns += 1
-                t0 += now - due
+                t0 += now - due - REALTIME_MAX_LAG
             self.step()
             k += 1
         return 0
@@ -363,9 +366,10 @@ def _statustext(severity: int, text: str, text_id: int) -> list[M.MAVLink_messag
     data = text.encode("ascii", errors="replace")
     if len(data) <= 50:
         return [M.MAVLink_statustext_message(int(severity), data, 0, 0)]
+    # A text of a whole number of chunks ends with an empty one: its NUL is what tells a receiver it is complete.
     return [
         M.MAVLink_statustext_message(int(severity), data[i : i + 50], text_id, n)
-        for n, i in enumerate(range(0, len(data), 50))
+        for n, i in enumerate(range(0, len(data) + 1, 50))
     ]
 
 

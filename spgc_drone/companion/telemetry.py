@@ -51,6 +51,53 @@ def _velocity_world(msg, q) -> tuple[float, float, float]:
     return v
 
 
+STATUSTEXT_CHUNK = 50
+"""Characters in one STATUSTEXT; a longer text comes in chunks of one ``id`` and rising ``chunk_seq``."""
+
+
+class StatusTextAssembler:
+    """Joins MAVLink 2 STATUSTEXT chunks into whole texts, as MAVSDK does.
+
+    A chunk of ``id`` 0 is a whole text. Chunks of one non-zero id are appended in order until one shorter than
+    50 characters (its NUL terminator) ends the text. A skipped chunk_seq leaves "[missing]" in its place; a
+    text cut short by another id (or never terminated) is still delivered, marked "[incomplete]", when the next
+    one starts, so nothing an autopilot says is lost.
+    """
+
+    def __init__(self) -> None:
+        self._pending: dict[int, tuple[int, int, int, list[str]]] = {}  # comp -> (id, severity, last seq, parts)
+
+    def feed(self, comp: int, severity: int, text: str, text_id: int = 0, chunk_seq: int = 0) -> list[tuple[int, str]]:
+        """The (severity, text) pairs this chunk completes (none, one, or an interrupted one and this one)."""
+        text = text.split("\x00", 1)[0]
+        out: list[tuple[int, str]] = []
+        pending = self._pending.get(comp)
+        if pending is not None and (text_id == 0 or text_id != pending[0]):
+            del self._pending[comp]
+            out.append((pending[1], "".join(pending[3]) + " [incomplete]"))
+            pending = None
+        if text_id == 0:
+            out.append((severity, text))
+            return out
+        if pending is None:
+            parts = ["[missing]"] if chunk_seq > 0 else []
+            pending = (text_id, severity, chunk_seq, parts)
+        else:
+            parts = pending[3]
+            if chunk_seq > pending[2] + 1:
+                parts.append("[missing]")
+            elif chunk_seq <= pending[2]:
+                return out  # a repeated chunk
+            pending = (text_id, pending[1], chunk_seq, parts)
+        parts.append(text)
+        if len(text) < STATUSTEXT_CHUNK:
+            out.append((pending[1], "".join(parts)))
+            self._pending.pop(comp, None)
+        else:
+            self._pending[comp] = pending
+        return out
+
+
 @dataclass
 class VehicleStatus:
     """What the autopilot says of itself: heartbeat, landed state, acks, text."""
@@ -77,6 +124,7 @@ class TelemetryAssembler:
         self._last_time_usec = -1
         self.truth: TruthSample | None = None
         self.new_texts: list[tuple[int, str]] = []
+        self._texts = StatusTextAssembler()
 
     def feed(self, msg) -> VehicleMeasurement | None:
         name = msg.get_type()
@@ -138,9 +186,10 @@ class TelemetryAssembler:
                 msg.param_value
             )
         elif name == "STATUSTEXT":
-            entry = (msg.severity, msg.text.rstrip("\x00"))
-            s.texts.append(entry)
-            self.new_texts.append(entry)
+            for entry in self._texts.feed(comp, msg.severity, msg.text, getattr(msg, "id", 0) or 0,
+                                          getattr(msg, "chunk_seq", 0) or 0):
+                s.texts.append(entry)
+                self.new_texts.append(entry)
 
 
 def is_finite_measurement(m: VehicleMeasurement) -> bool:
