@@ -5,9 +5,9 @@ increment du is computed against signals with the same delay; that is what makes
 consistent when the raw signals are noisy.
 
 An autopilot streams its samples at its own rate (PX4: 100-250 Hz) with jitter, not at the rate a controller
-was configured for, so the filters take each sample's actual interval ``dt``: the filter is the continuous
-Butterworth, integrated from one sample to the next, and a filter designed for 25 Hz stays a 25 Hz filter
-whatever the stream's rate.
+was configured for, so the filters take each sample's actual interval ``dt``: each step is the bilinear
+transform (prewarped at the cutoff) for that interval, as PX4 re-designs its own filters for the sample rate
+it measures, so a filter designed for 25 Hz stays a 25 Hz filter whatever the stream's rate.
 """
 
 from __future__ import annotations
