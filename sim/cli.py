@@ -218,7 +218,7 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
     return Server(autopilot, server_config)
 
 
-def _timing_error(args: argparse.Namespace) -> str | None:
+def timing_error(args: argparse.Namespace) -> str | None:
     """Why the real-time stream options are refused, or None."""
     rate, jitter, latency = getattr(args, "telemetry_rate", None), args.telemetry_jitter, args.latency
     if args.lockstep and (rate is not None or jitter or latency):
@@ -239,9 +239,9 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.sysid <= 250:
         print(f"--sysid must be in 1..250, got {args.sysid}", file=sys.stderr)
         return 2
-    timing_error = _timing_error(args)
-    if timing_error:
-        print(timing_error, file=sys.stderr)
+    problem = timing_error(args)
+    if problem:
+        print(problem, file=sys.stderr)
         return 2
     try:
         server = build(args)

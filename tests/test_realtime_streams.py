@@ -7,6 +7,8 @@ the error taken from the log's ground truth (/truth) against the reference. The 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -126,3 +128,23 @@ def test_jitter_moves_the_sampling_instant_and_latency_delays_both_ways(rate_hz)
 def test_stream_timing_refuses_negative_values():
     with pytest.raises(ValueError, match=">= 0"):
         LinkTiming(jitter=-0.001)
+
+
+@pytest.mark.parametrize("argv", [["--lockstep", "--latency", "0.01"], ["--lockstep", "--telemetry-rate", "100"],
+                                  ["--telemetry-jitter", "-0.002"], ["--telemetry-rate", "0"]])
+def test_the_simulator_refuses_stream_options_it_cannot_honour(argv, capsys):
+    from sim.cli import main
+
+    assert main([*argv, "--quiet", "--bind", "127.0.0.1:0"]) == 2
+    assert "--" in capsys.readouterr().err  # names the flag
+
+
+@pytest.mark.parametrize("argv", [["--telemetry-rate", "100"], ["--realtime", "--latency", "-1"],
+                                  ["--realtime", "--inprocess", "--telemetry-jitter", "0.002"]])
+def test_spgc_fly_refuses_stream_options_before_starting_anything(argv, capsys):
+    from spgc_drone.cli import main
+
+    hover = Path(__file__).resolve().parents[1] / "missions" / "hover.yaml"
+    assert main(["fly", str(hover), *argv]) == 2
+    err = capsys.readouterr().err
+    assert "--telemetry" in err or "--latency" in err

@@ -52,6 +52,17 @@ def fly(args) -> int:
         print("spgc fly: --telemetry-rate, --telemetry-jitter and --latency set the bundled simulator's "
               "real-time link: they need --realtime (and no --connect or --inprocess)", file=sys.stderr)
         return 2
+    if sim_args:
+        from argparse import Namespace
+
+        from sim.cli import timing_error
+
+        problem = timing_error(Namespace(lockstep=False, telemetry_rate=args.telemetry_rate,
+                                          telemetry_jitter=args.telemetry_jitter or 0.0,
+                                          latency=args.latency or 0.0))
+        if problem:
+            print(f"spgc fly: {problem}", file=sys.stderr)
+            return 2
     req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
