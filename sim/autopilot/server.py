@@ -2,7 +2,9 @@
 
 Two clocks:
 - real time: step k runs at wall time t0 + k dt (sleeping in select() meanwhile, so messages are handled as
-  they arrive); a stall longer than 0.1 s slips the schedule instead of bursting to catch up;
+  they arrive); it catches up at most REALTIME_MAX_LAG after a stall and slips the schedule by the rest: the
+  steps of a catch-up burst run without the companion in the loop, so on a busy machine a long burst would
+  add its length to the command's latency in sim time, which no real vehicle's physics does;
 - lockstep: after each step the step's telemetry goes out and the next step waits until one setpoint message
   (SET_ACTUATOR_CONTROL_TARGET, SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED) has arrived since the last
   step; other messages are handled whenever they arrive. Until the first setpoint, the last batch is repeated
@@ -16,6 +18,7 @@ from dataclasses import dataclass
 
 from sim.autopilot import commands, params, telemetry
 from sim.autopilot.core import Autopilot, Severity
+from sim.autopilot.link_timing import LinkTiming
 from sim.autopilot.offboard import SETPOINT_IDS
 from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
 from sim.autopilot.transport import Address, Received, Signing, Transport, mavlink
@@ -23,6 +26,7 @@ from sim.autopilot.transport import Address, Received, Signing, Transport, mavli
 M = mavlink
 MAX_DATAGRAM = 1400  # MAVSDK reads 2 kB datagrams; stay under a typical MTU like PX4
 MAX_DATAGRAMS_PER_POLL = 512  # a flood cannot starve the physics
+REALTIME_MAX_LAG = 0.004  # wall s of catch-up burst at most (one sample at 250 Hz); beyond, real time slips
 MISSION_IDS = frozenset(
     {
         M.MAVLINK_MSG_ID_MISSION_COUNT,
@@ -52,6 +56,8 @@ class ServerConfig:
     duration: float | None = None  # sim seconds, then stop (None: until a signal)
     speed: float = 1.0  # real time only: sim seconds per wall second (PX4_SIM_SPEED_FACTOR)
     lockstep_timeout: float | None = None  # wall seconds without a setpoint before giving up (None: wait)
+    telemetry_jitter: float = 0.0  # real time only: fast-trio sampling jitter, s (see link_timing)
+    latency: float = 0.0  # real time only: one-way latency each way, s
 
 
 @dataclass
@@ -85,6 +91,10 @@ class Server:
         self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
         self._last_batch = b""
+        self.timing = None
+        if not config.lockstep and (config.telemetry_jitter > 0 or config.latency > 0):
+            self.timing = LinkTiming(config.telemetry_jitter, config.latency, autopilot.dt,
+                                     autopilot.sim_config.seed)
         autopilot.params.on_change.append(self._param_changed)
 
     # -- lifecycle -------------------------------------------------------------------------------------------
@@ -126,9 +136,9 @@ class Server:
                     self.poll()
             self.poll()
             now = time.monotonic()
-            if now - due > 0.1:
+            if now - due > REALTIME_MAX_LAG:
                 self.counters.overruns += 1
-                t0 += now - due
+                t0 += now - due - REALTIME_MAX_LAG
             self.step()
             k += 1
         return 0
@@ -212,6 +222,8 @@ class Server:
                 self._queue(telemetry.system_time(ap, self.unix_epoch_us))
             else:
                 self._queue(telemetry.BUILDERS[mid](ap))
+        if self.timing is not None:
+            fast = self.timing.fast_ids(t, fast)
         pack = self.transport.pack_fields
         if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
             self._outbox.append(pack(telemetry.HIGHRES_IMU, telemetry.highres_imu_fields(ap)))
@@ -231,12 +243,14 @@ class Server:
         return self._text_id
 
     def _flush(self) -> None:
-        if not self._outbox:
-            return
         batch = b"".join(self._outbox)
         self._outbox.clear()
-        self._last_batch = batch
-        self._send_datagrams(batch)
+        if batch:
+            self._last_batch = batch
+        if self.timing is not None:
+            batch = self.timing.downlink(self.ap.t, batch)
+        if batch:
+            self._send_datagrams(batch)
 
     def _send_datagrams(self, batch: bytes, to: Address | None = None) -> None:
         if len(batch) <= MAX_DATAGRAM:
@@ -254,7 +268,10 @@ class Server:
     # -- receiving -------------------------------------------------------------------------------------------
 
     def poll(self) -> None:
-        for rec in self.transport.receive_bounded(MAX_DATAGRAMS_PER_POLL):
+        received = self.transport.receive_bounded(MAX_DATAGRAMS_PER_POLL)
+        if self.timing is not None:
+            received = self.timing.uplink(self.ap.t, received)
+        for rec in received:
             try:
                 self.dispatch(rec)
             except Exception as exc:  # noqa: BLE001 - one bad message must not stop the vehicle
@@ -349,9 +366,10 @@ def _statustext(severity: int, text: str, text_id: int) -> list[M.MAVLink_messag
     data = text.encode("ascii", errors="replace")
     if len(data) <= 50:
         return [M.MAVLink_statustext_message(int(severity), data, 0, 0)]
+    # A text of a whole number of chunks ends with an empty one: its NUL is what tells a receiver it is complete.
     return [
         M.MAVLink_statustext_message(int(severity), data[i : i + 50], text_id, n)
-        for n, i in enumerate(range(0, len(data), 50))
+        for n, i in enumerate(range(0, len(data) + 1, 50))
     ]
 
 
