@@ -155,3 +155,35 @@ def run_closed_loop(
         min_distance=float(quad.min_distance),
         diverged=diverged,
     )
+
+
+def flight_end_text(result: RunResult) -> str:
+    """The ``flight end`` event of an in-process run: complete when it flew its whole duration (a segment
+    flown in the air, from trim to the end; nothing to land or disarm), aborted when it lost control."""
+    from spgc_drone.log import events as ev
+
+    if result.diverged:
+        return f"{ev.FLIGHT_END}: aborted: lost control (true error over {DIVERGED_ERROR:g} m)"
+    return f"{ev.FLIGHT_END}: complete: in-process run of {len(result.t)} samples"
+
+
+def log_steps(rec, reference, eps_lo, eps_hi) -> Callable[[float, object, QuadStep, object], None]:
+    """An ``on_step`` for run_closed_loop that logs what the report judges: /reference, /truth and the whole
+    /control/position of an SP-PGC step (the error only, for other plug-ins)."""
+    eps_lo, eps_hi = np.asarray(eps_lo, float), np.asarray(eps_hi, float)
+
+    def on_step(t: float, meas, step, state) -> None:
+        p, v, a, j = (np.asarray(x, float)[0] for x in reference.evaluate(np.array([t])))
+        rec.signal("/reference", t, p_d=p, v_d=v, a_d=a, j_d=j)
+        rec.signal("/truth", t, p=state.p, v=state.v, q=state.q, w=state.w)
+        o = step.position
+        if hasattr(step, "x2dot_0"):
+            rec.signal("/control/position", t, e1=o.e1, e2=o.e2, P=o.P, z=o.z, z_dot=o.z_dot,
+                       u=np.asarray(step.u_applied, float), du=o.du, x2dot_0=np.asarray(step.x2dot_0, float),
+                       u_0=np.asarray(step.u_0, float), eps_lo=eps_lo, eps_hi=eps_hi,
+                       violation=bool(o.violation), margin=o.margin)
+        else:
+            rec.signal("/control/position", t, e1=np.asarray(o.e1, float), eps_lo=eps_lo, eps_hi=eps_hi,
+                       violation=bool(o.violation))
+
+    return on_step

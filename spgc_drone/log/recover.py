@@ -5,6 +5,10 @@ the file. Every chunk written before the kill is intact: scan them (spgc_drone.l
 again, in the original order with the original times and sequence numbers, into a complete, indexed file.
 The chunk that was being filled when the process died is lost (the recorder closes one every simulated
 second, so about a second at most).
+
+The output is marked: a metadata record ``spgc.recovered`` says what it was rebuilt from and whether that
+file had been cut short (``was_complete`` false), so a report never takes a crashed run for a whole one.
+Recovering a recovered file keeps the mark of the crash.
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ import numpy as np
 
 from spgc_drone.log.container import FastMcapWriter
 from spgc_drone.log.scan import PAYLOAD_OFFSET, _gather_u64, scan
+
+RECOVERED_METADATA = "spgc.recovered"
+"""Name of the metadata record that marks a file written by ``recover`` (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -65,8 +72,14 @@ def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult
             channel_ids[cid] = w.register_channel(
                 c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), dict(c.metadata)
             )
+        crashed = not result.complete
         for m in result.metadata:
+            if m.name == RECOVERED_METADATA:
+                crashed = crashed or m.metadata.get("was_complete") != "true"
+                continue
             w.add_metadata(m.name, dict(m.metadata))
+        w.add_metadata(RECOVERED_METADATA, {"source": str(src), "was_complete": "false" if crashed else "true",
+                                            "stopped": result.stopped})
         for a in result.attachments:
             w.add_attachment(a.name, a.media_type, a.data, a.log_time, a.create_time)
         written = 0

@@ -1,13 +1,32 @@
-"""The safety and performance report of a run: did the vehicle stay inside its bound, by what margin.
+"""The safety and performance report of a run: did the vehicle stay inside its bound, over the whole flight.
 
-``safety_report(run_log) -> SafetyReport``; ``.ok`` gates CI (``spgc log report`` exits 1 when False).
+``safety_report(run_log) -> SafetyReport``; ``.verdict`` is PASS, FAIL or INCOMPLETE and ``.ok`` is True for
+PASS only (``spgc log report`` exits 0 / 1 / 5).
 
-The error judged is the true one, ``/truth.p - /reference.p_d`` (reference interpolated to the truth
-times), against the bound ``-eps_lo < e < eps_hi`` from ``/control/position`` (held between samples) or the
-metadata. Without ground truth (a real vehicle) the controller's measured ``e1`` is judged instead, and
-the report says so. The window is the tracking phase, between the events ``tracking start`` and
-``tracking end`` (spgc_drone.log.events), else the whole run. Collisions, failsafes and the minimum
-distance to obstacles count over the whole run: a crash on landing is still a crash.
+What is judged, phase by phase (spgc_drone.log.phases: one row per ``phase: a -> b`` of the flight):
+
+- In every phase: collisions (ground-truth flags and collision events), failsafes, and the clearance of the
+  vehicle body (ground-truth ``min_distance``, else the world's signed distance minus d_q).
+- In airborne phases the floor is an obstacle too: the body's height above it minus d_q counts in the
+  clearance. In the ground phases (on the floor, the take-off climb, the landing descent) the floor is what the
+  vehicle leaves or reaches: there touchdown is not a collision. A touchdown is judged by its speed instead:
+  the final touchdown (the vehicle on the floor until the log ends) faster than TOUCHDOWN_SPEED_MAX is a
+  crash. A segment flown in the air (no arming in the log) counts the floor everywhere.
+- In phases with a reference (the controller in command), also the error against the bound: the true
+  ``/truth.p - /reference.p_d`` (reference interpolated to the truth times) against ``-eps_lo < e < eps_hi``
+  from ``/control/position`` (held between samples) or the metadata; without ground truth (a real vehicle),
+  the controller's measured ``e1``, and the report says so. ``/truth`` samples are counted once per time.
+
+The verdict covers the whole flight. FAIL: evidence that the guarantee was broken (left the bound or the tube,
+a collision, the body inside an obstacle or the floor, a failsafe, a hard touchdown). Otherwise PASS only on a
+complete flight: a ``flight end: complete`` event, landed and disarmed after the last arming (a log with no
+arming is a segment flown in the air and needs neither), the log neither truncated nor rebuilt by ``spgc log
+recover`` from a cut-short file, and every airborne phase covered by ground truth. Anything missing makes it
+INCOMPLETE, with what is missing.
+
+The report also says whether Theorem 1's hypothesis held (spgc_drone.log.theorem): an estimate of the
+estimation error sup|gbar xi| against what the proof needs for the gains flown. It is evidence about the proof,
+not about the flight, and does not change the verdict.
 """
 
 from __future__ import annotations
@@ -18,6 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from spgc_drone.log import phases as ph
+from spgc_drone.log import theorem as th
 from spgc_drone.log.events import EventKind
 from spgc_drone.log.reader import RunLog
 
@@ -26,15 +47,22 @@ TOPIC_REFERENCE = "/reference"
 TOPIC_TRUTH = "/truth"
 TOPIC_TUBE = "/tube"
 
+TOUCHDOWN_SPEED_MAX = 2.0
+"""m/s: a final touchdown faster than this is a crash, not a landing (the simulator's crash speed)."""
+GROUND_TOLERANCE = 1e-3
+"""m: the vehicle's centre within this of the floor plane is on the floor."""
+
+VERDICTS = ("PASS", "FAIL", "INCOMPLETE")
+
 
 @dataclass(frozen=True)
 class AxisReport:
     axis: str
-    eps_lo: float  # tightest bound seen in the window, each side (positive numbers)
+    eps_lo: float  # tightest bound seen in the judged samples, each side (positive numbers)
     eps_hi: float
     max_abs_e: float
     rms_e: float
-    min_margin: float  # min over the window of min(e + eps_lo, eps_hi - e); negative = outside
+    min_margin: float  # min over the judged samples of min(e + eps_lo, eps_hi - e); negative = outside
     t_min_margin: float
     inside_pct: float
     max_abs_e1: float | None  # the controller's measured e1, for comparison with the true error
@@ -48,13 +76,30 @@ class Incident:
 
 
 @dataclass(frozen=True)
+class PhaseReport:
+    """One phase of the flight: what was judged in it and what went wrong there."""
+
+    name: str
+    t0: float
+    t1: float
+    airborne: bool
+    samples: int  # unique ground-truth (or measured) samples in the phase
+    judged: int  # of those, judged on e against the bound (the phase has a reference)
+    max_abs_e: float | None
+    min_margin: float | None
+    min_clearance: float | None  # of the vehicle body: obstacles, and the floor when airborne
+    floor: bool  # the floor counted in min_clearance
+    problems: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class SafetyReport:
     path: str
     ok: bool
-    reasons: tuple[str, ...]
+    reasons: tuple[str, ...]  # why not PASS: the failures first, then what is missing
     source: str  # "truth" or "measured"
-    window: tuple[float, float]
-    window_source: str  # "tracking events" or "whole run"
+    window: tuple[float, float]  # first and last judged sample
+    window_source: str  # which phases were judged on e
     samples: int
     axes: tuple[AxisReport, ...]
     inside_pct: float  # samples with every axis inside its bound
@@ -73,6 +118,18 @@ class SafetyReport:
     seed: Any
     revision: str
     duration: float
+    verdict: str = "INCOMPLETE"
+    failures: tuple[str, ...] = ()
+    missing: tuple[str, ...] = ()
+    phases: tuple[PhaseReport, ...] = ()
+    flight_end: str = ""
+    segment: bool = False  # no arming in the log: a segment flown in the air
+    recovered: bool = False
+    min_distance_to: str = ""  # "obstacle" or "floor"
+    floor_judged: str = ""
+    touchdown_speed: float | None = None
+    t_touchdown: float | None = None
+    theorem1: th.Theorem1Check | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -83,16 +140,34 @@ class SafetyReport:
         L.append(
             f"mission {self.mission}  seed {self.seed}  revision {self.revision}  log {self.duration:.2f} s"
             + ("" if self.complete else "  (TRUNCATED log)")
+            + ("  (RECOVERED from a cut-short log)" if self.recovered else "")
         )
+        L.append(f"flight: {self.flight_end or 'no flight-end event'}")
         L.append(
-            f"window {self.window[0]:.3f}-{self.window[1]:.3f} s ({self.window_source}); error from "
+            "error from "
             + (
                 "ground truth (/truth.p - /reference.p_d)"
                 if self.source == "truth"
                 else "the controller's measured e1 (no ground truth in this log)"
             )
-            + f", {self.samples} samples"
+            + f" in {self.window_source}, {self.samples} samples"
         )
+        if self.phases:
+            L.append("")
+            L.append(
+                f"{'phase':<16} {'from - to (s)':>17} {'samples':>8} {'max|e|':>8} {'min mrg':>8} "
+                f"{'clear':>8}  judged"
+            )
+            for p in self.phases:
+                mx = f"{p.max_abs_e:8.4f}" if p.max_abs_e is not None else f"{'-':>8}"
+                mg = f"{p.min_margin:8.4f}" if p.min_margin is not None else f"{'-':>8}"
+                cl = f"{p.min_clearance:8.4f}" if p.min_clearance is not None else f"{'-':>8}"
+                what = ("e, " if p.judged else "") + "clearance" + (" + floor" if p.floor else "")
+                tail = "; ".join(p.problems)
+                L.append(
+                    f"{p.name[:16]:<16} {f'{p.t0:.2f} - {p.t1:.2f}':>17} {p.samples:>8} {mx} {mg} {cl}  {what}"
+                    + (f"  ** {tail}" if tail else "")
+                )
         if self.axes:
             L.append("")
             L.append(
@@ -116,8 +191,15 @@ class SafetyReport:
             L.append(f"tube (planner's free space minus d_q): min margin {self.min_tube_margin:.4f} m")
         if self.min_distance is not None:
             L.append(
-                f"obstacles: min distance of the vehicle body {self.min_distance:.4f} m at "
-                f"{self.t_min_distance:.3f} s (ground truth)"
+                f"clearance: min distance of the vehicle body {self.min_distance:.4f} m at "
+                f"{self.t_min_distance:.3f} s, to {self.min_distance_to or 'an obstacle'} (ground truth); "
+                f"{self.floor_judged}"
+            )
+        if self.touchdown_speed is not None:
+            kind = "a landing" if self.touchdown_speed <= TOUCHDOWN_SPEED_MAX else "a CRASH"
+            L.append(
+                f"touchdown: {self.touchdown_speed:.2f} m/s at {self.t_touchdown:.3f} s ({kind}: the limit is "
+                f"{TOUCHDOWN_SPEED_MAX:g} m/s)"
             )
         L.append("collisions: " + (", ".join(f"{c.text} at {c.t:.3f} s" for c in self.collisions) or "none"))
         L.append("failsafes: " + (", ".join(f"{c.text} at {c.t:.3f} s" for c in self.failsafes) or "none"))
@@ -126,14 +208,26 @@ class SafetyReport:
             + (", ".join(f"{c.text} at {c.t:.3f} s" for c in self.safety_events) or "none")
             + f"; controller violation flags: {self.violation_flags}"
         )
-        if self.ok:
-            L.append(
-                f"VERDICT: PASS - strictly inside the bound at all {self.samples} samples of the window "
-                f"({'ground truth' if self.source == 'truth' else 'measured e1'}), no collision, no failsafe"
-            )
-        else:
-            L.append("VERDICT: FAIL - " + "; ".join(self.reasons))
+        if self.theorem1 is not None:
+            L.append(self.theorem1.line())
+        L.append(self.verdict_line())
         return "\n".join(L)
+
+    def verdict_line(self) -> str:
+        src = "ground truth" if self.source == "truth" else "measured e1"
+        if self.verdict == "PASS":
+            what = ("a complete segment flown in the air (flight end: complete; no take-off or landing in the log)"
+                    if self.segment else "a complete flight (flight end: complete, landed and disarmed)")
+            return (
+                f"VERDICT: PASS - {what}; strictly inside the bound at all {self.samples} samples of "
+                f"{self.window_source} ({src}), no collision, no failsafe"
+            )
+        if self.verdict == "FAIL":
+            extra = f" (and incomplete: {'; '.join(self.missing)})" if self.missing else ""
+            return "VERDICT: FAIL - " + "; ".join(self.failures) + extra
+        judged = (f"; what the log holds shows no failure ({self.samples} samples inside the bound)"
+                  if self.samples else "")
+        return "VERDICT: INCOMPLETE - no PASS on this evidence: " + "; ".join(self.missing) + judged
 
 
 def axis_names(m: int, kind: str | None = None) -> list[str]:
@@ -174,12 +268,12 @@ def tracking_window(run: RunLog) -> tuple[float, float, str]:
     return run.start_time, run.end_time, "whole run"
 
 
-def _bounds(run: RunLog, t: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray] | None:
-    if run.has(TOPIC_POSITION):
-        pos = run.series(TOPIC_POSITION)
-        if "eps_lo" in pos and "eps_hi" in pos and pos["eps_lo"].ndim == 2 and pos["eps_lo"].shape[1] == m:
-            return _hold(pos["t"], pos["eps_lo"], t), _hold(pos["t"], pos["eps_hi"], t)
-    meta = run.metadata
+def _bounds_from(pos: dict[str, np.ndarray] | None, meta: dict[str, Any], t: np.ndarray,
+                 m: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The bound (-eps_lo, eps_hi) at times t: /control/position's, held between samples, else the metadata's."""
+    if pos is not None and "eps_lo" in pos and "eps_hi" in pos and pos["eps_lo"].ndim == 2 \
+            and pos["eps_lo"].shape[1] == m:
+        return _hold(pos["t"], pos["eps_lo"], t), _hold(pos["t"], pos["eps_hi"], t)
     if "eps_lo" in meta and "eps_hi" in meta:
         lo = np.broadcast_to(np.asarray(meta["eps_lo"], float), (m,))
         hi = np.broadcast_to(np.asarray(meta["eps_hi"], float), (m,))
@@ -187,46 +281,159 @@ def _bounds(run: RunLog, t: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]
     return None
 
 
-def _min_distance(run: RunLog, truth: dict[str, np.ndarray] | None) -> tuple[float | None, float | None]:
-    if truth is None or not len(truth["t"]):
-        return None, None
-    if "min_distance" in truth:
-        d = np.asarray(truth["min_distance"], float).reshape(len(truth["t"]), -1).min(axis=1)
-    else:
-        from spgc_drone.log.metadata import world_from_dict
+def _bounds(run: RunLog, t: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray] | None:
+    return _bounds_from(run.series(TOPIC_POSITION) if run.has(TOPIC_POSITION) else None, run.metadata, t, m)
 
-        world = world_from_dict(run.world) if run.world else None
-        p = truth.get("p")
-        if world is None or p is None or p.shape[1] != 3:
-            return None, None
-        d = world.signed_distance(p) - float(run.metadata.get("d_q", 0.0))
-    k = int(np.argmin(d))
-    return float(d[k]), float(truth["t"][k])
+
+@dataclass
+class FlightData:
+    """Everything the report reads, as per-topic arrays (``series`` dicts) and the events and metadata."""
+
+    truth: dict[str, np.ndarray] | None
+    pos: dict[str, np.ndarray] | None
+    ref: dict[str, np.ndarray] | None
+    tube: dict[str, np.ndarray] | None
+    events: list
+    metadata: dict[str, Any]
+    other_metadata: dict[str, dict[str, str]]
+    complete: bool
+    t_first: float
+    t_last: float
+
+
+def unique_times(series: dict[str, np.ndarray] | None) -> dict[str, np.ndarray] | None:
+    """A series with one sample per time (the first), in time order: repeated samples count once."""
+    if series is None or "t" not in series or not len(series["t"]):
+        return series
+    t = np.asarray(series["t"], float)
+    if np.all(np.diff(t) > 0):
+        return series
+    _, idx = np.unique(t, return_index=True)
+    n = len(t)
+    return {k: (np.asarray(v)[idx] if np.ndim(v) >= 1 and len(v) == n else v) for k, v in series.items()}
+
+
+def load_flight(run: RunLog) -> FlightData:
+    """Read what the report needs through the reader's API (one pass over the file)."""
+    run.load([TOPIC_TRUTH, TOPIC_POSITION, TOPIC_REFERENCE, TOPIC_TUBE])
+
+    def get(topic: str) -> dict[str, np.ndarray] | None:
+        return run.series(topic) if run.has(topic) else None
+
+    truth, pos, ref, tube = (get(t) for t in (TOPIC_TRUTH, TOPIC_POSITION, TOPIC_REFERENCE, TOPIC_TUBE))
+    events = list(run.events)
+    times = [float(s["t"][k]) for s in (truth, pos, ref) if s is not None and len(s["t"]) for k in (0, -1)]
+    times += [e.t for e in events]
+    t_first, t_last = (min(times), max(times)) if times else (run.start_time, run.end_time)
+    return FlightData(unique_times(truth), pos, ref, tube, events, run.metadata, run.other_metadata,
+                      run.complete, t_first, t_last)
+
+
+def _in(t: np.ndarray, phase: ph.Phase, last: bool) -> np.ndarray:
+    return (t >= phase.t0) & ((t <= phase.t1) if last else (t < phase.t1))
+
+
+def _world(meta: dict[str, Any]):
+    from spgc_drone.log.metadata import world_from_dict
+
+    return world_from_dict(meta["world"]) if meta.get("world") else None
+
+
+def _obstacle_clearance(data: FlightData) -> np.ndarray | None:
+    """Per truth sample: the body's distance to obstacles and walls (the floor apart), m."""
+    truth = data.truth
+    if truth is None or not len(truth["t"]):
+        return None
+    if "min_distance" in truth:
+        return np.asarray(truth["min_distance"], float).reshape(len(truth["t"]), -1).min(axis=1)
+    p = truth.get("p")
+    world = _world(data.metadata)
+    if world is None or p is None or p.shape[1] != 3:
+        return None
+    from sim.physics.collision import without_floor
+
+    return without_floor(world).signed_distance(p) - float(data.metadata.get("d_q", 0.0))
+
+
+def _ground_z(data: FlightData) -> float | None:
+    """The floor plane z (NED, the world box's bounds_hi z) of a drone log with 3-D ground truth."""
+    world = data.metadata.get("world")
+    truth = data.truth
+    if (not world or data.metadata.get("kind") == "arm" or truth is None or "p" not in truth
+            or np.ndim(truth["p"]) != 2 or truth["p"].shape[1] != 3):
+        return None
+    return float(np.asarray(world["bounds_hi"], float)[2])
+
+
+def _touchdown(data: FlightData, ground_z: float) -> tuple[float, float] | None:
+    """(t, speed) of the final touchdown: the vehicle on the floor from then until the log ends."""
+    t, p = data.truth["t"], data.truth["p"]
+    on = p[:, 2] >= ground_z - GROUND_TOLERANCE
+    if not len(t) or not on[-1] or on.all():
+        return None
+    k = int(np.flatnonzero(~on)[-1])  # last sample in the air
+    v = data.truth.get("v")
+    speed = float(np.linalg.norm(v[k])) if v is not None else float("nan")
+    if v is None and k > 0:
+        speed = float(np.linalg.norm(p[k] - p[k - 1]) / max(t[k] - t[k - 1], 1e-9))
+    return float(t[k + 1]), speed
 
 
 def safety_report(run: RunLog) -> SafetyReport:
     """Judge one run (see module docstring)."""
-    reasons: list[str] = []
-    meta = run.metadata
-    w0, w1, wsrc = tracking_window(run)
-    run.load([TOPIC_TRUTH, TOPIC_POSITION, TOPIC_REFERENCE, TOPIC_TUBE])  # one pass over the file
-    truth = run.series(TOPIC_TRUTH) if run.has(TOPIC_TRUTH) else None
-    pos = run.series(TOPIC_POSITION) if run.has(TOPIC_POSITION) else None
-    ref = run.series(TOPIC_REFERENCE) if run.has(TOPIC_REFERENCE) else None
+    return judge_flight(load_flight(run), str(run.path), run.duration)
 
-    source = "truth"
-    t = e = None
-    if truth is not None and ref is not None and "p" in truth and "p_d" in ref and len(ref["t"]):
-        tt = truth["t"]
-        sel = (tt >= max(w0, ref["t"][0])) & (tt <= min(w1, ref["t"][-1]))
-        t = tt[sel]
-        e = truth["p"][sel] - _interp(ref["t"], ref["p_d"], t)
-    elif pos is not None and "e1" in pos:
-        source = "measured"
-        sel = (pos["t"] >= w0) & (pos["t"] <= w1)
-        t, e = pos["t"][sel], pos["e1"][sel]
-    else:
-        reasons.append("nothing to judge: the log has neither /truth with /reference nor /control/position")
+
+def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport:  # noqa: C901 - one verdict
+    """The report of a flight from its arrays (see module docstring)."""
+    meta = data.metadata
+    failures: list[str] = []
+    missing: list[str] = []
+    shape = ph.flight_shape(data.events, data.t_first, data.t_last)
+    truth, pos, ref = data.truth, data.pos, data.ref
+    n_ph = len(shape.phases)
+
+    # -- the error: truth (or measured e1) in the phases with a reference --------------------------------------
+    source = "truth" if truth is not None and ref is not None and "p" in truth and "p_d" in ref else "measured"
+    if source == "measured" and (pos is None or "e1" not in pos):
+        source = "none"
+    t_parts: list[np.ndarray] = []
+    e_parts: list[np.ndarray] = []
+    ref_phase = [False] * n_ph
+    judged_phase = [0] * n_ph
+    pos_use = np.zeros(len(pos["t"]), bool) if pos is not None else None
+    for k, phase in enumerate(shape.phases):
+        last = k == n_ph - 1
+        if ref is not None and len(ref["t"]):
+            rsel = _in(ref["t"], phase, last)
+            if rsel.any():
+                ref_phase[k] = True
+                r0, r1 = float(ref["t"][rsel][0]), float(ref["t"][rsel][-1])
+                if pos_use is not None:
+                    pos_use |= (pos["t"] >= r0) & (pos["t"] <= r1) & _in(pos["t"], phase, last)
+        if source == "truth" and ref_phase[k]:
+            tt = truth["t"]
+            sel = _in(tt, phase, last) & (tt >= r0) & (tt <= r1)
+            if sel.any():
+                t_parts.append(tt[sel])
+                e_parts.append(truth["p"][sel] - _interp(ref["t"], ref["p_d"], tt[sel]))
+                judged_phase[k] = int(sel.sum())
+        elif source == "measured" and (ref_phase[k] or ref is None):
+            sel = _in(pos["t"], phase, last)
+            if sel.any():
+                t_parts.append(pos["t"][sel])
+                e_parts.append(pos["e1"][sel])
+                judged_phase[k] = int(sel.sum())
+                ref_phase[k] = True
+    if source == "measured" and ref is None and pos_use is not None:
+        pos_use[:] = True
+    t = np.concatenate(t_parts) if t_parts else np.zeros(0)
+    e = np.concatenate(e_parts) if e_parts else None
+    judged_names = [p.name for k, p in enumerate(shape.phases) if judged_phase[k]]
+    window_source = ("the phases with a reference: " + ", ".join(dict.fromkeys(judged_names))
+                     if shape.from_events else "the whole log") if judged_names else "no phase"
+    if source == "none":
+        missing.append("nothing to judge: the log has neither /truth with /reference nor /control/position")
 
     axes: list[AxisReport] = []
     inside_pct = 0.0
@@ -234,28 +441,29 @@ def safety_report(run: RunLog) -> SafetyReport:
     min_tube = None
     m = e.shape[1] if e is not None and e.ndim == 2 else 0
     names = axis_names(m, meta.get("kind"))
-    if e is not None and len(t) == 0:
-        reasons.append("no samples inside the tracking window")
+    margin = None
+    if source != "none" and not len(t):
+        missing.append("no samples to judge against the bound (no phase with a reference and samples)")
     elif e is not None:
-        bounds = _bounds(run, t, m)
+        bounds = _bounds_from(pos, meta, t, m)
         if bounds is None:
-            reasons.append("no bound eps recorded (/control/position eps_lo/eps_hi or metadata)")
+            missing.append("no bound eps recorded (/control/position eps_lo/eps_hi or metadata)")
             lo = hi = np.full_like(e, np.inf)
         else:
             lo, hi = bounds
         margin = np.minimum(e + lo, hi - e)
         inside = (e > -lo) & (e < hi)
         tube_margin = None
-        if run.has(TOPIC_TUBE):
-            tube = run.series(TOPIC_TUBE)
-            if tube.get("k_lo") is not None and tube["k_lo"].ndim == 2 and tube["k_lo"].shape[1] == m:
-                tube_margin = np.minimum(e + _hold(tube["t"], tube["k_lo"], t), _hold(tube["t"], tube["k_hi"], t) - e)
+        tube = data.tube
+        if tube is not None and tube.get("k_lo") is not None and tube["k_lo"].ndim == 2 and tube["k_lo"].shape[1] == m:
+            tsel = (t >= tube["t"][0]) & (t <= tube["t"][-1])
+            if tsel.any():
+                tube_margin = np.minimum(e[tsel] + _hold(tube["t"], tube["k_lo"], t[tsel]),
+                                         _hold(tube["t"], tube["k_hi"], t[tsel]) - e[tsel])
                 min_tube = float(tube_margin.min())
         e1_abs = None
-        if pos is not None and "e1" in pos and pos["e1"].ndim == 2 and pos["e1"].shape[1] == m:
-            psel = (pos["t"] >= w0) & (pos["t"] <= w1)
-            if psel.any():
-                e1_abs = np.abs(pos["e1"][psel]).max(axis=0)
+        if pos is not None and "e1" in pos and pos["e1"].ndim == 2 and pos["e1"].shape[1] == m and pos_use.any():
+            e1_abs = np.abs(pos["e1"][pos_use]).max(axis=0)
         for k in range(m):
             j = int(np.argmin(margin[:, k]))
             axes.append(
@@ -279,46 +487,151 @@ def safety_report(run: RunLog) -> SafetyReport:
         min_margin, t_min, axis_min = float(margin[jrow, kcol]), float(t[jrow]), names[kcol]
         if not all_inside.all():
             first = float(t[np.argmax(~all_inside)])
-            reasons.append(
+            failures.append(
                 f"left the bound: {100.0 - inside_pct:.3f} % of samples outside, first at {first:.3f} s, "
                 f"worst {min_margin:.4f} m on {axis_min} at {t_min:.3f} s"
             )
         if min_tube is not None and min_tube <= 0:
-            reasons.append(f"left the planned tube: margin {min_tube:.4f} m")
+            failures.append(f"left the planned tube: margin {min_tube:.4f} m")
 
     violations = 0
     if pos is not None and "violation" in pos:
-        psel = (pos["t"] >= w0) & (pos["t"] <= w1)
-        violations = int(np.count_nonzero(pos["violation"][psel]))
+        violations = int(np.count_nonzero(pos["violation"][pos_use]))
         if violations:
-            reasons.append(f"controller flagged {violations} bound violations (measured e1)")
+            failures.append(f"controller flagged {violations} bound violations (measured e1)")
+
+    # -- clearance: obstacles everywhere, the floor in airborne phases ------------------------------------------
+    clear_obs = _obstacle_clearance(data)
+    ground_z = _ground_z(data)
+    floor_mask = None
+    if ground_z is not None:
+        if shape.from_events or not shape.armed:
+            floor_mask = np.zeros(len(truth["t"]), bool)
+            for k, phase in enumerate(shape.phases):
+                if phase.airborne:
+                    floor_mask |= _in(truth["t"], phase, k == n_ph - 1)
+            floor_judged = ("the floor counted in the airborne phases (" +
+                            ", ".join(dict.fromkeys(p.name for p in shape.phases if p.airborne)) + ")"
+                            if shape.from_events else "the floor counted throughout (a segment flown in the air)")
+        else:
+            floor_judged = "the floor not judged (no phase events: take-off and landing cannot be told apart)"
+    else:
+        floor_judged = "the floor not judged (no floor in this log's world)"
+    clear = clear_obs
+    clear_floor = None
+    if floor_mask is not None:
+        d_q = float(meta.get("d_q", 0.0))
+        clear_floor = np.where(floor_mask, ground_z - truth["p"][:, 2] - d_q, np.inf)
+        clear = clear_floor if clear is None else np.minimum(clear, clear_floor)
+    dmin = tdmin = None
+    dmin_to = ""
+    if clear is not None and len(clear) and np.isfinite(clear).any():
+        kmin = int(np.argmin(clear))
+        dmin, tdmin = float(clear[kmin]), float(truth["t"][kmin])
+        dmin_to = "the floor" if clear_floor is not None and clear_floor[kmin] <= dmin else "an obstacle"
 
     collisions = [
         Incident(c, "collision (ground truth)")
         for c in (_episodes(truth["t"], truth["collision"]) if truth is not None and "collision" in truth else [])
     ]
-    collisions += [Incident(ev.t, ev.text) for ev in run.events if ev.kind is EventKind.COLLISION]
+    collisions += [Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.COLLISION]
     collisions.sort(key=lambda c: c.t)
     if collisions:
-        reasons.append(f"{len(collisions)} collision record(s), first at {collisions[0].t:.3f} s")
-    dmin, tdmin = _min_distance(run, truth)
-    if dmin is not None and dmin < 0 and not collisions:
-        reasons.append(f"vehicle body inside an obstacle: distance {dmin:.4f} m at {tdmin:.3f} s")
-    failsafes = tuple(Incident(ev.t, ev.text) for ev in run.events if ev.kind is EventKind.FAILSAFE)
+        failures.append(f"{len(collisions)} collision record(s), first at {collisions[0].t:.3f} s")
+    if clear_obs is not None and len(clear_obs) and clear_obs.min() < 0 and not collisions:
+        k = int(np.argmin(clear_obs))
+        failures.append(f"vehicle body inside an obstacle: distance {clear_obs[k]:.4f} m at {truth['t'][k]:.3f} s")
+    if clear_floor is not None and clear_floor.min() < 0:
+        k = int(np.argmin(clear_floor))
+        failures.append(f"vehicle body within d_q of the floor while airborne: {clear_floor[k]:.4f} m at "
+                        f"{truth['t'][k]:.3f} s")
+    touch = _touchdown(data, ground_z) if ground_z is not None and shape.armed else None
+    if touch is not None and touch[1] > TOUCHDOWN_SPEED_MAX:
+        failures.append(f"hard touchdown: {touch[1]:.2f} m/s at {touch[0]:.3f} s (a crash, over "
+                        f"{TOUCHDOWN_SPEED_MAX:g} m/s)")
+    failsafes = tuple(Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.FAILSAFE)
     if failsafes:
-        reasons.append(f"{len(failsafes)} failsafe(s), first '{failsafes[0].text}' at {failsafes[0].t:.3f} s")
-    safety = tuple(Incident(ev.t, ev.text) for ev in run.events if ev.kind is EventKind.SAFETY)
-    if not run.complete:
-        reasons.append("the log is truncated (the run did not finish cleanly; see `spgc log recover`)")
+        failures.append(f"{len(failsafes)} failsafe(s), first '{failsafes[0].text}' at {failsafes[0].t:.3f} s")
+    safety = tuple(Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.SAFETY)
 
+    # -- one row per phase ------------------------------------------------------------------------------------
+    rows: list[PhaseReport] = []
+    truth_t = truth["t"] if truth is not None else None
+    step = float(np.median(np.diff(truth_t))) if truth_t is not None and len(truth_t) > 1 else 0.0
+    for k, phase in enumerate(shape.phases):
+        last = k == n_ph - 1
+        problems: list[str] = []
+        n_truth = int(_in(truth_t, phase, last).sum()) if truth_t is not None else 0
+        mx = mg = cl = None
+        if judged_phase[k] and margin is not None:
+            sel = _in(t, phase, last)
+            mx, mg = float(np.abs(e[sel]).max()), float(margin[sel].min())
+            if mg <= 0:
+                problems.append("left the bound")
+        if clear is not None and truth_t is not None:
+            sel = _in(truth_t, phase, last)
+            if sel.any() and np.isfinite(clear[sel]).any():
+                cl = float(clear[sel].min())
+                if cl < 0:
+                    problems.append("body inside an obstacle" if clear_obs is not None and clear_obs[sel].min() < 0
+                                    else "body within d_q of the floor")
+        n_col = sum(1 for c in collisions if phase.t0 <= c.t < phase.t1 or (last and c.t >= phase.t0))
+        n_fs = sum(1 for c in failsafes if phase.t0 <= c.t < phase.t1 or (last and c.t >= phase.t0))
+        if n_col:
+            problems.append(f"{n_col} collision(s)")
+        if n_fs:
+            problems.append(f"{n_fs} failsafe(s)")
+        if (truth_t is not None and phase.airborne and not n_truth and step > 0
+                and phase.t1 - phase.t0 > 2.0 * step):
+            problems.append("no ground truth")
+            missing.append(f"phase {phase.name} ({phase.t0:.2f}-{phase.t1:.2f} s) has no ground-truth samples")
+        rows.append(PhaseReport(phase.name, float(phase.t0), float(phase.t1), phase.airborne,
+                                n_truth if truth_t is not None else judged_phase[k], judged_phase[k], mx, mg, cl,
+                                bool(floor_mask is not None and phase.airborne), tuple(problems)))
+
+    # -- is the evidence complete? ------------------------------------------------------------------------------
+    end = shape.end
+    if end is None:
+        missing.append("no flight-end event (the flight did not finish: killed, crashed, or an older log)")
+        flight_end = ""
+    else:
+        flight_end = f"{end.outcome}" + (f" ({end.reason})" if end.reason else "") + f" at {end.t:.3f} s"
+        if end.outcome != "complete":
+            missing.append(f"the flight ended {end.outcome}" + (f": {end.reason}" if end.reason else ""))
+        if end.count > 1:
+            missing.append(f"{end.count} flight-end events (one expected): the log holds more than one flight")
+    if shape.armed and not (shape.landed and shape.disarmed):
+        missing.append("not " + " and ".join(w for w, ok in (("landed", shape.landed), ("disarmed", shape.disarmed))
+                                             if not ok) + " after the last arming")
+    if shape.armed and not shape.from_events:
+        missing.append("no phase events: the flight cannot be judged phase by phase")
+    mark = ph.recovered_from_crash(data.other_metadata)
+    if mark is not None:
+        missing.append(f"the log was rebuilt by `spgc log recover` from a cut-short file ({mark.get('source', '?')})")
+    if not data.complete:
+        missing.append("the log is truncated (the run did not finish cleanly; see `spgc log recover`)")
+    if flight_end and shape.armed:
+        flight_end += "; " + ("landed and disarmed" if shape.landed and shape.disarmed else "NOT landed and disarmed")
+    elif flight_end:
+        flight_end += "; a segment flown in the air (no arming, nothing to land)"
+
+    # -- Theorem 1's hypothesis ------------------------------------------------------------------------------
+    theorem = None
+    if pos is not None and m:
+        eps = _bounds_from(pos, meta, pos["t"][:1], m) if len(pos["t"]) else None
+        law = (th.law_from_metadata(meta, eps[0][0], eps[1][0]) if eps is not None
+               else "no bound eps recorded")
+        theorem = th.check_theorem1(pos, law, pos_use, names, ", ".join(dict.fromkeys(judged_names)))
+
+    verdict = "FAIL" if failures else ("INCOMPLETE" if missing else "PASS")
     return SafetyReport(
-        path=str(run.path),
-        ok=not reasons,
-        reasons=tuple(reasons),
-        source=source,
-        window=(float(w0), float(w1)),
-        window_source=wsrc,
-        samples=0 if t is None else len(t),
+        path=path,
+        ok=verdict == "PASS",
+        reasons=tuple(failures + missing),
+        source="measured" if source == "none" else source,
+        window=(float(t[0]), float(t[-1])) if len(t) else (float(data.t_first), float(data.t_last)),
+        window_source=window_source,
+        samples=int(len(t)),
         axes=tuple(axes),
         inside_pct=inside_pct,
         min_margin=min_margin,
@@ -331,11 +644,23 @@ def safety_report(run: RunLog) -> SafetyReport:
         failsafes=failsafes,
         safety_events=safety,
         violation_flags=violations,
-        complete=run.complete,
+        complete=data.complete,
         mission=str(meta.get("name") or meta.get("mission_name") or "?"),
         seed=meta.get("seed"),
         revision=str(meta.get("code_revision", "unknown")),
-        duration=run.duration,
+        duration=duration,
+        verdict=verdict,
+        failures=tuple(failures),
+        missing=tuple(missing),
+        phases=tuple(rows),
+        flight_end=flight_end,
+        segment=not shape.armed,
+        recovered=mark is not None,
+        min_distance_to=dmin_to,
+        floor_judged=floor_judged,
+        touchdown_speed=None if touch is None else touch[1],
+        t_touchdown=None if touch is None else touch[0],
+        theorem1=theorem,
     )
 
 
@@ -346,7 +671,7 @@ class Comparison:
 
     def text(self) -> str:
         rows: list[tuple[str, list[str]]] = [
-            ("verdict", ["PASS" if r.ok else "FAIL" for r in self.reports]),
+            ("verdict", [r.verdict for r in self.reports]),
             ("samples", [str(r.samples) for r in self.reports]),
             ("inside bound %", [f"{r.inside_pct:.3f}" for r in self.reports]),
             ("min margin m", [f"{r.min_margin:.4f} ({r.axis_min_margin})" for r in self.reports]),

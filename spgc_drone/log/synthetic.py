@@ -1,7 +1,9 @@
 """A synthetic run written through the real Recorder: for tests, benchmarks and trying the tools.
 
 Not a simulation: the reference is a circle, the "flown" position is the reference plus a small smooth
-error, and faults can be injected (a bound violation, a collision, a failsafe) at chosen times.
+error, and faults can be injected (a bound violation, a collision, a failsafe) at chosen times. The events
+are a whole flight's (armed, phases capture -> track -> hold, landed, disarmed, ``flight end: complete``)
+unless ``flight_end`` is None (a run that was cut short).
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ def write_synthetic_run(
     seed: int = 0,
     name: str = "synthetic",
     window: tuple[float, float] | None = None,
+    flight_end: str | None = "complete",
 ) -> SyntheticRun:
     """Write one run; returns its file and the exact arrays that went in (for round-trip checks)."""
     rng = np.random.default_rng(seed)
@@ -111,6 +114,7 @@ def write_synthetic_run(
     with Recorder.create(log_dir, name, meta) as rec:
         rec.event(0.0, "info", ev.ARMED)
         rec.event(0.0, "info", ev.TOOK_OFF)
+        rec.event(0.0, "debug", f"{ev.PHASE}: takeoff -> capture")
         path_points = circle[:: max(1, n // 200)]
         k_path = np.full(path_points.shape, 4.0 * eps)
         rec.scene(0.0, WORLD, path_points, (k_path, k_path))
@@ -119,9 +123,11 @@ def write_synthetic_run(
             tk = float(t[k])
             if not started and tk >= t0:
                 rec.event(tk, "info", ev.TRACKING_START)
+                rec.event(tk, "debug", f"{ev.PHASE}: capture -> track")
                 started = True
             if not ended and tk >= t1:
                 rec.event(tk, "info", ev.TRACKING_END)
+                rec.event(tk, "debug", f"{ev.PHASE}: track -> hold")
                 ended = True
             if failsafe_at is not None and abs(tk - failsafe_at) < 0.5 / rate_hz:
                 rec.event(tk, "error", f"{ev.FAILSAFE}: offboard signal lost")
@@ -164,6 +170,9 @@ def write_synthetic_run(
             if mavlink:
                 rec.mavlink(tk, "out", outs[k])
         rec.event(float(t[-1]), "info", ev.LANDED)
+        if flight_end is not None:
+            rec.event(float(t[-1]), "info", ev.DISARMED)
+            rec.event(float(t[-1]), "info", f"{ev.FLIGHT_END}: {flight_end}: synthetic run")
         path = rec.path
     return SyntheticRun(
         path,
