@@ -165,6 +165,8 @@ def write_run_log(run: ArmRun, mission: ArmMissionFile, log_dir: str | Path = "l
         if run.stopped_at is not None:
             rec.event(t_end, "error", f"{ev.FAILSAFE}: stopped at {run.stopped_at:.3f} s, {run.stop_reason}")
         rec.event(t_end, "info", f"{ev.TRACKING_END}: {run.stop_reason}")
+        outcome = "complete" if run.stopped_at is None else "aborted"
+        rec.event(t_end, "info", f"{ev.FLIGHT_END}: {outcome}: {run.stop_reason}")
         return rec.path
 
 

@@ -1,7 +1,8 @@
 """`spgc log info|report|plot|compare|export|recover` (and the aliases `spgc info`, `spgc report`).
 
 A LOG argument may be a directory: its newest .mcap is used. Exit status: 0 fine, 1 the run broke its
-guarantee (report, compare), 2 unreadable input.
+guarantee (report, compare), 2 unreadable input, 5 the evidence is incomplete (report, compare: no FAIL but
+no PASS either).
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         return _fail(exc)
     rep = safety_report(run)
     print(json.dumps(rep.to_dict(), indent=2) if args.json else rep.text())
-    return 0 if rep.ok else 1
+    return {"PASS": 0, "FAIL": 1}.get(rep.verdict, 5)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -104,7 +105,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         from spgc_drone.log.plots import plot_compare
 
         print(plot_compare(runs, list(cmp.labels), args.plot))
-    return 0 if all(r.ok for r in cmp.reports) else 1
+    verdicts = {r.verdict for r in cmp.reports}
+    return 1 if "FAIL" in verdicts else (5 if verdicts - {"PASS"} else 0)
 
 
 def cmd_export(args: argparse.Namespace) -> int:

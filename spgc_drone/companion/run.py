@@ -179,7 +179,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     _say(req, f"log: {rec.path}")
     if not result.ok:
         return FlyOutcome(EXIT_ABORTED, result.reason, rec.path, report, result)
-    return FlyOutcome(EXIT_OK if report.ok else EXIT_BROKEN, "", rec.path, report, result)
+    return FlyOutcome(EXIT_OK if report.ok else EXIT_INCOMPLETE if report.verdict == "INCOMPLETE" else EXIT_BROKEN, "",
+                      rec.path, report, result)
 
 
 def main() -> None:  # pragma: no cover - convenience for `python -m spgc_drone.companion.run`

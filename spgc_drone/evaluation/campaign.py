@@ -137,7 +137,7 @@ def run_scenario(spec: CampaignSpec, sc: Scenario, controllers: Iterable[str], m
 
         return run_scenario_lockstep(spec, sc, controllers, mcap_dir)
     from spgc_drone.evaluation.registry import make_controller
-    from spgc_drone.harness import run_closed_loop
+    from spgc_drone.harness import flight_end_text, run_closed_loop
     from spgc_drone.planning import Limits, PlanError, plan
 
     names = list(controllers)
@@ -161,6 +161,8 @@ def run_scenario(spec: CampaignSpec, sc: Scenario, controllers: Iterable[str], m
             try:
                 run = run_closed_loop(sim, ctrl, p.reference, duration, eps, eps, world=world, on_step=on_step,
                                       control_rate_hz=sc.control_rate_hz)
+                if recorder is not None:
+                    recorder.event(float(run.t[-1]), "info", flight_end_text(run))
             finally:
                 if recorder is not None:
                     recorder.close()
