@@ -25,9 +25,10 @@ def logs(tmp_path_factory):
 
 def test_clean_run_passes_with_the_expected_numbers(logs):
     rep = safety_report(open_log(logs["clean"].path))
-    assert rep.ok, rep.reasons
-    assert rep.source == "truth" and rep.window_source == "tracking events"
-    assert rep.window == pytest.approx((0.2, 1.8), abs=1e-3)
+    assert rep.ok and rep.verdict == "PASS", rep.reasons
+    assert rep.source == "truth" and rep.window_source == "the phases with a reference: capture, track, hold"
+    assert rep.window == pytest.approx((0.0, 1.999), abs=1e-3)  # the whole flight, not the tracking window
+    assert [p.name for p in rep.phases] == ["takeoff", "capture", "track", "hold"]
     assert rep.inside_pct == 100.0
     # injected error is 0.3 eps sin(...): max |e| <= 0.015, so the margin is >= 0.035
     for axis in rep.axes:
@@ -67,13 +68,15 @@ def test_measured_error_is_judged_when_there_is_no_ground_truth(tmp_path):
         for k in range(100):
             rec.signal("/control/position", k * 0.01, e1=[0.02, -0.12 if k == 50 else 0.0, 0.0])
     rep = safety_report(open_log(rec.path))
-    assert rep.source == "measured" and not rep.ok
+    assert rep.source == "measured" and not rep.ok and rep.verdict == "FAIL"
     assert rep.axis_min_margin == "y" and rep.min_margin == pytest.approx(-0.02)
 
 
-def test_report_exit_status_gates_ci(logs, capsys):
+def test_report_exit_status_gates_ci(logs, tmp_path, capsys):
     assert main(["log", "report", str(logs["clean"].path)]) == 0
     assert main(["report", str(logs["violation"].path)]) == 1
+    cut = write_synthetic_run(tmp_path, 1.0, name="cut", mavlink=False, flight_end=None)
+    assert main(["report", str(cut.path)]) == 5
     assert main(["log", "report", "/nonexistent.mcap"]) == 2
     assert "no such file" in capsys.readouterr().err
 
