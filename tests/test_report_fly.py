@@ -1,0 +1,53 @@
+"""The report of a real `spgc fly missions/hover.yaml` (in-process lockstep): rows, verdict, exit code, Theorem 1."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spgc_drone.cli import main
+from spgc_drone.companion.run import EXIT_INCOMPLETE, EXIT_OK, FlyRequest, fly_mission
+from spgc_drone.log import events as ev
+from spgc_drone.log.reader import open_log
+
+HOVER = Path(__file__).resolve().parents[1] / "missions" / "hover.yaml"
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    out = fly_mission(FlyRequest(mission=str(HOVER), log_dir=str(tmp_path_factory.mktemp("fly")), inprocess=True,
+                                 quiet=True))
+    assert out.log_path is not None and out.report is not None, out.error
+    return out
+
+
+def test_the_verdict_covers_the_whole_flight_and_sets_the_exit_code(flown, capsys):
+    rep, run = flown.report, open_log(flown.log_path)
+    ends = [e for e in run.events if e.kind is ev.EventKind.FLIGHT_END]
+    if ends and ends[-1].text.startswith(f"{ev.FLIGHT_END}: complete"):
+        assert rep.verdict == "PASS" and flown.exit_code == EXIT_OK, rep.reasons
+    else:  # a companion that does not (yet) end its log with a flight-end event: never a PASS
+        assert rep.verdict == "INCOMPLETE" and flown.exit_code == EXIT_INCOMPLETE
+        assert rep.missing == ("no flight-end event (the flight did not finish: killed, crashed, or an older log)",)
+    assert not rep.failures
+    names = [p.name for p in rep.phases]
+    assert {"capture", "track", "hold"} <= {p.name for p in rep.phases if p.judged}
+    assert "land" in names[names.index("hold"):]
+    for p in rep.phases:
+        assert p.floor == p.airborne  # the floor counts in the airborne phases, not on take-off or landing
+    assert rep.touchdown_speed is not None and 0.1 < rep.touchdown_speed < 2.0
+    truth_t = run.series("/truth")["t"]
+    judged = [p for p in rep.phases if p.judged]
+    assert rep.samples == sum(p.judged for p in judged) == len(np.unique(
+        truth_t[(truth_t >= rep.window[0]) & (truth_t <= rep.window[1])]))
+    assert main(["log", "report", str(flown.log_path)]) == flown.exit_code
+    text = capsys.readouterr().out
+    assert "Theorem 1 hypothesis: held" in text and f"VERDICT: {rep.verdict}" in text
+
+
+def test_the_hover_holds_theorem_1s_hypothesis(flown):
+    th1 = flown.report.theorem1
+    assert th1.held is True and 0.0 < th1.ratio < 1.0
+    assert th1.samples > 5000 and "preset 'default'" in th1.law
