@@ -28,7 +28,7 @@ def test_clean_run_passes_with_the_expected_numbers(logs):
     assert rep.ok and rep.verdict == "PASS", rep.reasons
     assert rep.source == "truth" and rep.window_source == "the phases with a reference: capture, track, hold"
     assert rep.window == pytest.approx((0.0, 1.999), abs=1e-3)  # the whole flight, not the tracking window
-    assert [p.name for p in rep.phases] == ["takeoff", "capture", "track", "hold"]
+    assert [p.name for p in rep.phases] == ["capture", "track", "hold"]
     assert rep.inside_pct == 100.0
     # injected error is 0.3 eps sin(...): max |e| <= 0.015, so the margin is >= 0.035
     for axis in rep.axes:

@@ -41,7 +41,7 @@ def _altitude(t: np.ndarray, land_speed: float) -> np.ndarray:
 def write_flight(tmp_path: Path, name: str = "flight", *, flight_end: str | None = "complete: mission complete",
                  disarm: bool = True, shove_in_hold: float = 0.0, dip_to: float | None = None,
                  land_speed: float = 0.75, duplicates: int = 0, truth_gap: tuple[float, float] | None = None,
-                 until: float = 10.0) -> Path:
+                 failsafe_at: float | None = None, until: float = 10.0) -> Path:
     meta = {"name": name, "kind": "quadrotor", "seed": 3, "eps_lo": [EPS] * 3, "eps_hi": [EPS] * 3,
             "d_q": 0.27, "world": WORLD, "code_revision": "test"}
     t = np.arange(int(until * RATE)) / RATE
@@ -62,6 +62,8 @@ def write_flight(tmp_path: Path, name: str = "flight", *, flight_end: str | None
         events.append((9.4, ev.DISARMED))
     if flight_end is not None:
         events.append((9.6, f"{ev.FLIGHT_END}: {flight_end}"))
+    if failsafe_at is not None:
+        events.append((failsafe_at, f"{ev.FAILSAFE}: telemetry lost"))
     events = [x for x in events if x[0] < until]
     with Recorder.create(tmp_path, name, meta) as rec:
         pending = sorted(events)
@@ -192,3 +194,13 @@ def test_compare_shows_each_verdict_and_exits_on_the_worst(tmp_path):
     assert "PASS" in cmp.text() and "INCOMPLETE" in cmp.text()
     assert main(["log", "compare", str(good), str(cut)]) == 5
     assert main(["log", "compare", str(good), str(write_flight(tmp_path, "bad", shove_in_hold=0.2))]) == 1
+
+
+def test_a_failsafe_in_flight_fails_and_one_before_arming_leaves_the_flight_unbegun(tmp_path):
+    flying = report(write_flight(tmp_path, "flying", failsafe_at=5.0))
+    assert flying.verdict == "FAIL" and any("failsafe" in f for f in flying.failures)
+    track = next(p for p in flying.phases if p.name == "track")
+    assert "1 failsafe(s)" in track.problems
+    early = report(write_flight(tmp_path, "early", failsafe_at=0.2))
+    assert early.verdict == "INCOMPLETE" and not early.failures
+    assert any("the flight never began" in r for r in early.missing)

@@ -64,6 +64,10 @@ def _text_is(text: str, what: str) -> bool:
     return low == what or low.startswith(what + ":") or low.startswith(what + " ")
 
 
+def is_arming(text: str) -> bool:
+    return _text_is(text, ev.ARMED)
+
+
 def parse_phase(text: str) -> tuple[str, str] | None:
     """``"phase: a -> b"`` -> ("a", "b"); None if the text is not of that form."""
     body = text.split(":", 1)[1] if ":" in text else ""

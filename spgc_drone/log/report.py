@@ -32,6 +32,7 @@ not about the flight, and does not change the verdict.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -550,8 +551,17 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport: 
         failures.append(f"hard touchdown: {touch[1]:.2f} m/s at {touch[0]:.3f} s (a crash, over "
                         f"{TOUCHDOWN_SPEED_MAX:g} m/s)")
     failsafes = tuple(Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.FAILSAFE)
-    if failsafes:
-        failures.append(f"{len(failsafes)} failsafe(s), first '{failsafes[0].text}' at {failsafes[0].t:.3f} s")
+    # Before the arming (or, in a segment, before any data) nothing has flown: a failsafe there ends a flight
+    # that never began, which is missing evidence, not a broken guarantee.
+    arm_t = [e.t for e in data.events if ph.is_arming(e.text)]
+    data_t = [float(s["t"][0]) for s in (truth, pos) if s is not None and len(s["t"])]
+    began = min(arm_t) if arm_t else (min(data_t) if data_t else math.inf)
+    flown_fs = [f for f in failsafes if f.t >= began]
+    if flown_fs:
+        failures.append(f"{len(flown_fs)} failsafe(s), first '{flown_fs[0].text}' at {flown_fs[0].t:.3f} s")
+    for f in failsafes:
+        if f.t < began:
+            missing.append(f"the flight never began: '{f.text}' at {f.t:.3f} s")
     safety = tuple(Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.SAFETY)
 
     # -- one row per phase ------------------------------------------------------------------------------------

@@ -114,7 +114,6 @@ def write_synthetic_run(
     with Recorder.create(log_dir, name, meta) as rec:
         rec.event(0.0, "info", ev.ARMED)
         rec.event(0.0, "info", ev.TOOK_OFF)
-        rec.event(0.0, "debug", f"{ev.PHASE}: takeoff -> capture")
         path_points = circle[:: max(1, n // 200)]
         k_path = np.full(path_points.shape, 4.0 * eps)
         rec.scene(0.0, WORLD, path_points, (k_path, k_path))
