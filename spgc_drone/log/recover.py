@@ -21,9 +21,6 @@ import numpy as np
 from spgc_drone.log.container import FastMcapWriter
 from spgc_drone.log.scan import PAYLOAD_OFFSET, _gather_u64, scan
 
-RECOVERED_METADATA = "spgc.recovered"
-"""Name of the metadata record that marks a file written by ``recover`` (see the module docstring)."""
-
 
 @dataclass(frozen=True)
 class RecoverResult:
@@ -42,6 +39,10 @@ class RecoverResult:
             f"{self.source} {state}; recovered {self.messages} messages on {self.channels} channels from "
             f"{self.chunks} chunks into {self.output}; {self.bytes_unread} trailing bytes could not be used"
         )
+
+
+RECOVERED_METADATA = "spgc.recovered"
+"""Name of the metadata record that marks a file written by ``recover`` (see the module docstring)."""
 
 
 def _default_output(src: Path) -> Path:

@@ -47,6 +47,13 @@ TOPIC_POSITION = "/control/position"
 TOPIC_REFERENCE = "/reference"
 TOPIC_TRUTH = "/truth"
 TOPIC_TUBE = "/tube"
+# what the report reads: the columns it judges (readers that load by field keep only these)
+REPORT_FIELDS = {
+    TOPIC_TRUTH: ("p", "v", "min_distance", "collision"),
+    TOPIC_POSITION: ("e1", "e2", "P", "z_dot", "du", "x2dot_0", "eps_lo", "eps_hi", "violation"),
+    TOPIC_REFERENCE: ("p_d",),
+    TOPIC_TUBE: ("k_lo", "k_hi"),
+}
 
 TOUCHDOWN_SPEED_MAX = 2.0
 """m/s: a final touchdown faster than this is a crash, not a landing (the simulator's crash speed)."""
@@ -316,7 +323,7 @@ def unique_times(series: dict[str, np.ndarray] | None) -> dict[str, np.ndarray] 
 
 def load_flight(run: RunLog) -> FlightData:
     """Read what the report needs through the reader's API (one pass over the file)."""
-    run.load([TOPIC_TRUTH, TOPIC_POSITION, TOPIC_REFERENCE, TOPIC_TUBE])
+    run.load(REPORT_FIELDS)  # one pass over the chunks
 
     def get(topic: str) -> dict[str, np.ndarray] | None:
         return run.series(topic) if run.has(topic) else None
