@@ -72,6 +72,8 @@ class Butterworth2:
         self._w = 2.0 * math.pi * cutoff_hz
         self._zeta = q
         self._coef: dict[float, tuple[float, ...]] = {}
+        self._last_dt = self.dt
+        self._last_coef = self.coefficients(self.dt)
         self._v = [0.0] * channels
         self._u = [0.0] * channels
         self.y = [0.0] * channels
@@ -92,12 +94,16 @@ class Butterworth2:
         return c
 
     def update(self, x: Sequence[float], dt: float | None = None) -> list[float]:
-        p00, p01, p10, p11, c0, c1, d0, d1 = self.coefficients(self.dt if dt is None else dt)
+        if dt is None:
+            dt = self.dt
+        if dt != self._last_dt:
+            self._last_coef, self._last_dt = self.coefficients(dt), dt
+        p00, p01, p10, p11, c0, c1, d0, d1 = self._last_coef
         y, v, u = self.y, self._v, self._u
         for i in range(self.channels):
             xi = float(x[i])
-            yi, vi, ui = y[i], v[i], u[i]
-            y[i] = p00 * yi + p01 * vi + c0 * ui + d0 * xi
-            v[i] = p10 * yi + p11 * vi + c1 * ui + d1 * xi
+            yi, vi = y[i], v[i]
+            y[i] = p00 * yi + p01 * vi + c0 * u[i] + d0 * xi
+            v[i] = p10 * yi + p11 * vi + c1 * u[i] + d1 * xi
             u[i] = xi
-        return list(y)
+        return y[:]
