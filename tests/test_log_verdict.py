@@ -204,3 +204,18 @@ def test_a_failsafe_in_flight_fails_and_one_before_arming_leaves_the_flight_unbe
     early = report(write_flight(tmp_path, "early", failsafe_at=0.2))
     assert early.verdict == "INCOMPLETE" and not early.failures
     assert any("the flight never began" in r for r in early.missing)
+
+
+def test_resting_on_the_floor_in_a_phase_with_an_airborne_name_is_no_contact(tmp_path):
+    """A companion may switch to offboard on the ground and climb under its own reference afterwards."""
+    global PHASES
+    saved = PHASES
+    PHASES = [("connect", 0.0), ("arming", 0.5), ("offboard switch", 0.8), ("takeoff", 1.0), ("capture", 3.5),
+              ("track", 4.5), ("hold", 6.0), ("land", 7.0), ("done", 9.5)]
+    try:
+        rep = report(write_flight(tmp_path, "ground_offboard"))
+    finally:
+        PHASES = saved
+    switch = next(p for p in rep.phases if p.name == "offboard switch")
+    assert switch.airborne and switch.min_clearance > 0 and not switch.problems
+    assert rep.verdict == "PASS", rep.reasons

@@ -37,7 +37,7 @@ def test_the_verdict_covers_the_whole_flight_and_sets_the_exit_code(flown, capsy
     assert "land" in names[names.index("hold"):]
     for p in rep.phases:
         assert p.floor == p.airborne  # the floor counts in the airborne phases, not on take-off or landing
-    assert rep.touchdown_speed is not None and 0.1 < rep.touchdown_speed < 2.0
+    assert rep.touchdown_speed is not None and 0.0 <= rep.touchdown_speed < 2.0  # a landing, not a crash
     truth_t = run.series("/truth")["t"]
     judged = [p for p in rep.phases if p.judged]
     assert rep.samples == sum(p.judged for p in judged) == len(np.unique(

@@ -7,11 +7,12 @@ What is judged, phase by phase (spgc_drone.log.phases: one row per ``phase: a ->
 
 - In every phase: collisions (ground-truth flags and collision events), failsafes, and the clearance of the
   vehicle body (ground-truth ``min_distance``, else the world's signed distance minus d_q).
-- In airborne phases the floor is an obstacle too: the body's height above it minus d_q counts in the
-  clearance. In the ground phases (on the floor, the take-off climb, the landing descent) the floor is what the
-  vehicle leaves or reaches: there touchdown is not a collision. A touchdown is judged by its speed instead:
-  the final touchdown (the vehicle on the floor until the log ends) faster than TOUCHDOWN_SPEED_MAX is a
-  crash. A segment flown in the air (no arming in the log) counts the floor everywhere.
+- In airborne phases, from the lift-off to the final touchdown, the floor is an obstacle too: the body's
+  height above it minus d_q counts in the clearance. In the ground phases (on the floor, the take-off climb,
+  the landing descent), and while resting on the floor before the lift-off or after the final touchdown, the
+  floor is what the vehicle leaves or reaches: there touchdown is not a collision. A touchdown is judged by
+  its speed instead: the final touchdown (the vehicle on the floor until the log ends) faster than
+  TOUCHDOWN_SPEED_MAX is a crash. A segment flown in the air (no arming in the log) counts the floor everywhere.
 - In phases with a reference (the controller in command), also the error against the bound: the true
   ``/truth.p - /reference.p_d`` (reference interpolated to the truth times) against ``-eps_lo < e < eps_hi``
   from ``/control/position`` (held between samples) or the metadata; without ground truth (a real vehicle),
@@ -518,6 +519,12 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport: 
             for k, phase in enumerate(shape.phases):
                 if phase.airborne:
                     floor_mask |= _in(truth["t"], phase, k == n_ph - 1)
+            # resting on the floor before the lift-off or after the final touchdown is no contact either
+            off = np.flatnonzero(truth["p"][:, 2] < ground_z - GROUND_TOLERANCE)
+            flying = np.zeros(len(truth["t"]), bool)
+            if off.size:
+                flying[off[0]:off[-1] + 1] = True
+            floor_mask &= flying
             floor_judged = ("the floor counted in the airborne phases (" +
                             ", ".join(dict.fromkeys(p.name for p in shape.phases if p.airborne)) + ")"
                             if shape.from_events else "the floor counted throughout (a segment flown in the air)")
