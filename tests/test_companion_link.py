@@ -36,3 +36,29 @@ def test_frames_from_another_system_and_garbage_are_ignored_and_counted():
         assert link.connected  # it learned where to reply from a valid frame of its system
     finally:
         link.close()
+
+
+def test_sequence_numbers_count_every_frame_and_mavutil_sees_no_loss():
+    """MAVLink numbers each frame a component sends (mod 256); a receiver counts gaps as lost frames."""
+    from pymavlink import mavutil
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    receiver = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=1, source_component=1)
+    link = MavlinkLink(f"udpout://127.0.0.1:{port}")
+    n = 600  # more than twice round the 8-bit counter
+    try:
+        seqs = []
+        for k in range(n):
+            link.send(link.mav.heartbeat_encode(18, 8, 0, 0, 4) if k % 2 else
+                      link.mav.set_actuator_control_target_encode(k, 0, 1, 1, [0.0] * 8))
+            msg = receiver.recv_match(blocking=True, timeout=2.0)
+            assert msg is not None, f"frame {k} not received"
+            seqs.append(msg.get_seq())
+        assert seqs == [k % 256 for k in range(n)]
+        assert receiver.mav_count == n
+        assert receiver.mav_loss == 0
+    finally:
+        link.close()
+        receiver.close()

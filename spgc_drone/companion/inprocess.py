@@ -35,7 +35,7 @@ class InProcessLink(MavlinkLink):
         return True
 
     def send(self, msg) -> bytes:
-        raw = msg.pack(self.mav)
+        raw = self.pack(msg)
         self.stats.sent += 1
         if self.on_frame is not None:
             self.on_frame("out", raw)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import select
 import socket
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -94,7 +93,6 @@ class MavlinkLink:
         self.url = url
         self.target_system = target_system
         self.stats = LinkStats()
-        self.spin_s = 0.0
         self.on_frame = on_frame
         self.mav = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
         self.mav.robust_parsing = True
@@ -106,15 +104,21 @@ class MavlinkLink:
     def local_port(self) -> int:
         return self._sock.getsockname()[1] if self._sock else 0
 
+    def pack(self, msg: mavlink.MAVLink_message) -> bytes:
+        """One frame with this link's next sequence number (MAVLink counts every frame sent, mod 256)."""
+        raw = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) & 0xFF
+        return raw
+
     def send(self, msg: mavlink.MAVLink_message) -> bytes:
         """Pack and send one message; returns the raw frame (also given to on_frame)."""
-        raw = msg.pack(self.mav)
+        if self._mavutil is None and self._peer is None:
+            return msg.pack(self.mav)  # udpin with nobody heard yet: nowhere to send, no sequence number used
+        raw = self.pack(msg)
         if self._mavutil is not None:
             self._mavutil.write(raw)
-        elif self._peer is not None:
-            self._sock.sendto(raw, self._peer)
         else:
-            return raw  # udpin with nobody heard yet: there is nowhere to send
+            self._sock.sendto(raw, self._peer)
         self.stats.sent += 1
         if self.on_frame is not None:
             self.on_frame("out", raw)
@@ -129,10 +133,15 @@ class MavlinkLink:
         if self._mavutil is not None:
             return self._receive_mavutil(timeout)
         out: list[mavlink.MAVLink_message] = []
-        if not self._spin_until_readable():
+        # One select with the deadline, then drain what is queued: the process sleeps in the kernel until the
+        # autopilot's next datagram, so a waiting companion costs no CPU (in lockstep the two processes hand
+        # the CPU to each other, neither spins).
+        try:
             ready, _, _ = select.select([self._sock], [], [], timeout)
-            if not ready:
-                return out
+        except InterruptedError:
+            return out
+        if not ready:
+            return out
         while True:
             try:
                 data, addr = self._sock.recvfrom(65535)
@@ -145,19 +154,6 @@ class MavlinkLink:
                 # Learn where to reply only from a valid frame of the target system, never from noise.
                 self._peer = addr
         return out
-
-    def _spin_until_readable(self) -> bool:
-        """Poll briefly before sleeping: in lockstep the answer comes within tens of microseconds, and a
-        sleeping process costs a wake-up per datagram (expensive on virtual machines)."""
-        if self.spin_s <= 0:
-            return False
-        deadline = time.perf_counter() + self.spin_s
-        poll = select.select
-        sock = [self._sock]
-        while time.perf_counter() < deadline:
-            if poll(sock, [], [], 0)[0]:
-                return True
-        return False
 
     def _parse(self, data: bytes) -> list:
         return self._decoder.decode(data)

@@ -77,7 +77,7 @@ class ReplayLink(MavlinkLink):
         self.sent: list[bytes] = []
 
     def send(self, msg) -> bytes:
-        raw = msg.pack(self.mav)
+        raw = self.pack(msg)
         self.stats.sent += 1
         self.sent.append(raw)
         return raw

@@ -14,9 +14,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-LOCKSTEP_SPIN_S = 0.002
-"""In lockstep the companion polls this long for the simulator's next sample before it sleeps."""
-
 EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED, EXIT_INCOMPLETE = 0, 1, 2, 3, 4, 5
 
 
@@ -143,8 +140,6 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                 link = MavlinkLink(url, on_frame=log_frame if rec else None)
             except LinkError as exc:
                 return FlyOutcome(EXIT_ABORTED, str(exc), rec.path if rec else None)
-            if req.lockstep and req.connect is None:
-                link.spin_s = LOCKSTEP_SPIN_S
         from sim.physics.collision import without_floor  # resting on the floor is not a collision
 
         runner = FlightRunner(link, mission, plan, controller, rec, options, world=without_floor(mission.world),
@@ -165,7 +160,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
         _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
                   f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion "
-                  f"{result.stats['step_us']:.0f} us per control step")
+                  f"{result.stats['process_cpu_per_step_us']:.0f} us CPU per control step "
+                  f"({result.stats['step_us']:.0f} us of it in control, commands and logging)")
     finally:
         if sim is not None:
             sim.stop()
