@@ -34,7 +34,7 @@ class MemoryTransport(Transport):
 
     def send(self, data: bytes, to: Address | None = None) -> None:
         if data:
-            self.outbox.append(data)
+            self.outbox.append(bytes(data))  # the server may pass a view of a buffer it reuses
             self.stats.sent_datagrams += 1
 
     def wait(self, timeout: float) -> bool:

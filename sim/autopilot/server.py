@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from sim.autopilot import commands, params, telemetry
 from sim.autopilot.core import Autopilot, Severity
+from sim.autopilot.fast_encoder import FastTelemetry
 from sim.autopilot.offboard import SETPOINT_IDS
 from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
 from sim.autopilot.transport import Address, Received, Signing, Transport, mavlink
@@ -85,6 +86,8 @@ class Server:
         self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
         self._last_batch = b""
+        self._commanded = False  # lockstep: a setpoint has been received (the beacon has done its job)
+        self._fast: FastTelemetry | None = None
         autopilot.params.on_change.append(self._param_changed)
 
     # -- lifecycle -------------------------------------------------------------------------------------------
@@ -113,6 +116,7 @@ class Server:
         return self.config.duration is not None and self.ap.t >= self.config.duration - 1e-9
 
     def _run_realtime(self) -> int:
+        self._commanded = True  # no beacon in real time: telemetry streams anyway
         dt = self.ap.dt / self.config.speed
         t0 = time.monotonic()
         k = 0
@@ -150,7 +154,7 @@ class Server:
                     return 3
             if not self.running:
                 break
-            ever = True
+            ever = self._commanded = True
             self._setpoint_seen = False
             self.step()
             waited_since = time.monotonic()
@@ -168,6 +172,7 @@ class Server:
         if not self._setpoint_seen:
             return False
         self._setpoint_seen = False
+        self._commanded = True
         self.step()
         return True
 
@@ -212,17 +217,39 @@ class Server:
                 self._queue(telemetry.system_time(ap, self.unix_epoch_us))
             else:
                 self._queue(telemetry.BUILDERS[mid](ap))
+        gt_rate = self._gt_rate
+        truth = gt_rate > 0 and t + 1e-9 >= self._gt_next
+        if truth:
+            self._gt_next = max(self._gt_next + 1.0 / gt_rate, t + 0.5 / gt_rate)
+        enc = self._fast
+        if enc is None or enc.transport is not self.transport:
+            enc = self._fast = self._fast_encoder()
+        if enc is not None:  # the same frames, packed into one preallocated datagram (sim.autopilot.fast_encoder)
+            t_us = telemetry._us(t)
+            enc.begin()
+            if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
+                enc.highres_imu(ap, t_us)
+            if M.MAVLINK_MSG_ID_ODOMETRY in fast:
+                enc.odometry(ap, t_us)
+            if truth:
+                enc.odometry(ap, t_us, truth=True)
+            if M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS in fast:
+                enc.actuator_output_status(ap, t_us)
+            return
         pack = self.transport.pack_fields
         if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
             self._outbox.append(pack(telemetry.HIGHRES_IMU, telemetry.highres_imu_fields(ap)))
         if M.MAVLINK_MSG_ID_ODOMETRY in fast:
             self._outbox.append(pack(telemetry.ODOMETRY, telemetry.odometry_fields(ap)))
-        gt_rate = self._gt_rate
-        if gt_rate > 0 and t + 1e-9 >= self._gt_next:
-            self._gt_next = max(self._gt_next + 1.0 / gt_rate, t + 0.5 / gt_rate)
+        if truth:
             self._outbox.append(pack(telemetry.ODOMETRY, telemetry.odometry_fields(ap, truth=True), COMPID_SIM_TRUTH))
         if M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS in fast:
             self._outbox.append(pack(telemetry.ACTUATOR_OUTPUT_STATUS, telemetry.actuator_output_status_fields(ap)))
+
+    def _fast_encoder(self) -> FastTelemetry | None:
+        """Unsigned links pack the step's telemetry into one preallocated buffer; signing keeps pack_fields."""
+        tr = self.transport
+        return FastTelemetry(tr, self.sysid, COMPID_SIM_TRUTH) if tr.signing is None else None
 
     _text_id = 0
 
@@ -231,6 +258,18 @@ class Server:
         return self._text_id
 
     def _flush(self) -> None:
+        enc = self._fast
+        if enc is not None and enc.pending:
+            prefix = b"".join(self._outbox) if self._outbox else b""
+            self._outbox.clear()
+            data = enc.datagram(prefix)
+            if not self._commanded or len(data) > MAX_DATAGRAM:
+                self._last_batch = bytes(data)  # the beacon repeats it until the first setpoint
+                self._send_datagrams(self._last_batch)
+            else:
+                self.transport.send(data)
+            enc.begin()
+            return
         if not self._outbox:
             return
         batch = b"".join(self._outbox)

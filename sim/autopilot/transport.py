@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from sim.autopilot.fast_decoder import decode as fast_decode  # noqa: E402
+
 Address = tuple[str, int]
 SIGNING_EPOCH_S = 1420070400  # 2015-01-01, MAVLink signing timestamps count 10 us from here
 _V2_HEADER = 10
@@ -287,7 +289,9 @@ class Transport:
         if self.signing is not None and not self.signing.verify(frame, self.stats):
             return None
         try:
-            msg = self._decoder.decode(bytearray(frame))
+            msg = fast_decode(frame) if not signed else None
+            if msg is None:
+                msg = self._decoder.decode(bytearray(frame))
         except mavlink.MAVError as exc:
             if "CRC" in str(exc):
                 self.stats.bad_crc += 1
