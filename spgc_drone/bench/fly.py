@@ -1,38 +1,131 @@
-"""The whole companion: a full mission in lockstep with logging, over UDP and in-process."""
+"""The whole companion: a full mission in lockstep with logging, over UDP (quiet, and beside two busy loops)
+and in-process, with the CPU each process spends per control step and what a waiting companion costs.
+
+Targets: >= 5x real time over UDP on a quiet machine, >= 2x with two busy loops running beside it (the bench
+starts and stops them). CPU figures are process CPU time (user + system), which load does not inflate the way
+it inflates wall time: the companion's is what it computes per step, the simulator's its physics and MAVLink.
+"""
 
 from __future__ import annotations
 
+import resource
+import subprocess
+import sys
 import tempfile
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "paper_world_1.yaml"
+_BUSY = "while True: pass"
+
+
+@contextmanager
+def busy_loops(n: int):
+    """n processes spinning on the CPU for as long as the block runs; always stopped."""
+    procs = [subprocess.Popen([sys.executable, "-c", _BUSY]) for _ in range(n)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait()
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def fly(tmp: str, inprocess: bool = False, record: bool = True):
+    """One paper_world_1 flight; (flight result, simulator CPU seconds per step or None in-process)."""
+    from spgc_drone.companion.run import FlyRequest, fly_mission
+
+    # Busy loops are children too, but they are reaped only after this returns: the delta is the simulator's.
+    c0 = _children_cpu()
+    out = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
+                                 telemetry_timeout=30.0))
+    f = out.flight
+    if f is None or not f.ok:
+        raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
+    sim_cpu = None if inprocess else (_children_cpu() - c0) / max(f.samples, 1)
+    return f, sim_cpu
+
+
+def idle_companion_cpu(seconds: float = 1.0) -> float:
+    """Fraction of a core a companion uses while the simulator is paused (SIGSTOP) mid-lockstep."""
+    import signal
+
+    from spgc_drone.companion.launcher import start_sim
+    from spgc_drone.companion.link import MavlinkLink
+
+    sim = start_sim(str(MISSION), lockstep=True)
+    link = None
+    try:
+        link = MavlinkLink(sim.url)
+        deadline = time.monotonic() + 60.0
+        while not link.receive(0.5):  # the simulator's first telemetry (it repeats it until a setpoint)
+            if time.monotonic() > deadline or not sim.alive():
+                raise RuntimeError("the simulator sent nothing")
+        sim.process.send_signal(signal.SIGSTOP)
+        try:
+            c0, t0 = time.process_time(), time.monotonic()
+            while time.monotonic() - t0 < seconds:
+                link.receive(0.05)  # what FlightRunner.run does while it waits for the next sample
+            return (time.process_time() - c0) / (time.monotonic() - t0)
+        finally:
+            sim.process.send_signal(signal.SIGCONT)
+    finally:
+        if link is not None:
+            link.close()
+        sim.stop()
+
+
+def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
+    wall = f.stats["wall_s"]
+    rate = f.sim_time / wall
+    rows = [{"area": "fly", "name": f"paper_world_1 {f.sim_time:.0f} s mission, {label}", "value": rate,
+             "unit": "x realtime", "baseline": target, "ratio": rate / target,
+             "note": f"wall {wall:.1f} s; baseline = the {target:g}x target"}]
+    cpu = f.stats["process_cpu_per_step_us"]
+    wall_step = wall / max(f.samples, 1) * 1e6
+    rows.append({"area": "fly", "name": f"companion CPU per control step, {label}", "value": cpu, "unit": "us",
+                 "baseline": wall_step, "ratio": cpu / wall_step,
+                 "note": f"process CPU; baseline: wall time per step (ratio = busy fraction); "
+                         f"{f.stats['step_us']:.0f} us in control, commands and logging"})
+    if sim_cpu is not None:
+        rows.append({"area": "fly", "name": f"simulator CPU per step, {label}", "value": sim_cpu * 1e6, "unit": "us",
+                     "baseline": wall_step, "ratio": sim_cpu * 1e6 / wall_step,
+                     "note": "process CPU of the simulator child; baseline: wall time per step"})
+    return rows
 
 
 def run(quick: bool = False) -> list[dict]:
-    from spgc_drone.companion.run import FlyRequest, fly_mission
-
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for label, inprocess in (("UDP lockstep (sim process)", False), ("in-process (no sockets)", True)):
-            out = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess))
-            f = out.flight
-            wall = f.stats["wall_s"]
-            rows.append({"area": "fly", "name": f"paper_world_1 {f.sim_time:.0f} s mission, {label}",
-                         "value": f.sim_time / wall, "unit": "x realtime", "baseline": 2.0,
-                         "ratio": f.sim_time / wall / 2.0, "note": f"wall {wall:.1f} s; baseline = 2x target"})
-            rows.append({"area": "fly", "name": f"companion time per control step, {label}",
-                         "value": f.stats["step_us"], "unit": "us",
-                         "note": "control + commands + MCAP logging per sample"})
-            if quick:
-                break
+        f_udp, sim_cpu = fly(tmp)
+        rows += _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
+        with busy_loops(2):
+            f_busy, sim_busy = fly(tmp)
+        rows += _rows("UDP lockstep, two busy loops beside it", f_busy, sim_busy, 2.0)
+        f_in, _ = fly(tmp, inprocess=True)
+        rate_in = f_in.sim_time / f_in.stats["wall_s"]
+        rate_udp = f_udp.sim_time / f_udp.stats["wall_s"]
+        rows.append({"area": "fly", "name": "paper_world_1, in-process (no sockets)", "value": rate_in,
+                     "unit": "x realtime", "baseline": rate_udp, "ratio": rate_in / rate_udp,
+                     "note": f"wall {f_in.stats['wall_s']:.1f} s; baseline: the UDP lockstep flight above"})
+        idle = idle_companion_cpu()
+        rows.append({"area": "fly", "name": "waiting companion (simulator paused)", "value": idle * 100.0,
+                     "unit": "% of a core", "baseline": 5.0, "ratio": idle * 100.0 / 5.0,
+                     "note": "1 s of receive() with the simulator stopped; baseline = the 5 % target"})
         # What logging costs on the main job: the same in-process flight without the recorder, best of
         # three each (this machine is shared: the best run is the one least disturbed).
         if not quick:
             def best(record: bool) -> float:
                 rates = []
                 for _ in range(3):
-                    f = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=True,
-                                               record=record)).flight
+                    f, _ = fly(tmp, inprocess=True, record=record)
                     rates.append(f.sim_time / f.stats["wall_s"])
                 return max(rates)
 

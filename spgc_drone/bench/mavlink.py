@@ -2,7 +2,13 @@
 
 Lockstep: the simulator (its own process, 1 kHz physics) sends each step's HIGHRES_IMU, ODOMETRY and
 ACTUATOR_OUTPUT_STATUS and waits for one SET_ACTUATOR_CONTROL_TARGET from a trivial controller here (constant
-hover thrust, armed in OFFBOARD so the mixer and physics do real work). Target: >= 3000 steps/s (3x real time).
+hover thrust, armed in OFFBOARD so the mixer and physics do real work). Target: >= 10,000 steps/s.
+
+Its same-run baselines, each a second process answered by the same trivial controller:
+- raw UDP loopback: a process that answers each datagram of a step's size at once (no MAVLink, no physics),
+  the wire's limit for a lockstep exchange between two processes;
+- pymavlink: a process that packs the same message mix with pymavlink and decodes the setpoint with it (no
+  physics), what a simulator built on pymavlink's codec would reach at best.
 
 Real time: a pymavlink client timestamps each HIGHRES_IMU on arrival at 1 kHz fast telemetry; the spread of
 the arrival intervals is the pacing jitter as a client sees it (p50, p99 of the step period).
@@ -23,45 +29,132 @@ def _hover_setpoint(thrust: float):  # noqa: ANN202
     return mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.0, 0.0, 0.0, thrust, 0, 0, 0, 0])
 
 
-def lockstep_rate(steps: int, decode_all: bool = False) -> tuple[float, int]:
-    """(steps per second, steps done) of a lockstep run with a trivial hover controller on the other end.
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far (Linux /proc; NaN elsewhere)."""
+    import os
+
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None) -> float:
+    """The trivial controller: answer each step's closing ACTUATOR_OUTPUT_STATUS with a pre-packed setpoint.
+
+    It only looks for the closing message's id in the MAVLink 2 headers (or, with decode_all, decodes every
+    frame with pymavlink as a companion would); returns steps per second."""
+    import select
+
+    from sim.autopilot.transport import LinkStats, mavlink, split_frames
+
+    marker = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS.to_bytes(3, "little")
+    stats = LinkStats()
+    done = 0
+    t0 = time.perf_counter()
+    while done < steps:
+        if not select.select([sock], [], [], 5.0)[0]:
+            raise TimeoutError("lockstep stalled")
+        data = sock.recv(65536)
+        frames = split_frames(data, stats)
+        if decode_all:
+            for f in frames:
+                decoder.decode(bytearray(f))
+        if any(f[7:10] == marker for f in frames):
+            sock.sendto(sp_raw, far)
+            done += 1
+    return done / (time.perf_counter() - t0)
+
+
+def lockstep_rate(steps: int, decode_all: bool = False) -> tuple[float, int, float]:
+    """(steps per second, steps done, simulator CPU seconds per step) of a lockstep run with a trivial hover
+    controller on the other end.
 
     decode_all: the controller decodes every frame with pymavlink (as a companion would) instead of only
     spotting the step's closing message.
     """
     from sim.autopilot.client import MavClient, SimProcess
-    from sim.autopilot.transport import LinkStats, mavlink, split_frames
+    from sim.autopilot.transport import mavlink
 
     args = ["--lockstep"]
     with SimProcess(*args) as sim, MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
         sp = _hover_setpoint(0.46)
-        aos = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
         # Start the lockstep, arm, enter offboard (setpoints are fresh: we just sent one).
         client.send(sp)
         client.wait_type("ACTUATOR_OUTPUT_STATUS", 10.0)
         client.send(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, *[float("nan")] * 6), sp)
         client.wait_type("ACTUATOR_OUTPUT_STATUS", 5.0)
         client.send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *[float("nan")] * 4), sp)
-        # The trivial controller only looks for the step's closing ACTUATOR_OUTPUT_STATUS (msgid bytes in
-        # the MAVLink 2 header) and answers with a pre-packed setpoint: the figure is the simulator's.
-        sp_raw = sp.pack(client.mav)
-        marker = aos.to_bytes(3, "little")
-        stats = LinkStats()
-        done = 0
-        t0 = time.perf_counter()
-        while done < steps:
-            data = client.recv_raw(5.0)
-            if data is None:
-                raise TimeoutError("lockstep stalled")
-            frames = split_frames(data, stats)
-            if decode_all:
-                for f in frames:
-                    client._decoder.decode(bytearray(f))
-            if any(f[7:10] == marker for f in frames):
-                client.send_raw(sp_raw)
-                done += 1
-        elapsed = time.perf_counter() - t0
-    return done / elapsed, done
+        cpu = _cpu_s(sim.proc.pid)
+        rate = _peer(client.sock, client.sim, sp.pack(client.mav), steps, decode_all, client._decoder)
+        cpu = _cpu_s(sim.proc.pid) - cpu
+    return rate, steps, cpu / steps
+
+
+_FAR_END = """
+import os, socket, sys
+os.environ["MAVLINK20"] = "1"
+from pymavlink.dialects.v20 import common as M
+mav, truth, dec = M.MAVLink(None, 1, 1), M.MAVLink(None, 1, 25), M.MAVLink(None)
+cov = [float("nan")] + [0.0] * 20
+q = [1.0, 0.0, 0.0, 0.0]
+def batch(k):
+    t = k * 1000
+    odo = (t, 20, 12, 0.1 + k * 1e-6, -0.2, -5.0, q, 0.01, 0.02, -0.03, 0.001, -0.002, 0.003, cov, cov, 0, 1, 100)
+    return b"".join((
+        M.MAVLink_highres_imu_message(t, 0.1, -0.05, -9.81, 0.001, 0.002, -0.003, 0.21, 0.0, 0.43, 1013.0, 0.0,
+                                      488.0, 25.0, 0x1FFF, 0).pack(mav),
+        M.MAVLink_odometry_message(*odo).pack(mav),
+        M.MAVLink_odometry_message(*odo[:-2], 3, 100).pack(truth),
+        M.MAVLink_actuator_output_status_message(t, 15, [700.0, 701.0, 702.0, 703.0] + [0.0] * 28).pack(mav),
+    ))
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+print(s.getsockname()[1], flush=True)
+codec = sys.argv[1] == "pymavlink"
+fixed = batch(0)
+k = 0
+data, peer = s.recvfrom(65536)
+while data:
+    if codec:
+        dec.parse_buffer(data)
+    s.sendto(batch(k) if codec else fixed, peer)
+    k += 1
+    data, peer = s.recvfrom(65536)
+"""
+
+
+def baseline_rate(mode: str, steps: int) -> tuple[float, float]:
+    """Steps per second of the same trivial controller against a bare second process instead of the simulator:
+    'udp' answers each setpoint at once with a fixed datagram of the step's mix (the wire's limit), 'pymavlink'
+    packs the mix with pymavlink and decodes the setpoint with it each step (no physics). Returns (steps per
+    second, the far end's CPU seconds per step)."""
+    import socket
+    import subprocess
+    import sys
+
+    from sim.autopilot.transport import mavlink
+
+    sp_raw = _hover_setpoint(0.46).pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=191))
+    proc = subprocess.Popen([sys.executable, "-c", _FAR_END, mode], stdout=subprocess.PIPE, text=True)
+    try:
+        far = ("127.0.0.1", int(proc.stdout.readline()))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(("127.0.0.1", 0))
+            sock.sendto(sp_raw, far)
+            cpu = _cpu_s(proc.pid)
+            rate = _peer(sock, far, sp_raw, steps, False)
+            cpu = _cpu_s(proc.pid) - cpu
+            sock.sendto(b"", far)  # an empty datagram ends the far end
+    finally:
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return rate, cpu / steps
 
 
 def realtime_jitter(seconds: float) -> tuple[float, float, float]:
@@ -82,8 +175,10 @@ def realtime_jitter(seconds: float) -> tuple[float, float, float]:
 
 def run(quick: bool = False) -> list[dict]:
     steps = 3000 if quick else 20000
-    rate, done = lockstep_rate(steps)
-    rate_dec, _ = lockstep_rate(steps, decode_all=True)
+    udp, _ = baseline_rate("udp", steps)
+    pym, pym_cpu = baseline_rate("pymavlink", steps)
+    rate, done, sim_cpu = lockstep_rate(steps)
+    rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     return [
         {
@@ -91,9 +186,28 @@ def run(quick: bool = False) -> list[dict]:
             "name": "lockstep steps/s (1 kHz physics, 3 msgs out + 1 in per step)",
             "value": rate,
             "unit": "steps/s",
-            "baseline": 3000.0,
-            "ratio": rate / 3000.0,
-            "note": f"{done} steps; baseline is the 3x-real-time target",
+            "baseline": pym,
+            "ratio": rate / pym,
+            "note": f"{done} steps, target 10,000; baseline: pymavlink packing the same mix in a second process "
+                    "(no physics), same peer",
+        },
+        {
+            "area": AREA,
+            "name": "lockstep steps/s against the raw UDP limit",
+            "value": rate,
+            "unit": "steps/s",
+            "baseline": udp,
+            "ratio": rate / udp,
+            "note": "baseline: a second process answering each setpoint at once with a fixed datagram of the mix",
+        },
+        {
+            "area": AREA,
+            "name": "simulator CPU per lockstep step (physics + MAVLink)",
+            "value": sim_cpu * 1e6,
+            "unit": "us",
+            "baseline": pym_cpu * 1e6,
+            "ratio": sim_cpu / pym_cpu if pym_cpu > 0 else None,
+            "note": "process CPU time (steady under load); baseline: the pymavlink far end's, without physics",
         },
         {
             "area": AREA,
@@ -102,10 +216,12 @@ def run(quick: bool = False) -> list[dict]:
             "unit": "steps/s",
             "baseline": rate,
             "ratio": rate_dec / rate,
-            "note": "baseline: the row above",
+            "note": "baseline: the first row",
         },
-        {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "note": "nominal 1.0"},
-        {"area": AREA, "name": "real-time step period p99", "value": p99, "unit": "ms", "note": f"max {worst:.1f} ms"},
+        {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "baseline": 1.0,
+         "ratio": p50 / 1.0, "note": "baseline: the nominal 1 ms"},
+        {"area": AREA, "name": "real-time step period p99", "value": p99, "unit": "ms", "baseline": 1.0,
+         "ratio": p99 / 1.0, "note": f"max {worst:.1f} ms; baseline: the nominal 1 ms"},
     ]
 
 
