@@ -86,8 +86,12 @@ def _rotorpy_rows(quick: bool, ours: float) -> list[dict]:
                 "note": "RotorPy not installed (pip install 'spgc-drone[bench]' for rotorpy==3.0.0)",
             }
         ]
-    import rotorpy
+    from importlib.metadata import PackageNotFoundError, version
 
+    try:
+        rotorpy_version = version("rotorpy")
+    except PackageNotFoundError:  # importable but not installed as a distribution (a source checkout)
+        rotorpy_version = "(version unknown)"
     vehicle = Multirotor(quad_params)
     state = {k: np.array(v, dtype=float) for k, v in vehicle.initial_state.items()}
     hover = state["rotor_speeds"].copy()
@@ -98,13 +102,12 @@ def _rotorpy_rows(quick: bool, ours: float) -> list[dict]:
         holder[0] = vehicle.step(holder[0], control, 1e-3)
 
     r = _rate(step, 100 if quick else 500)
-    version = getattr(rotorpy, "__version__", "3.0.0")
     return [
         _row(
             "rotorpy_multirotor",
             r,
             "steps/s",
-            f"RotorPy {version} Multirotor.step at 1 kHz (scipy RK45, aero on, Crazyflie parameters)",
+            f"RotorPy {rotorpy_version} Multirotor.step at 1 kHz (scipy RK45, aero on, Crazyflie parameters)",
         ),
         _row(
             "physics_1_vehicle_vs_rotorpy",

@@ -213,6 +213,26 @@ def _loop_rows(quick: bool) -> list[dict]:
     ]
 
 
+def read_and_decompress_s(path: Path) -> float:
+    """Seconds to read an MCAP file and decompress every chunk (no message parsing): a report's floor."""
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    t0 = time.perf_counter()
+    dec = zstandard.ZstdDecompressor()
+    total = 0
+    with open(path, "rb") as f:
+        for record in StreamReader(f, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                data = record.data
+                if record.compression == "zstd":
+                    data = dec.decompress(data, max_output_size=record.uncompressed_size)
+                total += len(data)
+    elapsed = time.perf_counter() - t0
+    return elapsed if total > 0 else float("nan")
+
+
 def run(quick: bool = False) -> list[dict]:
     from spgc_drone.log.reader import open_log
     from spgc_drone.log.report import safety_report
@@ -221,22 +241,28 @@ def run(quick: bool = False) -> list[dict]:
     with tempfile.TemporaryDirectory() as d:
         seconds = 30.0 if quick else 600.0
         path, count, wall = write_workload(Path(d), seconds)
+        writer = rows[0].get("baseline") or float("nan")  # mcap.Writer's add_message rate, same run
         rows.append(
             {
                 "area": AREA,
                 "name": f"recorder, 1 kHz mix ({count} msgs)",
                 "value": round(count / wall),
                 "unit": "msg/s",
-                "note": "target >= 100k msg/s",
+                "baseline": writer,
+                "ratio": round(count / wall / writer, 2),
+                "note": "target >= 100k msg/s; baseline: mcap.Writer.add_message of ready bytes (no encoding)",
             }
         )
+        per_step = count / (seconds * 1000)
         rows.append(
             {
                 "area": AREA,
                 "name": "recorder cost per 1 kHz step",
                 "value": round(wall / (seconds * 1000) * 1e6, 1),
                 "unit": "us",
-                "note": f"{count / (seconds * 1000):.1f} messages a step",
+                "baseline": round(per_step / writer * 1e6, 1),
+                "ratio": round(wall / (seconds * 1000) / (per_step / writer), 2),
+                "note": f"{per_step:.1f} messages a step; baseline: mcap.Writer for as many ready messages",
             }
         )
         size = path.stat().st_size
@@ -252,14 +278,17 @@ def run(quick: bool = False) -> list[dict]:
         c0, t0 = time.process_time(), time.perf_counter()
         rep = safety_report(open_log(path))
         cpu, elapsed = time.process_time() - c0, time.perf_counter() - t0
+        floor = read_and_decompress_s(path)
         rows.append(
             {
                 "area": AREA,
                 "name": f"open + report, {seconds:.0f} s log",
                 "value": round(elapsed, 2),
                 "unit": "s",
+                "baseline": round(floor, 3),
+                "ratio": round(elapsed / floor, 1) if floor > 0 else None,
                 "note": ("target < 5 s for 600 s" if not quick else "full run measures 600 s")
-                + f"; CPU {cpu:.2f} s; report ok={rep.ok}",
+                + f"; CPU {cpu:.2f} s; report ok={rep.ok}; baseline: reading and decompressing the file",
             }
         )
     return rows

@@ -57,7 +57,8 @@ def run(quick: bool = False) -> list[dict]:
     dist = Disturbances(wind=(2.0, 1.0, 0.0), gusts=(Gust(t_start=0.0, shape="one_minus_cos", duration=1e9),),
                         pushes=(Push(t_start=0.0, duration=1e9, force=(1.0, 0.0, 0.0)),))
     qd = Quadrotor(SimConfig(disturbances=dist), start=(0.0, 0.0, -1e6), on_ground=False)
-    row("step_disturbed", _per_call_us(lambda: qd.step(hover), n), "us", "step with a gust and a push active")
+    row("step_disturbed", _per_call_us(lambda: qd.step(hover), n), "us",
+        "step with a gust and a push active (baseline: the calm step)", step_us)
 
     noise = SensorNoise(accel=0.1, gyro=0.005, position=0.002, velocity=0.01, rotor_speed=1.0)
     qs = Quadrotor(SimConfig(sensors=noise), start=(0.0, 0.0, -5.0), on_ground=False)
@@ -70,7 +71,9 @@ def run(quick: bool = False) -> list[dict]:
 
     loop_us = _per_call_us(loop, n)
     row("step_plus_measure", loop_us, "us", "what a 1 kHz loop pays for the plant")
-    row("realtime_factor", 1e3 / loop_us, "x", "physics alone at 1 kHz (step + measure)")
+    row("realtime_factor", 1e3 / loop_us, "x", "physics alone at 1 kHz (step + measure); baseline: numpy RK4 "
+        "alone at 1 kHz", 1e3 / rk4_us)
+    rows[-1]["ratio"] = round(rk4_us / loop_us, 2)  # a rate: value / baseline, the speed-up as above
 
     mixer = Mixer(q.params)
     torque = np.array([0.1, -0.05, 0.01])
