@@ -62,3 +62,28 @@ def test_sequence_numbers_count_every_frame_and_mavutil_sees_no_loss():
     finally:
         link.close()
         receiver.close()
+
+
+@pytest.mark.parametrize("kind", ["actuator", "attitude", "position"])
+def test_setpoints_are_packed_byte_for_byte_as_pymavlink_packs_them(kind):
+    import math
+    import random
+
+    rng = random.Random(kind)
+    link = MavlinkLink("udpout://127.0.0.1:9")  # nothing is sent: pack() only
+    ref = mavlink.MAVLink(None, srcSystem=1, srcComponent=link.mav.srcComponent)
+    try:
+        for k in range(300):
+            vals = [rng.choice([0.0, -0.0, 1.0, math.nan, rng.uniform(-1, 1)]) for _ in range(16)]
+            if kind == "actuator":
+                msg = mavlink.MAVLink_set_actuator_control_target_message(k * 1000, 0, 1, 1, vals[:4] + [0.0] * 4)
+            elif kind == "attitude":
+                msg = mavlink.MAVLink_set_attitude_target_message(k, 1, 1, 0, vals[:4], *vals[4:8])
+            else:
+                msg = mavlink.MAVLink_set_position_target_local_ned_message(k, 1, 1, 1, k % 7, *vals[:11])
+            ours = link.pack(msg)
+            theirs = msg.pack(ref)
+            ref.seq = (ref.seq + 1) & 0xFF
+            assert ours == theirs, k
+    finally:
+        link.close()

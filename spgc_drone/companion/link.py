@@ -10,14 +10,47 @@ from __future__ import annotations
 
 import select
 import socket
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
+
+from fastcrc.crc16 import mcrf4xx
 
 from spgc_drone.companion.codec import mavlink
 from spgc_drone.companion.fastmav import FastDecoder
 
 COMPANION_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 AUTOPILOT_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+
+class _Packer:
+    """Packs one setpoint type as pymavlink does, byte for byte, without its per-call header objects."""
+
+    _HEAD = struct.Struct("<BBBBBBBHB")
+    _CRC = struct.Struct("<H")
+
+    def __init__(self, cls: type) -> None:
+        self.fields = tuple(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+        self.payload = cls.unpacker
+        self.crc_extra = bytes((cls.crc_extra,))
+        self.msgid = cls.id
+
+    def pack(self, msg: mavlink.MAVLink_message, mav: mavlink.MAVLink) -> bytes:
+        values: list = []
+        for name, n in self.fields:
+            if n:
+                values.extend(getattr(msg, name)[:n])
+            else:
+                values.append(getattr(msg, name))
+        payload = self.payload.pack(*values).rstrip(b"\0") or b"\0"  # MAVLink 2 trims trailing zeros
+        body = self._HEAD.pack(0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                               self.msgid & 0xFFFF, self.msgid >> 16) + payload
+        return body + self._CRC.pack(mcrf4xx(self.crc_extra, mcrf4xx(body[1:])))
+
+
+_PACKERS = {cls: _Packer(cls) for cls in (mavlink.MAVLink_set_actuator_control_target_message,
+                                          mavlink.MAVLink_set_attitude_target_message,
+                                          mavlink.MAVLink_set_position_target_local_ned_message)}
 
 
 class LinkError(RuntimeError):
@@ -106,8 +139,10 @@ class MavlinkLink:
 
     def pack(self, msg: mavlink.MAVLink_message) -> bytes:
         """One frame with this link's next sequence number (MAVLink counts every frame sent, mod 256)."""
-        raw = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) & 0xFF
+        mav = self.mav
+        packer = _PACKERS.get(type(msg))
+        raw = msg.pack(mav) if packer is None or mav.signing.sign_outgoing else packer.pack(msg, mav)
+        mav.seq = (mav.seq + 1) & 0xFF
         return raw
 
     def send(self, msg: mavlink.MAVLink_message) -> bytes:
