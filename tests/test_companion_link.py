@@ -87,3 +87,20 @@ def test_setpoints_are_packed_byte_for_byte_as_pymavlink_packs_them(kind):
             assert ours == theirs, k
     finally:
         link.close()
+
+
+def test_a_waiting_companion_sleeps_in_the_kernel():
+    """No busy poll: while no telemetry comes, receive() blocks in one select and burns (almost) no CPU."""
+    import time
+
+    link = MavlinkLink("udpin://127.0.0.1:0")
+    try:
+        cpu, wall = time.thread_time(), time.monotonic()
+        calls = 0
+        while time.monotonic() - wall < 0.5:
+            assert link.receive(0.05) == []
+            calls += 1
+        used = time.thread_time() - cpu
+        assert used < 0.05 * (time.monotonic() - wall), f"{used * 1e3:.1f} ms of CPU in {calls} waits"
+    finally:
+        link.close()
