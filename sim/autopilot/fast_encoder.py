@@ -23,9 +23,7 @@ try:
 except ImportError:  # pragma: no cover - fastcrc is a dependency; keep the encoder usable without it
     from sim.autopilot.transport import x25 as _x25
 
-    def _crc(data, initial: int = 0xFFFF) -> int:
-        if initial != 0xFFFF:
-            raise NotImplementedError
+    def _crc(data) -> int:
         return _x25(bytes(data))
 
 
@@ -53,7 +51,7 @@ class _Frame:
         # zero and would be trimmed off the wire anyway, so they are not written at all.
         self.const = struct.pack("<" + rest, *constants) if constants else b""
         self.tail = self.packer.size - _HEADER_LEN + len(self.const)  # payload bytes written
-        self.crc_extra = bytes((spec.crc_extra,))
+        self.crc_extra = spec.crc_extra
         self.enc = enc  # the transport's encoder for this component: its sequence number is shared
         self.compid = compid
         self.msgid_lo = spec.msgid & 0xFFFF
@@ -114,7 +112,8 @@ class FastTelemetry:
             n -= 1
         buf[off + 1] = n
         end = p + n
-        crc = _crc(fr.crc_extra, _crc(self.view[off + 1:end]))
+        buf[end] = fr.crc_extra  # the checksum covers the type's crc_extra byte, where the checksum then goes
+        crc = _crc(self.view[off + 1:end + 1])
         buf[end] = crc & 0xFF
         buf[end + 1] = crc >> 8
         enc.seq = (enc.seq + 1) & 0xFF
