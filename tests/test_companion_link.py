@@ -36,3 +36,71 @@ def test_frames_from_another_system_and_garbage_are_ignored_and_counted():
         assert link.connected  # it learned where to reply from a valid frame of its system
     finally:
         link.close()
+
+
+def test_sequence_numbers_count_every_frame_and_mavutil_sees_no_loss():
+    """MAVLink numbers each frame a component sends (mod 256); a receiver counts gaps as lost frames."""
+    from pymavlink import mavutil
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    receiver = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=1, source_component=1)
+    link = MavlinkLink(f"udpout://127.0.0.1:{port}")
+    n = 600  # more than twice round the 8-bit counter
+    try:
+        seqs = []
+        for k in range(n):
+            link.send(link.mav.heartbeat_encode(18, 8, 0, 0, 4) if k % 2 else
+                      link.mav.set_actuator_control_target_encode(k, 0, 1, 1, [0.0] * 8))
+            msg = receiver.recv_match(blocking=True, timeout=2.0)
+            assert msg is not None, f"frame {k} not received"
+            seqs.append(msg.get_seq())
+        assert seqs == [k % 256 for k in range(n)]
+        assert receiver.mav_count == n
+        assert receiver.mav_loss == 0
+    finally:
+        link.close()
+        receiver.close()
+
+
+@pytest.mark.parametrize("kind", ["actuator", "attitude", "position"])
+def test_setpoints_are_packed_byte_for_byte_as_pymavlink_packs_them(kind):
+    import math
+    import random
+
+    rng = random.Random(kind)
+    link = MavlinkLink("udpout://127.0.0.1:9")  # nothing is sent: pack() only
+    ref = mavlink.MAVLink(None, srcSystem=1, srcComponent=link.mav.srcComponent)
+    try:
+        for k in range(300):
+            vals = [rng.choice([0.0, -0.0, 1.0, math.nan, rng.uniform(-1, 1)]) for _ in range(16)]
+            if kind == "actuator":
+                msg = mavlink.MAVLink_set_actuator_control_target_message(k * 1000, 0, 1, 1, vals[:4] + [0.0] * 4)
+            elif kind == "attitude":
+                msg = mavlink.MAVLink_set_attitude_target_message(k, 1, 1, 0, vals[:4], *vals[4:8])
+            else:
+                msg = mavlink.MAVLink_set_position_target_local_ned_message(k, 1, 1, 1, k % 7, *vals[:11])
+            ours = link.pack(msg)
+            theirs = msg.pack(ref)
+            ref.seq = (ref.seq + 1) & 0xFF
+            assert ours == theirs, k
+    finally:
+        link.close()
+
+
+def test_a_waiting_companion_sleeps_in_the_kernel():
+    """No busy poll: while no telemetry comes, receive() blocks in one select and burns (almost) no CPU."""
+    import time
+
+    link = MavlinkLink("udpin://127.0.0.1:0")
+    try:
+        cpu, wall = time.thread_time(), time.monotonic()
+        calls = 0
+        while time.monotonic() - wall < 0.5:
+            assert link.receive(0.05) == []
+            calls += 1
+        used = time.thread_time() - cpu
+        assert used < 0.05 * (time.monotonic() - wall), f"{used * 1e3:.1f} ms of CPU in {calls} waits"
+    finally:
+        link.close()
