@@ -15,6 +15,7 @@ per simulated second).
 
 from __future__ import annotations
 
+import operator
 import struct
 import zlib
 from collections import OrderedDict
@@ -48,9 +49,15 @@ _MESSAGE_FIXED = 22  # record-content bytes before the payload (channel 2 + sequ
 
 class FastMcapWriter:
     """Write an MCAP file: zstd (or uncompressed) chunks, message/chunk/metadata/attachment indexes,
-    statistics and summary offsets, as ``mcap.writer.Writer(index_types=ALL)`` does."""
+    statistics and summary offsets, as ``mcap.writer.Writer(index_types=ALL)`` does.
 
-    def __init__(self, stream: BinaryIO, chunk_size: int = 256 * 1024, compression: str = "zstd") -> None:
+    The file is in log-time order from start to end (inside chunks and across them), as ``mcap doctor`` and
+    streaming players expect, even when messages arrive up to ``max_lag_s`` late; identical schemas are
+    registered once."""
+
+    def __init__(
+        self, stream: BinaryIO, chunk_size: int = 256 * 1024, compression: str = "zstd", max_lag_s: float = 2.0
+    ) -> None:
         if compression not in ("zstd", ""):
             raise ValueError(f"compression must be 'zstd' or '' (none), got {compression!r}")
         self._stream = stream
@@ -70,14 +77,30 @@ class FastMcapWriter:
         self._start_time: int | None = None
         self._end_time = 0
         self._finished = False
+        self._schema_ids: dict[tuple[str, str, bytes], int] = {}
+        # log-time order: _now is the latest time added, _lag the largest lateness seen (capped at max_lag),
+        # _floor the latest time already on disk; see add_message and _finalize_chunk
+        self._now = 0
+        self._lag = 0
+        self._max_lag = int(max_lag_s * 1e9)
+        self._floor = 0
+        self.clamped = 0
+        self._limit = chunk_size
         self._reset_chunk()
 
     # -- chunk state -------------------------------------------------------------------------------------
     def _reset_chunk(self) -> None:
         self._parts: list[bytes] = []  # schema and channel records of the chunk
+        self._reset_messages()
+
+    def _reset_messages(self) -> None:
+        # the open chunk's messages in arrival order: record pieces (header, payload, ...), then one entry per
+        # message in each list; see _finalize_chunk
+        self._pieces: list[bytes] = []
+        self._times: list[int] = []
+        self._chans: list[int] = []
+        self._sizes: list[int] = []
         self._chunk_bytes = 0
-        # per channel: (record pieces, flat [log_time, payload size, ...]); see _finalize_chunk
-        self._lanes: dict[int, tuple[list[bytes], list[int]]] = {}
 
     def _write(self, data: bytes) -> None:
         self._stream.write(data)
@@ -96,7 +119,6 @@ class FastMcapWriter:
         record.write(builder)
         data = builder.end()
         self._parts.append(data)
-        self._chunk_bytes += len(data)
 
     # -- public API ----------------------------------------------------------------------------------------
     def start(self, profile: str = "", library: str = "spgc-drone") -> None:
@@ -104,9 +126,15 @@ class FastMcapWriter:
         self._write_record(Header(profile=profile, library=library))
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        """The id of this schema; one schema record per distinct (name, encoding, data)."""
+        key = (name, encoding, bytes(data))
+        known = self._schema_ids.get(key)
+        if known is not None:
+            return known
         schema_id = len(self._schemas) + 1
         schema = Schema(id=schema_id, name=name, encoding=encoding, data=data)
         self._schemas[schema_id] = schema
+        self._schema_ids[key] = schema_id
         self._add_to_chunk(schema)
         return schema_id
 
@@ -127,7 +155,19 @@ class FastMcapWriter:
         return channel_id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
-        """The hot path: one struct pack and four list appends; times and counts are taken per chunk."""
+        """The hot path: one struct pack and a few list appends; ordering and indexes are built per chunk.
+
+        A message older than what is already on disk (later than the reorder window) is written at the
+        oldest time still allowed (``clamped`` counts them), so the file stays in log-time order."""
+        if log_time >= self._now:
+            self._now = log_time
+        elif log_time < self._floor:
+            self.clamped += 1
+            log_time = self._floor
+            if publish_time < log_time:
+                publish_time = log_time
+        elif self._now - log_time > self._lag:
+            self._lag = min(self._now - log_time, self._max_lag)
         n = len(data)
         try:
             header = MESSAGE_HEADER.pack(5, _MESSAGE_FIXED + n, channel_id, sequence, log_time, publish_time)
@@ -136,19 +176,16 @@ class FastMcapWriter:
                 f"message time {log_time} ns / sequence {sequence} out of range: MCAP times are "
                 f"unsigned 64-bit ns, so sim time must be >= 0"
             ) from None
-        lane = self._lanes.get(channel_id)
-        if lane is None:
-            if channel_id not in self._channels:
-                raise ValueError(f"message on unregistered channel {channel_id}")
-            lane = self._lanes[channel_id] = ([], [])
-        lane[0].append(header)
-        lane[0].append(data)
-        index = lane[1]
-        index.append(log_time)
-        index.append(n)
+        if channel_id not in self._channels:
+            raise ValueError(f"message on unregistered channel {channel_id}")
+        self._pieces.append(header)
+        self._pieces.append(data)
+        self._times.append(log_time)
+        self._chans.append(channel_id)
+        self._sizes.append(n)
         self._chunk_bytes += MESSAGE_HEADER_SIZE + n
-        if self._chunk_bytes > self._chunk_size:
-            self._finalize_chunk()
+        if self._chunk_bytes > self._limit:
+            self._finalize_chunk(self._now - self._lag)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
@@ -184,46 +221,65 @@ class FastMcapWriter:
         self._attachment_count += 1
 
     def flush(self) -> None:
-        """Close the chunk in progress (if it holds messages) and flush the stream."""
-        self._finalize_chunk()
+        """Write the open chunk's messages older than the reorder window, and flush the stream."""
+        self._finalize_chunk(self._now - self._lag)
         self._stream.flush()
 
     @property
     def message_count(self) -> int:
-        return self._message_count + sum(len(index) // 2 for _, index in self._lanes.values())
+        return self._message_count + len(self._times)
 
     @property
     def last_time(self) -> int:
         """Latest log_time written so far (ns)."""
-        pending = [max(index[0::2]) for _, index in self._lanes.values() if index]
-        return max([self._end_time, *pending])
+        return max(self._end_time, self._now)
 
-    def _finalize_chunk(self) -> None:
-        if not self._lanes:
+    def _finalize_chunk(self, cut: int | None = None) -> None:
+        """Write the open chunk: its messages with log_time <= cut (all if cut is None), in log-time order.
+
+        Messages are sorted by log time inside the chunk (ties keep arrival order), and later ones stay for
+        the next chunk, so the file is in log-time order from start to end even when a source logs a
+        buffered batch of past samples (the window is the largest lateness seen, up to ``max_lag``).
+        """
+        if not self._times:
             return  # schemas/channels registered but no message yet stay for the next chunk
-        # Messages are grouped by channel inside the chunk (MCAP does not require time order inside a
-        # chunk; readers merge by log_time through the message indexes). A channel's records are then
-        # contiguous and, for fixed-layout topics, equally spaced: the reader decodes them as one numpy view,
-        # and zstd compresses alike records better.
-        order = sorted(self._lanes)
-        pieces_raw = list(self._parts)
-        cursor_raw = sum(len(p) for p in pieces_raw)
+        times = np.asarray(self._times, dtype=np.uint64)
+        ordered = bool(np.all(times[1:] >= times[:-1])) if times.size > 1 else True
+        order = None if ordered else np.argsort(times, kind="stable")
+        sorted_times = times if order is None else times[order]
+        n_all = times.size
+        k = n_all if cut is None else int(np.searchsorted(sorted_times, np.uint64(max(cut, 0)), side="right"))
+        if k == 0:
+            return
+        chans = np.asarray(self._chans, dtype=np.int64)
+        sizes = np.asarray(self._sizes, dtype=np.int64)
+        pieces = self._pieces
+        if order is None and k == n_all:
+            emit = None
+            body = b"".join(pieces)
+        else:
+            emit = np.arange(k) if order is None else order[:k]
+            pick = np.empty(2 * k, dtype=np.int64)
+            pick[0::2] = 2 * emit
+            pick[1::2] = 2 * emit + 1
+            picked = operator.itemgetter(*pick.tolist())(pieces)  # a tuple: k >= 1 gives 2 or more items
+            body = b"".join(picked)
+        e_times = sorted_times[:k]
+        e_chans = chans if emit is None else chans[emit]
+        e_sizes = sizes if emit is None else sizes[emit]
+        head = b"".join(self._parts)
+        rec_sizes = e_sizes + MESSAGE_HEADER_SIZE
+        offsets = len(head) + np.concatenate([[0], np.cumsum(rec_sizes[:-1])])
+        raw = head + body
+        start, end = int(e_times[0]), int(e_times[-1])
+        by_channel = np.argsort(e_chans, kind="stable")
+        channel_sorted = e_chans[by_channel]
+        cids, firsts, counts = np.unique(channel_sorted, return_index=True, return_counts=True)
         entries: dict[int, bytes] = {}
-        start, end, count = None, 0, 0
-        for channel_id in order:
-            parts, index = self._lanes[channel_id]
-            flat = np.asarray(index, dtype=np.int64).reshape(-1, 2)
-            lo, hi = int(flat[:, 0].min()), int(flat[:, 0].max())
-            start = lo if start is None else min(start, lo)
-            end = max(end, hi)
-            count += len(flat)
-            self._channel_counts[channel_id] += len(flat)
-            sizes = flat[:, 1] + MESSAGE_HEADER_SIZE
-            offsets = cursor_raw + np.concatenate([[0], np.cumsum(sizes[:-1])])
-            entries[channel_id] = np.column_stack([flat[:, 0], offsets]).astype("<u8").tobytes()
-            cursor_raw += int(sizes.sum())
-            pieces_raw.append(b"".join(parts))
-        raw = b"".join(pieces_raw)
+        for cid, a, c in zip(cids.tolist(), firsts.tolist(), counts.tolist(), strict=True):
+            sel = by_channel[a : a + c]
+            entries[cid] = np.column_stack([e_times[sel], offsets[sel].astype(np.uint64)]).astype("<u8").tobytes()
+            self._channel_counts[cid] += c
         compressed = self._zstd.compress(raw) if self._zstd is not None else raw
         chunk = Chunk(
             compression=self._compression,
@@ -240,16 +296,16 @@ class FastMcapWriter:
         self._write(chunk_raw)
         index_start = self._pos
         index_offsets: dict[int, int] = {}
-        pieces: list[bytes] = []
+        index_pieces: list[bytes] = []
         cursor = index_start
-        for channel_id in order:
-            flat = entries[channel_id]
-            content = struct.pack("<HI", channel_id, len(flat)) + flat
+        for cid in sorted(entries):
+            flat = entries[cid]
+            content = struct.pack("<HI", cid, len(flat)) + flat
             record = struct.pack("<BQ", Opcode.MESSAGE_INDEX, len(content)) + content
-            index_offsets[channel_id] = cursor
+            index_offsets[cid] = cursor
             cursor += len(record)
-            pieces.append(record)
-        self._write(b"".join(pieces))
+            index_pieces.append(record)
+        self._write(b"".join(index_pieces))
         self._chunk_indexes.append(
             ChunkIndex(
                 message_start_time=start,
@@ -266,19 +322,33 @@ class FastMcapWriter:
         if self._start_time is None or start < self._start_time:
             self._start_time = start
         self._end_time = max(self._end_time, end)
-        self._message_count += count
+        self._floor = max(self._floor, end)
+        self._message_count += k
         self._stream.flush()
-        self._reset_chunk()
+        self._parts = []
+        if k == n_all:
+            self._reset_messages()
+        else:  # the messages inside the reorder window start the next chunk
+            keep = order[k:] if order is not None else np.arange(k, n_all)
+            keep_list = keep.tolist()
+            self._pieces = [p for i in keep_list for p in (pieces[2 * i], pieces[2 * i + 1])]
+            self._times = sorted_times[k:].tolist()
+            self._chans = chans[keep].tolist()
+            self._sizes = sizes[keep].tolist()
+            self._chunk_bytes = int(sizes[keep].sum()) + MESSAGE_HEADER_SIZE * len(keep_list)
+        self._limit = self._chunk_size + self._chunk_bytes
 
     def finish(self) -> None:
         """Write the last chunk, DataEnd, the summary section and the footer. Idempotent."""
         if self._finished:
             return
-        if self._parts and not self._lanes:
+        if self._parts and not self._times:
             # schemas or channels registered after the last message: they must still be in the data section
             self._write(b"".join(self._parts))
             self._reset_chunk()
         self._finalize_chunk()
+        if self.clamped:
+            self.add_metadata("spgc.writer", {"clamped_log_times": str(self.clamped)})
         self._finished = True
         self._write_record(DataEnd(data_section_crc=0))
         summary_start = self._pos

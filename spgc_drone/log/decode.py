@@ -159,8 +159,9 @@ def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | N
     return out
 
 
-def flatten(msg: Any, prefix: str = "") -> dict[str, Any]:
-    """A protobuf message as {dotted path: scalar or list}; Timestamps become float seconds."""
+def flatten(msg: Any, prefix: str = "", epoch_ns: int = 0) -> dict[str, Any]:
+    """A protobuf message as {dotted path: scalar or list}; Timestamps become float seconds since
+    ``epoch_ns`` (the log's epoch: sim seconds), Durations float seconds."""
     out: dict[str, Any] = {}
     for fd in msg.DESCRIPTOR.fields:
         value = getattr(msg, fd.name)
@@ -168,10 +169,12 @@ def flatten(msg: Any, prefix: str = "") -> dict[str, Any]:
         if fd.type == FieldDescriptor.TYPE_MESSAGE:
             if fd.is_repeated:
                 continue  # lists of messages (scene entities, transforms) are not series
-            if fd.message_type.full_name in ("google.protobuf.Timestamp", "google.protobuf.Duration"):
+            if fd.message_type.full_name == "google.protobuf.Timestamp":
+                out[key] = (value.seconds * 1_000_000_000 + value.nanos - epoch_ns) / 1e9
+            elif fd.message_type.full_name == "google.protobuf.Duration":
                 out[key] = value.seconds + value.nanos * 1e-9
             else:
-                out.update(flatten(value, key + "."))
+                out.update(flatten(value, key + ".", epoch_ns))
         elif fd.is_repeated:
             out[key] = list(value)
         else:
@@ -179,12 +182,12 @@ def flatten(msg: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def decode_each(cls: Any, payloads: list[bytes]) -> dict[str, np.ndarray]:
+def decode_each(cls: Any, payloads: list[bytes], epoch_ns: int = 0) -> dict[str, np.ndarray]:
     rows = []
     for p in payloads:
         m = cls()
         m.ParseFromString(p)
-        rows.append(flatten(m))
+        rows.append(flatten(m, epoch_ns=epoch_ns))
     if not rows:
         return {}
     out = {}

@@ -5,17 +5,21 @@
     run.events                                  # [Event(t, level, text, kind), ...]
     run.mavlink("in")                           # MavlinkFrames(t, seq, frames)
     run.metadata["seed"], run.world             # metadata record; world as a dict
+    run.load({"/truth": ["p"], "/reference": ["p_d"]})   # one pass, only these fields kept
 
-The file is mapped and scanned once (spgc_drone.log.scan: where every message is, all topics at once);
-a topic is decoded on first use and cached, and ``load([...])`` decodes several topics in one pass over
-the chunks (what the report does). Truncated files (a killed writer) open too, with ``complete`` False:
-every fully written chunk is there.
+Opening reads the summary only (spgc_drone.log.scan); a topic is read chunk by chunk through the chunk
+and message indexes (only the chunks and channels asked for, one decompressed chunk in memory at a time),
+decoded on first use and cached; ``load(...)`` decodes several topics, or some fields of them, in one pass
+(what the report does). Memory is what is decoded, not the file: a 2-hour log reports in a few hundred MB.
+Times are sim seconds: MCAP log times are on the Unix epoch (``unix_epoch_ns`` in the metadata, 0 for
+older logs) and the reader subtracts it. Truncated files (a killed writer) open too, with ``complete``
+False and ``stopped`` saying where and why: every fully written chunk is there.
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -27,7 +31,7 @@ from spgc_drone.log import decode
 from spgc_drone.log.events import EventKind, LogLevel, classify
 from spgc_drone.log.metadata import METADATA_NAME, MISSION_ATTACHMENT, decode_metadata
 from spgc_drone.log.recorder import TOPIC_EVENTS, TOPIC_MAVLINK
-from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFormatError, ScanResult, scan
+from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFile, LogFormatError, gather, heads, open_file
 
 _PAYLOAD = PAYLOAD_OFFSET
 
@@ -63,72 +67,54 @@ class MavlinkFrames:
         return len(self.frames)
 
 
-class _Selection:
-    """Where one channel's messages are: per chunk, the indices of its messages in the chunk's arrays."""
-
-    def __init__(self, result: ScanResult, cid: int) -> None:
-        self.parts: list[tuple[int, np.ndarray]] = []
-        for k, ref in enumerate(result.chunks):
-            idx = np.flatnonzero(ref.channel == cid)
-            if idx.size:
-                self.parts.append((k, idx))
-        chunks = result.chunks
-
-        def cat(name: str, dtype) -> np.ndarray:
-            if not self.parts:
-                return np.zeros(0, dtype)
-            return np.concatenate([getattr(chunks[k], name)[idx] for k, idx in self.parts])
-
-        self.log_time = cat("log_time", np.uint64)
-        self.sequence = cat("sequence", np.uint32)
-        self.length = cat("length", np.int64)
-
-
 class RunLog:
     """A decoded view of one MCAP run log (see module docstring)."""
 
-    def __init__(self, result: ScanResult) -> None:
-        self._r = result
-        self.path = result.path
-        self.complete = result.complete
+    def __init__(self, log: LogFile) -> None:
+        self._f = log
+        self.path = log.path
+        self.complete = log.complete
         self._cache: dict[str, dict[str, np.ndarray]] = {}
+        self._full: set[str] = set()  # topics whose every field is in the cache
         self._payload_cache: dict[str, list[bytes]] = {}
-        self._selections: dict[int, _Selection] = {}
         self._by_topic: dict[str, int] = {}
-        for cid, ch in sorted(result.channels.items()):
-            if ch.topic in self._by_topic and result.counts.get(cid):
+        for cid, ch in sorted(log.channels.items()):
+            if ch.topic in self._by_topic and log.counts.get(cid) and log.counts.get(self._by_topic[ch.topic]):
                 raise LogFormatError(f"{self.path}: topic {ch.topic!r} is on two channels; not a spgc log")
-            self._by_topic.setdefault(ch.topic, cid)
-
-    def _select(self, cid: int) -> _Selection:
-        sel = self._selections.get(cid)
-        if sel is None:
-            sel = self._selections[cid] = _Selection(self._r, cid)
-        return sel
+            if ch.topic not in self._by_topic or log.counts.get(cid):
+                self._by_topic[ch.topic] = cid
+        self.unix_epoch_ns = int(self.metadata.get("unix_epoch_ns") or 0)
 
     def _count(self, cid: int) -> int:
-        return self._r.counts.get(cid, 0)
+        return self._f.counts.get(cid, 0)
+
+    def release(self) -> None:
+        """Drop every decoded topic (the file stays open)."""
+        self._cache.clear()
+        self._full.clear()
+        self._payload_cache.clear()
 
     # -- overview -----------------------------------------------------------------------------------------
     @cached_property
     def topics(self) -> dict[str, TopicInfo]:
         out = {}
         for topic, cid in sorted(self._by_topic.items()):
-            ch = self._r.channels[cid]
-            schema = self._r.schemas.get(ch.schema_id)
+            ch = self._f.channels[cid]
+            schema = self._f.schemas.get(ch.schema_id)
             out[topic] = TopicInfo(topic, schema.name if schema else "", ch.message_encoding, self._count(cid), cid)
         return out
 
     @property
     def message_count(self) -> int:
-        return self._r.message_count
+        return self._f.message_count
 
     @cached_property
     def _time_range(self) -> tuple[float, float]:
-        times = [(int(c.log_time.min()), int(c.log_time.max())) for c in self._r.chunks if c.log_time.size]
-        if not times:
+        times = [(c.start_time, c.end_time) for c in self._f.chunks if c.channels or c.walked]
+        if not times or not self.message_count:
             return 0.0, 0.0
-        return min(a for a, _ in times) / 1e9, max(b for _, b in times) / 1e9
+        epoch = self.unix_epoch_ns
+        return (min(a for a, _ in times) - epoch) / 1e9, (max(b for _, b in times) - epoch) / 1e9
 
     @property
     def start_time(self) -> float:
@@ -144,23 +130,23 @@ class RunLog:
 
     @property
     def chunks(self) -> int:
-        return sum(1 for c in self._r.chunks if c.compression or c.raw is None)
+        return sum(1 for c in self._f.chunks if c.loose is None)
 
     @property
     def stopped(self) -> str:
-        return self._r.stopped
+        return self._f.stopped
 
     @cached_property
     def metadata(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
-        for record in self._r.metadata:
+        for record in self._f.metadata:
             if record.name == METADATA_NAME:
                 out.update(decode_metadata(record.metadata))
         return out
 
     @cached_property
     def other_metadata(self) -> dict[str, dict[str, str]]:
-        return {m.name: dict(m.metadata) for m in self._r.metadata if m.name != METADATA_NAME}
+        return {m.name: dict(m.metadata) for m in self._f.metadata if m.name != METADATA_NAME}
 
     @property
     def world(self) -> dict[str, Any] | None:
@@ -168,7 +154,7 @@ class RunLog:
 
     @property
     def mission_text(self) -> str | None:
-        for att in self._r.attachments:
+        for att in self._f.attachments:
             if att.name == MISSION_ATTACHMENT:
                 return att.data.decode()
         text = self.metadata.get("mission_text")
@@ -186,107 +172,154 @@ class RunLog:
         return cid
 
     def _message_class(self, cid: int) -> Any:
-        ch = self._r.channels[cid]
-        schema = self._r.schemas.get(ch.schema_id)
+        ch = self._f.channels[cid]
+        schema = self._f.schemas.get(ch.schema_id)
         if ch.message_encoding != "protobuf" or schema is None or schema.encoding != "protobuf":
             raise LogFormatError(
                 f"{self.path}: topic {ch.topic!r} is not protobuf-encoded ({ch.message_encoding!r}); cannot decode"
             )
         return decode.message_class(schema.name, schema.data)
 
+    def _chunks_of(self, cids: set[int]) -> Iterator[tuple[bytes, np.ndarray, dict[int, tuple]]]:
+        """Chunk by chunk, in file order: (raw, raw as uint8, {channel: (record offsets, heads)}) for the
+        channels in ``cids`` that have messages there. One chunk is decompressed at a time."""
+        for k, ref in enumerate(self._f.chunks):
+            if ref.channels is not None and not (cids & ref.channels):
+                continue
+            raw = None
+            if ref.walked is None and not ref.index_length:
+                raw = self._f.raw(k)
+            ents = self._f.entries(k, raw)
+            mine = {cid: e for cid, e in ents.items() if cid in cids and len(e)}
+            if not mine:
+                continue
+            raw = self._f.raw(k) if raw is None else raw
+            arr = np.frombuffer(raw, np.uint8)
+            out = {}
+            for cid, e in mine.items():
+                offs = np.sort(e[:, 1].astype(np.int64))  # file order
+                try:
+                    h = heads(arr, offs)
+                except LogFormatError as exc:
+                    raise LogFormatError(f"{self.path}: chunk {k}: {exc}") from None
+                if not (np.all(h["op"] == 5) and np.all(h["channel"] == cid)):
+                    raise LogFormatError(f"{self.path}: chunk {k}: its message index does not match its messages")
+                if int(offs[-1]) + 9 + int(h["len"][-1]) > len(raw):
+                    raise LogFormatError(f"{self.path}: chunk {k}: a message overruns the chunk")
+                out[cid] = (offs, h)
+            yield raw, arr, out
+
+    def _times(self, ns: np.ndarray) -> np.ndarray:
+        """Sim seconds of MCAP log times (ns on the log's epoch)."""
+        return (ns.astype(np.int64) - self.unix_epoch_ns) / 1e9 if ns.size else np.zeros(0)
+
+    def _raw_topic(self, topic: str) -> tuple[np.ndarray, np.ndarray, list[bytes]]:
+        """(log times in sim s, sequences, payloads) of every message of a topic, in file order."""
+        cid = self._channel(topic)
+        times, seqs, payloads = [], [], []
+        for raw, _, per in self._chunks_of({cid}):
+            offs, h = per[cid]
+            times.append(h["log_time"])
+            seqs.append(h["sequence"])
+            lens = (h["len"].astype(np.int64) - 22).tolist()
+            payloads += [raw[o + _PAYLOAD : o + _PAYLOAD + n] for o, n in zip(offs.tolist(), lens, strict=True)]
+        t = self._times(np.concatenate(times)) if times else np.zeros(0)
+        seq = np.concatenate(seqs).astype(np.int64) if seqs else np.zeros(0, np.int64)
+        return t, seq, payloads
+
     def log_times(self, topic: str) -> np.ndarray:
-        """MCAP log_time of each message, seconds."""
-        return self._select(self._channel(topic)).log_time / 1e9
+        """MCAP log_time of each message, sim seconds."""
+        cid = self._channel(topic)
+        parts = [per[cid][1]["log_time"] for _, _, per in self._chunks_of({cid})]
+        return self._times(np.concatenate(parts)) if parts else np.zeros(0)
 
     def sequences(self, topic: str) -> np.ndarray:
         """MCAP sequence of each message (the recorder's run-wide counter)."""
-        return self._select(self._channel(topic)).sequence.astype(np.int64)
+        cid = self._channel(topic)
+        parts = [per[cid][1]["sequence"] for _, _, per in self._chunks_of({cid})]
+        return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
 
-    def load(self, topics: list[str]) -> None:
-        """Decode several topics in one pass over the chunks (what the report does); unknown or empty
-        topics are skipped. series() and payloads() then answer from the cache."""
-        todo: dict[str, tuple[Any, _Selection, int | None]] = {}
-        for topic in topics:
-            if topic in self._cache or not self.has(topic):
+    def load(self, topics: Iterable[str] | Mapping[str, Iterable[str] | None], fields: Any = None) -> None:
+        """Decode several topics in one pass over the chunks, chunk by chunk; unknown or empty topics are
+        skipped. ``topics`` may map each topic to the fields wanted (None: all): only those are kept, so
+        memory is what the caller needs (the report loads four topics' few fields of a 2-hour log). series()
+        then answers from the cache. Fixed-layout messages decode as numpy views of each chunk."""
+        wanted: dict[str, set[str] | None] = (
+            {t: (None if f is None else set(f)) for t, f in topics.items()}
+            if isinstance(topics, Mapping)
+            else dict.fromkeys(topics, None if fields is None else set(fields))
+        )
+        todo: dict[str, dict[str, Any]] = {}
+        for topic, names in wanted.items():
+            if topic in self._full or not self.has(topic):
+                continue
+            have = self._cache.get(topic)
+            if have is not None and names is not None and names <= set(have):
                 continue
             cid = self._channel(topic)
-            sel = self._select(cid)
-            fixed = int(sel.length[0]) if np.all(sel.length == sel.length[0]) else None
-            todo[topic] = (self._message_class(cid), sel, fixed)
+            cls = self._message_class(cid)
+            todo[topic] = {"cid": cid, "cls": cls, "names": names, "parts": [], "times": []}
         if not todo:
             return
-        rows = {t: np.empty((s.length.size, fixed), np.uint8) for t, (_, s, fixed) in todo.items() if fixed is not None}
-        varying: dict[str, list[bytes]] = {t: [] for t, (_, _, fixed) in todo.items() if fixed is None}
-        cursor = dict.fromkeys(todo, 0)
-        by_chunk: dict[int, list[tuple[str, np.ndarray]]] = {}
-        for topic, (_, sel, _) in todo.items():
-            for k, idx in sel.parts:
-                by_chunk.setdefault(k, []).append((topic, idx))
-        for k in sorted(by_chunk):
-            ref = self._r.chunks[k]
-            raw = self._r.raw(k)
-            arr = np.frombuffer(raw, np.uint8)
-            for topic, idx in by_chunk[k]:
-                offs = ref.offset[idx]
-                if topic in rows:
-                    n = _copy_rows(arr, raw, offs, rows[topic], cursor[topic])
-                    cursor[topic] += n
-                else:
-                    lens = ref.length[idx]
-                    varying[topic] += [
-                        raw[o + _PAYLOAD : o + _PAYLOAD + n] for o, n in zip(offs.tolist(), lens.tolist(), strict=True)
-                    ]
-        for topic, (cls, sel, fixed) in todo.items():
-            out = decode.decode_fixed(cls.DESCRIPTOR, rows[topic]) if fixed is not None else None
-            if out is None:
-                payloads = varying.get(topic)
-                if payloads is None:
-                    payloads = [r.tobytes() for r in rows[topic]]
-                self._payload_cache[topic] = payloads
-                out = decode.decode_each(cls, payloads)
+        by_cid = {st["cid"]: st for st in todo.values()}
+        for raw, arr, per in self._chunks_of(set(by_cid)):
+            for cid, (offs, h) in per.items():
+                st = by_cid[cid]
+                lens = h["len"].astype(np.int64) - 22
+                out = None
+                if lens.size and np.all(lens == lens[0]):
+                    rows = gather(arr, offs + _PAYLOAD, int(lens[0]))
+                    out = decode.decode_fixed(st["cls"].DESCRIPTOR, rows)
+                if out is None:
+                    payloads = [raw[o + _PAYLOAD : o + _PAYLOAD + n] for o, n in zip(offs.tolist(), lens.tolist(),
+                                                                                        strict=True)]
+                    out = decode.decode_each(st["cls"], payloads, self.unix_epoch_ns)
+                names = st["names"]
+                keep = {k: np.array(v) for k, v in out.items() if names is None or k in names or k == "t"}
+                st["parts"].append(keep)
+                st["times"].append(h["log_time"].copy())
+        for topic, st in todo.items():
+            out = _concat_parts(st["parts"])
             if "t" not in out or np.asarray(out["t"]).dtype.kind != "f":
-                out["t"] = sel.log_time / 1e9
-            self._cache[topic] = out
-            if topic in varying:
-                self._payload_cache[topic] = varying[topic]
+                out["t"] = self._times(np.concatenate(st["times"])) if st["times"] else np.zeros(0)
+            st["parts"].clear()
+            if topic in self._cache:
+                self._cache[topic].update(out)
+            else:
+                self._cache[topic] = out
+            if st["names"] is None:
+                self._full.add(topic)
 
     def payloads(self, topic: str) -> list[bytes]:
         """Raw message payloads of a topic, in file order."""
         cached = self._payload_cache.get(topic)
         if cached is not None:
             return cached
-        cid = self._channel(topic)
-        sel = self._select(cid)
-        out: list[bytes] = []
-        for k, idx in sel.parts:
-            ref = self._r.chunks[k]
-            raw = self._r.raw(k)
-            out += [
-                raw[o + _PAYLOAD : o + _PAYLOAD + n]
-                for o, n in zip(ref.offset[idx].tolist(), ref.length[idx].tolist(), strict=True)
-            ]
-        return out
+        return self._raw_topic(topic)[2]
 
-    def series(self, topic: str) -> dict[str, np.ndarray]:
-        """Every field of a topic as numpy arrays (N,) or (N, k), plus 't' (seconds): the message's own t
-        field for signal topics, else its log time. Arrays are shared with the cache: do not modify."""
-        cached = self._cache.get(topic)
-        if cached is not None:
-            return cached
+    def series(self, topic: str, fields: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+        """Fields of a topic as numpy arrays (N,) or (N, k), plus 't' (sim seconds): the message's own t
+        field for signal topics, else its log time. Without ``fields``: what load() cached for the topic, or
+        every field. Arrays are shared with the cache: do not modify."""
         cid = self._channel(topic)
         if not self._count(cid):
             return {"t": np.zeros(0)}
-        self.load([topic])
+        if fields is not None:
+            self.load({topic: fields})
+        elif topic not in self._cache:
+            self.load([topic])
         return self._cache[topic]
 
     def messages(self, topic: str) -> list[tuple[float, Any]]:
-        """(log time s, decoded protobuf message) for every message of a topic."""
+        """(log time in sim s, decoded protobuf message) for every message of a topic. Foxglove timestamps
+        inside the messages are on the log's epoch (``unix_epoch_ns``)."""
         cls = self._message_class(self._channel(topic))
+        t, _, payloads = self._raw_topic(topic)
         out = []
-        for t, payload in zip(self.log_times(topic).tolist(), self.payloads(topic), strict=True):
+        for tk, payload in zip(t.tolist(), payloads, strict=True):
             m = cls()
             m.ParseFromString(payload)
-            out.append((t, m))
+            out.append((tk, m))
         return out
 
     @cached_property
@@ -294,8 +327,12 @@ class RunLog:
         if not self.has(TOPIC_EVENTS):
             return []
         out = []
+        epoch = self.unix_epoch_ns
         for t, m in self.messages(TOPIC_EVENTS):
-            ts = m.timestamp.seconds + m.timestamp.nanos * 1e-9 if m.HasField("timestamp") else t
+            if m.HasField("timestamp"):
+                ts = (m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos - epoch) / 1e9
+            else:
+                ts = t
             level = LogLevel(m.level) if m.level in LogLevel._value2member_map_ else LogLevel.UNKNOWN
             out.append(Event(ts, level, m.message, classify(m.message)))
         return out
@@ -307,11 +344,12 @@ class RunLog:
             raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
         if not self.has(topic):
             return MavlinkFrames(np.zeros(0), np.zeros(0, np.int64), [])
+        log_t, seqs, payloads = self._raw_topic(topic)
         frames: list[bytes] = []
         ts: list[float] = []
         owner: list[int] = []  # the record each frame came from (a record may hold a datagram's frames)
         unpack = struct.Struct("<d").unpack_from
-        for k, p in enumerate(self.payloads(topic)):
+        for k, p in enumerate(payloads):
             if len(p) > 11 and p[0] == 0x09 and p[9] == 0x12:  # our field order: t, then data
                 data = p[11:] if p[10] < 0x80 else p[12:]
                 t_k = unpack(p, 1)[0]
@@ -327,8 +365,8 @@ class RunLog:
         t = np.asarray(ts, dtype=float)
         idx = np.asarray(owner, dtype=np.int64)
         missing = np.isnan(t)
-        t[missing] = self.log_times(topic)[idx[missing]]
-        return MavlinkFrames(t, self.sequences(topic)[idx] if len(idx) else np.zeros(0, np.int64), frames)
+        t[missing] = log_t[idx[missing]]
+        return MavlinkFrames(t, seqs[idx] if len(idx) else np.zeros(0, np.int64), frames)
 
     def mavlink_sequence(self) -> Iterator[tuple[float, str, bytes]]:
         """(t, 'in'|'out', raw frame) for every recorded frame, in the exact order they were recorded."""
@@ -340,6 +378,24 @@ class RunLog:
             direction, frames = streams[which[k]]
             i = index[k]
             yield float(frames.t[i]), direction, frames.frames[i]
+
+
+def _concat_parts(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Join per-chunk columns; columns whose shape changes between chunks become object arrays of rows."""
+    out: dict[str, np.ndarray] = {}
+    if not parts:
+        return out
+    names = list(dict.fromkeys(k for p in parts for k in p))
+    for name in names:
+        pieces = [p.pop(name) for p in parts if name in p]
+        try:
+            out[name] = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+        except ValueError:
+            rows = [row for piece in pieces for row in piece]
+            col = np.empty(len(rows), dtype=object)
+            col[:] = rows
+            out[name] = col
+    return out
 
 
 def split_mavlink(data: bytes) -> list[bytes]:
@@ -364,26 +420,7 @@ def split_mavlink(data: bytes) -> list[bytes]:
     return out
 
 
-def _copy_rows(arr: np.ndarray, raw: bytes, offs: np.ndarray, out: np.ndarray, at: int) -> int:
-    """Copy the payloads of equal-length records at ``offs`` into out[at:]; returns how many.
-
-    The recorder groups a channel's records inside a chunk, so they sit at a constant stride and each
-    run is one reshaped view of the chunk; anything else is copied record by record.
-    """
-    length = out.shape[1]
-    stride = _PAYLOAD + length
-    breaks = np.flatnonzero(np.diff(offs) != stride) + 1
-    bounds = [0, *breaks.tolist(), offs.size]
-    if len(bounds) - 1 > offs.size // 4 + 1:
-        joined = b"".join([raw[o + _PAYLOAD : o + stride] for o in offs.tolist()])
-        out[at : at + offs.size] = np.frombuffer(joined, np.uint8).reshape(-1, length)
-        return offs.size
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        start = int(offs[a])
-        out[at + a : at + b] = arr[start : start + (b - a) * stride].reshape(b - a, stride)[:, _PAYLOAD:]
-    return offs.size
-
-
 def open_log(path: str | Path, validate_crcs: bool = False) -> RunLog:
-    """Read an MCAP run log once. Raises LogFormatError (naming the file) if it is not MCAP."""
-    return RunLog(scan(path, validate_crcs=validate_crcs))
+    """Open an MCAP run log (its summary, or a walk of a truncated file). Raises LogFormatError (naming the
+    file and the reason) if it is not MCAP."""
+    return RunLog(open_file(path, validate_crcs=validate_crcs))

@@ -7,8 +7,12 @@
         rec.pose(t, p, q)
         rec.scene(t, world, path_points, (k_lo, k_hi))
 
-Timestamps: MCAP log_time = publish_time = sim time in ns; ``sequence`` is a recorder-wide counter, so
-the exact order of all messages (MAVLink in against out, for replay) survives the per-topic split.
+Timestamps: MCAP log_time = publish_time = ``unix_epoch_ns`` + sim time in ns, so viewers show the run at its
+real date; ``unix_epoch_ns`` (the Unix time of sim time 0: the simulator's epoch, or the wall clock when the
+recorder starts) is in the metadata, and every payload keeps sim seconds (signal ``t`` fields, MavlinkFrame
+``t``); Foxglove message timestamps are on the same epoch as log_time. Readers subtract the epoch and work in
+sim seconds (logs without the key have sim-time log times, epoch 0). ``sequence`` is a recorder-wide counter,
+so the exact order of all messages (MAVLink in against out, for replay) survives the per-topic split.
 Foxglove: /vehicle/pose (foxglove.PoseInFrame, frame "world" = NED) and /tf (foxglove.FrameTransforms:
 "map" (ENU, z up, for the 3D panel) -> "world" (NED) -> "base_link" (FRD)) are rate-limited to
 ``pose_rate_hz`` (100 Hz default: the 3D panel needs no more and /truth has every sample); /scene
@@ -25,10 +29,12 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import copy
 import datetime as _dt
 import math
 import re
 import threading
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -82,6 +88,10 @@ _SQRT_HALF = math.sqrt(0.5)
 _MAX_TUBE_CUBES = 300
 
 
+def _negative(t: float) -> None:
+    raise ValueError(f"sim time {t} s out of range: MCAP times are unsigned 64-bit ns, so sim time must be >= 0")
+
+
 def _stamp(ns: int) -> Timestamp:
     return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
@@ -117,8 +127,11 @@ class Recorder:
         compression: str = "zstd",
         pose_rate_hz: float | None = 100.0,
         republish_period: float = 1.0,
+        unix_epoch_ns: int | None = None,
     ) -> None:
         self.path = Path(path)
+        self.unix_epoch_ns = int(unix_epoch_ns) if unix_epoch_ns is not None else time.time_ns()
+        self._epoch = self.unix_epoch_ns
         self._stream = stream
         self._writer = FastMcapWriter(stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="", library=f"spgc-drone/{__version__}")
@@ -133,6 +146,7 @@ class Recorder:
         self._next_pose_ns = 0
         self._scene: SceneUpdate | None = None
         meta = dict(metadata)
+        meta["unix_epoch_ns"] = self.unix_epoch_ns
         meta.setdefault(
             "recorder",
             {
@@ -153,7 +167,8 @@ class Recorder:
 
         ``metadata``: a mapping such as collect_metadata(mission) returns, or a Mission (collected for
         you); None collects the basics (code revision, package versions). Options: chunk_size,
-        compression ('zstd' or ''), pose_rate_hz (None: every pose), republish_period (s).
+        compression ('zstd' or ''), pose_rate_hz (None: every pose), republish_period (s), unix_epoch_ns
+        (Unix time of sim time 0; default: now).
         """
         log_dir = Path(log_dir)
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -174,7 +189,8 @@ class Recorder:
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc is not None and not self._closed:
             with contextlib.suppress(Exception):  # never mask the original exception
-                self.event(self._writer.last_time / 1e9, ev.LogLevel.ERROR, f"run ended by {exc!r}")
+                t_end = max(self._writer.last_time - self._epoch, 0) / 1e9
+                self.event(t_end, ev.LogLevel.ERROR, f"run ended by {exc!r}")
         self.close()
 
     @property
@@ -186,6 +202,9 @@ class Recorder:
         """One sample of a signal topic (contract 6: /control/position, /control/attitude, /reference,
         /tube, /truth, or any other). Arrays are per-axis; the first call fixes the topic's fields."""
         ns = round(t * 1e9)
+        if ns < 0:
+            _negative(t)
+        ns += self._epoch
         with self._lock:
             entry = self._signals.get(topic)
             if entry is None:
@@ -201,7 +220,7 @@ class Recorder:
         topic = TOPIC_MAVLINK.get(direction)
         if topic is None:
             raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")
-        ns = round(t * 1e9)
+        ns = self._ns(t)
         with self._lock:
             channel = self._channels.get(topic)
             if channel is None:
@@ -213,13 +232,13 @@ class Recorder:
 
     def event(self, t: float, level: int | str | ev.LogLevel, text: str) -> None:
         """A mission event (foxglove.Log on /events); use the texts in spgc_drone.log.events."""
-        ns = round(t * 1e9)
+        ns = self._ns(t)
         msg = Log(timestamp=_stamp(ns), level=int(ev.level_of(level)), message=str(text), name="spgc")
         self._foxglove(TOPIC_EVENTS, Log, ns, msg.SerializeToString())
 
     def pose(self, t: float, p: Sequence[float], q: Sequence[float]) -> None:
         """Vehicle pose: p NED (m), q Hamilton (w, x, y, z) body FRD to world NED. Rate-limited."""
-        ns = round(t * 1e9)
+        ns = self._ns(t)
         if ns < self._next_pose_ns:
             return
         self._next_pose_ns = ns + self._pose_interval_ns
@@ -245,9 +264,16 @@ class Recorder:
 
     def transforms(self, t: float, transforms: Sequence[FrameTransform]) -> None:
         """Extra frames on /tf (e.g. the arm's links from forward kinematics), as one FrameTransforms
-        message that also carries the map -> world transform. Not rate-limited."""
-        ns = round(t * 1e9)
-        tf = FrameTransforms(transforms=[self._map_transform(ns), *transforms])
+        message that also carries the map -> world transform. Not rate-limited. Their timestamps, if set,
+        are sim time: they are moved onto the log's epoch."""
+        ns = self._ns(t)
+        moved = []
+        for tr in transforms:
+            if tr.HasField("timestamp"):
+                tr = copy.deepcopy(tr)
+                tr.timestamp.CopyFrom(_stamp(self._epoch + tr.timestamp.seconds * 1_000_000_000 + tr.timestamp.nanos))
+            moved.append(tr)
+        tf = FrameTransforms(transforms=[self._map_transform(ns), *moved])
         self._foxglove(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
 
     def scene(
@@ -259,7 +285,7 @@ class Recorder:
     ) -> None:
         """Obstacles, world box, planned path and tube (k_lo, k_hi per path point) as foxglove.SceneUpdate;
         re-published once per simulated second from then on."""
-        ns = round(t * 1e9)
+        ns = self._ns(t)
         self._scene = build_scene(world, path_points, tube)
         self._publish_scene(ns)
 
@@ -276,6 +302,13 @@ class Recorder:
                 atexit.unregister(self.close)
 
     # -- internals ----------------------------------------------------------------------------------------
+    def _ns(self, t: float) -> int:
+        """log_time of sim time t (s): the epoch plus t in ns."""
+        ns = round(t * 1e9)
+        if ns < 0:
+            _negative(t)
+        return self._epoch + ns
+
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError(f"recorder for {self.path} is closed")

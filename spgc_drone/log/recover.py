@@ -1,7 +1,7 @@
 """Rebuild a log whose writer died: ``recover(path) -> RecoverResult``.
 
 A killed process leaves no summary and no footer, so indexed readers (Foxglove, ``mcap.reader``) refuse
-the file. Every chunk written before the kill is intact: scan them (spgc_drone.log.scan) and write them
+the file. Every chunk written before the kill is intact: walk them (spgc_drone.log.scan) and write them
 again, in the original order with the original times and sequence numbers, into a complete, indexed file.
 The chunk that was being filled when the process died is lost (the recorder closes one every simulated
 second, so about a second at most).
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from spgc_drone.log.container import FastMcapWriter
-from spgc_drone.log.scan import PAYLOAD_OFFSET, _gather_u64, scan
+from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFormatError, gather_u64, heads, open_file
 
 
 @dataclass(frozen=True)
@@ -48,9 +48,13 @@ def _default_output(src: Path) -> Path:
 
 def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult:
     """Write the readable part of ``path`` to ``output`` (default ``<stem>.recovered.mcap``; never
-    overwrites). Raises LogFormatError if ``path`` is not MCAP at all."""
+    overwrites). Raises LogFormatError if ``path`` is not MCAP at all, or holds no message to save (then
+    nothing is written)."""
     src = Path(path)
-    result = scan(src)
+    result = open_file(src)
+    if not result.message_count:
+        why = result.stopped or "the log has no messages"
+        raise LogFormatError(f"{src}: nothing to recover ({why}); no file written")
     out = Path(output) if output is not None else _default_output(src)
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
@@ -70,18 +74,24 @@ def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult
         for a in result.attachments:
             w.add_attachment(a.name, a.media_type, a.data, a.log_time, a.create_time)
         written = 0
-        for k, ref in enumerate(result.chunks):
+        for k in range(len(result.chunks)):
             raw = result.raw(k)
+            ents = [e for e in result.entries(k, raw).values() if len(e)]
+            if not ents:
+                continue
+            arr = np.frombuffer(raw, np.uint8)
+            offset = np.sort(np.concatenate([e[:, 1] for e in ents]).astype(np.int64))
+            head = heads(arr, offset)
             # original order: by time, then by the writer's sequence number, then by position
-            order = np.lexsort((ref.offset, ref.sequence, ref.log_time))
-            pub = _gather_u64(np.frombuffer(raw, np.uint8), ref.offset[order] + 23)
+            order = np.lexsort((offset, head["sequence"], head["log_time"]))
+            pub = gather_u64(arr, offset[order] + 23)
             for o, n, lt, pt, sq, c in zip(
-                ref.offset[order].tolist(),
-                ref.length[order].tolist(),
-                ref.log_time[order].tolist(),
+                offset[order].tolist(),
+                (head["len"][order].astype(np.int64) - 22).tolist(),
+                head["log_time"][order].tolist(),
                 pub.tolist(),
-                ref.sequence[order].tolist(),
-                ref.channel[order].tolist(),
+                head["sequence"][order].tolist(),
+                head["channel"][order].tolist(),
                 strict=True,
             ):
                 new = channel_ids.get(c)
@@ -94,9 +104,9 @@ def recover(path: str | Path, output: str | Path | None = None) -> RecoverResult
         source=src,
         output=out,
         messages=written,
-        chunks=sum(1 for c in result.chunks if c.raw is None),
+        chunks=sum(1 for c in result.chunks if c.loose is None),
         channels=len(result.channels),
         was_complete=result.complete,
         stopped=result.stopped,
-        bytes_unread=result.bytes_total - result.bytes_used,
+        bytes_unread=result.size - result.bytes_used,
     )

@@ -1,20 +1,21 @@
-"""One tolerant pass over an MCAP file: every record in file order, complete or truncated.
+"""Where everything is in an MCAP file, without reading it all: ``open_file(path) -> LogFile``.
 
-Used by the reader and by recover. The pass decompresses each chunk once to learn where every message is
-(channel, offset, payload length, log time, sequence: small numpy arrays per chunk, taken from the
-MessageIndex records where they are usable, else by walking the chunk) and then drops it: keeping every
-decompressed chunk would cost more than decompressing again (fresh memory is slow to fault in on this
-class of machine: ~1 GB took 3.5 s to touch against 0.05 s to decompress 3,600 chunks into reused memory).
-Decoding a topic later decompresses the chunks again into the same reused buffer (``ScanResult.raw``).
+A complete file is opened from its summary (footer -> schemas, channels, statistics, chunk indexes, metadata
+and attachment indexes): no chunk is read until a topic is asked for, so opening a 2-hour log costs a few
+milliseconds and memory of the order of its chunk count. A topic is then read chunk by chunk: the chunk's
+MessageIndex records (on disk, after the chunk) say where that channel's messages are; the chunk is read with
+``pread`` and decompressed into a buffer that is dropped after use. Nothing is memory-mapped, so the resident
+size of a reader stays bounded by what it decodes, not by the file.
 
-A killed writer leaves no summary and no footer; every chunk written completely is still here, and the
-scan stops cleanly at the first incomplete record (``stopped`` says where and why).
+A file without a usable summary (a killed writer: no summary, no footer) is walked record by record instead;
+every chunk written completely is still there, and the walk stops at the first incomplete or damaged record.
+``stopped`` then says where and why (byte offset, chunk number, reason).
 """
 
 from __future__ import annotations
 
 import io
-import mmap
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -24,13 +25,24 @@ import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Attachment, Channel, Metadata, Schema
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    ChunkIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+)
 
 from spgc_drone.log.container import MAGIC
 
 _REC = struct.Struct("<BQ")
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression string length
 PAYLOAD_OFFSET = 31  # bytes of a Message record before its payload
+_FOOTER_SIZE = 9 + 20  # opcode, length, summary start, summary offset start, crc
+_VALID_OPS = {int(op) for op in Opcode}
 
 
 class LogFormatError(ValueError):
@@ -39,24 +51,23 @@ class LogFormatError(ValueError):
 
 @dataclass
 class ChunkRef:
-    """Where one chunk is and what messages it holds (arrays in record order within the chunk)."""
+    """One chunk: where its record and its message indexes are; what channels it holds."""
 
-    start: int  # offset of the (compressed) records in the file
-    size: int
-    compression: str
-    uncompressed_size: int
-    channel: np.ndarray  # uint16 per message
-    offset: np.ndarray  # int64 record offset inside the decompressed chunk
-    length: np.ndarray  # int64 payload length
-    log_time: np.ndarray  # uint64 ns
-    sequence: np.ndarray  # uint32
-    raw: bytes | None = None  # records of loose (unchunked) messages, kept as they are
+    record: int  # file offset of the Chunk record
+    length: int  # bytes of the Chunk record (opcode and length included)
+    start_time: int
+    end_time: int
+    index_start: int = 0  # file offset of its MessageIndex records (0: none on disk)
+    index_length: int = 0
+    channels: frozenset[int] | None = None  # channels with messages here (None: unknown until walked)
+    walked: dict[int, np.ndarray] | None = None  # per channel (log_time, offset) when found by walking
+    loose: bytes | None = None  # records of unchunked messages, kept as they are
 
 
 @dataclass
-class ScanResult:
+class LogFile:
     path: Path
-    data: bytes | mmap.mmap = b""
+    size: int = 0
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     metadata: list[Metadata] = field(default_factory=list)
@@ -64,20 +75,69 @@ class ScanResult:
     chunks: list[ChunkRef] = field(default_factory=list)
     counts: dict[int, int] = field(default_factory=dict)  # messages per channel
     complete: bool = False  # footer and closing magic present
-    stopped: str = ""  # why the scan stopped early ("" if it reached the end)
-    bytes_total: int = 0
+    stopped: str = ""  # why the file ends early ("" if complete)
     bytes_used: int = 0  # bytes of the file up to the last whole record read
+    validate_crcs: bool = False
+    _fd: int = -1
+
+    # -- raw access ------------------------------------------------------------------------------------
+    def pread(self, offset: int, n: int) -> bytes:
+        return os.pread(self._fd, n, offset)
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+    def __del__(self) -> None:
+        self.close()
 
     def raw(self, k: int) -> bytes:
-        """The decompressed records of chunk k."""
+        """The decompressed records of chunk k (LogFormatError naming the chunk if it is damaged)."""
         ref = self.chunks[k]
-        if ref.raw is not None:
-            return ref.raw
-        payload = memoryview(self.data)[ref.start : ref.start + ref.size]
+        if ref.loose is not None:
+            return ref.loose
+        rec = self.pread(ref.record, ref.length)
+        where = f"{self.path}: chunk {k} at byte {ref.record}"
+        if len(rec) != ref.length or rec[0] != Opcode.CHUNK:
+            raise LogFormatError(f"{where}: no chunk record there (the file changed or its index is wrong)")
+        _, _, usize, crc, clen = _CHUNK_HEAD.unpack_from(rec, 9)
+        compression = rec[9 + 32 : 9 + 32 + clen].decode(errors="replace")
+        (dlen,) = struct.unpack_from("<Q", rec, 9 + 32 + clen)
+        start = 9 + 40 + clen
+        data = memoryview(rec)[start : start + dlen]
         try:
-            return _decompress(ref.compression, payload, ref.uncompressed_size)
+            raw = _decompress(compression, data, usize)
+        except (zstandard.ZstdError, RuntimeError, ValueError) as exc:
+            raise LogFormatError(f"{where} does not decompress ({exc}): the file is damaged there") from None
         finally:
-            payload.release()
+            data.release()
+        if len(raw) != usize or (self.validate_crcs and crc and zlib.crc32(raw) != crc):
+            raise LogFormatError(f"{where} fails its size/CRC check: the file is damaged there")
+        return raw
+
+    def entries(self, k: int, raw: bytes | None = None) -> dict[int, np.ndarray]:
+        """Per channel, the (log_time, offset in the decompressed chunk) of chunk k's messages, uint64 (n, 2)."""
+        ref = self.chunks[k]
+        if ref.walked is not None:
+            return ref.walked
+        if ref.index_length:
+            block = self.pread(ref.index_start, ref.index_length)
+            out: dict[int, np.ndarray] = {}
+            pos = 0
+            while pos + 15 <= len(block):
+                op, ln = _REC.unpack_from(block, pos)
+                if op != Opcode.MESSAGE_INDEX or pos + 9 + ln > len(block):
+                    break
+                cid, n = struct.unpack_from("<HI", block, pos + 9)
+                out[cid] = np.frombuffer(block, "<u8", count=n // 8, offset=pos + 15).reshape(-1, 2)
+                pos += 9 + ln
+            return out
+        # no index on disk (a foreign writer, or killed right after the chunk): walk the chunk
+        raw = self.raw(k) if raw is None else raw
+        ref.walked = _walk_messages(raw, self, k)
+        ref.channels = frozenset(ref.walked)
+        return ref.walked
 
     @property
     def message_count(self) -> int:
@@ -89,7 +149,7 @@ def _read(cls, content: bytes):
 
 
 # the first 23 bytes of a Message record: opcode, record length, channel, sequence, log_time
-_MESSAGE_HEAD = np.dtype(
+MESSAGE_HEAD = np.dtype(
     {
         "names": ["op", "len", "channel", "sequence", "log_time"],
         "formats": ["u1", "<u8", "<u2", "<u4", "<u8"],
@@ -97,40 +157,26 @@ _MESSAGE_HEAD = np.dtype(
         "itemsize": 23,
     }
 )
-_HEAD_COLS = np.arange(23)
 
 
-def _heads(arr: np.ndarray, offs: np.ndarray) -> np.ndarray:
-    """Structured (op, len, channel, sequence, log_time) of the Message records at sorted offs.
-
-    Records at a constant stride (a channel's run inside a recorder chunk) are read with one strided
-    copy; anything else with a fancy-index gather.
-    """
-    if offs.size == 0:
-        return np.zeros(0, _MESSAGE_HEAD)
-    if int(offs[-1]) + 23 > arr.size:
-        raise IndexError("message record header past the end of its chunk")
-    if offs.size > 1:
-        stride = int(offs[1] - offs[0])
-        if stride >= 23 and int(offs[-1] - offs[0]) == stride * (offs.size - 1) and np.all(np.diff(offs) == stride):
-            block = np.lib.stride_tricks.as_strided(
-                arr[int(offs[0]) :], shape=(offs.size, 23), strides=(stride, 1), writeable=False
-            )
-            return np.ascontiguousarray(block).view(_MESSAGE_HEAD).ravel()
-    return arr[offs[:, None] + _HEAD_COLS].view(_MESSAGE_HEAD).ravel()
-
-
-def _gather(arr: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
-    """(n, width) bytes starting at each offset: rows of a sliding-window view (no index array)."""
+def gather(arr: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
+    """(n, width) bytes starting at each offset (rows of a sliding-window view: one copy, no index array)."""
     if offsets.size == 0:
         return np.zeros((0, width), np.uint8)
-    if int(offsets.max()) + width > arr.size:
-        raise IndexError("gather past the end of the buffer")
+    if int(offsets.max()) + width > arr.size or int(offsets.min()) < 0:
+        raise LogFormatError("a message index points past the end of its chunk")
     return np.lib.stride_tricks.sliding_window_view(arr, width)[offsets]
 
 
-def _gather_u64(arr: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    return _gather(arr, offsets, 8).view("<u8").ravel()
+def heads(arr: np.ndarray, offs: np.ndarray) -> np.ndarray:
+    """Structured (op, len, channel, sequence, log_time) of the Message records at offs."""
+    if offs.size == 0:
+        return np.zeros(0, MESSAGE_HEAD)
+    return np.ascontiguousarray(gather(arr, offs, 23)).view(MESSAGE_HEAD).ravel()
+
+
+def gather_u64(arr: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(gather(arr, offsets, 8)).view("<u8").ravel()
 
 
 def _decompress(compression: str, data, size: int) -> bytes:
@@ -145,156 +191,258 @@ def _decompress(compression: str, data, size: int) -> bytes:
     raise LogFormatError(f"unsupported chunk compression {compression!r}")
 
 
-class _Walker:
-    def __init__(self, result: ScanResult) -> None:
-        self.r = result
-        self.loose: list[bytes] = []
-
-    def record(self, op: int, content: bytes) -> None:
-        if op == Opcode.SCHEMA:
-            s = _read(Schema, content)
-            self.r.schemas.setdefault(s.id, s)
-        elif op == Opcode.CHANNEL:
-            c = _read(Channel, content)
-            self.r.channels.setdefault(c.id, c)
-        elif op == Opcode.METADATA:
-            self.r.metadata.append(_read(Metadata, content))
-        elif op == Opcode.ATTACHMENT:
-            self.r.attachments.append(_read(Attachment, content))
-
-    def walk(self, raw: bytes, start: int, stop: int) -> list[int]:
-        """Record offsets of the messages in raw[start:stop]; other records are registered."""
-        found = []
-        pos = start
-        while pos + 9 <= stop:
-            op, ln = _REC.unpack_from(raw, pos)
-            end = pos + 9 + ln
-            if end > stop:
-                raise LogFormatError(f"{self.r.path}: record overruns its chunk at chunk offset {pos}")
-            if op == Opcode.MESSAGE:
-                found.append(pos)
-            else:
-                self.record(op, raw[pos + 9 : end])
-            pos = end
-        return found
-
-    def chunk(self, head: tuple, raw: bytes, index: list[np.ndarray]) -> None:
-        """Locate the messages of a decompressed chunk; `index` holds its MessageIndex entries."""
-        arr = np.frombuffer(raw, np.uint8)
-        heads = None
-        if index:
-            # per channel first (each is one constant-stride run in recorder files), then in file order
-            per = [np.sort(e[:, 1].astype(np.int64)) for e in index if e.size]
-            offs = np.concatenate(per) if per else np.zeros(0, np.int64)
-            if offs.size and int(offs.max()) + PAYLOAD_OFFSET <= len(raw):
-                heads = np.concatenate([_heads(arr, o) for o in per])
-                order = np.argsort(offs, kind="stable")
-                offs, heads = offs[order], heads[order]
-                ends = offs + 9 + heads["len"].astype(np.int64)
-                if not (np.all(heads["op"] == Opcode.MESSAGE) and int(ends[-1]) <= len(raw)):
-                    heads = None
-        if heads is not None:
-            # non-message records (schemas, channels) sit in the gaps between messages
-            starts = np.concatenate([[0], ends])
-            stops = np.concatenate([offs, [len(raw)]])
-            gap = starts != stops
-            extra = []
-            for a, b in zip(starts[gap].tolist(), stops[gap].tolist(), strict=True):
-                extra += self.walk(raw, a, b)
-            if extra:
-                offs = np.sort(np.concatenate([offs, np.asarray(extra, np.int64)]))
-                heads = _heads(arr, offs)
-        else:
-            offs = np.asarray(self.walk(raw, 0, len(raw)), np.int64)
-            heads = _heads(arr, offs)
-        self.add(head, None, offs, heads)
-
-    def add(self, head: tuple, raw: bytes | None, offs: np.ndarray, heads: np.ndarray) -> None:
-        ref = ChunkRef(
-            *head,
-            channel=heads["channel"].copy(),
-            offset=offs,
-            length=heads["len"].astype(np.int64) - 22,
-            log_time=heads["log_time"].copy(),
-            sequence=heads["sequence"].copy(),
-            raw=raw,
-        )
-        counts = np.bincount(ref.channel)
-        for cid in np.flatnonzero(counts).tolist():
-            self.r.counts[cid] = self.r.counts.get(cid, 0) + int(counts[cid])
-        self.r.chunks.append(ref)
-
-    def finish_loose(self) -> None:
-        if self.loose:
-            raw = b"".join(self.loose)
-            arr = np.frombuffer(raw, np.uint8)
-            sizes = np.array([len(x) for x in self.loose], np.int64)
-            offs = np.concatenate([[0], np.cumsum(sizes[:-1])])
-            self.add((0, len(raw), "", len(raw)), raw, offs, _heads(arr, offs))
+def _walk_messages(raw: bytes, log: LogFile | None, k: int, register: bool = False) -> dict[int, np.ndarray]:
+    """Walk a decompressed chunk record by record: (log_time, offset) per channel; other records are
+    registered into ``log`` when ``register``."""
+    found: dict[int, list[tuple[int, int]]] = {}
+    pos, stop = 0, len(raw)
+    while pos + 9 <= stop:
+        op, ln = _REC.unpack_from(raw, pos)
+        end = pos + 9 + ln
+        if end > stop:
+            where = f"{log.path}: " if log is not None else ""
+            raise LogFormatError(f"{where}chunk {k}: a record overruns the chunk at chunk offset {pos}")
+        if op == Opcode.MESSAGE and ln >= 22:
+            cid, _, log_time = struct.unpack_from("<HIQ", raw, pos + 9)
+            found.setdefault(cid, []).append((log_time, pos))
+        elif register and log is not None:
+            _register(log, op, raw[pos + 9 : end])
+        pos = end
+    return {cid: np.asarray(v, dtype=np.uint64).reshape(-1, 2) for cid, v in found.items()}
 
 
-def scan(path: str | Path, validate_crcs: bool = False) -> ScanResult:
-    """Read the whole file once. Raises LogFormatError if it is not MCAP; a truncated or damaged tail only
-    ends the scan (``stopped`` says where and why, ``complete`` is False)."""
+def _register(log: LogFile, op: int, content: bytes) -> None:
+    if op == Opcode.SCHEMA:
+        s = _read(Schema, content)
+        log.schemas.setdefault(s.id, s)
+    elif op == Opcode.CHANNEL:
+        c = _read(Channel, content)
+        log.channels.setdefault(c.id, c)
+    elif op == Opcode.METADATA:
+        log.metadata.append(_read(Metadata, content))
+    elif op == Opcode.ATTACHMENT:
+        log.attachments.append(_read(Attachment, content))
+
+
+def open_file(path: str | Path, validate_crcs: bool = False) -> LogFile:
+    """Open an MCAP file (see module docstring). Raises LogFormatError if it is not MCAP at all; a truncated
+    or damaged tail only ends the walk (``complete`` False, ``stopped`` says where and why)."""
     path = Path(path)
     try:
-        with open(path, "rb") as f:
-            size = f.seek(0, 2)
-            data = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if size else b""
+        fd = os.open(path, os.O_RDONLY)
     except OSError as exc:
         raise LogFormatError(f"{path}: cannot read ({exc.strerror})") from None
-    result = ScanResult(path=path, data=data, bytes_total=len(data))
-    if data[: len(MAGIC)] != MAGIC:
+    log = LogFile(path=path, validate_crcs=validate_crcs, _fd=fd)
+    log.size = os.fstat(fd).st_size
+    head = log.pread(0, len(MAGIC))
+    if log.size == 0:
+        raise LogFormatError(f"{path}: not an MCAP file (the file is empty: 0 bytes)")
+    if head != MAGIC:
         raise LogFormatError(f"{path}: not an MCAP file (the first 8 bytes are not the MCAP magic)")
-    walker = _Walker(result)
+    if not _from_summary(log):
+        _walk(log)
+    return log
+
+
+def _from_summary(log: LogFile) -> bool:
+    """Fill ``log`` from the footer and summary; False if there is none usable (then the file is walked)."""
+    if log.size < 2 * len(MAGIC) + _FOOTER_SIZE:
+        return False
+    tail = log.pread(log.size - len(MAGIC) - _FOOTER_SIZE, _FOOTER_SIZE + len(MAGIC))
+    if tail[-len(MAGIC) :] != MAGIC or tail[0] != Opcode.FOOTER or _REC.unpack_from(tail, 0)[1] != 20:
+        return False
+    summary_start, _, _ = struct.unpack_from("<QQI", tail, 9)
+    footer_at = log.size - len(MAGIC) - _FOOTER_SIZE
+    if not (len(MAGIC) < summary_start <= footer_at):
+        return False
+    summary = log.pread(summary_start, footer_at - summary_start)
+    stats: Statistics | None = None
+    indexes: list[ChunkIndex] = []
+    meta_idx: list[MetadataIndex] = []
+    att_idx: list[AttachmentIndex] = []
+    pos = 0
+    try:
+        while pos + 9 <= len(summary):
+            op, ln = _REC.unpack_from(summary, pos)
+            content = summary[pos + 9 : pos + 9 + ln]
+            if len(content) != ln:
+                return False
+            if op == Opcode.SCHEMA:
+                s = _read(Schema, content)
+                log.schemas[s.id] = s
+            elif op == Opcode.CHANNEL:
+                c = _read(Channel, content)
+                log.channels[c.id] = c
+            elif op == Opcode.STATISTICS:
+                stats = _read(Statistics, content)
+            elif op == Opcode.CHUNK_INDEX:
+                indexes.append(_read(ChunkIndex, content))
+            elif op == Opcode.METADATA_INDEX:
+                meta_idx.append(_read(MetadataIndex, content))
+            elif op == Opcode.ATTACHMENT_INDEX:
+                att_idx.append(_read(AttachmentIndex, content))
+            pos += 9 + ln
+    except Exception:  # noqa: BLE001 - a summary we cannot parse: walk the file instead
+        return False
+    if stats is None or len(indexes) != stats.chunk_count or len(log.channels) < stats.channel_count:
+        return False
+    if stats.message_count and not indexes:
+        return False  # unchunked messages: only a walk finds them
+    for ci in indexes:
+        offs = ci.message_index_offsets
+        log.chunks.append(
+            ChunkRef(
+                record=ci.chunk_start_offset,
+                length=ci.chunk_length,
+                start_time=ci.message_start_time,
+                end_time=ci.message_end_time,
+                index_start=min(offs.values()) if offs else 0,
+                index_length=ci.message_index_length if offs else 0,
+                channels=frozenset(offs) if offs else None,
+            )
+        )
+    for mi in meta_idx:
+        rec = log.pread(mi.offset, mi.length)
+        log.metadata.append(_read(Metadata, rec[9:]))
+    for ai in att_idx:
+        rec = log.pread(ai.offset, ai.length)
+        log.attachments.append(_read(Attachment, rec[9:]))
+    log.counts = {cid: n for cid, n in stats.channel_message_counts.items() if n}
+    log.complete = True
+    log.bytes_used = log.size
+    return True
+
+
+def _walk(log: LogFile) -> None:
+    """Record by record from the start: the path for files without a summary (killed writers)."""
     pos = len(MAGIC)
-    pending = None  # (head, raw, index entries) of the chunk whose message indexes are being read
+    size = log.size
+    loose: list[bytes] = []
     footer = False
-    while pos < len(data):
-        if len(data) - pos < 9:
-            result.stopped = f"truncated record header at byte {pos}"
-            break
-        op, ln = _REC.unpack_from(data, pos)
-        start, end = pos + 9, pos + 9 + ln
-        if end > len(data):
-            result.stopped = f"truncated record (opcode 0x{op:02x}, {ln} bytes) at byte {pos}"
-            break
-        if op == Opcode.MESSAGE_INDEX and pending is not None:
-            rec_len = struct.unpack_from("<I", data, start + 2)[0]
-            pending[2].append(np.frombuffer(data, "<u8", count=rec_len // 8, offset=start + 6).reshape(-1, 2))
+    chunk: ChunkRef | None = None  # the last chunk, while its message indexes are read
+    index_cids: list[int] = []
+
+    def close_chunk() -> None:
+        nonlocal chunk
+        if chunk is None:
+            return
+        k = len(log.chunks)
+        log.chunks.append(chunk)
+        raw = log.raw(k)
+        if index_cids:
+            chunk.channels = frozenset(index_cids)
+            ents = log.entries(k)
+            _register_gaps(log, raw, ents, k)
         else:
-            if pending is not None:
-                walker.chunk(*pending)
-                pending = None
+            chunk.walked = _walk_messages(raw, log, k, register=True)
+            chunk.channels = frozenset(chunk.walked)
+            ents = chunk.walked
+        for cid, e in ents.items():
+            if len(e):
+                log.counts[cid] = log.counts.get(cid, 0) + len(e)
+        chunk = None
+        index_cids.clear()
+
+    def where() -> str:
+        n = len(log.chunks) + (chunk is not None)
+        return f"after chunk {n - 1}" if n else "before the first chunk"
+
+    while pos < size:
+        if size - pos < 9:
+            log.stopped = f"truncated at byte {pos} {where()}: {size - pos} bytes of a 9-byte record header"
+            break
+        op, ln = _REC.unpack_from(log.pread(pos, 9), 0)
+        if op not in _VALID_OPS and op < 0x80:
+            log.stopped = (
+                f"no MCAP record at byte {pos} {where()} (opcode 0x{op:02x}): the rest of the file is damaged "
+                f"(zeroed or overwritten)"
+            )
+            break
+        end = pos + 9 + ln
+        if end > size:
             if op == Opcode.CHUNK:
-                _, _, usize, crc, clen = _CHUNK_HEAD.unpack_from(data, start)
-                compression = bytes(data[start + 32 : start + 32 + clen]).decode()
-                dlen = struct.unpack_from("<Q", data, start + 32 + clen)[0]
-                head = (start + 40 + clen, dlen, compression, usize)
-                view = memoryview(data)[head[0] : head[0] + dlen]
-                try:
-                    raw = _decompress(compression, view, usize)
-                except (zstandard.ZstdError, RuntimeError) as exc:
-                    result.stopped = f"chunk at byte {pos} does not decompress ({exc})"
-                    break
-                finally:
-                    view.release()
-                if len(raw) != usize or (validate_crcs and crc and zlib.crc32(raw) != crc):
-                    result.stopped = f"chunk at byte {pos} fails its size/CRC check"
-                    break
-                pending = (head, raw, [])
+                k = len(log.chunks) + (chunk is not None)
+                log.stopped = (
+                    f"truncated at byte {pos} in chunk {k}: the chunk record needs {9 + ln} bytes, the file has "
+                    f"{size - pos} (the writer stopped while writing it)"
+                )
+            else:
+                name = Opcode(op).name.lower() if op in _VALID_OPS else f"0x{op:02x}"
+                log.stopped = (
+                    f"truncated at byte {pos} in a {name} record {where()}: it needs {9 + ln} bytes, the file "
+                    f"has {size - pos}"
+                )
+            break
+        if op == Opcode.MESSAGE_INDEX and chunk is not None:
+            if not index_cids:
+                chunk.index_start = pos
+            (cid,) = struct.unpack_from("<H", log.pread(pos + 9, 2), 0)
+            index_cids.append(cid)
+            chunk.index_length = end - chunk.index_start
+        else:
+            try:
+                close_chunk()
+            except LogFormatError as exc:
+                log.chunks.pop()
+                log.stopped = str(exc).removeprefix(f"{log.path}: ")
+                chunk = None
+                break
+            if op == Opcode.CHUNK:
+                start_time, end_time = struct.unpack_from("<QQ", log.pread(pos + 9, 16), 0)
+                chunk = ChunkRef(record=pos, length=9 + ln, start_time=start_time, end_time=end_time)
             elif op == Opcode.MESSAGE:
-                walker.loose.append(bytes(data[pos:end]))
+                loose.append(log.pread(pos, 9 + ln))
             elif op == Opcode.FOOTER:
                 footer = True
-            elif op != Opcode.DATA_END:
-                walker.record(op, bytes(data[start:end]))
-        result.bytes_used = end
+            elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.ATTACHMENT):
+                _register(log, op, log.pread(pos + 9, ln))
+        log.bytes_used = end
         pos = end
         if footer:
             break
-    if pending is not None:
-        walker.chunk(*pending)
-    walker.finish_loose()
-    result.complete = footer and data[-len(MAGIC) :] == MAGIC
-    return result
+    try:
+        close_chunk()
+    except LogFormatError as exc:
+        log.chunks.pop()
+        log.stopped = log.stopped or str(exc).removeprefix(f"{log.path}: ")
+    if loose:
+        raw = b"".join(loose)
+        ref = ChunkRef(record=0, length=len(raw), start_time=0, end_time=0, loose=raw)
+        ref.walked = _walk_messages(raw, log, len(log.chunks))
+        ref.channels = frozenset(ref.walked)
+        times = [int(e[:, 0].min()) for e in ref.walked.values() if len(e)]
+        ref.start_time = min(times, default=0)
+        ref.end_time = max((int(e[:, 0].max()) for e in ref.walked.values() if len(e)), default=0)
+        for cid, e in ref.walked.items():
+            log.counts[cid] = log.counts.get(cid, 0) + len(e)
+        log.chunks.append(ref)
+    log.complete = footer and log.pread(size - len(MAGIC), len(MAGIC)) == MAGIC
+    if not log.complete and not log.stopped:
+        n = sum(1 for c in log.chunks if c.loose is None)
+        log.stopped = (
+            f"the file ends at byte {size} after {n} chunk(s) with no summary or footer (the writer did not "
+            f"finish: killed or crashed)"
+            if not footer
+            else "the footer is not followed by the closing MCAP magic"
+        )
+
+
+def _register_gaps(log: LogFile, raw: bytes, ents: dict[int, np.ndarray], k: int) -> None:
+    """Schemas and channels of a chunk sit between its messages: walk only the gaps."""
+    arr = np.frombuffer(raw, np.uint8)
+    offs = [e[:, 1].astype(np.int64) for e in ents.values() if len(e)]
+    if not offs:
+        _walk_messages(raw, log, k, register=True)
+        return
+    o = np.sort(np.concatenate(offs))
+    if int(o[-1]) + 23 > len(raw):
+        raise LogFormatError(f"{log.path}: chunk {k}: its message index points past the end of the chunk")
+    h = heads(arr, o)
+    if not np.all(h["op"] == Opcode.MESSAGE):
+        raise LogFormatError(f"{log.path}: chunk {k}: its message index does not point at messages")
+    ends = o + 9 + h["len"].astype(np.int64)
+    starts = np.concatenate([[0], ends])
+    stops = np.concatenate([o, [len(raw)]])
+    for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
+        if b > a:
+            _walk_messages(raw[a:b], log, k, register=True)
