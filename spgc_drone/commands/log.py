@@ -1,7 +1,8 @@
 """`spgc log info|report|plot|compare|export|recover` (and the aliases `spgc info`, `spgc report`).
 
 A LOG argument may be a directory: its newest .mcap is used. Exit status: 0 fine, 1 the run broke its
-guarantee (report, compare), 2 unreadable input.
+guarantee (report, compare), 2 unreadable input (one line on stderr: which file, where, why; nothing written).
+Logs are read chunk by chunk through their indexes, so memory follows what a command decodes, not the file.
 """
 
 from __future__ import annotations
@@ -35,14 +36,26 @@ def _fail(exc: Exception) -> int:
     return 2
 
 
+def _guarded(fn):
+    """Unreadable or damaged input ends the command with one line and exit status 2, never a traceback."""
+
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return fn(args)
+        except (OSError, ValueError, KeyError) as exc:
+            return _fail(exc)
+
+    run.__name__ = fn.__name__
+    run.__doc__ = fn.__doc__
+    return run
+
+
+@_guarded
 def cmd_info(args: argparse.Namespace) -> int:
-    try:
-        run = _open(args.log)
-    except (OSError, ValueError) as exc:
-        return _fail(exc)
+    run = _open(args.log)
     meta = run.metadata
     print(f"file       {run.path}")
-    print(f"state      {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (spgc log recover)'}")
+    print(f"state      {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (see spgc log recover)'}")
     print(
         f"time       {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
         f"{run.message_count} messages in {run.chunks} chunks"
@@ -63,42 +76,42 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+@_guarded
 def cmd_report(args: argparse.Namespace) -> int:
     from spgc_drone.log.report import safety_report
 
-    try:
-        run = _open(args.log)
-    except (OSError, ValueError) as exc:
-        return _fail(exc)
+    run = _open(args.log)
     rep = safety_report(run)
     print(json.dumps(rep.to_dict(), indent=2) if args.json else rep.text())
     return 0 if rep.ok else 1
 
 
+@_guarded
 def cmd_plot(args: argparse.Namespace) -> int:
     from spgc_drone.log.plots import plot_run
 
-    try:
-        run = _open(args.log)
-    except (OSError, ValueError) as exc:
-        return _fail(exc)
+    run = _open(args.log)
     out = Path(args.out) if args.out else run.path.with_suffix("")
     for p in plot_run(run, out):
         print(p)
     return 0
 
 
+@_guarded
 def cmd_compare(args: argparse.Namespace) -> int:
-    from spgc_drone.log.report import compare_runs
+    from spgc_drone.log.report import Comparison, safety_report
 
-    try:
-        runs = [_open(p) for p in args.logs]
-    except (OSError, ValueError) as exc:
-        return _fail(exc)
+    runs = [_open(p) for p in args.logs]
     labels = args.labels.split(",") if args.labels else None
     if labels is not None and len(labels) != len(runs):
         return _fail(ValueError(f"--labels has {len(labels)} names for {len(runs)} logs"))
-    cmp = compare_runs(runs, labels)
+    reports = []
+    for r in runs:  # one run's columns in memory at a time (compare_runs, with each run released after use)
+        reports.append(safety_report(r))
+        r.release()
+    if labels is None:
+        labels = [r.metadata.get("label") or r.path.stem[-24:] for r in runs]
+    cmp = Comparison(tuple(reports), tuple(labels))
     print(json.dumps(cmp.to_dict(), indent=2) if args.json else cmp.text())
     if args.plot:
         from spgc_drone.log.plots import plot_compare
@@ -107,13 +120,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0 if all(r.ok for r in cmp.reports) else 1
 
 
+@_guarded
 def cmd_export(args: argparse.Namespace) -> int:
     from spgc_drone.log.export import export_csv, export_tlog
 
-    try:
-        run = _open(args.log)
-    except (OSError, ValueError) as exc:
-        return _fail(exc)
+    run = _open(args.log)
     out = Path(args.out) if args.out else run.path.with_suffix("")
     if args.format in ("csv", "all"):
         topics = args.topics.split(",") if args.topics else None
@@ -127,13 +138,11 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+@_guarded
 def cmd_recover(args: argparse.Namespace) -> int:
     from spgc_drone.log.recover import recover
 
-    try:
-        res = recover(_resolve(args.log), args.out)
-    except (OSError, ValueError) as exc:
-        return _fail(exc)
+    res = recover(_resolve(args.log), args.out)
     print(res.text())
     return 0
 

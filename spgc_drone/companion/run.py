@@ -131,12 +131,16 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         if req.inprocess:
             from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 
-            link = InProcessLink(inprocess_server(mission.path), on_frame=log_frame if rec else None)
+            server = inprocess_server(mission.path)
+            if rec is not None:  # one epoch for the simulator's SYSTEM_TIME and the log's times
+                server.unix_epoch_us = rec.unix_epoch_ns // 1000
+            link = InProcessLink(server, on_frame=log_frame if rec else None)
             _say(req, "simulator in-process (lockstep, no sockets)")
         else:
             url = req.connect
             if url is None:
-                sim = start_sim(mission.path, lockstep=req.lockstep)
+                epoch = ["--unix-epoch-us", str(rec.unix_epoch_ns // 1000)] if rec is not None else None
+                sim = start_sim(mission.path, lockstep=req.lockstep, extra=epoch)
                 url = sim.url
                 _say(req, f"simulator started ({'lockstep' if req.lockstep else 'real time'}), companion on {url}")
             try:

@@ -27,6 +27,13 @@ from spgc_drone.log.report import (
 )
 
 _MAX_POINTS = 4000
+PLOT_FIELDS = {
+    TOPIC_TRUTH: ("p",),
+    TOPIC_REFERENCE: ("p_d",),
+    TOPIC_POSITION: ("e1", "eps_lo", "eps_hi", "u", "du"),
+    TOPIC_TUBE: ("k_lo", "k_hi"),
+    "/control/attitude": ("thrust", "tau"),
+}
 
 
 def _figure(rows: int, cols: int = 1, size: tuple[float, float] = (9.0, 7.0)):
@@ -319,7 +326,15 @@ def plot_controls(run: RunLog, path: str | Path) -> Path | None:
 
 
 def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> list[Path]:
-    """All figures of a run into out_dir as <prefix>_{errors,tracking,views,controls}.png."""
+    """All figures of a run into out_dir as <prefix>_{errors,tracking,views,controls}.png.
+
+    Raises ValueError (and creates nothing) if the log holds nothing to plot."""
+    if not any(run.has(t) for t in (TOPIC_TRUTH, TOPIC_REFERENCE, TOPIC_POSITION)):
+        why = "" if run.complete else f"; the log is truncated: {run.stopped}"
+        raise ValueError(
+            f"{run.path}: nothing to plot: no {TOPIC_TRUTH}, {TOPIC_REFERENCE} or {TOPIC_POSITION} messages{why}"
+        )
+    run.load(PLOT_FIELDS)  # one pass over the chunks, only the plotted columns
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     prefix = prefix or run.path.stem

@@ -67,6 +67,47 @@ class MavlinkFrames:
         return len(self.frames)
 
 
+class Series(dict):
+    """A topic's columns {field: array}. After a partial load the other fields of the topic's schema still
+    answer ``in`` and are read from the file on first access, so a caller never misses one silently."""
+
+    def __init__(self, data: dict[str, np.ndarray], lazy: set[str], loader: Any) -> None:
+        super().__init__(data)
+        self._lazy = set(lazy) - set(data)
+        self._loader = loader
+
+    def _fetch(self, key: str) -> None:
+        self._loader(sorted(self._lazy))  # every field not read yet, in one pass
+
+    def __contains__(self, key: object) -> bool:
+        return dict.__contains__(self, key) or key in self._lazy
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if not dict.__contains__(self, key) and key in self._lazy:
+            self._fetch(key)
+        return dict.__getitem__(self, key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def absorb(self, data: dict[str, np.ndarray]) -> None:
+        self.update(data)
+        self._lazy -= set(data)
+
+
+def _field_names(cls: Any) -> set[str] | None:
+    """Top-level field names of a flat message type (None if it nests messages: always read whole)."""
+    from google.protobuf.descriptor import FieldDescriptor
+
+    fields = cls.DESCRIPTOR.fields
+    if any(fd.type == FieldDescriptor.TYPE_MESSAGE for fd in fields):
+        return None
+    return {fd.name for fd in fields}
+
+
 class RunLog:
     """A decoded view of one MCAP run log (see module docstring)."""
 
@@ -74,7 +115,7 @@ class RunLog:
         self._f = log
         self.path = log.path
         self.complete = log.complete
-        self._cache: dict[str, dict[str, np.ndarray]] = {}
+        self._cache: dict[str, Series] = {}
         self._full: set[str] = set()  # topics whose every field is in the cache
         self._payload_cache: dict[str, list[bytes]] = {}
         self._by_topic: dict[str, int] = {}
@@ -258,7 +299,12 @@ class RunLog:
                 continue
             cid = self._channel(topic)
             cls = self._message_class(cid)
-            todo[topic] = {"cid": cid, "cls": cls, "names": names, "parts": [], "times": []}
+            available = _field_names(cls)
+            if available is None:
+                names = None
+            elif names is not None and have is not None:
+                names = names - set(have)
+            todo[topic] = {"cid": cid, "cls": cls, "names": names, "parts": [], "times": [], "all": available}
         if not todo:
             return
         by_cid = {st["cid"]: st for st in todo.values()}
@@ -283,10 +329,13 @@ class RunLog:
             if "t" not in out or np.asarray(out["t"]).dtype.kind != "f":
                 out["t"] = self._times(np.concatenate(st["times"])) if st["times"] else np.zeros(0)
             st["parts"].clear()
+            if "t" in self._cache.get(topic, {}):
+                out.pop("t", None)
             if topic in self._cache:
-                self._cache[topic].update(out)
+                self._cache[topic].absorb(out)
             else:
-                self._cache[topic] = out
+                fetch = lambda names, topic=topic: self.load({topic: names})  # noqa: E731
+                self._cache[topic] = Series(out, st["all"] or set(), fetch)
             if st["names"] is None:
                 self._full.add(topic)
 

@@ -25,6 +25,13 @@ TOPIC_POSITION = "/control/position"
 TOPIC_REFERENCE = "/reference"
 TOPIC_TRUTH = "/truth"
 TOPIC_TUBE = "/tube"
+# what the report reads: a 2-hour log's report holds these columns only
+REPORT_FIELDS = {
+    TOPIC_TRUTH: ("p", "min_distance", "collision"),
+    TOPIC_POSITION: ("e1", "eps_lo", "eps_hi", "violation"),
+    TOPIC_REFERENCE: ("p_d",),
+    TOPIC_TUBE: ("k_lo", "k_hi"),
+}
 
 
 @dataclass(frozen=True)
@@ -209,7 +216,7 @@ def safety_report(run: RunLog) -> SafetyReport:
     reasons: list[str] = []
     meta = run.metadata
     w0, w1, wsrc = tracking_window(run)
-    run.load([TOPIC_TRUTH, TOPIC_POSITION, TOPIC_REFERENCE, TOPIC_TUBE])  # one pass over the file
+    run.load(REPORT_FIELDS)  # one pass over the chunks, only the fields judged (others load on first use)
     truth = run.series(TOPIC_TRUTH) if run.has(TOPIC_TRUTH) else None
     pos = run.series(TOPIC_POSITION) if run.has(TOPIC_POSITION) else None
     ref = run.series(TOPIC_REFERENCE) if run.has(TOPIC_REFERENCE) else None
