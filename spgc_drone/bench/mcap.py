@@ -43,7 +43,7 @@ def write_workload(log_dir: Path, seconds: float, rate_hz: float = 1000.0) -> tu
 
     ins, out = _frames()
     rng = np.random.default_rng(0)
-    v = [rng.normal(size=3) for _ in range(16)]
+    bank = rng.normal(size=(1009, 16, 3))  # values change every step, as in a flight (a reader cannot fold them)
     q = np.array([1.0, 0.0, 0.0, 0.0])
     n = int(seconds * rate_hz)
     eps = np.full(3, 0.05)
@@ -55,6 +55,7 @@ def write_workload(log_dir: Path, seconds: float, rate_hz: float = 1000.0) -> tu
         t0 = time.perf_counter()
         for k in range(n):
             t = k / rate_hz
+            v = bank[k % 1009]
             for f in ins:
                 rec.mavlink(t, "in", f)
             rec.signal(
@@ -78,7 +79,7 @@ def write_workload(log_dir: Path, seconds: float, rate_hz: float = 1000.0) -> tu
                 "/control/attitude", t, q_des=q, omega=v[10], alpha_des=v[11], alpha_f=v[12], tau=v[13], thrust=14.7
             )
             rec.signal("/reference", t, p_d=v[0], v_d=v[1], a_d=v[2], j_d=v[3])
-            rec.signal("/tube", t, k_lo=k_tube, k_hi=k_tube)
+            rec.signal("/tube", t, k_lo=k_tube + 0.01 * v[15], k_hi=k_tube - 0.01 * v[14])
             rec.signal("/truth", t, p=v[0], v=v[1], q=q, w=v[2], min_distance=0.5, collision=False)
             rec.pose(t, v[0], q)
             rec.mavlink(t, "out", out)

@@ -198,3 +198,82 @@ def decode_each(cls: Any, payloads: list[bytes], epoch_ns: int = 0) -> dict[str,
         except ValueError:  # ragged repeated fields
             out[key] = np.array(values, dtype=object)
     return out
+
+
+def _rows_at(arr: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """(n, width) bytes of ``arr`` at each start: one gather of ``width``-byte items (memcpy per row)."""
+    items = np.ndarray(shape=(arr.size - width + 1,), dtype=np.dtype((np.void, width)), buffer=arr, strides=(1,))
+    return items[starts].view(np.uint8).reshape(len(starts), width)
+
+
+def decode_fixed_at(
+    descriptor: Any, arr: np.ndarray, starts: np.ndarray, length: int, wanted: set[str] | None = None
+) -> dict[str, np.ndarray] | None:
+    """decode_fixed for the same-length payloads at ``starts`` in ``arr``, reading only the bytes of the
+    ``wanted`` fields (None: all) and each payload's structure (tags, lengths): a topic's few columns cost
+    their own bytes, not the whole message's. None if the payloads do not share one layout."""
+    n = starts.size
+    if n == 0 or int(starts.max()) + length > arr.size:
+        return None
+    layout = wire_layout(arr[int(starts[0]) : int(starts[0]) + length].tobytes())
+    if layout is None:
+        return None
+    numbers = [entry[0] for entry in layout]
+    if len(set(numbers)) != len(numbers):
+        return None
+    structure = np.ones(length, dtype=bool)
+    for _, _, a, b in layout:
+        structure[a:b] = False
+    cols = np.flatnonzero(structure)
+    if cols.size:
+        first = arr[int(starts[0]) + cols]
+        if not np.array_equal(arr[starts[:, None] + cols], np.broadcast_to(first, (n, cols.size))):
+            return None
+    out: dict[str, np.ndarray] = {}
+    by_number = descriptor.fields_by_number
+    for number, wire, a, b in layout:
+        fd = by_number.get(number)
+        if fd is None:
+            return None
+        repeated = fd.is_repeated
+        width = b - a
+        if fd.type in _FIXED64 and (wire == 1 or (repeated and wire == 2)) and width % 8 == 0:
+            dtype, k = np.dtype(_FIXED64[fd.type]), width // 8
+        elif fd.type in _FIXED32 and (wire == 5 or (repeated and wire == 2)) and width % 4 == 0:
+            dtype, k = np.dtype(_FIXED32[fd.type]), width // 4
+        elif fd.type == FieldDescriptor.TYPE_BOOL and (wire == 0 or (repeated and wire == 2)):
+            if not repeated and width != 1:
+                return None
+            dtype, k = np.dtype(np.uint8), width
+        elif fd.type in (FieldDescriptor.TYPE_STRING, FieldDescriptor.TYPE_BYTES) and wire == 2:
+            if wanted is None or fd.name in wanted:
+                raw = [r.tobytes() for r in _rows_at(arr, starts + a, width)] if width else [b""] * n
+                is_str = fd.type == FieldDescriptor.TYPE_STRING
+                out[fd.name] = np.array([x.decode() for x in raw] if is_str else raw, dtype=object)
+            continue
+        else:
+            return None
+        if wanted is not None and fd.name not in wanted:
+            continue
+        if width == 0:
+            col = np.zeros((n, 0), dtype)
+        else:
+            col = _rows_at(arr, starts + a, width).view(dtype)
+            col = col.reshape(n, k) if repeated else col.reshape(n)
+        if fd.type == FieldDescriptor.TYPE_BOOL:
+            col = col != 0
+        out[fd.name] = col
+    for fd in descriptor.fields:
+        if fd.name in out or fd.type == FieldDescriptor.TYPE_MESSAGE or (wanted is not None and fd.name not in wanted):
+            continue
+        if any(fd.number == num for num in numbers):
+            continue
+        if fd.is_repeated:
+            out[fd.name] = np.zeros((n, 0))
+        elif fd.type == FieldDescriptor.TYPE_BOOL:
+            out[fd.name] = np.zeros(n, dtype=bool)
+        elif fd.type in _FIXED64 or fd.type in _FIXED32:
+            out[fd.name] = np.zeros(n, dtype=np.dtype(_FIXED64.get(fd.type) or _FIXED32[fd.type]))
+        else:
+            return None
+    return out

@@ -31,7 +31,7 @@ from spgc_drone.log import decode
 from spgc_drone.log.events import EventKind, LogLevel, classify
 from spgc_drone.log.metadata import METADATA_NAME, MISSION_ATTACHMENT, decode_metadata
 from spgc_drone.log.recorder import TOPIC_EVENTS, TOPIC_MAVLINK
-from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFile, LogFormatError, gather, heads, open_file
+from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFile, LogFormatError, heads, open_file
 
 _PAYLOAD = PAYLOAD_OFFSET
 
@@ -221,34 +221,62 @@ class RunLog:
             )
         return decode.message_class(schema.name, schema.data)
 
-    def _chunks_of(self, cids: set[int]) -> Iterator[tuple[bytes, np.ndarray, dict[int, tuple]]]:
-        """Chunk by chunk, in file order: (raw, raw as uint8, {channel: (record offsets, heads)}) for the
-        channels in ``cids`` that have messages there. One chunk is decompressed at a time."""
+    def _chunks_of(
+        self, cids: set[int], batch_bytes: int = 8 << 20
+    ) -> Iterator[tuple[bytearray, np.ndarray, dict[int, tuple]]]:
+        """Batches of consecutive chunks, in file order: (raw, raw as uint8, {channel: (record offsets in raw,
+        heads)}) for the channels in ``cids`` with messages there. A batch is a few MB of chunks decompressed
+        into one reused buffer (per-call numpy overhead is paid per batch, not per chunk; no fresh memory per
+        chunk). The buffer is overwritten by the next batch: callers copy what they keep."""
+        buf = bytearray(batch_bytes + (1 << 20))
+        view = memoryview(buf)
+        offs: dict[int, list[np.ndarray]] = {}
+        base = 0
+        first = -1
+
+        def batch(last: int) -> tuple[bytearray, np.ndarray, dict[int, tuple]]:
+            arr = np.frombuffer(buf, np.uint8, count=base)
+            out = {}
+            where = f"{self.path}: chunk {first}" + (f"-{last}" if last > first else "")
+            for cid, pieces in offs.items():
+                o = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+                try:
+                    h = heads(arr, o)
+                except LogFormatError as exc:
+                    raise LogFormatError(f"{where}: {exc}") from None
+                if not (np.all(h["op"] == 5) and np.all(h["channel"] == cid)):
+                    raise LogFormatError(f"{where}: its message index does not match its messages")
+                if int(np.max(o + 9 + h["len"].astype(np.int64))) > base:
+                    raise LogFormatError(f"{where}: a message overruns its chunk")
+                out[cid] = (o, h)
+            return buf, arr, out
+
+        last = -1
         for k, ref in enumerate(self._f.chunks):
             if ref.channels is not None and not (cids & ref.channels):
                 continue
-            raw = None
-            if ref.walked is None and not ref.index_length:
-                raw = self._f.raw(k)
-            ents = self._f.entries(k, raw)
+            size = self._f.chunk_size(k)
+            if base and base + size > len(buf):
+                yield batch(last)
+                offs, base, first = {}, 0, -1
+            if size > len(buf):
+                buf = bytearray(size)
+                view = memoryview(buf)
+            n, ents = self._f.read_into(k, view[base:])
             mine = {cid: e for cid, e in ents.items() if cid in cids and len(e)}
             if not mine:
                 continue
-            raw = self._f.raw(k) if raw is None else raw
-            arr = np.frombuffer(raw, np.uint8)
-            out = {}
+            if first < 0:
+                first = k
             for cid, e in mine.items():
-                offs = np.sort(e[:, 1].astype(np.int64))  # file order
-                try:
-                    h = heads(arr, offs)
-                except LogFormatError as exc:
-                    raise LogFormatError(f"{self.path}: chunk {k}: {exc}") from None
-                if not (np.all(h["op"] == 5) and np.all(h["channel"] == cid)):
-                    raise LogFormatError(f"{self.path}: chunk {k}: its message index does not match its messages")
-                if int(offs[-1]) + 9 + int(h["len"][-1]) > len(raw):
-                    raise LogFormatError(f"{self.path}: chunk {k}: a message overruns the chunk")
-                out[cid] = (offs, h)
-            yield raw, arr, out
+                offs.setdefault(cid, []).append(np.sort(e[:, 1].astype(np.int64)) + base)  # file order
+            base += n
+            last = k
+            if base >= batch_bytes:
+                yield batch(last)
+                offs, base, first = {}, 0, -1
+        if base:
+            yield batch(last)
 
     def _times(self, ns: np.ndarray) -> np.ndarray:
         """Sim seconds of MCAP log times (ns on the log's epoch)."""
@@ -263,7 +291,8 @@ class RunLog:
             times.append(h["log_time"])
             seqs.append(h["sequence"])
             lens = (h["len"].astype(np.int64) - 22).tolist()
-            payloads += [raw[o + _PAYLOAD : o + _PAYLOAD + n] for o, n in zip(offs.tolist(), lens, strict=True)]
+            payloads += [bytes(raw[o + _PAYLOAD : o + _PAYLOAD + n]) for o, n in zip(offs.tolist(), lens,
+                                                                                       strict=True)]
         t = self._times(np.concatenate(times)) if times else np.zeros(0)
         seq = np.concatenate(seqs).astype(np.int64) if seqs else np.zeros(0, np.int64)
         return t, seq, payloads
@@ -313,20 +342,21 @@ class RunLog:
                 st = by_cid[cid]
                 lens = h["len"].astype(np.int64) - 22
                 out = None
-                if lens.size and np.all(lens == lens[0]):
-                    rows = gather(arr, offs + _PAYLOAD, int(lens[0]))
-                    out = decode.decode_fixed(st["cls"].DESCRIPTOR, rows)
-                if out is None:
-                    payloads = [raw[o + _PAYLOAD : o + _PAYLOAD + n] for o, n in zip(offs.tolist(), lens.tolist(),
-                                                                                        strict=True)]
-                    out = decode.decode_each(st["cls"], payloads, self.unix_epoch_ns)
                 names = st["names"]
-                keep = {k: np.array(v) for k, v in out.items() if names is None or k in names or k == "t"}
+                if lens.size and np.all(lens == lens[0]):
+                    want = None if names is None else names | {"t"}
+                    out = decode.decode_fixed_at(st["cls"].DESCRIPTOR, arr, offs + _PAYLOAD, int(lens[0]), want)
+                if out is None:
+                    payloads = [bytes(raw[o + _PAYLOAD : o + _PAYLOAD + n])
+                                for o, n in zip(offs.tolist(), lens.tolist(), strict=True)]
+                    out = decode.decode_each(st["cls"], payloads, self.unix_epoch_ns)
+                keep = {k: _compact(v, k) for k, v in out.items() if names is None or k in names or k == "t"}
                 st["parts"].append(keep)
-                st["times"].append(h["log_time"].copy())
+                if "t" not in keep or np.asarray(keep["t"]).dtype.kind != "f":  # no own t field: log times
+                    st["times"].append(h["log_time"].copy())
         for topic, st in todo.items():
             out = _concat_parts(st["parts"])
-            if "t" not in out or np.asarray(out["t"]).dtype.kind != "f":
+            if "t" not in out or np.asarray(out["t"]).dtype.kind != "f" or st["times"]:
                 out["t"] = self._times(np.concatenate(st["times"])) if st["times"] else np.zeros(0)
             st["parts"].clear()
             if "t" in self._cache.get(topic, {}):
@@ -429,14 +459,45 @@ class RunLog:
             yield float(frames.t[i]), direction, frames.frames[i]
 
 
-def _concat_parts(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """Join per-chunk columns; columns whose shape changes between chunks become object arrays of rows."""
+@dataclass(frozen=True)
+class _Const:
+    """n rows that all equal ``row`` (a bound or a flag that never changes): held once."""
+
+    row: np.ndarray
+    n: int
+
+
+def _compact(v: np.ndarray, name: str) -> np.ndarray | _Const:
+    v = np.asarray(v)
+    if (
+        name != "t"
+        and v.dtype != object
+        and len(v) > 1
+        and np.array_equal(v[-1], v[0])  # cheap rejection of a column that changes
+        and np.array_equal(v, np.broadcast_to(v[0], v.shape))
+    ):
+        return _Const(np.array(v[0]), len(v))
+    return np.array(v)
+
+
+def _concat_parts(parts: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Join per-batch columns; columns whose shape changes between chunks become object arrays of rows. A
+    column whose rows are all equal is a read-only broadcast view of one row (no memory per sample)."""
     out: dict[str, np.ndarray] = {}
     if not parts:
         return out
     names = list(dict.fromkeys(k for p in parts for k in p))
     for name in names:
         pieces = [p.pop(name) for p in parts if name in p]
+        consts = [c for c in pieces if isinstance(c, _Const)]
+        if len(consts) == len(pieces) and all(
+            c.row.shape == consts[0].row.shape and c.row.dtype == consts[0].row.dtype
+            and np.array_equal(c.row, consts[0].row) for c in consts
+        ):
+            row = consts[0].row
+            out[name] = np.broadcast_to(row, (sum(c.n for c in consts), *row.shape))
+            continue
+        pieces = [np.broadcast_to(c.row, (c.n, *c.row.shape)) if isinstance(c, _Const) else c for c in pieces]
         try:
             out[name] = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
         except ValueError:

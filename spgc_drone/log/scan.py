@@ -29,7 +29,6 @@ from mcap.records import (
     Attachment,
     AttachmentIndex,
     Channel,
-    ChunkIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -62,6 +61,7 @@ class ChunkRef:
     channels: frozenset[int] | None = None  # channels with messages here (None: unknown until walked)
     walked: dict[int, np.ndarray] | None = None  # per channel (log_time, offset) when found by walking
     loose: bytes | None = None  # records of unchunked messages, kept as they are
+    usize: int = -1  # decompressed size (-1: not read yet)
 
 
 @dataclass
@@ -97,23 +97,59 @@ class LogFile:
         ref = self.chunks[k]
         if ref.loose is not None:
             return ref.loose
-        rec = self.pread(ref.record, ref.length)
+        return self._decompress_record(k, self.pread(ref.record, ref.length))
+
+    def chunk_size(self, k: int) -> int:
+        """Decompressed size of chunk k (read from its record header)."""
+        ref = self.chunks[k]
+        if ref.loose is not None:
+            return len(ref.loose)
+        if ref.usize < 0:
+            head = self.pread(ref.record + 9, 24)
+            ref.usize = struct.unpack_from("<Q", head, 16)[0] if len(head) == 24 else 0
+        return ref.usize
+
+    def read_into(self, k: int, out: memoryview) -> tuple[int, dict[int, np.ndarray]]:
+        """Decompress chunk k into ``out`` (a reused buffer: no fresh memory per chunk) and return its size
+        and its message index entries, with one read of the chunk and its indexes when they are adjacent."""
+        ref = self.chunks[k]
+        if ref.loose is not None or ref.walked is not None or not ref.index_length:
+            raw = self.raw(k)
+            out[: len(raw)] = raw
+            return len(raw), self.entries(k, raw)
+        adjacent = ref.index_start == ref.record + ref.length
+        block = self.pread(ref.record, (ref.index_start + ref.index_length - ref.record) if adjacent else ref.length)
+        rec = memoryview(block)[: ref.length]
+        usize = self._decompress_record(k, rec, out)
+        index = block[ref.length :] if adjacent else self.pread(ref.index_start, ref.index_length)
+        return usize, _parse_index(index)
+
+    def _decompress_record(self, k: int, rec, out: memoryview | None = None):
+        ref = self.chunks[k]
         where = f"{self.path}: chunk {k} at byte {ref.record}"
         if len(rec) != ref.length or rec[0] != Opcode.CHUNK:
             raise LogFormatError(f"{where}: no chunk record there (the file changed or its index is wrong)")
         _, _, usize, crc, clen = _CHUNK_HEAD.unpack_from(rec, 9)
-        compression = rec[9 + 32 : 9 + 32 + clen].decode(errors="replace")
+        compression = bytes(rec[9 + 32 : 9 + 32 + clen]).decode(errors="replace")
         (dlen,) = struct.unpack_from("<Q", rec, 9 + 32 + clen)
         start = 9 + 40 + clen
         data = memoryview(rec)[start : start + dlen]
         try:
+            if out is not None and compression == "zstd" and len(out) >= usize:
+                got = _zstd_into(data, out[:usize])
+                if got != usize or (self.validate_crcs and crc and zlib.crc32(out[:usize]) != crc):
+                    raise LogFormatError(f"{where} fails its size/CRC check: the file is damaged there")
+                return usize
             raw = _decompress(compression, data, usize)
         except (zstandard.ZstdError, RuntimeError, ValueError) as exc:
+            if isinstance(exc, LogFormatError):
+                raise
             raise LogFormatError(f"{where} does not decompress ({exc}): the file is damaged there") from None
-        finally:
-            data.release()
         if len(raw) != usize or (self.validate_crcs and crc and zlib.crc32(raw) != crc):
             raise LogFormatError(f"{where} fails its size/CRC check: the file is damaged there")
+        if out is not None:
+            out[:usize] = raw
+            return usize
         return raw
 
     def entries(self, k: int, raw: bytes | None = None) -> dict[int, np.ndarray]:
@@ -122,17 +158,7 @@ class LogFile:
         if ref.walked is not None:
             return ref.walked
         if ref.index_length:
-            block = self.pread(ref.index_start, ref.index_length)
-            out: dict[int, np.ndarray] = {}
-            pos = 0
-            while pos + 15 <= len(block):
-                op, ln = _REC.unpack_from(block, pos)
-                if op != Opcode.MESSAGE_INDEX or pos + 9 + ln > len(block):
-                    break
-                cid, n = struct.unpack_from("<HI", block, pos + 9)
-                out[cid] = np.frombuffer(block, "<u8", count=n // 8, offset=pos + 15).reshape(-1, 2)
-                pos += 9 + ln
-            return out
+            return _parse_index(self.pread(ref.index_start, ref.index_length))
         # no index on disk (a foreign writer, or killed right after the chunk): walk the chunk
         raw = self.raw(k) if raw is None else raw
         ref.walked = _walk_messages(raw, self, k)
@@ -142,6 +168,53 @@ class LogFile:
     @property
     def message_count(self) -> int:
         return int(sum(self.counts.values()))
+
+
+def _parse_index(block: bytes) -> dict[int, np.ndarray]:
+    """The MessageIndex records of one chunk: per channel, (log_time, offset) uint64 (n, 2)."""
+    out: dict[int, np.ndarray] = {}
+    pos = 0
+    while pos + 15 <= len(block):
+        op, ln = _REC.unpack_from(block, pos)
+        if op != Opcode.MESSAGE_INDEX or pos + 9 + ln > len(block):
+            break
+        cid, n = struct.unpack_from("<HI", block, pos + 9)
+        out[cid] = np.frombuffer(block, "<u8", count=n // 8, offset=pos + 15).reshape(-1, 2)
+        pos += 9 + ln
+    return out
+
+
+def _zstd_into(data, out: memoryview) -> int:
+    reader = zstandard.ZstdDecompressor().stream_reader(data)
+    got = 0
+    while got < len(out):
+        n = reader.readinto(out[got:])
+        if not n:
+            break
+        got += n
+    return got
+
+
+_CI_HEAD = struct.Struct("<QQQQI")  # start time, end time, chunk offset, chunk length, map byte length
+
+
+def _chunk_index(content: bytes) -> ChunkRef:
+    """A ChunkIndex record as a ChunkRef (struct and numpy: mcap's record classes take ~0.7 ms each)."""
+    start_time, end_time, offset, length, map_len = _CI_HEAD.unpack_from(content, 0)
+    pairs = np.frombuffer(content, np.dtype([("cid", "<u2"), ("off", "<u8")]), count=map_len // 10, offset=36)
+    (index_length, clen) = struct.unpack_from("<QI", content, 36 + map_len)
+    (usize,) = struct.unpack_from("<Q", content, 36 + map_len + 12 + clen + 8)
+    cids = frozenset(pairs["cid"].tolist())
+    return ChunkRef(
+        record=offset,
+        length=length,
+        start_time=start_time,
+        end_time=end_time,
+        index_start=int(pairs["off"].min()) if len(pairs) else 0,
+        index_length=index_length if len(pairs) else 0,
+        channels=cids if cids else None,
+        usize=usize,
+    )
 
 
 def _read(cls, content: bytes):
@@ -165,7 +238,10 @@ def gather(arr: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
         return np.zeros((0, width), np.uint8)
     if int(offsets.max()) + width > arr.size or int(offsets.min()) < 0:
         raise LogFormatError("a message index points past the end of its chunk")
-    return np.lib.stride_tricks.sliding_window_view(arr, width)[offsets]
+    # every window of `width` bytes as rows of one strided view (built directly: as_strided and
+    # sliding_window_view cost ~0.3 ms a call), then one row gather
+    windows = np.ndarray(shape=(arr.size - width + 1, width), dtype=np.uint8, buffer=arr, strides=(1, 1))
+    return windows[offsets]
 
 
 def heads(arr: np.ndarray, offs: np.ndarray) -> np.ndarray:
@@ -257,7 +333,7 @@ def _from_summary(log: LogFile) -> bool:
         return False
     summary = log.pread(summary_start, footer_at - summary_start)
     stats: Statistics | None = None
-    indexes: list[ChunkIndex] = []
+    indexes: list[ChunkRef] = []
     meta_idx: list[MetadataIndex] = []
     att_idx: list[AttachmentIndex] = []
     pos = 0
@@ -276,7 +352,7 @@ def _from_summary(log: LogFile) -> bool:
             elif op == Opcode.STATISTICS:
                 stats = _read(Statistics, content)
             elif op == Opcode.CHUNK_INDEX:
-                indexes.append(_read(ChunkIndex, content))
+                indexes.append(_chunk_index(content))
             elif op == Opcode.METADATA_INDEX:
                 meta_idx.append(_read(MetadataIndex, content))
             elif op == Opcode.ATTACHMENT_INDEX:
@@ -288,19 +364,7 @@ def _from_summary(log: LogFile) -> bool:
         return False
     if stats.message_count and not indexes:
         return False  # unchunked messages: only a walk finds them
-    for ci in indexes:
-        offs = ci.message_index_offsets
-        log.chunks.append(
-            ChunkRef(
-                record=ci.chunk_start_offset,
-                length=ci.chunk_length,
-                start_time=ci.message_start_time,
-                end_time=ci.message_end_time,
-                index_start=min(offs.values()) if offs else 0,
-                index_length=ci.message_index_length if offs else 0,
-                channels=frozenset(offs) if offs else None,
-            )
-        )
+    log.chunks.extend(indexes)
     for mi in meta_idx:
         rec = log.pread(mi.offset, mi.length)
         log.metadata.append(_read(Metadata, rec[9:]))

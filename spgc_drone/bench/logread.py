@@ -1,0 +1,120 @@
+"""Benchmarks of reading long logs: `spgc log report` and `spgc log info` on a 30-minute 1 kHz log.
+
+Each command runs in its own process, so its peak resident memory (``ru_maxrss``) is its own and not the
+bench's. The same-run baseline is the library limit: reading the same file and decompressing every chunk
+(``mcap`` summary + ``zstandard``), with nothing decoded. The workload is the recorder's full 1 kHz mix
+(spgc_drone.bench.mcap.write_workload: 9.2 messages a step, MAVLink frames included).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+AREA = "logread"
+
+_PRELUDE = """
+import json, resource, sys, time
+import numpy, zstandard
+from mcap.reader import make_reader
+from spgc_drone.log.reader import open_log
+from spgc_drone.log.report import safety_report
+def done(t0, c0, **extra):
+    print(json.dumps(dict(wall=time.perf_counter() - t0, cpu=time.process_time() - c0,
+                          rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, **extra)))
+path = sys.argv[1]
+t0, c0 = time.perf_counter(), time.process_time()
+"""
+
+_JOBS = {
+    "baseline": """
+with open(path, "rb") as f:
+    chunks = make_reader(f).get_summary().chunk_indexes
+    total = 0
+    z = zstandard.ZstdDecompressor()
+    for ci in chunks:
+        f.seek(ci.chunk_start_offset)
+        rec = f.read(ci.chunk_length)
+        data = rec[len(rec) - ci.compressed_size:]
+        total += len(z.decompress(data, max_output_size=ci.uncompressed_size))
+done(t0, c0, bytes=total)
+""",
+    "report": """
+rep = safety_report(open_log(path))
+done(t0, c0, ok=bool(rep.ok), samples=rep.samples)
+""",
+    "info": """
+run = open_log(path)
+n = sum(info.count for info in run.topics.values())
+done(t0, c0, messages=n, duration=run.duration)
+""",
+}
+
+
+def measure(job: str, path: Path) -> dict:
+    """Run one job in a fresh interpreter; its wall and CPU seconds (after imports) and peak RSS in MB."""
+    out = subprocess.run([sys.executable, "-c", _PRELUDE + _JOBS[job], str(path)], capture_output=True,
+                         text=True, timeout=900)
+    if out.returncode != 0:
+        raise RuntimeError(f"{job}: {out.stderr.strip().splitlines()[-1] if out.stderr.strip() else out.returncode}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def rows_for(path: Path, seconds: float) -> list[dict]:
+    base = measure("baseline", path)
+    rep = measure("report", path)
+    info = measure("info", path)
+    size = path.stat().st_size / 1e6
+    label = f"{seconds / 60:.0f}-minute" if seconds >= 60 else f"{seconds:.0f} s"
+    return [
+        {
+            "area": AREA,
+            "name": f"spgc log report, {label} 1 kHz log",
+            "value": round(rep["wall"], 2),
+            "unit": "s",
+            "baseline": round(base["wall"], 2),
+            "ratio": round(rep["wall"] / max(base["wall"], 1e-9), 1),
+            "note": f"target < 5 s for 30 min; CPU {rep['cpu']:.2f} s; {rep['samples']} samples, ok={rep['ok']}; "
+            f"baseline = read + decompress every chunk of the same {size:.0f} MB file",
+        },
+        {
+            "area": AREA,
+            "name": f"spgc log report peak RSS, {label} log",
+            "value": round(rep["rss_mb"]),
+            "unit": "MB",
+            "baseline": round(base["rss_mb"]),
+            "ratio": round(rep["rss_mb"] / max(base["rss_mb"], 1e-9), 2),
+            "note": "target < 500 MB for 30 min; ru_maxrss of its own process (imports included); "
+            "baseline = the read + decompress process",
+        },
+        {
+            "area": AREA,
+            "name": f"spgc log info, {label} log",
+            "value": round(info["wall"], 3),
+            "unit": "s",
+            "baseline": round(base["wall"], 2),
+            "ratio": round(info["wall"] / max(base["wall"], 1e-9), 3),
+            "note": f"summary only; peak RSS {info['rss_mb']:.0f} MB; {info['messages']} messages",
+        },
+    ]
+
+
+def run(quick: bool = False) -> list[dict]:
+    from spgc_drone.bench.mcap import write_workload
+
+    seconds = 60.0 if quick else 1800.0
+    with tempfile.TemporaryDirectory() as d:
+        path, _, _ = write_workload(Path(d), seconds)
+        return rows_for(path, seconds)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 2 and sys.argv[1] == "--file":  # measure an existing log: --file LOG SECONDS
+        rows = rows_for(Path(sys.argv[2]), float(sys.argv[3]))
+    else:
+        rows = run(quick="--quick" in sys.argv)
+    for row in rows:
+        print(row)
