@@ -5,17 +5,21 @@
     run.events                                  # [Event(t, level, text, kind), ...]
     run.mavlink("in")                           # MavlinkFrames(t, seq, frames)
     run.metadata["seed"], run.world             # metadata record; world as a dict
+    run.load({"/truth": ["p"], "/reference": ["p_d"]})   # one pass, only these fields kept
 
-The file is mapped and scanned once (spgc_drone.log.scan: where every message is, all topics at once);
-a topic is decoded on first use and cached, and ``load([...])`` decodes several topics in one pass over
-the chunks (what the report does). Truncated files (a killed writer) open too, with ``complete`` False:
-every fully written chunk is there.
+Opening reads the summary only (spgc_drone.log.scan); a topic is read chunk by chunk through the chunk
+and message indexes (only the chunks and channels asked for, one decompressed chunk in memory at a time),
+decoded on first use and cached; ``load(...)`` decodes several topics, or some fields of them, in one pass
+(what the report does). Memory is what is decoded, not the file: a 2-hour log reports in a few hundred MB.
+Times are sim seconds: MCAP log times are on the Unix epoch (``unix_epoch_ns`` in the metadata, 0 for
+older logs) and the reader subtracts it. Truncated files (a killed writer) open too, with ``complete``
+False and ``stopped`` saying where and why: every fully written chunk is there.
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -27,7 +31,7 @@ from spgc_drone.log import decode
 from spgc_drone.log.events import EventKind, LogLevel, classify
 from spgc_drone.log.metadata import METADATA_NAME, MISSION_ATTACHMENT, decode_metadata
 from spgc_drone.log.recorder import TOPIC_EVENTS, TOPIC_MAVLINK
-from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFormatError, ScanResult, scan
+from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFile, LogFormatError, heads, open_file
 
 _PAYLOAD = PAYLOAD_OFFSET
 
@@ -63,72 +67,95 @@ class MavlinkFrames:
         return len(self.frames)
 
 
-class _Selection:
-    """Where one channel's messages are: per chunk, the indices of its messages in the chunk's arrays."""
+class Series(dict):
+    """A topic's columns {field: array}. After a partial load the other fields of the topic's schema still
+    answer ``in`` and are read from the file on first access, so a caller never misses one silently."""
 
-    def __init__(self, result: ScanResult, cid: int) -> None:
-        self.parts: list[tuple[int, np.ndarray]] = []
-        for k, ref in enumerate(result.chunks):
-            idx = np.flatnonzero(ref.channel == cid)
-            if idx.size:
-                self.parts.append((k, idx))
-        chunks = result.chunks
+    def __init__(self, data: dict[str, np.ndarray], lazy: set[str], loader: Any) -> None:
+        super().__init__(data)
+        self._lazy = set(lazy) - set(data)
+        self._loader = loader
 
-        def cat(name: str, dtype) -> np.ndarray:
-            if not self.parts:
-                return np.zeros(0, dtype)
-            return np.concatenate([getattr(chunks[k], name)[idx] for k, idx in self.parts])
+    def _fetch(self, key: str) -> None:
+        self._loader(sorted(self._lazy))  # every field not read yet, in one pass
 
-        self.log_time = cat("log_time", np.uint64)
-        self.sequence = cat("sequence", np.uint32)
-        self.length = cat("length", np.int64)
+    def __contains__(self, key: object) -> bool:
+        return dict.__contains__(self, key) or key in self._lazy
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if not dict.__contains__(self, key) and key in self._lazy:
+            self._fetch(key)
+        return dict.__getitem__(self, key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def absorb(self, data: dict[str, np.ndarray]) -> None:
+        self.update(data)
+        self._lazy -= set(data)
+
+
+def _field_names(cls: Any) -> set[str] | None:
+    """Top-level field names of a flat message type (None if it nests messages: always read whole)."""
+    from google.protobuf.descriptor import FieldDescriptor
+
+    fields = cls.DESCRIPTOR.fields
+    if any(fd.type == FieldDescriptor.TYPE_MESSAGE for fd in fields):
+        return None
+    return {fd.name for fd in fields}
 
 
 class RunLog:
     """A decoded view of one MCAP run log (see module docstring)."""
 
-    def __init__(self, result: ScanResult) -> None:
-        self._r = result
-        self.path = result.path
-        self.complete = result.complete
-        self._cache: dict[str, dict[str, np.ndarray]] = {}
+    def __init__(self, log: LogFile) -> None:
+        self._f = log
+        self.path = log.path
+        self.complete = log.complete
+        self._cache: dict[str, Series] = {}
+        self._full: set[str] = set()  # topics whose every field is in the cache
         self._payload_cache: dict[str, list[bytes]] = {}
-        self._selections: dict[int, _Selection] = {}
         self._by_topic: dict[str, int] = {}
-        for cid, ch in sorted(result.channels.items()):
-            if ch.topic in self._by_topic and result.counts.get(cid):
+        for cid, ch in sorted(log.channels.items()):
+            if ch.topic in self._by_topic and log.counts.get(cid) and log.counts.get(self._by_topic[ch.topic]):
                 raise LogFormatError(f"{self.path}: topic {ch.topic!r} is on two channels; not a spgc log")
-            self._by_topic.setdefault(ch.topic, cid)
-
-    def _select(self, cid: int) -> _Selection:
-        sel = self._selections.get(cid)
-        if sel is None:
-            sel = self._selections[cid] = _Selection(self._r, cid)
-        return sel
+            if ch.topic not in self._by_topic or log.counts.get(cid):
+                self._by_topic[ch.topic] = cid
+        self.unix_epoch_ns = int(self.metadata.get("unix_epoch_ns") or 0)
 
     def _count(self, cid: int) -> int:
-        return self._r.counts.get(cid, 0)
+        return self._f.counts.get(cid, 0)
+
+    def release(self) -> None:
+        """Drop every decoded topic (the file stays open)."""
+        self._cache.clear()
+        self._full.clear()
+        self._payload_cache.clear()
 
     # -- overview -----------------------------------------------------------------------------------------
     @cached_property
     def topics(self) -> dict[str, TopicInfo]:
         out = {}
         for topic, cid in sorted(self._by_topic.items()):
-            ch = self._r.channels[cid]
-            schema = self._r.schemas.get(ch.schema_id)
+            ch = self._f.channels[cid]
+            schema = self._f.schemas.get(ch.schema_id)
             out[topic] = TopicInfo(topic, schema.name if schema else "", ch.message_encoding, self._count(cid), cid)
         return out
 
     @property
     def message_count(self) -> int:
-        return self._r.message_count
+        return self._f.message_count
 
     @cached_property
     def _time_range(self) -> tuple[float, float]:
-        times = [(int(c.log_time.min()), int(c.log_time.max())) for c in self._r.chunks if c.log_time.size]
-        if not times:
+        times = [(c.start_time, c.end_time) for c in self._f.chunks if c.channels or c.walked]
+        if not times or not self.message_count:
             return 0.0, 0.0
-        return min(a for a, _ in times) / 1e9, max(b for _, b in times) / 1e9
+        epoch = self.unix_epoch_ns
+        return (min(a for a, _ in times) - epoch) / 1e9, (max(b for _, b in times) - epoch) / 1e9
 
     @property
     def start_time(self) -> float:
@@ -144,23 +171,23 @@ class RunLog:
 
     @property
     def chunks(self) -> int:
-        return sum(1 for c in self._r.chunks if c.compression or c.raw is None)
+        return sum(1 for c in self._f.chunks if c.loose is None)
 
     @property
     def stopped(self) -> str:
-        return self._r.stopped
+        return self._f.stopped
 
     @cached_property
     def metadata(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
-        for record in self._r.metadata:
+        for record in self._f.metadata:
             if record.name == METADATA_NAME:
                 out.update(decode_metadata(record.metadata))
         return out
 
     @cached_property
     def other_metadata(self) -> dict[str, dict[str, str]]:
-        return {m.name: dict(m.metadata) for m in self._r.metadata if m.name != METADATA_NAME}
+        return {m.name: dict(m.metadata) for m in self._f.metadata if m.name != METADATA_NAME}
 
     @property
     def world(self) -> dict[str, Any] | None:
@@ -168,7 +195,7 @@ class RunLog:
 
     @property
     def mission_text(self) -> str | None:
-        for att in self._r.attachments:
+        for att in self._f.attachments:
             if att.name == MISSION_ATTACHMENT:
                 return att.data.decode()
         text = self.metadata.get("mission_text")
@@ -186,107 +213,192 @@ class RunLog:
         return cid
 
     def _message_class(self, cid: int) -> Any:
-        ch = self._r.channels[cid]
-        schema = self._r.schemas.get(ch.schema_id)
+        ch = self._f.channels[cid]
+        schema = self._f.schemas.get(ch.schema_id)
         if ch.message_encoding != "protobuf" or schema is None or schema.encoding != "protobuf":
             raise LogFormatError(
                 f"{self.path}: topic {ch.topic!r} is not protobuf-encoded ({ch.message_encoding!r}); cannot decode"
             )
         return decode.message_class(schema.name, schema.data)
 
+    def _chunks_of(
+        self, cids: set[int], batch_bytes: int = 8 << 20
+    ) -> Iterator[tuple[bytearray, np.ndarray, dict[int, tuple]]]:
+        """Batches of consecutive chunks, in file order: (raw, raw as uint8, {channel: (record offsets in raw,
+        heads)}) for the channels in ``cids`` with messages there. A batch is a few MB of chunks decompressed
+        into one reused buffer (per-call numpy overhead is paid per batch, not per chunk; no fresh memory per
+        chunk). The buffer is overwritten by the next batch: callers copy what they keep."""
+        buf = bytearray(batch_bytes + (1 << 20))
+        view = memoryview(buf)
+        offs: dict[int, list[np.ndarray]] = {}
+        base = 0
+        first = -1
+
+        def batch(last: int) -> tuple[bytearray, np.ndarray, dict[int, tuple]]:
+            arr = np.frombuffer(buf, np.uint8, count=base)
+            out = {}
+            where = f"{self.path}: chunk {first}" + (f"-{last}" if last > first else "")
+            for cid, pieces in offs.items():
+                o = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+                try:
+                    h = heads(arr, o)
+                except LogFormatError as exc:
+                    raise LogFormatError(f"{where}: {exc}") from None
+                if not (np.all(h["op"] == 5) and np.all(h["channel"] == cid)):
+                    raise LogFormatError(f"{where}: its message index does not match its messages")
+                if int(np.max(o + 9 + h["len"].astype(np.int64))) > base:
+                    raise LogFormatError(f"{where}: a message overruns its chunk")
+                out[cid] = (o, h)
+            return buf, arr, out
+
+        last = -1
+        for k, ref in enumerate(self._f.chunks):
+            if ref.channels is not None and not (cids & ref.channels):
+                continue
+            size = self._f.chunk_size(k)
+            if base and base + size > len(buf):
+                yield batch(last)
+                offs, base, first = {}, 0, -1
+            if size > len(buf):
+                buf = bytearray(size)
+                view = memoryview(buf)
+            n, ents = self._f.read_into(k, view[base:])
+            mine = {cid: e for cid, e in ents.items() if cid in cids and len(e)}
+            if not mine:
+                continue
+            if first < 0:
+                first = k
+            for cid, e in mine.items():
+                offs.setdefault(cid, []).append(np.sort(e[:, 1].astype(np.int64)) + base)  # file order
+            base += n
+            last = k
+            if base >= batch_bytes:
+                yield batch(last)
+                offs, base, first = {}, 0, -1
+        if base:
+            yield batch(last)
+
+    def _times(self, ns: np.ndarray) -> np.ndarray:
+        """Sim seconds of MCAP log times (ns on the log's epoch)."""
+        return (ns.astype(np.int64) - self.unix_epoch_ns) / 1e9 if ns.size else np.zeros(0)
+
+    def _raw_topic(self, topic: str) -> tuple[np.ndarray, np.ndarray, list[bytes]]:
+        """(log times in sim s, sequences, payloads) of every message of a topic, in file order."""
+        cid = self._channel(topic)
+        times, seqs, payloads = [], [], []
+        for raw, _, per in self._chunks_of({cid}):
+            offs, h = per[cid]
+            times.append(h["log_time"])
+            seqs.append(h["sequence"])
+            lens = (h["len"].astype(np.int64) - 22).tolist()
+            payloads += [bytes(raw[o + _PAYLOAD : o + _PAYLOAD + n]) for o, n in zip(offs.tolist(), lens,
+                                                                                       strict=True)]
+        t = self._times(np.concatenate(times)) if times else np.zeros(0)
+        seq = np.concatenate(seqs).astype(np.int64) if seqs else np.zeros(0, np.int64)
+        return t, seq, payloads
+
     def log_times(self, topic: str) -> np.ndarray:
-        """MCAP log_time of each message, seconds."""
-        return self._select(self._channel(topic)).log_time / 1e9
+        """MCAP log_time of each message, sim seconds."""
+        cid = self._channel(topic)
+        parts = [per[cid][1]["log_time"] for _, _, per in self._chunks_of({cid})]
+        return self._times(np.concatenate(parts)) if parts else np.zeros(0)
 
     def sequences(self, topic: str) -> np.ndarray:
         """MCAP sequence of each message (the recorder's run-wide counter)."""
-        return self._select(self._channel(topic)).sequence.astype(np.int64)
+        cid = self._channel(topic)
+        parts = [per[cid][1]["sequence"] for _, _, per in self._chunks_of({cid})]
+        return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
 
-    def load(self, topics: list[str]) -> None:
-        """Decode several topics in one pass over the chunks (what the report does); unknown or empty
-        topics are skipped. series() and payloads() then answer from the cache."""
-        todo: dict[str, tuple[Any, _Selection, int | None]] = {}
-        for topic in topics:
-            if topic in self._cache or not self.has(topic):
+    def load(self, topics: Iterable[str] | Mapping[str, Iterable[str] | None], fields: Any = None) -> None:
+        """Decode several topics in one pass over the chunks, chunk by chunk; unknown or empty topics are
+        skipped. ``topics`` may map each topic to the fields wanted (None: all): only those are kept, so
+        memory is what the caller needs (the report loads four topics' few fields of a 2-hour log). series()
+        then answers from the cache. Fixed-layout messages decode as numpy views of each chunk."""
+        wanted: dict[str, set[str] | None] = (
+            {t: (None if f is None else set(f)) for t, f in topics.items()}
+            if isinstance(topics, Mapping)
+            else dict.fromkeys(topics, None if fields is None else set(fields))
+        )
+        todo: dict[str, dict[str, Any]] = {}
+        for topic, names in wanted.items():
+            if topic in self._full or not self.has(topic):
+                continue
+            have = self._cache.get(topic)
+            if have is not None and names is not None and names <= set(have):
                 continue
             cid = self._channel(topic)
-            sel = self._select(cid)
-            fixed = int(sel.length[0]) if np.all(sel.length == sel.length[0]) else None
-            todo[topic] = (self._message_class(cid), sel, fixed)
+            cls = self._message_class(cid)
+            available = _field_names(cls)
+            if available is None:
+                names = None
+            elif names is not None and have is not None:
+                names = names - set(have)
+            todo[topic] = {"cid": cid, "cls": cls, "names": names, "parts": [], "times": [], "all": available}
         if not todo:
             return
-        rows = {t: np.empty((s.length.size, fixed), np.uint8) for t, (_, s, fixed) in todo.items() if fixed is not None}
-        varying: dict[str, list[bytes]] = {t: [] for t, (_, _, fixed) in todo.items() if fixed is None}
-        cursor = dict.fromkeys(todo, 0)
-        by_chunk: dict[int, list[tuple[str, np.ndarray]]] = {}
-        for topic, (_, sel, _) in todo.items():
-            for k, idx in sel.parts:
-                by_chunk.setdefault(k, []).append((topic, idx))
-        for k in sorted(by_chunk):
-            ref = self._r.chunks[k]
-            raw = self._r.raw(k)
-            arr = np.frombuffer(raw, np.uint8)
-            for topic, idx in by_chunk[k]:
-                offs = ref.offset[idx]
-                if topic in rows:
-                    n = _copy_rows(arr, raw, offs, rows[topic], cursor[topic])
-                    cursor[topic] += n
-                else:
-                    lens = ref.length[idx]
-                    varying[topic] += [
-                        raw[o + _PAYLOAD : o + _PAYLOAD + n] for o, n in zip(offs.tolist(), lens.tolist(), strict=True)
-                    ]
-        for topic, (cls, sel, fixed) in todo.items():
-            out = decode.decode_fixed(cls.DESCRIPTOR, rows[topic]) if fixed is not None else None
-            if out is None:
-                payloads = varying.get(topic)
-                if payloads is None:
-                    payloads = [r.tobytes() for r in rows[topic]]
-                self._payload_cache[topic] = payloads
-                out = decode.decode_each(cls, payloads)
-            if "t" not in out or np.asarray(out["t"]).dtype.kind != "f":
-                out["t"] = sel.log_time / 1e9
-            self._cache[topic] = out
-            if topic in varying:
-                self._payload_cache[topic] = varying[topic]
+        by_cid = {st["cid"]: st for st in todo.values()}
+        for raw, arr, per in self._chunks_of(set(by_cid)):
+            for cid, (offs, h) in per.items():
+                st = by_cid[cid]
+                lens = h["len"].astype(np.int64) - 22
+                out = None
+                names = st["names"]
+                if lens.size and np.all(lens == lens[0]):
+                    want = None if names is None else names | {"t"}
+                    out = decode.decode_fixed_at(st["cls"].DESCRIPTOR, arr, offs + _PAYLOAD, int(lens[0]), want)
+                if out is None:
+                    payloads = [bytes(raw[o + _PAYLOAD : o + _PAYLOAD + n])
+                                for o, n in zip(offs.tolist(), lens.tolist(), strict=True)]
+                    out = decode.decode_each(st["cls"], payloads, self.unix_epoch_ns)
+                keep = {k: _compact(v, k) for k, v in out.items() if names is None or k in names or k == "t"}
+                st["parts"].append(keep)
+                if "t" not in keep or np.asarray(keep["t"]).dtype.kind != "f":  # no own t field: log times
+                    st["times"].append(h["log_time"].copy())
+        for topic, st in todo.items():
+            out = _concat_parts(st["parts"])
+            if "t" not in out or np.asarray(out["t"]).dtype.kind != "f" or st["times"]:
+                out["t"] = self._times(np.concatenate(st["times"])) if st["times"] else np.zeros(0)
+            st["parts"].clear()
+            if "t" in self._cache.get(topic, {}):
+                out.pop("t", None)
+            if topic in self._cache:
+                self._cache[topic].absorb(out)
+            else:
+                fetch = lambda names, topic=topic: self.load({topic: names})  # noqa: E731
+                self._cache[topic] = Series(out, st["all"] or set(), fetch)
+            if st["names"] is None:
+                self._full.add(topic)
 
     def payloads(self, topic: str) -> list[bytes]:
         """Raw message payloads of a topic, in file order."""
         cached = self._payload_cache.get(topic)
         if cached is not None:
             return cached
-        cid = self._channel(topic)
-        sel = self._select(cid)
-        out: list[bytes] = []
-        for k, idx in sel.parts:
-            ref = self._r.chunks[k]
-            raw = self._r.raw(k)
-            out += [
-                raw[o + _PAYLOAD : o + _PAYLOAD + n]
-                for o, n in zip(ref.offset[idx].tolist(), ref.length[idx].tolist(), strict=True)
-            ]
-        return out
+        return self._raw_topic(topic)[2]
 
-    def series(self, topic: str) -> dict[str, np.ndarray]:
-        """Every field of a topic as numpy arrays (N,) or (N, k), plus 't' (seconds): the message's own t
-        field for signal topics, else its log time. Arrays are shared with the cache: do not modify."""
-        cached = self._cache.get(topic)
-        if cached is not None:
-            return cached
+    def series(self, topic: str, fields: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+        """Fields of a topic as numpy arrays (N,) or (N, k), plus 't' (sim seconds): the message's own t
+        field for signal topics, else its log time. Without ``fields``: what load() cached for the topic, or
+        every field. Arrays are shared with the cache: do not modify."""
         cid = self._channel(topic)
         if not self._count(cid):
             return {"t": np.zeros(0)}
-        self.load([topic])
+        if fields is not None:
+            self.load({topic: fields})
+        elif topic not in self._cache:
+            self.load([topic])
         return self._cache[topic]
 
     def messages(self, topic: str) -> list[tuple[float, Any]]:
-        """(log time s, decoded protobuf message) for every message of a topic."""
+        """(log time in sim s, decoded protobuf message) for every message of a topic. Foxglove timestamps
+        inside the messages are on the log's epoch (``unix_epoch_ns``)."""
         cls = self._message_class(self._channel(topic))
+        t, _, payloads = self._raw_topic(topic)
         out = []
-        for t, payload in zip(self.log_times(topic).tolist(), self.payloads(topic), strict=True):
+        for tk, payload in zip(t.tolist(), payloads, strict=True):
             m = cls()
             m.ParseFromString(payload)
-            out.append((t, m))
+            out.append((tk, m))
         return out
 
     @cached_property
@@ -294,8 +406,12 @@ class RunLog:
         if not self.has(TOPIC_EVENTS):
             return []
         out = []
+        epoch = self.unix_epoch_ns
         for t, m in self.messages(TOPIC_EVENTS):
-            ts = m.timestamp.seconds + m.timestamp.nanos * 1e-9 if m.HasField("timestamp") else t
+            if m.HasField("timestamp"):
+                ts = (m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos - epoch) / 1e9
+            else:
+                ts = t
             level = LogLevel(m.level) if m.level in LogLevel._value2member_map_ else LogLevel.UNKNOWN
             out.append(Event(ts, level, m.message, classify(m.message)))
         return out
@@ -307,11 +423,12 @@ class RunLog:
             raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
         if not self.has(topic):
             return MavlinkFrames(np.zeros(0), np.zeros(0, np.int64), [])
+        log_t, seqs, payloads = self._raw_topic(topic)
         frames: list[bytes] = []
         ts: list[float] = []
         owner: list[int] = []  # the record each frame came from (a record may hold a datagram's frames)
         unpack = struct.Struct("<d").unpack_from
-        for k, p in enumerate(self.payloads(topic)):
+        for k, p in enumerate(payloads):
             if len(p) > 11 and p[0] == 0x09 and p[9] == 0x12:  # our field order: t, then data
                 data = p[11:] if p[10] < 0x80 else p[12:]
                 t_k = unpack(p, 1)[0]
@@ -327,8 +444,8 @@ class RunLog:
         t = np.asarray(ts, dtype=float)
         idx = np.asarray(owner, dtype=np.int64)
         missing = np.isnan(t)
-        t[missing] = self.log_times(topic)[idx[missing]]
-        return MavlinkFrames(t, self.sequences(topic)[idx] if len(idx) else np.zeros(0, np.int64), frames)
+        t[missing] = log_t[idx[missing]]
+        return MavlinkFrames(t, seqs[idx] if len(idx) else np.zeros(0, np.int64), frames)
 
     def mavlink_sequence(self) -> Iterator[tuple[float, str, bytes]]:
         """(t, 'in'|'out', raw frame) for every recorded frame, in the exact order they were recorded."""
@@ -340,6 +457,55 @@ class RunLog:
             direction, frames = streams[which[k]]
             i = index[k]
             yield float(frames.t[i]), direction, frames.frames[i]
+
+
+@dataclass(frozen=True)
+class _Const:
+    """n rows that all equal ``row`` (a bound or a flag that never changes): held once."""
+
+    row: np.ndarray
+    n: int
+
+
+def _compact(v: np.ndarray, name: str) -> np.ndarray | _Const:
+    v = np.asarray(v)
+    if (
+        name != "t"
+        and v.dtype != object
+        and len(v) > 1
+        and np.array_equal(v[-1], v[0])  # cheap rejection of a column that changes
+        and np.array_equal(v, np.broadcast_to(v[0], v.shape))
+    ):
+        return _Const(np.array(v[0]), len(v))
+    return np.array(v)
+
+
+def _concat_parts(parts: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Join per-batch columns; columns whose shape changes between chunks become object arrays of rows. A
+    column whose rows are all equal is a read-only broadcast view of one row (no memory per sample)."""
+    out: dict[str, np.ndarray] = {}
+    if not parts:
+        return out
+    names = list(dict.fromkeys(k for p in parts for k in p))
+    for name in names:
+        pieces = [p.pop(name) for p in parts if name in p]
+        consts = [c for c in pieces if isinstance(c, _Const)]
+        if len(consts) == len(pieces) and all(
+            c.row.shape == consts[0].row.shape and c.row.dtype == consts[0].row.dtype
+            and np.array_equal(c.row, consts[0].row) for c in consts
+        ):
+            row = consts[0].row
+            out[name] = np.broadcast_to(row, (sum(c.n for c in consts), *row.shape))
+            continue
+        pieces = [np.broadcast_to(c.row, (c.n, *c.row.shape)) if isinstance(c, _Const) else c for c in pieces]
+        try:
+            out[name] = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+        except ValueError:
+            rows = [row for piece in pieces for row in piece]
+            col = np.empty(len(rows), dtype=object)
+            col[:] = rows
+            out[name] = col
+    return out
 
 
 def split_mavlink(data: bytes) -> list[bytes]:
@@ -364,26 +530,7 @@ def split_mavlink(data: bytes) -> list[bytes]:
     return out
 
 
-def _copy_rows(arr: np.ndarray, raw: bytes, offs: np.ndarray, out: np.ndarray, at: int) -> int:
-    """Copy the payloads of equal-length records at ``offs`` into out[at:]; returns how many.
-
-    The recorder groups a channel's records inside a chunk, so they sit at a constant stride and each
-    run is one reshaped view of the chunk; anything else is copied record by record.
-    """
-    length = out.shape[1]
-    stride = _PAYLOAD + length
-    breaks = np.flatnonzero(np.diff(offs) != stride) + 1
-    bounds = [0, *breaks.tolist(), offs.size]
-    if len(bounds) - 1 > offs.size // 4 + 1:
-        joined = b"".join([raw[o + _PAYLOAD : o + stride] for o in offs.tolist()])
-        out[at : at + offs.size] = np.frombuffer(joined, np.uint8).reshape(-1, length)
-        return offs.size
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        start = int(offs[a])
-        out[at + a : at + b] = arr[start : start + (b - a) * stride].reshape(b - a, stride)[:, _PAYLOAD:]
-    return offs.size
-
-
 def open_log(path: str | Path, validate_crcs: bool = False) -> RunLog:
-    """Read an MCAP run log once. Raises LogFormatError (naming the file) if it is not MCAP."""
-    return RunLog(scan(path, validate_crcs=validate_crcs))
+    """Open an MCAP run log (its summary, or a walk of a truncated file). Raises LogFormatError (naming the
+    file and the reason) if it is not MCAP."""
+    return RunLog(open_file(path, validate_crcs=validate_crcs))
