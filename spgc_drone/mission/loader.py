@@ -11,11 +11,20 @@ import yaml
 from sim.params import Disturbances, SimConfig
 from sim.physics.wind import GustShape
 from spgc_drone.control.config import PRESETS, ControllerConfig, controller_preset
+from spgc_drone.mission.limits import (
+    check_connection,
+    check_grid,
+    check_sim,
+    decode_text,
+    obstacle_count,
+    within_coordinates,
+)
 from spgc_drone.mission.nodes import (
     MissionError,
     as_float,
     as_floats,
     child,
+    compose,
     convert,
     fail,
     from_node,
@@ -109,13 +118,13 @@ def load_mission(path) -> Mission:
     path = Path(path)
     src = str(path)
     try:
-        text = path.read_text()
+        text = decode_text(src, path.read_bytes())
     except OSError as exc:
         raise MissionError(
             src, None, "", "a readable mission file", f"{type(exc).__name__}: {exc.strerror}"
         ) from exc
     try:
-        root = yaml.compose(text)
+        root = compose(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise MissionError(
@@ -161,6 +170,9 @@ def load_mission(path) -> Mission:
     d_q = as_float(get("d_q"), src, "d_q") if get("d_q") else (sim.vehicle.radius if dim == 3 else 0.0)
     if d_q < 0 or (dim == 3 and d_q == 0):
         fail(src, get("d_q"), "d_q", "a positive vehicle radius (m)", str(d_q))
+    if dim == 3 and d_q != sim.vehicle.radius:  # one body: the plan's certificate must cover the simulated one
+        fail(src, get("d_q"), "d_q", f"the vehicle's radius sim.vehicle.radius = {sim.vehicle.radius} m (set "
+             "both to the same value; planner.margin adds clearance)", f"{d_q} m")
     if kind == MissionKind.ARM and get("eps") is None:
         eps_lo = eps_hi = None  # the arm case carries its own bounds in its gains
     else:
@@ -205,6 +217,12 @@ def load_mission(path) -> Mission:
             _check_point(src, key, node, p, world, d_q)
         if start is not None and goal is not None and len(waypoints) == 0 and np.allclose(start, goal):
             fail(src, get("goal"), "goal", "a goal different from start (use waypoints for a loop)")
+        if eps_lo is not None:
+            room = world.bounds_hi - world.bounds_lo - 2 * d_q
+            ax = int(np.argmax(eps_lo + eps_hi - room))
+            if eps_lo[ax] + eps_hi[ax] >= room[ax]:
+                fail(src, get("eps"), "eps", f"eps_lo + eps_hi smaller than the world box minus 2 d_q on every "
+                     f"axis ({room[ax]:.3f} m on NED {'xyz'[ax]})", f"{eps_lo[ax] + eps_hi[ax]:.4g} m")
 
     limits = from_node(Limits, get("limits"), src, "limits") if get("limits") else Limits()
     for f in dataclasses.fields(Limits):
@@ -223,9 +241,12 @@ def load_mission(path) -> Mission:
         v = getattr(planner, f.name)
         if v < 0 or (v == 0 and f.name != "clearance"):
             fail(src, child(get("planner"), f.name), f"planner.{f.name}", "a positive number", str(v))
+    if world is not None and kind == MissionKind.QUADROTOR:
+        check_grid(src, get("planner"), planner, world)
     connection = (
         from_node(Connection, get("connection"), src, "connection") if get("connection") else Connection()
     )
+    check_connection(src, get("connection"), connection)
     logging = (
         from_node(LoggingSettings, get("logging"), src, "logging") if get("logging") else LoggingSettings()
     )
@@ -337,8 +358,8 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
     b = {name: v for name, _, v in items(bnode, src, "world.bounds")}
     if set(b) != {"lo", "hi"}:
         fail(src, bnode, "world.bounds", "exactly the keys lo and hi", ", ".join(b) or "no keys")
-    blo = as_floats(b["lo"], src, "world.bounds.lo", dim)
-    bhi = as_floats(b["hi"], src, "world.bounds.hi", dim)
+    blo = within_coordinates(src, b["lo"], "world.bounds.lo", as_floats(b["lo"], src, "world.bounds.lo", dim))
+    bhi = within_coordinates(src, b["hi"], "world.bounds.hi", as_floats(b["hi"], src, "world.bounds.hi", dim))
     if not all(h > lo for lo, h in zip(blo, bhi, strict=True)):
         fail(src, bnode, "world.bounds", "lo < hi on every axis", f"lo {list(blo)}, hi {list(bhi)}")
     wlo, whi = fr.interval(blo, bhi)
@@ -347,7 +368,10 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
         onode = parts["obstacles"][1]
         if not isinstance(onode, yaml.SequenceNode):
             fail(src, onode, "world.obstacles", "a list of obstacles")
+        obstacle_count(src, onode, "world.obstacles", len(onode.value))
         obstacles = [_obstacle(v, src, f"world.obstacles[{i}]", dim, fr) for i, v in enumerate(onode.value)]
+        for i, (o, v) in enumerate(zip(obstacles, onode.value, strict=True)):
+            within_coordinates(src, v, f"world.obstacles[{i}]", np.concatenate(o.aabb()))
     if "generator" in parts:
         gnode = parts["generator"][1]
         if dim != 3:
@@ -368,6 +392,8 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
         for key in ("n_cylinders", "n_boxes", "n_spheres"):
             if getattr(g, key) < 0:
                 fail(src, gnode, f"world.generator.{key}", "a count >= 0", str(getattr(g, key)))
+        obstacle_count(src, child(gnode, "n_cylinders"), "world.generator",
+                       len(obstacles) + g.n_cylinders + g.n_boxes + g.n_spheres)
         half_lo, half_hi = fr.sizes(g.box_half_lo), fr.sizes(g.box_half_hi)
         if not (np.all(half_lo > 0) and np.all(half_hi >= half_lo)):
             fail(
@@ -461,6 +487,7 @@ def _sim(node: yaml.Node | None, src: str, seed: int, fr: _Frame) -> SimConfig:
     if node is None:
         return base
     cfg = from_node(SimConfig, node, src, "sim", base=base)
+    check_sim(src, node, cfg)
     if cfg.rate_hz <= 0:
         fail(src, child(node, "rate_hz"), "sim.rate_hz", "a positive rate (Hz)", str(cfg.rate_hz))
     if cfg.vehicle.mass <= 0 or cfg.vehicle.radius <= 0:

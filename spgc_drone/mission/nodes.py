@@ -9,11 +9,33 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
+import re
 import types
 import typing
 from pathlib import Path
 
 import yaml
+
+
+class MissionYamlLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """Safe YAML loader (libyaml when present) that also reads YAML 1.2 floats such as 1e308 and 1e-6.
+
+    YAML 1.1, PyYAML's schema, needs a dot and a signed exponent (1.0e+308); without this resolver 1e308
+    would silently be the text '1e308'. Both spellings are numbers here.
+    """
+
+
+MissionYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def compose(text: str) -> yaml.Node | None:
+    """The node tree of a YAML text (line marks kept), with the mission loader's resolvers."""
+    return yaml.compose(text, Loader=MissionYamlLoader)
 
 
 class MissionError(ValueError):
@@ -54,8 +76,15 @@ def scalar(node: yaml.Node):
 
 
 def as_float(node: yaml.Node, source, key: str) -> float:
+    """A finite number: .inf and .nan are refused here, so no NaN or infinity reaches the planner or the plant."""
     if isinstance(node, yaml.ScalarNode) and (node.tag.endswith(":int") or node.tag.endswith(":float")):
-        return float(scalar(node))
+        try:
+            value = float(scalar(node))
+        except OverflowError:  # an int literal beyond the float range
+            value = math.inf
+        if not math.isfinite(value):
+            fail(source, node, key, "a finite number")
+        return value
     fail(source, node, key, "a number")
 
 

@@ -11,25 +11,65 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order
 
+MAX_GRID_NODES = 8_000_000
+"""Largest search grid (nodes) the front end builds: about 1 GB and a few seconds of search at the limit."""
+
+
+def grid_nodes(wlo: np.ndarray, whi: np.ndarray, h: float) -> float:
+    """Nodes of a regular grid of spacing h over the box [wlo, whi] (a float: it may not fit an int64)."""
+    ext = np.asarray(whi, float) - np.asarray(wlo, float)
+    return float(np.prod(np.floor(ext / h) + 1.0))
+
 
 def segments_free(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Slab test: True where segment a_k -> b_k (K, m) misses every box [lo, hi] (n, m); touching = hit."""
     a, b = np.atleast_2d(a), np.atleast_2d(b)
     if lo.shape[0] == 0:
         return np.ones(a.shape[0], bool)
-    d = (b - a)[:, None, :]  # (K, 1, m)
-    a3 = a[:, None, :]
+    # only pairs whose bounding boxes meet can hit: the exact slab test runs on those alone
+    k, j = np.nonzero(
+        np.all((np.minimum(a, b)[:, None] <= hi[None]) & (np.maximum(a, b)[:, None] >= lo[None]), axis=2)
+    )
+    if k.size == 0:
+        return np.ones(a.shape[0], bool)
+    a3, d = a[k], (b - a)[k]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = (lo[None] - a3) / d
-        t2 = (hi[None] - a3) / d
+        t1 = (lo[j] - a3) / d
+        t2 = (hi[j] - a3) / d
     par = np.abs(d) < 1e-12  # parallel to the slab: inside it for all s, or never
-    inside = (a3 >= lo[None]) & (a3 <= hi[None])
+    inside = (a3 >= lo[j]) & (a3 <= hi[j])
     tmin = np.where(par, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
     tmax = np.where(par, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
-    enter = tmin.max(axis=2)
-    leave = tmax.min(axis=2)
+    enter = tmin.max(axis=1)
+    leave = tmax.min(axis=1)
     hit = (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
-    return ~hit.any(axis=1)
+    out = np.ones(a.shape[0], bool)
+    out[k[hit]] = False
+    return out
+
+
+def gap_lines(lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray, h: float) -> list[np.ndarray]:
+    """Per axis, the mid-planes of the free gaps narrower than h between two facing boxes (or a box and a wall).
+
+    A passage narrower than the grid spacing holds no grid node unless a grid line happens to fall in it: a
+    line through the middle of every such gap puts nodes exactly in the bottlenecks, and only there.
+    """
+    m = wlo.shape[0]
+    out = []
+    for ax in range(m):
+        others = np.arange(m) != ax
+        below = np.concatenate([hi[:, ax], [wlo[ax]]])  # faces looking up along ax
+        above = np.concatenate([lo[:, ax], [whi[ax]]])  # faces looking down
+        gap = above[None, :] - below[:, None]  # (from, to)
+        facing = (gap > 0) & (gap < h)
+        n = lo.shape[0]
+        if n:  # box-to-box gaps count only where the two boxes overlap across ax (they face each other)
+            cross = np.all((lo[:, None, others] < hi[None, :, others]) & (hi[:, None, others] > lo[None, :, others]),
+                           axis=2)
+            facing[:n, :n] &= cross
+        i, k = np.nonzero(facing)
+        out.append(np.unique(np.round(0.5 * (below[i] + above[k]), 12)))
+    return out
 
 
 def points_free(
@@ -45,43 +85,47 @@ def points_free(
 
 
 class Grid:
-    """Regular grid over the shrunk world, aligned so that ``anchor`` is a node, with closed-box occupancy."""
+    """Rectilinear grid over the shrunk world, with closed-box occupancy.
+
+    Lines every h along each axis, aligned so that ``anchor`` is a node, plus optional ``extra`` lines per axis
+    (gap_lines: the middles of passages narrower than h).
+    """
 
     def __init__(
-        self, wlo: np.ndarray, whi: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float, anchor: np.ndarray
+        self,
+        wlo: np.ndarray,
+        whi: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        h: float,
+        anchor: np.ndarray,
+        extra: list[np.ndarray] | None = None,
     ) -> None:
         self.h = h
-        k0 = np.ceil((wlo - anchor) / h - 1e-9)
-        k1 = np.floor((whi - anchor) / h + 1e-9)
-        self.origin = anchor + k0 * h
-        self.shape = tuple(int(v) for v in np.maximum(k1 - k0 + 1, 1))
+        self.coords = []
+        for ax in range(wlo.shape[0]):
+            k0 = np.ceil((wlo[ax] - anchor[ax]) / h - 1e-9)
+            k1 = np.floor((whi[ax] - anchor[ax]) / h + 1e-9)
+            c = anchor[ax] + h * np.arange(k0, k1 + 1)
+            if extra is not None:
+                c = np.union1d(c, extra[ax])
+            self.coords.append(c[(c > wlo[ax]) & (c < whi[ax])])  # strict inside of the world
+        self.shape = tuple(c.size for c in self.coords)
         free = np.ones(self.shape, bool)
-        # strict inside of the world: drop nodes exactly on the shrunk wall
-        for ax in range(len(self.shape)):
-            coords = self.origin[ax] + h * np.arange(self.shape[ax])
-            bad = (coords <= wlo[ax]) | (coords >= whi[ax])
-            idx = [slice(None)] * len(self.shape)
-            idx[ax] = bad
-            free[tuple(idx)] = False
-        i0 = np.ceil((lo - self.origin) / h - 1e-9).astype(int)
-        i1 = np.floor((hi - self.origin) / h + 1e-9).astype(int) + 1
-        for a, b in zip(i0, i1, strict=True):
-            sl = tuple(slice(max(x, 0), max(y, 0)) for x, y in zip(a, b, strict=True))
-            free[sl] = False
+        if lo.shape[0]:
+            i0 = np.stack([np.searchsorted(c, lo[:, ax] - 1e-9, "left") for ax, c in enumerate(self.coords)], 1)
+            i1 = np.stack([np.searchsorted(c, hi[:, ax] + 1e-9, "right") for ax, c in enumerate(self.coords)], 1)
+            for a, b in zip(i0[np.all(i1 > i0, axis=1)], i1[np.all(i1 > i0, axis=1)], strict=True):
+                free[tuple(slice(x, y) for x, y in zip(a, b, strict=True))] = False
         self.free = free
         self._graph = None
 
-    def node_of(self, p: np.ndarray) -> np.ndarray:
-        return np.rint((p - self.origin) / self.h).astype(int)
-
     def point_of(self, flat: np.ndarray) -> np.ndarray:
-        return self.origin + self.h * np.stack(np.unravel_index(flat, self.shape), axis=-1)
+        idx = np.unravel_index(flat, self.shape)
+        return np.stack([c[i] for c, i in zip(self.coords, idx, strict=True)], axis=-1)
 
     def flat(self, idx: np.ndarray) -> int:
         return int(np.ravel_multi_index(tuple(idx), self.shape))
-
-    def in_grid(self, idx: np.ndarray) -> bool:
-        return bool(np.all(idx >= 0) and np.all(idx < np.array(self.shape)))
 
     @property
     def graph(self) -> sp.csr_matrix:
@@ -134,30 +178,37 @@ def shortcut(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 def connect(grid: Grid, p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int | None:
     """A free grid node next to point p whose straight segment to p is free (nearest first), or None."""
-    base = np.floor((p - grid.origin) / grid.h).astype(int)
     m = p.shape[0]
+    base = np.array([np.searchsorted(c, p[ax], "right") - 1 for ax, c in enumerate(grid.coords)])
     offs = np.stack(np.meshgrid(*[np.arange(-1, 3)] * m, indexing="ij"), -1).reshape(-1, m)
-    cand = [base + o for o in offs]
-    cand = [c for c in cand if grid.in_grid(c) and grid.free[tuple(c)]]
-    if not cand:
+    cand = base + offs
+    cand = cand[np.all((cand >= 0) & (cand < np.array(grid.shape)), axis=1)]
+    cand = cand[grid.free[tuple(cand.T)]]
+    if cand.shape[0] == 0:
         return None
-    pts = grid.origin + grid.h * np.array(cand)
-    order = np.argsort(np.linalg.norm(pts - p, axis=1))
-    ok = segments_free(np.repeat(p[None], len(cand), axis=0), pts, lo, hi)
-    for k in order:
+    pts = np.stack([c[cand[:, ax]] for ax, c in enumerate(grid.coords)], axis=-1)
+    ok = segments_free(np.repeat(p[None], cand.shape[0], axis=0), pts, lo, hi)
+    for k in np.argsort(np.linalg.norm(pts - p, axis=1)):
         if ok[k]:
             return grid.flat(cand[k])
     return None
 
 
 def find_path(
-    points: np.ndarray, wlo: np.ndarray, whi: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: float
+    points: np.ndarray,
+    wlo: np.ndarray,
+    whi: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    h: float,
+    gaps: bool = False,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Shortcut polyline through the given points (start, waypoints..., goal) in the free space of the boxes.
 
+    ``gaps``: add grid lines through every passage narrower than h (gap_lines), for narrow slots and windows.
     Returns (polyline (K, m), fixed (K,) True at the given points), or None if some leg has no grid path.
     """
-    grid = Grid(wlo, whi, lo, hi, h, anchor=points[0])
+    grid = Grid(wlo, whi, lo, hi, h, anchor=points[0], extra=gap_lines(lo, hi, wlo, whi, h) if gaps else None)
     legs, fixed = [points[:1]], [True]
     for a, b in zip(points[:-1], points[1:], strict=True):
         if segments_free(a[None], b[None], lo, hi)[0]:

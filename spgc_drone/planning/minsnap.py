@@ -9,10 +9,12 @@ solved in closed form (KKT); only if it leaves a box is the bounded QP handed to
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from spgc_drone.planning.bezier import PiecewiseBezier, diff_matrix_r, gram
 
@@ -109,17 +111,25 @@ def solve_min_snap(
     hi = np.repeat(box_hi - SLACK, n + 1, axis=0)
     thin = lo > hi
     lo[thin] = hi[thin] = 0.5 * (lo[thin] + hi[thin])
-    sols, need_qp, eqs = [], [], []
+    sols, need_qp = [], []
     nv = S * (n + 1)
+    eqs = [_constraints(points[:, i], Tn, fixed) for i in range(m)]
+    # The equality rows depend on T and the fixed junctions only, not on the axis: one sparse LU of the KKT
+    # system serves every axis. Sparse (SuperLU) rather than dense LAPACK: no BLAS thread pool, whose
+    # spinning threads made planning times swing by 10x on a busy machine.
+    A = eqs[0][0]
+    kkt = sp.bmat([[sp.csc_matrix(H), sp.csc_matrix(A.T)], [sp.csc_matrix(A), None]], format="csc")
+    rhs = np.stack([np.concatenate([np.zeros(nv), b]) for _, b in eqs], axis=1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", spla.MatrixRankWarning)
+            X = spla.splu(kkt).solve(rhs)[:nv]
+        X = np.where(np.isfinite(X), X, np.nan)
+    except (RuntimeError, spla.MatrixRankWarning):
+        X = np.full((nv, m), np.nan)
     for i in range(m):
-        A, b = _constraints(points[:, i], Tn, fixed)
-        eqs.append((A, b))
-        kkt = np.block([[H, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
-        try:
-            x = np.linalg.solve(kkt, np.concatenate([np.zeros(nv), b]))[:nv]
-        except np.linalg.LinAlgError:
-            x = None
-        ok = x is not None and np.all(x >= lo[:, i] - 1e-12) and np.all(x <= hi[:, i] + 1e-12)
+        x = X[:, i]
+        ok = bool(np.all(x >= lo[:, i] - 1e-12) and np.all(x <= hi[:, i] + 1e-12))
         sols.append(x if ok else None)
         if not ok:
             need_qp.append(i)

@@ -21,7 +21,7 @@ import numpy as np
 from spgc_drone.planning.bezier import PiecewiseBezier
 from spgc_drone.planning.certificate import Certificate, certify
 from spgc_drone.planning.corridor import CorridorError, build_corridor
-from spgc_drone.planning.frontend import find_path, points_free
+from spgc_drone.planning.frontend import MAX_GRID_NODES, find_path, grid_nodes, points_free
 from spgc_drone.planning.minsnap import Limits, TrajectoryError, allocate_times, solve_min_snap, time_scale
 from spgc_drone.planning.world import WALL, World
 
@@ -34,6 +34,10 @@ class PlanFailure(Enum):
     CERTIFICATE = "certificate"
     TUBE = "tube"
     TRAJECTORY = "trajectory"
+
+
+MAX_DURATION = 3600.0
+"""Longest reference (s) the planner hands over: limits that slow it beyond this are refused, not planned."""
 
 
 class PlanError(ValueError):
@@ -55,10 +59,19 @@ class PlannerSettings:
     margin: float = 0.03
     certificate_resolution: float = 0.01
 
-    def levels(self) -> tuple[tuple[float, float], ...]:
-        """(grid, clearance) attempts from fast to thorough; the last one decides 'unreachable'."""
+    def levels(self) -> tuple[tuple[float, float, bool], ...]:
+        """(grid, clearance, gap lines) attempts from fast to thorough; the last one decides 'unreachable'.
+
+        The last level adds grid lines through every passage narrower than the grid (frontend.gap_lines), so a
+        slot a few centimetres wider than the vehicle needs is found without a fine grid everywhere.
+        """
         c = self.clearance
-        return ((self.grid, c), (self.fine_grid, c), (self.fine_grid, c / 3.0), (self.fine_grid, 0.0))
+        return (
+            (self.grid, c, False),
+            (self.fine_grid, c, False),
+            (self.fine_grid, c / 3.0, False),
+            (self.fine_grid, 0.0, True),
+        )
 
 
 @dataclass(frozen=True)
@@ -199,11 +212,18 @@ def plan(
         )
 
     found, qp_error = None, ""
-    for h, cl in settings.levels():
+    for h, cl, gaps in settings.levels():
         glo, ghi, gwlo, gwhi = _grown(world, q_lo, q_hi, cl)
         if cl > 0 and not points_free(points, glo, ghi, gwlo, gwhi).all():
             continue
-        res = find_path(points, gwlo, gwhi, glo, ghi, h)
+        if grid_nodes(gwlo, gwhi, h) > MAX_GRID_NODES:
+            raise PlanError(
+                PlanFailure.UNREACHABLE,
+                f"a {h} m search grid over this world needs {grid_nodes(gwlo, gwhi, h):.3g} nodes, more than the "
+                f"{MAX_GRID_NODES:,} the planner holds: a coarser planner grid is needed",
+                "planner",
+            )
+        res = find_path(points, gwlo, gwhi, glo, ghi, h, gaps=gaps)
         if res is None:
             continue
         t_front = time.perf_counter()
@@ -227,16 +247,27 @@ def plan(
             "goal",
         )
     if found is None:
-        h, cl = settings.levels()[-1]
+        h = settings.levels()[-1][0]
+        need = q_lo + q_hi  # the eps box grown by d_q + margin, per axis: the narrowest passage it fits
         raise PlanError(
             PlanFailure.UNREACHABLE,
             f"goal unreachable: no path keeps eps_lo = {eps_lo.tolist()}, eps_hi = {eps_hi.tolist()} "
-            f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m); "
-            f"a smaller eps or a wider passage is needed",
+            f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m, with lines "
+            f"through every narrower gap); a passage must be at least "
+            + " x ".join(f"{w:.3f}" for w in need)
+            + " m wide (x, y, z: eps_lo + eps_hi + 2 (d_q + margin)): a smaller eps or a wider passage is needed",
             "goal",
         )
     h, cl, path, pts, fixed, blo, bhi = found
     ref, alpha = time_scale(ref, limits)
+    if not ref.duration <= MAX_DURATION:
+        raise PlanError(
+            PlanFailure.TRAJECTORY,
+            f"the limits {limits.v_max:g} m/s, {limits.a_max:g} m/s^2, {limits.j_max:g} m/s^3 stretch this "
+            f"{np.linalg.norm(np.diff(pts, axis=0), axis=1).sum():.1f} m path to {ref.duration:.3g} s: expected "
+            f"a reference of at most {MAX_DURATION:.0f} s (larger limits)",
+            "limits",
+        )
     t_traj = time.perf_counter()
 
     tube_lo, tube_hi = blo - q_lo, bhi + q_hi
