@@ -4,27 +4,31 @@ from __future__ import annotations
 
 import sys
 
+from spgc_drone.commands.flags import fraction, mavlink_url, preset
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("fly", help="plan, fly and prove a mission (starts the bundled simulator)")
     p.add_argument("mission", help="mission YAML file")
-    p.add_argument("--connect", metavar="URL", help="fly an already running autopilot (udpin://, udpout://, "
-                   "tcp:, serial) instead of starting the simulator")
+    p.add_argument("--connect", metavar="URL", type=mavlink_url,
+                   help="fly an already running autopilot (udpin://, udpout://, tcp:, serial) instead of starting "
+                        "the simulator")
     p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock")
     p.add_argument("--inprocess", action="store_true",
                    help="run the simulator's autopilot inside this process (lockstep, no sockets)")
     p.add_argument("--mode", choices=["torque", "attitude", "baseline"], default=None,
                    help="how to command the autopilot (default: the mission's controller.mode)")
-    p.add_argument("--preset", default=None, help="controller preset (default, paper, no-barrier, attitude)")
+    p.add_argument("--preset", default=None, type=preset,
+                   help="controller preset (default, paper, no-barrier, attitude)")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="a registry controller in torque mode instead of the mission's SP-PGC "
                         "(spgc, spgc-no-barrier, spgc-paper, px4, se3)")
     p.add_argument("--log-dir", default=None, help="where to write the MCAP log (default: the mission's)")
     p.add_argument("--safety-response", choices=["log", "hold", "land"], default="log",
                    help="what a violated or predicted violation triggers (default: log it)")
-    p.add_argument("--margin-threshold", type=float, default=0.2, metavar="F",
+    p.add_argument("--margin-threshold", type=fraction, default=0.2, metavar="F",
                    help="predicted violation: margin under F x eps on an axis (default 0.2)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 
 

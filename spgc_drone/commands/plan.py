@@ -1,15 +1,22 @@
-"""``spgc plan MISSION.yaml [--png out.png] [--eps E]``: plan, certify and summarise; non-zero on refusal."""
+"""``spgc plan MISSION.yaml [--png out.png] [--eps E]``: plan, certify and summarise.
+
+Exit codes as ``spgc fly``: 0 planned and certified, 2 bad mission file or flag, 3 plan refused.
+"""
 
 from __future__ import annotations
 
 import sys
+
+from spgc_drone.commands.flags import output_file, positive_number
+
+PICTURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("plan", help="plan and certify a mission's reference and tube (no flight)")
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--png", help="write a picture: top view and side view, obstacles, p_d and tube")
-    p.add_argument("--eps", type=float, help="override the mission's eps (m, every axis and side)")
+    p.add_argument("--eps", type=positive_number, help="override the mission's eps (m, every axis and side)")
     p.set_defaults(func=plan_command)
 
 
@@ -21,27 +28,33 @@ def plan_command(args) -> int:
     from spgc_drone.mission import MissionError, load_mission
     from spgc_drone.planning import PlanError, plan_mission
 
+    problem = output_file(args.png, "--png", PICTURE_SUFFIXES) if args.png else None
+    if problem:  # before planning: a picture that cannot be written is not worth a plan
+        print(f"spgc plan: {problem}", file=sys.stderr)
+        return 2
     try:
         mission = load_mission(args.mission)
-        if mission.kind != "quadrotor":
-            print(
-                f"{mission.path}: kind: expected 'quadrotor' for spgc plan, found {mission.kind!r}",
-                file=sys.stderr,
-            )
-            return 2
-        if args.eps is not None:
-            if args.eps <= 0:
-                print(f"--eps: expected a positive number, found {args.eps}", file=sys.stderr)
-                return 2
-            e = np.full(3, args.eps)
-            mission = dataclasses.replace(mission, eps_lo=e, eps_hi=e)
-        plan = plan_mission(mission)
-    except (MissionError, PlanError) as exc:
+    except MissionError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 1
+        return 2
+    if mission.kind != "quadrotor":
+        print(f"{mission.path}: kind: expected 'quadrotor' for spgc plan, found {mission.kind!r}", file=sys.stderr)
+        return 2
+    if args.eps is not None:
+        e = np.full(3, args.eps)
+        mission = dataclasses.replace(mission, eps_lo=e, eps_hi=e)
+    try:
+        plan = plan_mission(mission)
+    except PlanError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
     print(summary(mission, plan))
     if args.png:
-        picture(mission, plan, args.png)
+        try:
+            picture(mission, plan, args.png)
+        except OSError as exc:
+            print(f"spgc plan: --png: expected a writable file, found {args.png!r} ({exc.strerror})", file=sys.stderr)
+            return 2
         print(f"picture: {args.png}")
     return 0
 

@@ -73,10 +73,16 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         mission = load_mission(req.mission)
     except (MissionError, OSError) as exc:
         return FlyOutcome(EXIT_BAD_MISSION, str(exc))
+    from spgc_drone.mission.limits import log_dir_error
+
     if str(mission.kind) == "arm":
         from spgc_drone.arm.api import run_arm_mission
 
-        arm = run_arm_mission(req.mission, log_dir=req.log_dir or "logs", say=(lambda *_: None) if req.quiet else print)
+        problem = log_dir_error(mission, req.log_dir)
+        if problem:
+            return FlyOutcome(EXIT_BAD_MISSION, problem)
+        arm = run_arm_mission(req.mission, log_dir=req.log_dir or mission.logging.dir,
+                              say=(lambda *_: None) if req.quiet else print)
         return FlyOutcome(EXIT_OK if arm.ok else EXIT_BROKEN, "", arm.log_path)
     config = mission.controller if req.preset is None else controller_preset(req.preset)
     mode = ControlMode(req.mode or config.mode)
@@ -119,6 +125,9 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                             controller_name=req.controller or f"spgc ({config.preset})",
                             lockstep=req.lockstep, connect=req.connect or "bundled simulator")
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
+    problem = log_dir_error(mission, req.log_dir, plan.duration + mission.duration_hold, rate) if req.record else None
+    if problem:  # before the simulator starts or a log file exists
+        return FlyOutcome(EXIT_BAD_MISSION, problem)
     rec = Recorder.create(log_dir, mission.name, meta) if req.record else None
     sim = None
     runner: FlightRunner | None = None
@@ -175,8 +184,11 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         return FlyOutcome(EXIT_OK if result.ok else EXIT_ABORTED, result.reason if not result.ok else "", None,
                           None, result)
     report = safety_report(open_log(rec.path))
-    _say(req, report.text())
-    _say(req, f"log: {rec.path}")
+    text = report.text()
+    if req.quiet:  # quiet hides progress, never the evidence: the verdict line and where the log is
+        text = next((ln for ln in text.splitlines() if ln.startswith("VERDICT")), text.splitlines()[-1])
+    print(text, flush=True)
+    print(f"log: {rec.path}", flush=True)
     if not result.ok:
         return FlyOutcome(EXIT_ABORTED, result.reason, rec.path, report, result)
     return FlyOutcome(EXIT_OK if report.ok else EXIT_BROKEN, "", rec.path, report, result)

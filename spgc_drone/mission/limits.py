@@ -8,7 +8,12 @@ zero mass would only fail inside the simulator, mid-flight.
 from __future__ import annotations
 
 import codecs
+import errno
+import os
 import re
+import shutil
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -62,7 +67,7 @@ def within_coordinates(src: str, node: yaml.Node, key: str, values) -> tuple:
 
 def obstacle_count(src: str, node: yaml.Node | None, key: str, n: int) -> None:
     if n > MAX_OBSTACLES:
-        fail(src, node, key, f"at most {MAX_OBSTACLES} obstacles in a world", f"{n}")
+        fail(src, node, key, f"at most {MAX_OBSTACLES} obstacles in a world (listed and generated)", f"{n}")
 
 
 def check_grid(src: str, pnode: yaml.Node | None, planner, world) -> None:
@@ -77,14 +82,48 @@ def check_grid(src: str, pnode: yaml.Node | None, planner, world) -> None:
                  f"this {size} m world (a spacing of {1.05 * h_min:.3g} m or more)", f"{h:g} m ({n:.3g} nodes)")
 
 
-def check_connection(src: str, cnode: yaml.Node | None, connection) -> None:
-    url = connection.url
-    if url is None:
-        return
+def url_ok(url: str) -> bool:
+    """True for a MAVLink URL of one of URL_FORMS (port 1-65535)."""
     m = _URL.match(url)
-    if (m and 0 < int(m["port"]) < 65536) or _SERIAL.match(url):
-        return
-    fail(src, child(cnode, "url"), "connection.url", "a MAVLink URL: " + ", ".join(URL_FORMS), repr(url))
+    return bool((m and 0 < int(m["port"]) < 65536) or _SERIAL.match(url))
+
+
+def check_connection(src: str, cnode: yaml.Node | None, connection) -> None:
+    if connection.url is not None and not url_ok(connection.url):
+        fail(src, child(cnode, "url"), "connection.url", "a MAVLink URL: " + ", ".join(URL_FORMS),
+             repr(connection.url))
+
+
+LOG_BYTES_PER_S = 0.5e6
+"""Upper estimate of a flight log's growth at 1 kHz (every topic; measured about 0.25 MB/s)."""
+MIN_LOG_BYTES = 50e6
+
+
+def log_dir_problem(path: str, need_bytes: float = MIN_LOG_BYTES) -> str | None:
+    """Why the flight log cannot go into folder ``path`` ('expected ..., found ...'), or None.
+
+    Checked before the simulator starts or a log file exists: a folder that is a file, cannot be created,
+    is read-only (a probe file is written and removed) or has less than ``need_bytes`` free.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        return f"expected a folder for the flight log, found a file ({str(p)!r})"
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"expected a folder that can be created, found {str(p)!r} ({exc.strerror})"
+    try:
+        with tempfile.TemporaryFile(dir=p) as probe:  # root ignores permissions, not a read-only mount
+            probe.write(b"\0" * 65536)
+            probe.flush()
+            os.fsync(probe.fileno())
+    except OSError as exc:
+        what = "full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else "not writable"
+        return f"expected a writable folder, found {str(p)!r} {what} ({exc.strerror})"
+    free = shutil.disk_usage(p).free
+    if free < need_bytes:
+        return f"expected {need_bytes / 1e6:.0f} MB free for this flight's log, found {free / 1e6:.1f} MB in {str(p)!r}"
+    return None
 
 
 def check_sim(src: str, node: yaml.Node, cfg) -> None:
@@ -108,3 +147,17 @@ def check_sim(src: str, node: yaml.Node, cfg) -> None:
     for key, x in at_least_zero:
         if x < 0:
             fail(src, child(node, *key.split(".")), f"sim.{key}", "a number >= 0", f"{x:g}")
+
+
+def log_dir_error(mission, flag_dir: str | None, flight_s: float = 0.0, rate_hz: float = 1000.0) -> str | None:
+    """log_dir_problem for the folder a flight will log into (``--log-dir``, else ``logging.dir``), as one line
+    naming the flag or the mission key; None when the folder is fine."""
+    folder = flag_dir or mission.logging.dir
+    need = max(MIN_LOG_BYTES, LOG_BYTES_PER_S * rate_hz / 1000.0 * (flight_s + 60.0))
+    problem = log_dir_problem(folder, need)
+    if problem is None:
+        return None
+    if flag_dir:
+        return f"--log-dir: {problem}"
+    line = mission.key_line("logging.dir")
+    return f"{mission.path}:{line}: logging.dir: {problem}" if line else f"{mission.path}: logging.dir: {problem}"

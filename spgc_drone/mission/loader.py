@@ -219,10 +219,12 @@ def load_mission(path) -> Mission:
             fail(src, get("goal"), "goal", "a goal different from start (use waypoints for a loop)")
         if eps_lo is not None:
             room = world.bounds_hi - world.bounds_lo - 2 * d_q
-            ax = int(np.argmax(eps_lo + eps_hi - room))
-            if eps_lo[ax] + eps_hi[ax] >= room[ax]:
+            with np.errstate(over="ignore"):
+                ax = int(np.argmax(eps_lo + eps_hi - room))
+                wide = eps_lo[ax] + eps_hi[ax] >= room[ax]
+            if wide:
                 fail(src, get("eps"), "eps", f"eps_lo + eps_hi smaller than the world box minus 2 d_q on every "
-                     f"axis ({room[ax]:.3f} m on NED {'xyz'[ax]})", f"{eps_lo[ax] + eps_hi[ax]:.4g} m")
+                     f"axis ({room[ax]:.3f} m on NED {'xyz'[ax]})", f"{eps_lo[ax]:.4g} + {eps_hi[ax]:.4g} m")
 
     limits = from_node(Limits, get("limits"), src, "limits") if get("limits") else Limits()
     for f in dataclasses.fields(Limits):
