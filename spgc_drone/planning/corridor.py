@@ -48,6 +48,9 @@ def inflate(
     """Grow a free box face by face (round robin) up to ``reach`` per face, stopping at boxes and walls."""
     blo, bhi = blo.copy(), bhi.copy()
     start_lo, start_hi = blo.copy(), bhi.copy()
+    # the box never grows past start +- reach: obstacles beyond cannot stop it (a few of hundreds remain)
+    near = np.all((lo < start_hi + reach) & (hi > start_lo - reach), axis=1)
+    lo, hi = lo[near], hi[near]
     m = blo.shape[0]
     axes = np.arange(m)
     for _ in range(passes):
@@ -57,9 +60,9 @@ def inflate(
             # obstacles overlapping the box's cross-section (open intervals) can block this axis
             cross = np.all((lo[:, others] < bhi[others]) & (hi[:, others] > blo[others]), axis=1)
             up = cross & (lo[:, ax] >= bhi[ax])
-            new_hi = min(whi[ax], bhi[ax] + step, start_hi[ax] + reach, *(lo[up, ax]))
+            new_hi = min(whi[ax], bhi[ax] + step, start_hi[ax] + reach, lo[up, ax].min(initial=np.inf))
             down = cross & (hi[:, ax] <= blo[ax])
-            new_lo = max(wlo[ax], blo[ax] - step, start_lo[ax] - reach, *(hi[down, ax]))
+            new_lo = max(wlo[ax], blo[ax] - step, start_lo[ax] - reach, hi[down, ax].max(initial=-np.inf))
             grew |= new_hi > bhi[ax] + 1e-9 or new_lo < blo[ax] - 1e-9
             bhi[ax], blo[ax] = max(new_hi, bhi[ax]), min(new_lo, blo[ax])
         if not grew:

@@ -115,8 +115,17 @@ class Grid:
         if lo.shape[0]:
             i0 = np.stack([np.searchsorted(c, lo[:, ax] - 1e-9, "left") for ax, c in enumerate(self.coords)], 1)
             i1 = np.stack([np.searchsorted(c, hi[:, ax] + 1e-9, "right") for ax, c in enumerate(self.coords)], 1)
-            for a, b in zip(i0[np.all(i1 > i0, axis=1)], i1[np.all(i1 > i0, axis=1)], strict=True):
-                free[tuple(slice(x, y) for x, y in zip(a, b, strict=True))] = False
+            keep = np.all(i1 > i0, axis=1)
+            i0, i1 = i0[keep], i1[keep]
+            # box counts per node by inclusion-exclusion at the 2^m corners, then one cumsum per axis
+            m = len(self.shape)
+            count = np.zeros(tuple(n + 1 for n in self.shape), np.int32)
+            for corner in np.ndindex(*(2,) * m):
+                idx = tuple(np.where(np.array(corner, bool)[ax], i1[:, ax], i0[:, ax]) for ax in range(m))
+                np.add.at(count, idx, (-1) ** sum(corner))
+            for ax in range(m):
+                np.cumsum(count, axis=ax, out=count)
+            free = count[tuple(slice(0, n) for n in self.shape)] == 0
         self.free = free
         self._graph = None
 
