@@ -45,42 +45,50 @@ def inflate(
     reach: float = 3.0,
     passes: int = 6,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Grow a free box face by face (round robin) up to ``reach`` per face, stopping at boxes and walls."""
-    blo, bhi = blo.copy(), bhi.copy()
+    """Grow free boxes face by face (round robin) up to ``reach`` per face, stopping at boxes and walls.
+
+    blo, bhi: one box (m,) or K boxes (K, m), grown independently (all at once: one array operation per face
+    for the whole corridor instead of one per box).
+    """
+    single = blo.ndim == 1
+    blo, bhi = np.atleast_2d(blo).astype(float), np.atleast_2d(bhi).astype(float)
     start_lo, start_hi = blo.copy(), bhi.copy()
-    # the box never grows past start +- reach: obstacles beyond cannot stop it (a few of hundreds remain)
-    near = np.all((lo < start_hi + reach) & (hi > start_lo - reach), axis=1)
-    lo, hi = lo[near], hi[near]
-    m = blo.shape[0]
+    m = blo.shape[1]
     axes = np.arange(m)
     for _ in range(passes):
         grew = False
         for ax in range(m):
             others = axes != ax
-            # obstacles overlapping the box's cross-section (open intervals) can block this axis
-            cross = np.all((lo[:, others] < bhi[others]) & (hi[:, others] > blo[others]), axis=1)
-            up = cross & (lo[:, ax] >= bhi[ax])
-            new_hi = min(whi[ax], bhi[ax] + step, start_hi[ax] + reach, lo[up, ax].min(initial=np.inf))
-            down = cross & (hi[:, ax] <= blo[ax])
-            new_lo = max(wlo[ax], blo[ax] - step, start_lo[ax] - reach, hi[down, ax].max(initial=-np.inf))
-            grew |= new_hi > bhi[ax] + 1e-9 or new_lo < blo[ax] - 1e-9
-            bhi[ax], blo[ax] = max(new_hi, bhi[ax]), min(new_lo, blo[ax])
+            # obstacles overlapping a box's cross-section (open intervals) can block it along this axis, (K, n)
+            cross = np.all(
+                (lo[None, :, others] < bhi[:, None, others]) & (hi[None, :, others] > blo[:, None, others]), axis=2
+            )
+            up = cross & (lo[None, :, ax] >= bhi[:, None, ax])
+            stop_up = np.where(up, lo[None, :, ax], np.inf).min(axis=1, initial=np.inf)
+            new_hi = np.minimum.reduce([np.full(len(bhi), whi[ax]), bhi[:, ax] + step, start_hi[:, ax] + reach,
+                                        stop_up])
+            down = cross & (hi[None, :, ax] <= blo[:, None, ax])
+            stop_down = np.where(down, hi[None, :, ax], -np.inf).max(axis=1, initial=-np.inf)
+            new_lo = np.maximum.reduce([np.full(len(blo), wlo[ax]), blo[:, ax] - step, start_lo[:, ax] - reach,
+                                        stop_down])
+            grew |= bool(np.any(new_hi > bhi[:, ax] + 1e-9) or np.any(new_lo < blo[:, ax] - 1e-9))
+            bhi[:, ax], blo[:, ax] = np.maximum(new_hi, bhi[:, ax]), np.minimum(new_lo, blo[:, ax])
         if not grew:
             break
-    return blo, bhi
+    return (blo[0], bhi[0]) if single else (blo, bhi)
 
 
 def build_corridor(
     path: np.ndarray, fixed: np.ndarray, lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Boxes along a free polyline -> (junction points (S+1, m), fixed (S+1,), box lo (S, m), box hi)."""
-    pts, fx, blos, bhis = [path[0]], [bool(fixed[0])], [], []
+    pts, fx, slos, shis = [path[0]], [bool(fixed[0])], [], []
     for k in range(path.shape[0] - 1):
         pieces = _seed_boxes(path[k], path[k + 1], lo, hi)
         for i, (_, b, slo, shi) in enumerate(pieces):
-            glo, ghi = inflate(slo, shi, lo, hi, wlo, whi)
-            blos.append(glo)
-            bhis.append(ghi)
+            slos.append(slo)
+            shis.append(shi)
             pts.append(b)
             fx.append(bool(fixed[k + 1]) if i == len(pieces) - 1 else False)
-    return np.array(pts), np.array(fx), np.array(blos), np.array(bhis)
+    blo, bhi = inflate(np.array(slos), np.array(shis), lo, hi, wlo, whi)
+    return np.array(pts), np.array(fx), blo, bhi
