@@ -8,6 +8,7 @@ need bytes, size or a file system (binary, UTF-16, 50 MB, a full or read-only lo
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -90,6 +91,11 @@ def runs(tmp_path_factory) -> dict[str, tuple[int, str, str, Path]]:
     cmds["fly:--margin-threshold 2"] = [*SPGC, "fly", str(good), "--margin-threshold", "2"]
     cmds["plan:--eps nan"] = [*SPGC, "plan", str(good), "--eps", "nan"]
     cmds["plan:--png missing folder"] = [*SPGC, "plan", str(good), "--png", str(root / "missing" / "x.png")]
+    if os.geteuid() != 0:  # permissions bind a non-root user: a plain read-only folder
+        ro = root / "read_only"
+        ro.mkdir()
+        ro.chmod(0o555)
+        cmds["fly:read-only folder"] = [*SPGC, "fly", str(good), "--log-dir", str(ro)]
     ns = _namespace_cmd()
     if ns is not None:  # a real read-only and a real full file system, private to the one command
         mnt = root / "mnt"
@@ -171,6 +177,12 @@ def test_log_folder_checked_before_flight(runs, key, expect, tail):
     check(runs, key, 2, expect)
     assert tail in runs[key][2]
     assert "simulator started" not in runs[key][1]
+
+
+def test_read_only_folder_refused_for_a_user(runs):
+    if "fly:read-only folder" not in runs:
+        pytest.skip("running as root: permissions do not stop root (the read-only mount case covers it)")
+    check(runs, "fly:read-only folder", 2, "spgc fly: --log-dir: expected a writable folder, found")
 
 
 def test_utf16_with_byte_order_mark_is_read_as_text(runs):
