@@ -91,6 +91,9 @@ def runs(tmp_path_factory) -> dict[str, tuple[int, str, str, Path]]:
     cmds["fly:--margin-threshold 2"] = [*SPGC, "fly", str(good), "--margin-threshold", "2"]
     cmds["plan:--eps nan"] = [*SPGC, "plan", str(good), "--eps", "nan"]
     cmds["plan:--png missing folder"] = [*SPGC, "plan", str(good), "--png", str(root / "missing" / "x.png")]
+    cmds["replay:--preset foo"] = [*SPGC, "replay", str(root / "none.mcap"), "--preset", "foo"]
+    cmds["campaign:--jobs 0"] = [*SPGC, "campaign", str(good), "--jobs", "0"]
+    cmds["bench:unknown area"] = [*SPGC, "bench", "no_such_area"]
     if os.geteuid() != 0:  # permissions bind a non-root user: a plain read-only folder
         ro = root / "read_only"
         ro.mkdir()
@@ -155,6 +158,9 @@ GENERATED = [
     ("fly:--margin-threshold 2", 2, "argument --margin-threshold: expected a number in [0, 1), found 2"),
     ("plan:--eps nan", 2, "argument --eps: expected a finite number > 0, found nan"),
     ("plan:--png missing folder", 2, "spgc plan: --png: expected a file in an existing folder, found"),
+    ("replay:--preset foo", 2, "argument --preset: expected one of attitude, default, no-barrier, paper"),
+    ("campaign:--jobs 0", 2, "argument --jobs: expected an integer >= 1, found 0"),
+    ("bench:unknown area", 2, "spgc bench: expected areas among arm, batch,"),
 ]
 
 

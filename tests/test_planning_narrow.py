@@ -75,3 +75,10 @@ def test_too_fine_grid_is_refused_not_built():
     settings = PlannerSettings(grid=1e-4, fine_grid=1e-4)
     with pytest.raises(PlanError, match="search grid over this world needs"):
         plan(slot_world(2.0), START, GOAL, EPS, EPS, D_Q, settings=settings)
+
+
+def test_non_finite_input_never_reaches_the_solver():
+    with pytest.raises(ValueError, match="start, waypoints, goal: expected finite numbers"):
+        plan(slot_world(2.0), [2.0, np.nan, -2.0], GOAL, EPS, EPS, D_Q)
+    with pytest.raises(ValueError, match="d_q: expected finite numbers"):
+        plan(slot_world(2.0), START, GOAL, EPS, EPS, np.nan)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from spgc_drone.commands.flags import positive_number
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -12,7 +14,7 @@ def register(subparsers) -> None:
                     "controller the mission names), certify its working region, log MCAP, and print the "
                     "table: case, max |e_x|, max |e_y|, margin, RMS after 2 s.")
     p.add_argument("missions", nargs="+", help="kind: arm mission YAML file(s)")
-    p.add_argument("--duration", type=float, default=None, help="override the run length (s)")
+    p.add_argument("--duration", type=positive_number, default=None, help="override the run length (s)")
     p.add_argument("--log-dir", default="logs", help="where to write the MCAP logs (default: logs)")
     p.add_argument("--no-log", action="store_true", help="do not write MCAP logs")
     p.add_argument("--plot", metavar="DIR", default=None, help="also write the paper-style PNG figures here")

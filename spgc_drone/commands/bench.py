@@ -19,6 +19,10 @@ def bench(args) -> int:
 
     rows = []
     names = sorted(m.name for m in pkgutil.iter_modules(package.__path__))
+    unknown = [a for a in args.areas if a not in names]
+    if unknown:
+        print(f"spgc bench: expected areas among {', '.join(names)}, found {', '.join(unknown)}", file=sys.stderr)
+        return 2
     for name in names:
         if args.areas and name not in args.areas:
             continue

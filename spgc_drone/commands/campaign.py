@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from spgc_drone.commands.flags import positive_int
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -17,7 +19,7 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=["local", "serial", "ray"], default="local",
                    help="local process pool (default), serial (this process) or ray")
     p.add_argument("--address", default=None, help="Ray cluster address ('auto' joins a running cluster)")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: every core)")
+    p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: every core)")
     p.add_argument("--out", default=None, help="results folder (default: logs/campaigns/<name>)")
     p.add_argument("--mcap", action="store_true", help="also write the full MCAP log of every case")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

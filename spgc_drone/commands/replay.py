@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import sys
 
+from spgc_drone.commands.flags import preset
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("replay", help="feed a log's measurements to a fresh controller; compare commands")
     p.add_argument("log", help="an MCAP flight log written by spgc fly")
-    p.add_argument("--preset", default=None, help="replay with another controller preset (default: as recorded)")
+    p.add_argument("--preset", default=None, type=preset,
+                   help="replay with another controller preset (default: as recorded)")
     p.set_defaults(func=replay)
 
 

@@ -189,6 +189,9 @@ def plan(
     q_lo, q_hi = eps_lo + d_q + settings.margin, eps_hi + d_q + settings.margin
     wps = np.zeros((0, m)) if waypoints is None else np.asarray(waypoints, float).reshape(-1, m)
     points = np.vstack([np.asarray(start, float), wps, np.asarray(goal, float)])
+    for name, v in (("start, waypoints, goal", points), ("eps_lo", eps_lo), ("eps_hi", eps_hi), ("d_q", d_q)):
+        if not np.all(np.isfinite(v)):  # a NaN would pass every comparison below and reach the solver
+            raise ValueError(f"plan: {name}: expected finite numbers, found {np.asarray(v).tolist()}")
 
     lo, hi, wlo, whi = _grown(world, q_lo, q_hi, 0.0)
     free = points_free(points, lo, hi, wlo, whi)
