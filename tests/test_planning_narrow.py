@@ -67,8 +67,15 @@ def test_gap_lines_sit_in_the_middle_of_narrow_gaps_only():
     hi = np.array([[1.0, 0.0, 0.0], [1.0, 5.0, 0.0], [4.0, 0.5, 0.0]])
     wlo, whi = np.array([-2.0, -6.0, -5.0]), np.array([6.0, 6.0, 1.0])
     y = gap_lines(lo, hi, wlo, whi, 0.25)[1]
-    # the 4 cm slot between boxes 0 and 1 gets its mid-line; box 2 faces box 1 across 3 m in x: no slot
-    np.testing.assert_allclose(y, [0.02])
+    # the 4 cm slot between boxes 0 and 1 gets one line in its middle half; box 2 faces box 1 across 3 m in x
+    assert y.size == 1 and 0.01 <= y[0] <= 0.03
+    # a regular grid line through the anchor already crosses it: no line needed
+    assert gap_lines(lo, hi, wlo, whi, 0.25, anchor=np.array([0.0, 0.02, 0.0]))[1].size == 0
+    # two overlapping narrow gaps share one line
+    lo2 = np.vstack([lo, [[5.0, -5.0, -4.0], [5.0, 0.05, -4.0]]])
+    hi2 = np.vstack([hi, [[6.0, 0.015, 0.0], [6.0, 5.0, 0.0]]])
+    y2 = gap_lines(lo2, hi2, wlo, whi, 0.25)[1]
+    assert y2.size == 1 and 0.01 <= y2[0] <= 0.03 and 0.02375 <= y2[0] <= 0.04125
 
 
 def test_too_fine_grid_is_refused_not_built():

@@ -24,7 +24,7 @@ from spgc_drone.planning.frontend import MAX_GRID_NODES, grid_nodes
 MAX_MISSION_BYTES = 2_000_000
 """A mission file is YAML for a person to read; 2 MB holds about 30,000 listed obstacles."""
 MAX_OBSTACLES = 5_000
-"""Listed plus generated obstacles in one world (the planner is measured up to this count: spgc bench planner)."""
+"""Listed plus generated obstacles in one world (5,000 in a 100 m world: about 1.2 s of planning CPU here)."""
 MAX_COORDINATE = 1.0e6
 """Every coordinate and size of the world (m): beyond this, float arithmetic on the grid loses the centimetre."""
 

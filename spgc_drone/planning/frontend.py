@@ -48,11 +48,15 @@ def segments_free(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
     return out
 
 
-def gap_lines(lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray, h: float) -> list[np.ndarray]:
-    """Per axis, the mid-planes of the free gaps narrower than h between two facing boxes (or a box and a wall).
+def gap_lines(
+    lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray, h: float, anchor: np.ndarray | None = None
+) -> list[np.ndarray]:
+    """Per axis, grid lines that cross every free gap narrower than h between two facing boxes (or a wall).
 
-    A passage narrower than the grid spacing holds no grid node unless a grid line happens to fall in it: a
-    line through the middle of every such gap puts nodes exactly in the bottlenecks, and only there.
+    A passage narrower than the grid spacing holds no grid node unless a grid line happens to fall in it. Each
+    gap needs one line through its middle half (a quarter of its width from either face); gaps that a regular
+    line through ``anchor`` already crosses need none, and one line serves every gap it crosses (the fewest
+    lines that stab all the intervals, greedy by right end), so only the bottlenecks add lines.
     """
     m = wlo.shape[0]
     out = []
@@ -68,7 +72,17 @@ def gap_lines(lo: np.ndarray, hi: np.ndarray, wlo: np.ndarray, whi: np.ndarray, 
                            axis=2)
             facing[:n, :n] &= cross
         i, k = np.nonzero(facing)
-        out.append(np.unique(np.round(0.5 * (below[i] + above[k]), 12)))
+        a, b = below[i], above[k]
+        qa, qb = a + 0.25 * (b - a), b - 0.25 * (b - a)
+        if anchor is not None:
+            covered = anchor[ax] + np.ceil((qa - anchor[ax]) / h) * h <= qb
+            qa, qb = qa[~covered], qb[~covered]
+        lines, last = [], -np.inf
+        for x0, x1 in zip(qa[np.argsort(qb)], np.sort(qb), strict=True):
+            if x0 > last:  # not crossed by the last line: a new line at this interval's right end
+                last = x1
+                lines.append(x1)
+        out.append(np.array(lines))
     return out
 
 
@@ -217,7 +231,12 @@ def find_path(
     ``gaps``: add grid lines through every passage narrower than h (gap_lines), for narrow slots and windows.
     Returns (polyline (K, m), fixed (K,) True at the given points), or None if some leg has no grid path.
     """
-    grid = Grid(wlo, whi, lo, hi, h, anchor=points[0], extra=gap_lines(lo, hi, wlo, whi, h) if gaps else None)
+    extra = gap_lines(lo, hi, wlo, whi, h, anchor=points[0]) if gaps else None
+    if extra is not None and np.prod([np.floor((whi[ax] - wlo[ax]) / h) + 1 + len(e) for ax, e in enumerate(extra)]) > (
+        MAX_GRID_NODES
+    ):
+        extra = None  # more bottlenecks than the node budget holds: the regular grid alone
+    grid = Grid(wlo, whi, lo, hi, h, anchor=points[0], extra=extra)
     legs, fixed = [points[:1]], [True]
     for a, b in zip(points[:-1], points[1:], strict=True):
         if segments_free(a[None], b[None], lo, hi)[0]:

@@ -255,8 +255,8 @@ def plan(
         raise PlanError(
             PlanFailure.UNREACHABLE,
             f"goal unreachable: no path keeps eps_lo = {eps_lo.tolist()}, eps_hi = {eps_hi.tolist()} "
-            f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m, with lines "
-            f"through every narrower gap); a passage must be at least "
+            f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m, plus lines "
+            f"through the narrower gaps); a passage must be at least "
             + " x ".join(f"{w:.3f}" for w in need)
             + " m wide (x, y, z: eps_lo + eps_hi + 2 (d_q + margin)): a smaller eps or a wider passage is needed",
             "goal",
