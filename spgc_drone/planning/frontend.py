@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from scipy import ndimage
 from scipy.sparse.csgraph import breadth_first_order
 
 MAX_GRID_NODES = 8_000_000
@@ -142,6 +143,7 @@ class Grid:
             free = count[tuple(slice(0, n) for n in self.shape)] == 0
         self.free = free
         self._graph = None
+        self._labels = None
 
     def point_of(self, flat: np.ndarray) -> np.ndarray:
         idx = np.unravel_index(flat, self.shape)
@@ -167,8 +169,17 @@ class Grid:
             self._graph = sp.csr_matrix((np.ones(r.size, np.int8), (r, c)), shape=(n, n))
         return self._graph
 
+    @property
+    def labels(self) -> np.ndarray:
+        """Connected component of every node (6-neighbourhood; 0 = occupied), flat."""
+        if self._labels is None:
+            self._labels = ndimage.label(self.free)[0].reshape(-1)
+        return self._labels
+
     def path(self, src: int, dst: int) -> np.ndarray | None:
         """Fewest-steps node path (flat ids) from src to dst, or None when dst is not reachable."""
+        if self.labels[src] != self.labels[dst]:  # a labelling pass is far cheaper than a failed search
+            return None
         _, pred = breadth_first_order(self.graph, src, directed=False, return_predecessors=True)
         if dst != src and pred[dst] < 0:
             return None
