@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 from sim.autopilot import commands, params, telemetry
 from sim.autopilot.core import Autopilot, Severity
-from sim.autopilot.link_timing import LinkTiming
 from sim.autopilot.fast_encoder import FastTelemetry
+from sim.autopilot.link_timing import LinkTiming
 from sim.autopilot.offboard import SETPOINT_IDS
 from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
 from sim.autopilot.transport import Address, Received, Signing, Transport, mavlink
