@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from sim.autopilot import commands, params, telemetry
+from sim.autopilot import commands, params, px4_messages, telemetry
 from sim.autopilot.core import Autopilot, Severity
 from sim.autopilot.offboard import SETPOINT_IDS
 from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
@@ -292,6 +292,8 @@ class Server:
             self._param(rec)
         elif mid in MISSION_IDS:
             self._reply(rec, ap.mission.handle(msg, ap.t))
+        elif mid in px4_messages.MESSAGE_IDS:
+            self._reply(rec, px4_messages.handle(self, rec))
         elif mid == M.MAVLINK_MSG_ID_PING:
             if msg.target_system == 0:
                 self._reply(rec, [M.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
