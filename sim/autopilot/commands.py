@@ -46,6 +46,7 @@ class CommandResult:
     text: str = ""
     send_after: list[int] = field(default_factory=list)  # message ids to send after the ACK
     interval_changed: tuple[int, float] | None = None
+    interval_query: int | None = None  # GET_MESSAGE_INTERVAL: answer with MESSAGE_INTERVAL for this id
 
 
 def from_message(msg: M.MAVLink_message) -> Command:
@@ -98,8 +99,9 @@ def _arm_disarm(ap: Autopilot, cmd: Command) -> CommandResult:
 
 
 def _takeoff(ap: Autopilot, cmd: Command) -> CommandResult:
-    if ap.in_air() and ap.mode is not FlightMode.TAKEOFF:
-        return CommandResult(DENIED, "takeoff denied: already flying")
+    # In the air PX4 accepts it: Takeoff climbs to the takeoff altitude (or stays, if already higher).
+    if ap.terminated:
+        return CommandResult(DENIED, "takeoff denied: flight termination active")
     lat, lon, alt = cmd.params[4], cmd.params[5], cmd.params[6]
     if not (_finite(lat) and _finite(lon)) or (lat == 0 and lon == 0):
         lat = lon = math.nan
@@ -205,7 +207,110 @@ def _set_home(ap: Autopilot, cmd: Command) -> CommandResult:
     return CommandResult(ACCEPTED)
 
 
+def _orbit(ap: Autopilot, cmd: Command) -> CommandResult:
+    from sim.autopilot.orbit import Orbit
+
+    radius, speed, yaw_beh, _, lat, lon, alt = cmd.params
+    if not (ap.armed and ap.in_air()):
+        return CommandResult(TEMPORARILY_REJECTED, "Orbit denied: not flying")
+    if not ap.position_valid():
+        return CommandResult(DENIED, "Orbit denied: no position")
+    if not _finite(radius) or radius == 0:
+        radius = 1.0
+    p = ap.meas.p
+    center = p[:2].copy()
+    has_xy = _finite(lat) and _finite(lon) and (cmd.x_int != 0 or cmd.y_int != 0 or not cmd.is_int)
+    if has_xy and (lat != 0 or lon != 0):
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+            return CommandResult(DENIED, "Orbit: lat/lon out of range")
+        center = ap.config.origin.to_local(lat, lon, 0.0)[:2]
+    if not _finite(alt):
+        z = float(p[2])
+    elif cmd.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+        z = float(ap.home[2] - alt)
+    else:
+        z = float(ap.config.origin.to_local(ap.config.origin.lat_deg, ap.config.origin.lon_deg, alt)[2])
+    if float(np.hypot(*(center - p[:2]))) > 10_000.0:
+        return CommandResult(DENIED, "Orbit centre too far")
+    g = ap.params.get
+    orbit = Orbit.limited(
+        center, radius, speed if _finite(speed) else math.nan, z, _int_or(yaw_beh, 0), ap._hold_yaw,
+        g("MC_ORBIT_RAD_MAX"), g("MPC_XY_VEL_MAX"), g("MPC_ACC_HOR"),
+    )
+    ap.start_orbit(orbit)
+    return CommandResult(ACCEPTED)
+
+
+def _pause_continue(ap: Autopilot, cmd: Command) -> CommandResult:
+    p1 = cmd.params[0]
+    if not _finite(p1):
+        return CommandResult(DENIED, "pause/continue: param1 not set")
+    return _ok(ap.pause() if p1 < 0.5 else ap.resume())
+
+
+def _inject_failure(ap: Autopilot, cmd: Command) -> CommandResult:
+    from sim.autopilot.core import Severity
+
+    if int(ap.params.get("SYS_FAILURE_EN")) != 1:
+        return CommandResult(DENIED, "Failure injection disabled (SYS_FAILURE_EN)")
+    unit, ftype, instance = (_int_or(cmd.params[i], -1) for i in range(3))
+    if unit < 0 or ftype < 0:
+        return CommandResult(DENIED, "inject failure: unit/type not set")
+    ok, text = ap.failures.inject(unit, ftype, max(instance, 0), ap.meas)
+    if not ok:
+        return CommandResult(UNSUPPORTED, text)
+    ap.event(Severity.CRITICAL, f"Failure injected: {text}")
+    return CommandResult(ACCEPTED)
+
+
+def _motor_test(ap: Autopilot, cmd: Command) -> CommandResult:
+    motor, thr_type, value, timeout = cmd.params[0], cmd.params[1], cmd.params[2], cmd.params[3]
+    if int(ap.params.get("COM_MOT_TEST_EN")) != 1:
+        return CommandResult(DENIED, "Motor test disabled (COM_MOT_TEST_EN)")
+    if ap.armed:
+        return CommandResult(DENIED, "Motor test denied: vehicle armed")
+    index = _int_or(motor, 0)
+    if not 1 <= index <= 4:
+        return CommandResult(DENIED, f"Motor test: motor {index} does not exist")
+    if _int_or(thr_type, -1) != M.MOTOR_TEST_THROTTLE_PERCENT or not _finite(value) or not 0 <= value <= 100:
+        return CommandResult(UNSUPPORTED, "Motor test: only throttle in percent (0-100)")
+    duration = min(max(timeout, 0.0), 3.0) if _finite(timeout) else 1.0  # PX4 caps a test at 3 s
+    ap.motor_test = (index - 1, value / 100.0, ap.t + duration) if value > 0 else None
+    return CommandResult(ACCEPTED)
+
+
+def _set_actuator(ap: Autopilot, cmd: Command) -> CommandResult:
+    # PX4: values of "Offboard Actuator Set 1..6" outputs; this quad has no outputs mapped to them.
+    index = _int_or(cmd.params[6], 0)
+    if index != 0:
+        return CommandResult(DENIED, "set actuator: only index 0 (actuator sets 1-6)")
+    for i, v in enumerate(cmd.params[:6]):
+        if _finite(v):
+            if not -1.0 <= v <= 1.0:
+                return CommandResult(DENIED, "set actuator: values must be in [-1, 1]")
+            ap.actuator_set[i] = float(v)
+    return CommandResult(ACCEPTED)
+
+
+def _get_message_interval(ap: Autopilot, cmd: Command) -> CommandResult:
+    mid = cmd.params[0]
+    if not _finite(mid) or not 0 <= mid < 2**24:
+        return CommandResult(DENIED, "get message interval: message id not set")
+    return CommandResult(ACCEPTED, interval_query=int(mid))
+
+
+def _get_home_position(ap: Autopilot, cmd: Command) -> CommandResult:
+    return CommandResult(ACCEPTED, send_after=[M.MAVLINK_MSG_ID_HOME_POSITION])
+
+
 _HANDLERS = {
+    M.MAV_CMD_DO_ORBIT: _orbit,
+    M.MAV_CMD_DO_PAUSE_CONTINUE: _pause_continue,
+    M.MAV_CMD_INJECT_FAILURE: _inject_failure,
+    M.MAV_CMD_DO_MOTOR_TEST: _motor_test,
+    M.MAV_CMD_DO_SET_ACTUATOR: _set_actuator,
+    M.MAV_CMD_GET_MESSAGE_INTERVAL: _get_message_interval,
+    M.MAV_CMD_GET_HOME_POSITION: _get_home_position,
     M.MAV_CMD_COMPONENT_ARM_DISARM: _arm_disarm,
     M.MAV_CMD_NAV_TAKEOFF: _takeoff,
     M.MAV_CMD_NAV_LAND: _land,

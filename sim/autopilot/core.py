@@ -13,9 +13,13 @@ from enum import Enum
 
 import numpy as np
 
+from sim.autopilot import geofence
+from sim.autopilot.failure import Failures
 from sim.autopilot.heartbeat_modes import FlightMode, LandedState
+from sim.autopilot.manual import ManualInput, ManualTask
 from sim.autopilot.mission import MissionStore
 from sim.autopilot.offboard import OffboardState
+from sim.autopilot.orbit import Orbit
 from sim.autopilot.params import ParamStore
 from sim.autopilot.px4_control import (
     ActuatorSetpoint,
@@ -25,12 +29,14 @@ from sim.autopilot.px4_control import (
     TrajectorySetpoint,
     yaw_of,
 )
+from sim.autopilot.tuning import DEGREE_FIELDS, GAIN_NAMES, gains_from_params
 from sim.params import SimConfig
 from sim.physics.mixer import Mixer
 from sim.physics.quadrotor import Quadrotor
 from sim.physics.wind import Wind
 
 EARTH_RADIUS = 6_378_137.0
+MANUAL_MODES = (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED)
 POSITION_LOOP_HZ = 100.0  # PX4 runs mc_pos_control at the estimator rate; 100 Hz here, rate loop every step
 
 
@@ -74,9 +80,14 @@ class AutopilotConfig:
 
 
 class RtlPhase(Enum):
+    """PX4's RTL (RTL_TYPE 0): climb to RTL_RETURN_ALT, return, descend to RTL_DESCEND_ALT at the auto descent
+    speed, hover RTL_LAND_DELAY, land (slowing to MPC_LAND_SPEED below MPC_LAND_ALT1 / _ALT2)."""
+
     CLIMB = 1
     RETURN = 2
     LAND = 3
+    DESCEND = 4
+    LOITER = 5
 
 
 @dataclass
@@ -109,7 +120,12 @@ class Autopilot:
         hover = veh.mass * veh.gravity / (4.0 * veh.rotor_thrust_max)
         self.params.set("MPC_THR_HOVER", hover)
         self.params.set("MAV_SYS_ID", self.config.sysid)
-        self.cascade = PX4Cascade(self.config.gains, self.mixer, hover)
+        if self.config.gains != PX4Gains():
+            # Gains given in code become the parameters' values, so a client reads what is flown.
+            for name in GAIN_NAMES & set(self.params.names):
+                v = getattr(self.config.gains, name)
+                self.params.set(name, math.degrees(v) if name in DEGREE_FIELDS else v)
+        self.cascade = PX4Cascade(gains_from_params(self.params), self.mixer, hover)
         self.offboard = OffboardState()
         self.mission = MissionStore()
         self.armed = False
@@ -136,9 +152,26 @@ class Autopilot:
         self._step_count = 0
         self._collisions_seen = 0
         self.battery_remaining = 1.0
+        self.geofence = geofence.GeofenceMonitor()
+        self.failures = Failures()
+        self.manual = ManualInput()
+        self._manual_task = ManualTask()
+        self.orbit: Orbit | None = None
+        self._paused_mode: FlightMode | None = None
+        self._mission_done = False
+        self._rtl_dest = self.home.copy()
+        self._rtl_loiter_until = math.inf
+        self._gcs_seen_t: float | None = None
+        self._dl_lost = False
+        self.motor_test: tuple[int, float, float] | None = None  # (motor index, thrust fraction, until t)
+        self.actuator_set: list[float] = [0.0] * 6
         self.params.on_change.append(self._param_changed)
 
     def _param_changed(self, name: str, value: float) -> None:
+        if name in GAIN_NAMES:
+            self.cascade.set_gains(gains_from_params(self.params, self.cascade.gains))
+        elif name == "MPC_THR_HOVER":
+            self.cascade.hover_thrust = float(value)
         if name in ("SIM_WIND_N", "SIM_WIND_E", "SIM_WIND_D"):
             # Steady wind is live; gusts from the mission stay as they were.
             g = self.params.get
@@ -178,8 +211,12 @@ class Autopilot:
             return False, "flight termination active"
         if self.mode in (FlightMode.LAND, FlightMode.RTL):
             return False, f"arming denied in {self.mode.name}"
-        if self.mode in (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED):
-            return False, f"arming denied: {self.mode.name} needs manual control (no RC simulated)"
+        if self.mode in MANUAL_MODES and not self.manual_ok():
+            return False, f"arming denied: {self.mode.name} needs manual control (no RC or MANUAL_CONTROL)"
+        if self.mode is FlightMode.ORBIT:
+            return False, "arming denied in ORBIT"
+        if self.params.get("GF_ACTION") != geofence.GfAction.NONE and self.geofence.violation(self, self.meas.p):
+            return False, "arming denied: vehicle outside geofence"
         if self.mode is FlightMode.OFFBOARD and not self.offboard.fresh(self.t, self.params.get("COM_OF_LOSS_T")):
             return False, "arming denied: no offboard setpoints"
         if self.mode is FlightMode.MISSION and not self.mission.items:
@@ -188,6 +225,7 @@ class Autopilot:
         self._armed_t = self.t
         self._has_flown = False
         self.cascade.reset()
+        self.motor_test = None
         self.battery_remaining = max(self.battery_remaining, 0.0)
         self.event(Severity.INFO, "Armed by external command")
         self._enter_mode(self.mode)
@@ -209,21 +247,45 @@ class Autopilot:
         self.rotor_cmd = np.zeros(4)
         self.event(Severity.EMERGENCY, "Flight termination active")
 
+    def manual_ok(self) -> bool:
+        """Stick input is available: MANUAL_CONTROL is accepted and fresh (PX4's manual_control_setpoint valid)."""
+        if int(self.params.get("COM_RC_IN_MODE")) in (0, 4):
+            return False
+        return self.manual.fresh(self.t, self.params.get("COM_RC_LOSS_T"))
+
     def set_mode(self, mode: FlightMode) -> tuple[bool, str]:
-        if mode in (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED):
-            if self.armed:
-                return False, f"{mode.name} needs manual control (no RC simulated)"
+        if mode is FlightMode.ORBIT:
+            return False, "Orbit is entered with DO_ORBIT"
+        if mode in MANUAL_MODES:
+            if self.armed and not self.manual_ok():
+                return False, f"{mode.name} needs manual control (no RC or MANUAL_CONTROL)"
+            if mode in (FlightMode.MANUAL, FlightMode.STABILIZED) and self.armed:
+                return False, f"{mode.name} is not flown by this autopilot (use POSCTL or ALTCTL)"
         if mode is FlightMode.OFFBOARD and self.armed:
             if not self.offboard.fresh(self.t, self.params.get("COM_OF_LOSS_T")):
                 return False, "offboard rejected: no recent setpoints"
         if mode is FlightMode.MISSION and not self.mission.items and self.armed:
             return False, "mission rejected: no mission uploaded"
+        if mode is FlightMode.MISSION and self.mission.items:
+            why = self.mission_infeasible()
+            if why:
+                return False, why
         self._enter_mode(mode)
         return True, ""
+
+    def mission_infeasible(self) -> str:
+        """PX4's mission feasibility check for what is emulated: every waypoint inside the geofence."""
+        for seq, target in self.mission.positions(self):
+            why = self.geofence.violation(self, target) if self.geofence.fence.areas else ""
+            if why == "outside the fence":
+                return f"mission rejected: geofence violation for waypoint {seq + 1}"
+        return ""
 
     def _enter_mode(self, mode: FlightMode) -> None:
         if mode is not self.mode:
             self.event(Severity.INFO, f"Mode {mode.name}")
+            if mode is not FlightMode.ORBIT:
+                self.orbit = None
         self.mode = mode
         p = self.quad.state.p
         self._hold_yaw = yaw_of(self.quad.state.q)
@@ -237,10 +299,15 @@ class Autopilot:
         elif mode is FlightMode.RTL:
             self._rtl_phase = RtlPhase.CLIMB
             self._hold_target = None
+            self._rtl_dest = self._rtl_destination(p)
         elif mode is FlightMode.MISSION:
+            self._mission_done = False
             self.mission.start()
+        elif mode in (FlightMode.POSCTL, FlightMode.ALTCTL):
+            self._manual_task.reset(p, self._hold_yaw)
 
     def takeoff(self, altitude_amsl: float = math.nan, lat: float = math.nan, lon: float = math.nan) -> None:
+        """Takeoff mode; in the air PX4 climbs to the takeoff altitude, or stays if already higher."""
         self._enter_mode(FlightMode.TAKEOFF)
         assert self._hold_target is not None
         if math.isfinite(altitude_amsl):
@@ -250,6 +317,52 @@ class Autopilot:
         if math.isfinite(lat) and math.isfinite(lon):
             tgt = self.config.origin.to_local(lat, lon, 0.0)
             self._hold_target[:2] = tgt[:2]
+        if self.in_air() and self.quad.state.p[2] < self._hold_target[2]:
+            self.event(Severity.INFO, "Already higher than takeoff altitude")
+            self._hold_target[2] = float(self.quad.state.p[2])
+
+    def start_orbit(self, orbit: Orbit) -> None:
+        self._enter_mode(FlightMode.ORBIT)
+        self.orbit = orbit
+
+    def pause(self) -> tuple[bool, str]:
+        """DO_PAUSE_CONTINUE 0: hold where it is, remembering the auto mode to continue."""
+        if not (self.armed and self.in_air()):
+            return False, "pause: not flying"
+        if self.mode is not FlightMode.HOLD:
+            self._paused_mode = self.mode
+        self._enter_mode(FlightMode.HOLD)
+        return True, ""
+
+    def resume(self) -> tuple[bool, str]:
+        """DO_PAUSE_CONTINUE 1: back to the paused mode (a mission continues at its current item)."""
+        mode = self._paused_mode
+        if mode is None:
+            if not self.mission.items or self.mission.finished:
+                return False, "continue: nothing was paused"
+            mode = FlightMode.MISSION
+        self._paused_mode = None
+        if mode is FlightMode.MISSION:
+            self.mode = FlightMode.MISSION
+            self.event(Severity.INFO, "Mode MISSION")
+            self.mission._target = None
+            self.mission._hold_until = None
+            return True, ""
+        return self.set_mode(mode)
+
+    def _rtl_destination(self, p: np.ndarray) -> np.ndarray:
+        """RTL_TYPE 0: the closest of home and the rally points (horizontal distance)."""
+        best = self.home.copy()
+        for rally in self.mission.rally_points(self):
+            if float(np.hypot(*(rally[:2] - p[:2]))) < float(np.hypot(*(best[:2] - p[:2]))):
+                best = rally
+        return best
+
+    def gcs_heartbeat(self) -> None:
+        self._gcs_seen_t = self.t
+        if self._dl_lost:
+            self._dl_lost = False
+            self.event(Severity.INFO, "Data link regained")
 
     def reposition(self, target: np.ndarray, yaw: float, speed: float) -> None:
         """DO_REPOSITION: fly to target (NaN components keep the current value) in Hold."""
@@ -298,47 +411,95 @@ class Autopilot:
             return TrajectorySetpoint(position=tuple(self._hold_target), yaw=self._hold_yaw)
         if mode is FlightMode.LAND or (mode is FlightMode.RTL and self._rtl_phase is RtlPhase.LAND):
             assert self._hold_target is not None
-            self._limits(self._cruise, up, self.params.get("MPC_LAND_SPEED"))
+            speed = self.land_speed(p)
+            self._limits(self._cruise, up, speed)
+            if not self.position_valid():
+                # Descend: no horizontal position, keep level (PX4's Descend reports as AUTO.LAND).
+                return TrajectorySetpoint(
+                    velocity=(math.nan, math.nan, speed), acceleration=(0.0, 0.0, math.nan), yaw=self._hold_yaw
+                )
             return TrajectorySetpoint(
                 position=(self._hold_target[0], self._hold_target[1], math.nan),
-                velocity=(math.nan, math.nan, self.params.get("MPC_LAND_SPEED")),
+                velocity=(math.nan, math.nan, speed),
                 yaw=self._hold_yaw,
             )
         if mode is FlightMode.RTL:
             return self._rtl_setpoint(p, up, down)
         if mode is FlightMode.MISSION:
             self._limits(self._cruise, up, down)
-            sp = self.mission.setpoint(self, p)
+            sp = self.mission.setpoint(self, p) if not self._mission_done else None
             if sp is not None:
                 return sp
-            self.event(Severity.INFO, "Mission finished, loitering")
-            self._enter_mode(FlightMode.HOLD)
+            if not self._mission_done:
+                # PX4 stays in Mission mode and loiters where the mission ended.
+                self._mission_done = True
+                self._hold_target = p.copy()
+                self.event(Severity.INFO, "Mission finished, loitering")
         if self._hold_target is None:
             self._hold_target = p.copy()
         self._limits(self._cruise, up, down)
-        if not self.in_air() and self.mode is FlightMode.HOLD and self._hold_target[2] >= self.home[2] - 0.3:
+        on_ground_hold = self.mode in (FlightMode.HOLD, FlightMode.MISSION)
+        if not self.in_air() and on_ground_hold and self._hold_target[2] >= self.home[2] - 0.3:
             # Hold on the ground: stay down (PX4 keeps idle thrust until a takeoff).
             return TrajectorySetpoint(velocity=(0.0, 0.0, self.params.get("MPC_LAND_SPEED")), yaw=self._hold_yaw)
         return TrajectorySetpoint(position=tuple(self._hold_target), yaw=self._hold_yaw)
 
+    def land_speed(self, p: np.ndarray) -> float:
+        """PX4's landing descent: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2."""
+        g = self.params.get
+        h = self.home[2] - p[2]
+        fast, slow = g("MPC_Z_V_AUTO_DN"), g("MPC_LAND_SPEED")
+        alt1, alt2 = g("MPC_LAND_ALT1"), g("MPC_LAND_ALT2")
+        if h <= alt2 or alt1 <= alt2:
+            return slow
+        if h >= alt1:
+            return max(fast, slow)
+        return slow + (max(fast, slow) - slow) * (h - alt2) / (alt1 - alt2)
+
     def _rtl_setpoint(self, p: np.ndarray, up: float, down: float) -> TrajectorySetpoint:
         self._limits(self._cruise, up, down)
+        dest = self._rtl_dest
         if self._rtl_phase is RtlPhase.CLIMB:
             if self._hold_target is None:
                 # Climb to RTL_RETURN_ALT above home unless already higher (NED: more negative z).
                 self._hold_target = np.array([p[0], p[1], min(self.home[2] - self.params.get("RTL_RETURN_ALT"), p[2])])
             if abs(p[2] - self._hold_target[2]) < 0.3:
                 self._rtl_phase = RtlPhase.RETURN
-                self._hold_target = np.array([self.home[0], self.home[1], self._hold_target[2]])
+                self._hold_target = np.array([dest[0], dest[1], self._hold_target[2]])
         elif self._rtl_phase is RtlPhase.RETURN:
-            if float(np.hypot(*(p[:2] - self.home[:2]))) < 0.5:
-                self._rtl_phase = RtlPhase.LAND
-                self._hold_target = np.array([self.home[0], self.home[1], p[2]])
+            if float(np.hypot(*(p[:2] - dest[:2]))) < 0.5:
+                self._rtl_phase = RtlPhase.DESCEND
+                z = max(float(p[2]), float(dest[2]) - self.params.get("RTL_DESCEND_ALT"))
+                self._hold_target = np.array([dest[0], dest[1], z])
+        elif self._rtl_phase is RtlPhase.DESCEND:
+            if abs(p[2] - self._hold_target[2]) < 0.3:
+                self._rtl_phase = RtlPhase.LOITER
+                delay = self.params.get("RTL_LAND_DELAY")
+                self._rtl_loiter_until = math.inf if delay < 0 else self.t + delay
+        if self._rtl_phase is RtlPhase.LOITER and self.t >= self._rtl_loiter_until:
+            self._rtl_phase = RtlPhase.LAND
+            self._hold_target = np.array([dest[0], dest[1], p[2]])
+            return self._auto_setpoint()
         return TrajectorySetpoint(position=tuple(self._hold_target), yaw=self._hold_yaw)
 
     # -- the step --------------------------------------------------------------------------------------------
 
+    def position_valid(self) -> bool:
+        return not self.failures.gps_off
+
     def _setpoint(self) -> Setpoint | None:
+        if self.motor_test is not None:
+            return None
+        if self.mode is FlightMode.ORBIT and self.orbit is not None:
+            g = self.params.get
+            self._limits(g("MPC_XY_VEL_MAX"), g("MPC_Z_V_AUTO_UP"), g("MPC_Z_V_AUTO_DN"))
+            return self.orbit.setpoint(self.meas.p, self.dt)
+        if self.mode in (FlightMode.POSCTL, FlightMode.ALTCTL) and self.manual_ok():
+            g = self.params
+            self._limits(g.get("MPC_VEL_MANUAL"), g.get("MPC_Z_VEL_MAX_UP"), g.get("MPC_Z_VEL_MAX_DN"))
+            return self._manual_task.setpoint(
+                self.manual, g, self.meas.p, self.dt * self._pos_every, self.mode is FlightMode.POSCTL
+            )
         if self.mode is FlightMode.OFFBOARD:
             sp = self.offboard.setpoint
             if isinstance(sp, TrajectorySetpoint):
@@ -378,11 +539,18 @@ class Autopilot:
     def step(self) -> None:
         """One physics step: control from the latest setpoint and measurement, physics, then bookkeeping."""
         self._control()
-        self.quad.step(self.rotor_cmd)
+        if self.motor_test is not None:
+            self._motor_test_output()
+        self.quad.step(self.failures.apply_rotors(self.rotor_cmd))
         self._step_count += 1
-        self.meas = self.quad.measure()
+        self.meas = self.failures.apply_sensors(self.quad.measure())
         self._land_detector()
         self._failsafes()
+        if self.mission.fence_changed:
+            self.mission.fence_changed = False
+            self.geofence.fence = geofence.build_fence(self, self.mission.lists[1])
+        self.geofence.update(self)
+        self._px4_failsafes()
         self._check_collisions()
         if self.armed:
             drain = self.params.get("SIM_BAT_DRAIN")
@@ -427,6 +595,49 @@ class Autopilot:
                 delay = self.params.get("COM_DISARM_PRFLT")
                 if delay > 0 and t - self._armed_t >= delay:
                     self.disarm(force=True, reason="auto disarm: no takeoff")
+
+    def _motor_test_output(self) -> None:
+        motor, thrust, until = self.motor_test  # type: ignore[misc]
+        if self.t >= until or self.armed:
+            self.motor_test = None
+            return
+        cmd = np.zeros(4)
+        cmd[motor] = thrust * self.sim_config.vehicle.rotor_thrust_max
+        self.rotor_cmd = cmd
+
+    def _px4_failsafes(self) -> None:
+        """GPS loss (Descend), manual-control loss (NAV_RCL_ACT), GCS link loss (NAV_DLL_ACT), as PX4's failsafes."""
+        if not self.armed:
+            return
+        needs_position = self.mode.is_auto or self.mode in (FlightMode.POSCTL, FlightMode.ORBIT)
+        if not self.position_valid() and needs_position and self.mode is not FlightMode.LAND and self.in_air():
+            self.event(Severity.CRITICAL, "Failsafe: no global position, descending")
+            self._enter_mode(FlightMode.LAND)
+        if self.mode in MANUAL_MODES and not self.manual_ok():
+            self.event(Severity.CRITICAL, "Failsafe: manual control lost")
+            self._run_action(int(self.params.get("NAV_RCL_ACT")), FlightMode.HOLD)
+        t_dl = self._gcs_seen_t
+        if t_dl is not None and not self._dl_lost and self.t - t_dl > self.params.get("COM_DL_LOSS_T"):
+            self._dl_lost = True
+            action = int(self.params.get("NAV_DLL_ACT"))
+            self.event(Severity.CRITICAL, "Failsafe: no connection to ground control station")
+            if action != 0 and self.in_air():
+                self._run_action(action, None)
+
+    def _run_action(self, action: int, default: FlightMode | None) -> None:
+        """PX4's link-loss actions: 1 Hold, 2 Return, 3 Land, 5 terminate, 6 disarm (0 / others: default)."""
+        if action == 1:
+            self._enter_mode(FlightMode.HOLD)
+        elif action == 2:
+            self._enter_mode(FlightMode.RTL)
+        elif action == 3:
+            self._enter_mode(FlightMode.LAND)
+        elif action == 5:
+            self.terminate()
+        elif action == 6:
+            self.disarm(force=True, reason="link loss failsafe")
+        elif default is not None:
+            self._enter_mode(default)
 
     def _check_collisions(self) -> None:
         events = self.quad.collisions

@@ -55,6 +55,7 @@ class FlightMode(Enum):
     RTL = (MainMode.AUTO, AutoSubMode.RTL)
     LAND = (MainMode.AUTO, AutoSubMode.LAND)
     OFFBOARD = (MainMode.OFFBOARD, AutoSubMode.NONE)
+    ORBIT = (MainMode.POSCTL, 1)  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT
     STABILIZED = (MainMode.STABILIZED, AutoSubMode.NONE)
 
     @property

@@ -94,4 +94,13 @@ class InProcessPeer:
         return int(acks[-1].result)
 
     def texts(self) -> list[str]:
-        return [m.text for m in self.take("STATUSTEXT")]
+        """STATUSTEXTs received, chunks of one text (same id) joined."""
+        out: list[str] = []
+        last_id = None
+        for m in self.take("STATUSTEXT"):
+            if m.id and m.id == last_id:
+                out[-1] += m.text
+            else:
+                out.append(m.text)
+            last_id = m.id
+        return out

@@ -267,10 +267,18 @@ class PX4Cascade:
     def __init__(self, gains: PX4Gains, mixer: NormalizedMixer, hover_thrust: float) -> None:
         if not 0.0 < hover_thrust < 1.0:
             raise ValueError(f"hover_thrust must be in (0, 1), got {hover_thrust} (is the vehicle too heavy?)")
-        self.gains = gains
         self.mixer = mixer
         self.hover_thrust = hover_thrust
         self.landed = True
+        self.set_gains(gains)
+        self.vel_limit_xy = gains.MPC_XY_VEL_MAX
+        self.vel_limit_up = gains.MPC_Z_VEL_MAX_UP
+        self.vel_limit_down = gains.MPC_Z_VEL_MAX_DN
+        self.reset()
+
+    def set_gains(self, gains: PX4Gains) -> None:
+        """Take new gains at once (a PARAM_SET of an MPC_* / MC_* gain); integrators and filters are kept."""
+        self.gains = gains
         g = gains
         self._pos_p = np.array([g.MPC_XY_P, g.MPC_XY_P, g.MPC_Z_P])
         self._vel_p = np.array([g.MPC_XY_VEL_P_ACC, g.MPC_XY_VEL_P_ACC, g.MPC_Z_VEL_P_ACC])
@@ -292,10 +300,6 @@ class PX4Cascade:
         )
         self._rate_ff = np.array([g.MC_ROLLRATE_FF, g.MC_PITCHRATE_FF, g.MC_YAWRATE_FF])
         self._rate_int_lim = np.array([g.MC_RR_INT_LIM, g.MC_PR_INT_LIM, g.MC_YR_INT_LIM])
-        self.vel_limit_xy = g.MPC_XY_VEL_MAX
-        self.vel_limit_up = g.MPC_Z_VEL_MAX_UP
-        self.vel_limit_down = g.MPC_Z_VEL_MAX_DN
-        self.reset()
 
     def reset(self) -> None:
         """Clear integrators and filters (PX4 does this on arming and when the controller is re-enabled)."""

@@ -1,4 +1,4 @@
-"""Messages PX4 handles outside the command protocol: SET_MODE, MANUAL_CONTROL and the log-download protocol.
+"""Messages PX4 handles outside the command protocol: SET_MODE, MANUAL_CONTROL, GCS heartbeats, log download.
 
 SET_MODE (11) is what MAVROS's ``set_mode`` service sends. PX4's mavlink receiver turns it into a DO_SET_MODE
 vehicle command (param1 = base_mode, param2 = main mode, param3 = sub mode of the custom_mode union) that the
@@ -44,8 +44,38 @@ def _set_mode(server: Server, rec: Received) -> list[M.MAVLink_message]:
     ]
 
 
+def message_interval(server: Server, mid: int) -> M.MAVLink_message:
+    """MESSAGE_INTERVAL for GET_MESSAGE_INTERVAL: the interval in us, -1 if not streamed, 0 if unknown."""
+    from sim.autopilot import telemetry
+
+    iv = server.streams.intervals_us.get(mid)
+    if iv is None:
+        iv = -1 if mid in telemetry.BUILDERS or mid == M.MAVLINK_MSG_ID_SYSTEM_TIME else 0
+    elif iv == 0:
+        iv = int(round(server.ap.dt * 1e6))  # lockstep: every physics step
+    return M.MAVLink_message_interval_message(mid, int(iv))
+
+
+def _manual_control(server: Server, rec: Received) -> list[M.MAVLink_message]:
+    """MANUAL_CONTROL from a MAVLink joystick (COM_RC_IN_MODE 1-3): sticks for POSCTL / ALTCTL."""
+    msg = rec.msg
+    values = (msg.x, msg.y, msg.z, msg.r)
+    if all(math.isfinite(v) for v in values) and int(server.ap.params.get("COM_RC_IN_MODE")) not in (0, 4):
+        server.ap.manual.update(*map(float, values), server.ap.t)
+    return []
+
+
+def _heartbeat(server: Server, rec: Received) -> list[M.MAVLink_message]:
+    """A ground station's heartbeat keeps the data link alive (NAV_DLL_ACT acts after COM_DL_LOSS_T without)."""
+    if rec.msg.type == M.MAV_TYPE_GCS:
+        server.ap.gcs_heartbeat()
+    return []
+
+
 HANDLERS = {
     M.MAVLINK_MSG_ID_SET_MODE: _set_mode,
+    M.MAVLINK_MSG_ID_MANUAL_CONTROL: _manual_control,
+    M.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
 }
 MESSAGE_IDS = frozenset(HANDLERS)
 

@@ -314,6 +314,8 @@ class Server:
         out: list[M.MAVLink_message] = [
             M.MAVLink_command_ack_message(cmd.command, res.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
         ]
+        if res.interval_query is not None:
+            out.append(px4_messages.message_interval(self, res.interval_query))
         for mid in res.send_after:
             if mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
                 out.append(telemetry.system_time(self.ap, self.unix_epoch_us))

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sim.autopilot import px4_streams
 from sim.autopilot.heartbeat_modes import (
     MAV_AUTOPILOT_PX4,
     MAV_TYPE_QUADROTOR,
@@ -79,6 +80,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    **px4_streams.DEFAULT_RATES_HZ,
 }
 
 
@@ -387,6 +389,7 @@ BUILDERS = {
     M.MAVLINK_MSG_ID_ODOMETRY: odometry,
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+    **px4_streams.BUILDERS,
 }
 REQUESTABLE = set(BUILDERS) | {M.MAVLINK_MSG_ID_SYSTEM_TIME}
 
