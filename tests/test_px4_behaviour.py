@@ -246,3 +246,52 @@ def test_mission_outside_the_fence_is_infeasible():
     assert peer.command(M.MAV_CMD_MISSION_START) == M.MAV_RESULT_DENIED
     peer.run(0.01)
     assert any("geofence violation for waypoint 2" in t for t in peer.texts())
+
+
+# -- RTL, mission end and takeoff as PX4 -------------------------------------------------------------------------
+
+def test_rtl_descends_fast_to_rtl_descend_alt_then_slows_to_land_speed():
+    peer = InProcessPeer("--param", "RTL_RETURN_ALT=20", "--param", "RTL_DESCEND_ALT=12", "--param",
+                         "MPC_Z_VEL_MAX_UP=5", "--param", "MPC_TKO_SPEED=5")
+    _takeoff(peer, 25.0)
+    assert peer.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
+    samples = []
+    for _ in range(400):
+        peer.run(0.1)
+        samples.append((-peer.ap.state.p[2], peer.ap.state.v[2]))
+        if not peer.ap.in_air():
+            break
+    assert not peer.ap.in_air()
+    fast = [vz for h, vz in samples if 13.0 < h < 24.0]
+    slow = [vz for h, vz in samples if 0.5 < h < 4.0]
+    assert max(fast) > 1.3  # MPC_Z_V_AUTO_DN (1.5 m/s) above MPC_LAND_ALT1, not the 0.7 m/s land speed
+    assert max(slow) < 0.85  # MPC_LAND_SPEED below MPC_LAND_ALT2
+    dwell = [h for h, _ in samples if abs(h - 12.0) < 0.3]
+    assert dwell  # passed RTL_DESCEND_ALT
+
+
+def test_takeoff_while_flying_is_answered_as_px4():
+    peer = InProcessPeer()
+    _takeoff(peer, 3.0)
+    peer.ap.params.set("MIS_TAKEOFF_ALT", 6.0)
+    assert peer.command(22) == M.MAV_RESULT_ACCEPTED and peer.ap.mode is FlightMode.TAKEOFF
+    assert peer.run(10.0, lambda: peer.ap.mode is FlightMode.HOLD)
+    assert abs(peer.ap.state.p[2] + 6.0) < 0.4
+    peer.ap.params.set("MIS_TAKEOFF_ALT", 2.0)
+    peer.texts()
+    assert peer.command(22) == M.MAV_RESULT_ACCEPTED
+    peer.run(3.0)
+    assert any("Already higher than takeoff altitude" in t for t in peer.texts())
+    assert abs(peer.ap.state.p[2] + 6.0) < 0.4 and peer.ap.mode is FlightMode.HOLD
+
+
+def test_end_of_mission_loiters_in_mission_mode():
+    peer = InProcessPeer()
+    assert _upload(peer, [_item(0, 22, z=3.0), _item(1, 16, lat=_north(4.0), lon=LON0, z=3.0)]) == 0
+    assert peer.command(400, [1]) == M.MAV_RESULT_ACCEPTED
+    assert peer.command(M.MAV_CMD_MISSION_START) == M.MAV_RESULT_ACCEPTED
+    assert peer.run(20.0, lambda: peer.ap.mission.finished)
+    peer.run(3.0)
+    assert peer.ap.mode is FlightMode.MISSION and peer.ap.in_air()
+    assert abs(peer.ap.state.p[0] - 4.0) < 0.6 and abs(peer.ap.state.p[2] + 3.0) < 0.4
+    assert peer.take("MISSION_CURRENT")[-1].mission_state == M.MISSION_STATE_COMPLETE

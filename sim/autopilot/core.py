@@ -433,7 +433,8 @@ class Autopilot:
             if not self._mission_done:
                 # PX4 stays in Mission mode and loiters where the mission ended.
                 self._mission_done = True
-                self._hold_target = p.copy()
+                last = self.mission.last_target
+                self._hold_target = last.copy() if last is not None and self.in_air() else p.copy()
                 self.event(Severity.INFO, "Mission finished, loitering")
         if self._hold_target is None:
             self._hold_target = p.copy()

@@ -177,6 +177,7 @@ class MissionStore:
     fence_changed: bool = True
     rejections: list[str] = field(default_factory=list)  # why an upload was refused, for a STATUSTEXT
     finished: bool = False
+    last_target: np.ndarray | None = None  # the last position setpoint flown (PX4 loiters there at the end)
     _jumps: dict[int, int] = field(default_factory=dict)
     _hold_until: float | None = None
     _target: np.ndarray | None = None
@@ -189,6 +190,7 @@ class MissionStore:
         if self.current >= len(self.items) or self.finished:
             self.current = 0
             self.finished = False
+            self.last_target = None
             self._jumps.clear()
         self._hold_until = None
         self._target = None
@@ -380,6 +382,7 @@ class MissionStore:
             reached = float(np.hypot(*(p[:2] - target[:2]))) <= acc and alt_ok
             if takeoff:
                 reached = alt_ok
+            self.last_target = np.array(target, dtype=float)
             if reached and c != NAV_LOITER_UNLIM:
                 hold = item.param1 if c in (NAV_WAYPOINT, NAV_LOITER_TIME) else 0.0
                 if self._hold_until is None:

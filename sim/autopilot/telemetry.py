@@ -105,6 +105,8 @@ def heartbeat(ap: Autopilot) -> M.MAVLink_message:
 
 def sys_status(ap: Autopilot) -> M.MAVLink_message:
     health = SENSORS if not ap.terminated else SENSORS & ~M.MAV_SYS_STATUS_PREARM_CHECK
+    if ap.failures.gps_off:
+        health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
     voltage = int(1000 * battery_voltage(ap))
     return M.MAVLink_sys_status_message(
         SENSORS,
@@ -222,6 +224,8 @@ def gps_raw_int(ap: Autopilot) -> M.MAVLink_message:
     lat, lon, alt = ap.config.origin.to_global(m.p)
     vel = int(round(100 * math.hypot(m.v[0], m.v[1])))
     cog = int(round(math.degrees(math.atan2(m.v[1], m.v[0])) * 100)) % 36000 if vel > 0 else 65535
+    if ap.failures.gps_off:  # injected GPS failure: no fix
+        return M.MAVLink_gps_raw_int_message(_us(ap.t), 0, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
     return M.MAVLink_gps_raw_int_message(
         _us(ap.t),
         3,
