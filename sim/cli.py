@@ -116,6 +116,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="in lockstep, exit with code 3 after this many wall seconds without a setpoint",
     )
+    parser.add_argument(
+        "--log-dir",
+        default=None,
+        help="record this run as a MAVLink .tlog in DIR and serve DIR's logs over MAVLink (LOG_REQUEST_LIST)",
+    )
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -188,6 +193,7 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
         duration=args.duration,
         speed=args.speed,
         lockstep_timeout=args.lockstep_timeout,
+        log_dir=args.log_dir,
     )
     return Server(autopilot, server_config)
 

@@ -44,7 +44,7 @@ def test_do_orbit_circles_the_centre_as_px4_orbit_mode():
         angles.append(math.atan2(d[1], d[0]))
         radii.append(float(np.hypot(*d)))
     assert max(abs(r - 5.0) for r in radii) < 0.6
-    swept = sum((b - a + math.pi) % (2 * math.pi) - math.pi for a, b in zip(angles, angles[1:]))
+    swept = sum((b - a + math.pi) % (2 * math.pi) - math.pi for a, b in zip(angles, angles[1:], strict=False))
     assert 0.6 * 9 * 2.0 / 5.0 < swept < 1.3 * 9 * 2.0 / 5.0  # clockwise (positive radius) at about 2 m/s
     hb = peer.take("HEARTBEAT")[-1]
     assert hb.custom_mode == (3 << 16) | (1 << 24)  # POSCTL / ORBIT
@@ -163,13 +163,13 @@ def test_px4_gain_parameters_tune_the_cascade_live():
     assert v.param_type == M.MAV_PARAM_TYPE_INT32 and struct.unpack("<i", struct.pack("<f", v.param_value))[0] == 4001
     assert _param_set(peer, "MPC_XY_P", 50.0) == pytest.approx(0.95)  # out of PX4's range: refused, echoed
     assert _param_set(peer, "MC_ROLLRATE_MAX", 100.0) == 100.0
-    assert peer.ap.cascade.gains.MC_ROLLRATE_MAX == pytest.approx(math.radians(100.0))
+    assert pytest.approx(math.radians(100.0)) == peer.ap.cascade.gains.MC_ROLLRATE_MAX
 
     def distance_after_step(xy_p: float) -> float:
         p = InProcessPeer()
         _takeoff(p, 3.0)
         _param_set(p, "MPC_XY_P", xy_p)
-        assert p.ap.cascade.gains.MPC_XY_P == pytest.approx(xy_p)
+        assert pytest.approx(xy_p) == p.ap.cascade.gains.MPC_XY_P
         p.ap.reposition(np.array([4.0, 0.0, -3.0]), NAN, NAN)
         p.run(1.5)
         return float(p.ap.state.p[0])
@@ -213,3 +213,48 @@ def test_nav_dll_act_acts_when_the_gcs_heartbeat_stops():
     peer.stream = None
     assert peer.run(7.0, lambda: peer.ap.mode is FlightMode.LAND)
     assert any("ground control" in t for t in peer.texts())
+
+
+def test_log_download_serves_the_simulator_logs_of_past_runs(tmp_path):
+    first = InProcessPeer("--log-dir", str(tmp_path), "--unix-epoch-us", "1700000000000000")
+    first.run(1.0)
+    first.server.close()
+    peer = InProcessPeer("--log-dir", str(tmp_path), "--unix-epoch-us", "1700000100000000")
+    peer.run(0.5)
+    peer.send(M.MAVLink_log_request_list_message(1, 1, 0, 0xFFFF))
+    entries = peer.take("LOG_ENTRY")
+    assert [e.id for e in entries] == [0, 1] and all(e.num_logs == 2 and e.last_log_num == 1 for e in entries)
+    assert entries[0].time_utc == 1700000000 and entries[1].time_utc == 1700000100
+    past = sorted(tmp_path.glob("*.tlog"))[0].read_bytes()
+    assert entries[0].size == len(past) > 1000
+    peer.send(M.MAVLink_log_request_data_message(1, 1, 0, 0, 0xFFFFFFFF))
+    data = {}
+    while len(data) * 90 < len(past):
+        got = peer.take("LOG_DATA")
+        for d in got:
+            data[d.ofs] = bytes(d.data[: d.count])
+        if not got:
+            peer.run(0.001)
+    blob = b"".join(data[k] for k in sorted(data))
+    assert blob == past
+    # The download is a real telemetry log: timestamped frames of the first run, on the Unix epoch.
+    from pymavlink import mavutil
+
+    path = tmp_path / "downloaded.tlog"
+    path.write_bytes(blob)
+    log = mavutil.mavlink_connection(str(path))
+    hb = log.recv_match(type="HEARTBEAT")
+    assert hb is not None and hb.autopilot == M.MAV_AUTOPILOT_PX4
+    assert 1700000000 <= log.timestamp < 1700000002
+    peer.send(M.MAVLink_log_request_data_message(1, 1, 0, 0, 0xFFFFFFFF))
+    peer.send(M.MAVLink_log_request_end_message(1, 1))
+    peer.take("LOG_DATA")
+    peer.run(0.05)
+    assert not peer.take("LOG_DATA")  # LOG_REQUEST_END stopped it
+
+
+def test_log_list_without_a_log_dir_is_empty_as_px4():
+    peer = InProcessPeer()
+    peer.send(M.MAVLink_log_request_list_message(1, 1, 0, 0xFFFF))
+    (entry,) = peer.take("LOG_ENTRY")
+    assert entry.num_logs == 0

@@ -76,6 +76,9 @@ HANDLERS = {
     M.MAVLINK_MSG_ID_SET_MODE: _set_mode,
     M.MAVLINK_MSG_ID_MANUAL_CONTROL: _manual_control,
     M.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
+    M.MAVLINK_MSG_ID_LOG_REQUEST_LIST: lambda server, rec: server.logs.handle(server, rec),
+    M.MAVLINK_MSG_ID_LOG_REQUEST_DATA: lambda server, rec: server.logs.handle(server, rec),
+    M.MAVLINK_MSG_ID_LOG_REQUEST_END: lambda server, rec: server.logs.handle(server, rec),
 }
 MESSAGE_IDS = frozenset(HANDLERS)
 

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 
 from sim.autopilot import commands, params, px4_messages, telemetry
+from sim.autopilot import logs as px4_logs
 from sim.autopilot.core import Autopilot, Severity
 from sim.autopilot.offboard import SETPOINT_IDS
 from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
@@ -52,6 +53,7 @@ class ServerConfig:
     duration: float | None = None  # sim seconds, then stop (None: until a signal)
     speed: float = 1.0  # real time only: sim seconds per wall second (PX4_SIM_SPEED_FACTOR)
     lockstep_timeout: float | None = None  # wall seconds without a setpoint before giving up (None: wait)
+    log_dir: str | None = None  # record this run as a .tlog there and serve the logs over MAVLink
 
 
 @dataclass
@@ -85,6 +87,7 @@ class Server:
         self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
         self._last_batch = b""
+        self.logs = px4_logs.log_server(config.log_dir, self.sysid, self.unix_epoch_us)
         autopilot.params.on_change.append(self._param_changed)
 
     # -- lifecycle -------------------------------------------------------------------------------------------
@@ -94,6 +97,8 @@ class Server:
 
     def close(self) -> None:
         self.transport.close()
+        if self.logs.recorder is not None:
+            self.logs.recorder.close()
 
     @property
     def address(self) -> Address:
@@ -177,6 +182,9 @@ class Server:
         for reply in self.ap.mission.retry(self.ap.t):
             self._queue(reply)
         self._flush()
+        if self.logs.transfer is not None:
+            addr, chunks = self.logs.pending()
+            self._send_datagrams(b"".join(self.transport.pack(m) for m in chunks), addr)
 
     def _param_changed(self, name: str, value: float) -> None:
         if name == "SIM_FAST_RATE_HZ":
@@ -187,6 +195,8 @@ class Server:
 
     def _queue(self, msg: M.MAVLink_message, compid: int | None = None) -> None:
         self._outbox.append(self.transport.pack(msg, compid))
+        if self.logs.recorder is not None:
+            self.logs.recorder.record(self.ap.t, self._outbox[-1])
 
     def _send_due(self) -> None:
         """Queue this step's messages; the fast trio goes last, ACTUATOR_OUTPUT_STATUS closing the step."""
