@@ -239,6 +239,9 @@ class Autopilot:
         self.armed = False
         self.rotor_cmd = np.zeros(4)
         self.event(Severity.INFO, f"Disarmed by {reason}")
+        if self.mode in (FlightMode.LAND, FlightMode.RTL, FlightMode.ORBIT, FlightMode.TAKEOFF):
+            # PX4's UserModeIntention::onDisarm: leave a mode that prevents arming for Hold.
+            self._enter_mode(FlightMode.HOLD)
         return True, ""
 
     def terminate(self) -> None:

@@ -187,6 +187,9 @@ class Server:
             self._send_datagrams(b"".join(self.transport.pack(m) for m in chunks), addr)
 
     def _param_changed(self, name: str, value: float) -> None:
+        # PX4 also sends every changed parameter to all links (clients watching it, e.g. MAVSDK's Failure).
+        msg, payload = self.ap.params.value_message(name)
+        self._outbox.append(self.transport.pack_payload(msg, payload))
         if name == "SIM_FAST_RATE_HZ":
             self.streams.set_fast_rate(value)
         elif name == "SIM_GT_RATE_HZ":
