@@ -196,8 +196,10 @@ def test_takeoff_goto_disarm_denied_in_air_then_rtl_lands_and_disarms(gcs):
 
 
 def test_offboard_needs_setpoints_flies_position_attitude_actuators_and_falls_back_on_loss(gcs):
-    # Still in RTL after the last flight: PX4 refuses to arm there (MAVSDK switches to Hold first, so do we).
-    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == M.MAV_RESULT_DENIED
+    # Disarming after the RTL went back to the last user mode that allows arming (PX4's mode intention): Hold.
+    _heartbeat(gcs, lambda m: m.custom_mode == HOLD, 3.0)
+    assert gcs.command(M.MAV_CMD_DO_SET_MODE, [1, 4, 5]) == M.MAV_RESULT_ACCEPTED  # RTL disarmed: accepted ...
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == M.MAV_RESULT_DENIED  # ... but PX4 won't arm in it
     assert gcs.command(M.MAV_CMD_DO_SET_MODE, [1, 4, 3]) == M.MAV_RESULT_ACCEPTED
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == M.MAV_RESULT_ACCEPTED
     assert gcs.command(M.MAV_CMD_DO_SET_MODE, [129, 6, 0]) == M.MAV_RESULT_TEMPORARILY_REJECTED

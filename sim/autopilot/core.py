@@ -37,6 +37,8 @@ from sim.physics.wind import Wind
 
 EARTH_RADIUS = 6_378_137.0
 MANUAL_MODES = (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED)
+# Modes PX4 will not arm in (mode requirement prevent_arming) and Takeoff: left on disarm.
+PREVENTS_ARMING = (FlightMode.LAND, FlightMode.RTL, FlightMode.ORBIT, FlightMode.TAKEOFF)
 POSITION_LOOP_HZ = 100.0  # PX4 runs mc_pos_control at the estimator rate; 100 Hz here, rate loop every step
 
 
@@ -158,6 +160,7 @@ class Autopilot:
         self._manual_task = ManualTask()
         self.orbit: Orbit | None = None
         self._paused_mode: FlightMode | None = None
+        self._mode_after_disarm = self.mode
         self._mission_done = False
         self._rtl_dest = self.home.copy()
         self._rtl_loiter_until = math.inf
@@ -239,9 +242,9 @@ class Autopilot:
         self.armed = False
         self.rotor_cmd = np.zeros(4)
         self.event(Severity.INFO, f"Disarmed by {reason}")
-        if self.mode in (FlightMode.LAND, FlightMode.RTL, FlightMode.ORBIT, FlightMode.TAKEOFF):
-            # PX4's UserModeIntention::onDisarm: leave a mode that prevents arming for Hold.
-            self._enter_mode(FlightMode.HOLD)
+        if self.mode in PREVENTS_ARMING:
+            # PX4's UserModeIntention::onDisarm: back to the last user mode that does not prevent arming.
+            self._enter_mode(self._mode_after_disarm)
         return True, ""
 
     def terminate(self) -> None:
@@ -274,6 +277,8 @@ class Autopilot:
             if why:
                 return False, why
         self._enter_mode(mode)
+        if mode not in PREVENTS_ARMING:
+            self._mode_after_disarm = mode
         return True, ""
 
     def mission_infeasible(self) -> str:
@@ -611,8 +616,8 @@ class Autopilot:
 
     def _px4_failsafes(self) -> None:
         """GPS loss (Descend), manual-control loss (NAV_RCL_ACT), GCS link loss (NAV_DLL_ACT), as PX4's failsafes."""
-        if not self.armed:
-            return
+        if not self.armed or self._step_count % 10:
+            return  # PX4's commander evaluates failsafes at ~100 Hz, not every physics step
         needs_position = self.mode.is_auto or self.mode in (FlightMode.POSCTL, FlightMode.ORBIT)
         if not self.position_valid() and needs_position and self.mode is not FlightMode.LAND and self.in_air():
             self.event(Severity.CRITICAL, "Failsafe: no global position, descending")
