@@ -251,23 +251,23 @@ def test_mission_outside_the_fence_is_infeasible():
 # -- RTL, mission end and takeoff as PX4 -------------------------------------------------------------------------
 
 def test_rtl_descends_fast_to_rtl_descend_alt_then_slows_to_land_speed():
-    peer = InProcessPeer("--param", "RTL_RETURN_ALT=20", "--param", "RTL_DESCEND_ALT=12", "--param",
-                         "MPC_Z_VEL_MAX_UP=5", "--param", "MPC_TKO_SPEED=5")
-    _takeoff(peer, 25.0)
+    peer = InProcessPeer("--param", "RTL_RETURN_ALT=8", "--param", "RTL_DESCEND_ALT=6", "--param",
+                         "MPC_LAND_ALT1=4", "--param", "MPC_LAND_ALT2=2", "--param", "MPC_Z_VEL_MAX_UP=5",
+                         "--param", "MPC_TKO_SPEED=5")
+    _takeoff(peer, 11.0)
     assert peer.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
     samples = []
-    for _ in range(400):
+    for _ in range(300):
         peer.run(0.1)
         samples.append((-peer.ap.state.p[2], peer.ap.state.v[2]))
         if not peer.ap.in_air():
             break
     assert not peer.ap.in_air()
-    fast = [vz for h, vz in samples if 13.0 < h < 24.0]
-    slow = [vz for h, vz in samples if 0.5 < h < 4.0]
-    assert max(fast) > 1.3  # MPC_Z_V_AUTO_DN (1.5 m/s) above MPC_LAND_ALT1, not the 0.7 m/s land speed
+    fast = [vz for h, vz in samples if 6.5 < h < 10.0]
+    slow = [vz for h, vz in samples if 0.4 < h < 1.8]
+    assert max(fast) > 1.3  # MPC_Z_V_AUTO_DN (1.5 m/s) down to RTL_DESCEND_ALT, not the 0.7 m/s land speed
     assert max(slow) < 0.85  # MPC_LAND_SPEED below MPC_LAND_ALT2
-    dwell = [h for h, _ in samples if abs(h - 12.0) < 0.3]
-    assert dwell  # passed RTL_DESCEND_ALT
+    assert any(abs(h - 6.0) < 0.3 for h, _ in samples)  # passed RTL_DESCEND_ALT
 
 
 def test_takeoff_while_flying_is_answered_as_px4():

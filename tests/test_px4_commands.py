@@ -186,17 +186,17 @@ def test_manual_control_flies_posctl_and_altctl_and_its_loss_returns():
     peer.run(0.2)
     assert peer.command(M.MAV_CMD_DO_SET_MODE, [129, 3, 0]) == M.MAV_RESULT_ACCEPTED
     peer.stream = M.MAVLink_manual_control_message(1, 500, 0, 500, 0, 0)  # half forward
-    peer.run(4.0)
+    peer.run(3.0)
     v = peer.ap.state.v
     assert 2.0 < v[0] < 6.0 and abs(v[1]) < 0.5 and abs(peer.ap.state.p[2] + 3.0) < 0.4
     peer.stream = sticks
-    peer.run(4.0)
+    peer.run(3.0)
     x = peer.ap.state.p[0]
     peer.run(1.0)
     assert abs(peer.ap.state.p[0] - x) < 0.2  # centred: position hold
     assert peer.command(M.MAV_CMD_DO_SET_MODE, [129, 2, 0]) == M.MAV_RESULT_ACCEPTED  # ALTCTL
     peer.stream = M.MAVLink_manual_control_message(1, 0, 0, 1000, 0, 0)  # full throttle: climb
-    peer.run(2.0)
+    peer.run(1.5)
     assert peer.ap.state.v[2] < -2.0
     peer.stream = None
     peer.run(1.0)
