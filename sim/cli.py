@@ -138,6 +138,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="real time only: one-way link latency in seconds, each way (telemetry out, commands in)",
     )
+    parser.add_argument(
+        "--log-dir",
+        default=None,
+        help="record this run as a MAVLink .tlog in DIR and serve DIR's logs over MAVLink (LOG_REQUEST_LIST)",
+    )
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -214,6 +219,7 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
         lockstep_timeout=args.lockstep_timeout,
         telemetry_jitter=args.telemetry_jitter,
         latency=args.latency,
+        log_dir=args.log_dir,
     )
     return Server(autopilot, server_config)
 

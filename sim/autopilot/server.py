@@ -16,7 +16,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from sim.autopilot import commands, params, telemetry
+from sim.autopilot import commands, params, px4_messages, telemetry
+from sim.autopilot import logs as px4_logs
 from sim.autopilot.core import Autopilot, Severity
 from sim.autopilot.fast_encoder import FastTelemetry
 from sim.autopilot.link_timing import LinkTiming
@@ -59,6 +60,7 @@ class ServerConfig:
     lockstep_timeout: float | None = None  # wall seconds without a setpoint before giving up (None: wait)
     telemetry_jitter: float = 0.0  # real time only: fast-trio sampling jitter, s (see link_timing)
     latency: float = 0.0  # real time only: one-way latency each way, s
+    log_dir: str | None = None  # record this run as a .tlog there and serve the logs over MAVLink
 
 
 @dataclass
@@ -98,6 +100,7 @@ class Server:
                                      autopilot.sim_config.seed)
         self._commanded = False  # lockstep: a setpoint has been received (the beacon has done its job)
         self._fast: FastTelemetry | None = None
+        self.logs = px4_logs.log_server(config.log_dir, self.sysid, self.unix_epoch_us)
         autopilot.params.on_change.append(self._param_changed)
 
     # -- lifecycle -------------------------------------------------------------------------------------------
@@ -107,6 +110,8 @@ class Server:
 
     def close(self) -> None:
         self.transport.close()
+        if self.logs.recorder is not None:
+            self.logs.recorder.close()
 
     @property
     def address(self) -> Address:
@@ -192,8 +197,14 @@ class Server:
         for reply in self.ap.mission.retry(self.ap.t):
             self._queue(reply)
         self._flush()
+        if self.logs.transfer is not None:
+            addr, chunks = self.logs.pending()
+            self._send_datagrams(b"".join(self.transport.pack(m) for m in chunks), addr)
 
     def _param_changed(self, name: str, value: float) -> None:
+        # PX4 also sends every changed parameter to all links (clients watching it, e.g. MAVSDK's Failure).
+        msg, payload = self.ap.params.value_message(name)
+        self._outbox.append(self.transport.pack_payload(msg, payload))
         if name == "SIM_FAST_RATE_HZ":
             self.streams.set_fast_rate(value)
         elif name == "SIM_GT_RATE_HZ":
@@ -202,6 +213,8 @@ class Server:
 
     def _queue(self, msg: M.MAVLink_message, compid: int | None = None) -> None:
         self._outbox.append(self.transport.pack(msg, compid))
+        if self.logs.recorder is not None:
+            self.logs.recorder.record(self.ap.t, self._outbox[-1])
 
     def _send_due(self) -> None:
         """Queue this step's messages; the fast trio goes last, ACTUATOR_OUTPUT_STATUS closing the step."""
@@ -351,6 +364,8 @@ class Server:
             self._param(rec)
         elif mid in MISSION_IDS:
             self._reply(rec, ap.mission.handle(msg, ap.t))
+        elif mid in px4_messages.MESSAGE_IDS:
+            self._reply(rec, px4_messages.handle(self, rec))
         elif mid == M.MAVLINK_MSG_ID_PING:
             if msg.target_system == 0:
                 self._reply(rec, [M.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
@@ -371,6 +386,8 @@ class Server:
         out: list[M.MAVLink_message] = [
             M.MAVLink_command_ack_message(cmd.command, res.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
         ]
+        if res.interval_query is not None:
+            out.append(px4_messages.message_interval(self, res.interval_query))
         for mid in res.send_after:
             if mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
                 out.append(telemetry.system_time(self.ap, self.unix_epoch_us))

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sim.autopilot import px4_streams
 from sim.autopilot.heartbeat_modes import (
     MAV_AUTOPILOT_PX4,
     MAV_TYPE_QUADROTOR,
@@ -79,6 +80,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    **px4_streams.DEFAULT_RATES_HZ,
 }
 
 
@@ -103,6 +105,8 @@ def heartbeat(ap: Autopilot) -> M.MAVLink_message:
 
 def sys_status(ap: Autopilot) -> M.MAVLink_message:
     health = SENSORS if not ap.terminated else SENSORS & ~M.MAV_SYS_STATUS_PREARM_CHECK
+    if ap.failures.gps_off:
+        health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
     voltage = int(1000 * battery_voltage(ap))
     return M.MAVLink_sys_status_message(
         SENSORS,
@@ -220,6 +224,8 @@ def gps_raw_int(ap: Autopilot) -> M.MAVLink_message:
     lat, lon, alt = ap.config.origin.to_global(m.p)
     vel = int(round(100 * math.hypot(m.v[0], m.v[1])))
     cog = int(round(math.degrees(math.atan2(m.v[1], m.v[0])) * 100)) % 36000 if vel > 0 else 65535
+    if ap.failures.gps_off:  # injected GPS failure: no fix
+        return M.MAVLink_gps_raw_int_message(_us(ap.t), 0, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
     return M.MAVLink_gps_raw_int_message(
         _us(ap.t),
         3,
@@ -387,6 +393,7 @@ BUILDERS = {
     M.MAVLINK_MSG_ID_ODOMETRY: odometry,
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+    **px4_streams.BUILDERS,
 }
 REQUESTABLE = set(BUILDERS) | {M.MAVLINK_MSG_ID_SYSTEM_TIME}
 
