@@ -316,9 +316,18 @@ class Server:
             self.transport.send(chunk, to)
 
     def _reply(self, rec: Received, msgs: list[M.MAVLink_message]) -> None:
-        data = b"".join(self.transport.pack(m) for m in msgs)
+        if msgs:
+            self._send_reply(b"".join(self.transport.pack(m) for m in msgs), rec.addr)
+
+    def _send_reply(self, data: bytes, to: Address) -> None:
+        """Send a reply now; frames already queued carry lower sequence numbers, so they leave first and every
+        peer sees the sequence count up by one (a handler may have queued a broadcast, e.g. PARAM_VALUE)."""
+        if self._outbox and self.timing is None:
+            batch = b"".join(self._outbox)
+            self._outbox.clear()
+            self._send_datagrams(batch)
         if data:
-            self._send_datagrams(data, rec.addr)
+            self._send_datagrams(data, to)
 
     # -- receiving -------------------------------------------------------------------------------------------
 
@@ -418,7 +427,7 @@ class Server:
                     )
                 )
             )
-        self._send_datagrams(b"".join(chunks), rec.addr)
+        self._send_reply(b"".join(chunks), rec.addr)
 
 
 def _statustext(severity: int, text: str, text_id: int) -> list[M.MAVLink_message]:
