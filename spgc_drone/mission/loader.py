@@ -390,6 +390,7 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
             sphere_radius_range=g.sphere_radius,
             keep_clear=keep,
             clearance=g.clearance,
+            keep_columns=np.asarray(keep[:2], float) if len(keep) >= 2 else None,
         )
         obstacles += list(gen.obstacles)
     return World(wlo, whi, tuple(obstacles))

@@ -16,6 +16,7 @@ from spgc_drone.planning.planner import (
     plan,
     plan_mission,
 )
+from spgc_drone.planning.whole_flight import FlightPlan, descent_from, plan_flight, plan_mission_flight
 from spgc_drone.planning.world import WALL, Box, Cylinder, Sphere, World, random_world
 
 __all__ = [
@@ -23,6 +24,7 @@ __all__ = [
     "Box",
     "Certificate",
     "Cylinder",
+    "FlightPlan",
     "Limits",
     "PiecewiseBezier",
     "Plan",
@@ -34,7 +36,10 @@ __all__ = [
     "World",
     "certify",
     "check",
+    "descent_from",
     "plan",
+    "plan_flight",
     "plan_mission",
+    "plan_mission_flight",
     "random_world",
 ]

@@ -146,6 +146,7 @@ def certify(
     t1 = reference.duration if t1 is None else float(t1)
     worst = _Worst()
     bounds: list[float] = []
+    hull_worst = (t0, WALL)
     if hasattr(reference, "ctrl") and hasattr(reference, "knots") and speed_bound is None:
         knots, ctrl = reference.knots, reference.ctrl
         j0, j1 = reference.segment_of(np.array([t0, t1]))
@@ -156,9 +157,8 @@ def certify(
         for k, j in enumerate(segs):
             if hull[k] >= 0:
                 bounds.append(float(hull[k]))
-                if worst.p is None or hull[k] < worst.bound:
-                    worst.bound, worst.t, worst.obstacle = float(hull[k]), float(knots[j]), int(idx[k])
-                    worst.p = reference.evaluate(np.array([knots[j]]))[0][0]
+                if hull[k] < worst.bound:  # kept apart from the sampled worst, which it must not overwrite
+                    worst.bound, hull_worst = float(hull[k]), (float(knots[j]), int(idx[k]))
                 continue
             a, b = max(t0, float(knots[j])), min(t1, float(knots[j + 1]))
             V = reference.speed_bound(a, b)
@@ -167,6 +167,8 @@ def certify(
             )
         if worst.g_min == np.inf:  # no segment needed sampling: report the tightest hull
             worst.g_min = worst.bound
+            worst.t, worst.obstacle = hull_worst
+            worst.p = reference.evaluate(np.array([worst.t]))[0][0]
     else:
         if speed_bound is None:
             if not hasattr(reference, "speed_bound"):

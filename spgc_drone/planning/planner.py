@@ -34,6 +34,8 @@ class PlanFailure(Enum):
     CERTIFICATE = "certificate"
     TUBE = "tube"
     TRAJECTORY = "trajectory"
+    TAKEOFF = "takeoff"
+    LANDING = "landing"
 
 
 class PlanError(ValueError):

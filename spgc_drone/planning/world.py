@@ -285,17 +285,27 @@ def random_world(
     keep_clear: np.ndarray | None = None,
     clearance: float = 1.5,
     max_tries: int = 200,
+    keep_columns: np.ndarray | None = None,
+    column_clearance: float = 0.4,
 ) -> World:
     """Seeded random forest (NED): vertical cylinders and boxes standing on the floor, plus floating spheres.
 
     The floor is the world's largest z (NED, z down). Heights are clipped to the world height. Obstacles whose
     exact distance to any ``keep_clear`` point (start, goal, waypoints) is below ``clearance`` are redrawn
-    (up to ``max_tries`` times each, then dropped), so the same seed always gives the same world.
+    (up to ``max_tries`` times each, then dropped), so the same seed always gives the same world. So are
+    obstacles closer than ``column_clearance`` to the vertical column from a ``keep_columns`` point (start,
+    goal) down to the floor: the take-off and the landing fly those columns.
     """
     lo, hi = _vec(bounds_lo, "bounds lo", 3), _vec(bounds_hi, "bounds hi", 3)
     rng = np.random.default_rng(seed)
     clear = np.zeros((0, 3)) if keep_clear is None else np.atleast_2d(np.asarray(keep_clear, float))
     floor, height = hi[2], hi[2] - lo[2]
+    columns = np.zeros((0, 3))
+    if keep_columns is not None and np.size(keep_columns):
+        tops = np.atleast_2d(np.asarray(keep_columns, float))
+        z = np.linspace(0.0, 1.0, 64)[None, :, None]
+        bottoms = np.concatenate([tops[:, :2], np.full((len(tops), 1), floor)], axis=1)
+        columns = (tops[:, None] + z * (bottoms - tops)[:, None]).reshape(-1, 3)
     hlo, hhi = np.asarray(box_half_range[0], float), np.asarray(box_half_range[1], float)
 
     def draw(kind: str) -> Obstacle:
@@ -320,11 +330,13 @@ def random_world(
         for _ in range(count):
             for _ in range(max_tries):
                 o = draw(kind)
-                if clear.shape[0] == 0:
+                if clear.shape[0] == 0 and columns.shape[0] == 0:
                     obstacles.append(o)
                     break
-                d = World(lo, hi, (o,))._point_sdf(clear)[:, 0]
-                if d.min() >= clearance:
+                one = World(lo, hi, (o,))
+                d = one._point_sdf(clear)[:, 0] if clear.shape[0] else np.full(1, np.inf)
+                dc = one._point_sdf(columns)[:, 0] if columns.shape[0] else np.full(1, np.inf)
+                if d.min() >= clearance and dc.min() >= column_clearance:
                     obstacles.append(o)
                     break
     return World(lo, hi, tuple(obstacles))
