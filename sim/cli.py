@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 from dataclasses import replace
@@ -116,6 +117,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="in lockstep, exit with code 3 after this many wall seconds without a setpoint",
     )
+    parser.add_argument(
+        "--parent-pid",
+        type=int,
+        default=None,
+        metavar="PID",
+        help="exit when process PID (the one that started us) dies, by any signal (Linux PR_SET_PDEATHSIG, "
+        "plus a poll elsewhere)",
+    )
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
@@ -188,8 +197,19 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.ser
         duration=args.duration,
         speed=args.speed,
         lockstep_timeout=args.lockstep_timeout,
+        parent_pid=args.parent_pid,
     )
     return Server(autopilot, server_config)
+
+
+def die_with_parent(pid: int) -> bool:
+    """Ask the kernel for SIGTERM when our parent dies (Linux); False if ``pid`` is no longer our parent."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    return os.getppid() == pid  # checked after prctl: a parent that died before it is caught here
 
 
 def run(args: argparse.Namespace) -> int:
@@ -200,6 +220,9 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.sysid <= 250:
         print(f"--sysid must be in 1..250, got {args.sysid}", file=sys.stderr)
         return 2
+    if args.parent_pid is not None and not die_with_parent(args.parent_pid):
+        print(f"sim: parent process {args.parent_pid} is gone; not starting", file=sys.stderr)
+        return 4
     try:
         server = build(args)
     except (OSError, ValueError) as exc:

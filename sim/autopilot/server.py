@@ -11,6 +11,7 @@ Two clocks:
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -52,6 +53,7 @@ class ServerConfig:
     duration: float | None = None  # sim seconds, then stop (None: until a signal)
     speed: float = 1.0  # real time only: sim seconds per wall second (PX4_SIM_SPEED_FACTOR)
     lockstep_timeout: float | None = None  # wall seconds without a setpoint before giving up (None: wait)
+    parent_pid: int | None = None  # stop when this process is no longer our parent (it died)
 
 
 @dataclass
@@ -112,6 +114,15 @@ class Server:
     def _done(self) -> bool:
         return self.config.duration is not None and self.ap.t >= self.config.duration - 1e-9
 
+    _parent_checked = 0.0
+
+    def _orphaned(self, now: float) -> bool:
+        """The parent died (polled twice a second; on Linux PR_SET_PDEATHSIG usually signals first)."""
+        if self.config.parent_pid is None or now - self._parent_checked < 0.5:
+            return False
+        self._parent_checked = now
+        return os.getppid() != self.config.parent_pid
+
     def _run_realtime(self) -> int:
         dt = self.ap.dt / self.config.speed
         t0 = time.monotonic()
@@ -126,6 +137,8 @@ class Server:
                     self.poll()
             self.poll()
             now = time.monotonic()
+            if self._orphaned(now):
+                return 4
             if now - due > 0.1:
                 self.counters.overruns += 1
                 t0 += now - due
@@ -148,6 +161,8 @@ class Server:
                     beacon_at = now + 0.5
                 if self.config.lockstep_timeout is not None and now - waited_since > self.config.lockstep_timeout:
                     return 3
+                if self._orphaned(now):
+                    return 4
             if not self.running:
                 break
             ever = True

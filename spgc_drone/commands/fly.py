@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 
@@ -10,7 +11,9 @@ def register(subparsers) -> None:
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--connect", metavar="URL", help="fly an already running autopilot (udpin://, udpout://, "
                    "tcp:, serial) instead of starting the simulator")
-    p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock")
+    p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock "
+                   "(default: the mission's connection.lockstep, true)")
+    p.add_argument("--lockstep", action="store_true", help="step-locked simulator even if the mission says not")
     p.add_argument("--inprocess", action="store_true",
                    help="run the simulator's autopilot inside this process (lockstep, no sockets)")
     p.add_argument("--mode", choices=["torque", "attitude", "baseline"], default=None,
@@ -24,6 +27,12 @@ def register(subparsers) -> None:
                    help="what a violated or predicted violation triggers (default: log it)")
     p.add_argument("--margin-threshold", type=float, default=0.2, metavar="F",
                    help="predicted violation: margin under F x eps on an axis (default 0.2)")
+    p.add_argument("--telemetry-timeout", type=float, default=None, metavar="S",
+                   help="end the flight after S wall seconds without telemetry (default: the mission's "
+                        "connection.telemetry_timeout, else 10 in lockstep, 2 in real time, 5 with --connect)")
+    p.add_argument("--max-flight-time", type=float, default=None, metavar="S",
+                   help="land along the certified path after S s of sim time since the offboard switch "
+                        "(default: the mission's max_flight_time, else 2 x the whole flight + 30 s)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=fly)
 
@@ -31,10 +40,19 @@ def register(subparsers) -> None:
 def fly(args) -> int:
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
-    req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
+    for flag, value in (("--telemetry-timeout", args.telemetry_timeout), ("--max-flight-time", args.max_flight_time)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            print(f"spgc fly: {flag}: expected a positive number of seconds, found {value}", file=sys.stderr)
+            return 2
+    if args.realtime and args.lockstep:
+        print("spgc fly: --realtime and --lockstep exclude each other", file=sys.stderr)
+        return 2
+    lockstep = False if args.realtime else (True if args.lockstep else None)
+    req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=lockstep, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
-                     controller=args.controller)
+                     controller=args.controller, telemetry_timeout=args.telemetry_timeout,
+                     max_flight_time=args.max_flight_time)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

@@ -1,9 +1,22 @@
-"""The mission state machine: connect, arm, take off, offboard, capture, track the plan, hold, land, disarm.
+"""The mission state machine: the whole flight flown along one certified plan, under SP-PGC from ground to ground.
+
+Phases: connect, preflight, arming, offboard switch (on the ground), then the whole-flight plan
+(spgc_drone.planning.whole_flight) in offboard: takeoff (the certified climb from the ground), capture (settle
+at the start), track (the plan; the guarantee window), hold (at the goal), land (the certified descent to the
+landing spot), then touchdown (the autopilot's land detector disarms from the landing spot) and done.
+
+An interrupted flight (Ctrl-C, SIGTERM, the ``land`` safety response, the flight-time cap) descends only along
+a certified path: it brakes *along the plan* (a smooth time warp, so p_d stays on the certified path; phase
+``pause``), holds ``pause_time``, then descends straight down from there if that column is certified free,
+else flies on along the plan to its certified landing spot. Interrupted in the descent, it keeps descending.
+The ``hold`` safety response pauses the same way and then resumes the plan. The margin monitor and the safety
+response act in every airborne phase; /reference and /control are logged in every phase flown under SP-PGC.
 
 One setpoint goes out for every complete measurement that comes in, and only then: in lockstep that is what
 advances the simulator, and it means no command is ever computed from stale data. Telemetry that stops for
 ``telemetry_timeout`` wall seconds ends the flight without another command (the autopilot's offboard-loss
-failsafe takes over), and the run exits non-zero.
+failsafe takes over). Every phase change is an event ``phase: <from> -> <to>``; the last event is exactly one
+``flight end: <outcome>: <reason>`` (complete, interrupted, aborted, time cap).
 """
 
 from __future__ import annotations
@@ -18,8 +31,8 @@ import numpy as np
 
 from spgc_drone.companion import setpoints
 from spgc_drone.companion.link import MavlinkLink, mavlink
-from spgc_drone.companion.telemetry import TelemetryAssembler, is_finite_measurement
-from spgc_drone.companion.timeline import SampledTimeline, Timeline
+from spgc_drone.companion.telemetry import SIM_TRUTH_COMPID, TelemetryAssembler, is_finite_measurement
+from spgc_drone.companion.timeline import SampledTimeline, Warp, warped
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
 from spgc_drone.log import events as ev
 
@@ -30,14 +43,22 @@ class Phase(Enum):
     CONNECT = "connect"
     PREFLIGHT = "preflight"
     ARMING = "arming"
-    TAKEOFF = "takeoff"
     OFFBOARD_SWITCH = "offboard switch"
+    TAKEOFF = "takeoff"
     CAPTURE = "capture"
     TRACK = "track"
     HOLD = "hold"
+    PAUSE = "pause"
     LAND = "land"
+    TOUCHDOWN = "touchdown"
     DONE = "done"
     ABORTED = "aborted"
+
+
+PLAN_PHASES = (Phase.TAKEOFF, Phase.CAPTURE, Phase.TRACK, Phase.HOLD, Phase.LAND)
+"""Phases that follow the whole-flight plan's clock."""
+SPGC_PHASES = (*PLAN_PHASES, Phase.PAUSE)
+"""Airborne phases flown under SP-PGC (offboard, the companion's reference): monitored and logged."""
 
 
 class SafetyResponse(str, Enum):
@@ -48,17 +69,26 @@ class SafetyResponse(str, Enum):
 
 @dataclass(frozen=True)
 class FlightOptions:
+    """Rates, the flight's timing and every timeout (s; sim time unless marked wall)."""
+
     mode: setpoints.ControlMode = setpoints.ControlMode.TORQUE
     rate_hz: float = 1000.0
     takeoff_altitude: float = 5.0
     ground_z: float = 0.0
-    capture_time: float = 3.0
+    capture_time: float = 1.0
     hold_time: float = 2.0
-    telemetry_timeout: float = 2.0
+    pause_time: float = 1.0
+    telemetry_timeout: float = 2.0  # wall s without telemetry once connected
+    connect_timeout: float = 60.0  # wall s for the first telemetry
     margin_threshold: float = 0.2
     safety_response: SafetyResponse = SafetyResponse.LOG
     truth_rate_hz: float = 1000.0
-    max_sim_time: float = 300.0
+    max_flight_time: float | None = None  # since the offboard switch; None: 2 x the plan + 30 s
+    landing_timeout: float = 60.0  # after the cap, or in touchdown
+    preflight_timeout: float = 15.0
+    arming_timeout: float = 5.0
+    offboard_timeout: float = 10.0
+    start_tolerance: float = 0.5  # x min eps: how far from the certified take-off point the vehicle may stand
     command_retry: float = 1.0
 
 
@@ -71,17 +101,26 @@ class FlightResult:
     safety_events: int = 0
     samples: int = 0
     stats: dict = field(default_factory=dict)
+    outcome: str = ""
 
 
 class FlightRunner:
-    """Flies one mission's plan over a MAVLink link, logging everything to ``recorder`` (may be None)."""
+    """Flies one mission's whole-flight plan over a MAVLink link, logging everything to ``recorder`` (or None).
+
+    ``plan``: a spgc_drone.planning FlightPlan, or a track Plan (wrapped here in its take-off and landing).
+    """
 
     def __init__(self, link: MavlinkLink, mission, plan, controller: SPGCQuadController | None, recorder,
                  options: FlightOptions, world=None,
                  progress: Callable[[str], None] | None = None) -> None:
+        from spgc_drone.planning.whole_flight import FlightPlan, plan_flight
+
         self.link = link
         self.mission = mission
-        self.plan = plan
+        if not isinstance(plan, FlightPlan):
+            plan = plan_flight(plan, options.ground_z, options.capture_time, options.hold_time, mission.limits)
+        self.flight_plan = plan
+        self.plan = plan.track
         self.controller = controller
         self.rec = recorder
         self.opt = options
@@ -93,20 +132,34 @@ class FlightRunner:
         self._phase_t = 0.0
         self._last_cmd_t = -1e9
         self._last_hb_t = -1e9
-        self._timeline: Timeline | None = None
         self._sampled: SampledTimeline | None = None
-        self._t_switch = 0.0
+        self._t0: float | None = None  # sim time of the offboard switch: sigma = t - t0 until a warp
+        self._warp: Warp | None = None
+        self._pause_purpose = ""  # "land" or "resume"
+        self._descent = None  # an interrupted flight's certified descent (PiecewiseBezier) and its start time
+        self._descent_t0 = 0.0
         self._hold_p: tuple | None = None
         self._in_warning = [False] * 3
+        self._outcome: tuple[str, str] | None = None
+        self._abort_reason = ""
+        self._ended = False
         self.safety_events = 0
         self.samples = 0
         self.step_seconds = 0.0  # time spent handling samples (control, commands, logging), for the benchmark
         self._truth_buf: list = []
+        self._last_truth_t = -math.inf
         self._last_progress = -1e9
-        self._interrupted = False
+        self._interrupt_reason = ""
+        self._interrupt_outcome = "interrupted"
+        self._interrupt_handled = False
+        self._stop_pending = ""
+        self._paused_from = Phase.TAKEOFF
         self.eps_lo = np.asarray(mission.eps_lo, float)
         self.eps_hi = np.asarray(mission.eps_hi, float)
+        self.max_flight_time = (options.max_flight_time if options.max_flight_time is not None
+                                else 2.0 * plan.duration + 30.0)
         self._mav = link.mav
+        self.pending: list = []  # messages read before the run (the launcher's start-up wait)
 
     # --- events and logging -----------------------------------------------------------------------------
     def event(self, level: str, text: str) -> None:
@@ -118,8 +171,8 @@ class FlightRunner:
     def _goto(self, phase: Phase, text: str | None = None) -> None:
         if text:
             self.event("info", text)
-        if self.rec is not None:
-            self.rec.event(self.t, "debug", f"phase: {self.phase.value} -> {phase.value}")
+        if phase is not self.phase:
+            self.event("debug", f"{ev.PHASE}: {self.phase.value} -> {phase.value}")
         self.phase = phase
         self._phase_t = self.t
         self._last_cmd_t = -1e9
@@ -132,36 +185,48 @@ class FlightRunner:
     def _retry_due(self) -> bool:
         return self.t - self._last_cmd_t >= self.opt.command_retry
 
-    def interrupt(self) -> None:
-        """Ctrl-C: a controlled stop (land and disarm), keeping the log complete."""
-        self._interrupted = True
+    def interrupt(self, reason: str = "interrupted by the user", outcome: str = "interrupted") -> None:
+        """Ctrl-C or SIGTERM (signal-safe: only flags): a controlled stop along a certified path, log complete."""
+        if not self._interrupt_reason:
+            self._interrupt_reason, self._interrupt_outcome = reason, outcome
+
+    def _set_outcome(self, outcome: str, reason: str) -> None:
+        if self._outcome is None:
+            self._outcome = (outcome, reason)
 
     # --- main loop --------------------------------------------------------------------------------------
     def run(self) -> FlightResult:
         last_rx = time.monotonic()
+        connected = False
         reason = ""
         try:
             while self.phase not in (Phase.DONE, Phase.ABORTED):
-                try:
-                    msgs = self.link.receive(0.05)
-                except KeyboardInterrupt:
-                    self.interrupt()
-                    continue
+                if self.pending:
+                    msgs, self.pending = self.pending, []
+                else:
+                    try:
+                        msgs = self.link.receive(0.05)
+                    except KeyboardInterrupt:
+                        self.interrupt()
+                        continue
                 now = time.monotonic()
+                timeout = self.opt.telemetry_timeout if connected else self.opt.connect_timeout
                 if msgs:
                     last_rx = now
-                elif now - last_rx > self.opt.telemetry_timeout:
-                    reason = (f"telemetry lost for {self.opt.telemetry_timeout:.1f} s in phase "
-                              f"{self.phase.value}: stopped commanding (the autopilot's failsafe acts)")
+                    connected = True
+                elif now - last_rx > timeout:
+                    reason = (f"telemetry lost for {timeout:.1f} s in phase {self.phase.value}: stopped "
+                              "commanding (the autopilot's failsafe acts)")
                     self.event("error", f"{ev.FAILSAFE}: {reason}")
-                    self.phase = Phase.ABORTED
+                    self._abort_reason = reason
+                    self._goto(Phase.ABORTED)
                     break
                 meas = None
                 for msg in msgs:
                     m = self.asm.feed(msg)
                     if m is not None:
                         meas = m
-                    if self.asm.truth is not None and msg.get_type() == "ODOMETRY":
+                    if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
                         self._log_truth()
                 self._texts()
                 if meas is not None:
@@ -170,13 +235,20 @@ class FlightRunner:
                     self.step_seconds += time.perf_counter() - t_step
         finally:
             self._flush_truth()
-        ok = self.phase is Phase.DONE and not self._interrupted
-        if self.phase is Phase.DONE and not reason:
-            reason = "mission complete" if ok else "stopped by the user"
+        if self.phase is Phase.ABORTED:
+            outcome, reason = "aborted", self._abort_reason or reason or "aborted"
+        else:
+            outcome, reason = self._outcome or ("complete", "mission complete")
+        self._end(outcome, reason)
         stats = vars(self.link.stats).copy()
         stats["step_us"] = round(self.step_seconds / max(self.samples, 1) * 1e6, 1)
-        return FlightResult(ok=ok, phase=self.phase, reason=reason, sim_time=self.t,
-                            safety_events=self.safety_events, samples=self.samples, stats=stats)
+        return FlightResult(ok=outcome == "complete", phase=self.phase, reason=reason, sim_time=self.t,
+                            safety_events=self.safety_events, samples=self.samples, stats=stats, outcome=outcome)
+
+    def _end(self, outcome: str, reason: str) -> None:
+        if not self._ended:
+            self._ended = True
+            self.event("info" if outcome == "complete" else "warning", f"{ev.FLIGHT_END}: {outcome}: {reason}")
 
     def _texts(self) -> None:
         for severity, text in self.asm.new_texts:
@@ -199,12 +271,14 @@ class FlightRunner:
                                                       mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                       mavlink.MAV_STATE_ACTIVE))
             self._last_hb_t = self.t
-        if self._interrupted and self.phase not in (Phase.LAND, Phase.DONE, Phase.CONNECT):
-            self.event("warning", "interrupted: landing")
-            self._goto(Phase.LAND)
-        if self.t > self.opt.max_sim_time and self.phase is not Phase.LAND:
-            self.event("error", f"mission exceeded {self.opt.max_sim_time:.0f} s of sim time: landing")
-            self._goto(Phase.LAND)
+        if self._interrupt_reason:
+            self._on_interrupt()
+        if (self._t0 is not None and self.t - self._t0 > self.max_flight_time and self._outcome is None
+                and self.phase in SPGC_PHASES):
+            self.event("error", f"flight time cap: {self.max_flight_time:.0f} s of sim time since the offboard "
+                                "switch (max_flight_time): landing along the certified path")
+            self._set_outcome("time cap", f"the flight reached max_flight_time = {self.max_flight_time:.0f} s")
+            self._stop_along_plan("land")
         # Commands first, the setpoint last: in lockstep the setpoint closes the step, so the autopilot
         # handles this sample's commands before it advances, over UDP and in-process alike.
         self._advance(meas)
@@ -212,14 +286,45 @@ class FlightRunner:
         self._send_setpoint(meas, ref, tube)
         self._report_progress(meas, ref)
 
+    def _on_interrupt(self) -> None:
+        """Act once on Ctrl-C / SIGTERM: on the ground disarm and stop; airborne stop along the plan."""
+        if self._interrupt_handled:
+            return
+        self._interrupt_handled = True
+        reason = self._interrupt_reason
+        self._set_outcome(self._interrupt_outcome, reason)
+        self.event("warning", f"{reason}: landing along the certified path")
+        ph = self.phase
+        if ph in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARMING, Phase.OFFBOARD_SWITCH):
+            self._goto(Phase.TOUCHDOWN if self.asm.status.armed else Phase.DONE)  # on the ground: disarm
+        elif ph in SPGC_PHASES:
+            self._stop_along_plan("land")
+        # In the descent, touchdown or done: carry on.
+
+    # --- the reference ----------------------------------------------------------------------------------
+    def sigma(self) -> float:
+        """Plan time of the whole-flight reference now."""
+        if self._t0 is None:
+            return 0.0
+        if self._warp is not None:
+            return self._warp.at(self.t)[0]
+        return self.t - self._t0
+
     def _reference(self, meas: VehicleMeasurement):
-        """The reference for this sample: the timeline once offboard, else a shadow hold at the vehicle."""
-        if self._timeline is not None and self.phase in (Phase.CAPTURE, Phase.TRACK, Phase.HOLD):
-            tl = self.t - self._t_switch
-            p, v, a, j = self._sampled.at(tl)
-            tube = self._sampled.tube_at(tl - self._timeline.tracking_start) if self.phase is Phase.TRACK else None
+        """This sample's reference: the whole-flight plan once offboard, else a shadow hold at the vehicle."""
+        if self.phase in SPGC_PHASES or (self.phase is Phase.TOUCHDOWN and self._t0 is not None):
+            if self._descent is not None:
+                p, v, a, j = (x[0].tolist() for x in self._descent.evaluate(np.array([self.t - self._descent_t0])))
+                return Reference(p=p, v=v, a=a, j=j), None
+            if self._warp is not None:
+                sigma, r, r_dot, r_ddot = self._warp.at(self.t)
+                p, v, a, j = warped(self.flight_plan.reference, sigma, r, r_dot, r_ddot)
+            else:
+                sigma = self.t - self._t0
+                p, v, a, j = self._sampled.at(sigma)
+            tube = self._sampled.tube_at(sigma) if self.phase is Phase.TRACK else None
             return Reference(p=p, v=v, a=a, j=j), tube
-        if self._hold_p is None or self.phase in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARMING, Phase.TAKEOFF,
+        if self._hold_p is None or self.phase in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARMING,
                                                    Phase.OFFBOARD_SWITCH):
             self._hold_p = tuple(meas.p)
         zero = (0.0, 0.0, 0.0)
@@ -237,7 +342,7 @@ class FlightRunner:
             else:
                 scale = self.controller.allocation.thrust_scale
                 self.link.send(setpoints.attitude_target(self._mav, self.t, step, scale))
-        if self.phase in (Phase.CAPTURE, Phase.TRACK, Phase.HOLD):
+        if self.phase in SPGC_PHASES:
             self._log_sample(meas, ref, tube, step)
 
     def _log_sample(self, meas, ref, tube, step) -> None:
@@ -260,8 +365,7 @@ class FlightRunner:
                            alpha_des=a.alpha_des, alpha_f=a.alpha_f, tau=a.tau, thrust=step.thrust)
             if self.samples % 20 == 0:
                 rec.pose(self.t, meas.p, meas.q)
-        if self.phase is Phase.TRACK:
-            self._check_margin(e)
+        self._check_margin(e)
 
     def _check_margin(self, e) -> None:
         """Safety events: a violation of the bound, or a margin under the threshold (a predicted one)."""
@@ -272,23 +376,49 @@ class FlightRunner:
             if warn and not self._in_warning[i]:
                 self.safety_events += 1
                 what = "bound violated" if margin <= 0 else "margin under threshold"
-                self.event("warning", f"{ev.SAFETY}: {what} on {axis} (e = {e[i] * 1e3:.1f} mm, "
-                                      f"margin {margin * 1e3:.1f} mm)")
-                self._safety_response()
+                self.event("warning", f"{ev.SAFETY}: {what} on {axis} in phase {self.phase.value} "
+                                      f"(e = {e[i] * 1e3:.1f} mm, margin {margin * 1e3:.1f} mm)")
+                self._safety_response(f"{what} on {axis}")
             self._in_warning[i] = warn
 
-    def _safety_response(self) -> None:
-        if self.opt.safety_response is SafetyResponse.LAND:
-            self._goto(Phase.LAND, "safety response: land")
-        elif self.opt.safety_response is SafetyResponse.HOLD:
-            self._command(mavlink.MAV_CMD_DO_SET_MODE, PX4_CUSTOM_MODE_ENABLED, 4, 3)
-            self._goto(Phase.HOLD, "safety response: hold")
+    def _safety_response(self, what: str) -> None:
+        response = self.opt.safety_response
+        if response is SafetyResponse.LOG or self.phase not in (Phase.TAKEOFF, Phase.CAPTURE, Phase.TRACK,
+                                                                 Phase.HOLD):
+            return
+        if response is SafetyResponse.LAND:
+            self.event("warning", "safety response: land")
+            self._set_outcome("interrupted", f"safety response: land ({what})")
+            self._stop_along_plan("land")
+        else:
+            self.event("warning", "safety response: hold")
+            self._stop_along_plan("resume")
+
+    def _stop_along_plan(self, purpose: str) -> None:
+        """Brake along the plan (phase pause); then land (certified) or resume, as ``purpose`` says."""
+        if self._pause_purpose != "land":
+            self._pause_purpose = purpose
+        if self.phase not in (Phase.TAKEOFF, Phase.CAPTURE, Phase.TRACK, Phase.HOLD) or self._descent is not None:
+            return  # pausing already, or descending along a certified path
+        if self._warp is not None and not self._warp.done(self.t):
+            self._stop_pending = purpose  # a resume is still speeding up: brake once it runs at rate 1
+            return
+        sigma = self.sigma()
+        v = np.asarray(self.flight_plan.reference.evaluate(np.array([sigma]))[1][0])
+        a_max = float(getattr(self.mission.limits, "a_max", 2.0))
+        # The warp adds p' r' to a_d, with |r'| <= 2.19 / T (the smoothstep's peak slope): T >= 2.2 |v| / a_max.
+        duration = max(0.5, 3.0 * float(np.linalg.norm(v)) / a_max)
+        self._warp = Warp(sigma, self.t, duration, braking=True)
+        self._paused_from = self.phase
+        self._goto(Phase.PAUSE, f"braking along the plan ({duration:.1f} s), then "
+                                f"{'a certified landing' if self._pause_purpose == 'land' else 'resume'}")
 
     # --- truth ------------------------------------------------------------------------------------------
     def _log_truth(self) -> None:
         tr = self.asm.truth
-        if tr is None or (self._truth_buf and self._truth_buf[-1].t == tr.t):
-            return
+        if tr is None or tr.t <= self._last_truth_t:
+            return  # each truth sample once, in time order
+        self._last_truth_t = tr.t
         self._truth_buf.append(tr)
         if len(self._truth_buf) >= 200:
             self._flush_truth()
@@ -307,96 +437,163 @@ class FlightRunner:
                             min_distance=float(d), collision=bool(d < 0.0))
         self._truth_buf.clear()
 
-    # --- the state machine ------------------------------------------------------------------------------
+    # --- the state machine: one handler per phase -------------------------------------------------------
     def _advance(self, meas: VehicleMeasurement) -> None:
-        s = self.asm.status
-        ph = self.phase
-        if ph is Phase.CONNECT:
-            if s.heartbeat_count > 0:
-                self.event("info", "connected to the autopilot")
-                for name, value in (("SIM_GT_RATE_HZ", self.opt.truth_rate_hz),
-                                    ("MIS_TAKEOFF_ALT", self.opt.takeoff_altitude)):
-                    self.link.send(self._mav.param_set_encode(self.link.target_system, 1, name.encode(),
-                                                              float(value), mavlink.MAV_PARAM_TYPE_REAL32))
-                self._goto(Phase.PREFLIGHT)
-        elif ph is Phase.PREFLIGHT:
-            # Healthy enough to fly: heartbeats, a position (this sample) and a home position.
-            if s.home_received:
+        if self.phase in (Phase.DONE, Phase.ABORTED):
+            return
+        if self.phase in PLAN_PHASES and self._descent is None:
+            self._plan_phase(meas)
+        else:
+            getattr(self, f"_on_{self.phase.name.lower()}")(meas)
+
+    def _on_connect(self, meas: VehicleMeasurement) -> None:
+        if self.asm.status.heartbeat_count > 0:
+            self.event("info", "connected to the autopilot")
+            for name, value in (("SIM_GT_RATE_HZ", self.opt.truth_rate_hz),
+                                ("MIS_TAKEOFF_ALT", self.opt.takeoff_altitude)):
+                self.link.send(self._mav.param_set_encode(self.link.target_system, 1, name.encode(),
+                                                          float(value), mavlink.MAV_PARAM_TYPE_REAL32))
+            self._goto(Phase.PREFLIGHT)
+
+    def _on_preflight(self, meas: VehicleMeasurement) -> None:
+        # Healthy enough to fly: heartbeats, a position (this sample), a home position, and standing on the
+        # certified take-off point.
+        if self.asm.status.home_received:
+            off = np.asarray(meas.p) - self.flight_plan.takeoff_point
+            tol = self.opt.start_tolerance * float(min(self.eps_lo.min(), self.eps_hi.min()))
+            if np.any(np.abs(off) > tol):
+                self._abort(f"the vehicle stands at {np.round(meas.p, 3).tolist()}, not on the certified take-off "
+                            f"point {np.round(self.flight_plan.takeoff_point, 3).tolist()} (tolerance {tol:.3f} m)")
+            else:
                 self._goto(Phase.ARMING)
-            elif self.t - self._phase_t > 15.0:
-                self._abort("the autopilot sent no HOME_POSITION in 15 s")
-            elif self._retry_due():
-                self._command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
-        elif ph is Phase.ARMING:
-            if s.armed:
-                self.event("info", ev.ARMED)
-                self._command(mavlink.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan,
-                              math.nan)
-                self._goto(Phase.TAKEOFF)
-            elif self._retry_due():
-                ack = s.acks.pop(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, None)
-                if ack not in (None, mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED) \
-                        and self.t - self._phase_t > 5.0:
-                    self._abort(f"arming refused (MAV_RESULT {ack})")
-                    return
-                self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        elif ph is Phase.TAKEOFF:
-            target = self.opt.ground_z - self.opt.takeoff_altitude
-            speed = math.sqrt(sum(v * v for v in meas.v))
-            # PX4 switches to Hold when its take-off is done; the capture then absorbs what offset remains.
-            settled = speed < 0.1 and abs(meas.p[2] - target) < 0.3
-            if settled and s.mode == "HOLD" and self.t - self._phase_t > 1.0:
-                self.event("info", ev.TOOK_OFF)
-                self._goto(Phase.OFFBOARD_SWITCH)
-            elif self.t - self._phase_t > 30.0:
-                self._abort(f"take-off did not settle at {target:.2f} m in 30 s (z = {meas.p[2]:.2f} m, "
-                            f"speed {speed:.2f} m/s, mode {s.mode})")
-        elif ph is Phase.OFFBOARD_SWITCH:
-            if s.mode == "OFFBOARD":
-                self.event("info", ev.OFFBOARD)
-                self._t_switch = self.t
-                self._timeline = Timeline(meas.p, self.plan.reference, self.plan.duration, self.opt.capture_time)
-                self._sampled = SampledTimeline(self._timeline, self.opt.rate_hz, getattr(self.plan, "tube", None))
-                self._goto(Phase.CAPTURE)
-            elif self._retry_due():
-                self._command(mavlink.MAV_CMD_DO_SET_MODE, PX4_CUSTOM_MODE_ENABLED, 6, 0)
-        elif ph is Phase.CAPTURE:
-            if self.t - self._t_switch >= self._timeline.tracking_start:
-                self.event("info", ev.TRACKING_START)
-                self._goto(Phase.TRACK)
-        elif ph is Phase.TRACK:
-            if s.mode != "OFFBOARD":
-                self.event("error", f"{ev.FAILSAFE}: autopilot left offboard (mode {s.mode})")
-                self._goto(Phase.LAND)
-            elif self.t - self._t_switch >= self._timeline.tracking_end:
-                self.event("info", ev.TRACKING_END)
-                self._goto(Phase.HOLD)
-        elif ph is Phase.HOLD:
-            if self.t - self._phase_t >= self.opt.hold_time:
-                self._goto(Phase.LAND, "landing")
-        elif ph is Phase.LAND:
-            if self._retry_due() and s.armed and s.mode != "LAND":
+        elif self.t - self._phase_t > self.opt.preflight_timeout:
+            self._abort(f"the autopilot sent no HOME_POSITION in {self.opt.preflight_timeout:.0f} s")
+        elif self._retry_due():
+            self._command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+
+    def _on_arming(self, meas: VehicleMeasurement) -> None:
+        s = self.asm.status
+        if s.armed:
+            self.event("info", ev.ARMED)
+            self._goto(Phase.OFFBOARD_SWITCH)
+        elif self._retry_due():
+            ack = s.acks.pop(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, None)
+            if ack not in (None, mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED) \
+                    and self.t - self._phase_t > self.opt.arming_timeout:
+                self._abort(f"arming refused (MAV_RESULT {ack})")
+                return
+            self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def _on_offboard_switch(self, meas: VehicleMeasurement) -> None:
+        s = self.asm.status
+        if s.mode == "OFFBOARD":
+            self.event("info", ev.OFFBOARD)
+            self._t0 = self.t
+            fp = self.flight_plan
+            self._sampled = SampledTimeline(fp.reference, self.opt.rate_hz, fp.tube, fp.tracking_start,
+                                            fp.tracking_end)
+            self._goto(Phase.TAKEOFF, "take-off along the certified climb")
+        elif not s.armed and self.t - self._phase_t > 1.0:
+            self._abort("the autopilot disarmed before the offboard switch")
+        elif self.t - self._phase_t > self.opt.offboard_timeout:
+            self._abort(f"the autopilot did not enter offboard in {self.opt.offboard_timeout:.0f} s (mode {s.mode})")
+        elif self._retry_due():
+            self._command(mavlink.MAV_CMD_DO_SET_MODE, PX4_CUSTOM_MODE_ENABLED, 6, 0)
+
+    def _left_offboard(self) -> bool:
+        mode = self.asm.status.mode
+        if mode == "OFFBOARD":
+            return False
+        self.event("error", f"{ev.FAILSAFE}: autopilot left offboard (mode {mode}) in phase {self.phase.value}")
+        self._set_outcome("aborted", f"the autopilot left offboard (mode {mode}) in phase {self.phase.value}")
+        self._goto(Phase.TOUCHDOWN, "the autopilot's own landing")
+        return True
+
+    def _plan_phase(self, meas: VehicleMeasurement) -> None:
+        """Takeoff, capture, track, hold and land follow the plan's clock sigma (nominal or resumed)."""
+        if self._left_offboard():
+            return
+        fp = self.flight_plan
+        sigma = self.sigma()
+        if self._stop_pending and self._warp.done(self.t):
+            purpose, self._stop_pending = self._stop_pending, ""
+            self._stop_along_plan(purpose)
+            return
+        if sigma >= fp.duration:
+            self._goto(Phase.TOUCHDOWN, "at the landing spot")
+            return
+        new = Phase(fp.phase_at(sigma))
+        if new is self.phase:
+            return
+        order = PLAN_PHASES.index
+        if order(new) < order(self.phase):
+            return  # a resume restarts inside the same phase; phases only move forward
+        for ph in PLAN_PHASES[order(self.phase) + 1: order(new) + 1]:
+            text = {Phase.CAPTURE: ev.TOOK_OFF, Phase.TRACK: ev.TRACKING_START, Phase.HOLD: ev.TRACKING_END,
+                    Phase.LAND: "landing along the certified descent"}[ph]
+            self._goto(ph, text)
+
+    def _on_pause(self, meas: VehicleMeasurement) -> None:
+        if self._left_offboard():
+            return
+        if not self._warp.done(self.t) or self.t - (self._warp.t0 + self._warp.T) < self.opt.pause_time:
+            return
+        fp = self.flight_plan
+        sigma = self._warp.at(self.t)[0]
+        back = Phase(fp.phase_at(min(sigma, fp.duration)))
+        if self._pause_purpose == "land" and sigma < float(fp.times[4]):
+            from spgc_drone.planning.whole_flight import descent_from
+
+            p = fp.reference.evaluate(np.array([sigma]))[0][0]
+            ref, cert = descent_from(p, self.opt.ground_z, fp.track.world, self.eps_lo, self.eps_hi,
+                                     self.mission.d_q, self.mission.limits)
+            if cert.ok:
+                self._descent, self._descent_t0 = ref, self.t
+                self._goto(Phase.LAND, f"landing straight down from {np.round(p, 2).tolist()} "
+                                       f"(certified: margin >= {cert.min_margin:.3f} m)")
+                return
+            self.event("warning", f"the column below {np.round(p, 2).tolist()} is not certified free "
+                                  f"({cert.message}); flying on along the plan to its certified landing spot")
+        self._warp = Warp(sigma, self.t, max(self._warp.T, 0.5), braking=False)
+        self._pause_purpose = ""
+        self._goto(self._paused_from, f"resuming the plan (phase {back.value})")
+        self._plan_phase(meas)  # walks forward to the phase at sigma, with its events
+
+    def _on_land(self, meas: VehicleMeasurement) -> None:
+        """An interrupted flight's certified descent (the plan's own descent is a plan phase)."""
+        if self._left_offboard():
+            return
+        if self.t - self._descent_t0 >= self._descent.duration:
+            self._goto(Phase.TOUCHDOWN, "at the landing spot")
+
+    def _on_touchdown(self, meas: VehicleMeasurement) -> None:
+        """From the landing spot (or the autopilot's own landing): its land detector disarms the vehicle."""
+        s = self.asm.status
+        if not s.armed and self.t - self._phase_t > 0.5:
+            self.event("info", ev.LANDED)
+            self.event("info", ev.DISARMED)
+            self._goto(Phase.DONE)
+        elif self._retry_due() and s.armed:
+            if self._t0 is None:  # interrupted on the ground: disarm
+                self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+            elif s.mode != "LAND":
                 self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
-            if not s.armed and self.t - self._phase_t > 0.5:
-                self.event("info", ev.LANDED)
-                self.event("info", ev.DISARMED)
-                self._goto(Phase.DONE)
-            elif self.t - self._phase_t > 60.0:
-                self._abort("landing did not finish in 60 s")
+        if self.phase is Phase.TOUCHDOWN and self.t - self._phase_t > self.opt.landing_timeout:
+            self._abort(f"landing did not finish in {self.opt.landing_timeout:.0f} s")
 
     def _abort(self, reason: str) -> None:
         self.event("error", f"aborted: {reason}")
-        self.phase = Phase.ABORTED
+        self._abort_reason = reason
+        self._goto(Phase.ABORTED)
 
     def _report_progress(self, meas: VehicleMeasurement, ref: Reference) -> None:
         if self.progress is None or self.t - self._last_progress < 2.0:
             return
-        tracking = self.phase in (Phase.CAPTURE, Phase.TRACK, Phase.HOLD)
         self._last_progress = self.t
         goal = np.asarray(self.mission.goal, float)
         dist = float(np.linalg.norm(np.asarray(meas.p) - goal))
         line = f"  phase {self.phase.value:<16} t = {self.t:6.1f} s  to goal {dist:6.2f} m"
-        if tracking:
+        if self.phase in SPGC_PHASES:
             e = [meas.p[i] - ref.p[i] for i in range(3)]
             margin = min(min(self.eps_hi[i] - e[i], e[i] + self.eps_lo[i]) for i in range(3))
             line += f"  error margin {margin * 1e3:5.1f} mm"

@@ -1,12 +1,23 @@
-"""Start the bundled simulator as a child process for a mission, on free loopback ports, and stop it."""
+"""Start the bundled simulator as a child process for a mission, on free loopback ports, wait for it, stop it.
+
+The child never outlives its parent: it asks the kernel for SIGTERM when the parent dies (``--parent-pid``,
+PR_SET_PDEATHSIG), and in lockstep it also exits after ``LOCKSTEP_IDLE_TIMEOUT`` wall seconds without a
+setpoint (a frozen companion leaves no frozen vehicle behind).
+"""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
-from dataclasses import dataclass
+import tempfile
+import time
+from dataclasses import dataclass, field
 
 from sim.autopilot.client import free_udp_port
+
+LOCKSTEP_IDLE_TIMEOUT = 30.0
+"""Lockstep: the child exits after this many wall seconds without a setpoint from the companion."""
 
 
 @dataclass
@@ -16,9 +27,40 @@ class SimProcess:
     process: subprocess.Popen
     url: str
     sim_port: int
+    stderr: object = field(default=None, repr=False)  # a temporary file with the child's stderr
 
     def alive(self) -> bool:
         return self.process.poll() is None
+
+    def error_tail(self, lines: int = 5) -> str:
+        """The last lines the child wrote to stderr (why it exited)."""
+        if self.stderr is None:
+            return ""
+        try:
+            self.stderr.seek(0)
+            text = self.stderr.read().decode("utf-8", errors="replace").strip()
+        except (OSError, ValueError):
+            return ""
+        return " | ".join(text.splitlines()[-lines:])
+
+    def wait_ready(self, link, timeout: float = 60.0) -> list:
+        """Read ``link`` until the simulator's first HEARTBEAT; returns every message read (the flight's
+        first). Raises LinkError if the child exits first, or after ``timeout`` wall seconds."""
+        from spgc_drone.companion.link import AUTOPILOT_COMPID, LinkError
+
+        t0 = time.monotonic()
+        got: list = []
+        while True:
+            msgs = link.receive(0.1)
+            got += msgs
+            if any(m.get_type() == "HEARTBEAT" and m.get_srcComponent() == AUTOPILOT_COMPID for m in msgs):
+                return got
+            if not self.alive():
+                tail = self.error_tail()
+                raise LinkError(f"the simulator exited (code {self.process.returncode}) before its first "
+                                f"heartbeat{': ' + tail if tail else ''}")
+            if time.monotonic() - t0 > timeout:
+                raise LinkError(f"the simulator sent no heartbeat in {timeout:.0f} s (start-up timeout)")
 
     def stop(self, timeout: float = 5.0) -> int | None:
         """SIGTERM, then SIGKILL after ``timeout``; returns the exit code."""
@@ -29,17 +71,24 @@ class SimProcess:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait(timeout)
+        if self.stderr is not None:
+            self.stderr.close()
+            self.stderr = None
         return self.process.returncode
 
 
-def start_sim(mission_path: str, lockstep: bool = True, extra: list[str] | None = None) -> SimProcess:
+def start_sim(mission_path: str, lockstep: bool = True, extra: list[str] | None = None,
+              idle_timeout: float | None = LOCKSTEP_IDLE_TIMEOUT) -> SimProcess:
     """Launch the simulator for ``mission_path``: it sends to the companion's port and listens on its own."""
     companion_port = free_udp_port()
     sim_port = free_udp_port()
     cmd = [sys.executable, "-m", "sim", "--mission", str(mission_path), "--bind", f"127.0.0.1:{sim_port}",
-           "--remote", f"127.0.0.1:{companion_port}", "--quiet"]
+           "--remote", f"127.0.0.1:{companion_port}", "--quiet", "--parent-pid", str(os.getpid())]
     if lockstep:
         cmd.append("--lockstep")
+        if idle_timeout is not None:
+            cmd += ["--lockstep-timeout", f"{idle_timeout:g}"]
     cmd += extra or []
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
-    return SimProcess(process=proc, url=f"udpin://127.0.0.1:{companion_port}", sim_port=sim_port)
+    err = tempfile.TemporaryFile()  # noqa: SIM115 - closed by SimProcess.stop()
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stderr=err)
+    return SimProcess(process=proc, url=f"udpin://127.0.0.1:{companion_port}", sim_port=sim_port, stderr=err)

@@ -16,6 +16,16 @@ from pathlib import Path
 
 LOCKSTEP_SPIN_S = 0.002
 """In lockstep the companion polls this long for the simulator's next sample before it sleeps."""
+LOCKSTEP_TELEMETRY_TIMEOUT = 10.0
+"""Lockstep: the vehicle waits for the companion, so a long gap (a busy machine) is harmless (wall s)."""
+REALTIME_TELEMETRY_TIMEOUT = 2.0
+"""Real time: the vehicle flies on without commands; the autopilot's own offboard-loss failsafe acts at 1 s."""
+EXTERNAL_TELEMETRY_TIMEOUT = 5.0
+"""--connect to another autopilot over a real link."""
+STARTUP_TIMEOUT = 60.0
+"""Wall seconds the bundled simulator may take to send its first heartbeat (seconds on a loaded machine)."""
+CAPTURE_TIME = 1.0
+"""Settling time at the start between the certified climb and the track (s)."""
 
 EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED, EXIT_INCOMPLETE = 0, 1, 2, 3, 4, 5
 
@@ -23,15 +33,17 @@ EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED, EXIT_INCOMPL
 @dataclass(frozen=True)
 class FlyRequest:
     mission: str
-    connect: str | None = None
-    lockstep: bool = True
+    connect: str | None = None  # None: the mission's connection.url
+    lockstep: bool | None = None  # None: the mission's connection.lockstep
     mode: str | None = None
     preset: str | None = None
     log_dir: str | None = None
     safety_response: str = "log"
     quiet: bool = False
     inprocess: bool = False
-    telemetry_timeout: float | None = None
+    telemetry_timeout: float | None = None  # None: connection.telemetry_timeout, else a default per link
+    max_flight_time: float | None = None  # None: the mission's max_flight_time, else 2 x the plan + 30 s
+    startup_timeout: float = STARTUP_TIMEOUT
     margin_threshold: float = 0.2
     controller: str | None = None
     record: bool = True  # False only to measure what logging costs (spgc bench): no log, no report
@@ -62,12 +74,13 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     from spgc_drone.control.config import controller_preset
     from spgc_drone.control.position import GainError
     from spgc_drone.control.quad import SPGCQuadController
+    from spgc_drone.log.events import FLIGHT_END
     from spgc_drone.log.metadata import collect_metadata
     from spgc_drone.log.reader import open_log
     from spgc_drone.log.recorder import Recorder
     from spgc_drone.log.report import safety_report
     from spgc_drone.mission import MissionError, load_mission
-    from spgc_drone.planning import PlanError, plan_mission
+    from spgc_drone.planning import PlanError, plan_mission, plan_mission_flight
 
     try:
         mission = load_mission(req.mission)
@@ -87,11 +100,16 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     t0 = time.perf_counter()
     try:
         plan = plan_mission(mission)
+        flight_plan = plan_mission_flight(mission, plan, CAPTURE_TIME)
     except PlanError as exc:
         return FlyOutcome(EXIT_REFUSED, str(exc))
     _say(req, f"plan: {plan.length:.1f} m in {plan.duration:.1f} s, min tube margin per axis "
               f"{np.round(plan.min_tube_margin * 1e3, 1).tolist()} mm, certified in "
               f"{(time.perf_counter() - t0) * 1e3:.0f} ms")
+    columns = min(flight_plan.climb_certificate.min_margin, flight_plan.descent_certificate.min_margin)
+    _say(req, f"whole flight: {flight_plan.duration:.1f} s (climb, capture, track, hold, descent to the landing "
+              f"spot {np.round(flight_plan.landing_spot, 2).tolist()}), take-off and landing columns certified "
+              f"(margin >= {columns:.3f} m)")
     rate = mission.sim.rate_hz
     controller = None
     if req.controller is not None:
@@ -109,18 +127,24 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         except GainError as exc:
             return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: controller: {exc}")
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
-    timeout = req.telemetry_timeout or (2.0 if req.connect is None else 5.0)
+    connect = req.connect if req.connect is not None else mission.connection.url
+    lockstep = req.lockstep if req.lockstep is not None else mission.connection.lockstep
+    timeout = req.telemetry_timeout or getattr(mission.connection, "telemetry_timeout", None) or (
+        (LOCKSTEP_TELEMETRY_TIMEOUT if lockstep else REALTIME_TELEMETRY_TIMEOUT) if connect is None
+        else EXTERNAL_TELEMETRY_TIMEOUT)
+    max_flight_time = req.max_flight_time or getattr(mission, "max_flight_time", None)
     options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
-                            ground_z=ground_z, hold_time=mission.duration_hold,
+                            ground_z=ground_z, capture_time=CAPTURE_TIME, hold_time=mission.duration_hold,
                             safety_response=SafetyResponse(req.safety_response), truth_rate_hz=rate,
-                            margin_threshold=req.margin_threshold,
-                            telemetry_timeout=timeout)
+                            margin_threshold=req.margin_threshold, telemetry_timeout=timeout,
+                            connect_timeout=max(req.startup_timeout, timeout), max_flight_time=max_flight_time)
     meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
                             controller_name=req.controller or f"spgc ({config.preset})",
-                            lockstep=req.lockstep, connect=req.connect or "bundled simulator")
+                            lockstep=lockstep, connect=connect or "bundled simulator")
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
     rec = Recorder.create(log_dir, mission.name, meta) if req.record else None
     sim = None
+    pending: list = []
     runner: FlightRunner | None = None
     try:
         if rec is not None:
@@ -134,23 +158,32 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             link = InProcessLink(inprocess_server(mission.path), on_frame=log_frame if rec else None)
             _say(req, "simulator in-process (lockstep, no sockets)")
         else:
-            url = req.connect
+            url = connect
             if url is None:
-                sim = start_sim(mission.path, lockstep=req.lockstep)
+                sim = start_sim(mission.path, lockstep=lockstep)
                 url = sim.url
-                _say(req, f"simulator started ({'lockstep' if req.lockstep else 'real time'}), companion on {url}")
+                _say(req, f"simulator started ({'lockstep' if lockstep else 'real time'}), companion on {url}")
             try:
                 link = MavlinkLink(url, on_frame=log_frame if rec else None)
+                if sim is not None:
+                    pending = sim.wait_ready(link, req.startup_timeout)
             except LinkError as exc:
+                if rec is not None:
+                    rec.event(0.0, "error", f"{FLIGHT_END}: aborted: {exc}")
                 return FlyOutcome(EXIT_ABORTED, str(exc), rec.path if rec else None)
-            if req.lockstep and req.connect is None:
+            if lockstep and connect is None:
                 link.spin_s = LOCKSTEP_SPIN_S
         from sim.physics.collision import without_floor  # resting on the floor is not a collision
 
-        runner = FlightRunner(link, mission, plan, controller, rec, options, world=without_floor(mission.world),
+        runner = FlightRunner(link, mission, flight_plan, controller, rec, options,
+                              world=without_floor(mission.world),
                               progress=None if req.quiet else (lambda s: print(s, flush=True)))
+        runner.pending = pending
         main_thread = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGINT, lambda *_: runner.interrupt()) if main_thread else None
+        previous = {}
+        if main_thread:  # SIGTERM behaves as Ctrl-C: land along the certified path, disarm, complete the log
+            for signum, name in ((signal.SIGINT, "SIGINT (Ctrl-C)"), (signal.SIGTERM, "SIGTERM")):
+                previous[signum] = signal.signal(signum, lambda *_, n=name: runner.interrupt(f"interrupted by {n}"))
         try:
             wall, cpu = time.perf_counter(), time.process_time()
             result = runner.run()
@@ -158,8 +191,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             result.stats["process_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
             result.stats["wall_s"] = round(wall, 2)
         finally:
-            if main_thread:
-                signal.signal(signal.SIGINT, previous)
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
             link.close()
         if sim is not None and not sim.alive() and result.phase.value != "done":
             result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
@@ -178,7 +211,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     _say(req, report.text())
     _say(req, f"log: {rec.path}")
     if not result.ok:
-        return FlyOutcome(EXIT_ABORTED, result.reason, rec.path, report, result)
+        code = EXIT_INCOMPLETE if result.outcome in ("interrupted", "time cap") else EXIT_ABORTED
+        return FlyOutcome(code, result.reason, rec.path, report, result)
     return FlyOutcome(EXIT_OK if report.ok else EXIT_BROKEN, "", rec.path, report, result)
 
 

@@ -1,100 +1,97 @@
-"""The reference the companion flies after the offboard switch: capture, the certified plan, hold at the goal.
+"""The reference the companion flies: the whole-flight plan on the control grid, and smooth pauses along it.
 
-The autopilot's own take-off leaves the vehicle a few centimetres from the plan's start, and Theorem 1 needs
-the error inside the bound from the first sample. So the reference starts exactly where the vehicle is and
-joins the plan's start with a 7th-order smoothstep (zero velocity, acceleration and jerk at both ends), which
-keeps p_d C^3 across the junction. The guarantee window ("tracking start" to "tracking end") is the plan.
+The whole flight (take-off climb, capture, track, hold, descent; spgc_drone.planning.whole_flight) is one C^3
+reference of plan time sigma. Flown nominally, sigma = t - t_0 since the offboard switch. An interrupted
+flight brakes *along the plan*: sigma advances at a rate r(t) that falls smoothly from 1 to 0 (and rises from
+0 to 1 to resume), so p_d stays on the certified path (a time warp moves along the same positions, which is
+what the certificate proves free) and, with r = 1 - S or S for the 7th-order smoothstep S, stays C^3:
+
+    v = p' r,   a = p'' r^2 + p' r',   j = p''' r^3 + 3 p'' r r' + p' r''     (' of p: d/dsigma)
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-SMOOTHSTEP7 = np.array([35.0, -84.0, 70.0, -20.0])  # s(x) = 35x^4 - 84x^5 + 70x^6 - 20x^7
+SMOOTHSTEP7 = np.array([35.0, -84.0, 70.0, -20.0])  # S(x) = 35x^4 - 84x^5 + 70x^6 - 20x^7
 
 
-def _smoothstep7(x: np.ndarray) -> tuple[np.ndarray, ...]:
-    """s, s', s'', s''' of the 7th-order smoothstep on [0, 1]."""
-    x = np.clip(x, 0.0, 1.0)
+def _smoothstep7(x: float) -> tuple[float, float, float, float]:
+    """S, S', S'' and the integral of S from 0 to x, for x clipped to [0, 1] (the integral over [0, 1] is 1/2)."""
+    x = min(max(x, 0.0), 1.0)
     c4, c5, c6, c7 = SMOOTHSTEP7
     s = c4 * x**4 + c5 * x**5 + c6 * x**6 + c7 * x**7
     d1 = 4 * c4 * x**3 + 5 * c5 * x**4 + 6 * c6 * x**5 + 7 * c7 * x**6
     d2 = 12 * c4 * x**2 + 20 * c5 * x**3 + 30 * c6 * x**4 + 42 * c7 * x**5
-    d3 = 24 * c4 * x + 60 * c5 * x**2 + 120 * c6 * x**3 + 210 * c7 * x**4
-    return s, d1, d2, d3
+    integral = c4 / 5 * x**5 + c5 / 6 * x**6 + c6 / 7 * x**7 + c7 / 8 * x**8
+    return s, d1, d2, integral
 
 
-class Timeline:
-    """p_d(t) for t since the offboard switch: capture [0, T_c), plan [T_c, T_c + T_plan), then hold."""
+class Warp:
+    """Plan time sigma(t) while the rate changes smoothly over ``duration`` s from ``t0``: a brake (1 -> 0,
+    sigma advances duration / 2 more) or a resume (0 -> 1). ``at(t)`` -> (sigma, r, r_dot, r_ddot)."""
 
-    def __init__(self, p_capture, plan_reference, plan_duration: float, capture_time: float = 3.0) -> None:
-        self.p0 = np.asarray(p_capture, dtype=float)
-        self.plan = plan_reference
-        self.T_c = float(capture_time)
-        self.T_plan = float(plan_duration)
-        self.p_start = np.asarray(plan_reference.evaluate(np.array([0.0]))[0][0], dtype=float)
+    def __init__(self, sigma0: float, t0: float, duration: float, braking: bool) -> None:
+        self.sigma0, self.t0, self.T, self.braking = float(sigma0), float(t0), float(duration), braking
 
-    @property
-    def tracking_start(self) -> float:
-        return self.T_c
+    def done(self, t: float) -> bool:
+        return t - self.t0 >= self.T
 
-    @property
-    def tracking_end(self) -> float:
-        return self.T_c + self.T_plan
+    def at(self, t: float) -> tuple[float, float, float, float]:
+        tau = t - self.t0
+        if tau >= self.T:
+            return self.sigma0 + (self.T / 2 if self.braking else tau - self.T / 2), float(not self.braking), 0.0, 0.0
+        s, d1, d2, integral = _smoothstep7(tau / self.T)
+        if self.braking:
+            return self.sigma0 + tau - self.T * integral, 1.0 - s, -d1 / self.T, -d2 / self.T**2
+        return self.sigma0 + self.T * integral, s, d1 / self.T, d2 / self.T**2
 
-    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(p, v, a, j), each (N, 3), at times t (N,) since the switch."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = [np.zeros((t.size, 3)) for _ in range(4)]
-        cap = t < self.T_c
-        if np.any(cap):
-            s = _smoothstep7(t[cap] / self.T_c)
-            d = self.p_start - self.p0
-            for k in range(4):
-                out[k][cap] = np.outer(s[k] / self.T_c**k, d) + (self.p0 if k == 0 else 0.0)
-        rest = ~cap
-        if np.any(rest):
-            tp = np.clip(t[rest] - self.T_c, 0.0, self.T_plan)
-            vals = self.plan.evaluate(tp)
-            held = t[rest] - self.T_c > self.T_plan
-            for k in range(4):
-                v = np.asarray(vals[k], dtype=float)
-                if k > 0:
-                    v = np.where(held[:, None], 0.0, v)
-                out[k][rest] = v
-        return tuple(out)
+
+def warped(reference, sigma: float, r: float, r_dot: float, r_ddot: float) -> tuple[list, list, list, list]:
+    """(p, v, a, j) of p_d(sigma(t)) at rate r = d sigma / dt (see the module doc)."""
+    p, v, a, j = (x[0] for x in reference.evaluate(np.array([sigma])))
+    return (p.tolist(), (v * r).tolist(), (a * r * r + v * r_dot).tolist(),
+            (j * r**3 + 3 * a * r * r_dot + v * r_ddot).tolist())
 
 
 class SampledTimeline:
-    """The timeline (and the plan's tube) sampled once on the control grid, so the 1 kHz loop only indexes.
+    """A reference (and the track's tube) sampled once on the control grid, so the 1 kHz loop only indexes.
 
     Telemetry timestamps are the simulator's step times (multiples of 1/rate after the switch), so the lookup
-    is exact; between grid points (a real autopilot's jittered samples) it takes the nearest one.
+    is exact; between grid points (a real autopilot's jittered samples) it takes the nearest one. ``tube``:
+    a function of the reference's time -> (k_lo, k_hi), sampled on [tube_start, tube_end] only.
     """
 
-    def __init__(self, timeline: Timeline, rate_hz: float, tube=None, margin_s: float = 60.0) -> None:
-        self.timeline = timeline
+    def __init__(self, reference, rate_hz: float, tube=None, tube_start: float = 0.0,
+                 tube_end: float | None = None, margin_s: float = 1.0) -> None:
+        self.reference = reference
         self.rate = float(rate_hz)
-        n = int((timeline.tracking_end + margin_s) * self.rate) + 1
+        n = int((reference.duration + margin_s) * self.rate) + 1
         t = np.arange(n) / self.rate
-        self._p, self._v, self._a, self._j = (x.tolist() for x in timeline.evaluate(t))
+        self._p, self._v, self._a, self._j = (x.tolist() for x in reference.evaluate(t))
         self._tube = None
+        self.tube_start = float(tube_start)
+        self.tube_end = reference.duration if tube_end is None else float(tube_end)
         if tube is not None:
-            k = np.arange(int(timeline.T_plan * self.rate) + 1) / self.rate
+            k = self.tube_start + np.arange(int((self.tube_end - self.tube_start) * self.rate) + 1) / self.rate
             lo, hi = tube(k)
             self._tube = (np.asarray(lo).tolist(), np.asarray(hi).tolist())
+
+    @property
+    def duration(self) -> float:
+        return self.reference.duration
 
     def index(self, t: float) -> int:
         return min(max(int(round(t * self.rate)), 0), len(self._p) - 1)
 
     def at(self, t: float) -> tuple[list, list, list, list]:
-        """(p, v, a, j) at time t since the switch."""
+        """(p, v, a, j) at reference time t."""
         k = self.index(t)
         return self._p[k], self._v[k], self._a[k], self._j[k]
 
-    def tube_at(self, t_plan: float) -> tuple[list, list] | None:
-        """(k_lo, k_hi) at time t_plan since tracking start, or None without a tube."""
-        if self._tube is None:
+    def tube_at(self, t: float) -> tuple[list, list] | None:
+        """(k_lo, k_hi) at reference time t inside the tube's window, else None."""
+        if self._tube is None or not self.tube_start - 0.5 / self.rate <= t <= self.tube_end + 0.5 / self.rate:
             return None
-        k = min(max(int(round(t_plan * self.rate)), 0), len(self._tube[0]) - 1)
+        k = min(max(int(round((t - self.tube_start) * self.rate)), 0), len(self._tube[0]) - 1)
         return self._tube[0][k], self._tube[1][k]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,7 @@ TOP_KEYS = (
     "connection",
     "logging",
     "duration_hold",
+    "max_flight_time",
     "arm",
 )
 MODES = ("torque", "attitude", "baseline")
@@ -232,6 +234,13 @@ def load_mission(path) -> Mission:
     hold = as_float(get("duration_hold"), src, "duration_hold") if get("duration_hold") else 2.0
     if hold < 0:
         fail(src, get("duration_hold"), "duration_hold", "a time >= 0 (s)", str(hold))
+    cap = as_float(get("max_flight_time"), src, "max_flight_time") if get("max_flight_time") else None
+    if cap is not None and not (math.isfinite(cap) and cap > 0):
+        fail(src, get("max_flight_time"), "max_flight_time", "a positive time (s)", str(cap))
+    tmo = connection.telemetry_timeout
+    if tmo is not None and not (math.isfinite(tmo) and tmo > 0):
+        fail(src, child(get("connection"), "telemetry_timeout"), "connection.telemetry_timeout",
+             "a positive time (s)", str(tmo))
     arm = get("arm")
     if arm is not None and kind != MissionKind.ARM:
         fail(
@@ -268,6 +277,7 @@ def load_mission(path) -> Mission:
         description,
         arm,
         lines,
+        max_flight_time=cap,
     )
 
 

@@ -35,6 +35,7 @@ class Connection:
 
     url: str | None = None
     lockstep: bool = True
+    telemetry_timeout: float | None = None  # wall s without telemetry before the flight ends (None: per link)
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,7 @@ class Mission:
     description: str = ""
     arm: yaml.Node | None = None
     lines: Mapping[str, int] = field(default_factory=dict)
+    max_flight_time: float | None = None  # s of sim time since the offboard switch (None: 2 x the flight + 30)
 
     def key_line(self, key: str) -> int | None:
         """Line of a dotted key ('goal', 'world.obstacles[2].radius'), or of its closest parent."""
