@@ -106,12 +106,24 @@ def _fly_in_thread(request: FlyRequest) -> tuple[threading.Thread, dict]:
     return th, box
 
 
+def _wait_until_flying(log_dir: Path, thread: threading.Thread, min_bytes: int = 300_000,
+                       timeout: float = 120.0) -> None:
+    """Until the flight's log has grown past min_bytes (it is airborne by then), however busy the machine."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and thread.is_alive():
+        logs = list(log_dir.glob("*.mcap"))
+        if logs and logs[0].stat().st_size >= min_bytes:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"no flight log of {min_bytes} bytes in {log_dir} after {timeout:.0f} s")
+
+
 def test_the_simulator_killed_mid_flight_ends_the_run_with_a_clear_message(tmp_path):
     sim = start_sim(str(MISSIONS / "hover.yaml"), lockstep=True)
     try:
         th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
                                             log_dir=str(tmp_path)))
-        time.sleep(3.0)
+        _wait_until_flying(tmp_path, th)
         sim.process.kill()
         th.join(60)
         assert not th.is_alive()
@@ -174,7 +186,7 @@ def test_telemetry_that_stalls_stops_the_commands_and_fails_the_run(tmp_path):
     try:
         th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
                                             log_dir=str(tmp_path), telemetry_timeout=1.0))
-        time.sleep(3.0)
+        _wait_until_flying(tmp_path, th)
         os.kill(sim.process.pid, sig.SIGSTOP)
         th.join(30)
         os.kill(sim.process.pid, sig.SIGCONT)

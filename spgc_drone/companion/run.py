@@ -63,6 +63,17 @@ def _say(req: FlyRequest, text: str) -> None:
         print(text, flush=True)
 
 
+def resolve_connection(req: FlyRequest, mission) -> tuple[str | None, bool, float]:
+    """(url, lockstep, telemetry timeout): the flags first, then the mission's ``connection`` keys, then defaults."""
+    conn = mission.connection
+    connect = req.connect if req.connect is not None else conn.url
+    lockstep = req.lockstep if req.lockstep is not None else conn.lockstep
+    timeout = req.telemetry_timeout or getattr(conn, "telemetry_timeout", None) or (
+        (LOCKSTEP_TELEMETRY_TIMEOUT if lockstep else REALTIME_TELEMETRY_TIMEOUT) if connect is None
+        else EXTERNAL_TELEMETRY_TIMEOUT)
+    return connect, bool(lockstep), float(timeout)
+
+
 def fly_mission(req: FlyRequest) -> FlyOutcome:
 
     import numpy as np
@@ -127,11 +138,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         except GainError as exc:
             return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: controller: {exc}")
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
-    connect = req.connect if req.connect is not None else mission.connection.url
-    lockstep = req.lockstep if req.lockstep is not None else mission.connection.lockstep
-    timeout = req.telemetry_timeout or getattr(mission.connection, "telemetry_timeout", None) or (
-        (LOCKSTEP_TELEMETRY_TIMEOUT if lockstep else REALTIME_TELEMETRY_TIMEOUT) if connect is None
-        else EXTERNAL_TELEMETRY_TIMEOUT)
+    connect, lockstep, timeout = resolve_connection(req, mission)
     max_flight_time = req.max_flight_time or getattr(mission, "max_flight_time", None)
     options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
                             ground_z=ground_z, capture_time=CAPTURE_TIME, hold_time=mission.duration_hold,
