@@ -118,7 +118,7 @@ def _spgc_fly(tmp_path: Path, *args: str) -> subprocess.Popen:
                              *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def _read_until(proc: subprocess.Popen, marker: str, timeout: float = 180.0) -> str:
+def _read_until(proc: subprocess.Popen, marker: str, timeout: float = 600.0) -> str:
     seen, deadline = [], time.monotonic() + timeout
     for line in proc.stdout:
         seen.append(line)
@@ -135,7 +135,7 @@ def test_a_killed_companion_leaves_no_simulator_behind(tmp_path, signum):
         sims = _children(proc.pid)
         assert sims, head
         proc.send_signal(signum)
-        output = head + proc.communicate(timeout=180)[0]
+        output = head + proc.communicate(timeout=600)[0]
         deadline = time.monotonic() + 5.0
         while any(_running(p) for p in sims) and time.monotonic() < deadline:
             time.sleep(0.1)

@@ -567,14 +567,15 @@ class FlightRunner:
             self._goto(Phase.TOUCHDOWN, "at the landing spot")
 
     def _on_touchdown(self, meas: VehicleMeasurement) -> None:
-        """From the landing spot (or the autopilot's own landing): its land detector disarms the vehicle."""
+        """At the landing spot (or in the autopilot's own landing): disarm once its land detector says landed,
+        else let its land mode finish the last centimetres."""
         s = self.asm.status
         if not s.armed and self.t - self._phase_t > 0.5:
             self.event("info", ev.LANDED)
             self.event("info", ev.DISARMED)
             self._goto(Phase.DONE)
         elif self._retry_due() and s.armed:
-            if self._t0 is None:  # interrupted on the ground: disarm
+            if self._t0 is None or s.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND:  # down: disarm
                 self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
             elif s.mode != "LAND":
                 self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
