@@ -15,7 +15,14 @@ import numpy as np
 import pytest
 
 from spgc_drone.companion.launcher import start_sim
-from spgc_drone.companion.run import EXIT_ABORTED, EXIT_OK, EXIT_REFUSED, FlyRequest, fly_mission
+from spgc_drone.companion.run import (
+    EXIT_ABORTED,
+    EXIT_INCOMPLETE,
+    EXIT_OK,
+    EXIT_REFUSED,
+    FlyRequest,
+    fly_mission,
+)
 from spgc_drone.log import events as ev
 from spgc_drone.log.reader import open_log
 
@@ -38,9 +45,22 @@ def test_hover_mission_flies_and_keeps_its_bound(tmp_path):
     out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), quiet=True, log_dir=str(tmp_path)))
     assert out.exit_code == EXIT_OK, out.error
     assert out.report.ok
-    texts = _texts(open_log(out.log_path))
+    log = open_log(out.log_path)
+    texts = _texts(log)
     for text in (ev.ARMED, ev.TOOK_OFF, ev.OFFBOARD, ev.TRACKING_START, ev.TRACKING_END, ev.LANDED, ev.DISARMED):
         assert any(t.startswith(text) for t in texts), text
+    # Every phase change, in order, and exactly one flight end, the last event.
+    phases = [t.split("-> ")[1] for t in texts if t.startswith(f"{ev.PHASE}:")]
+    assert phases == ["preflight", "arming", "offboard switch", "takeoff", "capture", "track", "hold", "land",
+                      "touchdown", "done"]
+    assert [t for t in texts if t.startswith(ev.FLIGHT_END)] == [f"{ev.FLIGHT_END}: complete: mission complete"]
+    assert texts[-1].startswith(ev.FLIGHT_END)
+    # The whole airborne flight is flown and logged under SP-PGC, from the ground to the landing spot.
+    ref, truth = log.series("/reference"), log.series("/truth")
+    ground = -0.0
+    assert ref["p_d"][0][2] == pytest.approx(ground) and ref["p_d"][-1][2] == pytest.approx(ground)
+    assert min(p[2] for p in ref["p_d"]) == pytest.approx(-1.5)
+    assert len(truth["t"]) == len(np.unique(truth["t"]))  # each truth sample logged once
 
 
 def test_paper_world_reaches_the_goal_inside_the_bound_without_collision(paper_world_flight):
@@ -222,11 +242,16 @@ def test_ctrl_c_lands_disarms_and_leaves_a_complete_log(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == EXIT_ABORTED, output
+    assert proc.returncode == EXIT_INCOMPLETE, output
     log = open_log(next(tmp_path.glob("*.mcap")))
     texts = _texts(log)
     assert any("interrupted" in t for t in texts)
     assert any(t.startswith(ev.DISARMED) for t in texts)
+    # It braked along the plan and came down only along a certified path, touching nothing.
+    assert any(t.startswith("landing straight down") and "certified" in t
+               or t.startswith("the column below") for t in texts), texts
+    assert [t for t in texts if t.startswith(ev.FLIGHT_END)][0].startswith(f"{ev.FLIGHT_END}: interrupted:")
+    assert np.min(log.series("/truth")["min_distance"]) > 0.0
 
 
 def test_attitude_mode_flies_through_the_autopilots_own_attitude_loop(tmp_path):

@@ -127,6 +127,27 @@ def _read_until(proc: subprocess.Popen, marker: str, timeout: float = 600.0) -> 
     return "".join(seen)
 
 
+def test_the_start_up_wait_says_why_the_simulator_exited():
+    from spgc_drone.companion.link import LinkError, MavlinkLink
+
+    sim = start_sim(str(HOVER), lockstep=True, extra=["--speed", "1000"])  # refused by the child: exits 2
+    link = MavlinkLink(sim.url)
+    try:
+        with pytest.raises(LinkError, match=r"exited \(code 2\) before its first heartbeat.*--speed"):
+            sim.wait_ready(link, timeout=120)
+    finally:
+        link.close()
+        sim.stop()
+
+
+def test_a_lockstep_simulator_nobody_commands_exits_on_its_idle_timeout():
+    sim = start_sim(str(HOVER), lockstep=True, idle_timeout=1.0)
+    try:
+        assert sim.process.wait(120) == 3
+    finally:
+        sim.stop()
+
+
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
 def test_a_killed_companion_leaves_no_simulator_behind(tmp_path, signum):
     proc = _spgc_fly(tmp_path)
