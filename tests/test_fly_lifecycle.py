@@ -57,6 +57,17 @@ def test_a_shove_during_the_hold_is_a_safety_event_and_lands_along_a_certified_p
     assert out.exit_code == EXIT_INCOMPLETE and not out.flight.ok
 
 
+def test_a_landing_into_a_block_is_refused_before_anything_starts(tmp_path):
+    from spgc_drone.companion.run import EXIT_REFUSED
+
+    path = tmp_path / "blocked.yaml"
+    path.write_text(HOVER.read_text().replace(
+        "  obstacles:\n", "  obstacles:\n    - {type: box, lo: [5.5, 4.5, 0.0], hi: [6.5, 5.5, 1.0]}\n"))
+    out = fly_mission(FlyRequest(mission=str(path), quiet=True, log_dir=str(tmp_path)))
+    assert out.exit_code == EXIT_REFUSED and out.log_path is None
+    assert "landing spot" in out.error and "obstacle 0 (Box)" in out.error
+
+
 def test_the_connection_keys_and_the_flight_time_cap_are_honoured(tmp_path):
     """connection.url points at a running simulator; max_flight_time 3 s ends the flight as 'time cap', landed."""
     sim = start_sim(str(HOVER), lockstep=True)
