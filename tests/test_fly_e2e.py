@@ -1,7 +1,7 @@
 """`spgc fly` end to end over real UDP with the real simulator process, in lockstep.
 
-Each flight: mission -> plan and certificate -> `python -m sim` child -> arm, take off, offboard, track, hold,
-land, disarm -> MCAP log -> safety report from the log.
+Each flight: mission -> whole-flight plan and certificates -> `python -m sim` child -> arm, offboard on the ground,
+climb, capture, track, hold, descend, disarm -> MCAP log -> safety report from the log.
 """
 
 from __future__ import annotations
