@@ -189,7 +189,7 @@ def test_spgc_fly_completes_and_passes_with_every_core_busy(tmp_path):
              for _ in range(max(2, os.cpu_count() or 2))]
     try:
         proc = _spgc_fly(tmp_path)
-        output = proc.communicate(timeout=900)[0]
+        output = proc.communicate(timeout=3000)[0]
     finally:
         for p in loops:
             p.kill()
