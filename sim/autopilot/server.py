@@ -13,6 +13,7 @@ Two clocks:
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -61,6 +62,7 @@ class ServerConfig:
     telemetry_jitter: float = 0.0  # real time only: fast-trio sampling jitter, s (see link_timing)
     latency: float = 0.0  # real time only: one-way latency each way, s
     log_dir: str | None = None  # record this run as a .tlog there and serve the logs over MAVLink
+    parent_pid: int | None = None  # stop when this process is no longer our parent (it died)
 
 
 @dataclass
@@ -130,6 +132,15 @@ class Server:
     def _done(self) -> bool:
         return self.config.duration is not None and self.ap.t >= self.config.duration - 1e-9
 
+    _parent_checked = 0.0
+
+    def _orphaned(self, now: float) -> bool:
+        """The parent died (polled twice a second; on Linux PR_SET_PDEATHSIG usually signals first)."""
+        if self.config.parent_pid is None or now - self._parent_checked < 0.5:
+            return False
+        self._parent_checked = now
+        return os.getppid() != self.config.parent_pid
+
     def _run_realtime(self) -> int:
         self._commanded = True  # no beacon in real time: telemetry streams anyway
         dt = self.ap.dt / self.config.speed
@@ -145,6 +156,8 @@ class Server:
                     self.poll()
             self.poll()
             now = time.monotonic()
+            if self._orphaned(now):
+                return 4
             if now - due > REALTIME_MAX_LAG:
                 self.counters.overruns += 1
                 t0 += now - due - REALTIME_MAX_LAG
@@ -167,6 +180,8 @@ class Server:
                     beacon_at = now + 0.5
                 if self.config.lockstep_timeout is not None and now - waited_since > self.config.lockstep_timeout:
                     return 3
+                if self._orphaned(now):
+                    return 4
             if not self.running:
                 break
             ever = self._commanded = True

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 from spgc_drone.commands.flags import fraction, mavlink_url, preset
@@ -13,7 +14,9 @@ def register(subparsers) -> None:
     p.add_argument("--connect", metavar="URL", type=mavlink_url,
                    help="fly an already running autopilot (udpin://, udpout://, tcp:, serial) instead of starting "
                         "the simulator")
-    p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock")
+    p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock "
+                   "(default: the mission's connection.lockstep, true)")
+    p.add_argument("--lockstep", action="store_true", help="step-locked simulator even if the mission says not")
     p.add_argument("--inprocess", action="store_true",
                    help="run the simulator's autopilot inside this process (lockstep, no sockets)")
     p.add_argument("--mode", choices=["torque", "attitude", "baseline"], default=None,
@@ -35,6 +38,12 @@ def register(subparsers) -> None:
                    help="with --realtime: each sample taken up to S seconds late (e.g. 0.002)")
     p.add_argument("--latency", type=float, default=None, metavar="S",
                    help="with --realtime: one-way link latency in seconds, each way")
+    p.add_argument("--telemetry-timeout", type=float, default=None, metavar="S",
+                   help="end the flight after S wall seconds without telemetry (default: the mission's "
+                        "connection.telemetry_timeout, else 10 in lockstep, 2 in real time, 5 with --connect)")
+    p.add_argument("--max-flight-time", type=float, default=None, metavar="S",
+                   help="land along the certified path after S s of sim time since the offboard switch "
+                        "(default: the mission's max_flight_time, else 2 x the whole flight + 30 s)")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 
@@ -51,6 +60,14 @@ def _sim_args(args) -> tuple[str, ...]:
 def fly(args) -> int:
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
+    for flag, value in (("--telemetry-timeout", args.telemetry_timeout), ("--max-flight-time", args.max_flight_time)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            print(f"spgc fly: {flag}: expected a positive number of seconds, found {value}", file=sys.stderr)
+            return 2
+    if args.realtime and args.lockstep:
+        print("spgc fly: --realtime and --lockstep exclude each other", file=sys.stderr)
+        return 2
+    lockstep = False if args.realtime else (True if args.lockstep else None)
     sim_args = _sim_args(args)
     if sim_args and (not args.realtime or args.connect or args.inprocess):
         print("spgc fly: --telemetry-rate, --telemetry-jitter and --latency set the bundled simulator's "
@@ -67,10 +84,11 @@ def fly(args) -> int:
         if problem:
             print(f"spgc fly: {problem}", file=sys.stderr)
             return 2
-    req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=not args.realtime, mode=args.mode,
+    req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=lockstep, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
-                     controller=args.controller, sim_args=sim_args)
+                     controller=args.controller, telemetry_timeout=args.telemetry_timeout,
+                     max_flight_time=args.max_flight_time, sim_args=sim_args)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)
