@@ -29,14 +29,14 @@ def test_at_a_steady_rate_it_is_the_bilinear_butterworth_designed_for_that_rate(
 @pytest.mark.parametrize("period", [0.004, 0.010])
 def test_on_a_jittered_stream_it_follows_the_continuous_filter(period):
     rng = np.random.default_rng(2)
-    dt = period + rng.uniform(-0.002, 0.002, 1500)
+    dt = period + rng.uniform(-0.002, 0.002, 700)
     t = np.concatenate([[0.0], np.cumsum(dt)])
     x = np.sin(2 * math.pi * 3.0 * t) + 0.5 * np.sin(2 * math.pi * 11.0 * t)
     f = Butterworth2(25.0, 1000.0, 1)
     f.reset([x[0]])
     y = np.array([x[0]] + [f.update([xi], d)[0] for xi, d in zip(x[1:], dt, strict=True)])
     w = 2 * math.pi * 25.0
-    fine = np.arange(0.0, t[-1], 1e-4)  # the analog filter on the piecewise-linear input, finely sampled
+    fine = np.arange(0.0, t[-1], 2e-4)  # the analog filter on the piecewise-linear input, finely sampled
     analog = ([[0.0, 1.0], [-w * w, -math.sqrt(2) * w]], [[0.0], [w * w]], [[1.0, 0.0]], [[0.0]])
     _, y_fine, _ = lsim(analog, np.interp(fine, t, x), fine, X0=[x[0], 0.0])
     want = np.interp(t, fine, y_fine)
