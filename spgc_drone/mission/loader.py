@@ -101,16 +101,20 @@ class _Frame:
         return np.array([s[1], s[0], s[2]]) if self.enu else s
 
 
-def _index_lines(node: yaml.Node, key: str, out: dict[str, int]) -> None:
+def _index_lines(node: yaml.Node, key: str, out: dict[str, int], seen: set | None = None) -> None:
+    seen = set() if seen is None else seen
+    if id(node) in seen:  # an alias: its lines are the anchor's (and nested aliases would grow exponentially)
+        return
+    seen.add(id(node))
     if isinstance(node, yaml.MappingNode):
         for k, v in node.value:
             sub = f"{key}.{k.value}" if key else str(k.value)
             out[sub] = line_of(k)
-            _index_lines(v, sub, out)
+            _index_lines(v, sub, out, seen)
     elif isinstance(node, yaml.SequenceNode):
         for i, v in enumerate(node.value):
             out[f"{key}[{i}]"] = line_of(v)
-            _index_lines(v, f"{key}[{i}]", out)
+            _index_lines(v, f"{key}[{i}]", out, seen)
 
 
 def load_mission(path) -> Mission:
