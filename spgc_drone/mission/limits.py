@@ -28,6 +28,12 @@ MAX_OBSTACLES = 5_000
 MAX_COORDINATE = 1.0e6
 """Every coordinate and size of the world (m): beyond this, float arithmetic on the grid loses the centimetre."""
 
+MAX_LIMITS = {"v_max": 50.0, "a_max": 100.0, "j_max": 1000.0}
+"""Upper bounds of the reference's limits (m/s, m/s^2, m/s^3): far above any multirotor; beyond them the plan
+would be a path flown in no time, which no vehicle tracks."""
+MAX_HOLD_S = 3600.0
+"""Longest hover at the goal (s)."""
+
 _BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"), (codecs.BOM_UTF8, "utf-8-sig"),
          (codecs.BOM_UTF16_LE, "utf-16"), (codecs.BOM_UTF16_BE, "utf-16"))
 URL_FORMS = ("udpin://HOST:PORT", "udpout://HOST:PORT", "udp:HOST:PORT", "udpin:HOST:PORT", "udpout:HOST:PORT",

@@ -12,6 +12,8 @@ from sim.params import Disturbances, SimConfig
 from sim.physics.wind import GustShape
 from spgc_drone.control.config import PRESETS, ControllerConfig, controller_preset
 from spgc_drone.mission.limits import (
+    MAX_HOLD_S,
+    MAX_LIMITS,
     check_connection,
     check_grid,
     check_sim,
@@ -240,6 +242,9 @@ def load_mission(path) -> Mission:
                 "a positive number",
                 str(getattr(limits, f.name)),
             )
+        if getattr(limits, f.name) > MAX_LIMITS[f.name]:
+            fail(src, child(get("limits"), f.name), f"limits.{f.name}", f"at most {MAX_LIMITS[f.name]:g}",
+                 f"{getattr(limits, f.name):g}")
     planner = (
         from_node(PlannerSettings, get("planner"), src, "planner") if get("planner") else PlannerSettings()
     )
@@ -257,8 +262,8 @@ def load_mission(path) -> Mission:
         from_node(LoggingSettings, get("logging"), src, "logging") if get("logging") else LoggingSettings()
     )
     hold = as_float(get("duration_hold"), src, "duration_hold") if get("duration_hold") else 2.0
-    if hold < 0:
-        fail(src, get("duration_hold"), "duration_hold", "a time >= 0 (s)", str(hold))
+    if not 0 <= hold <= MAX_HOLD_S:
+        fail(src, get("duration_hold"), "duration_hold", f"a time from 0 to {MAX_HOLD_S:.0f} s", f"{hold:g}")
     arm = get("arm")
     if arm is not None and kind != MissionKind.ARM:
         fail(
