@@ -499,8 +499,8 @@ def _sim(node: yaml.Node | None, src: str, seed: int, fr: _Frame) -> SimConfig:
         return base
     cfg = from_node(SimConfig, node, src, "sim", base=base)
     check_sim(src, node, cfg)
-    if cfg.rate_hz <= 0:
-        fail(src, child(node, "rate_hz"), "sim.rate_hz", "a positive rate (Hz)", str(cfg.rate_hz))
+    if not 10.0 <= cfg.rate_hz <= 10_000.0:  # the controller's sample time and the physics step
+        fail(src, child(node, "rate_hz"), "sim.rate_hz", "a rate from 10 to 10000 Hz", f"{cfg.rate_hz:g}")
     if cfg.vehicle.mass <= 0 or cfg.vehicle.radius <= 0:
         fail(
             src,
