@@ -87,7 +87,7 @@ def _kkt_rows(quick: bool) -> list[dict]:
     S = 20
     pts = np.cumsum(np.random.default_rng(0).uniform(0.5, 1.5, (S + 1, 3)), axis=0)
     T = np.ones(S)
-    H = _cost(T)
+    H = _cost(T).toarray()
     A, b = _constraints(pts[:, 0], T, np.zeros(S + 1, bool))
     kkt = np.block([[H, A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
     rhs = np.concatenate([np.zeros(H.shape[0]), b])

@@ -46,11 +46,15 @@ def allocate_times(points: np.ndarray, limits: Limits) -> np.ndarray:
 
 
 def _constraints(points: np.ndarray, T: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Equality rows (one axis): rest at both ends, C^3 junctions, fixed junction positions (waypoints)."""
+    """Equality rows: rest at both ends, C^3 junctions, fixed junction positions (waypoints).
+
+    The rows are the same for every axis; points (S+1,) gives one right-hand side, (S+1, m) one column per axis.
+    """
     S, n = T.shape[0], DEGREE
     nv = S * (n + 1)
     D = [diff_matrix_r(n, r) for r in range(CONTINUITY + 1)]
     rows, rhs = [], []
+    zero = np.zeros(np.shape(points)[1:])
 
     def row() -> np.ndarray:
         return np.zeros(nv)
@@ -59,18 +63,18 @@ def _constraints(points: np.ndarray, T: np.ndarray, fixed: np.ndarray) -> tuple[
         a = row()
         a[: n + 1] = D[r][0]
         rows.append(a)
-        rhs.append(points[0] if r == 0 else 0.0)
+        rhs.append(points[0] if r == 0 else zero)
         a = row()
         a[(S - 1) * (n + 1) :] = D[r][-1]
         rows.append(a)
-        rhs.append(points[-1] if r == 0 else 0.0)
+        rhs.append(points[-1] if r == 0 else zero)
     for j in range(S - 1):
         for r in range(CONTINUITY + 1):
             a = row()
             a[j * (n + 1) : (j + 1) * (n + 1)] = D[r][-1] / T[j] ** r
             a[(j + 1) * (n + 1) : (j + 2) * (n + 1)] = -D[r][0] / T[j + 1] ** r
             rows.append(a)
-            rhs.append(0.0)
+            rhs.append(zero)
         if fixed[j + 1]:
             a = row()
             a[(j + 1) * (n + 1) - 1] = 1.0
@@ -79,18 +83,20 @@ def _constraints(points: np.ndarray, T: np.ndarray, fixed: np.ndarray) -> tuple[
     A = np.array(rows)
     b = np.array(rhs, float)
     scale = np.abs(A).max(axis=1)
-    return A / scale[:, None], b / scale
+    return A / scale[:, None], b / scale.reshape(-1, *([1] * (b.ndim - 1)))
 
 
-def _cost(T: np.ndarray) -> np.ndarray:
-    """Block-diagonal Hessian of the snap integral sum_j T_j^-7 c_j' D4' G D4 c_j (one axis)."""
+def _cost(T: np.ndarray) -> sp.csc_matrix:
+    """Block-diagonal Hessian of the snap integral sum_j T_j^-7 c_j' D4' G D4 c_j (one axis), max |entry| 1.
+
+    Sparse: the blocks are 8 x 8, the dense matrix (8 S)^2.
+    """
     n = DEGREE
     D4 = diff_matrix_r(n, 4)
     Q = D4.T @ gram(n - 4) @ D4
-    H = np.zeros((T.shape[0] * (n + 1),) * 2)
-    for j, Tj in enumerate(T):
-        H[j * (n + 1) : (j + 1) * (n + 1), j * (n + 1) : (j + 1) * (n + 1)] = Q / Tj ** (2 * 4 - 1)
-    return H / np.abs(H).max()
+    w = T ** -(2 * 4 - 1)
+    w = w / (w.max() * np.abs(Q).max())
+    return sp.block_diag([Q * wj for wj in w], format="csc")
 
 
 def solve_min_snap(
@@ -113,12 +119,12 @@ def solve_min_snap(
     lo[thin] = hi[thin] = 0.5 * (lo[thin] + hi[thin])
     sols, need_qp = [], []
     nv = S * (n + 1)
-    eqs = [_constraints(points[:, i], Tn, fixed) for i in range(m)]
+    A, B = _constraints(points, Tn, fixed)
+    eqs = [(A, B[:, i]) for i in range(m)]
     # The equality rows depend on T and the fixed junctions only, not on the axis: one sparse LU of the KKT
     # system serves every axis. Sparse (SuperLU) rather than dense LAPACK: no BLAS thread pool, whose
     # spinning threads made planning times swing by 10x on a busy machine.
-    A = eqs[0][0]
-    kkt = sp.bmat([[sp.csc_matrix(H), sp.csc_matrix(A.T)], [sp.csc_matrix(A), None]], format="csc")
+    kkt = sp.bmat([[H, sp.csc_matrix(A.T)], [sp.csc_matrix(A), None]], format="csc")
     rhs = np.stack([np.concatenate([np.zeros(nv), b]) for _, b in eqs], axis=1)
     try:
         with warnings.catch_warnings():
@@ -141,12 +147,12 @@ def solve_min_snap(
     return PiecewiseBezier(np.concatenate([[0.0], np.cumsum(T)]), ctrl)
 
 
-def _clarabel_qp(H: np.ndarray, eqs: list, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+def _clarabel_qp(H: sp.csc_matrix, eqs: list, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
     import clarabel
 
     k, nv = len(eqs), H.shape[0]
-    P = sp.block_diag([sp.csc_matrix(np.triu(H))] * k, format="csc")
-    Aeq = sp.block_diag([sp.csr_matrix(A) for A, _ in eqs], format="csc")
+    P = sp.block_diag([sp.triu(H, format="csc")] * k, format="csc")
+    Aeq = sp.block_diag([sp.csr_matrix(eqs[0][0])] * k, format="csc")  # the same rows on every axis
     beq = np.concatenate([b for _, b in eqs])
     eye = sp.identity(k * nv, format="csc")
     A = sp.vstack([Aeq, eye, -eye], format="csc")
