@@ -13,6 +13,8 @@ from sim.params import Disturbances, SimConfig
 from sim.physics.wind import GustShape
 from spgc_drone.control.config import PRESETS, ControllerConfig, controller_preset
 from spgc_drone.mission.limits import (
+    MAX_HOLD_S,
+    MAX_LIMITS,
     check_connection,
     check_grid,
     check_sim,
@@ -103,16 +105,20 @@ class _Frame:
         return np.array([s[1], s[0], s[2]]) if self.enu else s
 
 
-def _index_lines(node: yaml.Node, key: str, out: dict[str, int]) -> None:
+def _index_lines(node: yaml.Node, key: str, out: dict[str, int], seen: set | None = None) -> None:
+    seen = set() if seen is None else seen
+    if id(node) in seen:  # an alias: its lines are the anchor's (and nested aliases would grow exponentially)
+        return
+    seen.add(id(node))
     if isinstance(node, yaml.MappingNode):
         for k, v in node.value:
             sub = f"{key}.{k.value}" if key else str(k.value)
             out[sub] = line_of(k)
-            _index_lines(v, sub, out)
+            _index_lines(v, sub, out, seen)
     elif isinstance(node, yaml.SequenceNode):
         for i, v in enumerate(node.value):
             out[f"{key}[{i}]"] = line_of(v)
-            _index_lines(v, f"{key}[{i}]", out)
+            _index_lines(v, f"{key}[{i}]", out, seen)
 
 
 def load_mission(path) -> Mission:
@@ -238,6 +244,9 @@ def load_mission(path) -> Mission:
                 "a positive number",
                 str(getattr(limits, f.name)),
             )
+        if getattr(limits, f.name) > MAX_LIMITS[f.name]:
+            fail(src, child(get("limits"), f.name), f"limits.{f.name}", f"at most {MAX_LIMITS[f.name]:g}",
+                 f"{getattr(limits, f.name):g}")
     planner = (
         from_node(PlannerSettings, get("planner"), src, "planner") if get("planner") else PlannerSettings()
     )
@@ -255,8 +264,8 @@ def load_mission(path) -> Mission:
         from_node(LoggingSettings, get("logging"), src, "logging") if get("logging") else LoggingSettings()
     )
     hold = as_float(get("duration_hold"), src, "duration_hold") if get("duration_hold") else 2.0
-    if hold < 0:
-        fail(src, get("duration_hold"), "duration_hold", "a time >= 0 (s)", str(hold))
+    if not 0 <= hold <= MAX_HOLD_S:
+        fail(src, get("duration_hold"), "duration_hold", f"a time from 0 to {MAX_HOLD_S:.0f} s", f"{hold:g}")
     cap = as_float(get("max_flight_time"), src, "max_flight_time") if get("max_flight_time") else None
     if cap is not None and not (math.isfinite(cap) and cap > 0):
         fail(src, get("max_flight_time"), "max_flight_time", "a positive time (s)", str(cap))
@@ -501,8 +510,8 @@ def _sim(node: yaml.Node | None, src: str, seed: int, fr: _Frame) -> SimConfig:
         return base
     cfg = from_node(SimConfig, node, src, "sim", base=base)
     check_sim(src, node, cfg)
-    if cfg.rate_hz <= 0:
-        fail(src, child(node, "rate_hz"), "sim.rate_hz", "a positive rate (Hz)", str(cfg.rate_hz))
+    if not 10.0 <= cfg.rate_hz <= 10_000.0:  # the controller's sample time and the physics step
+        fail(src, child(node, "rate_hz"), "sim.rate_hz", "a rate from 10 to 10000 Hz", f"{cfg.rate_hz:g}")
     if cfg.vehicle.mass <= 0 or cfg.vehicle.radius <= 0:
         fail(
             src,
