@@ -91,6 +91,7 @@ def run_closed_loop(
     world=None,
     on_step: Callable[[float, object, QuadStep, object], None] | None = None,
     control_rate_hz: float | None = None,
+    diverged_error: float = DIVERGED_ERROR,
 ) -> RunResult:
     """Fly ``reference`` (``evaluate(t) -> (p, v, a, j)``) for ``duration`` s, starting trimmed on it.
 
@@ -103,7 +104,7 @@ def run_closed_loop(
     is held in between (zero-order hold); ``on_step`` is then called at the control samples only. The true
     error is still checked at every physics step. Any plug-in whose step has ``command`` (normalised torque
     and thrust), ``position.e1``, ``position.violation`` and ``saturated`` can be flown
-    (spgc_drone.evaluation.registry).
+    (spgc_drone.evaluation.registry). ``diverged_error`` (m) is where the run counts as lost and stops.
     """
     dt = 1.0 / sim.rate_hz
     n = int(round(duration * sim.rate_hz))
@@ -136,7 +137,7 @@ def run_closed_loop(
         p_rows[k] = p
         e1_rows[k] = step.position.e1
         err = max(abs(p[0] - pk[0]), abs(p[1] - pk[1]), abs(p[2] - pk[2]))
-        if not err <= DIVERGED_ERROR:  # also catches NaN
+        if not err <= diverged_error:  # also catches NaN
             diverged, k_end = True, k + 1
             break
         quad.step(rotors)

@@ -104,7 +104,7 @@ def test_batch_controller_matches_scalar(preset):
             assert bool(got.violation[i]) == st.position.violation
             assert bool(got.saturated[i]) == st.saturated
             seen_violation |= st.position.violation
-            seen_cap |= bool(np.any(np.asarray(st.position.P) == 50.0))
+            seen_cap |= bool(np.any(np.asarray(st.position.P) == c.position.gains.P_max))  # the loop-derived cap
     assert worst < 1e-9
     assert seen_violation  # the guard branch was exercised
     if preset == "default":

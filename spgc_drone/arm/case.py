@@ -54,6 +54,7 @@ class GainsSpec:
     eps_lo: Vec
     eps_hi: Vec
     barrier: bool = True
+    cap_margin_deg: float | None = None  # cap the barrier where the loop keeps this phase margin (None: uncapped)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from spgc_drone.arm.case import ArmCase, ArmControllerKind, Differentiation
 from spgc_drone.arm.comparison import JacobianTransposePD
 from spgc_drone.arm.reference import CircleReference
 from spgc_drone.control.differentiators import BackwardDifference, LevantDifferentiator, StateVariableFilter
+from spgc_drone.control.loop import first_order_loop, loop_cap
 from spgc_drone.control.position import SPGCController, SPGCGainsND, lemma1_report
 
 LOST_FACTOR = 20.0
@@ -62,12 +63,47 @@ class ArmRun:
     stop_reason: str
 
 
+@dataclass(frozen=True)
+class ArmLoop:
+    """The arm's one-step-backward acceleration loop at the start pose, and the barrier cap it allows."""
+
+    rho: float  # spectral radius of I - g gbar^+ (the per-sample contraction in task space)
+    tau: float  # its time constant t_s / (1 - rho), s
+    P_max: float  # loop_cap at the case's phase margin
+
+
+def arm_loop(case: ArmCase) -> ArmLoop:
+    """The inner loop the barrier sits in on the arm: a first-order lag tau = t_s / (1 - rho) at q0.
+
+    rho comes from the nominal model's g = J M^-1 at the start pose (a design-time figure, like the drone's
+    nominal vehicle: the controller itself still sees tip data only); the cap is loop_cap on it with the
+    slowest axis's L1, L2 (the arms have K1 = 0).
+    """
+    cfg = plant_config(case)
+    plant = ArmPlant(cfg)
+    gbar = np.asarray(case.gains.gbar, float)
+    g = input_matrix(plant.model, case.tool, 0.0, plant.state.q)
+    m = gbar.shape[0]
+    rho = float(np.max(np.abs(np.linalg.eigvals(np.eye(m) - g @ np.linalg.pinv(gbar)))))
+    ts = 1.0 / case.rate_hz
+    tau = ts / max(1.0 - rho, 1e-9)
+    G = first_order_loop(tau, case.rate_hz)
+    margin = case.gains.cap_margin_deg if case.gains.cap_margin_deg is not None else 30.0
+    caps = [loop_cap(float(case.gains.L1[i]), float(case.gains.L2[i]), 0.0, G, margin) for i in range(m)]
+    return ArmLoop(rho=rho, tau=tau, P_max=min(caps))
+
+
 def build_controller(case: ArmCase) -> SPGCController:
-    """The shared SP-PGC core with the case's gains (the same class the drone flies)."""
+    """The shared SP-PGC core with the case's gains (the same class the drone flies).
+
+    With ``gains.cap_margin_deg`` set, the barrier is capped where the loop keeps that margin (arm_loop).
+    """
     g = case.gains
+    P_max = arm_loop(case).P_max if (g.barrier and g.cap_margin_deg is not None) else None
     return SPGCController(SPGCGainsND(
         gbar=np.asarray(g.gbar, float), L1=np.asarray(g.L1, float), L2=np.asarray(g.L2, float),
-        eps_lo=np.asarray(g.eps_lo, float), eps_hi=np.asarray(g.eps_hi, float), barrier=g.barrier))
+        eps_lo=np.asarray(g.eps_lo, float), eps_hi=np.asarray(g.eps_hi, float), barrier=g.barrier,
+        P_max=P_max))
 
 
 def build_reference(case: ArmCase) -> CircleReference:

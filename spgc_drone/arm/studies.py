@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.arm.params import ToolParams, TorquePush
-from spgc_drone.arm.case import ArmCase, GainsSpec
+from spgc_drone.arm.case import ArmCase
 from spgc_drone.arm.metrics import ArmMetrics, compute_metrics
 from spgc_drone.arm.runner import run_case
 
@@ -16,7 +16,20 @@ def scaled_gbar(case: ArmCase, factor: float) -> ArmCase:
     """The case with gbar multiplied by ``factor`` (the prototype's smallest change for the push: 0.5)."""
     g = case.gains
     gbar = tuple(tuple(factor * v for v in row) for row in g.gbar)
-    return replace(case, gains=GainsSpec(gbar, g.L1, g.L2, g.eps_lo, g.eps_hi, g.barrier))
+    return replace(case, gains=replace(g, gbar=gbar))
+
+
+def barrier_variant(case: ArmCase, variant: str) -> ArmCase:
+    """The case's gains with the paper's uncapped barrier ("barrier"), the loop-derived cap ("loop-cap", a
+    30 deg phase margin) or P = I ("no-barrier")."""
+    g = case.gains
+    if variant == "barrier":
+        return replace(case, gains=replace(g, barrier=True, cap_margin_deg=None))
+    if variant == "loop-cap":
+        return replace(case, gains=replace(g, barrier=True, cap_margin_deg=30.0))
+    if variant == "no-barrier":
+        return replace(case, gains=replace(g, barrier=False, cap_margin_deg=None))
+    raise ValueError(f"unknown barrier variant {variant!r}; expected barrier, loop-cap or no-barrier")
 
 
 def without_drift(case: ArmCase) -> ArmCase:

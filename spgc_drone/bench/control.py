@@ -1,4 +1,9 @@
-"""Controller and in-process loop speed: step times and the real-time factor at 1 kHz."""
+"""Controller and in-process loop speed (step times, real-time factor at 1 kHz) and the inner loop's step response.
+
+The step-response rows are the default controller's commanded-to-realised acceleration (estimator, INDI,
+motors and rigid body in the loop; spgc_drone.evaluation.inner_loop), each against the same run's
+measurement of the `paper` preset's attitude loop (INDI Kp 220, Kd 26) as the baseline.
+"""
 
 from __future__ import annotations
 
@@ -41,4 +46,33 @@ def run(quick: bool = False) -> list[dict]:
                  "note": "baseline = the 20x target"})
     rows.append({"area": "control", "name": "in-process loop step", "value": wall / (duration * 1000) * 1e6,
                  "unit": "us"})
+    rows.extend(step_response_rows(quick))
+    return rows
+
+
+def step_response_rows(quick: bool = False) -> list[dict]:
+    """t10/t50/t90 and overshoot per axis, phase at 1, 2 and 4 Hz, and t90 at 60 ms motor lag (default vs paper)."""
+    from spgc_drone.control.config import controller_preset
+    from spgc_drone.evaluation.inner_loop import phase_at, step_response
+
+    new, old = controller_preset("default"), controller_preset("paper")
+    rows = []
+
+    def row(name, value, unit, base, note=""):
+        r = {"area": "control", "name": name, "value": value, "unit": unit, "baseline": base, "note": note}
+        if base not in (None, 0.0):
+            r["ratio"] = value / base
+        rows.append(r)
+
+    for axis in ("x", "z"):
+        a, b = step_response(new, axis), step_response(old, axis)
+        label = "lateral" if axis == "x" else "vertical"
+        for key in ("t10", "t50", "t90"):
+            row(f"accel step {label} {key}", getattr(a, key) * 1e3, "ms", getattr(b, key) * 1e3,
+                "baseline = paper preset's attitude loop" if key == "t10" else "")
+        row(f"accel step {label} overshoot", a.overshoot * 100, "%", b.overshoot * 100)
+    a, b = step_response(new, "x", motor_tau=0.06), step_response(old, "x", motor_tau=0.06)
+    row("accel step lateral t90, motors 60 ms", a.t90 * 1e3, "ms", b.t90 * 1e3, f"overshoot {a.overshoot:.0%}")
+    for f in ((2.0,) if quick else (1.0, 2.0, 4.0)):
+        row(f"accel lateral phase at {f:g} Hz", phase_at(new, f)[1], "deg", phase_at(old, f)[1])
     return rows

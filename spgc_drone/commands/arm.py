@@ -21,6 +21,9 @@ def register(subparsers) -> None:
                    help="instead of the run: bisect the largest joint-1 push (0.3 s, N m) the gains hold")
     p.add_argument("--gbar-scale", type=float, nargs="+", default=[1.0],
                    help="with --push-limit: gbar scale factors to try (default 1.0)")
+    p.add_argument("--barrier", nargs="+", default=None, choices=("barrier", "loop-cap", "no-barrier"),
+                   help="with --push-limit: also compare the paper's uncapped barrier, the loop-derived cap "
+                        "(30 deg phase margin on the arm's inner loop) and P = I")
     p.set_defaults(func=_handler)
 
 
@@ -52,15 +55,24 @@ def _handler(args: argparse.Namespace) -> int:
 
 def _push_limits(args: argparse.Namespace) -> int:
     from spgc_drone.arm.case import load_arm_case
-    from spgc_drone.arm.studies import push_limit, scaled_gbar
+    from spgc_drone.arm.runner import arm_loop
+    from spgc_drone.arm.studies import barrier_variant, push_limit, scaled_gbar
 
-    print(f"{'case':<28} {'gbar x':>6} {'held (N m)':>10} {'broke (N m)':>11}  max |e| at the held push")
+    variants = args.barrier or [None]
+    print(f"{'case':<28} {'gbar x':>6} {'barrier':>10} {'P_max':>7} {'held (N m)':>10} {'broke (N m)':>11}  "
+          "max |e| at the held push")
     for path in args.missions:
         mf = load_arm_case(path)
         for scale in args.gbar_scale:
-            res = push_limit(scaled_gbar(mf.case, scale), seed=mf.seed)
-            held = [m for mag, m in res.trials if mag == res.held]
-            peak = f"{held[0].max_abs_e.max() * 1e3:.2f} mm" if held else "(not run: 0 assumed held)"
-            broke = f"{res.broke:.3f}" if res.broke is not None else "none"
-            print(f"{mf.name:<28} {scale:>6.3g} {res.held:>10.3f} {broke:>11}  {peak}")
+            for variant in variants:
+                case = scaled_gbar(mf.case, scale)
+                case = case if variant is None else barrier_variant(case, variant)
+                cap = f"{arm_loop(case).P_max:.1f}" if case.gains.cap_margin_deg is not None else "-"
+                res = push_limit(case, seed=mf.seed)
+                held = [m for mag, m in res.trials if mag == res.held]
+                peak = f"{held[0].max_abs_e.max() * 1e3:.2f} mm" if held else "(not run: 0 assumed held)"
+                broke = f"{res.broke:.3f}" if res.broke is not None else "none"
+                label = variant or ("barrier" if case.gains.barrier else "no-barrier")
+                print(f"{mf.name:<28} {scale:>6.3g} {label:>10} {cap:>7} {res.held:>10.3f} {broke:>11}  {peak}",
+                      flush=True)
     return 0

@@ -120,6 +120,11 @@ class INDIAttitude:
         self._gyro_f = Butterworth2(gains.gyro_filter_hz, rate_hz, 3)
         self._tau_f = Butterworth2(gains.gyro_filter_hz, rate_hz, 3)
         self._w_prev: list[float] | None = None
+        self._tilt_limit = gains.tilt_accel_limit
+        lead = gains.motor_lead_tau
+        self._lead = None if lead is None else (float(vehicle.motor_tau), float(lead))
+        self._lead_x: list[float] = [0.0, 0.0]
+        self._lead_y: list[float] = [0.0, 0.0]
 
     def update(
         self,
@@ -129,7 +134,8 @@ class INDIAttitude:
         q_des: Sequence[float],
         omega_ff: Sequence[float],
     ) -> AttitudeOutput:
-        if self._w_prev is None:
+        first = self._w_prev is None
+        if first:
             self._gyro_f.reset(gyro)
             self._tau_f.reset(tau_realised)
             self._w_prev = [float(g) for g in gyro]
@@ -143,8 +149,50 @@ class INDIAttitude:
         err = (s * qe[1], s * qe[2], s * qe[3])
         Kp, Kd, J = self.Kp, self.Kd, self.J
         alpha_des = tuple(Kp[i] * err[i] + Kd[i] * (omega_ff[i] - float(gyro[i])) for i in range(3))
+        if self._tilt_limit is not None:
+            alpha_des = self._tilt_priority(err, gyro, omega_ff, alpha_des)
         tau = tuple(tau0[i] + J[i] * (alpha_des[i] - alpha_f[i]) for i in range(3))
+        if self._lead is not None:
+            tau = self._motor_lead(tau, first)
         return AttitudeOutput(tau=tau, alpha_des=alpha_des, alpha_f=alpha_f, att_error=err)
+
+    def _tilt_priority(self, err, gyro, omega_ff, alpha_des) -> tuple[float, float, float]:
+        """Roll and pitch as a rate cascade whose rate demand is the square-root braking curve for large errors.
+
+        alpha_des = Kd (omega_cmd + omega_ff - omega) with omega_cmd = (Kp / Kd) err is the PD exactly; the
+        demand is limited to sqrt(2 a |err|) (a = tilt_accel_limit), the rate from which the vehicle can still
+        brake to the target at a, so a tilt demand beyond the torque the rotors have does not overshoot into a
+        saturated limit cycle.
+        """
+        a = self._tilt_limit
+        out = list(alpha_des)
+        for i in range(2):
+            e = err[i]
+            w_cmd = self.Kp[i] / self.Kd[i] * e
+            w_max = math.sqrt(2.0 * a * abs(e))
+            if abs(w_cmd) > w_max:
+                w_cmd = w_max if e > 0 else -w_max
+                out[i] = self.Kd[i] * (w_cmd + omega_ff[i] - float(gyro[i]))
+        return (out[0], out[1], out[2])
+
+    def _motor_lead(self, tau: tuple[float, float, float], first: bool) -> tuple[float, float, float]:
+        """Roll and pitch torque through the motor-inverse lead (yaw is left to the slow yaw loop)."""
+        tn, tf = self._lead
+        if first:
+            self._lead_x = [tau[0], tau[1]]
+            self._lead_y = [tau[0], tau[1]]
+            return tau
+        out = [0.0, 0.0]
+        for i in range(2):
+            out[i] = _lead_step(tn, tf, self.dt, tau[i], self._lead_x[i], self._lead_y[i])
+            self._lead_x[i] = tau[i]
+            self._lead_y[i] = out[i]
+        return (out[0], out[1], tau[2])
+
+
+def _lead_step(tn: float, tf: float, dt: float, x: float, x_prev: float, y_prev: float) -> float:
+    """One backward-Euler step of (1 + tn s) / (1 + tf s)."""
+    return (tf * y_prev + tn * (x - x_prev) + dt * x) / (tf + dt)
 
 
 def thrust_axis(q: Sequence[float]) -> tuple[float, float, float]:

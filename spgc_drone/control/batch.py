@@ -167,7 +167,7 @@ class BatchSPGCQuadController:
         for i in range(n):
             key = (*lo[i].tolist(), *hi[i].tolist())
             if key not in scalar:
-                scalar[key] = SPGCController(position_gains(config, lo[i], hi[i]))
+                scalar[key] = SPGCController(position_gains(config, lo[i], hi[i], rate_hz))
             ctrl = scalar[key]
             for ax in range(3):
                 cap = ctrl._caps[ax]
@@ -182,8 +182,12 @@ class BatchSPGCQuadController:
         self.L2 = np.asarray(pg.L2, float)
         self.K1 = np.asarray(pg.K1, float)
         self.barrier = bool(pg.barrier)
-        self.P_max = float(pg.P_max) if pg.P_max is not None else 0.0
-        self.capped = self.barrier and pg.P_max is not None
+        cap = first.gains.P_max  # the loop-derived cap when the configuration asks for one
+        self.P_max = float(cap) if cap is not None else 0.0
+        self.capped = self.barrier and cap is not None
+        fc = pg.barrier_filter_hz
+        self._sched_alpha = 1.0 - np.exp(-2.0 * np.pi * fc / rate_hz) if fc else None
+        self._e_sched: np.ndarray | None = None
         self.cap_lo, self.cap_hi = caps[:, 0, :], caps[:, 1, :]
         cut = pg.accel_filter_hz
         self._fx = BatchButterworth2(cut, rate_hz, (n, 3)) if cut else None
@@ -197,6 +201,11 @@ class BatchSPGCQuadController:
         self._gyro_f = BatchButterworth2(att.gyro_filter_hz, rate_hz, (n, 3))
         self._tau_f = BatchButterworth2(att.gyro_filter_hz, rate_hz, (n, 3))
         self._w_prev: np.ndarray | None = None
+        self._tilt_limit = att.tilt_accel_limit
+        lead = att.motor_lead_tau
+        self._lead = None if lead is None else (float(self.vehicle.motor_tau), float(lead))
+        self._lead_x: np.ndarray | None = None
+        self._lead_y: np.ndarray | None = None
         v = self.vehicle
         self.a = v.arm_length / np.sqrt(2.0)
         self.k_yaw = v.yaw_torque_per_thrust
@@ -218,7 +227,17 @@ class BatchSPGCQuadController:
             return x2dot, u_real
         return self._fx.update(x2dot), self._fu.update(u_real)
 
-    def _position(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d):
+    def _schedule_error(self, x1, x2, p_d, v_d) -> np.ndarray:
+        """SPGCQuadController._schedule_error: e1 through the complementary filter."""
+        e = x1 - p_d
+        if self._e_sched is None:
+            self._e_sched = e
+            return e
+        pred = self._e_sched + (1.0 / self.rate_hz) * (x2 - v_d)
+        self._e_sched = pred + self._sched_alpha * (e - pred)
+        return self._e_sched
+
+    def _position(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None):
         """SPGCController.update, eqs. (16)-(22), per vehicle and axis."""
         lo, hi = self.eps_lo, self.eps_hi
         e = x1 - p_d
@@ -227,16 +246,21 @@ class BatchSPGCQuadController:
         g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
         eg = np.where(e > g_hi, g_hi, np.where(e < g_lo, g_lo, e))  # blf.guard
         if self.barrier:
+            es = e if e_sched is None else e_sched  # the error the gain is scheduled on
+            inside_s = (-lo < es) & (es < hi)
+            esg = np.where(es > g_hi, g_hi, np.where(es < g_lo, g_lo, es))
             with np.errstate(all="ignore"):
-                P, ph, dph = blf.barrier_terms(eg, lo, hi)
-            within = inside & (g_lo <= e) & (e <= g_hi)
+                P, ph, dph = blf.barrier_terms(esg, lo, hi)
+            within = inside_s & (g_lo <= es) & (es <= g_hi)
             dph = np.where(within, dph, 0.0)  # beyond the guard phi is frozen
             if self.capped:
-                cap = ~((self.cap_lo < e) & (e < self.cap_hi))
+                cap = ~((self.cap_lo < es) & (es < self.cap_hi))
                 Pm = self.P_max
                 P = np.where(cap, Pm, P)
-                ph = np.where(cap, e / Pm, ph)
+                ph = np.where(cap, es / Pm, ph)
                 dph = np.where(cap, 1.0 / Pm, dph)
+            if e_sched is not None:
+                ph = e / P
         else:
             P, ph, dph = np.ones_like(e), e, np.ones_like(e)
         L1, K1 = self.L1, self.K1
@@ -284,8 +308,10 @@ class BatchSPGCQuadController:
         T_total = T[0] + T[1] + T[2] + T[3]
         u_real = np.stack((-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total), axis=1)
         x2dot_0, u_0 = self._estimate(a_world, u_real)
+        x1, x2 = np.asarray(meas.p, float), np.asarray(meas.v, float)
+        e_sched = None if self._sched_alpha is None else self._schedule_error(x1, x2, ref.p, ref.v)
         u, du, e1, e2, z, zd, P, margin, violation = self._position(
-            np.asarray(meas.p, float), np.asarray(meas.v, float), x2dot_0, u_0, ref.p, ref.v, ref.a
+            x1, x2, x2dot_0, u_0, ref.p, ref.v, ref.a, e_sched
         )
         ul, saturated = self._limit(u)
         u_dot = (self._gbar_inv * ref.j).T if self.config.position.jerk_feedforward else None
@@ -324,8 +350,9 @@ class BatchSPGCQuadController:
     def _attitude(
         self, q: np.ndarray, gyro: np.ndarray, tau_real: np.ndarray, q_des: np.ndarray, omega_ff: np.ndarray
     ) -> np.ndarray:
-        """INDIAttitude.update: tau = tau_0f + J (alpha_des - alpha_f)."""
-        if self._w_prev is None:
+        """INDIAttitude.update: tau = tau_0f + J (alpha_des - alpha_f), then the motor-inverse lead if set."""
+        first = self._w_prev is None
+        if first:
             self._gyro_f.reset(gyro)
             self._tau_f.reset(tau_real)
             self._w_prev = gyro
@@ -347,4 +374,23 @@ class BatchSPGCQuadController:
         s = np.where(qe_w >= 0, 2.0, -2.0)[:, None]
         err = s * qe
         alpha_des = self.Kp * err + self.Kd * (omega_ff.T - gyro)
-        return tau0 + self.J * (alpha_des - alpha_f)
+        if self._tilt_limit is not None:  # INDIAttitude._tilt_priority
+            e = err[:, :2]
+            Kp, Kd = self.Kp[:2], self.Kd[:2]
+            w_cmd = Kp / Kd * e
+            w_max = np.sqrt(2.0 * self._tilt_limit * np.abs(e))
+            over = np.abs(w_cmd) > w_max
+            w_lim = np.where(e > 0, w_max, -w_max)
+            limited = Kd * (w_lim + omega_ff.T[:, :2] - gyro[:, :2])
+            alpha_des = np.concatenate((np.where(over, limited, alpha_des[:, :2]), alpha_des[:, 2:]), axis=1)
+        tau = tau0 + self.J * (alpha_des - alpha_f)
+        if self._lead is None:
+            return tau
+        tn, tf = self._lead
+        x = tau[:, :2]
+        if first:
+            self._lead_x, self._lead_y = x.copy(), x.copy()
+            return tau
+        y = (tf * self._lead_y + tn * (x - self._lead_x) + self.dt * x) / (tf + self.dt)
+        self._lead_x, self._lead_y = x.copy(), y
+        return np.concatenate((y, tau[:, 2:]), axis=1)

@@ -35,6 +35,13 @@ class PositionGains:
     it cannot outrun the attitude loop (None: the paper's law, uncapped). K1 >= 0 adds a plain proportional
     term to the stabilising function, z = p_d_dot - P^-1 L1 e1 - K1 e1, which keeps (18) an upper bound of
     V1_dot (the extra term is -e1' P K1 e1 <= 0), so Theorem 1's proof is unchanged (K1 = 0 is the paper).
+
+    ``cap_margin_deg`` (None: use ``P_max`` as given) derives the cap from the loop instead: the largest P at
+    which the linearised position loop on the vehicle's inner loop keeps that phase margin
+    (spgc_drone.control.loop.loop_cap), recomputed for the controller's vehicle, attitude gains and rate.
+    ``barrier_filter_hz`` (None: the measured e1) evaluates the barrier's gain on e1 through a complementary
+    filter of that crossover (position below it, the integrated velocity error above), so that measurement
+    noise on e1 cannot drive P up while the true error is small; the law still multiplies the measured e1.
     """
 
     gbar: Vec3 = (1.0 / 1.5, 1.0 / 1.5, 1.0 / 1.5)
@@ -46,15 +53,28 @@ class PositionGains:
     P_max: float | None = 50.0
     jerk_feedforward: bool = True
     accel_filter_hz: float = 25.0
+    cap_margin_deg: float | None = None
+    barrier_filter_hz: float | None = None
 
 
 @dataclass(frozen=True)
 class AttitudeGains:
-    """INDI attitude loop: alpha_des = Kp * 2 q_e,vec - Kd * (omega - omega_ff)."""
+    """INDI attitude loop: alpha_des = Kp * 2 q_e,vec - Kd * (omega - omega_ff).
+
+    ``motor_lead_tau`` (None: off) makes INDI actuator-aware: the roll and pitch torque commands go through
+    the inverse of the nominal motor model, the lead (1 + motor_tau s) / (1 + motor_lead_tau s), so the PD
+    acts on an actuator of time constant motor_lead_tau instead of motor_tau, and higher Kp, Kd keep their
+    phase margin when the true motors are slower (spgc_drone.control.loop.quad_inner_loop).
+    ``tilt_accel_limit`` (rad/s^2, None: off) bounds the roll/pitch rate demand by the square-root braking
+    curve sqrt(2 a |error|), so large tilt errors (a step gust, a shove) do not saturate the torque into a
+    limit cycle; below that curve the law is the PD unchanged.
+    """
 
     Kp: Vec3 = (220.0, 220.0, 40.0)
     Kd: Vec3 = (26.0, 26.0, 10.0)
     gyro_filter_hz: float = 25.0
+    motor_lead_tau: float | None = None
+    tilt_accel_limit: float | None = None
 
 
 @dataclass(frozen=True)
@@ -83,14 +103,27 @@ def paper_config() -> ControllerConfig:
     )
 
 
+FAST_ATTITUDE = AttitudeGains(Kp=(1200.0, 1200.0, 40.0), Kd=(50.0, 50.0, 10.0), motor_lead_tau=0.01,
+                              tilt_accel_limit=60.0)
+"""The default's inner loop: actuator-aware INDI (motor-inverse lead to 10 ms) under a stiffer PD, with a
+tilt-priority braking curve for large tilt errors. Commanded to realised lateral acceleration t90 = 89 ms
+without overshoot (Kp 220, Kd 26 without the lead: 184 ms), and the position loop keeps 45 deg of phase margin
+at its centre, 47 deg with 60 ms motors (spgc_drone.control.loop)."""
+
+
 def default_config() -> ControllerConfig:
-    """The product's tuned SP-PGC: see README "Controller design" for the reasons of each number."""
-    return ControllerConfig(preset="default")
+    """The product's tuned SP-PGC: see README "What is guaranteed, and where it ends" for each number.
+
+    The barrier's cap comes from the loop (30 deg of phase margin at the cap stiffness) and its gain is
+    evaluated on the complementary-filtered error (2 Hz), so sensor noise cannot drive it to the cap.
+    """
+    return ControllerConfig(preset="default", attitude=FAST_ATTITUDE,
+                            position=PositionGains(cap_margin_deg=30.0, barrier_filter_hz=2.0))
 
 
 def ablation_config() -> ControllerConfig:
     """The default controller with the barrier switched off (P = I): the ablation."""
-    return ControllerConfig(preset="no-barrier", position=PositionGains(barrier=False))
+    return ControllerConfig(preset="no-barrier", attitude=FAST_ATTITUDE, position=PositionGains(barrier=False))
 
 
 def attitude_mode_config() -> ControllerConfig:

@@ -178,8 +178,19 @@ class SPGCController:
         P, ph, _ = blf.barrier_terms(eg, lo, hi)
         return P, ph, 0.0, inside
 
-    def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d) -> SPGCOutput:
-        """One sample of (21)-(22) from the measured x1, x2, the one-step-backward x2dot_0, u_0 and the reference."""
+    def _scheduled(self, i: int, e: float, es: float) -> tuple[float, float, float, bool]:
+        """P, phi, phi' with the barrier's gain scheduled on es (a filtered e1) and applied to the measured e."""
+        lo, hi = self._lo[i], self._hi[i]
+        inside = -lo < e < hi
+        P, _, dph, _ = self._axis(i, es)
+        return P, e / P, dph, inside
+
+    def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None) -> SPGCOutput:
+        """One sample of (21)-(22) from the measured x1, x2, the one-step-backward x2dot_0, u_0 and the reference.
+
+        ``e_sched`` (None: e1 itself) is the error the barrier's gain P (and phi' of z_dot) is evaluated on;
+        the law then uses phi = e1 / P(e_sched). With e_sched = e1 this is the paper's law exactly.
+        """
         m = self.m
         e1 = [0.0] * m
         e2 = [0.0] * m
@@ -193,7 +204,10 @@ class SPGCController:
             e = float(x1[i]) - float(p_d[i])
             x2i = float(x2[i])
             ed = x2i - float(v_d[i])
-            P, ph, dph, inside = self._axis(i, e)
+            if e_sched is None:
+                P, ph, dph, inside = self._axis(i, e)
+            else:
+                P, ph, dph, inside = self._scheduled(i, e, float(e_sched[i]))
             violation = violation or not inside
             L1, K1 = self._L1[i], self._K1[i]
             zi = float(v_d[i]) - L1 * ph - K1 * e

@@ -21,6 +21,7 @@ from spgc_drone.control.attitude import (
 )
 from spgc_drone.control.config import ControllerConfig
 from spgc_drone.control.estimator import IncrementalEstimator
+from spgc_drone.control.loop import DEFAULT_PHASE_MARGIN_DEG, loop_cap, quad_inner_loop
 from spgc_drone.control.position import SPGCController, SPGCGainsND, SPGCOutput
 from spgc_drone.control.rotation import quat_to_rot
 
@@ -76,10 +77,28 @@ class QuadStep:
     saturated: bool
 
 
-def position_gains(config: ControllerConfig, eps_lo, eps_hi) -> SPGCGainsND:
-    """The drone's 3 x 3 gains of (16)-(22) from the mission's controller section and bounds."""
+def loop_derived_cap(config: ControllerConfig, rate_hz: float) -> float:
+    """The barrier cap from the loop: the largest P with ``cap_margin_deg`` of phase margin on the lateral axes.
+
+    The inner loop is the nominal vehicle's (its motor lag) under the INDI gains at ``rate_hz``
+    (spgc_drone.control.loop); the lateral axes are the slower ones, so their cap holds for all three.
+    """
+    pg, att = config.position, config.attitude
+    G = quad_inner_loop(config.vehicle.motor_tau, att.Kp[0], att.Kd[0], rate_hz, att.motor_lead_tau)
+    margin = pg.cap_margin_deg if pg.cap_margin_deg is not None else DEFAULT_PHASE_MARGIN_DEG
+    return loop_cap(pg.L1[0], pg.L2[0], pg.K1[0], G, margin)
+
+
+def position_gains(config: ControllerConfig, eps_lo, eps_hi, rate_hz: float = 1000.0) -> SPGCGainsND:
+    """The drone's 3 x 3 gains of (16)-(22) from the mission's controller section and bounds.
+
+    With ``cap_margin_deg`` set, P_max comes from the loop at ``rate_hz`` (loop_derived_cap).
+    """
     pg = config.position
     f = pg.design_fraction
+    P_max = pg.P_max
+    if pg.barrier and pg.cap_margin_deg is not None:
+        P_max = max(1.0, loop_derived_cap(config, rate_hz))
     return SPGCGainsND(
         gbar=np.diag(pg.gbar),
         L1=np.asarray(pg.L1, float),
@@ -88,7 +107,7 @@ def position_gains(config: ControllerConfig, eps_lo, eps_hi) -> SPGCGainsND:
         eps_lo=f * np.asarray(eps_lo, float),
         eps_hi=f * np.asarray(eps_hi, float),
         barrier=pg.barrier,
-        P_max=pg.P_max,
+        P_max=P_max,
     )
 
 
@@ -99,7 +118,10 @@ class SPGCQuadController:
         self.config = config
         self.vehicle = config.vehicle
         self.rate_hz = rate_hz
-        self.position = SPGCController(position_gains(config, eps_lo, eps_hi))
+        self.position = SPGCController(position_gains(config, eps_lo, eps_hi, rate_hz))
+        fc = config.position.barrier_filter_hz
+        self._sched_alpha = 1.0 - math.exp(-2.0 * math.pi * fc / rate_hz) if fc else None
+        self._e_sched: list[float] | None = None
         self.estimator = IncrementalEstimator(3, 3, rate_hz, config.position.accel_filter_hz)
         self.attitude = INDIAttitude(config.attitude, config.vehicle, rate_hz)
         self.allocation = QuadAllocation(config.vehicle)
@@ -124,6 +146,23 @@ class SPGCQuadController:
             ux, uy, uz, saturated = ux * s, uy * s, uz * s, True
         return (ux, uy, uz), saturated
 
+    def _schedule_error(self, meas: VehicleMeasurement, ref: Reference) -> list[float]:
+        """e1 through a complementary filter: predicted with the measured velocity error, corrected by e1.
+
+        Below the crossover it follows the measured e1, above it the integral of e1_dot, so position noise
+        (the larger one at 1 kHz) is averaged out while a real excursion is followed without lag.
+        """
+        e = [float(meas.p[i]) - float(ref.p[i]) for i in range(3)]
+        ef = self._e_sched
+        if ef is None:
+            self._e_sched = e
+            return e
+        dt, a = 1.0 / self.rate_hz, self._sched_alpha
+        for i in range(3):
+            pred = ef[i] + dt * (float(meas.v[i]) - float(ref.v[i]))
+            ef[i] = pred + a * (e[i] - pred)
+        return list(ef)
+
     def update(self, meas: VehicleMeasurement, ref: Reference) -> QuadStep:
         R = quat_to_rot(meas.q)
         f = meas.accel
@@ -134,7 +173,8 @@ class SPGCQuadController:
         T_total = T[0] + T[1] + T[2] + T[3]
         u_real = [-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total]
         x2dot_0, u_0 = self.estimator.update(a_world, u_real)
-        out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a)
+        e_sched = self._schedule_error(meas, ref) if self._sched_alpha is not None else None
+        out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a, e_sched)
         u, saturated = self._limit(out.u)
         u_dot = None
         if self.config.position.jerk_feedforward:

@@ -16,8 +16,31 @@ EPS = np.full(3, 0.05)
 
 def run_case(case: Case, config: ControllerConfig, eps_lo=EPS, eps_hi=EPS) -> RunResult:
     """One case with one controller configuration, in-process at the case's rate."""
-    ctrl = SPGCQuadController(config, eps_lo, eps_hi, case.sim.rate_hz)
-    return run_closed_loop(case.sim, ctrl, case.reference, case.duration, eps_lo, eps_hi)
+    rate = case.control_rate_hz or case.sim.rate_hz
+    ctrl = SPGCQuadController(config, eps_lo, eps_hi, rate)
+    return run_closed_loop(case.sim, ctrl, case.reference, case.duration, eps_lo, eps_hi,
+                           control_rate_hz=case.control_rate_hz, diverged_error=case.lost_error)
+
+
+def settled(run: RunResult, t_from: float | None) -> bool:
+    """Whether the true error stays strictly inside the bound from ``t_from`` on (None: over the whole run)."""
+    if run.diverged:
+        return False
+    sel = run.t >= (t_from or 0.0)
+    e = run.e[sel]
+    return bool(np.all((e < run.eps_hi) & (e > -run.eps_lo)))
+
+
+def family_cell(run: RunResult, case: Case) -> str:
+    """A family-table cell: worst-axis max |e| in mm; '!' broke the bound, '*' not back inside eps (and
+    staying there) from 3 s after the disturbance ended, LOC lost control."""
+    if run.diverged:
+        return "LOC"
+    worst = float(np.max(run.max_abs_e)) * 1000.0
+    mark = "" if run.inside else " !"
+    if case.settle_from is not None and not run.inside and not settled(run, case.settle_from):
+        mark += "*"
+    return f"{worst:.1f}{mark}"
 
 
 def cell(run: RunResult) -> str:

@@ -1,0 +1,36 @@
+"""The default barrier after large excursions and under heavy noise: back inside eps within 3 s of the
+disturbance ending and staying there (no limit cycle), and the bound held at 8x the paper's case-6 noise."""
+
+import numpy as np
+import pytest
+
+from spgc_drone.cases import family_cases
+from spgc_drone.control.config import controller_preset
+from spgc_drone.evaluation.ablation import run_case, settled
+
+CASES = {c.name: c for c in family_cases()}
+
+
+@pytest.mark.parametrize("name", ["shove 30 N for 0.4 s", "step gust 16", "tug 10 N over 0.5 s, 1 s, off"])
+def test_default_comes_back_inside_and_stays(name):
+    case = CASES[name]
+    run = run_case(case, controller_preset("default"))
+    assert not run.diverged
+    assert case.settle_from is not None and case.settle_from <= case.duration - 2.0
+    assert settled(run, case.settle_from), (
+        f"{name}: max |e| after {case.settle_from} s is "
+        f"{np.max(np.abs(run.e[run.t >= case.settle_from])) * 1e3:.1f} mm")
+
+
+def test_the_shove_really_leaves_the_bound():
+    # The 2 g shove is an excursion far past the bound and the cap, not a case the linear margin absorbs.
+    run = run_case(CASES["shove 30 N for 0.4 s"], controller_preset("default"))
+    assert float(np.max(np.abs(run.e))) > 0.2
+
+
+def test_default_holds_the_bound_at_8x_noise_and_does_no_worse_than_P_equal_I():
+    case = CASES["noise 8x"]
+    default = run_case(case, controller_preset("default"))
+    plain = run_case(case, controller_preset("no-barrier"))
+    assert default.inside
+    assert float(np.max(default.max_abs_e)) <= float(np.max(plain.max_abs_e)) + 1e-4
