@@ -34,3 +34,16 @@ def test_default_holds_the_bound_at_8x_noise_and_does_no_worse_than_P_equal_I():
     plain = run_case(case, controller_preset("no-barrier"))
     assert default.inside
     assert float(np.max(default.max_abs_e)) <= float(np.max(plain.max_abs_e)) + 1e-4
+
+
+def test_every_family_cell_is_one_command(capsys):
+    from spgc_drone.cli import main
+
+    assert main(["ablation", "--families", "--case", "tug ramp 8 N", "--preset", "default",
+                 "--preset", "no-barrier"]) == 0
+    out = capsys.readouterr().out
+    row = [line for line in out.splitlines() if line.startswith("tug ramp 8 N over 2 s")]
+    assert len(row) == 1
+    cells = row[0].split()[-2:]
+    assert all(float(c) < 50.0 for c in cells)  # held by both, figures in mm
+    assert main(["ablation", "--families", "--case", "no such case"]) == 2

@@ -61,8 +61,15 @@ def test_no_budget_gives_a_cap_of_one():
     assert loop_cap(0.25, 6.0, 5.75, G, 30.0) == 1.0
 
 
-def test_cap_follows_the_vehicle_and_the_rate():
+def test_default_has_no_stiffness_budget():
+    # The default's inner loop is the slow INDI: the derived cap is 1 and the law is P = I.
     cfg = controller_preset("default")
+    assert loop_derived_cap(cfg, 1000.0) == 1.0
+    assert position_gains(cfg, [0.05] * 3, [0.05] * 3, 1000.0).P_max == 1.0
+
+
+def test_cap_follows_the_vehicle_and_the_rate():
+    cfg = controller_preset("fast")
     at_1k = loop_derived_cap(cfg, 1000.0)
     assert at_1k == pytest.approx(position_gains(cfg, [0.05] * 3, [0.05] * 3, 1000.0).P_max)
     assert loop_derived_cap(cfg, 100.0) < at_1k  # more sample delay, less margin, a lower cap
@@ -79,9 +86,10 @@ def test_model_phase_matches_the_measured_inner_loop():
     """The loop model the cap uses against the in-process measurement (estimator, INDI, motors, rigid body)."""
     from spgc_drone.evaluation.inner_loop import phase_at
 
-    cfg = controller_preset("default")
-    att = cfg.attitude
-    G = quad_inner_loop(cfg.vehicle.motor_tau, att.Kp[0], att.Kd[0], 1000.0, att.motor_lead_tau)
-    _, measured = phase_at(cfg, 2.0)
-    model = math.degrees(np.angle(G(np.array([2 * math.pi * 2.0])))[0])
-    assert measured == pytest.approx(model, abs=8.0)
+    for preset in ("default", "fast"):
+        cfg = controller_preset(preset)
+        att = cfg.attitude
+        G = quad_inner_loop(cfg.vehicle.motor_tau, att.Kp[0], att.Kd[0], 1000.0, att.motor_lead_tau)
+        _, measured = phase_at(cfg, 2.0)
+        model = math.degrees(np.angle(G(np.array([2 * math.pi * 2.0])))[0])
+        assert measured == pytest.approx(model, abs=8.0)

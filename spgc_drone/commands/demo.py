@@ -14,6 +14,16 @@ def register(subparsers) -> None:
     a = subparsers.add_parser("ablation", help="barrier on / off / paper gains on the acceptance and stress cases")
     a.add_argument("--stress", action="store_true", help="the stress cases only")
     a.add_argument("--all", action="store_true", help="acceptance and stress cases")
+    a.add_argument("--families", action="store_true",
+                   help="the disturbance families (step and 1-cos gusts, tugs, a shove, fast circles, motor lag, "
+                        "mass, noise, control rates), 16 s each; '*' marks a run not back inside eps 3 s after "
+                        "the disturbance ended")
+    a.add_argument("--case", default=None, help="only the cases whose name contains this text")
+    a.add_argument("--preset", action="append", default=None,
+                   help="controller preset(s) to fly (repeatable; default: default, no-barrier, paper)")
+    a.add_argument("--seed", type=int, default=1, help="with --families: the sensor-noise seed (default 1)")
+    a.add_argument("--scale", type=float, default=1.0,
+                   help="with --families: multiply every disturbance magnitude (default 1)")
     a.set_defaults(func=ablation)
 
 
@@ -37,12 +47,28 @@ def demo(args) -> int:
 
 
 def ablation(args) -> int:
-    from spgc_drone.cases import acceptance_cases, stress_cases
-    from spgc_drone.control.config import controller_preset
+    from spgc_drone.cases import acceptance_cases, family_cases, stress_cases
+    from spgc_drone.control.config import PRESETS, controller_preset
     from spgc_drone.evaluation import ablation_table
 
-    cases = stress_cases() if args.stress else acceptance_cases() + (stress_cases() if args.all else [])
-    configs = {n: controller_preset(n) for n in ("default", "no-barrier", "paper")}
+    if args.families:
+        if not args.scale > 0:
+            print(f"spgc ablation: --scale must be positive, got {args.scale}", file=sys.stderr)
+            return 2
+        cases = family_cases(args.seed, args.scale)
+    else:
+        cases = stress_cases() if args.stress else acceptance_cases() + (stress_cases() if args.all else [])
+    if args.case:
+        cases = [c for c in cases if args.case in c.name]
+        if not cases:
+            print(f"spgc ablation: no case name contains {args.case!r}", file=sys.stderr)
+            return 2
+    names = args.preset or ["default", "no-barrier", "paper"]
+    for n in names:
+        if n not in PRESETS:
+            print(f"spgc ablation: unknown preset {n!r}; expected one of {sorted(PRESETS)}", file=sys.stderr)
+            return 2
+    configs = {n: controller_preset(n) for n in names}
     total = len(cases) * len(configs)
     done = 0
 
@@ -53,6 +79,7 @@ def ablation(args) -> int:
 
     table = ablation_table(cases, configs, progress)
     print(file=sys.stderr)
-    print("worst-axis max |e| in mm over the run (bound 50 mm; '!' broke it, LOC lost control)")
+    marks = "'!' broke it, '*' not back inside eps and staying 3 s after the disturbance ended, LOC lost control"
+    print(f"worst-axis max |e| in mm over the run (bound 50 mm; {marks})")
     print(table)
     return 0

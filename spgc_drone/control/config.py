@@ -105,25 +105,33 @@ def paper_config() -> ControllerConfig:
 
 FAST_ATTITUDE = AttitudeGains(Kp=(1200.0, 1200.0, 40.0), Kd=(50.0, 50.0, 10.0), motor_lead_tau=0.01,
                               tilt_accel_limit=60.0)
-"""The default's inner loop: actuator-aware INDI (motor-inverse lead to 10 ms) under a stiffer PD, with a
+"""The `fast` preset's inner loop: actuator-aware INDI (motor-inverse lead to 10 ms) under a stiffer PD, with a
 tilt-priority braking curve for large tilt errors. Commanded to realised lateral acceleration t90 = 89 ms
-without overshoot (Kp 220, Kd 26 without the lead: 184 ms), and the position loop keeps 45 deg of phase margin
-at its centre, 47 deg with 60 ms motors (spgc_drone.control.loop)."""
+without overshoot (the default's Kp 220, Kd 26: 184 ms); the position loop keeps 45 deg of phase margin at
+its centre, 47 deg with 60 ms motors (spgc_drone.control.loop). It passes measurement noise on to the tilt
+about five times more than the default's loop: see README, "The inner loop"."""
 
 
 def default_config() -> ControllerConfig:
-    """The product's tuned SP-PGC: see README "What is guaranteed, and where it ends" for each number.
+    """The product's SP-PGC: see README "What is guaranteed, and where it ends" for each number.
 
     The barrier's cap comes from the loop (30 deg of phase margin at the cap stiffness) and its gain is
-    evaluated on the complementary-filtered error (2 Hz), so sensor noise cannot drive it to the cap.
+    evaluated on the complementary-filtered error (2 Hz), so sensor noise cannot drive it to the cap. On
+    this inner loop (INDI Kp 220, Kd 26) the centre of the law already has less than 30 deg, so the derived
+    cap is 1: the barrier adds no stiffness and the law flies as P = I.
     """
-    return ControllerConfig(preset="default", attitude=FAST_ATTITUDE,
-                            position=PositionGains(cap_margin_deg=30.0, barrier_filter_hz=2.0))
+    return ControllerConfig(preset="default", position=PositionGains(cap_margin_deg=30.0, barrier_filter_hz=2.0))
 
 
 def ablation_config() -> ControllerConfig:
     """The default controller with the barrier switched off (P = I): the ablation."""
-    return ControllerConfig(preset="no-barrier", attitude=FAST_ATTITUDE, position=PositionGains(barrier=False))
+    return ControllerConfig(preset="no-barrier", position=PositionGains(barrier=False))
+
+
+def fast_config() -> ControllerConfig:
+    """The default's law on the fast inner loop (FAST_ATTITUDE); its loop-derived cap is 44.8 at 1 kHz."""
+    return ControllerConfig(preset="fast", attitude=FAST_ATTITUDE,
+                            position=PositionGains(cap_margin_deg=30.0, barrier_filter_hz=2.0))
 
 
 def attitude_mode_config() -> ControllerConfig:
@@ -139,7 +147,7 @@ def attitude_mode_config() -> ControllerConfig:
 
 
 PRESETS = {"default": default_config, "paper": paper_config, "no-barrier": ablation_config,
-           "attitude": attitude_mode_config}
+           "attitude": attitude_mode_config, "fast": fast_config}
 
 
 def controller_preset(name: str) -> ControllerConfig:

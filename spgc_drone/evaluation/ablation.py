@@ -78,7 +78,7 @@ def ablation_table(cases: Iterable[Case], configs: dict[str, ControllerConfig], 
     for case in cases:
         cells = []
         for name in names:
-            cells.append(cell(run_case(case, configs[name])))
+            cells.append(family_cell(run_case(case, configs[name]), case))
             if progress:
                 progress(case.name, name)
         lines.append(f"{case.name:<{width}}" + "".join(f"{c:>16}" for c in cells))

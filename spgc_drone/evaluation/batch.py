@@ -34,6 +34,8 @@ class BatchCase:
     eps_lo: ArrayLike
     eps_hi: ArrayLike
     world: object | None = None
+    settle_from: float | None = None  # count the samples outside the bound from this time on (tail_outside)
+    lost_error: float = DIVERGED_ERROR
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,7 @@ class BatchResult:
     collided: bool
     min_distance: float
     diverged: bool
+    tail_outside: int = 0  # samples outside the bound at or after the case's settle_from
 
     @property
     def inside(self) -> bool:
@@ -120,6 +123,9 @@ def _run_one_batch(
     outside_count = np.zeros(n_cases, int)
     violations = np.zeros(n_cases, int)
     saturated = np.zeros(n_cases, int)
+    tail_outside = np.zeros(n_cases, int)
+    settle = np.array([math.inf if c.settle_from is None else float(c.settle_from) for c in cases])
+    lost = np.array([float(c.lost_error) for c in cases])
     rotors = None
     ref = None
     with np.errstate(all="ignore"):  # frozen (diverged) vehicles may carry inf/NaN through the arrays
@@ -147,9 +153,11 @@ def _run_one_batch(
             max_abs = np.where(a2 & (ae > max_abs), ae, max_abs)
             sum_sq = np.where(a2, sum_sq + e * e, sum_sq)
             margin = np.where(a2, np.minimum(margin, np.minimum(hi - e, e + lo)), margin)
-            outside_count += act & np.any((e >= hi) | (e <= -lo), axis=1)
+            out_k = act & np.any((e >= hi) | (e <= -lo), axis=1)
+            outside_count += out_k
+            tail_outside += out_k & (times[k] >= settle)
             err = ae.max(axis=1)
-            div = act & ~(err <= DIVERGED_ERROR)  # also catches NaN
+            div = act & ~(err <= lost)  # also catches NaN
             diverged |= div
             active &= ~div
             quad.step(rotors, act & ~div)
@@ -173,6 +181,7 @@ def _run_one_batch(
                 collided=bool(collided[i]),
                 min_distance=float(md[i]),
                 diverged=bool(diverged[i]),
+                tail_outside=int(tail_outside[i]),
             )
         )
     return out
