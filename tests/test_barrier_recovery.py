@@ -47,3 +47,13 @@ def test_every_family_cell_is_one_command(capsys):
     cells = row[0].split()[-2:]
     assert all(float(c) < 50.0 for c in cells)  # held by both, figures in mm
     assert main(["ablation", "--families", "--case", "no such case"]) == 2
+
+
+def test_default_flies_the_P_equal_I_law_on_its_own_loop():
+    # Its derived cap is 1, so with every filter and guard in place it flies the ablation's law exactly.
+    from dataclasses import replace
+
+    case = replace(CASES["noise 4x"], duration=3.0)
+    a = run_case(case, controller_preset("default"))
+    b = run_case(case, controller_preset("no-barrier"))
+    assert np.array_equal(a.p, b.p)
