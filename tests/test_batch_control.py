@@ -42,7 +42,7 @@ def _random_inputs(rng, n, k, err_scale):
     return out
 
 
-@pytest.mark.parametrize("preset", ["default", "paper", "no-barrier", "fast"])
+@pytest.mark.parametrize("preset", ["default", "paper", "no-barrier", "fast-loop"])
 def test_batch_controller_matches_scalar(preset):
     rng = np.random.default_rng(11)
     n, k = 12, 40
@@ -107,7 +107,7 @@ def test_batch_controller_matches_scalar(preset):
             seen_cap |= bool(np.any(np.asarray(st.position.P) == c.position.gains.P_max))  # the loop-derived cap
     assert worst < 1e-9
     assert seen_violation  # the guard branch was exercised
-    if preset in ("default", "fast"):
+    if preset in ("default", "fast-loop"):
         assert seen_cap  # and the stiffness cap
 
 

@@ -8,14 +8,14 @@ from spgc_drone.evaluation.inner_loop import phase_at, step_response
 
 
 def test_fast_lateral_step_meets_the_bandwidth_goal():
-    r = step_response(controller_preset("fast"), "x")
+    r = step_response(controller_preset("fast-loop"), "x")
     assert r.t10 < r.t50 < r.t90
     assert r.t90 <= 0.100
     assert r.overshoot <= 0.10
 
 
 def test_fast_lateral_step_stays_stable_with_60_ms_motors():
-    cfg = controller_preset("fast")
+    cfg = controller_preset("fast-loop")
     r = step_response(cfg, "x", motor_tau=0.06, window=1.2)
     assert r.t90 <= 0.150
     assert r.overshoot <= 0.35
@@ -29,11 +29,11 @@ def test_the_default_attitude_loop_is_the_slow_one():
     assert 0.16 <= r.t90 <= 0.21
     gain, phase = phase_at(controller_preset("default"), 2.0)
     assert -85.0 <= phase <= -65.0
-    _, phase_fast = phase_at(controller_preset("fast"), 2.0)
+    _, phase_fast = phase_at(controller_preset("fast-loop"), 2.0)
     assert phase_fast > phase + 20.0
 
 
-@pytest.mark.parametrize("preset", ["default", "fast"])
+@pytest.mark.parametrize("preset", ["default", "fast-loop"])
 def test_vertical_step_is_the_motor_lag(preset):
     r = step_response(controller_preset(preset), "z")
     assert r.t50 == pytest.approx(0.03 * 0.693, abs=0.006)  # tau ln 2 of the 30 ms motors

@@ -69,7 +69,7 @@ def test_default_has_no_stiffness_budget():
 
 
 def test_cap_follows_the_vehicle_and_the_rate():
-    cfg = controller_preset("fast")
+    cfg = controller_preset("fast-loop")
     at_1k = loop_derived_cap(cfg, 1000.0)
     assert at_1k == pytest.approx(position_gains(cfg, [0.05] * 3, [0.05] * 3, 1000.0).P_max)
     assert loop_derived_cap(cfg, 100.0) < at_1k  # more sample delay, less margin, a lower cap
@@ -86,7 +86,7 @@ def test_model_phase_matches_the_measured_inner_loop():
     """The loop model the cap uses against the in-process measurement (estimator, INDI, motors, rigid body)."""
     from spgc_drone.evaluation.inner_loop import phase_at
 
-    for preset in ("default", "fast"):
+    for preset in ("default", "fast-loop"):
         cfg = controller_preset(preset)
         att = cfg.attitude
         G = quad_inner_loop(cfg.vehicle.motor_tau, att.Kp[0], att.Kd[0], 1000.0, att.motor_lead_tau)

@@ -1,6 +1,6 @@
 """Controller and in-process loop speed (step times, real-time factor at 1 kHz) and the inner loop's step response.
 
-The step-response rows are the `fast` preset's commanded-to-realised acceleration (estimator, INDI, motors
+The step-response rows are the `fast-loop` preset's commanded-to-realised acceleration (estimator, INDI, motors
 and rigid body in the loop; spgc_drone.evaluation.inner_loop), each against the same run's measurement of
 the default's attitude loop (INDI Kp 220, Kd 26) as the baseline.
 """
@@ -51,11 +51,11 @@ def run(quick: bool = False) -> list[dict]:
 
 
 def step_response_rows(quick: bool = False) -> list[dict]:
-    """t10/t50/t90 and overshoot per axis, phase at 1, 2 and 4 Hz, and t90 at 60 ms motor lag (fast vs default)."""
+    """t10/t50/t90 and overshoot per axis, phase at 1, 2 and 4 Hz, and t90 at 60 ms motor lag (fast-loop vs default)."""
     from spgc_drone.control.config import controller_preset
     from spgc_drone.evaluation.inner_loop import phase_at, step_response
 
-    new, old = controller_preset("fast"), controller_preset("default")
+    new, old = controller_preset("fast-loop"), controller_preset("default")
     rows = []
 
     def row(name, value, unit, base, note=""):
@@ -69,7 +69,7 @@ def step_response_rows(quick: bool = False) -> list[dict]:
         label = "lateral" if axis == "x" else "vertical"
         for key in ("t10", "t50", "t90"):
             row(f"accel step {label} {key}", getattr(a, key) * 1e3, "ms", getattr(b, key) * 1e3,
-                "fast preset; baseline = the default's attitude loop" if key == "t10" else "")
+                "fast-loop preset; baseline = the default's attitude loop" if key == "t10" else "")
         row(f"accel step {label} overshoot", a.overshoot * 100, "%", b.overshoot * 100)
     a, b = step_response(new, "x", motor_tau=0.06), step_response(old, "x", motor_tau=0.06)
     row("accel step lateral t90, motors 60 ms", a.t90 * 1e3, "ms", b.t90 * 1e3, f"overshoot {a.overshoot:.0%}")

@@ -105,7 +105,7 @@ def paper_config() -> ControllerConfig:
 
 FAST_ATTITUDE = AttitudeGains(Kp=(1200.0, 1200.0, 40.0), Kd=(50.0, 50.0, 10.0), motor_lead_tau=0.01,
                               tilt_accel_limit=60.0)
-"""The `fast` preset's inner loop: actuator-aware INDI (motor-inverse lead to 10 ms) under a stiffer PD, with a
+"""The `fast-loop` preset's inner loop: actuator-aware INDI (motor-inverse lead to 10 ms) under a stiffer PD, with a
 tilt-priority braking curve for large tilt errors. Commanded to realised lateral acceleration t90 = 89 ms
 without overshoot (the default's Kp 220, Kd 26: 184 ms); the position loop keeps 45 deg of phase margin at
 its centre, 47 deg with 60 ms motors (spgc_drone.control.loop). It passes measurement noise on to the tilt
@@ -130,7 +130,7 @@ def ablation_config() -> ControllerConfig:
 
 def fast_config() -> ControllerConfig:
     """The default's law on the fast inner loop (FAST_ATTITUDE); its loop-derived cap is 44.8 at 1 kHz."""
-    return ControllerConfig(preset="fast", attitude=FAST_ATTITUDE,
+    return ControllerConfig(preset="fast-loop", attitude=FAST_ATTITUDE,
                             position=PositionGains(cap_margin_deg=30.0, barrier_filter_hz=2.0))
 
 
@@ -147,7 +147,7 @@ def attitude_mode_config() -> ControllerConfig:
 
 
 PRESETS = {"default": default_config, "paper": paper_config, "no-barrier": ablation_config,
-           "attitude": attitude_mode_config, "fast": fast_config}
+           "attitude": attitude_mode_config, "fast-loop": fast_config}
 
 
 def controller_preset(name: str) -> ControllerConfig:
