@@ -57,3 +57,33 @@ def test_default_flies_the_P_equal_I_law_on_its_own_loop():
     a = run_case(case, controller_preset("default"))
     b = run_case(case, controller_preset("no-barrier"))
     assert np.array_equal(a.p, b.p)
+
+
+def test_filtered_barrier_gain_ignores_measurement_noise():
+    # fast-loop has a real cap (44.8); 40 mm of position noise (8x case 6) at zero true error must not drive P
+    # to it when P is evaluated on the complementary-filtered error, and does when it is evaluated on e1.
+    from dataclasses import replace
+
+    from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
+
+    cfg = controller_preset("fast-loop")
+    raw = replace(cfg, position=replace(cfg.position, barrier_filter_hz=None))
+    eps = np.full(3, 0.05)
+    rng = np.random.default_rng(3)
+    peaks = {}
+    for name, c in (("filtered", cfg), ("raw", raw)):
+        ctrl = SPGCQuadController(c, eps, eps, 1000.0)
+        ref = Reference((0.0, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        peak = 0.0
+        for k in range(2000):
+            p = (0.04 * rng.standard_normal(3) + np.array([0.0, 0.0, -5.0])).tolist()
+            v = (0.08 * rng.standard_normal(3)).tolist()
+            meas = VehicleMeasurement(k * 1e-3, p, v, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, -9.81),
+                                      (857.0,) * 4)
+            P = float(np.max(ctrl.update(meas, ref).position.P))
+            if k >= 500:  # the filter starts at the first (noisy) sample; 0.5 s is six time constants
+                peak = max(peak, P)
+        peaks[name] = peak
+    cap = SPGCQuadController(cfg, eps, eps, 1000.0).position.gains.P_max
+    assert peaks["raw"] == pytest.approx(cap)
+    assert peaks["filtered"] < 2.0
