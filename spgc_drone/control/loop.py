@@ -115,7 +115,7 @@ def loop_cap(L1: float, L2: float, K1: float, G: InnerLoop, margin_deg: float = 
     Pure: it depends on the law's L1, L2, K1 and on the inner loop G (the vehicle, its attitude gains and
     the control rate). Returns 1.0 when the centre of the law (P = 1) already has less margin: the loop
     then leaves the barrier no stiffness to add, and a cap of 1 is the law with P = I. The scan is on a
-    log grid of 2 % steps, then refined by bisection between the last good and the first bad gain.
+    log grid of 5 % steps, then refined by bisection between the last good and the first bad gain.
     """
     def ok(P: float) -> bool:
         k, c = stiffness_damping(P, L1, L2, K1)
@@ -125,10 +125,10 @@ def loop_cap(L1: float, L2: float, K1: float, G: InnerLoop, margin_deg: float = 
         return 1.0
     good = 1.0
     while good < P_limit:
-        nxt = min(good * 1.02, P_limit)
+        nxt = min(good * 1.05, P_limit)
         if not ok(nxt):
             lo, hi = good, nxt
-            for _ in range(20):
+            for _ in range(16):
                 mid = 0.5 * (lo + hi)
                 lo, hi = (mid, hi) if ok(mid) else (lo, mid)
             return lo

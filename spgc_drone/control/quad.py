@@ -7,6 +7,7 @@ own nominal vehicle; it never sees the simulator's true plant.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -77,6 +78,7 @@ class QuadStep:
     saturated: bool
 
 
+@functools.lru_cache(maxsize=64)
 def loop_derived_cap(config: ControllerConfig, rate_hz: float) -> float:
     """The barrier cap from the loop: the largest P with ``cap_margin_deg`` of phase margin on the lateral axes.
 
