@@ -42,7 +42,7 @@ def _random_inputs(rng, n, k, err_scale):
     return out
 
 
-@pytest.mark.parametrize("preset", ["default", "paper", "no-barrier"])
+@pytest.mark.parametrize("preset", ["default", "paper", "no-barrier", "fast-loop"])
 def test_batch_controller_matches_scalar(preset):
     rng = np.random.default_rng(11)
     n, k = 12, 40
@@ -104,10 +104,10 @@ def test_batch_controller_matches_scalar(preset):
             assert bool(got.violation[i]) == st.position.violation
             assert bool(got.saturated[i]) == st.saturated
             seen_violation |= st.position.violation
-            seen_cap |= bool(np.any(np.asarray(st.position.P) == 50.0))
+            seen_cap |= bool(np.any(np.asarray(st.position.P) == c.position.gains.P_max))  # the loop-derived cap
     assert worst < 1e-9
     assert seen_violation  # the guard branch was exercised
-    if preset == "default":
+    if preset in ("default", "fast-loop"):
         assert seen_cap  # and the stiffness cap
 
 
