@@ -135,3 +135,20 @@ def test_the_sampled_timeline_filled_block_by_block_is_the_timeline_on_its_grid(
     lo, hi = plan.tube(np.round((t[inside] - 3.0) * 1000.0) / 1000.0)
     got = np.array([sampled.tube_at(ti - 3.0) for ti in t[inside]])
     assert np.allclose(got[:, 0], lo, atol=1e-12) and np.allclose(got[:, 1], hi, atol=1e-12)
+
+
+def test_the_px4_baseline_runs_its_loops_on_the_samples_clock_not_its_nominal_rate():
+    from spgc_drone.control.config import NominalVehicle
+    from spgc_drone.evaluation.baseline import PX4Baseline
+
+    ref = Reference(p=(0.0, 0.0, -1.0), v=(0.0, 0.0, 0.0), a=(0.0, 0.0, 0.0), j=(0.0, 0.0, 0.0))
+    at_rest = VehicleMeasurement(t=10.0, p=ref.p, v=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0), gyro=(0.0, 0.0, 0.0),
+                                 accel=(0.0, 0.0, -9.81), rotor_speed=(680.0,) * 4)
+    for period in (0.004, 0.010):
+        told = PX4Baseline(NominalVehicle(), [0.05] * 3, [0.05] * 3, 1.0 / period)
+        nominal_1k = PX4Baseline(NominalVehicle(), [0.05] * 3, [0.05] * 3, 1000.0)
+        samples = [at_rest, *_stream(period, 200, 0.0, 0)]  # from rest: the first interval integrates nothing
+        for m in samples:
+            a, b = told.update(m, ref), nominal_1k.update(m, ref)
+            assert np.allclose(a.command.torque, b.command.torque, rtol=1e-9, atol=1e-12)
+            assert a.command.thrust == pytest.approx(b.command.thrust, rel=1e-9, abs=1e-12)

@@ -19,7 +19,7 @@ from sim.autopilot.px4_control import PX4Cascade, PX4Gains, TrajectorySetpoint
 from sim.params import QuadParams
 from sim.physics.mixer import Mixer
 from spgc_drone.control.config import NominalVehicle
-from spgc_drone.control.quad import ActuatorCommand, Reference, VehicleMeasurement
+from spgc_drone.control.quad import ActuatorCommand, Reference, VehicleMeasurement, sample_interval
 from spgc_drone.evaluation.plugin import TrackStep, track_output
 
 
@@ -47,9 +47,10 @@ class PX4Baseline:
         hover = vehicle.mass * vehicle.gravity / (4.0 * vehicle.rotor_thrust_max)
         self.cascade = PX4Cascade(gains or PX4Gains(), nominal_mixer(vehicle), hover)
         self.cascade.landed = False  # the runs start in the air: integrators run from the first step
-        self.dt = 1.0 / rate_hz
-        self._pos_every = max(1, int(round(rate_hz / position_loop_hz)))
-        self._k = 0
+        self.dt = 1.0 / rate_hz  # nominal: the first sample's interval; then the timestamps' own
+        self._pos_period = 1.0 / position_loop_hz
+        self._t_prev: float | None = None
+        self._t_pos: float | None = None  # when the position loop last ran
         self._att_sp = None
         self.eps_lo = np.asarray(eps_lo, float)
         self.eps_hi = np.asarray(eps_hi, float)
@@ -57,12 +58,17 @@ class PX4Baseline:
     def update(self, meas: VehicleMeasurement, ref: Reference) -> TrackStep:
         state = _State(np.asarray(meas.p, float), np.asarray(meas.v, float), np.asarray(meas.q, float),
                        np.asarray(meas.gyro, float))
-        if self._att_sp is None or self._k % self._pos_every == 0:
+        t = float(meas.t)
+        dt = sample_interval(t, self._t_prev, self.dt)
+        self._t_prev = t
+        # The position loop runs at its own rate on the samples' clock, as PX4's does, whatever the stream rate.
+        if self._att_sp is None or t - self._t_pos >= self._pos_period - 0.5 * dt:
             sp = TrajectorySetpoint(position=tuple(ref.p), velocity=tuple(ref.v), acceleration=tuple(ref.a),
                                     yaw=ref.yaw)
-            self._att_sp = self.cascade.position_velocity(state, sp, self.dt * self._pos_every)
-        self._k += 1
-        self.cascade.update(state, self._att_sp, self.dt)
+            period = self._pos_period if self._t_pos is None else sample_interval(t, self._t_pos, self._pos_period)
+            self._att_sp = self.cascade.position_velocity(state, sp, period)
+            self._t_pos = t
+        self.cascade.update(state, self._att_sp, dt)
         c = self.cascade
         torque = (float(c.last_torque[0]), float(c.last_torque[1]), float(c.last_torque[2]))
         saturated = c.last_thrust >= c.gains.MPC_THR_MAX or not math.isfinite(c.last_thrust)
