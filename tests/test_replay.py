@@ -28,3 +28,17 @@ def test_replay_with_other_gains_shows_the_difference(hover_log):
     result = replay_log(hover_log, preset="paper")
     assert not result.bit_identical
     assert result.setpoint_diff["thrust"][0] > 0.0
+
+
+def test_a_log_recorded_before_frames_were_numbered_still_replays_bit_for_bit():
+    """Frames differing only in the sequence number (and so the checksum) are the same command."""
+    from spgc_drone.companion.codec import mavlink
+    from spgc_drone.companion.replay import _same_frame
+
+    old, new = mavlink.MAVLink(None, 1, 191), mavlink.MAVLink(None, 1, 191)
+    new.seq = 77
+    msg = mavlink.MAVLink_set_actuator_control_target_message(5, 0, 1, 1, [0.1, 0.0, 0.0, 0.5, 0, 0, 0, 0])
+    a, b = msg.pack(old), msg.pack(new)
+    assert a != b and _same_frame(a, b)
+    other = mavlink.MAVLink_set_actuator_control_target_message(5, 0, 1, 1, [0.1, 0.0, 0.0, 0.6, 0, 0, 0, 0])
+    assert not _same_frame(a, other.pack(new))

@@ -95,6 +95,12 @@ class ReplayLink(MavlinkLink):
         pass
 
 
+def _same_frame(a: bytes, b: bytes) -> bool:
+    """The same frame but for its sequence number (and so its checksum): logs recorded before the companion
+    numbered its frames carry 0 in every one."""
+    return a == b or (len(a) == len(b) > 12 and a[:4] == b[:4] and a[5:-2] == b[5:-2])
+
+
 def _actuator_controls(frames: list[bytes]) -> np.ndarray:
     from spgc_drone.companion.codec import mavlink
 
@@ -146,7 +152,7 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
     n = min(len(rec), len(new))
     result.frames_compared = n
     for i in range(n):
-        if rec[i] == new[i]:
+        if _same_frame(rec[i], new[i]):
             result.identical += 1
         elif result.first_mismatch is None:
             result.first_mismatch = i
