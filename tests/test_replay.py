@@ -30,8 +30,8 @@ def test_replay_with_other_gains_shows_the_difference(hover_log):
     assert result.setpoint_diff["thrust"][0] > 0.0
 
 
-def test_a_log_recorded_before_frames_were_numbered_still_replays_bit_for_bit():
-    """Frames differing only in the sequence number (and so the checksum) are the same command."""
+def test_frames_differing_only_in_the_sequence_number_are_the_same_command():
+    """Logs recorded before the companion numbered its frames (seq 0 in each) still compare command by command."""
     from spgc_drone.companion.codec import mavlink
     from spgc_drone.companion.replay import _same_frame
 
