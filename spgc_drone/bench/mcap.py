@@ -214,21 +214,32 @@ def _loop_rows(quick: bool) -> list[dict]:
 
 
 def read_and_decompress_s(path: Path) -> float:
-    """Seconds to read an MCAP file and decompress every chunk (no message parsing): a report's floor."""
+    """Seconds to read an MCAP file and decompress every chunk, skipping all other records unparsed: the floor
+    of any report that has to look at every message."""
+    import struct
+
     import zstandard
-    from mcap.records import Chunk
-    from mcap.stream_reader import StreamReader
 
     t0 = time.perf_counter()
     dec = zstandard.ZstdDecompressor()
-    total = 0
-    with open(path, "rb") as f:
-        for record in StreamReader(f, emit_chunks=True).records:
-            if isinstance(record, Chunk):
-                data = record.data
-                if record.compression == "zstd":
-                    data = dec.decompress(data, max_output_size=record.uncompressed_size)
-                total += len(data)
+    data = Path(path).read_bytes()
+    u32, u64 = struct.Struct("<I"), struct.Struct("<Q")
+    i, n, total = 8, len(data), 0  # after the magic
+    while i + 9 <= n:
+        opcode, length = data[i], u64.unpack_from(data, i + 1)[0]
+        body = i + 9
+        if opcode == 0x06:  # Chunk: start, end, uncompressed size, crc, compression, records
+            size = u64.unpack_from(data, body + 16)[0]
+            k = body + 28
+            clen = u32.unpack_from(data, k)[0]
+            compression = data[k + 4:k + 4 + clen]
+            k += 4 + clen
+            rlen = u64.unpack_from(data, k)[0]
+            records = data[k + 8:k + 8 + rlen]
+            total += len(dec.decompress(records, max_output_size=size) if compression == b"zstd" else records)
+        elif opcode == 0x0F:  # DataEnd: the summary that follows is not needed
+            break
+        i = body + length
     elapsed = time.perf_counter() - t0
     return elapsed if total > 0 else float("nan")
 
