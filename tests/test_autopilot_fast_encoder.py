@@ -85,11 +85,22 @@ def test_sequence_numbers_count_per_component_across_both_packers():
         assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:], strict=False)), compid
 
 
-@pytest.mark.parametrize("controls", [[0.1, -0.2, 0.3, 0.5, 0, 0, 0, 0], [0.0] * 8, [math.nan] + [0.0] * 7])
-def test_fast_setpoint_decode_equals_pymavlink(controls):
+def _setpoint(kind: str, vals: list[float]) -> M.MAVLink_message:
+    if kind == "actuator":
+        return M.MAVLink_set_actuator_control_target_message(123456, 0, 1, 1, vals[:8])
+    if kind == "attitude":
+        return M.MAVLink_set_attitude_target_message(4321, 1, 1, 7, vals[:4], *vals[4:8])  # q, rates, thrust
+    return M.MAVLink_set_position_target_local_ned_message(99, 1, 1, 1, 0b110111111000, *vals[:11])
+
+
+@pytest.mark.parametrize("kind", ["actuator", "attitude", "position"])
+@pytest.mark.parametrize("fill", ["values", "zeros", "nan"])
+def test_fast_setpoint_decode_equals_pymavlink(kind, fill):
+    vals = {"values": [0.1 * (k + 1) * (-1) ** k for k in range(11)], "zeros": [0.0] * 11,
+            "nan": [math.nan] + [0.0] * 10}[fill]
     mav = M.MAVLink(None, srcSystem=7, srcComponent=191)
     mav.seq = 41
-    raw = M.MAVLink_set_actuator_control_target_message(123456, 0, 1, 1, controls).pack(mav)
+    raw = _setpoint(kind, vals).pack(mav)
     tr = MemoryTransport(1, 1)
     rec = tr._decode(raw, PEER)
     ref = M.MAVLink(None).decode(bytearray(raw))
