@@ -108,6 +108,8 @@ def test_fast_setpoint_decode_equals_pymavlink(kind, fill):
     msg = rec.msg
     assert msg.get_type() == ref.get_type() and msg.get_msgId() == ref.get_msgId()
     assert (msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq()) == (7, 191, 41)
+    assert set(vars(msg)) == set(vars(ref))  # the same attributes as a pymavlink-decoded message, no more
+    assert str(msg) == str(ref)
     for name in ref.get_fieldnames():
         a, b = getattr(msg, name), getattr(ref, name)
         assert str(a) == str(b), name  # str: NaN equals NaN

@@ -26,10 +26,15 @@ _HEADER = M.MAVLink_header
 
 
 class _Layout:
-    __slots__ = ("cls", "crc_extra", "fields", "size", "unpack")
+    __slots__ = ("base", "cls", "crc_extra", "fields", "names", "size", "unpack")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
+        self.names = tuple(cls.fieldnames)
+        # What MAVLink_message.__init__ and the generated __init__ set besides the fields.
+        self.base = {"_payload": None, "_crc": None, "_fieldnames": cls.fieldnames, "_type": cls.msgname,
+                     "_signed": False, "_link_id": None, "_instances": None,
+                     "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset}
         self.crc_extra = bytes((cls.crc_extra,))
         self.unpack = cls.unpacker.unpack
         self.size = cls.unpacker.size
@@ -70,11 +75,12 @@ def decode(frame: bytes) -> M.MAVLink_message | None:
     elif mlen > lay.size:
         payload = payload[: lay.size]
     t = lay.unpack(payload)
-    args = [t[s] if n == 0 else list(t[s : s + n]) for s, n in lay.fields]
-    m = lay.cls(*args)
-    m._signed = False
-    m._msgbuf = bytearray(frame)
-    m._payload = m._msgbuf[6:end]
-    m._crc = frame[end] | (frame[end + 1] << 8)
-    m._header = _HEADER(msgid, frame[2], frame[3], mlen, frame[4], frame[5], frame[6])
+    m = lay.cls.__new__(lay.cls)  # the generated __init__'s work, without its per-field Python lines
+    d = m.__dict__
+    d.update(lay.base)
+    d.update(zip(lay.names, [t[s] if n == 0 else list(t[s : s + n]) for s, n in lay.fields], strict=True))
+    buf = d["_msgbuf"] = bytearray(frame)
+    d["_payload"] = buf[6:end]
+    d["_crc"] = frame[end] | (frame[end + 1] << 8)
+    d["_header"] = _HEADER(msgid, frame[2], frame[3], mlen, frame[4], frame[5], frame[6])
     return m
