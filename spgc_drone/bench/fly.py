@@ -92,8 +92,8 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     wall_step = wall / max(f.samples, 1) * 1e6
     rows.append({"area": "fly", "name": f"companion CPU per control step, {label}", "value": cpu, "unit": "us",
                  "baseline": wall_step, "ratio": cpu / wall_step,
-                 "note": f"process CPU; baseline: wall time per step (ratio = busy fraction); "
-                         f"{f.stats['step_us']:.0f} us in control, commands and logging"})
+                 "note": f"process CPU; baseline: wall time per step (ratio = busy fraction); control, commands "
+                         f"and logging take {f.stats['step_us']:.0f} us of wall time per step"})
     if sim_cpu is not None:
         rows.append({"area": "fly", "name": f"simulator CPU per step, {label}", "value": sim_cpu * 1e6, "unit": "us",
                      "baseline": wall_step, "ratio": sim_cpu * 1e6 / wall_step,

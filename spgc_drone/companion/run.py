@@ -161,7 +161,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
                   f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion "
                   f"{result.stats['process_cpu_per_step_us']:.0f} us CPU per control step "
-                  f"({result.stats['step_us']:.0f} us of it in control, commands and logging)")
+                  f"(busy {cpu / max(wall, 1e-9) * 100:.0f} % of the wall time)")
     finally:
         if sim is not None:
             sim.stop()
