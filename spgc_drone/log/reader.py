@@ -31,7 +31,7 @@ from spgc_drone.log import decode
 from spgc_drone.log.events import EventKind, LogLevel, classify
 from spgc_drone.log.metadata import METADATA_NAME, MISSION_ATTACHMENT, decode_metadata
 from spgc_drone.log.recorder import TOPIC_EVENTS, TOPIC_MAVLINK
-from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFile, LogFormatError, heads, open_file
+from spgc_drone.log.scan import PAYLOAD_OFFSET, LogFile, LogFormatError, gather, heads, open_file
 
 _PAYLOAD = PAYLOAD_OFFSET
 
@@ -333,7 +333,8 @@ class RunLog:
                 names = None
             elif names is not None and have is not None:
                 names = names - set(have)
-            todo[topic] = {"cid": cid, "cls": cls, "names": names, "parts": [], "times": [], "all": available}
+            todo[topic] = {"cid": cid, "cls": cls, "names": names, "cols": {}, "times": [], "all": available,
+                           "total": self._count(cid)}
         if not todo:
             return
         by_cid = {st["cid"]: st for st in todo.values()}
@@ -344,23 +345,34 @@ class RunLog:
                 out = None
                 names = st["names"]
                 if lens.size and np.all(lens == lens[0]):
-                    want = None if names is None else names | {"t"}
-                    out = decode.decode_fixed_at(st["cls"].DESCRIPTOR, arr, offs + _PAYLOAD, int(lens[0]), want)
+                    # whole rows (a memcpy each), then numpy views of the fields: faster than gathering
+                    # only the wanted bytes and checking the layout byte by byte (measured)
+                    out = decode.decode_fixed(st["cls"].DESCRIPTOR, gather(arr, offs + _PAYLOAD, int(lens[0])))
                 if out is None:
                     payloads = [bytes(raw[o + _PAYLOAD : o + _PAYLOAD + n])
                                 for o, n in zip(offs.tolist(), lens.tolist(), strict=True)]
                     out = decode.decode_each(st["cls"], payloads, self.unix_epoch_ns)
                 keep = {k: _compact(v, k) for k, v in out.items() if names is None or k in names or k == "t"}
-                st["parts"].append(keep)
+                for name, piece in keep.items():
+                    col = st["cols"].get(name)
+                    if col is None:
+                        col = st["cols"][name] = _Column(st["total"])
+                    col.add(piece)
                 if "t" not in keep or np.asarray(keep["t"]).dtype.kind != "f":  # no own t field: log times
                     st["times"].append(h["log_time"].copy())
         for topic, st in todo.items():
-            out = _concat_parts(st["parts"])
+            out = {name: col.result() for name, col in st["cols"].items()}
             if "t" not in out or np.asarray(out["t"]).dtype.kind != "f" or st["times"]:
                 out["t"] = self._times(np.concatenate(st["times"])) if st["times"] else np.zeros(0)
-            st["parts"].clear()
+            st["cols"].clear()
             if "t" in self._cache.get(topic, {}):
                 out.pop("t", None)
+            elif "t" in out:  # topics logged at the same steps share one time column
+                for other in self._cache.values():
+                    t_other = dict.get(other, "t")
+                    if t_other is not None and t_other is not out["t"] and np.array_equal(t_other, out["t"]):
+                        out["t"] = t_other
+                        break
             if topic in self._cache:
                 self._cache[topic].absorb(out)
             else:
@@ -480,32 +492,63 @@ def _compact(v: np.ndarray, name: str) -> np.ndarray | _Const:
     return np.array(v)
 
 
-def _concat_parts(parts: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Join per-batch columns; columns whose shape changes between chunks become object arrays of rows. A
-    column whose rows are all equal is a read-only broadcast view of one row (no memory per sample)."""
-    out: dict[str, np.ndarray] = {}
-    if not parts:
-        return out
-    names = list(dict.fromkeys(k for p in parts for k in p))
-    for name in names:
-        pieces = [p.pop(name) for p in parts if name in p]
-        consts = [c for c in pieces if isinstance(c, _Const)]
-        if len(consts) == len(pieces) and all(
-            c.row.shape == consts[0].row.shape and c.row.dtype == consts[0].row.dtype
-            and np.array_equal(c.row, consts[0].row) for c in consts
-        ):
-            row = consts[0].row
-            out[name] = np.broadcast_to(row, (sum(c.n for c in consts), *row.shape))
-            continue
-        pieces = [np.broadcast_to(c.row, (c.n, *c.row.shape)) if isinstance(c, _Const) else c for c in pieces]
+class _Column:
+    """One field of a topic, filled batch by batch into an array allocated once for the topic's message count
+    (no per-batch pieces to join: the report of a long log holds its columns and little else). A field whose
+    rows all equal one row stays that row; a field whose shape changes between batches falls back to pieces,
+    joined at the end (object rows if ragged)."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.n = 0
+        self.const: np.ndarray | None = None
+        self.arr: np.ndarray | None = None
+        self.pieces: list[np.ndarray] | None = None
+
+    def add(self, v: np.ndarray | _Const) -> None:
+        if self.pieces is None and self.arr is None and isinstance(v, _Const):
+            if self.n == 0 or (
+                self.const is not None and v.row.shape == self.const.shape and v.row.dtype == self.const.dtype
+                and np.array_equal(v.row, self.const)
+            ):
+                self.const = v.row
+                self.n += v.n
+                return
+        a = np.broadcast_to(v.row, (v.n, *v.row.shape)) if isinstance(v, _Const) else v
+        if self.pieces is None and self.arr is None:
+            if a.dtype == object or (self.const is not None and (self.const.shape != a.shape[1:]
+                                                                 or self.const.dtype != a.dtype)):
+                self.pieces = [np.broadcast_to(self.const, (self.n, *self.const.shape))] if self.n else []
+            else:
+                self.arr = np.empty((max(self.total, self.n + len(a)), *a.shape[1:]), a.dtype)
+                if self.n:
+                    self.arr[: self.n] = self.const
+                self.const = None
+        if self.arr is not None and (a.shape[1:] != self.arr.shape[1:] or a.dtype != self.arr.dtype
+                                     or self.n + len(a) > len(self.arr)):
+            self.pieces = [self.arr[: self.n]]
+            self.arr = None
+        if self.pieces is not None:
+            self.pieces.append(a)
+        else:
+            self.arr[self.n : self.n + len(a)] = a
+        self.n += len(a)
+
+    def result(self) -> np.ndarray:
+        if self.arr is not None:
+            return self.arr if self.n == len(self.arr) else self.arr[: self.n]
+        if self.pieces is None:
+            return np.broadcast_to(self.const, (self.n, *self.const.shape))
+        pieces = [p for p in self.pieces if len(p)]
+        if not pieces:
+            return self.pieces[0] if self.pieces else np.zeros(0)
         try:
-            out[name] = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+            return np.concatenate(pieces) if len(pieces) > 1 else np.asarray(pieces[0])
         except ValueError:
             rows = [row for piece in pieces for row in piece]
             col = np.empty(len(rows), dtype=object)
             col[:] = rows
-            out[name] = col
-    return out
+            return col
 
 
 def split_mavlink(data: bytes) -> list[bytes]:

@@ -238,10 +238,10 @@ def gather(arr: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
         return np.zeros((0, width), np.uint8)
     if int(offsets.max()) + width > arr.size or int(offsets.min()) < 0:
         raise LogFormatError("a message index points past the end of its chunk")
-    # every window of `width` bytes as rows of one strided view (built directly: as_strided and
-    # sliding_window_view cost ~0.3 ms a call), then one row gather
-    windows = np.ndarray(shape=(arr.size - width + 1, width), dtype=np.uint8, buffer=arr, strides=(1, 1))
-    return windows[offsets]
+    # every window of `width` bytes as one item of a strided view (built directly: as_strided and
+    # sliding_window_view cost ~0.3 ms a call), then one item gather: a memcpy per row
+    items = np.ndarray(shape=(arr.size - width + 1,), dtype=np.dtype((np.void, width)), buffer=arr, strides=(1,))
+    return items[offsets].view(np.uint8).reshape(offsets.size, width)
 
 
 def heads(arr: np.ndarray, offs: np.ndarray) -> np.ndarray:
