@@ -78,7 +78,7 @@ def rows_for(path: Path, seconds: float) -> list[dict]:
             "baseline": round(base["wall"], 2),
             "ratio": round(rep["wall"] / max(base["wall"], 1e-9), 1),
             "note": f"target < 5 s for 30 min; CPU {rep['cpu']:.2f} s; {rep['samples']} samples, ok={rep['ok']}; "
-            f"baseline = read + decompress every chunk of the same {size:.0f} MB file",
+            f"baseline = read + decompress every chunk of the same {size:.0f} MB file (CPU {base['cpu']:.2f} s)",
         },
         {
             "area": AREA,

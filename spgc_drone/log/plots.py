@@ -259,8 +259,9 @@ def plot_views(run: RunLog, path: str | Path) -> Path | None:
                         label="tube" if i == 0 else None,
                     )
                 )
-        if ref is not None:
-            ax.plot(ref["p_d"][:, h], sign * ref["p_d"][:, v], color="C0", lw=1.2, label="planned p_d")
+        if ref is not None:  # at most ~20k points a line: a long log's path would overflow the renderer
+            step_d = max(1, len(ref["t"]) // 20000)
+            ax.plot(ref["p_d"][::step_d, h], sign * ref["p_d"][::step_d, v], color="C0", lw=1.2, label="planned p_d")
         if truth is not None and "p" in truth:
             step = max(1, len(truth["t"]) // 20000)
             ax.plot(
