@@ -15,6 +15,7 @@ per simulated second).
 
 from __future__ import annotations
 
+import array
 import operator
 import struct
 import zlib
@@ -97,9 +98,8 @@ class FastMcapWriter:
         # the open chunk's messages in arrival order: record pieces (header, payload, ...), then one entry per
         # message in each list; see _finalize_chunk
         self._pieces: list[bytes] = []
-        self._times: list[int] = []
-        self._chans: list[int] = []
-        self._sizes: list[int] = []
+        self._times = array.array("Q")  # typed: numpy reads them without a per-item conversion
+        self._chans = array.array("H")
         self._chunk_bytes = 0
 
     def _write(self, data: bytes) -> None:
@@ -182,7 +182,6 @@ class FastMcapWriter:
         self._pieces.append(data)
         self._times.append(log_time)
         self._chans.append(channel_id)
-        self._sizes.append(n)
         self._chunk_bytes += MESSAGE_HEADER_SIZE + n
         if self._chunk_bytes > self._limit:
             self._finalize_chunk(self._now - self._lag)
@@ -243,7 +242,7 @@ class FastMcapWriter:
         """
         if not self._times:
             return  # schemas/channels registered but no message yet stay for the next chunk
-        times = np.asarray(self._times, dtype=np.uint64)
+        times = np.frombuffer(self._times, dtype=np.uint64).copy()
         ordered = bool(np.all(times[1:] >= times[:-1])) if times.size > 1 else True
         order = None if ordered else np.argsort(times, kind="stable")
         sorted_times = times if order is None else times[order]
@@ -251,9 +250,9 @@ class FastMcapWriter:
         k = n_all if cut is None else int(np.searchsorted(sorted_times, np.uint64(max(cut, 0)), side="right"))
         if k == 0:
             return
-        chans = np.asarray(self._chans, dtype=np.int64)
-        sizes = np.asarray(self._sizes, dtype=np.int64)
+        chans = np.frombuffer(self._chans, dtype=np.uint16).astype(np.int64)
         pieces = self._pieces
+        sizes = np.fromiter(map(len, pieces[1::2]), dtype=np.int64, count=n_all)
         if order is None and k == n_all:
             emit = None
             body = b"".join(pieces)
@@ -332,9 +331,8 @@ class FastMcapWriter:
             keep = order[k:] if order is not None else np.arange(k, n_all)
             keep_list = keep.tolist()
             self._pieces = [p for i in keep_list for p in (pieces[2 * i], pieces[2 * i + 1])]
-            self._times = sorted_times[k:].tolist()
-            self._chans = chans[keep].tolist()
-            self._sizes = sizes[keep].tolist()
+            self._times = array.array("Q", sorted_times[k:].astype(np.uint64).tobytes())
+            self._chans = array.array("H", chans[keep].astype(np.uint16).tobytes())
             self._chunk_bytes = int(sizes[keep].sum()) + MESSAGE_HEADER_SIZE * len(keep_list)
         self._limit = self._chunk_size + self._chunk_bytes
 

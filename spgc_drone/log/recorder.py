@@ -220,7 +220,10 @@ class Recorder:
         topic = TOPIC_MAVLINK.get(direction)
         if topic is None:
             raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")
-        ns = self._ns(t)
+        ns = round(t * 1e9)
+        if ns < 0:
+            _negative(t)
+        ns += self._epoch
         with self._lock:
             channel = self._channels.get(topic)
             if channel is None:
