@@ -78,6 +78,8 @@ def export_csv(run: RunLog, out_dir: str | Path, topics: list[str] | None = None
 def _epoch_us(run: RunLog, time_base: str) -> int:
     if time_base == "sim":
         return 0
+    if run.unix_epoch_ns:  # the epoch the log's own times are on (the simulator's)
+        return run.unix_epoch_ns // 1000
     stamp = run.metadata.get("wall_start_utc")
     if not stamp:
         return 0
