@@ -67,6 +67,18 @@ def test_flight_log_is_on_the_epoch_in_order_with_one_schema_per_type(flight):
     assert truth["t"][0] < 60.0 and np.all(np.diff(truth["t"]) >= 0)
     assert run.events[0].t < 1.0 and run.events[-1].t <= run.end_time + 1e-9
     assert run.other_metadata.get("spgc.writer") is None  # no message needed its time moved
+    # the simulator's SYSTEM_TIME is on the same epoch: sim time 0 is unix_epoch_ns
+    from pymavlink.dialects.v20 import common as mav
+
+    parser = mav.MAVLink(None)
+    stamps = []
+    for frame in run.mavlink("in").frames:
+        msg = parser.parse_char(frame)
+        if msg is not None and msg.get_type() == "SYSTEM_TIME":
+            stamps.append((msg.time_unix_usec, msg.time_boot_ms))
+    assert stamps
+    for unix_us, boot_ms in stamps:
+        assert abs(unix_us - run.unix_epoch_ns // 1000 - boot_ms * 1000) < 1000
 
 
 def test_buffered_batches_of_past_samples_are_written_in_time_order(tmp_path):
