@@ -27,13 +27,14 @@ from spgc_drone.log.report import (
 )
 
 _MAX_POINTS = 4000
+# the columns the figures draw, in two passes (a long log holds one set at a time)
 PLOT_FIELDS = {
     TOPIC_TRUTH: ("p",),
     TOPIC_REFERENCE: ("p_d",),
-    TOPIC_POSITION: ("e1", "eps_lo", "eps_hi", "u", "du"),
+    TOPIC_POSITION: ("e1", "eps_lo", "eps_hi"),
     TOPIC_TUBE: ("k_lo", "k_hi"),
-    "/control/attitude": ("thrust", "tau"),
 }
+CONTROL_FIELDS = {TOPIC_POSITION: ("u", "du"), "/control/attitude": ("thrust", "tau")}
 
 
 def _figure(rows: int, cols: int = 1, size: tuple[float, float] = (9.0, 7.0)):
@@ -346,6 +347,9 @@ def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> lis
         ("views", plot_views),
         ("controls", plot_controls),
     ):
+        if name == "controls":
+            run.release()
+            run.load(CONTROL_FIELDS)
         p = fn(run, out_dir / f"{prefix}_{name}.png")
         if p is not None:
             made.append(p)
