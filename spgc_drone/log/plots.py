@@ -27,13 +27,14 @@ from spgc_drone.log.report import (
 )
 
 _MAX_POINTS = 4000
+# the columns the figures draw, in two passes (a long log holds one set at a time)
 PLOT_FIELDS = {
     TOPIC_TRUTH: ("p",),
     TOPIC_REFERENCE: ("p_d",),
-    TOPIC_POSITION: ("e1", "eps_lo", "eps_hi", "u", "du"),
+    TOPIC_POSITION: ("e1", "eps_lo", "eps_hi"),
     TOPIC_TUBE: ("k_lo", "k_hi"),
-    "/control/attitude": ("thrust", "tau"),
 }
+CONTROL_FIELDS = {TOPIC_POSITION: ("u", "du"), "/control/attitude": ("thrust", "tau")}
 
 
 def _figure(rows: int, cols: int = 1, size: tuple[float, float] = (9.0, 7.0)):
@@ -259,8 +260,9 @@ def plot_views(run: RunLog, path: str | Path) -> Path | None:
                         label="tube" if i == 0 else None,
                     )
                 )
-        if ref is not None:
-            ax.plot(ref["p_d"][:, h], sign * ref["p_d"][:, v], color="C0", lw=1.2, label="planned p_d")
+        if ref is not None:  # at most ~20k points a line: a long log's path would overflow the renderer
+            step_d = max(1, len(ref["t"]) // 20000)
+            ax.plot(ref["p_d"][::step_d, h], sign * ref["p_d"][::step_d, v], color="C0", lw=1.2, label="planned p_d")
         if truth is not None and "p" in truth:
             step = max(1, len(truth["t"]) // 20000)
             ax.plot(
@@ -345,6 +347,9 @@ def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> lis
         ("views", plot_views),
         ("controls", plot_controls),
     ):
+        if name == "controls":
+            run.release()
+            run.load(CONTROL_FIELDS)
         p = fn(run, out_dir / f"{prefix}_{name}.png")
         if p is not None:
             made.append(p)
