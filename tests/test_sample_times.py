@@ -113,28 +113,30 @@ def test_the_nominal_rate_no_longer_matters_once_samples_carry_timestamps(preset
     assert np.max(np.abs(errs[100:])) < 0.25  # 2.1 rad/s^2 amplitude; 1 kHz differencing would give ~4x
 
 
-def test_the_sampled_timeline_filled_block_by_block_is_the_timeline_on_its_grid():
+def test_the_sampled_timeline_filled_block_by_block_is_the_reference_on_its_grid():
     from pathlib import Path
 
-    from spgc_drone.companion.timeline import SampledTimeline, Timeline
+    from spgc_drone.companion.timeline import SampledTimeline
     from spgc_drone.mission import load_mission
     from spgc_drone.planning import plan_mission
+    from spgc_drone.planning.whole_flight import plan_flight
 
     mission = load_mission(Path(__file__).resolve().parents[1] / "missions" / "hover.yaml")
-    plan = plan_mission(mission)
-    tl = Timeline(np.asarray(mission.start) + 0.01, plan.reference, plan.duration, 3.0)
-    sampled = SampledTimeline(tl, 1000.0, plan.tube)
+    fp = plan_flight(plan_mission(mission), ground_z=0.0, hold_time=mission.duration_hold)
+    sampled = SampledTimeline(fp.reference, 1000.0, fp.tube, fp.tracking_start, fp.tracking_end)
     rng = np.random.default_rng(4)
-    t = np.sort(rng.uniform(-0.5, tl.tracking_end + 5.0, 400))  # jittered times, before and past the plan too
-    grid = np.clip(np.round(t * 1000.0), 0, None) / 1000.0
-    want = tl.evaluate(grid)
+    t = np.sort(rng.uniform(-0.5, fp.duration + 0.5, 400))  # jittered times, before and past the plan too
+    grid = np.clip(np.round(t * 1000.0), 0, sampled._n - 1) / 1000.0
+    want = fp.reference.evaluate(grid)
     for k in range(4):
         got = np.array([sampled.at(ti)[k] for ti in t])
         assert np.array_equal(got, want[k])
-    inside = (t >= 3.0) & (t <= tl.tracking_end)
-    lo, hi = plan.tube(np.round((t[inside] - 3.0) * 1000.0) / 1000.0)
-    got = np.array([sampled.tube_at(ti - 3.0) for ti in t[inside]])
+    inside = (t >= fp.tracking_start) & (t <= fp.tracking_end)
+    k_grid = np.round((t[inside] - fp.tracking_start) * 1000.0) / 1000.0
+    lo, hi = fp.tube(fp.tracking_start + k_grid)
+    got = np.array([sampled.tube_at(ti) for ti in t[inside]])
     assert np.allclose(got[:, 0], lo, atol=1e-12) and np.allclose(got[:, 1], hi, atol=1e-12)
+    assert all(sampled.tube_at(ti) is None for ti in t[t < fp.tracking_start - 0.01])
 
 
 def test_the_px4_baseline_runs_its_loops_on_the_samples_clock_not_its_nominal_rate():
