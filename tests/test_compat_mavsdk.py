@@ -23,6 +23,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync, OrbitYawBehavior  # noqa:
 from mavsdk.asyncio.plugins.failure import FailureAsync, FailureType, FailureUnit  # noqa: E402
 from mavsdk.asyncio.plugins.geofence import Circle, FenceType, GeofenceAsync, GeofenceData, Point, Polygon  # noqa: E402
 from mavsdk.asyncio.plugins.log_files import LogFilesAsync, LogFilesResult  # noqa: E402
+from mavsdk.asyncio.plugins.manual_control import ManualControlAsync  # noqa: E402
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan  # noqa: E402
 from mavsdk.asyncio.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync  # noqa: E402
@@ -55,6 +56,7 @@ class Drone:
         self.action, self.telemetry, self.offboard = ActionAsync(s), TelemetryAsync(s), OffboardAsync(s)
         self.param, self.mission, self.mission_raw = ParamAsync(s), MissionAsync(s), MissionRawAsync(s)
         self.geofence, self.failure, self.log_files = GeofenceAsync(s), FailureAsync(s), LogFilesAsync(s)
+        self.manual_control = ManualControlAsync(s)
 
     def run(self, coro, timeout: float = 30.0):
         return self.loop.run_until_complete(asyncio.wait_for(coro, timeout))
@@ -251,6 +253,45 @@ def test_do_orbit(drone):
     assert abs(home.relative_altitude_m) < 0.1
     d.run(d.action.return_to_launch())
     d.landed_disarmed(30.0)
+
+
+def test_manual_control_position_mode(drone):
+    """MAVSDK's manual_control example: neutral sticks, take off, start position control, fly on the sticks."""
+    d = drone
+    mc = d.manual_control
+    d.run(mc.set_manual_control_input(0.0, 0.0, 0.5, 0.0))
+    d.take_off(2.0)
+
+    async def sticks(x: float, seconds: float) -> None:
+        for _ in range(int(seconds * 10)):
+            await mc.set_manual_control_input(x, 0.0, 0.5, 0.0)
+            await asyncio.sleep(0.1)
+
+    async def fly() -> tuple[float, float, list]:
+        await sticks(0.0, 0.5)
+        await mc.start_position_control()
+        modes: list = []
+
+        async def watch() -> None:
+            async for m in d.telemetry.subscribe_flight_mode():
+                modes.append(m)
+
+        watcher = asyncio.ensure_future(watch())
+        async def north_now() -> float:
+            async for pv in d.telemetry.subscribe_position_velocity_ned():
+                return pv.position.north_m
+
+        n0 = await north_now()
+        await sticks(0.7, 3.0)  # the example's loop: sticks at 10 Hz (COM_RC_LOSS_T is 0.5 s)
+        n1 = await north_now()
+        watcher.cancel()
+        return n0, n1, modes
+
+    n0, n1, modes = d.run(fly())
+    assert modes and all(m == FlightMode.POSCTL for m in modes), modes
+    assert n1 > n0 + 2.0  # stick forward: it flies forward
+    d.run(d.action.land())
+    d.landed_disarmed()
 
 
 def test_failure_injection_gps_off_descends(drone):
