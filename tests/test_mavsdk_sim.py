@@ -186,6 +186,10 @@ def test_mission_upload_download_and_flight(drone):
     d.run(d.mission.upload_mission(items))
     down = d.run(d.mission.download_mission())
     assert [(i.seq, i.command, i.y) for i in down] == [(i.seq, i.command, i.y) for i in items]
+    # The last mode asked for before the RTL was Offboard (the loss fallback is a failsafe, not a request):
+    # PX4 returns to it on disarm and will not arm there without setpoints, so a user picks Hold first.
+    assert _mode(d) == FlightMode.OFFBOARD
+    d.run(d.action.hold())
     d.run(d.action.arm())
     d.run(d.mission.start_mission())
     _wait_mode(d, FlightMode.MISSION, 3.0)
