@@ -292,6 +292,9 @@ def test_manual_control_position_mode(drone):
     assert n1 > n0 + 2.0  # stick forward: it flies forward
     d.run(d.action.land())
     d.landed_disarmed()
+    # Disarmed, PX4 is back in the last requested mode, POSCTL, where it will not arm without sticks.
+    assert d.first(d.telemetry.subscribe_flight_mode()) == FlightMode.POSCTL
+    d.run(d.action.hold())
 
 
 def test_failure_injection_gps_off_descends(drone):
