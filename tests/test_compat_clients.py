@@ -150,8 +150,12 @@ def test_mavsdk3_examples(tmp_path):
     script = Path(__file__).with_name("compat_mavsdk3_examples.py")
     with SimProcess("--log-dir", str(tmp_path), "--param", "RTL_RETURN_ALT=3.0", "--param", "COM_DISARM_LAND=0.5",
                     "--param", "MPC_TKO_SPEED=2.5") as sim:
-        run = subprocess.run([py, str(script), str(sim.client_port), str(tmp_path)], capture_output=True, text=True,
-                             timeout=420)
+        try:
+            run = subprocess.run([py, str(script), str(sim.client_port), str(tmp_path)], capture_output=True,
+                                 text=True, timeout=420)
+        except subprocess.TimeoutExpired as exc:
+            partial = (exc.stdout or b"").decode(errors="replace") if isinstance(exc.stdout, bytes) else exc.stdout
+            pytest.fail(f"MAVSDK 3 examples did not finish in 420 s; so far:\n{partial}\n{sim.output[-500:]}")
     out = run.stdout + run.stderr
     expected = ["takeoff_and_land", "offboard", "mission", "mission_raw", "geofence", "mission_import", "do_orbit",
                 "failure_injection", "logfile_download"]
