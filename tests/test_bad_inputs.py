@@ -18,8 +18,11 @@ from pathlib import Path
 
 import pytest
 
+from spgc_drone.control.config import PRESETS as CONTROLLER_PRESETS
+
 CORPUS = Path(__file__).resolve().parent / "bad_inputs"
 SPGC = [sys.executable, "-m", "spgc_drone"]
+PRESETS = ", ".join(sorted(CONTROLLER_PRESETS))  # how argparse lists the choices
 
 GOOD = """version: 1
 name: good
@@ -152,13 +155,13 @@ GENERATED = [
      "(listed and generated), found 6001"),
     ("fly:log_dir_file", 2, "log_dir_file.yaml:11: logging.dir: expected a folder for the flight log, found a file"),
     ("fly:--log-dir under a file", 2, "spgc fly: --log-dir: expected a folder that can be created, found"),
-    ("fly:--preset foo", 2, "argument --preset: expected one of attitude, default, fast-loop, no-barrier, paper, found 'foo'"),
-    ("demo:--preset foo", 2, "argument --preset: expected one of attitude, default, fast-loop, no-barrier, paper, found 'foo'"),
+    ("fly:--preset foo", 2, f"argument --preset: expected one of {PRESETS}, found 'foo'"),
+    ("demo:--preset foo", 2, f"argument --preset: expected one of {PRESETS}, found 'foo'"),
     ("fly:--connect banana", 2, "argument --connect: expected a MAVLink URL: udpin://HOST:PORT"),
     ("fly:--margin-threshold 2", 2, "argument --margin-threshold: expected a number in [0, 1), found 2"),
     ("plan:--eps nan", 2, "argument --eps: expected a finite number > 0, found nan"),
     ("plan:--png missing folder", 2, "spgc plan: --png: expected a file in an existing folder, found"),
-    ("replay:--preset foo", 2, "argument --preset: expected one of attitude, default, fast-loop, no-barrier, paper"),
+    ("replay:--preset foo", 2, f"argument --preset: expected one of {PRESETS}"),
     ("campaign:--jobs 0", 2, "argument --jobs: expected an integer >= 1, found 0"),
     ("bench:unknown area", 2, "spgc bench: expected areas among arm, batch,"),
 ]
