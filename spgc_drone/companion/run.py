@@ -152,7 +152,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                             connect_timeout=max(req.startup_timeout, timeout), max_flight_time=max_flight_time)
     meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
                             controller_name=req.controller or f"spgc ({config.preset})",
-                            lockstep=lockstep, connect=connect or "bundled simulator")
+                            lockstep=lockstep, connect=connect or "bundled simulator",
+                            controller_P_max=_effective_cap(controller))
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
     problem = log_dir_error(mission, req.log_dir, plan.duration + mission.duration_hold, rate) if req.record else None
     if problem:  # before the simulator starts or a log file exists
@@ -236,6 +237,12 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         return FlyOutcome(code, result.reason, rec.path, report, result)
     return FlyOutcome(EXIT_OK if report.ok else EXIT_INCOMPLETE if report.verdict == "INCOMPLETE" else EXIT_BROKEN, "",
                       rec.path, report, result)
+
+
+def _effective_cap(controller) -> float | None:
+    """The barrier cap the position law flies with (derived from the loop where the preset says so)."""
+    gains = getattr(getattr(controller, "position", None), "gains", None)
+    return None if gains is None or gains.P_max is None else float(gains.P_max)
 
 
 def main() -> None:  # pragma: no cover - convenience for `python -m spgc_drone.companion.run`

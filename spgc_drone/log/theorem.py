@@ -216,12 +216,35 @@ def law_from_metadata(meta: dict[str, Any], eps_lo: np.ndarray, eps_hi: np.ndarr
         return "the logged gains do not match the task dimension"
     p_max = pg.get("P_max")
     barrier = bool(pg.get("barrier", True))
+    if barrier and pg.get("cap_margin_deg") is not None:  # the cap flown was derived from the loop, not P_max
+        p_max = _loop_derived_cap(meta, preset)
+        if isinstance(p_max, str):
+            return p_max
     axes = tuple(
         AxisLaw(float(L1[i]), float(L2[i]), float(K1[i]), frac * float(eps_lo[i]), frac * float(eps_hi[i]),
                 None if p_max is None else float(p_max), barrier)
         for i in range(m)
     )
     return LawFlown(gbar, axes, source)
+
+
+def _loop_derived_cap(meta: dict[str, Any], preset: Any) -> float | str:
+    """The P_max the controller derived from its loop: as the companion logged it, else recomputed from the
+    preset at the logged control rate; a string says why it cannot be known."""
+    if meta.get("controller_P_max") is not None:
+        return float(meta["controller_P_max"])
+    if not isinstance(preset, str):
+        return "the log records neither the loop-derived cap nor the preset it came from"
+    from spgc_drone.control.config import controller_preset
+    from spgc_drone.control.quad import position_gains
+
+    sim = (meta.get("parameters") or {}).get("sim") or {}
+    rate = float(sim.get("rate_hz", 1000.0)) if isinstance(sim, dict) else 1000.0
+    try:
+        gains = position_gains(controller_preset(preset), [0.05] * 3, [0.05] * 3, rate)
+    except ValueError:
+        return f"the preset {preset!r} flown is not known to this code"
+    return float(gains.P_max)
 
 
 # -- the check ---------------------------------------------------------------------------------------------
