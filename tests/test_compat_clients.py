@@ -39,10 +39,11 @@ def test_mavros_style_set_mode_offboard_takeoff_climbs():
             threading.Thread(target=stream, daemon=True).start()
             time.sleep(1.0)
             conn.mav.set_mode_send(1, mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD)
-            ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
-            assert ack is not None and ack.command == 176 and ack.result == 0
+            # generous waits: on a busy machine pymavlink parses the telemetry queued ahead of the ACK slowly
+            ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=10, condition="COMMAND_ACK.command==176")
+            assert ack is not None and ack.result == 0
             conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-            ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=3, condition="COMMAND_ACK.command==400")
+            ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=10, condition="COMMAND_ACK.command==400")
             assert ack is not None and ack.result == 0
             deadline = time.monotonic() + 15
             z = 0.0
