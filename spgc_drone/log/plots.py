@@ -2,8 +2,12 @@
 
 - errors:   each axis of the error against its bounds over time, as the paper's Fig. 3 / Fig. 6
 - tracking: setpoint p_d against the flown (ground-truth) position, per axis
-- views:    top and side views of the world: obstacles, planned and flown paths, the tube
+- views:    top and two side views: obstacles cut at the band flown near them, planned and flown paths,
+            the certified tube (the eps box grown by d_q, swept along p_d)
 - controls: the position loop's u and du, and the attitude loop's thrust and torques
+
+Every axis carries its unit, and a legend lists only the labelled artists that show inside its axes.
+Each figure has a builder (errors_figure, ...) returning the matplotlib Figure, and a plot_* that saves it.
 
 Long logs are reduced to a min/max envelope per pixel column, so a one-sample spike still shows.
 """
@@ -58,6 +62,44 @@ def envelope(t: np.ndarray, y: np.ndarray, n: int = _MAX_POINTS) -> tuple[np.nda
     return np.repeat(tb, 2), np.column_stack([lo, hi]).ravel()
 
 
+def _shown(ax, artist) -> bool:
+    """Whether an artist puts anything inside the axes' view (a legend lists only what is drawn)."""
+    from matplotlib.lines import Line2D
+
+    if not artist.get_visible():
+        return False
+    box = ax.bbox
+    if isinstance(artist, Line2D):
+        xy = artist.get_xydata()
+        if len(xy) == 0:
+            return False
+        pts = artist.get_transform().transform(xy)
+        inside = (
+            (pts[:, 0] >= box.x0 - 0.5)
+            & (pts[:, 0] <= box.x1 + 0.5)
+            & (pts[:, 1] >= box.y0 - 0.5)
+            & (pts[:, 1] <= box.y1 + 0.5)
+        )
+        return bool(inside.any())
+    ext = artist.get_window_extent()
+    return bool(ext.x1 >= box.x0 and ext.x0 <= box.x1 and ext.y1 >= box.y0 and ext.y0 <= box.y1)
+
+
+def _legend(ax, owner=None, **kwargs):
+    """A legend of the labelled artists that show inside the axes (one Axes or a list, for a legend of the
+    figure `owner`); none if nothing labelled shows."""
+    seen: dict[str, object] = {}
+    for one in ax if isinstance(ax, list) else [ax]:
+        for artist in [*one.lines, *one.patches, *one.collections]:
+            label = str(artist.get_label())
+            if label.startswith("_") or label in seen or not _shown(one, artist):
+                continue
+            seen[label] = artist
+    if not seen:
+        return None
+    return (owner or ax).legend(list(seen.values()), list(seen.keys()), **kwargs)
+
+
 def _error(run: RunLog) -> tuple[np.ndarray, np.ndarray, str] | None:
     if run.has(TOPIC_TRUTH) and run.has(TOPIC_REFERENCE):
         truth, ref = run.series(TOPIC_TRUTH), run.series(TOPIC_REFERENCE)
@@ -71,8 +113,12 @@ def _error(run: RunLog) -> tuple[np.ndarray, np.ndarray, str] | None:
     return None
 
 
-def plot_errors(run: RunLog, path: str | Path) -> Path | None:
-    """Each axis of e against -eps_lo and +eps_hi (and the tube), as the paper's Fig. 3 / Fig. 6."""
+def errors_figure(run: RunLog):
+    """Each axis of e against -eps_lo and +eps_hi (and the tube if it fits the axes), as the paper's Fig. 3 / 6.
+
+    The true error is solid; the controller's measured e1 is drawn dashed on top, so it shows where the two
+    coincide. The axes are scaled to the bound; a tube (corridor) wider than that is named in a note instead
+    of a legend entry for lines that are off the axes."""
     err = _error(run)
     if err is None:
         return None
@@ -87,44 +133,50 @@ def plot_errors(run: RunLog, path: str | Path) -> Path | None:
     for k in range(m):
         ax = axes[k, 0]
         ax.axvspan(w0, w1, color="0.93", zorder=0, label="tracking window")
-        ax.plot(*envelope(t, e[:, k]), color="C0", lw=1.0, label=label, zorder=3)
+        ax.plot(*envelope(t, e[:, k]), color="C0", lw=1.6, label=label, zorder=3)
         if pos is not None and "e1" in pos and label != "measured e1":
-            ax.plot(*envelope(pos["t"], pos["e1"][:, k]), color="C1", lw=0.8, alpha=0.8, label="measured e1")
+            ax.plot(*envelope(pos["t"], pos["e1"][:, k]), color="C1", lw=0.9, ls="--", label="measured e1",
+                    zorder=4)
         if pos is not None and "eps_lo" in pos:
-            ax.plot(
-                *envelope(pos["t"], -pos["eps_lo"][:, k]),
-                color="C3",
-                lw=1.2,
-                ls="--",
-                label="bound -eps_lo, +eps_hi",
-            )
+            ax.plot(*envelope(pos["t"], -pos["eps_lo"][:, k]), color="C3", lw=1.2, ls="--",
+                    label="bound -eps_lo, +eps_hi")
             ax.plot(*envelope(pos["t"], pos["eps_hi"][:, k]), color="C3", lw=1.2, ls="--")
         elif "eps_lo" in run.metadata:
             lo = np.broadcast_to(np.asarray(run.metadata["eps_lo"], float), (m,))[k]
             hi = np.broadcast_to(np.asarray(run.metadata["eps_hi"], float), (m,))[k]
             ax.axhline(-lo, color="C3", ls="--", lw=1.2, label="bound -eps_lo, +eps_hi")
             ax.axhline(hi, color="C3", ls="--", lw=1.2)
-        if tube is not None and "k_lo" in tube:
-            ax.plot(
-                *envelope(tube["t"], -tube["k_lo"][:, k]),
-                color="C2",
-                lw=0.8,
-                ls=":",
-                label="tube -k_lo, +k_hi",
-            )
-            ax.plot(*envelope(tube["t"], tube["k_hi"][:, k]), color="C2", lw=0.8, ls=":")
         # scale to the bound (what the guarantee is about); a wide tube runs off the axes
         sel = (t >= w0) & (t <= w1)
         peak = float(np.abs(e[sel if sel.any() else slice(None), k]).max()) if len(t) else 0.0
         bound = _bound_scale(run, pos, k, m)
         top = 1.5 * max(bound, peak, 1e-9)
+        if tube is not None and "k_lo" in tube and len(tube["t"]):
+            k_lo, k_hi = tube["k_lo"][:, k], tube["k_hi"][:, k]
+            if min(float(k_lo.min()), float(k_hi.min())) < top:
+                ax.plot(*envelope(tube["t"], -k_lo), color="C2", lw=0.8, ls=":", label="tube -k_lo, +k_hi")
+                ax.plot(*envelope(tube["t"], k_hi), color="C2", lw=0.8, ls=":")
+            else:
+                ax.text(0.01, 0.03, f"tube k_lo, k_hi >= {min(float(k_lo.min()), float(k_hi.min())):.2f} m "
+                        "(off the axes)", transform=ax.transAxes, fontsize=7, color="C2")
         ax.set_ylim(-top, top)
         ax.set_ylabel(f"e {names[k]} [{unit}]")
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel("t [s]")
+    _legend(axes[0, 0], loc="upper right", fontsize=7, ncol=3)
     title = run.metadata.get("name") or run.metadata.get("mission_name", "")
     fig.suptitle(f"Tracking error against its bound: {title}")
+    return fig
+
+
+def plot_errors(run: RunLog, path: str | Path) -> Path | None:
+    """errors_figure into a PNG."""
+    return _save(errors_figure(run), path)
+
+
+def _save(fig, path: str | Path) -> Path | None:
+    if fig is None:
+        return None
     fig.savefig(path)
     return Path(path)
 
@@ -139,23 +191,12 @@ def _bound_scale(run: RunLog, pos: dict | None, k: int, m: int) -> float:
     return 0.0
 
 
-def _tube_boxes(ref: dict, tube: dict, view: str) -> list[tuple[float, float, float, float]]:
-    """Distinct (x0, y0, width, height) rectangles of the tube in a view, to the centimetre."""
-    step = max(1, len(tube["t"]) // 300)
-    p_at = _interp(ref["t"], ref["p_d"], tube["t"][::step])
-    lo, hi = tube["k_lo"][::step], tube["k_hi"][::step]
-    if view == "top":  # horizontal east (y), vertical north (x)
-        boxes = np.column_stack(
-            [p_at[:, 1] - lo[:, 1], p_at[:, 0] - lo[:, 0], lo[:, 1] + hi[:, 1], lo[:, 0] + hi[:, 0]]
-        )
-    else:  # horizontal north (x), vertical altitude (-z)
-        boxes = np.column_stack(
-            [p_at[:, 0] - lo[:, 0], -(p_at[:, 2] + hi[:, 2]), lo[:, 0] + hi[:, 0], lo[:, 2] + hi[:, 2]]
-        )
-    return [tuple(b) for b in np.unique(np.round(boxes, 2), axis=0).tolist()]
+def _position_unit(run: RunLog) -> tuple[str, str]:
+    """(unit of u, unit of a position coordinate): the drone's u is a thrust vector, the arm's joint torques."""
+    return ("N m" if run.metadata.get("kind") == "arm" else "N"), "m"
 
 
-def plot_tracking(run: RunLog, path: str | Path) -> Path | None:
+def tracking_figure(run: RunLog):
     """Setpoint p_d against the flown position (ground truth), per axis."""
     if not run.has(TOPIC_REFERENCE):
         return None
@@ -169,64 +210,215 @@ def plot_tracking(run: RunLog, path: str | Path) -> Path | None:
         ax.plot(*envelope(ref["t"], ref["p_d"][:, k]), color="C0", lw=1.2, label="setpoint p_d")
         if truth is not None and "p" in truth:
             ax.plot(*envelope(truth["t"], truth["p"][:, k]), color="C1", lw=0.9, ls="--", label="flown p (truth)")
-        ax.set_ylabel(names[k])
+        ax.set_ylabel(f"{names[k]} [m]" + (" (NED: down)" if names[k] == "z" and m == 3 else ""))
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("t [s]")
+    _legend(axes[0, 0], loc="upper right", fontsize=8)
     fig.suptitle("Setpoint versus measurement")
-    fig.savefig(path)
-    return Path(path)
+    return fig
 
 
-def _draw_obstacles(ax, world: dict, view: str) -> None:
+def plot_tracking(run: RunLog, path: str | Path) -> Path | None:
+    """tracking_figure into a PNG."""
+    return _save(tracking_figure(run), path)
+
+
+# Views in display coordinates c = (north x, east y, altitude -z): (horizontal, vertical, depth) indices.
+VIEWS = {
+    "top": (1, 0, 2),
+    "side_north": (0, 2, 1),
+    "side_east": (1, 2, 0),
+}
+_AXIS_LABEL = ("north x [m]", "east y [m]", "altitude -z [m]")
+
+
+def _display(p: np.ndarray) -> np.ndarray:
+    """NED points (N, 3) to (north, east, altitude)."""
+    return np.column_stack([p[:, 0], p[:, 1], -p[:, 2]])
+
+
+def _solid(ob: dict) -> tuple[str, dict] | None:
+    """An obstacle in display coordinates: ('box', lo, hi) | ('cylinder', centre (n, e), r, alt range) | ball."""
+    kind = ob["type"]
+    if kind == "box":
+        lo, hi = np.asarray(ob["lo"], float), np.asarray(ob["hi"], float)
+        return "box", {"lo": np.array([lo[0], lo[1], -hi[2]]), "hi": np.array([hi[0], hi[1], -lo[2]])}
+    if kind == "cylinder":
+        (cx, cy), r = ob["center_xy"], float(ob["radius"])
+        return "cylinder", {"c": np.array([cx, cy]), "r": r, "a": (-float(ob["z_hi"]), -float(ob["z_lo"]))}
+    if kind == "sphere":
+        c = np.asarray(ob["center"], float)
+        return "sphere", {"c": np.array([c[0], c[1], -c[2]]), "r": float(ob["radius"])}
+    return None
+
+
+def _footprint(solid: tuple[str, dict], h: int, v: int) -> tuple:
+    """The whole obstacle projected on the view plane: ('rect', h0, v0, h1, v1) or ('circle', ch, cv, r)."""
+    kind, s = solid
+    if kind == "box":
+        return "rect", s["lo"][h], s["lo"][v], s["hi"][h], s["hi"][v]
+    if kind == "sphere":
+        return "circle", s["c"][h], s["c"][v], s["r"]
+    if v == 0 and h == 1:  # cylinder seen from above
+        return "circle", s["c"][1], s["c"][0], s["r"]
+    return "rect", s["c"][h] - s["r"], s["a"][0], s["c"][h] + s["r"], s["a"][1]
+
+
+def _slice(solid: tuple[str, dict], h: int, v: int, d: int, band: tuple[float, float]) -> tuple | None:
+    """The part of the obstacle whose depth coordinate lies in band, projected on the view plane; None if empty.
+
+    Boxes and the extruded direction of a cylinder keep their footprint when they reach into the band; a ball
+    (and a cylinder seen from the side) is cut where it comes nearest the band: a disc (strip) of the radius
+    (half-width) at the band's depth closest to the centre."""
+    kind, s = solid
+    b0, b1 = band
+    if kind == "box":
+        return _footprint(solid, h, v) if s["hi"][d] >= b0 and s["lo"][d] <= b1 else None
+    if kind == "sphere":
+        c = s["c"][d]
+        gap = float(np.clip(c, b0, b1)) - c
+        if abs(gap) >= s["r"]:
+            return None
+        return "circle", s["c"][h], s["c"][v], float(np.sqrt(s["r"] ** 2 - gap**2))
+    if d == 2:  # cylinder cut by an altitude band: its disc, if the band meets its height range
+        return _footprint(solid, h, v) if s["a"][1] >= b0 and s["a"][0] <= b1 else None
+    c = s["c"][d]
+    gap = float(np.clip(c, b0, b1)) - c
+    if abs(gap) >= s["r"]:
+        return None
+    w = float(np.sqrt(s["r"] ** 2 - gap**2))
+    return "rect", s["c"][h] - w, s["a"][0], s["c"][h] + w, s["a"][1]
+
+
+def _within(shape: tuple, ph: np.ndarray, pv: np.ndarray, grow: float) -> np.ndarray:
+    """Which points (ph, pv) lie within `grow` of a view-plane shape."""
+    if shape[0] == "rect":
+        _, h0, v0, h1, v1 = shape
+        dh = np.maximum(np.maximum(h0 - ph, ph - h1), 0.0)
+        dv = np.maximum(np.maximum(v0 - pv, pv - v1), 0.0)
+        return np.hypot(dh, dv) <= grow
+    _, ch, cv, r = shape
+    return np.hypot(ph - ch, pv - cv) <= r + grow
+
+
+def _patch(shape: tuple, **style):
     from matplotlib.patches import Circle, Rectangle
 
-    style = {"facecolor": "0.6", "edgecolor": "0.3", "alpha": 0.7}
-    for ob in world.get("obstacles", []):
-        kind = ob["type"]
-        if kind == "box":
-            lo, hi = np.asarray(ob["lo"], float), np.asarray(ob["hi"], float)
-            if view == "top":  # horizontal east (y), vertical north (x)
-                ax.add_patch(Rectangle((lo[1], lo[0]), hi[1] - lo[1], hi[0] - lo[0], **style))
-            else:  # horizontal north (x), vertical altitude (-z)
-                ax.add_patch(Rectangle((lo[0], -hi[2]), hi[0] - lo[0], hi[2] - lo[2], **style))
-        elif kind == "cylinder":
-            (cx, cy), r = ob["center_xy"], float(ob["radius"])
-            if view == "top":
-                ax.add_patch(Circle((cy, cx), r, **style))
-            else:
-                ax.add_patch(
-                    Rectangle((cx - r, -float(ob["z_hi"])), 2 * r, float(ob["z_hi"]) - float(ob["z_lo"]), **style)
-                )
-        elif kind == "sphere":
-            c, r = np.asarray(ob["center"], float), float(ob["radius"])
-            ax.add_patch(Circle((c[1], c[0]) if view == "top" else (c[0], -c[2]), r, **style))
+    if shape[0] == "rect":
+        _, h0, v0, h1, v1 = shape
+        return Rectangle((h0, v0), h1 - h0, v1 - v0, **style)
+    _, ch, cv, r = shape
+    return Circle((ch, cv), r, **style)
 
 
-def _near_path(world: dict, ref: dict | None, truth: dict | None, margin: float = 1.0) -> dict:
-    """The obstacles whose east extent comes within `margin` of the flight's (for the side view)."""
-    pts = [d[key] for d, key in ((ref, "p_d"), (truth, "p")) if d is not None and key in d and len(d[key])]
-    if not pts:
-        return world
-    y = np.concatenate([p[:, 1] for p in pts])
-    y_lo, y_hi = float(y.min()) - margin, float(y.max()) + margin
-    keep = []
+SLICED = "obstacle, cut at the flown band"
+AWAY = "obstacle only outside the flown band (outline)"
+
+
+def _depth_gap(solid: tuple[str, dict], d: int, depth: np.ndarray) -> np.ndarray:
+    """How far each depth coordinate lies from where the obstacle is thickest along the depth axis."""
+    kind, s = solid
+    if kind == "box":
+        lo, hi = s["lo"][d], s["hi"][d]
+    elif kind == "sphere":
+        lo = hi = s["c"][d]
+    elif d == 2:
+        lo, hi = s["a"]
+    else:
+        lo = hi = s["c"][d]
+    return np.abs(np.clip(depth, lo, hi) - depth)
+
+
+def view_obstacles(world: dict, flown: np.ndarray, view: str, d_q: float) -> list[tuple[str, tuple]]:
+    """The obstacles of a view as (SLICED or AWAY, view-plane shape), cut where the vehicle flew.
+
+    flown is (N, 3) in display coordinates. For an obstacle that flown points come within d_q of in the view
+    plane, the cut is taken at the depth of the one of those points nearest the obstacle in depth, +- d_q:
+    drawn filled if the obstacle is solid there (the vehicle came within d_q of it in both the plane and the
+    depth), else its projection is an outline (the flight passed over, under or beside it). An obstacle the
+    flight never comes near is cut at the depth band of the whole flight (+- d_q) and left out if that is empty."""
+    h, v, d = VIEWS[view]
+    out = []
+    if len(flown) == 0:
+        return out
+    whole = (float(flown[:, d].min()) - d_q, float(flown[:, d].max()) + d_q)
     for ob in world.get("obstacles", []):
-        if ob["type"] == "box":
-            a, b = ob["lo"][1], ob["hi"][1]
-        elif ob["type"] == "cylinder":
-            a, b = ob["center_xy"][1] - ob["radius"], ob["center_xy"][1] + ob["radius"]
-        elif ob["type"] == "sphere":
-            a, b = ob["center"][1] - ob["radius"], ob["center"][1] + ob["radius"]
-        else:
+        solid = _solid(ob)
+        if solid is None:
             continue
-        if b >= y_lo and a <= y_hi:
-            keep.append(ob)
-    return {**world, "obstacles": keep}
+        foot = _footprint(solid, h, v)
+        near = _within(foot, flown[:, h], flown[:, v], d_q)
+        if near.any():
+            depth = flown[near, d]
+            at = float(depth[int(np.argmin(_depth_gap(solid, d, depth)))])
+            cut = _slice(solid, h, v, d, (at - d_q, at + d_q))
+            out.append((SLICED, cut) if cut is not None else (AWAY, foot))
+        else:
+            cut = _slice(solid, h, v, d, whole)
+            if cut is not None:
+                out.append((SLICED, cut))
+    return out
 
 
-def plot_views(run: RunLog, path: str | Path) -> Path | None:
-    """Top (north up, east right) and side (north against altitude) views: obstacles, paths, tube."""
+def _eps_at(run: RunLog, t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """eps_lo, eps_hi (N, 3) at times t: the logged (possibly time-varying) bound, else the mission's."""
+    pos = run.series(TOPIC_POSITION) if run.has(TOPIC_POSITION) else None
+    if pos is not None and "eps_lo" in pos and len(pos["t"]):
+        return _hold(pos["t"], pos["eps_lo"], t), _hold(pos["t"], pos["eps_hi"], t)
+    if "eps_lo" in run.metadata:
+        lo = np.broadcast_to(np.asarray(run.metadata["eps_lo"], float), (3,))
+        hi = np.broadcast_to(np.asarray(run.metadata.get("eps_hi", run.metadata["eps_lo"]), float), (3,))
+        return np.tile(lo, (len(t), 1)), np.tile(hi, (len(t), 1))
+    return None
+
+
+def certified_tube(p_d: np.ndarray, eps_lo: np.ndarray, eps_hi: np.ndarray, d_q: float, view: str):
+    """The certified tube in a view: the eps box around p_d(t) grown by d_q, swept along p_d, as one
+    matplotlib Path (the union of the boxes, rasterised at a few mm and traced), or None.
+
+    p_d, eps_lo, eps_hi are NED (N, 3); the box is [p_d - eps_lo - d_q, p_d + eps_hi + d_q] per axis (a box
+    around the eps box grown by the ball of radius d_q, so it covers the certified set)."""
+    import contourpy
+    from matplotlib.path import Path as MplPath
+
+    h, v, _ = VIEWS[view]
+    c = _display(p_d)
+    lo = np.column_stack([eps_lo[:, 0], eps_lo[:, 1], eps_hi[:, 2]]) + d_q  # altitude = -z swaps the sides
+    hi = np.column_stack([eps_hi[:, 0], eps_hi[:, 1], eps_lo[:, 2]]) + d_q
+    if len(c) == 0:
+        return None
+    h0, h1 = float((c[:, h] - lo[:, h]).min()), float((c[:, h] + hi[:, h]).max())
+    v0, v1 = float((c[:, v] - lo[:, v]).min()), float((c[:, v] + hi[:, v]).max())
+    half = float(min(lo[:, [h, v]].min(), hi[:, [h, v]].min()))
+    res = max(half / 4.0, max(h1 - h0, v1 - v0) / 1500.0, 1e-4)
+    # keep a sample whenever the reference has moved half a cell (or the bound changed)
+    step = np.r_[0.0, np.hypot(np.diff(c[:, h]), np.diff(c[:, v]))]
+    keep = np.flatnonzero(np.diff(np.floor(np.cumsum(step) / (0.5 * res)), prepend=-1.0) > 0)
+    keep = np.union1d(keep, np.flatnonzero(np.any(np.diff(lo, axis=0, prepend=lo[:1] - 1) != 0, axis=1)))
+    nh, nv = int(np.ceil((h1 - h0) / res)) + 3, int(np.ceil((v1 - v0) / res)) + 3
+    mask = np.zeros((nv, nh), float)
+    for i in keep:
+        a0 = int(np.floor((c[i, h] - lo[i, h] - h0) / res)) + 1
+        a1 = int(np.ceil((c[i, h] + hi[i, h] - h0) / res)) + 1
+        b0 = int(np.floor((c[i, v] - lo[i, v] - v0) / res)) + 1
+        b1 = int(np.ceil((c[i, v] + hi[i, v] - v0) / res)) + 1
+        mask[b0 : b1 + 1, a0 : a1 + 1] = 1.0
+    xs = h0 + (np.arange(nh) - 1) * res
+    ys = v0 + (np.arange(nv) - 1) * res
+    gen = contourpy.contour_generator(xs, ys, mask, fill_type=contourpy.FillType.OuterCode)
+    polys, codes = gen.filled(0.5, 1.5)
+    if not polys:
+        return None
+    return MplPath(np.concatenate(polys), np.concatenate(codes))
+
+
+def views_figure(run: RunLog):
+    """Top view (north up, east right) and two side views (north and east against altitude).
+
+    Obstacles are cut at the band the vehicle flew near each of them (view_obstacles); the green region is
+    the certified tube (certified_tube), not the planner's corridor."""
+    from matplotlib.patches import PathPatch
+
     ref = run.series(TOPIC_REFERENCE) if run.has(TOPIC_REFERENCE) else None
     truth = run.series(TOPIC_TRUTH) if run.has(TOPIC_TRUTH) else None
     if ref is None and truth is None:
@@ -235,61 +427,61 @@ def plot_views(run: RunLog, path: str | Path) -> Path | None:
     if dims != 3:
         return None
     world = run.world or {}
-    tube = run.series(TOPIC_TUBE) if run.has(TOPIC_TUBE) and ref is not None else None
-    fig, axes = _figure(1, 2, (12.0, 5.5))
-    for ax, view in zip(axes[0], ("top", "side"), strict=True):
-        _draw_obstacles(ax, _near_path(world, ref, truth) if view == "side" else world, view)
-        h, v = (1, 0) if view == "top" else (0, 2)
-        sign = 1.0 if view == "top" else -1.0
-        if tube is not None and "k_lo" in tube:
-            from matplotlib.patches import Rectangle
+    d_q = float(run.metadata.get("d_q", 0.0))
+    paths = []
+    if ref is not None and "p_d" in ref:
+        paths.append(("planned p_d", _display(ref["p_d"]), {"color": "C0", "lw": 1.4}))
+    if truth is not None and "p" in truth:
+        step = max(1, len(truth["t"]) // 20000)
+        paths.append(("flown (truth)", _display(truth["p"][::step]), {"color": "C1", "lw": 0.9, "ls": "--"}))
+    flown = np.concatenate([p for _, p, _ in paths]) if paths else np.zeros((0, 3))
+    eps = _eps_at(run, ref["t"]) if ref is not None else None
+    from matplotlib.figure import Figure
 
-            boxes = _tube_boxes(ref, tube, view)
-            few = len(boxes) <= 30  # a corridor of boxes: outline each; a smooth tube: a light swept band
-            for i, (x0, y0, w, hgt) in enumerate(boxes):
-                ax.add_patch(
-                    Rectangle(
-                        (x0, y0),
-                        w,
-                        hgt,
-                        facecolor="C2",
-                        alpha=0.12 if few else 0.03,
-                        edgecolor="C2" if few else "none",
-                        lw=0.6,
-                        label="tube" if i == 0 else None,
-                    )
-                )
-        if ref is not None:
-            ax.plot(ref["p_d"][:, h], sign * ref["p_d"][:, v], color="C0", lw=1.2, label="planned p_d")
-        if truth is not None and "p" in truth:
-            step = max(1, len(truth["t"]) // 20000)
-            ax.plot(
-                truth["p"][::step, h],
-                sign * truth["p"][::step, v],
-                color="C1",
-                lw=0.9,
-                ls="--",
-                label="flown (truth)",
-            )
-        if "bounds_lo" in world:
-            lo, hi = np.asarray(world["bounds_lo"], float), np.asarray(world["bounds_hi"], float)
-            if view == "top":
-                ax.set_xlim(lo[1], hi[1])
-                ax.set_ylim(lo[0], hi[0])
+    fig = Figure(figsize=(13.0, 7.2), dpi=110, layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.15))
+    axes = {"top": fig.add_subplot(grid[:, 0]), "side_north": fig.add_subplot(grid[0, 1]),
+            "side_east": fig.add_subplot(grid[1, 1])}
+    titles = {
+        "top": "top view: obstacles cut at the altitudes flown near them",
+        "side_north": "side view from the east: cut at the east positions flown",
+        "side_east": "side view from the south: cut at the north positions flown",
+    }
+    b_lo = _display(np.asarray(world["bounds_lo"], float)[None]) if "bounds_lo" in world else None
+    b_hi = _display(np.asarray(world["bounds_hi"], float)[None]) if "bounds_hi" in world else None
+    for view, ax in axes.items():
+        h, v, _ = VIEWS[view]
+        for kind, shape in view_obstacles(world, flown, view, d_q):
+            if kind == SLICED:
+                ax.add_patch(_patch(shape, facecolor="0.6", edgecolor="0.3", alpha=0.75, label=SLICED))
             else:
-                ax.set_xlim(lo[0], hi[0])
-                ax.set_ylim(-hi[2], -lo[2])
+                ax.add_patch(_patch(shape, facecolor="none", edgecolor="0.45", ls=":", lw=0.8, label=AWAY))
+        if eps is not None and ref is not None:
+            tube = certified_tube(ref["p_d"], eps[0], eps[1], d_q, view)
+            if tube is not None:
+                ax.add_patch(PathPatch(tube, facecolor="C2", alpha=0.25, edgecolor="C2", lw=0.6,
+                                       label="certified tube: eps box + d_q along p_d"))
+        for label, p, style in paths:
+            ax.plot(p[:, h], p[:, v], label=label, **style)
+        if b_lo is not None:
+            lo, hi = np.minimum(b_lo[0], b_hi[0]), np.maximum(b_lo[0], b_hi[0])
+            ax.set_xlim(lo[h], hi[h])
+            ax.set_ylim(lo[v], hi[v])
         ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel("east y [m]" if view == "top" else "north x [m]")
-        ax.set_ylabel("north x [m]" if view == "top" else "altitude -z [m]")
-        ax.set_title("top view" if view == "top" else "side view (obstacles within 1 m of the flight's east range)")
+        ax.set_xlabel(_AXIS_LABEL[h])
+        ax.set_ylabel(_AXIS_LABEL[v])
+        ax.set_title(titles[view], fontsize=9)
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(loc="best", fontsize=8)
-    fig.savefig(path)
-    return Path(path)
+    _legend(list(axes.values()), fig, loc="outside lower center", fontsize=8, ncol=5)
+    return fig
 
 
-def plot_controls(run: RunLog, path: str | Path) -> Path | None:
+def plot_views(run: RunLog, path: str | Path) -> Path | None:
+    """views_figure into a PNG."""
+    return _save(views_figure(run), path)
+
+
+def controls_figure(run: RunLog):
     """Position-loop input u and increment du; attitude-loop thrust and torques if recorded."""
     if not run.has(TOPIC_POSITION):
         return None
@@ -299,30 +491,36 @@ def plot_controls(run: RunLog, path: str | Path) -> Path | None:
     fig, axes = _figure(rows, 1, (9.0, 2.2 * rows + 0.6))
     m = pos["u"].shape[1] if "u" in pos else 0
     names = axis_names(m, run.metadata.get("kind"))
+    u_unit, _ = _position_unit(run)
+    what = {"u": f"u [{u_unit}]", "du": f"du [{u_unit} per step]"}
     for row, key in enumerate(("u", "du")):
         ax = axes[row, 0]
         if key in pos:
             for k in range(pos[key].shape[1]):
                 ax.plot(*envelope(pos["t"], pos[key][:, k]), lw=0.9, label=f"{key} {names[k]}")
-            ax.legend(loc="upper right", fontsize=7, ncol=3)
-        ax.set_ylabel(key)
+        ax.set_ylabel(what[key])
         ax.grid(True, alpha=0.3)
     if att is not None:
         if "thrust" in att:
             thrust = np.asarray(att["thrust"], float).reshape(len(att["t"]), -1)
-            axes[2, 0].plot(*envelope(att["t"], thrust[:, 0]), color="C0", lw=0.9)
-        axes[2, 0].set_ylabel("thrust")
+            axes[2, 0].plot(*envelope(att["t"], thrust[:, 0]), color="C0", lw=0.9, label="collective thrust")
+        axes[2, 0].set_ylabel("thrust [N]")
         if "tau" in att:
             for k in range(att["tau"].shape[1]):
                 axes[3, 0].plot(*envelope(att["t"], att["tau"][:, k]), lw=0.9, label=f"tau {'xyz'[k % 3]}")
-            axes[3, 0].legend(loc="upper right", fontsize=7, ncol=3)
-        axes[3, 0].set_ylabel("tau")
+        axes[3, 0].set_ylabel("body torque tau [N m]")
         for r in (2, 3):
             axes[r, 0].grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
+    for r in range(rows):
+        _legend(axes[r, 0], loc="upper right", fontsize=7, ncol=3)
     fig.suptitle("Control inputs")
-    fig.savefig(path)
-    return Path(path)
+    return fig
+
+
+def plot_controls(run: RunLog, path: str | Path) -> Path | None:
+    """controls_figure into a PNG."""
+    return _save(controls_figure(run), path)
 
 
 def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> list[Path]:
@@ -351,7 +549,7 @@ def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> lis
     return made
 
 
-def plot_compare(runs: list[RunLog], labels: list[str], path: str | Path) -> Path | None:
+def compare_figure(runs: list[RunLog], labels: list[str]):
     """The error of each run, per axis, on shared axes with the first run's bounds."""
     errs = [_error(r) for r in runs]
     if not any(errs):
@@ -370,13 +568,18 @@ def plot_compare(runs: list[RunLog], labels: list[str], path: str | Path) -> Pat
         pos = first.series(TOPIC_POSITION)
         for k in range(m):
             lo = _hold(pos["t"], pos["eps_lo"], pos["t"])[:, k]
-            axes[k, 0].plot(*envelope(pos["t"], -lo), color="C3", ls="--", lw=1.0)
+            axes[k, 0].plot(*envelope(pos["t"], -lo), color="C3", ls="--", lw=1.0,
+                            label=f"bound of {labels[0]}: -eps_lo, +eps_hi")
             axes[k, 0].plot(*envelope(pos["t"], pos["eps_hi"][:, k]), color="C3", ls="--", lw=1.0)
     for k in range(m):
-        axes[k, 0].set_ylabel(f"e {names[k]}")
+        axes[k, 0].set_ylabel(f"e {names[k]} [m]")
         axes[k, 0].grid(True, alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("t [s]")
+    _legend(axes[0, 0], loc="upper right", fontsize=8)
     fig.suptitle("Runs compared: tracking error")
-    fig.savefig(path)
-    return Path(path)
+    return fig
+
+
+def plot_compare(runs: list[RunLog], labels: list[str], path: str | Path) -> Path | None:
+    """compare_figure into a PNG."""
+    return _save(compare_figure(runs, labels), path)
