@@ -68,6 +68,7 @@ def _shown(ax, artist) -> bool:
 
     if not artist.get_visible():
         return False
+    ax.get_xlim(), ax.get_ylim()  # apply a pending autoscale before reading the data transform
     box = ax.bbox
     if isinstance(artist, Line2D):
         xy = artist.get_xydata()
