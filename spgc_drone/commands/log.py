@@ -95,6 +95,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else run.path.with_suffix("")
     for p in plot_run(run, out):
         print(p)
+    if args.foxglove_layout:
+        from spgc_drone.log.foxglove_layout import write_foxglove_layout
+
+        print(write_foxglove_layout(run, args.foxglove_layout))
     return 0
 
 
@@ -175,6 +179,8 @@ def register(subparsers) -> None:
     p = sub.add_parser("plot", help="PNG figures: errors against bounds, tracking, top/side views, inputs")
     p.add_argument("log")
     p.add_argument("-o", "--out", help="output directory (default: next to the log, named after it)")
+    p.add_argument("--foxglove-layout", metavar="FILE",
+                   help="also write a Foxglove layout JSON: the 3-D scene, e against its bounds, the events")
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("compare", help="two or more runs side by side")
     p.add_argument("logs", nargs="+")
