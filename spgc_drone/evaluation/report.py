@@ -101,6 +101,39 @@ def _rate_plot(ax, rows: list[CaseRow], attr: str, label: str) -> None:
     ax.grid(alpha=0.3)
 
 
+def rates_figure(rows: list[CaseRow]):
+    """Violation rate against each factor the campaign varied, per controller; the fixed ones in the caption."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from spgc_drone.evaluation.sweep import LABELS
+
+    varied, fixed = varied_factors(rows)
+    n = max(len(varied), 1)
+    cols = min(n, 3)
+    fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(4.4 * cols, 3.6 * ((n + cols - 1) // cols)),
+                             sharey=True, squeeze=False)
+    flat = list(axes.ravel())
+    for ax, f in zip(flat, varied, strict=False):
+        sub, held = _factor_rows(rows, f, varied)
+        how = "others at nominal" if held else "others varied too (marginal)"
+        _rate_plot(ax, sub, f, f"{LABELS.get(f, f)}\n[{how}]")
+    for ax in flat[len(varied):]:
+        if not varied:
+            ax.text(0.5, 0.5, "no factor was varied in this campaign", ha="center", va="center",
+                    transform=ax.transAxes)
+        ax.set_axis_off()
+    if varied and flat[0].lines:
+        flat[0].legend(fontsize=8)
+    fixed_text = textwrap.fill(", ".join(f"{f} = {v:g}{_UNITS.get(f, '')}" for f, v in fixed.items()), 110)
+    fig.suptitle("share of cases that broke |e| < eps, per factor varied"
+                 + (f"\nheld fixed: {fixed_text}" if fixed_text else ""), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def plots(rows: list[CaseRow], out: Path) -> list[Path]:
     """PNG files in ``out``: max |e| distribution per controller; violation rate against each factor the
     campaign varied (the fixed ones are named in the caption)."""
@@ -108,8 +141,6 @@ def plots(rows: list[CaseRow], out: Path) -> list[Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from spgc_drone.evaluation.sweep import LABELS
 
     out.mkdir(parents=True, exist_ok=True)
     names = list(dict.fromkeys(r.controller for r in rows))
@@ -132,27 +163,7 @@ def plots(rows: list[CaseRow], out: Path) -> list[Path]:
     paths.append(out / "error_distribution.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
-    varied, fixed = varied_factors(rows)
-    n = max(len(varied), 1)
-    cols = min(n, 3)
-    fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(4.4 * cols, 3.6 * ((n + cols - 1) // cols)),
-                             sharey=True, squeeze=False)
-    flat = list(axes.ravel())
-    for ax, f in zip(flat, varied, strict=False):
-        sub, held = _factor_rows(rows, f, varied)
-        how = "others at nominal" if held else "others varied too (marginal)"
-        _rate_plot(ax, sub, f, f"{LABELS.get(f, f)}\n[{how}]")
-    for ax in flat[len(varied):]:
-        if not varied:
-            ax.text(0.5, 0.5, "no factor was varied in this campaign", ha="center", va="center",
-                    transform=ax.transAxes)
-        ax.set_axis_off()
-    if varied and flat[0].lines:
-        flat[0].legend(fontsize=8)
-    fixed_text = textwrap.fill(", ".join(f"{f} = {v:g}{_UNITS.get(f, '')}" for f, v in fixed.items()), 110)
-    fig.suptitle("share of cases that broke |e| < eps, per factor varied"
-                 + (f"\nheld fixed: {fixed_text}" if fixed_text else ""), fontsize=10)
-    fig.tight_layout()
+    fig = rates_figure(rows)
     paths.append(out / "violation_rates.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)

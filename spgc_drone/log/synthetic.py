@@ -75,9 +75,11 @@ def write_synthetic_run(
     name: str = "synthetic",
     window: tuple[float, float] | None = None,
     flight_end: str | None = "complete",
+    world: dict | None = None,
 ) -> SyntheticRun:
     """Write one run; returns its file and the exact arrays that went in (for round-trip checks)."""
     rng = np.random.default_rng(seed)
+    world = WORLD if world is None else world
     n = int(round(duration * rate_hz))
     t = np.arange(n) / rate_hz
     w = 0.5
@@ -104,7 +106,7 @@ def write_synthetic_run(
         "eps_lo": [eps] * m,
         "eps_hi": [eps] * m,
         "d_q": 0.27,
-        "world": WORLD,
+        "world": world,
         "code_revision": "synthetic",
         "mission_text": f"# synthetic mission\nname: {name}\nseed: {seed}\n",
     }
@@ -116,7 +118,7 @@ def write_synthetic_run(
         rec.event(0.0, "info", ev.TOOK_OFF)
         path_points = circle[:: max(1, n // 200)]
         k_path = np.full(path_points.shape, 4.0 * eps)
-        rec.scene(0.0, WORLD, path_points, (k_path, k_path))
+        rec.scene(0.0, world, path_points, (k_path, k_path))
         started = ended = False
         for k in range(n):
             tk = float(t[k])
