@@ -41,10 +41,11 @@ PLOT_FIELDS = {
 
 
 def _figure(rows: int, cols: int = 1, size: tuple[float, float] = (9.0, 7.0)):
+    """Rows of time series on one shared time axis (its ticks and label [s] on the bottom row)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, dpi=110, layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False)
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
     return fig, axes
 
 
@@ -391,18 +392,20 @@ def certified_tube(p_d: np.ndarray, eps_lo: np.ndarray, eps_hi: np.ndarray, d_q:
     h0, h1 = float((c[:, h] - lo[:, h]).min()), float((c[:, h] + hi[:, h]).max())
     v0, v1 = float((c[:, v] - lo[:, v]).min()), float((c[:, v] + hi[:, v]).max())
     half = float(min(lo[:, [h, v]].min(), hi[:, [h, v]].min()))
-    res = max(half / 4.0, max(h1 - h0, v1 - v0) / 1500.0, 1e-4)
+    res = max(half / 10.0, max(h1 - h0, v1 - v0) / 2000.0, 1e-4)
     # keep a sample whenever the reference has moved half a cell (or the bound changed)
     step = np.r_[0.0, np.hypot(np.diff(c[:, h]), np.diff(c[:, v]))]
     keep = np.flatnonzero(np.diff(np.floor(np.cumsum(step) / (0.5 * res)), prepend=-1.0) > 0)
     keep = np.union1d(keep, np.flatnonzero(np.any(np.diff(lo, axis=0, prepend=lo[:1] - 1) != 0, axis=1)))
-    nh, nv = int(np.ceil((h1 - h0) / res)) + 3, int(np.ceil((v1 - v0) / res)) + 3
+    nh, nv = int(np.ceil((h1 - h0) / res)) + 4, int(np.ceil((v1 - v0) / res)) + 4
     mask = np.zeros((nv, nh), float)
+    # grid node i sits at h0 + (i - 1) res; mark the nodes within half a cell of each box, so the traced
+    # outline (half-way between nodes) lies outside the box by at most one cell: it never under-draws
     for i in keep:
-        a0 = int(np.floor((c[i, h] - lo[i, h] - h0) / res)) + 1
-        a1 = int(np.ceil((c[i, h] + hi[i, h] - h0) / res)) + 1
-        b0 = int(np.floor((c[i, v] - lo[i, v] - v0) / res)) + 1
-        b1 = int(np.ceil((c[i, v] + hi[i, v] - v0) / res)) + 1
+        a0 = int(np.ceil((c[i, h] - lo[i, h] - 0.5 * res - h0) / res)) + 1
+        a1 = int(np.floor((c[i, h] + hi[i, h] + 0.5 * res - h0) / res)) + 1
+        b0 = int(np.ceil((c[i, v] - lo[i, v] - 0.5 * res - v0) / res)) + 1
+        b1 = int(np.floor((c[i, v] + hi[i, v] + 0.5 * res - v0) / res)) + 1
         mask[b0 : b1 + 1, a0 : a1 + 1] = 1.0
     xs = h0 + (np.arange(nh) - 1) * res
     ys = v0 + (np.arange(nv) - 1) * res
