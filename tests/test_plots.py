@@ -16,7 +16,7 @@ from spgc_drone.cli import main
 from spgc_drone.log import plots as P  # noqa: N812
 from spgc_drone.log.foxglove_layout import foxglove_layout
 from spgc_drone.log.reader import open_log
-from spgc_drone.log.synthetic import WORLD, write_synthetic_run
+from spgc_drone.log.synthetic import write_synthetic_run
 
 D_Q = 0.27  # write_synthetic_run's vehicle radius
 # The synthetic path: a circle of radius 3 m around the origin at altitude 2 + 0.1 t (NED z = -2 - 0.1 t).
@@ -200,10 +200,20 @@ def test_cli_writes_pngs_and_a_foxglove_layout_of_existing_topics(run_log, tmp_p
     assert "/control/position.e1[2]" in values and "/control/position.eps_lo[2].@negative" in values
 
 
-def test_foxglove_layout_of_a_log_without_bounds_plots_e1_only(tmp_path):
-    src = write_synthetic_run(tmp_path, 0.2, mavlink=False, world=WORLD)
-    layout = foxglove_layout(open_log(src.path))
-    assert all(len(c["paths"]) == 3 for pid, c in layout["configById"].items() if pid.startswith("Plot!"))
+def test_foxglove_layout_names_only_fields_the_log_has(tmp_path):
+    from spgc_drone.log.recorder import Recorder
+
+    with Recorder.create(tmp_path, "e_only", {"name": "e_only"}) as rec:  # as a campaign case logs: e1 only
+        for k in range(20):
+            rec.signal("/control/position", 0.01 * k, e1=[0.001 * k, 0.0, -0.001 * k])
+    run = open_log(next(tmp_path.glob("*.mcap")))
+    layout = foxglove_layout(run)
+    plots = {pid: c for pid, c in layout["configById"].items() if pid.startswith("Plot!")}
+    assert len(plots) == 3 and all([s["value"] for s in c["paths"]] == [f"/control/position.e1[{k}]"]
+                                   for k, c in enumerate(plots.values()))
+    assert not any(pid.startswith(("3D!", "RosOut!")) for pid in layout["configById"])  # no /scene, no /events
+    assert layout["layout"]["first"] == "Plot!e1x"
+    json.dumps(layout)
 
 
 def test_campaign_rates_show_the_factors_varied(tmp_path):
