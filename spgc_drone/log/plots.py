@@ -566,7 +566,8 @@ def compare_figure(runs: list[RunLog], labels: list[str]):
             continue
         t, e, _ = err
         for k in range(min(m, e.shape[1])):
-            axes[k, 0].plot(*envelope(t, e[:, k]), color=f"C{idx}", lw=0.9, label=label)
+            # later runs thinner on top, so a run that coincides with another still shows
+            axes[k, 0].plot(*envelope(t, e[:, k]), color=f"C{idx}", lw=max(2.6 - 0.7 * idx, 0.8), label=label)
     first = runs[0]
     if first.has(TOPIC_POSITION) and "eps_lo" in first.series(TOPIC_POSITION):
         pos = first.series(TOPIC_POSITION)
