@@ -417,12 +417,10 @@ def certified_tube(p_d: np.ndarray, eps_lo: np.ndarray, eps_hi: np.ndarray, d_q:
 
 
 def views_figure(run: RunLog):
-    """Top view (north up, east right) and two side views (north and east against altitude).
+    """Top view (north up, east right) and two side views (north and east against altitude) of a run.
 
     Obstacles are cut at the band the vehicle flew near each of them (view_obstacles); the green region is
     the certified tube (certified_tube), not the planner's corridor."""
-    from matplotlib.patches import PathPatch
-
     ref = run.series(TOPIC_REFERENCE) if run.has(TOPIC_REFERENCE) else None
     truth = run.series(TOPIC_TRUTH) if run.has(TOPIC_TRUTH) else None
     if ref is None and truth is None:
@@ -430,18 +428,27 @@ def views_figure(run: RunLog):
     dims = (ref["p_d"] if ref is not None else truth["p"]).shape[1]
     if dims != 3:
         return None
-    world = run.world or {}
-    d_q = float(run.metadata.get("d_q", 0.0))
     paths = []
     if ref is not None and "p_d" in ref:
-        paths.append(("planned p_d", _display(ref["p_d"]), {"color": "C0", "lw": 1.4}))
+        paths.append(("planned p_d", ref["p_d"], {"color": "C0", "lw": 1.4}))
     if truth is not None and "p" in truth:
         step = max(1, len(truth["t"]) // 20000)
-        paths.append(("flown (truth)", _display(truth["p"][::step]), {"color": "C1", "lw": 0.9, "ls": "--"}))
-    flown = np.concatenate([p for _, p, _ in paths]) if paths else np.zeros((0, 3))
+        paths.append(("flown (truth)", truth["p"][::step], {"color": "C1", "lw": 0.9, "ls": "--"}))
     eps = _eps_at(run, ref["t"]) if ref is not None else None
-    from matplotlib.figure import Figure
+    tube = (ref["p_d"], eps[0], eps[1]) if eps is not None else None
+    return draw_views(run.world or {}, paths, tube, float(run.metadata.get("d_q", 0.0)))
 
+
+def draw_views(world: dict, paths: list[tuple[str, np.ndarray, dict]],
+               tube: tuple[np.ndarray, np.ndarray, np.ndarray] | None, d_q: float, title: str = ""):
+    """The three views of a world (world_to_dict form): obstacles cut where the paths go (view_obstacles),
+    the certified tube of (p_d, eps_lo, eps_hi) grown by d_q, and each (label, NED points, line style) path.
+    Returns the Figure; its first axes is the top view."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import PathPatch
+
+    shown = [(label, _display(np.asarray(p, float)), style) for label, p, style in paths]
+    flown = np.concatenate([p for _, p, _ in shown]) if shown else np.zeros((0, 3))
     fig = Figure(figsize=(13.0, 7.2), dpi=110, layout="constrained")
     grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.15))
     axes = {"top": fig.add_subplot(grid[:, 0]), "side_north": fig.add_subplot(grid[0, 1]),
@@ -460,12 +467,12 @@ def views_figure(run: RunLog):
                 ax.add_patch(_patch(shape, facecolor="0.6", edgecolor="0.3", alpha=0.75, label=SLICED))
             else:
                 ax.add_patch(_patch(shape, facecolor="none", edgecolor="0.45", ls=":", lw=0.8, label=AWAY))
-        if eps is not None and ref is not None:
-            tube = certified_tube(ref["p_d"], eps[0], eps[1], d_q, view)
-            if tube is not None:
-                ax.add_patch(PathPatch(tube, facecolor="C2", alpha=0.25, edgecolor="C2", lw=0.6,
+        if tube is not None:
+            region = certified_tube(tube[0], tube[1], tube[2], d_q, view)
+            if region is not None:
+                ax.add_patch(PathPatch(region, facecolor="C2", alpha=0.25, edgecolor="C2", lw=0.6,
                                        label="certified tube: eps box + d_q along p_d"))
-        for label, p, style in paths:
+        for label, p, style in shown:
             ax.plot(p[:, h], p[:, v], label=label, **style)
         if b_lo is not None:
             lo, hi = np.minimum(b_lo[0], b_hi[0]), np.maximum(b_lo[0], b_hi[0])
@@ -476,6 +483,8 @@ def views_figure(run: RunLog):
         ax.set_ylabel(_AXIS_LABEL[v])
         ax.set_title(titles[view], fontsize=9)
         ax.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
     _legend(list(axes.values()), fig, loc="outside lower center", fontsize=8, ncol=5)
     return fig
 
