@@ -121,11 +121,13 @@ def test_top_view_draws_obstacles_cut_at_the_flown_band(run_log):
     assert outlined[0].get_facecolor()[3] == 0  # an outline: not filled
     assert math.isclose(outlined[0].get_x(), -0.5) and math.isclose(outlined[0].get_y(), 2.5)  # (east, north)
     ball = next(p for p in filled if hasattr(p, "get_radius"))
-    # expected cut: at the flown altitude nearest the ball's centre among points within r + d_q of it
+    # expected cut: at the flown altitude nearest the ball's centre among points within r + 2 reach of it,
+    # reach = d_q + eps (the certified set's half-width)
+    reach = D_Q + 0.05
     p = np.concatenate([src.p_d, src.p])
-    near = np.hypot(p[:, 0] + 3.0, p[:, 1]) <= 1.0 + D_Q
+    near = np.hypot(p[:, 0] + 3.0, p[:, 1]) <= 1.0 + 2 * reach
     alt = -p[near, 2]
-    gap = max(float(np.min(np.abs(alt - SPHERE_ALT))) - D_Q, 0.0)
+    gap = max(float(np.min(np.abs(alt - SPHERE_ALT))) - reach, 0.0)
     assert gap > 0.1  # the test means something: the flight stays below the ball's equator
     assert ball.get_radius() == pytest.approx(math.sqrt(1.0 - gap**2), abs=1e-9)
     assert ball.get_radius() < 0.99
@@ -138,7 +140,8 @@ def test_side_views_cut_the_lateral_band_and_the_tube_is_the_eps_box_grown_by_d_
     assert side.get_xlabel() == "north x [m]" and side.get_ylabel() == "altitude -z [m]"
     # the far ball at 6 m over the centre: the path comes within d_q of its side projection nowhere
     # near its east position (the circle is at east +-3 when north is 0), so it is an outline or absent
-    shapes = P.view_obstacles(SLICE_WORLD, P._display(np.concatenate([src.p_d, src.p])), "side_north", D_Q)
+    shapes = P.view_obstacles(SLICE_WORLD, P._display(np.concatenate([src.p_d, src.p])), "side_north",
+                              D_Q + 0.05)
     assert [k for k, _ in shapes].count(P.SLICED) == sum(p.get_label() == P.SLICED for p in side.patches)
     tube = [p for p in side.patches if p.get_label().startswith("certified tube")]
     assert len(tube) == 1

@@ -15,7 +15,8 @@ PICTURE_SUFFIXES = (".png", ".pdf", ".svg")
 def register(subparsers) -> None:
     p = subparsers.add_parser("plan", help="plan and certify a mission's reference and tube (no flight)")
     p.add_argument("mission", help="mission YAML file")
-    p.add_argument("--png", help="write a picture: top view and side view, obstacles, p_d and tube")
+    p.add_argument("--png", help="write a picture: top and side views, obstacles cut where p_d goes, p_d and "
+                   "the certified tube")
     p.add_argument("--eps", type=positive_number, help="override the mission's eps (m, every axis and side)")
     p.set_defaults(func=plan_command)
 
@@ -80,55 +81,23 @@ def summary(mission, plan) -> str:
 
 
 def picture(mission, plan, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Top and two side views (spgc_drone.log.plots.draw_views): obstacles cut where p_d goes (the front-end
+    path is drawn, not used to cut), the certified tube (eps box + d_q along p_d), start and goal."""
     import numpy as np
-    from matplotlib.patches import Circle, Rectangle
 
-    from spgc_drone.planning import Box, Cylinder, Sphere
+    from spgc_drone.log.metadata import world_to_dict
+    from spgc_drone.log.plots import draw_views
 
-    w = plan.world
     t = np.linspace(0.0, plan.duration, 1500)
     p = plan.evaluate(t)[0]
-    fig, (top, side) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.0, 1.3]})
-    # top view: east right, north up; side view: north right, altitude (-z) up
-    views = (
-        (top, (1, 0), lambda v: v, "east y (m)", "north x (m)"),
-        (side, (0, 2), lambda v: -v, "north x (m)", "altitude -z (m)"),
-    )
-    for ax, (i, j), fy, xl, yl in views:
-
-        def rect(lo, hi, ax=ax, i=i, j=j, fy=fy, **kw):
-            y0, y1 = sorted((fy(lo[j]), fy(hi[j])))
-            ax.add_patch(Rectangle((lo[i], y0), hi[i] - lo[i], y1 - y0, **kw))
-
-        rect(w.bounds_lo, w.bounds_hi, fill=False, ec="k", lw=1.5)
-        for o in w.obstacles:
-            style = {"fc": "0.55", "ec": "0.3", "alpha": 0.7}
-            if isinstance(o, Sphere):
-                ax.add_patch(Circle((o.center[i], fy(o.center[j])), o.radius, **style))
-            elif isinstance(o, Cylinder) and j != 2:
-                ax.add_patch(Circle((o.center_xy[i], o.center_xy[j]), o.radius, **style))
-            else:
-                rect(*o.aabb(), **style) if not isinstance(o, Box) else rect(o.lo, o.hi, **style)
-        for lo, hi in zip(plan.tube_lo + plan.d_q, plan.tube_hi - plan.d_q, strict=True):
-            rect(lo, hi, fc="tab:green", ec="tab:green", alpha=0.12)
-        ax.plot(p[:, i], fy(p[:, j]), "r-", lw=1.8, label="p_d(t)")
-        ax.plot(plan.path[:, i], fy(plan.path[:, j]), "b.--", lw=0.7, ms=5, label="front-end path")
-        ax.plot(p[0, i], fy(p[0, j]), "go", ms=8, label="start")
-        ax.plot(p[-1, i], fy(p[-1, j]), "r*", ms=12, label="goal")
-        ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-    top.legend(loc="upper left", fontsize=8)
-    side.set_title("green: where the centre may be (tube k(t) around p_d)", fontsize=9)
-    fig.suptitle(
-        f"{mission.name}: {plan.length:.1f} m, {plan.duration:.1f} s, "
-        f"min tube margin {plan.min_tube_margin.min():.3f} m over eps"
-    )
-    fig.tight_layout()
+    lo, hi = (np.tile(np.broadcast_to(np.asarray(e, float), (3,)), (len(t), 1)) for e in (plan.eps_lo, plan.eps_hi))
+    paths = [
+        ("p_d(t)", p, {"color": "C3", "lw": 1.8}),
+        ("front-end path", plan.path, {"color": "C0", "ls": "--", "marker": ".", "lw": 0.7, "ms": 5}),
+        ("start", p[:1], {"color": "C2", "marker": "o", "ms": 8, "ls": "none"}),
+        ("goal", p[-1:], {"color": "C3", "marker": "*", "ms": 12, "ls": "none"}),
+    ]
+    title = (f"{mission.name}: {plan.length:.1f} m, {plan.duration:.1f} s, "
+             f"min tube margin {plan.min_tube_margin.min():.3f} m over eps")
+    fig = draw_views(world_to_dict(plan.world), paths, (p, lo, hi), float(plan.d_q), title, cut_by=p)
     fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -331,29 +331,30 @@ def _depth_gap(solid: tuple[str, dict], d: int, depth: np.ndarray) -> np.ndarray
     return np.abs(np.clip(depth, lo, hi) - depth)
 
 
-def view_obstacles(world: dict, flown: np.ndarray, view: str, d_q: float) -> list[tuple[str, tuple]]:
+def view_obstacles(world: dict, flown: np.ndarray, view: str, reach: float) -> list[tuple[str, tuple]]:
     """The obstacles of a view as (SLICED or AWAY, view-plane shape), cut where the vehicle flew.
 
-    flown is (N, 3) in display coordinates. For an obstacle that flown points come within d_q of in the view
-    plane, the cut is taken at the depth of the one of those points nearest the obstacle in depth, +- d_q:
-    drawn filled if the obstacle is solid there (the vehicle came within d_q of it in both the plane and the
-    depth), else its projection is an outline (the flight passed over, under or beside it). An obstacle the
-    flight never comes near is cut at the depth band of the whole flight (+- d_q) and left out if that is empty."""
+    flown is (N, 3) in display coordinates; reach is how far the vehicle's body may be from a point of it
+    (d_q, plus eps for a reference). For an obstacle that flown points come within 2 reach of in the view
+    plane (as close as they look in the picture), the cut is taken at the depth of the one of those points
+    nearest the obstacle in depth, +- reach: drawn filled if the obstacle is solid there, else its projection
+    is an outline (the flight passed over, under or beside it). An obstacle the flight never comes near is cut
+    at the depth band of the whole flight (+- reach) and left out if that is empty."""
     h, v, d = VIEWS[view]
     out = []
     if len(flown) == 0:
         return out
-    whole = (float(flown[:, d].min()) - d_q, float(flown[:, d].max()) + d_q)
+    whole = (float(flown[:, d].min()) - reach, float(flown[:, d].max()) + reach)
     for ob in world.get("obstacles", []):
         solid = _solid(ob)
         if solid is None:
             continue
         foot = _footprint(solid, h, v)
-        near = _within(foot, flown[:, h], flown[:, v], d_q)
+        near = _within(foot, flown[:, h], flown[:, v], 2.0 * reach)
         if near.any():
             depth = flown[near, d]
             at = float(depth[int(np.argmin(_depth_gap(solid, d, depth)))])
-            cut = _slice(solid, h, v, d, (at - d_q, at + d_q))
+            cut = _slice(solid, h, v, d, (at - reach, at + reach))
             out.append((SLICED, cut) if cut is not None else (AWAY, foot))
         else:
             cut = _slice(solid, h, v, d, whole)
@@ -440,15 +441,19 @@ def views_figure(run: RunLog):
 
 
 def draw_views(world: dict, paths: list[tuple[str, np.ndarray, dict]],
-               tube: tuple[np.ndarray, np.ndarray, np.ndarray] | None, d_q: float, title: str = ""):
-    """The three views of a world (world_to_dict form): obstacles cut where the paths go (view_obstacles),
-    the certified tube of (p_d, eps_lo, eps_hi) grown by d_q, and each (label, NED points, line style) path.
-    Returns the Figure; its first axes is the top view."""
+               tube: tuple[np.ndarray, np.ndarray, np.ndarray] | None, d_q: float, title: str = "",
+               cut_by: np.ndarray | None = None):
+    """The three views of a world (world_to_dict form): obstacles cut where the vehicle goes (view_obstacles
+    on the NED points cut_by, default all paths), the certified tube of (p_d, eps_lo, eps_hi) grown by d_q,
+    and each (label, NED points, line style) path. Returns the Figure; its first axes is the top view."""
     from matplotlib.figure import Figure
     from matplotlib.patches import PathPatch
 
     shown = [(label, _display(np.asarray(p, float)), style) for label, p, style in paths]
     flown = np.concatenate([p for _, p, _ in shown]) if shown else np.zeros((0, 3))
+    if cut_by is not None:
+        flown = _display(np.asarray(cut_by, float))
+    reach = d_q + (float(max(np.max(tube[1]), np.max(tube[2]))) if tube is not None and len(tube[0]) else 0.0)
     fig = Figure(figsize=(13.0, 7.2), dpi=110, layout="constrained")
     grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.15))
     axes = {"top": fig.add_subplot(grid[:, 0]), "side_north": fig.add_subplot(grid[0, 1]),
@@ -462,7 +467,7 @@ def draw_views(world: dict, paths: list[tuple[str, np.ndarray, dict]],
     b_hi = _display(np.asarray(world["bounds_hi"], float)[None]) if "bounds_hi" in world else None
     for view, ax in axes.items():
         h, v, _ = VIEWS[view]
-        for kind, shape in view_obstacles(world, flown, view, d_q):
+        for kind, shape in view_obstacles(world, flown, view, reach):
             if kind == SLICED:
                 ax.add_patch(_patch(shape, facecolor="0.6", edgecolor="0.3", alpha=0.75, label=SLICED))
             else:
