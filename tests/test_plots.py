@@ -121,11 +121,11 @@ def test_top_view_draws_obstacles_cut_at_the_flown_band(run_log):
     assert outlined[0].get_facecolor()[3] == 0  # an outline: not filled
     assert math.isclose(outlined[0].get_x(), -0.5) and math.isclose(outlined[0].get_y(), 2.5)  # (east, north)
     ball = next(p for p in filled if hasattr(p, "get_radius"))
-    # expected cut: at the flown altitude nearest the ball's centre among points within r + 2 reach of it,
-    # reach = d_q + eps (the certified set's half-width)
+    # expected cut: at the flown altitude nearest the ball's centre among the points crossing it in the
+    # picture (within r + reach of its centre), reach = d_q + eps (the certified set's half-width)
     reach = D_Q + 0.05
     p = np.concatenate([src.p_d, src.p])
-    near = np.hypot(p[:, 0] + 3.0, p[:, 1]) <= 1.0 + 2 * reach
+    near = np.hypot(p[:, 0] + 3.0, p[:, 1]) <= 1.0 + reach
     alt = -p[near, 2]
     gap = max(float(np.min(np.abs(alt - SPHERE_ALT))) - reach, 0.0)
     assert gap > 0.1  # the test means something: the flight stays below the ball's equator
@@ -154,6 +154,17 @@ def test_side_views_cut_the_lateral_band_and_the_tube_is_the_eps_box_grown_by_d_
     assert -src.p_d[:, 2].min() + half <= ext.y1 <= -src.p_d[:, 2].min() + half + cell
     # the corridor (/tube k = 4 eps) is not what is drawn: it would reach 0.2 m past p_d, not 0.05 + d_q
     assert abs(ext.x1 - (src.p_d[:, 0].max() + 0.2)) > 0.05
+
+
+def test_a_path_crossing_over_an_obstacle_it_also_passes_beside_draws_an_outline():
+    # climb beside a ball (1.2 m from its centre, body 0.15 m from it), then cross over it 1.2 m above its top
+    climb = np.column_stack([np.zeros(50), np.full(50, 1.0), np.linspace(0.0, 5.0, 50)])
+    cruise = np.column_stack([np.zeros(50), np.linspace(1.0, 4.0, 50), np.full(50, 5.0)])
+    ball = {"type": "sphere", "center": [0.0, 2.2, -3.05], "radius": 0.78}
+    top = P.view_obstacles({"obstacles": [ball]}, np.concatenate([climb, cruise]), "top", 0.32)
+    assert [k for k, _ in top] == [P.AWAY]
+    beside = P.view_obstacles({"obstacles": [ball]}, climb, "top", 0.32)  # no crossing: the close pass decides
+    assert [k for k, _ in beside] == [P.SLICED]
 
 
 def test_view_obstacles_pure_cases():

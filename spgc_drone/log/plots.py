@@ -335,11 +335,13 @@ def view_obstacles(world: dict, flown: np.ndarray, view: str, reach: float) -> l
     """The obstacles of a view as (SLICED or AWAY, view-plane shape), cut where the vehicle flew.
 
     flown is (N, 3) in display coordinates; reach is how far the vehicle's body may be from a point of it
-    (d_q, plus eps for a reference). For an obstacle that flown points come within 2 reach of in the view
-    plane (as close as they look in the picture), the cut is taken at the depth of the one of those points
-    nearest the obstacle in depth, +- reach: drawn filled if the obstacle is solid there, else its projection
-    is an outline (the flight passed over, under or beside it). An obstacle the flight never comes near is cut
-    at the depth band of the whole flight (+- reach) and left out if that is empty."""
+    (d_q, plus eps for a reference). The points that decide an obstacle are those crossing it in the picture
+    (within reach of its projection), else those passing close by (within 2 reach). The cut is taken at the
+    depth of the one of them nearest the obstacle in depth, +- reach: drawn filled if the obstacle is solid
+    there, else its projection is an outline (the flight passed over, under or beside it). So where the path
+    is drawn across a filled obstacle, the flight did cross its projection within reach of a depth where it
+    is solid. An obstacle the flight never comes near is cut at the depth band of the whole flight (+- reach)
+    and left out if that is empty."""
     h, v, d = VIEWS[view]
     out = []
     if len(flown) == 0:
@@ -350,7 +352,9 @@ def view_obstacles(world: dict, flown: np.ndarray, view: str, reach: float) -> l
         if solid is None:
             continue
         foot = _footprint(solid, h, v)
-        near = _within(foot, flown[:, h], flown[:, v], 2.0 * reach)
+        near = _within(foot, flown[:, h], flown[:, v], reach)
+        if not near.any():
+            near = _within(foot, flown[:, h], flown[:, v], 2.0 * reach)
         if near.any():
             depth = flown[near, d]
             at = float(depth[int(np.argmin(_depth_gap(solid, d, depth)))])
