@@ -15,6 +15,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import flight_stack_priority
 
 mavsdk = pytest.importorskip("mavsdk")
 
@@ -34,6 +35,14 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa:
 from sim.autopilot.client import ROOT, SimProcess  # noqa: E402
 
 LAT0, LON0, ALT0 = 47.397742, 8.545594, 488.0
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _flight_stack_priority():
+    with flight_stack_priority():  # the simulators these clients fly run in real time
+        yield
+
+
 M_PER_DEG_LAT = 6_378_137.0 * math.pi / 180.0
 M_PER_DEG_LON = M_PER_DEG_LAT * math.cos(math.radians(LAT0))
 

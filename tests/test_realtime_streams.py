@@ -7,12 +7,11 @@ the error taken from the log's ground truth (/truth) against the reference. The 
 
 from __future__ import annotations
 
-import contextlib
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import flight_stack_priority
 
 from sim.autopilot.link_timing import LinkTiming
 from spgc_drone.companion.run import EXIT_OK, FlyRequest, fly_mission
@@ -47,20 +46,6 @@ def _tracking_error(log) -> tuple[np.ndarray, int]:
     idx = np.clip(np.searchsorted(truth["t"], ref["t"][window]), 0, len(truth["t"]) - 1)
     e = truth["p"][idx] - ref["p_d"][window]
     return np.max(np.abs(e), axis=0), int(window.sum())
-
-
-@contextlib.contextmanager
-def flight_stack_priority():
-    """Run the companion and its simulator (which inherits it) above the machine's other work, as a flight stack
-    is deployed on a shared computer; where the user may not raise priority, nothing changes."""
-    before = os.getpriority(os.PRIO_PROCESS, 0)
-    with contextlib.suppress(OSError):
-        os.setpriority(os.PRIO_PROCESS, 0, max(-20, before - 10))
-    try:
-        yield
-    finally:
-        with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, 0, before)
 
 
 @pytest.mark.parametrize(("rate_hz", "latency"), [(250.0, 0.0), (100.0, 0.002)], ids=["250Hz", "100Hz+latency"])
