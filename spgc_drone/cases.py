@@ -1,4 +1,4 @@
-"""The controller acceptance cases of issue 2 and the stress cases of the ablation, as data.
+"""The controller acceptance cases and the stress cases of the ablation, as data.
 
 Each case is a hidden plant change (sim.params) and a circle reference; tests, ``spgc ablation`` and the
 benchmarks all read this one list, so the figures in the README and the tests cannot drift apart.

@@ -1,4 +1,4 @@
-"""Issue 2's acceptance: the default SP-PGC keeps |e_i| < eps_i = 0.05 m in every case, in-process at 1 kHz.
+"""Acceptance: the default SP-PGC keeps |e_i| < eps_i = 0.05 m in every case, in-process at 1 kHz.
 
 Hover, then a 2 m circle at 2 m/s, under each hidden plant change of spgc_drone.cases. Errors are true errors
 (ground truth minus reference), over the whole 15 s run.

@@ -1,4 +1,4 @@
-"""Quad-X mixer: geometry signs, round trip, normalisation and saturation priority (contract item 8)."""
+"""Quad-X mixer: geometry signs, round trip, normalisation and saturation priority."""
 
 import math
 

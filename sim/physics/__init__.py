@@ -3,7 +3,7 @@
 Modules, one responsibility each:
 - rigid_body: the step as a pure function on a 17-float state (exact motor lag, Heun rates, quaternion
   exponential, trapezoidal translation; second order, ~5 us per step) and the free-flight acceleration;
-- mixer: quad-X allocation (contract item 8) with the yaw-first saturation priority;
+- mixer: quad-X allocation with the yaw-first saturation priority;
 - wind, disturbances: steady wind and gusts; payload, pushes, mass scaling over time;
 - sensors: Measurement and seeded noise; collision: sphere-vs-world contact episodes with lazy exact checks;
 - quadrotor: the Quadrotor plant that ties them together (ground contact, landing, crash detection);

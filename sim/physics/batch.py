@@ -1,6 +1,6 @@
 """N quadrotors stepped at once: the equations and integrator of sim.physics.rigid_body over a leading axis.
 
-For Monte Carlo campaigns (issue 8): one numpy call per operation for all N vehicles instead of N scalar
+For Monte Carlo campaigns: one numpy call per operation for all N vehicles instead of N scalar
 steps. Every formula is the scalar step's, written in the same order, so one vehicle here follows
 sim.physics.quadrotor.Quadrotor to rounding (tests/test_batch_physics.py checks it step by step).
 

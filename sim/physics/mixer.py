@@ -1,4 +1,4 @@
-"""Quad-X control allocation (contract item 8, PX4 motor ordering).
+"""Quad-X control allocation (PX4 motor ordering).
 
 Rotor positions in body FRD at 45 degrees with lever a = arm_length / sqrt(2):
 motor 1 front-right (+a, +a) CCW, motor 2 rear-left (-a, -a) CCW, motor 3 front-left (+a, -a) CW,
@@ -50,7 +50,7 @@ def wrench_scalar(a: float, k_yaw: float, t1: float, t2: float, t3: float, t4: f
 class Mixer:
     """Allocation between body torque plus collective thrust and the four rotor thrusts of a quad X.
 
-    Saturation priority (contract item 8): collective thrust and roll/pitch are kept; yaw is scaled down
+    Saturation priority: collective thrust and roll/pitch are kept; yaw is scaled down
     (dropped first, as far as needed) so that every rotor stays in [0, T_max]; if roll/pitch and thrust alone
     already leave [0, T_max], yaw is dropped entirely and each rotor is clipped.
     """

@@ -1,6 +1,6 @@
 """Scalar signed distances of single obstacles, for per-obstacle lazy collision checks.
 
-The planning World (contract item 2) answers one query for all obstacles at once, vectorised; for a single
+The planning World answers one query for all obstacles at once, vectorised; for a single
 point that costs tens of microseconds of numpy overhead. The collision monitor instead keeps one distance per
 obstacle and re-evaluates only the obstacles that could have come close, with these plain-float formulas
 (about a microsecond each). They are the same exact Euclidean signed distances as the World's

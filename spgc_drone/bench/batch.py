@@ -1,4 +1,4 @@
-"""Batched physics and closed loop (issue 8): steps per second for one vehicle and for N vehicles at once.
+"""Batched physics and closed loop: steps per second for one vehicle and for N vehicles at once.
 
 Rows are rates (higher is better); ``ratio`` is value / baseline, the speed-up over the same-run peer. The
 peer of a batched row is the scalar path of this code base (sim.physics.quadrotor.Quadrotor, or the harness

@@ -1,4 +1,4 @@
-"""Benchmark of the quadrotor physics (issue 2): cost per 1 kHz step, sensing, collisions, mixer.
+"""Benchmark of the quadrotor physics: cost per 1 kHz step, sensing, collisions, mixer.
 
 The budget: the whole in-process loop (physics + controller) at >= 20x real time at 1 kHz on one core, i.e.
 <= 50 us per loop, of which physics should take <= ~15 us. The baseline is a plain numpy RK4 of the same ODE

@@ -1,4 +1,4 @@
-"""Many short closed-loop cases at once: the in-process harness vectorised over the cases (issue 8).
+"""Many short closed-loop cases at once: the in-process harness vectorised over the cases.
 
 ``run_batch(cases)`` flies each BatchCase as spgc_drone.harness.run_closed_loop would fly it alone (same
 start trimmed on the reference, same measure -> control -> mix -> step timing, same divergence stop, same

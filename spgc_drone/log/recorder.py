@@ -1,4 +1,4 @@
-"""The run recorder: one MCAP file per run, every topic of the log contract (DESIGN.md, contract 6).
+"""The run recorder: one MCAP file per run, every topic a run logs.
 
     with Recorder.create("logs", "forest_1", collect_metadata(mission)) as rec:
         rec.event(0.0, "info", events.ARMED)
@@ -199,7 +199,7 @@ class Recorder:
 
     # -- topics -------------------------------------------------------------------------------------------
     def signal(self, topic: str, t: float, **fields: Any) -> None:
-        """One sample of a signal topic (contract 6: /control/position, /control/attitude, /reference,
+        """One sample of a signal topic (/control/position, /control/attitude, /reference,
         /tube, /truth, or any other). Arrays are per-axis; the first call fixes the topic's fields."""
         ns = round(t * 1e9)
         if ns < 0:

@@ -1,6 +1,6 @@
 """A circle reference with a C^3 start: hover, then the angular rate ramps with a quintic smoothstep.
 
-Used by the controller's acceptance cases (issue 2) and the benchmarks: p_d(t) and its first three
+Used by the controller's acceptance cases and the benchmarks: p_d(t) and its first three
 derivatives in closed form, vectorised over t.
 """
 
