@@ -14,6 +14,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from spgc_drone.mission.schema import Mission
+
 LOCKSTEP_TELEMETRY_TIMEOUT = 10.0
 """Lockstep: the vehicle waits for the companion, so a long gap (a busy machine) is harmless (wall s)."""
 REALTIME_TELEMETRY_TIMEOUT = 2.0
@@ -30,7 +32,7 @@ EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED, EXIT_INCOMPL
 
 @dataclass(frozen=True)
 class FlyRequest:
-    mission: str
+    mission: str | Path | Mission  # a mission file, or a Mission already validated (a campaign case)
     connect: str | None = None  # None: the mission's connection.url
     lockstep: bool | None = None  # None: the mission's connection.lockstep
     mode: str | None = None
@@ -73,6 +75,10 @@ def resolve_connection(req: FlyRequest, mission) -> tuple[str | None, bool, floa
     return connect, bool(lockstep), float(timeout)
 
 
+def _source(req: FlyRequest, mission) -> str:
+    return mission.name if isinstance(req.mission, Mission) else str(req.mission)
+
+
 def fly_mission(req: FlyRequest) -> FlyOutcome:
 
     import numpy as np
@@ -93,12 +99,14 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     from spgc_drone.planning import PlanError, plan_mission, plan_mission_flight
 
     try:
-        mission = load_mission(req.mission)
+        mission = req.mission if isinstance(req.mission, Mission) else load_mission(req.mission)
     except (MissionError, OSError) as exc:
         return FlyOutcome(EXIT_BAD_MISSION, str(exc))
     from spgc_drone.mission.limits import log_dir_error
 
     if str(mission.kind) == "arm":
+        if isinstance(req.mission, Mission):
+            return FlyOutcome(EXIT_BAD_MISSION, f"{mission.name}: an arm mission is flown from its file")
         from spgc_drone.arm.api import run_arm_mission
 
         problem = log_dir_error(mission, req.log_dir)
@@ -141,7 +149,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         try:
             controller = SPGCQuadController(config, mission.eps_lo, mission.eps_hi, rate)
         except GainError as exc:
-            return FlyOutcome(EXIT_BAD_MISSION, f"{req.mission}: controller: {exc}")
+            return FlyOutcome(EXIT_BAD_MISSION, f"{_source(req, mission)}: controller: {exc}")
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
     connect, lockstep, timeout = resolve_connection(req, mission)
     max_flight_time = req.max_flight_time or getattr(mission, "max_flight_time", None)

@@ -7,7 +7,7 @@
 arm module uses it on ``mission.arm``.
 """
 
-from spgc_drone.mission.loader import enu_to_ned, load_mission
+from spgc_drone.mission.loader import enu_to_ned, load_mission, mission_from_text
 from spgc_drone.mission.nodes import MissionError, child, from_node, line_of
 from spgc_drone.mission.schema import (
     SCHEMA_VERSION,
@@ -33,4 +33,5 @@ __all__ = [
     "from_node",
     "line_of",
     "load_mission",
+    "mission_from_text",
 ]

@@ -131,6 +131,15 @@ def load_mission(path) -> Mission:
         raise MissionError(
             src, None, "", "a readable mission file", f"{type(exc).__name__}: {exc.strerror}"
         ) from exc
+    return mission_from_text(text, src, default_name=path.stem)
+
+
+def mission_from_text(text: str, source: str, default_name: str = "mission") -> Mission:
+    """Validate a mission document given as YAML text; ``source`` names it in errors (a file, or a campaign case).
+
+    Raises MissionError (source, line, key, expected, found), as ``load_mission`` does for a file.
+    """
+    src = source
     try:
         root = compose(text)
     except yaml.YAMLError as exc:
@@ -158,7 +167,7 @@ def load_mission(path) -> Mission:
     version = convert(int, required("version"), src, "version")
     if version != SCHEMA_VERSION:
         fail(src, get("version"), "version", f"schema version {SCHEMA_VERSION}", str(version))
-    name = convert(str, get("name"), src, "name") if get("name") else path.stem
+    name = convert(str, get("name"), src, "name") if get("name") else default_name
     description = convert(str, get("description"), src, "description") if get("description") else ""
     kind = convert(MissionKind, get("kind"), src, "kind") if get("kind") else MissionKind.QUADROTOR
     default_frame = Frame.PLANE if kind == MissionKind.ARM else None
