@@ -17,37 +17,30 @@ def preset(name: str) -> str:
     return name
 
 
+def _checked(text: str, kind: type, ok, expected: str, kind_name: str):
+    """``text`` read as ``kind`` and accepted by ``ok``, else one usage error naming what was expected."""
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {kind_name}, found {text!r}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"expected {expected}, found {text}")
+    return value
+
+
 def positive_number(text: str) -> float:
     """A finite number > 0 (nan and inf refused)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, found {text}")
-    return value
+    return _checked(text, float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0", "a number")
 
 
 def positive_int(text: str) -> int:
     """An integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, found {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, found {text}")
-    return value
+    return _checked(text, int, lambda v: v >= 1, "an integer >= 1", "an integer >= 1")
 
 
 def fraction(text: str) -> float:
     """A finite number in [0, 1)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not (math.isfinite(value) and 0 <= value < 1):
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1), found {text}")
-    return value
+    return _checked(text, float, lambda v: math.isfinite(v) and 0 <= v < 1, "a number in [0, 1)", "a number")
 
 
 def mavlink_url(text: str) -> str:

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from spgc_drone.companion.collector import young_collections_only
 from spgc_drone.mission.schema import Mission
 
 LOCKSTEP_TELEMETRY_TIMEOUT = 10.0
@@ -212,7 +213,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                 previous[signum] = signal.signal(signum, lambda *_, n=name: runner.interrupt(f"interrupted by {n}"))
         try:
             wall, cpu = time.perf_counter(), time.process_time()
-            result = runner.run()
+            with young_collections_only():
+                result = runner.run()
             wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
             result.stats["process_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
             result.stats["wall_s"] = round(wall, 2)

@@ -1,0 +1,36 @@
+"""The cyclic garbage collector kept out of the flight loop.
+
+CPython's full (generation 2) collection walks every tracked object. The companion holds some 200,000 of
+them (the plan, the controller, the logger), so a full collection took 0.26-1.0 s on a loaded 2-core machine,
+and in real time the vehicle flies its last command meanwhile. Such a pause fell in the landing of
+paper_world_3 (real time at 100 Hz): z reached 131 mm against a 50 mm bound, where lockstep flies 15 mm.
+
+The loop makes almost no reference cycles (a full collection after a flight finds a few dozen objects), so
+while the vehicle flies only the young generations are collected, which costs what the last few thousand
+allocations cost: what exists at take-off is frozen out of every collection, and no full collection runs
+until the flight ends.
+"""
+
+from __future__ import annotations
+
+import gc
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+_NEVER = 2**31 - 1
+"""A generation-2 threshold no flight reaches (it counts generation-1 collections)."""
+
+
+@contextmanager
+def young_collections_only() -> Iterator[None]:
+    """Within the block: no automatic full collection, and the objects alive at its start are frozen."""
+    young, middle, old = gc.get_threshold()
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(young, middle, _NEVER)
+    try:
+        yield
+    finally:
+        gc.set_threshold(young, middle, old)
+        gc.unfreeze()
+        gc.collect()

@@ -1,0 +1,80 @@
+"""The flight loop runs no full garbage collection: its pauses were 0.26-1.0 s on a loaded machine."""
+
+import gc
+
+import pytest
+
+from spgc_drone.companion.collector import young_collections_only
+
+
+@pytest.fixture(autouse=True)
+def eager_collector():
+    # Low thresholds make a small workload reach a full collection; the policy must hold at any threshold.
+    before = gc.get_threshold()
+    gc.set_threshold(100, 2, 2)
+    yield
+    gc.set_threshold(*before)
+
+
+def _long_lived_containers(n: int) -> list:
+    # Each list survives, so the young generations promote them and a full collection eventually falls due.
+    return [[i] for i in range(n)]
+
+
+def _collections_by_generation(work) -> dict[int, int]:
+    seen = {0: 0, 1: 0, 2: 0}
+
+    def count(phase, info):
+        if phase == "start":
+            seen[info["generation"]] += 1
+
+    gc.callbacks.append(count)
+    try:
+        work()
+    finally:
+        gc.callbacks.remove(count)
+    return seen
+
+
+def test_default_collector_runs_full_collections_on_this_workload():
+    kept = []
+    seen = _collections_by_generation(lambda: kept.extend(_long_lived_containers(20_000)))
+    assert seen[2] >= 1, seen  # the workload is one that triggers full collections without the policy
+
+
+def test_in_the_block_only_young_generations_are_collected():
+    kept = []
+
+    def flight():
+        with young_collections_only():
+            kept.extend(_long_lived_containers(20_000))
+            inside.update(_collections_by_generation(lambda: kept.extend(_long_lived_containers(20_000))))
+
+    inside: dict[int, int] = {}
+    flight()
+    assert inside[2] == 0, inside
+    assert inside[0] > 0, inside  # young collections still run: cyclic garbage of the loop is still freed
+
+
+def test_the_block_restores_the_thresholds_and_unfreezes():
+    before = gc.get_threshold()
+    with young_collections_only():
+        assert gc.get_threshold()[:2] == before[:2]
+        assert gc.get_threshold()[2] > 10**9
+        assert gc.get_freeze_count() > 0
+    assert gc.get_threshold() == before
+    assert gc.get_freeze_count() == 0
+
+
+def test_cycles_made_in_the_block_are_freed_when_it_ends():
+    class Node:
+        pass
+
+    def cycle():
+        a, b = Node(), Node()
+        a.other, b.other = b, a
+
+    with young_collections_only():
+        for _ in range(1000):
+            cycle()
+    assert not any(type(o) is Node for o in gc.get_objects())
