@@ -12,9 +12,6 @@ import math
 import os
 import signal
 import sys
-from dataclasses import replace
-
-from sim.params import Disturbances, SensorNoise, SimConfig
 
 
 def _address(text: str) -> tuple[str, int]:
@@ -47,7 +44,9 @@ def _key(text: str) -> bytes:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--mission", help="mission YAML: vehicle, world, disturbances, sensors, start, seed")
+    parser.add_argument(
+        "--mission", help="mission YAML: vehicle, world, disturbances, sensors, start, seed ('-': read it from stdin)"
+    )
     parser.add_argument(
         "--bind",
         type=_address,
@@ -157,94 +156,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def build(args: argparse.Namespace):  # noqa: ANN201 - returns sim.autopilot.server.Server
     """The Server for parsed arguments (mission first, flags override)."""
-    from sim.autopilot.core import Autopilot, AutopilotConfig, GeoOrigin
-    from sim.autopilot.params import ParamStore
-    from sim.autopilot.server import Server, ServerConfig
+    from sim.setup import build_server, setup_from_args
 
-    world = None
-    sim_config = SimConfig()
-    start = (0.0, 0.0, 0.0)
-    if args.mission:
-        from spgc_drone.mission import load_mission
+    return build_server(_stdin_mission(setup_from_args(args)))
 
-        mission = load_mission(args.mission)
-        if mission.kind != "quadrotor":
-            raise SystemExit(
-                f"{args.mission}: the simulator flies quadrotor missions, this one is kind '{mission.kind}'"
-            )
-        sim_config = mission.sim
-        world = mission.world
-        if mission.start is not None:
-            start = tuple(float(c) for c in mission.start)
-    dist, sens = sim_config.disturbances, sim_config.sensors
-    if args.wind is not None:
-        dist = replace(dist, wind=args.wind)
-    if args.mass_scale is not None:
-        dist = replace(dist, mass_scale=args.mass_scale)
-    if args.accel_noise is not None:
-        sens = replace(sens, accel=args.accel_noise)
-    if args.gyro_noise is not None:
-        sens = replace(sens, gyro=args.gyro_noise)
-    sim_config = replace(
-        sim_config,
-        disturbances=dist if isinstance(dist, Disturbances) else dist,
-        sensors=sens if isinstance(sens, SensorNoise) else sens,
-    )
-    if args.rate is not None:
-        sim_config = replace(sim_config, rate_hz=args.rate)
-    if args.seed is not None:
-        sim_config = replace(sim_config, seed=args.seed)
-    if args.start is not None:
-        start = args.start
-    origin = GeoOrigin(*args.origin) if args.origin else GeoOrigin()
-    store = ParamStore()
-    for item in args.param:
-        name, sep, value = item.partition("=")
-        if not sep or name not in store:
-            raise SystemExit(f"--param {item!r}: expected NAME=VALUE with a known NAME (e.g. MIS_TAKEOFF_ALT=5)")
-        try:
-            store.set(name, float(value))
-        except ValueError:
-            raise SystemExit(f"--param {item!r}: value {value!r} is not a number") from None
-    if args.telemetry_rate is not None:
-        store.set("SIM_FAST_RATE_HZ", args.telemetry_rate)
-    store.set("SIM_WIND_N", sim_config.disturbances.wind[0])
-    store.set("SIM_WIND_E", sim_config.disturbances.wind[1])
-    store.set("SIM_WIND_D", sim_config.disturbances.wind[2])
-    store.set("SIM_MASS_SCALE", sim_config.disturbances.mass_scale)
-    store.set("SIM_ACC_NOISE", sim_config.sensors.accel)
-    store.set("SIM_GYRO_NOISE", sim_config.sensors.gyro)
-    ap_config = AutopilotConfig(sysid=args.sysid, origin=origin, start=start, start_yaw=math.radians(args.yaw))
-    autopilot = Autopilot(sim_config, ap_config, world=world, params=store)
-    server_config = ServerConfig(
-        bind=args.bind,
-        remote=None if args.no_remote else args.remote,
-        lockstep=args.lockstep,
-        signing_key=args.signing_key,
-        allow_remote=args.allow_remote,
-        unix_epoch_us=args.unix_epoch_us,
-        duration=args.duration,
-        speed=args.speed,
-        lockstep_timeout=args.lockstep_timeout,
-        telemetry_jitter=args.telemetry_jitter,
-        latency=args.latency,
-        log_dir=args.log_dir,
-        parent_pid=args.parent_pid,
-    )
-    return Server(autopilot, server_config)
+
+def _stdin_mission(setup):  # noqa: ANN001, ANN202 - sim.setup.SimSetup
+    """``--mission -``: the mission document comes on stdin (a launcher's Mission that has no file)."""
+    if setup.mission != "-":
+        return setup
+    from dataclasses import replace
+
+    from spgc_drone.mission import mission_from_text
+
+    return replace(setup, mission=mission_from_text(sys.stdin.read(), "mission on stdin"))
 
 
 def timing_error(args: argparse.Namespace) -> str | None:
-    """Why the real-time stream options are refused, or None."""
-    rate, jitter, latency = getattr(args, "telemetry_rate", None), args.telemetry_jitter, args.latency
-    if args.lockstep and (rate is not None or jitter or latency):
-        return "--telemetry-rate, --telemetry-jitter and --latency emulate a real-time link: not with --lockstep"
-    if rate is not None and not (math.isfinite(rate) and 1.0 <= rate <= 1000.0):
-        return f"--telemetry-rate must be in [1, 1000] Hz, got {rate}"
-    for name, value in (("--telemetry-jitter", jitter), ("--latency", latency)):
-        if not (math.isfinite(value) and 0.0 <= value <= 1.0):
-            return f"{name} must be in [0, 1] s, got {value}"
-    return None
+    """Why the real-time stream options are refused, or None (``args`` needs only those options)."""
+    from sim.setup import SimSetup, timing_problem
+
+    return timing_problem(SimSetup(lockstep=args.lockstep, telemetry_rate=getattr(args, "telemetry_rate", None),
+                                   telemetry_jitter=args.telemetry_jitter, latency=args.latency))
+
+
+def setup_from_argv(argv: list[str]):  # noqa: ANN201 - sim.setup.SimSetup
+    """The setup of ``python -m sim ARGV`` (argparse errors exit, as the CLI's do)."""
+    from sim.setup import setup_from_args
+
+    parser = argparse.ArgumentParser(prog="python -m sim")
+    add_arguments(parser)
+    return setup_from_args(parser.parse_args(argv))
 
 
 def die_with_parent(pid: int) -> bool:
@@ -259,15 +201,11 @@ def die_with_parent(pid: int) -> bool:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point shared by ``python -m sim`` and ``spgc sim``."""
-    if not (math.isfinite(args.speed) and 0.01 <= args.speed <= 100):
-        print(f"--speed must be in [0.01, 100], got {args.speed}", file=sys.stderr)
-        return 2
-    if not 1 <= args.sysid <= 250:
-        print(f"--sysid must be in 1..250, got {args.sysid}", file=sys.stderr)
-        return 2
-    problem = timing_error(args)
-    if problem:
-        print(problem, file=sys.stderr)
+    from sim.setup import problem, setup_from_args
+
+    why = problem(setup_from_args(args))
+    if why:
+        print(why, file=sys.stderr)
         return 2
     if args.parent_pid is not None and not die_with_parent(args.parent_pid):
         print(f"sim: parent process {args.parent_pid} is gone; not starting", file=sys.stderr)

@@ -11,7 +11,6 @@ import select
 import signal
 import socket
 import subprocess
-import sys
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -32,27 +31,23 @@ class SimProcess:
     """``python -m sim`` as a child process on its own ports; a context manager that always stops it."""
 
     def __init__(self, *args: str, sim_port: int | None = None, client_port: int | None = None) -> None:
+        from sim.cli import setup_from_argv
+
         self.sim_port = sim_port or free_udp_port()
         self.client_port = client_port or free_udp_port()
-        self.args = [
-            sys.executable,
-            "-m",
-            "sim",
-            "--bind",
-            f"127.0.0.1:{self.sim_port}",
-            "--remote",
-            f"127.0.0.1:{self.client_port}",
-            *args,
-        ]
+        # The flags given win over the ports chosen here, as they would on the command line.
+        self.setup = setup_from_argv(
+            ["--bind", f"127.0.0.1:{self.sim_port}", "--remote", f"127.0.0.1:{self.client_port}", *args]
+        )
         self.proc: subprocess.Popen[str] | None = None
         self.output = ""
 
     def start(self, timeout: float = 20.0) -> SimProcess:
+        from sim.setup import spawn
+
         env = dict(os.environ)
         env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-        self.proc = subprocess.Popen(
-            self.args, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-        )
+        self.proc = spawn(self.setup, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         assert self.proc.stdout is not None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

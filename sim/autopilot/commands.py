@@ -164,7 +164,7 @@ def _reposition(ap: Autopilot, cmd: Command) -> CommandResult:
 def _change_speed(ap: Autopilot, cmd: Command) -> CommandResult:
     speed = cmd.params[1]
     if _finite(speed) and 0 < speed <= 20:
-        ap._cruise = float(speed)
+        ap.set_cruise(float(speed))
         return CommandResult(ACCEPTED)
     if _finite(speed) and speed == -1:
         return CommandResult(ACCEPTED)
@@ -234,7 +234,7 @@ def _orbit(ap: Autopilot, cmd: Command) -> CommandResult:
         return CommandResult(DENIED, "Orbit centre too far")
     g = ap.params.get
     orbit = Orbit.limited(
-        center, radius, speed if _finite(speed) else math.nan, z, _int_or(yaw_beh, 0), ap._hold_yaw,
+        center, radius, speed if _finite(speed) else math.nan, z, _int_or(yaw_beh, 0), ap.hold_yaw,
         g("MC_ORBIT_RAD_MAX"), g("MPC_XY_VEL_MAX"), g("MPC_ACC_HOR"),
     )
     ap.start_orbit(orbit)

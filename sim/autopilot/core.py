@@ -15,9 +15,10 @@ import numpy as np
 
 from sim.autopilot import geofence
 from sim.autopilot.failure import Failures
+from sim.autopilot.geo import EARTH_RADIUS, GeoOrigin  # noqa: F401 - re-exported: GeoOrigin is part of AutopilotConfig
 from sim.autopilot.heartbeat_modes import FlightMode, LandedState
 from sim.autopilot.manual import ManualInput, ManualTask
-from sim.autopilot.mission import MissionStore
+from sim.autopilot.mission import MissionStore, NavContext
 from sim.autopilot.offboard import OffboardState
 from sim.autopilot.orbit import Orbit
 from sim.autopilot.params import ParamStore
@@ -35,7 +36,6 @@ from sim.physics.mixer import Mixer
 from sim.physics.quadrotor import Quadrotor
 from sim.physics.wind import Wind
 
-EARTH_RADIUS = 6_378_137.0
 MANUAL_MODES = (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED)
 # Modes PX4 will not arm in (mode requirement prevent_arming) and Takeoff: left on disarm.
 PREVENTS_ARMING = (FlightMode.LAND, FlightMode.RTL, FlightMode.ORBIT, FlightMode.TAKEOFF)
@@ -50,26 +50,6 @@ class Severity(int, Enum):
     WARNING = 4
     NOTICE = 5
     INFO = 6
-
-
-@dataclass(frozen=True)
-class GeoOrigin:
-    """Geodetic position of the local NED origin (PX4 SITL's default: Zurich airfield)."""
-
-    lat_deg: float = 47.397742
-    lon_deg: float = 8.545594
-    alt_m: float = 488.0
-
-    def to_global(self, p: np.ndarray) -> tuple[float, float, float]:
-        """(lat deg, lon deg, alt AMSL m) of a local NED point (flat earth, fine over kilometres)."""
-        lat = self.lat_deg + math.degrees(p[0] / EARTH_RADIUS)
-        lon = self.lon_deg + math.degrees(p[1] / (EARTH_RADIUS * math.cos(math.radians(self.lat_deg))))
-        return lat, lon, self.alt_m - p[2]
-
-    def to_local(self, lat: float, lon: float, alt: float) -> np.ndarray:
-        x = math.radians(lat - self.lat_deg) * EARTH_RADIUS
-        y = math.radians(lon - self.lon_deg) * EARTH_RADIUS * math.cos(math.radians(self.lat_deg))
-        return np.array([x, y, self.alt_m - alt])
 
 
 @dataclass(frozen=True)
@@ -201,6 +181,15 @@ class Autopilot:
         p[2] = self.home[2] - alt if ref == "home" else self.config.origin.alt_m - alt
         return p
 
+    @property
+    def hold_yaw(self) -> float:
+        """The heading the auto modes hold (set on a mode change, by DO_REPOSITION or a mission item)."""
+        return self._hold_yaw
+
+    def set_cruise(self, speed: float) -> None:
+        """Horizontal cruise speed of the auto modes until the next mode change (DO_CHANGE_SPEED), m/s."""
+        self._cruise = speed
+
     def in_air(self) -> bool:
         return self.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF, LandedState.LANDING)
 
@@ -283,7 +272,7 @@ class Autopilot:
 
     def mission_infeasible(self) -> str:
         """PX4's mission feasibility check for what is emulated: every waypoint inside the geofence."""
-        for seq, target in self.mission.positions(self):
+        for seq, target in self.mission.positions(self.config.origin, self.home):
             why = self.geofence.violation(self, target) if self.geofence.fence.areas else ""
             if why == "outside the fence":
                 return f"mission rejected: geofence violation for waypoint {seq + 1}"
@@ -353,15 +342,14 @@ class Autopilot:
         if mode is FlightMode.MISSION:
             self.mode = FlightMode.MISSION
             self.event(Severity.INFO, "Mode MISSION")
-            self.mission._target = None
-            self.mission._hold_until = None
+            self.mission.resume()
             return True, ""
         return self.set_mode(mode)
 
     def _rtl_destination(self, p: np.ndarray) -> np.ndarray:
         """RTL_TYPE 0: the closest of home and the rally points (horizontal distance)."""
         best = self.home.copy()
-        for rally in self.mission.rally_points(self):
+        for rally in self.mission.rally_points(self.config.origin, self.home):
             if float(np.hypot(*(rally[:2] - p[:2]))) < float(np.hypot(*(best[:2] - p[:2]))):
                 best = rally
         return best
@@ -435,7 +423,7 @@ class Autopilot:
             return self._rtl_setpoint(p, up, down)
         if mode is FlightMode.MISSION:
             self._limits(self._cruise, up, down)
-            sp = self.mission.setpoint(self, p) if not self._mission_done else None
+            sp = self._mission_setpoint(p, up, down) if not self._mission_done else None
             if sp is not None:
                 return sp
             if not self._mission_done:
@@ -452,6 +440,26 @@ class Autopilot:
             # Hold on the ground: stay down (PX4 keeps idle thrust until a takeoff).
             return TrajectorySetpoint(velocity=(0.0, 0.0, self.params.get("MPC_LAND_SPEED")), yaw=self._hold_yaw)
         return TrajectorySetpoint(position=tuple(self._hold_target), yaw=self._hold_yaw)
+
+    def _mission_setpoint(self, p: np.ndarray, up: float, down: float) -> TrajectorySetpoint | None:
+        """Ask the navigator what the current item wants and apply it; None when the mission has ended."""
+        want = self.mission.setpoint(self._nav_context(p))
+        if want.home is not None:
+            self.home = want.home
+            self.home_changed = True
+        if want.cruise is not None:
+            self._cruise = want.cruise
+        if want.mode is FlightMode.RTL:
+            self._enter_mode(FlightMode.RTL)
+            return self._rtl_setpoint(p, up, down)
+        if want.mode is not None:
+            self._enter_mode(want.mode)
+            return self._auto_setpoint()
+        return want.setpoint
+
+    def _nav_context(self, p: np.ndarray) -> NavContext:
+        return NavContext(t=self.t, p=p, home=self.home, origin=self.config.origin, hold_yaw=self._hold_yaw,
+                          in_air=self.in_air(), has_flown=self._has_flown, param=self.params.get)
 
     def land_speed(self, p: np.ndarray) -> float:
         """PX4's landing descent: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2."""
@@ -557,8 +565,10 @@ class Autopilot:
         self._failsafes()
         if self.mission.fence_changed:
             self.mission.fence_changed = False
-            self.geofence.fence = geofence.build_fence(self, self.mission.lists[1])
-        self.geofence.update(self)
+            self.geofence.fence = geofence.build_fence(self.config.origin, self.mission.lists[1])
+        breach = self.geofence.update(self)
+        if breach:
+            self._geofence_action(breach)
         self._px4_failsafes()
         self._check_collisions()
         if self.armed:
@@ -604,6 +614,22 @@ class Autopilot:
                 delay = self.params.get("COM_DISARM_PRFLT")
                 if delay > 0 and t - self._armed_t >= delay:
                     self.disarm(force=True, reason="auto disarm: no takeoff")
+
+    def _geofence_action(self, why: str) -> None:
+        """GF_ACTION on a breach's rising edge: 0 none, 1 warning, 2 Hold, 3 Return, 4 terminate, 5 Land."""
+        action = int(self.params.get("GF_ACTION"))
+        if action == geofence.GfAction.NONE:
+            return
+        name = geofence.ACTION_NAMES.get(action, "warning")
+        self.event(Severity.CRITICAL, f"Geofence violated: {why}, action: {name}")
+        if action == geofence.GfAction.HOLD:
+            self._enter_mode(FlightMode.HOLD)
+        elif action == geofence.GfAction.RETURN:
+            self._enter_mode(FlightMode.RTL)
+        elif action == geofence.GfAction.TERMINATE:
+            self.terminate()
+        elif action == geofence.GfAction.LAND:
+            self._enter_mode(FlightMode.LAND)
 
     def _motor_test_output(self) -> None:
         motor, thrust, until = self.motor_test  # type: ignore[misc]

@@ -24,6 +24,7 @@ from sim.autopilot.transport import mavlink
 
 if TYPE_CHECKING:
     from sim.autopilot.core import Autopilot
+    from sim.autopilot.geo import GeoOrigin
     from sim.autopilot.mission import MissionItem
 
 M = mavlink
@@ -106,9 +107,8 @@ def check_items(items: list[MissionItem]) -> tuple[int, str]:
     return M.MAV_MISSION_ACCEPTED, ""
 
 
-def build_fence(ap: Autopilot, items: list[MissionItem]) -> Fence:
+def build_fence(origin: GeoOrigin, items: list[MissionItem]) -> Fence:
     """Areas in local NED of a checked fence list."""
-    origin = ap.config.origin
 
     def ne(it: MissionItem) -> np.ndarray:
         return origin.to_local(it.x * 1e-7, it.y * 1e-7, 0.0)[:2]
@@ -150,37 +150,25 @@ class GeofenceMonitor:
             return "outside the fence"
         return ""
 
-    def update(self, ap: Autopilot) -> None:
+    def update(self, ap: Autopilot) -> str | None:
+        """Check the vehicle (every CHECK_PERIOD); the reason when a breach starts, for the autopilot to run
+        GF_ACTION on (see ``action_name``), else None."""
         if ap.t + 1e-9 < self._next_check:
-            return
+            return None
         self._next_check = ap.t + CHECK_PERIOD
         if not (ap.armed and ap.in_air()):
             self.breached = False
-            return
+            return None
         why = self.violation(ap, ap.meas.p)
         if not why:
             self.breached = False
-            return
+            return None
         if self.breached:
-            return
+            return None
         self.breached = True
         self.breaches += 1
-        self._act(ap, why)
+        return why
 
-    def _act(self, ap: Autopilot, why: str) -> None:
-        from sim.autopilot.core import Severity
-        from sim.autopilot.heartbeat_modes import FlightMode
 
-        action = int(ap.params.get("GF_ACTION"))
-        if action == GfAction.NONE:
-            return
-        names = {1: "warning", 2: "Hold", 3: "Return", 4: "terminate", 5: "Land"}
-        ap.event(Severity.CRITICAL, f"Geofence violated: {why}, action: {names.get(action, 'warning')}")
-        if action == GfAction.HOLD:
-            ap._enter_mode(FlightMode.HOLD)
-        elif action == GfAction.RETURN:
-            ap._enter_mode(FlightMode.RTL)
-        elif action == GfAction.TERMINATE:
-            ap.terminate()
-        elif action == GfAction.LAND:
-            ap._enter_mode(FlightMode.LAND)
+ACTION_NAMES = {GfAction.WARNING: "warning", GfAction.HOLD: "Hold", GfAction.RETURN: "Return",
+                GfAction.TERMINATE: "terminate", GfAction.LAND: "Land"}

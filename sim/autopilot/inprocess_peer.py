@@ -1,13 +1,12 @@
 """A pymavlink peer wired to a real-time ``Server`` in this process: the same protocol code, no sockets, sim time.
 
-The server's UDP transport is swapped for in-memory queues; ``run(seconds)`` steps physics while delivering what
+The server runs on in-memory queues; ``run(seconds)`` steps physics while delivering what
 the peer sent and collecting what the autopilot sent, so protocol tests fly real flights in a fraction of the wall
 time and never depend on wall-clock timing.
 """
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Callable, Sequence
 
 from sim.autopilot.memory_transport import MemoryTransport
@@ -18,12 +17,14 @@ NAN = float("nan")
 
 
 def build_server(*argv: str):  # noqa: ANN201 - sim.autopilot.server.Server
-    """A real-time Server built exactly as ``python -m sim ARGV`` builds it (socket replaced by queues)."""
-    from sim.cli import add_arguments, build
+    """A real-time Server set up exactly as ``python -m sim ARGV`` sets it up, on in-memory queues (no socket)."""
+    from dataclasses import replace
 
-    parser = argparse.ArgumentParser()
-    add_arguments(parser)
-    return build(parser.parse_args([*argv, "--quiet", "--no-remote", "--bind", "127.0.0.1:0"]))
+    from sim.cli import setup_from_argv
+    from sim.setup import build_server as build
+
+    setup = replace(setup_from_argv([*argv]), quiet=True, remote=None, bind=("127.0.0.1", 0))
+    return build(setup, MemoryTransport(setup.sysid, 1))
 
 
 class InProcessPeer:
@@ -31,11 +32,9 @@ class InProcessPeer:
 
     def __init__(self, *argv: str, sysid: int = 255, compid: int = 190, server=None) -> None:  # noqa: ANN001
         self.server = server if server is not None else build_server(*argv)
-        self.transport = MemoryTransport(self.server.sysid, 1)
-        self.server.transport.close()
-        self.server.transport = self.transport
-        self.server.running = True
-        self.server.publish_initial()
+        tr = self.server.transport
+        self.transport = tr if isinstance(tr, MemoryTransport) else MemoryTransport(self.server.sysid, 1)
+        self.server.attach(self.transport)
         self.ap = self.server.ap
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._decoder = M.MAVLink(None)

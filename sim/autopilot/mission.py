@@ -18,17 +18,16 @@ At the end of the mission the vehicle loiters at its last position in Mission mo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from sim.autopilot import geofence
+from sim.autopilot.geo import GeoOrigin
+from sim.autopilot.heartbeat_modes import FlightMode
 from sim.autopilot.px4_control import TrajectorySetpoint
 from sim.autopilot.transport import mavlink
-
-if TYPE_CHECKING:
-    from sim.autopilot.core import Autopilot
 
 NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RTL, NAV_LAND, NAV_TAKEOFF = 16, 17, 19, 20, 21, 22
 NAV_LOITER_TO_ALT, NAV_DELAY, NAV_VTOL_TAKEOFF, NAV_VTOL_LAND = 31, 93, 84, 85
@@ -65,6 +64,49 @@ GLOBAL_AMSL = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
 GLOBAL_REL = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 SUPPORTED_FRAMES = GLOBAL_AMSL | GLOBAL_REL | {mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_MISSION}
 MAX_ITEMS = 1000
+
+
+@dataclass(frozen=True)
+class NavContext:
+    """What the navigator reads of the vehicle, once per call: sim time, position, home, its frame, hold yaw,
+    the land detector and the navigation parameters."""
+
+    t: float
+    p: np.ndarray
+    home: np.ndarray
+    origin: GeoOrigin
+    hold_yaw: float
+    in_air: bool
+    has_flown: bool
+    param: Callable[[str], float]
+
+
+@dataclass(frozen=True)
+class NavIntent:
+    """What the navigator wants of the vehicle: a setpoint to fly, or a mode to enter (NAV_RTL), plus the
+    side effects of the items passed on the way (DO_CHANGE_SPEED, DO_SET_HOME). The autopilot applies it."""
+
+    setpoint: TrajectorySetpoint | None = None
+    mode: FlightMode | None = None
+    cruise: float | None = None  # new horizontal cruise speed, m/s
+    home: np.ndarray | None = None  # new home (local NED)
+
+    @property
+    def ended(self) -> bool:
+        """No more items to fly: PX4 loiters where the mission ended."""
+        return self.setpoint is None and self.mode is None
+
+
+@dataclass
+class _Effects:
+    """Side effects gathered while passing items within one call."""
+
+    cruise: float | None = None
+    home: np.ndarray | None = None
+
+    def intent(self, want: NavIntent | None) -> NavIntent:
+        want = want or NavIntent()
+        return replace(want, cruise=self.cruise, home=self.home)
 
 
 @dataclass(frozen=True)
@@ -200,72 +242,80 @@ class MissionStore:
 
     def handle(self, msg: mavlink.MAVLink_message, t: float) -> list[mavlink.MAVLink_message]:
         """One mission-protocol message in; the replies out (addressed to the sender)."""
-        mid = msg.get_msgId()
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = int(getattr(msg, "mission_type", 0))
         if mtype not in self.lists:
-            return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_UNSUPPORTED, mtype)]
-        if mid == mavlink.MAVLINK_MSG_ID_MISSION_COUNT:
-            count = int(msg.count)
-            if count > MAX_ITEMS:
-                return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_NO_SPACE, mtype)]
-            if count == 0:
-                self._store(mtype, [])
-                return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_ACCEPTED, mtype)]
-            self.upload = Upload(src, mtype, count, last_request_t=t)
-            return [mavlink.MAVLink_mission_request_int_message(*src, 0, mtype)]
-        if mid == mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT:
-            up = self.upload
-            if up is None or up.peer != src or up.mission_type != mtype:
-                return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_DENIED, mtype)]
-            item = item_from_msg(msg)
-            if item.seq != len(up.items):
-                # A duplicate or out-of-order item: ask again for the one we need.
-                return [mavlink.MAVLink_mission_request_int_message(*src, len(up.items), mtype)]
-            result = validate_for(mtype, item)
-            if result != mavlink.MAV_MISSION_ACCEPTED:
-                self.upload = None
-                return [mavlink.MAVLink_mission_ack_message(*src, result, mtype)]
-            up.items.append(item)
-            up.last_request_t, up.retries = t, 0
-            if len(up.items) < up.count:
-                return [mavlink.MAVLink_mission_request_int_message(*src, len(up.items), mtype)]
-            if mtype == mavlink.MAV_MISSION_TYPE_FENCE:
-                result, why = geofence.check_items(up.items)
-                if result != mavlink.MAV_MISSION_ACCEPTED:
-                    self.upload = None
-                    self.rejections.append(why)
-                    return [mavlink.MAVLink_mission_ack_message(*src, result, mtype)]
-            self._store(mtype, up.items)
+            return [_ack(src, mavlink.MAV_MISSION_UNSUPPORTED, mtype)]
+        handler = _PROTOCOL.get(msg.get_msgId())
+        # MISSION_ACK from a client closes a download: nothing to do.
+        return handler(self, msg, src, mtype, t) if handler is not None else []
+
+    def _on_count(self, msg: mavlink.MAVLink_message, src: tuple[int, int], mtype: int, t: float) -> list:
+        count = int(msg.count)
+        if count > MAX_ITEMS:
+            return [_ack(src, mavlink.MAV_MISSION_NO_SPACE, mtype)]
+        if count == 0:
+            self._store(mtype, [])
+            return [_ack(src, mavlink.MAV_MISSION_ACCEPTED, mtype)]
+        self.upload = Upload(src, mtype, count, last_request_t=t)
+        return [mavlink.MAVLink_mission_request_int_message(*src, 0, mtype)]
+
+    def _on_item_int(self, msg: mavlink.MAVLink_message, src: tuple[int, int], mtype: int, t: float) -> list:
+        up = self.upload
+        if up is None or up.peer != src or up.mission_type != mtype:
+            return [_ack(src, mavlink.MAV_MISSION_DENIED, mtype)]
+        item = item_from_msg(msg)
+        if item.seq != len(up.items):
+            # A duplicate or out-of-order item: ask again for the one we need.
+            return [mavlink.MAVLink_mission_request_int_message(*src, len(up.items), mtype)]
+        result = validate_for(mtype, item)
+        if result != mavlink.MAV_MISSION_ACCEPTED:
             self.upload = None
-            return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_ACCEPTED, mtype)]
-        if mid == mavlink.MAVLINK_MSG_ID_MISSION_ITEM:
-            # PX4 wants the INT variant (MAVSDK replies to MISSION_REQUEST with UNSUPPORTED likewise).
-            return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_UNSUPPORTED, mtype)]
-        if mid == mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST:
-            return [mavlink.MAVLink_mission_count_message(*src, len(self.lists[mtype]), mtype)]
-        if mid in (mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT, mavlink.MAVLINK_MSG_ID_MISSION_REQUEST):
-            seq = int(msg.seq)
-            lst = self.lists[mtype]
-            if not 0 <= seq < len(lst):
-                return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)]
-            return [lst[seq].message(*src)]
-        if mid == mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL:
-            if mtype == 255:
-                for k in self.lists:
-                    self._store(k, [])
-            else:
-                self._store(mtype, [])
-            return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_ACCEPTED, mtype)]
-        if mid == mavlink.MAVLINK_MSG_ID_MISSION_SET_CURRENT:
-            seq = int(msg.seq)
-            if 0 <= seq < len(self.items):
-                self.current = seq
-                self._target = None
-                self._hold_until = None
-                self.changed = True
-            return []
-        return []  # MISSION_ACK from a client closes a download: nothing to do
+            return [_ack(src, result, mtype)]
+        up.items.append(item)
+        up.last_request_t, up.retries = t, 0
+        if len(up.items) < up.count:
+            return [mavlink.MAVLink_mission_request_int_message(*src, len(up.items), mtype)]
+        return [_ack(src, self._finish_upload(up), mtype)]
+
+    def _finish_upload(self, up: Upload) -> int:
+        """Store a complete upload (a fence list only if its areas are well formed); the MISSION_ACK result."""
+        self.upload = None
+        if up.mission_type == mavlink.MAV_MISSION_TYPE_FENCE:
+            result, why = geofence.check_items(up.items)
+            if result != mavlink.MAV_MISSION_ACCEPTED:
+                self.rejections.append(why)
+                return result
+        self._store(up.mission_type, up.items)
+        return mavlink.MAV_MISSION_ACCEPTED
+
+    def _on_item(self, msg: mavlink.MAVLink_message, src: tuple[int, int], mtype: int, t: float) -> list:
+        # PX4 wants the INT variant (MAVSDK replies to MISSION_REQUEST with UNSUPPORTED likewise).
+        return [_ack(src, mavlink.MAV_MISSION_UNSUPPORTED, mtype)]
+
+    def _on_request_list(self, msg: mavlink.MAVLink_message, src: tuple[int, int], mtype: int, t: float) -> list:
+        return [mavlink.MAVLink_mission_count_message(*src, len(self.lists[mtype]), mtype)]
+
+    def _on_request(self, msg: mavlink.MAVLink_message, src: tuple[int, int], mtype: int, t: float) -> list:
+        seq = int(msg.seq)
+        lst = self.lists[mtype]
+        if not 0 <= seq < len(lst):
+            return [_ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)]
+        return [lst[seq].message(*src)]
+
+    def _on_clear_all(self, msg: mavlink.MAVLink_message, src: tuple[int, int], mtype: int, t: float) -> list:
+        for k in self.lists if mtype == 255 else (mtype,):
+            self._store(k, [])
+        return [_ack(src, mavlink.MAV_MISSION_ACCEPTED, mtype)]
+
+    def _on_set_current(self, msg: mavlink.MAVLink_message, src: tuple[int, int], mtype: int, t: float) -> list:
+        seq = int(msg.seq)
+        if 0 <= seq < len(self.items):
+            self.current = seq
+            self._target = None
+            self._hold_until = None
+            self.changed = True
+        return []
 
     def retry(self, t: float) -> list[mavlink.MAVLink_message]:
         """Re-request a missing item after 0.5 s; give up after 5 tries (the client sees a timeout)."""
@@ -295,117 +345,127 @@ class MissionStore:
 
     # -- execution -------------------------------------------------------------------------------------------
 
-    def _position(self, ap: Autopilot, item: MissionItem, p: np.ndarray) -> np.ndarray:
-        if item.frame == mavlink.MAV_FRAME_LOCAL_NED:
-            xy = np.array([item.x * 1e-4, item.y * 1e-4])
-            return np.array([xy[0], xy[1], item.z])
-        if item.x == 0 and item.y == 0:
-            xy = p[:2]
-        else:
-            xy = ap.config.origin.to_local(item.x * 1e-7, item.y * 1e-7, 0.0)[:2]
-        if item.frame in GLOBAL_REL:
-            z = ap.home[2] - item.z
-        else:
-            z = ap.config.origin.to_local(ap.config.origin.lat_deg, ap.config.origin.lon_deg, item.z)[2]
-        return np.array([xy[0], xy[1], z])
+    def resume(self) -> None:
+        """Continue at the current item after a pause (its hold time and target start afresh)."""
+        self._target = None
+        self._hold_until = None
 
-    def setpoint(self, ap: Autopilot, p: np.ndarray) -> TrajectorySetpoint | None:
-        """The setpoint for the current item, advancing through reached items; None when the mission ends."""
-        from sim.autopilot.heartbeat_modes import FlightMode
-
+    def setpoint(self, nav: NavContext) -> NavIntent:
+        """What the current item asks of the vehicle, advancing through reached items. An intent with neither a
+        setpoint nor a mode means the mission has ended."""
+        fx = _Effects()
         for _ in range(2 * len(self.items) + 2):
             if self.current >= len(self.items):
                 self.finished = True
-                return None
+                return fx.intent(None)
             item = self.items[self.current]
-            c = item.command
-            if c == DO_CHANGE_SPEED:
-                if math.isfinite(item.param2) and item.param2 > 0:
-                    ap._cruise = item.param2
-                self._advance()
-                continue
-            if c == DO_JUMP:
-                target, repeats = int(item.param1), int(item.param2) if math.isfinite(item.param2) else 0
-                done = self._jumps.get(self.current, 0)
-                if 0 <= target < len(self.items) and (repeats < 0 or done < repeats):
-                    self._jumps[self.current] = done + 1
-                    self.reached.append(self.current)
-                    self.current = target
-                    self._target = None
-                    self._hold_until = None
-                    self.changed = True
-                else:
-                    self._advance()
-                continue
-            if c == DO_SET_HOME:
-                if item.param1 > 0.5 or item.frame == mavlink.MAV_FRAME_MISSION:
-                    ap.home = p.copy()
-                    ap.home_changed = True
-                self._advance()
-                continue
-            if c in (NAV_DELAY, CONDITION_DELAY):
-                if self._hold_until is None:
-                    self._hold_until = ap.t + (item.param1 if math.isfinite(item.param1) and item.param1 > 0 else 0.0)
-                if ap.t >= self._hold_until:
-                    self._advance()
-                    continue
-                if self._target is None:
-                    self._target = p.copy()
-                return TrajectorySetpoint(position=tuple(self._target), yaw=ap._hold_yaw)
-            if c == NAV_RTL:
-                ap._enter_mode(FlightMode.RTL)
-                self._advance()
-                return ap._rtl_setpoint(p, ap.params.get("MPC_Z_V_AUTO_UP"), ap.params.get("MPC_Z_V_AUTO_DN"))
-            if c not in FLOWN_NAV:
-                # Camera, gimbal, ROI, payload items: accepted, nothing to fly.
-                self._advance()
-                continue
-            if self._target is None:
-                self._target = self._position(ap, item, p)
-            target = self._target
-            if c in (NAV_LAND, NAV_VTOL_LAND):
-                if not ap.in_air() and ap._has_flown:
-                    self._advance()
-                    continue
-                if float(np.hypot(*(p[:2] - target[:2]))) > 0.5:
-                    return TrajectorySetpoint(position=(target[0], target[1], p[2]), yaw=ap._hold_yaw)
-                return TrajectorySetpoint(
-                    position=(target[0], target[1], math.nan),
-                    velocity=(math.nan, math.nan, ap.params.get("MPC_LAND_SPEED")),
-                    yaw=ap._hold_yaw,
-                )
-            takeoff = c in (NAV_TAKEOFF, NAV_VTOL_TAKEOFF)
-            if takeoff or c == NAV_LOITER_TO_ALT:
-                target = np.array([p[0], p[1], target[2]]) if item.x == 0 and item.y == 0 else target
-            acc = item.param2 if c == NAV_WAYPOINT and item.param2 > 0 else ap.params.get("NAV_ACC_RAD")
-            alt_ok = abs(p[2] - target[2]) <= ap.params.get("NAV_MC_ALT_RAD")
-            reached = float(np.hypot(*(p[:2] - target[:2]))) <= acc and alt_ok
-            if takeoff:
-                reached = alt_ok
-            self.last_target = np.array(target, dtype=float)
-            if reached and c != NAV_LOITER_UNLIM:
-                hold = item.param1 if c in (NAV_WAYPOINT, NAV_LOITER_TIME) else 0.0
-                if self._hold_until is None:
-                    self._hold_until = ap.t + (hold if math.isfinite(hold) and hold > 0 else 0.0)
-                if ap.t >= self._hold_until:
-                    self._advance()
-                    continue
-            yaw = math.radians(item.param4) if c == NAV_WAYPOINT and math.isfinite(item.param4) else ap._hold_yaw
-            return TrajectorySetpoint(position=tuple(target), yaw=yaw)
-        return None
+            handler = _HANDLERS.get(item.command, MissionStore._fly if item.command in FLOWN_NAV else _PASS)
+            want = handler(self, item, nav if fx.home is None else replace(nav, home=fx.home), fx)
+            if want is not None:
+                return fx.intent(want)
+        return fx.intent(None)
 
-    def positions(self, ap: Autopilot) -> list[tuple[int, np.ndarray]]:
+    def positions(self, origin: GeoOrigin, home: np.ndarray) -> list[tuple[int, np.ndarray]]:
         """(seq, local NED target) of every item with a position to fly to (for feasibility checks)."""
         out = []
         for item in self.items:
             here = item.x == 0 and item.y == 0 and item.frame != mavlink.MAV_FRAME_LOCAL_NED
             if item.command in FLOWN_NAV and not here:
-                out.append((item.seq, self._position(ap, item, ap.home)))
+                out.append((item.seq, _position(origin, home, item, home)))
         return out
 
-    def rally_points(self, ap: Autopilot) -> list[np.ndarray]:
+    def rally_points(self, origin: GeoOrigin, home: np.ndarray) -> list[np.ndarray]:
         """Local NED of the rally points (RTL destinations besides home)."""
-        return [self._position(ap, it, ap.home) for it in self.lists[mavlink.MAV_MISSION_TYPE_RALLY]]
+        return [_position(origin, home, it, home) for it in self.lists[mavlink.MAV_MISSION_TYPE_RALLY]]
+
+    # One handler per kind of item: None when the item is done (the loop goes on to the next one), else what
+    # the vehicle is to do now.
+
+    def _pass(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        """Camera, gimbal, ROI, payload items: accepted, nothing to fly."""
+        self._advance()
+        return None
+
+    def _change_speed(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        if math.isfinite(item.param2) and item.param2 > 0:
+            fx.cruise = item.param2
+        self._advance()
+        return None
+
+    def _jump(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        target, repeats = int(item.param1), int(item.param2) if math.isfinite(item.param2) else 0
+        done = self._jumps.get(self.current, 0)
+        if 0 <= target < len(self.items) and (repeats < 0 or done < repeats):
+            self._jumps[self.current] = done + 1
+            self.reached.append(self.current)
+            self.current = target
+            self._target = None
+            self._hold_until = None
+            self.changed = True
+        else:
+            self._advance()
+        return None
+
+    def _set_home(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        if item.param1 > 0.5 or item.frame == mavlink.MAV_FRAME_MISSION:
+            fx.home = nav.p.copy()
+        self._advance()
+        return None
+
+    def _delay(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        if self._hold_done(nav.t, item.param1):
+            self._advance()
+            return None
+        if self._target is None:
+            self._target = nav.p.copy()
+        return NavIntent(TrajectorySetpoint(position=tuple(self._target), yaw=nav.hold_yaw))
+
+    def _rtl(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        self._advance()
+        return NavIntent(mode=FlightMode.RTL)
+
+    def _land(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        p = nav.p
+        if self._target is None:
+            self._target = _position(nav.origin, nav.home, item, p)
+        target = self._target
+        if not nav.in_air and nav.has_flown:
+            self._advance()
+            return None
+        if float(np.hypot(*(p[:2] - target[:2]))) > 0.5:
+            return NavIntent(TrajectorySetpoint(position=(target[0], target[1], p[2]), yaw=nav.hold_yaw))
+        return NavIntent(TrajectorySetpoint(
+            position=(target[0], target[1], math.nan),
+            velocity=(math.nan, math.nan, nav.param("MPC_LAND_SPEED")),
+            yaw=nav.hold_yaw,
+        ))
+
+    def _fly(self, item: MissionItem, nav: NavContext, fx: _Effects) -> NavIntent | None:
+        """Waypoints, take-off and loiters: fly to the item's position, hold there for its time, go on."""
+        c, p = item.command, nav.p
+        if self._target is None:
+            self._target = _position(nav.origin, nav.home, item, p)
+        target = self._target
+        takeoff = c in (NAV_TAKEOFF, NAV_VTOL_TAKEOFF)
+        if (takeoff or c == NAV_LOITER_TO_ALT) and item.x == 0 and item.y == 0:
+            target = np.array([p[0], p[1], target[2]])
+        acc = item.param2 if c == NAV_WAYPOINT and item.param2 > 0 else nav.param("NAV_ACC_RAD")
+        alt_ok = abs(p[2] - target[2]) <= nav.param("NAV_MC_ALT_RAD")
+        reached = alt_ok if takeoff else float(np.hypot(*(p[:2] - target[:2]))) <= acc and alt_ok
+        self.last_target = np.array(target, dtype=float)
+        if reached and c != NAV_LOITER_UNLIM:
+            hold = item.param1 if c in (NAV_WAYPOINT, NAV_LOITER_TIME) else 0.0
+            if self._hold_done(nav.t, hold):
+                self._advance()
+                return None
+        yaw = math.radians(item.param4) if c == NAV_WAYPOINT and math.isfinite(item.param4) else nav.hold_yaw
+        return NavIntent(TrajectorySetpoint(position=tuple(target), yaw=yaw))
+
+    def _hold_done(self, t: float, hold: float) -> bool:
+        """The item's hold time (from the first call) is over."""
+        if self._hold_until is None:
+            self._hold_until = t + (hold if math.isfinite(hold) and hold > 0 else 0.0)
+        return t >= self._hold_until
 
     def _advance(self) -> None:
         self.reached.append(self.current)
@@ -413,3 +473,42 @@ class MissionStore:
         self._target = None
         self._hold_until = None
         self.changed = True
+
+
+_HANDLERS = {
+    DO_CHANGE_SPEED: MissionStore._change_speed,
+    DO_JUMP: MissionStore._jump,
+    DO_SET_HOME: MissionStore._set_home,
+    NAV_DELAY: MissionStore._delay,
+    CONDITION_DELAY: MissionStore._delay,
+    NAV_RTL: MissionStore._rtl,
+    NAV_LAND: MissionStore._land,
+    NAV_VTOL_LAND: MissionStore._land,
+}
+_PASS = MissionStore._pass
+_PROTOCOL = {
+    mavlink.MAVLINK_MSG_ID_MISSION_COUNT: MissionStore._on_count,
+    mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT: MissionStore._on_item_int,
+    mavlink.MAVLINK_MSG_ID_MISSION_ITEM: MissionStore._on_item,
+    mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: MissionStore._on_request_list,
+    mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT: MissionStore._on_request,
+    mavlink.MAVLINK_MSG_ID_MISSION_REQUEST: MissionStore._on_request,
+    mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: MissionStore._on_clear_all,
+    mavlink.MAVLINK_MSG_ID_MISSION_SET_CURRENT: MissionStore._on_set_current,
+}
+
+
+def _ack(src: tuple[int, int], result: int, mtype: int) -> mavlink.MAVLink_mission_ack_message:
+    return mavlink.MAVLink_mission_ack_message(*src, result, mtype)
+
+
+def _position(origin: GeoOrigin, home: np.ndarray, item: MissionItem, p: np.ndarray) -> np.ndarray:
+    """Local NED of an item's position (x = y = 0: here, horizontally)."""
+    if item.frame == mavlink.MAV_FRAME_LOCAL_NED:
+        return np.array([item.x * 1e-4, item.y * 1e-4, item.z])
+    xy = p[:2] if item.x == 0 and item.y == 0 else origin.to_local(item.x * 1e-7, item.y * 1e-7, 0.0)[:2]
+    if item.frame in GLOBAL_REL:
+        z = home[2] - item.z
+    else:
+        z = origin.to_local(origin.lat_deg, origin.lon_deg, item.z)[2]
+    return np.array([xy[0], xy[1], z])

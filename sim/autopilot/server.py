@@ -78,13 +78,15 @@ class Counters:
 class Server:
     """Runs one Autopilot on one UDP socket; ``run()`` returns when stopped, ``stop()`` is signal-safe."""
 
-    def __init__(self, autopilot: Autopilot, config: ServerConfig) -> None:
+    def __init__(self, autopilot: Autopilot, config: ServerConfig, transport: Transport | None = None) -> None:
         self.ap = autopilot
         self.config = config
-        signing = Signing(config.signing_key) if config.signing_key else None
-        self.transport = Transport(
-            config.bind, config.remote, autopilot.config.sysid, 1, signing, allow_remote_bind=config.allow_remote
-        )
+        if transport is None:
+            signing = Signing(config.signing_key) if config.signing_key else None
+            transport = Transport(
+                config.bind, config.remote, autopilot.config.sysid, 1, signing, allow_remote_bind=config.allow_remote
+            )
+        self.transport = transport
         self.sysid = autopilot.config.sysid
         self.streams = Streams(config.lockstep, autopilot.params.get("SIM_FAST_RATE_HZ"))
         self.unix_epoch_us = config.unix_epoch_us if config.unix_epoch_us is not None else int(time.time() * 1e6)
@@ -106,6 +108,15 @@ class Server:
         autopilot.params.on_change.append(self._param_changed)
 
     # -- lifecycle -------------------------------------------------------------------------------------------
+
+    def attach(self, transport: Transport) -> None:
+        """Serve over ``transport`` from now on, driven by the caller (``poll``, ``step``, ``step_if_commanded``)
+        instead of ``run()``: the transport it had is closed, and step 0's telemetry goes out on the new one."""
+        if transport is not self.transport:
+            self.transport.close()
+            self.transport = transport
+        self.running = True
+        self.publish_initial()
 
     def stop(self, *_args: object) -> None:
         self.running = False

@@ -8,8 +8,13 @@ per setpoint. The bytes exchanged are those of a UDP lockstep flight, so the two
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from spgc_drone.companion.link import COMPANION_COMPID, MavlinkLink
+
+if TYPE_CHECKING:
+    from spgc_drone.mission.schema import Mission
 
 
 class InProcessLink(MavlinkLink):
@@ -24,11 +29,9 @@ class InProcessLink(MavlinkLink):
         self._mavutil = None
         self._peer = ("inprocess", 1)
         self.server = server
-        self.transport = MemoryTransport(server.sysid, 1)
-        server.transport.close()  # the UDP socket it was built with; the memory queues replace it
-        server.transport = self.transport
-        server.running = True
-        server.publish_initial()
+        tr = server.transport
+        self.transport = tr if isinstance(tr, MemoryTransport) else MemoryTransport(server.sysid, 1)
+        server.attach(self.transport)
 
     @property
     def connected(self) -> bool:
@@ -57,13 +60,12 @@ class InProcessLink(MavlinkLink):
         self.transport.close()
 
 
-def inprocess_server(mission_path: str):
-    """A lockstep simulator Server for a mission, built the way ``python -m sim --mission`` builds it."""
-    import argparse
+def inprocess_server(mission: Mission | str | Path, unix_epoch_us: int | None = None):  # noqa: ANN201 - Server
+    """A lockstep simulator Server for a mission (a file or a Mission object), on in-memory queues (no socket):
+    the vehicle ``python -m sim --mission FILE --lockstep`` flies, from the same ``SimSetup``."""
+    from sim.autopilot.memory_transport import MemoryTransport
+    from sim.setup import SimSetup, build_server
 
-    from sim.cli import add_arguments, build
-
-    parser = argparse.ArgumentParser()
-    add_arguments(parser)
-    return build(parser.parse_args(["--mission", str(mission_path), "--lockstep", "--quiet", "--no-remote",
-                                    "--bind", "127.0.0.1:0"]))
+    setup = SimSetup(mission=mission, lockstep=True, remote=None, bind=("127.0.0.1", 0), quiet=True,
+                     unix_epoch_us=unix_epoch_us)
+    return build_server(setup, MemoryTransport(setup.sysid, 1))

@@ -9,12 +9,17 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sim.autopilot.client import free_udp_port
+from sim.setup import SimSetup, spawn
+
+if TYPE_CHECKING:
+    from spgc_drone.mission.schema import Mission
 
 LOCKSTEP_IDLE_TIMEOUT = 30.0
 """Lockstep: the child exits after this many wall seconds without a setpoint from the companion."""
@@ -77,18 +82,22 @@ class SimProcess:
         return self.process.returncode
 
 
-def start_sim(mission_path: str, lockstep: bool = True, extra: list[str] | None = None,
+def start_sim(mission: Mission | str | Path, lockstep: bool = True, extra: list[str] | None = None,
               idle_timeout: float | None = LOCKSTEP_IDLE_TIMEOUT) -> SimProcess:
-    """Launch the simulator for ``mission_path``: it sends to the companion's port and listens on its own."""
+    """Launch the simulator for a mission (a file, or a Mission: it then reads the document on stdin): it sends
+    to the companion's port and listens on its own. ``extra``: more ``python -m sim`` flags (stream timing)."""
+    from sim.cli import setup_from_argv
+
+    return launch(replace(setup_from_argv(list(extra or [])), mission=mission, lockstep=lockstep),
+                  idle_timeout=idle_timeout)
+
+
+def launch(setup: SimSetup, idle_timeout: float | None = LOCKSTEP_IDLE_TIMEOUT) -> SimProcess:
+    """Start a simulator child for ``setup`` on free loopback ports, tied to this process (``--parent-pid``)."""
     companion_port = free_udp_port()
     sim_port = free_udp_port()
-    cmd = [sys.executable, "-m", "sim", "--mission", str(mission_path), "--bind", f"127.0.0.1:{sim_port}",
-           "--remote", f"127.0.0.1:{companion_port}", "--quiet", "--parent-pid", str(os.getpid())]
-    if lockstep:
-        cmd.append("--lockstep")
-        if idle_timeout is not None:
-            cmd += ["--lockstep-timeout", f"{idle_timeout:g}"]
-    cmd += extra or []
+    setup = replace(setup, bind=("127.0.0.1", sim_port), remote=("127.0.0.1", companion_port), quiet=True,
+                    parent_pid=os.getpid(), lockstep_timeout=idle_timeout if setup.lockstep else None)
     err = tempfile.TemporaryFile()  # noqa: SIM115 - closed by SimProcess.stop()
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stderr=err)
+    proc = spawn(setup, stderr=err)
     return SimProcess(process=proc, url=f"udpin://127.0.0.1:{companion_port}", sim_port=sim_port, stderr=err)

@@ -179,16 +179,15 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         if req.inprocess:
             from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 
-            server = inprocess_server(mission.path)
-            if rec is not None:  # one epoch for the simulator's SYSTEM_TIME and the log's times
-                server.unix_epoch_us = rec.unix_epoch_ns // 1000
+            # One epoch for the simulator's SYSTEM_TIME and the log's times.
+            server = inprocess_server(mission, unix_epoch_us=rec.unix_epoch_ns // 1000 if rec is not None else None)
             link = InProcessLink(server, on_frame=log_frame if rec else None)
             _say(req, "simulator in-process (lockstep, no sockets)")
         else:
             url = connect
             if url is None:
                 epoch = ["--unix-epoch-us", str(rec.unix_epoch_ns // 1000)] if rec is not None else []
-                sim = start_sim(mission.path, lockstep=lockstep, extra=list(req.sim_args) + epoch)
+                sim = start_sim(mission, lockstep=lockstep, extra=list(req.sim_args) + epoch)
                 url = sim.url
                 _say(req, f"simulator started ({'lockstep' if lockstep else 'real time'}), companion on {url}")
             try:
