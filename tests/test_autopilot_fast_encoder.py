@@ -22,12 +22,9 @@ def _server(fast: bool):
     add_arguments(parser)
     server = build(parser.parse_args(["--lockstep", "--quiet", "--no-remote", "--bind", "127.0.0.1:0", "--seed", "3",
                                       "--accel-noise", "0.2", "--gyro-noise", "0.01", "--unix-epoch-us", "1"]))
-    server.transport.close()
-    server.transport = MemoryTransport(server.sysid, 1)
     if not fast:
         server._fast_encoder = lambda: None
-    server.running = True
-    server.publish_initial()
+    server.attach(MemoryTransport(server.sysid, 1))
     return server
 
 

@@ -84,10 +84,7 @@ def _fast_samples(rate_hz: float, jitter: float, latency: float, steps: int = 30
     add_arguments(parser)
     server = build(parser.parse_args(["--quiet", "--no-remote", "--bind", "127.0.0.1:0", "--telemetry-rate",
                                       str(rate_hz), "--telemetry-jitter", str(jitter), "--latency", str(latency)]))
-    server.transport.close()
-    server.transport = MemoryTransport(server.sysid, 1)
-    server.running = True
-    server.publish_initial()
+    server.attach(MemoryTransport(server.sysid, 1))
     dec = mavlink.MAVLink(None)
     dec.robust_parsing = True
     enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
