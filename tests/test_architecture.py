@@ -20,11 +20,12 @@ PACKAGES = ("spgc_drone", "sim")
 # The layer rules: modules under a prefix may import, from the packages on the right, only the listed prefixes.
 # sim/ is the plant: it never sees the controller under test; it shares mission loading (world, obstacles, start,
 # plant settings) and plain geometry (quad-X layout, quaternions) with the planner, so both read a mission alike.
-# control/ and planning/ are the pure core: no MAVLink, no simulator, no logger.
+# control/ and planning/ are the pure core: no MAVLink (pymavlink, the companion's link), no simulator, no logger.
+PURE_CORE = {"sim": (), "pymavlink": (), "spgc_drone.companion": (), "spgc_drone.log": (), "mcap": ()}
 ALLOWED = {
     "sim": {"spgc_drone": ("spgc_drone.mission", "spgc_drone.geometry")},
-    "spgc_drone.control": {"sim": (), "pymavlink": (), "spgc_drone": ("spgc_drone.control", "spgc_drone.geometry")},
-    "spgc_drone.planning": {"sim": (), "pymavlink": (), "spgc_drone.log": (), "spgc_drone.companion": ()},
+    "spgc_drone.control": PURE_CORE,
+    "spgc_drone.planning": PURE_CORE,
 }
 
 # Import edges that close a loop in code outside the simulator and its factory, left out of the cycle check until
