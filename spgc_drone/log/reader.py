@@ -309,16 +309,52 @@ class RunLog:
         parts = [per[cid][1]["sequence"] for _, _, per in self._chunks_of({cid})]
         return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
 
-    def load(self, topics: Iterable[str] | Mapping[str, Iterable[str] | None], fields: Any = None) -> None:
-        """Decode several topics in one pass over the chunks, chunk by chunk; unknown or empty topics are
-        skipped. ``topics`` may map each topic to the fields wanted (None: all): only those are kept, so
-        memory is what the caller needs (the report loads four topics' few fields of a 2-hour log). series()
-        then answers from the cache. Fixed-layout messages decode as numpy views of each chunk."""
-        wanted: dict[str, set[str] | None] = (
-            {t: (None if f is None else set(f)) for t, f in topics.items()}
-            if isinstance(topics, Mapping)
-            else dict.fromkeys(topics, None if fields is None else set(fields))
-        )
+    def _wanted(self, topics: Iterable[str] | Mapping[str, Iterable[str] | None],
+                fields: Any) -> dict[str, set[str] | None]:
+        if isinstance(topics, Mapping):
+            return {t: (None if f is None else set(f)) for t, f in topics.items()}
+        return dict.fromkeys(topics, None if fields is None else set(fields))
+
+    def _decode_batch(self, raw: bytearray, arr: np.ndarray, offs: np.ndarray, h: np.ndarray, cls: Any,
+                      names: set[str] | None) -> dict[str, np.ndarray]:
+        """The wanted fields of one channel's messages in a batch, plus 't' (sim seconds: the message's own
+        float t field, else its log time). Fixed-layout messages decode as views of the batch's buffer."""
+        lens = h["len"].astype(np.int64) - 22
+        out = None
+        if lens.size and np.all(lens == lens[0]):
+            # whole rows (a memcpy each), then numpy views of the fields: faster than gathering
+            # only the wanted bytes and checking the layout byte by byte (measured)
+            out = decode.decode_fixed(cls.DESCRIPTOR, gather(arr, offs + _PAYLOAD, int(lens[0])))
+        if out is None:
+            payloads = [bytes(raw[o + _PAYLOAD : o + _PAYLOAD + n])
+                        for o, n in zip(offs.tolist(), lens.tolist(), strict=True)]
+            out = decode.decode_each(cls, payloads, self.unix_epoch_ns)
+        keep = {k: v for k, v in out.items() if names is None or k in names}
+        t = out.get("t")
+        keep["t"] = t if t is not None and np.asarray(t).dtype.kind == "f" else self._times(h["log_time"])
+        return keep
+
+    def stream(self, topics: Iterable[str] | Mapping[str, Iterable[str] | None],
+               fields: Any = None) -> Iterator[dict[str, dict[str, np.ndarray]]]:
+        """One pass over the chunks, batch by batch (a few MB of chunks), in file order: {topic: {field:
+        column}} for the wanted topics with messages in the batch (``topics`` as for load; every column
+        has 't'). Nothing is cached and columns may be views of the batch's buffer, overwritten by the next
+        batch: copy what you keep. Memory is one batch, whatever the length of the log."""
+        by_cid: dict[int, tuple[str, Any, set[str] | None]] = {}
+        for topic, names in self._wanted(topics, fields).items():
+            if not self.has(topic):
+                continue
+            cid = self._channel(topic)
+            cls = self._message_class(cid)
+            by_cid[cid] = (topic, cls, None if _field_names(cls) is None else names)
+        if not by_cid:
+            return
+        for raw, arr, per in self._chunks_of(set(by_cid)):
+            yield {by_cid[cid][0]: self._decode_batch(raw, arr, offs, h, by_cid[cid][1], by_cid[cid][2])
+                   for cid, (offs, h) in per.items()}
+
+    def _todo(self, wanted: dict[str, set[str] | None]) -> dict[str, dict[str, Any]]:
+        """What load() still has to decode: per topic, the fields not in the cache (None: all)."""
         todo: dict[str, dict[str, Any]] = {}
         for topic, names in wanted.items():
             if topic in self._full or not self.has(topic):
@@ -327,59 +363,53 @@ class RunLog:
             if have is not None and names is not None and names <= set(have):
                 continue
             cid = self._channel(topic)
-            cls = self._message_class(cid)
-            available = _field_names(cls)
+            available = _field_names(self._message_class(cid))
             if available is None:
                 names = None
             elif names is not None and have is not None:
                 names = names - set(have)
-            todo[topic] = {"cid": cid, "cls": cls, "names": names, "cols": {}, "times": [], "all": available,
-                           "total": self._count(cid)}
+            todo[topic] = {"names": names, "cols": {}, "all": available, "total": self._count(cid)}
+        return todo
+
+    def load(self, topics: Iterable[str] | Mapping[str, Iterable[str] | None], fields: Any = None) -> None:
+        """Decode several topics in one pass over the chunks, chunk by chunk; unknown or empty topics are
+        skipped. ``topics`` may map each topic to the fields wanted (None: all): only those are kept, so
+        memory is what the caller needs. series() then answers from the cache. Fixed-layout messages decode
+        as numpy views of each chunk. (The report does not cache: it reduces stream() batch by batch.)"""
+        todo = self._todo(self._wanted(topics, fields))
         if not todo:
             return
-        by_cid = {st["cid"]: st for st in todo.values()}
-        for raw, arr, per in self._chunks_of(set(by_cid)):
-            for cid, (offs, h) in per.items():
-                st = by_cid[cid]
-                lens = h["len"].astype(np.int64) - 22
-                out = None
-                names = st["names"]
-                if lens.size and np.all(lens == lens[0]):
-                    # whole rows (a memcpy each), then numpy views of the fields: faster than gathering
-                    # only the wanted bytes and checking the layout byte by byte (measured)
-                    out = decode.decode_fixed(st["cls"].DESCRIPTOR, gather(arr, offs + _PAYLOAD, int(lens[0])))
-                if out is None:
-                    payloads = [bytes(raw[o + _PAYLOAD : o + _PAYLOAD + n])
-                                for o, n in zip(offs.tolist(), lens.tolist(), strict=True)]
-                    out = decode.decode_each(st["cls"], payloads, self.unix_epoch_ns)
-                keep = {k: _compact(v, k) for k, v in out.items() if names is None or k in names or k == "t"}
-                for name, piece in keep.items():
+        for batch in self.stream({topic: st["names"] for topic, st in todo.items()}):
+            for topic, data in batch.items():
+                st = todo[topic]
+                for name, v in data.items():
                     col = st["cols"].get(name)
                     if col is None:
                         col = st["cols"][name] = _Column(st["total"])
-                    col.add(piece)
-                if "t" not in keep or np.asarray(keep["t"]).dtype.kind != "f":  # no own t field: log times
-                    st["times"].append(h["log_time"].copy())
+                    col.add(_compact(v, name))
         for topic, st in todo.items():
-            out = {name: col.result() for name, col in st["cols"].items()}
-            if "t" not in out or np.asarray(out["t"]).dtype.kind != "f" or st["times"]:
-                out["t"] = self._times(np.concatenate(st["times"])) if st["times"] else np.zeros(0)
-            st["cols"].clear()
-            if "t" in self._cache.get(topic, {}):
-                out.pop("t", None)
-            elif "t" in out:  # topics logged at the same steps share one time column
-                for other in self._cache.values():
-                    t_other = dict.get(other, "t")
-                    if t_other is not None and t_other is not out["t"] and np.array_equal(t_other, out["t"]):
-                        out["t"] = t_other
-                        break
-            if topic in self._cache:
-                self._cache[topic].absorb(out)
-            else:
-                fetch = lambda names, topic=topic: self.load({topic: names})  # noqa: E731
-                self._cache[topic] = Series(out, st["all"] or set(), fetch)
-            if st["names"] is None:
-                self._full.add(topic)
+            self._keep(topic, st)
+
+    def _keep(self, topic: str, st: dict[str, Any]) -> None:
+        """Put one loaded topic's columns in the cache (topics logged at the same steps share one time column)."""
+        out = {name: col.result() for name, col in st["cols"].items()}
+        out.setdefault("t", np.zeros(0))
+        st["cols"].clear()
+        if "t" in self._cache.get(topic, {}):
+            out.pop("t", None)
+        else:
+            for other in self._cache.values():
+                t_other = dict.get(other, "t")
+                if t_other is not None and t_other is not out["t"] and np.array_equal(t_other, out["t"]):
+                    out["t"] = t_other
+                    break
+        if topic in self._cache:
+            self._cache[topic].absorb(out)
+        else:
+            fetch = lambda names, topic=topic: self.load({topic: names})  # noqa: E731
+            self._cache[topic] = Series(out, st["all"] or set(), fetch)
+        if st["names"] is None:
+            self._full.add(topic)
 
     def payloads(self, topic: str) -> list[bytes]:
         """Raw message payloads of a topic, in file order."""
