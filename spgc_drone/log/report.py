@@ -389,23 +389,89 @@ def _touchdown(data: FlightData, ground_z: float) -> tuple[float, float] | None:
 
 
 def safety_report(run: RunLog) -> SafetyReport:
-    """Judge one run (see module docstring)."""
-    return judge_flight(load_flight(run), str(run.path), run.duration)
+    """Judge one run (see module docstring), chunk by chunk: memory is running reductions and the sample
+    times, whatever the length of the log (spgc_drone.log.report_stream)."""
+    from spgc_drone.log import report_stream
+
+    return report_stream.safety_report_streamed(run)
 
 
-def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport:  # noqa: C901 - one verdict
-    """The report of a flight from its arrays (see module docstring)."""
-    meta = data.metadata
-    failures: list[str] = []
-    missing: list[str] = []
+@dataclass
+class Evidence:
+    """What the verdict is built from: the flight's samples reduced to numbers (by the full-array path,
+    ``flight_evidence``, or chunk by chunk, spgc_drone.log.report_stream). ``report_of`` turns it into the
+    report; the two paths give the same evidence."""
+
+    source: str  # "truth", "measured" or "none"
+    names: list[str]
+    judged_phase: list[int]  # samples judged on e in each phase
+    samples: int
+    window: tuple[float, float] | None  # first and last judged sample
+    no_bound: bool = False
+    axes: tuple[AxisReport, ...] = ()
+    inside_pct: float = 0.0
+    min_margin: float = float("nan")
+    t_min_margin: float = float("nan")
+    axis_min_margin: str = "-"
+    first_outside: float | None = None
+    min_tube: float | None = None
+    violations: int = 0
+    phase_e: list[tuple[float, float] | None] = dataclasses.field(default_factory=list)  # (max|e|, min margin)
+    floor: bool = False  # the floor counted in the airborne phases
+    floor_judged: str = ""
+    dmin: float | None = None
+    t_dmin: float | None = None
+    dmin_to: str = ""
+    obstacle_min: tuple[float, float] | None = None  # (clearance to obstacles, t) at its minimum
+    floor_min: tuple[float, float] | None = None  # (clearance to the floor while airborne, t) at its minimum
+    phase_truth: list[int] = dataclasses.field(default_factory=list)  # unique ground-truth samples per phase
+    phase_clear: list[tuple[float, bool] | None] = dataclasses.field(default_factory=list)  # (min, obstacle < 0)
+    truth_collisions: list[float] = dataclasses.field(default_factory=list)  # episode starts
+    touchdown: tuple[float, float] | None = None
+    has_truth: bool = False
+    step: float = 0.0  # median ground-truth sample time
+    first_data: list[float] = dataclasses.field(default_factory=list)  # first /truth and /control/position t
+    theorem1: th.Theorem1Check | None = None
+
+
+def floor_plan(shape: ph.FlightShape, ground_z: float | None) -> tuple[bool, str]:
+    """Whether the floor counts in the airborne phases, and the report's words for it."""
+    if ground_z is None:
+        return False, "the floor not judged (no floor in this log's world)"
+    if not (shape.from_events or not shape.armed):
+        return False, "the floor not judged (no phase events: take-off and landing cannot be told apart)"
+    if shape.from_events:
+        return True, ("the floor counted in the airborne phases ("
+                      + ", ".join(dict.fromkeys(p.name for p in shape.phases if p.airborne)) + ")")
+    return True, "the floor counted throughout (a segment flown in the air)"
+
+
+def error_source(has_truth_p: bool, has_ref_pd: bool, has_e1: bool) -> str:
+    source = "truth" if has_truth_p and has_ref_pd else "measured"
+    return "none" if source == "measured" and not has_e1 else source
+
+
+def theorem_law(meta: dict[str, Any], eps0: tuple[np.ndarray, np.ndarray] | None) -> th.LawFlown | str:
+    """The law flown, with the bound of the first controller sample."""
+    return th.law_from_metadata(meta, eps0[0], eps0[1]) if eps0 is not None else "no bound eps recorded"
+
+
+def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport:
+    """The report of a flight from its full arrays (see module docstring): the reference the streamed report
+    is checked against."""
     shape = ph.flight_shape(data.events, data.t_first, data.t_last)
+    return report_of(flight_evidence(data, shape), data, shape, path, duration)
+
+
+def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:  # noqa: C901 - the reference
+    """The evidence of a flight from its full arrays: every sample in memory at once."""
+    meta = data.metadata
     truth, pos, ref = data.truth, data.pos, data.ref
     n_ph = len(shape.phases)
 
     # -- the error: truth (or measured e1) in the phases with a reference --------------------------------------
-    source = "truth" if truth is not None and ref is not None and "p" in truth and "p_d" in ref else "measured"
-    if source == "measured" and (pos is None or "e1" not in pos):
-        source = "none"
+    source = error_source(truth is not None and "p" in truth, ref is not None and "p_d" in ref,
+                          pos is not None and "e1" in pos)
     t_parts: list[np.ndarray] = []
     e_parts: list[np.ndarray] = []
     ref_phase = [False] * n_ph
@@ -438,25 +504,15 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport: 
         pos_use[:] = True
     t = np.concatenate(t_parts) if t_parts else np.zeros(0)
     e = np.concatenate(e_parts) if e_parts else None
-    judged_names = [p.name for k, p in enumerate(shape.phases) if judged_phase[k]]
-    window_source = ("the phases with a reference: " + ", ".join(dict.fromkeys(judged_names))
-                     if shape.from_events else "the whole log") if judged_names else "no phase"
-    if source == "none":
-        missing.append("nothing to judge: the log has neither /truth with /reference nor /control/position")
-
-    axes: list[AxisReport] = []
-    inside_pct = 0.0
-    min_margin, t_min, axis_min = float("nan"), float("nan"), "-"
-    min_tube = None
     m = e.shape[1] if e is not None and e.ndim == 2 else 0
     names = axis_names(m, meta.get("kind"))
+    ev = Evidence(source, names, judged_phase, int(len(t)), (float(t[0]), float(t[-1])) if len(t) else None)
+    ev.phase_e = [None] * n_ph
     margin = None
-    if source != "none" and not len(t):
-        missing.append("no samples to judge against the bound (no phase with a reference and samples)")
-    elif e is not None:
+    if e is not None and len(t):
         bounds = _bounds_from(pos, meta, t, m)
         if bounds is None:
-            missing.append("no bound eps recorded (/control/position eps_lo/eps_hi or metadata)")
+            ev.no_bound = True
             lo = hi = np.full_like(e, np.inf)
         else:
             lo, hi = bounds
@@ -469,10 +525,11 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport: 
             if tsel.any():
                 tube_margin = np.minimum(e[tsel] + _hold(tube["t"], tube["k_lo"], t[tsel]),
                                          _hold(tube["t"], tube["k_hi"], t[tsel]) - e[tsel])
-                min_tube = float(tube_margin.min())
+                ev.min_tube = float(tube_margin.min())
         e1_abs = None
         if pos is not None and "e1" in pos and pos["e1"].ndim == 2 and pos["e1"].shape[1] == m and pos_use.any():
             e1_abs = np.abs(pos["e1"][pos_use]).max(axis=0)
+        axes = []
         for k in range(m):
             j = int(np.argmin(margin[:, k]))
             axes.append(
@@ -489,131 +546,164 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport: 
                     min_tube_margin=None if tube_margin is None else float(tube_margin[:, k].min()),
                 )
             )
+        ev.axes = tuple(axes)
         all_inside = inside.all(axis=1)
-        inside_pct = float(100.0 * all_inside.mean())
+        ev.inside_pct = float(100.0 * all_inside.mean())
         flat = int(np.argmin(margin))
         jrow, kcol = divmod(flat, m)
-        min_margin, t_min, axis_min = float(margin[jrow, kcol]), float(t[jrow]), names[kcol]
+        ev.min_margin, ev.t_min_margin, ev.axis_min_margin = float(margin[jrow, kcol]), float(t[jrow]), names[kcol]
         if not all_inside.all():
-            first = float(t[np.argmax(~all_inside)])
-            failures.append(
-                f"left the bound: {100.0 - inside_pct:.3f} % of samples outside, first at {first:.3f} s, "
-                f"worst {min_margin:.4f} m on {axis_min} at {t_min:.3f} s"
-            )
-        if min_tube is not None and min_tube <= 0:
-            failures.append(f"left the planned tube: margin {min_tube:.4f} m")
+            ev.first_outside = float(t[np.argmax(~all_inside)])
+        for k, phase in enumerate(shape.phases):
+            if judged_phase[k]:
+                sel = _in(t, phase, k == n_ph - 1)
+                ev.phase_e[k] = (float(np.abs(e[sel]).max()), float(margin[sel].min()))
 
-    violations = 0
     if pos is not None and "violation" in pos:
-        violations = int(np.count_nonzero(pos["violation"][pos_use]))
-        if violations:
-            failures.append(f"controller flagged {violations} bound violations (measured e1)")
+        ev.violations = int(np.count_nonzero(pos["violation"][pos_use]))
 
     # -- clearance: obstacles everywhere, the floor in airborne phases ------------------------------------------
     clear_obs = _obstacle_clearance(data)
     ground_z = _ground_z(data)
+    ev.floor, ev.floor_judged = floor_plan(shape, ground_z)
     floor_mask = None
-    if ground_z is not None:
-        if shape.from_events or not shape.armed:
-            floor_mask = np.zeros(len(truth["t"]), bool)
-            for k, phase in enumerate(shape.phases):
-                if phase.airborne:
-                    floor_mask |= _in(truth["t"], phase, k == n_ph - 1)
-            # resting on the floor before the lift-off or after the final touchdown is no contact either
-            off = np.flatnonzero(truth["p"][:, 2] < ground_z - GROUND_TOLERANCE)
-            flying = np.zeros(len(truth["t"]), bool)
-            if off.size:
-                flying[off[0]:off[-1] + 1] = True
-            floor_mask &= flying
-            floor_judged = ("the floor counted in the airborne phases (" +
-                            ", ".join(dict.fromkeys(p.name for p in shape.phases if p.airborne)) + ")"
-                            if shape.from_events else "the floor counted throughout (a segment flown in the air)")
-        else:
-            floor_judged = "the floor not judged (no phase events: take-off and landing cannot be told apart)"
-    else:
-        floor_judged = "the floor not judged (no floor in this log's world)"
+    if ev.floor:
+        floor_mask = np.zeros(len(truth["t"]), bool)
+        for k, phase in enumerate(shape.phases):
+            if phase.airborne:
+                floor_mask |= _in(truth["t"], phase, k == n_ph - 1)
+        # resting on the floor before the lift-off or after the final touchdown is no contact either
+        off = np.flatnonzero(truth["p"][:, 2] < ground_z - GROUND_TOLERANCE)
+        flying = np.zeros(len(truth["t"]), bool)
+        if off.size:
+            flying[off[0]:off[-1] + 1] = True
+        floor_mask &= flying
     clear = clear_obs
     clear_floor = None
     if floor_mask is not None:
         d_q = float(meta.get("d_q", 0.0))
         clear_floor = np.where(floor_mask, ground_z - truth["p"][:, 2] - d_q, np.inf)
         clear = clear_floor if clear is None else np.minimum(clear, clear_floor)
-    dmin = tdmin = None
-    dmin_to = ""
     if clear is not None and len(clear) and np.isfinite(clear).any():
         kmin = int(np.argmin(clear))
-        dmin, tdmin = float(clear[kmin]), float(truth["t"][kmin])
-        dmin_to = "the floor" if clear_floor is not None and clear_floor[kmin] <= dmin else "an obstacle"
+        ev.dmin, ev.t_dmin = float(clear[kmin]), float(truth["t"][kmin])
+        ev.dmin_to = "the floor" if clear_floor is not None and clear_floor[kmin] <= ev.dmin else "an obstacle"
+    if truth is not None and "collision" in truth:
+        ev.truth_collisions = _episodes(truth["t"], truth["collision"])
+    if clear_obs is not None and len(clear_obs):
+        k = int(np.argmin(clear_obs))
+        ev.obstacle_min = (float(clear_obs[k]), float(truth["t"][k]))
+    if clear_floor is not None and len(clear_floor):
+        k = int(np.argmin(clear_floor))
+        ev.floor_min = (float(clear_floor[k]), float(truth["t"][k]))
+    ev.touchdown = _touchdown(data, ground_z) if ground_z is not None and shape.armed else None
+    ev.first_data = [float(s["t"][0]) for s in (truth, pos) if s is not None and len(s["t"])]
 
-    collisions = [
-        Incident(c, "collision (ground truth)")
-        for c in (_episodes(truth["t"], truth["collision"]) if truth is not None and "collision" in truth else [])
-    ]
-    collisions += [Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.COLLISION]
-    collisions.sort(key=lambda c: c.t)
+    truth_t = truth["t"] if truth is not None else None
+    ev.has_truth = truth_t is not None
+    ev.step = float(np.median(np.diff(truth_t))) if truth_t is not None and len(truth_t) > 1 else 0.0
+    ev.phase_truth = [0] * n_ph
+    ev.phase_clear = [None] * n_ph
+    for k, phase in enumerate(shape.phases):
+        if truth_t is None:
+            continue
+        sel = _in(truth_t, phase, k == n_ph - 1)
+        ev.phase_truth[k] = int(sel.sum())
+        if clear is not None and sel.any() and np.isfinite(clear[sel]).any():
+            ev.phase_clear[k] = (float(clear[sel].min()), bool(clear_obs is not None and clear_obs[sel].min() < 0))
+
+    # -- Theorem 1's hypothesis ------------------------------------------------------------------------------
+    if pos is not None and m:
+        eps = _bounds_from(pos, meta, pos["t"][:1], m) if len(pos["t"]) else None
+        judged_names = [p.name for k, p in enumerate(shape.phases) if judged_phase[k]]
+        ev.theorem1 = th.check_theorem1(pos, theorem_law(meta, eps), pos_use, names,
+                                        ", ".join(dict.fromkeys(judged_names)))
+    return ev
+
+
+def _error_findings(ev: Evidence, failures: list[str], missing: list[str]) -> None:
+    if ev.source == "none":
+        missing.append("nothing to judge: the log has neither /truth with /reference nor /control/position")
+    elif not ev.samples:
+        missing.append("no samples to judge against the bound (no phase with a reference and samples)")
+    if ev.no_bound:
+        missing.append("no bound eps recorded (/control/position eps_lo/eps_hi or metadata)")
+    if ev.first_outside is not None:
+        failures.append(
+            f"left the bound: {100.0 - ev.inside_pct:.3f} % of samples outside, first at {ev.first_outside:.3f} s, "
+            f"worst {ev.min_margin:.4f} m on {ev.axis_min_margin} at {ev.t_min_margin:.3f} s"
+        )
+    if ev.min_tube is not None and ev.min_tube <= 0:
+        failures.append(f"left the planned tube: margin {ev.min_tube:.4f} m")
+    if ev.violations:
+        failures.append(f"controller flagged {ev.violations} bound violations (measured e1)")
+
+
+def _contact_findings(ev: Evidence, collisions: list[Incident], failures: list[str]) -> None:
     if collisions:
         failures.append(f"{len(collisions)} collision record(s), first at {collisions[0].t:.3f} s")
-    if clear_obs is not None and len(clear_obs) and clear_obs.min() < 0 and not collisions:
-        k = int(np.argmin(clear_obs))
-        failures.append(f"vehicle body inside an obstacle: distance {clear_obs[k]:.4f} m at {truth['t'][k]:.3f} s")
-    if clear_floor is not None and clear_floor.min() < 0:
-        k = int(np.argmin(clear_floor))
-        failures.append(f"vehicle body within d_q of the floor while airborne: {clear_floor[k]:.4f} m at "
-                        f"{truth['t'][k]:.3f} s")
-    touch = _touchdown(data, ground_z) if ground_z is not None and shape.armed else None
+    if ev.obstacle_min is not None and ev.obstacle_min[0] < 0 and not collisions:
+        failures.append(f"vehicle body inside an obstacle: distance {ev.obstacle_min[0]:.4f} m at "
+                        f"{ev.obstacle_min[1]:.3f} s")
+    if ev.floor_min is not None and ev.floor_min[0] < 0:
+        failures.append(f"vehicle body within d_q of the floor while airborne: {ev.floor_min[0]:.4f} m at "
+                        f"{ev.floor_min[1]:.3f} s")
+    touch = ev.touchdown
     if touch is not None and touch[1] > TOUCHDOWN_SPEED_MAX:
         failures.append(f"hard touchdown: {touch[1]:.2f} m/s at {touch[0]:.3f} s (a crash, over "
                         f"{TOUCHDOWN_SPEED_MAX:g} m/s)")
-    failsafes = tuple(Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.FAILSAFE)
+
+
+def _failsafe_findings(data: FlightData, ev: Evidence, failures: list[str],
+                       missing: list[str]) -> tuple[Incident, ...]:
+    failsafes = tuple(Incident(e.t, e.text) for e in data.events if e.kind is EventKind.FAILSAFE)
     # Before the arming (or, in a segment, before any data) nothing has flown: a failsafe there ends a flight
     # that never began, which is missing evidence, not a broken guarantee.
     arm_t = [e.t for e in data.events if ph.is_arming(e.text)]
-    data_t = [float(s["t"][0]) for s in (truth, pos) if s is not None and len(s["t"])]
-    began = min(arm_t) if arm_t else (min(data_t) if data_t else math.inf)
+    began = min(arm_t) if arm_t else (min(ev.first_data) if ev.first_data else math.inf)
     flown_fs = [f for f in failsafes if f.t >= began]
     if flown_fs:
         failures.append(f"{len(flown_fs)} failsafe(s), first '{flown_fs[0].text}' at {flown_fs[0].t:.3f} s")
     for f in failsafes:
         if f.t < began:
             missing.append(f"the flight never began: '{f.text}' at {f.t:.3f} s")
-    safety = tuple(Incident(ev.t, ev.text) for ev in data.events if ev.kind is EventKind.SAFETY)
+    return failsafes
 
-    # -- one row per phase ------------------------------------------------------------------------------------
+
+def _phase_rows(ev: Evidence, shape: ph.FlightShape, collisions: list[Incident], failsafes: tuple[Incident, ...],
+                missing: list[str]) -> list[PhaseReport]:
     rows: list[PhaseReport] = []
-    truth_t = truth["t"] if truth is not None else None
-    step = float(np.median(np.diff(truth_t))) if truth_t is not None and len(truth_t) > 1 else 0.0
+    n_ph = len(shape.phases)
     for k, phase in enumerate(shape.phases):
         last = k == n_ph - 1
         problems: list[str] = []
-        n_truth = int(_in(truth_t, phase, last).sum()) if truth_t is not None else 0
+        n_truth = ev.phase_truth[k] if ev.has_truth else 0
         mx = mg = cl = None
-        if judged_phase[k] and margin is not None:
-            sel = _in(t, phase, last)
-            mx, mg = float(np.abs(e[sel]).max()), float(margin[sel].min())
+        if ev.phase_e[k] is not None:
+            mx, mg = ev.phase_e[k]
             if mg <= 0:
                 problems.append("left the bound")
-        if clear is not None and truth_t is not None:
-            sel = _in(truth_t, phase, last)
-            if sel.any() and np.isfinite(clear[sel]).any():
-                cl = float(clear[sel].min())
-                if cl < 0:
-                    problems.append("body inside an obstacle" if clear_obs is not None and clear_obs[sel].min() < 0
-                                    else "body within d_q of the floor")
+        if ev.phase_clear[k] is not None:
+            cl, obstacle = ev.phase_clear[k]
+            if cl < 0:
+                problems.append("body inside an obstacle" if obstacle else "body within d_q of the floor")
         n_col = sum(1 for c in collisions if phase.t0 <= c.t < phase.t1 or (last and c.t >= phase.t0))
         n_fs = sum(1 for c in failsafes if phase.t0 <= c.t < phase.t1 or (last and c.t >= phase.t0))
         if n_col:
             problems.append(f"{n_col} collision(s)")
         if n_fs:
             problems.append(f"{n_fs} failsafe(s)")
-        if (truth_t is not None and phase.airborne and not n_truth and step > 0
-                and phase.t1 - phase.t0 > 2.0 * step):
+        if ev.has_truth and phase.airborne and not n_truth and ev.step > 0 and phase.t1 - phase.t0 > 2.0 * ev.step:
             problems.append("no ground truth")
             missing.append(f"phase {phase.name} ({phase.t0:.2f}-{phase.t1:.2f} s) has no ground-truth samples")
         rows.append(PhaseReport(phase.name, float(phase.t0), float(phase.t1), phase.airborne,
-                                n_truth if truth_t is not None else judged_phase[k], judged_phase[k], mx, mg, cl,
-                                bool(floor_mask is not None and phase.airborne), tuple(problems)))
+                                n_truth if ev.has_truth else ev.judged_phase[k], ev.judged_phase[k], mx, mg, cl,
+                                bool(ev.floor and phase.airborne), tuple(problems)))
+    return rows
 
-    # -- is the evidence complete? ------------------------------------------------------------------------------
+
+def _completeness(data: FlightData, shape: ph.FlightShape, missing: list[str]) -> tuple[str, dict | None]:
+    """What is missing for a PASS besides the samples; the flight-end line and the recovery mark."""
     end = shape.end
     if end is None:
         missing.append("no flight-end event (the flight did not finish: killed, crashed, or an older log)")
@@ -638,36 +728,48 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport: 
         flight_end += "; " + ("landed and disarmed" if shape.landed and shape.disarmed else "NOT landed and disarmed")
     elif flight_end:
         flight_end += "; a segment flown in the air (no arming, nothing to land)"
+    return flight_end, mark
 
-    # -- Theorem 1's hypothesis ------------------------------------------------------------------------------
-    theorem = None
-    if pos is not None and m:
-        eps = _bounds_from(pos, meta, pos["t"][:1], m) if len(pos["t"]) else None
-        law = (th.law_from_metadata(meta, eps[0][0], eps[1][0]) if eps is not None
-               else "no bound eps recorded")
-        theorem = th.check_theorem1(pos, law, pos_use, names, ", ".join(dict.fromkeys(judged_names)))
 
+def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, duration: float) -> SafetyReport:
+    """The report and its verdict from the evidence (``data`` for its events, metadata and completeness)."""
+    meta = data.metadata
+    failures: list[str] = []
+    missing: list[str] = []
+    judged_names = [p.name for k, p in enumerate(shape.phases) if ev.judged_phase[k]]
+    window_source = ("the phases with a reference: " + ", ".join(dict.fromkeys(judged_names))
+                     if shape.from_events else "the whole log") if judged_names else "no phase"
+    _error_findings(ev, failures, missing)
+    collisions = [Incident(c, "collision (ground truth)") for c in ev.truth_collisions]
+    collisions += [Incident(e.t, e.text) for e in data.events if e.kind is EventKind.COLLISION]
+    collisions.sort(key=lambda c: c.t)
+    _contact_findings(ev, collisions, failures)
+    failsafes = _failsafe_findings(data, ev, failures, missing)
+    safety = tuple(Incident(e.t, e.text) for e in data.events if e.kind is EventKind.SAFETY)
+    rows = _phase_rows(ev, shape, collisions, failsafes, missing)
+    flight_end, mark = _completeness(data, shape, missing)
     verdict = "FAIL" if failures else ("INCOMPLETE" if missing else "PASS")
+    touch = ev.touchdown
     return SafetyReport(
         path=path,
         ok=verdict == "PASS",
         reasons=tuple(failures + missing),
-        source="measured" if source == "none" else source,
-        window=(float(t[0]), float(t[-1])) if len(t) else (float(data.t_first), float(data.t_last)),
+        source="measured" if ev.source == "none" else ev.source,
+        window=ev.window if ev.window is not None else (float(data.t_first), float(data.t_last)),
         window_source=window_source,
-        samples=int(len(t)),
-        axes=tuple(axes),
-        inside_pct=inside_pct,
-        min_margin=min_margin,
-        t_min_margin=t_min,
-        axis_min_margin=axis_min,
-        min_tube_margin=min_tube,
-        min_distance=dmin,
-        t_min_distance=tdmin,
+        samples=ev.samples,
+        axes=ev.axes,
+        inside_pct=ev.inside_pct,
+        min_margin=ev.min_margin,
+        t_min_margin=ev.t_min_margin,
+        axis_min_margin=ev.axis_min_margin,
+        min_tube_margin=ev.min_tube,
+        min_distance=ev.dmin,
+        t_min_distance=ev.t_dmin,
         collisions=tuple(collisions),
         failsafes=failsafes,
         safety_events=safety,
-        violation_flags=violations,
+        violation_flags=ev.violations,
         complete=data.complete,
         mission=str(meta.get("name") or meta.get("mission_name") or "?"),
         seed=meta.get("seed"),
@@ -680,11 +782,11 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport: 
         flight_end=flight_end,
         segment=not shape.armed,
         recovered=mark is not None,
-        min_distance_to=dmin_to,
-        floor_judged=floor_judged,
+        min_distance_to=ev.dmin_to,
+        floor_judged=ev.floor_judged,
         touchdown_speed=None if touch is None else touch[1],
         t_touchdown=None if touch is None else touch[0],
-        theorem1=theorem,
+        theorem1=ev.theorem1,
     )
 
 

@@ -315,9 +315,7 @@ def check_theorem1(pos: dict[str, np.ndarray] | None, law: LawFlown | str, use: 
     ``pos`` is the /control/position series, ``use`` marks the samples where the law was in command (the
     phases with a reference), ``where`` names them for the line.
     """
-    def skip(note: str) -> Theorem1Check:
-        return Theorem1Check(None, math.nan, "-", (), (), math.nan, 0, "", note)
-
+    skip = _skip
     if pos is None or any(f not in pos for f in POSITION_FIELDS):
         return skip("the log has no x2dot_0 / du / e2 / P on /control/position (not an SP-PGC run)")
     if isinstance(law, str):
@@ -333,13 +331,91 @@ def check_theorem1(pos: dict[str, np.ndarray] | None, law: LawFlown | str, use: 
     if not len(tk):
         return skip("no consecutive controller samples")
     sup = np.max(np.abs(d), axis=0)
+    t_sup = tk[np.argmax(np.abs(d), axis=0)]
+    return _outcome(sup, t_sup, int(len(tk)), law, names, where)
+
+
+def _outcome(sup: np.ndarray, t_sup: np.ndarray, samples: int, law: LawFlown, names: list[str],
+             where: str) -> Theorem1Check:
+    """The check from sup|gbar xi| per axis (and the time of each axis' sup) over ``samples`` pairs."""
     allowed = np.array([allowed_disturbance(a) for a in law.axes])
     with np.errstate(divide="ignore"):
         ratios = np.where(np.isinf(allowed), 0.0, sup / allowed)
     k = int(np.argmax(ratios))
-    t_sup = float(tk[int(np.argmax(np.abs(d[:, k])))])
     ratio = float(ratios[k])
     held = bool(np.all(np.isfinite(sup))) and ratio < 1.0
     law_text = law.describe() + (f"; samples of {where}" if where else "")
-    return Theorem1Check(held, ratio, names[k], tuple(map(float, sup)), tuple(map(float, allowed)), t_sup,
-                         int(len(tk)), law_text, k=k)
+    return Theorem1Check(held, ratio, names[k], tuple(map(float, sup)), tuple(map(float, allowed)),
+                         float(t_sup[k]), samples, law_text, k=k)
+
+
+def _skip(note: str) -> Theorem1Check:
+    return Theorem1Check(None, math.nan, "-", (), (), math.nan, 0, "", note)
+
+
+def _first_max(best: np.ndarray, at: np.ndarray, values: np.ndarray, t: np.ndarray) -> None:
+    """Fold a block into a running per-column max (and its time), as np.argmax over the whole: the first
+    occurrence wins, and a NaN is the max (first NaN)."""
+    if not len(values):
+        return
+    j = np.argmax(values, axis=0)
+    v = values[j, np.arange(values.shape[1])]
+    take = ~np.isnan(best) & (np.isnan(v) | (v > best))
+    best[take] = v[take]
+    at[take] = t[j][take]
+
+
+class Theorem1Running:
+    """check_theorem1 over a controller stream fed block by block (bounded memory): the same residual test,
+    pairs and sup as the whole-array check. ``step`` is the median positive sample time of the whole stream
+    (known before the pass: the report reads the times first)."""
+
+    def __init__(self, law: LawFlown | str, fields_ok: bool, step: float, names: list[str], where: str) -> None:
+        self.law, self.fields_ok, self.step, self.names, self.where = law, fields_ok, step, names, where
+        m = len(names)
+        self.used = 0
+        self.res = 0.0
+        self.x2max = 0.0
+        self.sup = np.full(m, -np.inf)
+        self.t_sup = np.full(m, np.nan)
+        self.pairs = 0
+        self.prev: tuple[float, bool, np.ndarray, np.ndarray] | None = None  # t, use, x2dot_0, du of the last row
+
+    def add(self, pos: dict[str, np.ndarray], use: np.ndarray) -> None:
+        """One block of consecutive /control/position rows (fields of POSITION_FIELDS and t)."""
+        if not self.fields_ok or isinstance(self.law, str) or not len(use):
+            return
+        law = self.law
+        self.used += int(use.sum())
+        if use.any():
+            sub = {f: pos[f][use] for f in POSITION_FIELDS}
+            self.res = float(np.maximum(self.res, _law_residual(sub, law, np.ones(len(sub["e1"]), bool))))
+            self.x2max = float(np.maximum(self.x2max, np.max(np.abs(sub["x2dot_0"]))))
+        t, x2, du = np.asarray(pos["t"], float), pos["x2dot_0"], pos["du"]
+        if self.prev is not None:
+            t0, u0, x0, d0 = self.prev
+            t, use = np.concatenate([[t0], t]), np.concatenate([[u0], use])
+            x2, du = np.concatenate([x0[None], x2]), np.concatenate([d0[None], du])
+        self.prev = (float(t[-1]), bool(use[-1]), np.array(x2[-1]), np.array(du[-1]))
+        if len(t) < 2:
+            return
+        dt = np.diff(t)
+        ok = (dt > 0) & (dt <= 1.5 * self.step) & use[:-1] & use[1:]
+        d = x2[1:] - x2[:-1] - du[:-1] @ law.gbar.T
+        self.pairs += int(ok.sum())
+        _first_max(self.sup, self.t_sup, np.abs(d[ok]), t[:-1][ok])
+
+    def result(self) -> Theorem1Check:
+        if not self.fields_ok:
+            return _skip("the log has no x2dot_0 / du / e2 / P on /control/position (not an SP-PGC run)")
+        if isinstance(self.law, str):
+            return _skip(self.law)
+        if self.used < 2:
+            return _skip("fewer than two controller samples in the phases with a reference")
+        scale = 1.0 + self.x2max
+        if not self.res <= 1e-6 * scale:
+            return _skip(f"the gains found ({self.law.source}) do not reproduce the logged du: residual "
+                         f"{self.res:.3g} m/s^2")
+        if not self.pairs:
+            return _skip("no consecutive controller samples")
+        return _outcome(self.sup, self.t_sup, self.pairs, self.law, self.names, self.where)

@@ -1,0 +1,634 @@
+"""`spgc log report` chunk by chunk: the report of any length of log in bounded memory.
+
+Two streamed passes over the chunks (spgc_drone.log.reader.RunLog.stream: one batch of a few MB decoded at a
+time, nothing cached). The first reads the sample times of /truth, /control/position, /reference and /tube
+(8 bytes a sample: the only per-sample memory kept) and the height of the truth, which fix everything that
+needs the whole flight: the phases' reference windows, which samples are judged, where the vehicle is off the
+floor, the median sample times. The second folds the samples block by block into running reductions (max|e|
+per axis and per phase, RMS, min margin and its time, inside counts, clearance minima, collisions, touchdown,
+Theorem 1's running sup). A judged sample waits only until the reference and bound samples around it have
+been read (topics are interleaved in the file, so that is a batch at most).
+
+The evidence is the one the full-array path (report.flight_evidence) computes from the same samples: same
+selections, first-occurrence minima and maxima with NaN as numpy has them. Logs whose sample times run
+backwards (numpy's whole-array sort would reorder them) take the full-array path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from spgc_drone.log import phases as ph
+from spgc_drone.log import report as rp
+from spgc_drone.log import theorem as th
+from spgc_drone.log.reader import RunLog
+
+TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, rp.TOPIC_TUBE
+_TIME_FIELDS = {TRUTH: ("p",), POS: ("eps_lo", "eps_hi", "e1"), REF: ("p_d",), TUBE: ("k_lo",)}
+
+
+class _FullArrays(Exception):
+    """This log cannot be reduced in time order: judge it on full arrays."""
+
+
+def safety_report_streamed(run: RunLog) -> rp.SafetyReport:
+    try:
+        plan = _first_pass(run)
+        ev = _second_pass(run, plan)
+    except _FullArrays:
+        run.release()
+        return rp.judge_flight(rp.load_flight(run), str(run.path), run.duration)
+    return rp.report_of(ev, plan.data, plan.shape, str(run.path), run.duration)
+
+
+# -- pass 1: the times --------------------------------------------------------------------------------------
+
+class _Times:
+    """One topic's sample times (copied out of the batches) and the trailing shape of some fields."""
+
+    def __init__(self) -> None:
+        self.parts: list[np.ndarray] = []
+        self.last = -np.inf
+        self.shapes: dict[str, tuple[int, ...]] = {}
+        self.first_rows: dict[str, np.ndarray] = {}  # the fields at the last sample of the first time
+
+    def add(self, cols: dict[str, np.ndarray], unique: bool = False) -> np.ndarray:
+        t = np.asarray(cols["t"], float)
+        for name, v in cols.items():
+            if np.asarray(v).dtype == object:
+                raise _FullArrays
+            self.shapes.setdefault(name, np.shape(v)[1:] if np.ndim(v) >= 1 else ())
+        prev = np.concatenate([[self.last], t])
+        if len(t) and np.any(prev[1:] < prev[:-1]):
+            raise _FullArrays  # out of time order
+        keep = prev[1:] > prev[:-1] if unique else np.ones(len(t), bool)
+        if len(t):
+            first = self.parts[0][0] if self.parts else t[0]
+            at = np.flatnonzero(t == first)
+            if at.size:
+                self.first_rows = {n: np.array(v[at[-1]]) for n, v in cols.items() if np.ndim(v) >= 1}
+            self.last = float(t[-1])
+        self.parts.append(t[keep].copy())
+        return keep
+
+    def result(self) -> np.ndarray:
+        return np.concatenate(self.parts) if self.parts else np.zeros(0)
+
+
+@dataclass
+class _Plan:
+    data: rp.FlightData
+    shape: ph.FlightShape
+    fields: dict[str, set[str]]  # the report's fields each topic has
+    shapes: dict[str, dict[str, tuple[int, ...]]]
+    tt: np.ndarray | None  # unique ground-truth times
+    pos_t: np.ndarray | None
+    ref_t: np.ndarray | None
+    tube_t: np.ndarray | None
+    off: tuple[int, int] | None  # first and last unique truth sample off the floor
+    raw_span: list[float]
+    pos_first: dict[str, np.ndarray]
+    ground_z: float | None = None
+    source: str = "none"
+    m: int = 0
+    names: list[str] = field(default_factory=list)
+    judged: np.ndarray | None = None  # per driver sample (truth, or position for measured e1): judged on e
+    judged_phase: list[int] = field(default_factory=list)
+    pos_use: np.ndarray | None = None
+    phase_starts: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def _ground_z_of(meta: dict[str, Any], truth_fields: set[str], p_shape: tuple[int, ...] | None) -> float | None:
+    world = meta.get("world")
+    if not world or meta.get("kind") == "arm" or "p" not in truth_fields or p_shape != (3,):
+        return None
+    return float(np.asarray(world["bounds_hi"], float)[2])
+
+
+def _first_pass(run: RunLog) -> _Plan:
+    times = {topic: _Times() for topic in _TIME_FIELDS}
+    fields: dict[str, set[str]] = {topic: set() for topic in _TIME_FIELDS}
+    meta = run.metadata
+    off_first = off_last = -1
+    n_truth = 0
+    raw_span: list[float] = []
+    gz_probe: float | None = None
+    for batch in run.stream(rp.REPORT_FIELDS):
+        for topic, cols in batch.items():
+            fields[topic] |= set(cols)
+            keep = times[topic].add({k: cols[k] for k in (*_TIME_FIELDS[topic], "t") if k in cols},
+                                    unique=topic == TRUTH)
+            if topic != TRUTH or not len(cols["t"]):
+                continue
+            raw_span += [float(cols["t"][0]), float(cols["t"][-1])]
+            if gz_probe is None:
+                gz = _ground_z_of(meta, fields[TRUTH], np.shape(cols.get("p", np.zeros(0)))[1:])
+                gz_probe = np.nan if gz is None else gz
+            if "p" in cols and not np.isnan(gz_probe):
+                off = np.flatnonzero(np.asarray(cols["p"])[keep, 2] < gz_probe - rp.GROUND_TOLERANCE)
+                if off.size:
+                    off_first = n_truth + int(off[0]) if off_first < 0 else off_first
+                    off_last = n_truth + int(off[-1])
+            n_truth += int(keep.sum())
+    present = {topic for topic in _TIME_FIELDS if run.has(topic)}
+    ts = {topic: (times[topic].result() if topic in present else None) for topic in _TIME_FIELDS}
+    events = list(run.events)
+    span = [float(s[k]) for s in (ts[POS], ts[REF]) if s is not None and len(s) for k in (0, -1)]
+    span += raw_span[:1] + raw_span[-1:] + [e.t for e in events]
+    t_first, t_last = (min(span), max(span)) if span else (run.start_time, run.end_time)
+    data = rp.FlightData(None, None, None, None, events, meta, run.other_metadata, run.complete, t_first, t_last)
+    plan = _Plan(data, ph.flight_shape(events, t_first, t_last), fields,
+                 {topic: times[topic].shapes for topic in _TIME_FIELDS}, ts[TRUTH], ts[POS], ts[REF], ts[TUBE],
+                 (off_first, off_last) if off_first >= 0 else None, raw_span, times[POS].first_rows)
+    _select(plan, present)
+    return plan
+
+
+def _in(t: np.ndarray, phase: ph.Phase, last: bool) -> np.ndarray:
+    return (t >= phase.t0) & ((t <= phase.t1) if last else (t < phase.t1))
+
+
+def _select(plan: _Plan, present: set[str]) -> None:
+    """The selections of report.flight_evidence, from the times: which samples are judged, in which phase."""
+    has = {topic: (topic in present) for topic in _TIME_FIELDS}
+    truth_p = has[TRUTH] and "p" in plan.fields[TRUTH]
+    plan.ground_z = _ground_z_of(plan.data.metadata, plan.fields[TRUTH], plan.shapes[TRUTH].get("p"))
+    plan.source = rp.error_source(truth_p, has[REF] and "p_d" in plan.fields[REF],
+                                  has[POS] and "e1" in plan.fields[POS])
+    phases = plan.shape.phases
+    plan.phase_starts = np.array([p.t0 for p in phases[1:]], float)
+    driver = plan.tt if plan.source == "truth" else plan.pos_t
+    dshape = plan.shapes[TRUTH].get("p") if plan.source == "truth" else plan.shapes[POS].get("e1")
+    if plan.source != "none" and (dshape is None or len(dshape) != 1):
+        raise _FullArrays  # an error that is not (N, m)
+    plan.m = int(dshape[0]) if plan.source != "none" else 0
+    plan.names = rp.axis_names(plan.m, plan.data.metadata.get("kind"))
+    plan.judged = np.zeros(len(driver), bool) if driver is not None else None
+    plan.pos_use = np.zeros(len(plan.pos_t), bool) if plan.pos_t is not None else None
+    plan.judged_phase = [0] * len(phases)
+    ref_t = plan.ref_t
+    for k, phase in enumerate(phases):
+        last = k == len(phases) - 1
+        r = None
+        if ref_t is not None and len(ref_t):
+            rsel = np.flatnonzero(_in(ref_t, phase, last))
+            if rsel.size:
+                r = float(ref_t[rsel[0]]), float(ref_t[rsel[-1]])
+                if plan.pos_use is not None:
+                    plan.pos_use |= (plan.pos_t >= r[0]) & (plan.pos_t <= r[1]) & _in(plan.pos_t, phase, last)
+        if plan.source == "truth" and r is not None:
+            sel = _in(driver, phase, last) & (driver >= r[0]) & (driver <= r[1])
+        elif plan.source == "measured" and (r is not None or ref_t is None):
+            sel = _in(driver, phase, last)
+        else:
+            continue
+        plan.judged |= sel
+        plan.judged_phase[k] = int(sel.sum())
+    if plan.source == "measured" and ref_t is None and plan.pos_use is not None:
+        plan.pos_use[:] = True
+    if not plan.m and plan.judged is not None and plan.judged.any():
+        raise _FullArrays
+
+
+def _phase_of(plan: _Plan, t: np.ndarray) -> np.ndarray:
+    return np.searchsorted(plan.phase_starts, t, side="right")
+
+
+# -- running reductions ---------------------------------------------------------------------------------------
+
+def _first_min(best: tuple[float, int] | None, values: np.ndarray, ids: np.ndarray | int) -> tuple[float, int] | None:
+    """A running np.argmin (value, id): the first minimum wins, a NaN beats everything (the first NaN). ``ids``
+    names each value (increasing), or is the global index of the first when they are consecutive."""
+    if not len(values):
+        return best
+    j = int(np.argmin(values))
+    v = float(values[j])
+    if best is None or (not np.isnan(best[0]) and (np.isnan(v) or v < best[0])):
+        return v, (ids + j if isinstance(ids, int) else int(ids[j]))
+    return best
+
+
+def _fold_phase(acc: dict[int, float], phase_idx: np.ndarray, values: np.ndarray, op: Any) -> None:
+    """Per phase, a NaN-propagating running max or min (op = np.maximum or np.minimum) of rows of values."""
+    for k in np.unique(phase_idx).tolist():
+        v = op.reduce(values[phase_idx == k], axis=None)
+        acc[k] = float(v if k not in acc else op(acc[k], v))
+
+
+class _Rows:
+    """A topic's rows from global index ``start`` on: what the samples still to judge need (ref, bound, tube)."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
+        self.start = 0
+        self.cols: dict[str, np.ndarray] = {}
+
+    @property
+    def end(self) -> int:
+        return self.start + (len(next(iter(self.cols.values()))) if self.cols else 0)
+
+    def add(self, cols: dict[str, np.ndarray], keep: np.ndarray | None = None) -> None:
+        for name in self.names:
+            v = np.asarray(cols[name])
+            v = v[keep] if keep is not None else v
+            self.cols[name] = np.concatenate([self.cols[name], v]) if name in self.cols else np.array(v)
+
+    def drop_before(self, i: int) -> None:
+        cut = min(max(i - self.start, 0), self.end - self.start)
+        if cut:
+            self.cols = {n: v[cut:].copy() for n, v in self.cols.items()}
+            self.start += cut
+
+    def rows(self, a: int, b: int) -> dict[str, np.ndarray]:
+        return {n: v[a - self.start : b - self.start] for n, v in self.cols.items()}
+
+
+class _Judge:
+    """The error against the bound and the tube, sample by sample of the driver (truth, or measured e1)."""
+
+    def __init__(self, plan: _Plan) -> None:
+        self.plan = plan
+        meta = plan.data.metadata
+        m = plan.m
+        self.truth = plan.source == "truth"
+        self.drv_t = plan.tt if self.truth else plan.pos_t
+        self.drv = _Rows(("p",) if self.truth else ("e1",))
+        self.ref = _Rows(("p_d",)) if self.truth else None
+        eps_shape = plan.shapes[POS].get("eps_lo")
+        self.bound_from_pos = ({"eps_lo", "eps_hi"} <= plan.fields[POS] and eps_shape == (m,)
+                               and plan.shapes[POS].get("eps_hi") == (m,))
+        self.bound = _Rows(("eps_lo", "eps_hi")) if self.bound_from_pos else None
+        self.meta_bound = None
+        if not self.bound_from_pos and "eps_lo" in meta and "eps_hi" in meta:
+            self.meta_bound = (np.broadcast_to(np.asarray(meta["eps_lo"], float), (m,)),
+                               np.broadcast_to(np.asarray(meta["eps_hi"], float), (m,)))
+        self.no_bound = not self.bound_from_pos and self.meta_bound is None
+        tt = plan.tube_t
+        self.tube = None
+        if (tt is not None and len(tt) and {"k_lo", "k_hi"} <= plan.fields[TUBE]
+                and plan.shapes[TUBE].get("k_lo") == (m,)):
+            self.tube = _Rows(("k_lo", "k_hi"))
+        self.done = 0  # driver samples judged so far
+        self.n = 0
+        self.lo_min = np.full(m, np.inf)
+        self.hi_min = np.full(m, np.inf)
+        self.max_abs = np.full(m, -np.inf)
+        self.sumsq = np.zeros(m)
+        self.axis_min: list[tuple[float, int] | None] = [None] * m
+        self.inside = np.zeros(m, np.int64)
+        self.all_inside = 0
+        self.first_out: int | None = None
+        self.flat_min: tuple[float, int] | None = None
+        self.tube_min = np.full(m, np.inf)
+        self.tube_any = False
+        self.phase_max: dict[int, float] = {}
+        self.phase_min: dict[int, float] = {}
+        self.t_judged: list[float] = []
+
+    def feed(self, batch: dict[str, dict[str, np.ndarray]], truth_keep: np.ndarray | None) -> None:
+        drv_topic = TRUTH if self.truth else POS
+        if drv_topic in batch:
+            self.drv.add(batch[drv_topic], truth_keep if self.truth else None)
+        for rows, topic in ((self.ref, REF), (self.bound, POS), (self.tube, TUBE)):
+            if rows is not None and topic in batch:
+                rows.add(batch[topic])
+        self._judge_until(self._ready())
+
+    def finish(self) -> None:
+        self._judge_until(self.drv.end)
+
+    def _ready(self) -> int:
+        """Driver samples whose reference (both sides), bound and tube samples have all been read."""
+        limit = self.drv.end
+        t = self.drv_t
+        for rows, src_t, both in ((self.ref, self.plan.ref_t, True), (self.bound, self.plan.pos_t, False),
+                                  (self.tube, self.plan.tube_t, False)):
+            if rows is None or rows.end >= len(src_t):
+                continue
+            if rows.end == 0:
+                return self.done
+            bound = src_t[rows.end - 1] if both else src_t[rows.end]
+            limit = min(limit, int(np.searchsorted(t, bound, side="left")))
+        return max(limit, self.done)
+
+    def _judge_until(self, b: int) -> None:
+        a = self.done
+        if b <= a:
+            return
+        sel = np.flatnonzero(self.plan.judged[a:b]) + a
+        if sel.size:
+            self._judge(sel)
+        self.done = b
+        self.drv.drop_before(b)
+        if b < len(self.drv_t):
+            nxt = self.drv_t[b]
+            for rows, src_t in ((self.ref, self.plan.ref_t), (self.bound, self.plan.pos_t),
+                                (self.tube, self.plan.tube_t)):
+                if rows is not None:
+                    rows.drop_before(int(np.searchsorted(src_t, nxt, side="right")) - 1)
+
+    def _window(self, rows: _Rows, src_t: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        return src_t[rows.start : rows.end], rows.rows(rows.start, rows.end)
+
+    def _judge(self, idx: np.ndarray) -> None:
+        t = self.drv_t[idx]
+        if self.truth:
+            rt, ref = self._window(self.ref, self.plan.ref_t)
+            e = self.drv.rows(self.drv.start, self.drv.end)["p"][idx - self.drv.start] - rp._interp(rt, ref["p_d"], t)
+        else:
+            e = self.drv.rows(self.drv.start, self.drv.end)["e1"][idx - self.drv.start]
+        e = np.asarray(e, float)
+        if self.bound is not None:
+            bt, bound = self._window(self.bound, self.plan.pos_t)
+            lo, hi = rp._hold(bt, bound["eps_lo"], t), rp._hold(bt, bound["eps_hi"], t)
+        elif self.meta_bound is not None:
+            lo, hi = np.tile(self.meta_bound[0], (len(t), 1)), np.tile(self.meta_bound[1], (len(t), 1))
+        else:
+            lo = hi = np.full_like(e, np.inf)
+        self._reduce(idx, t, e, lo, hi)
+
+    def _reduce(self, idx: np.ndarray, t: np.ndarray, e: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Fold judged samples (driver indices idx) into the running reductions."""
+        m = self.plan.m
+        margin = np.minimum(e + lo, hi - e)
+        inside = (e > -lo) & (e < hi)
+        self.lo_min = np.minimum(self.lo_min, lo.min(axis=0))
+        self.hi_min = np.minimum(self.hi_min, hi.min(axis=0))
+        self.max_abs = np.maximum(self.max_abs, np.abs(e).max(axis=0))
+        self.sumsq += np.sum(e ** 2, axis=0)
+        for k in range(m):
+            self.axis_min[k] = _first_min(self.axis_min[k], margin[:, k], idx)
+        self.inside += inside.sum(axis=0)
+        every = inside.all(axis=1)
+        self.all_inside += int(every.sum())
+        if self.first_out is None and not every.all():
+            self.first_out = int(idx[np.argmax(~every)])
+        self.flat_min = _first_min(self.flat_min, margin.ravel(), (idx[:, None] * m + np.arange(m)).ravel())
+        phase_idx = _phase_of(self.plan, t)
+        _fold_phase(self.phase_max, phase_idx, np.abs(e), np.maximum)
+        _fold_phase(self.phase_min, phase_idx, margin, np.minimum)
+        self.t_judged.extend(t[[0, -1]].tolist())
+        self._tube(t, e)
+        self.n += len(t)
+
+    def _tube(self, t: np.ndarray, e: np.ndarray) -> None:
+        if self.tube is None:
+            return
+        tube_t = self.plan.tube_t
+        tsel = (t >= tube_t[0]) & (t <= tube_t[-1])
+        if not tsel.any():
+            return
+        wt, rows = self._window(self.tube, tube_t)
+        ts, es = t[tsel], e[tsel]
+        tm = np.minimum(es + rp._hold(wt, rows["k_lo"], ts), rp._hold(wt, rows["k_hi"], ts) - es)
+        self.tube_min = np.minimum(self.tube_min, tm.min(axis=0))
+        self.tube_any = True
+
+    def time_at(self, j: int) -> float:
+        """The time of driver sample j."""
+        return float(self.drv_t[j])
+
+
+class _Clearance:
+    """Obstacles everywhere, the floor in airborne phases; ground-truth collisions; the final touchdown."""
+
+    def __init__(self, plan: _Plan) -> None:
+        self.plan = plan
+        meta = plan.data.metadata
+        self.d_q = float(meta.get("d_q", 0.0))
+        f = plan.fields[TRUTH]
+        self.min_distance = "min_distance" in f
+        self.world = None
+        if not self.min_distance and "p" in f and plan.shapes[TRUTH].get("p") == (3,):
+            world = rp._world(meta)
+            if world is not None:
+                from sim.physics.collision import without_floor
+
+                self.world = without_floor(world)
+        self.floor, self.floor_judged = rp.floor_plan(plan.shape, plan.ground_z)
+        self.airborne = np.array([p.airborne for p in plan.shape.phases], bool)
+        self.n = 0
+        self.clear: tuple[float, int] | None = None
+        self.clear_finite = False
+        self.clear_to_floor = False
+        self.obstacle: tuple[float, int] | None = None
+        self.floor_min: tuple[float, int] | None = None
+        self.phase_clear: dict[int, float] = {}
+        self.phase_finite: set[int] = set()
+        self.phase_obstacle: dict[int, float] = {}
+        self.collisions: list[float] = []
+        self.prev_collision = False
+        self.touch_rows: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
+
+    def feed(self, cols: dict[str, np.ndarray], keep: np.ndarray) -> None:
+        n = int(keep.sum())
+        if not n:
+            return
+        base = self.n
+        t = self.plan.tt[base : base + n]
+        p = np.asarray(cols["p"])[keep] if "p" in cols else None
+        phase_idx = _phase_of(self.plan, t)
+        obs = None
+        if self.min_distance:
+            obs = np.asarray(cols["min_distance"], float)[keep].reshape(n, -1).min(axis=1)
+        elif self.world is not None:
+            obs = self.world.signed_distance(p) - self.d_q
+        flo = self._floor(p, phase_idx, base, n)
+        clear = flo if obs is None else (obs if flo is None else np.minimum(obs, flo))
+        if clear is not None:
+            self._fold_clear(clear, flo, phase_idx, base)
+        if obs is not None:
+            self.obstacle = _first_min(self.obstacle, obs, base)
+            _fold_phase(self.phase_obstacle, phase_idx, obs, np.minimum)
+        if flo is not None:
+            self.floor_min = _first_min(self.floor_min, flo, base)
+        if "collision" in cols:
+            f = np.asarray(cols["collision"], bool)[keep]
+            starts = np.flatnonzero(f & ~np.concatenate([[self.prev_collision], f[:-1]]))
+            self.collisions += t[starts].tolist()
+            self.prev_collision = bool(f[-1])
+        self._touch_rows(cols, keep, p, base, n)
+        self.n += n
+
+    def _floor(self, p: np.ndarray | None, phase_idx: np.ndarray, base: int, n: int) -> np.ndarray | None:
+        if not self.floor:
+            return None
+        idx = np.arange(base, base + n)
+        off = self.plan.off
+        mask = self.airborne[phase_idx] & (off is not None) & (idx >= (off or (0, 0))[0]) & (idx <= (off or (0, 0))[1])
+        return np.where(mask, self.plan.ground_z - p[:, 2] - self.d_q, np.inf)
+
+    def _fold_clear(self, clear: np.ndarray, flo: np.ndarray | None, phase_idx: np.ndarray, base: int) -> None:
+        best = _first_min(self.clear, clear, base)
+        if best is not self.clear:
+            self.clear = best
+            self.clear_to_floor = flo is not None and bool(flo[best[1] - base] <= best[0])
+        finite = np.isfinite(clear)
+        self.clear_finite |= bool(finite.any())
+        _fold_phase(self.phase_clear, phase_idx, clear, np.minimum)
+        self.phase_finite |= set(np.unique(phase_idx[finite]).tolist())
+
+    def _touch_rows(self, cols: dict[str, np.ndarray], keep: np.ndarray, p: np.ndarray | None, base: int,
+                    n: int) -> None:
+        """Keep the rows the touchdown needs: the last sample off the floor and the one before it."""
+        off = self.plan.off
+        if off is None or p is None:
+            return
+        v = np.asarray(cols["v"])[keep] if "v" in cols else None
+        for k in (off[1] - 1, off[1]):
+            if base <= k < base + n:
+                self.touch_rows[k] = (np.array(p[k - base]), None if v is None else np.array(v[k - base]))
+
+    def touchdown(self) -> tuple[float, float] | None:
+        """As report._touchdown: (t, speed) of the final touchdown, the vehicle on the floor until the log ends."""
+        plan = self.plan
+        if plan.ground_z is None or not plan.shape.armed or plan.tt is None or not len(plan.tt):
+            return None
+        off = plan.off
+        if off is None or off[1] == len(plan.tt) - 1:  # never off the floor / still off at the end
+            return None
+        k = off[1]
+        p_k, v_k = self.touch_rows[k]
+        if v_k is not None:
+            speed = float(np.linalg.norm(v_k))
+        elif k > 0:
+            t = plan.tt
+            speed = float(np.linalg.norm(p_k - self.touch_rows[k - 1][0]) / max(t[k] - t[k - 1], 1e-9))
+        else:
+            speed = float("nan")
+        return float(plan.tt[k + 1]), speed
+
+
+class _Controller:
+    """/control/position where the law was in command: max|e1|, violation flags, Theorem 1."""
+
+    def __init__(self, plan: _Plan) -> None:
+        self.plan = plan
+        f, m = plan.fields[POS], plan.m
+        self.e1 = "e1" in f and plan.shapes[POS].get("e1") == (m,)
+        self.e1_max = np.full(m, -np.inf)
+        self.violation = "violation" in f
+        self.violations = 0
+        self.n = 0
+        self.theorem = None
+        if m:
+            eps = None
+            first = plan.pos_first
+            if "eps_lo" in first and "eps_hi" in first and plan.shapes[POS].get("eps_lo") == (m,):
+                eps = (np.asarray(first["eps_lo"]), np.asarray(first["eps_hi"]))
+            elif "eps_lo" in plan.data.metadata and "eps_hi" in plan.data.metadata:
+                eps = (np.broadcast_to(np.asarray(plan.data.metadata["eps_lo"], float), (m,)),
+                       np.broadcast_to(np.asarray(plan.data.metadata["eps_hi"], float), (m,)))
+            judged = [p.name for k, p in enumerate(plan.shape.phases) if plan.judged_phase[k]]
+            t = plan.pos_t
+            dt = np.diff(t) if t is not None and len(t) > 1 else np.zeros(0)
+            step = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
+            self.theorem = th.Theorem1Running(rp.theorem_law(plan.data.metadata, eps),
+                                              set(th.POSITION_FIELDS) <= f, step, plan.names,
+                                              ", ".join(dict.fromkeys(judged)))
+
+    def feed(self, cols: dict[str, np.ndarray]) -> None:
+        n = len(cols["t"])
+        use = self.plan.pos_use[self.n : self.n + n]
+        if self.violation:
+            self.violations += int(np.count_nonzero(np.asarray(cols["violation"])[use]))
+        if self.e1 and use.any():
+            self.e1_max = np.maximum(self.e1_max, np.abs(np.asarray(cols["e1"])[use]).max(axis=0))
+        if self.theorem is not None:
+            self.theorem.add(cols, use)
+        self.n += n
+
+
+# -- pass 2: the values ---------------------------------------------------------------------------------------
+
+def _second_pass(run: RunLog, plan: _Plan) -> rp.Evidence:
+    judge = _Judge(plan) if plan.source != "none" and plan.judged is not None and plan.judged.any() else None
+    clearance = _Clearance(plan) if plan.tt is not None else None
+    controller = _Controller(plan) if plan.pos_t is not None else None
+    last_t = -np.inf
+    for batch in run.stream(rp.REPORT_FIELDS):
+        keep = None
+        if TRUTH in batch:
+            t = np.asarray(batch[TRUTH]["t"], float)
+            prev = np.concatenate([[last_t], t])
+            keep = prev[1:] > prev[:-1]
+            last_t = float(t[-1]) if len(t) else last_t
+            if clearance is not None:
+                clearance.feed(batch[TRUTH], keep)
+        if controller is not None and POS in batch:
+            controller.feed(batch[POS])
+        if judge is not None:
+            judge.feed(batch, keep)
+    if judge is not None:
+        judge.finish()
+    return _evidence(plan, judge, clearance, controller)
+
+
+def _axes(plan: _Plan, judge: _Judge, controller: _Controller | None) -> tuple[rp.AxisReport, ...]:
+    e1 = controller is not None and controller.e1 and bool(plan.pos_use.any())
+    axes = []
+    for k in range(plan.m):
+        v, j = judge.axis_min[k]
+        axes.append(rp.AxisReport(
+            axis=plan.names[k], eps_lo=float(judge.lo_min[k]), eps_hi=float(judge.hi_min[k]),
+            max_abs_e=float(judge.max_abs[k]), rms_e=float(np.sqrt(judge.sumsq[k] / judge.n)),
+            min_margin=v, t_min_margin=judge.time_at(j), inside_pct=float(100.0 * (judge.inside[k] / judge.n)),
+            max_abs_e1=float(controller.e1_max[k]) if e1 else None,
+            min_tube_margin=float(judge.tube_min[k]) if judge.tube_any else None))
+    return tuple(axes)
+
+
+def _judged_evidence(ev: rp.Evidence, plan: _Plan, judge: _Judge, controller: _Controller | None) -> None:
+    ev.no_bound = judge.no_bound
+    ev.axes = _axes(plan, judge, controller)
+    ev.inside_pct = float(100.0 * (judge.all_inside / judge.n))
+    v, flat = judge.flat_min
+    j, k = divmod(flat, plan.m)
+    ev.min_margin, ev.t_min_margin, ev.axis_min_margin = v, judge.time_at(j), plan.names[k]
+    ev.first_outside = judge.time_at(judge.first_out) if judge.first_out is not None else None
+    ev.min_tube = float(judge.tube_min.min()) if judge.tube_any else None
+    ev.phase_e = [(judge.phase_max[k], judge.phase_min[k]) if k in judge.phase_max else None
+                  for k in range(len(plan.shape.phases))]
+    ev.window = (judge.t_judged[0], judge.t_judged[-1])
+
+
+def _clearance_evidence(ev: rp.Evidence, plan: _Plan, c: _Clearance) -> None:
+    tt = plan.tt
+    ev.floor, ev.floor_judged = c.floor, c.floor_judged
+    if c.clear is not None and c.clear_finite:
+        ev.dmin, ev.t_dmin = c.clear[0], float(tt[c.clear[1]])
+        ev.dmin_to = "the floor" if c.clear_to_floor else "an obstacle"
+    ev.truth_collisions = c.collisions
+    ev.obstacle_min = (c.obstacle[0], float(tt[c.obstacle[1]])) if c.obstacle is not None else None
+    ev.floor_min = (c.floor_min[0], float(tt[c.floor_min[1]])) if c.floor_min is not None else None
+    ev.touchdown = c.touchdown()
+    n_ph = len(plan.shape.phases)
+    counts = np.bincount(_phase_of(plan, tt), minlength=n_ph)
+    ev.phase_truth = [int(x) for x in counts[:n_ph]]
+    ev.phase_clear = [(c.phase_clear[k], bool(k in c.phase_obstacle and c.phase_obstacle[k] < 0))
+                      if k in c.phase_finite else None for k in range(n_ph)]
+    ev.has_truth = True
+    ev.step = float(np.median(np.diff(tt))) if len(tt) > 1 else 0.0
+
+
+def _evidence(plan: _Plan, judge: _Judge | None, clearance: _Clearance | None,
+              controller: _Controller | None) -> rp.Evidence:
+    n_ph = len(plan.shape.phases)
+    ev = rp.Evidence(plan.source, plan.names, plan.judged_phase, judge.n if judge is not None else 0, None)
+    ev.phase_e = [None] * n_ph
+    ev.phase_truth = [0] * n_ph
+    ev.phase_clear = [None] * n_ph
+    if judge is not None and judge.n:
+        _judged_evidence(ev, plan, judge, controller)
+    if controller is not None:
+        ev.violations = controller.violations
+        if controller.theorem is not None:
+            ev.theorem1 = controller.theorem.result()
+    _, ev.floor_judged = rp.floor_plan(plan.shape, plan.ground_z)
+    if clearance is not None:
+        _clearance_evidence(ev, plan, clearance)
+    ev.first_data = [float(s[0]) for s in (plan.raw_span[:1], plan.pos_t) if s is not None and len(s)]
+    return ev
