@@ -54,3 +54,10 @@ def test_the_hover_is_checked_against_theorem_1_with_the_cap_it_flew(flown):
     assert "preset 'default'" in th1.law and "cap P 1;" in th1.law and th1.samples > 5000
     assert th1.ratio > 0.0 and th1.held is (th1.ratio < 1.0)
     assert flown.report.verdict == "PASS"
+
+
+def test_the_streamed_report_of_the_flight_is_the_full_array_report(flown):
+    from test_report_stream import assert_same_report
+
+    rep = assert_same_report(flown.log_path)
+    assert rep.text() == flown.report.text() and rep.theorem1.samples > 5000

@@ -63,6 +63,12 @@ def measure(job: str, path: Path) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _row(name: str, value: float, unit: str, baseline: float, note: str, digits: int = 2) -> dict:
+    """One table row against the same-run baseline (the read + decompress process)."""
+    return {"area": AREA, "name": name, "value": round(value, digits), "unit": unit,
+            "baseline": round(baseline, 2), "ratio": round(value / max(baseline, 1e-9), 2), "note": note}
+
+
 def rows_for(path: Path, seconds: float) -> list[dict]:
     base = measure("baseline", path)
     rep = measure("report", path)
@@ -70,35 +76,14 @@ def rows_for(path: Path, seconds: float) -> list[dict]:
     size = path.stat().st_size / 1e6
     label = f"{seconds / 60:.0f}-minute" if seconds >= 60 else f"{seconds:.0f} s"
     return [
-        {
-            "area": AREA,
-            "name": f"spgc log report, {label} 1 kHz log",
-            "value": round(rep["wall"], 2),
-            "unit": "s",
-            "baseline": round(base["wall"], 2),
-            "ratio": round(rep["wall"] / max(base["wall"], 1e-9), 1),
-            "note": f"target < 5 s for 30 min; CPU {rep['cpu']:.2f} s; {rep['samples']} samples, ok={rep['ok']}; "
-            f"baseline = read + decompress every chunk of the same {size:.0f} MB file (CPU {base['cpu']:.2f} s)",
-        },
-        {
-            "area": AREA,
-            "name": f"spgc log report peak RSS, {label} log",
-            "value": round(rep["rss_mb"]),
-            "unit": "MB",
-            "baseline": round(base["rss_mb"]),
-            "ratio": round(rep["rss_mb"] / max(base["rss_mb"], 1e-9), 2),
-            "note": "target < 500 MB for 30 min; ru_maxrss of its own process (imports included); "
-            "baseline = the read + decompress process",
-        },
-        {
-            "area": AREA,
-            "name": f"spgc log info, {label} log",
-            "value": round(info["wall"], 3),
-            "unit": "s",
-            "baseline": round(base["wall"], 2),
-            "ratio": round(info["wall"] / max(base["wall"], 1e-9), 3),
-            "note": f"summary only; peak RSS {info['rss_mb']:.0f} MB; {info['messages']} messages",
-        },
+        _row(f"spgc log report, {label} 1 kHz log", rep["wall"], "s", base["wall"],
+             f"target < 5 s for 30 min; CPU {rep['cpu']:.2f} s; {rep['samples']} samples, ok={rep['ok']}; "
+             f"baseline = read + decompress every chunk of the same {size:.0f} MB file (CPU {base['cpu']:.2f} s)"),
+        _row(f"spgc log report peak RSS, {label} log", rep["rss_mb"], "MB", base["rss_mb"],
+             "target < 500 MB for 30 min; ru_maxrss of its own process (imports included); "
+             "baseline = the read + decompress process", digits=0),
+        _row(f"spgc log info, {label} log", info["wall"], "s", base["wall"],
+             f"summary only; peak RSS {info['rss_mb']:.0f} MB; {info['messages']} messages", digits=3),
     ]
 
 

@@ -88,11 +88,9 @@ def wire_layout(msg: bytes) -> list[tuple[int, int, int, int]] | None:
     return out
 
 
-def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | None:
-    """Decode an (N, L) uint8 array of same-length payloads; None if they do not share one layout."""
+def _shared_layout(rows: np.ndarray) -> list[tuple[int, int, int, int]] | None:
+    """The first row's wire layout if every row shares its structure bytes (tags and lengths); else None."""
     n, length = rows.shape
-    if n == 0:
-        return None
     layout = wire_layout(rows[0].tobytes())
     if layout is None:
         return None
@@ -105,46 +103,31 @@ def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | N
     cols = np.flatnonzero(structure)
     if cols.size and not np.array_equal(rows[:, cols], np.broadcast_to(rows[0, cols], (n, cols.size))):
         return None
-    out: dict[str, np.ndarray] = {}
-    by_number = descriptor.fields_by_number
-    names, formats, offsets = [], [], []
-    for number, wire, a, b in layout:
-        fd = by_number.get(number)
-        if fd is None:
+    return layout
+
+
+_TEXT = "text"  # a string or bytes field: decoded row by row
+
+
+def _field_format(fd: Any, wire: int, width: int) -> Any:
+    """numpy format of one field's bytes in the shared layout, _TEXT for strings and bytes, None if unknown."""
+    repeated = fd.is_repeated
+    if fd.type in _FIXED64 and (wire == 1 or (repeated and wire == 2)) and width % 8 == 0:
+        return (_FIXED64[fd.type], (width // 8,)) if repeated else _FIXED64[fd.type]
+    if fd.type in _FIXED32 and (wire == 5 or (repeated and wire == 2)) and width % 4 == 0:
+        return (_FIXED32[fd.type], (width // 4,)) if repeated else _FIXED32[fd.type]
+    if fd.type == FieldDescriptor.TYPE_BOOL and (wire == 0 or (repeated and wire == 2)):
+        if not repeated and width != 1:
             return None
-        repeated = fd.is_repeated
-        width = b - a
-        if fd.type in _FIXED64 and (wire == 1 or (repeated and wire == 2)) and width % 8 == 0:
-            fmt = (_FIXED64[fd.type], (width // 8,)) if repeated else _FIXED64[fd.type]
-        elif fd.type in _FIXED32 and (wire == 5 or (repeated and wire == 2)) and width % 4 == 0:
-            fmt = (_FIXED32[fd.type], (width // 4,)) if repeated else _FIXED32[fd.type]
-        elif fd.type == FieldDescriptor.TYPE_BOOL and (wire == 0 or (repeated and wire == 2)):
-            if not repeated and width != 1:
-                return None
-            fmt = ("?", (width,)) if repeated else "?"
-        elif fd.type in (FieldDescriptor.TYPE_STRING, FieldDescriptor.TYPE_BYTES) and wire == 2:
-            raw = [r.tobytes() for r in rows[:, a:b]]
-            is_str = fd.type == FieldDescriptor.TYPE_STRING
-            out[fd.name] = np.array([x.decode() for x in raw] if is_str else raw, dtype=object)
-            continue
-        else:
-            return None
-        names.append(fd.name)
-        formats.append(fmt)
-        offsets.append(a)
-    if names:
-        # one structured view over the rows: every numeric field is a (strided) view, no copies
-        view = (
-            np.ascontiguousarray(rows)
-            .view(np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": length}))
-            .reshape(n)
-        )
-        for name in names:
-            col = view[name]
-            if col.dtype == np.bool_ and np.any(rows[:, offsets[names.index(name)]] > 1):
-                col = col != 0
-            out[name] = col
-    # proto3 leaves defaults out; a field absent from the shared layout is its default everywhere
+        return ("?", (width,)) if repeated else "?"
+    if fd.type in (FieldDescriptor.TYPE_STRING, FieldDescriptor.TYPE_BYTES) and wire == 2:
+        return _TEXT
+    return None
+
+
+def _defaults(descriptor: Any, out: dict[str, np.ndarray], n: int) -> bool:
+    """proto3 leaves defaults out: a field absent from the shared layout is its default everywhere. False
+    if such a field has no numpy default."""
     for fd in descriptor.fields:
         if fd.name in out or fd.type == FieldDescriptor.TYPE_MESSAGE:
             continue
@@ -155,8 +138,45 @@ def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | N
         elif fd.type in _FIXED64 or fd.type in _FIXED32:
             out[fd.name] = np.zeros(n, dtype=np.dtype(_FIXED64.get(fd.type) or _FIXED32[fd.type]))
         else:
+            return False
+    return True
+
+
+def decode_fixed(descriptor: Any, rows: np.ndarray) -> dict[str, np.ndarray] | None:
+    """Decode an (N, L) uint8 array of same-length payloads; None if they do not share one layout."""
+    n, length = rows.shape
+    layout = _shared_layout(rows) if n else None
+    if layout is None:
+        return None
+    out: dict[str, np.ndarray] = {}
+    by_number = descriptor.fields_by_number
+    names, formats, offsets = [], [], []
+    for number, wire, a, b in layout:
+        fd = by_number.get(number)
+        fmt = None if fd is None else _field_format(fd, wire, b - a)
+        if fmt is None:
             return None
-    return out
+        if fmt is _TEXT:
+            raw = [r.tobytes() for r in rows[:, a:b]]
+            is_str = fd.type == FieldDescriptor.TYPE_STRING
+            out[fd.name] = np.array([x.decode() for x in raw] if is_str else raw, dtype=object)
+            continue
+        names.append(fd.name)
+        formats.append(fmt)
+        offsets.append(a)
+    if names:
+        # one structured view over the rows: every numeric field is a (strided) view, no copies
+        view = (
+            np.ascontiguousarray(rows)
+            .view(np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": length}))
+            .reshape(n)
+        )
+        for name, offset in zip(names, offsets, strict=True):
+            col = view[name]
+            if col.dtype == np.bool_ and np.any(rows[:, offset] > 1):
+                col = col != 0
+            out[name] = col
+    return out if _defaults(descriptor, out, n) else None
 
 
 def flatten(msg: Any, prefix: str = "", epoch_ns: int = 0) -> dict[str, Any]:

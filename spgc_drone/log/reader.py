@@ -236,20 +236,8 @@ class RunLog:
 
         def batch(last: int) -> tuple[bytearray, np.ndarray, dict[int, tuple]]:
             arr = np.frombuffer(buf, np.uint8, count=base)
-            out = {}
             where = f"{self.path}: chunk {first}" + (f"-{last}" if last > first else "")
-            for cid, pieces in offs.items():
-                o = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
-                try:
-                    h = heads(arr, o)
-                except LogFormatError as exc:
-                    raise LogFormatError(f"{where}: {exc}") from None
-                if not (np.all(h["op"] == 5) and np.all(h["channel"] == cid)):
-                    raise LogFormatError(f"{where}: its message index does not match its messages")
-                if int(np.max(o + 9 + h["len"].astype(np.int64))) > base:
-                    raise LogFormatError(f"{where}: a message overruns its chunk")
-                out[cid] = (o, h)
-            return buf, arr, out
+            return buf, arr, self._batch_heads(arr, offs, where)
 
         last = -1
         for k, ref in enumerate(self._f.chunks):
@@ -277,6 +265,23 @@ class RunLog:
                 offs, base, first = {}, 0, -1
         if base:
             yield batch(last)
+
+    @staticmethod
+    def _batch_heads(arr: np.ndarray, offs: dict[int, list[np.ndarray]], where: str) -> dict[int, tuple]:
+        """{channel: (record offsets, message heads)} of a batch, checked against the batch's bytes."""
+        out = {}
+        for cid, pieces in offs.items():
+            o = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+            try:
+                h = heads(arr, o)
+            except LogFormatError as exc:
+                raise LogFormatError(f"{where}: {exc}") from None
+            if not (np.all(h["op"] == 5) and np.all(h["channel"] == cid)):
+                raise LogFormatError(f"{where}: its message index does not match its messages")
+            if int(np.max(o + 9 + h["len"].astype(np.int64))) > arr.size:
+                raise LogFormatError(f"{where}: a message overruns its chunk")
+            out[cid] = (o, h)
+        return out
 
     def _times(self, ns: np.ndarray) -> np.ndarray:
         """Sim seconds of MCAP log times (ns on the log's epoch)."""

@@ -402,6 +402,15 @@ def build_scene(
     """foxglove.SceneUpdate in frame "world" (NED): entities 'obstacles', 'world_box', 'path', 'tube'."""
     wd = world if isinstance(world, Mapping) else world_to_dict(world)
     forever = Duration(seconds=0, nanos=0)
+    entities = [_obstacle_entity(wd, forever)]
+    if "bounds_lo" in wd:
+        entities.append(_world_box_entity(wd, forever))
+    if path_points is not None and len(path_points):
+        entities += _path_entities(path_points, tube, forever)
+    return SceneUpdate(entities=entities)
+
+
+def _obstacle_entity(wd: Mapping, forever: Duration) -> SceneEntity:
     obstacles = SceneEntity(frame_id=WORLD_FRAME, id="obstacles", lifetime=forever)
     grey = _color(0.55, 0.45, 0.35, 0.9)
     for ob in wd.get("obstacles", []):
@@ -434,51 +443,56 @@ def build_scene(
                     color=grey,
                 )
             )
-    entities = [obstacles]
-    if "bounds_lo" in wd:
-        lo, hi = np.asarray(wd["bounds_lo"], float), np.asarray(wd["bounds_hi"], float)
-        corners = [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-        edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-        box = LinePrimitive(
-            type=LinePrimitive.LINE_LIST,
-            pose=_identity_pose((0, 0, 0)),
-            thickness=0.03,
-            scale_invariant=False,
-            color=_color(0.6, 0.6, 0.6, 1.0),
+    return obstacles
+
+
+def _world_box_entity(wd: Mapping, forever: Duration) -> SceneEntity:
+    lo, hi = np.asarray(wd["bounds_lo"], float), np.asarray(wd["bounds_hi"], float)
+    corners = [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+    box = LinePrimitive(
+        type=LinePrimitive.LINE_LIST,
+        pose=_identity_pose((0, 0, 0)),
+        thickness=0.03,
+        scale_invariant=False,
+        color=_color(0.6, 0.6, 0.6, 1.0),
+    )
+    for a, b in edges:
+        for c in (corners[a], corners[b]):
+            box.points.append(Point3(x=float(c[0]), y=float(c[1]), z=float(c[2])))
+    return SceneEntity(frame_id=WORLD_FRAME, id="world_box", lifetime=forever, lines=[box])
+
+
+def _path_entities(path_points: np.ndarray, tube: tuple[np.ndarray, np.ndarray] | None,
+                   forever: Duration) -> list[SceneEntity]:
+    pts = np.asarray(path_points, dtype=float)
+    if pts.shape[1] == 2:
+        pts = np.column_stack([pts, np.zeros(len(pts))])
+    line = LinePrimitive(
+        type=LinePrimitive.LINE_STRIP,
+        pose=_identity_pose((0, 0, 0)),
+        thickness=0.04,
+        scale_invariant=False,
+        color=_color(0.1, 0.4, 1.0, 1.0),
+        points=[Point3(x=p[0], y=p[1], z=p[2]) for p in pts.tolist()],
+    )
+    out = [SceneEntity(frame_id=WORLD_FRAME, id="path", lifetime=forever, lines=[line])]
+    if tube is None:
+        return out
+    k_lo, k_hi = (np.asarray(k, dtype=float).reshape(len(pts), -1) for k in tube)
+    if k_lo.shape[1] == 2:
+        k_lo = np.column_stack([k_lo, np.zeros(len(k_lo))])
+        k_hi = np.column_stack([k_hi, np.zeros(len(k_hi))])
+    step = max(1, math.ceil(len(pts) / _MAX_TUBE_CUBES))
+    tube_entity = SceneEntity(frame_id=WORLD_FRAME, id="tube", lifetime=forever)
+    cyan = _color(0.2, 0.8, 0.9, 0.15)
+    for p, lo_, hi_ in zip(pts[::step], k_lo[::step], k_hi[::step], strict=True):
+        size = lo_ + hi_
+        tube_entity.cubes.append(
+            CubePrimitive(
+                pose=_identity_pose(p + (hi_ - lo_) / 2),
+                size=Vector3(x=size[0], y=size[1], z=size[2]),
+                color=cyan,
+            )
         )
-        for a, b in edges:
-            for c in (corners[a], corners[b]):
-                box.points.append(Point3(x=float(c[0]), y=float(c[1]), z=float(c[2])))
-        entities.append(SceneEntity(frame_id=WORLD_FRAME, id="world_box", lifetime=forever, lines=[box]))
-    if path_points is not None and len(path_points):
-        pts = np.asarray(path_points, dtype=float)
-        if pts.shape[1] == 2:
-            pts = np.column_stack([pts, np.zeros(len(pts))])
-        line = LinePrimitive(
-            type=LinePrimitive.LINE_STRIP,
-            pose=_identity_pose((0, 0, 0)),
-            thickness=0.04,
-            scale_invariant=False,
-            color=_color(0.1, 0.4, 1.0, 1.0),
-            points=[Point3(x=p[0], y=p[1], z=p[2]) for p in pts.tolist()],
-        )
-        entities.append(SceneEntity(frame_id=WORLD_FRAME, id="path", lifetime=forever, lines=[line]))
-        if tube is not None:
-            k_lo, k_hi = (np.asarray(k, dtype=float).reshape(len(pts), -1) for k in tube)
-            if k_lo.shape[1] == 2:
-                k_lo = np.column_stack([k_lo, np.zeros(len(k_lo))])
-                k_hi = np.column_stack([k_hi, np.zeros(len(k_hi))])
-            step = max(1, math.ceil(len(pts) / _MAX_TUBE_CUBES))
-            tube_entity = SceneEntity(frame_id=WORLD_FRAME, id="tube", lifetime=forever)
-            cyan = _color(0.2, 0.8, 0.9, 0.15)
-            for p, lo_, hi_ in zip(pts[::step], k_lo[::step], k_hi[::step], strict=True):
-                size = lo_ + hi_
-                tube_entity.cubes.append(
-                    CubePrimitive(
-                        pose=_identity_pose(p + (hi_ - lo_) / 2),
-                        size=Vector3(x=size[0], y=size[1], z=size[2]),
-                        color=cyan,
-                    )
-                )
-            entities.append(tube_entity)
-    return SceneUpdate(entities=entities)
+    return out + [tube_entity]

@@ -161,36 +161,8 @@ class SafetyReport:
             )
             + f" in {self.window_source}, {self.samples} samples"
         )
-        if self.phases:
-            L.append("")
-            L.append(
-                f"{'phase':<16} {'from - to (s)':>17} {'samples':>8} {'max|e|':>8} {'min mrg':>8} "
-                f"{'clear':>8}  judged"
-            )
-            for p in self.phases:
-                mx = f"{p.max_abs_e:8.4f}" if p.max_abs_e is not None else f"{'-':>8}"
-                mg = f"{p.min_margin:8.4f}" if p.min_margin is not None else f"{'-':>8}"
-                cl = f"{p.min_clearance:8.4f}" if p.min_clearance is not None else f"{'-':>8}"
-                what = ("e, " if p.judged else "") + "clearance" + (" + floor" if p.floor else "")
-                tail = "; ".join(p.problems)
-                L.append(
-                    f"{p.name[:16]:<16} {f'{p.t0:.2f} - {p.t1:.2f}':>17} {p.samples:>8} {mx} {mg} {cl}  {what}"
-                    + (f"  ** {tail}" if tail else "")
-                )
+        L += self._phase_lines() + self._axis_lines()
         if self.axes:
-            L.append("")
-            L.append(
-                f"{'axis':<5} {'bound [-lo, +hi]':>18} {'max|e|':>9} {'RMS':>9} {'min margin (at s)':>21} "
-                f"{'inside %':>9} {'max|e1|':>9} {'tube mrg':>9}"
-            )
-            for a in self.axes:
-                e1 = f"{a.max_abs_e1:9.4f}" if a.max_abs_e1 is not None else f"{'-':>9}"
-                tube = f"{a.min_tube_margin:9.4f}" if a.min_tube_margin is not None else f"{'-':>9}"
-                L.append(
-                    f"{a.axis:<5} {f'[-{a.eps_lo:.4f}, +{a.eps_hi:.4f}]':>18} {a.max_abs_e:9.4f} "
-                    f"{a.rms_e:9.4f} {f'{a.min_margin:.4f} ({a.t_min_margin:.3f})':>21} {a.inside_pct:9.3f} "
-                    f"{e1} {tube}"
-                )
             L.append("")
             L.append(
                 f"inside the bound on every axis: {self.inside_pct:.3f} % of samples; tightest margin "
@@ -222,6 +194,32 @@ class SafetyReport:
         L.append(self.verdict_line())
         return "\n".join(L)
 
+    def _phase_lines(self) -> list[str]:
+        if not self.phases:
+            return []
+        L = ["", f"{'phase':<16} {'from - to (s)':>17} {'samples':>8} {'max|e|':>8} {'min mrg':>8} "
+             f"{'clear':>8}  judged"]
+        for p in self.phases:
+            cells = " ".join(_cell(v, 8) for v in (p.max_abs_e, p.min_margin, p.min_clearance))
+            what = ("e, " if p.judged else "") + "clearance" + (" + floor" if p.floor else "")
+            tail = "; ".join(p.problems)
+            L.append(f"{p.name[:16]:<16} {f'{p.t0:.2f} - {p.t1:.2f}':>17} {p.samples:>8} {cells}  {what}"
+                     + (f"  ** {tail}" if tail else ""))
+        return L
+
+    def _axis_lines(self) -> list[str]:
+        if not self.axes:
+            return []
+        L = ["", f"{'axis':<5} {'bound [-lo, +hi]':>18} {'max|e|':>9} {'RMS':>9} {'min margin (at s)':>21} "
+             f"{'inside %':>9} {'max|e1|':>9} {'tube mrg':>9}"]
+        for a in self.axes:
+            L.append(
+                f"{a.axis:<5} {f'[-{a.eps_lo:.4f}, +{a.eps_hi:.4f}]':>18} {a.max_abs_e:9.4f} "
+                f"{a.rms_e:9.4f} {f'{a.min_margin:.4f} ({a.t_min_margin:.3f})':>21} {a.inside_pct:9.3f} "
+                f"{_cell(a.max_abs_e1, 9)} {_cell(a.min_tube_margin, 9)}"
+            )
+        return L
+
     def verdict_line(self) -> str:
         src = "ground truth" if self.source == "truth" else "measured e1"
         if self.verdict == "PASS":
@@ -237,6 +235,11 @@ class SafetyReport:
         judged = (f"; what the log holds shows no failure ({self.samples} samples inside the bound)"
                   if self.samples else "")
         return "VERDICT: INCOMPLETE - no PASS on this evidence: " + "; ".join(self.missing) + judged
+
+
+def _cell(value: float | None, width: int) -> str:
+    """A number of the report's tables (4 decimals), or '-' when there is none."""
+    return f"{value:{width}.4f}" if value is not None else f"{'-':>{width}}"
 
 
 def axis_names(m: int, kind: str | None = None) -> list[str]:
@@ -615,6 +618,7 @@ def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:  # noq
     # -- Theorem 1's hypothesis ------------------------------------------------------------------------------
     if pos is not None and m:
         eps = _bounds_from(pos, meta, pos["t"][:1], m) if len(pos["t"]) else None
+        eps = (eps[0][0], eps[1][0]) if eps is not None else None
         judged_names = [p.name for k, p in enumerate(shape.phases) if judged_phase[k]]
         ev.theorem1 = th.check_theorem1(pos, theorem_law(meta, eps), pos_use, names,
                                         ", ".join(dict.fromkeys(judged_names)))

@@ -134,7 +134,11 @@ def _first_pass(run: RunLog) -> _Plan:
                     off_last = n_truth + int(off[-1])
             n_truth += int(keep.sum())
     present = {topic for topic in _TIME_FIELDS if run.has(topic)}
-    ts = {topic: (times[topic].result() if topic in present else None) for topic in _TIME_FIELDS}
+    ts: dict[str, np.ndarray | None] = {}
+    for topic in _TIME_FIELDS:
+        t = times[topic].result() if topic in present else None
+        # topics logged at the same steps share one time array: 8 bytes a step, not a topic
+        ts[topic] = next((u for u in ts.values() if u is not None and t is not None and np.array_equal(u, t)), t)
     events = list(run.events)
     span = [float(s[k]) for s in (ts[POS], ts[REF]) if s is not None and len(s) for k in (0, -1)]
     span += raw_span[:1] + raw_span[-1:] + [e.t for e in events]

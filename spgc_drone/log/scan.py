@@ -320,18 +320,9 @@ def open_file(path: str | Path, validate_crcs: bool = False) -> LogFile:
     return log
 
 
-def _from_summary(log: LogFile) -> bool:
-    """Fill ``log`` from the footer and summary; False if there is none usable (then the file is walked)."""
-    if log.size < 2 * len(MAGIC) + _FOOTER_SIZE:
-        return False
-    tail = log.pread(log.size - len(MAGIC) - _FOOTER_SIZE, _FOOTER_SIZE + len(MAGIC))
-    if tail[-len(MAGIC) :] != MAGIC or tail[0] != Opcode.FOOTER or _REC.unpack_from(tail, 0)[1] != 20:
-        return False
-    summary_start, _, _ = struct.unpack_from("<QQI", tail, 9)
-    footer_at = log.size - len(MAGIC) - _FOOTER_SIZE
-    if not (len(MAGIC) < summary_start <= footer_at):
-        return False
-    summary = log.pread(summary_start, footer_at - summary_start)
+def _summary_records(log: LogFile, summary: bytes) -> tuple[Statistics | None, list, list, list] | None:
+    """The summary section's records: schemas and channels go into ``log``; (statistics, chunk indexes,
+    metadata indexes, attachment indexes) are returned. None if it cannot be parsed."""
     stats: Statistics | None = None
     indexes: list[ChunkRef] = []
     meta_idx: list[MetadataIndex] = []
@@ -342,10 +333,10 @@ def _from_summary(log: LogFile) -> bool:
             op, ln = _REC.unpack_from(summary, pos)
             content = summary[pos + 9 : pos + 9 + ln]
             if len(content) != ln:
-                return False
+                return None
             if op == Opcode.SCHEMA:
-                s = _read(Schema, content)
-                log.schemas[s.id] = s
+                sc = _read(Schema, content)
+                log.schemas[sc.id] = sc
             elif op == Opcode.CHANNEL:
                 c = _read(Channel, content)
                 log.channels[c.id] = c
@@ -359,7 +350,25 @@ def _from_summary(log: LogFile) -> bool:
                 att_idx.append(_read(AttachmentIndex, content))
             pos += 9 + ln
     except Exception:  # noqa: BLE001 - a summary we cannot parse: walk the file instead
+        return None
+    return stats, indexes, meta_idx, att_idx
+
+
+def _from_summary(log: LogFile) -> bool:
+    """Fill ``log`` from the footer and summary; False if there is none usable (then the file is walked)."""
+    if log.size < 2 * len(MAGIC) + _FOOTER_SIZE:
         return False
+    tail = log.pread(log.size - len(MAGIC) - _FOOTER_SIZE, _FOOTER_SIZE + len(MAGIC))
+    if tail[-len(MAGIC) :] != MAGIC or tail[0] != Opcode.FOOTER or _REC.unpack_from(tail, 0)[1] != 20:
+        return False
+    summary_start, _, _ = struct.unpack_from("<QQI", tail, 9)
+    footer_at = log.size - len(MAGIC) - _FOOTER_SIZE
+    if not (len(MAGIC) < summary_start <= footer_at):
+        return False
+    parsed = _summary_records(log, log.pread(summary_start, footer_at - summary_start))
+    if parsed is None:
+        return False
+    stats, indexes, meta_idx, att_idx = parsed
     if stats is None or len(indexes) != stats.chunk_count or len(log.channels) < stats.channel_count:
         return False
     if stats.message_count and not indexes:
@@ -379,22 +388,46 @@ def _from_summary(log: LogFile) -> bool:
 
 def _walk(log: LogFile) -> None:
     """Record by record from the start: the path for files without a summary (killed writers)."""
-    pos = len(MAGIC)
+    walk = _Walk(log)
+    walk.records()
+    walk.close_or_stop()
+    if walk.loose:
+        _add_loose(log, walk.loose)
     size = log.size
-    loose: list[bytes] = []
-    footer = False
-    chunk: ChunkRef | None = None  # the last chunk, while its message indexes are read
-    index_cids: list[int] = []
+    log.complete = walk.footer and log.pread(size - len(MAGIC), len(MAGIC)) == MAGIC
+    if not log.complete and not log.stopped:
+        n = sum(1 for c in log.chunks if c.loose is None)
+        log.stopped = (
+            f"the file ends at byte {size} after {n} chunk(s) with no summary or footer (the writer did not "
+            f"finish: killed or crashed)"
+            if not walk.footer
+            else "the footer is not followed by the closing MCAP magic"
+        )
 
-    def close_chunk() -> None:
-        nonlocal chunk
+
+class _Walk:
+    """The state of a walk: the chunk whose message indexes are being read, messages outside chunks."""
+
+    def __init__(self, log: LogFile) -> None:
+        self.log = log
+        self.loose: list[bytes] = []
+        self.footer = False
+        self.chunk: ChunkRef | None = None  # the last chunk, while its message indexes are read
+        self.index_cids: list[int] = []
+
+    def where(self) -> str:
+        n = len(self.log.chunks) + (self.chunk is not None)
+        return f"after chunk {n - 1}" if n else "before the first chunk"
+
+    def close_chunk(self) -> None:
+        chunk, log = self.chunk, self.log
         if chunk is None:
             return
         k = len(log.chunks)
         log.chunks.append(chunk)
         raw = log.raw(k)
-        if index_cids:
-            chunk.channels = frozenset(index_cids)
+        if self.index_cids:
+            chunk.channels = frozenset(self.index_cids)
             ents = log.entries(k)
             _register_gaps(log, raw, ents, k)
         else:
@@ -404,91 +437,95 @@ def _walk(log: LogFile) -> None:
         for cid, e in ents.items():
             if len(e):
                 log.counts[cid] = log.counts.get(cid, 0) + len(e)
-        chunk = None
-        index_cids.clear()
+        self.chunk = None
+        self.index_cids.clear()
 
-    def where() -> str:
-        n = len(log.chunks) + (chunk is not None)
-        return f"after chunk {n - 1}" if n else "before the first chunk"
+    def close_or_stop(self) -> bool:
+        """Close the pending chunk; False (and ``stopped`` says why) if its contents are damaged."""
+        try:
+            self.close_chunk()
+        except LogFormatError as exc:
+            self.log.chunks.pop()
+            self.log.stopped = self.log.stopped or str(exc).removeprefix(f"{self.log.path}: ")
+            self.chunk = None
+            return False
+        return True
 
-    while pos < size:
+    def _truncated(self, pos: int, op: int, ln: int) -> str:
+        size = self.log.size
+        if op == Opcode.CHUNK:
+            k = len(self.log.chunks) + (self.chunk is not None)
+            return (f"truncated at byte {pos} in chunk {k}: the chunk record needs {9 + ln} bytes, the file has "
+                    f"{size - pos} (the writer stopped while writing it)")
+        name = Opcode(op).name.lower() if op in _VALID_OPS else f"0x{op:02x}"
+        return (f"truncated at byte {pos} in a {name} record {self.where()}: it needs {9 + ln} bytes, the file "
+                f"has {size - pos}")
+
+    def _stop_reason(self, pos: int) -> tuple[str, int, int]:
+        """(why the walk stops here or "", opcode, length) of the record at pos."""
+        size = self.log.size
         if size - pos < 9:
-            log.stopped = f"truncated at byte {pos} {where()}: {size - pos} bytes of a 9-byte record header"
-            break
-        op, ln = _REC.unpack_from(log.pread(pos, 9), 0)
+            return f"truncated at byte {pos} {self.where()}: {size - pos} bytes of a 9-byte record header", 0, 0
+        op, ln = _REC.unpack_from(self.log.pread(pos, 9), 0)
         if op not in _VALID_OPS and op < 0x80:
-            log.stopped = (
-                f"no MCAP record at byte {pos} {where()} (opcode 0x{op:02x}): the rest of the file is damaged "
-                f"(zeroed or overwritten)"
-            )
-            break
-        end = pos + 9 + ln
-        if end > size:
-            if op == Opcode.CHUNK:
-                k = len(log.chunks) + (chunk is not None)
-                log.stopped = (
-                    f"truncated at byte {pos} in chunk {k}: the chunk record needs {9 + ln} bytes, the file has "
-                    f"{size - pos} (the writer stopped while writing it)"
-                )
+            return (f"no MCAP record at byte {pos} {self.where()} (opcode 0x{op:02x}): the rest of the file is "
+                    f"damaged (zeroed or overwritten)"), op, ln
+        if pos + 9 + ln > size:
+            return self._truncated(pos, op, ln), op, ln
+        return "", op, ln
+
+    def records(self) -> None:
+        log = self.log
+        pos = len(MAGIC)
+        while pos < log.size:
+            stop, op, ln = self._stop_reason(pos)
+            if stop:
+                log.stopped = stop
+                return
+            end = pos + 9 + ln
+            if op == Opcode.MESSAGE_INDEX and self.chunk is not None:
+                self._message_index(pos, end)
+            elif not self.close_or_stop():
+                return
             else:
-                name = Opcode(op).name.lower() if op in _VALID_OPS else f"0x{op:02x}"
-                log.stopped = (
-                    f"truncated at byte {pos} in a {name} record {where()}: it needs {9 + ln} bytes, the file "
-                    f"has {size - pos}"
-                )
-            break
-        if op == Opcode.MESSAGE_INDEX and chunk is not None:
-            if not index_cids:
-                chunk.index_start = pos
-            (cid,) = struct.unpack_from("<H", log.pread(pos + 9, 2), 0)
-            index_cids.append(cid)
-            chunk.index_length = end - chunk.index_start
-        else:
-            try:
-                close_chunk()
-            except LogFormatError as exc:
-                log.chunks.pop()
-                log.stopped = str(exc).removeprefix(f"{log.path}: ")
-                chunk = None
-                break
-            if op == Opcode.CHUNK:
-                start_time, end_time = struct.unpack_from("<QQ", log.pread(pos + 9, 16), 0)
-                chunk = ChunkRef(record=pos, length=9 + ln, start_time=start_time, end_time=end_time)
-            elif op == Opcode.MESSAGE:
-                loose.append(log.pread(pos, 9 + ln))
-            elif op == Opcode.FOOTER:
-                footer = True
-            elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.ATTACHMENT):
-                _register(log, op, log.pread(pos + 9, ln))
-        log.bytes_used = end
-        pos = end
-        if footer:
-            break
-    try:
-        close_chunk()
-    except LogFormatError as exc:
-        log.chunks.pop()
-        log.stopped = log.stopped or str(exc).removeprefix(f"{log.path}: ")
-    if loose:
-        raw = b"".join(loose)
-        ref = ChunkRef(record=0, length=len(raw), start_time=0, end_time=0, loose=raw)
-        ref.walked = _walk_messages(raw, log, len(log.chunks))
-        ref.channels = frozenset(ref.walked)
-        times = [int(e[:, 0].min()) for e in ref.walked.values() if len(e)]
-        ref.start_time = min(times, default=0)
-        ref.end_time = max((int(e[:, 0].max()) for e in ref.walked.values() if len(e)), default=0)
-        for cid, e in ref.walked.items():
-            log.counts[cid] = log.counts.get(cid, 0) + len(e)
-        log.chunks.append(ref)
-    log.complete = footer and log.pread(size - len(MAGIC), len(MAGIC)) == MAGIC
-    if not log.complete and not log.stopped:
-        n = sum(1 for c in log.chunks if c.loose is None)
-        log.stopped = (
-            f"the file ends at byte {size} after {n} chunk(s) with no summary or footer (the writer did not "
-            f"finish: killed or crashed)"
-            if not footer
-            else "the footer is not followed by the closing MCAP magic"
-        )
+                self._record(pos, op, ln)
+            log.bytes_used = end
+            pos = end
+            if self.footer:
+                return
+
+    def _message_index(self, pos: int, end: int) -> None:
+        if not self.index_cids:
+            self.chunk.index_start = pos
+        (cid,) = struct.unpack_from("<H", self.log.pread(pos + 9, 2), 0)
+        self.index_cids.append(cid)
+        self.chunk.index_length = end - self.chunk.index_start
+
+    def _record(self, pos: int, op: int, ln: int) -> None:
+        log = self.log
+        if op == Opcode.CHUNK:
+            start_time, end_time = struct.unpack_from("<QQ", log.pread(pos + 9, 16), 0)
+            self.chunk = ChunkRef(record=pos, length=9 + ln, start_time=start_time, end_time=end_time)
+        elif op == Opcode.MESSAGE:
+            self.loose.append(log.pread(pos, 9 + ln))
+        elif op == Opcode.FOOTER:
+            self.footer = True
+        elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.ATTACHMENT):
+            _register(log, op, log.pread(pos + 9, ln))
+
+
+def _add_loose(log: LogFile, loose: list[bytes]) -> None:
+    """Messages written outside any chunk, as one walked pseudo-chunk."""
+    raw = b"".join(loose)
+    ref = ChunkRef(record=0, length=len(raw), start_time=0, end_time=0, loose=raw)
+    ref.walked = _walk_messages(raw, log, len(log.chunks))
+    ref.channels = frozenset(ref.walked)
+    times = [int(e[:, 0].min()) for e in ref.walked.values() if len(e)]
+    ref.start_time = min(times, default=0)
+    ref.end_time = max((int(e[:, 0].max()) for e in ref.walked.values() if len(e)), default=0)
+    for cid, e in ref.walked.items():
+        log.counts[cid] = log.counts.get(cid, 0) + len(e)
+    log.chunks.append(ref)
 
 
 def _register_gaps(log: LogFile, raw: bytes, ents: dict[int, np.ndarray], k: int) -> None:

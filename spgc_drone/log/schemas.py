@@ -256,16 +256,7 @@ class SignalLayout:
         for name, kind, tag, cache in self._plan:
             v = fields[name]
             if kind is FieldKind.FLOAT_ARRAY:
-                cls = v.__class__
-                if cls is np.ndarray and v.dtype is _F8:
-                    raw = v.tobytes()
-                elif cls is list or cls is tuple:  # struct is ~3x faster than numpy for short lists
-                    try:
-                        raw = _pack_doubles(len(v))(*v)
-                    except struct.error:  # nested or non-numeric: let numpy say what is wrong
-                        raw = np.asarray(v, dtype=np.float64).tobytes()
-                else:
-                    raw = np.asarray(v, dtype=np.float64).tobytes()
+                raw = _float_array_bytes(v)
             elif kind is FieldKind.FLOAT:
                 ap(tag)
                 ap(_PACK_D(v))
