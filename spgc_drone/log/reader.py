@@ -98,6 +98,20 @@ class Series(dict):
         self._lazy -= set(data)
 
 
+def _leading_t(arr: np.ndarray, starts: np.ndarray, lens: np.ndarray, cls: Any) -> np.ndarray | None:
+    """The t field of messages whose first field is a double ``t`` (field 1, as the recorder writes every
+    signal): 8 bytes a message, nothing else read. None when the messages do not start with it."""
+    fd = cls.DESCRIPTOR.fields_by_number.get(1)
+    if fd is None or fd.name != "t" or fd.type != fd.TYPE_DOUBLE or fd.is_repeated or not lens.size:
+        return None
+    if int(lens.min()) < 9:
+        return None
+    head = gather(arr, starts, 9)
+    if not np.all(head[:, 0] == 0x09):
+        return None
+    return np.ascontiguousarray(head[:, 1:]).view("<f8").ravel()
+
+
 def _field_names(cls: Any) -> set[str] | None:
     """Top-level field names of a flat message type (None if it nests messages: always read whole)."""
     from google.protobuf.descriptor import FieldDescriptor
@@ -325,6 +339,10 @@ class RunLog:
         """The wanted fields of one channel's messages in a batch, plus 't' (sim seconds: the message's own
         float t field, else its log time). Fixed-layout messages decode as views of the batch's buffer."""
         lens = h["len"].astype(np.int64) - 22
+        if names == {"t"}:
+            t = _leading_t(arr, offs + _PAYLOAD, lens, cls)
+            if t is not None:
+                return {"t": t}
         out = None
         if lens.size and np.all(lens == lens[0]):
             # whole rows (a memcpy each), then numpy views of the fields: faster than gathering

@@ -74,6 +74,14 @@ class _Times:
         self.parts.append(t[keep].copy())
         return keep
 
+    def add_times(self, t: np.ndarray) -> None:
+        t = np.asarray(t, float)
+        if len(t) and (t[0] < self.last or np.any(t[1:] < t[:-1])):
+            raise _FullArrays  # out of time order
+        if len(t):
+            self.last = float(t[-1])
+        self.parts.append(t.copy())
+
     def result(self) -> np.ndarray:
         return np.concatenate(self.parts) if self.parts else np.zeros(0)
 
@@ -108,20 +116,37 @@ def _ground_z_of(meta: dict[str, Any], truth_fields: set[str], p_shape: tuple[in
     return float(np.asarray(world["bounds_hi"], float)[2])
 
 
+def _probe(run: RunLog, times: dict[str, _Times], fields: dict[str, set[str]]) -> None:
+    """The fields, shapes and first rows of the controller, reference and tube topics, from the first batch
+    that has them (the first pass then reads only their times)."""
+    for topic in (POS, REF, TUBE):
+        if not run.has(topic):
+            continue
+        cols = next(iter(run.stream({topic: rp.REPORT_FIELDS[topic]})), {}).get(topic, {})
+        fields[topic] |= set(cols)
+        probe = _Times()
+        probe.add({k: cols[k] for k in (*_TIME_FIELDS[topic], "t") if k in cols})
+        times[topic].shapes, times[topic].first_rows = probe.shapes, probe.first_rows
+
+
 def _first_pass(run: RunLog) -> _Plan:
     times = {topic: _Times() for topic in _TIME_FIELDS}
     fields: dict[str, set[str]] = {topic: set() for topic in _TIME_FIELDS}
     meta = run.metadata
+    _probe(run, times, fields)
     off_first = off_last = -1
     n_truth = 0
     raw_span: list[float] = []
     gz_probe: float | None = None
-    for batch in run.stream(rp.REPORT_FIELDS):
+    wanted = {TRUTH: rp.REPORT_FIELDS[TRUTH], POS: ("t",), REF: ("t",), TUBE: ("t",)}
+    for batch in run.stream(wanted):
         for topic, cols in batch.items():
+            if topic != TRUTH:
+                times[topic].add_times(cols["t"])
+                continue
             fields[topic] |= set(cols)
-            keep = times[topic].add({k: cols[k] for k in (*_TIME_FIELDS[topic], "t") if k in cols},
-                                    unique=topic == TRUTH)
-            if topic != TRUTH or not len(cols["t"]):
+            keep = times[topic].add({k: cols[k] for k in (*_TIME_FIELDS[topic], "t") if k in cols}, unique=True)
+            if not len(cols["t"]):
                 continue
             raw_span += [float(cols["t"][0]), float(cols["t"][-1])]
             if gz_probe is None:
@@ -137,6 +162,7 @@ def _first_pass(run: RunLog) -> _Plan:
     ts: dict[str, np.ndarray | None] = {}
     for topic in _TIME_FIELDS:
         t = times[topic].result() if topic in present else None
+        times[topic].parts.clear()
         # topics logged at the same steps share one time array: 8 bytes a step, not a topic
         ts[topic] = next((u for u in ts.values() if u is not None and t is not None and np.array_equal(u, t)), t)
     events = list(run.events)
@@ -215,11 +241,26 @@ def _first_min(best: tuple[float, int] | None, values: np.ndarray, ids: np.ndarr
     return best
 
 
+def _groups(phase_idx: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """Starts and phase numbers of the runs of one phase in a block (samples are in time order)."""
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(phase_idx)) + 1])
+    return starts, phase_idx[starts].tolist()
+
+
 def _fold_phase(acc: dict[int, float], phase_idx: np.ndarray, values: np.ndarray, op: Any) -> None:
     """Per phase, a NaN-propagating running max or min (op = np.maximum or np.minimum) of rows of values."""
-    for k in np.unique(phase_idx).tolist():
-        v = op.reduce(values[phase_idx == k], axis=None)
+    if not len(phase_idx):
+        return
+    starts, phases = _groups(phase_idx)
+    per = op.reduceat(values, starts, axis=0)
+    per = op.reduce(per.reshape(len(starts), -1), axis=1)
+    for k, v in zip(phases, per.tolist(), strict=True):
         acc[k] = float(v if k not in acc else op(acc[k], v))
+
+
+def _held(t_src: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The rows report._hold takes: the last sample at or before each t (before the first: the first)."""
+    return np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, len(t_src) - 1)
 
 
 class _Rows:
@@ -347,7 +388,8 @@ class _Judge:
         e = np.asarray(e, float)
         if self.bound is not None:
             bt, bound = self._window(self.bound, self.plan.pos_t)
-            lo, hi = rp._hold(bt, bound["eps_lo"], t), rp._hold(bt, bound["eps_hi"], t)
+            j = _held(bt, t)
+            lo, hi = bound["eps_lo"][j], bound["eps_hi"][j]
         elif self.meta_bound is not None:
             lo, hi = np.tile(self.meta_bound[0], (len(t), 1)), np.tile(self.meta_bound[1], (len(t), 1))
         else:
@@ -387,7 +429,8 @@ class _Judge:
             return
         wt, rows = self._window(self.tube, tube_t)
         ts, es = t[tsel], e[tsel]
-        tm = np.minimum(es + rp._hold(wt, rows["k_lo"], ts), rp._hold(wt, rows["k_hi"], ts) - es)
+        j = _held(wt, ts)
+        tm = np.minimum(es + rows["k_lo"][j], rows["k_hi"][j] - es)
         self.tube_min = np.minimum(self.tube_min, tm.min(axis=0))
         self.tube_any = True
 
@@ -473,7 +516,9 @@ class _Clearance:
         finite = np.isfinite(clear)
         self.clear_finite |= bool(finite.any())
         _fold_phase(self.phase_clear, phase_idx, clear, np.minimum)
-        self.phase_finite |= set(np.unique(phase_idx[finite]).tolist())
+        starts, phases = _groups(phase_idx)
+        any_finite = np.logical_or.reduceat(finite, starts)
+        self.phase_finite |= {k for k, f in zip(phases, any_finite.tolist(), strict=True) if f}
 
     def _touch_rows(self, cols: dict[str, np.ndarray], keep: np.ndarray, p: np.ndarray | None, base: int,
                     n: int) -> None:
