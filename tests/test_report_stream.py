@@ -51,6 +51,8 @@ def test_a_long_synthetic_log_reports_the_same_streamed_as_on_full_arrays(long_l
     assert sum(1 for _ in run.stream(rp.REPORT_FIELDS)) > 3  # the reductions really span batches
     rep = assert_same_report(long_log)
     assert rep.verdict == "FAIL" and rep.samples == 40000
+    plan = rs._first_pass(open_log(long_log))  # the per-sample memory: one time array for the topics
+    assert plan.pos_t is plan.tt and plan.ref_t is plan.tt and plan.tube_t is plan.tt and len(plan.tt) == 40000
     assert any(f.startswith("left the bound") and "first at 21.300 s" in f for f in rep.failures)
     assert rep.min_margin < 0 and 21.3 <= rep.t_min_margin < 21.32
 

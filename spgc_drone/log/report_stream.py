@@ -30,6 +30,9 @@ TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, r
 _TIME_FIELDS = {TRUTH: ("p",), POS: ("eps_lo", "eps_hi", "e1"), REF: ("p_d",), TUBE: ("k_lo",)}
 
 
+_PENDING_MAX = 1 << 20  # times held back waiting for the truth's before a topic keeps its own
+
+
 class _FullArrays(Exception):
     """This log cannot be reduced in time order: judge it on full arrays."""
 
@@ -51,6 +54,9 @@ class _Times:
 
     def __init__(self) -> None:
         self.parts: list[np.ndarray] = []
+        self.like: _Times | None = None  # the truth's times, while this topic's are the same
+        self.n = 0  # of them, how many this topic has matched
+        self.pending = np.zeros(0)  # this topic's times the truth has not reached yet
         self.last = -np.inf
         self.shapes: dict[str, tuple[int, ...]] = {}
         self.first_rows: dict[str, np.ndarray] = {}  # the fields at the last sample of the first time
@@ -75,14 +81,58 @@ class _Times:
         return keep
 
     def add_times(self, t: np.ndarray) -> None:
+        """Times only, for a topic logged at the truth's steps: held once, as the truth's, while they agree."""
         t = np.asarray(t, float)
         if len(t) and (t[0] < self.last or np.any(t[1:] < t[:-1])):
             raise _FullArrays  # out of time order
         if len(t):
             self.last = float(t[-1])
-        self.parts.append(t.copy())
+        like = self.like
+        if like is None:
+            self.parts.append(t.copy())
+            return
+        self.pending = np.concatenate([self.pending, t])
+        self._match()
 
-    def result(self) -> np.ndarray:
+    def _match(self) -> None:
+        """Compare the pending times with the truth's that have been read since."""
+        pend = self.pending
+        k = min(self.like.count - self.n, len(pend))
+        if k and not np.array_equal(self.like.slice(self.n, self.n + k), pend[:k]) or len(pend) - k > _PENDING_MAX:
+            self._own(pend)
+            return
+        self.n += k
+        self.pending = pend[k:]
+
+    def _own(self, pend: np.ndarray) -> None:
+        """Stop following the truth: the times so far become this topic's own."""
+        self.parts = [self.like.slice(0, self.n), pend] if self.n else [pend]
+        self.like = None
+
+    def follow(self, like: _Times) -> None:
+        self.like, self.n, self.pending = like, 0, np.zeros(0)
+
+    @property
+    def count(self) -> int:
+        return sum(len(p) for p in self.parts)
+
+    def slice(self, a: int, b: int) -> np.ndarray:
+        out, base = [], 0
+        for p in self.parts:
+            lo, hi = max(a - base, 0), min(b - base, len(p))
+            if lo < hi:
+                out.append(p[lo:hi])
+            base += len(p)
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def result(self, truth: np.ndarray | None = None) -> np.ndarray:
+        """All the times (``truth``: the truth's result, shared when this topic followed it to the end)."""
+        if self.like is not None:
+            self._match()
+        if self.like is not None:
+            if not len(self.pending) and self.n == self.like.count and truth is not None:
+                return truth
+            self._own(self.pending)
         return np.concatenate(self.parts) if self.parts else np.zeros(0)
 
 
@@ -119,10 +169,14 @@ def _ground_z_of(meta: dict[str, Any], truth_fields: set[str], p_shape: tuple[in
 def _probe(run: RunLog, times: dict[str, _Times], fields: dict[str, set[str]]) -> None:
     """The fields, shapes and first rows of the controller, reference and tube topics, from the first batch
     that has them (the first pass then reads only their times)."""
-    for topic in (POS, REF, TUBE):
-        if not run.has(topic):
-            continue
-        cols = next(iter(run.stream({topic: rp.REPORT_FIELDS[topic]})), {}).get(topic, {})
+    wanted = {topic: rp.REPORT_FIELDS[topic] for topic in (POS, REF, TUBE) if run.has(topic)}
+    first: dict[str, dict[str, np.ndarray]] = {}
+    for batch in run.stream(wanted):  # usually the first batch has them all
+        first.update({topic: {k: np.array(v) for k, v in cols.items()}  # the buffer is reused: copy
+                      for topic, cols in batch.items() if topic not in first})
+        if len(first) == len(wanted):
+            break
+    for topic, cols in first.items():
         fields[topic] |= set(cols)
         probe = _Times()
         probe.add({k: cols[k] for k in (*_TIME_FIELDS[topic], "t") if k in cols})
@@ -134,6 +188,9 @@ def _first_pass(run: RunLog) -> _Plan:
     fields: dict[str, set[str]] = {topic: set() for topic in _TIME_FIELDS}
     meta = run.metadata
     _probe(run, times, fields)
+    for topic in (POS, REF, TUBE):
+        if run.has(TRUTH):
+            times[topic].follow(times[TRUTH])
     off_first = off_last = -1
     n_truth = 0
     raw_span: list[float] = []
@@ -159,12 +216,11 @@ def _first_pass(run: RunLog) -> _Plan:
                     off_last = n_truth + int(off[-1])
             n_truth += int(keep.sum())
     present = {topic for topic in _TIME_FIELDS if run.has(topic)}
-    ts: dict[str, np.ndarray | None] = {}
+    ts: dict[str, np.ndarray | None] = {TRUTH: times[TRUTH].result() if TRUTH in present else None}
+    for topic in (POS, REF, TUBE):  # topics logged at the truth's steps share its times: 8 bytes a step
+        ts[topic] = times[topic].result(ts[TRUTH]) if topic in present else None
     for topic in _TIME_FIELDS:
-        t = times[topic].result() if topic in present else None
         times[topic].parts.clear()
-        # topics logged at the same steps share one time array: 8 bytes a step, not a topic
-        ts[topic] = next((u for u in ts.values() if u is not None and t is not None and np.array_equal(u, t)), t)
     events = list(run.events)
     span = [float(s[k]) for s in (ts[POS], ts[REF]) if s is not None and len(s) for k in (0, -1)]
     span += raw_span[:1] + raw_span[-1:] + [e.t for e in events]
