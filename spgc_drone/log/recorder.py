@@ -446,17 +446,17 @@ def _obstacle_entity(wd: Mapping, forever: Duration) -> SceneEntity:
     return obstacles
 
 
+def _line(kind: int, thickness: float, color: Color, points: list[Point3] | None = None) -> LinePrimitive:
+    """A line in the world frame, its width in metres."""
+    return LinePrimitive(type=kind, pose=_identity_pose((0, 0, 0)), thickness=thickness, scale_invariant=False,
+                         color=color, points=points or [])
+
+
 def _world_box_entity(wd: Mapping, forever: Duration) -> SceneEntity:
     lo, hi = np.asarray(wd["bounds_lo"], float), np.asarray(wd["bounds_hi"], float)
     corners = [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
     edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-    box = LinePrimitive(
-        type=LinePrimitive.LINE_LIST,
-        pose=_identity_pose((0, 0, 0)),
-        thickness=0.03,
-        scale_invariant=False,
-        color=_color(0.6, 0.6, 0.6, 1.0),
-    )
+    box = _line(LinePrimitive.LINE_LIST, 0.03, _color(0.6, 0.6, 0.6, 1.0))
     for a, b in edges:
         for c in (corners[a], corners[b]):
             box.points.append(Point3(x=float(c[0]), y=float(c[1]), z=float(c[2])))
@@ -468,14 +468,8 @@ def _path_entities(path_points: np.ndarray, tube: tuple[np.ndarray, np.ndarray] 
     pts = np.asarray(path_points, dtype=float)
     if pts.shape[1] == 2:
         pts = np.column_stack([pts, np.zeros(len(pts))])
-    line = LinePrimitive(
-        type=LinePrimitive.LINE_STRIP,
-        pose=_identity_pose((0, 0, 0)),
-        thickness=0.04,
-        scale_invariant=False,
-        color=_color(0.1, 0.4, 1.0, 1.0),
-        points=[Point3(x=p[0], y=p[1], z=p[2]) for p in pts.tolist()],
-    )
+    line = _line(LinePrimitive.LINE_STRIP, 0.04, _color(0.1, 0.4, 1.0, 1.0),
+                 [Point3(x=p[0], y=p[1], z=p[2]) for p in pts.tolist()])
     out = [SceneEntity(frame_id=WORLD_FRAME, id="path", lifetime=forever, lines=[line])]
     if tube is None:
         return out
