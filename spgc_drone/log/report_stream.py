@@ -630,7 +630,7 @@ class _Controller:
             judged = [p.name for k, p in enumerate(plan.shape.phases) if plan.judged_phase[k]]
             t = plan.pos_t
             dt = np.diff(t) if t is not None and len(t) > 1 else np.zeros(0)
-            step = float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
+            step = float(np.median(dt[dt > 0], overwrite_input=True)) if np.any(dt > 0) else 0.0
             self.theorem = th.Theorem1Running(rp.theorem_law(plan.data.metadata, eps),
                                               set(th.POSITION_FIELDS) <= f, step, plan.names,
                                               ", ".join(dict.fromkeys(judged)))
@@ -716,7 +716,7 @@ def _clearance_evidence(ev: rp.Evidence, plan: _Plan, c: _Clearance) -> None:
     ev.phase_clear = [(c.phase_clear[k], bool(k in c.phase_obstacle and c.phase_obstacle[k] < 0))
                       if k in c.phase_finite else None for k in range(n_ph)]
     ev.has_truth = True
-    ev.step = float(np.median(np.diff(tt))) if len(tt) > 1 else 0.0
+    ev.step = float(np.median(np.diff(tt), overwrite_input=True)) if len(tt) > 1 else 0.0
 
 
 def _evidence(plan: _Plan, judge: _Judge | None, clearance: _Clearance | None,
