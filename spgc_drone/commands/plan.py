@@ -44,6 +44,14 @@ def plan_command(args) -> int:
     if args.eps is not None:
         e = np.full(3, args.eps)
         mission = dataclasses.replace(mission, eps_lo=e, eps_hi=e)
+    elif mission.eps_auto:  # the envelope search's bound (cached; searched first if absent)
+        from spgc_drone.evaluation.envelope import resolve_eps
+
+        try:
+            mission = resolve_eps(mission, progress=print)
+        except (ValueError, PlanError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 3
     try:
         plan = plan_mission(mission)
     except PlanError as exc:

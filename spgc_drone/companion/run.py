@@ -102,6 +102,13 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         mission = req.mission if isinstance(req.mission, Mission) else load_mission(req.mission)
     except (MissionError, OSError) as exc:
         return FlyOutcome(EXIT_BAD_MISSION, str(exc))
+    if getattr(mission, "eps_auto", False):  # eps: auto -> the envelope search's bound (cached per mission text)
+        from spgc_drone.evaluation.envelope import resolve_eps
+
+        try:
+            mission = resolve_eps(mission, progress=lambda text: _say(req, text))
+        except (ValueError, PlanError) as exc:
+            return FlyOutcome(EXIT_REFUSED, str(exc))
     from spgc_drone.mission.limits import log_dir_error
 
     if str(mission.kind) == "arm":
@@ -167,6 +174,9 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     if problem:  # before the simulator starts or a log file exists
         return FlyOutcome(EXIT_BAD_MISSION, problem)
     rec = Recorder.create(log_dir, mission.name, meta) if req.record else None
+    if rec is not None and getattr(mission, "envelope_search", None):
+        rec.event(0.0, "info", f"eps auto: {mission.eps_hi[0] * 1e3:.2f} mm from the envelope search "
+                  f"({mission.envelope_search['flights']} flights; metadata envelope_search)")
     sim = None
     pending: list = []
     runner: FlightRunner | None = None

@@ -149,6 +149,8 @@ def collect_metadata(
         params = {k: to_jsonable(getattr(mission, k)) for k in ("sim", "controller", "limits") if hasattr(mission, k)}
         if params:
             meta["parameters"] = params
+        if getattr(mission, "envelope_search", None):  # eps: auto: the envelope and the search behind the bound
+            meta["envelope_search"] = to_jsonable(mission.envelope_search)
         if world is None and getattr(mission, "world", None) is not None:
             world = mission.world
     if seed is not None:

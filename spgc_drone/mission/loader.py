@@ -12,6 +12,7 @@ import yaml
 from sim.params import Disturbances, SimConfig
 from sim.physics.wind import GustShape
 from spgc_drone.control.config import PRESETS, ControllerConfig, controller_preset
+from spgc_drone.mission.envelope import parse_envelope
 from spgc_drone.mission.limits import (
     MAX_HOLD_S,
     MAX_LIMITS,
@@ -69,6 +70,7 @@ TOP_KEYS = (
     "duration_hold",
     "max_flight_time",
     "arm",
+    "envelope",
 )
 MODES = ("torque", "attitude", "baseline")
 GUST_SHAPES = tuple(shape.value for shape in GustShape)
@@ -190,8 +192,12 @@ def mission_from_text(text: str, source: str, default_name: str = "mission") -> 
     if dim == 3 and d_q != sim.vehicle.radius:  # one body: the plan's certificate must cover the simulated one
         fail(src, get("d_q"), "d_q", f"the vehicle's radius sim.vehicle.radius = {sim.vehicle.radius} m (set "
              "both to the same value; planner.margin adds clearance)", f"{d_q} m")
-    if kind == MissionKind.ARM and get("eps") is None:
-        eps_lo = eps_hi = None  # the arm case carries its own bounds in its gains
+    envelope = parse_envelope(get("envelope"), src, sim.rate_hz) if get("envelope") else None
+    eps_auto = _is_auto(get("eps"))
+    if eps_auto and (envelope is None or dim != 3):
+        fail(src, get("eps"), "eps", "a number, [3] or {lo, hi}; 'auto' needs an envelope section (quadrotor)")
+    if eps_auto or (kind == MissionKind.ARM and get("eps") is None):
+        eps_lo = eps_hi = None  # the arm case carries its own bounds in its gains; auto: set by the search
     else:
         eps_lo, eps_hi = _eps(required("eps"), src, dim, fr)
 
@@ -319,7 +325,13 @@ def mission_from_text(text: str, source: str, default_name: str = "mission") -> 
         arm,
         lines,
         max_flight_time=cap,
+        envelope=envelope,
+        eps_auto=eps_auto,
     )
+
+
+def _is_auto(node: yaml.Node | None) -> bool:
+    return isinstance(node, yaml.ScalarNode) and node.value == "auto"
 
 
 def _check_point(src: str, key: str, node: yaml.Node, p: np.ndarray, world: World, d_q: float) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 import yaml
@@ -94,6 +95,9 @@ class Mission:
     arm: yaml.Node | None = None
     lines: Mapping[str, int] = field(default_factory=dict)
     max_flight_time: float | None = None  # s of sim time since the offboard switch (None: 2 x the flight + 30)
+    envelope: Any = None  # spgc_drone.mission.envelope.Envelope, or None
+    eps_auto: bool = False  # `eps: auto`: eps_lo/eps_hi stay None until evaluation.envelope.resolve_eps sets them
+    envelope_search: Mapping | None = None  # the search that set an automatic eps (logged with the run)
 
     def key_line(self, key: str) -> int | None:
         """Line of a dotted key ('goal', 'world.obstacles[2].radius'), or of its closest parent."""
