@@ -145,3 +145,16 @@ def test_eps_auto_resolves_from_the_saved_search_and_is_logged(found):
     assert rec["rounds"][0]["methods"]["de"]["flights"] >= 5 and rec["seed"] == 0
     other = mission_from_text(small(log_dir=str(Path(rec["cache"]).parents[1]), seed=5), "auto.yaml")
     assert cache_path(other) != Path(rec["cache"])  # another mission text: another search
+
+
+def test_two_factor_map_finds_the_boundary_and_draws_it(tmp_path):
+    from spgc_drone.evaluation.envelope_map import draw_map, run_map
+
+    mission = mission_from_text((ROOT / "missions" / "paper_world_1.yaml").read_text(), "pw1.yaml")
+    res = run_map(mission, ("mass", "gust"), grid=2, per_cell=1, duration=1.0, seed=0)
+    assert res.x.values == (0.6, 1.6) and res.y.values == (0.0, 18.0)
+    assert np.all(res.ratio[0] < 1.0) and not res.lost[0].any()  # no gust: inside the bound at either mass
+    assert res.lost[1, 0] or res.ratio[1, 0] > 1.0  # an 18 m/s step gust on the light vehicle breaks it
+    out = tmp_path / "map.png"
+    draw_map(res, str(out))
+    assert out.stat().st_size > 10_000 and "18" in res.table()
