@@ -108,7 +108,7 @@ def run_map(mission, pair: tuple[str, str], grid: int | None = 7, per_cell: int 
 
 
 def draw_map(result: MapResult, path: str) -> None:
-    """Heat map of the worst max|e| / eps with the boundary (ratio 1) drawn; lost-control cells hatched."""
+    """Heat map of the worst max|e| / eps with the boundary (ratio 1) drawn; lost-control cells black."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -130,16 +130,19 @@ def draw_map(result: MapResult, path: str) -> None:
             text = "lost" if r.lost[j, i] else f"{r.ratio[j, i]:.2f}"
             ax.text(i, j, text, ha="center", va="center", fontsize=7,
                     color="white" if r.lost[j, i] or r.ratio[j, i] > 2.5 else "black")
-    field = np.where(r.lost, 10 * top, r.ratio)
-    if np.nanmin(field) < 1.0 < np.nanmax(field):
-        cs = ax.contour(xi, yi, field, levels=[1.0], colors="blue", linewidths=2.0)
-        ax.clabel(cs, fmt={1.0: "max|e| = eps"}, fontsize=8)
+    broken = r.lost | (r.ratio >= 1.0)
+    for (j, i), b in np.ndenumerate(broken):  # the boundary: every cell edge between a kept and a broken cell
+        if i + 1 < broken.shape[1] and broken[j, i + 1] != b:
+            ax.plot([i + 0.5, i + 0.5], [j - 0.5, j + 0.5], color="blue", linewidth=2.5)
+        if j + 1 < broken.shape[0] and broken[j + 1, i] != b:
+            ax.plot([i - 0.5, i + 0.5], [j + 0.5, j + 0.5], color="blue", linewidth=2.5)
     ax.set_xticks(xi, [f"{v:g}" for v in np.round(xs, 3)])
     ax.set_yticks(yi, [f"{v:g}" for v in np.round(ys, 3)])
     ax.set_xlabel(r.x.label)
     ax.set_ylabel(r.y.label)
     ax.set_title(f"{r.mission} ({r.preset}): worst max|e| / eps, eps = {r.eps * 1e3:g} mm\n"
-                 f"{r.per_cell} flights per cell, {r.duration:g} s of the track, seed {r.seed}; blue: the boundary",
+                 f"{r.per_cell} flights per cell, {r.duration:g} s of the track, seed {r.seed}; "
+                 "blue: the boundary (max|e| = eps)",
                  fontsize=9)
     fig.colorbar(im, ax=ax, extend="max", label="worst max|e| / eps (1 = the bound)")
     fig.tight_layout()
