@@ -55,14 +55,14 @@ class MapResult:
 
     def table(self) -> str:
         head = f"{self.y.label} \\ {self.x.label}"
-        cols = [f"{v * self.x.scale:g}" for v in self.x.values]
+        cols = [f"{v * self.x.scale:.4g}" for v in self.x.values]
         lines = [f"worst max|e| / eps (eps {self.eps * 1e3:g} mm, {self.per_cell} flights per cell of "
                  f"{self.duration:g} s, seed {self.seed}; L = lost control)", head,
                  " " * 10 + "".join(f"{c:>8}" for c in cols)]
         for j, yv in enumerate(self.y.values):
             cells = "".join(f"{'L':>8}" if self.lost[j, i] else f"{self.ratio[j, i]:>8.2f}"
                             for i in range(len(self.x.values)))
-            lines.append(f"{yv * self.y.scale:>10g}{cells}")
+            lines.append(f"{yv * self.y.scale:>10.4g}{cells}")
         return "\n".join(lines)
 
 
