@@ -22,6 +22,9 @@ def register(subparsers) -> None:
     p.add_argument("--method", choices=["de", "random"], default=None,
                    help="de: differential evolution and random sampling on the same budget; random: only the latter")
     p.add_argument("--no-save", action="store_true", help="do not write the bound for `eps: auto` to reuse")
+    p.add_argument("--check", action="store_true",
+                   help="a fresh search (--seed, default the mission's seed + 1) at the bound saved for eps: auto: "
+                        "exit 0 if no case found breaks it, 1 if one does")
     p.add_argument("--map", metavar="A,B", default=None,
                    help="a two-factor map instead: gust,motor_tau | noise,control_rate | mass,gust")
     p.add_argument("--grid", type=positive_int, default=7, help="--map: cells per factor (default 7)")
@@ -53,7 +56,7 @@ def envelope(args) -> int:
         if mission.envelope is None:
             print(f"spgc envelope: {mission.path}: no 'envelope' section (see missions/README.md)", file=sys.stderr)
             return 2
-        return _bound(args, mission)
+        return _check(args, mission) if args.check else _bound(args, mission)
     except PlanError as exc:
         print(f"spgc envelope: {exc}", file=sys.stderr)
         return 3
@@ -134,3 +137,29 @@ def _map(args, mission) -> int:
     _say(result.table())
     _say(f"map: {out}")
     return 0
+
+
+def _check(args, mission) -> int:
+    from spgc_drone.evaluation.envelope import cache_path, falsify, resolve_eps, target_for
+
+    if not cache_path(mission).exists():
+        print(f"spgc envelope: --check: no bound saved for this mission text ({cache_path(mission)}); run "
+              "spgc envelope first", file=sys.stderr)
+        return 2
+    s = mission.envelope.search
+    resolved = resolve_eps(mission, progress=_say)
+    eps = float(resolved.eps_hi[0])
+    seed = s.seed + 1 if args.seed is None else args.seed
+    budget = args.budget or s.budget
+    target = target_for(resolved, eps, s.duration)
+    _say(f"fresh search at eps {eps * 1e3:.2f} mm (plan and barrier at that bound): {budget} flights per method, "
+         f"seed {seed}, {target.duration:.1f} s of the track per flight")
+    res = falsify(target, mission.envelope, budget, seed, args.method or s.method, _say)
+    for name, m in res.methods.items():
+        w = m.worst_axis() * 1e3
+        _say(f"{name:<10}{len(m.flown):>6} flights  worst max|e| {w[0]:.2f} / {w[1]:.2f} / {w[2]:.2f} mm  "
+             f"closest {m.best_score(target.eps):.3f} x eps")
+    worst = res.closest().score(target.eps)
+    verdict = "no case found breaks the bound" if worst < 1.0 else "a case breaks the bound"
+    _say(f"check: {verdict} (closest {worst:.3f} x eps over {len(res.flown)} flights)")
+    return 0 if worst < 1.0 else 1
