@@ -1,6 +1,6 @@
 """Mission YAML: bundled missions load and plan, frames convert once, bad input names file and line."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +44,9 @@ def error(tmp_path, text: str) -> MissionError:
 @pytest.mark.parametrize("path", QUAD, ids=lambda p: p.name)
 def test_bundled_quadrotor_missions_load_and_plan(path):
     m = load_mission(path)
+    if m.eps_auto:  # the search sets eps (tests/test_envelope.py); plan at the bound its first round starts from
+        e = np.full(3, m.envelope.search.eps_start)
+        m = replace(m, eps_lo=e, eps_hi=e)
     p = plan_mission(m)
     assert p.certificate.ok and np.all(p.min_tube_margin > 0)
     assert 3.0 < p.duration < 40.0

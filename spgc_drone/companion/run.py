@@ -79,6 +79,27 @@ def _source(req: FlyRequest, mission) -> str:
     return mission.name if isinstance(req.mission, Mission) else str(req.mission)
 
 
+def _auto_eps(req: FlyRequest, mission) -> tuple[Mission, str]:
+    """``eps: auto``: the mission with the envelope search's bound (cached per mission text), or why not."""
+    if not getattr(mission, "eps_auto", False):
+        return mission, ""
+    from spgc_drone.evaluation.envelope import resolve_eps
+    from spgc_drone.planning import PlanError
+
+    try:
+        return resolve_eps(mission, progress=lambda text: _say(req, text)), ""
+    except (ValueError, PlanError) as exc:
+        return mission, str(exc)
+
+
+def _log_auto_eps(rec, mission) -> None:
+    """An event at the start of the log saying where an automatic eps came from (the metadata holds the search)."""
+    search = getattr(mission, "envelope_search", None)
+    if rec is not None and search:
+        rec.event(0.0, "info", f"eps auto: {mission.eps_hi[0] * 1e3:.2f} mm from the envelope search "
+                  f"({search['flights']} flights; metadata envelope_search)")
+
+
 def fly_mission(req: FlyRequest) -> FlyOutcome:
 
     import numpy as np
@@ -102,13 +123,9 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         mission = req.mission if isinstance(req.mission, Mission) else load_mission(req.mission)
     except (MissionError, OSError) as exc:
         return FlyOutcome(EXIT_BAD_MISSION, str(exc))
-    if getattr(mission, "eps_auto", False):  # eps: auto -> the envelope search's bound (cached per mission text)
-        from spgc_drone.evaluation.envelope import resolve_eps
-
-        try:
-            mission = resolve_eps(mission, progress=lambda text: _say(req, text))
-        except (ValueError, PlanError) as exc:
-            return FlyOutcome(EXIT_REFUSED, str(exc))
+    mission, problem = _auto_eps(req, mission)
+    if problem:
+        return FlyOutcome(EXIT_REFUSED, problem)
     from spgc_drone.mission.limits import log_dir_error
 
     if str(mission.kind) == "arm":
@@ -174,9 +191,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     if problem:  # before the simulator starts or a log file exists
         return FlyOutcome(EXIT_BAD_MISSION, problem)
     rec = Recorder.create(log_dir, mission.name, meta) if req.record else None
-    if rec is not None and getattr(mission, "envelope_search", None):
-        rec.event(0.0, "info", f"eps auto: {mission.eps_hi[0] * 1e3:.2f} mm from the envelope search "
-                  f"({mission.envelope_search['flights']} flights; metadata envelope_search)")
+    _log_auto_eps(rec, mission)
     sim = None
     pending: list = []
     runner: FlightRunner | None = None

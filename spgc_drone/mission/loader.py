@@ -192,10 +192,7 @@ def mission_from_text(text: str, source: str, default_name: str = "mission") -> 
     if dim == 3 and d_q != sim.vehicle.radius:  # one body: the plan's certificate must cover the simulated one
         fail(src, get("d_q"), "d_q", f"the vehicle's radius sim.vehicle.radius = {sim.vehicle.radius} m (set "
              "both to the same value; planner.margin adds clearance)", f"{d_q} m")
-    envelope = parse_envelope(get("envelope"), src, sim.rate_hz) if get("envelope") else None
-    eps_auto = _is_auto(get("eps"))
-    if eps_auto and (envelope is None or dim != 3):
-        fail(src, get("eps"), "eps", "a number, [3] or {lo, hi}; 'auto' needs an envelope section (quadrotor)")
+    envelope, eps_auto = _envelope(get("envelope"), get("eps"), src, sim.rate_hz, dim)
     if eps_auto or (kind == MissionKind.ARM and get("eps") is None):
         eps_lo = eps_hi = None  # the arm case carries its own bounds in its gains; auto: set by the search
     else:
@@ -330,8 +327,13 @@ def mission_from_text(text: str, source: str, default_name: str = "mission") -> 
     )
 
 
-def _is_auto(node: yaml.Node | None) -> bool:
-    return isinstance(node, yaml.ScalarNode) and node.value == "auto"
+def _envelope(node: yaml.Node | None, eps: yaml.Node | None, src: str, rate_hz: float, dim: int):
+    """(Envelope or None, eps_auto): ``eps: auto`` needs an envelope (quadrotor) to take its bound from."""
+    envelope = parse_envelope(node, src, rate_hz) if node is not None else None
+    auto = isinstance(eps, yaml.ScalarNode) and eps.value == "auto"
+    if auto and (envelope is None or dim != 3):
+        fail(src, eps, "eps", "a number, [3] or {lo, hi}; 'auto' needs an envelope section (quadrotor)")
+    return envelope, auto
 
 
 def _check_point(src: str, key: str, node: yaml.Node, p: np.ndarray, world: World, d_q: float) -> None:

@@ -322,6 +322,9 @@ def check(p: Plan) -> None:
 def plan_mission(mission) -> Plan:
     """Plan a loaded Mission (spgc_drone.mission). PlanError messages name the mission file and key line."""
     settings = getattr(mission, "planner", None) or PlannerSettings()
+    if mission.eps_lo is None and getattr(mission, "eps_auto", False):
+        raise PlanError(PlanFailure.TUBE, f"{mission.path}: eps: auto: no bound yet (spgc envelope finds it; "
+                        "spgc fly and spgc plan do so first)", "eps")
     lim = mission.limits
     limits = lim if isinstance(lim, Limits) else Limits(lim.v_max, lim.a_max, lim.j_max)
     try:
