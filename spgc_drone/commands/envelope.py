@@ -116,7 +116,8 @@ def _bound(args, mission) -> int:
         _say(f"no finite bound: a flight in the envelope lost control ({flights} flights, {wall:.0f} s)")
         return 1
     _say(f"attainable bound: eps = (1 + {res.margin:g}) x {res.worst_axis.max() * 1e3:.2f} mm = {res.eps * 1e3:.2f} "
-         f"mm on every axis ({flights} flights of {res.duration:.1f} s, {wall:.0f} s wall)")
+         f"mm on every axis ({flights} flights of {' / '.join(f'{d:.1f}' for d in res.durations)} s by round, "
+         f"{wall:.0f} s wall)")
     if not args.no_save:
         _say(f"saved for eps: auto: {save_bound(mission, res)}")
     return 0

@@ -292,7 +292,7 @@ class BoundResult:
     rounds: list[SearchResult]
     budget: int
     seed: int
-    duration: float
+    durations: tuple[float, ...]  # s of the track flown per flight, per round (each round plans its own track)
     lost: bool  # some flight lost control: no finite bound
 
     def record(self) -> dict:
@@ -310,7 +310,7 @@ class BoundResult:
         return to_jsonable({
             "eps": self.eps, "margin": self.margin, "worst_axis_m": self.worst_axis, "lost": self.lost,
             "closest_case": dataclasses.asdict(self.closest.case), "closest_max_abs_e_m": self.closest.max_abs_e,
-            "budget_per_method": self.budget, "seed": self.seed, "flown_s": self.duration, "rounds": rounds,
+            "budget_per_method": self.budget, "seed": self.seed, "flown_s": self.durations, "rounds": rounds,
             "flights": sum(len(r.flown) for r in self.rounds)})
 
 
@@ -337,7 +337,7 @@ def attainable_bound(mission, budget: int | None = None, seed: int | None = None
     say(f"round 1: plan and barrier at eps {s.eps_start * 1e3:.1f} mm, {target.duration:.1f} s of the track per "
         f"flight, {budget} flights per method, seed {seed}")
     first = falsify(target, env, budget, seed, method, say)
-    rounds = [first]
+    rounds, durations = [first], [target.duration]
     worst = first.worst_axis()
     eps = max(s.eps_floor, (1.0 + s.margin) * float(worst.max()))
     if s.rounds == 2 and not np.any(worst >= LOST_ERROR):
@@ -350,12 +350,13 @@ def attainable_bound(mission, budget: int | None = None, seed: int | None = None
                                                        [(len(again), max(f.score(target.eps) for f in again))])},
                               target.eps, first.dims, time.perf_counter() - t0)
         rounds.append(second)
+        durations.append(target.duration)
         worst = np.maximum(worst, second.worst_axis())
         eps = max(s.eps_floor, (1.0 + s.margin) * float(worst.max()))
     flown = [f for r in rounds for f in r.flown]
     closest = max(flown, key=lambda f: float(f.max_abs_e.max()))
     lost = any(f.lost for f in flown)
-    return BoundResult(eps, s.margin, worst, closest, rounds, budget, seed, target.duration, lost)
+    return BoundResult(eps, s.margin, worst, closest, rounds, budget, seed, tuple(durations), lost)
 
 
 # -- eps: auto ------------------------------------------------------------------------------------------------
