@@ -294,6 +294,7 @@ class BoundResult:
     seed: int
     durations: tuple[float, ...]  # s of the track flown per flight, per round (each round plans its own track)
     lost: bool  # some flight lost control: no finite bound
+    revision: str = "unknown"  # the code revision when the search started
 
     def record(self) -> dict:
         """JSON-able summary: what the log and the cache keep."""
@@ -311,7 +312,7 @@ class BoundResult:
             "eps": self.eps, "margin": self.margin, "worst_axis_m": self.worst_axis, "lost": self.lost,
             "closest_case": dataclasses.asdict(self.closest.case), "closest_max_abs_e_m": self.closest.max_abs_e,
             "budget_per_method": self.budget, "seed": self.seed, "flown_s": self.durations, "rounds": rounds,
-            "flights": sum(len(r.flown) for r in self.rounds)})
+            "flights": sum(len(r.flown) for r in self.rounds), "code_revision": self.revision})
 
 
 def target_for(mission, eps: float, duration: float | None) -> Target:
@@ -327,6 +328,9 @@ def target_for(mission, eps: float, duration: float | None) -> Target:
 def attainable_bound(mission, budget: int | None = None, seed: int | None = None, method: str | None = None,
                      progress: Progress | None = None) -> BoundResult:
     """eps = (1 + margin) x the worst max|e| found in the mission's envelope (see the module docstring)."""
+    from spgc_drone.log.metadata import code_revision
+
+    revision = code_revision()
     env: Envelope = mission.envelope
     s = env.search
     budget = s.budget if budget is None else int(budget)
@@ -356,7 +360,7 @@ def attainable_bound(mission, budget: int | None = None, seed: int | None = None
     flown = [f for r in rounds for f in r.flown]
     closest = max(flown, key=lambda f: float(f.max_abs_e.max()))
     lost = any(f.lost for f in flown)
-    return BoundResult(eps, s.margin, worst, closest, rounds, budget, seed, tuple(durations), lost)
+    return BoundResult(eps, s.margin, worst, closest, rounds, budget, seed, tuple(durations), lost, revision)
 
 
 # -- eps: auto ------------------------------------------------------------------------------------------------
@@ -368,12 +372,9 @@ def cache_path(mission) -> Path:
 
 
 def save_bound(mission, result: BoundResult) -> Path:
-    from spgc_drone.log.metadata import code_revision
-
     path = cache_path(mission)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rec = {**result.record(), "mission": mission.name, "code_revision": code_revision(),
-           "envelope": _envelope_json(mission.envelope)}
+    rec = {**result.record(), "mission": mission.name, "envelope": _envelope_json(mission.envelope)}
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(rec, indent=1, sort_keys=True))
     tmp.replace(path)
