@@ -96,11 +96,12 @@ def test_search_space_holds_only_what_varies_and_decodes_inside_the_envelope():
     assert "gust_t" not in names and "gust_heading" not in names and fixed["gust_speed"] == 0.0
     dims, fixed = search_space(env, 10.0)
     rng = np.random.default_rng(0)
+    base = mission_from_text(AUTO, "a").sim
     for u in rng.random((50, len(dims))):
         c = decode(dims, fixed, u, 7)
         assert 0.0 <= c.wind_speed <= 3.0 and 0.85 <= c.mass_scale <= 1.15 and 0.02 <= c.motor_tau <= 0.05
         assert c.control_rate_hz in (500.0, 1000.0) and 0.0 <= c.gust_t <= 10.0
-        assert math.isclose(math.hypot(*sim_of(c, mission_from_text(AUTO, "a").sim).disturbances.wind[:2]),
+        assert math.isclose(math.hypot(*sim_of(c, base).disturbances.wind[:2]),
                             c.wind_speed, abs_tol=1e-12)
 
 
