@@ -365,16 +365,35 @@ def attainable_bound(mission, budget: int | None = None, seed: int | None = None
 
 # -- eps: auto ------------------------------------------------------------------------------------------------
 
+def _digest(mission) -> str:
+    return hashlib.sha256(mission.text.encode()).hexdigest()[:16]
+
+
 def cache_path(mission) -> Path:
     """Where the bound of this mission text is kept: <logging.dir>/envelope/<name>-<sha256 of the text>.json."""
-    digest = hashlib.sha256(mission.text.encode()).hexdigest()[:16]
-    return Path(getattr(mission.logging, "dir", None) or "logs") / "envelope" / f"{mission.name}-{digest}.json"
+    return Path(getattr(mission.logging, "dir", None) or "logs") / "envelope" / f"{mission.name}-{_digest(mission)}.json"
+
+
+def shipped_path(mission) -> Path:
+    """A bound shipped beside its mission file (<stem>.bound.json): used while it names this mission text."""
+    path = Path(str(mission.path))
+    return path.with_name(f"{path.stem}.bound.json")
+
+
+def _shipped_record(mission) -> tuple[Path, dict] | None:
+    path = shipped_path(mission)
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return (path, rec) if rec.get("mission_text_sha256") == _digest(mission) else None
 
 
 def save_bound(mission, result: BoundResult) -> Path:
     path = cache_path(mission)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rec = {**result.record(), "mission": mission.name, "envelope": _envelope_json(mission.envelope)}
+    rec = {**result.record(), "mission": mission.name, "mission_text_sha256": _digest(mission),
+           "envelope": _envelope_json(mission.envelope)}
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(rec, indent=1, sort_keys=True))
     tmp.replace(path)
@@ -397,7 +416,11 @@ def resolve_eps(mission, progress: Progress | None = None, fresh: bool = False):
         return mission
     say = progress or (lambda _text: None)
     path = cache_path(mission)
-    if path.exists() and not fresh:
+    shipped = None if fresh else _shipped_record(mission)
+    if shipped is not None:
+        path, rec = shipped
+        say(f"eps auto: {rec['eps'] * 1e3:.2f} mm from {path} (searched on revision {rec.get('code_revision')})")
+    elif path.exists() and not fresh:
         rec = json.loads(path.read_text())
         say(f"eps auto: {rec['eps'] * 1e3:.2f} mm from {path} (searched on revision {rec.get('code_revision')})")
     else:
