@@ -159,3 +159,17 @@ def test_two_factor_map_finds_the_boundary_and_draws_it(tmp_path):
     out = tmp_path / "map.png"
     draw_map(res, str(out))
     assert out.stat().st_size > 10_000 and "18" in res.table()
+
+
+def test_the_shipped_bound_is_used_only_for_the_mission_text_it_names(tmp_path):
+    import dataclasses
+
+    from spgc_drone.evaluation.envelope import _shipped_record, resolve_eps
+    from spgc_drone.mission import load_mission
+
+    mission = load_mission("missions/paper_world_1_auto.yaml")
+    resolved = resolve_eps(mission)  # no search: the shipped record names this text
+    assert resolved.envelope_search["cache"] == "missions/paper_world_1_auto.bound.json"
+    assert 0.0 < resolved.eps_hi[0] < 0.05
+    edited = dataclasses.replace(mission, text=mission.text + "\n# edited\n")
+    assert _shipped_record(edited) is None
