@@ -20,6 +20,7 @@ when the monitor itself would do any work (see ``_collide``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,11 +29,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from sim.params import SimConfig
+from sim.physics import rigid_body
 from sim.physics.collision import CollisionEvent, CollisionKind, CollisionMonitor
 from sim.physics.disturbances import Schedule
+from sim.physics.mixer import allocate, normalised_wrench
 from sim.physics.quadrotor import ground_height
-from sim.physics.sensors import _BLOCK, _NOISY, Sensors
+from sim.physics.sensors import BLOCK, Sensors, readings
 from sim.physics.wind import GustShape, gust_shape
+from spgc_drone.geometry import ARRAY, lever, normalisation_scales
 
 _SHAPE_CODE = {GustShape.STEP: 0, GustShape.ONE_MINUS_COS: 1, GustShape.RAMP: 2}
 
@@ -76,107 +80,15 @@ def step_batch(
 ) -> np.ndarray:
     """rigid_body.step for N vehicles: s (17, N), actual-thrust targets c (4, N), mass (N,), wind (3, N),
     push (6, N) or None (no push). Returns the new (17, N) state."""
-    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
-    c1, c2, c3, c4 = c
-    dt = k.dt
-    dec, mw = k.decay, k.mean_weight
-    m1 = c1 + (t1 - c1) * mw
-    m2 = c2 + (t2 - c2) * mw
-    m3 = c3 + (t3 - c3) * mw
-    m4 = c4 + (t4 - c4) * mw
-    t1 = c1 + (t1 - c1) * dec
-    t2 = c2 + (t2 - c2) * dec
-    t3 = c3 + (t3 - c3) * dec
-    t4 = c4 + (t4 - c4) * dec
-    a = k.lever
-    tr = a * (-m1 + m2 + m3 - m4)
-    tp = a * (m1 - m2 + m3 - m4)
-    ty = k.k_yaw * (m1 + m2 - m3 - m4)
-    if push is not None:
-        fx, fy, fz, mx, my, mz = push
-        tr, tp, ty = tr + mx, tp + my, ty + mz
-    thrust = m1 + m2 + m3 + m4
-
-    jx, jy, jz = k.Jx, k.Jy, k.Jz
-    kx, ky, kz = (jz - jy) / jx, (jx - jz) / jy, (jy - jx) / jz
-    ax1 = tr / jx - kx * wy * wz
-    ay1 = tp / jy - ky * wz * wx
-    az1 = ty / jz - kz * wx * wy
-    px_, py_, pz_ = wx + dt * ax1, wy + dt * ay1, wz + dt * az1
-    ax2 = tr / jx - kx * py_ * pz_
-    ay2 = tp / jy - ky * pz_ * px_
-    az2 = ty / jz - kz * px_ * py_
-    h = 0.5 * dt
-    nwx = wx + h * (ax1 + ax2)
-    nwy = wy + h * (ay1 + ay2)
-    nwz = wz + h * (az1 + az2)
-
-    ox, oy, oz = 0.5 * (wx + nwx), 0.5 * (wy + nwy), 0.5 * (wz + nwz)
-    rate = np.sqrt(ox * ox + oy * oy + oz * oz)
-    half = 0.5 * rate * dt
-    big = half > 1e-6
-    safe = np.where(big, rate, 1.0)
-    dw = np.where(big, np.cos(half), 1.0 - 0.5 * half * half)
-    sk = np.where(big, np.sin(half) / safe, h * (1.0 - half * half / 6.0))
-    dx, dy, dz = sk * ox, sk * oy, sk * oz
-    nqw = qw * dw - qx * dx - qy * dy - qz * dz
-    nqx = qw * dx + qx * dw + qy * dz - qz * dy
-    nqy = qw * dy - qx * dz + qy * dw + qz * dx
-    nqz = qw * dz + qx * dy - qy * dx + qz * dw
-    n = 1.0 / np.sqrt(nqw * nqw + nqx * nqx + nqy * nqy + nqz * nqz)
-    nqw = nqw * n
-    nqx = nqx * n
-    nqy = nqy * n
-    nqz = nqz * n
-
-    b3x = (qx * qz + qw * qy) + (nqx * nqz + nqw * nqy)
-    b3y = (qy * qz - qw * qx) + (nqy * nqz - nqw * nqx)
-    b3z = 1.0 - (qx * qx + qy * qy) - (nqx * nqx + nqy * nqy)
-    inv_m = 1.0 / mass
-    kd = k.drag * inv_m
-    ft = thrust * inv_m
-    wvx, wvy, wvz = wind
     if push is None:
-        ex = -ft * b3x + kd * wvx
-        ey = -ft * b3y + kd * wvy
-        ez = -ft * b3z + kd * wvz + k.gravity
-    else:
-        ex = fx * inv_m - ft * b3x + kd * wvx
-        ey = fy * inv_m - ft * b3y + kd * wvy
-        ez = fz * inv_m - ft * b3z + kd * wvz + k.gravity
-    den = 1.0 / (1.0 + kd * h)
-    nvx = (vx + dt * (ex - kd * 0.5 * vx)) * den
-    nvy = (vy + dt * (ey - kd * 0.5 * vy)) * den
-    nvz = (vz + dt * (ez - kd * 0.5 * vz)) * den
-    return np.stack(
-        (
-            px + h * (vx + nvx),
-            py + h * (vy + nvy),
-            pz + h * (vz + nvz),
-            nvx,
-            nvy,
-            nvz,
-            nqw,
-            nqx,
-            nqy,
-            nqz,
-            nwx,
-            nwy,
-            nwz,
-            t1,
-            t2,
-            t3,
-            t4,
-        )
-    )
+        push = np.zeros((6, s.shape[1]))
+    c1, c2, c3, c4 = c
+    return np.stack(rigid_body.step(s, c1, c2, c3, c4, mass, k, wind, push, ARRAY))  # type: ignore[arg-type]
 
 
 def level_batch(q: np.ndarray) -> np.ndarray:
     """rigid_body.level for (4, N) quaternions: roll = pitch = 0, yaw kept."""
-    qw, qx, qy, qz = q
-    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    zero = np.zeros_like(yaw)
-    return np.stack((np.cos(0.5 * yaw), zero, zero, np.sin(0.5 * yaw)))
+    return np.stack(rigid_body.level(*q, ops=ARRAY))
 
 
 class _Disturbances:
@@ -263,6 +175,41 @@ class _Disturbances:
         return out
 
 
+def _common_rate(configs: Sequence[SimConfig]) -> float:
+    """The one rate_hz every vehicle of a batch shares."""
+    if not configs:
+        raise ValueError("BatchQuadrotor needs at least one SimConfig")
+    rates = {c.rate_hz for c in configs}
+    if len(rates) != 1:
+        raise ValueError(f"every vehicle of a batch needs the same rate_hz, got {sorted(rates)}")
+    rate = rates.pop()
+    if rate <= 0.0:
+        raise ValueError(f"SimConfig.rate_hz must be > 0, got {rate}")
+    return rate
+
+
+def _batch_constants(configs: Sequence[SimConfig], dt: float) -> BatchConstants:
+    """Each vehicle's rigid_body.BodyConstants (validated as Quadrotor validates them), stacked field by field."""
+    per_vehicle = []
+    for i, cfg in enumerate(configs):
+        v, d = cfg.vehicle, cfg.disturbances
+        if d.motor_efficiency <= 0.0:
+            raise ValueError(f"vehicle {i}: Disturbances.motor_efficiency must be > 0, got {d.motor_efficiency}")
+        if v.mass <= 0.0 or v.rotor_thrust_max <= 0.0 or v.radius < 0.0 or v.drag_coeff < 0.0:
+            raise ValueError(
+                f"vehicle {i}: QuadParams: mass and rotor_thrust_max must be > 0, radius and drag_coeff >= 0"
+            )
+        tau = v.motor_tau if d.motor_tau is None else d.motor_tau
+        try:
+            per_vehicle.append(rigid_body.BodyConstants.make(
+                dt, v.gravity, tuple(c * d.inertia_scale for c in v.inertia), v.arm_length,
+                v.yaw_torque_per_thrust, v.drag_coeff, tau))
+        except ValueError as exc:
+            raise ValueError(f"vehicle {i}: {exc}") from exc
+    fields = [f.name for f in dataclasses.fields(BatchConstants)][1:]
+    return BatchConstants(dt, *(np.array([getattr(b, f) for b in per_vehicle], float) for f in fields))
+
+
 class BatchQuadrotor:
     """N quadrotor plants in lockstep at a fixed step 1 / rate_hz, each as sim.physics.quadrotor.Quadrotor.
 
@@ -280,15 +227,8 @@ class BatchQuadrotor:
         crash_tilt: float = math.radians(45.0),
     ) -> None:
         configs = list(configs)
-        if not configs:
-            raise ValueError("BatchQuadrotor needs at least one SimConfig")
         n = len(configs)
-        rates = {c.rate_hz for c in configs}
-        if len(rates) != 1:
-            raise ValueError(f"every vehicle of a batch needs the same rate_hz, got {sorted(rates)}")
-        rate = rates.pop()
-        if rate <= 0.0:
-            raise ValueError(f"SimConfig.rate_hz must be > 0, got {rate}")
+        rate = _common_rate(configs)
         starts = np.asarray(starts, dtype=float)
         if starts.shape != (n, 3):
             raise ValueError(f"starts must be ({n}, 3) for {n} configs, got shape {starts.shape}")
@@ -298,48 +238,17 @@ class BatchQuadrotor:
         self.n = n
         self.configs = configs
         self.dt = 1.0 / rate
-        dt = self.dt
         veh = [c.vehicle for c in configs]
         dist = [c.disturbances for c in configs]
-        for i, (v, d) in enumerate(zip(veh, dist, strict=True)):
-            if d.motor_efficiency <= 0.0:
-                raise ValueError(
-                    f"vehicle {i}: Disturbances.motor_efficiency must be > 0, got {d.motor_efficiency}"
-                )
-            if v.mass <= 0.0 or v.rotor_thrust_max <= 0.0 or v.radius < 0.0 or v.drag_coeff < 0.0:
-                raise ValueError(
-                    f"vehicle {i}: QuadParams: mass and rotor_thrust_max must be > 0, radius and "
-                    "drag_coeff >= 0"
-                )
-            if min(v.inertia) * d.inertia_scale <= 0.0:
-                raise ValueError(f"vehicle {i}: inertia must be > 0 on every axis")
-        taus = [v.motor_tau if d.motor_tau is None else d.motor_tau for v, d in zip(veh, dist, strict=True)]
-        if min(taus) < 0.0:
-            raise ValueError(f"motor_tau must be >= 0, got {taus}")
-        decay = np.array([0.0 if tau == 0.0 else math.exp(-dt / tau) for tau in taus])
-        mw = np.array([0.0 if tau == 0.0 else tau / dt * (1.0 - math.exp(-dt / tau)) for tau in taus])
+        self.consts = _batch_constants(configs, self.dt)
         arr = np.array
-        self.consts = BatchConstants(
-            dt,
-            arr([v.gravity for v in veh], float),
-            arr([v.inertia[0] * d.inertia_scale for v, d in zip(veh, dist, strict=True)], float),
-            arr([v.inertia[1] * d.inertia_scale for v, d in zip(veh, dist, strict=True)], float),
-            arr([v.inertia[2] * d.inertia_scale for v, d in zip(veh, dist, strict=True)], float),
-            arr([v.arm_length / math.sqrt(2.0) for v in veh], float),
-            arr([v.yaw_torque_per_thrust for v in veh], float),
-            arr([v.drag_coeff for v in veh], float),
-            decay,
-            mw,
-        )
         self.t_max = arr([v.rotor_thrust_max for v in veh], float)
         self.efficiency = arr([d.motor_efficiency for d in dist], float)
         self.dist = _Disturbances(configs)
         self._sensors = [Sensors(c.sensors, c.seed, c.vehicle.thrust_coeff) for c in configs]
-        self._sigma = np.stack([s._sigma for s in self._sensors])  # (N, 16)
-        self._bias = np.stack([s._bias for s in self._sensors])  # (N, 20)
         self._inv_kt = arr([1.0 / c.vehicle.thrust_coeff for c in configs])
-        self._errors = np.zeros((_BLOCK, 20, n))
-        self._row = _BLOCK
+        self._errors = np.zeros((BLOCK, 20, n))
+        self._row = BLOCK
         self.ground_z = arr([ground_height(w) for w in worlds], float)
         self.crash_speed = float(crash_speed)
         self._crash_cos = math.cos(crash_tilt)
@@ -365,7 +274,7 @@ class BatchQuadrotor:
         for i, m in enumerate(self.monitors):
             if m is not None:
                 m.jump(0.0, *(float(x) for x in self.s[0:3, i]))
-                self._due[i] = m._heap[0][0] if m._heap else math.inf
+                self._due[i] = m.next_due
 
     # --- time and state -------------------------------------------------------------------------------
     @property
@@ -468,90 +377,40 @@ class BatchQuadrotor:
         t = self.t
         for i in np.flatnonzero(due):
             m = self.monitors[i]
-            m._prev = (float(self._prev[0, i]), float(self._prev[1, i]), float(self._prev[2, i]))
-            m._s = float(before[i])
+            m.flown_unchecked(float(before[i]), self._prev[:, i].tolist())
             m.update(t, float(p[0, i]), float(p[1, i]), float(p[2, i]))
-            self._due[i] = m._heap[0][0] if m._heap else math.inf
+            self._due[i] = m.next_due
         self._prev = p.copy()
 
     def sync_monitors(self) -> None:
         """Bring every monitor's path length and last position up to date (before reading their bounds)."""
         for i, m in enumerate(self.monitors):
             if m is not None:
-                m._s = float(self._path[i])
-                m._prev = (float(self._prev[0, i]), float(self._prev[1, i]), float(self._prev[2, i]))
+                m.flown_unchecked(float(self._path[i]), self._prev[:, i].tolist())
 
     # --- sensing ----------------------------------------------------------------------------------------
     def acceleration(self) -> np.ndarray:
         """(3, N) true world acceleration now, as Quadrotor.acceleration (zero resting on the ground)."""
         t = self.t
         d = self.dist
-        s = self.s
-        mass = d.mass(t)
-        wind = d.wind(t)
         push = d.push(t)
-        qw, qx, qy, qz = s[6:10]
-        inv_m = 1.0 / mass
-        ft = (s[13] + s[14] + s[15] + s[16]) * inv_m
-        kd = self.consts.drag * inv_m
-        f = np.zeros((3, self.n)) if push is None else push[0:3]
-        a = np.stack(
-            (
-                f[0] * inv_m - ft * 2.0 * (qx * qz + qw * qy) - kd * (s[3] - wind[0]),
-                f[1] * inv_m - ft * 2.0 * (qy * qz - qw * qx) - kd * (s[4] - wind[1]),
-                f[2] * inv_m
-                - ft * (1.0 - 2.0 * (qx * qx + qy * qy))
-                - kd * (s[5] - wind[2])
-                + self.consts.gravity,
-            )
-        )
+        if push is None:
+            push = np.zeros((6, self.n))
+        a = np.stack(rigid_body.acceleration(self.s, d.mass(t), self.consts, d.wind(t), push))  # type: ignore
         rest = self.on_ground & (a[2] >= 0.0)
         return np.where(rest, 0.0, a)
 
     def _refill(self) -> None:
-        # Each vehicle's Generator draws its (BLOCK, 16) block as its own Sensors would.
+        # Each vehicle's Generator draws its block as its own Sensors would.
         for i, sen in enumerate(self._sensors):
-            block = np.zeros((_BLOCK, 20))
-            block[:, _NOISY] = sen._bias + sen._sigma * sen.rng.standard_normal((_BLOCK, 16))
-            self._errors[:, :, i] = block
+            self._errors[:, :, i] = sen.next_block()
         self._row = 0
 
     def measure(self) -> BatchMeasurement:
         """Sensor readings of every vehicle now (one noise draw per vehicle, as Quadrotor.measure)."""
-        s = self.s
-        a = self.acceleration()
-        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
-        fx, fy, fz = a[0], a[1], a[2] - self.consts.gravity
-        cx = 2.0 * (qy * fz - qz * fy)
-        cy = 2.0 * (qz * fx - qx * fz)
-        cz = 2.0 * (qx * fy - qy * fx)
-        k = self._inv_kt
         with np.errstate(invalid="ignore"):
-            y = np.stack(
-                (
-                    px,
-                    py,
-                    pz,
-                    vx,
-                    vy,
-                    vz,
-                    qw,
-                    qx,
-                    qy,
-                    qz,
-                    wx,
-                    wy,
-                    wz,
-                    fx - qw * cx + (qy * cz - qz * cy),
-                    fy - qw * cy + (qz * cx - qx * cz),
-                    fz - qw * cz + (qx * cy - qy * cx),
-                    np.sqrt(t1 * k),
-                    np.sqrt(t2 * k),
-                    np.sqrt(t3 * k),
-                    np.sqrt(t4 * k),
-                )
-            )
-        if self._row >= _BLOCK:
+            y = np.stack(readings(self.s, self.acceleration(), self.consts.gravity, self._inv_kt, ARRAY))
+        if self._row >= BLOCK:
             self._refill()
         y = y + self._errors[self._row]
         self._row += 1
@@ -572,7 +431,7 @@ class BatchQuadrotor:
 
 
 class BatchMixer:
-    """sim.physics.mixer.Mixer.from_normalized for N vehicles (the same saturation priority, vectorised)."""
+    """sim.physics.mixer.Mixer.from_normalized for N vehicles (mixer.allocate on arrays)."""
 
     def __init__(self, configs: Sequence[SimConfig]) -> None:
         veh = [c.vehicle for c in configs]
@@ -581,40 +440,19 @@ class BatchMixer:
                 raise ValueError(
                     "BatchMixer: arm_length, rotor_thrust_max and yaw_torque_per_thrust must be > 0"
                 )
-        self.lever = np.array([v.arm_length / math.sqrt(2.0) for v in veh])
+        self.lever = lever(np.array([v.arm_length for v in veh], float))
         self.k_yaw = np.array([v.yaw_torque_per_thrust for v in veh], float)
         self.thrust_max = np.array([v.rotor_thrust_max for v in veh], float)
-        self.roll_pitch_scale = 2.0 * self.lever * self.thrust_max
-        self.yaw_scale = 2.0 * self.k_yaw * self.thrust_max
-        self.thrust_scale = 4.0 * self.thrust_max
+        self.scales = normalisation_scales(self.lever, self.k_yaw, self.thrust_max)
+        self.roll_pitch_scale, self.yaw_scale, self.thrust_scale = self.scales
 
     def from_normalized(self, torque_norm: np.ndarray, thrust_norm: np.ndarray) -> np.ndarray:
         """(4, N) rotor thrusts from normalised torque (N, 3) in [-1, 1] and thrust (N,) in [0, 1]."""
         tn = np.asarray(torque_norm, float)
-        r = np.clip(tn[:, 0], -1.0, 1.0) * self.roll_pitch_scale
-        p = np.clip(tn[:, 1], -1.0, 1.0) * self.roll_pitch_scale
-        y = np.clip(tn[:, 2], -1.0, 1.0) * self.yaw_scale
-        f = np.clip(np.asarray(thrust_norm, float), 0.0, 1.0) * self.thrust_scale
-        return self.from_wrench(r, p, y, f)
+        f = np.asarray(thrust_norm, float)
+        return self.from_wrench(*normalised_wrench(self.scales, tn[:, 0], tn[:, 1], tn[:, 2], f, ARRAY))
 
     def from_wrench(
         self, roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, thrust: np.ndarray
     ) -> np.ndarray:
-        t_max = self.thrust_max
-        base = 0.25 * thrust
-        cr = 0.25 * roll / self.lever
-        cp = 0.25 * pitch / self.lever
-        cy = 0.25 * yaw / self.k_yaw
-        r1 = base - cr + cp
-        r2 = base + cr - cp
-        r3 = base + cr + cp
-        r4 = base - cr - cp
-        rr = np.stack((r1, r2, r3, r4))
-        out = (rr < 0.0).any(axis=0) | (rr > t_max).any(axis=0)
-        y_pos = np.minimum.reduce([cy, t_max - r1, t_max - r2, r3, r4])
-        y_neg = np.maximum.reduce([cy, -r1, -r2, r3 - t_max, r4 - t_max])
-        yv = np.where(cy > 0.0, y_pos, np.where(cy < 0.0, y_neg, cy))
-        yv = np.where(out, 0.0, yv)
-        mixed = np.stack((r1 + yv, r2 + yv, r3 - yv, r4 - yv))
-        mixed = np.where(out, rr, mixed)
-        return np.clip(mixed, 0.0, t_max)
+        return np.stack(allocate(self.lever, self.k_yaw, self.thrust_max, roll, pitch, yaw, thrust, ARRAY))

@@ -125,17 +125,7 @@ class CollisionMonitor:
 
     def update(self, t: float, x: float, y: float, z: float) -> None:
         """Account for the vehicle centre being at (x, y, z) at time t; checks only what could matter."""
-        prev = self._prev
-        if prev is None:  # first position: everything is due
-            self._prev = (x, y, z)
-            self._heap = [(-math.inf, i) for i in range(len(self._items))]
-            self._s_at = [self._s] * len(self._items)
-            ds = 0.0
-        else:
-            dx, dy, dz = x - prev[0], y - prev[1], z - prev[2]
-            ds = math.sqrt(dx * dx + dy * dy + dz * dz)
-            self._prev = (x, y, z)
-            self._s += ds
+        ds = self._advance(x, y, z)
         s = self._s
         heap = self._heap
         if heap[0][0] > s:
@@ -143,6 +133,30 @@ class CollisionMonitor:
         due = []
         while heap and heap[0][0] <= s:
             due.append(heapq.heappop(heap)[1])
+        worst = self._check(due, x, y, z, ds)
+        if worst < self.min_distance:
+            self.min_distance = worst
+        if worst < self._min_bound:
+            self._min_bound = worst
+        self.clearance = min(self._c)
+        self._record_contact(t, x, y, z, worst)
+
+    def _advance(self, x: float, y: float, z: float) -> float:
+        """Move to (x, y, z): the path length grows by the straight step; the first position makes all due."""
+        prev = self._prev
+        self._prev = (x, y, z)
+        if prev is None:
+            self._heap = [(-math.inf, i) for i in range(len(self._items))]
+            self._s_at = [self._s] * len(self._items)
+            return 0.0
+        dx, dy, dz = x - prev[0], y - prev[1], z - prev[2]
+        ds = math.sqrt(dx * dx + dy * dy + dz * dz)
+        self._s += ds
+        return ds
+
+    def _check(self, due: list[int], x: float, y: float, z: float, ds: float) -> float:
+        """Evaluate the due items at (x, y, z), reschedule them, and return the smallest clearance among them."""
+        s, heap = self._s, self._heap
         r, frac, c_all, s_at = self.radius, self.recheck_fraction, self._c, self._s_at
         worst = math.inf
         for i in due:
@@ -157,17 +171,32 @@ class CollisionMonitor:
             if c < worst:
                 worst = c
             heapq.heappush(heap, (s + frac * c if c > 0.0 else s, i))
-        if worst < self.min_distance:
-            self.min_distance = worst
-        if worst < self._min_bound:
-            self._min_bound = worst
-        self.clearance = min(c_all)
+        return worst
+
+    def _record_contact(self, t: float, x: float, y: float, z: float, worst: float) -> None:
         if self.clearance < 0.0:
             if not self.in_contact:
                 self.events.append(CollisionEvent(t, (x, y, z), worst))
             self.in_contact = True
         elif self.clearance >= self.hysteresis:
             self.in_contact = False
+
+    @property
+    def next_due(self) -> float:
+        """The path length at which the next item falls due for a check (inf when nothing is scheduled): until
+        then ``update`` only accumulates the path."""
+        return self._heap[0][0] if self._heap else math.inf
+
+    @property
+    def path_length(self) -> float:
+        """The path length flown so far, as the monitor counts it (straight steps between updates)."""
+        return self._s
+
+    def flown_unchecked(self, path_length: float, last: tuple[float, float, float]) -> None:
+        """The vehicle flew, without ``update`` calls, to ``last`` with ``path_length`` in all: what a caller that
+        accumulates the path itself (several vehicles at once) reports before the next due ``update``."""
+        self._s = float(path_length)
+        self._prev = (float(last[0]), float(last[1]), float(last[2]))
 
     def _pending_bound(self) -> float:
         s = self._s

@@ -1,50 +1,61 @@
-"""Quad-X control allocation (PX4 motor ordering).
+"""Quad-X control allocation (PX4 motor ordering) with the yaw-first saturation priority.
 
-Rotor positions in body FRD at 45 degrees with lever a = arm_length / sqrt(2):
-motor 1 front-right (+a, +a) CCW, motor 2 rear-left (-a, -a) CCW, motor 3 front-left (+a, -a) CW,
-motor 4 rear-right (-a, +a) CW. Each thrust T_i acts along -z_body, so
-
-    roll  = sum(-y_i T_i) = a (-T1 + T2 + T3 - T4)
-    pitch = sum( x_i T_i) = a ( T1 - T2 + T3 - T4)
-    yaw   = k_yaw (T1 + T2 - T3 - T4)        (CCW props push the body clockwise seen from above: +yaw in FRD)
-    thrust = T1 + T2 + T3 + T4
-
-The four sign rows are mutually orthogonal with norm^2 = 4, so the inverse is the transpose over 4; the mixer
-is written out in scalars because it runs every physics step (numpy on 4-vectors costs more than the math).
-Normalisation (MAVLink SET_ACTUATOR_CONTROL_TARGET): roll/pitch 1.0 = 2 a T_max, yaw 1.0 = 2 k_yaw T_max,
-thrust 1.0 = 4 T_max.
+The rotor layout, its sign rows and the normalisation of SET_ACTUATOR_CONTROL_TARGET are spgc_drone.geometry's
+(shared with the controller). ``allocate`` and ``normalised_wrench`` are written once for floats (the
+simulator's every physics step: numpy on 4-vectors costs more than the math) and for (N,) arrays
+(sim.physics.batch.BatchMixer).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from sim.params import QuadParams
+from spgc_drone.geometry import (
+    PITCH_SIGN,
+    ROLL_SIGN,
+    SCALAR,
+    YAW_SIGN,
+    Elementwise,
+    lever,
+    normalisation_scales,
+    quadx_wrench,
+    rotor_share,
+)
 
-# Sign of each rotor's contribution, PX4 order (motor 1..4).
-ROLL_SIGN = (-1.0, 1.0, 1.0, -1.0)
-PITCH_SIGN = (1.0, -1.0, 1.0, -1.0)
-YAW_SIGN = (1.0, 1.0, -1.0, -1.0)
-
-
-def rotor_positions(arm_length: float) -> np.ndarray:
-    """(4, 2) rotor (x, y) positions in body FRD, PX4 order."""
-    a = arm_length / math.sqrt(2.0)
-    return np.array([[a, a], [-a, -a], [a, -a], [-a, a]])
+__all__ = ["PITCH_SIGN", "ROLL_SIGN", "YAW_SIGN", "Mixer", "allocate", "normalised_wrench", "wrench_scalar"]
 
 
 def wrench_scalar(a: float, k_yaw: float, t1: float, t2: float, t3: float, t4: float) -> tuple[float, ...]:
     """(roll, pitch, yaw torque N m, collective thrust N) of four rotor thrusts; the hot-path form."""
-    return (
-        a * (-t1 + t2 + t3 - t4),
-        a * (t1 - t2 + t3 - t4),
-        k_yaw * (t1 + t2 - t3 - t4),
-        t1 + t2 + t3 + t4,
-    )
+    return quadx_wrench(a, k_yaw, t1, t2, t3, t4)
+
+
+def allocate(a: Any, k_yaw: Any, t_max: Any, roll: Any, pitch: Any, yaw: Any, thrust: Any,
+             ops: Elementwise = SCALAR) -> tuple:
+    """Rotor thrusts (T1, T2, T3, T4) for a body torque and collective thrust, saturation as Mixer describes."""
+    r1, r2, r3, r4, cy = rotor_share(a, k_yaw, roll, pitch, yaw, thrust)
+    out = ((r1 < 0.0) | (r2 < 0.0) | (r3 < 0.0) | (r4 < 0.0)
+           | (r1 > t_max) | (r2 > t_max) | (r3 > t_max) | (r4 > t_max))
+    # Largest s in [0, 1] keeping every rotor in [0, t_max]: rotors 1, 2 get +s cy, rotors 3, 4 -s cy.
+    y_pos = ops.minimum(cy, t_max - r1, t_max - r2, r3, r4)
+    y_neg = ops.maximum(cy, -r1, -r2, r3 - t_max, r4 - t_max)
+    y = ops.where(out, 0.0, ops.where(cy > 0.0, y_pos, ops.where(cy < 0.0, y_neg, cy)))
+    # The final clip only removes rounding at the bounds (and clips each rotor when yaw is dropped).
+    clip = ops.clip
+    return clip(r1 + y, 0.0, t_max), clip(r2 + y, 0.0, t_max), clip(r3 - y, 0.0, t_max), clip(r4 - y, 0.0, t_max)
+
+
+def normalised_wrench(scales: tuple, r: Any, p: Any, y: Any, f: Any, ops: Elementwise = SCALAR) -> tuple:
+    """Body torque (N m) and thrust (N) of normalised roll, pitch, yaw in [-1, 1] and thrust in [0, 1] (clipped
+    to them); ``scales`` as spgc_drone.geometry.normalisation_scales."""
+    rp, ys, ts = scales
+    clip = ops.clip
+    return clip(r, -1.0, 1.0) * rp, clip(p, -1.0, 1.0) * rp, clip(y, -1.0, 1.0) * ys, clip(f, 0.0, 1.0) * ts
 
 
 class Mixer:
@@ -61,22 +72,17 @@ class Mixer:
                 "Mixer: arm_length, rotor_thrust_max and yaw_torque_per_thrust must be > 0, got "
                 f"{params.arm_length}, {params.rotor_thrust_max}, {params.yaw_torque_per_thrust}"
             )
-        self.lever = params.arm_length / math.sqrt(2.0)
+        self.lever = lever(params.arm_length)
         self.k_yaw = params.yaw_torque_per_thrust
         self.thrust_max = params.rotor_thrust_max
         # Full-scale values of the normalised inputs.
-        self.roll_pitch_scale = 2.0 * self.lever * self.thrust_max
-        self.yaw_scale = 2.0 * self.k_yaw * self.thrust_max
-        self.thrust_scale = 4.0 * self.thrust_max
+        self.scales = normalisation_scales(self.lever, self.k_yaw, self.thrust_max)
+        self.roll_pitch_scale, self.yaw_scale, self.thrust_scale = self.scales
 
     def from_normalized(self, torque_norm: ArrayLike, thrust_norm: float) -> np.ndarray:
         """Rotor thrusts (4,) N from normalised torque in [-1, 1]^3 and thrust in [0, 1] (clipped to them)."""
-        r, p, y = _three(torque_norm)
-        r = min(1.0, max(-1.0, r)) * self.roll_pitch_scale
-        p = min(1.0, max(-1.0, p)) * self.roll_pitch_scale
-        y = min(1.0, max(-1.0, y)) * self.yaw_scale
-        f = min(1.0, max(0.0, float(thrust_norm))) * self.thrust_scale
-        return np.array(self.from_wrench_scalar(r, p, y, f))
+        return np.array(self.from_wrench_scalar(*normalised_wrench(self.scales, *_three(torque_norm),
+                                                                   float(thrust_norm))))
 
     def to_normalized(self, torque: ArrayLike, thrust: float) -> tuple[np.ndarray, float]:
         """Inverse of the normalisation (no clipping): (torque_norm (3,), thrust_norm)."""
@@ -92,37 +98,13 @@ class Mixer:
 
     def from_wrench_scalar(self, roll: float, pitch: float, yaw: float, thrust: float) -> tuple[float, ...]:
         """The allocation on plain floats (returns a 4-tuple); what from_wrench and the simulator use."""
-        t_max = self.thrust_max
-        base = 0.25 * thrust
-        cr = 0.25 * roll / self.lever
-        cp = 0.25 * pitch / self.lever
-        cy = 0.25 * yaw / self.k_yaw
-        # Roll/pitch/thrust part per rotor (signs: ROLL_SIGN, PITCH_SIGN), then yaw with YAW_SIGN (+ + - -).
-        r1 = base - cr + cp
-        r2 = base + cr - cp
-        r3 = base + cr + cp
-        r4 = base - cr - cp
-        if (r1 < 0.0 or r2 < 0.0 or r3 < 0.0 or r4 < 0.0
-                or r1 > t_max or r2 > t_max or r3 > t_max or r4 > t_max):
-            return _clip(r1, t_max), _clip(r2, t_max), _clip(r3, t_max), _clip(r4, t_max)
-        # Largest s in [0, 1] keeping every rotor in [0, t_max]: rotors 1, 2 get +s cy, rotors 3, 4 -s cy.
-        y = cy
-        if cy > 0.0:
-            y = min(cy, t_max - r1, t_max - r2, r3, r4)
-        elif cy < 0.0:
-            y = max(cy, -r1, -r2, r3 - t_max, r4 - t_max)
-        # The final clip only removes rounding at the bounds.
-        return _clip(r1 + y, t_max), _clip(r2 + y, t_max), _clip(r3 - y, t_max), _clip(r4 - y, t_max)
+        return allocate(self.lever, self.k_yaw, self.thrust_max, roll, pitch, yaw, thrust)
 
     def wrench(self, rotor_thrust: ArrayLike) -> tuple[np.ndarray, float]:
         """(torque (3,) N m, collective thrust N) produced by rotor thrusts (4,) N."""
         t1, t2, t3, t4 = _four(rotor_thrust)
         r, p, y, f = wrench_scalar(self.lever, self.k_yaw, t1, t2, t3, t4)
         return np.array([r, p, y]), f
-
-
-def _clip(x: float, hi: float) -> float:
-    return 0.0 if x < 0.0 else (hi if x > hi else x)
 
 
 def _three(x: ArrayLike) -> tuple[float, float, float]:

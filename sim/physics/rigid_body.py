@@ -17,13 +17,27 @@ the fastest time constant of the plant being the 30 ms motor lag (done exactly) 
 
 Forces: gravity +z (NED); thrust -sum(T) along body z; linear drag -drag_coeff (v - v_wind) (world frame, the
 isotropic lumped form of rotor drag); external push force (world) and torque (body); rotor torques from the
-quad-X geometry of sim.physics.mixer, yaw torque k_yaw T_i per rotor.
+quad-X geometry of spgc_drone.geometry (shared with the controller), yaw torque k_yaw T_i per rotor.
+
+Every equation here is plain arithmetic plus the primitives of ``ops``: on floats (SCALAR, the default) for
+the single plant, on (N,) arrays (ARRAY) for sim.physics.batch.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from spgc_drone.geometry import (
+    SCALAR,
+    Elementwise,
+    lever,
+    quadx_wrench,
+    quat_from_yaw,
+    quat_mul,
+    quat_normalise,
+    yaw_of,
+)
 
 State = tuple[float, ...]  # 17 floats, see module docstring
 
@@ -57,17 +71,18 @@ class BodyConstants:
         else:
             decay = math.exp(-dt / motor_tau)
             mean_weight = motor_tau / dt * (1.0 - decay)
-        lever = arm_length / math.sqrt(2.0)
-        return BodyConstants(dt, gravity, *inertia, lever, k_yaw, drag, decay, mean_weight)
+        return BodyConstants(dt, gravity, *inertia, lever(arm_length), k_yaw, drag, decay, mean_weight)
 
 
 def step(s: State, c1: float, c2: float, c3: float, c4: float, mass: float, c: BodyConstants,
          wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
-         push: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> State:
+         push: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+         ops: Elementwise = SCALAR) -> State:
     """Advance S by c.dt with actual-thrust targets c1..c4 (N, already saturated) held over the step.
 
     ``wind`` is the wind velocity (NED) over the step, ``push`` the external (force world, torque body).
-    Free flight only; ground contact is resolved by the caller.
+    Free flight only; ground contact is resolved by the caller. With ``ops`` = ARRAY every argument but c.dt
+    may be an (N,) array (sim.physics.batch steps N vehicles with these same lines).
     """
     px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
     dt = c.dt
@@ -82,48 +97,21 @@ def step(s: State, c1: float, c2: float, c3: float, c4: float, mass: float, c: B
     t2 = c2 + (t2 - c2) * dec
     t3 = c3 + (t3 - c3) * dec
     t4 = c4 + (t4 - c4) * dec
-    a = c.lever
     fx, fy, fz, mx, my, mz = push
-    tr = a * (-m1 + m2 + m3 - m4) + mx
-    tp = a * (m1 - m2 + m3 - m4) + my
-    ty = c.k_yaw * (m1 + m2 - m3 - m4) + mz
-    thrust = m1 + m2 + m3 + m4
-
-    # Body rates, Heun: J w_dot = tau - w x J w.
-    jx, jy, jz = c.Jx, c.Jy, c.Jz
-    kx, ky, kz = (jz - jy) / jx, (jx - jz) / jy, (jy - jx) / jz
-    ax1 = tr / jx - kx * wy * wz
-    ay1 = tp / jy - ky * wz * wx
-    az1 = ty / jz - kz * wx * wy
-    px_, py_, pz_ = wx + dt * ax1, wy + dt * ay1, wz + dt * az1
-    ax2 = tr / jx - kx * py_ * pz_
-    ay2 = tp / jy - ky * pz_ * px_
-    az2 = ty / jz - kz * px_ * py_
+    tr, tp, ty, thrust = quadx_wrench(c.lever, c.k_yaw, m1, m2, m3, m4)
+    tr, tp, ty = tr + mx, tp + my, ty + mz
+    nwx, nwy, nwz = _body_rates(wx, wy, wz, tr, tp, ty, c)
     h = 0.5 * dt
-    nwx = wx + h * (ax1 + ax2)
-    nwy = wy + h * (ay1 + ay2)
-    nwz = wz + h * (az1 + az2)
 
     # Attitude: q <- q (x) exp(mean rate * dt / 2).
     ox, oy, oz = 0.5 * (wx + nwx), 0.5 * (wy + nwy), 0.5 * (wz + nwz)
-    rate = math.sqrt(ox * ox + oy * oy + oz * oz)
+    rate = ops.sqrt(ox * ox + oy * oy + oz * oz)
     half = 0.5 * rate * dt
-    if half > 1e-6:
-        dw = math.cos(half)
-        sk = math.sin(half) / rate
-    else:  # series of sin(half)/rate: avoids 0/0; error below 1e-20
-        dw = 1.0 - 0.5 * half * half
-        sk = h * (1.0 - half * half / 6.0)
-    dx, dy, dz = sk * ox, sk * oy, sk * oz
-    nqw = qw * dw - qx * dx - qy * dy - qz * dz
-    nqx = qw * dx + qx * dw + qy * dz - qz * dy
-    nqy = qw * dy - qx * dz + qy * dw + qz * dx
-    nqz = qw * dz + qx * dy - qy * dx + qz * dw
-    n = 1.0 / math.sqrt(nqw * nqw + nqx * nqx + nqy * nqy + nqz * nqz)  # removes rounding drift only
-    nqw *= n
-    nqx *= n
-    nqy *= n
-    nqz *= n
+    big = half > 1e-6  # else the series of sin(half)/rate: avoids 0/0; error below 1e-20
+    dw = ops.where(big, ops.cos(half), 1.0 - 0.5 * half * half)
+    sk = ops.where(big, ops.sin(half) / ops.where(big, rate, 1.0), h * (1.0 - half * half / 6.0))
+    # The normalisation removes rounding drift only.
+    nqw, nqx, nqy, nqz = quat_normalise(quat_mul((qw, qx, qy, qz), (dw, sk * ox, sk * oy, sk * oz)), ops)
 
     # Translation: trapezoid, thrust direction (third column of R) averaged over the step, drag implicit.
     b3x = (qx * qz + qw * qy) + (nqx * nqz + nqw * nqy)
@@ -146,6 +134,22 @@ def step(s: State, c1: float, c2: float, c3: float, c4: float, mass: float, c: B
     )
 
 
+def _body_rates(wx, wy, wz, tr, tp, ty, c: BodyConstants) -> tuple:
+    """Body rates after one step, Heun: J w_dot = tau - w x J w."""
+    dt = c.dt
+    jx, jy, jz = c.Jx, c.Jy, c.Jz
+    kx, ky, kz = (jz - jy) / jx, (jx - jz) / jy, (jy - jx) / jz
+    ax1 = tr / jx - kx * wy * wz
+    ay1 = tp / jy - ky * wz * wx
+    az1 = ty / jz - kz * wx * wy
+    px_, py_, pz_ = wx + dt * ax1, wy + dt * ay1, wz + dt * az1
+    ax2 = tr / jx - kx * py_ * pz_
+    ay2 = tp / jy - ky * pz_ * px_
+    az2 = ty / jz - kz * px_ * py_
+    h = 0.5 * dt
+    return wx + h * (ax1 + ax2), wy + h * (ay1 + ay2), wz + h * (az1 + az2)
+
+
 def acceleration(s: State, mass: float, c: BodyConstants,
                  wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
                  push: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
@@ -163,7 +167,6 @@ def acceleration(s: State, mass: float, c: BodyConstants,
     )
 
 
-def level(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float]:
+def level(qw: float, qx: float, qy: float, qz: float, ops: Elementwise = SCALAR) -> tuple[float, float, float, float]:
     """The level attitude (roll = pitch = 0) with the same yaw (ZYX) as q."""
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
+    return quat_from_yaw(yaw_of((qw, qx, qy, qz), ops), ops)

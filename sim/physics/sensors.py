@@ -3,7 +3,7 @@
 Noise is white Gaussian with the 1-sigma values of sim.params.SensorNoise plus constant biases (accel, gyro).
 One draw of 16 standard normals per sample from a numpy Generator seeded with SimConfig.seed, always
 drawn (even when every sigma is zero) so that the stream, and hence a run, depends only on the seed and the
-number of samples. The draws are made in blocks of _BLOCK samples for speed; numpy's Generator yields the
+number of samples. The draws are made in blocks of BLOCK samples for speed; numpy's Generator yields the
 same numbers in blocks as one sample at a time, so this is invisible (tests/test_physics_sensors.py checks
 it). Attitude is reported without noise (it stands for a converged estimator's output); rotor speeds stand
 for ESC rpm feedback, omega_i = sqrt(T_i / thrust_coeff), with their own noise.
@@ -11,14 +11,15 @@ for ESC rpm feedback, omega_i = sqrt(T_i / thrust_coeff), with their own noise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim.params import SensorNoise
+from spgc_drone.geometry import SCALAR, Elementwise, quat_rotate_inverse
 
-_BLOCK = 1024
+BLOCK = 1024
+"""Samples of noise drawn at once (Sensors.next_block)."""
 # Channel layout of one sample: p (3), v (3), q (4, never noisy), gyro (3), accel (3), rotor speeds (4).
 _NOISY = [0, 1, 2, 3, 4, 5, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
 
@@ -57,35 +58,36 @@ class Sensors:
         p_bias = tuple(getattr(n, "position_bias", (0.0, 0.0, 0.0)))
         v_bias = tuple(getattr(n, "velocity_bias", (0.0, 0.0, 0.0)))
         self._bias = np.array([*p_bias, *v_bias, *n.gyro_bias, *n.accel_bias, 0.0, 0.0, 0.0, 0.0], float)
-        self._errors = np.zeros((_BLOCK, 20))
-        self._row = _BLOCK
+        self._errors = np.zeros((BLOCK, 20))
+        self._row = BLOCK
 
-    def _refill(self) -> None:
-        """Bias plus noise for the next _BLOCK samples, (BLOCK, 20); q's channels are zero."""
-        self._errors = np.zeros((_BLOCK, 20))
-        self._errors[:, _NOISY] = self._bias + self._sigma * self.rng.standard_normal((_BLOCK, 16))
-        self._row = 0
+    def next_block(self) -> np.ndarray:
+        """Bias plus noise for the next BLOCK samples, (BLOCK, 20) in the channel order of ``readings`` (q's
+        channels zero); what ``measure`` adds, one row per sample, and what a batch of plants draws per vehicle."""
+        errors = np.zeros((BLOCK, 20))
+        errors[:, _NOISY] = self._bias + self._sigma * self.rng.standard_normal((BLOCK, 16))
+        return errors
 
     def measure(self, t: float, s: tuple[float, ...], a: tuple[float, float, float],
                 gravity: float) -> Measurement:
         """Readings for the true state s (17-tuple of sim.physics.rigid_body) and world acceleration a."""
-        px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
-        # Specific force a - g in world, rotated to body by R^T: f_b = f + 2 w (f x u) + 2 u x (u x f)
-        # with u the vector part of q (the rotation of f by q's conjugate), cheaper than building R.
-        fx, fy, fz = a[0], a[1], a[2] - gravity
-        cx = 2.0 * (qy * fz - qz * fy)  # 2 (u x f)
-        cy = 2.0 * (qz * fx - qx * fz)
-        cz = 2.0 * (qx * fy - qy * fx)
-        k = self._inv_kt
-        sqrt = math.sqrt
-        y = np.array((
-            px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz,
-            fx - qw * cx + (qy * cz - qz * cy), fy - qw * cy + (qz * cx - qx * cz),
-            fz - qw * cz + (qx * cy - qy * cx),
-            sqrt(t1 * k), sqrt(t2 * k), sqrt(t3 * k), sqrt(t4 * k),
-        ))
-        if self._row >= _BLOCK:
-            self._refill()
+        y = np.array(readings(s, a, gravity, self._inv_kt))
+        if self._row >= BLOCK:
+            self._errors, self._row = self.next_block(), 0
         y += self._errors[self._row]
         self._row += 1
         return Measurement(t, y[0:3], y[3:6], y[6:10], y[10:13], y[13:16], y[16:20])
+
+
+def readings(s, a, gravity, inv_kt, ops: Elementwise = SCALAR) -> tuple:
+    """The 20 noise-free channels (p, v, q, gyro, specific force, rotor speeds) of the true state s (17-tuple
+    of sim.physics.rigid_body) and world acceleration a; floats, or (N,) arrays with ops = ARRAY.
+
+    Specific force: a - g in world, rotated to body by R^T (the rotation by q's conjugate, cheaper than building
+    R); rotor speeds omega_i = sqrt(T_i / thrust_coeff).
+    """
+    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
+    fbx, fby, fbz = quat_rotate_inverse((qw, qx, qy, qz), (a[0], a[1], a[2] - gravity))
+    sqrt = ops.sqrt
+    return (px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, fbx, fby, fbz,
+            sqrt(t1 * inv_kt), sqrt(t2 * inv_kt), sqrt(t3 * inv_kt), sqrt(t4 * inv_kt))

@@ -24,9 +24,22 @@ def _any(c: Any) -> bool:
     return bool(c)
 
 
+def _clip(x: Any, lo: Any, hi: Any) -> Any:
+    return lo if x < lo else (hi if x > hi else x)
+
+
+def _array_min(*xs: Any) -> Any:
+    return np.minimum.reduce(xs) if len(xs) > 2 else np.minimum(*xs)
+
+
+def _array_max(*xs: Any) -> Any:
+    return np.maximum.reduce(xs) if len(xs) > 2 else np.maximum(*xs)
+
+
 @dataclass(frozen=True)
 class Elementwise:
-    """sqrt, cos, sin, exp, atan2, abs, where(cond, a, b), minimum/maximum of two, any(cond) over all elements."""
+    """sqrt, cos, sin, exp, atan2, abs, where(cond, a, b), minimum/maximum of any number of operands,
+    clip(x, lo, hi), any(cond) over all elements."""
 
     sqrt: Callable[[Any], Any]
     cos: Callable[[Any], Any]
@@ -35,11 +48,12 @@ class Elementwise:
     atan2: Callable[[Any, Any], Any]
     abs: Callable[[Any], Any]
     where: Callable[[Any, Any, Any], Any]
-    minimum: Callable[[Any, Any], Any]
-    maximum: Callable[[Any, Any], Any]
+    minimum: Callable[..., Any]
+    maximum: Callable[..., Any]
+    clip: Callable[[Any, Any, Any], Any]
     any: Callable[[Any], bool]
 
 
-SCALAR = Elementwise(math.sqrt, math.cos, math.sin, math.exp, math.atan2, abs, _where, min, max, _any)
-ARRAY = Elementwise(np.sqrt, np.cos, np.sin, np.exp, np.arctan2, np.abs, np.where, np.minimum, np.maximum,
-                    lambda c: bool(np.any(c)))
+SCALAR = Elementwise(math.sqrt, math.cos, math.sin, math.exp, math.atan2, abs, _where, min, max, _clip, _any)
+ARRAY = Elementwise(np.sqrt, np.cos, np.sin, np.exp, np.arctan2, np.abs, np.where, _array_min, _array_max,
+                    np.clip, lambda c: bool(np.any(c)))

@@ -24,6 +24,8 @@ Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float
 
 def components(q: Any) -> tuple:
     """The components of q as a tuple: floats for a 1-D array (fast scalar arithmetic), rows for a 2-D one."""
+    if type(q) is tuple:
+        return q
     if isinstance(q, np.ndarray) and q.ndim == 1:
         return tuple(q.tolist())
     return tuple(q)
@@ -75,13 +77,8 @@ def quat_rotate(q: Sequence, v: Sequence) -> tuple:
 
 
 def quat_rotate_inverse(q: Sequence, v: Sequence) -> tuple:
-    """R(q)^T v (world to body) without building R: the rotation by q's conjugate."""
-    w, x, y, z = components(q)
-    vx, vy, vz = components(v)
-    cx = 2.0 * (y * vz - z * vy)
-    cy = 2.0 * (z * vx - x * vz)
-    cz = 2.0 * (x * vy - y * vx)
-    return (vx - w * cx + (y * cz - z * cy), vy - w * cy + (z * cx - x * cz), vz - w * cz + (x * cy - y * cx))
+    """R(q)^T v (world to body): the rotation by q's conjugate (sign flips are exact, so no rounding is added)."""
+    return quat_rotate(quat_conj(q), v)
 
 
 def quat_from_axis_angle(axis: Sequence, angle: Any, ops: Elementwise = SCALAR) -> tuple:
@@ -93,7 +90,7 @@ def quat_from_axis_angle(axis: Sequence, angle: Any, ops: Elementwise = SCALAR) 
 
 def quat_from_yaw(yaw: Any, ops: Elementwise = SCALAR) -> tuple:
     """The level attitude (roll = pitch = 0) with heading ``yaw`` (rad)."""
-    zero = 0.0 * yaw
+    zero = 0.0 if isinstance(yaw, (float, int)) else np.zeros_like(yaw)
     return (ops.cos(0.5 * yaw), zero, zero, ops.sin(0.5 * yaw))
 
 
