@@ -8,55 +8,66 @@ on top of the realised torque tau_0, with alpha_f the derivative of the filtered
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from spgc_drone.control.config import AttitudeGains, NominalVehicle
 from spgc_drone.control.filters import Butterworth2
-from spgc_drone.control.rotation import quat_conj, quat_mul, quat_to_rot, rot_to_quat
+from spgc_drone.geometry import (
+    SCALAR,
+    Elementwise,
+    lever,
+    normalisation_scales,
+    quadx_wrench,
+    quat_conj,
+    quat_mul,
+    rot_to_quat,
+    rot_to_quat_batch,
+)
 
 
-def _unit(v: Sequence[float]) -> tuple[float, float, float]:
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    return (v[0] / n, v[1] / n, v[2] / n)
-
-
-def _cross(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+def _cross(a: Sequence, b: Sequence) -> tuple:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def _dot(a: Sequence[float], b: Sequence[float]) -> float:
+def _dot(a: Sequence, b: Sequence):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def thrust_vector_to_attitude(
-    u: Sequence[float], yaw: float, u_dot: Sequence[float] | None = None
+    u: Sequence[float], yaw: float, u_dot: Sequence[float] | None = None, ops: Elementwise = SCALAR
 ) -> tuple[tuple[float, float, float, float], tuple[float, float, float]]:
     """Attitude target (w, x, y, z) whose body -z axis points along u, with heading ``yaw``; and the body
     rates (p, q, 0) that turn that axis as u turns (feed-forward from u_dot, e.g. m * jerk of the reference).
 
     In NED the thrust acts along -z_body, so z_b = -u/|u|. x_b is the heading direction projected orthogonal to
     z_b. With z_b_dot = -(I - z_b z_b^T) u_dot / |u| and z_b_dot = q x_b - p y_b (body rates), p and q follow.
+    With ops = ARRAY, u and u_dot are (3, N) and yaw (N,) or a float: q_des is then (4, N), the rates (3, N).
     """
-    n = math.sqrt(_dot(u, u))
-    if n < 1e-6:
-        u, n = (0.0, 0.0, -1.0), 1.0
-    zb = (-u[0] / n, -u[1] / n, -u[2] / n)
-    heading = (math.cos(yaw), math.sin(yaw), 0.0)
-    yb = _cross(zb, heading)
-    if _dot(yb, yb) < 1e-12:  # thrust axis horizontal along the heading: pick any orthogonal y
-        yb = _cross(zb, (0.0, 0.0, 1.0))
-    yb = _unit(yb)
+    ux, uy, uz = u[0], u[1], u[2]
+    n = ops.sqrt(ux * ux + uy * uy + uz * uz)
+    tiny = n < 1e-6
+    if ops.any(tiny):
+        ux, uy, uz, n = ops.where(tiny, 0.0, ux), ops.where(tiny, 0.0, uy), ops.where(tiny, -1.0, uz), \
+            ops.where(tiny, 1.0, n)
+    zb = (-ux / n, -uy / n, -uz / n)
+    zero = 0.0 * n
+    yb = _cross(zb, (ops.cos(yaw), ops.sin(yaw), zero))
+    flat = _dot(yb, yb) < 1e-12
+    if ops.any(flat):  # thrust axis horizontal along the heading: pick any orthogonal y
+        alt = _cross(zb, (zero, zero, zero + 1.0))
+        yb = tuple(ops.where(flat, a, b) for a, b in zip(alt, yb, strict=True))
+    ny = ops.sqrt(_dot(yb, yb))
+    yb = (yb[0] / ny, yb[1] / ny, yb[2] / ny)
     xb = _cross(yb, zb)
     R = ((xb[0], yb[0], zb[0]), (xb[1], yb[1], zb[1]), (xb[2], yb[2], zb[2]))
-    q_des = rot_to_quat(R)
+    q_des = rot_to_quat(R) if ops is SCALAR else rot_to_quat_batch(R)
     if u_dot is None:
-        return q_des, (0.0, 0.0, 0.0)
+        return q_des, (zero, zero, zero)
     k = _dot(zb, u_dot)
     # (I - zb zb^T) applied to -u_dot/|u|, written with zb = -u/|u|
     zdot = (-(u_dot[0] + k * zb[0]) / n, -(u_dot[1] + k * zb[1]) / n, -(u_dot[2] + k * zb[2]) / n)
-    return q_des, (-_dot(zdot, yb), _dot(zdot, xb), 0.0)
+    return q_des, (-_dot(zdot, yb), _dot(zdot, xb), zero)
 
 
 class QuadAllocation:
@@ -68,21 +79,16 @@ class QuadAllocation:
     """
 
     def __init__(self, vehicle: NominalVehicle) -> None:
-        a = vehicle.arm_length / math.sqrt(2.0)
-        self.a = a
+        self.a = lever(vehicle.arm_length)
         self.k = vehicle.yaw_torque_per_thrust
         self.T_max = vehicle.rotor_thrust_max
-        self.torque_scale = (2 * a * self.T_max, 2 * a * self.T_max, 2 * self.k * self.T_max)
-        self.thrust_scale = 4 * self.T_max
+        rp, yaw, self.thrust_scale = normalisation_scales(self.a, self.k, self.T_max)
+        self.torque_scale = (rp, rp, yaw)
 
     def wrench(self, T: Sequence[float]) -> tuple[tuple[float, float, float], float]:
         """Body torques (N m) and collective thrust (N) of rotor thrusts T (N)."""
-        a, k = self.a, self.k
-        t1, t2, t3, t4 = T
-        roll = a * (-t1 + t2 + t3 - t4)
-        pitch = a * (t1 - t2 + t3 - t4)
-        yaw = k * (t1 + t2 - t3 - t4)
-        return (roll, pitch, yaw), t1 + t2 + t3 + t4
+        roll, pitch, yaw, thrust = quadx_wrench(self.a, self.k, *T)
+        return (roll, pitch, yaw), thrust
 
     def normalise(self, torque: Sequence[float], thrust: float) -> tuple[tuple[float, float, float], float]:
         s = self.torque_scale
@@ -148,36 +154,12 @@ class INDIAttitude:
         inv_dt = 1.0 / dt
         alpha_f = tuple((wf[i] - self._w_prev[i]) * inv_dt for i in range(3))
         self._w_prev = wf
-        qe = quat_mul(quat_conj(q), q_des)
-        s = 2.0 if qe[0] >= 0 else -2.0
-        err = (s * qe[1], s * qe[2], s * qe[3])
-        Kp, Kd, J = self.Kp, self.Kd, self.J
-        alpha_des = tuple(Kp[i] * err[i] + Kd[i] * (omega_ff[i] - float(gyro[i])) for i in range(3))
-        if self._tilt_limit is not None:
-            alpha_des = self._tilt_priority(err, gyro, omega_ff, alpha_des)
-        tau = tuple(tau0[i] + J[i] * (alpha_des[i] - alpha_f[i]) for i in range(3))
+        gyro = [float(g) for g in gyro]
+        tau, alpha_des, err = indi_terms(quat_mul(quat_conj(q), q_des), gyro, omega_ff, tau0, alpha_f, self.Kp,
+                                         self.Kd, self.J, self._tilt_limit)
         if self._lead is not None:
             tau = self._motor_lead(tau, first, dt)
         return AttitudeOutput(tau=tau, alpha_des=alpha_des, alpha_f=alpha_f, att_error=err)
-
-    def _tilt_priority(self, err, gyro, omega_ff, alpha_des) -> tuple[float, float, float]:
-        """Roll and pitch as a rate cascade whose rate demand is the square-root braking curve for large errors.
-
-        alpha_des = Kd (omega_cmd + omega_ff - omega) with omega_cmd = (Kp / Kd) err is the PD exactly; the
-        demand is limited to sqrt(2 a |err|) (a = tilt_accel_limit), the rate from which the vehicle can still
-        brake to the target at a, so a tilt demand beyond the torque the rotors have does not overshoot into a
-        saturated limit cycle.
-        """
-        a = self._tilt_limit
-        out = list(alpha_des)
-        for i in range(2):
-            e = err[i]
-            w_cmd = self.Kp[i] / self.Kd[i] * e
-            w_max = math.sqrt(2.0 * a * abs(e))
-            if abs(w_cmd) > w_max:
-                w_cmd = w_max if e > 0 else -w_max
-                out[i] = self.Kd[i] * (w_cmd + omega_ff[i] - float(gyro[i]))
-        return (out[0], out[1], out[2])
 
     def _motor_lead(self, tau: tuple[float, float, float], first: bool, dt: float) -> tuple[float, float, float]:
         """Roll and pitch torque through the motor-inverse lead (yaw is left to the slow yaw loop)."""
@@ -188,18 +170,39 @@ class INDIAttitude:
             return tau
         out = [0.0, 0.0]
         for i in range(2):
-            out[i] = _lead_step(tn, tf, dt, tau[i], self._lead_x[i], self._lead_y[i])
+            out[i] = lead_step(tn, tf, dt, tau[i], self._lead_x[i], self._lead_y[i])
             self._lead_x[i] = tau[i]
             self._lead_y[i] = out[i]
         return (out[0], out[1], tau[2])
 
 
-def _lead_step(tn: float, tf: float, dt: float, x: float, x_prev: float, y_prev: float) -> float:
+def indi_terms(qe, gyro, omega_ff, tau0, alpha_f, Kp, Kd, J, tilt_limit, ops: Elementwise = SCALAR):
+    """The INDI law per axis: (tau, alpha_des, att_error), each a 3-tuple of floats or of (N,) arrays.
+
+    err = 2 sign(q_e,w) q_e,vec; alpha_des = Kp err + Kd (omega_ff - omega), roll and pitch limited by the
+    square-root braking curve when ``tilt_limit`` is set; tau = tau_0f + J (alpha_des - alpha_f). ``qe`` is
+    q^-1 q_des; gains Kp, Kd, J are per axis.
+
+    The tilt priority treats roll and pitch as a rate cascade: alpha_des = Kd (omega_cmd + omega_ff - omega)
+    with omega_cmd = (Kp / Kd) err is the PD exactly; the demand is limited to sqrt(2 a |err|) (a =
+    tilt_limit), the rate from which the vehicle can still brake to the target at a, so a tilt demand beyond the
+    torque the rotors have does not overshoot into a saturated limit cycle.
+    """
+    s = ops.where(qe[0] >= 0, 2.0, -2.0)
+    err = (s * qe[1], s * qe[2], s * qe[3])
+    alpha_des = [Kp[i] * err[i] + Kd[i] * (omega_ff[i] - gyro[i]) for i in range(3)]
+    if tilt_limit is not None:
+        for i in range(2):
+            e = err[i]
+            w_cmd = Kp[i] / Kd[i] * e
+            w_max = ops.sqrt(2.0 * tilt_limit * ops.abs(e))
+            limited = Kd[i] * (ops.where(e > 0, w_max, -w_max) + omega_ff[i] - gyro[i])
+            alpha_des[i] = ops.where(ops.abs(w_cmd) > w_max, limited, alpha_des[i])
+    tau = tuple(tau0[i] + J[i] * (alpha_des[i] - alpha_f[i]) for i in range(3))
+    return tau, tuple(alpha_des), err
+
+
+def lead_step(tn: float, tf: float, dt: float, x: float, x_prev: float, y_prev: float) -> float:
     """One backward-Euler step of (1 + tn s) / (1 + tf s)."""
     return (tf * y_prev + tn * (x - x_prev) + dt * x) / (tf + dt)
 
-
-def thrust_axis(q: Sequence[float]) -> tuple[float, float, float]:
-    """World direction of the thrust (-z body) for attitude q."""
-    R = quat_to_rot(q)
-    return (-R[0][2], -R[1][2], -R[2][2])

@@ -18,11 +18,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from spgc_drone.control import blf
+from spgc_drone.control.attitude import indi_terms, lead_step, thrust_vector_to_attitude
 from spgc_drone.control.config import ControllerConfig
 from spgc_drone.control.filters import Butterworth2
-from spgc_drone.control.position import SPGCController
+from spgc_drone.control.position import SPGCController, apply_pinv, law_terms
 from spgc_drone.control.quad import MIN_THRUST_FRACTION, position_gains
+from spgc_drone.geometry import (
+    ARRAY,
+    lever,
+    normalisation_scales,
+    quadx_wrench,
+    quat_conj,
+    quat_mul,
+    quat_to_rot,
+    rot_to_quat_batch,  # noqa: F401  (re-exported: the batch's public name)
+)
 
 
 @dataclass
@@ -81,59 +91,10 @@ class BatchButterworth2:
         return y
 
 
-def _dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def rot_to_quat_batch(R) -> np.ndarray:
-    """rotation.rot_to_quat (Shepperd, w >= 0) for R given as nested 3 x 3 of (N,) arrays; returns (4, N)."""
-    tr = R[0][0] + R[1][1] + R[2][2]
-    with np.errstate(invalid="ignore", divide="ignore"):  # every branch is computed, one is kept
-        s0 = 2.0 * np.sqrt(1.0 + tr)
-        q0 = (0.25 * s0, (R[2][1] - R[1][2]) / s0, (R[0][2] - R[2][0]) / s0, (R[1][0] - R[0][1]) / s0)
-        s1 = 2.0 * np.sqrt(1.0 + R[0][0] - R[1][1] - R[2][2])
-        q1 = ((R[2][1] - R[1][2]) / s1, 0.25 * s1, (R[0][1] + R[1][0]) / s1, (R[0][2] + R[2][0]) / s1)
-        s2 = 2.0 * np.sqrt(1.0 + R[1][1] - R[0][0] - R[2][2])
-        q2 = ((R[0][2] - R[2][0]) / s2, (R[0][1] + R[1][0]) / s2, 0.25 * s2, (R[1][2] + R[2][1]) / s2)
-        s3 = 2.0 * np.sqrt(1.0 + R[2][2] - R[0][0] - R[1][1])
-        q3 = ((R[1][0] - R[0][1]) / s3, (R[0][2] + R[2][0]) / s3, (R[1][2] + R[2][1]) / s3, 0.25 * s3)
-    c0 = tr > 0
-    c1 = ~c0 & (R[0][0] > R[1][1]) & (R[0][0] > R[2][2])
-    c2 = ~c0 & ~c1 & (R[1][1] > R[2][2])
-    q = np.select([c0, c1, c2], [np.stack(q0), np.stack(q1), np.stack(q2)], np.stack(q3))
-    return np.where(q[0] < 0, -q, q)
-
-
 def thrust_vector_to_attitude_batch(u: np.ndarray, yaw, u_dot: np.ndarray | None):
     """attitude.thrust_vector_to_attitude for (3, N) u: (q_des (4, N), omega_ff (3, N))."""
-    n = np.sqrt(_dot(u, u))
-    tiny = n < 1e-6
-    if tiny.any():
-        u = np.where(tiny, np.array([[0.0], [0.0], [-1.0]]), u)
-        n = np.where(tiny, 1.0, n)
-    zb = (-u[0] / n, -u[1] / n, -u[2] / n)
-    yaw = np.broadcast_to(np.asarray(yaw, float), n.shape)
-    zero = np.zeros_like(n)
-    heading = (np.cos(yaw), np.sin(yaw), zero)
-    yb = _cross(zb, heading)
-    flat = _dot(yb, yb) < 1e-12
-    if flat.any():
-        alt = _cross(zb, (zero, zero, zero + 1.0))
-        yb = tuple(np.where(flat, a, b) for a, b in zip(alt, yb, strict=True))
-    ny = np.sqrt(_dot(yb, yb))
-    yb = (yb[0] / ny, yb[1] / ny, yb[2] / ny)
-    xb = _cross(yb, zb)
-    R = ((xb[0], yb[0], zb[0]), (xb[1], yb[1], zb[1]), (xb[2], yb[2], zb[2]))
-    q_des = rot_to_quat_batch(R)
-    if u_dot is None:
-        return q_des, np.zeros((3, n.shape[0]))
-    k = _dot(zb, u_dot)
-    zdot = (-(u_dot[0] + k * zb[0]) / n, -(u_dot[1] + k * zb[1]) / n, -(u_dot[2] + k * zb[2]) / n)
-    return q_des, np.stack((-_dot(zdot, yb), _dot(zdot, xb), zero))
+    q_des, omega_ff = thrust_vector_to_attitude(u, yaw, u_dot, ARRAY)
+    return q_des, np.stack(omega_ff)
 
 
 class BatchSPGCQuadController:
@@ -169,12 +130,12 @@ class BatchSPGCQuadController:
             if key not in scalar:
                 scalar[key] = SPGCController(position_gains(config, lo[i], hi[i], rate_hz))
             ctrl = scalar[key]
-            for ax in range(3):
-                cap = ctrl._caps[ax]
+            for ax, cap in enumerate(ctrl.caps):
                 caps[i, :, ax] = cap if cap is not None else (-np.inf, np.inf)
         first = next(iter(scalar.values()))
         self.gains = first.gains
         self.gbar_pinv = first.gbar_pinv
+        self._pinv_rows = [list(map(float, row)) for row in self.gbar_pinv]
         f = pg.design_fraction
         self.eps_lo = f * lo  # what the law uses (position_gains scales by design_fraction)
         self.eps_hi = f * hi
@@ -207,11 +168,10 @@ class BatchSPGCQuadController:
         self._lead_x: np.ndarray | None = None
         self._lead_y: np.ndarray | None = None
         v = self.vehicle
-        self.a = v.arm_length / np.sqrt(2.0)
+        self.a = lever(v.arm_length)
         self.k_yaw = v.yaw_torque_per_thrust
-        T_max = v.rotor_thrust_max
-        self.torque_scale = np.array([2 * self.a * T_max, 2 * self.a * T_max, 2 * self.k_yaw * T_max])
-        self.thrust_scale = 4 * T_max
+        rp, yaw, self.thrust_scale = normalisation_scales(self.a, self.k_yaw, v.rotor_thrust_max)
+        self.torque_scale = np.array([rp, rp, yaw])
         self._gbar_inv = np.array([1.0 / g for g in pg.gbar])
         self._u_max = 0.95 * self.thrust_scale
         self._u_up_min = MIN_THRUST_FRACTION * v.mass * v.gravity
@@ -238,47 +198,15 @@ class BatchSPGCQuadController:
         return self._e_sched
 
     def _position(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None):
-        """SPGCController.update, eqs. (16)-(22), per vehicle and axis."""
-        lo, hi = self.eps_lo, self.eps_hi
+        """SPGCController.update, eqs. (16)-(22): position.law_terms on (N, 3) arrays."""
         e = x1 - p_d
-        ed = x2 - v_d
-        inside = (-lo < e) & (e < hi)
-        g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
-        eg = np.where(e > g_hi, g_hi, np.where(e < g_lo, g_lo, e))  # blf.guard
-        if self.barrier:
-            es = e if e_sched is None else e_sched  # the error the gain is scheduled on
-            inside_s = (-lo < es) & (es < hi)
-            esg = np.where(es > g_hi, g_hi, np.where(es < g_lo, g_lo, es))
-            with np.errstate(all="ignore"):
-                P, ph, dph = blf.barrier_terms(esg, lo, hi)
-            within = inside_s & (g_lo <= es) & (es <= g_hi)
-            dph = np.where(within, dph, 0.0)  # beyond the guard phi is frozen
-            if self.capped:
-                cap = ~((self.cap_lo < es) & (es < self.cap_hi))
-                Pm = self.P_max
-                P = np.where(cap, Pm, P)
-                ph = np.where(cap, es / Pm, ph)
-                dph = np.where(cap, 1.0 / Pm, dph)
-            if e_sched is not None:
-                ph = e / P
-        else:
-            P, ph, dph = np.ones_like(e), e, np.ones_like(e)
-        L1, K1 = self.L1, self.K1
-        z = v_d - L1 * ph - K1 * e
-        zd = a_d - (L1 * dph + K1) * ed
-        e2 = x2 - z
-        e_used = np.where(inside, e, eg)
-        w = zd - x2dot_0 - self.L2 * e2 - P * e_used
-        rows = self.gbar_pinv
-        du = np.empty((e.shape[0], rows.shape[0]))
-        for j in range(rows.shape[0]):
-            acc = 0.0
-            for i in range(rows.shape[1]):
-                acc = acc + rows[j, i] * w[:, i]
-            du[:, j] = acc
-        u = u_0 + du
-        margin = np.minimum(hi - e, e + lo)
-        return u, du, e, e2, z, zd, P, margin, ~inside.all(axis=1)
+        cap = (self.cap_lo, self.cap_hi, self.P_max) if self.capped else None
+        with np.errstate(all="ignore"):
+            w, z, zd, e2, P, inside, margin = law_terms(
+                e, x2, v_d, a_d, x2dot_0, self.eps_lo, self.eps_hi, self.L1, self.K1, self.L2, self.barrier, cap,
+                e_sched, ARRAY)
+        du = np.stack(apply_pinv(self._pinv_rows, list(w.T)), axis=1)
+        return u_0 + du, du, e, e2, z, zd, P, margin, ~inside.all(axis=1)
 
     def _limit(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
@@ -294,12 +222,7 @@ class BatchSPGCQuadController:
 
     def update(self, meas, ref: BatchReference) -> BatchStep:
         q = np.asarray(meas.q, float).T  # (4, N)
-        w_, x, y, zq = q
-        R = (
-            (1 - 2 * (y * y + zq * zq), 2 * (x * y - w_ * zq), 2 * (x * zq + w_ * y)),
-            (2 * (x * y + w_ * zq), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - w_ * x)),
-            (2 * (x * zq - w_ * y), 2 * (y * zq + w_ * x), 1 - 2 * (x * x + y * y)),
-        )
+        R = quat_to_rot(q)
         f = np.asarray(meas.accel, float).T
         a_world = np.stack([R[i][0] * f[0] + R[i][1] * f[1] + R[i][2] * f[2] for i in range(3)], axis=1)
         a_world[:, 2] += self.vehicle.gravity
@@ -317,11 +240,7 @@ class BatchSPGCQuadController:
         u_dot = (self._gbar_inv * ref.j).T if self.config.position.jerk_feedforward else None
         q_des, omega_ff = thrust_vector_to_attitude_batch(ul.T, ref.yaw, u_dot)
         thrust = np.maximum(0.0, -(ul[:, 0] * R[0][2] + ul[:, 1] * R[1][2] + ul[:, 2] * R[2][2]))
-        t1, t2, t3, t4 = T
-        a, k = self.a, self.k_yaw
-        tau_real = np.stack(
-            (a * (-t1 + t2 + t3 - t4), a * (t1 - t2 + t3 - t4), k * (t1 + t2 - t3 - t4)), axis=1
-        )
+        tau_real = np.stack(quadx_wrench(self.a, self.k_yaw, *T)[:3], axis=1)
         tau = self._attitude(q, np.asarray(meas.gyro, float), tau_real, q_des, omega_ff)
         torque_n = np.clip(tau / self.torque_scale, -1.0, 1.0)
         thrust_n = np.clip(thrust / self.thrust_scale, 0.0, 1.0)
@@ -360,30 +279,9 @@ class BatchSPGCQuadController:
         tau0 = self._tau_f.update(tau_real)
         alpha_f = (wf - self._w_prev) * (1.0 / self.dt)
         self._w_prev = wf
-        aw, ax, ay, az = q[0], -q[1], -q[2], -q[3]  # conj(q)
-        bw, bx, by, bz = q_des
-        qe_w = aw * bw - ax * bx - ay * by - az * bz
-        qe = np.stack(
-            (
-                aw * bx + ax * bw + ay * bz - az * by,
-                aw * by - ax * bz + ay * bw + az * bx,
-                aw * bz + ax * by - ay * bx + az * bw,
-            ),
-            axis=1,
-        )
-        s = np.where(qe_w >= 0, 2.0, -2.0)[:, None]
-        err = s * qe
-        alpha_des = self.Kp * err + self.Kd * (omega_ff.T - gyro)
-        if self._tilt_limit is not None:  # INDIAttitude._tilt_priority
-            e = err[:, :2]
-            Kp, Kd = self.Kp[:2], self.Kd[:2]
-            w_cmd = Kp / Kd * e
-            w_max = np.sqrt(2.0 * self._tilt_limit * np.abs(e))
-            over = np.abs(w_cmd) > w_max
-            w_lim = np.where(e > 0, w_max, -w_max)
-            limited = Kd * (w_lim + omega_ff.T[:, :2] - gyro[:, :2])
-            alpha_des = np.concatenate((np.where(over, limited, alpha_des[:, :2]), alpha_des[:, 2:]), axis=1)
-        tau = tau0 + self.J * (alpha_des - alpha_f)
+        tau_c, _, _ = indi_terms(quat_mul(quat_conj(q), q_des), gyro.T, omega_ff, tau0.T, alpha_f.T, self.Kp,
+                                 self.Kd, self.J, self._tilt_limit, ARRAY)
+        tau = np.stack(tau_c, axis=1)
         if self._lead is None:
             return tau
         tn, tf = self._lead
@@ -391,6 +289,6 @@ class BatchSPGCQuadController:
         if first:
             self._lead_x, self._lead_y = x.copy(), x.copy()
             return tau
-        y = (tf * self._lead_y + tn * (x - self._lead_x) + self.dt * x) / (tf + self.dt)
+        y = lead_step(tn, tf, self.dt, x, self._lead_x, self._lead_y)
         self._lead_x, self._lead_y = x.copy(), y
         return np.concatenate((y, tau[:, 2:]), axis=1)

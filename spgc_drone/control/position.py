@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spgc_drone.control import blf
+from spgc_drone.geometry import SCALAR, Elementwise
 
 
 class GainError(ValueError):
@@ -74,6 +75,14 @@ def validate_gains(gains: SPGCGainsND) -> None:
         raise GainError("gbar has non-finite entries")
     if np.linalg.matrix_rank(gbar) < m:
         raise GainError(f"gbar = {gbar.tolist()} is not of full rank {m}: its pseudo-inverse cannot invert it")
+    _validate_axes(gains, m, n)
+    if gains.P_max is not None and not (gains.P_max >= 1.0 and np.isfinite(gains.P_max)):
+        raise GainError(f"P_max = {gains.P_max} must be finite and at least 1 (P(0) = 1)")
+
+
+
+def _validate_axes(gains: SPGCGainsND, m: int, n: int) -> None:
+    """The per-axis gains and bounds: shapes, finiteness, positivity, Theorem 1's L2 - I > 0, K1 >= 0."""
     for name in ("L1", "L2", "eps_lo", "eps_hi"):
         value = np.asarray(getattr(gains, name), dtype=float)
         if value.shape != (m,):
@@ -95,8 +104,54 @@ def validate_gains(gains: SPGCGainsND) -> None:
         K1 = np.asarray(gains.K1, dtype=float)
         if K1.shape != (m,) or np.any(K1 < 0.0) or not np.all(np.isfinite(K1)):
             raise GainError(f"K1 = {K1.tolist()} must be ({m},) and non-negative")
-    if gains.P_max is not None and not (gains.P_max >= 1.0 and np.isfinite(gains.P_max)):
-        raise GainError(f"P_max = {gains.P_max} must be finite and at least 1 (P(0) = 1)")
+
+def _barrier_schedule(es, lo, hi, g_lo, g_hi, cap, ops: Elementwise):
+    """P, phi, phi' evaluated on es, with the guard and the optional stiffness cap (P_max beyond ``cap``)."""
+    inside = (-lo < es) & (es < hi)
+    P, ph, dph = blf.barrier_terms(ops.clip(es, g_lo, g_hi), lo, hi)
+    # Beyond the guard phi is frozen: its slope is zero there, not the steep value at the clip.
+    dph = ops.where(inside & (g_lo <= es) & (es <= g_hi), dph, 0.0)
+    if cap is not None:
+        cap_lo, cap_hi, P_max = cap
+        capped = (es <= cap_lo) | (es >= cap_hi)
+        P, ph, dph = (ops.where(capped, P_max, P), ops.where(capped, es / P_max, ph),
+                      ops.where(capped, 1.0 / P_max, dph))
+    return P, ph, dph
+
+
+def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=None, es=None,
+              ops: Elementwise = SCALAR):
+    """Step 1 and the bracket of (21) for one axis (floats) or every vehicle and axis at once (arrays).
+
+    e = x1 - p_d. Returns (w, z, z_dot, e2, P, inside, margin) with du = gbar^+ w. ``es`` (None: e) is the
+    error the barrier's gain is scheduled on, the law then using phi = e / P(es); ``cap`` is (cap_lo, cap_hi,
+    P_max) of the stiffness cap or None.
+    """
+    inside = (-lo < e) & (e < hi)
+    g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
+    if barrier:
+        P, ph, dph = _barrier_schedule(e if es is None else es, lo, hi, g_lo, g_hi, cap, ops)
+        if es is not None:
+            ph = e / P
+    else:
+        P = dph = 1.0 + 0.0 * e
+        ph = e
+    z = v_d - L1 * ph - K1 * e
+    zd = a_d - (L1 * dph + K1) * (x2 - v_d)
+    e2 = x2 - z
+    w = zd - x2dot_0 - L2 * e2 - P * ops.where(inside, e, ops.clip(e, g_lo, g_hi))
+    return w, z, zd, e2, P, inside, ops.minimum(hi - e, e + lo)
+
+
+def apply_pinv(rows, w) -> list:
+    """gbar^+ w, row by row in a fixed order of operations: w is per task axis (floats or arrays)."""
+    out = []
+    for row in rows:
+        acc = 0.0
+        for r, wi in zip(row, w, strict=True):
+            acc = acc + r * wi
+        out.append(acc)
+    return out
 
 
 @dataclass(frozen=True)
@@ -160,30 +215,11 @@ class SPGCController:
             for lo, hi in zip(self._lo, self._hi, strict=True)
         ]
 
-    def _axis(self, i: int, e: float) -> tuple[float, float, float, bool]:
-        """P, phi, phi' for one axis, with the guard and the optional cap; and whether e is inside the bound."""
-        lo, hi = self._lo[i], self._hi[i]
-        inside = -lo < e < hi
-        if not self.gains.barrier:
-            return 1.0, e, 1.0, inside
-        cap = self._caps[i]
-        if cap is not None and not (cap[0] < e < cap[1]):
-            P = self._P_max
-            return P, e / P, 1.0 / P, inside
-        if inside and -blf.GUARD_FRACTION * lo <= e <= blf.GUARD_FRACTION * hi:
-            P, ph, dph = blf.barrier_terms(e, lo, hi)
-            return P, ph, dph, inside
-        # Beyond the guard phi is frozen: its slope is zero there, not the steep value at the clip.
-        eg = blf.guard(e, lo, hi)[0]
-        P, ph, _ = blf.barrier_terms(eg, lo, hi)
-        return P, ph, 0.0, inside
-
-    def _scheduled(self, i: int, e: float, es: float) -> tuple[float, float, float, bool]:
-        """P, phi, phi' with the barrier's gain scheduled on es (a filtered e1) and applied to the measured e."""
-        lo, hi = self._lo[i], self._hi[i]
-        inside = -lo < e < hi
-        P, _, dph, _ = self._axis(i, es)
-        return P, e / P, dph, inside
+    @property
+    def caps(self) -> list[tuple[float, float] | None]:
+        """Per axis, the errors (negative, positive) beyond which the stiffness cap holds P at P_max; None
+        where there is no cap (no barrier, or P_max unset)."""
+        return list(self._caps)
 
     def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None) -> SPGCOutput:
         """One sample of (21)-(22) from the measured x1, x2, the one-step-backward x2dot_0, u_0 and the reference.
@@ -200,29 +236,17 @@ class SPGCController:
         margin = [0.0] * m
         w = [0.0] * m
         violation = False
+        barrier = self.gains.barrier
         for i in range(m):
             e = float(x1[i]) - float(p_d[i])
-            x2i = float(x2[i])
-            ed = x2i - float(v_d[i])
-            if e_sched is None:
-                P, ph, dph, inside = self._axis(i, e)
-            else:
-                P, ph, dph, inside = self._scheduled(i, e, float(e_sched[i]))
+            cap = self._caps[i]
+            es = None if e_sched is None else float(e_sched[i])
+            w[i], z[i], zd[i], e2[i], Ps[i], inside, margin[i] = law_terms(
+                e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), self._lo[i], self._hi[i],
+                self._L1[i], self._K1[i], self._L2[i], barrier, None if cap is None else (*cap, self._P_max), es)
+            e1[i] = e
             violation = violation or not inside
-            L1, K1 = self._L1[i], self._K1[i]
-            zi = float(v_d[i]) - L1 * ph - K1 * e
-            zdi = float(a_d[i]) - (L1 * dph + K1) * ed
-            e2i = x2i - zi
-            eg = e if inside else blf.guard(e, self._lo[i], self._hi[i])[0]
-            w[i] = zdi - float(x2dot_0[i]) - self._L2[i] * e2i - P * eg
-            e1[i], e2[i], z[i], zd[i], Ps[i] = e, e2i, zi, zdi, P
-            margin[i] = min(self._hi[i] - e, e + self._lo[i])
-        du = [0.0] * self.n
-        for j, row in enumerate(self._pinv_rows):
-            acc = 0.0
-            for i in range(m):
-                acc += row[i] * w[i]
-            du[j] = acc
+        du = apply_pinv(self._pinv_rows, w)
         u = [float(u_0[j]) + du[j] for j in range(self.n)]
         # Two array constructions instead of seven: this runs at 1 kHz.
         inputs = np.array((u, du))
