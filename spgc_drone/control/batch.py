@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from spgc_drone.control.attitude import indi_terms, lead_step, thrust_vector_to_attitude
 from spgc_drone.control.config import ControllerConfig
 from spgc_drone.control.filters import Butterworth2
-from spgc_drone.control.position import SPGCController, apply_pinv, law_terms
+from spgc_drone.control.position import SPGCController, SPGCOutput, apply_pinv, law_terms
 from spgc_drone.control.quad import MIN_THRUST_FRACTION, position_gains
 from spgc_drone.geometry import (
     ARRAY,
@@ -47,20 +47,12 @@ class BatchReference:
 
 
 @dataclass
-class BatchStep:
-    """One control step of N vehicles: the normalised command and what the harness and the log use."""
+class BatchStep(SPGCOutput):
+    """One control step of N vehicles: the law's signals of SPGCOutput, (N, 3) each (u before the limit;
+    violation (N,) bool), the normalised command and what the harness and the log use."""
 
     torque: np.ndarray  # (N, 3) normalised roll, pitch, yaw torque in [-1, 1]
     thrust_norm: np.ndarray  # (N,) normalised thrust in [0, 1]
-    u: np.ndarray  # (N, 3) the law's u = u_0 + du (22), before the limit
-    du: np.ndarray
-    e1: np.ndarray
-    e2: np.ndarray
-    z: np.ndarray
-    z_dot: np.ndarray
-    P: np.ndarray
-    margin: np.ndarray
-    violation: np.ndarray  # (N,) bool
     x2dot_0: np.ndarray
     u_0: np.ndarray
     u_applied: np.ndarray  # (N, 3) after the limit

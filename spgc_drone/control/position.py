@@ -105,32 +105,30 @@ def _validate_axes(gains: SPGCGainsND, m: int, n: int) -> None:
         if K1.shape != (m,) or np.any(K1 < 0.0) or not np.all(np.isfinite(K1)):
             raise GainError(f"K1 = {K1.tolist()} must be ({m},) and non-negative")
 
-def _barrier_schedule(es, lo, hi, g_lo, g_hi, cap, ops: Elementwise):
-    """P, phi, phi' evaluated on es, with the guard and the optional stiffness cap (P_max beyond ``cap``)."""
-    inside = (-lo < es) & (es < hi)
-    P, ph, dph = blf.barrier_terms(ops.clip(es, g_lo, g_hi), lo, hi)
-    # Beyond the guard phi is frozen: its slope is zero there, not the steep value at the clip.
-    dph = ops.where(inside & (g_lo <= es) & (es <= g_hi), dph, 0.0)
-    if cap is not None:
-        cap_lo, cap_hi, P_max = cap
-        capped = (es <= cap_lo) | (es >= cap_hi)
-        P, ph, dph = (ops.where(capped, P_max, P), ops.where(capped, es / P_max, ph),
-                      ops.where(capped, 1.0 / P_max, dph))
-    return P, ph, dph
-
-
 def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=None, es=None,
               ops: Elementwise = SCALAR):
     """Step 1 and the bracket of (21) for one axis (floats) or every vehicle and axis at once (arrays).
 
-    e = x1 - p_d. Returns (w, z, z_dot, e2, P, inside, margin) with du = gbar^+ w. ``es`` (None: e) is the
-    error the barrier's gain is scheduled on, the law then using phi = e / P(es); ``cap`` is (cap_lo, cap_hi,
-    P_max) of the stiffness cap or None.
+    e = x1 - p_d. Returns (w, z, z_dot, e2, P, inside, margin) with du = gbar^+ w. The barrier's P, phi, phi'
+    come with the guard (beyond it phi is frozen: its slope is zero there, not the steep value at the clip)
+    and the optional stiffness cap ``cap`` = (cap_lo, cap_hi, P_max): beyond those errors P is held at P_max.
+    ``es`` (None: e) is the error the barrier's gain is scheduled on, the law then using phi = e / P(es).
     """
     inside = (-lo < e) & (e < hi)
     g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
+    eg = ops.clip(e, g_lo, g_hi)
     if barrier:
-        P, ph, dph = _barrier_schedule(e if es is None else es, lo, hi, g_lo, g_hi, cap, ops)
+        if es is None:
+            s, sg, inside_s = e, eg, inside
+        else:
+            s, sg, inside_s = es, ops.clip(es, g_lo, g_hi), (-lo < es) & (es < hi)
+        P, ph, dph = blf.barrier_terms(sg, lo, hi)
+        dph = ops.where(inside_s & (g_lo <= s) & (s <= g_hi), dph, 0.0)
+        if cap is not None:
+            cap_lo, cap_hi, P_max = cap
+            capped = (s <= cap_lo) | (s >= cap_hi)
+            P, ph, dph = (ops.where(capped, P_max, P), ops.where(capped, s / P_max, ph),
+                          ops.where(capped, 1.0 / P_max, dph))
         if es is not None:
             ph = e / P
     else:
@@ -139,7 +137,7 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     z = v_d - L1 * ph - K1 * e
     zd = a_d - (L1 * dph + K1) * (x2 - v_d)
     e2 = x2 - z
-    w = zd - x2dot_0 - L2 * e2 - P * ops.where(inside, e, ops.clip(e, g_lo, g_hi))
+    w = zd - x2dot_0 - L2 * e2 - P * ops.where(inside, e, eg)
     return w, z, zd, e2, P, inside, ops.minimum(hi - e, e + lo)
 
 
@@ -214,6 +212,7 @@ class SPGCController:
             blf.cap_error(lo, hi, gains.P_max) if (gains.barrier and gains.P_max is not None) else None
             for lo, hi in zip(self._lo, self._hi, strict=True)
         ]
+        self._cap_terms = [None if c is None else (c[0], c[1], self._P_max) for c in self._caps]
 
     @property
     def caps(self) -> list[tuple[float, float] | None]:
@@ -239,11 +238,10 @@ class SPGCController:
         barrier = self.gains.barrier
         for i in range(m):
             e = float(x1[i]) - float(p_d[i])
-            cap = self._caps[i]
             es = None if e_sched is None else float(e_sched[i])
             w[i], z[i], zd[i], e2[i], Ps[i], inside, margin[i] = law_terms(
                 e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), self._lo[i], self._hi[i],
-                self._L1[i], self._K1[i], self._L2[i], barrier, None if cap is None else (*cap, self._P_max), es)
+                self._L1[i], self._K1[i], self._L2[i], barrier, self._cap_terms[i], es)
             e1[i] = e
             violation = violation or not inside
         du = apply_pinv(self._pinv_rows, w)
