@@ -20,9 +20,9 @@ from numpy.typing import ArrayLike
 
 from spgc_drone.control.attitude import indi_terms, lead_step, thrust_vector_to_attitude
 from spgc_drone.control.config import ControllerConfig
-from spgc_drone.control.filters import Butterworth2
+from spgc_drone.control.filters import BatchButterworth2
 from spgc_drone.control.position import SPGCController, SPGCOutput, apply_pinv, law_terms
-from spgc_drone.control.quad import MIN_THRUST_FRACTION, position_gains
+from spgc_drone.control.quad import MIN_THRUST_FRACTION, complementary_step, position_gains
 from spgc_drone.geometry import (
     ARRAY,
     lever,
@@ -61,26 +61,6 @@ class BatchStep(SPGCOutput):
     thrust: np.ndarray  # (N,) N
     tau: np.ndarray  # (N, 3) N m
     saturated: np.ndarray  # (N,) bool
-
-
-class BatchButterworth2:
-    """Butterworth2 over (N, channels) arrays: the same coefficients and recursion, per row."""
-
-    def __init__(self, cutoff_hz: float, rate_hz: float, shape: tuple[int, int]) -> None:
-        ref = Butterworth2(cutoff_hz, rate_hz, 1)
-        self.b0, self.b1, self.b2, self.a1, self.a2 = ref.b0, ref.b1, ref.b2, ref.a1, ref.a2
-        self._s1 = np.zeros(shape)
-        self._s2 = np.zeros(shape)
-
-    def reset(self, x: np.ndarray) -> None:
-        self._s2 = (self.b2 - self.a2) * x
-        self._s1 = (self.b1 - self.a1) * x + self._s2
-
-    def update(self, x: np.ndarray) -> np.ndarray:
-        y = self.b0 * x + self._s1
-        self._s1 = self.b1 * x - self.a1 * y + self._s2
-        self._s2 = self.b2 * x - self.a2 * y
-        return y
 
 
 def thrust_vector_to_attitude_batch(u: np.ndarray, yaw, u_dot: np.ndarray | None):
@@ -185,8 +165,7 @@ class BatchSPGCQuadController:
         if self._e_sched is None:
             self._e_sched = e
             return e
-        pred = self._e_sched + (1.0 / self.rate_hz) * (x2 - v_d)
-        self._e_sched = pred + self._sched_alpha * (e - pred)
+        self._e_sched = complementary_step(self._e_sched, e, x2 - v_d, 1.0 / self.rate_hz, self._sched_alpha)
         return self._e_sched
 
     def _position(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None):

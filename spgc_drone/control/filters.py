@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
 PREWARPED_TRAPEZOID_MAX = 1.2
 """Up to w_c dt / 2 = 1.2 rad (15 ms at 25 Hz) a step is the prewarped trapezoid (bilinear); longer gaps (a
 stalled stream) take a backward-Euler step, which settles towards the input instead of ringing."""
@@ -52,7 +54,7 @@ class Butterworth2:
     states are the output and its rate (physical quantities), so a changing dt never disturbs a steady signal,
     and at a constant dt it is the bilinear transform with prewarping of the analog filter. ``reset(x)``
     starts it at steady state x, so a filter started at hover does not produce a transient. b0..a2 are the
-    design-rate difference-equation coefficients (the vectorised controller's recursion).
+    design-rate difference-equation coefficients (the same filter at the design rate, for analysis).
     """
 
     def __init__(self, cutoff_hz: float, rate_hz: float, channels: int) -> None:
@@ -98,12 +100,35 @@ class Butterworth2:
             dt = self.dt
         if dt != self._last_dt:
             self._last_coef, self._last_dt = self.coefficients(dt), dt
-        p00, p01, p10, p11, c0, c1, d0, d1 = self._last_coef
+        c = self._last_coef
         y, v, u = self.y, self._v, self._u
         for i in range(self.channels):
             xi = float(x[i])
-            yi, vi = y[i], v[i]
-            y[i] = p00 * yi + p01 * vi + c0 * u[i] + d0 * xi
-            v[i] = p10 * yi + p11 * vi + c1 * u[i] + d1 * xi
+            y[i], v[i] = butterworth_step(c, y[i], v[i], u[i], xi)
             u[i] = xi
         return y[:]
+
+
+def butterworth_step(c: tuple[float, ...], y, v, u_prev, u):
+    """One step of the filter's states (output y, its rate v) for input u after u_prev, with the coefficients
+    of _step_coefficients; floats for one channel or arrays for many (BatchButterworth2)."""
+    p00, p01, p10, p11, c0, c1, d0, d1 = c
+    return p00 * y + p01 * v + c0 * u_prev + d0 * u, p10 * y + p11 * v + c1 * u_prev + d1 * u
+
+
+class BatchButterworth2:
+    """Butterworth2 over (N, channels) arrays at the design rate: the same states and butterworth_step."""
+
+    def __init__(self, cutoff_hz: float, rate_hz: float, shape: tuple[int, int]) -> None:
+        self._coef = Butterworth2(cutoff_hz, rate_hz, 1).coefficients(1.0 / rate_hz)
+        self.y = np.zeros(shape)
+        self._v = np.zeros(shape)
+        self._u = np.zeros(shape)
+
+    def reset(self, x: np.ndarray) -> None:
+        self.y, self._v, self._u = np.array(x, float), np.zeros_like(x, float), np.array(x, float)
+
+    def update(self, x: np.ndarray) -> np.ndarray:
+        self.y, self._v = butterworth_step(self._coef, self.y, self._v, self._u, x)
+        self._u = x
+        return self.y

@@ -127,6 +127,13 @@ def sample_interval(t: float, t_prev: float | None, nominal: float) -> float:
     return us / 1e6 if us > 0 else nominal
 
 
+def complementary_step(e_f, e, e_dot, dt: float, alpha):
+    """The scheduled error's complementary filter, one step: predicted with the measured rate e_dot over dt,
+    corrected towards the measured e by alpha = 1 - exp(-w_c dt). Floats or arrays."""
+    pred = e_f + dt * e_dot
+    return pred + alpha * (e - pred)
+
+
 class SPGCQuadController:
     """Position (SP-PGC) and attitude (INDI) loops of the drone, at the measurement rate (timestamps)."""
 
@@ -179,8 +186,7 @@ class SPGCQuadController:
         dt = self.dt
         a = 1.0 - math.exp(-self._sched_wc * dt)
         for i in range(3):
-            pred = ef[i] + dt * (float(meas.v[i]) - float(ref.v[i]))
-            ef[i] = pred + a * (e[i] - pred)
+            ef[i] = complementary_step(ef[i], e[i], float(meas.v[i]) - float(ref.v[i]), dt, a)
         return list(ef)
 
     def update(self, meas: VehicleMeasurement, ref: Reference) -> QuadStep:
