@@ -44,7 +44,9 @@ def allocate(a: Any, k_yaw: Any, t_max: Any, roll: Any, pitch: Any, yaw: Any, th
     # Largest s in [0, 1] keeping every rotor in [0, t_max]: rotors 1, 2 get +s cy, rotors 3, 4 -s cy.
     y_pos = ops.minimum(cy, t_max - r1, t_max - r2, r3, r4)
     y_neg = ops.maximum(cy, -r1, -r2, r3 - t_max, r4 - t_max)
-    y = ops.where(out, 0.0, ops.where(cy > 0.0, y_pos, ops.where(cy < 0.0, y_neg, cy)))
+    y = ops.where(cy > 0.0, y_pos, ops.where(cy < 0.0, y_neg, cy))
+    if ops.any(out):
+        y = ops.where(out, 0.0, y)
     # The final clip only removes rounding at the bounds (and clips each rotor when yaw is dropped).
     clip = ops.clip
     return clip(r1 + y, 0.0, t_max), clip(r2 + y, 0.0, t_max), clip(r3 - y, 0.0, t_max), clip(r4 - y, 0.0, t_max)

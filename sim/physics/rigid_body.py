@@ -108,8 +108,11 @@ def step(s: State, c1: float, c2: float, c3: float, c4: float, mass: float, c: B
     rate = ops.sqrt(ox * ox + oy * oy + oz * oz)
     half = 0.5 * rate * dt
     big = half > 1e-6  # else the series of sin(half)/rate: avoids 0/0; error below 1e-20
-    dw = ops.where(big, ops.cos(half), 1.0 - 0.5 * half * half)
-    sk = ops.where(big, ops.sin(half) / ops.where(big, rate, 1.0), h * (1.0 - half * half / 6.0))
+    if ops.all(big):
+        dw, sk = ops.cos(half), ops.sin(half) / rate
+    else:
+        dw = ops.where(big, ops.cos(half), 1.0 - 0.5 * half * half)
+        sk = ops.where(big, ops.sin(half) / ops.where(big, rate, 1.0), h * (1.0 - half * half / 6.0))
     # The normalisation removes rounding drift only.
     nqw, nqx, nqy, nqz = quat_normalise(quat_mul((qw, qx, qy, qz), (dw, sk * ox, sk * oy, sk * oz)), ops)
 

@@ -196,8 +196,10 @@ def indi_terms(qe, gyro, omega_ff, tau0, alpha_f, Kp, Kd, J, tilt_limit, ops: El
             e = err[i]
             w_cmd = Kp[i] / Kd[i] * e
             w_max = ops.sqrt(2.0 * tilt_limit * ops.abs(e))
-            limited = Kd[i] * (ops.where(e > 0, w_max, -w_max) + omega_ff[i] - gyro[i])
-            alpha_des[i] = ops.where(ops.abs(w_cmd) > w_max, limited, alpha_des[i])
+            over = ops.abs(w_cmd) > w_max
+            if ops.any(over):
+                limited = Kd[i] * (ops.where(e > 0, w_max, -w_max) + omega_ff[i] - gyro[i])
+                alpha_des[i] = ops.where(over, limited, alpha_des[i])
     tau = tuple(tau0[i] + J[i] * (alpha_des[i] - alpha_f[i]) for i in range(3))
     return tau, tuple(alpha_des), err
 

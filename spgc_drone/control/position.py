@@ -123,12 +123,15 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
         else:
             s, sg, inside_s = es, ops.clip(es, g_lo, g_hi), (-lo < es) & (es < hi)
         P, ph, dph = blf.barrier_terms(sg, lo, hi)
-        dph = ops.where(inside_s & (g_lo <= s) & (s <= g_hi), dph, 0.0)
+        within = inside_s & (g_lo <= s) & (s <= g_hi)
+        if not ops.all(within):
+            dph = ops.where(within, dph, 0.0)
         if cap is not None:
             cap_lo, cap_hi, P_max = cap
             capped = (s <= cap_lo) | (s >= cap_hi)
-            P, ph, dph = (ops.where(capped, P_max, P), ops.where(capped, s / P_max, ph),
-                          ops.where(capped, 1.0 / P_max, dph))
+            if ops.any(capped):
+                P, ph, dph = (ops.where(capped, P_max, P), ops.where(capped, s / P_max, ph),
+                              ops.where(capped, 1.0 / P_max, dph))
         if es is not None:
             ph = e / P
     else:
@@ -137,7 +140,7 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     z = v_d - L1 * ph - K1 * e
     zd = a_d - (L1 * dph + K1) * (x2 - v_d)
     e2 = x2 - z
-    w = zd - x2dot_0 - L2 * e2 - P * ops.where(inside, e, eg)
+    w = zd - x2dot_0 - L2 * e2 - P * (e if ops.all(inside) else ops.where(inside, e, eg))
     return w, z, zd, e2, P, inside, ops.minimum(hi - e, e + lo)
 
 
@@ -146,7 +149,7 @@ def apply_pinv(rows, w) -> list:
     out = []
     for row in rows:
         acc = 0.0
-        for r, wi in zip(row, w, strict=True):
+        for r, wi in zip(row, w):  # noqa: B905  (the hot path; rows and w are built to match)
             acc = acc + r * wi
         out.append(acc)
     return out

@@ -20,10 +20,6 @@ def _where(c: Any, a: Any, b: Any) -> Any:
     return a if c else b
 
 
-def _any(c: Any) -> bool:
-    return bool(c)
-
-
 def _clip(x: Any, lo: Any, hi: Any) -> Any:
     return lo if x < lo else (hi if x > hi else x)
 
@@ -39,7 +35,7 @@ def _array_max(*xs: Any) -> Any:
 @dataclass(frozen=True)
 class Elementwise:
     """sqrt, cos, sin, exp, atan2, abs, where(cond, a, b), minimum/maximum of any number of operands,
-    clip(x, lo, hi), any(cond) over all elements."""
+    clip(x, lo, hi), any(cond) and all(cond) over all elements (a branch skips the selects it does not need)."""
 
     sqrt: Callable[[Any], Any]
     cos: Callable[[Any], Any]
@@ -51,9 +47,10 @@ class Elementwise:
     minimum: Callable[..., Any]
     maximum: Callable[..., Any]
     clip: Callable[[Any, Any, Any], Any]
-    any: Callable[[Any], bool]
+    any: Callable[[Any], Any]
+    all: Callable[[Any], Any]
 
 
-SCALAR = Elementwise(math.sqrt, math.cos, math.sin, math.exp, math.atan2, abs, _where, min, max, _clip, _any)
+SCALAR = Elementwise(math.sqrt, math.cos, math.sin, math.exp, math.atan2, abs, _where, min, max, _clip, bool, bool)
 ARRAY = Elementwise(np.sqrt, np.cos, np.sin, np.exp, np.arctan2, np.abs, np.where, _array_min, _array_max,
-                    np.clip, lambda c: bool(np.any(c)))
+                    np.clip, np.any, np.all)
