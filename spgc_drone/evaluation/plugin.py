@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from spgc_drone.control.quad import ActuatorCommand
 
 
@@ -36,3 +38,19 @@ def track_output(p: Sequence[float], p_d: Sequence[float], eps_lo: Sequence[floa
     e1 = [float(p[i]) - float(p_d[i]) for i in range(3)]
     violation = any(not (-eps_lo[i] < e1[i] < eps_hi[i]) for i in range(3))
     return TrackOutput(e1, violation)
+
+
+@dataclass(slots=True)
+class BatchCommand:
+    """One step of N vehicles from a batched controller: what the batched runner (evaluation.batch) reads."""
+
+    torque: np.ndarray  # (N, 3) normalised roll, pitch, yaw torque in [-1, 1]
+    thrust_norm: np.ndarray  # (N,) normalised thrust in [0, 1]
+    violation: np.ndarray  # (N,) bool: the measured e1 outside (-eps_lo, eps_hi) on some axis
+    saturated: np.ndarray  # (N,) bool
+
+
+def batch_violation(p: np.ndarray, p_d: np.ndarray, eps_lo: np.ndarray, eps_hi: np.ndarray) -> np.ndarray:
+    """track_output's bound check for N vehicles ((N, 3) arrays): touching the bound is a violation."""
+    e1 = np.asarray(p, float) - np.asarray(p_d, float)
+    return ~np.all((-eps_lo < e1) & (e1 < eps_hi), axis=1)

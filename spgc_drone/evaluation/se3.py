@@ -18,16 +18,15 @@ sees only the nominal vehicle (spgc_drone.control.config.NominalVehicle), like e
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.autopilot.px4_control import quat_to_dcm
 from spgc_drone.control.attitude import QuadAllocation
 from spgc_drone.control.config import NominalVehicle
 from spgc_drone.control.quad import ActuatorCommand, Reference, VehicleMeasurement
-from spgc_drone.control.rotation import quat_to_rot
-from spgc_drone.evaluation.plugin import TrackStep, track_output
+from spgc_drone.evaluation.plugin import BatchCommand, TrackStep, batch_violation, track_output
 
 Vec3 = tuple[float, float, float]
 E3 = np.array([0.0, 0.0, 1.0])
@@ -56,34 +55,56 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+# Vectors are component-first, (3,) for one vehicle or (3, N) for N, matrices (3, 3) or (3, 3, N): the law
+# below is written once for both; these three are the only operations that differ by shape.
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    return A @ B if A.ndim == 2 else np.einsum("ik...,kj...->ij...", A, B)
+
+
+def _mv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return A @ v if A.ndim == 2 else np.einsum("ik...,k...->i...", A, v)
+
+
+def _t(A: np.ndarray) -> np.ndarray:
+    return A.swapaxes(0, 1)
+
+
 def hat(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    z = np.zeros_like(w[0])
+    return np.array([[z, -w[2], w[1]], [w[2], z, -w[0]], [-w[1], w[0], z]])
 
 
 def vee(S: np.ndarray) -> np.ndarray:
     return np.array([S[2, 1], S[0, 2], S[1, 0]])
 
 
-def desired_attitude(A: np.ndarray, A_dot: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+def desired_attitude(A: np.ndarray, A_dot: np.ndarray, yaw) -> tuple[np.ndarray, np.ndarray]:
     """R_d (3, 3) with b3d = -A/|A| and heading ``yaw``, and W_d (3,) with hat(W_d) = R_d' R_d_dot for the
-    given A_dot (yaw held constant). Lee et al. 2010, Section III-A; derivatives by the chain rule."""
-    nA = math.sqrt(float(A @ A))
+    given A_dot (yaw held constant). Lee et al. 2010, Section III-A; derivatives by the chain rule.
+    (A, A_dot (3, N) and yaw (N,) give R_d (3, 3, N) and W_d (3, N).)"""
+    nA = np.sqrt(_dot(A, A))
     b3 = -A / nA
-    b3_dot = -(A_dot / nA - A * float(A @ A_dot) / nA**3)
-    b1d = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    b3_dot = -(A_dot / nA - A * _dot(A, A_dot) / nA**3)
+    c_yaw, s_yaw, zero = np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)
+    b1d = np.array([c_yaw, s_yaw, zero])
     c = _cross(b3, b1d)
-    nc = math.sqrt(float(c @ c))
-    if nc < 1e-9:  # thrust axis along the heading: pick the world y axis for b2
-        b1d = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-        c = _cross(b3, b1d)
-        nc = math.sqrt(float(c @ c))
+    # Thrust axis along the heading: pick the world y axis for b2.
+    along = np.sqrt(_dot(c, c)) < 1e-9
+    b1d = np.where(along, np.array([-s_yaw, c_yaw, zero]), b1d)
+    c = np.where(along, _cross(b3, b1d), c)
+    nc = np.sqrt(_dot(c, c))
     b2 = c / nc
     c_dot = _cross(b3_dot, b1d)
-    b2_dot = (c_dot - b2 * float(b2 @ c_dot)) / nc
+    b2_dot = (c_dot - b2 * _dot(b2, c_dot)) / nc
     b1 = _cross(b2, b3)
     b1_dot = _cross(b2_dot, b3) + _cross(b2, b3_dot)
-    R_d = np.column_stack((b1, b2, b3))
-    W_d = np.array([float(b3 @ b2_dot), float(b1 @ b3_dot), float(b2 @ b1_dot)])
+    R_d = np.stack((b1, b2, b3), axis=1)
+    W_d = np.array([_dot(b3, b2_dot), _dot(b1, b3_dot), _dot(b2, b1_dot)])
     return R_d, W_d
 
 
@@ -103,6 +124,7 @@ class SE3Controller:
                 raise ValueError(f"SE3Gains.{name} must be > 0 on every axis, got {getattr(g, name)}")
         self.allocation = QuadAllocation(self.vehicle)
         self.J = np.diag(self.vehicle.inertia)
+        self._J = np.asarray(self.vehicle.inertia, float)  # diagonal: J @ x == _J * x
         self._kx, self._kv = np.asarray(g.kx, float), np.asarray(g.kv, float)
         self._kR, self._kW = np.asarray(g.kR, float), np.asarray(g.kW, float)
         self._f_max = 0.95 * self.allocation.thrust_scale
@@ -110,35 +132,56 @@ class SE3Controller:
         self.eps_lo = np.asarray(self.eps_lo, float)
         self.eps_hi = np.asarray(self.eps_hi, float)
 
-    def update(self, meas: VehicleMeasurement, ref: Reference) -> TrackStep:
+    def _command(self, q, p, v, W, p_d, v_d, a_d, j_d, yaw):
+        """Eqs. 11-14 on one sample: (torque_n, thrust_n, saturated), vectors (3,) or (3, N)."""
         m, g = self.vehicle.mass, self.vehicle.gravity
-        R = np.array(quat_to_rot(meas.q))
+        col = (lambda a: a) if p.ndim == 1 else (lambda a: a[:, None])  # noqa: E731  per-axis constants
+        e3, kx, kv, kR, kW, J = (col(a) for a in (E3, self._kx, self._kv, self._kR, self._kW, self._J))
+        R = quat_to_dcm(q)
         b3 = R[:, 2]
-        e_x = np.asarray(meas.p, float) - np.asarray(ref.p, float)
-        e_v = np.asarray(meas.v, float) - np.asarray(ref.v, float)
-        a_d = np.asarray(ref.a, float)
-        A = m * (-self._kx * e_x - self._kv * e_v + a_d) - m * g * E3
-        saturated = False
-        if A[2] > -MIN_UP_FRACTION * m * g:  # NED: an upward force has negative z
-            A[2], saturated = -MIN_UP_FRACTION * m * g, True
-        nA = math.sqrt(float(A @ A))
-        if nA > self._f_max:
-            A, saturated = A * (self._f_max / nA), True
+        e_x = p - p_d
+        e_v = v - v_d
+        A = m * (-kx * e_x - kv * e_v + a_d) - m * g * e3
+        up = A[2] > -MIN_UP_FRACTION * m * g  # NED: an upward force has negative z
+        A[2] = np.where(up, -MIN_UP_FRACTION * m * g, A[2])
+        nA = np.sqrt(_dot(A, A))
+        over = nA > self._f_max
+        A = np.where(over, A * (self._f_max / nA), A)
+        saturated = up | over
         if self.gains.jerk_feedforward:
-            e_a = g * E3 - (self._f_prev / m) * b3 - a_d
-            A_dot = m * (-self._kx * e_v - self._kv * e_a + np.asarray(ref.j, float))
+            e_a = g * e3 - (self._f_prev / m) * b3 - a_d
+            A_dot = m * (-kx * e_v - kv * e_a + j_d)
         else:
-            A_dot = np.zeros(3)
-        R_d, W_d = desired_attitude(A, A_dot, ref.yaw)
-        f = max(0.0, -float(A @ b3))
-        W = np.asarray(meas.gyro, float)
-        RtRd = R.T @ R_d
-        e_R = 0.5 * vee(RtRd.T - RtRd)
-        W_d_body = RtRd @ W_d
+            A_dot = np.zeros_like(A)
+        R_d, W_d = desired_attitude(A, A_dot, yaw)
+        f = np.maximum(0.0, -_dot(A, b3))
+        RtRd = _mm(_t(R), R_d)
+        e_R = 0.5 * vee(_t(RtRd) - RtRd)
+        W_d_body = _mv(RtRd, W_d)
         e_W = W - W_d_body
-        JW = self.J @ W
-        M = self.J @ (-self._kR * e_R - self._kW * e_W) + _cross(W, JW) - self.J @ (hat(W) @ W_d_body)
-        torque_n, thrust_n = self.allocation.normalise((float(M[0]), float(M[1]), float(M[2])), f)
+        M = J * (-kR * e_R - kW * e_W) + _cross(W, J * W) - J * _mv(hat(W), W_d_body)
+        s = self.allocation.torque_scale
+        torque_n = np.clip(np.array([M[0] / s[0], M[1] / s[1], M[2] / s[2]]), -1.0, 1.0)
+        thrust_n = np.clip(f / self.allocation.thrust_scale, 0.0, 1.0)
         self._f_prev = thrust_n * self.allocation.thrust_scale
-        return TrackStep(ActuatorCommand(torque_n, thrust_n), track_output(meas.p, ref.p, self.eps_lo, self.eps_hi),
-                         saturated)
+        return torque_n, thrust_n, saturated
+
+    def update(self, meas: VehicleMeasurement, ref: Reference) -> TrackStep:
+        arr = np.asarray
+        torque_n, thrust_n, saturated = self._command(
+            arr(meas.q, float), arr(meas.p, float), arr(meas.v, float), arr(meas.gyro, float), arr(ref.p, float),
+            arr(ref.v, float), arr(ref.a, float), arr(ref.j, float), ref.yaw)
+        torque = (float(torque_n[0]), float(torque_n[1]), float(torque_n[2]))
+        return TrackStep(ActuatorCommand(torque, float(thrust_n)),
+                         track_output(meas.p, ref.p, self.eps_lo, self.eps_hi), bool(saturated))
+
+    def update_batch(self, meas, ref) -> BatchCommand:
+        """N vehicles at once: measurement fields (N, k), reference fields (N, 3), the same law."""
+        n = len(meas.p)
+        if np.ndim(self._f_prev) == 0:
+            self._f_prev = np.full(n, self._f_prev)
+        yaw = np.broadcast_to(np.asarray(ref.yaw, float), (n,))
+        torque_n, thrust_n, saturated = self._command(
+            meas.q.T, meas.p.T, meas.v.T, meas.gyro.T, ref.p.T, ref.v.T, ref.a.T, ref.j.T, yaw)
+        return BatchCommand(torque_n.T, thrust_n, batch_violation(meas.p, ref.p, self.eps_lo, self.eps_hi),
+                            saturated)

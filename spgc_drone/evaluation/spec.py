@@ -148,10 +148,18 @@ class Scenario:
 
 def load_campaign(path) -> CampaignSpec:
     """Read and validate a campaign file; MissionError names the file, line and key on bad input."""
-    from spgc_drone.evaluation.registry import CONTROLLERS
-
     path = Path(path)
     src = str(path)
+    text, root = _read_yaml(path, src)
+    spec = from_node(CampaignSpec, root, src)
+    nodes = {name: v for name, _, v in items(root, src, "")}
+    _check_top(spec, nodes, src)
+    _check_values(spec, nodes, src)
+    return replace(spec, text=text, path=src)
+
+
+def _read_yaml(path: Path, src: str):
+    """The file's text and its YAML node tree (a mapping is checked by from_node)."""
     try:
         text = path.read_text()
     except OSError as exc:
@@ -163,8 +171,13 @@ def load_campaign(path) -> CampaignSpec:
         raise MissionError(src, mark.line + 1 if mark else None, "", "valid YAML", str(exc)) from exc
     if root is None:
         raise MissionError(src, None, "", "a campaign mapping", "an empty file")
-    spec = from_node(CampaignSpec, root, src)
-    nodes = {name: v for name, _, v in items(root, src, "")}
+    return text, root
+
+
+def _check_top(spec: CampaignSpec, nodes: dict, src: str) -> None:
+    """version, cases, controllers (registered names) and duration."""
+    from spgc_drone.evaluation.registry import CONTROLLERS
+
     if spec.version != 1:
         fail(src, nodes.get("version"), "version", "1", str(spec.version))
     if spec.cases < 1:
@@ -175,6 +188,10 @@ def load_campaign(path) -> CampaignSpec:
             fail(src, node, f"controllers[{i}]", "one of " + ", ".join(CONTROLLERS), repr(name))
     if spec.duration is not None and not spec.duration > 0:
         fail(src, nodes.get("duration"), "duration", "a duration > 0 s or null (the whole plan)")
+
+
+def _check_values(spec: CampaignSpec, nodes: dict, src: str) -> None:
+    """eps and the uncertainty values fit the sampling; control rates divide the physics rate."""
     unc = {name: v for name, _, v in items(nodes["uncertainty"], src, "uncertainty")} if "uncertainty" in nodes \
         else {}
     checks = [("eps", spec.eps, nodes.get("eps"))] + [
@@ -192,7 +209,6 @@ def load_campaign(path) -> CampaignSpec:
         if not (rate > 0 and abs(hold - round(hold)) < 1e-9 and hold >= 1):
             fail(src, unc.get("control_rate_hz"), "uncertainty.control_rate_hz",
                  f"rates that divide physics_rate_hz = {spec.physics_rate_hz:g} Hz", f"{rate:g} Hz")
-    return replace(spec, text=text, path=src)
 
 
 def _choices(value: Value) -> tuple[float, ...]:
