@@ -13,7 +13,7 @@ the control rate are shared by the whole call (one call per controller preset).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +22,10 @@ from numpy.typing import ArrayLike
 from sim.params import SimConfig
 from spgc_drone.control.config import ControllerConfig
 from spgc_drone.harness import DIVERGED_ERROR, control_hold
+
+BatchFactory = Callable[[np.ndarray, np.ndarray, float, int], object]
+"""Builds a controller for n vehicles: (eps_lo (n, 3), eps_hi (n, 3), rate_hz, n) -> ``update(meas, ref)``
+giving (n, k) ``torque``, ``thrust_norm``, ``violation``, ``saturated`` (BatchStep, evaluation.plugin.BatchCommand)."""
 
 
 @dataclass(frozen=True)
@@ -66,8 +70,11 @@ def run_batch(
     control_rate_hz: float | None = None,
     batch_size: int = 256,
     chunk: int = 1000,
+    controller: BatchFactory | None = None,
 ) -> list[BatchResult]:
-    """Fly every case with SP-PGC ``config`` (default preset if None); results in case order."""
+    """Fly every case with SP-PGC ``config`` (default preset if None), or with the batched controller that
+    ``controller(eps_lo (N, 3), eps_hi (N, 3), rate_hz, n)`` builds (e.g. a registry entry's build_batch);
+    results in case order."""
     cases = list(cases)
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
@@ -79,7 +86,8 @@ def run_batch(
         for b in range(0, len(idx), batch_size):
             part = idx[b : b + batch_size]
             for i, r in zip(
-                part, _run_one_batch([cases[i] for i in part], config, control_rate_hz, chunk), strict=True
+                part, _run_one_batch([cases[i] for i in part], config, control_rate_hz, chunk, controller),
+                strict=True,
             ):
                 results[i] = r
     return results  # type: ignore[return-value]
@@ -93,7 +101,11 @@ def _bounds(x: ArrayLike, what: str, i: int) -> np.ndarray:
 
 
 def _run_one_batch(
-    cases: list[BatchCase], config: ControllerConfig | None, control_rate_hz: float | None, chunk: int
+    cases: list[BatchCase],
+    config: ControllerConfig | None,
+    control_rate_hz: float | None,
+    chunk: int,
+    controller: BatchFactory | None = None,
 ) -> list[BatchResult]:
     from sim.physics.batch import BatchMixer, BatchQuadrotor
     from spgc_drone.control.batch import BatchReference, BatchSPGCQuadController
@@ -112,7 +124,10 @@ def _run_one_batch(
     starts = np.stack([np.asarray(c.reference.evaluate(times[:1])[0], float)[0] for c in cases])
     quad = BatchQuadrotor([c.sim for c in cases], starts, worlds=[c.world for c in cases], on_ground=False)
     mixer = BatchMixer([c.sim for c in cases])
-    ctrl = BatchSPGCQuadController(config, lo, hi, control_rate_hz or rate, n=n_cases)
+    if controller is None:
+        ctrl = BatchSPGCQuadController(config, lo, hi, control_rate_hz or rate, n=n_cases)
+    else:
+        ctrl = controller(lo, hi, control_rate_hz or rate, n_cases)
 
     active = steps > 0
     diverged = np.zeros(n_cases, bool)
@@ -189,85 +204,71 @@ def _run_one_batch(
 
 # -- campaigns ---------------------------------------------------------------------------------------------
 
-BATCHABLE = {"spgc": "default", "spgc-no-barrier": "no-barrier", "spgc-paper": "paper"}
-"""Campaign controller names that run_batch can fly (the SP-PGC presets), and their presets."""
+def figures_of_batch(r: BatchResult):
+    """The campaign row's figures (evaluation.rows.Figures) of one batched case."""
+    from spgc_drone.evaluation.rows import Figures
+
+    return Figures(samples=r.samples, max_abs_e=tuple(float(x) for x in r.max_abs_e), rms_e=r.rms_norm,
+                   margin=float(r.margin.min()), violation_samples=r.violation_samples, inside=r.inside,
+                   collided=r.collided, min_distance=r.min_distance, diverged=r.diverged, saturated=r.saturated)
 
 
 def campaign_rows(spec, scs, controllers=None, batch_size: int = 256) -> list:
-    """The campaign rows (evaluation.campaign.CaseRow) of scenarios ``scs``, as run_scenario would give them.
+    """The campaign rows (evaluation.rows.CaseRow) of scenarios ``scs`` for ``controllers`` (default: all of
+    the campaign's), as run_scenario would give them, in case order.
 
-    SP-PGC controllers (BATCHABLE) are flown batched, grouped by control rate; any other controller is
-    flown case by case through run_scenario. Every world is planned once here. Rows in case order.
+    Controllers with a batched form (registry.batchable) are flown batched, grouped by controller and
+    control rate; any other is flown case by case through run_scenario. Every world is planned once here.
     """
-    from spgc_drone.control.config import controller_preset
-    from spgc_drone.evaluation.campaign import CaseRow, _base, _empty, run_scenario, sim_config, world_of
-    from spgc_drone.planning import Limits, PlanError, plan
+    from spgc_drone.evaluation.registry import batchable
 
     names = list(spec.controllers if controllers is None else controllers)
-    index = {c: i for i, c in enumerate(spec.controllers)}
-    batched = [c for c in names if c in BATCHABLE]
-    scalar = [c for c in names if c not in BATCHABLE]
+    return scenario_rows(spec, [(sc, tuple(names)) for sc in scs], batch_size,
+                         batched=lambda c: batchable(c))
+
+
+def scenario_rows(spec, items, batch_size: int = 256, batched=None) -> list:
+    """Rows of ``items`` [(scenario, controllers still to fly)]: batched where ``batched(name)`` (default:
+    registry.batchable), else case by case; each world planned once. Rows in case order."""
+    from spgc_drone.evaluation.registry import batchable
+    from spgc_drone.evaluation.rows import case_row, plan_scenario
+    from spgc_drone.evaluation.single import run_planned
+
+    batched = batched or batchable
     rows: list = []
-    flown = []  # (scenario, world, plan, duration)
-    lim = spec.limits
-    for sc in scs:
+    groups: dict[tuple[str, float], list] = {}  # (controller, control rate) -> [(scenario, planned)]
+    for sc, names in items:
+        planned = plan_scenario(spec, sc)
+        if planned.plan is None:
+            rows.extend(case_row(spec, sc, c, "refused", message=planned.refusal) for c in names)
+            continue
+        scalar = [c for c in names if not batched(c)]
         if scalar:
-            rows.extend(run_scenario(spec, sc, scalar))
-        if not batched:
-            continue
-        world = world_of(spec, sc)
-        eps = np.full(3, sc.eps)
-        try:
-            p = plan(
-                world,
-                spec.world.start,
-                spec.world.goal,
-                eps,
-                eps,
-                spec.d_q,
-                Limits(lim.v_max, lim.a_max, lim.j_max),
-            )
-        except PlanError as exc:
-            rows.extend(
-                CaseRow(**_base(spec, sc, index[c], c), **_empty("refused", f"{exc.failure.value}: {exc}"))
-                for c in batched
-            )
-            continue
-        duration = p.duration if spec.duration is None else min(spec.duration, p.duration)
-        flown.append((sc, world, p, duration))
-    for c in batched:
-        by_rate: dict[float, list] = {}
-        for item in flown:
-            by_rate.setdefault(float(item[0].control_rate_hz), []).append(item)
-        for rate, items in by_rate.items():
-            cases = [
-                BatchCase(sim_config(spec, sc), p.reference, d, np.full(3, sc.eps), np.full(3, sc.eps), w)
-                for sc, w, p, d in items
-            ]
-            results = run_batch(
-                cases, controller_preset(BATCHABLE[c]), control_rate_hz=rate, batch_size=batch_size
-            )
-            for (sc, _, p, d), r in zip(items, results, strict=True):
-                rows.append(
-                    CaseRow(
-                        **_base(spec, sc, index[c], c),
-                        status="flown",
-                        duration=float(d),
-                        plan_duration=float(p.duration),
-                        samples=r.samples,
-                        max_e_x=float(r.max_abs_e[0]),
-                        max_e_y=float(r.max_abs_e[1]),
-                        max_e_z=float(r.max_abs_e[2]),
-                        max_e=float(r.max_abs_e.max()),
-                        rms_e=r.rms_norm,
-                        margin=float(r.margin.min()),
-                        violation_samples=r.violation_samples,
-                        inside=r.inside,
-                        collided=r.collided,
-                        min_distance=r.min_distance,
-                        diverged=r.diverged,
-                        saturated=r.saturated,
-                        message="",
-                    )
-                )
+            rows.extend(run_planned(spec, sc, scalar, planned))
+        for c in names:
+            if batched(c):
+                groups.setdefault((c, float(sc.control_rate_hz)), []).append((sc, planned))
+    for (c, rate), group in groups.items():
+        rows.extend(_fly_group(spec, c, rate, group, batch_size))
     return sorted(rows, key=lambda r: r.case)
+
+
+def _fly_group(spec, controller: str, rate: float, group: list, batch_size: int) -> list:
+    """One controller at one control rate on many planned scenarios: run_batch, then a row each."""
+    from spgc_drone.evaluation.registry import make_batch_controller
+    from spgc_drone.evaluation.rows import case_row, sim_config
+
+    cases = [BatchCase(sim_config(spec, sc), pl.plan.reference, pl.duration, np.full(3, sc.eps),
+                       np.full(3, sc.eps), pl.world) for sc, pl in group]
+
+    def build(lo, hi, rate_hz, n):
+        return make_batch_controller(controller, lo, hi, rate_hz, n)
+
+    try:
+        results = run_batch(cases, control_rate_hz=rate, batch_size=batch_size, controller=build)
+    except Exception as exc:  # as case by case: a controller's crash is a result, not the end of the campaign
+        msg = f"{type(exc).__name__}: {exc}"
+        return [case_row(spec, sc, controller, "error", plan_duration=pl.plan.duration, message=msg)
+                for sc, pl in group]
+    return [case_row(spec, sc, controller, "flown", figures_of_batch(r), pl.duration, pl.plan.duration)
+            for (sc, pl), r in zip(group, results, strict=True)]

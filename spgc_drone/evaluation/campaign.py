@@ -19,12 +19,19 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterable
-from dataclasses import asdict, dataclass, fields
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, fields
 from pathlib import Path
 
-import numpy as np
-
+from spgc_drone.evaluation.rows import (  # noqa: F401  (CaseRow, FIELDS, world_of: this module's public names)
+    FIELDS,
+    CaseRow,
+    case_id,
+    case_row,
+    plan_scenario,
+    sim_config,
+    world_of,
+)
 from spgc_drone.evaluation.spec import CampaignSpec, Runner, Scenario, load_campaign, scenarios
 
 ROWS = "rows.csv"
@@ -35,170 +42,26 @@ class CampaignError(ValueError):
     """A results folder that cannot take this campaign (another campaign's rows, unreadable rows)."""
 
 
-@dataclass(frozen=True)
-class CaseRow:
-    """One case: scenario x controller. Errors are true errors (ground truth minus reference), metres."""
-
-    case: int
-    case_id: str
-    scenario: int
-    controller: str
-    status: str  # flown | refused (the planner refused the world) | error
-    world_seed: int
-    sensor_seed: int
-    eps: float
-    mass_scale: float
-    payload_mass: float
-    motor_tau: float
-    motor_efficiency: float
-    wind_speed: float
-    gust_speed: float
-    noise_scale: float
-    control_rate_hz: float
-    duration: float
-    plan_duration: float
-    samples: int
-    max_e_x: float
-    max_e_y: float
-    max_e_z: float
-    max_e: float
-    rms_e: float
-    margin: float
-    violation_samples: int
-    inside: bool
-    collided: bool
-    min_distance: float
-    diverged: bool
-    saturated: int
-    message: str
-
-
-FIELDS = [f.name for f in fields(CaseRow)]
 _TYPES = {f.name: f.type for f in fields(CaseRow)}
 
 
-def case_id(scenario: int, controller: str) -> str:
-    return f"s{scenario:05d}-{controller}"
-
-
-# -- the plant and the flight of one case --------------------------------------------------------------------
-
-def sim_config(spec: CampaignSpec, sc: Scenario):
-    """The true plant of a scenario (sim.params.SimConfig); the controllers never see it."""
-    from sim.params import Disturbances, Gust, Payload, SimConfig
-    from spgc_drone.cases import PAPER_NOISE
-
-    u = spec.uncertainty
-    wind = (sc.wind_speed * math.cos(sc.wind_heading), sc.wind_speed * math.sin(sc.wind_heading), 0.0)
-    gusts = ()
-    if sc.gust_speed > 0:
-        gv = (sc.gust_speed * math.cos(sc.gust_heading), sc.gust_speed * math.sin(sc.gust_heading), 0.0)
-        gusts = (Gust(u.gust_t, gv, u.gust_shape, u.gust_duration),)
-    payload = Payload(sc.payload_mass, u.payload_t) if sc.payload_mass > 0 else None
-    n = PAPER_NOISE
-    k = sc.noise_scale
-    noise = type(n)(accel=k * n.accel, gyro=k * n.gyro, position=k * n.position, velocity=k * n.velocity)
-    dist = Disturbances(wind=wind, gusts=gusts, payload=payload, mass_scale=sc.mass_scale,
-                        motor_efficiency=sc.motor_efficiency, motor_tau=sc.motor_tau)
-    return SimConfig(disturbances=dist, sensors=noise, rate_hz=spec.physics_rate_hz, seed=sc.sensor_seed)
-
-
-def world_of(spec: CampaignSpec, sc: Scenario):
-    from spgc_drone.planning import random_world
-
-    w = spec.world
-    return random_world(sc.world_seed, w.bounds_lo, w.bounds_hi, w.n_cylinders, w.n_boxes, w.radius,
-                        n_spheres=w.n_spheres, height_range=w.height, box_half_range=(w.box_half_lo, w.box_half_hi),
-                        sphere_radius_range=w.sphere_radius, keep_clear=np.array([w.start, w.goal]),
-                        clearance=w.clearance)
-
-
-def _base(spec: CampaignSpec, sc: Scenario, ci: int, controller: str) -> dict:
-    return dict(case=sc.index * len(spec.controllers) + ci, case_id=case_id(sc.index, controller),
-                scenario=sc.index, controller=controller, world_seed=sc.world_seed, sensor_seed=sc.sensor_seed,
-                eps=sc.eps, mass_scale=sc.mass_scale, payload_mass=sc.payload_mass, motor_tau=sc.motor_tau,
-                motor_efficiency=sc.motor_efficiency, wind_speed=sc.wind_speed, gust_speed=sc.gust_speed,
-                noise_scale=sc.noise_scale, control_rate_hz=sc.control_rate_hz)
-
-
-def _empty(status: str, message: str, plan_duration: float = math.nan) -> dict:
-    nan = math.nan
-    return dict(status=status, duration=0.0, plan_duration=plan_duration, samples=0, max_e_x=nan, max_e_y=nan,
-                max_e_z=nan, max_e=nan, rms_e=nan, margin=nan, violation_samples=0, inside=False,
-                collided=False, min_distance=nan, diverged=False, saturated=0, message=message)
-
+# -- the flight of one case --------------------------------------------------------------------------------
 
 def run_scenario(spec: CampaignSpec, sc: Scenario, controllers: Iterable[str], mcap_dir: str | None = None
                  ) -> list[CaseRow]:
-    """Plan the scenario's world once and fly each named controller on it (in-process harness, or the full
-    MAVLink stack when the campaign's runner is lockstep)."""
+    """Plan the scenario's world once and fly each named controller on it, case by case (in-process
+    harness, or the full MAVLink stack when the campaign's runner is lockstep)."""
     if spec.runner is Runner.LOCKSTEP:
         from spgc_drone.evaluation.lockstep import run_scenario_lockstep
 
         return run_scenario_lockstep(spec, sc, controllers, mcap_dir)
-    from spgc_drone.evaluation.registry import make_controller
-    from spgc_drone.harness import flight_end_text, run_closed_loop
-    from spgc_drone.planning import Limits, PlanError, plan
-
     names = list(controllers)
-    index = {c: i for i, c in enumerate(spec.controllers)}
-    world = world_of(spec, sc)
-    eps = np.full(3, sc.eps)
-    lim = spec.limits
-    try:
-        p = plan(world, spec.world.start, spec.world.goal, eps, eps, spec.d_q, Limits(lim.v_max, lim.a_max, lim.j_max))
-    except PlanError as exc:
-        return [CaseRow(**_base(spec, sc, index[c], c), **_empty("refused", f"{exc.failure.value}: {exc}"))
-                for c in names]
-    duration = p.duration if spec.duration is None else min(spec.duration, p.duration)
-    sim = sim_config(spec, sc)
-    rows = []
-    for c in names:
-        base = _base(spec, sc, index[c], c)
-        try:
-            ctrl = make_controller(c, eps, eps, sc.control_rate_hz)
-            recorder, on_step = _recorder(mcap_dir, base["case_id"], spec, sc, world) if mcap_dir else (None, None)
-            try:
-                run = run_closed_loop(sim, ctrl, p.reference, duration, eps, eps, world=world, on_step=on_step,
-                                      control_rate_hz=sc.control_rate_hz)
-                if recorder is not None:
-                    recorder.event(float(run.t[-1]), "info", flight_end_text(run))
-            finally:
-                if recorder is not None:
-                    recorder.close()
-        except Exception as exc:  # a crash of one controller is a result, not the end of the campaign
-            rows.append(CaseRow(**base, **_empty("error", f"{type(exc).__name__}: {exc}", p.duration)))
-            continue
-        e = run.e
-        outside = (e >= run.eps_hi) | (e <= -run.eps_lo)
-        mx = run.max_abs_e
-        rows.append(CaseRow(
-            **base, status="flown", duration=float(duration), plan_duration=float(p.duration),
-            samples=int(len(run.t)), max_e_x=float(mx[0]), max_e_y=float(mx[1]), max_e_z=float(mx[2]),
-            max_e=float(mx.max()), rms_e=float(np.sqrt(np.mean(np.sum(e**2, axis=1)))),
-            margin=float(run.margin.min()), violation_samples=int(np.any(outside, axis=1).sum()),
-            inside=bool(run.inside), collided=bool(run.collided), min_distance=float(run.min_distance),
-            diverged=bool(run.diverged), saturated=int(run.saturated), message=""))
-    return rows
+    planned = plan_scenario(spec, sc)
+    if planned.plan is None:
+        return [case_row(spec, sc, c, "refused", message=planned.refusal) for c in names]
+    from spgc_drone.evaluation.single import run_planned
 
-
-def _recorder(mcap_dir: str, cid: str, spec: CampaignSpec, sc: Scenario, world):
-    """An MCAP recorder for one case and the harness callback that writes the shared topics into it."""
-    from spgc_drone.log.recorder import Recorder
-
-    meta = {"campaign": spec.name, "case_id": cid, "scenario": asdict(sc), "campaign_text": spec.text}
-    rec = Recorder.create(mcap_dir, cid, meta)
-    rec.scene(0.0, world)
-    eps = [sc.eps] * 3
-
-    def on_step(t, meas, step, state):
-        o = step.position
-        rec.signal("/control/position", t, e1=[float(x) for x in o.e1], violation=bool(o.violation),
-                   eps_lo=eps, eps_hi=eps)
-        rec.signal("/truth", t, p=state.p.tolist(), v=state.v.tolist(), q=state.q.tolist(), w=state.w.tolist())
-        rec.pose(t, state.p, state.q)
-
-    return rec, on_step
+    return run_planned(spec, sc, names, planned, mcap_dir)
 
 
 # -- rows on disk ---------------------------------------------------------------------------------------------
@@ -305,17 +168,61 @@ class RowStore:
 
 @dataclass(frozen=True)
 class Task:
-    """One work unit for a backend: a scenario and the controllers still to fly on it."""
+    """One work unit for a backend: scenarios, each with the controllers still to fly on it."""
 
     spec: CampaignSpec
-    scenario: Scenario
-    controllers: tuple[str, ...]
+    items: tuple[tuple[Scenario, tuple[str, ...]], ...]
     mcap_dir: str | None = None
+    batched: bool = True  # False: every case alone, as campaigns were once flown (the benchmark's baseline)
+
+
+def _fly_batched(task: Task) -> list[CaseRow]:
+    """In-process: controllers with a batched form fly together (evaluation.batch); the others, and every
+    case when full MCAP logs are asked for (the batched runner keeps no traces), case by case."""
+    from spgc_drone.evaluation.batch import scenario_rows
+
+    if task.mcap_dir or not task.batched:
+        return [r for sc, names in task.items for r in run_scenario(task.spec, sc, names, task.mcap_dir)]
+    return scenario_rows(task.spec, list(task.items))
+
+
+def _fly_each(task: Task) -> list[CaseRow]:
+    """Case by case (the MAVLink lockstep runner flies one mission per case)."""
+    return [r for sc, names in task.items for r in run_scenario(task.spec, sc, names, task.mcap_dir)]
+
+
+@dataclass(frozen=True)
+class RunnerEntry:
+    """How a campaign runner flies a work unit, and how many scenarios make one."""
+
+    fly: Callable[[Task], list[CaseRow]]
+    batched: bool  # True: many scenarios per task (one batch); False: one scenario per task
+
+
+RUNNERS: dict[Runner, RunnerEntry] = {
+    Runner.INPROCESS: RunnerEntry(_fly_batched, batched=True),
+    Runner.LOCKSTEP: RunnerEntry(_fly_each, batched=False),
+}
+"""The one place that says which runner flies which cases (see _fly_batched for the exceptions)."""
+
+MAX_BATCH = 256
+"""Scenarios per batched task at most (the batched runner's gain levels off by N = 256)."""
 
 
 def run_task(task: Task) -> list[CaseRow]:
     """What a worker runs (module level, so process pools and Ray can ship it)."""
-    return run_scenario(task.spec, task.scenario, task.controllers, task.mcap_dir)
+    return RUNNERS[task.spec.runner].fly(task)
+
+
+def make_tasks(spec: CampaignSpec, todo: list[tuple[Scenario, tuple[str, ...]]], workers: int,
+               mcap_dir: str | None = None, batched: bool = True) -> list[Task]:
+    """Split the cases still to fly into work units: one scenario each (case-by-case runners), or batches
+    of scenarios small enough that every worker gets several (a batched runner)."""
+    if not (batched and RUNNERS[spec.runner].batched) or mcap_dir:
+        size = 1
+    else:
+        size = max(1, min(MAX_BATCH, math.ceil(len(todo) / (6 * max(workers, 1)))))
+    return [Task(spec, tuple(todo[i:i + size]), mcap_dir, batched) for i in range(0, len(todo), size)]
 
 
 class Progress:
@@ -343,19 +250,24 @@ class Progress:
         self.stream.flush()
 
 
-def run_campaign(spec: CampaignSpec, out, backend=None, mcap: bool = False, progress=sys.stderr) -> list[CaseRow]:
-    """Run every case of ``spec`` not yet in ``out``/rows.csv on ``backend`` (default: serial); all rows."""
+def run_campaign(spec: CampaignSpec, out, backend=None, mcap: bool = False, progress=sys.stderr,
+                 batched: bool = True) -> list[CaseRow]:
+    """Run every case of ``spec`` not yet in ``out``/rows.csv on ``backend`` (default: serial); all rows.
+
+    ``batched=False`` flies every case alone (the same rows, to the batched runner's rounding; slower)."""
     from spgc_drone.evaluation.backends import SerialBackend
 
     backend = backend or SerialBackend()
     store = RowStore(Path(out), spec)
     mcap_dir = str(Path(out) / "mcap") if mcap else None
-    tasks = []
+    todo = []
     for sc in scenarios(spec):
-        todo = tuple(c for i, c in enumerate(spec.controllers)
-                     if not store.done(sc.index * len(spec.controllers) + i))
-        if todo:
-            tasks.append(Task(spec, sc, todo, mcap_dir))
+        names = tuple(c for i, c in enumerate(spec.controllers)
+                      if not store.done(sc.index * len(spec.controllers) + i))
+        if names:
+            todo.append((sc, names))
+    workers = getattr(backend, "jobs", None) or getattr(backend, "num_cpus", None) or 1
+    tasks = make_tasks(spec, todo, workers, mcap_dir, batched)
     total = len(scenarios(spec)) * len(spec.controllers)
     bar = Progress(total, len(store.rows), progress)
     for rows in backend.map(run_task, tasks):

@@ -54,7 +54,7 @@ def _plain(value):
 
 def mission_text(spec, sc) -> str:
     """The mission YAML (frame ned) of one scenario: world, start, goal, eps, limits, hidden plant."""
-    from spgc_drone.evaluation.campaign import sim_config, world_of
+    from spgc_drone.evaluation.rows import sim_config, world_of
 
     world = world_of(spec, sc)
     sim = sim_config(spec, sc)
@@ -84,41 +84,49 @@ def mission_text(spec, sc) -> str:
     return yaml.safe_dump(doc, sort_keys=False)
 
 
-def run_scenario_lockstep(spec, sc, controllers, log_dir: str | None = None) -> list:
-    """Fly each named controller on the scenario through the full MAVLink stack; one CaseRow each."""
-    from spgc_drone.companion.run import FlyRequest, fly_mission
-    from spgc_drone.evaluation.campaign import CaseRow, _base, _empty
+NOTE = "lockstep: disturbance times from sim start; control at the physics rate"
 
-    index = {c: i for i, c in enumerate(spec.controllers)}
+
+def run_scenario_lockstep(spec, sc, controllers, log_dir: str | None = None) -> list:
+    """Fly each named controller on the scenario through the full MAVLink stack; one CaseRow each.
+
+    The companion gets the case's Mission in memory (mission_from_text). The in-process simulator still
+    builds itself from a mission file (``Mission.path``), so the same text is written once per scenario
+    to a temporary file for the simulator side only.
+    """
+    from spgc_drone.mission import mission_from_text
+
     rows = []
+    text = mission_text(spec, sc)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"{spec.name}_s{sc.index:05d}.yaml"
-        path.write_text(mission_text(spec, sc))
+        path.write_text(text)
+        mission = mission_from_text(text, str(path))
         for c in controllers:
-            base = _base(spec, sc, index[c], c)
-            note = "lockstep: disturbance times from sim start; control at the physics rate"
-            try:
-                out = fly_mission(FlyRequest(mission=str(path), quiet=True, inprocess=True,
-                                             log_dir=log_dir or tmp, **FLY_ARGS[c]))
-            except Exception as exc:  # one case's crash is a result, not the end of the campaign
-                rows.append(CaseRow(**base, **_empty("error", f"{type(exc).__name__}: {exc}")))
-                continue
-            if out.report is None or out.flight is None:
-                status = "refused" if out.exit_code == 3 else "error"
-                rows.append(CaseRow(**base, **_empty(status, out.error or "no flight")))
-                continue
-            rep = out.report
-            mx = [a.max_abs_e for a in rep.axes]
-            margin = min(a.min_margin for a in rep.axes)
-            rms = math.sqrt(sum(a.rms_e ** 2 for a in rep.axes))
-            w0, w1 = rep.window
-            rows.append(CaseRow(
-                **base, status="flown" if out.flight.phase.value == "done" else "error",
-                duration=float(w1 - w0), plan_duration=float(w1 - w0), samples=int(rep.samples),
-                max_e_x=float(mx[0]), max_e_y=float(mx[1]), max_e_z=float(mx[2]), max_e=float(max(mx)),
-                rms_e=rms, margin=float(margin),
-                violation_samples=int(round(rep.samples * (1.0 - rep.inside_pct / 100.0))),
-                inside=bool(margin > 0), collided=bool(rep.collisions),
-                min_distance=float(rep.min_distance) if rep.min_distance is not None else math.nan,
-                diverged=False, saturated=0, message=note if not out.error else f"{note}; {out.error}"))
+            rows.append(_fly_case(spec, sc, c, mission, log_dir or tmp))
     return rows
+
+
+def _fly_case(spec, sc, controller: str, mission, log_dir: str):
+    from spgc_drone.companion.run import FlyRequest, fly_mission
+    from spgc_drone.evaluation.rows import Figures, case_row
+
+    try:
+        out = fly_mission(FlyRequest(mission=mission, quiet=True, inprocess=True, log_dir=log_dir,
+                                     **FLY_ARGS[controller]))
+    except Exception as exc:  # one case's crash is a result, not the end of the campaign
+        return case_row(spec, sc, controller, "error", message=f"{type(exc).__name__}: {exc}")
+    if out.report is None or out.flight is None:
+        status = "refused" if out.exit_code == 3 else "error"
+        return case_row(spec, sc, controller, status, message=out.error or "no flight")
+    rep = out.report
+    margin = min(a.min_margin for a in rep.axes)
+    figures = Figures(
+        samples=int(rep.samples), max_abs_e=tuple(float(a.max_abs_e) for a in rep.axes),
+        rms_e=math.sqrt(sum(a.rms_e ** 2 for a in rep.axes)), margin=float(margin),
+        violation_samples=int(round(rep.samples * (1.0 - rep.inside_pct / 100.0))), inside=bool(margin > 0),
+        collided=bool(rep.collisions),
+        min_distance=float(rep.min_distance) if rep.min_distance is not None else math.nan)
+    w0, w1 = rep.window
+    return case_row(spec, sc, controller, "flown" if out.flight.phase.value == "done" else "error", figures,
+                    duration=w1 - w0, plan_duration=w1 - w0, message=NOTE if not out.error else f"{NOTE}; {out.error}")

@@ -22,6 +22,10 @@ class ControllerEntry:
     name: str
     description: str
     build: Callable[[np.ndarray, np.ndarray, float, ControllerConfig | None], object]
+    build_batch: Callable[[np.ndarray, np.ndarray, float, int, ControllerConfig | None], object] | None = None
+    """N vehicles at once for the batched runner (evaluation.batch): (N, 3) bounds, rate, N, config; its
+    ``update(BatchMeasurement, BatchReference)`` gives (N, k) torque, thrust_norm, violation, saturated.
+    None: the controller is flown case by case."""
 
 
 def _spgc(preset: str):
@@ -33,10 +37,39 @@ def _spgc(preset: str):
     return build
 
 
+def _spgc_batch(preset: str):
+    def build(eps_lo, eps_hi, rate_hz, n, config):
+        from spgc_drone.control.batch import BatchSPGCQuadController
+
+        return BatchSPGCQuadController(config or controller_preset(preset), eps_lo, eps_hi, rate_hz, n=n)
+
+    return build
+
+
+class _BatchView:
+    """A baseline flying N vehicles, seen through ``update`` (its ``update_batch``)."""
+
+    def __init__(self, controller) -> None:
+        self.controller = controller
+        self.update = controller.update_batch
+
+
 def _px4(eps_lo, eps_hi, rate_hz, config):
     from spgc_drone.evaluation.baseline import PX4Baseline
 
     return PX4Baseline((config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz)
+
+
+def _px4_batch(eps_lo, eps_hi, rate_hz, n, config):
+    from spgc_drone.evaluation.baseline import PX4Baseline
+
+    return _BatchView(PX4Baseline((config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz, n=n))
+
+
+def _se3_batch(eps_lo, eps_hi, rate_hz, n, config):
+    from spgc_drone.evaluation.se3 import SE3Controller
+
+    return _BatchView(SE3Controller((config or ControllerConfig()).vehicle, eps_lo, eps_hi))
 
 
 def _se3(eps_lo, eps_hi, rate_hz, config):
@@ -48,15 +81,17 @@ def _se3(eps_lo, eps_hi, rate_hz, config):
 CONTROLLERS: dict[str, ControllerEntry] = {
     e.name: e
     for e in (
-        ControllerEntry("spgc", "SP-PGC, the product's tuned gains (torque mode, INDI attitude)", _spgc("default")),
+        ControllerEntry("spgc", "SP-PGC, the product's tuned gains (torque mode, INDI attitude)", _spgc("default"),
+                        _spgc_batch("default")),
         ControllerEntry("spgc-no-barrier", "SP-PGC with P = I (the barrier switched off): the ablation",
-                        _spgc("no-barrier")),
+                        _spgc("no-barrier"), _spgc_batch("no-barrier")),
         ControllerEntry("spgc-paper", "SP-PGC with the paper's printed gains (L1 0.25, L2 8, no feed-forward)",
-                        _spgc("paper")),
+                        _spgc("paper"),
+                        _spgc_batch("paper")),
         ControllerEntry("px4", "the simulator's PX4 cascade fed position + velocity + acceleration setpoints",
-                        _px4),
+                        _px4, _px4_batch),
         ControllerEntry("se3", "geometric SE(3) control (Lee, Leok, McClamroch 2010) with jerk feed-forward",
-                        _se3),
+                        _se3, _se3_batch),
     )
 }
 
@@ -73,3 +108,21 @@ def make_controller(name: str, eps_lo, eps_hi, rate_hz: float, config: Controlle
     lo = np.broadcast_to(np.asarray(eps_lo, float), (3,)).copy()
     hi = np.broadcast_to(np.asarray(eps_hi, float), (3,)).copy()
     return entry.build(lo, hi, float(rate_hz), config)
+
+
+def make_batch_controller(name: str, eps_lo, eps_hi, rate_hz: float, n: int, config: ControllerConfig | None = None):
+    """Controller ``name`` for N vehicles (bounds (N, 3) or (3,)), or None if it has no batched form."""
+    entry = CONTROLLERS.get(name)
+    if entry is None:
+        raise ValueError(f"unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}")
+    if entry.build_batch is None:
+        return None
+    lo = np.broadcast_to(np.asarray(eps_lo, float), (n, 3)).copy()
+    hi = np.broadcast_to(np.asarray(eps_hi, float), (n, 3)).copy()
+    return entry.build_batch(lo, hi, float(rate_hz), n, config)
+
+
+def batchable(name: str) -> bool:
+    """Whether the batched runner can fly controller ``name``."""
+    entry = CONTROLLERS.get(name)
+    return entry is not None and entry.build_batch is not None
