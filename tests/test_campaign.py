@@ -161,3 +161,40 @@ def test_ray_backend_gives_the_same_rows(tmp_path):
     spec = load_campaign(write(tmp_path, cases=2))
     serial = run_campaign(spec, tmp_path / "serial", SerialBackend(), progress=None)
     assert run_campaign(spec, tmp_path / "ray", RayBackend(None, 2), progress=None) == serial
+
+
+def _close(a, b):
+    """Two rows equal to the batched runner's rounding (the tolerance of tests/test_batch_evaluation.py)."""
+    import math
+    from dataclasses import fields
+
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, float) and not (math.isnan(x) and math.isnan(y)):
+            assert x == pytest.approx(y, rel=1e-9, abs=1e-12), (a.case_id, f.name)
+        elif not isinstance(x, float):
+            assert x == y, (a.case_id, f.name)
+
+
+def test_batched_campaign_gives_the_rows_of_the_case_by_case_one(tmp_path):
+    from spgc_drone.evaluation.campaign import format_rows, make_tasks
+    from spgc_drone.evaluation.report import controller_table
+
+    p = tmp_path / "both.yaml"
+    p.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", "[spgc, spgc-no-barrier, px4, se3]"))
+    spec = load_campaign(p)
+    todo = [(sc, tuple(spec.controllers)) for sc in scenarios(spec)]
+    assert [len(t.items) for t in make_tasks(spec, todo, 1)] == [1, 1, 1, 1]  # every worker gets several tasks
+    assert [len(t.items) for t in make_tasks(spec, todo * 50, 2)] == [17] * 11 + [13]
+    batched = run_campaign(spec, tmp_path / "batched", SerialBackend(), progress=None)
+    each = run_campaign(spec, tmp_path / "each", SerialBackend(), progress=None, batched=False)
+    assert [r.case for r in batched] == [r.case for r in each] == list(range(16))
+    assert {r.controller for r in batched if r.status == "flown"} == set(spec.controllers)
+    for a, b in zip(batched, each, strict=True):
+        _close(a, b)
+    assert controller_table(batched) == controller_table(each)  # the violation rates, as the report prints them
+    # A case's row does not depend on which cases share its batch (so any backend or resume gives the same file).
+    from spgc_drone.evaluation.batch import scenario_rows
+
+    one_by_one = [r for item in todo for r in scenario_rows(spec, [item])]
+    assert format_rows(one_by_one) == format_rows(batched)

@@ -1,5 +1,6 @@
-"""Campaign benchmark: cases per minute through the whole pipeline (world, plan, fly, row), and tracking of
-SP-PGC against each baseline on the same cases (median worst-axis max |e|), all in one run."""
+"""Campaign benchmark: cases per minute through the whole pipeline (world, plan, fly, row) on the batched
+path, against the case-by-case path on a small sample of the same cases in the same run; and tracking of
+SP-PGC against each baseline on the same cases (median worst-axis max |e|)."""
 
 from __future__ import annotations
 
@@ -25,24 +26,34 @@ uncertainty:
 """
 
 
-def run(quick: bool = False) -> list[dict]:
+def _timed(cases: int, duration: float, tmp: Path, batched: bool):
+    """(rows, wall s, CPU s of this process) of a serial bench campaign of ``cases`` worlds x 4 controllers."""
     from spgc_drone.evaluation.backends import SerialBackend
     from spgc_drone.evaluation.campaign import run_campaign
     from spgc_drone.evaluation.spec import load_campaign
 
-    cases, duration = (3, 2.0) if quick else (8, 4.0)
+    tag = "batched" if batched else "each"
+    path = tmp / f"bench_{tag}_{cases}.yaml"
+    path.write_text(SPEC.format(cases=cases, duration=duration))
+    spec = load_campaign(path)
+    t0, c0 = time.perf_counter(), time.process_time()
+    rows = run_campaign(spec, tmp / f"out_{tag}_{cases}", SerialBackend(), progress=None, batched=batched)
+    return spec, rows, time.perf_counter() - t0, time.process_time() - c0
+
+
+def run(quick: bool = False) -> list[dict]:
+    cases, sample, duration = (8, 2, 2.0) if quick else (64, 4, 4.0)
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.yaml"
-        path.write_text(SPEC.format(cases=cases, duration=duration))
-        spec = load_campaign(path)
-        t0 = time.perf_counter()
-        rows = run_campaign(spec, Path(tmp) / "out", SerialBackend(), progress=None)
-        wall = time.perf_counter() - t0
-    flown = [r for r in rows if r.status == "flown"]
+        spec, rows, wall, cpu = _timed(cases, duration, Path(tmp), batched=True)
+        _, old, old_wall, old_cpu = _timed(sample, duration, Path(tmp), batched=False)
     per_min = 60.0 * len(rows) / wall
-    note = f"{len(rows)} cases ({cases} worlds x 4 controllers), {duration:g} s flights at 1 kHz, one process"
-    out = [{"area": "campaign", "name": "campaign throughput, one core", "value": per_min, "unit": "cases/min",
-            "note": note}]
+    old_per_min = 60.0 * len(old) / old_wall
+    note = (f"{len(rows)} cases ({cases} worlds x 4 controllers), {duration:g} s flights at 1 kHz, one process; "
+            f"CPU {60.0 * len(rows) / cpu:.0f} cases/min batched vs {60.0 * len(old) / old_cpu:.0f} case by case; "
+            f"baseline: the case-by-case path on the first {sample} worlds, same run")
+    out = [{"area": "campaign", "name": "campaign throughput, one core (batched)", "value": per_min,
+            "unit": "cases/min", "baseline": old_per_min, "ratio": per_min / old_per_min, "note": note}]
+    flown = [r for r in rows if r.status == "flown"]
     med = {c: float(np.median([r.max_e for r in flown if r.controller == c]) * 1e3)
            for c in spec.controllers if any(r.controller == c for r in flown)}
     for c in ("spgc-no-barrier", "px4", "se3"):

@@ -62,12 +62,20 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+# Many matrices are multiplied entry by entry in a fixed order (not einsum, whose summation order depends on
+# N): a case's figures must not depend on which other cases share its batch.
+
 def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    return A @ B if A.ndim == 2 else np.einsum("ik...,kj...->ij...", A, B)
+    if A.ndim == 2:
+        return A @ B
+    return np.array([[A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j] for j in range(3)]
+                     for i in range(3)])
 
 
 def _mv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return A @ v if A.ndim == 2 else np.einsum("ik...,k...->i...", A, v)
+    if A.ndim == 2:
+        return A @ v
+    return np.array([A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2] for i in range(3)])
 
 
 def _t(A: np.ndarray) -> np.ndarray:
