@@ -30,12 +30,7 @@ ALLOWED = {
 # Import edges that close a loop in code outside the simulator and its factory, left out of the cycle check until
 # that code is split. Each has its reason; test_known_cycles_still_exist fails once the loop is gone, so the mark
 # is removed then.
-KNOWN_CYCLE_EDGES = {
-    ("spgc_drone.evaluation.lockstep", "spgc_drone.evaluation.campaign"): (
-        "lockstep.py borrows CaseRow, _base, _empty, sim_config and world_of from campaign.py, which imports "
-        "lockstep.py for its lockstep runner: the shared row builder is being moved out of both"
-    ),
-}
+KNOWN_CYCLE_EDGES: dict[tuple[str, str], str] = {}
 
 
 def _module_name(path: Path) -> tuple[str, bool]:

@@ -184,8 +184,10 @@ def test_batched_campaign_gives_the_rows_of_the_case_by_case_one(tmp_path):
     p.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", "[spgc, spgc-no-barrier, px4, se3]"))
     spec = load_campaign(p)
     todo = [(sc, tuple(spec.controllers)) for sc in scenarios(spec)]
-    assert [len(t.items) for t in make_tasks(spec, todo, 1)] == [1, 1, 1, 1]  # every worker gets several tasks
-    assert [len(t.items) for t in make_tasks(spec, todo * 50, 2)] == [17] * 11 + [13]
+    assert [len(t.items) for t in make_tasks(spec, todo, 2)] == [2, 2]  # no worker left idle
+    assert [len(t.items) for t in make_tasks(spec, todo * 50, 2)] == [64, 64, 64, 8]  # batches worth flying
+    assert [len(t.items) for t in make_tasks(spec, todo * 1000, 2)] == [256] * 15 + [160]
+    assert {len(t.items) for t in make_tasks(spec, todo * 1000, 2, batched=False)} == {1}
     batched = run_campaign(spec, tmp_path / "batched", SerialBackend(), progress=None)
     each = run_campaign(spec, tmp_path / "each", SerialBackend(), progress=None, batched=False)
     assert [r.case for r in batched] == [r.case for r in each] == list(range(16))

@@ -25,6 +25,10 @@ from typing import Protocol
 
 import numpy as np
 
+from spgc_drone.geometry import ARRAY, SCALAR, quat_conj, quat_to_rot, rot_to_quat, rot_to_quat_batch
+from spgc_drone.geometry import quat_mul as _quat_mul
+from spgc_drone.geometry import yaw_of as _yaw_of
+
 G = 9.80665  # PX4's CONSTANTS_ONE_G
 NAN3 = (math.nan, math.nan, math.nan)
 
@@ -169,14 +173,7 @@ def _scalar(x):
 
 def quat_to_dcm(q: np.ndarray) -> np.ndarray:
     """Rotation matrix (body to world) of a unit quaternion (w, x, y, z); (3, 3) or (3, 3, N)."""
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return np.array(quat_to_rot(q))
 
 
 def _body_z(q: np.ndarray) -> np.ndarray:
@@ -192,41 +189,19 @@ def _world_z_in_body(q: np.ndarray) -> np.ndarray:
 
 
 def dcm_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix, Shepperd's method (numerically safe everywhere).
-
-    All four of Shepperd's candidates are formed and the one of the largest pivot kept, so many matrices
-    ((3, 3, N)) take one pass; the others' square roots are clamped to stay finite.
-    """
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    s0 = 2.0 * np.sqrt(np.maximum(tr + 1.0, 1e-12))
-    s1 = 2.0 * np.sqrt(np.maximum(1.0 + R[0, 0] - R[1, 1] - R[2, 2], 1e-12))
-    s2 = 2.0 * np.sqrt(np.maximum(1.0 + R[1, 1] - R[0, 0] - R[2, 2], 1e-12))
-    s3 = 2.0 * np.sqrt(np.maximum(1.0 + R[2, 2] - R[0, 0] - R[1, 1], 1e-12))
-    q0 = np.array([0.25 * s0, (R[2, 1] - R[1, 2]) / s0, (R[0, 2] - R[2, 0]) / s0, (R[1, 0] - R[0, 1]) / s0])
-    q1 = np.array([(R[2, 1] - R[1, 2]) / s1, 0.25 * s1, (R[0, 1] + R[1, 0]) / s1, (R[0, 2] + R[2, 0]) / s1])
-    q2 = np.array([(R[0, 2] - R[2, 0]) / s2, (R[0, 1] + R[1, 0]) / s2, 0.25 * s2, (R[1, 2] + R[2, 1]) / s2])
-    q3 = np.array([(R[1, 0] - R[0, 1]) / s3, (R[0, 2] + R[2, 0]) / s3, (R[1, 2] + R[2, 1]) / s3, 0.25 * s3])
-    first = (R[0, 0] > R[1, 1]) & (R[0, 0] > R[2, 2])
-    q = np.where(tr > 0, q0, np.where(first, q1, np.where(R[1, 1] > R[2, 2], q2, q3)))
+    """Unit quaternion (w, x, y, z) of a rotation matrix, Shepperd's method with its own sign (as PX4's
+    matrix::Quaternion(Dcm)), normalised; (3, 3, N) matrices give (4, N)."""
+    q = np.array(rot_to_quat(R, canonical=False)) if R.ndim == 2 else rot_to_quat_batch(R, canonical=False)
     return q / _norm4(q)
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a * b."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
+    return np.array(_quat_mul(a, b))
 
 
 def quat_inv(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
+    return np.array(quat_conj(q))
 
 
 def quat_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -243,8 +218,7 @@ def quat_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def yaw_of(q: np.ndarray):
-    w, x, y, z = q
-    return _scalar(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return _yaw_of(q, SCALAR if np.ndim(q) == 1 else ARRAY)
 
 
 def limit_tilt(body_z: np.ndarray, world_z: np.ndarray, tilt_max: float) -> np.ndarray:
@@ -470,9 +444,9 @@ class PX4Cascade:
         qd_red = np.where(degenerate, qd, quat_mul(qd_red, q))
         q_mix = quat_mul(quat_inv(qd_red), qd)
         q_mix = np.where(q_mix[0] < 0, -q_mix, q_mix)
-        w_mix = np.clip(q_mix[0], -1.0, 1.0)
-        z_mix = np.clip(q_mix[3], -1.0, 1.0)
-        zero = np.zeros_like(w_mix)
+        w_mix = _clamp(q_mix[0], -1.0, 1.0)
+        z_mix = _clamp(q_mix[3], -1.0, 1.0)
+        zero = 0.0 * w_mix  # w_mix >= 0: +0.0
         yaw_w = self._yaw_w
         qd = quat_mul(qd_red, np.array([np.cos(yaw_w * np.arccos(w_mix)), zero, zero,
                                         np.sin(yaw_w * np.arcsin(z_mix))]))

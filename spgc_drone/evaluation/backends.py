@@ -94,6 +94,8 @@ class RayBackend:
                 from None
         self.address = address
         self.num_cpus = num_cpus
+        # How many workers to cut batches for (the cluster may have more; batches stay <= 256 scenarios).
+        self.jobs = num_cpus or os.cpu_count() or 1
 
     def map(self, fn: Callable, tasks: Iterable) -> Iterator:
         import ray

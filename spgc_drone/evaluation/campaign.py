@@ -207,6 +207,8 @@ RUNNERS: dict[Runner, RunnerEntry] = {
 
 MAX_BATCH = 256
 """Scenarios per batched task at most (the batched runner's gain levels off by N = 256)."""
+MIN_BATCH = 64
+"""Scenarios per batched task at least, when there are enough for every worker."""
 
 
 def run_task(task: Task) -> list[CaseRow]:
@@ -221,7 +223,10 @@ def make_tasks(spec: CampaignSpec, todo: list[tuple[Scenario, tuple[str, ...]]],
     if not (batched and RUNNERS[spec.runner].batched) or mcap_dir:
         size = 1
     else:
-        size = max(1, min(MAX_BATCH, math.ceil(len(todo) / (6 * max(workers, 1)))))
+        workers = max(workers, 1)
+        # Several batches per worker (the last ones balance the load), but not so small that batching stops
+        # paying (MIN_BATCH), unless that would leave a worker idle.
+        size = min(MAX_BATCH, max(math.ceil(len(todo) / (6 * workers)), min(MIN_BATCH, math.ceil(len(todo) / workers))))
     return [Task(spec, tuple(todo[i:i + size]), mcap_dir, batched) for i in range(0, len(todo), size)]
 
 
@@ -266,7 +271,7 @@ def run_campaign(spec: CampaignSpec, out, backend=None, mcap: bool = False, prog
                       if not store.done(sc.index * len(spec.controllers) + i))
         if names:
             todo.append((sc, names))
-    workers = getattr(backend, "jobs", None) or getattr(backend, "num_cpus", None) or 1
+    workers = getattr(backend, "jobs", 1)  # LocalBackend, RayBackend: batches cut so every worker gets several
     tasks = make_tasks(spec, todo, workers, mcap_dir, batched)
     total = len(scenarios(spec)) * len(spec.controllers)
     bar = Progress(total, len(store.rows), progress)

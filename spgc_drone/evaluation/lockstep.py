@@ -1,11 +1,11 @@
 """Campaign cases flown end to end over MAVLink: the `runner: lockstep` option of `spgc campaign`.
 
-Each case becomes a mission file (the scenario's world written out obstacle by obstacle, its hidden plant,
-its bound) and is flown by the companion exactly as `spgc fly --inprocess` flies it: take-off, offboard,
-track, hold, land, with the autopilot's own server on in-memory queues (the same bytes as UDP lockstep). The
-row comes from the flight's safety report. Two differences from the in-process harness, both stated in the
-row's message: disturbance times count from the simulator's start (take-off included), and the controller
-runs at the physics rate (the companion has no zero-order-hold option).
+Each case becomes a mission (the scenario's world written out obstacle by obstacle, its hidden plant, its
+bound), validated from text in memory, and is flown by the companion exactly as `spgc fly --inprocess` flies
+it: take-off, offboard, track, hold, land, with the autopilot's own server on in-memory queues (the same
+bytes as UDP lockstep). The row comes from the flight's safety report. Two differences from the in-process
+harness, both stated in the row's message: disturbance times count from the simulator's start (take-off
+included), and the controller runs at the physics rate (the companion has no zero-order-hold option).
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import tempfile
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 import yaml
@@ -90,21 +89,14 @@ NOTE = "lockstep: disturbance times from sim start; control at the physics rate"
 def run_scenario_lockstep(spec, sc, controllers, log_dir: str | None = None) -> list:
     """Fly each named controller on the scenario through the full MAVLink stack; one CaseRow each.
 
-    The companion gets the case's Mission in memory (mission_from_text). The in-process simulator still
-    builds itself from a mission file (``Mission.path``), so the same text is written once per scenario
-    to a temporary file for the simulator side only.
+    The case's Mission is built in memory (mission_from_text) and handed to both the companion and the
+    in-process simulator; no file is written (only the flight logs, to ``log_dir`` or a temporary folder).
     """
     from spgc_drone.mission import mission_from_text
 
-    rows = []
-    text = mission_text(spec, sc)
+    mission = mission_from_text(mission_text(spec, sc), f"{spec.name}_s{sc.index:05d}")
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"{spec.name}_s{sc.index:05d}.yaml"
-        path.write_text(text)
-        mission = mission_from_text(text, str(path))
-        for c in controllers:
-            rows.append(_fly_case(spec, sc, c, mission, log_dir or tmp))
-    return rows
+        return [_fly_case(spec, sc, c, mission, log_dir or tmp) for c in controllers]
 
 
 def _fly_case(spec, sc, controller: str, mission, log_dir: str):

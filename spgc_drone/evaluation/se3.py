@@ -22,11 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.autopilot.px4_control import quat_to_dcm
 from spgc_drone.control.attitude import QuadAllocation
 from spgc_drone.control.config import NominalVehicle
 from spgc_drone.control.quad import ActuatorCommand, Reference, VehicleMeasurement
 from spgc_drone.evaluation.plugin import BatchCommand, TrackStep, batch_violation, track_output
+from spgc_drone.geometry import quat_to_rot
 
 Vec3 = tuple[float, float, float]
 E3 = np.array([0.0, 0.0, 1.0])
@@ -145,7 +145,7 @@ class SE3Controller:
         m, g = self.vehicle.mass, self.vehicle.gravity
         col = (lambda a: a) if p.ndim == 1 else (lambda a: a[:, None])  # noqa: E731  per-axis constants
         e3, kx, kv, kR, kW, J = (col(a) for a in (E3, self._kx, self._kv, self._kR, self._kW, self._J))
-        R = quat_to_dcm(q)
+        R = np.array(quat_to_rot(q))
         b3 = R[:, 2]
         e_x = p - p_d
         e_v = v - v_d
