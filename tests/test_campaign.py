@@ -92,7 +92,7 @@ def test_torn_last_line_is_dropped_and_that_case_rerun(tmp_path):
 def test_killed_half_way_resumes_to_the_same_table(tmp_path):
     path = write(tmp_path, cases=10, duration=1.0)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "spgc_drone", "campaign", str(path), "--jobs", "1", "--quiet"]
+    cmd = [sys.executable, "-m", "spgc_drone", "campaign", str(path), "--jobs", "1", "--quiet", "--batch", "2"]
     subprocess.run(cmd + ["--out", str(tmp_path / "whole")], check=True, env=env, capture_output=True)
     whole = (tmp_path / "whole" / ROWS).read_bytes()
     part = tmp_path / "part" / ROWS
@@ -185,6 +185,7 @@ def test_batched_campaign_gives_the_rows_of_the_case_by_case_one(tmp_path):
     spec = load_campaign(p)
     todo = [(sc, tuple(spec.controllers)) for sc in scenarios(spec)]
     assert [len(t.items) for t in make_tasks(spec, todo, 2)] == [2, 2]  # no worker left idle
+    assert make_tasks(spec, [], 2) == [] and [len(t.items) for t in make_tasks(spec, todo, 2, batch=3)] == [3, 1]
     assert [len(t.items) for t in make_tasks(spec, todo * 50, 2)] == [64, 64, 64, 8]  # batches worth flying
     assert [len(t.items) for t in make_tasks(spec, todo * 1000, 2)] == [256] * 15 + [160]
     assert {len(t.items) for t in make_tasks(spec, todo * 1000, 2, batched=False)} == {1}

@@ -22,6 +22,8 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: every core)")
     p.add_argument("--out", default=None, help="results folder (default: logs/campaigns/<name>)")
     p.add_argument("--mcap", action="store_true", help="also write the full MCAP log of every case")
+    p.add_argument("--batch", type=positive_int, default=None,
+                   help="scenarios flown together per work unit (default 64-256; rows are saved per unit)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="report: tables only")
     p.set_defaults(func=campaign)
@@ -69,7 +71,8 @@ def _run(args) -> int:
     n = len(scenarios(spec)) * len(spec.controllers)
     print(f"campaign {spec.name!r}: {n} cases ({len(spec.controllers)} controllers), backend {args.backend}, "
           f"results in {out}", file=sys.stderr)
-    rows = run_campaign(spec, out, backend, mcap=args.mcap, progress=None if args.quiet else sys.stderr)
+    rows = run_campaign(spec, out, backend, mcap=args.mcap, progress=None if args.quiet else sys.stderr,
+                        batch=args.batch)
     print(controller_table(rows))
     print(f"rows: {out / 'rows.csv'}; tables and plots: spgc campaign report {out}")
     return 0

@@ -217,11 +217,15 @@ def run_task(task: Task) -> list[CaseRow]:
 
 
 def make_tasks(spec: CampaignSpec, todo: list[tuple[Scenario, tuple[str, ...]]], workers: int,
-               mcap_dir: str | None = None, batched: bool = True) -> list[Task]:
+               mcap_dir: str | None = None, batched: bool = True, batch: int | None = None) -> list[Task]:
     """Split the cases still to fly into work units: one scenario each (case-by-case runners), or batches
-    of scenarios small enough that every worker gets several (a batched runner)."""
+    of scenarios (a batched runner): ``batch`` each if given, else sized so that every worker gets several."""
+    if not todo:
+        return []
     if not (batched and RUNNERS[spec.runner].batched) or mcap_dir:
         size = 1
+    elif batch is not None:
+        size = max(1, batch)
     else:
         workers = max(workers, 1)
         # Several batches per worker (the last ones balance the load), but not so small that batching stops
@@ -256,10 +260,12 @@ class Progress:
 
 
 def run_campaign(spec: CampaignSpec, out, backend=None, mcap: bool = False, progress=sys.stderr,
-                 batched: bool = True) -> list[CaseRow]:
+                 batched: bool = True, batch: int | None = None) -> list[CaseRow]:
     """Run every case of ``spec`` not yet in ``out``/rows.csv on ``backend`` (default: serial); all rows.
 
-    ``batched=False`` flies every case alone (the same rows, to the batched runner's rounding; slower)."""
+    ``batched=False`` flies every case alone (the same rows, to the batched runner's rounding; slower).
+    ``batch``: scenarios per work unit (default: 64-256, fewer if a worker would be idle); rows are saved
+    per work unit, so a smaller batch loses less to a crash."""
     from spgc_drone.evaluation.backends import SerialBackend
 
     backend = backend or SerialBackend()
@@ -272,7 +278,7 @@ def run_campaign(spec: CampaignSpec, out, backend=None, mcap: bool = False, prog
         if names:
             todo.append((sc, names))
     workers = getattr(backend, "jobs", 1)  # LocalBackend, RayBackend: batches cut so every worker gets several
-    tasks = make_tasks(spec, todo, workers, mcap_dir, batched)
+    tasks = make_tasks(spec, todo, workers, mcap_dir, batched, batch)
     total = len(scenarios(spec)) * len(spec.controllers)
     bar = Progress(total, len(store.rows), progress)
     for rows in backend.map(run_task, tasks):
