@@ -319,11 +319,3 @@ def payload_of(raw: bytes, length: int) -> bytes:
     mlen = raw[1]
     payload = raw[header : header + mlen]
     return payload + bytes(max(0, length - len(payload)))
-
-
-def unpack_float_raw(raw: bytes, offset: int = 0) -> bytes:
-    return bytes(raw[offset : offset + 4])
-
-
-def float_bits(value: float) -> bytes:
-    return struct.pack("<f", value)

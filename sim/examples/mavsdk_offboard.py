@@ -28,41 +28,50 @@ async def fly(url: str, altitude: float, leg: float) -> None:
         if drone is None:
             raise SystemExit("no autopilot found")
         action, offboard, telemetry = ActionAsync(drone), OffboardAsync(drone), TelemetryAsync(drone)
+        await take_off(action, telemetry, altitude)
+        await fly_square(offboard, telemetry, altitude, leg)
+        await land(action, telemetry)
 
-        async for health in telemetry.subscribe_health():
-            if health.is_global_position_ok and health.is_home_position_ok:
-                break
-        print("-- arming")
-        await action.set_takeoff_altitude(altitude)
-        await action.arm()
-        print("-- taking off")
-        await action.takeoff()
-        async for position in telemetry.subscribe_position():
-            if position.relative_altitude_m > altitude - 0.2:
-                break
 
-        print("-- starting offboard")
-        await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -altitude, 0.0))
-        await offboard.start()
-        for north, east in ((leg, 0.0), (leg, leg), (0.0, 0.0)):
-            print(f"-- going to {north:.1f} N {east:.1f} E")
-            await offboard.set_position_ned(PositionNedYaw(north, east, -altitude, 0.0))
-            async for pv in telemetry.subscribe_position_velocity_ned():
-                p = pv.position
-                if abs(p.north_m - north) < 0.2 and abs(p.east_m - east) < 0.2:
-                    break
-        print("-- stopping offboard")
-        await offboard.stop()
+async def take_off(action: ActionAsync, telemetry: TelemetryAsync, altitude: float) -> None:
+    async for health in telemetry.subscribe_health():
+        if health.is_global_position_ok and health.is_home_position_ok:
+            break
+    print("-- arming")
+    await action.set_takeoff_altitude(altitude)
+    await action.arm()
+    print("-- taking off")
+    await action.takeoff()
+    async for position in telemetry.subscribe_position():
+        if position.relative_altitude_m > altitude - 0.2:
+            break
 
-        print("-- landing")
-        await action.land()
-        async for in_air in telemetry.subscribe_in_air():
-            if not in_air:
+
+async def fly_square(offboard: OffboardAsync, telemetry: TelemetryAsync, altitude: float, leg: float) -> None:
+    print("-- starting offboard")
+    await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -altitude, 0.0))
+    await offboard.start()
+    for north, east in ((leg, 0.0), (leg, leg), (0.0, 0.0)):
+        print(f"-- going to {north:.1f} N {east:.1f} E")
+        await offboard.set_position_ned(PositionNedYaw(north, east, -altitude, 0.0))
+        async for pv in telemetry.subscribe_position_velocity_ned():
+            p = pv.position
+            if abs(p.north_m - north) < 0.2 and abs(p.east_m - east) < 0.2:
                 break
-        async for armed in telemetry.subscribe_armed():
-            if not armed:
-                break
-        print("-- landed and disarmed")
+    print("-- stopping offboard")
+    await offboard.stop()
+
+
+async def land(action: ActionAsync, telemetry: TelemetryAsync) -> None:
+    print("-- landing")
+    await action.land()
+    async for in_air in telemetry.subscribe_in_air():
+        if not in_air:
+            break
+    async for armed in telemetry.subscribe_armed():
+        if not armed:
+            break
+    print("-- landed and disarmed")
 
 
 def main() -> None:

@@ -31,12 +31,6 @@ PITCH_SIGN = (1.0, -1.0, 1.0, -1.0)
 YAW_SIGN = (1.0, 1.0, -1.0, -1.0)
 
 
-def rotor_positions(arm_length: float) -> np.ndarray:
-    """(4, 2) rotor (x, y) positions in body FRD, PX4 order."""
-    a = arm_length / math.sqrt(2.0)
-    return np.array([[a, a], [-a, -a], [a, -a], [-a, a]])
-
-
 def wrench_scalar(a: float, k_yaw: float, t1: float, t2: float, t3: float, t4: float) -> tuple[float, ...]:
     """(roll, pitch, yaw torque N m, collective thrust N) of four rotor thrusts; the hot-path form."""
     return (

@@ -117,6 +117,19 @@ def check_case(case: ArmCase, source: str, line_of=lambda key: None) -> ArmCase:
     if case.preset not in PRESETS:
         bad("arm.preset", f"one of {sorted(PRESETS)}", repr(case.preset))
     n = len(PRESETS[case.preset].lengths)
+    _check_shapes(case, n, bad)
+    if len(case.reference.center) != 2 or case.reference.radius <= 0:
+        bad("arm.reference", "a 2-D center and a positive radius", str(case.reference))
+    for key in ("duration", "rate_hz"):
+        if not getattr(case, key) > 0:
+            bad(f"arm.{key}", "a positive number", str(getattr(case, key)))
+    if case.substeps < 1:
+        bad("arm.substeps", "an integer >= 1", str(case.substeps))
+    return case
+
+
+def _check_shapes(case: ArmCase, n: int, bad) -> None:
+    """Gains per task axis (2) and per joint (n), the initial joints and the pushes' torques per joint."""
     m = len(case.gains.gbar)
     if m != 2 or any(len(row) != n for row in case.gains.gbar):
         bad("arm.gains.gbar", f"2 rows of {n} (task axes x, y; the {case.preset} arm has {n} joints)",
@@ -129,14 +142,6 @@ def check_case(case: ArmCase, source: str, line_of=lambda key: None) -> ArmCase:
     for i, push in enumerate(case.pushes):
         if len(push.torque) != n:
             bad(f"arm.pushes[{i}].torque", f"{n} joint torques (N m)", str(list(push.torque)))
-    if len(case.reference.center) != 2 or case.reference.radius <= 0:
-        bad("arm.reference", "a 2-D center and a positive radius", str(case.reference))
-    for key in ("duration", "rate_hz"):
-        if not getattr(case, key) > 0:
-            bad(f"arm.{key}", "a positive number", str(getattr(case, key)))
-    if case.substeps < 1:
-        bad("arm.substeps", "an integer >= 1", str(case.substeps))
-    return case
 
 
 def load_arm_case(path: str | Path) -> ArmMissionFile:

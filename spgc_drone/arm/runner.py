@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.arm.dynamics import input_matrix, tip_jacobian
+from sim.arm.dynamics import input_matrix
 from sim.arm.params import ArmPlantConfig, preset
 from sim.arm.plant import ArmPlant
 from spgc_drone.arm.case import ArmCase, ArmControllerKind, Differentiation
@@ -208,12 +208,3 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
         lemma_t=np.array(lem_t), lemma_l2=np.array(lem_l2), lemma_fro=np.array(lem_fro),
         lemma_task=np.array(lem_task), stopped_at=stopped_at, stop_reason=reason,
     )
-
-
-def jacobian_condition(run: ArmRun) -> np.ndarray:
-    """cond J of the tool tip along the run (singularity proximity), from the recorded joints."""
-    from sim.arm.dynamics import ArmModel
-
-    model = ArmModel.build(preset(run.case.preset, run.case.payload_mass))
-    return np.array([np.linalg.cond(tip_jacobian(model, run.case.tool, t, q)) for t, q in zip(run.t, run.q,
-                                                                                                  strict=True)])

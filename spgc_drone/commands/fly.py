@@ -6,6 +6,7 @@ import math
 import sys
 
 from spgc_drone.commands.flags import fraction, mavlink_url, preset
+from spgc_drone.control.config import ControlMode
 
 
 def register(subparsers) -> None:
@@ -19,7 +20,7 @@ def register(subparsers) -> None:
     p.add_argument("--lockstep", action="store_true", help="step-locked simulator even if the mission says not")
     p.add_argument("--inprocess", action="store_true",
                    help="run the simulator's autopilot inside this process (lockstep, no sockets)")
-    p.add_argument("--mode", choices=["torque", "attitude", "baseline"], default=None,
+    p.add_argument("--mode", choices=[m.value for m in ControlMode], default=None,
                    help="how to command the autopilot (default: the mission's controller.mode)")
     p.add_argument("--preset", default=None, type=preset,
                    help="controller preset (default, paper, no-barrier, attitude)")

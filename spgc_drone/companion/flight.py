@@ -30,13 +30,16 @@ from enum import Enum
 import numpy as np
 
 from spgc_drone.companion import setpoints
+from spgc_drone.companion.command import Command, refused
 from spgc_drone.companion.link import MavlinkLink, mavlink
+from spgc_drone.companion.offboard import Offboard
+from spgc_drone.companion.params import Params
+from spgc_drone.companion.px4 import FlightMode
 from spgc_drone.companion.telemetry import SIM_TRUTH_COMPID, TelemetryAssembler, is_finite_measurement
 from spgc_drone.companion.timeline import SampledTimeline, Warp, warped
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
 from spgc_drone.log import events as ev
-
-PX4_CUSTOM_MODE_ENABLED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+from spgc_drone.planning.whole_flight import FlightPlan, descent_from, plan_flight
 
 
 class Phase(Enum):
@@ -90,6 +93,8 @@ class FlightOptions:
     offboard_timeout: float = 10.0
     start_tolerance: float = 0.5  # x min eps: how far from the certified take-off point the vehicle may stand
     command_retry: float = 1.0
+    disarm_grace: float = 1.0  # disarmed this long while switching to offboard: the autopilot gave up
+    landed_settle: float = 0.5  # disarmed this long in touchdown: landed
 
 
 @dataclass
@@ -113,8 +118,6 @@ class FlightRunner:
     def __init__(self, link: MavlinkLink, mission, plan, controller: SPGCQuadController | None, recorder,
                  options: FlightOptions, world=None,
                  progress: Callable[[str], None] | None = None) -> None:
-        from spgc_drone.planning.whole_flight import FlightPlan, plan_flight
-
         self.link = link
         self.mission = mission
         if not isinstance(plan, FlightPlan):
@@ -127,10 +130,12 @@ class FlightRunner:
         self.world = world
         self.progress = progress
         self.asm = TelemetryAssembler()
+        self.command = Command(link, self.asm.status, options.command_retry)
+        self.params = Params(link, self.asm.status)
+        self.offboard = Offboard(link, options.mode, controller)
         self.phase = Phase.CONNECT
         self.t = 0.0
         self._phase_t = 0.0
-        self._last_cmd_t = -1e9
         self._last_hb_t = -1e9
         self._sampled: SampledTimeline | None = None
         self._t0: float | None = None  # sim time of the offboard switch: sigma = t - t0 until a warp
@@ -175,15 +180,10 @@ class FlightRunner:
             self.event("debug", f"{ev.PHASE}: {self.phase.value} -> {phase.value}")
         self.phase = phase
         self._phase_t = self.t
-        self._last_cmd_t = -1e9
-
-    def _command(self, command: int, *params: float) -> None:
-        p = list(params) + [0.0] * (7 - len(params))
-        self.link.send(self._mav.command_long_encode(self.link.target_system, 1, command, 0, *p))
-        self._last_cmd_t = self.t
+        self.command.reset()
 
     def _retry_due(self) -> bool:
-        return self.t - self._last_cmd_t >= self.opt.command_retry
+        return self.command.due(self.t)
 
     def interrupt(self, reason: str = "interrupted by the user", outcome: str = "interrupted") -> None:
         """Ctrl-C or SIGTERM (signal-safe: only flags): a controlled stop along a certified path, log complete."""
@@ -331,17 +331,7 @@ class FlightRunner:
         return Reference(p=self._hold_p, v=zero, a=zero, j=zero), None
 
     def _send_setpoint(self, meas: VehicleMeasurement, ref: Reference, tube) -> None:
-        mode = self.opt.mode
-        if mode is setpoints.ControlMode.BASELINE or self.controller is None:
-            self.link.send(setpoints.position_target(self._mav, self.t, ref))
-            step = None
-        else:
-            step = self.controller.update(meas, ref)
-            if mode is setpoints.ControlMode.TORQUE:
-                self.link.send(setpoints.actuator_target(self._mav, self.t, step))
-            else:
-                scale = self.controller.allocation.thrust_scale
-                self.link.send(setpoints.attitude_target(self._mav, self.t, step, scale))
+        step = self.offboard.send(self.t, meas, ref)
         if self.phase in SPGC_PHASES:
             self._log_sample(meas, ref, tube, step)
 
@@ -449,10 +439,8 @@ class FlightRunner:
     def _on_connect(self, meas: VehicleMeasurement) -> None:
         if self.asm.status.heartbeat_count > 0:
             self.event("info", "connected to the autopilot")
-            for name, value in (("SIM_GT_RATE_HZ", self.opt.truth_rate_hz),
-                                ("MIS_TAKEOFF_ALT", self.opt.takeoff_altitude)):
-                self.link.send(self._mav.param_set_encode(self.link.target_system, 1, name.encode(),
-                                                          float(value), mavlink.MAV_PARAM_TYPE_REAL32))
+            self.params.set("SIM_GT_RATE_HZ", self.opt.truth_rate_hz)
+            self.params.set("MIS_TAKEOFF_ALT", self.opt.takeoff_altitude)
             self._goto(Phase.PREFLIGHT)
 
     def _on_preflight(self, meas: VehicleMeasurement) -> None:
@@ -469,7 +457,7 @@ class FlightRunner:
         elif self.t - self._phase_t > self.opt.preflight_timeout:
             self._abort(f"the autopilot sent no HOME_POSITION in {self.opt.preflight_timeout:.0f} s")
         elif self._retry_due():
-            self._command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+            self.command.request_message(self.t, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
 
     def _on_arming(self, meas: VehicleMeasurement) -> None:
         s = self.asm.status
@@ -477,33 +465,34 @@ class FlightRunner:
             self.event("info", ev.ARMED)
             self._goto(Phase.OFFBOARD_SWITCH)
         elif self._retry_due():
-            ack = s.acks.pop(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, None)
-            if ack not in (None, mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED) \
-                    and self.t - self._phase_t > self.opt.arming_timeout:
-                self._abort(f"arming refused (MAV_RESULT {ack})")
+            ack = self.command.result(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)
+            if refused(ack) and self.t - self._phase_t > self.opt.arming_timeout:
+                self._abort(f"arming refused (MAV_RESULT {int(ack)})")
                 return
-            self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            self.command.arm(self.t)
 
     def _on_offboard_switch(self, meas: VehicleMeasurement) -> None:
         s = self.asm.status
-        if s.mode == "OFFBOARD":
+        if s.mode is FlightMode.OFFBOARD:
             self.event("info", ev.OFFBOARD)
             self._t0 = self.t
             fp = self.flight_plan
             self._sampled = SampledTimeline(fp.reference, self.opt.rate_hz, fp.tube, fp.tracking_start,
                                             fp.tracking_end)
             self._goto(Phase.TAKEOFF, "take-off along the certified climb")
-        elif not s.armed and self.t - self._phase_t > 1.0:
+        elif not s.armed and self.t - self._phase_t > self.opt.disarm_grace:
             self._abort("the autopilot disarmed before the offboard switch")
         elif self.t - self._phase_t > self.opt.offboard_timeout:
-            self._abort(f"the autopilot did not enter offboard in {self.opt.offboard_timeout:.0f} s (mode {s.mode})")
+            self._abort(f"the autopilot did not enter offboard in {self.opt.offboard_timeout:.0f} s "
+                        f"(mode {s.mode_name})")
         elif self._retry_due():
-            self._command(mavlink.MAV_CMD_DO_SET_MODE, PX4_CUSTOM_MODE_ENABLED, 6, 0)
+            self.command.set_mode(self.t, FlightMode.OFFBOARD)
 
     def _left_offboard(self) -> bool:
-        mode = self.asm.status.mode
-        if mode == "OFFBOARD":
+        s = self.asm.status
+        if s.mode is FlightMode.OFFBOARD:
             return False
+        mode = s.mode_name
         self.event("error", f"{ev.FAILSAFE}: autopilot left offboard (mode {mode}) in phase {self.phase.value}")
         self._set_outcome("aborted", f"the autopilot left offboard (mode {mode}) in phase {self.phase.value}")
         self._goto(Phase.TOUCHDOWN, "the autopilot's own landing")
@@ -542,8 +531,6 @@ class FlightRunner:
         sigma = self._warp.at(self.t)[0]
         back = Phase(fp.phase_at(min(sigma, fp.duration)))
         if self._pause_purpose == "land" and sigma < float(fp.times[4]):
-            from spgc_drone.planning.whole_flight import descent_from
-
             p = fp.reference.evaluate(np.array([sigma]))[0][0]
             ref, cert = descent_from(p, self.opt.ground_z, fp.track.world, self.eps_lo, self.eps_hi,
                                      self.mission.d_q, self.mission.limits)
@@ -570,15 +557,15 @@ class FlightRunner:
         """At the landing spot (or in the autopilot's own landing): disarm once its land detector says landed,
         else let its land mode finish the last centimetres."""
         s = self.asm.status
-        if not s.armed and self.t - self._phase_t > 0.5:
+        if not s.armed and self.t - self._phase_t > self.opt.landed_settle:
             self.event("info", ev.LANDED)
             self.event("info", ev.DISARMED)
             self._goto(Phase.DONE)
         elif self._retry_due() and s.armed:
             if self._t0 is None or s.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND:  # down: disarm
-                self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-            elif s.mode != "LAND":
-                self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+                self.command.disarm(self.t)
+            elif s.mode is not FlightMode.LAND:
+                self.command.land(self.t)
         if self.phase is Phase.TOUCHDOWN and self.t - self._phase_t > self.opt.landing_timeout:
             self._abort(f"landing did not finish in {self.opt.landing_timeout:.0f} s")
 

@@ -1,8 +1,7 @@
 """``spgc fly`` end to end: mission -> plan and certificate -> simulator -> flight -> log -> report.
 
-Exit codes: 0 the run kept its guarantee; 1 it broke it (or collided); 2 bad mission file; 3 the plan was refused
-before arming; 4 the flight was aborted (telemetry lost, simulator died, autopilot refused); 5 the evidence is
-incomplete (interrupted, capped or otherwise unfinished flight), so no PASS can be given.
+``fly_mission`` is a chain of stages: load, plan, build the controller, connect, fly, report. A stage that
+cannot go on raises ``_Stop`` with the outcome to return; the exit codes are ``ExitCode``.
 """
 
 from __future__ import annotations
@@ -11,10 +10,28 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from enum import IntEnum
 from pathlib import Path
 
+import numpy as np
+
+from sim.physics.collision import without_floor  # resting on the floor is not a collision
+from spgc_drone.companion.flight import FlightOptions, FlightResult, FlightRunner, SafetyResponse
+from spgc_drone.companion.launcher import SimProcess, start_sim
+from spgc_drone.companion.link import LinkError, MavlinkLink
+from spgc_drone.control.config import ControllerConfig, ControlMode, controller_preset
+from spgc_drone.control.position import GainError
+from spgc_drone.control.quad import SPGCQuadController
+from spgc_drone.log.events import FLIGHT_END
+from spgc_drone.log.metadata import collect_metadata
+from spgc_drone.log.reader import open_log
+from spgc_drone.log.recorder import Recorder
+from spgc_drone.log.report import safety_report
+from spgc_drone.mission import MissionError, load_mission
+from spgc_drone.mission.limits import log_dir_error
 from spgc_drone.mission.schema import Mission
+from spgc_drone.planning import PlanError, plan_mission, plan_mission_flight
 
 LOCKSTEP_TELEMETRY_TIMEOUT = 10.0
 """Lockstep: the vehicle waits for the companion, so a long gap (a busy machine) is harmless (wall s)."""
@@ -27,7 +44,18 @@ STARTUP_TIMEOUT = 60.0
 CAPTURE_TIME = 1.0
 """Settling time at the start between the certified climb and the track (s)."""
 
-EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED, EXIT_INCOMPLETE = 0, 1, 2, 3, 4, 5
+class ExitCode(IntEnum):
+    """What ``spgc fly`` exits with."""
+
+    OK = 0  # the run kept its guarantee
+    BROKEN = 1  # it broke it (or collided)
+    BAD_MISSION = 2  # bad mission file (or flags that do not fit it)
+    REFUSED = 3  # the plan was refused before arming
+    ABORTED = 4  # the flight was aborted (telemetry lost, simulator died, autopilot refused)
+    INCOMPLETE = 5  # the evidence is incomplete (interrupted, capped or unfinished flight): no PASS
+
+
+EXIT_OK, EXIT_BROKEN, EXIT_BAD_MISSION, EXIT_REFUSED, EXIT_ABORTED, EXIT_INCOMPLETE = ExitCode
 
 
 @dataclass(frozen=True)
@@ -56,7 +84,39 @@ class FlyOutcome:
     error: str = ""
     log_path: Path | None = None
     report: object | None = None
-    flight: object | None = None
+    flight: FlightResult | None = None
+
+
+class _Stop(Exception):
+    """A stage ends the run early with this outcome."""
+
+    def __init__(self, outcome: FlyOutcome) -> None:
+        super().__init__(outcome.error)
+        self.outcome = outcome
+
+
+def _stop(code: ExitCode, error: str, log_path: Path | None = None) -> _Stop:
+    return _Stop(FlyOutcome(code, error, log_path))
+
+
+@dataclass
+class _Flight:
+    """What the stages build up for one flight."""
+
+    mission: Mission
+    config: ControllerConfig
+    mode: ControlMode
+    plan: object = None
+    flight_plan: object = None
+    controller: object = None
+    options: FlightOptions | None = None
+    connect: str | None = None
+    lockstep: bool = True
+    rec: Recorder | None = None
+    sim: SimProcess | None = None
+    link: MavlinkLink | None = None
+    pending: list = field(default_factory=list)
+    runner: FlightRunner | None = None
 
 
 def _say(req: FlyRequest, text: str) -> None:
@@ -80,53 +140,71 @@ def _source(req: FlyRequest, mission) -> str:
 
 
 def fly_mission(req: FlyRequest) -> FlyOutcome:
-
-    import numpy as np
-
-    from spgc_drone.companion.flight import FlightOptions, FlightRunner, SafetyResponse
-    from spgc_drone.companion.launcher import start_sim
-    from spgc_drone.companion.link import LinkError, MavlinkLink
-    from spgc_drone.companion.setpoints import ControlMode
-    from spgc_drone.control.config import controller_preset
-    from spgc_drone.control.position import GainError
-    from spgc_drone.control.quad import SPGCQuadController
-    from spgc_drone.log.events import FLIGHT_END
-    from spgc_drone.log.metadata import collect_metadata
-    from spgc_drone.log.reader import open_log
-    from spgc_drone.log.recorder import Recorder
-    from spgc_drone.log.report import safety_report
-    from spgc_drone.mission import MissionError, load_mission
-    from spgc_drone.planning import PlanError, plan_mission, plan_mission_flight
-
+    """Fly one mission: load, plan, build the controller, connect, fly, report."""
     try:
-        mission = req.mission if isinstance(req.mission, Mission) else load_mission(req.mission)
+        mission = _load(req)
+        if str(mission.kind) == "arm":
+            return _fly_arm(req, mission)
+        f = _choose_controller(req, mission)
+        _plan(req, f)
+        _build_controller(req, f)
+        _options(req, f)
+        _open_log(req, f)
+        try:
+            _connect(req, f)
+            result = _fly(req, f)
+        finally:
+            if f.sim is not None:
+                f.sim.stop()
+            if f.rec is not None:
+                f.rec.close()
+        return _report(req, f, result)
+    except _Stop as stop:
+        return stop.outcome
+
+
+# --- the stages -------------------------------------------------------------------------------------------
+def _load(req: FlyRequest) -> Mission:
+    try:
+        return req.mission if isinstance(req.mission, Mission) else load_mission(req.mission)
     except (MissionError, OSError) as exc:
-        return FlyOutcome(EXIT_BAD_MISSION, str(exc))
-    from spgc_drone.mission.limits import log_dir_error
+        raise _stop(ExitCode.BAD_MISSION, str(exc)) from exc
 
-    if str(mission.kind) == "arm":
-        if isinstance(req.mission, Mission):
-            return FlyOutcome(EXIT_BAD_MISSION, f"{mission.name}: an arm mission is flown from its file")
-        from spgc_drone.arm.api import run_arm_mission
 
-        problem = log_dir_error(mission, req.log_dir)
-        if problem:
-            return FlyOutcome(EXIT_BAD_MISSION, problem)
-        arm = run_arm_mission(req.mission, log_dir=req.log_dir or mission.logging.dir,
-                              say=(lambda *_: None) if req.quiet else print)
-        return FlyOutcome(EXIT_OK if arm.ok else EXIT_BROKEN, "", arm.log_path)
+def _fly_arm(req: FlyRequest, mission: Mission) -> FlyOutcome:
+    """An arm mission: the arm module flies it from its file."""
+    if isinstance(req.mission, Mission):
+        return FlyOutcome(ExitCode.BAD_MISSION, f"{mission.name}: an arm mission is flown from its file")
+    from spgc_drone.arm.api import run_arm_mission  # the arm stack loads only for arm missions
+
+    problem = log_dir_error(mission, req.log_dir)
+    if problem:
+        return FlyOutcome(ExitCode.BAD_MISSION, problem)
+    arm = run_arm_mission(req.mission, log_dir=req.log_dir or mission.logging.dir,
+                          say=(lambda *_: None) if req.quiet else print)
+    return FlyOutcome(ExitCode.OK if arm.ok else ExitCode.BROKEN, "", arm.log_path)
+
+
+def _choose_controller(req: FlyRequest, mission: Mission) -> _Flight:
+    """The controller preset and the control mode: the flags first, then the mission's."""
     config = mission.controller if req.preset is None else controller_preset(req.preset)
     mode = ControlMode(req.mode or config.mode)
     if mode is ControlMode.ATTITUDE and config.preset == "default":
         # The torque-mode default is too stiff for an autopilot's own, slower attitude loop.
         config = controller_preset("attitude")
         _say(req, "attitude mode: using the 'attitude' controller preset (see spgc_drone/control/config.py)")
+    return _Flight(mission, config, mode)
+
+
+def _plan(req: FlyRequest, f: _Flight) -> None:
+    """The certified track and the whole flight around it (climb, capture, track, hold, descent)."""
+    mission = f.mission
     t0 = time.perf_counter()
     try:
         plan = plan_mission(mission)
         flight_plan = plan_mission_flight(mission, plan, CAPTURE_TIME)
     except PlanError as exc:
-        return FlyOutcome(EXIT_REFUSED, str(exc))
+        raise _stop(ExitCode.REFUSED, str(exc)) from exc
     _say(req, f"plan: {plan.length:.1f} m in {plan.duration:.1f} s, min tube margin per axis "
               f"{np.round(plan.min_tube_margin * 1e3, 1).tolist()} mm, certified in "
               f"{(time.perf_counter() - t0) * 1e3:.0f} ms")
@@ -134,106 +212,135 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     _say(req, f"whole flight: {flight_plan.duration:.1f} s (climb, capture, track, hold, descent to the landing "
               f"spot {np.round(flight_plan.landing_spot, 2).tolist()}), take-off and landing columns certified "
               f"(margin >= {columns:.3f} m)")
-    rate = mission.sim.rate_hz
-    controller = None
+    f.plan, f.flight_plan = plan, flight_plan
+
+
+def _build_controller(req: FlyRequest, f: _Flight) -> None:
+    """SP-PGC with the chosen preset, a registry controller (--controller), or none (baseline mode)."""
+    mission, rate = f.mission, f.mission.sim.rate_hz
     if req.controller is not None:
-        from spgc_drone.evaluation.registry import make_controller
+        from spgc_drone.evaluation.registry import make_controller  # the baselines load only when asked for
 
-        if mode is not ControlMode.TORQUE:
-            return FlyOutcome(EXIT_BAD_MISSION, f"--controller {req.controller} flies in torque mode only")
+        if f.mode is not ControlMode.TORQUE:
+            raise _stop(ExitCode.BAD_MISSION, f"--controller {req.controller} flies in torque mode only")
         try:
-            controller = make_controller(req.controller, mission.eps_lo, mission.eps_hi, rate)
+            f.controller = make_controller(req.controller, mission.eps_lo, mission.eps_hi, rate)
         except ValueError as exc:
-            return FlyOutcome(EXIT_BAD_MISSION, str(exc))
-    elif mode is not ControlMode.BASELINE:
+            raise _stop(ExitCode.BAD_MISSION, str(exc)) from exc
+    elif f.mode is not ControlMode.BASELINE:
         try:
-            controller = SPGCQuadController(config, mission.eps_lo, mission.eps_hi, rate)
+            f.controller = SPGCQuadController(f.config, mission.eps_lo, mission.eps_hi, rate)
         except GainError as exc:
-            return FlyOutcome(EXIT_BAD_MISSION, f"{_source(req, mission)}: controller: {exc}")
+            raise _stop(ExitCode.BAD_MISSION, f"{_source(req, mission)}: controller: {exc}") from exc
+
+
+def _options(req: FlyRequest, f: _Flight) -> None:
+    """The flight's options: rates, the take-off altitude, the safety response and every timeout."""
+    mission = f.mission
+    rate = mission.sim.rate_hz
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
-    connect, lockstep, timeout = resolve_connection(req, mission)
+    f.connect, f.lockstep, timeout = resolve_connection(req, mission)
     max_flight_time = req.max_flight_time or getattr(mission, "max_flight_time", None)
-    options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
-                            ground_z=ground_z, capture_time=CAPTURE_TIME, hold_time=mission.duration_hold,
-                            safety_response=SafetyResponse(req.safety_response), truth_rate_hz=rate,
-                            margin_threshold=req.margin_threshold, telemetry_timeout=timeout,
-                            connect_timeout=max(req.startup_timeout, timeout), max_flight_time=max_flight_time)
-    meta = collect_metadata(mission, controller_mode=mode.value, controller_preset=config.preset,
-                            controller_name=req.controller or f"spgc ({config.preset})",
-                            lockstep=lockstep, connect=connect or "bundled simulator",
-                            controller_P_max=_effective_cap(controller))
-    log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
-    problem = log_dir_error(mission, req.log_dir, plan.duration + mission.duration_hold, rate) if req.record else None
+    f.options = FlightOptions(mode=f.mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
+                              ground_z=ground_z, capture_time=CAPTURE_TIME, hold_time=mission.duration_hold,
+                              safety_response=SafetyResponse(req.safety_response), truth_rate_hz=rate,
+                              margin_threshold=req.margin_threshold, telemetry_timeout=timeout,
+                              connect_timeout=max(req.startup_timeout, timeout), max_flight_time=max_flight_time)
+
+
+def _open_log(req: FlyRequest, f: _Flight) -> None:
+    """The MCAP log with the run's metadata and scene, after checking its folder (no log file on bad input)."""
+    if not req.record:
+        return
+    mission, plan = f.mission, f.plan
+    rate = mission.sim.rate_hz
+    problem = log_dir_error(mission, req.log_dir, plan.duration + mission.duration_hold, rate)
     if problem:  # before the simulator starts or a log file exists
-        return FlyOutcome(EXIT_BAD_MISSION, problem)
-    rec = Recorder.create(log_dir, mission.name, meta) if req.record else None
-    sim = None
-    pending: list = []
-    runner: FlightRunner | None = None
+        raise _stop(ExitCode.BAD_MISSION, problem)
+    meta = collect_metadata(mission, controller_mode=f.mode.value, controller_preset=f.config.preset,
+                            controller_name=req.controller or f"spgc ({f.config.preset})",
+                            lockstep=f.lockstep, connect=f.connect or "bundled simulator",
+                            controller_P_max=_effective_cap(f.controller))
+    log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
+    f.rec = Recorder.create(log_dir, mission.name, meta)
     try:
+        f.rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
+    except BaseException:
+        f.rec.close()
+        raise
+
+
+def _connect(req: FlyRequest, f: _Flight) -> None:
+    """The link to the autopilot: the in-process simulator, the bundled one, or --connect's URL."""
+    rec = f.rec
+
+    def log_frame(direction: str, raw: bytes) -> None:
+        rec.mavlink(f.runner.t if f.runner else 0.0, direction, raw)
+
+    on_frame = log_frame if rec is not None else None
+    if req.inprocess:
+        from spgc_drone.companion.inprocess import InProcessLink, inprocess_server  # builds a simulator
+
+        server = inprocess_server(f.mission.path)
+        if rec is not None:  # one epoch for the simulator's SYSTEM_TIME and the log's times
+            server.unix_epoch_us = rec.unix_epoch_ns // 1000
+        f.link = InProcessLink(server, on_frame=on_frame)
+        _say(req, "simulator in-process (lockstep, no sockets)")
+        return
+    url = f.connect
+    if url is None:
+        epoch = ["--unix-epoch-us", str(rec.unix_epoch_ns // 1000)] if rec is not None else []
+        f.sim = start_sim(f.mission.path, lockstep=f.lockstep, extra=list(req.sim_args) + epoch)
+        url = f.sim.url
+        _say(req, f"simulator started ({'lockstep' if f.lockstep else 'real time'}), companion on {url}")
+    try:
+        f.link = MavlinkLink(url, on_frame=on_frame)
+        if f.sim is not None:
+            f.pending = f.sim.wait_ready(f.link, req.startup_timeout)
+    except LinkError as exc:
         if rec is not None:
-            rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
-        def log_frame(direction: str, raw: bytes) -> None:
-            rec.mavlink(runner.t if runner else 0.0, direction, raw)
+            rec.event(0.0, "error", f"{FLIGHT_END}: aborted: {exc}")
+        raise _stop(ExitCode.ABORTED, str(exc), rec.path if rec else None) from exc
 
-        if req.inprocess:
-            from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 
-            server = inprocess_server(mission.path)
-            if rec is not None:  # one epoch for the simulator's SYSTEM_TIME and the log's times
-                server.unix_epoch_us = rec.unix_epoch_ns // 1000
-            link = InProcessLink(server, on_frame=log_frame if rec else None)
-            _say(req, "simulator in-process (lockstep, no sockets)")
-        else:
-            url = connect
-            if url is None:
-                epoch = ["--unix-epoch-us", str(rec.unix_epoch_ns // 1000)] if rec is not None else []
-                sim = start_sim(mission.path, lockstep=lockstep, extra=list(req.sim_args) + epoch)
-                url = sim.url
-                _say(req, f"simulator started ({'lockstep' if lockstep else 'real time'}), companion on {url}")
-            try:
-                link = MavlinkLink(url, on_frame=log_frame if rec else None)
-                if sim is not None:
-                    pending = sim.wait_ready(link, req.startup_timeout)
-            except LinkError as exc:
-                if rec is not None:
-                    rec.event(0.0, "error", f"{FLIGHT_END}: aborted: {exc}")
-                return FlyOutcome(EXIT_ABORTED, str(exc), rec.path if rec else None)
-        from sim.physics.collision import without_floor  # resting on the floor is not a collision
-
-        runner = FlightRunner(link, mission, flight_plan, controller, rec, options,
-                              world=without_floor(mission.world),
-                              progress=None if req.quiet else (lambda s: print(s, flush=True)))
-        runner.pending = pending
-        main_thread = threading.current_thread() is threading.main_thread()
-        previous = {}
-        if main_thread:  # SIGTERM behaves as Ctrl-C: land along the certified path, disarm, complete the log
-            for signum, name in ((signal.SIGINT, "SIGINT (Ctrl-C)"), (signal.SIGTERM, "SIGTERM")):
-                previous[signum] = signal.signal(signum, lambda *_, n=name: runner.interrupt(f"interrupted by {n}"))
-        try:
-            wall, cpu = time.perf_counter(), time.process_time()
-            result = runner.run()
-            wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-            result.stats["process_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
-            result.stats["wall_s"] = round(wall, 2)
-        finally:
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
-            link.close()
-        if sim is not None and not sim.alive() and result.phase.value != "done":
-            result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
-        _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
-                  f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion "
-                  f"{result.stats['process_cpu_per_step_us']:.0f} us CPU per control step "
-                  f"(busy {cpu / max(wall, 1e-9) * 100:.0f} % of the wall time)")
+def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
+    """The flight itself, with SIGINT and SIGTERM landing along the certified path."""
+    mission = f.mission
+    runner = f.runner = FlightRunner(f.link, mission, f.flight_plan, f.controller, f.rec, f.options,
+                                     world=without_floor(mission.world),
+                                     progress=None if req.quiet else (lambda s: print(s, flush=True)))
+    runner.pending = f.pending
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM behaves as Ctrl-C: land along the certified path, disarm, complete the log.
+        for signum, name in ((signal.SIGINT, "SIGINT (Ctrl-C)"), (signal.SIGTERM, "SIGTERM")):
+            previous[signum] = signal.signal(signum, lambda *_, n=name: runner.interrupt(f"interrupted by {n}"))
+    try:
+        wall, cpu = time.perf_counter(), time.process_time()
+        result = runner.run()
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        result.stats["process_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
+        result.stats["wall_s"] = round(wall, 2)
     finally:
-        if sim is not None:
-            sim.stop()
-        if rec is not None:
-            rec.close()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        f.link.close()
+    sim = f.sim
+    if sim is not None and not sim.alive() and result.phase.value != "done":
+        result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
+    _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
+              f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion "
+              f"{result.stats['process_cpu_per_step_us']:.0f} us CPU per control step "
+              f"(busy {cpu / max(wall, 1e-9) * 100:.0f} % of the wall time)")
+    return result
+
+
+def _report(req: FlyRequest, f: _Flight, result: FlightResult) -> FlyOutcome:
+    """The safety report from the log just written, and the exit code it and the flight's outcome give."""
+    rec = f.rec
     if rec is None:
-        return FlyOutcome(EXIT_OK if result.ok else EXIT_ABORTED, result.reason if not result.ok else "", None,
-                          None, result)
+        return FlyOutcome(ExitCode.OK if result.ok else ExitCode.ABORTED, result.reason if not result.ok else "",
+                          None, None, result)
     report = safety_report(open_log(rec.path))
     text = report.text()
     if req.quiet:  # quiet hides progress, never the evidence: the verdict line and where the log is
@@ -241,10 +348,13 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
     print(text, flush=True)
     print(f"log: {rec.path}", flush=True)
     if not result.ok:
-        code = EXIT_INCOMPLETE if result.outcome in ("interrupted", "time cap") else EXIT_ABORTED
+        code = ExitCode.INCOMPLETE if result.outcome in ("interrupted", "time cap") else ExitCode.ABORTED
         return FlyOutcome(code, result.reason, rec.path, report, result)
-    return FlyOutcome(EXIT_OK if report.ok else EXIT_INCOMPLETE if report.verdict == "INCOMPLETE" else EXIT_BROKEN, "",
-                      rec.path, report, result)
+    if report.ok:
+        code = ExitCode.OK
+    else:
+        code = ExitCode.INCOMPLETE if report.verdict == "INCOMPLETE" else ExitCode.BROKEN
+    return FlyOutcome(code, "", rec.path, report, result)
 
 
 def _effective_cap(controller) -> float | None:

@@ -10,17 +10,11 @@
 
 from __future__ import annotations
 
-from enum import Enum
-
 from spgc_drone.companion.link import mavlink
+from spgc_drone.control.config import ControlMode
 from spgc_drone.control.quad import QuadStep, Reference
 
-
-class ControlMode(str, Enum):
-    TORQUE = "torque"
-    ATTITUDE = "attitude"
-    BASELINE = "baseline"
-
+__all__ = ["ControlMode", "actuator_target", "attitude_target", "position_target"]
 
 # Position + velocity + acceleration used, force flag clear, yaw used, yaw rate ignored.
 POS_VEL_ACC_YAW_MASK = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE

@@ -11,26 +11,12 @@ import math
 from dataclasses import dataclass, field
 
 from spgc_drone.companion.link import AUTOPILOT_COMPID, mavlink
+from spgc_drone.companion.px4 import FlightMode, MavResult, px4_mode_name
 from spgc_drone.control.quad import VehicleMeasurement
 from spgc_drone.control.rotation import quat_to_rot
 
 SIM_TRUTH_COMPID = 25
 """The simulator's ground-truth ODOMETRY comes from this component (MAV_COMP_ID_USER1)."""
-
-PX4_MAIN_MODE_OFFBOARD = 6
-PX4_MAIN_MODE_AUTO = 4
-PX4_SUB_MODE = {2: "TAKEOFF", 3: "HOLD", 4: "MISSION", 5: "RTL", 6: "LAND"}
-PX4_MAIN_MODE = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
-
-
-def px4_mode_name(custom_mode: int) -> str:
-    """PX4's flight mode name from a heartbeat's custom_mode (main mode in byte 2, sub mode in byte 3)."""
-    main = (custom_mode >> 16) & 0xFF
-    sub = (custom_mode >> 24) & 0xFF
-    if main == PX4_MAIN_MODE_AUTO:
-        return PX4_SUB_MODE.get(sub, f"AUTO.{sub}")
-    return PX4_MAIN_MODE.get(main, f"MODE{main}")
-
 
 @dataclass(frozen=True)
 class TruthSample:
@@ -104,10 +90,11 @@ class VehicleStatus:
 
     heartbeat_count: int = 0
     armed: bool = False
-    mode: str = "UNKNOWN"
+    mode: FlightMode = FlightMode.UNKNOWN
+    mode_name: str = "UNKNOWN"  # for messages: also names a mode this list does not know (AUTO.9)
     landed_state: int = 0
     home_received: bool = False
-    acks: dict[int, int] = field(default_factory=dict)
+    acks: dict[int, MavResult | int] = field(default_factory=dict)  # command -> its last result
     params: dict[str, float] = field(default_factory=dict)
     texts: list[tuple[int, str]] = field(default_factory=list)
 
@@ -174,13 +161,14 @@ class TelemetryAssembler:
                 return
             s.heartbeat_count += 1
             s.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            s.mode = px4_mode_name(msg.custom_mode)
+            s.mode = FlightMode.from_custom_mode(msg.custom_mode)
+            s.mode_name = px4_mode_name(msg.custom_mode)
         elif name == "EXTENDED_SYS_STATE":
             s.landed_state = msg.landed_state
         elif name == "HOME_POSITION":
             s.home_received = True
         elif name == "COMMAND_ACK":
-            s.acks[msg.command] = msg.result
+            s.acks[msg.command] = MavResult.of(msg.result)
         elif name == "PARAM_VALUE":
             s.params[msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id] = (
                 msg.param_value

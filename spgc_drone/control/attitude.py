@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from spgc_drone.control.config import AttitudeGains, NominalVehicle
 from spgc_drone.control.filters import Butterworth2
-from spgc_drone.control.rotation import quat_conj, quat_mul, quat_to_rot, rot_to_quat
+from spgc_drone.control.rotation import quat_conj, quat_mul, rot_to_quat
 
 
 def _unit(v: Sequence[float]) -> tuple[float, float, float]:
@@ -197,9 +197,3 @@ class INDIAttitude:
 def _lead_step(tn: float, tf: float, dt: float, x: float, x_prev: float, y_prev: float) -> float:
     """One backward-Euler step of (1 + tn s) / (1 + tf s)."""
     return (tf * y_prev + tn * (x - x_prev) + dt * x) / (tf + dt)
-
-
-def thrust_axis(q: Sequence[float]) -> tuple[float, float, float]:
-    """World direction of the thrust (-z body) for attitude q."""
-    R = quat_to_rot(q)
-    return (-R[0][2], -R[1][2], -R[2][2])

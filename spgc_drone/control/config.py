@@ -7,8 +7,17 @@ Per-axis quantities accept a scalar or a 3-vector in missions and are stored as 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 
 Vec3 = tuple[float, float, float]
+
+
+class ControlMode(str, Enum):
+    """How the companion commands the autopilot (spgc_drone.companion.setpoints sends each)."""
+
+    TORQUE = "torque"
+    ATTITUDE = "attitude"
+    BASELINE = "baseline"
 
 
 @dataclass(frozen=True)
@@ -82,7 +91,7 @@ class ControllerConfig:
     """The whole companion controller: which scheme, its gains and its nominal vehicle."""
 
     preset: str = "default"
-    mode: str = "torque"
+    mode: ControlMode = ControlMode.TORQUE
     vehicle: NominalVehicle = field(default_factory=NominalVehicle)
     position: PositionGains = field(default_factory=PositionGains)
     attitude: AttitudeGains = field(default_factory=AttitudeGains)
@@ -142,7 +151,7 @@ def attitude_mode_config() -> ControllerConfig:
     paper's L1 = 0.25, L2 = 8 (stiffness 1 + L1 L2 = 3 s^-2, damping 8.25 s^-1) with the capped barrier,
     instead of the torque-mode default's 35.5 s^-2, which oscillates against PX4's loop.
     """
-    return ControllerConfig(preset="attitude", mode="attitude",
+    return ControllerConfig(preset="attitude", mode=ControlMode.ATTITUDE,
                             position=PositionGains(K1=(0.0,) * 3, L2=(8.0,) * 3))
 
 

@@ -11,7 +11,7 @@ import yaml
 
 from sim.params import Disturbances, SimConfig
 from sim.physics.wind import GustShape
-from spgc_drone.control.config import PRESETS, ControllerConfig, controller_preset
+from spgc_drone.control.config import PRESETS, ControllerConfig, ControlMode, controller_preset
 from spgc_drone.mission.limits import (
     MAX_HOLD_S,
     MAX_LIMITS,
@@ -70,7 +70,7 @@ TOP_KEYS = (
     "max_flight_time",
     "arm",
 )
-MODES = ("torque", "attitude", "baseline")
+MODES = tuple(mode.value for mode in ControlMode)
 GUST_SHAPES = tuple(shape.value for shape in GustShape)
 
 
@@ -137,189 +137,204 @@ def load_mission(path) -> Mission:
 def mission_from_text(text: str, source: str, default_name: str = "mission") -> Mission:
     """Validate a mission document given as YAML text; ``source`` names it in errors (a file, or a campaign case).
 
-    Raises MissionError (source, line, key, expected, found), as ``load_mission`` does for a file.
+    Raises MissionError (source, line, key, expected, found), as ``load_mission`` does for a file. The sections
+    are checked in document order of dependence (header, sim, controller, body, world, settings), so the first
+    error a file has is the one reported.
     """
-    src = source
-    try:
-        root = compose(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise MissionError(
-            src, mark.line + 1 if mark else None, "", "valid YAML", str(getattr(exc, "problem", exc))
-        ) from exc
-    if root is None:
-        raise MissionError(src, None, "", "a mission mapping", "an empty file")
-    top = {name: (k, v) for name, k, v in items(root, src, "")}
-    for name, (k, _) in top.items():
-        if name not in TOP_KEYS:
-            fail(src, k, name, "one of " + ", ".join(TOP_KEYS), f"unknown key '{name}'")
-    lines: dict[str, int] = {}
-    _index_lines(root, "", lines)
-
-    def get(name: str):
-        return top[name][1] if name in top else None
-
-    def required(name: str) -> yaml.Node:
-        if name not in top:
-            fail(src, root, name, f"the required key '{name}'", "it missing")
-        return top[name][1]
-
-    version = convert(int, required("version"), src, "version")
-    if version != SCHEMA_VERSION:
-        fail(src, get("version"), "version", f"schema version {SCHEMA_VERSION}", str(version))
-    name = convert(str, get("name"), src, "name") if get("name") else default_name
-    description = convert(str, get("description"), src, "description") if get("description") else ""
-    kind = convert(MissionKind, get("kind"), src, "kind") if get("kind") else MissionKind.QUADROTOR
-    default_frame = Frame.PLANE if kind == MissionKind.ARM else None
-    if get("frame") is None and default_frame is None:
-        fail(src, root, "frame", "the required key 'frame' (ned or enu)", "it missing")
-    frame = convert(Frame, get("frame"), src, "frame") if get("frame") else default_frame
-    if kind == MissionKind.QUADROTOR and frame == Frame.PLANE:
-        fail(src, get("frame"), "frame", "'ned' or 'enu' for a quadrotor mission")
-    if kind == MissionKind.ARM and frame != Frame.PLANE:
-        fail(src, get("frame"), "frame", "'plane' for an arm mission")
+    doc = _Document(text, source)
+    version, name, description, kind, frame, seed = _header(doc, default_name)
     fr = _Frame(frame)
-    seed = convert(int, get("seed"), src, "seed") if get("seed") else 0
     dim = 2 if kind == MissionKind.ARM else 3
-
-    sim = _sim(get("sim"), src, seed, fr)
-    controller = _controller(get("controller"), src)
-    d_q = as_float(get("d_q"), src, "d_q") if get("d_q") else (sim.vehicle.radius if dim == 3 else 0.0)
-    if d_q < 0 or (dim == 3 and d_q == 0):
-        fail(src, get("d_q"), "d_q", "a positive vehicle radius (m)", str(d_q))
-    if dim == 3 and d_q != sim.vehicle.radius:  # one body: the plan's certificate must cover the simulated one
-        fail(src, get("d_q"), "d_q", f"the vehicle's radius sim.vehicle.radius = {sim.vehicle.radius} m (set "
-             "both to the same value; planner.margin adds clearance)", f"{d_q} m")
-    if kind == MissionKind.ARM and get("eps") is None:
+    src = doc.src
+    sim = _sim(doc.get("sim"), src, seed, fr)
+    controller = _controller(doc.get("controller"), src)
+    d_q = _d_q(doc, sim, dim)
+    if kind == MissionKind.ARM and doc.get("eps") is None:
         eps_lo = eps_hi = None  # the arm case carries its own bounds in its gains
     else:
-        eps_lo, eps_hi = _eps(required("eps"), src, dim, fr)
+        eps_lo, eps_hi = _eps(doc.required("eps"), src, dim, fr)
+    start, goal, waypoints = _points(doc, kind, fr, dim)
+    world = None
+    if doc.get("world") or kind == MissionKind.QUADROTOR:
+        node = doc.required("world") if kind == MissionKind.QUADROTOR else doc.get("world")
+        keep = [p for p in (start, goal) if p is not None] + list(waypoints)
+        world = _world(node, src, dim, fr, seed, np.array(keep).reshape(-1, dim))
+        _check_in_world(doc, world, start, goal, waypoints, d_q, eps_lo, eps_hi)
+    limits = _limits(doc)
+    planner = _planner(doc, world, kind)
+    connection = from_node(Connection, doc.get("connection"), src, "connection") if doc.get("connection") \
+        else Connection()
+    check_connection(src, doc.get("connection"), connection)
+    logging = from_node(LoggingSettings, doc.get("logging"), src, "logging") if doc.get("logging") \
+        else LoggingSettings()
+    hold, cap = _times(doc, connection)
+    arm = _arm(doc, kind)
+    return Mission(src, text, version, name, kind, frame, seed, world, start, goal, waypoints, eps_lo, eps_hi,
+                   d_q, limits, sim, controller, connection, logging, hold, planner, description, arm,
+                   doc.lines, max_flight_time=cap)
+
+
+class _Document:
+    """A mission document's top-level keys (key node, value node), with its source name for errors."""
+
+    def __init__(self, text: str, source: str) -> None:
+        self.src = src = source
+        try:
+            root = compose(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            raise MissionError(
+                src, mark.line + 1 if mark else None, "", "valid YAML", str(getattr(exc, "problem", exc))
+            ) from exc
+        if root is None:
+            raise MissionError(src, None, "", "a mission mapping", "an empty file")
+        self.root: yaml.Node = root
+        self.top = {name: (k, v) for name, k, v in items(root, src, "")}
+        for name, (k, _) in self.top.items():
+            if name not in TOP_KEYS:
+                fail(src, k, name, "one of " + ", ".join(TOP_KEYS), f"unknown key '{name}'")
+        self.lines: dict[str, int] = {}
+        _index_lines(root, "", self.lines)
+
+    def get(self, name: str) -> yaml.Node | None:
+        return self.top[name][1] if name in self.top else None
+
+    def required(self, name: str) -> yaml.Node:
+        if name not in self.top:
+            fail(self.src, self.root, name, f"the required key '{name}'", "it missing")
+        return self.top[name][1]
+
+    def optional(self, tp, name: str, default):
+        """The key converted to ``tp``, or ``default`` when absent (or empty)."""
+        node = self.get(name)
+        return convert(tp, node, self.src, name) if node else default
+
+
+def _header(doc: _Document, default_name: str) -> tuple[int, str, str, MissionKind, Frame, int]:
+    """version, name, description, kind, frame (checked against the kind) and seed."""
+    src = doc.src
+    version = convert(int, doc.required("version"), src, "version")
+    if version != SCHEMA_VERSION:
+        fail(src, doc.get("version"), "version", f"schema version {SCHEMA_VERSION}", str(version))
+    name = doc.optional(str, "name", default_name)
+    description = doc.optional(str, "description", "")
+    kind = doc.optional(MissionKind, "kind", MissionKind.QUADROTOR)
+    default_frame = Frame.PLANE if kind == MissionKind.ARM else None
+    if doc.get("frame") is None and default_frame is None:
+        fail(src, doc.root, "frame", "the required key 'frame' (ned or enu)", "it missing")
+    frame = doc.optional(Frame, "frame", default_frame)
+    if kind == MissionKind.QUADROTOR and frame == Frame.PLANE:
+        fail(src, doc.get("frame"), "frame", "'ned' or 'enu' for a quadrotor mission")
+    if kind == MissionKind.ARM and frame != Frame.PLANE:
+        fail(src, doc.get("frame"), "frame", "'plane' for an arm mission")
+    seed = doc.optional(int, "seed", 0)
+    return version, name, description, kind, frame, seed
+
+
+def _d_q(doc: _Document, sim: SimConfig, dim: int) -> float:
+    """The vehicle radius the certificate uses: the simulated body's own (one body, one radius)."""
+    src, node = doc.src, doc.get("d_q")
+    d_q = as_float(node, src, "d_q") if node else (sim.vehicle.radius if dim == 3 else 0.0)
+    if d_q < 0 or (dim == 3 and d_q == 0):
+        fail(src, node, "d_q", "a positive vehicle radius (m)", str(d_q))
+    if dim == 3 and d_q != sim.vehicle.radius:  # one body: the plan's certificate must cover the simulated one
+        fail(src, node, "d_q", f"the vehicle's radius sim.vehicle.radius = {sim.vehicle.radius} m (set "
+             "both to the same value; planner.margin adds clearance)", f"{d_q} m")
+    return d_q
+
+
+def _points(doc: _Document, kind: MissionKind, fr: _Frame, dim: int):
+    """start, goal (None when absent) and the waypoints (K, dim), in NED."""
+    src = doc.src
 
     def point(name: str, node: yaml.Node) -> np.ndarray:
         return fr.point(as_floats(node, src, name, dim))
 
-    start = point("start", get("start")) if get("start") else None
-    goal = point("goal", get("goal")) if get("goal") else None
-    wp_node = get("waypoints")
+    start = point("start", doc.get("start")) if doc.get("start") else None
+    goal = point("goal", doc.get("goal")) if doc.get("goal") else None
+    wp_node = doc.get("waypoints")
     if wp_node is not None and not isinstance(wp_node, yaml.SequenceNode):
         fail(src, wp_node, "waypoints", "a list of points")
-    waypoints = (
-        np.array([point(f"waypoints[{i}]", v) for i, v in enumerate(wp_node.value)]).reshape(-1, dim)
-        if wp_node is not None
-        else np.zeros((0, dim))
-    )
+    waypoints = np.zeros((0, dim))
+    if wp_node is not None:
+        waypoints = np.array([point(f"waypoints[{i}]", v) for i, v in enumerate(wp_node.value)]).reshape(-1, dim)
     if kind == MissionKind.QUADROTOR:
-        required("start")
-        required("goal")
-    keep = [p for p in (start, goal) if p is not None] + list(waypoints)
-    world = (
-        _world(
-            required("world") if kind == MissionKind.QUADROTOR else get("world"),
-            src,
-            dim,
-            fr,
-            seed,
-            np.array(keep).reshape(-1, dim),
-        )
-        if (get("world") or kind == MissionKind.QUADROTOR)
-        else None
-    )
+        doc.required("start")
+        doc.required("goal")
+    return start, goal, waypoints
 
-    if world is not None:
-        named = [("start", start, get("start")), ("goal", goal, get("goal"))]
-        named += [(f"waypoints[{i}]", w, wp_node.value[i]) for i, w in enumerate(waypoints)]
-        for key, p, node in named:
-            if p is None:
-                continue
+
+def _check_in_world(doc: _Document, world: World, start, goal, waypoints, d_q: float, eps_lo, eps_hi) -> None:
+    """Every point clear of the obstacles by d_q, start != goal, and a safe set that fits in the world box."""
+    src = doc.src
+    wp_node = doc.get("waypoints")
+    named = [("start", start, doc.get("start")), ("goal", goal, doc.get("goal"))]
+    named += [(f"waypoints[{i}]", w, wp_node.value[i]) for i, w in enumerate(waypoints)]
+    for key, p, node in named:
+        if p is not None:
             _check_point(src, key, node, p, world, d_q)
-        if start is not None and goal is not None and len(waypoints) == 0 and np.allclose(start, goal):
-            fail(src, get("goal"), "goal", "a goal different from start (use waypoints for a loop)")
-        if eps_lo is not None:
-            room = world.bounds_hi - world.bounds_lo - 2 * d_q
-            with np.errstate(over="ignore"):
-                ax = int(np.argmax(eps_lo + eps_hi - room))
-                wide = eps_lo[ax] + eps_hi[ax] >= room[ax]
-            if wide:
-                fail(src, get("eps"), "eps", f"eps_lo + eps_hi smaller than the world box minus 2 d_q on every "
-                     f"axis ({room[ax]:.3f} m on NED {'xyz'[ax]})", f"{eps_lo[ax]:.4g} + {eps_hi[ax]:.4g} m")
+    if start is not None and goal is not None and len(waypoints) == 0 and np.allclose(start, goal):
+        fail(src, doc.get("goal"), "goal", "a goal different from start (use waypoints for a loop)")
+    if eps_lo is None:
+        return
+    room = world.bounds_hi - world.bounds_lo - 2 * d_q
+    with np.errstate(over="ignore"):
+        ax = int(np.argmax(eps_lo + eps_hi - room))
+        wide = eps_lo[ax] + eps_hi[ax] >= room[ax]
+    if wide:
+        fail(src, doc.get("eps"), "eps", f"eps_lo + eps_hi smaller than the world box minus 2 d_q on every "
+             f"axis ({room[ax]:.3f} m on NED {'xyz'[ax]})", f"{eps_lo[ax]:.4g} + {eps_hi[ax]:.4g} m")
 
-    limits = from_node(Limits, get("limits"), src, "limits") if get("limits") else Limits()
+
+def _limits(doc: _Document) -> Limits:
+    src, node = doc.src, doc.get("limits")
+    limits = from_node(Limits, node, src, "limits") if node else Limits()
     for f in dataclasses.fields(Limits):
-        if getattr(limits, f.name) <= 0:
-            fail(
-                src,
-                child(get("limits"), f.name),
-                f"limits.{f.name}",
-                "a positive number",
-                str(getattr(limits, f.name)),
-            )
-        if getattr(limits, f.name) > MAX_LIMITS[f.name]:
-            fail(src, child(get("limits"), f.name), f"limits.{f.name}", f"at most {MAX_LIMITS[f.name]:g}",
-                 f"{getattr(limits, f.name):g}")
-    planner = (
-        from_node(PlannerSettings, get("planner"), src, "planner") if get("planner") else PlannerSettings()
-    )
+        value = getattr(limits, f.name)
+        if value <= 0:
+            fail(src, child(node, f.name), f"limits.{f.name}", "a positive number", str(value))
+        if value > MAX_LIMITS[f.name]:
+            fail(src, child(node, f.name), f"limits.{f.name}", f"at most {MAX_LIMITS[f.name]:g}", f"{value:g}")
+    return limits
+
+
+def _planner(doc: _Document, world: World | None, kind: MissionKind) -> PlannerSettings:
+    src, node = doc.src, doc.get("planner")
+    planner = from_node(PlannerSettings, node, src, "planner") if node else PlannerSettings()
     for f in dataclasses.fields(PlannerSettings):
         v = getattr(planner, f.name)
         if v < 0 or (v == 0 and f.name != "clearance"):
-            fail(src, child(get("planner"), f.name), f"planner.{f.name}", "a positive number", str(v))
+            fail(src, child(node, f.name), f"planner.{f.name}", "a positive number", str(v))
     if world is not None and kind == MissionKind.QUADROTOR:
-        check_grid(src, get("planner"), planner, world)
-    connection = (
-        from_node(Connection, get("connection"), src, "connection") if get("connection") else Connection()
-    )
-    check_connection(src, get("connection"), connection)
-    logging = (
-        from_node(LoggingSettings, get("logging"), src, "logging") if get("logging") else LoggingSettings()
-    )
-    hold = as_float(get("duration_hold"), src, "duration_hold") if get("duration_hold") else 2.0
+        check_grid(src, node, planner, world)
+    return planner
+
+
+def _times(doc: _Document, connection: Connection) -> tuple[float, float | None]:
+    """duration_hold, max_flight_time (None: the default) and a positive connection.telemetry_timeout."""
+    src = doc.src
+    hold = as_float(doc.get("duration_hold"), src, "duration_hold") if doc.get("duration_hold") else 2.0
     if not 0 <= hold <= MAX_HOLD_S:
-        fail(src, get("duration_hold"), "duration_hold", f"a time from 0 to {MAX_HOLD_S:.0f} s", f"{hold:g}")
-    cap = as_float(get("max_flight_time"), src, "max_flight_time") if get("max_flight_time") else None
+        fail(src, doc.get("duration_hold"), "duration_hold", f"a time from 0 to {MAX_HOLD_S:.0f} s", f"{hold:g}")
+    cap = as_float(doc.get("max_flight_time"), src, "max_flight_time") if doc.get("max_flight_time") else None
     if cap is not None and not (math.isfinite(cap) and cap > 0):
-        fail(src, get("max_flight_time"), "max_flight_time", "a positive time (s)", str(cap))
+        fail(src, doc.get("max_flight_time"), "max_flight_time", "a positive time (s)", str(cap))
     tmo = connection.telemetry_timeout
     if tmo is not None and not (math.isfinite(tmo) and tmo > 0):
-        fail(src, child(get("connection"), "telemetry_timeout"), "connection.telemetry_timeout",
+        fail(src, child(doc.get("connection"), "telemetry_timeout"), "connection.telemetry_timeout",
              "a positive time (s)", str(tmo))
-    arm = get("arm")
+    return hold, cap
+
+
+def _arm(doc: _Document, kind: MissionKind) -> yaml.Node | None:
+    """The raw ``arm`` section: required for kind arm, refused otherwise."""
+    arm = doc.get("arm")
     if arm is not None and kind != MissionKind.ARM:
-        fail(
-            src,
-            top["arm"][0],
-            "arm",
-            "no 'arm' section in a quadrotor mission (set kind: arm)",
-            "an arm section",
-        )
+        fail(doc.src, doc.top["arm"][0], "arm", "no 'arm' section in a quadrotor mission (set kind: arm)",
+             "an arm section")
     if kind == MissionKind.ARM and arm is None:
-        fail(src, root, "arm", "the required key 'arm' for kind: arm", "it missing")
-    return Mission(
-        src,
-        text,
-        version,
-        name,
-        kind,
-        frame,
-        seed,
-        world,
-        start,
-        goal,
-        waypoints,
-        eps_lo,
-        eps_hi,
-        d_q,
-        limits,
-        sim,
-        controller,
-        connection,
-        logging,
-        hold,
-        planner,
-        description,
-        arm,
-        lines,
-        max_flight_time=cap,
-    )
+        fail(doc.src, doc.root, "arm", "the required key 'arm' for kind: arm", "it missing")
+    return arm
 
 
 def _check_point(src: str, key: str, node: yaml.Node, p: np.ndarray, world: World, d_q: float) -> None:
@@ -384,7 +399,17 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
             fail(src, k, f"world.{name}", "one of bounds, obstacles, generator", f"unknown key '{name}'")
     if "bounds" not in parts:
         fail(src, node, "world.bounds", "the key 'bounds' ({lo: [...], hi: [...]})", "it missing")
-    bnode = parts["bounds"][1]
+    wlo, whi = _bounds(parts["bounds"][1], src, dim, fr)
+    obstacles: list = []
+    if "obstacles" in parts:
+        obstacles = _obstacles(parts["obstacles"][1], src, dim, fr)
+    if "generator" in parts:
+        obstacles += _generated(parts["generator"][1], src, dim, fr, seed, keep, wlo, whi, len(obstacles))
+    return World(wlo, whi, tuple(obstacles))
+
+
+def _bounds(bnode: yaml.Node, src: str, dim: int, fr: _Frame) -> tuple[np.ndarray, np.ndarray]:
+    """world.bounds {lo, hi} as a NED interval."""
     b = {name: v for name, _, v in items(bnode, src, "world.bounds")}
     if set(b) != {"lo", "hi"}:
         fail(src, bnode, "world.bounds", "exactly the keys lo and hi", ", ".join(b) or "no keys")
@@ -392,64 +417,64 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
     bhi = within_coordinates(src, b["hi"], "world.bounds.hi", as_floats(b["hi"], src, "world.bounds.hi", dim))
     if not all(h > lo for lo, h in zip(blo, bhi, strict=True)):
         fail(src, bnode, "world.bounds", "lo < hi on every axis", f"lo {list(blo)}, hi {list(bhi)}")
-    wlo, whi = fr.interval(blo, bhi)
-    obstacles: list = []
-    if "obstacles" in parts:
-        onode = parts["obstacles"][1]
-        if not isinstance(onode, yaml.SequenceNode):
-            fail(src, onode, "world.obstacles", "a list of obstacles")
-        obstacle_count(src, onode, "world.obstacles", len(onode.value))
-        obstacles = [_obstacle(v, src, f"world.obstacles[{i}]", dim, fr) for i, v in enumerate(onode.value)]
-        for i, (o, v) in enumerate(zip(obstacles, onode.value, strict=True)):
-            within_coordinates(src, v, f"world.obstacles[{i}]", np.concatenate(o.aabb()))
-    if "generator" in parts:
-        gnode = parts["generator"][1]
-        if dim != 3:
-            fail(src, gnode, "world.generator", "no generator in a 2-D (arm) world", "a generator")
-        g = from_node(ForestGenerator, gnode, src, "world.generator")
-        if g.type != "forest":
-            fail(src, gnode, "world.generator.type", "'forest'", repr(g.type))
-        for key in ("radius", "height", "sphere_radius"):
-            lo, hi = getattr(g, key)
-            if not 0 < lo <= hi:
-                fail(
-                    src,
-                    child(gnode, key),
-                    f"world.generator.{key}",
-                    "a range [lo, hi] with 0 < lo <= hi",
-                    f"[{lo}, {hi}]",
-                )
-        for key in ("n_cylinders", "n_boxes", "n_spheres"):
-            if getattr(g, key) < 0:
-                fail(src, gnode, f"world.generator.{key}", "a count >= 0", str(getattr(g, key)))
-        obstacle_count(src, child(gnode, "n_cylinders"), "world.generator",
-                       len(obstacles) + g.n_cylinders + g.n_boxes + g.n_spheres)
-        half_lo, half_hi = fr.sizes(g.box_half_lo), fr.sizes(g.box_half_hi)
-        if not (np.all(half_lo > 0) and np.all(half_hi >= half_lo)):
-            fail(
-                src,
-                gnode,
-                "world.generator.box_half_lo",
-                "0 < box_half_lo <= box_half_hi on each axis",
-                f"{list(g.box_half_lo)} / {list(g.box_half_hi)}",
-            )
-        gen = random_world(
-            seed if g.seed is None else g.seed,
-            wlo,
-            whi,
-            g.n_cylinders,
-            g.n_boxes,
-            g.radius,
-            n_spheres=g.n_spheres,
-            height_range=g.height,
-            box_half_range=(tuple(half_lo), tuple(half_hi)),
-            sphere_radius_range=g.sphere_radius,
-            keep_clear=keep,
-            clearance=g.clearance,
-            keep_columns=np.asarray(keep[:2], float) if len(keep) >= 2 else None,
-        )
-        obstacles += list(gen.obstacles)
-    return World(wlo, whi, tuple(obstacles))
+    return fr.interval(blo, bhi)
+
+
+def _obstacles(onode: yaml.Node, src: str, dim: int, fr: _Frame) -> list:
+    """world.obstacles: a list of obstacles, each within the coordinate range."""
+    if not isinstance(onode, yaml.SequenceNode):
+        fail(src, onode, "world.obstacles", "a list of obstacles")
+    obstacle_count(src, onode, "world.obstacles", len(onode.value))
+    obstacles = [_obstacle(v, src, f"world.obstacles[{i}]", dim, fr) for i, v in enumerate(onode.value)]
+    for i, (o, v) in enumerate(zip(obstacles, onode.value, strict=True)):
+        within_coordinates(src, v, f"world.obstacles[{i}]", np.concatenate(o.aabb()))
+    return obstacles
+
+
+def _generator(gnode: yaml.Node, src: str, dim: int, n_listed: int) -> ForestGenerator:
+    """world.generator, checked: a forest with sane ranges and counts."""
+    if dim != 3:
+        fail(src, gnode, "world.generator", "no generator in a 2-D (arm) world", "a generator")
+    g = from_node(ForestGenerator, gnode, src, "world.generator")
+    if g.type != "forest":
+        fail(src, gnode, "world.generator.type", "'forest'", repr(g.type))
+    for key in ("radius", "height", "sphere_radius"):
+        lo, hi = getattr(g, key)
+        if not 0 < lo <= hi:
+            fail(src, child(gnode, key), f"world.generator.{key}", "a range [lo, hi] with 0 < lo <= hi",
+                 f"[{lo}, {hi}]")
+    for key in ("n_cylinders", "n_boxes", "n_spheres"):
+        if getattr(g, key) < 0:
+            fail(src, gnode, f"world.generator.{key}", "a count >= 0", str(getattr(g, key)))
+    obstacle_count(src, child(gnode, "n_cylinders"), "world.generator",
+                   n_listed + g.n_cylinders + g.n_boxes + g.n_spheres)
+    return g
+
+
+def _generated(gnode: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.ndarray, wlo: np.ndarray,
+               whi: np.ndarray, n_listed: int) -> list:
+    """The obstacles of world.generator (a random forest kept clear of the mission's points)."""
+    g = _generator(gnode, src, dim, n_listed)
+    half_lo, half_hi = fr.sizes(g.box_half_lo), fr.sizes(g.box_half_hi)
+    if not (np.all(half_lo > 0) and np.all(half_hi >= half_lo)):
+        fail(src, gnode, "world.generator.box_half_lo", "0 < box_half_lo <= box_half_hi on each axis",
+             f"{list(g.box_half_lo)} / {list(g.box_half_hi)}")
+    gen = random_world(
+        seed if g.seed is None else g.seed,
+        wlo,
+        whi,
+        g.n_cylinders,
+        g.n_boxes,
+        g.radius,
+        n_spheres=g.n_spheres,
+        height_range=g.height,
+        box_half_range=(tuple(half_lo), tuple(half_hi)),
+        sphere_radius_range=g.sphere_radius,
+        keep_clear=keep,
+        clearance=g.clearance,
+        keep_columns=np.asarray(keep[:2], float) if len(keep) >= 2 else None,
+    )
+    return list(gen.obstacles)
 
 
 OBSTACLE_KEYS = {
@@ -457,6 +482,27 @@ OBSTACLE_KEYS = {
     "sphere": ("center", "radius"),
     "cylinder": ("center", "radius", "z"),
 }
+
+
+class _ObstacleNode:
+    """One obstacle's keys, with the lookups that name ``key`` (world.obstacles[i]) in errors."""
+
+    def __init__(self, node: yaml.Node, src: str, key: str, kind: str, parts: dict, dim: int) -> None:
+        self.node, self.src, self.key, self.kind, self.parts, self.dim = node, src, key, kind, parts, dim
+
+    def need(self, name: str) -> yaml.Node:
+        if name not in self.parts:
+            fail(self.src, self.node, f"{self.key}.{name}", f"the key '{name}' for a {self.kind}", "it missing")
+        return self.parts[name][1]
+
+    def floats(self, name: str, n: int | None = None, broadcast: bool = False) -> tuple:
+        return as_floats(self.need(name), self.src, f"{self.key}.{name}", n or self.dim, broadcast=broadcast)
+
+    def positive(self, name: str) -> float:
+        v = as_float(self.need(name), self.src, f"{self.key}.{name}")
+        if v <= 0:
+            fail(self.src, self.parts[name][1], f"{self.key}.{name}", "a positive length (m)", str(v))
+        return v
 
 
 def _obstacle(node: yaml.Node, src: str, key: str, dim: int, fr: _Frame):
@@ -469,46 +515,39 @@ def _obstacle(node: yaml.Node, src: str, key: str, dim: int, fr: _Frame):
         fail(src, tnode, f"{key}.type", "box, sphere or cylinder (cylinder in 3-D only)", repr(kind))
     for name, (k, _) in parts.items():
         if name not in OBSTACLE_KEYS[kind]:
-            fail(
-                src,
-                k,
-                f"{key}.{name}",
-                f"one of {', '.join(OBSTACLE_KEYS[kind])} for a {kind}",
-                f"unknown key '{name}'",
-            )
-
-    def need(name: str) -> yaml.Node:
-        if name not in parts:
-            fail(src, node, f"{key}.{name}", f"the key '{name}' for a {kind}", "it missing")
-        return parts[name][1]
-
-    def positive(name: str) -> float:
-        v = as_float(need(name), src, f"{key}.{name}")
-        if v <= 0:
-            fail(src, parts[name][1], f"{key}.{name}", "a positive length (m)", str(v))
-        return v
-
+            fail(src, k, f"{key}.{name}", f"one of {', '.join(OBSTACLE_KEYS[kind])} for a {kind}",
+                 f"unknown key '{name}'")
+    ob = _ObstacleNode(node, src, key, kind, parts, dim)
     conv = fr if dim == 3 else _Frame(Frame.PLANE)
     if kind == "box":
-        if "lo" in parts or "hi" in parts:
-            lo = as_floats(need("lo"), src, f"{key}.lo", dim)
-            hi = as_floats(need("hi"), src, f"{key}.hi", dim)
-        else:
-            c = np.array(as_floats(need("center"), src, f"{key}.center", dim))
-            s = np.array(as_floats(need("size"), src, f"{key}.size", dim, broadcast=True))
-            if not np.all(s > 0):
-                fail(src, parts["size"][1], f"{key}.size", "positive sizes (m)", str(s.tolist()))
-            lo, hi = c - s / 2, c + s / 2
-        if not all(h > lo_ for lo_, h in zip(lo, hi, strict=True)):
-            fail(src, node, key, "a box with lo < hi on every axis", f"lo {list(lo)}, hi {list(hi)}")
-        return Box(*conv.interval(lo, hi))
+        return _box(ob, conv)
     if kind == "sphere":
-        return Sphere(conv.point(as_floats(need("center"), src, f"{key}.center", dim)), positive("radius"))
-    cxy = as_floats(need("center"), src, f"{key}.center", 2)
-    r = positive("radius")
-    z = as_floats(need("z"), src, f"{key}.z", 2)
+        return Sphere(conv.point(ob.floats("center")), ob.positive("radius"))
+    return _cylinder(ob, conv)
+
+
+def _box(ob: _ObstacleNode, conv: _Frame) -> Box:
+    """A box given by lo and hi, or by center and size."""
+    if "lo" in ob.parts or "hi" in ob.parts:
+        lo, hi = ob.floats("lo"), ob.floats("hi")
+    else:
+        c = np.array(ob.floats("center"))
+        s = np.array(ob.floats("size", broadcast=True))
+        if not np.all(s > 0):
+            fail(ob.src, ob.parts["size"][1], f"{ob.key}.size", "positive sizes (m)", str(s.tolist()))
+        lo, hi = c - s / 2, c + s / 2
+    if not all(h > lo_ for lo_, h in zip(lo, hi, strict=True)):
+        fail(ob.src, ob.node, ob.key, "a box with lo < hi on every axis", f"lo {list(lo)}, hi {list(hi)}")
+    return Box(*conv.interval(lo, hi))
+
+
+def _cylinder(ob: _ObstacleNode, conv: _Frame) -> Cylinder:
+    """A vertical cylinder: center (x, y), radius and z = [z_lo, z_hi] in the mission frame."""
+    cxy = ob.floats("center", 2)
+    r = ob.positive("radius")
+    z = ob.floats("z", 2)
     if not z[1] > z[0]:
-        fail(src, parts["z"][1], f"{key}.z", "[z_lo, z_hi] with z_lo < z_hi", str(list(z)))
+        fail(ob.src, ob.parts["z"][1], f"{ob.key}.z", "[z_lo, z_hi] with z_lo < z_hi", str(list(z)))
     a, b = conv.interval((cxy[0], cxy[1], z[0]), (cxy[0], cxy[1], z[1]))
     return Cylinder(a[:2], r, a[2], b[2])
 
@@ -559,9 +598,11 @@ def _controller(node: yaml.Node | None, src: str) -> ControllerConfig:
         preset = convert(str, parts["preset"], src, "controller.preset")
         if preset not in PRESETS:
             fail(src, parts["preset"], "controller.preset", " or ".join(repr(p) for p in PRESETS))
+    if "mode" in parts:
+        mode = convert(str, parts["mode"], src, "controller.mode")
+        if mode not in MODES:
+            fail(src, parts["mode"], "controller.mode", " or ".join(repr(m) for m in MODES), repr(mode))
     cfg = from_node(ControllerConfig, node, src, "controller", base=controller_preset(preset))
-    if cfg.mode not in MODES:
-        fail(src, parts.get("mode"), "controller.mode", " or ".join(repr(m) for m in MODES), repr(cfg.mode))
     g = cfg.position
     checks = (
         (("position", "L2"), g.L2, 1.0, "every entry > 1 (Theorem 1 needs L2 - I > 0)"),

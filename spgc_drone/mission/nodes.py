@@ -133,56 +133,72 @@ def _join(key: str, name: str) -> str:
 def convert(tp, node: yaml.Node, source, key: str):
     """Convert one node to the Python type ``tp`` (resolved type hint)."""
     origin = typing.get_origin(tp)
-    args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
-        if type(None) in args and isinstance(node, yaml.ScalarNode) and node.tag.endswith(":null"):
-            return None
-        rest = [a for a in args if a is not type(None)]
-        if len(rest) == 1:
-            return convert(rest[0], node, source, key)
-        for a in rest:
-            try:
-                return convert(a, node, source, key)
-            except MissionError:
-                continue
-        fail(source, node, key, " or ".join(getattr(a, "__name__", str(a)) for a in rest))
+        return _union(typing.get_args(tp), node, source, key)
     if dataclasses.is_dataclass(tp):
         return from_node(tp, node, source, key=key)
     if origin is tuple:
-        if len(args) == 2 and args[1] is Ellipsis:
-            if not isinstance(node, yaml.SequenceNode):
-                fail(source, node, key, "a list")
-            return tuple(convert(args[0], v, source, f"{key}[{i}]") for i, v in enumerate(node.value))
-        if all(a is float for a in args):
-            return as_floats(node, source, key, len(args), broadcast=True)
-        if not isinstance(node, yaml.SequenceNode) or len(node.value) != len(args):
-            fail(source, node, key, f"a list of {len(args)} items")
-        return tuple(
-            convert(a, v, source, f"{key}[{i}]")
-            for i, (a, v) in enumerate(zip(args, node.value, strict=True))
-        )
+        return _tuple(typing.get_args(tp), node, source, key)
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
         allowed = [e.value for e in tp]
         if isinstance(node, yaml.ScalarNode) and node.value in allowed:
             return tp(node.value)
         fail(source, node, key, "one of " + ", ".join(repr(a) for a in allowed))
-    if tp is float:
-        return as_float(node, source, key)
-    if tp is bool:
-        if isinstance(node, yaml.ScalarNode) and node.tag.endswith(":bool"):
-            return bool(scalar(node))
-        fail(source, node, key, "true or false")
-    if tp is int:
-        if isinstance(node, yaml.ScalarNode) and node.tag.endswith(":int"):
-            return int(scalar(node))
-        fail(source, node, key, "an integer")
-    if tp is str:
-        if isinstance(node, yaml.ScalarNode) and node.tag.endswith(":str"):
-            return str(node.value)
-        fail(source, node, key, "a text")
+    if tp in _SCALARS:
+        return _SCALARS[tp](node, source, key)
     if tp is typing.Any or tp is yaml.Node:
         return node
     raise TypeError(f"from_node: unsupported field type {tp!r} at {key}")
+
+
+def _union(args: tuple, node: yaml.Node, source, key: str):
+    """X | None (a YAML null is None), or the first of several types the node converts to."""
+    if type(None) in args and isinstance(node, yaml.ScalarNode) and node.tag.endswith(":null"):
+        return None
+    rest = [a for a in args if a is not type(None)]
+    if len(rest) == 1:
+        return convert(rest[0], node, source, key)
+    for a in rest:
+        try:
+            return convert(a, node, source, key)
+        except MissionError:
+            continue
+    fail(source, node, key, " or ".join(getattr(a, "__name__", str(a)) for a in rest))
+
+
+def _tuple(args: tuple, node: yaml.Node, source, key: str) -> tuple:
+    """tuple[X, ...], a fixed tuple of floats (a scalar broadcasts), or a fixed tuple of types."""
+    if len(args) == 2 and args[1] is Ellipsis:
+        if not isinstance(node, yaml.SequenceNode):
+            fail(source, node, key, "a list")
+        return tuple(convert(args[0], v, source, f"{key}[{i}]") for i, v in enumerate(node.value))
+    if all(a is float for a in args):
+        return as_floats(node, source, key, len(args), broadcast=True)
+    if not isinstance(node, yaml.SequenceNode) or len(node.value) != len(args):
+        fail(source, node, key, f"a list of {len(args)} items")
+    return tuple(
+        convert(a, v, source, f"{key}[{i}]")
+        for i, (a, v) in enumerate(zip(args, node.value, strict=True))
+    )
+
+
+def _scalar_of(tag: str, expected: str, make):
+    """A converter for scalars of one YAML tag (``make`` turns the node into the value)."""
+
+    def conv(node: yaml.Node, source, key: str):
+        if isinstance(node, yaml.ScalarNode) and node.tag.endswith(tag):
+            return make(node)
+        fail(source, node, key, expected)
+
+    return conv
+
+
+_SCALARS = {
+    float: as_float,
+    bool: _scalar_of(":bool", "true or false", lambda n: bool(scalar(n))),
+    int: _scalar_of(":int", "an integer", lambda n: int(scalar(n))),
+    str: _scalar_of(":str", "a text", lambda n: str(n.value)),
+}
 
 
 def from_node(cls, node: yaml.Node, source, key: str = "", base=None):

@@ -196,74 +196,11 @@ def plan(
             raise ValueError(f"plan: {name}: expected finite numbers, found {np.asarray(v).tolist()}")
 
     lo, hi, wlo, whi = _grown(world, q_lo, q_hi, 0.0)
-    free = points_free(points, lo, hi, wlo, whi)
-    if not free.all():
-        i = int(np.nonzero(~free)[0][0])
-        d, j = world.box_distance(points[i : i + 1] - eps_lo, points[i : i + 1] + eps_hi)
-        what = "the world wall" if j[0] == WALL else f"obstacle {int(j[0])}"
-        kind, key = (
-            (PlanFailure.START_BLOCKED, "start")
-            if i == 0
-            else (PlanFailure.GOAL_BLOCKED, "goal")
-            if i == len(points) - 1
-            else (PlanFailure.WAYPOINT_BLOCKED, f"waypoints[{i - 1}]")
-        )
-        raise PlanError(
-            kind,
-            f"{key} {np.round(points[i], 3).tolist()} is too close to {what}: the eps box grown "
-            f"by d_q + margin needs {d_q + settings.margin:.3f} m of clearance, it has "
-            f"{d[0]:.3f} m",
-            key,
-        )
-
-    found, qp_error = None, ""
-    for h, cl, gaps in settings.levels():
-        glo, ghi, gwlo, gwhi = _grown(world, q_lo, q_hi, cl)
-        if cl > 0 and not points_free(points, glo, ghi, gwlo, gwhi).all():
-            continue
-        if grid_nodes(gwlo, gwhi, h) > MAX_GRID_NODES:
-            raise PlanError(
-                PlanFailure.UNREACHABLE,
-                f"a {h} m search grid over this world needs {grid_nodes(gwlo, gwhi, h):.3g} nodes, more than the "
-                f"{MAX_GRID_NODES:,} the planner holds: a coarser planner grid is needed",
-                "planner",
-            )
-        res = find_path(points, gwlo, gwhi, glo, ghi, h, gaps=gaps)
-        if res is None:
-            continue
-        t_front = time.perf_counter()
-        try:
-            pts, fixed, blo, bhi = build_corridor(res[0], res[1], lo, hi, wlo, whi)
-        except CorridorError:
-            continue
-        t_corr = time.perf_counter()
-        try:  # a corridor with a too thin junction can make the QP infeasible: try the next level
-            ref = solve_min_snap(pts, allocate_times(pts, limits), blo, bhi, fixed)
-        except TrajectoryError as exc:
-            qp_error = str(exc)
-            continue
-        found = (h, cl, res[0], pts, fixed, blo, bhi)
-        break
-    if found is None and qp_error:
-        raise PlanError(
-            PlanFailure.TRAJECTORY,
-            f"a path exists but no C^3 reference fit its box corridor at any front-end level ({qp_error}); "
-            "a planner limitation, not a proof that the goal is unreachable",
-            "goal",
-        )
+    _check_free(world, points, lo, hi, wlo, whi, eps_lo, eps_hi, d_q + settings.margin)
+    found, t_front, t_corr = _search(world, points, settings, limits, q_lo, q_hi, (lo, hi, wlo, whi))
     if found is None:
-        h = settings.levels()[-1][0]
-        need = q_lo + q_hi  # the eps box grown by d_q + margin, per axis: the narrowest passage it fits
-        raise PlanError(
-            PlanFailure.UNREACHABLE,
-            f"goal unreachable: no path keeps eps_lo = {eps_lo.tolist()}, eps_hi = {eps_hi.tolist()} "
-            f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m, plus lines "
-            f"through the narrower gaps); a passage must be at least "
-            + " x ".join(f"{w:.3f}" for w in need)
-            + " m wide (x, y, z: eps_lo + eps_hi + 2 (d_q + margin)): a smaller eps or a wider passage is needed",
-            "goal",
-        )
-    h, cl, path, pts, fixed, blo, bhi = found
+        raise _unreachable(settings, q_lo, q_hi, eps_lo, eps_hi, d_q)
+    h, cl, path, pts, fixed, blo, bhi, ref = found
     ref, alpha = time_scale(ref, limits)
     if not ref.duration <= MAX_DURATION:
         raise PlanError(
@@ -304,6 +241,91 @@ def plan(
     )
     check(result)
     return result
+
+
+def _check_free(world: World, points: np.ndarray, lo, hi, wlo, whi, eps_lo: np.ndarray, eps_hi: np.ndarray,
+                grow: float) -> None:
+    """Refuse a start, waypoint or goal whose eps box grown by d_q + margin (``grow``) touches the world."""
+    free = points_free(points, lo, hi, wlo, whi)
+    if free.all():
+        return
+    i = int(np.nonzero(~free)[0][0])
+    d, j = world.box_distance(points[i : i + 1] - eps_lo, points[i : i + 1] + eps_hi)
+    what = "the world wall" if j[0] == WALL else f"obstacle {int(j[0])}"
+    if i == 0:
+        kind, key = PlanFailure.START_BLOCKED, "start"
+    elif i == len(points) - 1:
+        kind, key = PlanFailure.GOAL_BLOCKED, "goal"
+    else:
+        kind, key = PlanFailure.WAYPOINT_BLOCKED, f"waypoints[{i - 1}]"
+    raise PlanError(
+        kind,
+        f"{key} {np.round(points[i], 3).tolist()} is too close to {what}: the eps box grown "
+        f"by d_q + margin needs {grow:.3f} m of clearance, it has "
+        f"{d[0]:.3f} m",
+        key,
+    )
+
+
+def _search(world: World, points: np.ndarray, settings: PlannerSettings, limits: Limits, q_lo: np.ndarray,
+            q_hi: np.ndarray, grown: tuple):
+    """The front end, level by level (grid, clearance, gaps): the first path whose corridor holds a C^3 reference.
+
+    Returns ((h, clearance, path, corridor points, fixed, box lo, box hi, reference) or None, and the times the
+    last level's corridor started and ended); a path without a fitting reference at every level is refused.
+    """
+    lo, hi, wlo, whi = grown
+    qp_error = ""
+    t_front = t_corr = time.perf_counter()
+    for h, cl, gaps in settings.levels():
+        glo, ghi, gwlo, gwhi = _grown(world, q_lo, q_hi, cl)
+        if cl > 0 and not points_free(points, glo, ghi, gwlo, gwhi).all():
+            continue
+        if grid_nodes(gwlo, gwhi, h) > MAX_GRID_NODES:
+            raise PlanError(
+                PlanFailure.UNREACHABLE,
+                f"a {h} m search grid over this world needs {grid_nodes(gwlo, gwhi, h):.3g} nodes, more than the "
+                f"{MAX_GRID_NODES:,} the planner holds: a coarser planner grid is needed",
+                "planner",
+            )
+        res = find_path(points, gwlo, gwhi, glo, ghi, h, gaps=gaps)
+        if res is None:
+            continue
+        t_front = time.perf_counter()
+        try:
+            pts, fixed, blo, bhi = build_corridor(res[0], res[1], lo, hi, wlo, whi)
+        except CorridorError:
+            continue
+        t_corr = time.perf_counter()
+        try:  # a corridor with a too thin junction can make the QP infeasible: try the next level
+            ref = solve_min_snap(pts, allocate_times(pts, limits), blo, bhi, fixed)
+        except TrajectoryError as exc:
+            qp_error = str(exc)
+            continue
+        return (h, cl, res[0], pts, fixed, blo, bhi, ref), t_front, t_corr
+    if qp_error:
+        raise PlanError(
+            PlanFailure.TRAJECTORY,
+            f"a path exists but no C^3 reference fit its box corridor at any front-end level ({qp_error}); "
+            "a planner limitation, not a proof that the goal is unreachable",
+            "goal",
+        )
+    return None, t_front, t_corr
+
+
+def _unreachable(settings: PlannerSettings, q_lo: np.ndarray, q_hi: np.ndarray, eps_lo: np.ndarray,
+                 eps_hi: np.ndarray, d_q: float) -> PlanError:
+    h = settings.levels()[-1][0]
+    need = q_lo + q_hi  # the eps box grown by d_q + margin, per axis: the narrowest passage it fits
+    return PlanError(
+        PlanFailure.UNREACHABLE,
+        f"goal unreachable: no path keeps eps_lo = {eps_lo.tolist()}, eps_hi = {eps_hi.tolist()} "
+        f"plus d_q = {d_q} m and margin {settings.margin} m from every obstacle (grid {h} m, plus lines "
+        f"through the narrower gaps); a passage must be at least "
+        + " x ".join(f"{w:.3f}" for w in need)
+        + " m wide (x, y, z: eps_lo + eps_hi + 2 (d_q + margin)): a smaller eps or a wider passage is needed",
+        "goal",
+    )
 
 
 def check(p: Plan) -> None:
