@@ -49,7 +49,7 @@ class CommandResult:
     interval_query: int | None = None  # GET_MESSAGE_INTERVAL: answer with MESSAGE_INTERVAL for this id
 
 
-def from_message(msg: M.MAVLink_message) -> Command:
+def from_message(msg: mavlink.MAVLink_message) -> Command:
     if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_INT:
         return Command(
             int(msg.command),

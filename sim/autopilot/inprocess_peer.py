@@ -40,12 +40,12 @@ class InProcessPeer:
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._decoder = M.MAVLink(None)
         self._stats = LinkStats()
-        self.received: list[M.MAVLink_message] = []
-        self.stream: M.MAVLink_message | None = None  # resent every stream_period sim seconds
+        self.received: list[mavlink.MAVLink_message] = []
+        self.stream: mavlink.MAVLink_message | None = None  # resent every stream_period sim seconds
         self.stream_period = 0.05
         self._next_stream = 0.0
 
-    def send(self, *msgs: M.MAVLink_message) -> None:
+    def send(self, *msgs: mavlink.MAVLink_message) -> None:
         self.transport.inbox.append(b"".join(m.pack(self.mav) for m in msgs))
         self.server.poll()
         self._collect()
@@ -73,7 +73,8 @@ class InProcessPeer:
                 return True
         return until is None
 
-    def take(self, name: str, cond: Callable[[M.MAVLink_message], bool] | None = None) -> list[M.MAVLink_message]:
+    def take(self, name: str,
+             cond: Callable[[mavlink.MAVLink_message], bool] | None = None) -> list[mavlink.MAVLink_message]:
         """Received messages of a type (and condition), removed from the buffer."""
         hit = [m for m in self.received if m.get_type() == name and (cond is None or cond(m))]
         self.received = [m for m in self.received if not (m.get_type() == name and (cond is None or cond(m)))]

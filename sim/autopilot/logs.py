@@ -96,7 +96,7 @@ class LogServer:
         files = [p for p in self.directory.iterdir() if p.suffix in LOG_SUFFIXES and p.is_file()]
         return sorted(files, key=lambda p: (_time_utc(p), p.name))
 
-    def handle(self, server: Server, rec: Received) -> list[M.MAVLink_message]:
+    def handle(self, server: Server, rec: Received) -> list[mavlink.MAVLink_message]:
         msg = rec.msg
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mid = msg.get_msgId()
@@ -127,7 +127,7 @@ class LogServer:
             self.transfer = None
         return []
 
-    def _chunks(self, n: int) -> list[M.MAVLink_message]:
+    def _chunks(self, n: int) -> list[mavlink.MAVLink_message]:
         tr = self.transfer
         if tr is None:
             return []
@@ -144,7 +144,7 @@ class LogServer:
                     break
         return out
 
-    def pending(self) -> tuple[Address, list[M.MAVLink_message]] | None:
+    def pending(self) -> tuple[Address, list[mavlink.MAVLink_message]] | None:
         """The next paced chunks of a running transfer and where they go."""
         tr = self.transfer
         if tr is None:

@@ -21,7 +21,7 @@ M = mavlink
 NAN = math.nan
 
 
-def set_mode_command(msg: M.MAVLink_message) -> commands.Command:
+def set_mode_command(msg: mavlink.MAVLink_message) -> commands.Command:
     """The DO_SET_MODE a SET_MODE message stands for (PX4's ``handle_message_set_mode``)."""
     custom = int(msg.custom_mode) & 0xFFFFFFFF
     main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
@@ -30,7 +30,7 @@ def set_mode_command(msg: M.MAVLink_message) -> commands.Command:
     )
 
 
-def _set_mode(server: Server, rec: Received) -> list[M.MAVLink_message]:
+def _set_mode(server: Server, rec: Received) -> list[mavlink.MAVLink_message]:
     from sim.autopilot.core import Severity
 
     msg = rec.msg
@@ -44,7 +44,7 @@ def _set_mode(server: Server, rec: Received) -> list[M.MAVLink_message]:
     ]
 
 
-def message_interval(server: Server, mid: int) -> M.MAVLink_message:
+def message_interval(server: Server, mid: int) -> mavlink.MAVLink_message:
     """MESSAGE_INTERVAL for GET_MESSAGE_INTERVAL: the interval in us, -1 if not streamed, 0 if unknown."""
     from sim.autopilot import telemetry
 
@@ -56,16 +56,17 @@ def message_interval(server: Server, mid: int) -> M.MAVLink_message:
     return M.MAVLink_message_interval_message(mid, int(iv))
 
 
-def _manual_control(server: Server, rec: Received) -> list[M.MAVLink_message]:
+def _manual_control(server: Server, rec: Received) -> list[mavlink.MAVLink_message]:
     """MANUAL_CONTROL from a MAVLink joystick (COM_RC_IN_MODE 1-3): sticks for POSCTL / ALTCTL."""
     msg = rec.msg
     values = (msg.x, msg.y, msg.z, msg.r)
     if all(math.isfinite(v) for v in values) and int(server.ap.params.get("COM_RC_IN_MODE")) not in (0, 4):
-        server.ap.manual.update(*map(float, values), server.ap.t)
+        x, y, z, r = (float(v) for v in values)
+        server.ap.manual.update(x, y, z, r, server.ap.t)
     return []
 
 
-def _heartbeat(server: Server, rec: Received) -> list[M.MAVLink_message]:
+def _heartbeat(server: Server, rec: Received) -> list[mavlink.MAVLink_message]:
     """A ground station's heartbeat keeps the data link alive (NAV_DLL_ACT acts after COM_DL_LOSS_T without)."""
     if rec.msg.type == M.MAV_TYPE_GCS:
         server.ap.gcs_heartbeat()
@@ -83,6 +84,6 @@ HANDLERS = {
 MESSAGE_IDS = frozenset(HANDLERS)
 
 
-def handle(server: Server, rec: Received) -> list[M.MAVLink_message]:
+def handle(server: Server, rec: Received) -> list[mavlink.MAVLink_message]:
     """Replies to one of MESSAGE_IDS (addressed to the sender)."""
     return HANDLERS[rec.msg.get_msgId()](server, rec)

@@ -19,7 +19,7 @@ def _yaw(q) -> float:  # noqa: ANN001
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def vfr_hud(ap: Autopilot) -> M.MAVLink_message:
+def vfr_hud(ap: Autopilot) -> mavlink.MAVLink_message:
     """Ground speed as airspeed (no airspeed sensor on a multicopter), heading, throttle %, AMSL altitude, climb."""
     m = ap.meas
     ground = math.hypot(float(m.v[0]), float(m.v[1]))
@@ -29,7 +29,7 @@ def vfr_hud(ap: Autopilot) -> M.MAVLink_message:
     return M.MAVLink_vfr_hud_message(ground, ground, heading, throttle, alt, -float(m.v[2]))
 
 
-def altitude(ap: Autopilot) -> M.MAVLink_message:
+def altitude(ap: Autopilot) -> mavlink.MAVLink_message:
     """ALTITUDE: monotonic = AMSL = barometric; local = above the local origin; relative = above home."""
     z = float(ap.meas.p[2])
     amsl = ap.config.origin.alt_m - z

@@ -153,5 +153,6 @@ def load_arm_case(path: str | Path) -> ArmMissionFile:
     mission = load_mission(path)
     if mission.kind != MissionKind.ARM:
         raise ArmCaseError(str(path), mission.key_line("kind"), "kind", "'arm'", repr(mission.kind.value))
+    assert mission.arm is not None  # the loader requires it for kind: arm
     case = check_case(from_node(ArmCase, mission.arm, str(path), "arm"), str(path), mission.key_line)
     return ArmMissionFile(str(path), mission.text, mission.name, int(mission.seed), mission.world, case)

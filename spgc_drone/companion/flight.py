@@ -39,6 +39,7 @@ from spgc_drone.companion.telemetry import SIM_TRUTH_COMPID, TelemetryAssembler,
 from spgc_drone.companion.timeline import SampledTimeline, Warp, warped
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
 from spgc_drone.log import events as ev
+from spgc_drone.planning.bezier import PiecewiseBezier
 from spgc_drone.planning.whole_flight import FlightPlan, descent_from, plan_flight
 
 
@@ -141,7 +142,7 @@ class FlightRunner:
         self._t0: float | None = None  # sim time of the offboard switch: sigma = t - t0 until a warp
         self._warp: Warp | None = None
         self._pause_purpose = ""  # "land" or "resume"
-        self._descent = None  # an interrupted flight's certified descent (PiecewiseBezier) and its start time
+        self._descent: PiecewiseBezier | None = None  # an interrupted flight's certified descent, its start time
         self._descent_t0 = 0.0
         self._hold_p: tuple | None = None
         self._in_warning = [False] * 3
@@ -320,9 +321,11 @@ class FlightRunner:
                 sigma, r, r_dot, r_ddot = self._warp.at(self.t)
                 p, v, a, j = warped(self.flight_plan.reference, sigma, r, r_dot, r_ddot)
             else:
+                sampled = self._sampled
+                assert sampled is not None and self._t0 is not None  # set together at the offboard switch
                 sigma = self.t - self._t0
-                p, v, a, j = self._sampled.at(sigma)
-            tube = self._sampled.tube_at(sigma) if self.phase is Phase.TRACK else None
+                p, v, a, j = sampled.at(sigma)
+            tube = self._sampled.tube_at(sigma) if self.phase is Phase.TRACK and self._sampled else None
             return Reference(p=p, v=v, a=a, j=j), tube
         if self._hold_p is None or self.phase in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARMING,
                                                    Phase.OFFBOARD_SWITCH):
@@ -467,7 +470,7 @@ class FlightRunner:
         elif self._retry_due():
             ack = self.command.result(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)
             if refused(ack) and self.t - self._phase_t > self.opt.arming_timeout:
-                self._abort(f"arming refused (MAV_RESULT {int(ack)})")
+                self._abort(f"arming refused (MAV_RESULT {int(ack or 0)})")
                 return
             self.command.arm(self.t)
 
@@ -504,7 +507,7 @@ class FlightRunner:
             return
         fp = self.flight_plan
         sigma = self.sigma()
-        if self._stop_pending and self._warp.done(self.t):
+        if self._stop_pending and self._warp is not None and self._warp.done(self.t):
             purpose, self._stop_pending = self._stop_pending, ""
             self._stop_along_plan(purpose)
             return
@@ -523,12 +526,14 @@ class FlightRunner:
             self._goto(ph, text)
 
     def _on_pause(self, meas: VehicleMeasurement) -> None:
+        warp = self._warp
+        assert warp is not None  # a pause is a braking warp
         if self._left_offboard():
             return
-        if not self._warp.done(self.t) or self.t - (self._warp.t0 + self._warp.T) < self.opt.pause_time:
+        if not warp.done(self.t) or self.t - (warp.t0 + warp.T) < self.opt.pause_time:
             return
         fp = self.flight_plan
-        sigma = self._warp.at(self.t)[0]
+        sigma = warp.at(self.t)[0]
         back = Phase(fp.phase_at(min(sigma, fp.duration)))
         if self._pause_purpose == "land" and sigma < float(fp.times[4]):
             p = fp.reference.evaluate(np.array([sigma]))[0][0]
@@ -541,7 +546,7 @@ class FlightRunner:
                 return
             self.event("warning", f"the column below {np.round(p, 2).tolist()} is not certified free "
                                   f"({cert.message}); flying on along the plan to its certified landing spot")
-        self._warp = Warp(sigma, self.t, max(self._warp.T, 0.5), braking=False)
+        self._warp = Warp(sigma, self.t, max(warp.T, 0.5), braking=False)
         self._pause_purpose = ""
         self._goto(self._paused_from, f"resuming the plan (phase {back.value})")
         self._plan_phase(meas)  # walks forward to the phase at sigma, with its events
@@ -550,7 +555,7 @@ class FlightRunner:
         """An interrupted flight's certified descent (the plan's own descent is a plan phase)."""
         if self._left_offboard():
             return
-        if self.t - self._descent_t0 >= self._descent.duration:
+        if self._descent is None or self.t - self._descent_t0 >= self._descent.duration:
             self._goto(Phase.TOUCHDOWN, "at the landing spot")
 
     def _on_touchdown(self, meas: VehicleMeasurement) -> None:

@@ -31,7 +31,7 @@ class ReplayResult:
     first_mismatch: int | None = None
     missing: int = 0
     extra: int = 0
-    setpoint_diff: dict[str, float] = field(default_factory=dict)
+    setpoint_diff: dict[str, tuple[float, float]] = field(default_factory=dict)  # name -> (RMS, peak)
 
     @property
     def bit_identical(self) -> bool:
@@ -140,6 +140,7 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
     controller = None if mode is ControlMode.BASELINE else SPGCQuadController(
         config, mission.eps_lo, mission.eps_hi, rate)
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
+    assert mission.start is not None  # a quadrotor mission has one
     options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
                             ground_z=ground_z, hold_time=mission.duration_hold, truth_rate_hz=rate,
                             telemetry_timeout=1e9)

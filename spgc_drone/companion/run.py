@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -106,9 +107,9 @@ class _Flight:
     mission: Mission
     config: ControllerConfig
     mode: ControlMode
-    plan: object = None
-    flight_plan: object = None
-    controller: object = None
+    plan: Any = None  # a planning Plan once planned
+    flight_plan: Any = None  # its whole-flight FlightPlan
+    controller: Any = None  # SP-PGC, a registry controller, or None (baseline mode)
     options: FlightOptions | None = None
     connect: str | None = None
     lockstep: bool = True
@@ -239,6 +240,7 @@ def _options(req: FlyRequest, f: _Flight) -> None:
     mission = f.mission
     rate = mission.sim.rate_hz
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
+    assert mission.start is not None  # a quadrotor mission has one
     f.connect, f.lockstep, timeout = resolve_connection(req, mission)
     max_flight_time = req.max_flight_time or getattr(mission, "max_flight_time", None)
     f.options = FlightOptions(mode=f.mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
@@ -275,6 +277,7 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
     rec = f.rec
 
     def log_frame(direction: str, raw: bytes) -> None:
+        assert rec is not None
         rec.mavlink(f.runner.t if f.runner else 0.0, direction, raw)
 
     on_frame = log_frame if rec is not None else None
@@ -305,8 +308,9 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
 
 def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
     """The flight itself, with SIGINT and SIGTERM landing along the certified path."""
-    mission = f.mission
-    runner = f.runner = FlightRunner(f.link, mission, f.flight_plan, f.controller, f.rec, f.options,
+    mission, link = f.mission, f.link
+    assert link is not None and f.options is not None  # connected, with the options built
+    runner = f.runner = FlightRunner(link, mission, f.flight_plan, f.controller, f.rec, f.options,
                                      world=without_floor(mission.world),
                                      progress=None if req.quiet else (lambda s: print(s, flush=True)))
     runner.pending = f.pending
@@ -324,7 +328,7 @@ def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
-        f.link.close()
+        link.close()
     sim = f.sim
     if sim is not None and not sim.alive() and result.phase.value != "done":
         result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -113,12 +114,18 @@ def _index_lines(node: yaml.Node, key: str, out: dict[str, int], seen: set | Non
     if isinstance(node, yaml.MappingNode):
         for k, v in node.value:
             sub = f"{key}.{k.value}" if key else str(k.value)
-            out[sub] = line_of(k)
+            _put_line(out, sub, k)
             _index_lines(v, sub, out, seen)
     elif isinstance(node, yaml.SequenceNode):
         for i, v in enumerate(node.value):
-            out[f"{key}[{i}]"] = line_of(v)
+            _put_line(out, f"{key}[{i}]", v)
             _index_lines(v, f"{key}[{i}]", out, seen)
+
+
+def _put_line(out: dict[str, int], key: str, node: yaml.Node) -> None:
+    line = line_of(node)
+    if line is not None:  # a composed node always has its mark
+        out[key] = line
 
 
 def load_mission(path) -> Mission:
@@ -156,17 +163,14 @@ def mission_from_text(text: str, source: str, default_name: str = "mission") -> 
     start, goal, waypoints = _points(doc, kind, fr, dim)
     world = None
     if doc.get("world") or kind == MissionKind.QUADROTOR:
-        node = doc.required("world") if kind == MissionKind.QUADROTOR else doc.get("world")
         keep = [p for p in (start, goal) if p is not None] + list(waypoints)
-        world = _world(node, src, dim, fr, seed, np.array(keep).reshape(-1, dim))
+        world = _world(doc.required("world"), src, dim, fr, seed, np.array(keep).reshape(-1, dim))
         _check_in_world(doc, world, start, goal, waypoints, d_q, eps_lo, eps_hi)
     limits = _limits(doc)
     planner = _planner(doc, world, kind)
-    connection = from_node(Connection, doc.get("connection"), src, "connection") if doc.get("connection") \
-        else Connection()
+    connection = doc.section(Connection, "connection")
     check_connection(src, doc.get("connection"), connection)
-    logging = from_node(LoggingSettings, doc.get("logging"), src, "logging") if doc.get("logging") \
-        else LoggingSettings()
+    logging = doc.section(LoggingSettings, "logging")
     hold, cap = _times(doc, connection)
     arm = _arm(doc, kind)
     return Mission(src, text, version, name, kind, frame, seed, world, start, goal, waypoints, eps_lo, eps_hi,
@@ -203,6 +207,11 @@ class _Document:
         if name not in self.top:
             fail(self.src, self.root, name, f"the required key '{name}'", "it missing")
         return self.top[name][1]
+
+    def section(self, cls, name: str):
+        """A section mapped onto its dataclass ``cls``, or ``cls()`` when absent (or empty)."""
+        node = self.get(name)
+        return from_node(cls, node, self.src, name) if node else cls()
 
     def optional(self, tp, name: str, default):
         """The key converted to ``tp``, or ``default`` when absent (or empty)."""
@@ -250,8 +259,9 @@ def _points(doc: _Document, kind: MissionKind, fr: _Frame, dim: int):
     def point(name: str, node: yaml.Node) -> np.ndarray:
         return fr.point(as_floats(node, src, name, dim))
 
-    start = point("start", doc.get("start")) if doc.get("start") else None
-    goal = point("goal", doc.get("goal")) if doc.get("goal") else None
+    start_node, goal_node = doc.get("start"), doc.get("goal")
+    start = point("start", start_node) if start_node else None
+    goal = point("goal", goal_node) if goal_node else None
     wp_node = doc.get("waypoints")
     if wp_node is not None and not isinstance(wp_node, yaml.SequenceNode):
         fail(src, wp_node, "waypoints", "a list of points")
@@ -268,8 +278,9 @@ def _check_in_world(doc: _Document, world: World, start, goal, waypoints, d_q: f
     """Every point clear of the obstacles by d_q, start != goal, and a safe set that fits in the world box."""
     src = doc.src
     wp_node = doc.get("waypoints")
+    wp_nodes = wp_node.value if isinstance(wp_node, yaml.SequenceNode) else []
     named = [("start", start, doc.get("start")), ("goal", goal, doc.get("goal"))]
-    named += [(f"waypoints[{i}]", w, wp_node.value[i]) for i, w in enumerate(waypoints)]
+    named += [(f"waypoints[{i}]", w, wp_nodes[i]) for i, w in enumerate(waypoints)]
     for key, p, node in named:
         if p is not None:
             _check_point(src, key, node, p, world, d_q)
@@ -288,7 +299,7 @@ def _check_in_world(doc: _Document, world: World, start, goal, waypoints, d_q: f
 
 def _limits(doc: _Document) -> Limits:
     src, node = doc.src, doc.get("limits")
-    limits = from_node(Limits, node, src, "limits") if node else Limits()
+    limits = doc.section(Limits, "limits")
     for f in dataclasses.fields(Limits):
         value = getattr(limits, f.name)
         if value <= 0:
@@ -300,7 +311,7 @@ def _limits(doc: _Document) -> Limits:
 
 def _planner(doc: _Document, world: World | None, kind: MissionKind) -> PlannerSettings:
     src, node = doc.src, doc.get("planner")
-    planner = from_node(PlannerSettings, node, src, "planner") if node else PlannerSettings()
+    planner = doc.section(PlannerSettings, "planner")
     for f in dataclasses.fields(PlannerSettings):
         v = getattr(planner, f.name)
         if v < 0 or (v == 0 and f.name != "clearance"):
@@ -312,13 +323,13 @@ def _planner(doc: _Document, world: World | None, kind: MissionKind) -> PlannerS
 
 def _times(doc: _Document, connection: Connection) -> tuple[float, float | None]:
     """duration_hold, max_flight_time (None: the default) and a positive connection.telemetry_timeout."""
-    src = doc.src
-    hold = as_float(doc.get("duration_hold"), src, "duration_hold") if doc.get("duration_hold") else 2.0
+    src, hold_node, cap_node = doc.src, doc.get("duration_hold"), doc.get("max_flight_time")
+    hold = as_float(hold_node, src, "duration_hold") if hold_node else 2.0
     if not 0 <= hold <= MAX_HOLD_S:
-        fail(src, doc.get("duration_hold"), "duration_hold", f"a time from 0 to {MAX_HOLD_S:.0f} s", f"{hold:g}")
-    cap = as_float(doc.get("max_flight_time"), src, "max_flight_time") if doc.get("max_flight_time") else None
+        fail(src, hold_node, "duration_hold", f"a time from 0 to {MAX_HOLD_S:.0f} s", f"{hold:g}")
+    cap = as_float(cap_node, src, "max_flight_time") if cap_node else None
     if cap is not None and not (math.isfinite(cap) and cap > 0):
-        fail(src, doc.get("max_flight_time"), "max_flight_time", "a positive time (s)", str(cap))
+        fail(src, cap_node, "max_flight_time", "a positive time (s)", str(cap))
     tmo = connection.telemetry_timeout
     if tmo is not None and not (math.isfinite(tmo) and tmo > 0):
         fail(src, child(doc.get("connection"), "telemetry_timeout"), "connection.telemetry_timeout",
@@ -337,7 +348,7 @@ def _arm(doc: _Document, kind: MissionKind) -> yaml.Node | None:
     return arm
 
 
-def _check_point(src: str, key: str, node: yaml.Node, p: np.ndarray, world: World, d_q: float) -> None:
+def _check_point(src: str, key: str, node: yaml.Node | None, p: np.ndarray, world: World, d_q: float) -> None:
     d, j = world.nearest(p[None])
     what = (
         "the world box wall"
@@ -528,6 +539,8 @@ def _obstacle(node: yaml.Node, src: str, key: str, dim: int, fr: _Frame):
 
 def _box(ob: _ObstacleNode, conv: _Frame) -> Box:
     """A box given by lo and hi, or by center and size."""
+    lo: Any
+    hi: Any
     if "lo" in ob.parts or "hi" in ob.parts:
         lo, hi = ob.floats("lo"), ob.floats("hi")
     else:
@@ -574,7 +587,11 @@ def _sim(node: yaml.Node | None, src: str, seed: int, fr: _Frame) -> SimConfig:
                  repr(g.shape))
     if fr.enu:  # world-frame vectors of the disturbances; torques are body FRD and stay
         d = cfg.disturbances
-        vec = lambda v: tuple(float(x) for x in fr.point(v))  # noqa: E731
+
+        def vec(v) -> tuple[float, float, float]:
+            x, y, z = (float(c) for c in fr.point(v))
+            return x, y, z
+
         d = Disturbances(
             wind=vec(d.wind),
             gusts=tuple(dataclasses.replace(g, velocity=vec(g.velocity)) for g in d.gusts),

@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 
 
-class MissionYamlLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+class MissionYamlLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
     """Safe YAML loader (libyaml when present) that also reads YAML 1.2 floats such as 1e308 and 1e-6.
 
     YAML 1.1, PyYAML's schema, needs a dot and a signed exponent (1.0e+308); without this resolver 1e308
@@ -52,8 +52,10 @@ def line_of(node: yaml.Node | None) -> int | None:
     return node.start_mark.line + 1 if node is not None and node.start_mark is not None else None
 
 
-def describe(node: yaml.Node) -> str:
+def describe(node: yaml.Node | None) -> str:
     """How a node reads to a user, for 'found ...' in messages."""
+    if node is None:
+        return "nothing"
     if isinstance(node, yaml.ScalarNode):
         if node.tag.endswith(":null"):
             return "nothing (null)"
@@ -91,6 +93,7 @@ def as_float(node: yaml.Node, source, key: str) -> float:
 def as_floats(node: yaml.Node, source, key: str, n: int | None = None, broadcast: bool = False) -> tuple:
     """A list of n numbers; a scalar is broadcast to n entries when ``broadcast``."""
     if broadcast and isinstance(node, yaml.ScalarNode):
+        assert n is not None, "broadcast needs the length"
         return (as_float(node, source, key),) * n
     what = f"a list of {n} numbers" if n else "a list of numbers"
     if broadcast:

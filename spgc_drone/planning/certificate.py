@@ -26,7 +26,8 @@ from spgc_drone.planning.world import WALL, World
 
 
 class Reference(Protocol):
-    duration: float
+    @property
+    def duration(self) -> float: ...
 
     def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
 
