@@ -77,7 +77,7 @@ def _tug_ramp(force: float, t_up: float = 2.0, t_hold: float | None = None, t_do
     def push(start: float, f: float) -> Push:
         vec = [0.0, 0.0, 0.0]
         vec[axis] = f
-        return Push(t_start=start, duration=forever, force=tuple(vec))
+        return Push(t_start=start, duration=forever, force=(vec[0], vec[1], vec[2]))
 
     for k in range(steps):
         out.append(push(t0 + k * t_up / steps, force / steps))
@@ -91,7 +91,7 @@ def _tug_ramp(force: float, t_up: float = 2.0, t_hold: float | None = None, t_do
 def _tug(force: float, duration: float, t0: float = 8.0, axis: int = 1) -> tuple[Push, ...]:
     f = [0.0, 0.0, 0.0]
     f[axis] = force
-    return (Push(t_start=t0, duration=duration, force=tuple(f)),)
+    return (Push(t_start=t0, duration=duration, force=(f[0], f[1], f[2])),)
 
 
 def family_cases(seed: int = 1, scale: float = 1.0) -> list[Case]:

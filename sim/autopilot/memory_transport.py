@@ -17,7 +17,7 @@ class MemoryTransport(Transport):
     """``inbox`` holds datagrams for the autopilot; ``outbox`` what it sent, for the peer to take."""
 
     def __init__(self, sysid: int, compid: int) -> None:
-        self.sock = None
+        self.sock = None  # type: ignore[assignment]  # no socket: the queues below carry the datagrams
         self.local: Address = ("inprocess", 1)
         self.remote = PEER
         self.peers: list[Address] = [PEER]

@@ -37,10 +37,10 @@ def run(quick: bool = False) -> list[dict]:
          "unit": "us"},
     ]
     duration = 3.0 if quick else 10.0
-    t0 = time.perf_counter()
+    start = time.perf_counter()
     run_closed_loop(SimConfig(), SPGCQuadController(controller_preset("default"), eps, eps, 1000.0),
                     CircleReference(), duration, eps, eps)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - start
     rows.append({"area": "control", "name": "in-process loop at 1 kHz (physics + controller)",
                  "value": duration / wall, "unit": "x realtime", "baseline": 20.0, "ratio": duration / wall / 20.0,
                  "note": "baseline = the 20x target"})

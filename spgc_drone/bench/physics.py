@@ -112,9 +112,10 @@ def run(quick: bool = False) -> list[dict]:
     for _ in range(steps):
         qn.step(hover)
     near_us = (time.perf_counter() - t0) / steps * 1e6
+    assert qn.collision is not None  # a world was given
     row("step_skimming_obstacle", near_us, "us",
         f"2 m/s along a wall at 5 cm clearance: {qn.collision.n_checks} one-obstacle evaluations in {steps} "
-        "steps", step_us + sd_us)  # type: ignore[union-attr]
+        "steps", step_us + sd_us)
     return rows
 
 

@@ -142,8 +142,8 @@ class Grid:
                 np.cumsum(count, axis=ax, out=count)
             free = count[tuple(slice(0, n) for n in self.shape)] == 0
         self.free = free
-        self._graph = None
-        self._labels = None
+        self._graph: sp.csr_matrix | None = None
+        self._labels: np.ndarray | None = None
 
     def point_of(self, flat: np.ndarray) -> np.ndarray:
         idx = np.unravel_index(flat, self.shape)

@@ -117,7 +117,8 @@ def solve_min_snap(
     hi = np.repeat(box_hi - SLACK, n + 1, axis=0)
     thin = lo > hi
     lo[thin] = hi[thin] = 0.5 * (lo[thin] + hi[thin])
-    sols, need_qp = [], []
+    sols: list = []
+    need_qp: list[int] = []
     nv = S * (n + 1)
     A, B = _constraints(points, Tn, fixed)
     eqs = [(A, B[:, i]) for i in range(m)]
