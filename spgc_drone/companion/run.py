@@ -19,6 +19,7 @@ import numpy as np
 
 from sim.physics.collision import without_floor  # resting on the floor is not a collision
 from spgc_drone.companion.flight import FlightOptions, FlightResult, FlightRunner, SafetyResponse
+from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 from spgc_drone.companion.launcher import SimProcess, start_sim
 from spgc_drone.companion.link import LinkError, MavlinkLink
 from spgc_drone.control.config import ControllerConfig, ControlMode, controller_preset
@@ -176,7 +177,7 @@ def _fly_arm(req: FlyRequest, mission: Mission) -> FlyOutcome:
     """An arm mission: the arm module flies it from its file."""
     if isinstance(req.mission, Mission):
         return FlyOutcome(ExitCode.BAD_MISSION, f"{mission.name}: an arm mission is flown from its file")
-    from spgc_drone.arm.api import run_arm_mission  # the arm stack loads only for arm missions
+    from spgc_drone.arm.api import run_arm_mission  # arm stack: 1.6 s of imports (load 36), arm only
 
     problem = log_dir_error(mission, req.log_dir)
     if problem:
@@ -220,7 +221,7 @@ def _build_controller(req: FlyRequest, f: _Flight) -> None:
     """SP-PGC with the chosen preset, a registry controller (--controller), or none (baseline mode)."""
     mission, rate = f.mission, f.mission.sim.rate_hz
     if req.controller is not None:
-        from spgc_drone.evaluation.registry import make_controller  # the baselines load only when asked for
+        from spgc_drone.evaluation.registry import make_controller  # baselines: 0.5 s of imports, on request
 
         if f.mode is not ControlMode.TORQUE:
             raise _stop(ExitCode.BAD_MISSION, f"--controller {req.controller} flies in torque mode only")
@@ -282,8 +283,6 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
 
     on_frame = log_frame if rec is not None else None
     if req.inprocess:
-        from spgc_drone.companion.inprocess import InProcessLink, inprocess_server  # builds a simulator
-
         server = inprocess_server(f.mission.path)
         if rec is not None:  # one epoch for the simulator's SYSTEM_TIME and the log's times
             server.unix_epoch_us = rec.unix_epoch_ns // 1000
