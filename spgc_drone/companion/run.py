@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from sim.physics.collision import without_floor  # resting on the floor is not a collision
+from spgc_drone.companion.collector import young_collections_only
 from spgc_drone.companion.flight import FlightOptions, FlightResult, FlightRunner, SafetyResponse
 from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 from spgc_drone.companion.launcher import SimProcess, start_sim
@@ -320,7 +321,8 @@ def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
             previous[signum] = signal.signal(signum, lambda *_, n=name: runner.interrupt(f"interrupted by {n}"))
     try:
         wall, cpu = time.perf_counter(), time.process_time()
-        result = runner.run()
+        with young_collections_only():
+            result = runner.run()
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         result.stats["process_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)
         result.stats["wall_s"] = round(wall, 2)
