@@ -371,7 +371,8 @@ def _digest(mission) -> str:
 
 def cache_path(mission) -> Path:
     """Where the bound of this mission text is kept: <logging.dir>/envelope/<name>-<sha256 of the text>.json."""
-    return Path(getattr(mission.logging, "dir", None) or "logs") / "envelope" / f"{mission.name}-{_digest(mission)}.json"
+    folder = Path(getattr(mission.logging, "dir", None) or "logs") / "envelope"
+    return folder / f"{mission.name}-{_digest(mission)}.json"
 
 
 def shipped_path(mission) -> Path:
