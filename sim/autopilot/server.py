@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import cached_property
 
 from sim.autopilot import commands, params, px4_messages, telemetry
 from sim.autopilot import logs as px4_logs
@@ -28,6 +30,7 @@ from sim.autopilot.transport import Address, Received, Signing, Transport, mavli
 
 M = mavlink
 MAX_DATAGRAM = 1400  # MAVSDK reads 2 kB datagrams; stay under a typical MTU like PX4
+FAST_ORDER = list(FAST_IDS)  # Streams.due's list in lockstep when no slow stream is due
 MAX_DATAGRAMS_PER_POLL = 512  # a flood cannot starve the physics
 REALTIME_MAX_LAG = 0.004  # wall s of catch-up burst at most (one sample at 250 Hz); beyond, real time slips
 MISSION_IDS = frozenset(
@@ -235,6 +238,23 @@ class Server:
         """Queue this step's messages; the fast trio goes last, ACTUATOR_OUTPUT_STATUS closing the step."""
         ap = self.ap
         t = ap.t
+        if ap.events or ap.home_changed or ap.mission.changed:
+            self._queue_events()
+        fast = self._queue_streams(t)
+        if self.timing is not None:
+            fast = self.timing.fast_ids(t, fast)
+        truth = self._truth_due(t)
+        enc = self._fast
+        if enc is None or enc.transport is not self.transport:
+            enc = self._fast = self._fast_encoder()
+        if enc is not None:  # the same frames, packed into one preallocated datagram (sim.autopilot.fast_encoder)
+            _encode_fast(enc, ap, telemetry._us(t), fast, truth)
+        else:
+            self._pack_fast(fast, truth)
+
+    def _queue_events(self) -> None:
+        """Status texts, a new home, mission progress: what changed since the last step."""
+        ap = self.ap
         while ap.events:
             ev = ap.events.popleft()
             for chunk in _statustext(ev.severity, ev.text, self._statustext_id()):
@@ -247,36 +267,33 @@ class Server:
             while ap.mission.reached:
                 self._queue(M.MAVLink_mission_item_reached_message(ap.mission.reached.pop(0)))
             self._queue(telemetry.mission_current(ap))
+
+    def _queue_streams(self, t: float) -> list[int]:
+        """Queue the due slow streams; return the due fast ids (they go last, packed together)."""
+        due = self.streams.due(t)
+        if len(due) == len(FAST_ORDER) and due == FAST_ORDER:  # lockstep: only the fast trio, every step
+            return due
         fast = []
-        for mid in self.streams.due(t):
+        for mid in due:
             if mid in FAST_IDS:
                 fast.append(mid)
             elif mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-                self._queue(telemetry.system_time(ap, self.unix_epoch_us))
+                self._queue(telemetry.system_time(self.ap, self.unix_epoch_us))
             else:
-                self._queue(telemetry.BUILDERS[mid](ap))
-        if self.timing is not None:
-            fast = self.timing.fast_ids(t, fast)
+                self._queue(telemetry.BUILDERS[mid](self.ap))
+        return fast
+
+    def _truth_due(self, t: float) -> bool:
+        """Ground-truth ODOMETRY (compid 25) at SIM_GT_RATE_HZ, on a grid that never bursts after a stall."""
         gt_rate = self._gt_rate
-        truth = gt_rate > 0 and t + 1e-9 >= self._gt_next
-        if truth:
+        if gt_rate > 0 and t + 1e-9 >= self._gt_next:
             self._gt_next = max(self._gt_next + 1.0 / gt_rate, t + 0.5 / gt_rate)
-        enc = self._fast
-        if enc is None or enc.transport is not self.transport:
-            enc = self._fast = self._fast_encoder()
-        if enc is not None:  # the same frames, packed into one preallocated datagram (sim.autopilot.fast_encoder)
-            t_us = telemetry._us(t)
-            enc.begin()
-            if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
-                enc.highres_imu(ap, t_us)
-            if M.MAVLINK_MSG_ID_ODOMETRY in fast:
-                enc.odometry(ap, t_us)
-            if truth:
-                enc.odometry(ap, t_us, truth=True)
-            if M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS in fast:
-                enc.actuator_output_status(ap, t_us)
-            return
-        pack = self.transport.pack_fields
+            return True
+        return False
+
+    def _pack_fast(self, fast: list[int], truth: bool) -> None:
+        """The fast frames one by one (signed links, emulated link timing)."""
+        ap, pack = self.ap, self.transport.pack_fields
         if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
             self._outbox.append(pack(telemetry.HIGHRES_IMU, telemetry.highres_imu_fields(ap)))
         if M.MAVLINK_MSG_ID_ODOMETRY in fast:
@@ -359,44 +376,73 @@ class Server:
 
     def dispatch(self, rec: Received) -> None:
         msg = rec.msg
-        src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
-        if src_sys == self.sysid and src_comp == 1:
-            self.counters.own_echo += 1
-            return
-        target = getattr(msg, "target_system", None)
-        if target is not None and target not in (0, self.sysid):
-            self.counters.not_for_us += 1
-            return
-        tcomp = getattr(msg, "target_component", None)
-        if tcomp is not None and tcomp not in (0, 1):
-            self.counters.not_for_us += 1
+        if not self._for_us(msg):
             return
         mid = msg.get_msgId()
-        ap = self.ap
         if mid in SETPOINT_IDS:
-            self.counters.setpoints += 1
-            self._setpoint_seen = True
-            if not ap.offboard.handle(msg, ap.t, ap.meas.q, ap.global_to_local) and ap.offboard.last_reason:
-                # Say why, at most once a second of sim time (PX4 sends a critical STATUSTEXT per bad frame).
-                if ap.t - self._last_reject_text >= 1.0:
-                    self._last_reject_text = ap.t
-                    ap.event(Severity.WARNING, f"setpoint rejected: {ap.offboard.last_reason}")
-                ap.offboard.last_reason = ""
-        elif mid in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
-            self._command(rec)
-        elif mid in PARAM_IDS:
-            self._param(rec)
-        elif mid in MISSION_IDS:
-            self._reply(rec, ap.mission.handle(msg, ap.t))
-        elif mid in px4_messages.MESSAGE_IDS:
-            self._reply(rec, px4_messages.handle(self, rec))
-        elif mid == M.MAVLINK_MSG_ID_PING:
-            if msg.target_system == 0:
-                self._reply(rec, [M.MAVLink_ping_message(msg.time_usec, msg.seq, src_sys, src_comp)])
-        elif mid == M.MAVLINK_MSG_ID_TIMESYNC:
-            if msg.tc1 == 0:
-                now_ns = int(ap.t * 1e9) if self.config.lockstep else time.monotonic_ns()
-                self._reply(rec, [M.MAVLink_timesync_message(now_ns, msg.ts1)])
+            self._setpoint(msg)
+            return
+        handler = self._handlers.get(mid)
+        if handler is not None:
+            handler(rec)
+
+    def _for_us(self, msg: M.MAVLink_message) -> bool:
+        """Not our own echo, and addressed to us (or to everyone); the others are counted."""
+        if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
+            self.counters.own_echo += 1
+            return False
+        target = getattr(msg, "target_system", None)
+        tcomp = getattr(msg, "target_component", None)
+        if (target is not None and target not in (0, self.sysid)) or (tcomp is not None and tcomp not in (0, 1)):
+            self.counters.not_for_us += 1
+            return False
+        return True
+
+    def _setpoint(self, msg: M.MAVLink_message) -> None:
+        ap = self.ap
+        self.counters.setpoints += 1
+        self._setpoint_seen = True
+        if not ap.offboard.handle(msg, ap.t, ap.meas.q, ap.global_to_local) and ap.offboard.last_reason:
+            # Say why, at most once a second of sim time (PX4 sends a critical STATUSTEXT per bad frame).
+            if ap.t - self._last_reject_text >= 1.0:
+                self._last_reject_text = ap.t
+                ap.event(Severity.WARNING, f"setpoint rejected: {ap.offboard.last_reason}")
+            ap.offboard.last_reason = ""
+
+    @cached_property
+    def _handlers(self) -> dict[int, Callable[[Received], None]]:
+        """Message id -> handler for everything but setpoints (an id in two groups goes to the first)."""
+        groups: list[tuple[Iterable[int], Callable[[Received], None]]] = [
+            ((M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT), self._command),
+            (PARAM_IDS, self._param),
+            (MISSION_IDS, self._mission),
+            (px4_messages.MESSAGE_IDS, self._px4_message),
+            ((M.MAVLINK_MSG_ID_PING,), self._ping),
+            ((M.MAVLINK_MSG_ID_TIMESYNC,), self._timesync),
+        ]
+        table: dict[int, Callable[[Received], None]] = {}
+        for ids, handler in groups:
+            for mid in ids:
+                table.setdefault(mid, handler)
+        return table
+
+    def _mission(self, rec: Received) -> None:
+        self._reply(rec, self.ap.mission.handle(rec.msg, self.ap.t))
+
+    def _px4_message(self, rec: Received) -> None:
+        self._reply(rec, px4_messages.handle(self, rec))
+
+    def _ping(self, rec: Received) -> None:
+        msg = rec.msg
+        if msg.target_system == 0:
+            self._reply(rec, [M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(),
+                                                     msg.get_srcComponent())])
+
+    def _timesync(self, rec: Received) -> None:
+        msg = rec.msg
+        if msg.tc1 == 0:
+            now_ns = int(self.ap.t * 1e9) if self.config.lockstep else time.monotonic_ns()
+            self._reply(rec, [M.MAVLink_timesync_message(now_ns, msg.ts1)])
 
     def _command(self, rec: Received) -> None:
         msg = rec.msg
@@ -443,6 +489,19 @@ class Server:
                 )
             )
         self._send_reply(b"".join(chunks), rec.addr)
+
+
+def _encode_fast(enc: FastTelemetry, ap: Autopilot, t_us: int, fast: list[int], truth: bool) -> None:
+    """The step's fast frames into the encoder's buffer, in the order the step closes with."""
+    enc.begin()
+    if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
+        enc.highres_imu(ap, t_us)
+    if M.MAVLINK_MSG_ID_ODOMETRY in fast:
+        enc.odometry(ap, t_us)
+    if truth:
+        enc.odometry(ap, t_us, truth=True)
+    if M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS in fast:
+        enc.actuator_output_status(ap, t_us)
 
 
 def _statustext(severity: int, text: str, text_id: int) -> list[M.MAVLink_message]:
