@@ -93,6 +93,50 @@ def lockstep_rate(steps: int, decode_all: bool = False) -> tuple[float, int, flo
     return rate, steps, cpu / steps
 
 
+def step_split(steps: int) -> tuple[float, float]:
+    """(physics CPU us, whole lockstep step CPU us) per step of the simulator's Server in this process (the same
+    code as ``python -m sim --lockstep``, sockets replaced by queues): what MAVLink costs beside the physics and
+    so the fastest the simulator could step with a free wire (1e6 / physics us)."""
+    from sim.autopilot.inprocess_peer import InProcessPeer
+    from sim.autopilot.transport import mavlink
+
+    peer = InProcessPeer("--lockstep")
+    srv, ap = peer.server, peer.server.ap
+    sp = _hover_setpoint(0.46)
+    peer.send(sp)
+    srv.step_if_commanded()
+    peer.send(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, *[float("nan")] * 6), sp)
+    srv.step_if_commanded()
+    peer.send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *[float("nan")] * 4), sp)
+    srv.step_if_commanded()
+    raw = sp.pack(peer.mav)
+    inbox, outbox = peer.transport.inbox, peer.transport.outbox
+    physics_ns = 0
+    clock = time.process_time_ns
+    real_step = ap.step
+
+    def timed_step() -> None:
+        nonlocal physics_ns
+        t = clock()
+        real_step()
+        physics_ns += clock() - t
+
+    ap.step = timed_step
+    t0 = clock()
+    for _ in range(steps):
+        inbox.append(raw)
+        srv.poll()
+        srv.step_if_commanded()
+        outbox.clear()
+    whole = (clock() - t0) / steps / 1e3
+    # The clock's own cost inside timed_step is charged to the physics: take it off.
+    c0 = clock()
+    for _ in range(steps):
+        clock() - clock()
+    overhead = (clock() - c0) / steps / 1e3
+    return physics_ns / steps / 1e3 - overhead, whole - overhead
+
+
 _FAR_END = """
 import os, socket, sys
 os.environ["MAVLINK20"] = "1"
@@ -179,6 +223,7 @@ def run(quick: bool = False) -> list[dict]:
     pym, pym_cpu = baseline_rate("pymavlink", steps)
     rate, done, sim_cpu = lockstep_rate(steps)
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
+    physics_us, whole_us = step_split(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     return [
         {
@@ -217,6 +262,16 @@ def run(quick: bool = False) -> list[dict]:
             "baseline": rate,
             "ratio": rate_dec / rate,
             "note": "baseline: the first row",
+        },
+        {
+            "area": AREA,
+            "name": "simulator physics CPU per lockstep step (in-process, no sockets)",
+            "value": physics_us,
+            "unit": "us",
+            "baseline": whole_us,
+            "ratio": physics_us / whole_us,
+            "note": f"baseline: the whole step (physics + MAVLink encode/decode + dispatch) in the same process, "
+                    f"{whole_us:.0f} us; a free wire would give at most {1e6 / physics_us:,.0f} steps/s",
         },
         {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "baseline": 1.0,
          "ratio": p50 / 1.0, "note": "baseline: the nominal 1 ms"},
