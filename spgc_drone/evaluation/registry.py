@@ -45,6 +45,21 @@ def _se3(eps_lo, eps_hi, rate_hz, config):
     return SE3Controller((config or ControllerConfig()).vehicle, eps_lo, eps_hi)
 
 
+def _indi(eps_lo, eps_hi, rate_hz, config):
+    from spgc_drone.evaluation.indi_peer import INDIPositionPeer
+
+    return INDIPositionPeer((config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz)
+
+
+def _tuned(controller: str):
+    def build(eps_lo, eps_hi, rate_hz, config):
+        from spgc_drone.evaluation.tuning import make_tuned
+
+        return make_tuned(controller, (config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz)
+
+    return build
+
+
 CONTROLLERS: dict[str, ControllerEntry] = {
     e.name: e
     for e in (
@@ -57,6 +72,14 @@ CONTROLLERS: dict[str, ControllerEntry] = {
                         _px4),
         ControllerEntry("se3", "geometric SE(3) control (Lee, Leok, McClamroch 2010) with jerk feed-forward",
                         _se3),
+        ControllerEntry("indi", "INDI position control with flatness feed-forward (Tal and Karaman 2021), "
+                                "gains of SP-PGC's linearisation", _indi),
+        ControllerEntry("px4-tuned", "px4 with the PX4 parameters `spgc tune px4` found "
+                                     "(spgc_drone/evaluation/tuned/px4.yaml)", _tuned("px4")),
+        ControllerEntry("se3-tuned", "se3 with the kx, kv, kR, kW `spgc tune se3` found "
+                                     "(spgc_drone/evaluation/tuned/se3.yaml)", _tuned("se3")),
+        ControllerEntry("indi-tuned", "indi with the gains `spgc tune indi` found "
+                                      "(spgc_drone/evaluation/tuned/indi.yaml)", _tuned("indi")),
     )
 }
 
