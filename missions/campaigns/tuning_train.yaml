@@ -1,14 +1,14 @@
-# The training set of `spgc tune`: 8 random certified worlds that no comparison campaign flies (world seeds
-# 10000-10007; the comparisons fly 0-199) with the uncertainty mix of certified_200.yaml drawn from another
-# seed (16 instead of 2024), 4 s of each plan (the 1-cos gust runs from 3 to 4 s). Each tuning evaluation flies
-# every case with the candidate gains. Run: spgc tune se3 --budget 48 --seed 1 --out spgc_drone/evaluation/tuned/se3.yaml
+# The training set of `spgc tune`: 5 random certified worlds that no comparison campaign flies (world seeds
+# 10000-10004; the comparisons fly 0-199) with the uncertainty mix of certified_200.yaml drawn from another
+# seed (16 instead of 2024), the first 3 s of each plan (the 1-cos gust runs from 1.5 to 2.5 s, while the
+# vehicle accelerates along the plan). Each tuning evaluation flies every case with the candidate gains. Run: spgc tune se3 --budget 40 --seed 1 --out spgc_drone/evaluation/tuned/se3.yaml
 version: 1
 name: tuning_train
 seed: 16
 sampling: random
-cases: 8
+cases: 5
 controllers: [px4, se3, indi]
-duration: 4.0
+duration: 3.0
 world:
   bounds_lo: [0.0, -6.0, -5.0]
   bounds_hi: [14.0, 6.0, 0.0]
@@ -28,7 +28,7 @@ uncertainty:
   motor_tau: {lo: 0.02, hi: 0.05}
   wind_speed: {lo: 0.0, hi: 3.0}
   gust_speed: {lo: 0.0, hi: 2.0}
-  gust_t: 3.0
+  gust_t: 1.5
   gust_shape: one_minus_cos
   gust_duration: 1.0
   noise_scale: [0.0, 0.5, 1.0]

@@ -15,7 +15,7 @@ name: bench
 seed: 11
 sampling: random
 cases: {cases}
-controllers: [spgc, spgc-no-barrier, px4, se3]
+controllers: [spgc, spgc-no-barrier, px4, se3, indi, px4-tuned, se3-tuned, indi-tuned]
 duration: {duration}
 uncertainty:
   mass_scale: {{lo: 0.9, hi: 1.1}}
@@ -40,12 +40,13 @@ def run(quick: bool = False) -> list[dict]:
         wall = time.perf_counter() - t0
     flown = [r for r in rows if r.status == "flown"]
     per_min = 60.0 * len(rows) / wall
-    note = f"{len(rows)} cases ({cases} worlds x 4 controllers), {duration:g} s flights at 1 kHz, one process"
+    note = (f"{len(rows)} cases ({cases} worlds x {len(spec.controllers)} controllers), {duration:g} s flights at "
+            "1 kHz, one process")
     out = [{"area": "campaign", "name": "campaign throughput, one core", "value": per_min, "unit": "cases/min",
             "note": note}]
     med = {c: float(np.median([r.max_e for r in flown if r.controller == c]) * 1e3)
            for c in spec.controllers if any(r.controller == c for r in flown)}
-    for c in ("spgc-no-barrier", "px4", "se3"):
+    for c in ("spgc-no-barrier", "px4", "se3", "indi", "px4-tuned", "se3-tuned", "indi-tuned"):
         if c in med and "spgc" in med:
             out.append({"area": "campaign", "name": f"tracking: median max|e| spgc vs {c}", "value": med["spgc"],
                         "unit": "mm", "baseline": med[c], "ratio": med["spgc"] / med[c] if med[c] else None,

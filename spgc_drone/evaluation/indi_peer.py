@@ -51,9 +51,10 @@ class INDIPeerGains:
     cutoff of the (a_f, tau_f) pair (Hz); ``kj`` the weight of the feedback part of j_ref (0: the reference's
     jerk only, 1: the whole derivative of a_ref); and the INDI attitude loop's gains (spgc_drone.control.config).
 
-    kj defaults to 0: with kj = 1 and the default gains, 3 of the 8 training cases (motor lag 20-50 ms against
-    the assumed 30) lost control, the feedback jerk turning the attitude target faster than those motors
-    follow; the tuner searches kj in [0, 1]."""
+    kj defaults to 0: with kj = 1 and the default gains, 3 of 8 random certified worlds (world seeds
+    10000-10007, 4 s of each plan, certified_200's uncertainty mix: motor lag 20-50 ms against the assumed 30)
+    lost control, the feedback jerk turning the attitude target faster than those motors follow; the tuner
+    searches kj in [0, 1]."""
 
     kx: tuple[float, float, float] = (37.0, 37.0, 37.0)
     kv: tuple[float, float, float] = (12.0, 12.0, 12.0)

@@ -252,7 +252,8 @@ def tune(controller: str, cases: list[TrainingCase], budget: int, seed: int, pop
     from scipy.optimize import differential_evolution
 
     if population < 5:
-        raise ValueError(f"population must be >= 5 (scipy's differential evolution needs more than 4 members), got {population}")
+        raise ValueError(f"population must be >= 5 (scipy's differential evolution needs more than 4 members), "
+                         f"got {population}")
     if budget < 2 * population or budget % population:
         raise ValueError(f"budget must be a multiple of the population ({population}) and at least two "
                          f"generations, got {budget}")
