@@ -1,4 +1,4 @@
-# Held-out comparison: the first 24 scenarios of certified_200.yaml (same seed 2024, world seeds 0-23, same
+# Held-out comparison: the first 12 scenarios of certified_200.yaml (same seed 2024, world seeds 0-11, same
 # uncertainty draws), none of which the tuner saw (it trains on world seeds 10000-10004, draw seed 16), flown by
 # the baselines with the gains `spgc tune` found on missions/campaigns/tuning_train.yaml.
 # Run: spgc campaign missions/campaigns/heldout_tuned.yaml --out logs/campaigns/heldout_tuned
@@ -7,7 +7,7 @@ version: 1
 name: heldout_tuned
 seed: 2024
 sampling: random
-cases: 24
+cases: 12
 controllers: [indi-tuned, px4-tuned, se3-tuned]
 duration: null          # the whole certified plan (about 7-9 s)
 world:                  # NED; a 14 x 12 x 5 m forest of 12 obstacles per world

@@ -23,6 +23,7 @@ def register(subparsers) -> None:
     p.add_argument("--training", default=None,
                    help="training campaign file (default missions/campaigns/tuning_train.yaml)")
     p.add_argument("--out", default=None, help="gains file (default spgc_drone/evaluation/tuned/CONTROLLER.yaml)")
+    p.add_argument("--jobs", type=positive_int, default=1, help="processes evaluating each population (default 1)")
     p.add_argument("--quiet", action="store_true", help="no line per evaluation on stderr")
     p.set_defaults(func=tune)
 
@@ -44,7 +45,7 @@ def tune(args) -> int:
         print(f"tuning {args.controller}: {len(cases)} training cases from {training}, budget {args.budget}, "
               f"seed {args.seed}", file=sys.stderr, flush=True)
         result = tuning.tune(args.controller, cases, args.budget, args.seed, args.population,
-                             None if args.quiet else progress)
+                             None if args.quiet else progress, jobs=args.jobs)
         tuning.write_result(result, out, training, spec.digest, len(cases))
     except (ValueError, OSError) as exc:
         print(f"spgc tune: {exc}", file=sys.stderr)

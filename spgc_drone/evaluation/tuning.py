@@ -246,9 +246,27 @@ def _initial_population(tun: tuple[Tunable, ...], population: int, seed: int) ->
     return np.vstack([x0, rest])
 
 
+class _Evaluate:
+    """J at a normalised point: picklable, so that a process pool can evaluate a population at once."""
+
+    def __init__(self, controller: str, cases: list[TrainingCase]) -> None:
+        self.controller = controller
+        self.tunables = tunables(controller)
+        self.cases = cases
+
+    def decode(self, x) -> dict[str, float]:
+        return {t.name: t.decode(float(min(max(xi, 0.0), 1.0))) for t, xi in zip(self.tunables, x, strict=True)}
+
+    def __call__(self, x) -> float:
+        return objective(self.controller, self.decode(x), self.cases)
+
+
 def tune(controller: str, cases: list[TrainingCase], budget: int, seed: int, population: int = 8,
-         progress: Callable[[int, float, float], None] | None = None) -> TuneResult:
-    """Differential evolution over the controller's Tunables with exactly ``budget`` evaluations of J."""
+         progress: Callable[[int, float, float], None] | None = None, jobs: int = 1) -> TuneResult:
+    """Differential evolution over the controller's Tunables with exactly ``budget`` evaluations of J.
+
+    ``jobs`` > 1 evaluates each population on that many processes (the search is the same: DE's updating is
+    deferred, one generation at a time, in either case)."""
     from scipy.optimize import differential_evolution
 
     if population < 5:
@@ -260,26 +278,35 @@ def tune(controller: str, cases: list[TrainingCase], budget: int, seed: int, pop
     if not cases:
         raise ValueError("no training case could be planned")
     tun = tunables(controller)
+    evaluate = _Evaluate(controller, cases)
     history: list[float] = []
     t0 = time.perf_counter()
+    pool = None
+    if jobs > 1:
+        import multiprocessing
 
-    def decode(x) -> dict[str, float]:
-        return {t.name: t.decode(float(min(max(xi, 0.0), 1.0))) for t, xi in zip(tun, x, strict=True)}
+        pool = multiprocessing.get_context("spawn").Pool(jobs)
 
-    def f(x) -> float:
-        j = objective(controller, decode(x), cases)
-        history.append(j)
-        if progress is not None:
-            progress(len(history), j, min(history))
-        return j
+    def mapper(func, xs) -> list[float]:
+        js = pool.map(func, list(xs)) if pool is not None else [func(x) for x in xs]
+        for j in js:
+            history.append(float(j))
+            if progress is not None:
+                progress(len(history), float(j), min(history))
+        return js
 
-    res = differential_evolution(f, [(0.0, 1.0)] * len(tun), init=_initial_population(tun, population, seed),
-                                 maxiter=budget // population - 1, rng=seed, polish=False, tol=0.0, atol=0.0,
-                                 updating="deferred", mutation=(0.5, 1.0), recombination=0.7)
-    best = decode(res.x)
+    try:
+        res = differential_evolution(evaluate, [(0.0, 1.0)] * len(tun),
+                                     init=_initial_population(tun, population, seed),
+                                     maxiter=budget // population - 1, rng=seed, polish=False, tol=0.0, atol=0.0,
+                                     updating="deferred", workers=mapper, mutation=(0.5, 1.0), recombination=0.7)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
     return TuneResult(controller=controller, budget=budget, population=population, seed=seed,
                       evaluations=len(history), initial=defaults(controller), initial_objective=history[0],
-                      best=best, best_objective=float(res.fun), history=history,
+                      best=evaluate.decode(res.x), best_objective=float(res.fun), history=history,
                       seconds=time.perf_counter() - t0)
 
 
