@@ -17,7 +17,7 @@ def register(subparsers) -> None:
                     "member is the untuned default. Writes the gains for the registry's <controller>-tuned.",
     )
     p.add_argument("controller", choices=["px4", "se3", "indi"])
-    p.add_argument("--budget", type=positive_int, default=48, help="evaluations of J (a multiple of --population)")
+    p.add_argument("--budget", type=positive_int, default=40, help="evaluations of J (a multiple of --population)")
     p.add_argument("--population", type=positive_int, default=8, help="differential-evolution population")
     p.add_argument("--seed", type=int, default=1, help="seed of the initial population and of the search")
     p.add_argument("--training", default=None,
