@@ -8,7 +8,7 @@ name: heldout_tuned
 seed: 2024
 sampling: random
 cases: 12
-controllers: [px4-tuned, se3-tuned]   # indi-tuned holds the untuned gains (see spgc_drone/evaluation/tuned/indi.yaml): its row is the indi row
+controllers: [indi-tuned, px4-tuned, se3-tuned]
 duration: null          # the whole certified plan (about 7-9 s)
 world:                  # NED; a 14 x 12 x 5 m forest of 12 obstacles per world
   bounds_lo: [0.0, -6.0, -5.0]

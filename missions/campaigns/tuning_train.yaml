@@ -2,8 +2,7 @@
 # 10000-10004; the comparisons fly 0-199) with the uncertainty mix of certified_200.yaml drawn from another
 # seed (16 instead of 2024), the first 3 s of each plan (the 1-cos gust runs from 1.5 to 2.5 s, while the
 # vehicle accelerates along the plan). Each tuning evaluation flies every case with the candidate gains.
-# Run: spgc tune se3 --budget 16 --seed 1 --out spgc_drone/evaluation/tuned/se3.yaml (the shipped files hold 16
-# evaluations each: the searches were started with 40 and the machine reached 16 for all three, see README).
+# Run: spgc tune se3 --budget 40 --seed 1 --out spgc_drone/evaluation/tuned/se3.yaml (what the shipped files hold).
 version: 1
 name: tuning_train
 seed: 16

@@ -1,34 +1,31 @@
 # px4 gains tuned by `spgc tune` (do not edit by hand: re-run it)
 controller: px4
 gains:
-  MPC_XY_P: 1.40801
-  MPC_XY_VEL_P_ACC: 4.32356
-  MPC_XY_VEL_I_ACC: 2.71642
-  MPC_XY_VEL_D_ACC: 0.579596
-  MPC_Z_P: 1.2851
-  MPC_Z_VEL_P_ACC: 9.90025
-  MPC_Z_VEL_I_ACC: 2.66635
-  MC_ROLL_P: 5.71348
-  MC_ROLLRATE_P: 0.263547
-  MC_ROLLRATE_I: 0.739917
-  MC_ROLLRATE_D: 0.00626096
+  MPC_XY_P: 0.635325
+  MPC_XY_VEL_P_ACC: 3.98794
+  MPC_XY_VEL_I_ACC: 3.51024
+  MPC_XY_VEL_D_ACC: 0.300698
+  MPC_Z_P: 1.43272
+  MPC_Z_VEL_P_ACC: 14.6637
+  MPC_Z_VEL_I_ACC: 0.832618
+  MC_ROLL_P: 5.72696
+  MC_ROLLRATE_P: 0.32634
+  MC_ROLLRATE_I: 1.76853
+  MC_ROLLRATE_D: 0.00552244
 search:
   method: scipy.optimize.differential_evolution, polish off, first member = the untuned default
-  budget: 16
-  evaluations: 16
+  budget: 40
+  evaluations: 40
   population: 8
-  generations: 1
+  generations: 4
   seed: 1
   training: missions/campaigns/tuning_train.yaml
   training_digest: 62b34c26b88722d2
   training_cases: 5
   objective: max over training cases of the worst-axis max|e| (m); loss of control = 10
-  initial_objective: 0.2798
-  best_objective: 0.1181
-  seconds: null
-  note: 'the first 16 evaluations of `spgc tune px4 --budget 40 --seed 1` (J logged at 0.1 mm), replayed through the same
-    deterministic search to recover its best member after 16 evaluations: the machine could not finish 40 for every controller
-    in the time there was'
+  initial_objective: 0.279815
+  best_objective: 0.0913895
+  seconds: 204.1
 initial_gains:
   MPC_XY_P: 0.95
   MPC_XY_VEL_P_ACC: 1.8
@@ -42,19 +39,43 @@ initial_gains:
   MC_ROLLRATE_I: 0.2
   MC_ROLLRATE_D: 0.003
 history:
-- 0.2798
-- 0.2014
-- 0.2324
-- 0.2195
-- 0.1393
-- 0.157
-- 0.6413
+- 0.279815
+- 0.201397
+- 0.232355
+- 0.219457
+- 0.139259
+- 0.157021
+- 0.64128
 - 10.107
-- 0.2906
-- 0.1493
-- 0.1392
-- 0.1181
-- 0.3509
-- 0.1831
-- 0.1787
+- 0.290598
+- 0.149295
+- 0.139192
+- 0.118133
+- 0.35089
+- 0.183135
+- 0.178686
 - 0.1676
+- 0.125658
+- 0.369023
+- 0.389387
+- 0.148922
+- 0.289201
+- 0.154554
+- 0.111472
+- 0.12503
+- 0.121732
+- 0.113195
+- 0.275646
+- 0.0913895
+- 0.14115
+- 0.141544
+- 0.209967
+- 0.158103
+- 0.212423
+- 0.106288
+- 0.108572
+- 0.0994391
+- 0.121011
+- 0.121029
+- 0.135202
+- 0.121954

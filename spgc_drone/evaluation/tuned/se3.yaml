@@ -1,46 +1,67 @@
 # se3 gains tuned by `spgc tune` (do not edit by hand: re-run it)
 controller: se3
 gains:
-  kx: 20.8556
-  kv: 18.1374
-  kR: 247.498
-  kW: 41.1644
+  kx: 93.3146
+  kv: 7.10359
+  kR: 70.0176
+  kW: 27.9737
 search:
   method: scipy.optimize.differential_evolution, polish off, first member = the untuned default
-  budget: 16
-  evaluations: 16
+  budget: 40
+  evaluations: 40
   population: 8
-  generations: 1
+  generations: 4
   seed: 1
   training: missions/campaigns/tuning_train.yaml
   training_digest: 62b34c26b88722d2
   training_cases: 5
   objective: max over training cases of the worst-axis max|e| (m); loss of control = 10
-  initial_objective: 0.3228
-  best_objective: 0.0866
-  seconds: null
-  note: 'the first 16 evaluations of `spgc tune se3 --budget 40 --seed 1` (J logged at 0.1 mm), replayed through the same
-    deterministic search to recover its best member after 16 evaluations: the machine could not finish 40 for every controller
-    in the time there was'
+  initial_objective: 0.322834
+  best_objective: 0.0329303
+  seconds: 159.2
 initial_gains:
   kx: 6.5
   kv: 4.0
   kR: 220.0
   kW: 26.0
 history:
-- 0.3228
+- 0.322834
 - 10.6637
 - 10.203
-- 0.3153
+- 0.315348
 - 10.4213
-- 0.2477
+- 0.24767
 - 10.4167
-- 0.3037
-- 0.7519
+- 0.303735
+- 0.751869
 - 10.666
-- 0.1818
-- 0.2577
+- 0.18179
+- 0.257674
 - 10.4493
-- 0.2873
-- 0.0866
-- 0.3068
+- 0.287316
+- 0.086584
+- 0.306815
+- 0.728262
+- 10.6313
+- 10.31
+- 0.0918531
+- 0.216697
+- 0.282819
+- 10.2943
+- 0.186336
+- 0.271976
+- 0.0465967
+- 10.215
+- 0.0879502
+- 0.332719
+- 0.0696712
+- 0.472895
+- 0.0724542
+- 0.423222
+- 10.3357
+- 0.293233
+- 0.143376
+- 0.0329303
+- 0.0848852
+- 10.619
+- 0.202207
