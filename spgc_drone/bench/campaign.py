@@ -16,7 +16,7 @@ name: bench
 seed: 11
 sampling: random
 cases: {cases}
-controllers: [spgc, spgc-no-barrier, px4, se3]
+controllers: [spgc, spgc-no-barrier, px4, se3, indi, px4-tuned, se3-tuned, indi-tuned]
 duration: {duration}
 uncertainty:
   mass_scale: {{lo: 0.9, hi: 1.1}}
@@ -27,7 +27,7 @@ uncertainty:
 
 
 def _timed(cases: int, duration: float, tmp: Path, batched: bool):
-    """(rows, wall s, CPU s of this process) of a serial bench campaign of ``cases`` worlds x 4 controllers."""
+    """(spec, rows, wall s, CPU s of this process) of a serial bench campaign of ``cases`` worlds x its controllers."""
     from spgc_drone.evaluation.backends import SerialBackend
     from spgc_drone.evaluation.campaign import run_campaign
     from spgc_drone.evaluation.spec import load_campaign
@@ -48,7 +48,8 @@ def run(quick: bool = False) -> list[dict]:
         _, old, old_wall, old_cpu = _timed(sample, duration, Path(tmp), batched=False)
     per_min = 60.0 * len(rows) / wall
     old_per_min = 60.0 * len(old) / old_wall
-    note = (f"{len(rows)} cases ({cases} worlds x 4 controllers), {duration:g} s flights at 1 kHz, one process; "
+    note = (f"{len(rows)} cases ({cases} worlds x {len(spec.controllers)} controllers), {duration:g} s flights "
+            "at 1 kHz, one process; "
             f"CPU {60.0 * len(rows) / cpu:.0f} cases/min batched vs {60.0 * len(old) / old_cpu:.0f} case by case; "
             f"baseline: the case-by-case path on the first {sample} worlds, same run")
     out = [{"area": "campaign", "name": "campaign throughput, one core (batched)", "value": per_min,
@@ -56,7 +57,7 @@ def run(quick: bool = False) -> list[dict]:
     flown = [r for r in rows if r.status == "flown"]
     med = {c: float(np.median([r.max_e for r in flown if r.controller == c]) * 1e3)
            for c in spec.controllers if any(r.controller == c for r in flown)}
-    for c in ("spgc-no-barrier", "px4", "se3"):
+    for c in ("spgc-no-barrier", "px4", "se3", "indi", "px4-tuned", "se3-tuned", "indi-tuned"):
         if c in med and "spgc" in med:
             out.append({"area": "campaign", "name": f"tracking: median max|e| spgc vs {c}", "value": med["spgc"],
                         "unit": "mm", "baseline": med[c], "ratio": med["spgc"] / med[c] if med[c] else None,
