@@ -93,6 +93,16 @@ def _tuned(controller: str):
     return build
 
 
+def _tuned_batch(controller: str):
+    def build(eps_lo, eps_hi, rate_hz, n, config):
+        from spgc_drone.evaluation.tuning import make_tuned
+
+        vehicle = (config or ControllerConfig()).vehicle
+        return _BatchView(make_tuned(controller, vehicle, eps_lo, eps_hi, rate_hz, n=n))
+
+    return build
+
+
 CONTROLLERS: dict[str, ControllerEntry] = {
     e.name: e
     for e in (
@@ -110,9 +120,11 @@ CONTROLLERS: dict[str, ControllerEntry] = {
         ControllerEntry("indi", "INDI position control with flatness feed-forward (Tal and Karaman 2021), "
                                 "gains of SP-PGC's linearisation", _indi),
         ControllerEntry("px4-tuned", "px4 with the PX4 parameters `spgc tune px4` found "
-                                     "(spgc_drone/evaluation/tuned/px4.yaml)", _tuned("px4")),
+                                     "(spgc_drone/evaluation/tuned/px4.yaml)", _tuned("px4"),
+                        _tuned_batch("px4")),
         ControllerEntry("se3-tuned", "se3 with the kx, kv, kR, kW `spgc tune se3` found "
-                                     "(spgc_drone/evaluation/tuned/se3.yaml)", _tuned("se3")),
+                                     "(spgc_drone/evaluation/tuned/se3.yaml)", _tuned("se3"),
+                        _tuned_batch("se3")),
         ControllerEntry("indi-tuned", "indi with the gains `spgc tune indi` found "
                                       "(spgc_drone/evaluation/tuned/indi.yaml)", _tuned("indi")),
     )

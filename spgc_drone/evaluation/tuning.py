@@ -136,12 +136,16 @@ def se3_gains(values: dict[str, float]):
     return replace(g, **kw)
 
 
-def build(controller: str, values: dict[str, float], vehicle, eps_lo, eps_hi, rate_hz: float):
-    """A fresh ``controller`` (px4, se3, indi) with the given gains for the nominal ``vehicle``."""
+def build(controller: str, values: dict[str, float], vehicle, eps_lo, eps_hi, rate_hz: float,
+          n: int | None = None):
+    """A fresh ``controller`` (px4, se3, indi) with the given gains for the nominal ``vehicle``.
+
+    ``n``: px4's cascade for N vehicles at once (se3 flies any N as it is; indi has no batched form).
+    """
     if controller == "px4":
         from spgc_drone.evaluation.baseline import PX4Baseline
 
-        return PX4Baseline(vehicle, eps_lo, eps_hi, rate_hz, gains=px4_gains(values))
+        return PX4Baseline(vehicle, eps_lo, eps_hi, rate_hz, gains=px4_gains(values), n=n)
     if controller == "se3":
         from spgc_drone.evaluation.se3 import SE3Controller
 
@@ -357,10 +361,10 @@ def tuned_file(controller: str) -> Path:
     return TUNED_DIR / f"{controller}.yaml"
 
 
-def make_tuned(controller: str, vehicle, eps_lo, eps_hi, rate_hz: float, path=None):
+def make_tuned(controller: str, vehicle, eps_lo, eps_hi, rate_hz: float, path=None, n: int | None = None):
     """``<controller>-tuned``: the controller with the gains of its tuned file (default TUNED_DIR/<c>.yaml)."""
     path = Path(path) if path is not None else tuned_file(controller)
     name, gains = load_gains(path)
     if name != controller:
         raise ValueError(f"{path}: holds gains for {name!r}, not {controller!r}")
-    return build(controller, gains, vehicle, eps_lo, eps_hi, rate_hz)
+    return build(controller, gains, vehicle, eps_lo, eps_hi, rate_hz, n=n)
