@@ -229,6 +229,8 @@ def sim_argv(setup: SimSetup) -> list[str]:
         out += ["--mission", str(mission)]
     out += ["--bind", _address(s.bind), "--sysid", str(s.sysid)]
     out += ["--no-remote"] if s.remote is None else ["--remote", _address(s.remote)]
+    value: object  # the loops below pass flags of every type, with their defaults
+    default: object
     for name, value, default in (("--lockstep", s.lockstep, d.lockstep), ("--allow-remote", s.allow_remote, False),
                                  ("--quiet", s.quiet, False)):
         if value != default:

@@ -24,7 +24,8 @@ def vfr_hud(ap: Autopilot) -> mavlink.MAVLink_message:
     m = ap.meas
     ground = math.hypot(float(m.v[0]), float(m.v[1]))
     heading = int(round(math.degrees(_yaw(m.q)))) % 360
-    throttle = int(round(100 * min(max(ap.cascade.last_thrust if ap.armed else 0.0, 0.0), 1.0)))
+    # the autopilot's cascade flies one vehicle: its last thrust is a scalar
+    throttle = int(round(100 * min(max(float(ap.cascade.last_thrust) if ap.armed else 0.0, 0.0), 1.0)))
     alt = ap.config.origin.alt_m - float(m.p[2])
     return M.MAVLink_vfr_hud_message(ground, ground, heading, throttle, alt, -float(m.v[2]))
 

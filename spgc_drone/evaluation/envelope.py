@@ -27,11 +27,15 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim.params import Disturbances, Gust, Payload, SimConfig
 from spgc_drone.mission.envelope import Envelope
+
+if TYPE_CHECKING:
+    from spgc_drone.control.config import ControllerConfig
 
 Progress = Callable[[str], None]
 LOST_ERROR = 1.0
@@ -127,7 +131,7 @@ def sim_of(case: EnvelopeCase, base: SimConfig) -> SimConfig:
 
     c = case
     wind = (c.wind_speed * math.cos(c.wind_heading), c.wind_speed * math.sin(c.wind_heading), 0.0)
-    gusts = ()
+    gusts: tuple[Gust, ...] = ()
     if c.gust_speed > 0:
         el = math.radians(c.gust_elevation_deg)
         v = (c.gust_speed * math.cos(el) * math.cos(c.gust_heading),
@@ -150,7 +154,7 @@ class Target:
     eps: np.ndarray
     world: object
     base_sim: SimConfig
-    controller: object  # spgc_drone.control.config.ControllerConfig
+    controller: ControllerConfig | None  # None: run_batch's default
 
 
 @dataclass(frozen=True)

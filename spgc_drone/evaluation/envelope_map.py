@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -84,11 +85,14 @@ def run_map(mission, pair: tuple[str, str], grid: int | None = 7, per_cell: int 
     target = target_for(mission, bound, duration)
     rng = np.random.default_rng([seed, 11])
     t_lo, t_hi = min(1.0, 0.2 * target.duration), max(0.8 * target.duration, min(1.0, 0.2 * target.duration))
-    draws = [dict(gust_t=float(rng.uniform(t_lo, t_hi)), gust_heading=float(rng.uniform(0, 2 * math.pi)),
-                  sensor_seed=int(rng.integers(0, 2**31 - 1))) for _ in range(per_cell)]
+    # EnvelopeCase fields of mixed types (float, int, str), some named at run time (the factors)
+    draws: list[dict[str, Any]] = [
+        dict(gust_t=float(rng.uniform(t_lo, t_hi)), gust_heading=float(rng.uniform(0, 2 * math.pi)),
+             sensor_seed=int(rng.integers(0, 2**31 - 1))) for _ in range(per_cell)]
     plant = mission.sim.disturbances
-    base = dict(mass_scale=plant.mass_scale, motor_tau=plant.motor_tau or mission.sim.vehicle.motor_tau,
-                control_rate_hz=float(mission.sim.rate_hz), gust_shape="step")
+    base: dict[str, Any] = dict(mass_scale=plant.mass_scale,
+                                motor_tau=plant.motor_tau or mission.sim.vehicle.motor_tau,
+                                control_rate_hz=float(mission.sim.rate_hz), gust_shape="step")
     cases, where = [], []
     for j, yv in enumerate(y.values):
         for i, xv in enumerate(x.values):
@@ -128,7 +132,7 @@ def draw_map(result: MapResult, path: str) -> None:
     for j in yi:
         for i in xi:
             text = "lost" if r.lost[j, i] else f"{r.ratio[j, i]:.2f}"
-            ax.text(i, j, text, ha="center", va="center", fontsize=7,
+            ax.text(float(i), float(j), text, ha="center", va="center", fontsize=7,
                     color="white" if r.lost[j, i] or r.ratio[j, i] > 2.5 else "black")
     broken = r.lost | (r.ratio >= 1.0)
     for (j, i), b in np.ndenumerate(broken):  # the boundary: every cell edge between a kept and a broken cell

@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from spgc_drone.evaluation.spec import CampaignSpec, Scenario
+
+if TYPE_CHECKING:
+    from spgc_drone.planning import Plan
 
 
 @dataclass(frozen=True)
@@ -119,7 +123,7 @@ def sim_config(spec: CampaignSpec, sc: Scenario):
 
     u = spec.uncertainty
     wind = (sc.wind_speed * math.cos(sc.wind_heading), sc.wind_speed * math.sin(sc.wind_heading), 0.0)
-    gusts = ()
+    gusts: tuple[Gust, ...] = ()
     if sc.gust_speed > 0:
         gv = (sc.gust_speed * math.cos(sc.gust_heading), sc.gust_speed * math.sin(sc.gust_heading), 0.0)
         gusts = (Gust(u.gust_t, gv, u.gust_shape, u.gust_duration),)
@@ -147,7 +151,7 @@ class Planned:
     """A scenario's world and plan, planned once for all its controllers; ``refusal`` set if the planner refused."""
 
     world: object
-    plan: object | None
+    plan: Plan | None
     duration: float  # flown: the plan's, or the campaign's shorter duration
     refusal: str = ""
 

@@ -14,15 +14,17 @@ from spgc_drone.evaluation.spec import CampaignSpec, Scenario
 def run_planned(spec: CampaignSpec, sc: Scenario, names: list[str], planned: Planned,
                 mcap_dir: str | None = None) -> list[CaseRow]:
     """Each named controller on a planned scenario through spgc_drone.harness.run_closed_loop."""
+    plan = planned.plan
+    assert plan is not None  # the callers (campaign, batch) turn a refused scenario (no plan) into rows themselves
     rows = []
     for c in names:
         try:
             run = _fly_one(spec, sc, c, planned, mcap_dir)
         except Exception as exc:  # a crash of one controller is a result, not the end of the campaign
-            rows.append(case_row(spec, sc, c, "error", plan_duration=planned.plan.duration,
+            rows.append(case_row(spec, sc, c, "error", plan_duration=plan.duration,
                                  message=f"{type(exc).__name__}: {exc}"))
             continue
-        rows.append(case_row(spec, sc, c, "flown", figures_of_run(run), planned.duration, planned.plan.duration))
+        rows.append(case_row(spec, sc, c, "flown", figures_of_run(run), planned.duration, plan.duration))
     return rows
 
 
@@ -30,6 +32,7 @@ def _fly_one(spec: CampaignSpec, sc: Scenario, controller: str, planned: Planned
     from spgc_drone.evaluation.registry import make_controller
     from spgc_drone.harness import flight_end_text, run_closed_loop
 
+    assert planned.plan is not None  # see run_planned
     eps = np.full(3, sc.eps)
     ctrl = make_controller(controller, eps, eps, sc.control_rate_hz)
     cid = case_id(sc.index, controller)

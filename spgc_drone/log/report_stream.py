@@ -96,9 +96,10 @@ class _Times:
 
     def _match(self) -> None:
         """Compare the pending times with the truth's that have been read since."""
-        pend = self.pending
-        k = min(self.like.count - self.n, len(pend))
-        if k and not np.array_equal(self.like.slice(self.n, self.n + k), pend[:k]) or len(pend) - k > _PENDING_MAX:
+        like, pend = self.like, self.pending
+        assert like is not None  # called only while this topic follows the truth
+        k = min(like.count - self.n, len(pend))
+        if k and not np.array_equal(like.slice(self.n, self.n + k), pend[:k]) or len(pend) - k > _PENDING_MAX:
             self._own(pend)
             return
         self.n += k
@@ -106,7 +107,9 @@ class _Times:
 
     def _own(self, pend: np.ndarray) -> None:
         """Stop following the truth: the times so far become this topic's own."""
-        self.parts = [self.like.slice(0, self.n), pend] if self.n else [pend]
+        like = self.like
+        assert like is not None  # called only while this topic follows the truth
+        self.parts = [like.slice(0, self.n), pend] if self.n else [pend]
         self.like = None
 
     def follow(self, like: _Times) -> None:
@@ -250,12 +253,12 @@ def _select(plan: _Plan, present: set[str]) -> None:
     dshape = plan.shapes[TRUTH].get("p") if plan.source == "truth" else plan.shapes[POS].get("e1")
     if plan.source != "none" and (dshape is None or len(dshape) != 1):
         raise _FullArrays  # an error that is not (N, m)
-    plan.m = int(dshape[0]) if plan.source != "none" else 0
+    plan.m = int(dshape[0]) if plan.source != "none" and dshape is not None else 0
     plan.names = rp.axis_names(plan.m, plan.data.metadata.get("kind"))
     plan.judged = np.zeros(len(driver), bool) if driver is not None else None
     plan.pos_use = np.zeros(len(plan.pos_t), bool) if plan.pos_t is not None else None
     plan.judged_phase = [0] * len(phases)
-    ref_t = plan.ref_t
+    ref_t, pos_t = plan.ref_t, plan.pos_t
     for k, phase in enumerate(phases):
         last = k == len(phases) - 1
         r = None
@@ -263,8 +266,10 @@ def _select(plan: _Plan, present: set[str]) -> None:
             rsel = np.flatnonzero(_in(ref_t, phase, last))
             if rsel.size:
                 r = float(ref_t[rsel[0]]), float(ref_t[rsel[-1]])
-                if plan.pos_use is not None:
-                    plan.pos_use |= (plan.pos_t >= r[0]) & (plan.pos_t <= r[1]) & _in(plan.pos_t, phase, last)
+                if plan.pos_use is not None and pos_t is not None:  # pos_use is made exactly when pos_t exists
+                    plan.pos_use |= (pos_t >= r[0]) & (pos_t <= r[1]) & _in(pos_t, phase, last)
+        if driver is None or plan.judged is None:  # no driver's times: the source is "none", nothing judged
+            continue
         if plan.source == "truth" and r is not None:
             sel = _in(driver, phase, last) & (driver >= r[0]) & (driver <= r[1])
         elif plan.source == "measured" and (r is not None or ref_t is None):
@@ -355,7 +360,11 @@ class _Judge:
         meta = plan.data.metadata
         m = plan.m
         self.truth = plan.source == "truth"
-        self.drv_t = plan.tt if self.truth else plan.pos_t
+        drv_t = plan.tt if self.truth else plan.pos_t
+        # _second_pass makes a _Judge only for judged samples, and _select judges only a driver with times
+        assert drv_t is not None and plan.judged is not None
+        self.drv_t: np.ndarray = drv_t
+        self.judged: np.ndarray = plan.judged
         self.drv = _Rows(("p",) if self.truth else ("e1",))
         self.ref = _Rows(("p_d",)) if self.truth else None
         eps_shape = plan.shapes[POS].get("eps_lo")
@@ -401,13 +410,25 @@ class _Judge:
     def finish(self) -> None:
         self._judge_until(self.drv.end)
 
+    def _sources(self) -> list[tuple[_Rows, np.ndarray, bool]]:
+        """The reference, bound and tube rows kept, with their topic's times (and whether the reference is
+        needed on both sides)."""
+        out = []
+        for rows, src_t, both in ((self.ref, self.plan.ref_t, True), (self.bound, self.plan.pos_t, False),
+                                  (self.tube, self.plan.tube_t, False)):
+            if rows is not None:
+                # rows are kept only for a topic that was logged: the truth source needs /reference's p_d,
+                # a bound from /control/position its fields, the tube its times
+                assert src_t is not None
+                out.append((rows, src_t, both))
+        return out
+
     def _ready(self) -> int:
         """Driver samples whose reference (both sides), bound and tube samples have all been read."""
         limit = self.drv.end
         t = self.drv_t
-        for rows, src_t, both in ((self.ref, self.plan.ref_t, True), (self.bound, self.plan.pos_t, False),
-                                  (self.tube, self.plan.tube_t, False)):
-            if rows is None or rows.end >= len(src_t):
+        for rows, src_t, both in self._sources():
+            if rows.end >= len(src_t):
                 continue
             if rows.end == 0:
                 return self.done
@@ -419,17 +440,15 @@ class _Judge:
         a = self.done
         if b <= a:
             return
-        sel = np.flatnonzero(self.plan.judged[a:b]) + a
+        sel = np.flatnonzero(self.judged[a:b]) + a
         if sel.size:
             self._judge(sel)
         self.done = b
         self.drv.drop_before(b)
         if b < len(self.drv_t):
             nxt = self.drv_t[b]
-            for rows, src_t in ((self.ref, self.plan.ref_t), (self.bound, self.plan.pos_t),
-                                (self.tube, self.plan.tube_t)):
-                if rows is not None:
-                    rows.drop_before(int(np.searchsorted(src_t, nxt, side="right")) - 1)
+            for rows, src_t, _ in self._sources():
+                rows.drop_before(int(np.searchsorted(src_t, nxt, side="right")) - 1)
 
     def _window(self, rows: _Rows, src_t: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         return src_t[rows.start : rows.end], rows.rows(rows.start, rows.end)
@@ -437,12 +456,14 @@ class _Judge:
     def _judge(self, idx: np.ndarray) -> None:
         t = self.drv_t[idx]
         if self.truth:
+            assert self.ref is not None and self.plan.ref_t is not None  # the truth source has /reference's p_d
             rt, ref = self._window(self.ref, self.plan.ref_t)
             e = self.drv.rows(self.drv.start, self.drv.end)["p"][idx - self.drv.start] - rp._interp(rt, ref["p_d"], t)
         else:
             e = self.drv.rows(self.drv.start, self.drv.end)["e1"][idx - self.drv.start]
         e = np.asarray(e, float)
         if self.bound is not None:
+            assert self.plan.pos_t is not None  # a bound from /control/position: that topic was logged
             bt, bound = self._window(self.bound, self.plan.pos_t)
             j = _held(bt, t)
             lo, hi = bound["eps_lo"][j], bound["eps_hi"][j]
@@ -480,6 +501,7 @@ class _Judge:
         if self.tube is None:
             return
         tube_t = self.plan.tube_t
+        assert tube_t is not None  # self.tube is made only with the tube's times
         tsel = (t >= tube_t[0]) & (t <= tube_t[-1])
         if not tsel.any():
             return
@@ -531,6 +553,7 @@ class _Clearance:
         if not n:
             return
         base = self.n
+        assert self.plan.tt is not None  # a _Clearance is made only for a log with ground truth
         t = self.plan.tt[base : base + n]
         p = np.asarray(cols["p"])[keep] if "p" in cols else None
         phase_idx = _phase_of(self.plan, t)
@@ -560,13 +583,15 @@ class _Clearance:
         if not self.floor:
             return None
         idx = np.arange(base, base + n)
+        # the floor counts only with a ground height, which needs the truth's p (_ground_z_of)
+        assert p is not None and self.plan.ground_z is not None
         off = self.plan.off
         mask = self.airborne[phase_idx] & (off is not None) & (idx >= (off or (0, 0))[0]) & (idx <= (off or (0, 0))[1])
         return np.where(mask, self.plan.ground_z - p[:, 2] - self.d_q, np.inf)
 
     def _fold_clear(self, clear: np.ndarray, flo: np.ndarray | None, phase_idx: np.ndarray, base: int) -> None:
         best = _first_min(self.clear, clear, base)
-        if best is not self.clear:
+        if best is not None and best is not self.clear:
             self.clear = best
             self.clear_to_floor = flo is not None and bool(flo[best[1] - base] <= best[0])
         finite = np.isfinite(clear)
@@ -637,6 +662,7 @@ class _Controller:
 
     def feed(self, cols: dict[str, np.ndarray]) -> None:
         n = len(cols["t"])
+        assert self.plan.pos_use is not None  # a _Controller is made only when /control/position has times
         use = self.plan.pos_use[self.n : self.n + n]
         if self.violation:
             self.violations += int(np.count_nonzero(np.asarray(cols["violation"])[use]))
@@ -673,15 +699,18 @@ def _second_pass(run: RunLog, plan: _Plan) -> rp.Evidence:
 
 
 def _axes(plan: _Plan, judge: _Judge, controller: _Controller | None) -> tuple[rp.AxisReport, ...]:
-    e1 = controller is not None and controller.e1 and bool(plan.pos_use.any())
+    e1_max = (controller.e1_max if controller is not None and controller.e1 and plan.pos_use is not None
+              and bool(plan.pos_use.any()) else None)
     axes = []
     for k in range(plan.m):
-        v, j = judge.axis_min[k]
+        axis_min = judge.axis_min[k]
+        assert axis_min is not None  # every judged block sets it, and there was one (judge.n > 0)
+        v, j = axis_min
         axes.append(rp.AxisReport(
             axis=plan.names[k], eps_lo=float(judge.lo_min[k]), eps_hi=float(judge.hi_min[k]),
             max_abs_e=float(judge.max_abs[k]), rms_e=float(np.sqrt(judge.sumsq[k] / judge.n)),
             min_margin=v, t_min_margin=judge.time_at(j), inside_pct=float(100.0 * (judge.inside[k] / judge.n)),
-            max_abs_e1=float(controller.e1_max[k]) if e1 else None,
+            max_abs_e1=float(e1_max[k]) if e1_max is not None else None,
             min_tube_margin=float(judge.tube_min[k]) if judge.tube_any else None))
     return tuple(axes)
 
@@ -690,6 +719,7 @@ def _judged_evidence(ev: rp.Evidence, plan: _Plan, judge: _Judge, controller: _C
     ev.no_bound = judge.no_bound
     ev.axes = _axes(plan, judge, controller)
     ev.inside_pct = float(100.0 * (judge.all_inside / judge.n))
+    assert judge.flat_min is not None  # every judged block sets it, and there was one (judge.n > 0)
     v, flat = judge.flat_min
     j, k = divmod(flat, plan.m)
     ev.min_margin, ev.t_min_margin, ev.axis_min_margin = v, judge.time_at(j), plan.names[k]
@@ -702,6 +732,7 @@ def _judged_evidence(ev: rp.Evidence, plan: _Plan, judge: _Judge, controller: _C
 
 def _clearance_evidence(ev: rp.Evidence, plan: _Plan, c: _Clearance) -> None:
     tt = plan.tt
+    assert tt is not None  # a _Clearance is made only for a log with ground truth
     ev.floor, ev.floor_judged = c.floor, c.floor_judged
     if c.clear is not None and c.clear_finite:
         ev.dmin, ev.t_dmin = c.clear[0], float(tt[c.clear[1]])

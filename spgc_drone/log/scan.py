@@ -495,11 +495,13 @@ class _Walk:
                 return
 
     def _message_index(self, pos: int, end: int) -> None:
+        chunk = self.chunk
+        assert chunk is not None  # called only for a message index after a chunk
         if not self.index_cids:
-            self.chunk.index_start = pos
+            chunk.index_start = pos
         (cid,) = struct.unpack_from("<H", self.log.pread(pos + 9, 2), 0)
         self.index_cids.append(cid)
-        self.chunk.index_length = end - self.chunk.index_start
+        chunk.index_length = end - chunk.index_start
 
     def _record(self, pos: int, op: int, ln: int) -> None:
         log = self.log
