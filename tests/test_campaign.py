@@ -181,7 +181,8 @@ def test_batched_campaign_gives_the_rows_of_the_case_by_case_one(tmp_path):
     from spgc_drone.evaluation.report import controller_table
 
     p = tmp_path / "both.yaml"
-    p.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", "[spgc, spgc-no-barrier, px4, se3, px4-tuned, se3-tuned]"))
+    every = "[spgc, spgc-no-barrier, px4, se3, px4-tuned, se3-tuned]"
+    p.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", every))
     spec = load_campaign(p)
     todo = [(sc, tuple(spec.controllers)) for sc in scenarios(spec)]
     assert [len(t.items) for t in make_tasks(spec, todo, 2)] == [2, 2]  # no worker left idle

@@ -32,8 +32,8 @@ class TrackStep:
     saturated: bool
 
 
-def track_output(p: Sequence[float], p_d: Sequence[float], eps_lo: Sequence[float],
-                 eps_hi: Sequence[float]) -> TrackOutput:
+def track_output(p: Sequence[float] | np.ndarray, p_d: Sequence[float] | np.ndarray,
+                 eps_lo: Sequence[float] | np.ndarray, eps_hi: Sequence[float] | np.ndarray) -> TrackOutput:
     """e1 and the bound check the way SP-PGC reports them (strict: touching the bound is a violation)."""
     e1 = [float(p[i]) - float(p_d[i]) for i in range(3)]
     violation = any(not (-eps_lo[i] < e1[i] < eps_hi[i]) for i in range(3))

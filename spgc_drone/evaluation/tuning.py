@@ -29,9 +29,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
+
+if TYPE_CHECKING:
+    from sim.params import SimConfig
 
 LOSS_OF_CONTROL = 10.0
 """J of a case that lost control (m): far above any tracked case's error (the harness stops at 1 m)."""
@@ -126,7 +130,7 @@ def se3_gains(values: dict[str, float]):
     from spgc_drone.evaluation.se3 import SE3Gains
 
     g = SE3Gains()
-    kw = {}
+    kw: dict[str, Any] = {}  # SE3Gains.replace takes each field by name
     for name in ("kx", "kv"):
         if name in values:
             kw[name] = (float(values[name]),) * 3
@@ -167,7 +171,7 @@ class TrainingCase:
     world: object
     reference: object
     duration: float
-    sim: object
+    sim: SimConfig
     eps: float
     control_rate_hz: float
 
