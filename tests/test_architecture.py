@@ -28,12 +28,6 @@ ALLOWED = {
     "spgc_drone.planning": PURE_CORE,
 }
 
-# Import edges that close a loop in code outside the simulator and its factory, left out of the cycle check until
-# that code is split. Each has its reason; test_known_cycles_still_exist fails once the loop is gone, so the mark
-# is removed then.
-KNOWN_CYCLE_EDGES: dict[tuple[str, str], str] = {}
-
-
 def _module_name(path: Path) -> tuple[str, bool]:
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
     is_package = parts[-1] == "__init__"
@@ -169,10 +163,6 @@ def _a_cycle(graph: dict[str, frozenset[str]], component: list[str]) -> list[str
     return component
 
 
-def _without_known(graph: dict[str, frozenset[str]]) -> dict[str, frozenset[str]]:
-    return {m: frozenset(t for t in targets if (m, t) not in KNOWN_CYCLE_EDGES) for m, targets in graph.items()}
-
-
 def test_the_parser_sees_the_modules_and_their_imports() -> None:
     graph = _graph(include_type_checking=True)
     assert "sim.autopilot.server" in graph and "spgc_drone.companion.run" in graph
@@ -190,20 +180,9 @@ def test_cycle_finder_reports_a_loop() -> None:
 
 
 def test_no_import_cycle_between_modules() -> None:
-    graph = _without_known(_graph(include_type_checking=False))
+    graph = _graph(include_type_checking=False)
     loops = [" -> ".join(_a_cycle(graph, comp)) for comp in _strongly_connected(graph)]
     assert not loops, "import cycles:\n" + "\n".join(loops)
-
-
-@pytest.mark.parametrize("edge", sorted(KNOWN_CYCLE_EDGES))
-def test_known_cycles_still_exist(edge: tuple[str, str]) -> None:
-    """A known loop that is gone must leave KNOWN_CYCLE_EDGES, so that it cannot come back unnoticed."""
-    graph = _graph(include_type_checking=False)
-    a, b = edge
-    assert b in graph[a], f"{a} no longer imports {b}: remove {edge} from KNOWN_CYCLE_EDGES"
-    assert any(a in comp and b in comp for comp in _strongly_connected(graph)), (
-        f"{a} -> {b} no longer closes a loop: remove {edge} from KNOWN_CYCLE_EDGES"
-    )
 
 
 def _violations(layer: str, rules: dict[str, tuple[str, ...]]) -> list[str]:

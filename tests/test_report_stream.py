@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from spgc_drone.log import report as rp
+from spgc_drone.log import evidence as rp
 from spgc_drone.log import report_stream as rs
 from spgc_drone.log.reader import open_log
 from spgc_drone.log.report_stream import safety_report_streamed

@@ -86,7 +86,7 @@ def _indi(eps_lo, eps_hi, rate_hz, config):
 
 def _tuned(controller: str):
     def build(eps_lo, eps_hi, rate_hz, config):
-        from spgc_drone.evaluation.tuning import make_tuned
+        from spgc_drone.evaluation.gains import make_tuned
 
         return make_tuned(controller, (config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz)
 
@@ -95,7 +95,7 @@ def _tuned(controller: str):
 
 def _tuned_batch(controller: str):
     def build(eps_lo, eps_hi, rate_hz, n, config):
-        from spgc_drone.evaluation.tuning import make_tuned
+        from spgc_drone.evaluation.gains import make_tuned
 
         vehicle = (config or ControllerConfig()).vehicle
         return _BatchView(make_tuned(controller, vehicle, eps_lo, eps_hi, rate_hz, n=n))

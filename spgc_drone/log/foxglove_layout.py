@@ -17,9 +17,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+from spgc_drone.log.evidence import TOPIC_POSITION, axis_names
 from spgc_drone.log.reader import RunLog
 from spgc_drone.log.recorder import MAP_FRAME, TOPIC_EVENTS, TOPIC_POSE, TOPIC_SCENE
-from spgc_drone.log.report import TOPIC_POSITION, axis_names
 
 
 def _series(path: str, label: str, color: str) -> dict[str, Any]:

@@ -18,8 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spgc_drone.log.reader import RunLog
-from spgc_drone.log.report import (
+from spgc_drone.log.evidence import (
     TOPIC_POSITION,
     TOPIC_REFERENCE,
     TOPIC_TRUTH,
@@ -29,6 +28,7 @@ from spgc_drone.log.report import (
     axis_names,
     tracking_window,
 )
+from spgc_drone.log.reader import RunLog
 
 _MAX_POINTS = 4000
 # the columns the figures draw, in two passes (a long log holds one set at a time)

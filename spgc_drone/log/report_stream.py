@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
-from spgc_drone.log import report as rp
 from spgc_drone.log import theorem as th
 from spgc_drone.log.reader import RunLog
 
