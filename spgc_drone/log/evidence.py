@@ -434,13 +434,33 @@ def judge_flight(data: FlightData, path: str, duration: float) -> SafetyReport:
     return report_of(flight_evidence(data, shape), data, shape, path, duration)
 
 
-def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:  # noqa: C901 - the reference
+def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:
     """The evidence of a flight from its full arrays: every sample in memory at once."""
-    meta = data.metadata
+    source, t, e, judged_phase, pos_use = _judged_error(data, shape)
+    m = e.shape[1] if e is not None and e.ndim == 2 else 0
+    names = axis_names(m, data.metadata.get("kind"))
+    ev = Evidence(source, names, judged_phase, int(len(t)), (float(t[0]), float(t[-1])) if len(t) else None)
+    ev.phase_e = [None] * len(shape.phases)
+    if e is not None and len(t):
+        _bound_evidence(ev, data, shape, t, e, pos_use)
+    pos = data.pos
+    if pos is not None and "violation" in pos:
+        ev.violations = int(np.count_nonzero(pos["violation"][pos_use]))
+    _clearance_evidence(ev, data, shape)
+    if pos is not None and m:
+        eps = _bounds_from(pos, data.metadata, pos["t"][:1], m) if len(pos["t"]) else None
+        eps = (eps[0][0], eps[1][0]) if eps is not None else None
+        judged_names = [p.name for k, p in enumerate(shape.phases) if judged_phase[k]]
+        ev.theorem1 = th.check_theorem1(pos, theorem_law(data.metadata, eps), pos_use, names,
+                                        ", ".join(dict.fromkeys(judged_names)))
+    return ev
+
+
+def _judged_error(data: FlightData, shape: ph.FlightShape):
+    """(source, t, e, judged samples per phase, which /control/position samples count): the error in the phases
+    with a reference, from the truth (or the measured e1)."""
     truth, pos, ref = data.truth, data.pos, data.ref
     n_ph = len(shape.phases)
-
-    # -- the error: truth (or measured e1) in the phases with a reference --------------------------------------
     source = error_source(truth is not None and "p" in truth, ref is not None and "p_d" in ref,
                           pos is not None and "e1" in pos)
     t_parts: list[np.ndarray] = []
@@ -475,85 +495,82 @@ def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:  # noq
         pos_use[:] = True
     t = np.concatenate(t_parts) if t_parts else np.zeros(0)
     e = np.concatenate(e_parts) if e_parts else None
-    m = e.shape[1] if e is not None and e.ndim == 2 else 0
-    names = axis_names(m, meta.get("kind"))
-    ev = Evidence(source, names, judged_phase, int(len(t)), (float(t[0]), float(t[-1])) if len(t) else None)
-    ev.phase_e = [None] * n_ph
-    margin = None
-    if e is not None and len(t):
-        bounds = _bounds_from(pos, meta, t, m)
-        if bounds is None:
-            ev.no_bound = True
-            lo = hi = np.full_like(e, np.inf)
-        else:
-            lo, hi = bounds
-        margin = np.minimum(e + lo, hi - e)
-        inside = (e > -lo) & (e < hi)
-        tube_margin = None
-        tube = data.tube
-        if tube is not None and tube.get("k_lo") is not None and tube["k_lo"].ndim == 2 and tube["k_lo"].shape[1] == m:
-            tsel = (t >= tube["t"][0]) & (t <= tube["t"][-1])
-            if tsel.any():
-                tube_margin = np.minimum(e[tsel] + _hold(tube["t"], tube["k_lo"], t[tsel]),
-                                         _hold(tube["t"], tube["k_hi"], t[tsel]) - e[tsel])
-                ev.min_tube = float(tube_margin.min())
-        e1_abs = None
-        if pos is not None and "e1" in pos and pos["e1"].ndim == 2 and pos["e1"].shape[1] == m and pos_use.any():
-            e1_abs = np.abs(pos["e1"][pos_use]).max(axis=0)
-        axes = []
-        for k in range(m):
-            j = int(np.argmin(margin[:, k]))
-            axes.append(
-                AxisReport(
-                    axis=names[k],
-                    eps_lo=float(lo[:, k].min()),
-                    eps_hi=float(hi[:, k].min()),
-                    max_abs_e=float(np.abs(e[:, k]).max()),
-                    rms_e=float(np.sqrt(np.mean(e[:, k] ** 2))),
-                    min_margin=float(margin[j, k]),
-                    t_min_margin=float(t[j]),
-                    inside_pct=float(100.0 * inside[:, k].mean()),
-                    max_abs_e1=None if e1_abs is None else float(e1_abs[k]),
-                    min_tube_margin=None if tube_margin is None else float(tube_margin[:, k].min()),
-                )
+    return source, t, e, judged_phase, pos_use
+
+
+def _bound_evidence(ev: Evidence, data: FlightData, shape: ph.FlightShape, t: np.ndarray, e: np.ndarray,
+                    pos_use) -> None:
+    """Per axis and per phase: max |e|, RMS, the margin to the bound and to the tube, inside %."""
+    pos, m, names, n_ph = data.pos, e.shape[1], ev.names, len(shape.phases)
+    bounds = _bounds_from(pos, data.metadata, t, m)
+    if bounds is None:
+        ev.no_bound = True
+        lo = hi = np.full_like(e, np.inf)
+    else:
+        lo, hi = bounds
+    margin = np.minimum(e + lo, hi - e)
+    inside = (e > -lo) & (e < hi)
+    tube_margin = _tube_margin(data, t, e, m)
+    if tube_margin is not None:
+        ev.min_tube = float(tube_margin.min())
+    e1_abs = None
+    if pos is not None and "e1" in pos and pos["e1"].ndim == 2 and pos["e1"].shape[1] == m and pos_use.any():
+        e1_abs = np.abs(pos["e1"][pos_use]).max(axis=0)
+    axes = []
+    for k in range(m):
+        j = int(np.argmin(margin[:, k]))
+        axes.append(
+            AxisReport(
+                axis=names[k],
+                eps_lo=float(lo[:, k].min()),
+                eps_hi=float(hi[:, k].min()),
+                max_abs_e=float(np.abs(e[:, k]).max()),
+                rms_e=float(np.sqrt(np.mean(e[:, k] ** 2))),
+                min_margin=float(margin[j, k]),
+                t_min_margin=float(t[j]),
+                inside_pct=float(100.0 * inside[:, k].mean()),
+                max_abs_e1=None if e1_abs is None else float(e1_abs[k]),
+                min_tube_margin=None if tube_margin is None else float(tube_margin[:, k].min()),
             )
-        ev.axes = tuple(axes)
-        all_inside = inside.all(axis=1)
-        ev.inside_pct = float(100.0 * all_inside.mean())
-        flat = int(np.argmin(margin))
-        jrow, kcol = divmod(flat, m)
-        ev.min_margin, ev.t_min_margin, ev.axis_min_margin = float(margin[jrow, kcol]), float(t[jrow]), names[kcol]
-        if not all_inside.all():
-            ev.first_outside = float(t[np.argmax(~all_inside)])
-        for k, phase in enumerate(shape.phases):
-            if judged_phase[k]:
-                sel = _in(t, phase, k == n_ph - 1)
-                ev.phase_e[k] = (float(np.abs(e[sel]).max()), float(margin[sel].min()))
+        )
+    ev.axes = tuple(axes)
+    all_inside = inside.all(axis=1)
+    ev.inside_pct = float(100.0 * all_inside.mean())
+    flat = int(np.argmin(margin))
+    jrow, kcol = divmod(flat, m)
+    ev.min_margin, ev.t_min_margin, ev.axis_min_margin = float(margin[jrow, kcol]), float(t[jrow]), names[kcol]
+    if not all_inside.all():
+        ev.first_outside = float(t[np.argmax(~all_inside)])
+    for k, phase in enumerate(shape.phases):
+        if ev.judged_phase[k]:
+            sel = _in(t, phase, k == n_ph - 1)
+            ev.phase_e[k] = (float(np.abs(e[sel]).max()), float(margin[sel].min()))
 
-    if pos is not None and "violation" in pos:
-        ev.violations = int(np.count_nonzero(pos["violation"][pos_use]))
 
-    # -- clearance: obstacles everywhere, the floor in airborne phases ------------------------------------------
+def _tube_margin(data: FlightData, t: np.ndarray, e: np.ndarray, m: int) -> np.ndarray | None:
+    """The error's margin to the planner's tube (k_lo, k_hi held between samples) where the tube is logged."""
+    tube = data.tube
+    if tube is None or tube.get("k_lo") is None or tube["k_lo"].ndim != 2 or tube["k_lo"].shape[1] != m:
+        return None
+    tsel = (t >= tube["t"][0]) & (t <= tube["t"][-1])
+    if not tsel.any():
+        return None
+    k_lo, k_hi = _hold(tube["t"], tube["k_lo"], t[tsel]), _hold(tube["t"], tube["k_hi"], t[tsel])
+    return np.minimum(e[tsel] + k_lo, k_hi - e[tsel])
+
+
+def _clearance_evidence(ev: Evidence, data: FlightData, shape: ph.FlightShape) -> None:
+    """Clearance: obstacles everywhere, the floor in airborne phases; collisions, touchdown, truth coverage."""
+    truth, meta, n_ph = data.truth, data.metadata, len(shape.phases)
     clear_obs = _obstacle_clearance(data)
     ground_z = _ground_z(data)
     ev.floor, ev.floor_judged = floor_plan(shape, ground_z)
-    floor_mask = None
-    if ev.floor:
-        floor_mask = np.zeros(len(truth["t"]), bool)
-        for k, phase in enumerate(shape.phases):
-            if phase.airborne:
-                floor_mask |= _in(truth["t"], phase, k == n_ph - 1)
-        # resting on the floor before the lift-off or after the final touchdown is no contact either
-        off = np.flatnonzero(truth["p"][:, 2] < ground_z - GROUND_TOLERANCE)
-        flying = np.zeros(len(truth["t"]), bool)
-        if off.size:
-            flying[off[0]:off[-1] + 1] = True
-        floor_mask &= flying
-    clear = clear_obs
     clear_floor = None
-    if floor_mask is not None:
+    if ev.floor:
         d_q = float(meta.get("d_q", 0.0))
-        clear_floor = np.where(floor_mask, ground_z - truth["p"][:, 2] - d_q, np.inf)
+        clear_floor = np.where(_floor_counts(truth, shape, ground_z), ground_z - truth["p"][:, 2] - d_q, np.inf)
+    clear = clear_obs
+    if clear_floor is not None:
         clear = clear_floor if clear is None else np.minimum(clear, clear_floor)
     if clear is not None and len(clear) and np.isfinite(clear).any():
         kmin = int(np.argmin(clear))
@@ -568,29 +585,34 @@ def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:  # noq
         k = int(np.argmin(clear_floor))
         ev.floor_min = (float(clear_floor[k]), float(truth["t"][k]))
     ev.touchdown = _touchdown(data, ground_z) if ground_z is not None and shape.armed else None
-    ev.first_data = [float(s["t"][0]) for s in (truth, pos) if s is not None and len(s["t"])]
-
+    ev.first_data = [float(s["t"][0]) for s in (truth, data.pos) if s is not None and len(s["t"])]
     truth_t = truth["t"] if truth is not None else None
     ev.has_truth = truth_t is not None
     ev.step = float(np.median(np.diff(truth_t))) if truth_t is not None and len(truth_t) > 1 else 0.0
     ev.phase_truth = [0] * n_ph
     ev.phase_clear = [None] * n_ph
+    if truth_t is None:
+        return
     for k, phase in enumerate(shape.phases):
-        if truth_t is None:
-            continue
         sel = _in(truth_t, phase, k == n_ph - 1)
         ev.phase_truth[k] = int(sel.sum())
         if clear is not None and sel.any() and np.isfinite(clear[sel]).any():
             ev.phase_clear[k] = (float(clear[sel].min()), bool(clear_obs is not None and clear_obs[sel].min() < 0))
 
-    # -- Theorem 1's hypothesis ------------------------------------------------------------------------------
-    if pos is not None and m:
-        eps = _bounds_from(pos, meta, pos["t"][:1], m) if len(pos["t"]) else None
-        eps = (eps[0][0], eps[1][0]) if eps is not None else None
-        judged_names = [p.name for k, p in enumerate(shape.phases) if judged_phase[k]]
-        ev.theorem1 = th.check_theorem1(pos, theorem_law(meta, eps), pos_use, names,
-                                        ", ".join(dict.fromkeys(judged_names)))
-    return ev
+
+def _floor_counts(truth: dict[str, np.ndarray], shape: ph.FlightShape, ground_z: float) -> np.ndarray:
+    """The truth samples where the floor is an obstacle: airborne phases, between the lift-off and the final
+    touchdown (resting on the floor before or after is no contact)."""
+    n_ph = len(shape.phases)
+    mask = np.zeros(len(truth["t"]), bool)
+    for k, phase in enumerate(shape.phases):
+        if phase.airborne:
+            mask |= _in(truth["t"], phase, k == n_ph - 1)
+    off = np.flatnonzero(truth["p"][:, 2] < ground_z - GROUND_TOLERANCE)
+    flying = np.zeros(len(truth["t"]), bool)
+    if off.size:
+        flying[off[0]:off[-1] + 1] = True
+    return mask & flying
 
 
 def _error_findings(ev: Evidence, failures: list[str], missing: list[str]) -> None:
