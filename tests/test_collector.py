@@ -37,10 +37,12 @@ def _collections_by_generation(work) -> dict[int, int]:
 
 
 def test_default_collector_runs_full_collections_on_this_workload():
-    # CPython defers a full collection until the new long-lived objects reach a quarter of the old ones, so
-    # the test's own heap (pytest's, or an xdist worker's) is frozen first, as the policy freezes the flight's.
+    # CPython defers a full collection until the new long-lived objects reach a quarter of those the last full
+    # collection kept, so the test's own heap (pytest's, or an xdist worker's) is frozen first, as the policy
+    # freezes the flight's, and one full collection then counts nothing as long-lived.
     kept = []
     gc.freeze()
+    gc.collect()
     try:
         seen = _collections_by_generation(lambda: kept.extend(_long_lived_containers(20_000)))
     finally:
