@@ -1,9 +1,10 @@
 """The import architecture, read from the source with ``ast``: no import cycle between modules, and each layer
 imports only what the design allows.
 
-Every ``import`` and ``from ... import`` counts, at module level and inside functions. Imports under
-``if TYPE_CHECKING:`` never run, so they cannot close a loop at import time: the cycle check leaves them out,
-while the layer rules count them too (an annotation naming the controller is still the plant knowing it).
+Every ``import`` and ``from ... import`` counts, at module level, inside functions and under ``if TYPE_CHECKING:``.
+A type-only import never runs, but it is still one module knowing another: a static tool draws it as an arrow, and
+an annotation that points back up the layering closes a loop as surely as an import that runs (the lower module
+says what it needs with a ``typing.Protocol`` instead).
 """
 
 from __future__ import annotations
@@ -44,21 +45,10 @@ def _modules() -> dict[str, tuple[Path, bool]]:
     return out
 
 
-def _type_checking_nodes(tree: ast.AST) -> set[int]:
-    """ids of the nodes inside ``if TYPE_CHECKING:`` blocks."""
-    skip: set[int] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            for sub in node.body:
-                skip.update(id(n) for n in ast.walk(sub))
-    return skip
-
-
-def _imported_names(module: str, path: Path, is_package: bool) -> list[tuple[str, bool]]:
-    """(absolute dotted name, under TYPE_CHECKING) of everything a module imports; ``from a import b`` gives
-    ``a.b`` (a module, or a name in module ``a``)."""
+def _imported_names(module: str, path: Path, is_package: bool) -> list[str]:
+    """The absolute dotted name of everything a module imports; ``from a import b`` gives ``a.b`` (a module, or
+    a name in module ``a``)."""
     tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
-    typing_only = _type_checking_nodes(tree)
     package = module if is_package else module.rpartition(".")[0]
     out = []
     for node in ast.walk(tree):
@@ -74,7 +64,7 @@ def _imported_names(module: str, path: Path, is_package: bool) -> list[tuple[str
             names = [f"{base}.{alias.name}" for alias in node.names]
         else:
             continue
-        out += [(name, id(node) in typing_only) for name in names]
+        out += names
     return out
 
 
@@ -87,13 +77,13 @@ def _resolve(name: str) -> str | None:
 
 
 @cache
-def _graph(include_type_checking: bool) -> dict[str, frozenset[str]]:
+def _graph() -> dict[str, frozenset[str]]:
     graph = {}
     for module, (path, is_package) in _modules().items():
         targets = set()
-        for name, typing_only in _imported_names(module, path, is_package):
+        for name in _imported_names(module, path, is_package):
             target = _resolve(name)
-            if target is not None and target != module and (include_type_checking or not typing_only):
+            if target is not None and target != module:
                 targets.add(target)
         graph[module] = frozenset(targets)
     return graph
@@ -164,12 +154,23 @@ def _a_cycle(graph: dict[str, frozenset[str]], component: list[str]) -> list[str
 
 
 def test_the_parser_sees_the_modules_and_their_imports() -> None:
-    graph = _graph(include_type_checking=True)
+    graph = _graph()
     assert "sim.autopilot.server" in graph and "spgc_drone.companion.run" in graph
     assert "sim.autopilot.core" in graph["sim.autopilot.server"]  # a module-level import
     assert "sim.setup" in graph["spgc_drone.companion.inprocess"]  # an import inside a function
-    assert "sim.autopilot.server" in graph["sim.autopilot.logs"]  # an import under TYPE_CHECKING ...
-    assert "sim.autopilot.server" not in _graph(include_type_checking=False)["sim.autopilot.logs"]  # ... left out
+    assert "sim.autopilot.core" in graph["sim.autopilot.telemetry"]  # an import under TYPE_CHECKING
+
+
+def test_type_only_imports_count(tmp_path: Path) -> None:
+    """An annotation's import under ``if TYPE_CHECKING:`` is an arrow like any other, relative ones resolved."""
+    path = tmp_path / "logs.py"
+    path.write_text("from typing import TYPE_CHECKING\n"
+                    "if TYPE_CHECKING:\n"
+                    "    from sim.autopilot.server import Server\n"
+                    "    from .core import Autopilot\n", encoding="utf-8")
+    names = _imported_names("sim.autopilot.logs", path, is_package=False)
+    assert {"sim.autopilot.server.Server", "sim.autopilot.core.Autopilot"} <= set(names)
+    assert _resolve("sim.autopilot.server.Server") == "sim.autopilot.server"
 
 
 def test_cycle_finder_reports_a_loop() -> None:
@@ -180,7 +181,8 @@ def test_cycle_finder_reports_a_loop() -> None:
 
 
 def test_no_import_cycle_between_modules() -> None:
-    graph = _graph(include_type_checking=False)
+    """No loop, type-only arrows included."""
+    graph = _graph()
     loops = [" -> ".join(_a_cycle(graph, comp)) for comp in _strongly_connected(graph)]
     assert not loops, "import cycles:\n" + "\n".join(loops)
 
@@ -190,7 +192,7 @@ def _violations(layer: str, rules: dict[str, tuple[str, ...]]) -> list[str]:
     for module, (path, is_package) in _modules().items():
         if module != layer and not module.startswith(layer + "."):
             continue
-        for name, _ in _imported_names(module, path, is_package):
+        for name in _imported_names(module, path, is_package):
             for guarded, allowed in rules.items():
                 inside = name == guarded or name.startswith(guarded + ".")
                 ok = any(name == a or name.startswith(a + ".") for a in allowed)

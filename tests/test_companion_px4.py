@@ -1,13 +1,48 @@
-"""The companion's PX4 modes and MAV_RESULT against the simulator's encoding and pymavlink's numbers."""
+"""The companion's and the simulator's PX4 modes against PX4's published encoding, and MAV_RESULT against
+pymavlink's numbers."""
 
 from __future__ import annotations
 
 import pytest
+from pymavlink import mavutil
 
 from sim.autopilot.heartbeat_modes import FlightMode as SimMode
 from spgc_drone.companion.link import mavlink
 from spgc_drone.companion.px4 import FlightMode, MavResult, px4_mode_name
 from spgc_drone.companion.telemetry import TelemetryAssembler
+
+# custom_mode of each mode as PX4's px4_custom_mode.h lays it out (main << 16 | sub << 24), written out here
+# from the header, not from the code under test.
+PX4_CUSTOM_MODE = {
+    "MANUAL": 0x00010000, "ALTCTL": 0x00020000, "POSCTL": 0x00030000, "ACRO": 0x00050000,
+    "OFFBOARD": 0x00060000, "STABILIZED": 0x00070000, "RATTITUDE": 0x00080000,
+    "READY": 0x01040000, "TAKEOFF": 0x02040000, "HOLD": 0x03040000, "MISSION": 0x04040000,
+    "RTL": 0x05040000, "LAND": 0x06040000, "FOLLOW_TARGET": 0x08040000, "ORBIT": 0x01030000,
+}
+# pymavlink's names where they differ from QGroundControl's and MAVSDK's
+PYMAVLINK_NAME = {"HOLD": "LOITER", "FOLLOW_TARGET": "FOLLOWME"}
+
+
+@pytest.mark.parametrize("mode", [m for m in FlightMode if m is not FlightMode.UNKNOWN])
+def test_each_companion_mode_is_px4s_number(mode):
+    assert mode.custom_mode == PX4_CUSTOM_MODE[mode.value]
+    assert FlightMode.from_custom_mode(PX4_CUSTOM_MODE[mode.value]) is mode
+    if mode is not FlightMode.READY:  # pymavlink names no AUTO.READY
+        assert mavutil.interpret_px4_mode(0, mode.custom_mode) == PYMAVLINK_NAME.get(mode.value, mode.value)
+
+
+@pytest.mark.parametrize("sim_mode", list(SimMode))
+def test_each_simulated_mode_is_px4s_number(sim_mode):
+    assert sim_mode.custom_mode == PX4_CUSTOM_MODE[sim_mode.name]
+    assert SimMode.from_px4(*sim_mode.value) is sim_mode
+
+
+def test_pymavlinks_mode_map_reads_back_by_name():
+    """Every mode pymavlink's px4_map can request is one the companion names alike (RTGS aside: no name)."""
+    names = {v: k for k, v in PYMAVLINK_NAME.items()}
+    for name, (_, main, sub) in mavutil.px4_map.items():
+        if name != "RTGS":
+            assert FlightMode.from_custom_mode(main << 16 | sub << 24).value == names.get(name, name)
 
 
 @pytest.mark.parametrize("sim_mode", [m for m in SimMode if m is not SimMode.ORBIT])

@@ -15,17 +15,14 @@ of that polygon; a circle's radius (param1) must be positive.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
+from sim.autopilot.geo import GeoOrigin
 from sim.autopilot.transport import mavlink
-
-if TYPE_CHECKING:
-    from sim.autopilot.core import Autopilot
-    from sim.autopilot.geo import GeoOrigin
-    from sim.autopilot.mission import MissionItem
 
 M = mavlink
 POLY_INC = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION  # 5001
@@ -35,6 +32,46 @@ CIRCLE_EXC = M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION  # 5004
 RETURN_POINT = M.MAV_CMD_NAV_FENCE_RETURN_POINT  # 5000
 FENCE_COMMANDS = frozenset({POLY_INC, POLY_EXC, CIRCLE_INC, CIRCLE_EXC, RETURN_POINT})
 CHECK_PERIOD = 0.1  # s; PX4's navigator checks the fence at its own ~10-20 Hz
+
+
+class FenceItem(Protocol):
+    """What the fence reads of an uploaded item (the mission protocol's MissionItem)."""
+
+    @property
+    def seq(self) -> int: ...
+    @property
+    def command(self) -> int: ...
+    @property
+    def param1(self) -> float: ...
+    @property
+    def x(self) -> int: ...
+    @property
+    def y(self) -> int: ...
+
+
+class _Params(Protocol):
+    def get(self, name: str) -> float: ...
+
+
+class _Measured(Protocol):
+    @property
+    def p(self) -> np.ndarray: ...
+
+
+class Vehicle(Protocol):
+    """What the monitor reads of the autopilot: its parameters, home, sim time, arming and position."""
+
+    @property
+    def params(self) -> _Params: ...
+    @property
+    def home(self) -> np.ndarray: ...
+    @property
+    def meas(self) -> _Measured: ...
+    @property
+    def armed(self) -> bool: ...
+    @property
+    def t(self) -> float: ...
+    def in_air(self) -> bool: ...
 
 
 class GfAction:
@@ -86,7 +123,7 @@ class Fence:
         return in_inclusion or not had_inclusion
 
 
-def check_items(items: list[MissionItem]) -> tuple[int, str]:
+def check_items(items: Sequence[FenceItem]) -> tuple[int, str]:
     """(MAV_MISSION_RESULT, reason) for a whole fence list: PX4's vertex-count and radius rules."""
     i = 0
     while i < len(items):
@@ -107,10 +144,10 @@ def check_items(items: list[MissionItem]) -> tuple[int, str]:
     return M.MAV_MISSION_ACCEPTED, ""
 
 
-def build_fence(origin: GeoOrigin, items: list[MissionItem]) -> Fence:
+def build_fence(origin: GeoOrigin, items: Sequence[FenceItem]) -> Fence:
     """Areas in local NED of a checked fence list."""
 
-    def ne(it: MissionItem) -> np.ndarray:
+    def ne(it: FenceItem) -> np.ndarray:
         return origin.to_local(it.x * 1e-7, it.y * 1e-7, 0.0)[:2]
 
     areas: list[Area] = []
@@ -138,7 +175,7 @@ class GeofenceMonitor:
     breaches: int = 0
     _next_check: float = 0.0
 
-    def violation(self, ap: Autopilot, p: np.ndarray) -> str:
+    def violation(self, ap: Vehicle, p: np.ndarray) -> str:
         """Why position p (local NED) is outside, or ''."""
         g = ap.params.get
         max_hor, max_ver = g("GF_MAX_HOR_DIST"), g("GF_MAX_VER_DIST")
@@ -150,7 +187,7 @@ class GeofenceMonitor:
             return "outside the fence"
         return ""
 
-    def update(self, ap: Autopilot) -> str | None:
+    def update(self, ap: Vehicle) -> str | None:
         """Check the vehicle (every CHECK_PERIOD); the reason when a breach starts, for the autopilot to run
         GF_ACTION on (see ``action_name``), else None."""
         if ap.t + 1e-9 < self._next_check:

@@ -1,12 +1,16 @@
 """PX4 flight modes, their custom_mode encoding, landed states and the HEARTBEAT PX4 builds from them.
 
 custom_mode = main << 16 | sub << 24 (the little-endian union {uint16 reserved; uint8 main; uint8 sub} of
-PX4's px4_custom_mode.h). base_mode and system_status follow PX4's mavlink HEARTBEAT stream.
+PX4's px4_custom_mode.h). The main and sub mode numbers are PX4's as pymavlink publishes them (mavutil's
+PX4_CUSTOM_MAIN_MODE_* and PX4_CUSTOM_SUB_MODE_AUTO_*), the one source the companion reads them from too.
+base_mode and system_status follow PX4's mavlink HEARTBEAT stream.
 """
 
 from __future__ import annotations
 
 from enum import Enum, IntEnum
+
+from pymavlink import mavutil as px4
 
 MAV_TYPE_QUADROTOR = 2
 MAV_AUTOPILOT_PX4 = 12
@@ -15,48 +19,25 @@ MAV_MODE_FLAG_AUTO_ENABLED = 4
 MAV_MODE_FLAG_GUIDED_ENABLED = 8
 MAV_MODE_FLAG_STABILIZE_ENABLED = 16
 MAV_MODE_FLAG_SAFETY_ARMED = 128
-
-
-class MainMode(IntEnum):
-    """PX4_CUSTOM_MAIN_MODE_*."""
-
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-    RATTITUDE = 8
-
-
-class AutoSubMode(IntEnum):
-    """PX4_CUSTOM_SUB_MODE_AUTO_*."""
-
-    NONE = 0
-    READY = 1
-    TAKEOFF = 2
-    LOITER = 3
-    MISSION = 4
-    RTL = 5
-    LAND = 6
-    FOLLOW_TARGET = 8
+AUTO = px4.PX4_CUSTOM_MAIN_MODE_AUTO
+NO_SUB = 0
+POSCTL_ORBIT = 1  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT (pymavlink names no POSCTL sub mode)
 
 
 class FlightMode(Enum):
     """The modes this autopilot flies, as (main, sub)."""
 
-    MANUAL = (MainMode.MANUAL, AutoSubMode.NONE)
-    ALTCTL = (MainMode.ALTCTL, AutoSubMode.NONE)
-    POSCTL = (MainMode.POSCTL, AutoSubMode.NONE)
-    TAKEOFF = (MainMode.AUTO, AutoSubMode.TAKEOFF)
-    HOLD = (MainMode.AUTO, AutoSubMode.LOITER)
-    MISSION = (MainMode.AUTO, AutoSubMode.MISSION)
-    RTL = (MainMode.AUTO, AutoSubMode.RTL)
-    LAND = (MainMode.AUTO, AutoSubMode.LAND)
-    OFFBOARD = (MainMode.OFFBOARD, AutoSubMode.NONE)
-    ORBIT = (MainMode.POSCTL, 1)  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT
-    STABILIZED = (MainMode.STABILIZED, AutoSubMode.NONE)
+    MANUAL = (px4.PX4_CUSTOM_MAIN_MODE_MANUAL, NO_SUB)
+    ALTCTL = (px4.PX4_CUSTOM_MAIN_MODE_ALTCTL, NO_SUB)
+    POSCTL = (px4.PX4_CUSTOM_MAIN_MODE_POSCTL, NO_SUB)
+    TAKEOFF = (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_TAKEOFF)
+    HOLD = (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_LOITER)
+    MISSION = (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_MISSION)
+    RTL = (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_RTL)
+    LAND = (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_LAND)
+    OFFBOARD = (px4.PX4_CUSTOM_MAIN_MODE_OFFBOARD, NO_SUB)
+    ORBIT = (px4.PX4_CUSTOM_MAIN_MODE_POSCTL, POSCTL_ORBIT)
+    STABILIZED = (px4.PX4_CUSTOM_MAIN_MODE_STABILIZED, NO_SUB)
 
     @property
     def custom_mode(self) -> int:
@@ -65,13 +46,13 @@ class FlightMode(Enum):
 
     @property
     def is_auto(self) -> bool:
-        return self.value[0] == MainMode.AUTO
+        return bool(self.value[0] == AUTO)
 
     @classmethod
     def from_px4(cls, main: int, sub: int) -> FlightMode | None:
         """The mode for a DO_SET_MODE (main, sub) pair, or None if this autopilot does not fly it."""
-        if main == MainMode.AUTO and sub == AutoSubMode.NONE:
-            sub = AutoSubMode.LOITER  # PX4 treats a bare AUTO request as Hold
+        if main == AUTO and sub == NO_SUB:
+            sub = px4.PX4_CUSTOM_SUB_MODE_AUTO_LOITER  # PX4 treats a bare AUTO request as Hold
         for mode in cls:
             if mode.value == (main, sub):
                 return mode

@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING, BinaryIO
 from sim.autopilot.transport import mavlink
 
 if TYPE_CHECKING:
-    from sim.autopilot.server import Server
     from sim.autopilot.transport import Address, Received
 
 M = mavlink
@@ -96,7 +95,7 @@ class LogServer:
         files = [p for p in self.directory.iterdir() if p.suffix in LOG_SUFFIXES and p.is_file()]
         return sorted(files, key=lambda p: (_time_utc(p), p.name))
 
-    def handle(self, server: Server, rec: Received) -> list[mavlink.MAVLink_message]:
+    def handle(self, rec: Received) -> list[mavlink.MAVLink_message]:
         msg = rec.msg
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mid = msg.get_msgId()

@@ -8,17 +8,30 @@ commander answers with a COMMAND_ACK for command 176, exactly as if DO_SET_MODE 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from sim.autopilot import commands
 from sim.autopilot.transport import mavlink
 
 if TYPE_CHECKING:
-    from sim.autopilot.server import Server
+    from sim.autopilot.core import Autopilot
+    from sim.autopilot.logs import LogServer
+    from sim.autopilot.telemetry import Streams
     from sim.autopilot.transport import Received
 
 M = mavlink
 NAN = math.nan
+
+
+class Server(Protocol):
+    """What these handlers use of the server loop: its autopilot, its stream table and its log server."""
+
+    @property
+    def ap(self) -> Autopilot: ...
+    @property
+    def streams(self) -> Streams: ...
+    @property
+    def logs(self) -> LogServer: ...
 
 
 def set_mode_command(msg: mavlink.MAVLink_message) -> commands.Command:
@@ -77,9 +90,9 @@ HANDLERS = {
     M.MAVLINK_MSG_ID_SET_MODE: _set_mode,
     M.MAVLINK_MSG_ID_MANUAL_CONTROL: _manual_control,
     M.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
-    M.MAVLINK_MSG_ID_LOG_REQUEST_LIST: lambda server, rec: server.logs.handle(server, rec),
-    M.MAVLINK_MSG_ID_LOG_REQUEST_DATA: lambda server, rec: server.logs.handle(server, rec),
-    M.MAVLINK_MSG_ID_LOG_REQUEST_END: lambda server, rec: server.logs.handle(server, rec),
+    M.MAVLINK_MSG_ID_LOG_REQUEST_LIST: lambda server, rec: server.logs.handle(rec),
+    M.MAVLINK_MSG_ID_LOG_REQUEST_DATA: lambda server, rec: server.logs.handle(rec),
+    M.MAVLINK_MSG_ID_LOG_REQUEST_END: lambda server, rec: server.logs.handle(rec),
 }
 MESSAGE_IDS = frozenset(HANDLERS)
 

@@ -1,40 +1,19 @@
 """PX4's flight modes and MAVLink's command results, as the companion reads and requests them.
 
 custom_mode = main << 16 | sub << 24 (PX4's px4_custom_mode.h: {uint16 reserved; uint8 main; uint8 sub}). The
-bundled simulator encodes the same numbers on its side (sim/autopilot/heartbeat_modes.py); the companion keeps
-its own copy, as MAVSDK does, because it must speak to any PX4 without importing a simulator, and
-tests/test_companion_px4.py pins the two equal.
+main and sub mode numbers are PX4's as pymavlink publishes them (mavutil's PX4_CUSTOM_MAIN_MODE_* and
+PX4_CUSTOM_SUB_MODE_AUTO_*): the companion speaks to any PX4 without importing a simulator, and the bundled one
+takes its numbers from the same place.
 """
 
 from __future__ import annotations
 
 from enum import Enum, IntEnum
 
+from pymavlink import mavutil as px4
 
-class MainMode(IntEnum):
-    """PX4_CUSTOM_MAIN_MODE_*."""
-
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-    RATTITUDE = 8
-
-
-class AutoSubMode(IntEnum):
-    """PX4_CUSTOM_SUB_MODE_AUTO_*."""
-
-    NONE = 0
-    READY = 1
-    TAKEOFF = 2
-    LOITER = 3
-    MISSION = 4
-    RTL = 5
-    LAND = 6
-    FOLLOW_TARGET = 8
+AUTO = px4.PX4_CUSTOM_MAIN_MODE_AUTO
+NO_SUB = 0
 
 
 class FlightMode(str, Enum):
@@ -57,7 +36,7 @@ class FlightMode(str, Enum):
     UNKNOWN = "UNKNOWN"
 
     @property
-    def main_sub(self) -> tuple[MainMode, AutoSubMode]:
+    def main_sub(self) -> tuple[int, int]:
         """The (main, sub) pair a DO_SET_MODE asks for (UNKNOWN has none)."""
         return _MAIN_SUB[self]
 
@@ -71,29 +50,29 @@ class FlightMode(str, Enum):
         """The mode a heartbeat's custom_mode names; UNKNOWN for a pair PX4 does not define."""
         main = (custom_mode >> 16) & 0xFF
         sub = (custom_mode >> 24) & 0xFF
-        if main == MainMode.AUTO:
+        if main == AUTO:
             return _BY_AUTO_SUB.get(sub, cls.UNKNOWN)
         return _BY_MAIN.get(main, cls.UNKNOWN)
 
 
-_MAIN_SUB: dict[FlightMode, tuple[MainMode, AutoSubMode]] = {
-    FlightMode.MANUAL: (MainMode.MANUAL, AutoSubMode.NONE),
-    FlightMode.ALTCTL: (MainMode.ALTCTL, AutoSubMode.NONE),
-    FlightMode.POSCTL: (MainMode.POSCTL, AutoSubMode.NONE),
-    FlightMode.ACRO: (MainMode.ACRO, AutoSubMode.NONE),
-    FlightMode.STABILIZED: (MainMode.STABILIZED, AutoSubMode.NONE),
-    FlightMode.RATTITUDE: (MainMode.RATTITUDE, AutoSubMode.NONE),
-    FlightMode.OFFBOARD: (MainMode.OFFBOARD, AutoSubMode.NONE),
-    FlightMode.READY: (MainMode.AUTO, AutoSubMode.READY),
-    FlightMode.TAKEOFF: (MainMode.AUTO, AutoSubMode.TAKEOFF),
-    FlightMode.HOLD: (MainMode.AUTO, AutoSubMode.LOITER),
-    FlightMode.MISSION: (MainMode.AUTO, AutoSubMode.MISSION),
-    FlightMode.RTL: (MainMode.AUTO, AutoSubMode.RTL),
-    FlightMode.LAND: (MainMode.AUTO, AutoSubMode.LAND),
-    FlightMode.FOLLOW_TARGET: (MainMode.AUTO, AutoSubMode.FOLLOW_TARGET),
+_MAIN_SUB: dict[FlightMode, tuple[int, int]] = {
+    FlightMode.MANUAL: (px4.PX4_CUSTOM_MAIN_MODE_MANUAL, NO_SUB),
+    FlightMode.ALTCTL: (px4.PX4_CUSTOM_MAIN_MODE_ALTCTL, NO_SUB),
+    FlightMode.POSCTL: (px4.PX4_CUSTOM_MAIN_MODE_POSCTL, NO_SUB),
+    FlightMode.ACRO: (px4.PX4_CUSTOM_MAIN_MODE_ACRO, NO_SUB),
+    FlightMode.STABILIZED: (px4.PX4_CUSTOM_MAIN_MODE_STABILIZED, NO_SUB),
+    FlightMode.RATTITUDE: (px4.PX4_CUSTOM_MAIN_MODE_RATTITUDE, NO_SUB),
+    FlightMode.OFFBOARD: (px4.PX4_CUSTOM_MAIN_MODE_OFFBOARD, NO_SUB),
+    FlightMode.READY: (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_READY),
+    FlightMode.TAKEOFF: (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_TAKEOFF),
+    FlightMode.HOLD: (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_LOITER),
+    FlightMode.MISSION: (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_MISSION),
+    FlightMode.RTL: (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_RTL),
+    FlightMode.LAND: (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_LAND),
+    FlightMode.FOLLOW_TARGET: (AUTO, px4.PX4_CUSTOM_SUB_MODE_AUTO_FOLLOW_TARGET),
 }
-_BY_AUTO_SUB = {int(sub): mode for mode, (main, sub) in _MAIN_SUB.items() if main == MainMode.AUTO}
-_BY_MAIN = {int(main): mode for mode, (main, _) in _MAIN_SUB.items() if main != MainMode.AUTO}
+_BY_AUTO_SUB = {sub: mode for mode, (main, sub) in _MAIN_SUB.items() if main == AUTO}
+_BY_MAIN = {main: mode for mode, (main, _) in _MAIN_SUB.items() if main != AUTO}
 
 
 def px4_mode_name(custom_mode: int) -> str:
@@ -103,7 +82,7 @@ def px4_mode_name(custom_mode: int) -> str:
         return mode.value
     main = (custom_mode >> 16) & 0xFF
     sub = (custom_mode >> 24) & 0xFF
-    return f"AUTO.{sub}" if main == MainMode.AUTO else f"MODE{main}"
+    return f"AUTO.{sub}" if main == AUTO else f"MODE{main}"
 
 
 class MavResult(IntEnum):
