@@ -29,7 +29,7 @@ def _vec3(text: str) -> tuple[float, float, float]:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected three finite numbers N,E,D (e.g. 1.0,0,0), got {text!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def _key(text: str) -> bytes:

@@ -9,10 +9,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 
 def plot_arm(out_dir: str | Path, name: str, t: np.ndarray, p: np.ndarray, p_d: np.ndarray, e1: np.ndarray,
-             eps_lo: np.ndarray, eps_hi: np.ndarray, world=None) -> list[Path]:
+             eps_lo: npt.ArrayLike, eps_hi: npt.ArrayLike, world=None) -> list[Path]:
     """Write ``<name>_path.png`` and ``<name>_error.png`` into out_dir and return their paths."""
     import matplotlib
 
@@ -28,13 +29,13 @@ def plot_arm(out_dir: str | Path, name: str, t: np.ndarray, p: np.ndarray, p_d: 
     fig, ax = plt.subplots(figsize=(5.5, 5.0))
     if world is not None:
         lo, hi = np.asarray(world.bounds_lo, float), np.asarray(world.bounds_hi, float)
-        ax.add_patch(Rectangle(lo, *(hi - lo), fill=False, ec="k", lw=1.5, label="working region"))
+        ax.add_patch(Rectangle((lo[0], lo[1]), *(hi - lo), fill=False, ec="k", lw=1.5, label="working region"))
         for ob in world.obstacles:
             if hasattr(ob, "radius"):
-                ax.add_patch(Circle(np.asarray(ob.center, float), ob.radius, fc="0.4", ec="k"))
+                ax.add_patch(Circle((float(ob.center[0]), float(ob.center[1])), ob.radius, fc="0.4", ec="k"))
             else:
                 blo, bhi = np.asarray(ob.lo, float), np.asarray(ob.hi, float)
-                ax.add_patch(Rectangle(blo, *(bhi - blo), fc="0.4", ec="k"))
+                ax.add_patch(Rectangle((blo[0], blo[1]), *(bhi - blo), fc="0.4", ec="k"))
     # The safe set D = {p_d - eps_lo < p < p_d + eps_hi}: the union of the eps boxes swept along p_d.
     idx = np.linspace(0, len(p_d) - 1, min(len(p_d), 400)).astype(int)
     boxes = [[(x - eps_lo[0], y - eps_lo[1]), (x + eps_hi[0], y - eps_lo[1]), (x + eps_hi[0], y + eps_hi[1]),

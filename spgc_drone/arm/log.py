@@ -15,6 +15,7 @@ is still the recorder's, crash-safe chunk by chunk.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -91,7 +92,7 @@ def region_world(world: World | None, vertical: bool, thickness: float = 0.05) -
         return lo.tolist(), hi.tolist()
 
     lo, hi = slab(world.bounds_lo, world.bounds_hi)
-    obstacles = []
+    obstacles: list[dict[str, Any]] = []
     for ob in world.obstacles:
         if isinstance(ob, Box):
             blo, bhi = slab(ob.lo, ob.hi)
@@ -131,8 +132,8 @@ def write_run_log(run: ArmRun, mission: ArmMissionFile, log_dir: str | Path = "l
     with Recorder.create(log_dir, mission.name, meta) as rec:
         ref_ned = plane_to_ned(run.p_d, vertical)
         sub = ref_ned[:: max(1, len(ref_ned) // 500)]
-        tube = tuple(np.tile(_axes_abs(e, vertical), (len(sub), 1)) for e in (eps_lo, eps_hi))
-        rec.scene(0.0, world, sub, tube)
+        tube_lo, tube_hi = (np.tile(_axes_abs(e, vertical), (len(sub), 1)) for e in (eps_lo, eps_hi))
+        rec.scene(0.0, world, sub, (tube_lo, tube_hi))
         rec.event(0.0, "info", f"{ev.TRACKING_START}: arm case {mission.name} ({case.controller.value})")
         tip_ned = plane_to_ned(run.p, vertical)
         was_violating = False

@@ -167,11 +167,12 @@ def run_case(case: ArmCase, seed: int = 0, duration: float | None = None) -> Arm
             x2, x2dot_0 = kin.v, kin.a
         else:
             _, x2, x2dot_0 = diff.update(p_meas, dt)
-        if spgc:
+        if ctrl is not None:  # the SP-PGC case (else the comparison law)
             out = ctrl.update(p_meas, x2, x2dot_0, tau, P_D[k], V_D[k], A_D[k])
             new_tau, du = out.u, out.du
             rec["e2"][k], rec["z"][k], rec["z_dot"][k], rec["P"][k] = out.e2, out.z, out.z_dot, out.P
         else:
+            assert jt is not None
             new_tau = jt.update(s.q, s.qd, P_D[k], V_D[k])
             du = new_tau - tau
         e1 = kin.p - P_D[k]

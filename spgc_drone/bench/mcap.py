@@ -9,7 +9,9 @@ from __future__ import annotations
 import io
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -45,6 +47,7 @@ def write_workload(log_dir: Path, seconds: float, rate_hz: float = 1000.0) -> tu
     rng = np.random.default_rng(0)
     bank = rng.normal(size=(1009, 16, 3))  # values change every step, as in a flight (a reader cannot fold them)
     q = np.array([1.0, 0.0, 0.0, 0.0])
+    q_pose = cast("Sequence[float]", q)  # an array, as a flight passes it
     n = int(seconds * rate_hz)
     eps = np.full(3, 0.05)
     k_tube = np.full(3, 0.2)
@@ -81,7 +84,7 @@ def write_workload(log_dir: Path, seconds: float, rate_hz: float = 1000.0) -> tu
             rec.signal("/reference", t, p_d=v[0], v_d=v[1], a_d=v[2], j_d=v[3])
             rec.signal("/tube", t, k_lo=k_tube + 0.01 * v[15], k_hi=k_tube - 0.01 * v[14])
             rec.signal("/truth", t, p=v[0], v=v[1], q=q, w=v[2], min_distance=0.5, collision=False)
-            rec.pose(t, v[0], q)
+            rec.pose(t, v[0], q_pose)
             rec.mavlink(t, "out", out)
         wall = time.perf_counter() - t0
         count = rec.message_count
@@ -100,7 +103,7 @@ def _container_rows(quick: bool) -> list[dict]:
     for name in ("mcap.Writer", "FastMcapWriter"):
         buf = io.BytesIO()
         if name == "mcap.Writer":
-            w = Writer(buf, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
+            w: Writer | FastMcapWriter = Writer(buf, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
         else:
             w = FastMcapWriter(buf)
         w.start()

@@ -18,7 +18,7 @@ segment is proved at once. Only segments failing that test are sampled as above.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, cast
 
 import numpy as np
 
@@ -30,6 +30,21 @@ class Reference(Protocol):
     def duration(self) -> float: ...
 
     def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+class BoundedReference(Reference, Protocol):
+    def speed_bound(self, t0: float, t1: float) -> float:
+        """An upper bound of ||v_d|| on [t0, t1]."""
+        ...
+
+
+class PiecewiseReference(BoundedReference, Protocol):
+    """A piecewise Bezier reference (planning.bezier): its knots and control points."""
+
+    knots: np.ndarray
+    ctrl: np.ndarray
+
+    def segment_of(self, t: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,8 +164,9 @@ def certify(
     bounds: list[float] = []
     hull_worst = (t0, WALL)
     if hasattr(reference, "ctrl") and hasattr(reference, "knots") and speed_bound is None:
-        knots, ctrl = reference.knots, reference.ctrl
-        j0, j1 = reference.segment_of(np.array([t0, t1]))
+        piecewise = cast(PiecewiseReference, reference)
+        knots, ctrl = piecewise.knots, piecewise.ctrl
+        j0, j1 = piecewise.segment_of(np.array([t0, t1]))
         segs = np.arange(j0, j1 + 1)
         hlo, hhi = ctrl[segs].min(axis=1) - eps_lo, ctrl[segs].max(axis=1) + eps_hi
         d, idx = world.box_distance(hlo, hhi)
@@ -162,7 +178,7 @@ def certify(
                     worst.bound, hull_worst = float(hull[k]), (float(knots[j]), int(idx[k]))
                 continue
             a, b = max(t0, float(knots[j])), min(t1, float(knots[j + 1]))
-            V = reference.speed_bound(a, b)
+            V = piecewise.speed_bound(a, b)
             bounds.append(
                 _sampled(reference, world, eps_lo, eps_hi, d_q, a, b, V, resolution, max_refine, worst)
             )
@@ -174,7 +190,7 @@ def certify(
         if speed_bound is None:
             if not hasattr(reference, "speed_bound"):
                 raise TypeError("certify: the reference has no speed_bound(); pass speed_bound=")
-            speed_bound = reference.speed_bound(t0, t1)
+            speed_bound = cast(BoundedReference, reference).speed_bound(t0, t1)
         bounds.append(
             _sampled(
                 reference,
@@ -194,6 +210,7 @@ def certify(
     g_min = worst.g_min
     ok = bound >= 0 and g_min >= 0
     p_worst, t_worst, worst_obs = worst.p, worst.t, worst.obstacle
+    assert p_worst is not None  # every path above samples, or takes the tightest hull's point
     near = world.nearest_point(p_worst, worst_obs)
     axis = int(np.argmax(np.abs(near - p_worst)))
     what = (

@@ -134,13 +134,13 @@ class World:
     # -- packed arrays, one group per shape, so every query is vectorised over obstacles ---------------
     @cached_property
     def _groups(self) -> dict[str, tuple[np.ndarray, ...]]:
-        idx = {"box": [], "sphere": [], "cylinder": []}
+        idx: dict[str, list[int]] = {"box": [], "sphere": [], "cylinder": []}
         for i, o in enumerate(self.obstacles):
             idx[{Box: "box", Sphere: "sphere", Cylinder: "cylinder"}[type(o)]].append(i)
         m = self.dim
-        ob = [self.obstacles[i] for i in idx["box"]]
-        os_ = [self.obstacles[i] for i in idx["sphere"]]
-        oc = [self.obstacles[i] for i in idx["cylinder"]]
+        ob = [o for o in self.obstacles if isinstance(o, Box)]  # in the order of idx's lists
+        os_ = [o for o in self.obstacles if isinstance(o, Sphere)]
+        oc = [o for o in self.obstacles if isinstance(o, Cylinder)]
         return {
             "box": (
                 np.array(idx["box"], int),
