@@ -2,9 +2,24 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
+
+# A small valid mission (ENU, one box): what the loader's and the CLI's bad-input tests break one key of.
+GOOD_MISSION = """version: 1
+name: good
+frame: enu
+world:
+  bounds: {lo: [0, 0, 0], hi: [10, 10, 4]}
+  obstacles:
+    - {type: box, lo: [4, 4, 0], hi: [5, 6, 3]}
+start: [1, 1, 1.5]
+goal: [8, 8, 2]
+eps: 0.05
+"""
 
 
 @contextlib.contextmanager
@@ -19,3 +34,22 @@ def flight_stack_priority() -> Iterator[None]:
     finally:
         with contextlib.suppress(OSError):
             os.setpriority(os.PRIO_PROCESS, 0, before)
+
+
+def mavsdk_session(make_drone: Callable[[asyncio.AbstractEventLoop, Any], Any], *sim_args: str) -> Iterator[Any]:
+    """A module's simulator process (``spgc sim`` with sim_args) and MAVSDK client on their own event loop
+    (``yield from`` it in a fixture); the client, the simulator and the loop are closed after."""
+    from sim.autopilot.client import SimProcess
+
+    loop = asyncio.new_event_loop()
+    sim = SimProcess(*sim_args)
+    sim.start()
+    d = None
+    try:
+        d = make_drone(loop, sim)
+        yield d
+    finally:
+        if d is not None:
+            d.mavsdk.destroy()
+        sim.stop()
+        loop.close()

@@ -17,24 +17,13 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from conftest import GOOD_MISSION as GOOD
 
 from spgc_drone.control.config import PRESETS as CONTROLLER_PRESETS
 
 CORPUS = Path(__file__).resolve().parent / "bad_inputs"
 SPGC = [sys.executable, "-m", "spgc_drone"]
 PRESETS = ", ".join(sorted(CONTROLLER_PRESETS))  # how argparse lists the choices
-
-GOOD = """version: 1
-name: good
-frame: enu
-world:
-  bounds: {lo: [0, 0, 0], hi: [10, 10, 4]}
-  obstacles:
-    - {type: box, lo: [4, 4, 0], hi: [5, 6, 3]}
-start: [1, 1, 1.5]
-goal: [8, 8, 2]
-eps: 0.05
-"""
 
 
 def corpus_cases() -> list[tuple[str, str, int, str]]:

@@ -79,38 +79,15 @@ def test_bad_bounds_are_refused():
         run_batch([BatchCase(SimConfig(), CIRCLE, 0.1, -EPS, EPS)])
 
 
-TINY = """\
-version: 1
-name: tiny-batch
-seed: 3
-sampling: random
-cases: 4
-controllers: [spgc, spgc-paper, px4, se3]
-duration: 0.6
-world:
-  bounds_lo: [0.0, -3.0, -4.0]
-  bounds_hi: [6.0, 3.0, 0.0]
-  n_cylinders: 2
-  n_boxes: 1
-  n_spheres: 0
-  start: [1.0, 0.0, -2.0]
-  goal: [5.0, 1.0, -2.0]
-eps: 0.05
-uncertainty:
-  mass_scale: {lo: 0.9, hi: 1.1}
-  wind_speed: {lo: 0.0, hi: 2.0}
-  noise_scale: [0.0, 1.0]
-  control_rate_hz: [500, 1000]
-"""
-
-
 def test_campaign_rows_match_run_scenario(tmp_path):
+    from test_campaign import TINY
+
     from spgc_drone.evaluation.batch import campaign_rows
     from spgc_drone.evaluation.campaign import run_scenario
     from spgc_drone.evaluation.spec import load_campaign, scenarios
 
     path = tmp_path / "tiny.yaml"
-    path.write_text(TINY)
+    path.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", "[spgc, spgc-paper, px4, se3]"))
     spec = load_campaign(path)
     scs = scenarios(spec)
     got = campaign_rows(spec, scs)

@@ -15,7 +15,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import flight_stack_priority
+from conftest import flight_stack_priority, mavsdk_session
 
 mavsdk = pytest.importorskip("mavsdk")
 
@@ -110,19 +110,8 @@ def log_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def drone(log_dir):
-    loop = asyncio.new_event_loop()
-    sim = SimProcess("--log-dir", str(log_dir), "--param", "RTL_RETURN_ALT=3.0", "--param", "COM_DISARM_LAND=0.5",
-                     "--param", "MPC_TKO_SPEED=2.5")
-    sim.start()
-    d = None
-    try:
-        d = Drone(loop, sim)
-        yield d
-    finally:
-        if d is not None:
-            d.mavsdk.destroy()
-        sim.stop()
-        loop.close()
+    yield from mavsdk_session(Drone, "--log-dir", str(log_dir), "--param", "RTL_RETURN_ALT=3.0",
+                              "--param", "COM_DISARM_LAND=0.5", "--param", "MPC_TKO_SPEED=2.5")
 
 
 def test_takeoff_and_land(drone):

@@ -11,6 +11,7 @@ import math
 import time
 
 import pytest
+from conftest import mavsdk_session
 
 mavsdk = pytest.importorskip("mavsdk")
 
@@ -52,18 +53,7 @@ async def first(gen, cond=lambda x: True):
 
 @pytest.fixture(scope="module")
 def drone():
-    loop = asyncio.new_event_loop()
-    sim = SimProcess("--param", "RTL_RETURN_ALT=3.0", "--param", "COM_DISARM_LAND=0.5")
-    sim.start()
-    d = None
-    try:
-        d = Drone(loop, sim)
-        yield d
-    finally:
-        if d is not None:
-            d.mavsdk.destroy()
-        sim.stop()
-        loop.close()
+    yield from mavsdk_session(Drone, "--param", "RTL_RETURN_ALT=3.0", "--param", "COM_DISARM_LAND=0.5")
 
 
 def _mode(d: Drone) -> FlightMode:

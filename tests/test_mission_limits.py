@@ -4,21 +4,10 @@ tests/test_bad_inputs.py)."""
 import codecs
 
 import pytest
+from conftest import GOOD_MISSION as GOOD
 
 from spgc_drone.mission import MissionError, load_mission
 from spgc_drone.mission.limits import log_dir_problem, url_ok
-
-GOOD = """version: 1
-name: t
-frame: enu
-world:
-  bounds: {lo: [0, 0, 0], hi: [10, 10, 4]}
-  obstacles:
-    - {type: box, lo: [4, 4, 0], hi: [5, 6, 3]}
-start: [1, 1, 1.5]
-goal: [8, 8, 2]
-eps: 0.05
-"""
 
 
 def load(tmp_path, text: str | bytes):
