@@ -7,8 +7,10 @@ import math
 import pytest
 
 from spgc_drone.log import evidence as rp
+from spgc_drone.log import report_pass
 from spgc_drone.log import report_stream as rs
 from spgc_drone.log.reader import open_log
+from spgc_drone.log.report import safety_report
 from spgc_drone.log.report_stream import safety_report_streamed
 from spgc_drone.log.synthetic import write_synthetic_run
 
@@ -36,6 +38,15 @@ def assert_same_report(path):
     rs._second_pass(again, rs._first_pass(again))  # streamed, not the full-array fallback
     assert streamed.text() == full.text()
     assert differences(full.to_dict(), streamed.to_dict()) == []
+    try:  # the one pass, where it applies (else the report reads the log twice, as above)
+        one = report_pass.safety_report_one_pass(open_log(path))
+    except report_pass.NotOnePass:
+        one = None
+    assert one is not None or full.source != "truth"  # a log with ground truth is read once
+    if one is not None:
+        assert one.text() == full.text()
+        assert differences(full.to_dict(), one.to_dict()) == []
+    assert safety_report(open_log(path)).text() == full.text()
     return streamed
 
 

@@ -139,6 +139,7 @@ class RunLog:
             if ch.topic not in self._by_topic or log.counts.get(cid):
                 self._by_topic[ch.topic] = cid
         self.unix_epoch_ns = int(self.metadata.get("unix_epoch_ns") or 0)
+        self.stream_chunk = -1  # the last chunk of the batch stream() yielded last
 
     def _count(self, cid: int) -> int:
         return self._f.counts.get(cid, 0)
@@ -237,21 +238,22 @@ class RunLog:
 
     def _chunks_of(
         self, cids: set[int], batch_bytes: int = 8 << 20
-    ) -> Iterator[tuple[bytearray, np.ndarray, dict[int, tuple]]]:
-        """Batches of consecutive chunks, in file order: (raw, raw as uint8, {channel: (record offsets in raw,
-        heads)}) for the channels in ``cids`` with messages there. A batch is a few MB of chunks decompressed
-        into one reused buffer (per-call numpy overhead is paid per batch, not per chunk; no fresh memory per
-        chunk). The buffer is overwritten by the next batch: callers copy what they keep."""
+    ) -> Iterator[tuple[bytearray, np.ndarray, dict[int, tuple], int]]:
+        """Batches of consecutive chunks, in file order: (raw, raw as uint8, {channel: (record offsets in
+        raw, heads)}, the batch's last chunk number) for the channels in ``cids`` with messages there. A
+        batch is a few MB of chunks decompressed into one reused buffer (per-call numpy overhead is paid per
+        batch, not per chunk; no fresh memory per chunk). The buffer is overwritten by the next batch:
+        callers copy what they keep."""
         buf = bytearray(batch_bytes + (1 << 20))
         view = memoryview(buf)
         offs: dict[int, list[np.ndarray]] = {}
         base = 0
         first = -1
 
-        def batch(last: int) -> tuple[bytearray, np.ndarray, dict[int, tuple]]:
+        def batch(last: int) -> tuple[bytearray, np.ndarray, dict[int, tuple], int]:
             arr = np.frombuffer(buf, np.uint8, count=base)
             where = f"{self.path}: chunk {first}" + (f"-{last}" if last > first else "")
-            return buf, arr, self._batch_heads(arr, offs, where)
+            return buf, arr, self._batch_heads(arr, offs, where), last
 
         last = -1
         for k, ref in enumerate(self._f.chunks):
@@ -305,7 +307,7 @@ class RunLog:
         """(log times in sim s, sequences, payloads) of every message of a topic, in file order."""
         cid = self._channel(topic)
         times, seqs, payloads = [], [], []
-        for raw, _, per in self._chunks_of({cid}):
+        for raw, _, per, _ in self._chunks_of({cid}):
             offs, h = per[cid]
             times.append(h["log_time"])
             seqs.append(h["sequence"])
@@ -319,13 +321,13 @@ class RunLog:
     def log_times(self, topic: str) -> np.ndarray:
         """MCAP log_time of each message, sim seconds."""
         cid = self._channel(topic)
-        parts = [per[cid][1]["log_time"] for _, _, per in self._chunks_of({cid})]
+        parts = [per[cid][1]["log_time"] for _, _, per, _ in self._chunks_of({cid})]
         return self._times(np.concatenate(parts)) if parts else np.zeros(0)
 
     def sequences(self, topic: str) -> np.ndarray:
         """MCAP sequence of each message (the recorder's run-wide counter)."""
         cid = self._channel(topic)
-        parts = [per[cid][1]["sequence"] for _, _, per in self._chunks_of({cid})]
+        parts = [per[cid][1]["sequence"] for _, _, per, _ in self._chunks_of({cid})]
         return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
 
     def _wanted(self, topics: Iterable[str] | Mapping[str, Iterable[str] | None],
@@ -372,9 +374,21 @@ class RunLog:
             by_cid[cid] = (topic, cls, None if _field_names(cls) is None else names)
         if not by_cid:
             return
-        for raw, arr, per in self._chunks_of(set(by_cid)):
+        for raw, arr, per, last in self._chunks_of(set(by_cid)):
+            self.stream_chunk = last
             yield {by_cid[cid][0]: self._decode_batch(raw, arr, offs, h, by_cid[cid][1], by_cid[cid][2])
                    for cid, (offs, h) in per.items()}
+
+    def last_chunk(self, topic: str) -> int:
+        """The number of the last chunk that may hold messages of ``topic`` (-1: none). While stream() runs,
+        ``stream_chunk`` is the last chunk of the batch just yielded: a topic whose last chunk is at or before
+        it has no messages still to come (what lets a one-pass reader judge a sample without waiting for the
+        end of the log)."""
+        if not self.has(topic):
+            return -1
+        cid = self._channel(topic)
+        return max((k for k, ref in enumerate(self._f.chunks) if ref.channels is None or cid in ref.channels),
+                   default=-1)
 
     def _todo(self, wanted: dict[str, set[str] | None]) -> dict[str, dict[str, Any]]:
         """What load() still has to decode: per topic, the fields not in the cache (None: all)."""

@@ -35,7 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from spgc_drone.log import report_stream
+from spgc_drone.log import report_pass, report_stream
 from spgc_drone.log.evidence import AxisReport, PhaseReport, SafetyReport
 from spgc_drone.log.reader import RunLog
 
@@ -43,9 +43,13 @@ __all__ = ["AxisReport", "Comparison", "PhaseReport", "SafetyReport", "compare_r
 
 
 def safety_report(run: RunLog) -> SafetyReport:
-    """Judge one run (see module docstring), chunk by chunk: memory is running reductions and the sample
-    times, whatever the length of the log (spgc_drone.log.report_stream)."""
-    return report_stream.safety_report_streamed(run)
+    """Judge one run (see module docstring) in one pass over the chunks: memory is running reductions and a
+    batch, whatever the length of the log (spgc_drone.log.report_pass; the logs it cannot reduce in one pass
+    are read twice, spgc_drone.log.report_stream)."""
+    try:
+        return report_pass.safety_report_one_pass(run)
+    except report_pass.NotOnePass:
+        return report_stream.safety_report_streamed(run)
 
 
 @dataclass(frozen=True)

@@ -419,3 +419,90 @@ class Theorem1Running:
         if not self.pairs:
             return _skip("no consecutive controller samples")
         return _outcome(self.sup, self.t_sup, self.pairs, self.law, self.names, self.where)
+
+
+DT_GROUPS_MAX = 4096
+"""Distinct sample times a one-pass check keeps apart; a log with more (irregular times) is read twice."""
+
+
+def median_of_counts(counts: dict[float, int]) -> float:
+    """np.median of the values counted in ``counts`` (value -> how many), 0.0 if none."""
+    if not counts:
+        return 0.0
+    vals = np.array(sorted(counts))
+    cum = np.cumsum([counts[v] for v in vals.tolist()])
+    n = int(cum[-1])
+
+    def at(i: int) -> float:
+        return float(vals[int(np.searchsorted(cum, i, side="right"))])
+
+    return at(n // 2) if n % 2 else float(np.mean(np.array([at(n // 2 - 1), at(n // 2)])))
+
+
+def count_steps(counts: dict[float, int], dt: np.ndarray) -> None:
+    """Add the sample times ``dt`` to the counts of each distinct value."""
+    if len(dt):
+        u, c = np.unique(dt, return_counts=True)
+        for v, k in zip(u.tolist(), c.tolist(), strict=True):
+            counts[v] = counts.get(v, 0) + k
+
+
+class Theorem1Grouped(Theorem1Running):
+    """Theorem1Running in one pass: the median step is known only at the end, so the pairs are folded per
+    distinct sample time (count, first max per axis and its time) and the ones within 1.5 steps are combined
+    at the end: the same pairs and sup as the whole-array check. ``too_many`` says the times were too irregular
+    to keep apart (more than DT_GROUPS_MAX distinct values)."""
+
+    def __init__(self, law: LawFlown | str, fields_ok: bool, names: list[str], where: str) -> None:
+        super().__init__(law, fields_ok, 0.0, names, where)
+        self.steps: dict[float, int] = {}  # every positive sample time of the stream -> count
+        self.groups: dict[float, tuple[int, np.ndarray, np.ndarray]] = {}  # dt -> pairs, sup, t_sup
+        self.too_many = False
+
+    def add(self, pos: dict[str, np.ndarray], use: np.ndarray) -> None:
+        if not self.fields_ok or isinstance(self.law, str) or not len(use):
+            return
+        law = self.law
+        self.used += int(use.sum())
+        if use.any():
+            sub = {f: pos[f][use] for f in POSITION_FIELDS}
+            self.res = float(np.maximum(self.res, _law_residual(sub, law, np.ones(len(sub["e1"]), bool))))
+            self.x2max = float(np.maximum(self.x2max, np.max(np.abs(sub["x2dot_0"]))))
+        t, x2, du = np.asarray(pos["t"], float), pos["x2dot_0"], pos["du"]
+        if self.prev is not None:
+            t0, u0, x0, d0 = self.prev
+            t, use = np.concatenate([[t0], t]), np.concatenate([[u0], use])
+            x2, du = np.concatenate([x0[None], x2]), np.concatenate([d0[None], du])
+        self.prev = (float(t[-1]), bool(use[-1]), np.array(x2[-1]), np.array(du[-1]))
+        if len(t) < 2:
+            return
+        dt = np.diff(t)
+        count_steps(self.steps, dt[dt > 0])
+        ok = (dt > 0) & use[:-1] & use[1:]
+        if not ok.any():
+            return
+        d = np.abs(x2[1:][ok] - x2[:-1][ok] - du[:-1][ok] @ law.gbar.T)
+        tk, dk = t[:-1][ok], dt[ok]
+        u, inv = np.unique(dk, return_inverse=True)
+        for g, v in enumerate(u.tolist()):
+            sel = inv == g if len(u) > 1 else slice(None)
+            n, sup, t_sup = self.groups.get(v) or (0, np.full(d.shape[1], -np.inf), np.full(d.shape[1], np.nan))
+            _first_max(sup, t_sup, d[sel], tk[sel])
+            self.groups[v] = (n + int(np.count_nonzero(sel)) if len(u) > 1 else n + len(tk), sup, t_sup)
+        self.too_many = self.too_many or len(self.groups) > DT_GROUPS_MAX or len(self.steps) > DT_GROUPS_MAX
+
+    def result(self) -> Theorem1Check:
+        step = median_of_counts(self.steps)
+        m = len(self.names)
+        self.sup, self.t_sup, self.pairs = np.full(m, -np.inf), np.full(m, np.nan), 0
+        for v in sorted(self.groups):
+            if not v <= 1.5 * step:
+                continue
+            n, sup, t_sup = self.groups[v]
+            self.pairs += n
+            for k in range(m):  # as np.argmax over all the pairs in time order: the first NaN, else the first max
+                a, ta, b, tb = self.sup[k], self.t_sup[k], sup[k], t_sup[k]
+                if np.isnan(b) and (not np.isnan(a) or tb < ta) or (not np.isnan(a) and not np.isnan(b)
+                                                                    and (b > a or (b == a and tb < ta))):
+                    self.sup[k], self.t_sup[k] = b, tb
+        return super().result()
