@@ -266,14 +266,14 @@ class RunLog:
             if size > len(buf):
                 buf = bytearray(size)
                 view = memoryview(buf)
-            n, ents = self._f.read_into(k, view[base:])
+            n, ents = self._f.read_into(k, view[base:], cids)
             mine = {cid: e for cid, e in ents.items() if cid in cids and len(e)}
             if not mine:
                 continue
             if first < 0:
                 first = k
             for cid, e in mine.items():
-                offs.setdefault(cid, []).append(np.sort(e[:, 1].astype(np.int64)) + base)  # file order
+                offs.setdefault(cid, []).append(e[:, 1] + np.uint64(base))  # sorted per batch: file order
             base += n
             last = k
             if base >= batch_bytes:
@@ -287,7 +287,7 @@ class RunLog:
         """{channel: (record offsets, message heads)} of a batch, checked against the batch's bytes."""
         out = {}
         for cid, pieces in offs.items():
-            o = np.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+            o = np.sort(np.concatenate(pieces) if len(pieces) > 1 else pieces[0]).astype(np.int64)
             try:
                 h = heads(arr, o)
             except LogFormatError as exc:

@@ -77,14 +77,19 @@ class _Window:
         self.cols: dict[str, np.ndarray] = {}
 
     def add(self, t: np.ndarray, cols: dict[str, np.ndarray]) -> None:
+        """Append a batch's rows: views of the batch while the window was empty (``detach`` copies what is
+        left of them before the next batch overwrites its buffer)."""
         if not len(t):
             return
         if not len(self.t):
-            self.t = np.array(t, float)
-            self.cols = {n: np.array(cols[n]) for n in self.names}
+            self.t, self.cols = t, {n: cols[n] for n in self.names}
             return
         self.t = np.concatenate([self.t, t])
         self.cols = {n: np.concatenate([self.cols[n], np.asarray(cols[n])]) for n in self.names}
+
+    def detach(self) -> None:
+        self.t = np.array(self.t, float)
+        self.cols = {n: np.array(v) for n, v in self.cols.items()}
 
     def keep_from(self, i: int) -> None:
         if i > 0:
@@ -240,6 +245,8 @@ class _Pass:
             for topic in self.present:
                 self.finished[topic] = self.last_chunk[topic] <= chunk
             self._judge_ready()
+            for w in self._windows():
+                w.detach()
         self.finished = dict.fromkeys(TOPICS, True)
         self._judge_ready()
         if self.clearance is not None:
@@ -273,20 +280,30 @@ class _Pass:
 
     def _add_truth(self, t: np.ndarray, prev: np.ndarray, cols: dict[str, np.ndarray]) -> None:
         keep = prev[1:] > prev[:-1]  # /truth samples count once per time
-        tu = t[keep]
+        if not keep.all():
+            cols = {k: np.asarray(v)[keep] for k, v in cols.items()}
+        tu = cols["t"] = t[keep]
         before = [self.last[TRUTH]] if self.last[TRUTH] > -np.inf else []
         th.count_steps(self.truth_steps, np.diff(np.concatenate([before, tu])))
         self.phase_truth += np.bincount(self.phase_of(tu), minlength=self.n_ph)[: self.n_ph]
         if self.clearance is not None:
-            self.clearance.feed(tu, cols, keep)
+            self.clearance.feed(tu, cols)
         if self.judge is not None:
-            self.judge.drv.add(tu, {"p": np.asarray(cols["p"])[keep]})
+            self.judge.drv.add(tu, cols)
 
     @property
     def ref(self) -> _Window:
         if not hasattr(self, "_ref"):
             self._ref = _Window(("p_d",) if "p_d" in self.fields[REF] else ())
         return self._ref
+
+    def _windows(self) -> list[_Window]:
+        out = [self.ref]
+        if self.judge is not None:
+            out += [w for w in (self.judge.drv, self.judge.bound, self.judge.tube) if w is not None]
+        if self.controller is not None:
+            out.append(self.controller.rows)
+        return out
 
     def _safe(self, topics: tuple[str, ...]) -> float:
         """Samples before this time have every row of ``topics`` they need already read."""
@@ -495,31 +512,32 @@ class _Clearance:
         self.prev_row: tuple[float, np.ndarray] | None = None  # (t, p) of the last sample read
         self.touch: dict[str, Any] | None = None  # the last sample off the floor, the one before, the next time
 
-    def feed(self, t: np.ndarray, cols: dict[str, np.ndarray], keep: np.ndarray) -> None:
+    def feed(self, t: np.ndarray, cols: dict[str, np.ndarray]) -> None:
+        """One batch of ground-truth samples, one per time."""
         n = len(t)
         if not n:
             return
-        p = np.asarray(cols["p"])[keep] if "p" in cols else None
+        p = np.asarray(cols["p"]) if "p" in cols else None
         phase_idx = self.p.phase_of(t)
         obs = None
         if self.min_distance:
-            obs = np.asarray(cols["min_distance"], float)[keep].reshape(n, -1).min(axis=1)
+            obs = np.asarray(cols["min_distance"], float).reshape(n, -1).min(axis=1)
         elif self.world is not None:
             obs = self.world.signed_distance(p) - self.d_q
         if obs is not None:
             self.obstacle = _first_min(self.obstacle, obs, t)
             _fold_phase(self.phase_obstacle, phase_idx, obs, np.minimum)
         if "collision" in cols:
-            fl = np.asarray(cols["collision"], bool)[keep]
+            fl = np.asarray(cols["collision"], bool)
             starts = np.flatnonzero(fl & ~np.concatenate([[self.prev_collision], fl[:-1]]))
             self.collisions += t[starts].tolist()
             self.prev_collision = bool(fl[-1])
-        self._floor(t, p, cols, keep, obs, phase_idx)
+        self._floor(t, p, cols, obs, phase_idx)
         if p is not None:
             self.prev_row = (float(t[-1]), np.array(p[-1]))
 
-    def _floor(self, t: np.ndarray, p: np.ndarray | None, cols: dict[str, np.ndarray], keep: np.ndarray,
-               obs: np.ndarray | None, phase_idx: np.ndarray) -> None:
+    def _floor(self, t: np.ndarray, p: np.ndarray | None, cols: dict[str, np.ndarray], obs: np.ndarray | None,
+               phase_idx: np.ndarray) -> None:
         gz = self.p.ground_z
         off = np.zeros(0, np.int64)
         if gz is not None and p is not None:
@@ -527,7 +545,7 @@ class _Clearance:
         if self.touch is not None and self.touch["next"] is None:
             self.touch["next"] = float(t[0])
         if off.size and p is not None:
-            self._touch_rows(t, p, cols, keep, int(off[-1]))
+            self._touch_rows(t, p, cols, int(off[-1]))
             if self.off_first is None:
                 self.off_first = float(t[off[0]])
         if not self.floor:
@@ -552,9 +570,8 @@ class _Clearance:
         after = t >= self.off_first if self.off_first is not None else np.zeros(len(t), bool)
         return self.p.airborne[phase_idx] & after
 
-    def _touch_rows(self, t: np.ndarray, p: np.ndarray, cols: dict[str, np.ndarray], keep: np.ndarray,
-                    j: int) -> None:
-        v = np.asarray(cols["v"])[keep][j] if "v" in cols else None
+    def _touch_rows(self, t: np.ndarray, p: np.ndarray, cols: dict[str, np.ndarray], j: int) -> None:
+        v = np.asarray(cols["v"])[j] if "v" in cols else None
         before: tuple[float, np.ndarray] | None = self.prev_row
         if j > 0:
             before = (float(t[j - 1]), np.array(p[j - 1]))
@@ -599,8 +616,6 @@ class _Controller:
     def __init__(self, p: _Pass) -> None:
         self.p = p
         f, m = p.fields[POS], p.m
-        names = [n for n in (*th.POSITION_FIELDS, "violation") if n in f]
-        self.rows = _Window(tuple(names))
         self.e1 = "e1" in f and p.shapes[POS].get("e1") == (m,)
         self.e1_max = np.full(m, -np.inf)
         self.any_use = False
@@ -617,6 +632,8 @@ class _Controller:
                        np.broadcast_to(np.asarray(p.meta["eps_hi"], float), (m,)))
             self.theorem = th.Theorem1Grouped(rp.theorem_law(p.meta, eps), set(th.POSITION_FIELDS) <= f,
                                               p.names, "")
+        checks = self.theorem is not None and self.theorem.fields_ok and not isinstance(self.theorem.law, str)
+        self.rows = _Window(tuple(n for n in (*(th.POSITION_FIELDS if checks else ("e1",)), "violation") if n in f))
 
     def ready(self, safe: float) -> None:
         rows = self.rows

@@ -109,9 +109,11 @@ class LogFile:
             ref.usize = struct.unpack_from("<Q", head, 16)[0] if len(head) == 24 else 0
         return ref.usize
 
-    def read_into(self, k: int, out: memoryview) -> tuple[int, dict[int, np.ndarray]]:
+    def read_into(self, k: int, out: memoryview,
+                  cids: set[int] | None = None) -> tuple[int, dict[int, np.ndarray]]:
         """Decompress chunk k into ``out`` (a reused buffer: no fresh memory per chunk) and return its size
-        and its message index entries, with one read of the chunk and its indexes when they are adjacent."""
+        and its message index entries (of the channels ``cids`` only, if given), with one read of the chunk
+        and its indexes when they are adjacent."""
         ref = self.chunks[k]
         if ref.loose is not None or ref.walked is not None or not ref.index_length:
             raw = self.raw(k)
@@ -122,7 +124,7 @@ class LogFile:
         rec = memoryview(block)[: ref.length]
         usize = self._decompress_record(k, rec, out)
         index = block[ref.length :] if adjacent else self.pread(ref.index_start, ref.index_length)
-        return usize, _parse_index(index)
+        return usize, _parse_index(index, cids)
 
     def _decompress_record(self, k: int, rec, out: memoryview | None = None):
         ref = self.chunks[k]
@@ -170,16 +172,24 @@ class LogFile:
         return int(sum(self.counts.values()))
 
 
-def _parse_index(block: bytes) -> dict[int, np.ndarray]:
-    """The MessageIndex records of one chunk: per channel, (log_time, offset) uint64 (n, 2)."""
+_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel, bytes of entries
+
+
+def _parse_index(block: bytes, cids: set[int] | None = None) -> dict[int, np.ndarray]:
+    """The MessageIndex records of one chunk: per channel (of ``cids`` if given), (log_time, offset) uint64
+    (n, 2)."""
     out: dict[int, np.ndarray] = {}
     pos = 0
-    while pos + 15 <= len(block):
-        op, ln = _REC.unpack_from(block, pos)
-        if op != Opcode.MESSAGE_INDEX or pos + 9 + ln > len(block):
+    size = len(block)
+    unpack = _INDEX_HEAD.unpack_from
+    while pos + 15 <= size:
+        op, ln, cid, n = unpack(block, pos)
+        if op != Opcode.MESSAGE_INDEX or pos + 9 + ln > size:
             break
-        cid, n = struct.unpack_from("<HI", block, pos + 9)
-        out[cid] = np.frombuffer(block, "<u8", count=n // 8, offset=pos + 15).reshape(-1, 2)
+        if n and (cids is None or cid in cids):
+            out[cid] = np.frombuffer(block, "<u8", count=n // 8, offset=pos + 15).reshape(-1, 2)
+        elif cids is None:
+            out[cid] = np.zeros((0, 2), np.uint64)
         pos += 9 + ln
     return out
 
