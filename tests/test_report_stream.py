@@ -83,3 +83,31 @@ def test_short_logs_of_every_shape_report_the_same(tmp_path, kind):
     args = {"clean": {}, "arm": {"m": 2, "eps": 0.3}, "cut short": {"flight_end": None}}[kind]
     rep = assert_same_report(write_synthetic_run(tmp_path, 2.5, mavlink=False, **args).path)
     assert rep.verdict == {"clean": "PASS", "arm": "PASS", "cut short": "INCOMPLETE"}[kind]
+
+
+def _peak_bytes(report, path) -> int:
+    """tracemalloc's peak while ``report`` judges the log (the file opened and its events read before)."""
+    import tracemalloc
+
+    run = open_log(path)
+    _ = run.events, run.metadata
+    tracemalloc.start()
+    try:
+        rep = report(run)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert rep.verdict == "PASS"
+    return peak
+
+
+def test_the_one_pass_report_holds_no_memory_that_grows_with_the_log(tmp_path_factory):
+    # 30 s and 90 s at 1 kHz: both span several full reading batches, so only the length differs
+    short, long = (write_synthetic_run(tmp_path_factory.mktemp(f"len{s:.0f}"), s, mavlink=False).path
+                   for s in (30.0, 90.0))
+    extra = 60_000  # ground-truth samples the long log has more
+    grown = _peak_bytes(safety_report, long) - _peak_bytes(safety_report, short)
+    # the two-pass reader keeps 8 bytes of sample time a step (and a flag or two): the same measurement sees it
+    grown_twice = _peak_bytes(safety_report_streamed, long) - _peak_bytes(safety_report_streamed, short)
+    assert grown_twice > 8 * extra
+    assert grown < 2 * extra, f"the one-pass report's peak grew {grown} bytes for {extra} more samples"
