@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spgc_drone.control import blf
+from spgc_drone.control import blf, tvblf
 from spgc_drone.geometry import SCALAR, Elementwise
 
 
@@ -216,6 +216,7 @@ class SPGCController:
             for lo, hi in zip(self._lo, self._hi, strict=True)
         ]
         self._cap_terms = [None if c is None else (c[0], c[1], self._P_max) for c in self._caps]
+        self._P_max_tv = float(gains.P_max) if (gains.barrier and gains.P_max is not None) else None
 
     @property
     def caps(self) -> list[tuple[float, float] | None]:
@@ -223,11 +224,14 @@ class SPGCController:
         where there is no cap (no barrier, or P_max unset)."""
         return list(self._caps)
 
-    def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None) -> SPGCOutput:
+    def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None, bound=None) -> SPGCOutput:
         """One sample of (21)-(22) from the measured x1, x2, the one-step-backward x2dot_0, u_0 and the reference.
 
         ``e_sched`` (None: e1 itself) is the error the barrier's gain P (and phi' of z_dot) is evaluated on;
         the law then uses phi = e1 / P(e_sched). With e_sched = e1 this is the paper's law exactly.
+        ``bound`` (None: the gains' constant eps) is this sample's moving bound, six per-axis sequences
+        (eps_lo, eps_hi, their rates, their second derivatives): the time-varying barrier of
+        spgc_drone.control.tvblf, the cap still P_max.
         """
         m = self.m
         e1 = [0.0] * m
@@ -242,9 +246,14 @@ class SPGCController:
         for i in range(m):
             e = float(x1[i]) - float(p_d[i])
             es = None if e_sched is None else float(e_sched[i])
-            w[i], z[i], zd[i], e2[i], Ps[i], inside, margin[i] = law_terms(
-                e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), self._lo[i], self._hi[i],
-                self._L1[i], self._K1[i], self._L2[i], barrier, self._cap_terms[i], es)
+            if bound is None:
+                w[i], z[i], zd[i], e2[i], Ps[i], inside, margin[i] = law_terms(
+                    e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), self._lo[i], self._hi[i],
+                    self._L1[i], self._K1[i], self._L2[i], barrier, self._cap_terms[i], es)
+            else:
+                w[i], z[i], zd[i], e2[i], Ps[i], inside, margin[i] = tvblf.law_terms_tv(
+                    e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), *(b[i] for b in bound),
+                    self._L1[i], self._K1[i], self._L2[i], barrier, self._P_max_tv, es)
             e1[i] = e
             violation = violation or not inside
         du = apply_pinv(self._pinv_rows, w)

@@ -50,13 +50,16 @@ class VehicleMeasurement:
 
 @dataclass(slots=True)
 class Reference:
-    """p_d and its first three derivatives at one instant, and the heading."""
+    """p_d and its first three derivatives at one instant, and the heading; ``bound`` (None: the controller's
+    constant eps) is the safety bound in force now, a moving one: per axis eps_lo, eps_hi, their first and
+    second derivatives (six sequences of 3, spgc_drone.planning.tvbound)."""
 
     p: Sequence[float]
     v: Sequence[float]
     a: Sequence[float]
     j: Sequence[float]
     yaw: float = 0.0
+    bound: tuple | None = None
 
 
 @dataclass(slots=True)
@@ -152,6 +155,7 @@ class SPGCQuadController:
         self._u_max = 0.95 * self.allocation.thrust_scale
         self._u_up_min = MIN_THRUST_FRACTION * self.vehicle.mass * self.vehicle.gravity
         self._dt_nominal = 1.0 / rate_hz
+        self._design_fraction = float(config.position.design_fraction)
         self._t_prev: float | None = None
         self.dt = self._dt_nominal  # the last sample's interval
 
@@ -202,7 +206,11 @@ class SPGCQuadController:
         u_real = [-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total]
         x2dot_0, u_0 = self.estimator.update(a_world, u_real, dt)
         e_sched = self._schedule_error(meas, ref) if self._sched_wc is not None else None
-        out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a, e_sched)
+        bound = ref.bound
+        if bound is not None:  # the law runs on design_fraction of the safety bound, as position_gains does
+            f = self._design_fraction
+            bound = tuple([f * float(x) for x in b] for b in bound)
+        out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a, e_sched, bound)
         u, saturated = self._limit(out.u)
         u_dot = None
         if self.config.position.jerk_feedforward:
