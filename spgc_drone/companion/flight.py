@@ -40,6 +40,7 @@ from spgc_drone.companion.timeline import SampledTimeline, Warp, warped
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
 from spgc_drone.log import events as ev
 from spgc_drone.planning.bezier import PiecewiseBezier
+from spgc_drone.planning.tvbound import corridor_bound
 from spgc_drone.planning.whole_flight import FlightPlan, descent_from, plan_flight
 
 
@@ -114,11 +115,12 @@ class FlightRunner:
     """Flies one mission's whole-flight plan over a MAVLink link, logging everything to ``recorder`` (or None).
 
     ``plan``: a spgc_drone.planning FlightPlan, or a track Plan (wrapped here in its take-off and landing).
+    ``bound``: the mission's ``bound: corridor`` schedule if already built (else built here from the plan).
     """
 
     def __init__(self, link: MavlinkLink, mission, plan, controller: SPGCQuadController | None, recorder,
                  options: FlightOptions, world=None,
-                 progress: Callable[[str], None] | None = None) -> None:
+                 progress: Callable[[str], None] | None = None, bound=None) -> None:
         self.link = link
         self.mission = mission
         if not isinstance(plan, FlightPlan):
@@ -162,6 +164,8 @@ class FlightRunner:
         self._paused_from = Phase.TAKEOFF
         self.eps_lo = np.asarray(mission.eps_lo, float)
         self.eps_hi = np.asarray(mission.eps_hi, float)
+        spec = getattr(mission, "bound", None)  # `bound: corridor`: eps(t) from the plan, fed with the reference
+        self.bound = bound if bound is not None or spec is None else corridor_bound(plan, spec, options.rate_hz)
         self.max_flight_time = (options.max_flight_time if options.max_flight_time is not None
                                 else 2.0 * plan.duration + 30.0)
         self._mav = link.mav
@@ -317,6 +321,7 @@ class FlightRunner:
             if self._descent is not None:
                 p, v, a, j = (x[0].tolist() for x in self._descent.evaluate(np.array([self.t - self._descent_t0])))
                 return Reference(p=p, v=v, a=a, j=j), None
+            r, r_dot = 1.0, 0.0
             if self._warp is not None:
                 sigma, r, r_dot, r_ddot = self._warp.at(self.t)
                 p, v, a, j = warped(self.flight_plan.reference, sigma, r, r_dot, r_ddot)
@@ -326,7 +331,8 @@ class FlightRunner:
                 sigma = self.t - self._t0
                 p, v, a, j = sampled.at(sigma)
             tube = self._sampled.tube_at(sigma) if self.phase is Phase.TRACK and self._sampled else None
-            return Reference(p=p, v=v, a=a, j=j), tube
+            bound = None if self.bound is None else self.bound.at(sigma, r, r_dot)
+            return Reference(p=p, v=v, a=a, j=j, bound=bound), tube
         if self._hold_p is None or self.phase in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARMING,
                                                    Phase.OFFBOARD_SWITCH):
             self._hold_p = tuple(meas.p)
@@ -341,29 +347,30 @@ class FlightRunner:
     def _log_sample(self, meas, ref, tube, step) -> None:
         rec = self.rec
         e = [meas.p[i] - ref.p[i] for i in range(3)]
+        eps_lo, eps_hi = (self.eps_lo, self.eps_hi) if ref.bound is None else (ref.bound[0], ref.bound[1])
         if rec is not None:
             rec.signal("/reference", self.t, p_d=ref.p, v_d=ref.v, a_d=ref.a, j_d=ref.j)
             if tube is not None:
                 rec.signal("/tube", self.t, k_lo=tube[0], k_hi=tube[1])
             if step is not None and not hasattr(step, "attitude"):  # a registry baseline: its error only
-                rec.signal("/control/position", self.t, e1=step.position.e1, eps_lo=self.eps_lo,
-                           eps_hi=self.eps_hi, violation=bool(step.position.violation))
+                rec.signal("/control/position", self.t, e1=step.position.e1, eps_lo=eps_lo,
+                           eps_hi=eps_hi, violation=bool(step.position.violation))
             elif step is not None:
                 o = step.position
                 rec.signal("/control/position", self.t, e1=o.e1, e2=o.e2, P=o.P, z=o.z, z_dot=o.z_dot,
-                           u=step.u_applied, du=o.du, x2dot_0=step.x2dot_0, u_0=step.u_0, eps_lo=self.eps_lo,
-                           eps_hi=self.eps_hi, violation=bool(o.violation), margin=o.margin)
+                           u=step.u_applied, du=o.du, x2dot_0=step.x2dot_0, u_0=step.u_0, eps_lo=eps_lo,
+                           eps_hi=eps_hi, violation=bool(o.violation), margin=o.margin)
                 a = step.attitude
                 rec.signal("/control/attitude", self.t, q_des=step.q_des, omega=meas.gyro,
                            alpha_des=a.alpha_des, alpha_f=a.alpha_f, tau=a.tau, thrust=step.thrust)
             if self.samples % 20 == 0:
                 rec.pose(self.t, meas.p, meas.q)
-        self._check_margin(e)
+        self._check_margin(e, eps_lo, eps_hi)
 
-    def _check_margin(self, e) -> None:
-        """Safety events: a violation of the bound, or a margin under the threshold (a predicted one)."""
+    def _check_margin(self, e, eps_lo, eps_hi) -> None:
+        """Safety events: a violation of the bound in force, or a margin under the threshold (a predicted one)."""
         for i, axis in enumerate("xyz"):
-            lo, hi = self.eps_lo[i], self.eps_hi[i]
+            lo, hi = eps_lo[i], eps_hi[i]
             margin = min(hi - e[i], e[i] + lo)
             warn = margin < self.opt.margin_threshold * min(lo, hi)
             if warn and not self._in_warning[i]:

@@ -35,6 +35,7 @@ from spgc_drone.mission import MissionError, load_mission
 from spgc_drone.mission.limits import log_dir_error
 from spgc_drone.mission.schema import Mission
 from spgc_drone.planning import PlanError, plan_mission, plan_mission_flight
+from spgc_drone.planning.tvbound import corridor_bound
 
 LOCKSTEP_TELEMETRY_TIMEOUT = 10.0
 """Lockstep: the vehicle waits for the companion, so a long gap (a busy machine) is harmless (wall s)."""
@@ -120,6 +121,7 @@ class _Flight:
     link: MavlinkLink | None = None
     pending: list = field(default_factory=list)
     runner: FlightRunner | None = None
+    bound: Any = None  # `bound: corridor`: the proved eps(t) schedule (spgc_drone.planning.tvbound)
 
 
 def _say(req: FlyRequest, text: str) -> None:
@@ -231,6 +233,8 @@ def _plan(req: FlyRequest, f: _Flight) -> None:
     try:
         plan = plan_mission(mission)
         flight_plan = plan_mission_flight(mission, plan, CAPTURE_TIME)
+        if mission.bound is not None:
+            f.bound = corridor_bound(flight_plan, mission.bound, mission.sim.rate_hz)
     except PlanError as exc:
         raise _stop(ExitCode.REFUSED, str(exc)) from exc
     _say(req, f"plan: {plan.length:.1f} m in {plan.duration:.1f} s, min tube margin per axis "
@@ -240,6 +244,10 @@ def _plan(req: FlyRequest, f: _Flight) -> None:
     _say(req, f"whole flight: {flight_plan.duration:.1f} s (climb, capture, track, hold, descent to the landing "
               f"spot {np.round(flight_plan.landing_spot, 2).tolist()}), take-off and landing columns certified "
               f"(margin >= {columns:.3f} m)")
+    if f.bound is not None:
+        lo, hi = f.bound.track_min(flight_plan.tracking_start, flight_plan.tracking_end)
+        _say(req, f"bound: corridor, eps(t) on the track from {min(lo.min(), hi.min()):.3f} to "
+                  f"{max(f.bound.lo.max(), f.bound.hi.max()):.3f} m ({f.bound.message})")
     f.plan, f.flight_plan = plan, flight_plan
 
 
@@ -337,7 +345,8 @@ def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
     assert link is not None and f.options is not None  # connected, with the options built
     runner = f.runner = FlightRunner(link, mission, f.flight_plan, f.controller, f.rec, f.options,
                                      world=without_floor(mission.world),
-                                     progress=None if req.quiet else (lambda s: print(s, flush=True)))
+                                     progress=None if req.quiet else (lambda s: print(s, flush=True)),
+                                     bound=f.bound)
     runner.pending = f.pending
     previous = {}
     if threading.current_thread() is threading.main_thread():

@@ -251,9 +251,10 @@ class SPGCController:
                     e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), self._lo[i], self._hi[i],
                     self._L1[i], self._K1[i], self._L2[i], barrier, self._cap_terms[i], es)
             else:
+                lo, hi, lo1, hi1, lo2, hi2 = bound
                 w[i], z[i], zd[i], e2[i], Ps[i], inside, margin[i] = tvblf.law_terms_tv(
-                    e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), *(b[i] for b in bound),
-                    self._L1[i], self._K1[i], self._L2[i], barrier, self._P_max_tv, es)
+                    e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), lo[i], hi[i], lo1[i],
+                    hi1[i], lo2[i], hi2[i], self._L1[i], self._K1[i], self._L2[i], barrier, self._P_max_tv, es)
             e1[i] = e
             violation = violation or not inside
         du = apply_pinv(self._pinv_rows, w)

@@ -47,6 +47,7 @@ from spgc_drone.mission.schema import (
 )
 from spgc_drone.planning.minsnap import Limits
 from spgc_drone.planning.planner import PlannerSettings
+from spgc_drone.planning.tvbound import CorridorBound
 from spgc_drone.planning.world import WALL, Box, Cylinder, Sphere, World, random_world
 
 TOP_KEYS = (
@@ -72,6 +73,7 @@ TOP_KEYS = (
     "max_flight_time",
     "arm",
     "envelope",
+    "bound",
 )
 MODES = tuple(mode.value for mode in ControlMode)
 GUST_SHAPES = tuple(shape.value for shape in GustShape)
@@ -176,9 +178,10 @@ def mission_from_text(text: str, source: str, default_name: str = "mission") -> 
     logging = doc.section(LoggingSettings, "logging")
     hold, cap = _times(doc, connection)
     arm = _arm(doc, kind)
+    bound = _bound(doc.get("bound"), src, kind, eps_lo)
     return Mission(src, text, version, name, kind, frame, seed, world, start, goal, waypoints, eps_lo, eps_hi,
                    d_q, limits, sim, controller, connection, logging, hold, planner, description, arm,
-                   doc.lines, max_flight_time=cap, envelope=envelope, eps_auto=eps_auto)
+                   doc.lines, max_flight_time=cap, envelope=envelope, eps_auto=eps_auto, bound=bound)
 
 
 class _Document:
@@ -349,6 +352,37 @@ def _arm(doc: _Document, kind: MissionKind) -> yaml.Node | None:
     if kind == MissionKind.ARM and arm is None:
         fail(doc.src, doc.root, "arm", "the required key 'arm' for kind: arm", "it missing")
     return arm
+
+
+BOUND_EXPECTED = "'constant' or 'corridor', or {type: corridor, rate: m/s > 0, window: s > 0, eps_max: m}"
+
+
+def _bound(node: yaml.Node | None, src: str, kind: MissionKind, eps_lo) -> CorridorBound | None:
+    """``bound``: constant (eps all along, the default) or corridor (eps(t) from the planner's k(t), eps the floor)."""
+    if node is None or (isinstance(node, yaml.ScalarNode) and node.value == "constant"):
+        return None
+    if isinstance(node, yaml.ScalarNode):
+        if node.value != "corridor":
+            fail(src, node, "bound", BOUND_EXPECTED)
+        values: dict[str, float] = {}
+    else:
+        parts = {name: (k, v) for name, k, v in items(node, src, "bound")}
+        if "type" not in parts or parts["type"][1].value != "corridor":
+            fail(src, parts["type"][1] if "type" in parts else node, "bound.type", "'corridor'")
+        values = {}
+        for name, (k, v) in parts.items():
+            if name == "type":
+                continue
+            if name not in ("rate", "window", "eps_max"):
+                fail(src, k, f"bound.{name}", BOUND_EXPECTED, f"unknown key '{name}'")
+            values[name] = as_float(v, src, f"bound.{name}")
+            if values[name] <= 0.0:
+                fail(src, v, f"bound.{name}", "a positive number")
+        if eps_lo is not None and "eps_max" in values and values["eps_max"] < float(np.max(eps_lo)):
+            fail(src, parts["eps_max"][1], "bound.eps_max", "at least eps (the bound's floor)")
+    if kind != MissionKind.QUADROTOR:
+        fail(src, node, "bound", "'constant': a corridor bound needs the planner's corridor (kind quadrotor)")
+    return CorridorBound(**values)
 
 
 def _envelope(node: yaml.Node | None, eps: yaml.Node | None, src: str, rate_hz: float, dim: int):

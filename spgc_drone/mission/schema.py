@@ -98,6 +98,7 @@ class Mission:
     envelope: Any = None  # spgc_drone.mission.envelope.Envelope, or None
     eps_auto: bool = False  # `eps: auto`: eps_lo/eps_hi stay None until evaluation.envelope.resolve_eps sets them
     envelope_search: Mapping | None = None  # the search that set an automatic eps (logged with the run)
+    bound: Any = None  # `bound: corridor`: a spgc_drone.planning.tvbound.CorridorBound (None: eps, constant)
 
     def key_line(self, key: str) -> int | None:
         """Line of a dotted key ('goal', 'world.obstacles[2].radius'), or of its closest parent."""

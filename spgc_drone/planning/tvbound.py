@@ -153,5 +153,6 @@ def prove(flight_plan, t: np.ndarray, lo: np.ndarray, hi: np.ndarray, L: float) 
     where = f"t = {t[sel][k]:.3f} s, p_d = {np.round(p[k], 3).tolist()}"
     bound = float(lb[k])
     if bound >= 0:
-        return bound, f"certified: the corridor bound's box, grown by d_q, keeps >= {bound:.4f} m (tightest near {where})"
+        return bound, (f"certified: the corridor bound's box, grown by d_q, keeps >= {bound:.4f} m "
+                       f"(tightest near {where})")
     return bound, f"margin bound {bound:.4f} m < 0 near {where}"
