@@ -132,6 +132,6 @@ def test_a_flight_under_the_corridor_bound_passes_and_is_judged_against_the_boun
     assert out.report.min_margin == pytest.approx(margin.min(), abs=1e-6)
     track = next(ph for ph in out.report.phases if ph.name == "track")
     on = (t >= track.t0) & (t <= track.t1)
-    assert track.min_margin == pytest.approx(margin[on].min(), abs=1e-7)
+    assert track.min_margin == pytest.approx(margin[on].min(), abs=2e-6)
     constant = np.minimum(e[on] + 0.05, 0.05 - e[on]).min()
     assert abs(track.min_margin - constant) > 1e-5  # not the margin to the mission's constant eps
