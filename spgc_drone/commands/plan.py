@@ -58,6 +58,12 @@ def plan_command(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 3
     print(summary(mission, plan))
+    if mission.bound is not None:
+        try:
+            print(bound_summary(mission, plan))
+        except PlanError as exc:
+            print(f"error: {mission.path}: bound: {exc}", file=sys.stderr)
+            return 3
     if args.png:
         try:
             picture(mission, plan, args.png)
@@ -66,6 +72,22 @@ def plan_command(args) -> int:
             return 2
         print(f"picture: {args.png}")
     return 0
+
+
+def bound_summary(mission, plan) -> str:
+    """``bound: corridor``: the range of eps(t) on the track and its certificate (PlanError if it does not prove)."""
+    import numpy as np
+
+    from spgc_drone.planning import plan_mission_flight
+    from spgc_drone.planning.tvbound import corridor_bound
+
+    fp = plan_mission_flight(mission, plan)
+    b = corridor_bound(fp, mission.bound, mission.sim.rate_hz)
+    on = (b.t >= fp.tracking_start) & (b.t <= fp.tracking_end)
+    tight = min(b.lo[on].min(), b.hi[on].min())
+    median = float(np.median(np.minimum(b.lo[on], b.hi[on]).min(axis=1)))
+    return (f"bound        corridor: eps(t) on the track {tight:.3f} .. {max(b.lo.max(), b.hi.max()):.3f} m "
+            f"(tightest axis and side: median {median:.3f} m), {b.message}")
 
 
 def summary(mission, plan) -> str:

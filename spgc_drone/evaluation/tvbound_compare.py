@@ -119,9 +119,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("mission")
     ap.add_argument("--preset", default=None)
     ap.add_argument("--eps", type=float, default=None, help="also plan at this constant eps (refused or not)")
+    ap.add_argument("--gust", type=float, default=None,
+                    help="the sideways (east) speed of the mission's gusts, m/s (default: the mission's)")
     ap.add_argument("--log-dir", default=None)
     args = ap.parse_args(argv)
     text = Path(args.mission).read_text()
+    if args.gust is not None:
+        text = re.sub(r"(?m)^(\s*gusts:.*?velocity: )\[[^\]]*\]", rf"\g<1>[0.0, {args.gust!r}, 0.0]", text)
     src = args.mission
     base = with_keys(text)
     log_dir = args.log_dir or tempfile.mkdtemp(prefix="tvbound-")
@@ -129,7 +133,8 @@ def main(argv: list[str] | None = None) -> None:
     rows = [fly(base, src, "eps (the mission's), constant", args.preset, log_dir),
             fly(with_keys(text, eps=round(kmin, 4)), src, f"eps = min k = {kmin:.4f}, constant", args.preset, log_dir),
             fly(with_keys(text, bound="corridor"), src, "bound: corridor", args.preset, log_dir)]
-    print(f"preset {args.preset or 'the mission'}; logs in {log_dir}")
+    gust = f", gust {args.gust:g} m/s" if args.gust is not None else ""
+    print(f"preset {args.preset or 'the mission'}{gust}; logs in {log_dir}")
     print(HEADER)
     for r in rows:
         print(r.row())
