@@ -7,8 +7,9 @@ a whole `spgc fly --inprocess` flight (plan, climb, track, hold, descent, report
     eps = min k    constant at min over t of k(t) on the track (the paper's choice), re-planned at that eps
     bound corridor the mission's eps as the floor, eps(t) from the corridor (spgc_drone.planning.tvbound)
 
-and prints per flight, over the phases with a reference: the verdict, max over samples and axes of |e| / the
-bound in force (truth), the tightest margin, and the smoothness of the commands over the track: RMS and max of
+and prints per flight, over the phases with a reference (take-off to landing) and over the track alone: the
+verdict, max |e| and max over samples and axes of |e| / the bound in force (truth), the tightest margin; and the
+smoothness of the commands over the track: RMS and max of
 the thrust vector's rate |du/dt| (N/s) and RMS of the body rate |omega| (rad/s). ``--eps E`` also plans the
 mission at a constant eps E (e.g. the bound the wide part could use) to show whether it is refused.
 """
@@ -42,14 +43,19 @@ class FlightFigures:
     du_max: float
     omega_rms: float
     max_e: float
+    track_ratio: float
+    track_margin: float
+    track_max_e: float
 
     def row(self) -> str:
-        return (f"| {self.label} | {self.verdict} | {self.max_e * 1e3:.1f} | {self.max_ratio:.3f} | "
-                f"{self.min_margin * 1e3:.1f} | {self.du_rms:.2f} | {self.du_max:.1f} | {self.omega_rms:.3f} |")
+        return (f"| {self.label} | {self.verdict} | {self.max_e * 1e3:.1f} / {self.track_max_e * 1e3:.1f} | "
+                f"{self.max_ratio:.3f} / {self.track_ratio:.3f} | {self.min_margin * 1e3:.1f} / "
+                f"{self.track_margin * 1e3:.1f} | {self.du_rms:.2f} | {self.du_max:.1f} | {self.omega_rms:.3f} |")
 
 
-HEADER = ("| flight | verdict | max abs(e) (mm) | max abs(e) / bound | tightest margin (mm) | RMS du/dt (N/s) | "
-          "max du/dt (N/s) | RMS omega (rad/s) |\n|---|---|---|---|---|---|---|---|")
+HEADER = ("| flight | verdict | max abs(e) (mm): flight / track | max abs(e) / bound: flight / track | tightest "
+          "margin (mm): flight / track | RMS du/dt (N/s) | max du/dt (N/s) | RMS omega (rad/s) |\n"
+          "|---|---|---|---|---|---|---|---|")
 
 
 def with_keys(text: str, eps: float | None = None, bound: str | None = None) -> str:
@@ -79,13 +85,15 @@ def figures(label: str, log_path: Path, verdict: str) -> FlightFigures:
     ratio = np.where(e >= 0, e / hi, -e / lo)
     margin = np.minimum(e + lo, hi - e)
     t0, t1, _ = tracking_window(run)
+    on = (t >= t0) & (t <= t1)
     sel = (tp >= t0) & (tp <= t1)
     u, ts = pos["u"][sel], tp[sel]
     du = np.linalg.norm(np.diff(u, axis=0), axis=1) / np.diff(ts)
     asel = (att["t"] >= t0) & (att["t"] <= t1)
     omega = np.linalg.norm(att["omega"][asel], axis=1)
     return FlightFigures(label, verdict, float(ratio.max()), float(margin.min()), float(np.sqrt(np.mean(du**2))),
-                         float(du.max()), float(np.sqrt(np.mean(omega**2))), float(np.abs(e).max()))
+                         float(du.max()), float(np.sqrt(np.mean(omega**2))), float(np.abs(e).max()),
+                         float(ratio[on].max()), float(margin[on].min()), float(np.abs(e[on]).max()))
 
 
 def fly(text: str, source: str, label: str, preset: str | None, log_dir: str) -> FlightFigures:
