@@ -140,12 +140,14 @@ def test_a_bound_closing_in_on_the_error_pulls_it_in(r, lo, hi, shrink, grow, si
 @settings(max_examples=150, deadline=None)
 @given(e=st.floats(-0.2, 0.2), x2=st.floats(-2, 2), v_d=st.floats(-2, 2), a_d=st.floats(-3, 3),
        x2dot_0=st.floats(-3, 3), lo=st.floats(0.02, 0.2), hi=st.floats(0.02, 0.2), K1=st.floats(0.0, 6.0),
-       cap=st.sampled_from([None, 1.0, 3.0, 44.8]), es_off=st.one_of(st.none(), st.floats(-0.02, 0.02)))
-def test_a_constant_bound_is_todays_law_bit_for_bit(e, x2, v_d, a_d, x2dot_0, lo, hi, K1, cap, es_off):
+       cap=st.sampled_from([None, 1.0, 3.0, 44.8]), es_off=st.one_of(st.none(), st.floats(-0.02, 0.02)),
+       barrier=st.booleans())
+def test_a_constant_bound_is_todays_law_bit_for_bit(e, x2, v_d, a_d, x2dot_0, lo, hi, K1, cap, es_off, barrier):
     es = None if es_off is None else e + es_off
-    cap_terms = None if cap is None else (*blf.cap_error(lo, hi, cap), cap)
-    want = law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, 0.25, K1, 8.0, True, cap_terms, es)
-    got = tvblf.law_terms_tv(e, x2, v_d, a_d, x2dot_0, lo, hi, 0.0, 0.0, 0.0, 0.0, 0.25, K1, 8.0, True, cap, es)
+    cap_terms = None if cap is None or not barrier else (*blf.cap_error(lo, hi, cap), cap)
+    want = law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, 0.25, K1, 8.0, barrier, cap_terms, es)
+    got = tvblf.law_terms_tv(e, x2, v_d, a_d, x2dot_0, lo, hi, 0.0, 0.0, 0.0, 0.0, 0.25, K1, 8.0, barrier,
+                             cap if barrier else None, es)
     assert got == want
 
 
