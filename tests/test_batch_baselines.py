@@ -1,4 +1,4 @@
-"""The px4 and se3 baselines for N vehicles at once equal N scalar controllers (one source, two shapes)."""
+"""The px4, se3 and INDI-peer baselines for N vehicles at once equal N scalar controllers (one source, two shapes)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -109,3 +110,56 @@ def test_se3_for_n_vehicles_equals_n_scalar_controllers():
     scalars = [SE3Controller(vehicle, lo[i], hi[i]) for i in range(N)]
     _compare(batch, scalars, samples)
     assert np.ptp(batch._f_prev) > 0  # per-vehicle state kept apart
+
+
+def _indi_samples(rng, k):
+    """_samples with what the INDI peer also reads: an accelerometer near -g and rotor speeds near hover."""
+    out = []
+    for meas, ref in _samples(rng, k):
+        meas.accel = rng.normal(0, 1.0, (N, 3)) + np.array([0.0, 0.0, -9.8])
+        meas.rotor_speed = rng.uniform(500.0, 900.0, (N, 4))
+        out.append((meas, ref))
+    return out
+
+
+def _indi_scalar(meas, ref, i):
+    m, r = _scalar(meas, ref, i)
+    m.accel, m.rotor_speed = meas.accel[i].tolist(), meas.rotor_speed[i].tolist()
+    return m, r
+
+
+@pytest.mark.parametrize("gains", ["default", "tuned", "lead"])
+def test_indi_peer_for_n_vehicles_equals_n_scalar_peers(gains):
+    from spgc_drone.control.config import FAST_ATTITUDE
+    from spgc_drone.evaluation.gains import load_gains, tuned_file
+    from spgc_drone.evaluation.indi_peer import INDIPeerGains, INDIPositionPeer, indi_gains_from_dict
+
+    # tuned: the shipped file (Ki > 0 and kj > 0: the integral and the feedback jerk run); lead: the attitude
+    # loop's motor-inverse lead and tilt priority on, the integral clamped (small i_limit).
+    g = {"default": INDIPeerGains(), "tuned": indi_gains_from_dict(load_gains(tuned_file("indi"))[1]),
+         "lead": INDIPeerGains(ki=(30.0, 30.0, 30.0), i_limit=0.01, kj=1.0, attitude=FAST_ATTITUDE)}[gains]
+    vehicle = ControllerConfig().vehicle
+    lo = np.full((N, 3), 0.2)
+    hi = np.linspace(0.1, 0.6, N)[:, None] * np.ones(3)
+    samples = _indi_samples(np.random.default_rng(3), 30)
+    batch = INDIPositionPeer(vehicle, lo, hi, 1000.0, g, n=N)
+    scalars = [INDIPositionPeer(vehicle, lo[i], hi[i], 1000.0, g) for i in range(N)]
+    for meas, ref in samples:
+        got = batch.update_batch(meas, ref)
+        for i, c in enumerate(scalars):
+            want = c.update(*_indi_scalar(meas, ref, i))
+            np.testing.assert_allclose(got.torque[i], want.command.torque, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(got.thrust_norm[i], want.command.thrust, rtol=1e-9, atol=1e-12)
+            assert bool(got.saturated[i]) == want.saturated
+            assert bool(got.violation[i]) == want.position.violation
+    assert np.ptp(batch._int[0]) > 0 if max(g.ki) > 0 else not np.any(batch._int[0])  # per-vehicle integrals
+    assert not np.all(np.abs(got.torque) == 1.0)  # not every command clipped: the comparison saw the law
+
+
+def test_indi_peer_update_batch_needs_n():
+    from spgc_drone.evaluation.indi_peer import INDIPositionPeer
+
+    peer = INDIPositionPeer(ControllerConfig().vehicle, np.full(3, 0.2), np.full(3, 0.2), 1000.0)
+    meas, ref = _indi_samples(np.random.default_rng(4), 1)[0]
+    with pytest.raises(ValueError, match="built with n"):
+        peer.update_batch(meas, ref)

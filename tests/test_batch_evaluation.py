@@ -85,7 +85,7 @@ name: tiny-batch
 seed: 3
 sampling: random
 cases: 4
-controllers: [spgc, spgc-paper, px4, se3]
+controllers: [spgc, spgc-paper, px4, se3, indi, indi-tuned]
 duration: 0.6
 world:
   bounds_lo: [0.0, -3.0, -4.0]

@@ -117,7 +117,7 @@ def build(controller: str, values: dict[str, float], vehicle, eps_lo, eps_hi, ra
           n: int | None = None):
     """A fresh ``controller`` (px4, se3, indi) with the given gains for the nominal ``vehicle``.
 
-    ``n``: px4's cascade for N vehicles at once (se3 flies any N as it is; indi has no batched form).
+    ``n``: px4's cascade and the INDI peer for N vehicles at once (se3 flies any N as it is).
     """
     if controller == "px4":
         from spgc_drone.evaluation.baseline import PX4Baseline
@@ -130,7 +130,7 @@ def build(controller: str, values: dict[str, float], vehicle, eps_lo, eps_hi, ra
     if controller == "indi":
         from spgc_drone.evaluation.indi_peer import INDIPositionPeer, indi_gains_from_dict
 
-        return INDIPositionPeer(vehicle, eps_lo, eps_hi, rate_hz, indi_gains_from_dict(values))
+        return INDIPositionPeer(vehicle, eps_lo, eps_hi, rate_hz, indi_gains_from_dict(values), n=n)
     raise ValueError(f"cannot build {controller!r}; expected one of {sorted(TUNABLES)}")
 
 

@@ -29,17 +29,25 @@ the same point and the tuned peer (spgc_drone.evaluation.tuning) is what an INDI
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from spgc_drone.control.attitude import INDIAttitude, QuadAllocation, thrust_vector_to_attitude
+from spgc_drone.control.attitude import (
+    AttitudeOutput,
+    INDIAttitude,
+    QuadAllocation,
+    indi_terms,
+    lead_step,
+    thrust_vector_to_attitude,
+)
 from spgc_drone.control.config import AttitudeGains, NominalVehicle
 from spgc_drone.control.estimator import IncrementalEstimator
+from spgc_drone.control.filters import BatchButterworth2
 from spgc_drone.control.quad import ActuatorCommand, Reference, VehicleMeasurement, sample_interval
 from spgc_drone.control.rotation import quat_to_rot
-from spgc_drone.evaluation.plugin import TrackStep, track_output
+from spgc_drone.evaluation.plugin import BatchCommand, TrackStep, batch_violation, track_output
+from spgc_drone.geometry import ARRAY, SCALAR, Elementwise, quadx_wrench, quat_conj, quat_mul
 
 MIN_UP_FRACTION = 0.2
 """The commanded thrust keeps at least this fraction of the weight upward (no commanded free fall)."""
@@ -92,11 +100,122 @@ def indi_gains_from_dict(values: dict) -> INDIPeerGains:
     return replace(g, attitude=att, **kw)
 
 
+def position_terms(ep, ev, a_d, j_d, a_f, tau_f, integral, g: INDIPeerGains, dt: float, ops: Elementwise):
+    """The outer loop and the thrust-vector increment, per axis: (tau_c, j_ref, integral).
+
+    a_ref = a_d + Kx e_p + Kv e_v + Ki int e_p,  tau_c = tau_f + (a_ref - a_f),
+    j_ref = j_d + kj [Kx e_v + Kv (a_d - a_f) + Ki e_p]; the integral is clamped so that Ki int e_p stays within
+    i_limit (anti-windup). Each argument is a 3-sequence of floats (one vehicle, ops = SCALAR) or of (N,)
+    arrays (N vehicles, ops = ARRAY): the same arithmetic in the same order for both.
+    """
+    tau_c, j_ref, out_int = [], [], []
+    lim, kj = g.i_limit, g.kj
+    for i in range(3):
+        ki = g.ki[i]
+        s = integral[i]
+        if ki > 0.0:
+            s = ops.minimum(ops.maximum(s + ep[i] * dt, -lim / ki), lim / ki)
+        a_ref = a_d[i] + g.kx[i] * ep[i] + g.kv[i] * ev[i] + ki * s
+        tau_c.append(tau_f[i] + (a_ref - a_f[i]))
+        j = j_d[i]
+        if kj:
+            j = j + kj * (g.kx[i] * ev[i] + g.kv[i] * (a_d[i] - a_f[i]) + ki * ep[i])
+        j_ref.append(j)
+        out_int.append(s)
+    return tau_c, j_ref, out_int
+
+
+def limit_thrust(tau, up_min: float, tau_max: float, ops: Elementwise):
+    """Keep the specific thrust vector achievable: at least ``up_min`` upward (NED: negative z), at most
+    ``tau_max`` in norm. (tau, saturated); floats or (N,) arrays per component."""
+    low = tau[2] > -up_min
+    t2 = ops.where(low, -up_min, tau[2])
+    n = ops.sqrt(tau[0] * tau[0] + tau[1] * tau[1] + t2 * t2)
+    big = n > tau_max
+    s = ops.where(big, tau_max / n, 1.0)
+    return [ops.where(big, tau[0] * s, tau[0]), ops.where(big, tau[1] * s, tau[1]), ops.where(big, t2 * s, t2)], \
+        low | big
+
+
+def measured(R, f, w, vehicle: NominalVehicle):
+    """a (NED, m/s^2) from the accelerometer f, the realised specific thrust vector (N/kg) from the rotor
+    speeds w, and the rotor thrusts; R the attitude's rotation, components floats or (N,) arrays."""
+    a = [R[i][0] * f[0] + R[i][1] * f[1] + R[i][2] * f[2] for i in range(3)]
+    a[2] = a[2] + vehicle.gravity
+    k = vehicle.thrust_coeff
+    T = [k * w[0] * w[0], k * w[1] * w[1], k * w[2] * w[2], k * w[3] * w[3]]
+    s = (T[0] + T[1] + T[2] + T[3]) / vehicle.mass
+    return a, [-R[0][2] * s, -R[1][2] * s, -R[2][2] * s], T
+
+
+class _BatchEstimator:
+    """IncrementalEstimator for (3, N) components at the design rate: both signals through one filter."""
+
+    def __init__(self, rate_hz: float, cutoff_hz: float | None, n: int) -> None:
+        self._fx = BatchButterworth2(cutoff_hz, rate_hz, (3, n)) if cutoff_hz else None
+        self._fu = BatchButterworth2(cutoff_hz, rate_hz, (3, n)) if cutoff_hz else None
+        self._started = False
+
+    def update(self, x2dot, u_realised, dt=None):
+        x, u = np.array(x2dot, float), np.array(u_realised, float)
+        if self._fx is None or self._fu is None:
+            return x, u
+        if not self._started:
+            self._started = True
+            self._fx.reset(x)
+            self._fu.reset(u)
+            return x, u
+        return self._fx.update(x), self._fu.update(u)
+
+
+class _BatchINDIAttitude:
+    """INDIAttitude for (4, N) / (3, N) components at the design rate (indi_terms, lead_step: one law)."""
+
+    def __init__(self, gains: AttitudeGains, vehicle: NominalVehicle, rate_hz: float, n: int) -> None:
+        self.Kp, self.Kd, self.J = gains.Kp, gains.Kd, vehicle.inertia
+        self.dt = 1.0 / rate_hz
+        self._gyro_f = BatchButterworth2(gains.gyro_filter_hz, rate_hz, (3, n))
+        self._tau_f = BatchButterworth2(gains.gyro_filter_hz, rate_hz, (3, n))
+        self._w_prev: np.ndarray | None = None
+        self._tilt_limit = gains.tilt_accel_limit
+        lead = gains.motor_lead_tau
+        self._lead = None if lead is None else (float(vehicle.motor_tau), float(lead))
+        self._lead_x = self._lead_y = np.zeros((2, n))
+
+    def update(self, q, gyro, tau_realised, q_des, omega_ff, dt=None):
+        gyro, tau_realised = np.asarray(gyro, float), np.array(tau_realised, float)
+        first = self._w_prev is None
+        if first:
+            self._gyro_f.reset(gyro)
+            self._tau_f.reset(tau_realised)
+            self._w_prev = gyro
+        wf = self._gyro_f.update(gyro)
+        tau0 = self._tau_f.update(tau_realised)
+        alpha_f = (wf - self._w_prev) * (1.0 / self.dt)
+        self._w_prev = wf
+        tau, alpha_des, err = indi_terms(quat_mul(quat_conj(q), q_des), gyro, omega_ff, tau0, alpha_f, self.Kp,
+                                         self.Kd, self.J, self._tilt_limit, ARRAY)
+        if self._lead is not None:
+            x = np.array(tau[:2])
+            if first:
+                self._lead_x, self._lead_y = x, x
+            else:
+                y = lead_step(*self._lead, self.dt, x, self._lead_x, self._lead_y)
+                self._lead_x, self._lead_y = x, y
+                tau = (y[0], y[1], tau[2])
+        return AttitudeOutput(tau=tau, alpha_des=alpha_des, alpha_f=tuple(alpha_f), att_error=err)
+
+
 class INDIPositionPeer:
-    """Tal and Karaman's INDI position + attitude controller: ``update(measurement, reference) -> TrackStep``."""
+    """Tal and Karaman's INDI position + attitude controller: ``update(measurement, reference) -> TrackStep``.
+
+    With ``n``: N vehicles at once, ``update_batch(measurement (N, k) fields, reference (N, 3) fields) ->
+    BatchCommand``, the same law (position_terms, limit_thrust, measured, thrust_vector_to_attitude,
+    indi_terms) on (N,) arrays per component, stepped at the design rate; eps_lo, eps_hi then (N, 3) or (3,).
+    """
 
     def __init__(self, vehicle: NominalVehicle, eps_lo, eps_hi, rate_hz: float,
-                 gains: INDIPeerGains | None = None) -> None:
+                 gains: INDIPeerGains | None = None, n: int | None = None) -> None:
         g = self.gains = gains or INDIPeerGains()
         for name in ("kx", "kv"):
             if min(getattr(g, name)) <= 0.0:
@@ -105,65 +224,68 @@ class INDIPositionPeer:
             raise ValueError(f"INDIPeerGains.ki must be >= 0 on every axis, got {g.ki}")
         self.vehicle = vehicle
         self.allocation = QuadAllocation(vehicle)
-        self.estimator = IncrementalEstimator(3, 3, rate_hz, g.accel_filter_hz)
-        self.attitude = INDIAttitude(g.attitude, vehicle, rate_hz)
-        self._kx, self._kv, self._ki = list(g.kx), list(g.kv), list(g.ki)
-        self._int = [0.0, 0.0, 0.0]  # int (p_d - p) dt, m s
+        self.n = n
         self._dt_nominal = 1.0 / rate_hz
         self._t_prev: float | None = None
         self._tau_max = 0.95 * self.allocation.thrust_scale / vehicle.mass  # specific thrust, N/kg
         self._tau_up_min = MIN_UP_FRACTION * vehicle.gravity
-        self.eps_lo = np.asarray(eps_lo, float)
-        self.eps_hi = np.asarray(eps_hi, float)
+        self.estimator: IncrementalEstimator | _BatchEstimator
+        self.attitude: INDIAttitude | _BatchINDIAttitude
+        if n is None:
+            self.estimator = IncrementalEstimator(3, 3, rate_hz, g.accel_filter_hz)
+            self.attitude = INDIAttitude(g.attitude, vehicle, rate_hz)
+            self._int: list = [0.0, 0.0, 0.0]  # int (p_d - p) dt, m s
+            self.eps_lo = np.asarray(eps_lo, float)
+            self.eps_hi = np.asarray(eps_hi, float)
+        else:
+            self.estimator = _BatchEstimator(rate_hz, g.accel_filter_hz, n)
+            self.attitude = _BatchINDIAttitude(g.attitude, vehicle, rate_hz, n)
+            self._int = [np.zeros(n), np.zeros(n), np.zeros(n)]
+            self.eps_lo = np.broadcast_to(np.asarray(eps_lo, float), (n, 3)).copy()
+            self.eps_hi = np.broadcast_to(np.asarray(eps_hi, float), (n, 3)).copy()
+        a = self.allocation
+        self._torque_scale = np.asarray(a.torque_scale, float)[:, None]
 
-    def _measured(self, meas: VehicleMeasurement, R) -> tuple[list[float], list[float], list[float]]:
-        """a (NED, m/s^2) from the accelerometer, the realised specific thrust vector (N/kg) and rotor thrusts."""
-        f = meas.accel
-        a = [R[i][0] * f[0] + R[i][1] * f[1] + R[i][2] * f[2] for i in range(3)]
-        a[2] += self.vehicle.gravity
-        k = self.vehicle.thrust_coeff
-        T = [k * float(w) * float(w) for w in meas.rotor_speed]
-        s = (T[0] + T[1] + T[2] + T[3]) / self.vehicle.mass
-        return a, [-R[0][2] * s, -R[1][2] * s, -R[2][2] * s], T
-
-    def _limit(self, tau: list[float]) -> tuple[list[float], bool]:
-        """Keep the specific thrust vector achievable: a minimum upward part, at most the rotors' total."""
-        saturated = False
-        if tau[2] > -self._tau_up_min:  # NED: upward thrust has negative z
-            tau[2], saturated = -self._tau_up_min, True
-        n = math.sqrt(tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2])
-        if n > self._tau_max:
-            s = self._tau_max / n
-            tau, saturated = [x * s for x in tau], True
-        return tau, saturated
+    def _step(self, q, p, v, gyro, accel, w, p_d, v_d, a_d, j_d, yaw, dt: float, ops: Elementwise):
+        """One step on components (floats, or (N,) arrays): (torque (N m), thrust (N), saturated)."""
+        R = quat_to_rot(q)
+        a_meas, tau_meas, T = measured(R, accel, w, self.vehicle)
+        a_f, tau_f = self.estimator.update(a_meas, tau_meas, dt)
+        ep = [p_d[i] - p[i] for i in range(3)]
+        ev = [v_d[i] - v[i] for i in range(3)]
+        tau_c, j_ref, self._int = position_terms(ep, ev, a_d, j_d, a_f, tau_f, self._int, self.gains, dt, ops)
+        tau_c, saturated = limit_thrust(tau_c, self._tau_up_min, self._tau_max, ops)
+        m = self.vehicle.mass
+        u = [m * x for x in tau_c]
+        q_des, omega_ff = thrust_vector_to_attitude(u, yaw, [m * x for x in j_ref], ops)
+        thrust = ops.maximum(0.0, -(u[0] * R[0][2] + u[1] * R[1][2] + u[2] * R[2][2]))
+        tau_real = quadx_wrench(self.allocation.a, self.allocation.k, *T)[:3]
+        att = self.attitude.update(q, gyro, tau_real, q_des, omega_ff, dt)
+        return att.tau, thrust, saturated
 
     def update(self, meas: VehicleMeasurement, ref: Reference) -> TrackStep:
         dt = sample_interval(float(meas.t), self._t_prev, self._dt_nominal)
         self._t_prev = float(meas.t)
-        R = quat_to_rot(meas.q)
-        a_meas, tau_meas, T = self._measured(meas, R)
-        a_f, tau_f = self.estimator.update(a_meas, tau_meas, dt)
-        tau_c = [0.0, 0.0, 0.0]
-        j_ref = [0.0, 0.0, 0.0]
-        lim, kj = self.gains.i_limit, self.gains.kj
-        for i in range(3):
-            ep = float(ref.p[i]) - float(meas.p[i])
-            ev = float(ref.v[i]) - float(meas.v[i])
-            ki = self._ki[i]
-            if ki > 0.0:  # the integral is clamped so that Ki int e stays within i_limit (anti-windup)
-                self._int[i] = min(max(self._int[i] + ep * dt, -lim / ki), lim / ki)
-            a_ref = float(ref.a[i]) + self._kx[i] * ep + self._kv[i] * ev + ki * self._int[i]
-            tau_c[i] = tau_f[i] + (a_ref - a_f[i])
-            j_ref[i] = float(ref.j[i])
-            if kj:
-                j_ref[i] += kj * (self._kx[i] * ev + self._kv[i] * (float(ref.a[i]) - a_f[i]) + ki * ep)
-        tau_c, saturated = self._limit(tau_c)
-        m = self.vehicle.mass
-        u = [m * x for x in tau_c]
-        q_des, omega_ff = thrust_vector_to_attitude(u, ref.yaw, [m * x for x in j_ref])
-        thrust = max(0.0, -(u[0] * R[0][2] + u[1] * R[1][2] + u[2] * R[2][2]))
-        tau_real, _ = self.allocation.wrench(T)
-        att = self.attitude.update(meas.q, meas.gyro, tau_real, q_des, omega_ff, dt)
-        torque_n, thrust_n = self.allocation.normalise(att.tau, thrust)
+        fl = [float(x) for x in meas.gyro]
+        tau, thrust, saturated = self._step(
+            meas.q, [float(x) for x in meas.p], [float(x) for x in meas.v], fl, meas.accel,
+            [float(x) for x in meas.rotor_speed], [float(x) for x in ref.p], [float(x) for x in ref.v],
+            [float(x) for x in ref.a], [float(x) for x in ref.j], ref.yaw, dt, SCALAR)
+        torque_n, thrust_n = self.allocation.normalise(tau, thrust)
         return TrackStep(ActuatorCommand(torque_n, thrust_n), track_output(meas.p, ref.p, self.eps_lo, self.eps_hi),
                          saturated)
+
+    def update_batch(self, meas, ref) -> BatchCommand:
+        """N vehicles at once (built with ``n``): measurement fields (N, k), reference fields (N, 3)."""
+        if self.n is None:
+            raise ValueError("INDIPositionPeer.update_batch needs a peer built with n (the number of vehicles)")
+        arr = np.asarray
+        yaw = np.broadcast_to(arr(ref.yaw, float), (self.n,))
+        tau, thrust, saturated = self._step(
+            arr(meas.q, float).T, arr(meas.p, float).T, arr(meas.v, float).T, arr(meas.gyro, float).T,
+            arr(meas.accel, float).T, arr(meas.rotor_speed, float).T, arr(ref.p, float).T, arr(ref.v, float).T,
+            arr(ref.a, float).T, arr(ref.j, float).T, yaw, self._dt_nominal, ARRAY)
+        torque_n = np.clip(np.array(tau) / self._torque_scale, -1.0, 1.0)
+        thrust_n = np.clip(thrust / self.allocation.thrust_scale, 0.0, 1.0)
+        return BatchCommand(torque_n.T, thrust_n, batch_violation(meas.p, ref.p, self.eps_lo, self.eps_hi),
+                            np.asarray(saturated))

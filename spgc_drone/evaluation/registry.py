@@ -84,6 +84,12 @@ def _indi(eps_lo, eps_hi, rate_hz, config):
     return INDIPositionPeer((config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz)
 
 
+def _indi_batch(eps_lo, eps_hi, rate_hz, n, config):
+    from spgc_drone.evaluation.indi_peer import INDIPositionPeer
+
+    return _BatchView(INDIPositionPeer((config or ControllerConfig()).vehicle, eps_lo, eps_hi, rate_hz, n=n))
+
+
 def _tuned(controller: str):
     def build(eps_lo, eps_hi, rate_hz, config):
         from spgc_drone.evaluation.gains import make_tuned
@@ -118,7 +124,7 @@ CONTROLLERS: dict[str, ControllerEntry] = {
         ControllerEntry("se3", "geometric SE(3) control (Lee, Leok, McClamroch 2010) with jerk feed-forward",
                         _se3, _se3_batch),
         ControllerEntry("indi", "INDI position control with flatness feed-forward (Tal and Karaman 2021), "
-                                "gains of SP-PGC's linearisation", _indi),
+                                "gains of SP-PGC's linearisation", _indi, _indi_batch),
         ControllerEntry("px4-tuned", "px4 with the PX4 parameters `spgc tune px4` found "
                                      "(spgc_drone/evaluation/tuned/px4.yaml)", _tuned("px4"),
                         _tuned_batch("px4")),
@@ -126,7 +132,8 @@ CONTROLLERS: dict[str, ControllerEntry] = {
                                      "(spgc_drone/evaluation/tuned/se3.yaml)", _tuned("se3"),
                         _tuned_batch("se3")),
         ControllerEntry("indi-tuned", "indi with the gains `spgc tune indi` found "
-                                      "(spgc_drone/evaluation/tuned/indi.yaml)", _tuned("indi")),
+                                      "(spgc_drone/evaluation/tuned/indi.yaml)", _tuned("indi"),
+                        _tuned_batch("indi")),
     )
 }
 
