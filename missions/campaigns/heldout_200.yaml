@@ -1,8 +1,8 @@
 # Held-out comparison on 200 worlds: the 200 scenarios of certified_200.yaml (same seed 2024, world seeds
 # 0-199, same uncertainty draws), none of which the tuner saw (it trains on world seeds 10000-10004, draw
 # seed 16), flown by SP-PGC's default (with and without the barrier), the untuned baselines (shipped gains)
-# and the baselines with the gains `spgc tune` found on missions/campaigns/tuning_train.yaml (40 evaluations
-# each). The INDI peer's two rows fly the same scenarios from heldout_200_indi.yaml.
+# and the INDI peer and the baselines with the gains `spgc tune` found on missions/campaigns/tuning_train.yaml
+# (40 evaluations each).
 # Run: spgc campaign missions/campaigns/heldout_200.yaml --out logs/campaigns/heldout_200
 # then: spgc campaign report logs/campaigns/heldout_200
 version: 1
@@ -10,7 +10,7 @@ name: heldout_200
 seed: 2024
 sampling: random
 cases: 200
-controllers: [spgc, spgc-no-barrier, px4, se3, px4-tuned, se3-tuned]
+controllers: [spgc, spgc-no-barrier, indi, px4, se3, indi-tuned, px4-tuned, se3-tuned]
 duration: null          # the whole certified plan (about 7-9 s)
 world:                  # NED; a 14 x 12 x 5 m forest of 12 obstacles per world
   bounds_lo: [0.0, -6.0, -5.0]
