@@ -1,6 +1,6 @@
 """run_batch against spgc_drone.harness.run_closed_loop, case by case (same plants, same noise seeds)."""
 
-from dataclasses import fields, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -80,7 +80,7 @@ def test_bad_bounds_are_refused():
 
 
 def test_campaign_rows_match_run_scenario(tmp_path):
-    from test_campaign import TINY
+    from test_campaign import TINY, rows_close
 
     from spgc_drone.evaluation.batch import campaign_rows
     from spgc_drone.evaluation.campaign import run_scenario
@@ -96,9 +96,4 @@ def test_campaign_rows_match_run_scenario(tmp_path):
     flown = [r for r in got if r.status == "flown" and r.controller == "spgc"]
     assert len({r.control_rate_hz for r in flown}) == 2 and any(r.noise_scale > 0 for r in flown)
     for a, b in zip(got, want, strict=True):
-        for f in fields(a):
-            x, y = getattr(a, f.name), getattr(b, f.name)
-            if isinstance(x, float) and not (np.isnan(x) and np.isnan(y)):
-                assert x == pytest.approx(y, rel=1e-9, abs=1e-12), (a.case_id, f.name)
-            elif not isinstance(x, float):
-                assert x == y, (a.case_id, f.name)
+        rows_close(a, b)

@@ -163,8 +163,8 @@ def test_ray_backend_gives_the_same_rows(tmp_path):
     assert run_campaign(spec, tmp_path / "ray", RayBackend(None, 2), progress=None) == serial
 
 
-def _close(a, b):
-    """Two rows equal to the batched runner's rounding (the tolerance of tests/test_batch_evaluation.py)."""
+def rows_close(a, b):
+    """Two rows equal to the batched runner's rounding (tests/test_batch_evaluation.py uses it too)."""
     import math
     from dataclasses import fields
 
@@ -195,7 +195,7 @@ def test_batched_campaign_gives_the_rows_of_the_case_by_case_one(tmp_path):
     assert [r.case for r in batched] == [r.case for r in each] == list(range(24))
     assert {r.controller for r in batched if r.status == "flown"} == set(spec.controllers)
     for a, b in zip(batched, each, strict=True):
-        _close(a, b)
+        rows_close(a, b)
     assert controller_table(batched) == controller_table(each)  # the violation rates, as the report prints them
     # A case's row does not depend on which cases share its batch (so any backend or resume gives the same file).
     from spgc_drone.evaluation.batch import scenario_rows
