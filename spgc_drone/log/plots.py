@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spgc_drone.log import plots_stream
 from spgc_drone.log.evidence import (
     TOPIC_POSITION,
     TOPIC_REFERENCE,
@@ -104,6 +105,9 @@ def _legend(ax, owner=None, **kwargs):
 
 
 def _error(run: RunLog) -> tuple[np.ndarray, np.ndarray, str] | None:
+    if run.has(plots_stream.ERROR):  # a long log's error, computed while it was streamed
+        err = run.series(plots_stream.ERROR)
+        return err["t"], err["e"], "true e = p - p_d"
     if run.has(TOPIC_TRUTH) and run.has(TOPIC_REFERENCE):
         truth, ref = run.series(TOPIC_TRUTH), run.series(TOPIC_REFERENCE)
         if "p" in truth and "p_d" in ref and len(ref["t"]):
@@ -556,7 +560,11 @@ def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> lis
         raise ValueError(
             f"{run.path}: nothing to plot: no {TOPIC_TRUTH}, {TOPIC_REFERENCE} or {TOPIC_POSITION} messages{why}"
         )
-    run.load(PLOT_FIELDS)  # one pass over the chunks, only the plotted columns
+    long = plots_stream.is_long(run, PLOT_FIELDS) or plots_stream.is_long(run, CONTROL_FIELDS)
+    if long:  # reduced while streamed: bounded memory (spgc_drone.log.plots_stream)
+        run = plots_stream.reduced(run, PLOT_FIELDS, error=True)  # type: ignore[assignment]
+    else:
+        run.load(PLOT_FIELDS)  # one pass over the chunks, only the plotted columns
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     prefix = prefix or run.path.stem
@@ -567,7 +575,9 @@ def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> lis
         ("views", plot_views),
         ("controls", plot_controls),
     ):
-        if name == "controls":
+        if name == "controls" and long:
+            run = plots_stream.reduced(run._run, CONTROL_FIELDS)  # type: ignore[attr-defined]
+        elif name == "controls":
             run.release()
             run.load(CONTROL_FIELDS)
         p = fn(run, out_dir / f"{prefix}_{name}.png")
@@ -577,7 +587,10 @@ def plot_run(run: RunLog, out_dir: str | Path, prefix: str | None = None) -> lis
 
 
 def compare_figure(runs: list[RunLog], labels: list[str]):
-    """The error of each run, per axis, on shared axes with the first run's bounds."""
+    """The error of each run, per axis, on shared axes with the first run's bounds (a long run reduced while
+    streamed, spgc_drone.log.plots_stream)."""
+    runs = [plots_stream.reduced(r, PLOT_FIELDS, error=True) if plots_stream.is_long(r, PLOT_FIELDS) else r
+            for r in runs]  # type: ignore[misc]
     errs = [_error(r) for r in runs]
     if not any(errs):
         return None
