@@ -252,3 +252,24 @@ def test_campaign_rates_show_the_factors_varied(tmp_path):
     assert "held fixed: eps = 0.05 m" in fig._suptitle.get_text() and "gust_speed = 0 m/s" in fig._suptitle.get_text()
     legend = fig.axes[0].get_legend()
     assert sorted(t.get_text() for t in legend.get_texts()) == ["px4", "spgc"]
+
+
+def test_a_long_log_is_plotted_from_a_streamed_reduction_that_keeps_every_extreme(tmp_path, monkeypatch):
+    from spgc_drone.log import plots_stream
+
+    path = write_synthetic_run(tmp_path, 10.0, mavlink=False, violation_at=4.3).path
+    monkeypatch.setattr(plots_stream, "BUCKETS", 100)  # 0.1 s buckets: 100 samples each
+    red = plots_stream.reduced(open_log(path), P.PLOT_FIELDS, error=True)
+    full_t, full_e, _ = P._error(open_log(path))
+    t, e, label = P._error(red)
+    assert label == "true e = p - p_d" and len(t) < len(full_t) / 5
+    assert np.array_equal(e.max(axis=0), full_e.max(axis=0)) and np.array_equal(e.min(axis=0), full_e.min(axis=0))
+    at = np.searchsorted(full_t, t)  # every point drawn is a logged sample, in time order
+    assert np.all(np.diff(t) > 0) and np.array_equal(full_t[at], t) and np.array_equal(full_e[at], e)
+    pos, full_pos = red.series(P.TOPIC_POSITION), open_log(path).series(P.TOPIC_POSITION)
+    assert np.array_equal(pos["eps_lo"].max(axis=0), full_pos["eps_lo"].max(axis=0))
+    monkeypatch.setattr(plots_stream, "LONG", 1000)  # plot_run and compare take the streamed path
+    made = P.plot_run(open_log(path), tmp_path / "figs")
+    assert sorted(p.name.rsplit("_", 1)[1] for p in made) == ["controls.png", "errors.png", "tracking.png",
+                                                               "views.png"]
+    assert P.plot_compare([open_log(path), open_log(path)], ["a", "b"], tmp_path / "cmp.png") is not None
