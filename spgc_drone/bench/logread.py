@@ -1,4 +1,4 @@
-"""Benchmarks of reading long logs: `spgc log report` and `spgc log info` on a 30-minute 1 kHz log.
+"""Benchmarks of reading long logs: `spgc log report`, `info` and `plot` on a 30-minute 1 kHz log.
 
 Each command runs in its own process, so its peak resident memory (``ru_maxrss``) is its own and not the
 bench's. The same-run baseline is the library limit: reading the same file and decompressing every chunk
@@ -46,6 +46,13 @@ done(t0, c0, bytes=total)
 rep = safety_report(open_log(path))
 done(t0, c0, ok=bool(rep.ok), samples=rep.samples)
 """,
+    "plot": """
+import tempfile
+from spgc_drone.log.plots import plot_run
+with tempfile.TemporaryDirectory() as d:
+    made = plot_run(open_log(path), d)
+done(t0, c0, figures=len(made))
+""",
     "info": """
 run = open_log(path)
 n = sum(info.count for info in run.topics.values())
@@ -73,6 +80,7 @@ def rows_for(path: Path, seconds: float) -> list[dict]:
     base = measure("baseline", path)
     rep = measure("report", path)
     info = measure("info", path)
+    plot = measure("plot", path)
     size = path.stat().st_size / 1e6
     label = f"{seconds / 60:.0f}-minute" if seconds >= 60 else f"{seconds:.0f} s"
     return [
@@ -84,6 +92,9 @@ def rows_for(path: Path, seconds: float) -> list[dict]:
              "baseline = the read + decompress process", digits=0),
         _row(f"spgc log info, {label} log", info["wall"], "s", base["wall"],
              f"summary only; peak RSS {info['rss_mb']:.0f} MB; {info['messages']} messages", digits=3),
+        _row(f"spgc log plot, {label} log", plot["wall"], "s", base["wall"],
+             f"CPU {plot['cpu']:.2f} s, peak RSS {plot['rss_mb']:.0f} MB (streamed reduction); "
+             f"{plot['figures']} figures"),
     ]
 
 

@@ -48,7 +48,7 @@ class LogFormatError(ValueError):
     """The file is not a readable MCAP log (message names the file and the reason)."""
 
 
-@dataclass
+@dataclass(slots=True)
 class ChunkRef:
     """One chunk: where its record and its message indexes are; what channels it holds."""
 
@@ -205,6 +205,7 @@ def _zstd_into(data, out: memoryview) -> int:
     return got
 
 
+_CHANNEL_SETS: dict[frozenset[int], frozenset[int]] = {}
 _CI_HEAD = struct.Struct("<QQQQI")  # start time, end time, chunk offset, chunk length, map byte length
 
 
@@ -215,6 +216,7 @@ def _chunk_index(content: bytes) -> ChunkRef:
     (index_length, clen) = struct.unpack_from("<QI", content, 36 + map_len)
     (usize,) = struct.unpack_from("<Q", content, 36 + map_len + 12 + clen + 8)
     cids = frozenset(pairs["cid"].tolist())
+    cids = _CHANNEL_SETS.setdefault(cids, cids)  # one object per distinct set: a long log's index stays small
     return ChunkRef(
         record=offset,
         length=length,
