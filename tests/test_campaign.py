@@ -181,7 +181,7 @@ def test_batched_campaign_gives_the_rows_of_the_case_by_case_one(tmp_path):
     from spgc_drone.evaluation.report import controller_table
 
     p = tmp_path / "both.yaml"
-    every = "[spgc, spgc-no-barrier, px4, se3, px4-tuned, se3-tuned]"
+    every = "[spgc, spgc-no-barrier, indi, px4, se3, indi-tuned, px4-tuned, se3-tuned]"
     p.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", every))
     spec = load_campaign(p)
     todo = [(sc, tuple(spec.controllers)) for sc in scenarios(spec)]
@@ -192,7 +192,7 @@ def test_batched_campaign_gives_the_rows_of_the_case_by_case_one(tmp_path):
     assert {len(t.items) for t in make_tasks(spec, todo * 1000, 2, batched=False)} == {1}
     batched = run_campaign(spec, tmp_path / "batched", SerialBackend(), progress=None)
     each = run_campaign(spec, tmp_path / "each", SerialBackend(), progress=None, batched=False)
-    assert [r.case for r in batched] == [r.case for r in each] == list(range(24))
+    assert [r.case for r in batched] == [r.case for r in each] == list(range(32))
     assert {r.controller for r in batched if r.status == "flown"} == set(spec.controllers)
     for a, b in zip(batched, each, strict=True):
         _close(a, b)
