@@ -92,7 +92,7 @@ class QuadAllocation:
 
     def normalise(self, torque: Sequence[float], thrust: float) -> tuple[tuple[float, float, float], float]:
         s = self.torque_scale
-        clip = lambda x, lo, hi: lo if x < lo else hi if x > hi else x  # noqa: E731
+        clip = SCALAR.clip
         return (
             (clip(torque[0] / s[0], -1, 1), clip(torque[1] / s[1], -1, 1), clip(torque[2] / s[2], -1, 1)),
             clip(thrust / self.thrust_scale, 0.0, 1.0),
@@ -125,8 +125,8 @@ class INDIAttitude:
         self.Kd = gains.Kd
         self.J = vehicle.inertia
         self.dt = 1.0 / rate_hz
-        self._gyro_f = Butterworth2(gains.gyro_filter_hz, rate_hz, 3)
-        self._tau_f = Butterworth2(gains.gyro_filter_hz, rate_hz, 3)
+        # The gyro and the realised torque through the same filter (synchronised): one of six channels.
+        self._f = Butterworth2(gains.gyro_filter_hz, rate_hz, 6)
         self._w_prev: list[float] | None = None
         self._tilt_limit = gains.tilt_accel_limit
         lead = gains.motor_lead_tau
@@ -143,19 +143,18 @@ class INDIAttitude:
         omega_ff: Sequence[float],
         dt: float | None = None,
     ) -> AttitudeOutput:
+        x = [*gyro, *tau_realised]
         first = self._w_prev is None
         if first:
-            self._gyro_f.reset(gyro)
-            self._tau_f.reset(tau_realised)
-            self._w_prev = [float(g) for g in gyro]
+            self._f.reset(x)
+            self._w_prev = x[:3]
         dt = self.dt if dt is None else dt
-        wf = self._gyro_f.update(gyro, dt)
-        tau0 = self._tau_f.update(tau_realised, dt)
+        f = self._f.update(x, dt)
         inv_dt = 1.0 / dt
-        alpha_f = tuple((wf[i] - self._w_prev[i]) * inv_dt for i in range(3))
-        self._w_prev = wf
-        gyro = [float(g) for g in gyro]
-        tau, alpha_des, err = indi_terms(quat_mul(quat_conj(q), q_des), gyro, omega_ff, tau0, alpha_f, self.Kp,
+        w_prev = self._w_prev
+        alpha_f = ((f[0] - w_prev[0]) * inv_dt, (f[1] - w_prev[1]) * inv_dt, (f[2] - w_prev[2]) * inv_dt)
+        self._w_prev = f[:3]
+        tau, alpha_des, err = indi_terms(quat_mul(quat_conj(q), q_des), gyro, omega_ff, f[3:], alpha_f, self.Kp,
                                          self.Kd, self.J, self._tilt_limit)
         if self._lead is not None:
             tau = self._motor_lead(tau, first, dt)
@@ -200,7 +199,7 @@ def indi_terms(qe, gyro, omega_ff, tau0, alpha_f, Kp, Kd, J, tilt_limit, ops: El
             if ops.any(over):
                 limited = Kd[i] * (ops.where(e > 0, w_max, -w_max) + omega_ff[i] - gyro[i])
                 alpha_des[i] = ops.where(over, limited, alpha_des[i])
-    tau = tuple(tau0[i] + J[i] * (alpha_des[i] - alpha_f[i]) for i in range(3))
+    tau = tuple([tau0[i] + J[i] * (alpha_des[i] - alpha_f[i]) for i in range(3)])
     return tau, tuple(alpha_des), err
 
 

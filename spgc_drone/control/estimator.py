@@ -15,12 +15,13 @@ from spgc_drone.control.filters import Butterworth2
 
 
 class IncrementalEstimator:
-    """Holds x2dot_0 and u_0 (eq. 6), filtered alike by a Butterworth2 at ``cutoff_hz`` (None: unfiltered)."""
+    """Holds x2dot_0 and u_0 (eq. 6), filtered alike by a Butterworth2 at ``cutoff_hz`` (None: unfiltered).
+
+    One filter of m + n channels carries both (the same coefficients, one step per sample)."""
 
     def __init__(self, m: int, n: int, rate_hz: float, cutoff_hz: float | None) -> None:
         self.m, self.n = m, n
-        self._fx = Butterworth2(cutoff_hz, rate_hz, m) if cutoff_hz else None
-        self._fu = Butterworth2(cutoff_hz, rate_hz, n) if cutoff_hz else None
+        self._f = Butterworth2(cutoff_hz, rate_hz, m + n) if cutoff_hz else None
         self.x2dot_0 = [0.0] * m
         self.u_0 = [0.0] * n
         self._started = False
@@ -28,14 +29,13 @@ class IncrementalEstimator:
     def update(self, x2dot: Sequence[float], u_realised: Sequence[float],
                dt: float | None = None) -> tuple[list[float], list[float]]:
         """Take this sample's measured x2dot and realised u, ``dt`` after the previous one; return (x2dot_0, u_0)."""
-        if self._fx is None:
-            self.x2dot_0, self.u_0 = [float(v) for v in x2dot], [float(v) for v in u_realised]
-        elif not self._started:
-            self._fx.reset(x2dot)
-            self._fu.reset(u_realised)
-            self.x2dot_0, self.u_0 = [float(v) for v in x2dot], [float(v) for v in u_realised]
-        else:
-            self.x2dot_0 = self._fx.update(x2dot, dt)
-            self.u_0 = self._fu.update(u_realised, dt)
+        x = [*x2dot, *u_realised]
+        m = self.m
+        if self._f is not None:
+            if self._started:
+                x = self._f.update(x, dt)
+            else:
+                self._f.reset(x)
         self._started = True
+        self.x2dot_0, self.u_0 = x[:m], x[m:]
         return self.x2dot_0, self.u_0

@@ -96,17 +96,27 @@ class Butterworth2:
         return c
 
     def update(self, x: Sequence[float], dt: float | None = None) -> list[float]:
+        """Step every channel by dt with input x (floats; a numpy array is taken as its floats); the outputs
+        as a new list (the filter keeps its own)."""
         if dt is None:
             dt = self.dt
         if dt != self._last_dt:
             self._last_coef, self._last_dt = self.coefficients(dt), dt
         c = self._last_coef
+        if type(x) is not list:
+            x = float_list(x)
         y, v, u = self.y, self._v, self._u
-        for i in range(self.channels):
-            xi = float(x[i])
+        for i, xi in enumerate(x):
             y[i], v[i] = butterworth_step(c, y[i], v[i], u[i], xi)
-            u[i] = xi
+        u[:] = x
         return y[:]
+
+
+def float_list(x: Sequence[float]) -> list[float]:
+    """x as a list of floats: itself when it is a list already (the 1 kHz path passes lists of floats)."""
+    if type(x) is list:
+        return x
+    return x.tolist() if isinstance(x, np.ndarray) else [float(xi) for xi in x]
 
 
 def butterworth_step(c: tuple[float, ...], y, v, u_prev, u):

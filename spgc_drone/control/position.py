@@ -116,19 +116,24 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     """
     inside = (-lo < e) & (e < hi)
     g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
-    eg = ops.clip(e, g_lo, g_hi)
+    eg = None  # e through the guard, computed only where it is used (outside the guard, or the barrier of e)
     if barrier:
-        if es is None:
-            s, sg, inside_s = e, eg, inside
-        else:
-            s, sg, inside_s = es, ops.clip(es, g_lo, g_hi), (-lo < es) & (es < hi)
-        P, ph, dph = blf.barrier_terms(sg, lo, hi)
-        within = inside_s & (g_lo <= s) & (s <= g_hi)
-        if not ops.all(within):
-            dph = ops.where(within, dph, 0.0)
+        s = e if es is None else es
+        capped = False
         if cap is not None:
             cap_lo, cap_hi, P_max = cap
             capped = (s <= cap_lo) | (s >= cap_hi)
+        if ops.all(capped):  # the cap holds for every error (a cap of 1 always): the barrier is not evaluated
+            P, ph, dph = ops.where(capped, P_max, 0.0), s / P_max, ops.where(capped, 1.0 / P_max, 0.0)
+        else:
+            sg = eg = ops.clip(e, g_lo, g_hi)
+            inside_s = inside
+            if es is not None:
+                sg, inside_s = ops.clip(es, g_lo, g_hi), (-lo < es) & (es < hi)
+            P, ph, dph = blf.barrier_terms(sg, lo, hi)
+            within = inside_s & (g_lo <= s) & (s <= g_hi)
+            if not ops.all(within):
+                dph = ops.where(within, dph, 0.0)
             if ops.any(capped):
                 P, ph, dph = (ops.where(capped, P_max, P), ops.where(capped, s / P_max, ph),
                               ops.where(capped, 1.0 / P_max, dph))
@@ -140,7 +145,11 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     z = v_d - L1 * ph - K1 * e
     zd = a_d - (L1 * dph + K1) * (x2 - v_d)
     e2 = x2 - z
-    w = zd - x2dot_0 - L2 * e2 - P * (e if ops.all(inside) else ops.where(inside, e, eg))
+    if ops.all(inside):
+        w = zd - x2dot_0 - L2 * e2 - P * e
+    else:
+        eg = ops.clip(e, g_lo, g_hi) if eg is None else eg
+        w = zd - x2dot_0 - L2 * e2 - P * ops.where(inside, e, eg)
     return w, z, zd, e2, P, inside, ops.minimum(hi - e, e + lo)
 
 
@@ -216,6 +225,7 @@ class SPGCController:
             for lo, hi in zip(self._lo, self._hi, strict=True)
         ]
         self._cap_terms = [None if c is None else (c[0], c[1], self._P_max) for c in self._caps]
+        self._no_sched = [None] * self.m
 
     @property
     def caps(self) -> list[tuple[float, float] | None]:
@@ -229,37 +239,20 @@ class SPGCController:
         ``e_sched`` (None: e1 itself) is the error the barrier's gain P (and phi' of z_dot) is evaluated on;
         the law then uses phi = e1 / P(e_sched). With e_sched = e1 this is the paper's law exactly.
         """
-        m = self.m
-        e1 = [0.0] * m
-        e2 = [0.0] * m
-        z = [0.0] * m
-        zd = [0.0] * m
-        Ps = [0.0] * m
-        margin = [0.0] * m
-        w = [0.0] * m
-        violation = False
-        barrier = self.gains.barrier
-        for i in range(m):
-            e = float(x1[i]) - float(p_d[i])
-            es = None if e_sched is None else float(e_sched[i])
-            w[i], z[i], zd[i], e2[i], Ps[i], inside, margin[i] = law_terms(
-                e, float(x2[i]), float(v_d[i]), float(a_d[i]), float(x2dot_0[i]), self._lo[i], self._hi[i],
-                self._L1[i], self._K1[i], self._L2[i], barrier, self._cap_terms[i], es)
-            e1[i] = e
-            violation = violation or not inside
+        barrier, caps, lo, hi, L1, K1, L2 = (self.gains.barrier, self._cap_terms, self._lo, self._hi, self._L1,
+                                             self._K1, self._L2)
+        e1 = [a - b for a, b in zip(x1, p_d)]  # noqa: B905  (the hot path; every vector is m long)
+        es = e_sched if e_sched is not None else self._no_sched
+        terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i], barrier,
+                           caps[i], es[i]) for i in range(self.m)]
+        w, z, zd, e2, Ps, inside, margin = zip(*terms)  # noqa: B905
         du = apply_pinv(self._pinv_rows, w)
-        u = [float(u_0[j]) + du[j] for j in range(self.n)]
-        # Two array constructions instead of seven: this runs at 1 kHz.
-        inputs = np.array((u, du))
-        task = np.array((e1, e2, z, zd, Ps, margin))
-        return SPGCOutput(
-            u=inputs[0],
-            du=inputs[1],
-            e1=task[0],
-            e2=task[1],
-            z=task[2],
-            z_dot=task[3],
-            P=task[4],
-            violation=violation,
-            margin=task[5],
-        )
+        u = [a + b for a, b in zip(u_0, du)]  # noqa: B905
+        # One array construction (two when n != m) instead of eight: this runs at 1 kHz.
+        if self.m == self.n:
+            a = np.array((u, du, e1, e2, z, zd, Ps, margin), dtype=float)
+            return SPGCOutput(a[0], a[1], a[2], a[3], a[4], a[5], a[6], not all(inside), a[7])
+        inputs = np.array((u, du), dtype=float)
+        task = np.array((e1, e2, z, zd, Ps, margin), dtype=float)
+        return SPGCOutput(inputs[0], inputs[1], task[0], task[1], task[2], task[3], task[4], not all(inside),
+                          task[5])

@@ -30,6 +30,7 @@ from spgc_drone.control.estimator import IncrementalEstimator
 from spgc_drone.control.loop import DEFAULT_PHASE_MARGIN_DEG, loop_cap, quad_inner_loop
 from spgc_drone.control.position import SPGCController, SPGCGainsND, SPGCOutput
 from spgc_drone.control.rotation import quat_to_rot
+from spgc_drone.geometry import quadx_wrench
 
 MIN_THRUST_FRACTION = 0.2
 """The thrust vector's upward component never drops below this fraction of the nominal weight (no free fall)."""
@@ -154,11 +155,15 @@ class SPGCQuadController:
         self._dt_nominal = 1.0 / rate_hz
         self._t_prev: float | None = None
         self.dt = self._dt_nominal  # the last sample's interval
+        self._sched_dt, self._sched_a = 0.0, 0.0  # the complementary filter's alpha for that interval
+        self._thrust_coeff = float(self.vehicle.thrust_coeff)
+        self._gravity = float(self.vehicle.gravity)
+        self._jerk_ff = bool(config.position.jerk_feedforward)
 
     def rotor_thrust(self, rotor_speed: Sequence[float]) -> list[float]:
         """Realised rotor thrusts from measured rotor speeds, with the nominal thrust coefficient."""
-        k = self.vehicle.thrust_coeff
-        return [k * float(w) * float(w) for w in rotor_speed]
+        k = self._thrust_coeff
+        return [k * w * w for w in rotor_speed]
 
     def _limit(self, u: Sequence[float]) -> tuple[tuple[float, float, float], bool]:
         """Keep the thrust vector achievable: at least a minimum upward part, at most the total thrust."""
@@ -178,49 +183,43 @@ class SPGCQuadController:
         Below the crossover it follows the measured e1, above it the integral of e1_dot, so position noise
         (the larger one at 1 kHz) is averaged out while a real excursion is followed without lag.
         """
-        e = [float(meas.p[i]) - float(ref.p[i]) for i in range(3)]
+        e = [a - b for a, b in zip(meas.p, ref.p)]  # noqa: B905
         ef = self._e_sched
         if ef is None:
             self._e_sched = e
             return e
         dt = self.dt
-        a = 1.0 - math.exp(-self._sched_wc * dt)
-        for i in range(3):
-            ef[i] = complementary_step(ef[i], e[i], float(meas.v[i]) - float(ref.v[i]), dt, a)
-        return list(ef)
+        if dt != self._sched_dt:  # alpha depends on the interval only: once per distinct interval
+            self._sched_dt, self._sched_a = dt, 1.0 - math.exp(-self._sched_wc * dt)
+        a = self._sched_a
+        v, v_d = meas.v, ref.v
+        self._e_sched = ef = [complementary_step(ef[i], e[i], v[i] - v_d[i], dt, a) for i in range(3)]
+        return ef[:]
 
     def update(self, meas: VehicleMeasurement, ref: Reference) -> QuadStep:
-        dt = self.dt = sample_interval(float(meas.t), self._t_prev, self._dt_nominal)
-        self._t_prev = float(meas.t)
-        R = quat_to_rot(meas.q)
-        f = meas.accel
-        g = self.vehicle.gravity
-        a_world = [R[i][0] * f[0] + R[i][1] * f[1] + R[i][2] * f[2] for i in range(3)]
-        a_world[2] += g
+        t = float(meas.t)
+        dt = self.dt = sample_interval(t, self._t_prev, self._dt_nominal)
+        self._t_prev = t
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rot(meas.q)
+        f0, f1, f2 = meas.accel
+        a_world = [r00 * f0 + r01 * f1 + r02 * f2, r10 * f0 + r11 * f1 + r12 * f2,
+                   r20 * f0 + r21 * f1 + r22 * f2 + self._gravity]
         T = self.rotor_thrust(meas.rotor_speed)
         T_total = T[0] + T[1] + T[2] + T[3]
-        u_real = [-R[0][2] * T_total, -R[1][2] * T_total, -R[2][2] * T_total]
+        u_real = [-r02 * T_total, -r12 * T_total, -r22 * T_total]
         x2dot_0, u_0 = self.estimator.update(a_world, u_real, dt)
         e_sched = self._schedule_error(meas, ref) if self._sched_wc is not None else None
         out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a, e_sched)
-        u, saturated = self._limit(out.u)
+        u, saturated = self._limit(out.u.tolist())
         u_dot = None
-        if self.config.position.jerk_feedforward:
-            u_dot = [self._gbar_inv[i] * float(ref.j[i]) for i in range(3)]
+        if self._jerk_ff:
+            g_inv, j = self._gbar_inv, ref.j
+            u_dot = [g_inv[0] * j[0], g_inv[1] * j[1], g_inv[2] * j[2]]
         q_des, omega_ff = thrust_vector_to_attitude(u, ref.yaw, u_dot)
-        thrust = max(0.0, -(u[0] * R[0][2] + u[1] * R[1][2] + u[2] * R[2][2]))
-        tau_real, _ = self.allocation.wrench(T)
-        att = self.attitude.update(meas.q, meas.gyro, tau_real, q_des, omega_ff, dt)
-        torque_n, thrust_n = self.allocation.normalise(att.tau, thrust)
-        return QuadStep(
-            command=ActuatorCommand(torque=torque_n, thrust=thrust_n),
-            position=out,
-            attitude=att,
-            x2dot_0=x2dot_0,
-            u_0=u_0,
-            u_applied=u,
-            q_des=q_des,
-            omega_ff=omega_ff,
-            thrust=thrust,
-            saturated=saturated,
-        )
+        thrust = max(0.0, -(u[0] * r02 + u[1] * r12 + u[2] * r22))
+        al = self.allocation
+        roll, pitch, yaw, _ = quadx_wrench(al.a, al.k, T[0], T[1], T[2], T[3])
+        att = self.attitude.update(meas.q, meas.gyro, (roll, pitch, yaw), q_des, omega_ff, dt)
+        torque_n, thrust_n = al.normalise(att.tau, thrust)
+        return QuadStep(ActuatorCommand(torque_n, thrust_n), out, att, x2dot_0, u_0, u, q_des, omega_ff, thrust,
+                        saturated)

@@ -22,6 +22,9 @@ Quat = tuple[float, float, float, float]
 Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 
+_PLAIN = (tuple, list)  # sequences of floats unpack as they are (the 1 kHz path's fast case)
+
+
 def components(q: Any) -> tuple:
     """The components of q as a tuple: floats for a 1-D array (fast scalar arithmetic), rows for a 2-D one."""
     if type(q) is tuple:
@@ -33,8 +36,8 @@ def components(q: Any) -> tuple:
 
 def quat_mul(a: Sequence, b: Sequence) -> tuple:
     """Hamilton product a * b."""
-    aw, ax, ay, az = components(a)
-    bw, bx, by, bz = components(b)
+    aw, ax, ay, az = a if type(a) in _PLAIN else components(a)
+    bw, bx, by, bz = b if type(b) in _PLAIN else components(b)
     return (
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
@@ -45,20 +48,20 @@ def quat_mul(a: Sequence, b: Sequence) -> tuple:
 
 def quat_conj(q: Sequence) -> tuple:
     """The conjugate (the inverse of a unit quaternion)."""
-    w, x, y, z = components(q)
+    w, x, y, z = q if type(q) in _PLAIN else components(q)
     return (w, -x, -y, -z)
 
 
 def quat_normalise(q: Sequence, ops: Elementwise = SCALAR) -> tuple:
     """q / |q|."""
-    w, x, y, z = components(q)
+    w, x, y, z = q if type(q) in _PLAIN else components(q)
     n = 1.0 / ops.sqrt(w * w + x * x + y * y + z * z)
     return (w * n, x * n, y * n, z * n)
 
 
 def quat_to_rot(q: Sequence) -> Mat3:
     """Rotation matrix R (body-to-world) of a unit quaternion, as nested 3 x 3 tuples of components."""
-    w, x, y, z = components(q)
+    w, x, y, z = q if type(q) in _PLAIN else components(q)
     return (
         (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
         (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
@@ -68,8 +71,8 @@ def quat_to_rot(q: Sequence) -> Mat3:
 
 def quat_rotate(q: Sequence, v: Sequence) -> tuple:
     """R(q) v without building R: v + 2 w (u x v) + 2 u x (u x v), u the vector part of q."""
-    w, x, y, z = components(q)
-    vx, vy, vz = components(v)
+    w, x, y, z = q if type(q) in _PLAIN else components(q)
+    vx, vy, vz = v if type(v) in _PLAIN else components(v)
     cx = 2.0 * (y * vz - z * vy)
     cy = 2.0 * (z * vx - x * vz)
     cz = 2.0 * (x * vy - y * vx)
