@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.params import SimConfig
-from sim.physics.mixer import Mixer
+from sim.physics.mixer import Mixer, normalised_wrench
 from sim.physics.quadrotor import Quadrotor
+from sim.physics.sensors import Measurement
 from spgc_drone.control.quad import QuadStep, Reference, VehicleMeasurement
 
 DIVERGED_ERROR = 1.0
@@ -65,6 +66,12 @@ def measurement_of(m) -> VehicleMeasurement:
     # Plain floats, as MAVLink delivers them: the controller's scalar code is several times faster on them.
     return VehicleMeasurement(t=m.t, p=m.p.tolist(), v=m.v.tolist(), q=m.q.tolist(), gyro=m.gyro.tolist(),
                               accel=m.accel.tolist(), rotor_speed=m.rotor_speed.tolist())
+
+
+def sim_measurement(m: VehicleMeasurement) -> Measurement:
+    """The simulator's Measurement (numpy arrays) of the same readings, for an ``on_step`` callback."""
+    return Measurement(m.t, np.array(m.p), np.array(m.v), np.array(m.q), np.array(m.gyro), np.array(m.accel),
+                       np.array(m.rotor_speed))
 
 
 def control_hold(physics_rate_hz: float, control_rate_hz: float | None) -> int:
@@ -121,18 +128,20 @@ def run_closed_loop(
     p_rows = [None] * n
     e1_rows = [None] * n
     rotors = None
+    scales, allocate = mixer.scales, mixer.from_wrench_scalar
     for k in range(n):
         pk = P_list[k]
         if hold == 1 or k % hold == 0:
-            meas = quad.measure()
-            ref = Reference(p=pk, v=V_list[k], a=A_list[k], j=J_list[k])
-            step = controller.update(measurement_of(meas), ref)
+            y = quad.measure_values()  # floats, as MAVLink delivers them: the controller's fast case
+            vm = VehicleMeasurement(quad.t, y[0:3], y[3:6], y[6:10], y[10:13], y[13:16], y[16:20])
+            step = controller.update(vm, Reference(pk, V_list[k], A_list[k], J_list[k]))
             violations += step.position.violation
             saturated += step.saturated
             if on_step is not None:
-                on_step(float(times[k]), meas, step, quad.state)
+                on_step(float(times[k]), sim_measurement(vm), step, quad.state)
             cmd = step.command
-            rotors = mixer.from_normalized(cmd.torque, cmd.thrust)
+            (tr, tp, ty), thrust = cmd.torque, cmd.thrust
+            rotors = allocate(*normalised_wrench(scales, float(tr), float(tp), float(ty), float(thrust)))
         p = quad.position
         p_rows[k] = p
         e1_rows[k] = step.position.e1

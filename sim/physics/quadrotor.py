@@ -232,6 +232,11 @@ class Quadrotor:
         """Sensor readings now (noise per SimConfig.sensors, one draw per call)."""
         return self.sensors.measure(self._k * self.dt, self._s, self.acceleration(), self.params.gravity)
 
+    def measure_values(self) -> list[float]:
+        """``measure`` as 20 floats (p, v, q, gyro, accel, rotor speeds; time is ``t``), one draw per call: for
+        in-process loops that hand floats to a controller."""
+        return self.sensors.values(self._s, self.acceleration(), self.params.gravity)
+
     # --- collisions -------------------------------------------------------------------------------------
     @property
     def collisions(self) -> list[CollisionEvent]:

@@ -58,7 +58,7 @@ class Sensors:
         p_bias = tuple(getattr(n, "position_bias", (0.0, 0.0, 0.0)))
         v_bias = tuple(getattr(n, "velocity_bias", (0.0, 0.0, 0.0)))
         self._bias = np.array([*p_bias, *v_bias, *n.gyro_bias, *n.accel_bias, 0.0, 0.0, 0.0, 0.0], float)
-        self._errors = np.zeros((BLOCK, 20))
+        self._rows: list[list[float]] = []  # this block's rows of bias plus noise, as floats
         self._row = BLOCK
 
     def next_block(self) -> np.ndarray:
@@ -71,12 +71,17 @@ class Sensors:
     def measure(self, t: float, s: tuple[float, ...], a: tuple[float, float, float],
                 gravity: float) -> Measurement:
         """Readings for the true state s (17-tuple of sim.physics.rigid_body) and world acceleration a."""
-        y = np.array(readings(s, a, gravity, self._inv_kt))
-        if self._row >= BLOCK:
-            self._errors, self._row = self.next_block(), 0
-        y += self._errors[self._row]
-        self._row += 1
+        y = np.array(self.values(s, a, gravity))
         return Measurement(t, y[0:3], y[3:6], y[6:10], y[10:13], y[13:16], y[16:20])
+
+    def values(self, s: tuple[float, ...], a: tuple[float, float, float], gravity: float) -> list[float]:
+        """The 20 channels of ``measure`` as floats (p, v, q, gyro, accel, rotor speeds), one noise draw: the
+        cheap form for a loop that wants floats (the same sums as the arrays of ``measure``)."""
+        if self._row >= BLOCK:
+            self._rows, self._row = self.next_block().tolist(), 0
+        e = self._rows[self._row]
+        self._row += 1
+        return [y + d for y, d in zip(readings(s, a, gravity, self._inv_kt), e)]  # noqa: B905  (20 and 20)
 
 
 def readings(s, a, gravity, inv_kt, ops: Elementwise = SCALAR) -> tuple:
