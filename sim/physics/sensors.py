@@ -12,6 +12,7 @@ for ESC rpm feedback, omega_i = sqrt(T_i / thrust_coeff), with their own noise.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import add
 
 import numpy as np
 
@@ -81,7 +82,7 @@ class Sensors:
             self._rows, self._row = self.next_block().tolist(), 0
         e = self._rows[self._row]
         self._row += 1
-        return [y + d for y, d in zip(readings(s, a, gravity, self._inv_kt), e)]  # noqa: B905  (20 and 20)
+        return list(map(add, readings(s, a, gravity, self._inv_kt), e))
 
 
 def readings(s, a, gravity, inv_kt, ops: Elementwise = SCALAR) -> tuple:

@@ -124,7 +124,8 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
             cap_lo, cap_hi, P_max = cap
             capped = (s <= cap_lo) | (s >= cap_hi)
         if ops.all(capped):  # the cap holds for every error (a cap of 1 always): the barrier is not evaluated
-            P, ph, dph = ops.where(capped, P_max, 0.0), s / P_max, ops.where(capped, 1.0 / P_max, 0.0)
+            one = ops.where(capped, 1.0, 0.0)  # 1 everywhere, shaped as the error
+            P, ph, dph = P_max * one, s / P_max, one / P_max
         else:
             sg = eg = ops.clip(e, g_lo, g_hi)
             inside_s = inside
