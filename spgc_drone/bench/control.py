@@ -11,6 +11,11 @@ import time
 
 import numpy as np
 
+STEP_TARGET_US = 30.0
+"""The controller step's target on a quiet machine (median, us)."""
+LOOP_TARGET_X = 20.0
+"""The in-process loop's target (x real time at 1 kHz)."""
+
 
 def run(quick: bool = False) -> list[dict]:
     from sim.params import SimConfig
@@ -26,24 +31,31 @@ def run(quick: bool = False) -> list[dict]:
     ref = Reference((0.001, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     n = 2000 if quick else 10000
     samples = np.empty(n)
+    cpu0 = time.process_time()
     for k in range(n):
         t0 = time.perf_counter_ns()
         ctrl.update(meas, ref)
         samples[k] = time.perf_counter_ns() - t0
+    cpu_step = (time.process_time() - cpu0) / n * 1e6
+    median = float(np.median(samples)) / 1e3
     rows = [
-        {"area": "control", "name": "controller step (position + attitude), median", "value":
-         float(np.median(samples)) / 1e3, "unit": "us"},
+        {"area": "control", "name": "controller step (position + attitude), median", "value": median, "unit": "us",
+         "baseline": STEP_TARGET_US, "ratio": median / STEP_TARGET_US, "note": "baseline = the 30 us target"},
         {"area": "control", "name": "controller step, p99", "value": float(np.percentile(samples, 99)) / 1e3,
          "unit": "us"},
+        {"area": "control", "name": "controller step, CPU time (mean; load does not inflate it much)",
+         "value": cpu_step, "unit": "us", "baseline": STEP_TARGET_US, "ratio": cpu_step / STEP_TARGET_US},
     ]
     duration = 3.0 if quick else 10.0
-    start = time.perf_counter()
+    start, cpu0 = time.perf_counter(), time.process_time()
     run_closed_loop(SimConfig(), SPGCQuadController(controller_preset("default"), eps, eps, 1000.0),
                     CircleReference(), duration, eps, eps)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
     rows.append({"area": "control", "name": "in-process loop at 1 kHz (physics + controller)",
-                 "value": duration / wall, "unit": "x realtime", "baseline": 20.0, "ratio": duration / wall / 20.0,
-                 "note": "baseline = the 20x target"})
+                 "value": duration / wall, "unit": "x realtime", "baseline": LOOP_TARGET_X,
+                 "ratio": duration / wall / LOOP_TARGET_X, "note": "baseline = the 20x target"})
+    rows.append({"area": "control", "name": "in-process loop at 1 kHz, by CPU time", "value": duration / cpu,
+                 "unit": "x realtime", "baseline": LOOP_TARGET_X, "ratio": duration / cpu / LOOP_TARGET_X})
     rows.append({"area": "control", "name": "in-process loop step", "value": wall / (duration * 1000) * 1e6,
                  "unit": "us"})
     rows.extend(step_response_rows(quick))
