@@ -87,7 +87,8 @@ def test_campaign_rows_match_run_scenario(tmp_path):
     from spgc_drone.evaluation.spec import load_campaign, scenarios
 
     path = tmp_path / "tiny.yaml"
-    path.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", "[spgc, spgc-paper, px4, se3, indi, indi-tuned]"))
+    controllers = "[spgc, spgc-paper, px4, se3, indi, indi-tuned]"
+    path.write_text(TINY.format(cases=4, duration=0.6).replace("[spgc, px4]", controllers))
     spec = load_campaign(path)
     scs = scenarios(spec)
     got = campaign_rows(spec, scs)
