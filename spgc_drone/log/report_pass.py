@@ -175,8 +175,7 @@ class _Pass:
     def _probe(self) -> None:
         """Fields, shapes and the controller's first rows, from the first batch that has each topic."""
         wanted = {t: rp.REPORT_FIELDS[t] for t in self.present}
-        stream = self.run.stream(wanted)
-        for batch in stream:
+        for batch in self.run.stream(wanted):
             for topic, cols in batch.items():
                 if topic in self.fields:
                     continue
@@ -192,7 +191,6 @@ class _Pass:
                                       if k in cols and np.ndim(cols[k]) >= 1}
             if len(self.fields) == len(wanted):
                 break
-        stream.close()  # its batch buffer goes now, not when the generator is collected
         for topic in TOPICS:
             self.fields.setdefault(topic, set())
             self.shapes.setdefault(topic, {})
