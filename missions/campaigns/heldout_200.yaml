@@ -11,7 +11,7 @@ seed: 2024
 sampling: random
 cases: 200
 controllers: [spgc, spgc-no-barrier, indi, px4, se3, indi-tuned, px4-tuned, se3-tuned]
-duration: null          # the whole certified plan (about 7-9 s)
+duration: null          # the whole certified plan (10-17 s)
 world:                  # NED; a 14 x 12 x 5 m forest of 12 obstacles per world
   bounds_lo: [0.0, -6.0, -5.0]
   bounds_hi: [14.0, 6.0, 0.0]
