@@ -52,6 +52,16 @@ class MemoryTransport(Transport):
                     out.append(rec)
         return out
 
+    def receive_datagram(self, timeout: float = 0.1) -> list[Received] | None:
+        if not self.inbox:
+            return None
+        out: list[Received] = []
+        self._frames_of(self.inbox.popleft(), PEER, out)
+        return out
+
+    def _learn(self, addr: Address) -> None:
+        pass  # the one peer is known from the start
+
     def close(self) -> None:
         self.inbox.clear()
         self.outbox.clear()

@@ -185,8 +185,11 @@ class Server:
         ever = False
         while self.running and not self._done():
             while self.running and not self._setpoint_seen:
-                if self.transport.wait(0.1):
-                    self.poll()
+                # One datagram at a time: the one carrying a setpoint closes the step (a peer sends its other
+                # messages first), and the step runs at once, without looking for more.
+                received = self.transport.receive_datagram(0.1)
+                if received is not None:
+                    self._handle(received)
                     continue
                 now = time.monotonic()
                 if not ever and now >= beacon_at and self._last_batch:
@@ -378,6 +381,9 @@ class Server:
         received = self.transport.receive_bounded(MAX_DATAGRAMS_PER_POLL)
         if self.timing is not None:
             received = self.timing.uplink(self.ap.t, received)
+        self._handle(received)
+
+    def _handle(self, received: list[Received]) -> None:
         for rec in received:
             try:
                 self.dispatch(rec)

@@ -31,6 +31,8 @@ _SIG_LEN = 13
 _MAX_PEERS = 8
 LOOPBACK_NETS = ("127.", "::1", "localhost")
 _HEADER = struct.Struct("<BBBBBBBHB")
+_DONTWAIT = getattr(socket, "MSG_DONTWAIT", 0)
+RECEIVE_TIMEOUT = 0.1  # s, the kernel receive timeout of a Transport's socket (how often a lockstep wait looks up)
 _CRC = struct.Struct("<H")
 
 
@@ -143,6 +145,20 @@ class FastSpec:
         return cls(msg_cls.id, msg_cls.crc_extra, struct.Struct(msg_cls.unpacker.format))
 
 
+def _set_receive_timeout(sock: socket.socket, seconds: float) -> bool:
+    """SO_RCVTIMEO on a blocking socket; False where the platform cannot (then waits go through select())."""
+    if not _DONTWAIT:
+        sock.setblocking(False)
+        return False
+    try:
+        sec = int(seconds)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", sec, int((seconds - sec) * 1e6)))
+    except (OSError, struct.error):
+        sock.setblocking(False)
+        return False
+    return True
+
+
 def split_frames(data: bytes, stats: LinkStats) -> list[bytes]:
     """Cut a datagram into candidate MAVLink 1/2 frames; bytes that start no frame are skipped and counted."""
     frames: list[bytes] = []
@@ -184,7 +200,10 @@ class Transport:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
         self.sock.bind(bind)
-        self.sock.setblocking(False)
+        # Blocking, with a kernel receive timeout: a lockstep wait is one recvfrom, no select() before it. Every
+        # other receive and send passes MSG_DONTWAIT, so nothing else ever blocks.
+        self.sock.setblocking(True)
+        self._blocking_wait = _set_receive_timeout(self.sock, RECEIVE_TIMEOUT)
         self.local = self.sock.getsockname()
         self.remote = remote
         self.peers: list[Address] = []
@@ -242,7 +261,7 @@ class Transport:
             return
         for addr in [to] if to is not None else self.destinations():
             try:
-                self.sock.sendto(data, addr)
+                self.sock.sendto(data, _DONTWAIT, addr)
                 self.stats.sent_datagrams += 1
             except OSError:
                 # ICMP port-unreachable from a peer that went away, or a full buffer: not fatal for a UDP link.
@@ -260,22 +279,44 @@ class Transport:
         out: list[Received] = []
         for _ in range(max_datagrams):
             try:
-                data, addr = self.sock.recvfrom(65536)
+                data, addr = self.sock.recvfrom(65536, _DONTWAIT)
             except (BlockingIOError, InterruptedError):
                 return out
             except OSError:
                 self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
                 continue
-            self.stats.datagrams += 1
-            good = False
-            for frame in split_frames(data, self.stats):
-                rec = self._decode(frame, addr)
-                if rec is not None:
-                    out.append(rec)
-                    good = True
-            if good:
-                self._learn(addr)  # only a sender of valid (and, with a key, signed) MAVLink becomes a peer
+            self._frames_of(data, addr, out)
         return out
+
+    def receive_datagram(self, timeout: float = 0.1) -> list[Received] | None:
+        """Wait up to about ``timeout`` for one datagram and decode it; None when none came (the lockstep wait:
+        one blocking recvfrom with the socket's kernel timeout, RECEIVE_TIMEOUT, where it has one)."""
+        try:
+            if self._blocking_wait and timeout >= RECEIVE_TIMEOUT:
+                data, addr = self.sock.recvfrom(65536)
+            elif self.wait(timeout):
+                data, addr = self.sock.recvfrom(65536, _DONTWAIT)
+            else:
+                return None
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError:
+            self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
+            return []
+        out: list[Received] = []
+        self._frames_of(data, addr, out)
+        return out
+
+    def _frames_of(self, data: bytes, addr: Address, out: list[Received]) -> None:
+        self.stats.datagrams += 1
+        good = False
+        for frame in split_frames(data, self.stats):
+            rec = self._decode(frame, addr)
+            if rec is not None:
+                out.append(rec)
+                good = True
+        if good:
+            self._learn(addr)  # only a sender of valid (and, with a key, signed) MAVLink becomes a peer
 
     def _learn(self, addr: Address) -> None:
         if addr in self.peers:
