@@ -179,12 +179,14 @@ def decode_actuator(msg: mavlink.MAVLink_message) -> ActuatorSetpoint | None:
     """SET_ACTUATOR_CONTROL_TARGET group 0 -> torque + thrust; other groups carry nothing for a quad (None)."""
     if int(msg.group_mlx) != 0:
         return None
-    c = [float(x) for x in msg.controls[:4]]
-    if not all(math.isfinite(x) for x in c):
+    # Every lockstep step: plain comparisons, no generators (a NaN fails every one of them).
+    c = msg.controls
+    r, p, y, thrust = float(c[0]), float(c[1]), float(c[2]), float(c[3])
+    if -1.0 <= r <= 1.0 and -1.0 <= p <= 1.0 and -1.0 <= y <= 1.0 and 0.0 <= thrust <= 1.0:
+        return ActuatorSetpoint(torque=(r, p, y), thrust=thrust)
+    if not all(math.isfinite(x) for x in (r, p, y, thrust)):
         raise Rejected("actuator controls not finite")
-    if max(abs(x) for x in c[:3]) > 1.0 or not 0.0 <= c[3] <= 1.0:
-        raise Rejected(f"actuator controls out of range (torque in [-1, 1], thrust in [0, 1]): {c}")
-    return ActuatorSetpoint(torque=(c[0], c[1], c[2]), thrust=c[3])
+    raise Rejected(f"actuator controls out of range (torque in [-1, 1], thrust in [0, 1]): {[r, p, y, thrust]}")
 
 
 @dataclass

@@ -168,18 +168,20 @@ class ParamStore:
         self.names = list(self.specs)
         self._index = {n: i for i, n in enumerate(self.names)}
         self._raw = {n: encode(s.ptype, s.default) for n, s in self.specs.items()}
+        # The decoded values, kept beside the raw bytes: the autopilot reads several every physics step.
+        self._value = {n: decode(self.specs[n].ptype, raw) for n, raw in self._raw.items()}
         self.on_change: list[Callable[[str, float], None]] = []
 
     def __contains__(self, name: str) -> bool:
         return name in self.specs
 
     def get(self, name: str) -> float:
-        spec = self.specs[name]
-        return decode(spec.ptype, self._raw[name])
+        return self._value[name]
 
     def set(self, name: str, value: float) -> None:
         spec = self.specs[name]
-        self._raw[name] = encode(spec.ptype, value)
+        self._raw[name] = raw = encode(spec.ptype, value)
+        self._value[name] = decode(spec.ptype, raw)
 
     def try_set_raw(self, name: str, ptype: int, raw: bytes) -> bool:
         """Apply a PARAM_SET: only with the stored type, a finite value and inside the range."""
@@ -190,6 +192,7 @@ class ParamStore:
         if not math.isfinite(value) or not spec.lo <= value <= spec.hi:
             return False
         self._raw[name] = bytes(raw)
+        self._value[name] = value
         for cb in self.on_change:
             cb(name, value)
         return True

@@ -11,6 +11,7 @@ Frames (as PX4): ODOMETRY frame_id LOCAL_NED, child_frame_id BODY_FRD, so its *v
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -168,18 +169,20 @@ def home_position(ap: Autopilot) -> M.MAVLink_message:
 
 
 def global_position_int(ap: Autopilot) -> M.MAVLink_message:
+    # The streams at 30-100 Hz work on plain floats: numpy scalars cost more than the arithmetic (same bits).
     m = ap.meas
-    lat, lon, alt = ap.config.origin.to_global(m.p)
-    hdg = int(round(math.degrees(_yaw(m.q)) * 100)) % 36000
+    p, v = m.p.tolist(), m.v.tolist()
+    lat, lon, alt = ap.config.origin.to_global(p)
+    hdg = int(round(math.degrees(_yaw(m.q.tolist())) * 100)) % 36000
     return M.MAVLink_global_position_int_message(
         _ms(ap.t),
         int(round(lat * 1e7)),
         int(round(lon * 1e7)),
         int(round(alt * 1000)),
-        int(round((ap.home[2] - m.p[2]) * 1000)),
-        _clip16(m.v[0] * 100),
-        _clip16(m.v[1] * 100),
-        _clip16(m.v[2] * 100),
+        int(round((float(ap.home[2]) - p[2]) * 1000)),
+        _clip16(v[0] * 100),
+        _clip16(v[1] * 100),
+        _clip16(v[2] * 100),
         hdg,
     )
 
@@ -188,12 +191,12 @@ def _clip16(x: float) -> int:
     return int(max(-32768, min(32767, round(x))))
 
 
-def _yaw(q: np.ndarray) -> float:
+def _yaw(q: np.ndarray | Sequence[float]) -> float:
     w, x, y, z = q
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def _euler(q: np.ndarray) -> tuple[float, float, float]:
+def _euler(q: np.ndarray | Sequence[float]) -> tuple[float, float, float]:
     w, x, y, z = q
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
@@ -202,17 +205,17 @@ def _euler(q: np.ndarray) -> tuple[float, float, float]:
 
 def local_position_ned(ap: Autopilot) -> M.MAVLink_message:
     m = ap.meas
-    return M.MAVLink_local_position_ned_message(_ms(ap.t), *map(float, m.p), *map(float, m.v))
+    return M.MAVLink_local_position_ned_message(_ms(ap.t), *m.p.tolist(), *m.v.tolist())
 
 
 def attitude(ap: Autopilot) -> M.MAVLink_message:
     m = ap.meas
-    return M.MAVLink_attitude_message(_ms(ap.t), *_euler(m.q), *map(float, m.gyro))
+    return M.MAVLink_attitude_message(_ms(ap.t), *_euler(m.q.tolist()), *m.gyro.tolist())
 
 
 def attitude_quaternion(ap: Autopilot) -> M.MAVLink_message:
     m = ap.meas
-    return M.MAVLink_attitude_quaternion_message(_ms(ap.t), *map(float, m.q), *map(float, m.gyro))
+    return M.MAVLink_attitude_quaternion_message(_ms(ap.t), *m.q.tolist(), *m.gyro.tolist())
 
 
 def system_time(ap: Autopilot, unix_epoch_us: int) -> M.MAVLink_message:
@@ -418,6 +421,7 @@ class Streams:
         for mid in FAST_IDS:
             self.intervals_us[mid] = 0 if self.lockstep else (int(1e6 / hz) if hz > 0 else -1)
         self._earliest = 0.0
+        self._every_step = self._fast_every_step()
 
     def default_interval(self, mid: int) -> int:
         if mid in FAST_IDS:
@@ -438,11 +442,15 @@ class Streams:
             self.intervals_us[mid] = max(int(interval_us), 1000 if not self.lockstep else 0)
         self.next_due.pop(mid, None)
         self._earliest = 0.0
+        self._every_step = self._fast_every_step()
         return True
+
+    def _fast_every_step(self) -> tuple[int, ...]:
+        return tuple(mid for mid in FAST_IDS if self.intervals_us.get(mid, -1) == 0)
 
     def due(self, t: float) -> list[int]:
         """Message ids due at sim time t; fast ones with interval 0 (lockstep) are due every step."""
-        out = [mid for mid in FAST_IDS if self.intervals_us.get(mid, -1) == 0]
+        out = list(self._every_step)
         if t + 1e-9 < self._earliest:
             return out
         for mid, iv in self.intervals_us.items():

@@ -18,6 +18,7 @@ import socket
 import struct
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
@@ -57,9 +58,8 @@ class LinkStats:
     by_id: dict[int, int] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class Received:
-    """One decoded frame with where it came from and whether it was signed."""
+class Received(NamedTuple):
+    """One decoded frame with where it came from and whether it was signed (a tuple: one per frame received)."""
 
     msg: mavlink.MAVLink_message
     addr: Address
@@ -159,6 +159,10 @@ def _set_receive_timeout(sock: socket.socket, seconds: float) -> bool:
     return True
 
 
+def _payload_only(mav: object, crc_extra: int, payload: bytes, force_mavlink1: bool = False) -> bytes:
+    return payload
+
+
 def split_frames(data: bytes, stats: LinkStats) -> list[bytes]:
     """Cut a datagram into candidate MAVLink 1/2 frames; bytes that start no frame are skipped and counted."""
     frames: list[bytes] = []
@@ -230,8 +234,23 @@ class Transport:
         return raw if self.signing is None else self.signing.sign(raw, crc_extra)
 
     def pack(self, msg: mavlink.MAVLink_message, compid: int | None = None) -> bytes:
-        enc = self.encoder(self.compid if compid is None else compid)
-        return self._finish(enc, msg.pack(enc), msg.crc_extra)
+        """The frame of a message (the same bytes as ``msg.pack``): the generated ``pack`` builds the payload, and
+        the framing is this module's (``_frame``), not pymavlink's slower ``_pack``."""
+        comp = self.compid if compid is None else compid
+        enc = self.encoder(comp)
+        msg._pack = _payload_only  # an instance attribute shadows MAVLink_message._pack for this one call
+        try:
+            payload = msg.pack(enc)
+        finally:
+            del msg._pack
+        cls = type(msg)  # its class's id: STATUSTEXT has a field named id
+        return self._finish(enc, self._frame(enc, comp, cls.id, cls.crc_extra, payload), cls.crc_extra)
+
+    def _frame(self, enc: mavlink.MAVLink, comp: int, msgid: int, crc_extra: int, payload: bytes) -> bytes:
+        """An unsigned MAVLink 2 frame: header, payload without its trailing zeros (one byte at least), CRC."""
+        payload = payload.rstrip(b"\0") or payload[:1]
+        body = _HEADER.pack(0xFD, len(payload), 0, 0, enc.seq, self.sysid, comp, msgid & 0xFFFF, msgid >> 16) + payload
+        return body + _CRC.pack(x25(body[1:] + bytes((crc_extra,))))
 
     def pack_payload(self, msg: mavlink.MAVLink_message, payload: bytes, compid: int | None = None) -> bytes:
         """Pack with a payload given as bytes (PARAM_VALUE from raw param bytes: no float round trip)."""
@@ -242,12 +261,7 @@ class Transport:
         """Pack a FastSpec message from its field values in wire order, without building a message object."""
         comp = self.compid if compid is None else compid
         enc = self.encoder(comp)
-        payload = spec.fmt.pack(*values).rstrip(b"\0") or b"\0"
-        header = _HEADER.pack(
-            0xFD, len(payload), 0, 0, enc.seq, self.sysid, comp, spec.msgid & 0xFFFF, spec.msgid >> 16
-        )
-        body = header + payload
-        raw = body + _CRC.pack(x25(body[1:] + bytes((spec.crc_extra,))))
+        raw = self._frame(enc, comp, spec.msgid, spec.crc_extra, spec.fmt.pack(*values))
         return self._finish(enc, raw, spec.crc_extra)
 
     def destinations(self) -> list[Address]:
