@@ -26,7 +26,7 @@ _HEADER = M.MAVLink_header
 
 
 class _Layout:
-    __slots__ = ("base", "cls", "crc_extra", "fields", "names", "size", "unpack")
+    __slots__ = ("base", "cls", "crc_extra", "fields", "names", "size", "unpack", "zeros")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
@@ -38,6 +38,7 @@ class _Layout:
         self.crc_extra = bytes((cls.crc_extra,))
         self.unpack = cls.unpacker.unpack
         self.size = cls.unpacker.size
+        self.zeros = bytes(self.size)  # MAVLink 2 trims trailing zero bytes: unpack after padding them back
         # Wire order (sorted by type size) -> the constructor's order, arrays as lists, as pymavlink builds them.
         starts, k = [], 0
         for n in cls.lengths:
@@ -69,16 +70,13 @@ def decode(frame: bytes) -> M.MAVLink_message | None:
     end = 10 + mlen
     if mcrf4xx(lay.crc_extra, mcrf4xx(memoryview(frame)[1:end])) != frame[end] | (frame[end + 1] << 8):
         raise BadCrc(msgid)
-    payload = frame[10:end]
-    if mlen < lay.size:
-        payload += bytes(lay.size - mlen)
-    elif mlen > lay.size:
-        payload = payload[: lay.size]
-    t = lay.unpack(payload)
+    size = lay.size
+    t = lay.unpack(frame[10:end] + lay.zeros[mlen:] if mlen <= size else frame[10 : 10 + size])
     m = lay.cls.__new__(lay.cls)  # the generated __init__'s work, without its per-field Python lines
     d = m.__dict__
     d.update(lay.base)
-    d.update(zip(lay.names, [t[s] if n == 0 else list(t[s : s + n]) for s, n in lay.fields], strict=True))
+    for name, (s, n) in zip(lay.names, lay.fields, strict=True):
+        d[name] = t[s] if n == 0 else list(t[s : s + n])
     buf = d["_msgbuf"] = bytearray(frame)
     d["_payload"] = buf[6:end]
     d["_crc"] = frame[end] | (frame[end + 1] << 8)

@@ -225,6 +225,7 @@ def run(quick: bool = False) -> list[dict]:
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
     physics_us, whole_us = step_split(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
+    wire_us = sim_cpu * 1e6 - whole_us  # what the same step costs more with a socket and a wait between steps
     return [
         {
             "area": AREA,
@@ -252,7 +253,9 @@ def run(quick: bool = False) -> list[dict]:
             "unit": "us",
             "baseline": pym_cpu * 1e6,
             "ratio": sim_cpu / pym_cpu if pym_cpu > 0 else None,
-            "note": "process CPU time (steady under load); baseline: the pymavlink far end's, without physics",
+            "note": "process CPU time (steady under load); baseline: the pymavlink far end's, without physics; "
+                    f"the same step in-process (no sockets) {whole_us:.0f} us, so {wire_us:.0f} us go to the "
+                    "socket calls and waking up for each step",
         },
         {
             "area": AREA,
