@@ -18,6 +18,7 @@ import socket
 import struct
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
@@ -31,6 +32,8 @@ _SIG_LEN = 13
 _MAX_PEERS = 8
 LOOPBACK_NETS = ("127.", "::1", "localhost")
 _HEADER = struct.Struct("<BBBBBBBHB")
+_DONTWAIT = getattr(socket, "MSG_DONTWAIT", 0)
+RECEIVE_TIMEOUT = 0.1  # s, the kernel receive timeout of a Transport's socket (how often a lockstep wait looks up)
 _CRC = struct.Struct("<H")
 
 
@@ -55,9 +58,8 @@ class LinkStats:
     by_id: dict[int, int] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class Received:
-    """One decoded frame with where it came from and whether it was signed."""
+class Received(NamedTuple):
+    """One decoded frame with where it came from and whether it was signed (a tuple: one per frame received)."""
 
     msg: mavlink.MAVLink_message
     addr: Address
@@ -143,6 +145,24 @@ class FastSpec:
         return cls(msg_cls.id, msg_cls.crc_extra, struct.Struct(msg_cls.unpacker.format))
 
 
+def _set_receive_timeout(sock: socket.socket, seconds: float) -> bool:
+    """SO_RCVTIMEO on a blocking socket; False where the platform cannot (then waits go through select())."""
+    if not _DONTWAIT:
+        sock.setblocking(False)
+        return False
+    try:
+        sec = int(seconds)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", sec, int((seconds - sec) * 1e6)))
+    except (OSError, struct.error):
+        sock.setblocking(False)
+        return False
+    return True
+
+
+def _payload_only(mav: object, crc_extra: int, payload: bytes, force_mavlink1: bool = False) -> bytes:
+    return payload
+
+
 def split_frames(data: bytes, stats: LinkStats) -> list[bytes]:
     """Cut a datagram into candidate MAVLink 1/2 frames; bytes that start no frame are skipped and counted."""
     frames: list[bytes] = []
@@ -184,7 +204,10 @@ class Transport:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
         self.sock.bind(bind)
-        self.sock.setblocking(False)
+        # Blocking, with a kernel receive timeout: a lockstep wait is one recvfrom, no select() before it. Every
+        # other receive and send passes MSG_DONTWAIT, so nothing else ever blocks.
+        self.sock.setblocking(True)
+        self._blocking_wait = _set_receive_timeout(self.sock, RECEIVE_TIMEOUT)
         self.local = self.sock.getsockname()
         self.remote = remote
         self.peers: list[Address] = []
@@ -211,8 +234,23 @@ class Transport:
         return raw if self.signing is None else self.signing.sign(raw, crc_extra)
 
     def pack(self, msg: mavlink.MAVLink_message, compid: int | None = None) -> bytes:
-        enc = self.encoder(self.compid if compid is None else compid)
-        return self._finish(enc, msg.pack(enc), msg.crc_extra)
+        """The frame of a message (the same bytes as ``msg.pack``): the generated ``pack`` builds the payload, and
+        the framing is this module's (``_frame``), not pymavlink's slower ``_pack``."""
+        comp = self.compid if compid is None else compid
+        enc = self.encoder(comp)
+        msg._pack = _payload_only  # an instance attribute shadows MAVLink_message._pack for this one call
+        try:
+            payload = msg.pack(enc)
+        finally:
+            del msg._pack
+        cls = type(msg)  # its class's id: STATUSTEXT has a field named id
+        return self._finish(enc, self._frame(enc, comp, cls.id, cls.crc_extra, payload), cls.crc_extra)
+
+    def _frame(self, enc: mavlink.MAVLink, comp: int, msgid: int, crc_extra: int, payload: bytes) -> bytes:
+        """An unsigned MAVLink 2 frame: header, payload without its trailing zeros (one byte at least), CRC."""
+        payload = payload.rstrip(b"\0") or payload[:1]
+        body = _HEADER.pack(0xFD, len(payload), 0, 0, enc.seq, self.sysid, comp, msgid & 0xFFFF, msgid >> 16) + payload
+        return body + _CRC.pack(x25(body[1:] + bytes((crc_extra,))))
 
     def pack_payload(self, msg: mavlink.MAVLink_message, payload: bytes, compid: int | None = None) -> bytes:
         """Pack with a payload given as bytes (PARAM_VALUE from raw param bytes: no float round trip)."""
@@ -223,12 +261,7 @@ class Transport:
         """Pack a FastSpec message from its field values in wire order, without building a message object."""
         comp = self.compid if compid is None else compid
         enc = self.encoder(comp)
-        payload = spec.fmt.pack(*values).rstrip(b"\0") or b"\0"
-        header = _HEADER.pack(
-            0xFD, len(payload), 0, 0, enc.seq, self.sysid, comp, spec.msgid & 0xFFFF, spec.msgid >> 16
-        )
-        body = header + payload
-        raw = body + _CRC.pack(x25(body[1:] + bytes((spec.crc_extra,))))
+        raw = self._frame(enc, comp, spec.msgid, spec.crc_extra, spec.fmt.pack(*values))
         return self._finish(enc, raw, spec.crc_extra)
 
     def destinations(self) -> list[Address]:
@@ -242,7 +275,7 @@ class Transport:
             return
         for addr in [to] if to is not None else self.destinations():
             try:
-                self.sock.sendto(data, addr)
+                self.sock.sendto(data, _DONTWAIT, addr)
                 self.stats.sent_datagrams += 1
             except OSError:
                 # ICMP port-unreachable from a peer that went away, or a full buffer: not fatal for a UDP link.
@@ -260,22 +293,44 @@ class Transport:
         out: list[Received] = []
         for _ in range(max_datagrams):
             try:
-                data, addr = self.sock.recvfrom(65536)
+                data, addr = self.sock.recvfrom(65536, _DONTWAIT)
             except (BlockingIOError, InterruptedError):
                 return out
             except OSError:
                 self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
                 continue
-            self.stats.datagrams += 1
-            good = False
-            for frame in split_frames(data, self.stats):
-                rec = self._decode(frame, addr)
-                if rec is not None:
-                    out.append(rec)
-                    good = True
-            if good:
-                self._learn(addr)  # only a sender of valid (and, with a key, signed) MAVLink becomes a peer
+            self._frames_of(data, addr, out)
         return out
+
+    def receive_datagram(self, timeout: float = 0.1) -> list[Received] | None:
+        """Wait up to about ``timeout`` for one datagram and decode it; None when none came (the lockstep wait:
+        one blocking recvfrom with the socket's kernel timeout, RECEIVE_TIMEOUT, where it has one)."""
+        try:
+            if self._blocking_wait and timeout >= RECEIVE_TIMEOUT:
+                data, addr = self.sock.recvfrom(65536)
+            elif self.wait(timeout):
+                data, addr = self.sock.recvfrom(65536, _DONTWAIT)
+            else:
+                return None
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError:
+            self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
+            return []
+        out: list[Received] = []
+        self._frames_of(data, addr, out)
+        return out
+
+    def _frames_of(self, data: bytes, addr: Address, out: list[Received]) -> None:
+        self.stats.datagrams += 1
+        good = False
+        for frame in split_frames(data, self.stats):
+            rec = self._decode(frame, addr)
+            if rec is not None:
+                out.append(rec)
+                good = True
+        if good:
+            self._learn(addr)  # only a sender of valid (and, with a key, signed) MAVLink becomes a peer
 
     def _learn(self, addr: Address) -> None:
         if addr in self.peers:
