@@ -48,6 +48,19 @@ class _Spec:
         self.unpacker = cls.unpacker
         self.size = cls.unpacker.size
         self.fields: list[tuple[str, int]] = list(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+        self.attributes = self._compile()
+
+    def _compile(self):
+        """values -> the message's attribute dict, as one dict display (no per-field loop at 1 kHz)."""
+        items, k = [], 0
+        for name, count in self.fields:
+            if not name.isidentifier():
+                raise ValueError(f"MAVLink field name {name!r} of {self.name} is not an identifier")
+            items.append(f"{name!r}: v[{k}:{k + count}]" if count else f"{name!r}: v[{k}]")
+            k += count or 1
+        env: dict = {}
+        exec(f"def attributes(v):\n    return {{{', '.join(items)}}}", env)  # noqa: S102 - names checked above
+        return env["attributes"]
 
 
 class FastDecoder:
@@ -79,22 +92,14 @@ class FastDecoder:
                 out.append(None)
                 i = end
                 continue
-            payload = data[i + 10:i + 10 + length]
-            if length < spec.size:
-                payload = payload + bytes(spec.size - length)
-            values = spec.unpacker.unpack(payload[:spec.size])
+            if length >= spec.size:
+                values = spec.unpacker.unpack_from(data, i + 10)
+            else:
+                values = spec.unpacker.unpack(data[i + 10:i + 10 + length] + bytes(spec.size - length))
             msg = FastMessage()
             msg._type, msg._src_system, msg._src_component = spec.name, data[i + 5], data[i + 6]
             msg._raw = data[i:end]
-            d = msg.__dict__
-            k = 0
-            for name, count in spec.fields:
-                if count:
-                    d[name] = values[k:k + count]
-                    k += count
-                else:
-                    d[name] = values[k]
-                    k += 1
+            msg.__dict__ = spec.attributes(values)
             out.append(msg)
             i = end
         return out

@@ -21,6 +21,7 @@ failsafe takes over). Every phase change is an event ``phase: <from> -> <to>``; 
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections.abc import Callable
@@ -40,7 +41,7 @@ from spgc_drone.companion.timeline import SampledTimeline, Warp, warped
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
 from spgc_drone.log import events as ev
 from spgc_drone.planning.bezier import PiecewiseBezier
-from spgc_drone.planning.whole_flight import FlightPlan, descent_from, plan_flight
+from spgc_drone.planning.whole_flight import PHASES, FlightPlan, descent_from, plan_flight
 
 
 class Phase(Enum):
@@ -162,6 +163,11 @@ class FlightRunner:
         self._paused_from = Phase.TAKEOFF
         self.eps_lo = np.asarray(mission.eps_lo, float)
         self.eps_hi = np.asarray(mission.eps_hi, float)
+        # The 1 kHz checks in Python floats (numpy scalars cost more per operation; the values are the same).
+        self._eps_pairs = tuple(zip(self.eps_lo.tolist(), self.eps_hi.tolist(), strict=True))
+        # FlightPlan.phase_at without numpy per sample: the same right-bisection of the phase ends.
+        self._phase_ends = [float(x) for x in plan.times[1:5]]
+        self._plan_phases = tuple(Phase(name) for name in PHASES)
         self.max_flight_time = (options.max_flight_time if options.max_flight_time is not None
                                 else 2.0 * plan.duration + 30.0)
         self._mav = link.mav
@@ -362,13 +368,13 @@ class FlightRunner:
 
     def _check_margin(self, e) -> None:
         """Safety events: a violation of the bound, or a margin under the threshold (a predicted one)."""
-        for i, axis in enumerate("xyz"):
-            lo, hi = self.eps_lo[i], self.eps_hi[i]
+        for i, (lo, hi) in enumerate(self._eps_pairs):
             margin = min(hi - e[i], e[i] + lo)
             warn = margin < self.opt.margin_threshold * min(lo, hi)
             if warn and not self._in_warning[i]:
                 self.safety_events += 1
                 what = "bound violated" if margin <= 0 else "margin under threshold"
+                axis = "xyz"[i]
                 self.event("warning", f"{ev.SAFETY}: {what} on {axis} in phase {self.phase.value} "
                                       f"(e = {e[i] * 1e3:.1f} mm, margin {margin * 1e3:.1f} mm)")
                 self._safety_response(f"{what} on {axis}")
@@ -514,7 +520,7 @@ class FlightRunner:
         if sigma >= fp.duration:
             self._goto(Phase.TOUCHDOWN, "at the landing spot")
             return
-        new = Phase(fp.phase_at(sigma))
+        new = self._plan_phases[min(bisect.bisect_right(self._phase_ends, sigma), len(PHASES) - 1)]
         if new is self.phase:
             return
         order = PLAN_PHASES.index

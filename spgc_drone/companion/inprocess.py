@@ -37,8 +37,7 @@ class InProcessLink(MavlinkLink):
     def connected(self) -> bool:
         return True
 
-    def send(self, msg) -> bytes:
-        raw = self.pack(msg)
+    def _emit(self, raw: bytes) -> bytes:
         self.stats.sent += 1
         if self.on_frame is not None:
             self.on_frame("out", raw)

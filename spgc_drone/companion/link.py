@@ -34,6 +34,7 @@ class _Packer:
         self.payload = cls.unpacker
         self.crc_extra = bytes((cls.crc_extra,))
         self.msgid = cls.id
+        self.cls = cls
 
     def pack(self, msg: mavlink.MAVLink_message, mav: mavlink.MAVLink) -> bytes:
         values: list = []
@@ -42,6 +43,18 @@ class _Packer:
                 values.extend(getattr(msg, name)[:n])
             else:
                 values.append(getattr(msg, name))
+        return self.pack_values(values, mav)
+
+    def message(self, values) -> mavlink.MAVLink_message:
+        """The pymavlink message of ``values`` (the wire order, arrays flattened), for the slow paths."""
+        kwargs, k = {}, 0
+        for name, n in self.fields:
+            kwargs[name] = list(values[k:k + n]) if n else values[k]
+            k += n or 1
+        return self.cls(**kwargs)
+
+    def pack_values(self, values, mav: mavlink.MAVLink) -> bytes:
+        """The frame of a message given as its payload values in wire order (no message object built)."""
         payload = self.payload.pack(*values).rstrip(b"\0") or b"\0"  # MAVLink 2 trims trailing zeros
         body = self._HEAD.pack(0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
                                self.msgid & 0xFFFF, self.msgid >> 16) + payload
@@ -149,7 +162,21 @@ class MavlinkLink:
         """Pack and send one message; returns the raw frame (also given to on_frame)."""
         if self._mavutil is None and self._peer is None:
             return msg.pack(self.mav)  # udpin with nobody heard yet: nowhere to send, no sequence number used
-        raw = self.pack(msg)
+        return self._emit(self.pack(msg))
+
+    def send_values(self, cls: type, values) -> bytes:
+        """Send a setpoint given as its payload values in wire order (``cls.ordered_fieldnames``, arrays
+        flattened): the bytes ``send(cls(...))`` sends, without building the message (the 1 kHz path)."""
+        packer = _PACKERS[cls]
+        mav = self.mav
+        if mav.signing.sign_outgoing or (self._mavutil is None and self._peer is None):
+            return self.send(packer.message(values))
+        raw = packer.pack_values(values, mav)
+        mav.seq = (mav.seq + 1) & 0xFF
+        return self._emit(raw)
+
+    def _emit(self, raw: bytes) -> bytes:
+        """Put one packed frame on the wire, count it and log it."""
         if self._mavutil is not None:
             self._mavutil.write(raw)
         else:

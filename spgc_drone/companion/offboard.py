@@ -29,7 +29,7 @@ class Offboard:
             return None
         step = self.controller.update(meas, ref)
         if mode is ControlMode.TORQUE:
-            self.link.send(setpoints.actuator_target(self._mav, t, step))
+            self.link.send_values(setpoints.ACTUATOR_TARGET, setpoints.actuator_target_values(t, step))
         else:
             scale = self.controller.allocation.thrust_scale
             self.link.send(setpoints.attitude_target(self._mav, t, step, scale))

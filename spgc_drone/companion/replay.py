@@ -76,8 +76,7 @@ class ReplayLink(MavlinkLink):
         self._next = 0
         self.sent: list[bytes] = []
 
-    def send(self, msg) -> bytes:
-        raw = self.pack(msg)
+    def _emit(self, raw: bytes) -> bytes:
         self.stats.sent += 1
         self.sent.append(raw)
         return raw

@@ -14,7 +14,8 @@ from spgc_drone.companion.link import mavlink
 from spgc_drone.control.config import ControlMode
 from spgc_drone.control.quad import QuadStep, Reference
 
-__all__ = ["ControlMode", "actuator_target", "attitude_target", "position_target"]
+__all__ = ["ACTUATOR_TARGET", "ControlMode", "actuator_target", "actuator_target_values", "attitude_target",
+           "position_target"]
 
 # Position + velocity + acceleration used, force flag clear, yaw used, yaw rate ignored.
 POS_VEL_ACC_YAW_MASK = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
@@ -26,6 +27,18 @@ def actuator_target(mav, t: float, step: QuadStep, target_system: int = 1, targe
     c = step.command
     controls = [c.torque[0], c.torque[1], c.torque[2], c.thrust, 0.0, 0.0, 0.0, 0.0]
     return mav.set_actuator_control_target_encode(int(t * 1e6), 0, target_system, target_component, controls)
+
+
+ACTUATOR_TARGET = mavlink.MAVLink_set_actuator_control_target_message
+
+
+def actuator_target_values(t: float, step: QuadStep, target_system: int = 1, target_component: int = 1) -> tuple:
+    """actuator_target's payload in wire order (time_usec, controls[8], group_mlx, target ids), for
+    ``MavlinkLink.send_values``: the same frame without a message object."""
+    c = step.command
+    torque = c.torque
+    return (int(t * 1e6), torque[0], torque[1], torque[2], c.thrust, 0.0, 0.0, 0.0, 0.0, 0, target_system,
+            target_component)
 
 
 def attitude_target(mav, t: float, step: QuadStep, thrust_scale: float, target_system: int = 1,

@@ -32,8 +32,10 @@ class TruthSample:
 def _velocity_world(msg, q) -> tuple[float, float, float]:
     v = (msg.vx, msg.vy, msg.vz)
     if msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:
-        R = quat_to_rot(q)
-        return tuple(R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3))
+        R0, R1, R2 = quat_to_rot(q)
+        vx, vy, vz = v
+        return (R0[0] * vx + R0[1] * vy + R0[2] * vz, R1[0] * vx + R1[1] * vy + R1[2] * vz,
+                R2[0] * vx + R2[1] * vy + R2[2] * vz)
     return v
 
 
@@ -182,4 +184,8 @@ class TelemetryAssembler:
 
 def is_finite_measurement(m: VehicleMeasurement) -> bool:
     """Refuse to control on NaN/inf telemetry (a broken estimator or a corrupted message)."""
+    # One sum is finite exactly when every term is (NaN and inf propagate), unless finite terms overflow:
+    # only then is each term checked.
+    if math.isfinite(sum((*m.p, *m.v, *m.q, *m.gyro, *m.accel, *m.rotor_speed))):
+        return True
     return all(math.isfinite(x) for part in (m.p, m.v, m.q, m.gyro, m.accel, m.rotor_speed) for x in part)
