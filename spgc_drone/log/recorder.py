@@ -145,6 +145,7 @@ class Recorder:
         self._pose_interval_ns = int(1e9 / pose_rate_hz) if pose_rate_hz else 0
         self._next_pose_ns = 0
         self._scene: SceneUpdate | None = None
+        self._held: list[tuple[int, float, bytes]] = []  # MAVLink frames received, not yet written
         meta = dict(metadata)
         meta["unix_epoch_ns"] = self.unix_epoch_ns
         meta.setdefault(
@@ -195,7 +196,7 @@ class Recorder:
 
     @property
     def message_count(self) -> int:
-        return self._writer.message_count
+        return self._writer.message_count + len(self._held)
 
     # -- topics -------------------------------------------------------------------------------------------
     def signal(self, topic: str, t: float, **fields: Any) -> None:
@@ -206,6 +207,8 @@ class Recorder:
             _negative(t)
         ns += self._epoch
         with self._lock:
+            if self._held:
+                self._write_held()
             entry = self._signals.get(topic)
             if entry is None:
                 entry = self._new_signal(topic, fields)
@@ -225,13 +228,28 @@ class Recorder:
             _negative(t)
         ns += self._epoch
         with self._lock:
-            channel = self._channels.get(topic)
-            if channel is None:
-                channel = self._new_channel(topic, MAVLINK_FRAME_TYPE, mavlink_frame_schema(), {"direction": direction})
-            if ns >= self._next_periodic_ns:
-                self._periodic(ns)
-            self._seq += 1
-            self._writer.add_message(channel, ns, encode_mavlink_frame(t, bytes(raw)), ns, self._seq)
+            if direction == "in" and not self._closed:
+                # Held until the next write of any message, so a companion writes what it received after its
+                # setpoint is out (off the control loop's latency); the file is the same, message for message.
+                self._held.append((ns, t, bytes(raw)))
+                return
+            if self._held:
+                self._write_held()
+            self._write_frame(topic, direction, ns, t, raw)
+
+    def _write_held(self) -> None:
+        held, self._held = self._held, []
+        for ns, t, raw in held:
+            self._write_frame(TOPIC_MAVLINK["in"], "in", ns, t, raw)
+
+    def _write_frame(self, topic: str, direction: str, ns: int, t: float, raw: bytes) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._new_channel(topic, MAVLINK_FRAME_TYPE, mavlink_frame_schema(), {"direction": direction})
+        if ns >= self._next_periodic_ns:
+            self._periodic(ns)
+        self._seq += 1
+        self._writer.add_message(channel, ns, encode_mavlink_frame(t, bytes(raw)), ns, self._seq)
 
     def event(self, t: float, level: int | str | ev.LogLevel, text: str) -> None:
         """A mission event (foxglove.Log on /events); use the texts in spgc_drone.log.events."""
@@ -289,6 +307,9 @@ class Recorder:
         """Obstacles, world box, planned path and tube (k_lo, k_hi per path point) as foxglove.SceneUpdate;
         re-published once per simulated second from then on."""
         ns = self._ns(t)
+        with self._lock:
+            if self._held:
+                self._write_held()  # before the scene joins the periodic re-publication
         self._scene = build_scene(world, path_points, tube)
         self._publish_scene(ns)
 
@@ -297,7 +318,11 @@ class Recorder:
         with self._lock:
             if self._closed:
                 return
-            self._closed = True
+            try:
+                if self._held:
+                    self._write_held()
+            finally:
+                self._closed = True
             try:
                 self._writer.finish()
             finally:
@@ -335,6 +360,8 @@ class Recorder:
 
     def _foxglove(self, topic: str, cls: Any, ns: int, data: bytes) -> None:
         with self._lock:
+            if self._held:
+                self._write_held()
             channel = self._channels.get(topic)
             if channel is None:
                 name, fds = foxglove_schema(cls)
