@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from spgc_drone.companion.link import AUTOPILOT_COMPID, mavlink
 from spgc_drone.companion.px4 import FlightMode, MavResult, px4_mode_name
@@ -18,9 +19,8 @@ from spgc_drone.control.rotation import quat_to_rot
 SIM_TRUTH_COMPID = 25
 """The simulator's ground-truth ODOMETRY comes from this component (MAV_COMP_ID_USER1)."""
 
-@dataclass(frozen=True)
-class TruthSample:
-    """Ground truth from the simulator (only a simulator sends it)."""
+class TruthSample(NamedTuple):
+    """Ground truth from the simulator (only a simulator sends it; one a step, so a tuple, cheap to make)."""
 
     t: float
     p: tuple[float, float, float]
