@@ -89,6 +89,32 @@ def test_setpoints_are_packed_byte_for_byte_as_pymavlink_packs_them(kind):
         link.close()
 
 
+def test_the_torque_setpoint_from_its_values_is_the_frame_pymavlink_packs():
+    """send_values (the 1 kHz path, no message object) puts pymavlink's bytes on the wire, numbered in turn."""
+    import random
+    import socket
+
+    from spgc_drone.companion import setpoints
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(2.0)
+    link = MavlinkLink(f"udpout://127.0.0.1:{rx.getsockname()[1]}")
+    ref = mavlink.MAVLink(None, srcSystem=1, srcComponent=link.mav.srcComponent)
+    rng = random.Random(7)
+    try:
+        for k in range(40):
+            controls = [rng.uniform(-1, 1) for _ in range(4)] + [0.0] * 4
+            sent = link.send_values(setpoints.ACTUATOR_TARGET, (k * 1000, *controls, 0, 1, 1))
+            theirs = mavlink.MAVLink_set_actuator_control_target_message(k * 1000, 0, 1, 1, controls).pack(ref)
+            ref.seq = (ref.seq + 1) & 0xFF
+            assert sent == theirs, k
+            assert rx.recvfrom(2048)[0] == theirs, k
+    finally:
+        link.close()
+        rx.close()
+
+
 def test_a_waiting_companion_sleeps_in_the_kernel():
     """No busy poll: while no telemetry comes, receive() blocks in one select and burns (almost) no CPU."""
     import time
