@@ -21,6 +21,7 @@ failsafe takes over). Every phase change is an event ``phase: <from> -> <to>``; 
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections.abc import Callable
@@ -41,7 +42,7 @@ from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasur
 from spgc_drone.log import events as ev
 from spgc_drone.planning.bezier import PiecewiseBezier
 from spgc_drone.planning.tvbound import corridor_bound
-from spgc_drone.planning.whole_flight import FlightPlan, descent_from, plan_flight
+from spgc_drone.planning.whole_flight import PHASES, FlightPlan, descent_from, plan_flight
 
 
 class Phase(Enum):
@@ -166,6 +167,11 @@ class FlightRunner:
         self.eps_hi = np.asarray(mission.eps_hi, float)
         spec = getattr(mission, "bound", None)  # `bound: corridor`: eps(t) from the plan, fed with the reference
         self.bound = bound if bound is not None or spec is None else corridor_bound(plan, spec, options.rate_hz)
+        # The 1 kHz checks in Python floats (numpy scalars cost more per operation; the values are the same).
+        self._eps_pairs = tuple(zip(self.eps_lo.tolist(), self.eps_hi.tolist(), strict=True))
+        # FlightPlan.phase_at without numpy per sample: the same right-bisection of the phase ends.
+        self._phase_ends = [float(x) for x in plan.times[1:5]]
+        self._plan_phases = tuple(Phase(name) for name in PHASES)
         self.max_flight_time = (options.max_flight_time if options.max_flight_time is not None
                                 else 2.0 * plan.duration + 30.0)
         self._mav = link.mav
@@ -365,17 +371,18 @@ class FlightRunner:
                            alpha_des=a.alpha_des, alpha_f=a.alpha_f, tau=a.tau, thrust=step.thrust)
             if self.samples % 20 == 0:
                 rec.pose(self.t, meas.p, meas.q)
-        self._check_margin(e, eps_lo, eps_hi)
+        pairs = self._eps_pairs if ref.bound is None else tuple(zip(eps_lo, eps_hi, strict=True))
+        self._check_margin(e, pairs)
 
-    def _check_margin(self, e, eps_lo, eps_hi) -> None:
+    def _check_margin(self, e, eps_pairs) -> None:
         """Safety events: a violation of the bound in force, or a margin under the threshold (a predicted one)."""
-        for i, axis in enumerate("xyz"):
-            lo, hi = eps_lo[i], eps_hi[i]
+        for i, (lo, hi) in enumerate(eps_pairs):
             margin = min(hi - e[i], e[i] + lo)
             warn = margin < self.opt.margin_threshold * min(lo, hi)
             if warn and not self._in_warning[i]:
                 self.safety_events += 1
                 what = "bound violated" if margin <= 0 else "margin under threshold"
+                axis = "xyz"[i]
                 self.event("warning", f"{ev.SAFETY}: {what} on {axis} in phase {self.phase.value} "
                                       f"(e = {e[i] * 1e3:.1f} mm, margin {margin * 1e3:.1f} mm)")
                 self._safety_response(f"{what} on {axis}")
@@ -521,7 +528,7 @@ class FlightRunner:
         if sigma >= fp.duration:
             self._goto(Phase.TOUCHDOWN, "at the landing spot")
             return
-        new = Phase(fp.phase_at(sigma))
+        new = self._plan_phases[min(bisect.bisect_right(self._phase_ends, sigma), len(PHASES) - 1)]
         if new is self.phase:
             return
         order = PLAN_PHASES.index
