@@ -185,11 +185,13 @@ class Server:
         ever = False
         while self.running and not self._done():
             while self.running and not self._setpoint_seen:
-                # One datagram at a time: the one carrying a setpoint closes the step (a peer sends its other
-                # messages first), and the step runs at once, without looking for more.
+                # One blocking read per wait (no select() before it); once a setpoint is in, what else has
+                # already arrived is handled too before the step, as a full poll would.
                 received = self.transport.receive_datagram(0.1)
                 if received is not None:
                     self._handle(received)
+                    if self._setpoint_seen:
+                        self.poll()
                     continue
                 now = time.monotonic()
                 if not ever and now >= beacon_at and self._last_batch:
