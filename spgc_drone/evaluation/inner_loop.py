@@ -33,7 +33,7 @@ class _AccelerationCommand:
     def __init__(self, gbar_pinv: np.ndarray) -> None:
         self._pinv = np.asarray(gbar_pinv, float)
 
-    def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None) -> SPGCOutput:
+    def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None, bound=None) -> SPGCOutput:
         w = np.asarray(a_d, float) - np.asarray(x2dot_0, float)
         du = self._pinv @ w
         zero = np.zeros(3)
