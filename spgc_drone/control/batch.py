@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from spgc_drone.control.attitude import indi_terms, lead_step, thrust_vector_to_attitude
-from spgc_drone.control.config import ControllerConfig
+from spgc_drone.control.attitude import AttitudeOutput, indi_terms, lead_step, thrust_vector_to_attitude
+from spgc_drone.control.config import AttitudeGains, ControllerConfig, NominalVehicle
 from spgc_drone.control.filters import BatchButterworth2
 from spgc_drone.control.position import SPGCController, SPGCOutput, apply_pinv, law_terms
 from spgc_drone.control.quad import MIN_THRUST_FRACTION, complementary_step, position_gains
@@ -126,19 +126,8 @@ class BatchSPGCQuadController:
         self._fx = BatchButterworth2(cut, rate_hz, (n, 3)) if cut else None
         self._fu = BatchButterworth2(cut, rate_hz, (n, 3)) if cut else None
         self._started = False
-        att = config.attitude
-        self.Kp = np.asarray(att.Kp, float)
-        self.Kd = np.asarray(att.Kd, float)
-        self.J = np.asarray(self.vehicle.inertia, float)
         self.dt = 1.0 / rate_hz
-        self._gyro_f = BatchButterworth2(att.gyro_filter_hz, rate_hz, (n, 3))
-        self._tau_f = BatchButterworth2(att.gyro_filter_hz, rate_hz, (n, 3))
-        self._w_prev: np.ndarray | None = None
-        self._tilt_limit = att.tilt_accel_limit
-        lead = att.motor_lead_tau
-        self._lead = None if lead is None else (float(self.vehicle.motor_tau), float(lead))
-        self._lead_x: np.ndarray | None = None
-        self._lead_y: np.ndarray | None = None
+        self.attitude = BatchINDIAttitude(config.attitude, self.vehicle, rate_hz, n)
         v = self.vehicle
         self.a = lever(v.arm_length)
         self.k_yaw = v.yaw_torque_per_thrust
@@ -212,7 +201,8 @@ class BatchSPGCQuadController:
         q_des, omega_ff = thrust_vector_to_attitude_batch(ul.T, ref.yaw, u_dot)
         thrust = np.maximum(0.0, -(ul[:, 0] * R[0][2] + ul[:, 1] * R[1][2] + ul[:, 2] * R[2][2]))
         tau_real = np.stack(quadx_wrench(self.a, self.k_yaw, *T)[:3], axis=1)
-        tau = self._attitude(q, np.asarray(meas.gyro, float), tau_real, q_des, omega_ff)
+        att = self.attitude.update(q, np.asarray(meas.gyro, float).T, tau_real.T, q_des, omega_ff)
+        tau = np.stack(att.tau, axis=1)
         torque_n = np.clip(tau / self.torque_scale, -1.0, 1.0)
         thrust_n = np.clip(thrust / self.thrust_scale, 0.0, 1.0)
         return BatchStep(
@@ -237,29 +227,43 @@ class BatchSPGCQuadController:
             saturated=saturated,
         )
 
-    def _attitude(
-        self, q: np.ndarray, gyro: np.ndarray, tau_real: np.ndarray, q_des: np.ndarray, omega_ff: np.ndarray
-    ) -> np.ndarray:
-        """INDIAttitude.update: tau = tau_0f + J (alpha_des - alpha_f), then the motor-inverse lead if set."""
+
+class BatchINDIAttitude:
+    """INDIAttitude for N vehicles: (4, N) / (3, N) components at the design rate (indi_terms, lead_step: one law).
+
+    The SP-PGC batch controller and the batched INDI position peer both fly it.
+    """
+
+    def __init__(self, gains: AttitudeGains, vehicle: NominalVehicle, rate_hz: float, n: int) -> None:
+        self.Kp, self.Kd, self.J = gains.Kp, gains.Kd, vehicle.inertia
+        self.dt = 1.0 / rate_hz
+        self._gyro_f = BatchButterworth2(gains.gyro_filter_hz, rate_hz, (3, n))
+        self._tau_f = BatchButterworth2(gains.gyro_filter_hz, rate_hz, (3, n))
+        self._w_prev: np.ndarray | None = None
+        self._tilt_limit = gains.tilt_accel_limit
+        lead = gains.motor_lead_tau
+        self._lead = None if lead is None else (float(vehicle.motor_tau), float(lead))
+        self._lead_x = self._lead_y = np.zeros((2, n))
+
+    def update(self, q, gyro, tau_realised, q_des, omega_ff, dt=None):
+        gyro, tau_realised = np.asarray(gyro, float), np.array(tau_realised, float)
         first = self._w_prev is None
         if first:
             self._gyro_f.reset(gyro)
-            self._tau_f.reset(tau_real)
+            self._tau_f.reset(tau_realised)
             self._w_prev = gyro
         wf = self._gyro_f.update(gyro)
-        tau0 = self._tau_f.update(tau_real)
+        tau0 = self._tau_f.update(tau_realised)
         alpha_f = (wf - self._w_prev) * (1.0 / self.dt)
         self._w_prev = wf
-        tau_c, _, _ = indi_terms(quat_mul(quat_conj(q), q_des), gyro.T, omega_ff, tau0.T, alpha_f.T, self.Kp,
-                                 self.Kd, self.J, self._tilt_limit, ARRAY)
-        tau = np.stack(tau_c, axis=1)
-        if self._lead is None:
-            return tau
-        tn, tf = self._lead
-        x = tau[:, :2]
-        if first:
-            self._lead_x, self._lead_y = x.copy(), x.copy()
-            return tau
-        y = lead_step(tn, tf, self.dt, x, self._lead_x, self._lead_y)
-        self._lead_x, self._lead_y = x.copy(), y
-        return np.concatenate((y, tau[:, 2:]), axis=1)
+        tau, alpha_des, err = indi_terms(quat_mul(quat_conj(q), q_des), gyro, omega_ff, tau0, alpha_f, self.Kp,
+                                         self.Kd, self.J, self._tilt_limit, ARRAY)
+        if self._lead is not None:
+            x = np.array(tau[:2])
+            if first:
+                self._lead_x, self._lead_y = x, x
+            else:
+                y = lead_step(*self._lead, self.dt, x, self._lead_x, self._lead_y)
+                self._lead_x, self._lead_y = x, y
+                tau = (y[0], y[1], tau[2])
+        return AttitudeOutput(tau=tau, alpha_des=alpha_des, alpha_f=tuple(alpha_f), att_error=err)

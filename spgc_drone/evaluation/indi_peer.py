@@ -34,20 +34,18 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from spgc_drone.control.attitude import (
-    AttitudeOutput,
     INDIAttitude,
     QuadAllocation,
-    indi_terms,
-    lead_step,
     thrust_vector_to_attitude,
 )
+from spgc_drone.control.batch import BatchINDIAttitude
 from spgc_drone.control.config import AttitudeGains, NominalVehicle
 from spgc_drone.control.estimator import IncrementalEstimator
 from spgc_drone.control.filters import BatchButterworth2
 from spgc_drone.control.quad import ActuatorCommand, Reference, VehicleMeasurement, sample_interval
 from spgc_drone.control.rotation import quat_to_rot
 from spgc_drone.evaluation.plugin import BatchCommand, TrackStep, batch_violation, track_output
-from spgc_drone.geometry import ARRAY, SCALAR, Elementwise, quadx_wrench, quat_conj, quat_mul
+from spgc_drone.geometry import ARRAY, SCALAR, Elementwise, quadx_wrench
 
 MIN_UP_FRACTION = 0.2
 """The commanded thrust keeps at least this fraction of the weight upward (no commanded free fall)."""
@@ -168,44 +166,6 @@ class _BatchEstimator:
         return self._fx.update(x), self._fu.update(u)
 
 
-class _BatchINDIAttitude:
-    """INDIAttitude for (4, N) / (3, N) components at the design rate (indi_terms, lead_step: one law)."""
-
-    def __init__(self, gains: AttitudeGains, vehicle: NominalVehicle, rate_hz: float, n: int) -> None:
-        self.Kp, self.Kd, self.J = gains.Kp, gains.Kd, vehicle.inertia
-        self.dt = 1.0 / rate_hz
-        self._gyro_f = BatchButterworth2(gains.gyro_filter_hz, rate_hz, (3, n))
-        self._tau_f = BatchButterworth2(gains.gyro_filter_hz, rate_hz, (3, n))
-        self._w_prev: np.ndarray | None = None
-        self._tilt_limit = gains.tilt_accel_limit
-        lead = gains.motor_lead_tau
-        self._lead = None if lead is None else (float(vehicle.motor_tau), float(lead))
-        self._lead_x = self._lead_y = np.zeros((2, n))
-
-    def update(self, q, gyro, tau_realised, q_des, omega_ff, dt=None):
-        gyro, tau_realised = np.asarray(gyro, float), np.array(tau_realised, float)
-        first = self._w_prev is None
-        if first:
-            self._gyro_f.reset(gyro)
-            self._tau_f.reset(tau_realised)
-            self._w_prev = gyro
-        wf = self._gyro_f.update(gyro)
-        tau0 = self._tau_f.update(tau_realised)
-        alpha_f = (wf - self._w_prev) * (1.0 / self.dt)
-        self._w_prev = wf
-        tau, alpha_des, err = indi_terms(quat_mul(quat_conj(q), q_des), gyro, omega_ff, tau0, alpha_f, self.Kp,
-                                         self.Kd, self.J, self._tilt_limit, ARRAY)
-        if self._lead is not None:
-            x = np.array(tau[:2])
-            if first:
-                self._lead_x, self._lead_y = x, x
-            else:
-                y = lead_step(*self._lead, self.dt, x, self._lead_x, self._lead_y)
-                self._lead_x, self._lead_y = x, y
-                tau = (y[0], y[1], tau[2])
-        return AttitudeOutput(tau=tau, alpha_des=alpha_des, alpha_f=tuple(alpha_f), att_error=err)
-
-
 class INDIPositionPeer:
     """Tal and Karaman's INDI position + attitude controller: ``update(measurement, reference) -> TrackStep``.
 
@@ -230,7 +190,7 @@ class INDIPositionPeer:
         self._tau_max = 0.95 * self.allocation.thrust_scale / vehicle.mass  # specific thrust, N/kg
         self._tau_up_min = MIN_UP_FRACTION * vehicle.gravity
         self.estimator: IncrementalEstimator | _BatchEstimator
-        self.attitude: INDIAttitude | _BatchINDIAttitude
+        self.attitude: INDIAttitude | BatchINDIAttitude
         if n is None:
             self.estimator = IncrementalEstimator(3, 3, rate_hz, g.accel_filter_hz)
             self.attitude = INDIAttitude(g.attitude, vehicle, rate_hz)
@@ -239,7 +199,7 @@ class INDIPositionPeer:
             self.eps_hi = np.asarray(eps_hi, float)
         else:
             self.estimator = _BatchEstimator(rate_hz, g.accel_filter_hz, n)
-            self.attitude = _BatchINDIAttitude(g.attitude, vehicle, rate_hz, n)
+            self.attitude = BatchINDIAttitude(g.attitude, vehicle, rate_hz, n)
             self._int = [np.zeros(n), np.zeros(n), np.zeros(n)]
             self.eps_lo = np.broadcast_to(np.asarray(eps_lo, float), (n, 3)).copy()
             self.eps_hi = np.broadcast_to(np.asarray(eps_hi, float), (n, 3)).copy()
