@@ -381,10 +381,11 @@ class Theorem1Running:
         self.pairs = 0
         self.prev: tuple[float, bool, np.ndarray, np.ndarray] | None = None  # t, use, x2dot_0, du of the last row
 
-    def add(self, pos: dict[str, np.ndarray], use: np.ndarray) -> None:
-        """One block of consecutive /control/position rows (fields of POSITION_FIELDS and t)."""
+    def _joined(self, pos: dict[str, np.ndarray], use: np.ndarray):
+        """Fold a block's law residual in and join it to the last row of the block before: (law, t, use,
+        x2dot_0, du, dt), or None when there is nothing to pair."""
         if not self.fields_ok or isinstance(self.law, str) or not len(use):
-            return
+            return None
         law = self.law
         self.used += int(use.sum())
         if use.any():
@@ -398,8 +399,16 @@ class Theorem1Running:
             x2, du = np.concatenate([x0[None], x2]), np.concatenate([d0[None], du])
         self.prev = (float(t[-1]), bool(use[-1]), np.array(x2[-1]), np.array(du[-1]))
         if len(t) < 2:
-            return
+            return None
         dt = np.diff(t)
+        return law, t, use, x2, du, dt
+
+    def add(self, pos: dict[str, np.ndarray], use: np.ndarray) -> None:
+        """One block of consecutive /control/position rows (fields of POSITION_FIELDS and t)."""
+        joined = self._joined(pos, use)
+        if joined is None:
+            return
+        law, t, use, x2, du, dt = joined
         ok = (dt > 0) & (dt <= 1.5 * self.step) & use[:-1] & use[1:]
         d = x2[1:] - x2[:-1] - du[:-1] @ law.gbar.T
         self.pairs += int(ok.sum())
@@ -460,23 +469,10 @@ class Theorem1Grouped(Theorem1Running):
         self.too_many = False
 
     def add(self, pos: dict[str, np.ndarray], use: np.ndarray) -> None:
-        if not self.fields_ok or isinstance(self.law, str) or not len(use):
+        joined = self._joined(pos, use)
+        if joined is None:
             return
-        law = self.law
-        self.used += int(use.sum())
-        if use.any():
-            sub = {f: pos[f][use] for f in POSITION_FIELDS}
-            self.res = float(np.maximum(self.res, _law_residual(sub, law, np.ones(len(sub["e1"]), bool))))
-            self.x2max = float(np.maximum(self.x2max, np.max(np.abs(sub["x2dot_0"]))))
-        t, x2, du = np.asarray(pos["t"], float), pos["x2dot_0"], pos["du"]
-        if self.prev is not None:
-            t0, u0, x0, d0 = self.prev
-            t, use = np.concatenate([[t0], t]), np.concatenate([[u0], use])
-            x2, du = np.concatenate([x0[None], x2]), np.concatenate([d0[None], du])
-        self.prev = (float(t[-1]), bool(use[-1]), np.array(x2[-1]), np.array(du[-1]))
-        if len(t) < 2:
-            return
-        dt = np.diff(t)
+        law, t, use, x2, du, dt = joined
         count_steps(self.steps, dt[dt > 0])
         ok = (dt > 0) & use[:-1] & use[1:]
         if not ok.any():
