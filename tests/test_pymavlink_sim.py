@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import socket
 import struct
 import threading
 import time
@@ -156,6 +157,31 @@ def test_param_read_set_list_and_unknown(gcs):
     assert struct.unpack("<i", struct.pack("<f", pv.param_value))[0] == 5
     gcs.send(M.MAVLink_param_set_message(1, 1, b"COM_OBL_RC_ACT", 0.0, M.MAV_PARAM_TYPE_INT32))
     gcs.wait_type("PARAM_VALUE", 2.0, lambda m: m.param_id == "COM_OBL_RC_ACT")
+
+
+def test_param_set_echo_and_change_reach_the_requester_in_one_datagram(sim):
+    # MAVSDK's Failure plugin hears SYS_FAILURE_EN change only from a PARAM_VALUE that arrives while the client has
+    # no parameter request pending: sent in a datagram of its own, the client's next PARAM_SET could swallow it.
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(2.0)
+    try:
+        mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
+        msg = M.MAVLink_param_set_message(1, 1, b"MIS_TAKEOFF_ALT", 2.5, M.MAV_PARAM_TYPE_REAL32)
+        sock.sendto(msg.pack(mav), ("127.0.0.1", sim.sim_port))
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            parser = M.MAVLink(None)
+            frames = parser.parse_buffer(sock.recv(65536)) or []
+            values = [m for m in frames if m.get_type() == "PARAM_VALUE" and m.param_id == "MIS_TAKEOFF_ALT"]
+            if values:
+                break
+        assert len(values) == 2, [m.get_type() for m in frames]
+        assert all(v.param_value == pytest.approx(2.5) for v in values)
+        assert values[1].get_seq() == (values[0].get_seq() + 1) % 256
+    finally:
+        restore = M.MAVLink_param_set_message(1, 1, b"MIS_TAKEOFF_ALT", 2.0, M.MAV_PARAM_TYPE_REAL32)
+        sock.sendto(restore.pack(mav), ("127.0.0.1", sim.sim_port))
+        sock.close()
 
 
 def test_unknown_command_unsupported_and_nan_arm_denied(gcs):

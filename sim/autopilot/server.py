@@ -97,6 +97,7 @@ class Server:
         self.running = False
         self._setpoint_seen = False
         self._outbox: list[bytes] = []
+        self._changed_params: list[str] = []
         self._gt_next = 0.0
         self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
@@ -236,9 +237,10 @@ class Server:
             self._send_datagrams(b"".join(self.transport.pack(m) for m in chunks), addr)
 
     def _param_changed(self, name: str, value: float) -> None:
-        # PX4 also sends every changed parameter to all links (clients watching it, e.g. MAVSDK's Failure).
-        msg, payload = self.ap.params.value_message(name)
-        self._outbox.append(self.transport.pack_payload(msg, payload))
+        # PX4 also sends every changed parameter to all links (clients watching it, e.g. MAVSDK's Failure). It is
+        # packed after the requester's echo (see _param): a client matches its PARAM_SET with the first PARAM_VALUE
+        # and hears the change only from one that arrives while it has no parameter request pending.
+        self._changed_params.append(name)
         if name == "SIM_FAST_RATE_HZ":
             self.streams.set_fast_rate(value)
         elif name == "SIM_GT_RATE_HZ":
@@ -491,10 +493,7 @@ class Server:
         reply = params.handle(store, rec.msg, rec.raw)
         if reply is None:
             return
-        chunks: list[bytes] = []
-        for name in reply.values:
-            msg, payload = store.value_message(name)
-            chunks.append(self.transport.pack_payload(msg, payload))
+        chunks = [self._pack_param(name) for name in reply.values]
         if reply.error_id is not None:
             chunks.append(
                 self.transport.pack(
@@ -507,7 +506,23 @@ class Server:
                     )
                 )
             )
-        self._send_reply(b"".join(chunks), rec.addr)
+        changed = [self._pack_param(name) for name in self._changed_params]
+        self._changed_params.clear()
+        if self.timing is not None:  # lockstep: the change goes out with the step's telemetry
+            self._outbox.extend(changed)
+            changed = []
+        # The echo and the change reach the requester in one datagram, so nothing it sends in between (its next
+        # PARAM_SET, say) can swallow the change; the other links hear the change alone.
+        self._send_reply(b"".join(chunks + changed), rec.addr)
+        if changed:
+            others = b"".join(changed)
+            for addr in self.transport.destinations():
+                if addr != rec.addr:
+                    self._send_datagrams(others, addr)
+
+    def _pack_param(self, name: str) -> bytes:
+        msg, payload = self.ap.params.value_message(name)
+        return self.transport.pack_payload(msg, payload)
 
 
 def _encode_fast(enc: FastTelemetry, ap: Autopilot, t_us: int, fast: list[int], truth: bool) -> None:
