@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.signal import butter, lfilter, lfilter_zi, lsim
 
 from spgc_drone.control.config import controller_preset
-from spgc_drone.control.filters import Butterworth2
+from spgc_drone.control.filters import PREWARPED_TRAPEZOID_MAX, Butterworth2
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement, sample_interval
 
 
@@ -62,8 +62,15 @@ def test_a_steady_signal_stays_steady_whatever_the_intervals(dts, level):
     assert y[0] == pytest.approx(level, abs=1e-9) and y[1] == pytest.approx(-level, abs=1e-9)
 
 
+# A stall: a gap beyond the prewarped trapezoid's reach at 25 Hz (15.3 ms). Shorter gaps are a stream's own
+# rate, where the bilinear transform's sampled step response overshoots more the closer the cutoff is to Nyquist
+# (17 % at 15 ms, a 66 Hz stream): 0.015 s gaps drawn here made this test fail at random.
+STALL_GAP = 2.0 * PREWARPED_TRAPEZOID_MAX / (2.0 * math.pi * 25.0)
+
+
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(0.015, 2.0), min_size=1, max_size=20))
+@given(st.lists(st.floats(STALL_GAP * 1.001, 2.0), min_size=1, max_size=20))
+@example(gaps=[STALL_GAP * 1.001] * 20)
 def test_a_stalled_stream_settles_instead_of_ringing(gaps):
     f = Butterworth2(25.0, 1000.0, 1)
     f.reset([0.0])
