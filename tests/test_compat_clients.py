@@ -50,7 +50,11 @@ def stream():
                 0, 0, 0, 0, 0, 0, 0, 0)
 
 threading.Thread(target=stream, daemon=True).start()
-time.sleep(1.0)
+# Stream for a second before OFFBOARD, reading all the while as MAVROS does: a client that stops reading for a
+# second finds its socket buffer full of telemetry, and the kernel drops what comes next (the ACK).
+deadline = time.monotonic() + 1.0
+while time.monotonic() < deadline:
+    conn.recv_match(blocking=True, timeout=0.1)
 with lock:
     conn.mav.set_mode_send(1, mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD)
 ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=10, condition="COMMAND_ACK.command==176")
@@ -72,9 +76,6 @@ print("climbed", z)
 """
 
 
-@pytest.mark.skip(reason="passes alone and in its own file, but its SET_MODE goes unanswered when it follows "
-                  "tests/test_fuzz_sim.py in the same pytest process (cause not found yet); SET_MODE itself is "
-                  "tested through the real server in tests/test_px4_behaviour.py")
 def test_mavros_style_set_mode_offboard_takeoff_climbs():
     """MAVROS's offboard tutorial as its own client process: stream setpoints, SET_MODE(OFFBOARD) (its set_mode
     service), arm, climb."""
