@@ -11,6 +11,7 @@ forged frame with a huge timestamp cannot lock a legitimate stream out. Outgoing
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import select
@@ -34,6 +35,7 @@ LOOPBACK_NETS = ("127.", "::1", "localhost")
 _HEADER = struct.Struct("<BBBBBBBHB")
 _DONTWAIT = getattr(socket, "MSG_DONTWAIT", 0)
 RECEIVE_TIMEOUT = 0.1  # s, the kernel receive timeout of a Transport's socket (how often a lockstep wait looks up)
+RECEIVE_BUFFER = 65536  # bytes: the largest UDP datagram; received into one buffer allocated once
 _CRC = struct.Struct("<H")
 
 
@@ -208,6 +210,15 @@ class Transport:
         # other receive and send passes MSG_DONTWAIT, so nothing else ever blocks.
         self.sock.setblocking(True)
         self._blocking_wait = _set_receive_timeout(self.sock, RECEIVE_TIMEOUT)
+        # recvfrom(65536) allocates and shrinks a 64 KiB bytes object per datagram (about three times the cost of
+        # the system call); every receive goes into this buffer instead and copies out only the datagram.
+        self._rx = bytearray(RECEIVE_BUFFER)
+        self._rx_view = memoryview(self._rx)
+        # An empty drain (the lockstep step's look for anything behind its setpoint) asks poll(), which answers
+        # without raising, instead of a recvfrom that fails with BlockingIOError.
+        self._poller = select.poll() if hasattr(select, "poll") else None
+        if self._poller is not None:
+            self._poller.register(self.sock, select.POLLIN)
         self.local = self.sock.getsockname()
         self.remote = remote
         self.peers: list[Address] = []
@@ -291,15 +302,18 @@ class Transport:
     def receive_bounded(self, max_datagrams: int = 1 << 30) -> list[Received]:
         """What is waiting on the socket (up to max_datagrams), decoded; bad frames are counted, never raised."""
         out: list[Received] = []
+        poller, sock, rx, view = self._poller, self.sock, self._rx, self._rx_view
         for _ in range(max_datagrams):
+            if poller is not None and not poller.poll(0):
+                return out
             try:
-                data, addr = self.sock.recvfrom(65536, _DONTWAIT)
+                n, addr = sock.recvfrom_into(rx, 0, _DONTWAIT)
             except (BlockingIOError, InterruptedError):
                 return out
             except OSError:
                 self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
                 continue
-            self._frames_of(data, addr, out)
+            self._frames_of(bytes(view[:n]), addr, out)
         return out
 
     def receive_datagram(self, timeout: float = 0.1) -> list[Received] | None:
@@ -307,9 +321,9 @@ class Transport:
         one blocking recvfrom with the socket's kernel timeout, RECEIVE_TIMEOUT, where it has one)."""
         try:
             if self._blocking_wait and timeout >= RECEIVE_TIMEOUT:
-                data, addr = self.sock.recvfrom(65536)
+                n, addr = self.sock.recvfrom_into(self._rx)
             elif self.wait(timeout):
-                data, addr = self.sock.recvfrom(65536, _DONTWAIT)
+                n, addr = self.sock.recvfrom_into(self._rx, 0, _DONTWAIT)
             else:
                 return None
         except (BlockingIOError, InterruptedError):
@@ -318,7 +332,7 @@ class Transport:
             self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
             return []
         out: list[Received] = []
-        self._frames_of(data, addr, out)
+        self._frames_of(bytes(self._rx_view[:n]), addr, out)
         return out
 
     def _frames_of(self, data: bytes, addr: Address, out: list[Received]) -> None:
@@ -365,6 +379,9 @@ class Transport:
         return Received(msg, addr, signed, frame)
 
     def close(self) -> None:
+        if self._poller is not None:
+            with contextlib.suppress(KeyError, ValueError):  # already closed
+                self._poller.unregister(self.sock)
         self.sock.close()
 
 
