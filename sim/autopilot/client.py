@@ -30,8 +30,13 @@ def free_udp_port() -> int:
 class SimProcess:
     """``python -m sim`` as a child process on its own ports; a context manager that always stops it."""
 
-    def __init__(self, *args: str, sim_port: int | None = None, client_port: int | None = None) -> None:
+    def __init__(self, *args: str, sim_port: int | None = None, client_port: int | None = None,
+                 root: Path | None = None) -> None:
+        """``root``: the source tree to run the simulator from (default: this one; a benchmark passes another
+        checkout to compare the code before a change with it in the same run)."""
         from sim.cli import setup_from_argv
+
+        self.root = ROOT if root is None else Path(root)
 
         self.sim_port = sim_port or free_udp_port()
         self.client_port = client_port or free_udp_port()
@@ -46,8 +51,9 @@ class SimProcess:
         from sim.setup import spawn
 
         env = dict(os.environ)
-        env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-        self.proc = spawn(self.setup, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        env["PYTHONPATH"] = str(self.root) + os.pathsep + env.get("PYTHONPATH", "")
+        self.proc = spawn(self.setup, cwd=self.root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                          text=True)
         assert self.proc.stdout is not None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

@@ -10,6 +10,7 @@ modules see no difference (a test compares every field with pymavlink's decode).
 from __future__ import annotations
 
 import os
+from operator import itemgetter
 
 from fastcrc.crc16 import mcrf4xx
 
@@ -26,7 +27,8 @@ _HEADER = M.MAVLink_header
 
 
 class _Layout:
-    __slots__ = ("base", "cls", "crc_extra", "fields", "names", "size", "unpack", "zeros")
+    __slots__ = ("arrays", "base", "cls", "crc_extra", "fields", "names", "scalar_names", "scalars", "size", "unpack",
+                 "zeros")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
@@ -45,6 +47,12 @@ class _Layout:
             starts.append(k)
             k += n
         self.fields = [(starts[w], 0 if cls.lengths[w] == 1 else cls.lengths[w]) for w in cls.orders]
+        # Every step: the scalar fields in one C call (itemgetter), the arrays as lists of their slice.
+        scalar = [(name, s) for name, (s, n) in zip(self.names, self.fields, strict=True) if n == 0]
+        self.scalar_names = tuple(name for name, _ in scalar)
+        get = itemgetter(*(s for _, s in scalar))
+        self.scalars = get if len(scalar) > 1 else (lambda t: (get(t),))
+        self.arrays = tuple((name, s, s + n) for name, (s, n) in zip(self.names, self.fields, strict=True) if n)
 
 
 LAYOUTS = {cls.id: _Layout(cls) for cls in HOT}
@@ -75,8 +83,9 @@ def decode(frame: bytes) -> M.MAVLink_message | None:
     m = lay.cls.__new__(lay.cls)  # the generated __init__'s work, without its per-field Python lines
     d = m.__dict__
     d.update(lay.base)
-    for name, (s, n) in zip(lay.names, lay.fields, strict=True):
-        d[name] = t[s] if n == 0 else list(t[s : s + n])
+    d.update(zip(lay.scalar_names, lay.scalars(t), strict=True))
+    for name, s, e in lay.arrays:
+        d[name] = list(t[s:e])
     buf = d["_msgbuf"] = bytearray(frame)
     d["_payload"] = buf[6:end]
     d["_crc"] = frame[end] | (frame[end + 1] << 8)

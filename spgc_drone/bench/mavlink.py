@@ -10,13 +10,19 @@ Its same-run baselines, each a second process answered by the same trivial contr
 - pymavlink: a process that packs the same message mix with pymavlink and decodes the setpoint with it (no
   physics), what a simulator built on pymavlink's codec would reach at best.
 
+The code before a change: with SPGC_BENCH_BEFORE set to another checkout of this repository, its simulator
+runs the same lockstep bench interleaved with this one's (before, after, before, after: the same load for
+both), and so does its in-process step; the rows compare the two.
+
 Real time: a pymavlink client timestamps each HIGHRES_IMU on arrival at 1 kHz fast telemetry; the spread of
 the arrival intervals is the pacing jitter as a client sees it (p50, p99 of the step period).
 """
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -52,12 +58,14 @@ def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None) 
 
     marker = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS.to_bytes(3, "little")
     stats = LinkStats()
+    buf = bytearray(65536)  # recv(65536) would allocate 64 KiB per datagram: more than the call itself
+    view = memoryview(buf)
     done = 0
     t0 = time.perf_counter()
     while done < steps:
         if not select.select([sock], [], [], 5.0)[0]:
             raise TimeoutError("lockstep stalled")
-        data = sock.recv(65536)
+        data = bytes(view[:sock.recv_into(buf)])
         frames = split_frames(data, stats)
         if decode_all:
             for f in frames:
@@ -68,18 +76,19 @@ def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None) 
     return done / (time.perf_counter() - t0)
 
 
-def lockstep_rate(steps: int, decode_all: bool = False) -> tuple[float, int, float]:
+def lockstep_rate(steps: int, decode_all: bool = False, root: str | None = None) -> tuple[float, int, float]:
     """(steps per second, steps done, simulator CPU seconds per step) of a lockstep run with a trivial hover
     controller on the other end.
 
     decode_all: the controller decodes every frame with pymavlink (as a companion would) instead of only
-    spotting the step's closing message.
+    spotting the step's closing message. root: run the simulator from that source tree (default: this one).
     """
     from sim.autopilot.client import MavClient, SimProcess
     from sim.autopilot.transport import mavlink
 
     args = ["--lockstep"]
-    with SimProcess(*args) as sim, MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
+    tree = Path(root) if root else None
+    with SimProcess(*args, root=tree) as sim, MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
         sp = _hover_setpoint(0.46)
         # Start the lockstep, arm, enter offboard (setpoints are fresh: we just sent one).
         client.send(sp)
@@ -160,13 +169,14 @@ print(s.getsockname()[1], flush=True)
 codec = sys.argv[1] == "pymavlink"
 fixed = batch(0)
 k = 0
-data, peer = s.recvfrom(65536)
-while data:
+buf = bytearray(65536)
+n, peer = s.recvfrom_into(buf)
+while n:
     if codec:
-        dec.parse_buffer(data)
+        dec.parse_buffer(buf[:n])
     s.sendto(batch(k) if codec else fixed, peer)
     k += 1
-    data, peer = s.recvfrom(65536)
+    n, peer = s.recvfrom_into(buf)
 """
 
 
@@ -217,16 +227,65 @@ def realtime_jitter(seconds: float) -> tuple[float, float, float]:
     return float(np.percentile(d, 50)), float(np.percentile(d, 99)), float(d.max())
 
 
+def step_split_in(root: str, steps: int) -> tuple[float, float]:
+    """step_split of the simulator in another source tree (its own process, the same interpreter)."""
+    import subprocess
+    import sys
+
+    code = "import sys; from spgc_drone.bench.mavlink import step_split; print(*step_split(int(sys.argv[1])))"
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, "-c", code, str(steps)], cwd=root, env=env, capture_output=True,  # noqa: S603
+                         text=True, check=True, timeout=600).stdout.split()
+    return float(out[0]), float(out[1])
+
+
+def _lockstep_rounds(steps: int, before: str | None) -> tuple[tuple[float, float], tuple[float, float] | None]:
+    """((steps/s, CPU s per step) of this simulator, the same of the tree ``before`` or None), each the mean of
+    two runs interleaved with the other tree's (before, this, before, this) when ``before`` is given."""
+    mine: list[tuple[float, float]] = []
+    theirs: list[tuple[float, float]] = []
+    for _ in range(2 if before else 1):
+        if before:
+            r, _, c = lockstep_rate(steps, root=before)
+            theirs.append((r, c))
+        r, _, c = lockstep_rate(steps)
+        mine.append((r, c))
+
+    def mean(runs: list[tuple[float, float]]) -> tuple[float, float]:
+        return float(np.mean([r for r, _ in runs])), float(np.mean([c for _, c in runs]))
+
+    return mean(mine), (mean(theirs) if theirs else None)
+
+
+def _before_rows(before: str, rate: float, sim_cpu: float, whole_us: float, old: tuple[float, float],
+                 old_split: tuple[float, float]) -> list[dict]:
+    old_rate, old_cpu = old
+    note = f"baseline: the code in {before}, run interleaved with this one (mean of two runs each)"
+    return [
+        {"area": AREA, "name": "lockstep steps/s against the code before", "value": rate, "unit": "steps/s",
+         "baseline": old_rate, "ratio": rate / old_rate, "note": note},
+        {"area": AREA, "name": "simulator CPU per lockstep step against the code before", "value": sim_cpu * 1e6,
+         "unit": "us", "baseline": old_cpu * 1e6, "ratio": sim_cpu / old_cpu, "note": note},
+        {"area": AREA, "name": "in-process lockstep step against the code before", "value": whole_us, "unit": "us",
+         "baseline": old_split[1], "ratio": whole_us / old_split[1],
+         "note": f"baseline: the code in {before}, same process kind, just before this one"},
+    ]
+
+
 def run(quick: bool = False) -> list[dict]:
     steps = 3000 if quick else 20000
+    before = os.environ.get("SPGC_BENCH_BEFORE") or None
     udp, _ = baseline_rate("udp", steps)
     pym, pym_cpu = baseline_rate("pymavlink", steps)
-    rate, done, sim_cpu = lockstep_rate(steps)
+    (rate, sim_cpu), old = _lockstep_rounds(steps, before)
+    done = steps
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
+    old_split = step_split_in(before, steps) if before else None
     physics_us, whole_us = step_split(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     wire_us = sim_cpu * 1e6 - whole_us  # what the same step costs more with a socket and a wait between steps
-    return [
+    extra = _before_rows(before, rate, sim_cpu, whole_us, old, old_split) if before and old and old_split else []
+    return extra + [
         {
             "area": AREA,
             "name": "lockstep steps/s (1 kHz physics, 3 msgs out + 1 in per step)",
