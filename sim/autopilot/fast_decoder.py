@@ -10,7 +10,6 @@ modules see no difference (a test compares every field with pymavlink's decode).
 from __future__ import annotations
 
 import os
-from operator import itemgetter
 
 from fastcrc.crc16 import mcrf4xx
 
@@ -27,8 +26,7 @@ _HEADER = M.MAVLink_header
 
 
 class _Layout:
-    __slots__ = ("arrays", "base", "cls", "crc_extra", "fields", "names", "scalar_names", "scalars", "size", "unpack",
-                 "zeros")
+    __slots__ = ("arrays", "base", "cls", "crc_extra", "fields", "names", "scalars", "size", "unpack", "zeros")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
@@ -47,12 +45,10 @@ class _Layout:
             starts.append(k)
             k += n
         self.fields = [(starts[w], 0 if cls.lengths[w] == 1 else cls.lengths[w]) for w in cls.orders]
-        # Every step: the scalar fields in one C call (itemgetter), the arrays as lists of their slice.
-        scalar = [(name, s) for name, (s, n) in zip(self.names, self.fields, strict=True) if n == 0]
-        self.scalar_names = tuple(name for name, _ in scalar)
-        get = itemgetter(*(s for _, s in scalar))
-        self.scalars = get if len(scalar) > 1 else (lambda t: (get(t),))
+        self.scalars = tuple((name, s) for name, (s, n) in zip(self.names, self.fields, strict=True) if n == 0)
         self.arrays = tuple((name, s, s + n) for name, (s, n) in zip(self.names, self.fields, strict=True) if n)
+        # Every key the message will hold, in a dict of its final size: a copy per frame never grows (resizes).
+        self.base = dict.fromkeys((*self.base, *self.names, "_msgbuf", "_header"), None) | self.base
 
 
 LAYOUTS = {cls.id: _Layout(cls) for cls in HOT}
@@ -81,13 +77,14 @@ def decode(frame: bytes) -> M.MAVLink_message | None:
     size = lay.size
     t = lay.unpack(frame[10:end] + lay.zeros[mlen:] if mlen <= size else frame[10 : 10 + size])
     m = lay.cls.__new__(lay.cls)  # the generated __init__'s work, without its per-field Python lines
-    d = m.__dict__
-    d.update(lay.base)
-    d.update(zip(lay.scalar_names, lay.scalars(t), strict=True))
+    d = lay.base.copy()
+    for name, s in lay.scalars:
+        d[name] = t[s]
     for name, s, e in lay.arrays:
         d[name] = list(t[s:e])
     buf = d["_msgbuf"] = bytearray(frame)
     d["_payload"] = buf[6:end]
     d["_crc"] = frame[end] | (frame[end + 1] << 8)
     d["_header"] = _HEADER(msgid, frame[2], frame[3], mlen, frame[4], frame[5], frame[6])
+    m.__dict__ = d
     return m
