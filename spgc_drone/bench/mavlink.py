@@ -211,6 +211,93 @@ def baseline_rate(mode: str, steps: int) -> tuple[float, float]:
     return rate, cpu / steps
 
 
+_ECHO_PEER = """
+import socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+print(s.getsockname()[1], flush=True)
+sim = ("127.0.0.1", int(sys.argv[1]))
+frames = [bytes.fromhex(h) for h in sys.argv[2].split(",")]
+marker = (375).to_bytes(3, "little")  # ACTUATOR_OUTPUT_STATUS closes a step
+buf = bytearray(65536)
+for f in frames[:-1]:  # one message per step until armed in offboard, then the setpoint every step
+    s.sendto(f, sim)
+    while marker not in buf[:s.recv_into(buf)]:
+        pass
+while True:
+    s.sendto(frames[-1], sim)
+    while marker not in buf[:s.recv_into(buf)]:
+        pass
+"""
+
+
+def udp_step_sections(steps: int) -> tuple[float, dict[str, float]]:
+    """(process CPU us per step, {section: thread CPU us per step}) of the simulator's UDP lockstep loop run in
+    this process against a trivial peer process: where a step's CPU goes once a socket and a wait are in the
+    loop. Each section is timed by a wrapper (two clock reads, about 1 us, counted in the section)."""
+    import socket
+    import subprocess
+    import sys
+    from dataclasses import replace
+
+    from sim.autopilot.transport import mavlink
+    from sim.cli import setup_from_argv
+    from sim.setup import build_server
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    sp = _hover_setpoint(0.46).pack(mav)
+    nan = [float("nan")] * 6
+    arm = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, *nan).pack(mav)
+    offboard = mavlink.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *nan[:4]).pack(mav)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    setup = replace(setup_from_argv(["--lockstep", "--bind", f"127.0.0.1:{port}"]), quiet=True, remote=None)
+    srv = build_server(setup)
+    clock = time.thread_time_ns
+    spent: dict[str, int] = {}
+
+    def timed(obj: object, name: str, label: str) -> None:
+        real = getattr(obj, name)
+
+        def wrapper(*args: object) -> object:
+            t = clock()
+            try:
+                return real(*args)
+            finally:
+                spent[label] = spent.get(label, 0) + clock() - t
+
+        setattr(obj, name, wrapper)
+
+    tr = srv.transport
+    timed(tr, "receive_datagram", "blocking receive (wait, wake-up, decode)")
+    timed(srv, "_handle", "dispatch and setpoint")
+    timed(srv, "poll", "drain after the setpoint")
+    timed(srv.ap, "step", "autopilot and physics step")
+    timed(srv, "_send_due", "telemetry encode")
+    timed(tr, "send", "sendto")
+    frames = ",".join(f.hex() for f in (sp + arm, sp + offboard, sp))
+    peer = subprocess.Popen([sys.executable, "-c", _ECHO_PEER, str(port), frames], stdout=subprocess.PIPE,  # noqa: S603
+                            text=True)
+    try:
+        assert peer.stdout is not None
+        peer.stdout.readline()
+        srv.config = replace(srv.config, duration=(steps + 3) * srv.ap.dt)
+        srv.running = True
+        srv.publish_initial()
+        c0 = time.process_time_ns()
+        srv._run_lockstep()
+        cpu = (time.process_time_ns() - c0) / 1e3
+    finally:
+        peer.kill()
+        peer.wait()
+        srv.close()
+    n = srv.ap._step_count
+    if not (srv.ap.armed and srv.ap.mode.name == "OFFBOARD"):
+        raise RuntimeError(f"udp_step_sections: the vehicle is not armed in offboard ({srv.ap.mode.name})")
+    return cpu / n, {k: v / n / 1e3 for k, v in spent.items()}
+
+
 def realtime_jitter(seconds: float) -> tuple[float, float, float]:
     """(p50, p99, max) in ms of HIGHRES_IMU arrival intervals at 1 kHz fast telemetry in real time."""
     from sim.autopilot.client import MavClient, SimProcess
@@ -282,6 +369,7 @@ def run(quick: bool = False) -> list[dict]:
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
     old_split = step_split_in(before, steps) if before else None
     physics_us, whole_us = step_split(steps)
+    udp_cpu, sections = udp_step_sections(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     wire_us = sim_cpu * 1e6 - whole_us  # what the same step costs more with a socket and a wait between steps
     extra = _before_rows(before, rate, sim_cpu, whole_us, old, old_split) if before and old and old_split else []
@@ -334,6 +422,16 @@ def run(quick: bool = False) -> list[dict]:
             "ratio": physics_us / whole_us,
             "note": f"baseline: the whole step (physics + MAVLink encode/decode + dispatch) in the same process, "
                     f"{whole_us:.0f} us; a free wire would give at most {1e6 / physics_us:,.0f} steps/s",
+        },
+        {
+            "area": AREA,
+            "name": "UDP lockstep step CPU by section (server in the bench's process, trivial peer)",
+            "value": udp_cpu,
+            "unit": "us",
+            "baseline": whole_us,
+            "ratio": udp_cpu / whole_us,
+            "note": "baseline: the same step in-process; sections (thread CPU per step): "
+                    + ", ".join(f"{k} {v:.0f}" for k, v in sections.items()),
         },
         {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "baseline": 1.0,
          "ratio": p50 / 1.0, "note": "baseline: the nominal 1 ms"},

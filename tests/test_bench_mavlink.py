@@ -1,0 +1,36 @@
+"""The MAVLink bench's measurement paths run the real thing: a UDP lockstep loop against a peer process."""
+
+from __future__ import annotations
+
+import socket
+
+from sim.autopilot.transport import Transport, mavlink
+from spgc_drone.bench.mavlink import udp_step_sections
+
+
+def test_udp_step_sections_time_every_part_of_an_armed_offboard_lockstep_run() -> None:
+    cpu, sections = udp_step_sections(200)
+    assert set(sections) == {
+        "blocking receive (wait, wake-up, decode)", "dispatch and setpoint", "drain after the setpoint",
+        "autopilot and physics step", "telemetry encode", "sendto",
+    }
+    assert all(v > 0 for v in sections.values()), sections
+    # The nested sections never add up to more than the process spent.
+    outer = sum(v for k, v in sections.items() if k not in ("telemetry encode", "sendto"))
+    assert outer < cpu * 1.05, (outer, cpu)
+
+
+def test_transport_receives_each_datagram_whole_and_in_order_from_its_reused_buffer() -> None:
+    tr = Transport(("127.0.0.1", 0), None, 1, 1)
+    mav = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
+    big = mavlink.MAVLink_statustext_message(6, b"x" * 50, 0, 0).pack(mav)
+    small = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+        tx.sendto(big + small, tr.local)
+        tx.sendto(small, tr.local)  # shorter than the first: must not carry the first one's bytes
+        first = tr.receive_datagram(1.0)
+        rest = tr.receive_bounded()
+    assert first is not None and [r.raw for r in first] == [big, small]
+    assert [r.raw for r in rest] == [small]
+    assert tr.receive_bounded() == []  # nothing waiting: answered by poll(), no exception
+    tr.close()
