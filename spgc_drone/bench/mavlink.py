@@ -282,11 +282,12 @@ def udp_step_sections(steps: int) -> tuple[float, dict[str, float]]:
     try:
         assert peer.stdout is not None
         peer.stdout.readline()
-        srv.config = replace(srv.config, duration=(steps + 3) * srv.ap.dt)
+        srv.config = replace(srv.config, duration=(steps + 3) * srv.ap.dt, lockstep_timeout=10.0)
         srv.running = True
         srv.publish_initial()
         c0 = time.process_time_ns()
-        srv._run_lockstep()
+        if srv._run_lockstep() != 0:
+            raise TimeoutError("udp_step_sections: the peer stopped answering")
         cpu = (time.process_time_ns() - c0) / 1e3
     finally:
         peer.kill()
