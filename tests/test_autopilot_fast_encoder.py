@@ -4,6 +4,7 @@ generic packer sends, and a setpoint decoded by the fast decoder is the message 
 from __future__ import annotations
 
 import math
+import struct
 
 import pytest
 
@@ -28,8 +29,9 @@ def _server(fast: bool):
     return server
 
 
-def _fly(server, steps: int) -> list[bytes]:
-    """Ground truth on, arm, hover in offboard, then cut the motors (zero rotor speeds, disarm, status texts)."""
+def _fly(server, steps: int, inject: bool = False) -> list[bytes]:
+    """Ground truth on, arm, hover in offboard, then cut the motors (zero rotor speeds, disarm, status texts);
+    inject: a stuck gyro, then GPS off, in flight (the measurement's arrays replaced after the sensors)."""
     mav = M.MAVLink(None, srcSystem=1, srcComponent=191)
     box = server.transport
     out: list[bytes] = []
@@ -42,6 +44,13 @@ def _fly(server, steps: int) -> list[bytes]:
             msgs.insert(0, M.MAVLink_command_long_message(1, 1, 400, 0, 1, *[math.nan] * 6))
         if k == 3:
             msgs.insert(0, M.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *[math.nan] * 4))
+        if inject and k == 4:
+            one = struct.unpack("<f", struct.pack("<i", 1))[0]  # an INT32 parameter travels bytewise
+            msgs.insert(0, M.MAVLink_param_set_message(1, 1, b"SYS_FAILURE_EN", one, M.MAV_PARAM_TYPE_INT32))
+        if inject and k == steps // 4:
+            msgs.insert(0, M.MAVLink_command_long_message(1, 1, 420, 0, 0, 2, 0, *[math.nan] * 4))  # gyro stuck
+        if inject and k == steps // 3:
+            msgs.insert(0, M.MAVLink_command_long_message(1, 1, 420, 0, 4, 1, 0, *[math.nan] * 4))  # GPS off
         if k == steps * 3 // 4 + 5:
             msgs.insert(0, M.MAVLink_command_long_message(1, 1, 400, 0, 0, 21196, *[math.nan] * 5))
         for m in msgs:
@@ -72,6 +81,18 @@ def test_fast_telemetry_is_byte_identical_to_the_generic_packer():
               if int.from_bytes(f[7:10], "little") == aos]
     assert max(speeds[0]) == 0.0 and max(speeds[len(speeds) // 2]) > 100.0  # both trims were exercised
     assert stats.bad_frames == 0
+
+
+def test_fast_telemetry_stays_byte_identical_with_failed_sensors():
+    steps = 300
+    servers = _server(True), _server(False)
+    fast, generic = (_fly(srv, steps, inject=True) for srv in servers)
+    assert len(fast) == len(generic) > steps
+    for i, (a, b) in enumerate(zip(fast, generic, strict=True)):
+        assert a == b, f"datagram {i} differs"
+    for srv in servers:  # both failures were really injected
+        assert srv.ap.failures.gyro is not None and srv.ap.failures.gps_off
+        assert srv.ap.meas.floats is None
 
 
 def test_sequence_numbers_count_per_component_across_both_packers():

@@ -122,12 +122,15 @@ class FastTelemetry:
     def highres_imu(self, ap: Autopilot, t_us: int) -> None:
         """As telemetry.highres_imu_fields, on plain floats."""
         m = ap.meas
-        w, x, y, z = m.q.tolist()
+        f = m.floats
+        if f is not None:  # p, v, q, gyro, accel, rotor speeds as floats (sim.physics.sensors.Measurement)
+            pz, w, x, y, z, accel, gyro = f[2], f[6], f[7], f[8], f[9], f[13:16], f[10:13]
+        else:
+            pz, (w, x, y, z), accel, gyro = float(m.p[2]), m.q.tolist(), m.accel.tolist(), m.gyro.tolist()
         mag = _to_body(w, x, y, z, *self._mag)
-        alt = ap.config.origin.alt_m - float(m.p[2])
+        alt = ap.config.origin.alt_m - pz
         pressure = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
-        self._put(self._imu, (t_us, *m.accel.tolist(), *m.gyro.tolist(), *mag, pressure, 0.0, alt, 25.0,
-                              0x1FFF, 0))
+        self._put(self._imu, (t_us, *accel, *gyro, *mag, pressure, 0.0, alt, 25.0, 0x1FFF, 0))
 
     def odometry(self, ap: Autopilot, t_us: int, truth: bool = False) -> None:
         """As telemetry.odometry_fields: position NED, q, velocity and rates in body FRD."""
@@ -138,12 +141,18 @@ class FastTelemetry:
             self._put(self._truth, (t_us, x, y, z, qw, qx, qy, qz, *_to_body(qw, qx, qy, qz, vn, ve, vd), wx, wy, wz))
             return
         m = ap.meas
-        qw, qx, qy, qz = q = m.q.tolist()
-        self._put(self._odom, (t_us, *m.p.tolist(), *q, *_to_body(qw, qx, qy, qz, *m.v.tolist()), *m.gyro.tolist()))
+        f = m.floats
+        if f is not None:
+            px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = f[:13]
+        else:
+            (px, py, pz), (vx, vy, vz), (qw, qx, qy, qz), (wx, wy, wz) = (m.p.tolist(), m.v.tolist(), m.q.tolist(),
+                                                                          m.gyro.tolist())
+        self._put(self._odom, (t_us, px, py, pz, qw, qx, qy, qz, *_to_body(qw, qx, qy, qz, vx, vy, vz), wx, wy, wz))
 
     def actuator_output_status(self, ap: Autopilot, t_us: int) -> None:
         """As telemetry.actuator_output_status_fields: the four rotor speeds (the 28 zeros are trimmed)."""
-        self._put(self._aos, (t_us, 0b1111, *ap.meas.rotor_speed.tolist()))
+        f = ap.meas.floats
+        self._put(self._aos, (t_us, 0b1111, *(f[16:20] if f is not None else ap.meas.rotor_speed.tolist())))
 
     def datagram(self, prefix: bytes) -> memoryview:
         """The step's datagram: ``prefix`` (the step's other frames, in order) then the fast frames."""

@@ -11,7 +11,7 @@ for ESC rpm feedback, omega_i = sqrt(T_i / thrust_coeff), with their own noise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from operator import add
 
 import numpy as np
@@ -36,6 +36,9 @@ class Measurement:
     gyro: np.ndarray  # (3,) body FRD rad/s
     accel: np.ndarray  # (3,) specific force R^T (a - g_ned), body FRD m/s^2
     rotor_speed: np.ndarray  # (4,) rad/s, PX4 order
+    # The same 20 channels as plain floats (p, v, q, gyro, accel, rotor speeds) while no array above has been
+    # replaced (sim.autopilot.failure drops them): what a per-step encoder reads without a tolist() per array.
+    floats: list[float] | None = field(default=None, repr=False, compare=False)
 
 
 class Sensors:
@@ -72,8 +75,9 @@ class Sensors:
     def measure(self, t: float, s: tuple[float, ...], a: tuple[float, float, float],
                 gravity: float) -> Measurement:
         """Readings for the true state s (17-tuple of sim.physics.rigid_body) and world acceleration a."""
-        y = np.array(self.values(s, a, gravity))
-        return Measurement(t, y[0:3], y[3:6], y[6:10], y[10:13], y[13:16], y[16:20])
+        v = self.values(s, a, gravity)
+        y = np.array(v)
+        return Measurement(t, y[0:3], y[3:6], y[6:10], y[10:13], y[13:16], y[16:20], v)
 
     def values(self, s: tuple[float, ...], a: tuple[float, float, float], gravity: float) -> list[float]:
         """The 20 channels of ``measure`` as floats (p, v, q, gyro, accel, rotor speeds), one noise draw: the
