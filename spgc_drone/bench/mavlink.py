@@ -356,7 +356,7 @@ def _before_rows(before: str, rate: float, sim_cpu: float, whole_us: float, old:
          "unit": "us", "baseline": old_cpu * 1e6, "ratio": sim_cpu / old_cpu, "note": note},
         {"area": AREA, "name": "in-process lockstep step against the code before", "value": whole_us, "unit": "us",
          "baseline": old_split[1], "ratio": whole_us / old_split[1],
-         "note": f"baseline: the code in {before}, same process kind, just before this one"},
+         "note": f"baseline: the code in {before}; each in a fresh process, the code before first"},
     ]
 
 
@@ -368,12 +368,17 @@ def run(quick: bool = False) -> list[dict]:
     (rate, sim_cpu), old = _lockstep_rounds(steps, before)
     done = steps
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
-    old_split = step_split_in(before, steps) if before else None
+    old_split = new_split = None
+    if before:  # each in a fresh process of its own, one after the other (this process has run much already)
+        from sim.autopilot.client import ROOT
+
+        old_split, new_split = step_split_in(before, steps), step_split_in(str(ROOT), steps)
     physics_us, whole_us = step_split(steps)
     udp_cpu, sections = udp_step_sections(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     wire_us = sim_cpu * 1e6 - whole_us  # what the same step costs more with a socket and a wait between steps
-    extra = _before_rows(before, rate, sim_cpu, whole_us, old, old_split) if before and old and old_split else []
+    extra = (_before_rows(before, rate, sim_cpu, new_split[1], old, old_split)
+             if before and old and old_split and new_split else [])
     return extra + [
         {
             "area": AREA,
