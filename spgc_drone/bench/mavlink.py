@@ -10,13 +10,19 @@ Its same-run baselines, each a second process answered by the same trivial contr
 - pymavlink: a process that packs the same message mix with pymavlink and decodes the setpoint with it (no
   physics), what a simulator built on pymavlink's codec would reach at best.
 
+The code before a change: with SPGC_BENCH_BEFORE set to another checkout of this repository, its simulator
+runs the same lockstep bench interleaved with this one's (before, after, before, after: the same load for
+both), and so does its in-process step; the rows compare the two.
+
 Real time: a pymavlink client timestamps each HIGHRES_IMU on arrival at 1 kHz fast telemetry; the spread of
 the arrival intervals is the pacing jitter as a client sees it (p50, p99 of the step period).
 """
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -52,12 +58,14 @@ def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None) 
 
     marker = mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS.to_bytes(3, "little")
     stats = LinkStats()
+    buf = bytearray(65536)  # recv(65536) would allocate 64 KiB per datagram: more than the call itself
+    view = memoryview(buf)
     done = 0
     t0 = time.perf_counter()
     while done < steps:
         if not select.select([sock], [], [], 5.0)[0]:
             raise TimeoutError("lockstep stalled")
-        data = sock.recv(65536)
+        data = bytes(view[:sock.recv_into(buf)])
         frames = split_frames(data, stats)
         if decode_all:
             for f in frames:
@@ -68,18 +76,19 @@ def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None) 
     return done / (time.perf_counter() - t0)
 
 
-def lockstep_rate(steps: int, decode_all: bool = False) -> tuple[float, int, float]:
+def lockstep_rate(steps: int, decode_all: bool = False, root: str | None = None) -> tuple[float, int, float]:
     """(steps per second, steps done, simulator CPU seconds per step) of a lockstep run with a trivial hover
     controller on the other end.
 
     decode_all: the controller decodes every frame with pymavlink (as a companion would) instead of only
-    spotting the step's closing message.
+    spotting the step's closing message. root: run the simulator from that source tree (default: this one).
     """
     from sim.autopilot.client import MavClient, SimProcess
     from sim.autopilot.transport import mavlink
 
     args = ["--lockstep"]
-    with SimProcess(*args) as sim, MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
+    tree = Path(root) if root else None
+    with SimProcess(*args, root=tree) as sim, MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
         sp = _hover_setpoint(0.46)
         # Start the lockstep, arm, enter offboard (setpoints are fresh: we just sent one).
         client.send(sp)
@@ -160,13 +169,14 @@ print(s.getsockname()[1], flush=True)
 codec = sys.argv[1] == "pymavlink"
 fixed = batch(0)
 k = 0
-data, peer = s.recvfrom(65536)
-while data:
+buf = bytearray(65536)
+n, peer = s.recvfrom_into(buf)
+while n:
     if codec:
-        dec.parse_buffer(data)
+        dec.parse_buffer(buf[:n])
     s.sendto(batch(k) if codec else fixed, peer)
     k += 1
-    data, peer = s.recvfrom(65536)
+    n, peer = s.recvfrom_into(buf)
 """
 
 
@@ -201,6 +211,94 @@ def baseline_rate(mode: str, steps: int) -> tuple[float, float]:
     return rate, cpu / steps
 
 
+_ECHO_PEER = """
+import socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+print(s.getsockname()[1], flush=True)
+sim = ("127.0.0.1", int(sys.argv[1]))
+frames = [bytes.fromhex(h) for h in sys.argv[2].split(",")]
+marker = (375).to_bytes(3, "little")  # ACTUATOR_OUTPUT_STATUS closes a step
+buf = bytearray(65536)
+for f in frames[:-1]:  # one message per step until armed in offboard, then the setpoint every step
+    s.sendto(f, sim)
+    while marker not in buf[:s.recv_into(buf)]:
+        pass
+while True:
+    s.sendto(frames[-1], sim)
+    while marker not in buf[:s.recv_into(buf)]:
+        pass
+"""
+
+
+def udp_step_sections(steps: int) -> tuple[float, dict[str, float]]:
+    """(process CPU us per step, {section: thread CPU us per step}) of the simulator's UDP lockstep loop run in
+    this process against a trivial peer process: where a step's CPU goes once a socket and a wait are in the
+    loop. Each section is timed by a wrapper (two clock reads, about 1 us, counted in the section)."""
+    import socket
+    import subprocess
+    import sys
+    from dataclasses import replace
+
+    from sim.autopilot.transport import mavlink
+    from sim.cli import setup_from_argv
+    from sim.setup import build_server
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    sp = _hover_setpoint(0.46).pack(mav)
+    nan = [float("nan")] * 6
+    arm = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, *nan).pack(mav)
+    offboard = mavlink.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *nan[:4]).pack(mav)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    setup = replace(setup_from_argv(["--lockstep", "--bind", f"127.0.0.1:{port}"]), quiet=True, remote=None)
+    srv = build_server(setup)
+    clock = time.thread_time_ns
+    spent: dict[str, int] = {}
+
+    def timed(obj: object, name: str, label: str) -> None:
+        real = getattr(obj, name)
+
+        def wrapper(*args: object) -> object:
+            t = clock()
+            try:
+                return real(*args)
+            finally:
+                spent[label] = spent.get(label, 0) + clock() - t
+
+        setattr(obj, name, wrapper)
+
+    tr = srv.transport
+    timed(tr, "receive_datagram", "blocking receive (wait, wake-up, decode)")
+    timed(srv, "_handle", "dispatch and setpoint")
+    timed(srv, "poll", "drain after the setpoint")
+    timed(srv.ap, "step", "autopilot and physics step")
+    timed(srv, "_send_due", "telemetry encode")
+    timed(tr, "send", "sendto")
+    frames = ",".join(f.hex() for f in (sp + arm, sp + offboard, sp))
+    peer = subprocess.Popen([sys.executable, "-c", _ECHO_PEER, str(port), frames], stdout=subprocess.PIPE,  # noqa: S603
+                            text=True)
+    try:
+        assert peer.stdout is not None
+        peer.stdout.readline()
+        srv.config = replace(srv.config, duration=(steps + 3) * srv.ap.dt, lockstep_timeout=10.0)
+        srv.running = True
+        srv.publish_initial()
+        c0 = time.process_time_ns()
+        if srv._run_lockstep() != 0:
+            raise TimeoutError("udp_step_sections: the peer stopped answering")
+        cpu = (time.process_time_ns() - c0) / 1e3
+    finally:
+        peer.kill()
+        peer.wait()
+        srv.close()
+    n = srv.ap._step_count
+    if not (srv.ap.armed and srv.ap.mode.name == "OFFBOARD"):
+        raise RuntimeError(f"udp_step_sections: the vehicle is not armed in offboard ({srv.ap.mode.name})")
+    return cpu / n, {k: v / n / 1e3 for k, v in spent.items()}
+
+
 def realtime_jitter(seconds: float) -> tuple[float, float, float]:
     """(p50, p99, max) in ms of HIGHRES_IMU arrival intervals at 1 kHz fast telemetry in real time."""
     from sim.autopilot.client import MavClient, SimProcess
@@ -217,16 +315,71 @@ def realtime_jitter(seconds: float) -> tuple[float, float, float]:
     return float(np.percentile(d, 50)), float(np.percentile(d, 99)), float(d.max())
 
 
+def step_split_in(root: str, steps: int) -> tuple[float, float]:
+    """step_split of the simulator in another source tree (its own process, the same interpreter)."""
+    import subprocess
+    import sys
+
+    code = "import sys; from spgc_drone.bench.mavlink import step_split; print(*step_split(int(sys.argv[1])))"
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, "-c", code, str(steps)], cwd=root, env=env, capture_output=True,  # noqa: S603
+                         text=True, check=True, timeout=600).stdout.split()
+    return float(out[0]), float(out[1])
+
+
+def _lockstep_rounds(steps: int, before: str | None) -> tuple[tuple[float, float], tuple[float, float] | None]:
+    """((steps/s, CPU s per step) of this simulator, the same of the tree ``before`` or None), each the mean of
+    two runs interleaved with the other tree's (before, this, before, this) when ``before`` is given."""
+    mine: list[tuple[float, float]] = []
+    theirs: list[tuple[float, float]] = []
+    for _ in range(2 if before else 1):
+        if before:
+            r, _, c = lockstep_rate(steps, root=before)
+            theirs.append((r, c))
+        r, _, c = lockstep_rate(steps)
+        mine.append((r, c))
+
+    def mean(runs: list[tuple[float, float]]) -> tuple[float, float]:
+        return float(np.mean([r for r, _ in runs])), float(np.mean([c for _, c in runs]))
+
+    return mean(mine), (mean(theirs) if theirs else None)
+
+
+def _before_rows(before: str, rate: float, sim_cpu: float, whole_us: float, old: tuple[float, float],
+                 old_split: tuple[float, float]) -> list[dict]:
+    old_rate, old_cpu = old
+    note = f"baseline: the code in {before}, run interleaved with this one (mean of two runs each)"
+    return [
+        {"area": AREA, "name": "lockstep steps/s against the code before", "value": rate, "unit": "steps/s",
+         "baseline": old_rate, "ratio": rate / old_rate, "note": note},
+        {"area": AREA, "name": "simulator CPU per lockstep step against the code before", "value": sim_cpu * 1e6,
+         "unit": "us", "baseline": old_cpu * 1e6, "ratio": sim_cpu / old_cpu, "note": note},
+        {"area": AREA, "name": "in-process lockstep step against the code before", "value": whole_us, "unit": "us",
+         "baseline": old_split[1], "ratio": whole_us / old_split[1],
+         "note": f"baseline: the code in {before}; each in a fresh process, the code before first"},
+    ]
+
+
 def run(quick: bool = False) -> list[dict]:
     steps = 3000 if quick else 20000
+    before = os.environ.get("SPGC_BENCH_BEFORE") or None
     udp, _ = baseline_rate("udp", steps)
     pym, pym_cpu = baseline_rate("pymavlink", steps)
-    rate, done, sim_cpu = lockstep_rate(steps)
+    (rate, sim_cpu), old = _lockstep_rounds(steps, before)
+    done = steps
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
+    old_split = new_split = None
+    if before:  # each in a fresh process of its own, one after the other (this process has run much already)
+        from sim.autopilot.client import ROOT
+
+        old_split, new_split = step_split_in(before, steps), step_split_in(str(ROOT), steps)
     physics_us, whole_us = step_split(steps)
+    udp_cpu, sections = udp_step_sections(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     wire_us = sim_cpu * 1e6 - whole_us  # what the same step costs more with a socket and a wait between steps
-    return [
+    extra = (_before_rows(before, rate, sim_cpu, new_split[1], old, old_split)
+             if before and old and old_split and new_split else [])
+    return extra + [
         {
             "area": AREA,
             "name": "lockstep steps/s (1 kHz physics, 3 msgs out + 1 in per step)",
@@ -275,6 +428,16 @@ def run(quick: bool = False) -> list[dict]:
             "ratio": physics_us / whole_us,
             "note": f"baseline: the whole step (physics + MAVLink encode/decode + dispatch) in the same process, "
                     f"{whole_us:.0f} us; a free wire would give at most {1e6 / physics_us:,.0f} steps/s",
+        },
+        {
+            "area": AREA,
+            "name": "UDP lockstep step CPU by section (server in the bench's process, trivial peer)",
+            "value": udp_cpu,
+            "unit": "us",
+            "baseline": whole_us,
+            "ratio": udp_cpu / whole_us,
+            "note": "baseline: the same step in-process; sections (thread CPU per step): "
+                    + ", ".join(f"{k} {v:.0f}" for k, v in sections.items()),
         },
         {"area": AREA, "name": "real-time step period p50", "value": p50, "unit": "ms", "baseline": 1.0,
          "ratio": p50 / 1.0, "note": "baseline: the nominal 1 ms"},
