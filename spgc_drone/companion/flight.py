@@ -31,6 +31,7 @@ from enum import Enum
 import numpy as np
 
 from spgc_drone.companion import setpoints
+from spgc_drone.companion.aftersend import AfterSetpoint, HeldRecorder
 from spgc_drone.companion.command import Command, refused
 from spgc_drone.companion.link import MavlinkLink, mavlink
 from spgc_drone.companion.offboard import Offboard
@@ -130,6 +131,10 @@ class FlightRunner:
         self.plan = plan.track
         self.controller = controller
         self.rec = recorder
+        # What a step logs before its setpoint (events, MAVLink frames) and its ground truth wait until the
+        # setpoint is out (see aftersend); what it logs after goes to ``rec`` directly.
+        self.after = AfterSetpoint()
+        self.rec_held = HeldRecorder(recorder, self.after) if recorder is not None else None
         self.opt = options
         self.world = world
         self.progress = progress
@@ -179,8 +184,8 @@ class FlightRunner:
 
     # --- events and logging -----------------------------------------------------------------------------
     def event(self, level: str, text: str) -> None:
-        if self.rec is not None:
-            self.rec.event(self.t, level, text)
+        if self.rec_held is not None:
+            self.rec_held.event(self.t, level, text)
         if self.progress is not None and level != "debug":
             self.progress(f"[{self.t:7.2f} s] {text}")
 
@@ -233,18 +238,23 @@ class FlightRunner:
                     self._goto(Phase.ABORTED)
                     break
                 meas = None
+                after = self.after
+                after.hold()
                 for msg in msgs:
+                    if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
+                        after.call(self._on_truth, msg)  # no command needs it: after the setpoint
+                        continue
                     m = self.asm.feed(msg)
                     if m is not None:
                         meas = m
-                    if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
-                        self._log_truth()
                 self._texts()
                 if meas is not None:
                     t_step = time.perf_counter()
                     self._on_measurement(meas)
                     self.step_seconds += time.perf_counter() - t_step
+                after.release()
         finally:
+            self.after.release()
             self._flush_truth()
         if self.phase is Phase.ABORTED:
             outcome, reason = "aborted", self._abort_reason or reason or "aborted"
@@ -347,6 +357,7 @@ class FlightRunner:
 
     def _send_setpoint(self, meas: VehicleMeasurement, ref: Reference, tube) -> None:
         step = self.offboard.send(self.t, meas, ref)
+        self.after.release()  # the setpoint is out: the simulator steps while the step's bookkeeping runs
         if self.phase in SPGC_PHASES:
             self._log_sample(meas, ref, tube, step)
 
@@ -421,6 +432,10 @@ class FlightRunner:
                                 f"{'a certified landing' if self._pause_purpose == 'land' else 'resume'}")
 
     # --- truth ------------------------------------------------------------------------------------------
+    def _on_truth(self, msg) -> None:
+        self.asm.feed(msg)
+        self._log_truth()
+
     def _log_truth(self) -> None:
         tr = self.asm.truth
         if tr is None or tr.t <= self._last_truth_t:

@@ -134,6 +134,8 @@ class MavlinkLink:
             self._sock.close()
             raise LinkError(f"cannot open {url!r}: {exc}") from exc
         self._sock.setblocking(False)
+        self._poll = select.poll()  # registered once: select() builds its descriptor sets on every call
+        self._poll.register(self._sock, select.POLLIN)
 
     def _init_codec(self, url, source_system, source_component, target_system, on_frame) -> None:
         self.url = url
@@ -195,18 +197,19 @@ class MavlinkLink:
         if self._mavutil is not None:
             return self._receive_mavutil(timeout)
         out: list[mavlink.MAVLink_message] = []
-        # One select with the deadline, then drain what is queued: the process sleeps in the kernel until the
+        # One poll with the deadline, then drain what is queued: the process sleeps in the kernel until the
         # autopilot's next datagram, so a waiting companion costs no CPU (in lockstep the two processes hand
-        # the CPU to each other, neither spins).
+        # the CPU to each other, neither spins). Each read is followed by a poll(0), not by a read that fails
+        # (an exception per step), to learn that the queue is empty.
+        poll = self._poll
         try:
-            ready, _, _ = select.select([self._sock], [], [], timeout)
+            ready = poll.poll(timeout * 1e3)
         except InterruptedError:
             return out
-        if not ready:
-            return out
-        while True:
+        sock = self._sock
+        while ready:
             try:
-                data, addr = self._sock.recvfrom(65535)
+                data, addr = sock.recvfrom(65535)
             except BlockingIOError:
                 break
             self.stats.bytes_in += len(data)
@@ -215,6 +218,7 @@ class MavlinkLink:
             if self._peer is None and len(out) > before:
                 # Learn where to reply only from a valid frame of the target system, never from noise.
                 self._peer = addr
+            ready = poll.poll(0)
         return out
 
     def _parse(self, data: bytes) -> list:

@@ -314,7 +314,11 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
 
     def log_frame(direction: str, raw: bytes) -> None:
         assert rec is not None
-        rec.mavlink(f.runner.t if f.runner else 0.0, direction, raw)
+        held = f.runner.rec_held if f.runner is not None else None
+        if held is not None:  # through the runner: a frame of a step waits with the step's other writes
+            held.mavlink(f.runner.t, direction, raw)
+        else:
+            rec.mavlink(0.0, direction, raw)
 
     on_frame = log_frame if rec is not None else None
     if req.inprocess:
