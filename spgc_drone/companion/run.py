@@ -314,9 +314,9 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
 
     def log_frame(direction: str, raw: bytes) -> None:
         assert rec is not None
-        held = f.runner.rec_held if f.runner is not None else None
-        if held is not None:  # through the runner: a frame of a step waits with the step's other writes
-            held.mavlink(f.runner.t, direction, raw)
+        runner = f.runner
+        if runner is not None and runner.rec_held is not None:  # a step's frames wait with its other writes
+            runner.rec_held.mavlink(runner.t, direction, raw)
         else:
             rec.mavlink(0.0, direction, raw)
 
