@@ -3,12 +3,21 @@ and in-process, with the CPU each process spends per control step and what a wai
 
 Targets: >= 5x real time over UDP on a quiet machine, >= 2x with two busy loops running beside it (the bench
 starts and stops them). CPU figures are process CPU time (user + system), which load does not inflate the way
-it inflates wall time: the companion's is what it computes per step, the simulator's its physics and MAVLink.
+it inflates wall time: the companion's is all it spends over the flight per step, the simulator's its physics
+and MAVLink.
+
+A same-run baseline: with ``SPGC_BENCH_FLY_BASELINE=DIR`` (another checkout of this project with its own
+``.venv``, e.g. the code before a change), the UDP flights alone and beside the busy loops are flown by both
+trees in turn (baseline, this tree, baseline, this tree; once each with --quick), at the same load, and rows
+compare the medians.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -51,6 +60,58 @@ def fly(tmp: str, inprocess: bool = False, record: bool = True):
         raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
     sim_cpu = None if inprocess else (_children_cpu() - c0) / max(f.samples, 1)
     return f, sim_cpu
+
+
+_OTHER_TREE = """
+import json, tempfile
+from spgc_drone.bench.fly import fly
+with tempfile.TemporaryDirectory() as tmp:
+    f, sim_cpu = fly(tmp)
+print(json.dumps({"rate": f.sim_time / f.stats["wall_s"], "cpu_us": f.stats["process_cpu_per_step_us"],
+                  "sim_us": sim_cpu * 1e6}))
+"""
+
+
+def fly_other_tree(tree: Path) -> dict:
+    """The same UDP flight flown by another checkout's code (its own venv, its own simulator)."""
+    python = tree / ".venv" / "bin" / "python"
+    if not python.exists():
+        raise RuntimeError(f"SPGC_BENCH_FLY_BASELINE={tree}: no {python} (the baseline tree needs its venv)")
+    done = subprocess.run([str(python), "-c", _OTHER_TREE], cwd=tree, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"the baseline tree's flight failed: {done.stderr.strip()[-500:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _this_tree(tmp: str) -> dict:
+    f, sim_cpu = fly(tmp)
+    return {"rate": f.sim_time / f.stats["wall_s"], "cpu_us": f.stats["process_cpu_per_step_us"],
+            "sim_us": sim_cpu * 1e6}
+
+
+def baseline_rows(tree: Path, tmp: str, quick: bool) -> list[dict]:
+    """This tree against ``tree``, interleaved, alone and beside two busy loops: medians of the rates and CPU."""
+    rows = []
+    for label, busy in (("alone", 0), ("two busy loops beside it", 2)):
+        ours, theirs = [], []
+        with busy_loops(busy):
+            for _ in range(1 if quick else 2):
+                theirs.append(fly_other_tree(tree))
+                ours.append(_this_tree(tmp))
+        med = {k: (statistics.median(r[k] for r in ours), statistics.median(r[k] for r in theirs))
+               for k in ("rate", "cpu_us", "sim_us")}
+        rate, base = med["rate"]
+        rows.append({"area": "fly", "name": f"paper_world_1 UDP lockstep, {label}: this tree against the baseline",
+                     "value": rate, "unit": "x realtime", "baseline": base, "ratio": rate / base,
+                     "note": f"interleaved, {len(ours)} flights each; rates {[round(r['rate'], 2) for r in ours]} "
+                             f"against {[round(r['rate'], 2) for r in theirs]} ({tree})"})
+        cpu, cpu_base = med["cpu_us"]
+        rows.append({"area": "fly", "name": f"companion CPU per control step, {label}: this tree against the "
+                                            "baseline", "value": cpu, "unit": "us", "baseline": cpu_base,
+                     "ratio": cpu / cpu_base,
+                     "note": f"all the companion's process CPU over the flight per step; simulator "
+                             f"{med['sim_us'][0]:.0f} us against {med['sim_us'][1]:.0f} us per step"})
+    return rows
 
 
 def idle_companion_cpu(seconds: float = 1.0) -> float:
@@ -135,4 +196,7 @@ def run(quick: bool = False) -> list[dict]:
                          "value": overhead, "unit": "% slower", "baseline": 25.0, "ratio": overhead / 25.0,
                          "note": f"best of 3: {logged:.2f}x real time logged, {unlogged:.2f}x without the "
                                  "recorder; baseline = the 25 % target"})
+        baseline = os.environ.get("SPGC_BENCH_FLY_BASELINE")
+        if baseline:
+            rows += baseline_rows(Path(baseline), tmp, quick)
     return rows
