@@ -116,7 +116,7 @@ def test_the_torque_setpoint_from_its_values_is_the_frame_pymavlink_packs():
 
 
 def test_a_waiting_companion_sleeps_in_the_kernel():
-    """No busy poll: while no telemetry comes, receive() blocks in one select and burns (almost) no CPU."""
+    """No busy poll: while no telemetry comes, receive() blocks in one poll and burns (almost) no CPU."""
     import time
 
     link = MavlinkLink("udpin://127.0.0.1:0")
@@ -128,5 +128,21 @@ def test_a_waiting_companion_sleeps_in_the_kernel():
             calls += 1
         used = time.thread_time() - cpu
         assert used < 0.05 * (time.monotonic() - wall), f"{used * 1e3:.1f} ms of CPU in {calls} waits"
+    finally:
+        link.close()
+
+
+def test_one_receive_drains_every_datagram_already_queued():
+    """In lockstep a step's telemetry must all be seen in the step it arrived: nothing left for the next call."""
+    link = MavlinkLink("udpin://127.0.0.1:0", target_system=1)
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+            for k in range(5):
+                s.sendto(enc.heartbeat_encode(2, 12, 1, k, 4).pack(enc), ("127.0.0.1", link.local_port))
+            # Loopback UDP queues a datagram at the receiver before sendto returns: all five wait now.
+            first = link.receive(1.0)
+        assert [m.custom_mode for m in first] == [0, 1, 2, 3, 4]
+        assert link.receive(0.0) == []
     finally:
         link.close()

@@ -1,0 +1,61 @@
+"""A step's bookkeeping behind its setpoint: the queue keeps order, and the log it writes is the direct one."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from spgc_drone.companion.aftersend import AfterSetpoint, HeldRecorder
+from spgc_drone.log.recorder import Recorder
+
+
+def test_held_calls_wait_for_the_release_and_run_in_order():
+    after, seen = AfterSetpoint(), []
+    after.call(seen.append, "now")
+    assert seen == ["now"]
+    after.hold()
+    after.call(seen.append, "a")
+    after.call(lambda: after.call(seen.append, "b, asked for by a queued call"))
+    after.call(seen.append, "c")
+    assert seen == ["now"]  # nothing runs while the step is held
+    after.release()
+    assert seen == ["now", "a", "b, asked for by a queued call", "c"]
+    after.release()  # idempotent: nothing runs twice
+    assert len(seen) == 4
+
+
+def _messages(path: Path) -> list[tuple]:
+    with open(path, "rb") as fh:
+        return [(ch.topic, m.log_time, m.sequence, hashlib.sha1(m.data).hexdigest())
+                for _, ch, m in make_reader(fh).iter_messages(log_time_order=False)]
+
+
+def _steps(rec, after: AfterSetpoint | None) -> None:
+    """Three steps as the flight loop writes them: frames in, an event, the setpoint out, then the signals."""
+    held = HeldRecorder(rec, after) if after is not None else rec
+    for k in range(3):
+        t = 0.4 * k  # crosses the recorder's once-a-second periodic writes
+        if after is not None:
+            after.hold()
+        held.mavlink(t, "in", bytes([0xFD, k, 1, 2]))
+        held.event(t, "info", f"phase change {k}")
+        held.signal("/truth", t, p=(1.0, 2.0, float(k)), collision=False)
+        held.mavlink(t, "out", bytes([0xFD, 9, k]))
+        if after is not None:
+            after.release()
+        rec.signal("/reference", t, p_d=(0.0, 0.0, float(k)))
+        rec.pose(t, (0.0, 0.0, float(k)), (1.0, 0.0, 0.0, 0.0))
+
+
+def test_the_held_log_is_the_direct_log_message_for_message(tmp_path):
+    paths = []
+    for name, after in (("direct", None), ("held", AfterSetpoint())):
+        rec = Recorder.create(tmp_path / name, "steps", {"mission_name": "steps"}, unix_epoch_ns=10**18)
+        _steps(rec, after)
+        rec.close()
+        paths.append(rec.path)
+    direct, held = (_messages(p) for p in paths)
+    assert len(direct) > 12
+    assert held == direct
