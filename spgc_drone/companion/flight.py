@@ -216,7 +216,9 @@ class FlightRunner:
         connected = False
         reason = ""
         try:
+            after = self.after
             while self.phase not in (Phase.DONE, Phase.ABORTED):
+                after.hold()  # from the receive on: the frames' log records too wait for the setpoint
                 if self.pending:
                     msgs, self.pending = self.pending, []
                 else:
@@ -238,8 +240,6 @@ class FlightRunner:
                     self._goto(Phase.ABORTED)
                     break
                 meas = None
-                after = self.after
-                after.hold()
                 for msg in msgs:
                     if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
                         after.call(self._on_truth, msg)  # no command needs it: after the setpoint
