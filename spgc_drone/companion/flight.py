@@ -360,6 +360,8 @@ class FlightRunner:
         self.after.release()  # the setpoint is out: the simulator steps while the step's bookkeeping runs
         if self.phase in SPGC_PHASES:
             self._log_sample(meas, ref, tube, step)
+        if self._sampled is not None and self._t0 is not None:
+            self._sampled.prefetch(self.sigma() + 1.0 / self.opt.rate_hz)  # the next step's grid block
 
     def _log_sample(self, meas, ref, tube, step) -> None:
         rec = self.rec

@@ -104,9 +104,22 @@ class SampledTimeline:
             return None
         k = min(max(int(round((t - self.tube_start) * self.rate)), 0), self._n_tube - 1)
         b, r = divmod(k, self._block)
+        rows = self._tube_rows(b)
+        return rows[0][r], rows[1][r]
+
+    def _tube_rows(self, b: int) -> tuple[list, list]:
         rows = self._tube_blocks.get(b)
         if rows is None:
             t_k = self.tube_start + np.arange(b * self._block, min((b + 1) * self._block, self._n_tube)) / self.rate
             lo, hi = self._tube(t_k)
             rows = self._tube_blocks[b] = (np.asarray(lo).tolist(), np.asarray(hi).tolist())
-        return rows[0][r], rows[1][r]
+        return rows
+
+    def prefetch(self, t: float) -> None:
+        """Fill the grid blocks that hold reference time t, if not yet filled: called once a setpoint is out, so
+        the step that reaches a new block finds a lookup there, not a block's evaluation before its command.
+        The blocks are the ones ``at`` and ``tube_at`` would fill (the same times, the same numbers)."""
+        self._rows(self.index(t) // self._block)
+        if self._tube is not None and self.tube_start - 0.5 / self.rate <= t <= self.tube_end + 0.5 / self.rate:
+            k = min(max(int(round((t - self.tube_start) * self.rate)), 0), self._n_tube - 1)
+            self._tube_rows(k // self._block)
