@@ -59,3 +59,36 @@ def test_the_held_log_is_the_direct_log_message_for_message(tmp_path):
     direct, held = (_messages(p) for p in paths)
     assert len(direct) > 12
     assert held == direct
+
+
+def test_a_prefetched_grid_block_is_a_lookup_with_the_same_numbers():
+    """prefetch (after a setpoint) fills the block the next step reads: at() there then evaluates nothing, and
+    returns what a timeline that filled the block itself returns, bit for bit."""
+    import numpy as np
+
+    from spgc_drone.companion.timeline import SampledTimeline
+    from spgc_drone.mission import load_mission
+    from spgc_drone.planning import plan_mission
+    from spgc_drone.planning.whole_flight import plan_flight
+
+    mission = load_mission(Path(__file__).resolve().parents[1] / "missions" / "hover.yaml")
+    fp = plan_flight(plan_mission(mission), ground_z=0.0, hold_time=mission.duration_hold)
+
+    class Counted:  # the plan's own reference, its evaluations counted
+        def __init__(self, ref):
+            self.ref, self.calls, self.duration = ref, 0, ref.duration
+
+        def evaluate(self, t):
+            self.calls += 1
+            return self.ref.evaluate(t)
+
+    counted = Counted(fp.reference)
+    ahead = SampledTimeline(counted, 1000.0, fp.tube, fp.tracking_start, fp.tracking_end)
+    plain = SampledTimeline(fp.reference, 1000.0, fp.tube, fp.tracking_start, fp.tracking_end)
+    t = fp.tracking_start + 0.2501  # inside the tube's window, in a block not filled at construction
+    ahead.prefetch(t)
+    calls = counted.calls
+    got = ahead.at(t), ahead.tube_at(t)
+    assert counted.calls == calls  # a lookup: the block was filled by prefetch
+    want = plain.at(t), plain.tube_at(t)
+    assert got == want and all(np.isfinite(want[0][0]))
