@@ -5,7 +5,7 @@ import random
 import pytest
 
 from spgc_drone.companion.codec import mavlink
-from spgc_drone.companion.fastmav import FastDecoder, FastMessage
+from spgc_drone.companion.fastmav import FastDecoder, FastMessage, LazyMessage
 
 
 def _frames():
@@ -18,12 +18,14 @@ def _frames():
     return [m.pack(enc) for m in (imu, odo, act)]
 
 
+@pytest.mark.parametrize("lazy", [False, True])
 @pytest.mark.parametrize("index", [0, 1, 2])
-def test_fast_decoder_matches_pymavlink_field_by_field(index):
+def test_fast_decoder_matches_pymavlink_field_by_field(index, lazy):
     raw = _frames()[index]
     ref = mavlink.MAVLink(None).parse_buffer(raw)[0]
-    fast = FastDecoder(mavlink.MAVLink(None)).decode(raw)[0]
-    assert isinstance(fast, FastMessage)
+    fast = FastDecoder(mavlink.MAVLink(None), frozenset({25}) if lazy else frozenset()).decode(raw)[0]
+    assert isinstance(fast, LazyMessage if lazy else FastMessage)
+    assert bool(fast.__dict__) is not lazy  # a lazy frame's fields wait for the first read
     assert fast.get_type() == ref.get_type() and fast.get_srcComponent() == 25 and fast.get_srcSystem() == 1
     assert fast.get_msgbuf() == raw
     for name in ref.fieldnames:
@@ -31,10 +33,20 @@ def test_fast_decoder_matches_pymavlink_field_by_field(index):
             else getattr(fast, name) == getattr(ref, name), name
 
 
-def test_a_corrupted_hot_frame_is_refused():
+@pytest.mark.parametrize("lazy", [frozenset(), frozenset({25})])
+def test_a_corrupted_hot_frame_is_refused(lazy):
     raw = bytearray(_frames()[1])
     raw[15] ^= 0x40
-    assert FastDecoder(mavlink.MAVLink(None)).decode(bytes(raw)) == [None]
+    assert FastDecoder(mavlink.MAVLink(None), lazy).decode(bytes(raw)) == [None]  # checked on arrival
+
+
+def test_a_lazy_frame_has_no_field_it_lacks():
+    fast = FastDecoder(mavlink.MAVLink(None), frozenset({25})).decode(_frames()[1])[0]
+    with pytest.raises(AttributeError):
+        fast.no_such_field  # noqa: B018 - the read is the test
+    assert fast.x == 1.5
+    with pytest.raises(AttributeError):
+        fast.no_such_field  # noqa: B018
 
 
 def test_other_messages_and_noise_go_through_pymavlink():

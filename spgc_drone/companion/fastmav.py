@@ -4,7 +4,9 @@ pymavlink's generic parser walks every frame byte by byte in Python (about 40 us
 companion receives four such frames per 1 kHz step. This decoder checks the frame's CRC with fastcrc (the
 same X.25 / MCRF4XX checksum and crc_extra byte as pymavlink) and unpacks the payload with the message's own
 ``struct`` format from pymavlink's generated class, restoring MAVLink 2's trimmed trailing zeros. Signed
-frames and any other message go to pymavlink unchanged, so nothing is decoded two ways.
+frames and any other message go to pymavlink unchanged, so nothing is decoded two ways. Frames of a
+``lazy_components`` source (the simulator's ground truth, which no command needs) are checked at once and
+unpacked on their first field read, which the flight loop makes after its setpoint is out.
 """
 
 from __future__ import annotations
@@ -41,6 +43,23 @@ class FastMessage:
         return self._raw
 
 
+class LazyMessage(FastMessage):
+    """A checked hot frame whose fields are unpacked when the first one is read."""
+
+    __slots__ = ("_spec",)
+
+    def __getattr__(self, name: str):
+        # Reached only for an attribute not set: before the unpack, any field; after it, a name it lacks.
+        if name.startswith("_") or self.__dict__:
+            raise AttributeError(name)
+        spec = self._spec
+        self.__dict__ = spec.attributes(spec.values(self._raw, 0))
+        try:
+            return self.__dict__[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
 class _Spec:
     def __init__(self, cls) -> None:
         self.name = cls.msgname
@@ -49,6 +68,13 @@ class _Spec:
         self.size = cls.unpacker.size
         self.fields: list[tuple[str, int]] = list(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
         self.attributes = self._compile()
+
+    def values(self, data: bytes, i: int) -> tuple:
+        """The payload values of the frame at data[i:], its trimmed trailing zeros restored."""
+        length = data[i + 1]
+        if length >= self.size:
+            return self.unpacker.unpack_from(data, i + 10)
+        return self.unpacker.unpack(data[i + 10:i + 10 + length] + bytes(self.size - length))
 
     def _compile(self):
         """values -> the message's attribute dict, as one dict display (no per-field loop at 1 kHz)."""
@@ -66,9 +92,10 @@ class _Spec:
 class FastDecoder:
     """Split a datagram into frames; decode the hot ones here and hand the others to ``fallback``."""
 
-    def __init__(self, fallback: mavlink.MAVLink) -> None:
+    def __init__(self, fallback: mavlink.MAVLink, lazy_components: frozenset[int] = frozenset()) -> None:
         self.fallback = fallback
         self._specs = {cls.id: _Spec(cls) for cls in HOT_MESSAGES}
+        self.lazy_components = lazy_components
 
     def decode(self, data: bytes) -> list:
         out: list = []
@@ -92,14 +119,14 @@ class FastDecoder:
                 out.append(None)
                 i = end
                 continue
-            if length >= spec.size:
-                values = spec.unpacker.unpack_from(data, i + 10)
+            if data[i + 6] in self.lazy_components:
+                msg = LazyMessage()
+                msg._spec = spec
             else:
-                values = spec.unpacker.unpack(data[i + 10:i + 10 + length] + bytes(spec.size - length))
-            msg = FastMessage()
+                msg = FastMessage()
+                msg.__dict__ = spec.attributes(spec.values(data, i))
             msg._type, msg._src_system, msg._src_component = spec.name, data[i + 5], data[i + 6]
             msg._raw = data[i:end]
-            msg.__dict__ = spec.attributes(values)
             out.append(msg)
             i = end
         return out

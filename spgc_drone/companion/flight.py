@@ -180,6 +180,8 @@ class FlightRunner:
         self.max_flight_time = (options.max_flight_time if options.max_flight_time is not None
                                 else 2.0 * plan.duration + 30.0)
         self._mav = link.mav
+        if hasattr(link, "decode_later"):
+            link.decode_later(SIM_TRUTH_COMPID)  # the ground truth is read after the setpoint
         self.pending: list = []  # messages read before the run (the launcher's start-up wait)
 
     # --- events and logging -----------------------------------------------------------------------------

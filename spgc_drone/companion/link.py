@@ -148,6 +148,10 @@ class MavlinkLink:
         self._parser.robust_parsing = True
         self._decoder = FastDecoder(self._parser)
 
+    def decode_later(self, component: int) -> None:
+        """Frames from ``component`` are checked on arrival and unpacked when first read (see fastmav)."""
+        self._decoder.lazy_components = self._decoder.lazy_components | {component}
+
     @property
     def local_port(self) -> int:
         return self._sock.getsockname()[1] if self._sock else 0
