@@ -13,7 +13,10 @@ The ``hold`` safety response pauses the same way and then resumes the plan. The 
 response act in every airborne phase; /reference and /control are logged in every phase flown under SP-PGC.
 
 One setpoint goes out for every complete measurement that comes in, and only then: in lockstep that is what
-advances the simulator, and it means no command is ever computed from stale data. Telemetry that stops for
+advances the simulator, and it means no command is ever computed from stale data. What a step does that no
+command needs (its log writes, the ground truth and its distances to the world, the next reference block) waits
+until its setpoint is out, so in lockstep it runs while the simulator steps (spgc_drone.companion.aftersend);
+the log is written as it would be without the wait, message for message. Telemetry that stops for
 ``telemetry_timeout`` wall seconds ends the flight without another command (the autopilot's offboard-loss
 failsafe takes over). Every phase change is an event ``phase: <from> -> <to>``; the last event is exactly one
 ``flight end: <outcome>: <reason>`` (complete, interrupted, aborted, time cap).
