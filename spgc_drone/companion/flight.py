@@ -13,7 +13,10 @@ The ``hold`` safety response pauses the same way and then resumes the plan. The 
 response act in every airborne phase; /reference and /control are logged in every phase flown under SP-PGC.
 
 One setpoint goes out for every complete measurement that comes in, and only then: in lockstep that is what
-advances the simulator, and it means no command is ever computed from stale data. Telemetry that stops for
+advances the simulator, and it means no command is ever computed from stale data. What a step does that no
+command needs (its log writes, the ground truth and its distances to the world, the next reference block) waits
+until its setpoint is out, so in lockstep it runs while the simulator steps (spgc_drone.companion.aftersend);
+the log is written as it would be without the wait, message for message. Telemetry that stops for
 ``telemetry_timeout`` wall seconds ends the flight without another command (the autopilot's offboard-loss
 failsafe takes over). Every phase change is an event ``phase: <from> -> <to>``; the last event is exactly one
 ``flight end: <outcome>: <reason>`` (complete, interrupted, aborted, time cap).
@@ -31,6 +34,7 @@ from enum import Enum
 import numpy as np
 
 from spgc_drone.companion import setpoints
+from spgc_drone.companion.aftersend import AfterSetpoint, HeldRecorder
 from spgc_drone.companion.command import Command, refused
 from spgc_drone.companion.link import MavlinkLink, mavlink
 from spgc_drone.companion.offboard import Offboard
@@ -130,6 +134,10 @@ class FlightRunner:
         self.plan = plan.track
         self.controller = controller
         self.rec = recorder
+        # What a step logs before its setpoint (events, MAVLink frames) and its ground truth wait until the
+        # setpoint is out (see aftersend); what it logs after goes to ``rec`` directly.
+        self.after = AfterSetpoint()
+        self.rec_held = HeldRecorder(recorder, self.after) if recorder is not None else None
         self.opt = options
         self.world = world
         self.progress = progress
@@ -175,12 +183,14 @@ class FlightRunner:
         self.max_flight_time = (options.max_flight_time if options.max_flight_time is not None
                                 else 2.0 * plan.duration + 30.0)
         self._mav = link.mav
+        if hasattr(link, "decode_later"):
+            link.decode_later(SIM_TRUTH_COMPID)  # the ground truth is read after the setpoint
         self.pending: list = []  # messages read before the run (the launcher's start-up wait)
 
     # --- events and logging -----------------------------------------------------------------------------
     def event(self, level: str, text: str) -> None:
-        if self.rec is not None:
-            self.rec.event(self.t, level, text)
+        if self.rec_held is not None:
+            self.rec_held.event(self.t, level, text)
         if self.progress is not None and level != "debug":
             self.progress(f"[{self.t:7.2f} s] {text}")
 
@@ -211,7 +221,9 @@ class FlightRunner:
         connected = False
         reason = ""
         try:
+            after = self.after
             while self.phase not in (Phase.DONE, Phase.ABORTED):
+                after.hold()  # from the receive on: the frames' log records too wait for the setpoint
                 if self.pending:
                     msgs, self.pending = self.pending, []
                 else:
@@ -234,17 +246,20 @@ class FlightRunner:
                     break
                 meas = None
                 for msg in msgs:
+                    if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
+                        after.call(self._on_truth, msg)  # no command needs it: after the setpoint
+                        continue
                     m = self.asm.feed(msg)
                     if m is not None:
                         meas = m
-                    if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
-                        self._log_truth()
                 self._texts()
                 if meas is not None:
                     t_step = time.perf_counter()
                     self._on_measurement(meas)
                     self.step_seconds += time.perf_counter() - t_step
+                after.release()
         finally:
+            self.after.release()
             self._flush_truth()
         if self.phase is Phase.ABORTED:
             outcome, reason = "aborted", self._abort_reason or reason or "aborted"
@@ -347,8 +362,11 @@ class FlightRunner:
 
     def _send_setpoint(self, meas: VehicleMeasurement, ref: Reference, tube) -> None:
         step = self.offboard.send(self.t, meas, ref)
+        self.after.release()  # the setpoint is out: the simulator steps while the step's bookkeeping runs
         if self.phase in SPGC_PHASES:
             self._log_sample(meas, ref, tube, step)
+        if self._sampled is not None and self._t0 is not None:
+            self._sampled.prefetch(self.sigma() + 1.0 / self.opt.rate_hz)  # the next step's grid block
 
     def _log_sample(self, meas, ref, tube, step) -> None:
         rec = self.rec
@@ -421,6 +439,10 @@ class FlightRunner:
                                 f"{'a certified landing' if self._pause_purpose == 'land' else 'resume'}")
 
     # --- truth ------------------------------------------------------------------------------------------
+    def _on_truth(self, msg) -> None:
+        self.asm.feed(msg)
+        self._log_truth()
+
     def _log_truth(self) -> None:
         tr = self.asm.truth
         if tr is None or tr.t <= self._last_truth_t:

@@ -314,7 +314,11 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
 
     def log_frame(direction: str, raw: bytes) -> None:
         assert rec is not None
-        rec.mavlink(f.runner.t if f.runner else 0.0, direction, raw)
+        runner = f.runner
+        if runner is not None and runner.rec_held is not None:  # a step's frames wait with its other writes
+            runner.rec_held.mavlink(runner.t, direction, raw)
+        else:
+            rec.mavlink(0.0, direction, raw)
 
     on_frame = log_frame if rec is not None else None
     if req.inprocess:
