@@ -7,6 +7,7 @@ import math
 import pytest
 
 from spgc_drone.log import evidence as rp
+from spgc_drone.log import reader as reader_mod
 from spgc_drone.log import report_pass
 from spgc_drone.log import report_stream as rs
 from spgc_drone.log.reader import open_log
@@ -101,8 +102,11 @@ def _peak_bytes(report, path) -> int:
     return peak
 
 
-def test_the_one_pass_report_holds_no_memory_that_grows_with_the_log(tmp_path_factory):
-    # 30 s and 90 s at 1 kHz: both span several full reading batches, so only the length differs
+def test_the_one_pass_report_holds_no_memory_that_grows_with_the_log(tmp_path_factory, monkeypatch):
+    # 30 s and 90 s at 1 kHz: both span several full reading batches, so only the length differs. Read
+    # without the read-ahead thread: how many batches it holds ready depends on scheduling (bounded, and
+    # tested in test_log_stream_ahead), which would blur a difference of a few bytes a sample
+    monkeypatch.setattr(reader_mod, "STREAM_AHEAD", 0)
     short, long = (write_synthetic_run(tmp_path_factory.mktemp(f"len{s:.0f}"), s, mavlink=False).path
                    for s in (30.0, 90.0))
     extra = 60_000  # ground-truth samples the long log has more

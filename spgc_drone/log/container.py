@@ -22,6 +22,7 @@ import zlib
 from collections import OrderedDict
 from typing import BinaryIO
 
+import lz4.frame
 import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
@@ -49,7 +50,7 @@ _MESSAGE_FIXED = 22  # record-content bytes before the payload (channel 2 + sequ
 
 
 class FastMcapWriter:
-    """Write an MCAP file: zstd (or uncompressed) chunks, message/chunk/metadata/attachment indexes,
+    """Write an MCAP file: zstd, lz4 (or uncompressed) chunks, message/chunk/metadata/attachment indexes,
     statistics and summary offsets, as ``mcap.writer.Writer(index_types=ALL)`` does.
 
     The file is in log-time order from start to end (inside chunks and across them), as ``mcap doctor`` and
@@ -59,8 +60,8 @@ class FastMcapWriter:
     def __init__(
         self, stream: BinaryIO, chunk_size: int = 256 * 1024, compression: str = "zstd", max_lag_s: float = 2.0
     ) -> None:
-        if compression not in ("zstd", ""):
-            raise ValueError(f"compression must be 'zstd' or '' (none), got {compression!r}")
+        if compression not in ("zstd", "lz4", ""):
+            raise ValueError(f"compression must be 'zstd', 'lz4' or '' (none), got {compression!r}")
         self._stream = stream
         self._chunk_size = chunk_size
         self._compression = compression
@@ -279,7 +280,12 @@ class FastMcapWriter:
             sel = by_channel[a : a + c]
             entries[cid] = np.column_stack([e_times[sel], offsets[sel].astype(np.uint64)]).astype("<u8").tobytes()
             self._channel_counts[cid] += c
-        compressed = self._zstd.compress(raw) if self._zstd is not None else raw
+        if self._zstd is not None:
+            compressed = self._zstd.compress(raw)
+        elif self._compression == "lz4":
+            compressed = lz4.frame.compress(raw)
+        else:
+            compressed = raw
         chunk = Chunk(
             compression=self._compression,
             data=compressed,

@@ -18,12 +18,14 @@ False and ``stopped`` saying where and why: every fully written chunk is there.
 
 from __future__ import annotations
 
+import queue
 import struct
+import threading
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -374,10 +376,18 @@ class RunLog:
             by_cid[cid] = (topic, cls, None if _field_names(cls) is None else names)
         if not by_cid:
             return
-        for raw, arr, per, last in self._chunks_of(set(by_cid)):
+        batches = self._decoded(by_cid)
+        for out, last in (_ahead(batches, STREAM_AHEAD) if STREAM_AHEAD > 0 else batches):
             self.stream_chunk = last
-            yield {by_cid[cid][0]: self._decode_batch(raw, arr, offs, h, by_cid[cid][1], by_cid[cid][2])
-                   for cid, (offs, h) in per.items()}
+            yield out
+
+    def _decoded(self, by_cid: dict[int, tuple[str, Any, set[str] | None]]
+                 ) -> Iterator[tuple[dict[str, dict[str, np.ndarray]], int]]:
+        """The decoded batches of stream() with their last chunk. The columns are copies, never views of
+        the batch buffer (the gathers copy rows), so a batch outlives the next one's decompression."""
+        for raw, arr, per, last in self._chunks_of(set(by_cid)):
+            yield ({by_cid[cid][0]: self._decode_batch(raw, arr, offs, h, by_cid[cid][1], by_cid[cid][2])
+                    for cid, (offs, h) in per.items()}, last)
 
     def last_chunk(self, topic: str) -> int:
         """The number of the last chunk that may hold messages of ``topic`` (-1: none). While stream() runs,
@@ -536,6 +546,55 @@ class RunLog:
             direction, frames = streams[which[k]]
             i = index[k]
             yield float(frames.t[i]), direction, frames.frames[i]
+
+
+STREAM_AHEAD = 2
+"""Decoded batches stream()'s reader thread may hold ready for the consumer (0: no thread, one batch at a
+time). Memory in flight is at most STREAM_AHEAD + 2 decoded batches (the queue's, the one being decoded,
+the one the consumer holds) and one buffer of compressed-then-decompressed chunks."""
+
+_T = TypeVar("_T")
+
+
+def _ahead(items: Iterator[_T], depth: int) -> Iterator[_T]:
+    """``items``, produced in a thread of their own up to ``depth`` ahead of the consumer, so reading,
+    decompressing (zstandard releases the GIL) and decoding the next batches overlap the consumer's work on
+    this one: two cores instead of one, memory bounded by ``depth``. Errors of the producer are raised here,
+    in order; a consumer that stops early stops the producer."""
+    q: queue.Queue[tuple[int, Any]] = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def produce() -> None:
+        try:
+            for item in items:
+                q.put((0, item))
+                if stop.is_set():
+                    return
+            q.put((1, None))
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer, raised there
+            q.put((2, exc))
+        finally:
+            close = getattr(items, "close", None)
+            if close is not None:
+                close()
+
+    worker = threading.Thread(target=produce, name="spgc-log-read", daemon=True)
+    worker.start()
+    try:
+        while True:
+            kind, item = q.get()
+            if kind == 1:
+                return
+            if kind == 2:
+                raise item
+            yield item
+    finally:
+        stop.set()
+        while worker.is_alive():  # unblock a producer waiting to put, then let it see the stop
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                worker.join(0.01)
 
 
 @dataclass(frozen=True)

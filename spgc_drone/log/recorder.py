@@ -124,7 +124,7 @@ class Recorder:
         metadata: Mapping[str, Any],
         *,
         chunk_size: int = 256 * 1024,
-        compression: str = "zstd",
+        compression: str = "lz4",
         pose_rate_hz: float | None = 100.0,
         republish_period: float = 1.0,
         unix_epoch_ns: int | None = None,
@@ -168,7 +168,8 @@ class Recorder:
 
         ``metadata``: a mapping such as collect_metadata(mission) returns, or a Mission (collected for
         you); None collects the basics (code revision, package versions). Options: chunk_size,
-        compression ('zstd' or ''), pose_rate_hz (None: every pose), republish_period (s), unix_epoch_ns
+        compression ('lz4', the default: chunks decompress about 3x faster than 'zstd' for about 15 % more
+        bytes; 'zstd'; or '' for none), pose_rate_hz (None: every pose), republish_period (s), unix_epoch_ns
         (Unix time of sim time 0; default: now).
         """
         log_dir = Path(log_dir)

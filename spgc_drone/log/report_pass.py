@@ -32,8 +32,8 @@ import numpy as np
 from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
+from spgc_drone.log.judged import Bound, JudgedFold, first_min, fold_phase, groups, later_min
 from spgc_drone.log.reader import RunLog
-from spgc_drone.log.report_stream import _fold_phase, _groups
 
 TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, rp.TOPIC_TUBE
 TOPICS = (TRUTH, POS, REF, TUBE)
@@ -48,24 +48,6 @@ def safety_report_one_pass(run: RunLog) -> rp.SafetyReport:
     p = _Pass(run)
     p.read()
     return p.report()
-
-
-def _first_min(best: tuple[float, float] | None, values: np.ndarray, t: np.ndarray) -> tuple[float, float] | None:
-    """A running np.argmin as (value, time) over samples in time order: the first minimum, a NaN first."""
-    if not len(values):
-        return best
-    j = int(np.argmin(values))
-    v = float(values[j])
-    if best is None or (not np.isnan(best[0]) and (np.isnan(v) or v < best[0])):
-        return v, float(t[j])
-    return best
-
-
-def _later_min(a: tuple[float, Any] | None, b: tuple[float, Any] | None) -> tuple[float, Any] | None:
-    """Merge two running argmins, ``b`` over later samples than ``a``."""
-    if a is None or (b is not None and not np.isnan(a[0]) and (np.isnan(b[0]) or b[0] < a[0])):
-        return b
-    return a
 
 
 class _Window:
@@ -121,30 +103,30 @@ class _Clear:
             return
         clear = flo if obs is None else (obs if flo is None else np.minimum(obs, flo))
         if flo is not None:
-            self.floor_min = _first_min(self.floor_min, flo, t)
+            self.floor_min = first_min(self.floor_min, flo, t)
         if clear is None:
             return
         j = int(np.argmin(clear))
-        best = _first_min(self.clear, clear, t)
+        best = first_min(self.clear, clear, t)
         if best is not self.clear:
             self.clear = best
             self.to_floor = flo is not None and bool(flo[j] <= clear[j])
         finite = np.isfinite(clear)
         self.finite |= bool(finite.any())
-        _fold_phase(self.phase, phase_idx, clear, np.minimum)
-        starts, phases = _groups(phase_idx)
+        fold_phase(self.phase, phase_idx, clear, np.minimum)
+        starts, phases = groups(phase_idx)
         any_finite = np.logical_or.reduceat(finite, starts)
         self.phase_finite |= {k for k, f in zip(phases, any_finite.tolist(), strict=True) if f}
 
     def merge(self, later: _Clear) -> None:
-        best = _later_min(self.clear, later.clear)
+        best = later_min(self.clear, later.clear)
         if best is not self.clear:
             self.clear, self.to_floor = best, later.to_floor
         self.finite |= later.finite
         for k, v in later.phase.items():
             self.phase[k] = float(v if k not in self.phase else np.minimum(self.phase[k], v))
         self.phase_finite |= later.phase_finite
-        self.floor_min = _later_min(self.floor_min, later.floor_min)
+        self.floor_min = later_min(self.floor_min, later.floor_min)
 
 
 class _Pass:
@@ -354,38 +336,22 @@ class _Pass:
 
 
 class _Judge:
-    """The true error against the bound and the tube, ground-truth sample by sample."""
+    """The true error against the bound and the tube, ground-truth sample by sample (keyed by its time)."""
 
     def __init__(self, p: _Pass) -> None:
         self.p = p
-        m, f, sh, meta = p.m, p.fields, p.shapes, p.meta
+        m, f, sh = p.m, p.fields, p.shapes
         self.drv = _Window(("p",))
-        self.bound_from_pos = ({"eps_lo", "eps_hi"} <= f[POS] and sh[POS].get("eps_lo") == (m,)
-                               and sh[POS].get("eps_hi") == (m,))
-        self.bound = _Window(("eps_lo", "eps_hi")) if self.bound_from_pos else None
-        self.meta_bound = None
-        if not self.bound_from_pos and "eps_lo" in meta and "eps_hi" in meta:
-            self.meta_bound = (np.broadcast_to(np.asarray(meta["eps_lo"], float), (m,)),
-                               np.broadcast_to(np.asarray(meta["eps_hi"], float), (m,)))
-        self.no_bound = not self.bound_from_pos and self.meta_bound is None
+        self.source = Bound(f[POS], sh[POS], p.meta, m)
+        self.bound = _Window(("eps_lo", "eps_hi")) if self.source.from_pos else None
         self.tube = (_Window(("k_lo", "k_hi")) if TUBE in p.present and {"k_lo", "k_hi"} <= f[TUBE]
                      and sh[TUBE].get("k_lo") == (m,) else None)
         self.deps = (REF,) + ((POS,) if self.bound is not None else ()) + ((TUBE,) if self.tube is not None else ())
-        self.n = 0
-        self.lo_min = np.full(m, np.inf)
-        self.hi_min = np.full(m, np.inf)
-        self.max_abs = np.full(m, -np.inf)
-        self.sumsq = np.zeros(m)
-        self.axis_min: list[tuple[float, float] | None] = [None] * m
-        self.inside = np.zeros(m, np.int64)
-        self.all_inside = 0
-        self.first_out: float | None = None
-        self.flat_min: tuple[float, float, int] | None = None
-        self.tube_min = np.full(m, np.inf)
-        self.tube_any = False
-        self.phase_max: dict[int, float] = {}
-        self.phase_min: dict[int, float] = {}
-        self.window: list[float] = []
+        self.fold = JudgedFold(m)
+
+    @property
+    def n(self) -> int:
+        return self.fold.n
 
     def ready(self, safe: float) -> None:
         """Judge the waiting samples before ``safe``."""
@@ -412,75 +378,20 @@ class _Judge:
         if self.bound is not None:
             j = self.bound.held(t)
             lo, hi = self.bound.cols["eps_lo"][j], self.bound.cols["eps_hi"][j]
-        elif self.meta_bound is not None:
-            lo, hi = np.tile(self.meta_bound[0], (len(t), 1)), np.tile(self.meta_bound[1], (len(t), 1))
         else:
-            lo = hi = np.full_like(e, np.inf)
-        m = self.p.m
-        margin = np.minimum(e + lo, hi - e)
-        inside = (e > -lo) & (e < hi)
-        self.lo_min = np.minimum(self.lo_min, lo.min(axis=0))
-        self.hi_min = np.minimum(self.hi_min, hi.min(axis=0))
-        self.max_abs = np.maximum(self.max_abs, np.abs(e).max(axis=0))
-        self.sumsq += np.sum(e ** 2, axis=0)
-        for k in range(m):
-            self.axis_min[k] = _first_min(self.axis_min[k], margin[:, k], t)
-        self.inside += inside.sum(axis=0)
-        every = inside.all(axis=1)
-        self.all_inside += int(every.sum())
-        if self.first_out is None and not every.all():
-            self.first_out = float(t[np.argmax(~every)])
-        flat = margin.ravel()
-        jf = int(np.argmin(flat))
-        v = float(flat[jf])
-        best = self.flat_min
-        if best is None or (not np.isnan(best[0]) and (np.isnan(v) or v < best[0])):
-            self.flat_min = (v, float(t[jf // m]), jf % m)
-        phase_idx = self.p.phase_of(t)
-        _fold_phase(self.phase_max, phase_idx, np.abs(e), np.maximum)
-        _fold_phase(self.phase_min, phase_idx, margin, np.minimum)
-        self.window = [self.window[0] if self.window else float(t[0]), float(t[-1])]
-        self._tube(t, e)
-        self.n += len(t)
-
-    def _tube(self, t: np.ndarray, e: np.ndarray) -> None:
+            lo, hi = self.source.fixed(e)
+        self.fold.add(t, t, self.p.phase_of(t), e, lo, hi)
         tube = self.tube
         if tube is None or TUBE not in self.p.first:
             return
         tsel = (t >= self.p.first[TUBE]) & (t <= self.p.last[TUBE])
-        if not tsel.any():
-            return
-        ts, es = t[tsel], e[tsel]
-        j = tube.held(ts)
-        tm = np.minimum(es + tube.cols["k_lo"][j], tube.cols["k_hi"][j] - es)
-        self.tube_min = np.minimum(self.tube_min, tm.min(axis=0))
-        self.tube_any = True
+        if tsel.any():
+            j = tube.held(t[tsel])
+            self.fold.add_tube(e[tsel], tube.cols["k_lo"][j], tube.cols["k_hi"][j])
 
     def evidence(self, ev: rp.Evidence, controller: _Controller | None) -> None:
-        p = self.p
         e1_max = (controller.e1_max if controller is not None and controller.e1 and controller.any_use else None)
-        axes = []
-        for k in range(p.m):
-            axis_min = self.axis_min[k]
-            assert axis_min is not None  # every judged block sets it, and there was one (n > 0)
-            axes.append(rp.AxisReport(
-                axis=p.names[k], eps_lo=float(self.lo_min[k]), eps_hi=float(self.hi_min[k]),
-                max_abs_e=float(self.max_abs[k]), rms_e=float(np.sqrt(self.sumsq[k] / self.n)),
-                min_margin=axis_min[0], t_min_margin=axis_min[1],
-                inside_pct=float(100.0 * (self.inside[k] / self.n)),
-                max_abs_e1=float(e1_max[k]) if e1_max is not None else None,
-                min_tube_margin=float(self.tube_min[k]) if self.tube_any else None))
-        ev.no_bound = self.no_bound
-        ev.axes = tuple(axes)
-        ev.inside_pct = float(100.0 * (self.all_inside / self.n))
-        assert self.flat_min is not None
-        ev.min_margin, ev.t_min_margin, k_min = self.flat_min
-        ev.axis_min_margin = p.names[k_min]
-        ev.first_outside = self.first_out
-        ev.min_tube = float(self.tube_min.min()) if self.tube_any else None
-        ev.phase_e = [(self.phase_max[k], self.phase_min[k]) if k in self.phase_max else None
-                      for k in range(p.n_ph)]
-        ev.window = (self.window[0], self.window[-1])
+        self.fold.evidence(ev, self.p.names, self.p.n_ph, self.source.none, e1_max, float)
 
 
 class _Clearance:
@@ -525,8 +436,8 @@ class _Clearance:
         elif self.world is not None:
             obs = self.world.signed_distance(p) - self.d_q
         if obs is not None:
-            self.obstacle = _first_min(self.obstacle, obs, t)
-            _fold_phase(self.phase_obstacle, phase_idx, obs, np.minimum)
+            self.obstacle = first_min(self.obstacle, obs, t)
+            fold_phase(self.phase_obstacle, phase_idx, obs, np.minimum)
         if "collision" in cols:
             fl = np.asarray(cols["collision"], bool)
             starts = np.flatnonzero(fl & ~np.concatenate([[self.prev_collision], fl[:-1]]))

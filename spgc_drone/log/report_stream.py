@@ -24,6 +24,7 @@ import numpy as np
 from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
+from spgc_drone.log.judged import Bound, JudgedFold, first_min, fold_phase, groups, held
 from spgc_drone.log.reader import RunLog
 
 TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, rp.TOPIC_TUBE
@@ -290,40 +291,6 @@ def _phase_of(plan: _Plan, t: np.ndarray) -> np.ndarray:
 
 # -- running reductions ---------------------------------------------------------------------------------------
 
-def _first_min(best: tuple[float, int] | None, values: np.ndarray, ids: np.ndarray | int) -> tuple[float, int] | None:
-    """A running np.argmin (value, id): the first minimum wins, a NaN beats everything (the first NaN). ``ids``
-    names each value (increasing), or is the global index of the first when they are consecutive."""
-    if not len(values):
-        return best
-    j = int(np.argmin(values))
-    v = float(values[j])
-    if best is None or (not np.isnan(best[0]) and (np.isnan(v) or v < best[0])):
-        return v, (ids + j if isinstance(ids, int) else int(ids[j]))
-    return best
-
-
-def _groups(phase_idx: np.ndarray) -> tuple[np.ndarray, list[int]]:
-    """Starts and phase numbers of the runs of one phase in a block (samples are in time order)."""
-    starts = np.concatenate([[0], np.flatnonzero(np.diff(phase_idx)) + 1])
-    return starts, phase_idx[starts].tolist()
-
-
-def _fold_phase(acc: dict[int, float], phase_idx: np.ndarray, values: np.ndarray, op: Any) -> None:
-    """Per phase, a NaN-propagating running max or min (op = np.maximum or np.minimum) of rows of values."""
-    if not len(phase_idx):
-        return
-    starts, phases = _groups(phase_idx)
-    per = op.reduceat(values, starts, axis=0)
-    per = op.reduce(per.reshape(len(starts), -1), axis=1)
-    for k, v in zip(phases, per.tolist(), strict=True):
-        acc[k] = float(v if k not in acc else op(acc[k], v))
-
-
-def _held(t_src: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """The rows report._hold takes: the last sample at or before each t (before the first: the first)."""
-    return np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, len(t_src) - 1)
-
-
 class _Rows:
     """A topic's rows from global index ``start`` on: what the samples still to judge need (ref, bound, tube)."""
 
@@ -367,36 +334,19 @@ class _Judge:
         self.judged: np.ndarray = plan.judged
         self.drv = _Rows(("p",) if self.truth else ("e1",))
         self.ref = _Rows(("p_d",)) if self.truth else None
-        eps_shape = plan.shapes[POS].get("eps_lo")
-        self.bound_from_pos = ({"eps_lo", "eps_hi"} <= plan.fields[POS] and eps_shape == (m,)
-                               and plan.shapes[POS].get("eps_hi") == (m,))
-        self.bound = _Rows(("eps_lo", "eps_hi")) if self.bound_from_pos else None
-        self.meta_bound = None
-        if not self.bound_from_pos and "eps_lo" in meta and "eps_hi" in meta:
-            self.meta_bound = (np.broadcast_to(np.asarray(meta["eps_lo"], float), (m,)),
-                               np.broadcast_to(np.asarray(meta["eps_hi"], float), (m,)))
-        self.no_bound = not self.bound_from_pos and self.meta_bound is None
+        self.source = Bound(plan.fields[POS], plan.shapes[POS], meta, m)
+        self.bound = _Rows(("eps_lo", "eps_hi")) if self.source.from_pos else None
         tt = plan.tube_t
         self.tube = None
         if (tt is not None and len(tt) and {"k_lo", "k_hi"} <= plan.fields[TUBE]
                 and plan.shapes[TUBE].get("k_lo") == (m,)):
             self.tube = _Rows(("k_lo", "k_hi"))
         self.done = 0  # driver samples judged so far
-        self.n = 0
-        self.lo_min = np.full(m, np.inf)
-        self.hi_min = np.full(m, np.inf)
-        self.max_abs = np.full(m, -np.inf)
-        self.sumsq = np.zeros(m)
-        self.axis_min: list[tuple[float, int] | None] = [None] * m
-        self.inside = np.zeros(m, np.int64)
-        self.all_inside = 0
-        self.first_out: int | None = None
-        self.flat_min: tuple[float, int] | None = None
-        self.tube_min = np.full(m, np.inf)
-        self.tube_any = False
-        self.phase_max: dict[int, float] = {}
-        self.phase_min: dict[int, float] = {}
-        self.t_judged: list[float] = []
+        self.fold = JudgedFold(m)
+
+    @property
+    def n(self) -> int:
+        return self.fold.n
 
     def feed(self, batch: dict[str, dict[str, np.ndarray]], truth_keep: np.ndarray | None) -> None:
         drv_topic = TRUTH if self.truth else POS
@@ -465,37 +415,12 @@ class _Judge:
         if self.bound is not None:
             assert self.plan.pos_t is not None  # a bound from /control/position: that topic was logged
             bt, bound = self._window(self.bound, self.plan.pos_t)
-            j = _held(bt, t)
+            j = held(bt, t)
             lo, hi = bound["eps_lo"][j], bound["eps_hi"][j]
-        elif self.meta_bound is not None:
-            lo, hi = np.tile(self.meta_bound[0], (len(t), 1)), np.tile(self.meta_bound[1], (len(t), 1))
         else:
-            lo = hi = np.full_like(e, np.inf)
-        self._reduce(idx, t, e, lo, hi)
-
-    def _reduce(self, idx: np.ndarray, t: np.ndarray, e: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
-        """Fold judged samples (driver indices idx) into the running reductions."""
-        m = self.plan.m
-        margin = np.minimum(e + lo, hi - e)
-        inside = (e > -lo) & (e < hi)
-        self.lo_min = np.minimum(self.lo_min, lo.min(axis=0))
-        self.hi_min = np.minimum(self.hi_min, hi.min(axis=0))
-        self.max_abs = np.maximum(self.max_abs, np.abs(e).max(axis=0))
-        self.sumsq += np.sum(e ** 2, axis=0)
-        for k in range(m):
-            self.axis_min[k] = _first_min(self.axis_min[k], margin[:, k], idx)
-        self.inside += inside.sum(axis=0)
-        every = inside.all(axis=1)
-        self.all_inside += int(every.sum())
-        if self.first_out is None and not every.all():
-            self.first_out = int(idx[np.argmax(~every)])
-        self.flat_min = _first_min(self.flat_min, margin.ravel(), (idx[:, None] * m + np.arange(m)).ravel())
-        phase_idx = _phase_of(self.plan, t)
-        _fold_phase(self.phase_max, phase_idx, np.abs(e), np.maximum)
-        _fold_phase(self.phase_min, phase_idx, margin, np.minimum)
-        self.t_judged.extend(t[[0, -1]].tolist())
+            lo, hi = self.source.fixed(e)
+        self.fold.add(idx, t, _phase_of(self.plan, t), e, lo, hi)
         self._tube(t, e)
-        self.n += len(t)
 
     def _tube(self, t: np.ndarray, e: np.ndarray) -> None:
         if self.tube is None:
@@ -506,11 +431,8 @@ class _Judge:
         if not tsel.any():
             return
         wt, rows = self._window(self.tube, tube_t)
-        ts, es = t[tsel], e[tsel]
-        j = _held(wt, ts)
-        tm = np.minimum(es + rows["k_lo"][j], rows["k_hi"][j] - es)
-        self.tube_min = np.minimum(self.tube_min, tm.min(axis=0))
-        self.tube_any = True
+        j = held(wt, t[tsel])
+        self.fold.add_tube(e[tsel], rows["k_lo"][j], rows["k_hi"][j])
 
     def time_at(self, j: int) -> float:
         """The time of driver sample j."""
@@ -567,10 +489,10 @@ class _Clearance:
         if clear is not None:
             self._fold_clear(clear, flo, phase_idx, base)
         if obs is not None:
-            self.obstacle = _first_min(self.obstacle, obs, base)
-            _fold_phase(self.phase_obstacle, phase_idx, obs, np.minimum)
+            self.obstacle = first_min(self.obstacle, obs, base)
+            fold_phase(self.phase_obstacle, phase_idx, obs, np.minimum)
         if flo is not None:
-            self.floor_min = _first_min(self.floor_min, flo, base)
+            self.floor_min = first_min(self.floor_min, flo, base)
         if "collision" in cols:
             f = np.asarray(cols["collision"], bool)[keep]
             starts = np.flatnonzero(f & ~np.concatenate([[self.prev_collision], f[:-1]]))
@@ -590,14 +512,14 @@ class _Clearance:
         return np.where(mask, self.plan.ground_z - p[:, 2] - self.d_q, np.inf)
 
     def _fold_clear(self, clear: np.ndarray, flo: np.ndarray | None, phase_idx: np.ndarray, base: int) -> None:
-        best = _first_min(self.clear, clear, base)
+        best = first_min(self.clear, clear, base)
         if best is not None and best is not self.clear:
             self.clear = best
             self.clear_to_floor = flo is not None and bool(flo[best[1] - base] <= best[0])
         finite = np.isfinite(clear)
         self.clear_finite |= bool(finite.any())
-        _fold_phase(self.phase_clear, phase_idx, clear, np.minimum)
-        starts, phases = _groups(phase_idx)
+        fold_phase(self.phase_clear, phase_idx, clear, np.minimum)
+        starts, phases = groups(phase_idx)
         any_finite = np.logical_or.reduceat(finite, starts)
         self.phase_finite |= {k for k, f in zip(phases, any_finite.tolist(), strict=True) if f}
 
@@ -698,36 +620,10 @@ def _second_pass(run: RunLog, plan: _Plan) -> rp.Evidence:
     return _evidence(plan, judge, clearance, controller)
 
 
-def _axes(plan: _Plan, judge: _Judge, controller: _Controller | None) -> tuple[rp.AxisReport, ...]:
+def _judged_evidence(ev: rp.Evidence, plan: _Plan, judge: _Judge, controller: _Controller | None) -> None:
     e1_max = (controller.e1_max if controller is not None and controller.e1 and plan.pos_use is not None
               and bool(plan.pos_use.any()) else None)
-    axes = []
-    for k in range(plan.m):
-        axis_min = judge.axis_min[k]
-        assert axis_min is not None  # every judged block sets it, and there was one (judge.n > 0)
-        v, j = axis_min
-        axes.append(rp.AxisReport(
-            axis=plan.names[k], eps_lo=float(judge.lo_min[k]), eps_hi=float(judge.hi_min[k]),
-            max_abs_e=float(judge.max_abs[k]), rms_e=float(np.sqrt(judge.sumsq[k] / judge.n)),
-            min_margin=v, t_min_margin=judge.time_at(j), inside_pct=float(100.0 * (judge.inside[k] / judge.n)),
-            max_abs_e1=float(e1_max[k]) if e1_max is not None else None,
-            min_tube_margin=float(judge.tube_min[k]) if judge.tube_any else None))
-    return tuple(axes)
-
-
-def _judged_evidence(ev: rp.Evidence, plan: _Plan, judge: _Judge, controller: _Controller | None) -> None:
-    ev.no_bound = judge.no_bound
-    ev.axes = _axes(plan, judge, controller)
-    ev.inside_pct = float(100.0 * (judge.all_inside / judge.n))
-    assert judge.flat_min is not None  # every judged block sets it, and there was one (judge.n > 0)
-    v, flat = judge.flat_min
-    j, k = divmod(flat, plan.m)
-    ev.min_margin, ev.t_min_margin, ev.axis_min_margin = v, judge.time_at(j), plan.names[k]
-    ev.first_outside = judge.time_at(judge.first_out) if judge.first_out is not None else None
-    ev.min_tube = float(judge.tube_min.min()) if judge.tube_any else None
-    ev.phase_e = [(judge.phase_max[k], judge.phase_min[k]) if k in judge.phase_max else None
-                  for k in range(len(plan.shape.phases))]
-    ev.window = (judge.t_judged[0], judge.t_judged[-1])
+    judge.fold.evidence(ev, plan.names, len(plan.shape.phases), judge.source.none, e1_max, judge.time_at)
 
 
 def _clearance_evidence(ev: rp.Evidence, plan: _Plan, c: _Clearance) -> None:

@@ -76,8 +76,10 @@ def write_synthetic_run(
     window: tuple[float, float] | None = None,
     flight_end: str | None = "complete",
     world: dict | None = None,
+    compression: str | None = None,
 ) -> SyntheticRun:
-    """Write one run; returns its file and the exact arrays that went in (for round-trip checks)."""
+    """Write one run; returns its file and the exact arrays that went in (for round-trip checks).
+    ``compression``: the recorder's chunk compression (None: its default)."""
     rng = np.random.default_rng(seed)
     world = WORLD if world is None else world
     n = int(round(duration * rate_hz))
@@ -113,7 +115,8 @@ def write_synthetic_run(
     eps_v = np.full(m, eps)
     k_v = np.full(m, 4.0 * eps)
     zeros = np.zeros(m)
-    with Recorder.create(log_dir, name, meta) as rec:
+    options = {} if compression is None else {"compression": compression}
+    with Recorder.create(log_dir, name, meta, **options) as rec:
         rec.event(0.0, "info", ev.ARMED)
         rec.event(0.0, "info", ev.TOOK_OFF)
         path_points = circle[:: max(1, n // 200)]
