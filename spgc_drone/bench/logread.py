@@ -1,9 +1,10 @@
-"""Benchmarks of reading long logs: `spgc log report`, `info` and `plot` on a 30-minute 1 kHz log.
+"""Benchmarks of reading long logs: `spgc log report`, `info`, `plot` and `compare` on a 30-minute 1 kHz log.
 
 Each command runs in its own process, so its peak resident memory (``ru_maxrss``) is its own and not the
 bench's. The same-run baseline is the library limit: reading the same file and decompressing every chunk
-(``mcap`` summary + ``zstandard``), with nothing decoded. The workload is the recorder's full 1 kHz mix
-(spgc_drone.bench.mcap.write_workload: 9.2 messages a step, MAVLink frames included).
+(``mcap`` summary, then ``zstandard`` or ``lz4`` as each chunk says), in one thread, nothing decoded. The
+workload is the recorder's full 1 kHz mix (spgc_drone.bench.mcap.write_workload: 9.2 messages a step,
+MAVLink frames included). Wall and CPU are both reported: the report reads ahead in a second thread.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ t0, c0 = time.perf_counter(), time.process_time()
 
 _JOBS = {
     "baseline": """
+import lz4.frame
 with open(path, "rb") as f:
     chunks = make_reader(f).get_summary().chunk_indexes
     total = 0
@@ -39,8 +41,11 @@ with open(path, "rb") as f:
         f.seek(ci.chunk_start_offset)
         rec = f.read(ci.chunk_length)
         data = rec[len(rec) - ci.compressed_size:]
-        total += len(z.decompress(data, max_output_size=ci.uncompressed_size))
-done(t0, c0, bytes=total)
+        if ci.compression == "lz4":
+            total += len(lz4.frame.decompress(data))
+        else:
+            total += len(z.decompress(data, max_output_size=ci.uncompressed_size))
+done(t0, c0, bytes=total, compression=sorted({ci.compression for ci in chunks}))
 """,
     "report": """
 rep = safety_report(open_log(path))
@@ -52,6 +57,11 @@ from spgc_drone.log.plots import plot_run
 with tempfile.TemporaryDirectory() as d:
     made = plot_run(open_log(path), d)
 done(t0, c0, figures=len(made))
+""",
+    "compare": """
+from spgc_drone.log.report import compare_runs
+cmp = compare_runs([open_log(path), open_log(path)], ["a", "b"])
+done(t0, c0, runs=len(cmp.reports))
 """,
     "info": """
 run = open_log(path)
@@ -81,12 +91,16 @@ def rows_for(path: Path, seconds: float) -> list[dict]:
     rep = measure("report", path)
     info = measure("info", path)
     plot = measure("plot", path)
+    cmp = measure("compare", path)
     size = path.stat().st_size / 1e6
     label = f"{seconds / 60:.0f}-minute" if seconds >= 60 else f"{seconds:.0f} s"
+    what = f"baseline = read + decompress every chunk of the same {size:.0f} MB file ({'/'.join(base['compression'])})"
     return [
         _row(f"spgc log report, {label} 1 kHz log", rep["wall"], "s", base["wall"],
-             f"target < 5 s for 30 min; CPU {rep['cpu']:.2f} s; {rep['samples']} samples, ok={rep['ok']}; "
-             f"baseline = read + decompress every chunk of the same {size:.0f} MB file (CPU {base['cpu']:.2f} s)"),
+             f"wall; target < 5 s for 30 min; CPU {rep['cpu']:.2f} s; {rep['samples']} samples, ok={rep['ok']}; "
+             f"{what}, wall (CPU {base['cpu']:.2f} s)"),
+        _row(f"spgc log report CPU, {label} log", rep["cpu"], "s", base["cpu"],
+             f"process CPU time (both threads); {what}, CPU"),
         _row(f"spgc log report peak RSS, {label} log", rep["rss_mb"], "MB", base["rss_mb"],
              "target < 500 MB for 30 min; ru_maxrss of its own process (imports included); "
              "baseline = the read + decompress process", digits=0),
@@ -95,6 +109,8 @@ def rows_for(path: Path, seconds: float) -> list[dict]:
         _row(f"spgc log plot, {label} log", plot["wall"], "s", base["wall"],
              f"CPU {plot['cpu']:.2f} s, peak RSS {plot['rss_mb']:.0f} MB (streamed reduction); "
              f"{plot['figures']} figures"),
+        _row(f"spgc log compare, the {label} log against itself", cmp["wall"], "s", base["wall"],
+             f"two reports; CPU {cmp['cpu']:.2f} s, peak RSS {cmp['rss_mb']:.0f} MB"),
     ]
 
 

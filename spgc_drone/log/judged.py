@@ -172,3 +172,51 @@ class JudgedFold:
         ev.phase_e = [(self.phase_max[k], self.phase_min[k]) if k in self.phase_max else None
                       for k in range(n_phases)]
         ev.window = self.window
+
+
+def law_bound(first: Mapping[str, np.ndarray], pos_shapes: Mapping[str, tuple[int, ...]], meta: Mapping[str, Any],
+              m: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The bound Theorem 1 is checked against: the controller's first logged eps rows, else the metadata's."""
+    if "eps_lo" in first and "eps_hi" in first and pos_shapes.get("eps_lo") == (m,):
+        return np.asarray(first["eps_lo"]), np.asarray(first["eps_hi"])
+    if "eps_lo" in meta and "eps_hi" in meta:
+        return (np.broadcast_to(np.asarray(meta["eps_lo"], float), (m,)),
+                np.broadcast_to(np.asarray(meta["eps_hi"], float), (m,)))
+    return None
+
+
+class Obstacles:
+    """The body's distance to the obstacles, ground-truth sample by sample: /truth's min_distance where it is
+    logged, else the world's signed distance at p (the floor apart: it is judged on its own) minus d_q.
+    Collisions are the starts of /truth's collision flag, across blocks."""
+
+    def __init__(self, meta: Mapping[str, Any], truth_fields: set[str],
+                 truth_shapes: Mapping[str, tuple[int, ...]]) -> None:
+        self.d_q = float(meta.get("d_q", 0.0))
+        self.min_distance = "min_distance" in truth_fields
+        self.world = None
+        if not self.min_distance and "p" in truth_fields and truth_shapes.get("p") == (3,):
+            world = rp._world(dict(meta))
+            if world is not None:
+                from sim.physics.collision import without_floor
+
+                self.world = without_floor(world)
+        self.collisions: list[float] = []
+        self.prev_collision = False
+
+    def distance(self, min_distance: np.ndarray | None, p: np.ndarray | None) -> np.ndarray | None:
+        """Per sample (rows of the block, ``min_distance`` and ``p`` as logged), or None if nothing tells."""
+        if self.min_distance and min_distance is not None:
+            return np.asarray(min_distance, float).reshape(len(min_distance), -1).min(axis=1)
+        if self.world is not None and p is not None:
+            return self.world.signed_distance(p) - self.d_q
+        return None
+
+    def add_collisions(self, flags: np.ndarray, t: np.ndarray) -> None:
+        """The times where the collision flag turns on, in this block (after the previous one)."""
+        if not len(flags):
+            return
+        fl = np.asarray(flags, bool)
+        starts = np.flatnonzero(fl & ~np.concatenate([[self.prev_collision], fl[:-1]]))
+        self.collisions += t[starts].tolist()
+        self.prev_collision = bool(fl[-1])

@@ -32,7 +32,7 @@ import numpy as np
 from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
-from spgc_drone.log.judged import Bound, JudgedFold, first_min, fold_phase, groups, later_min
+from spgc_drone.log.judged import Bound, JudgedFold, Obstacles, first_min, fold_phase, groups, later_min, law_bound
 from spgc_drone.log.reader import RunLog
 
 TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, rp.TOPIC_TUBE
@@ -400,17 +400,8 @@ class _Clearance:
 
     def __init__(self, p: _Pass) -> None:
         self.p = p
-        meta = p.meta
-        self.d_q = float(meta.get("d_q", 0.0))
-        f = p.fields[TRUTH]
-        self.min_distance = "min_distance" in f
-        self.world = None
-        if not self.min_distance and "p" in f and p.shapes[TRUTH].get("p") == (3,):
-            world = rp._world(meta)
-            if world is not None:
-                from sim.physics.collision import without_floor
-
-                self.world = without_floor(world)
+        self.obstacles = Obstacles(p.meta, p.fields[TRUTH], p.shapes[TRUTH])
+        self.d_q = self.obstacles.d_q
         self.floor, self.floor_judged = rp.floor_plan(ph.flight_shape(p.events, np.inf, -np.inf), p.ground_z)
         self.done = _Clear()  # samples up to the last one off the floor so far
         self.with_floor = _Clear()  # the samples since, if another one off the floor comes
@@ -418,8 +409,6 @@ class _Clearance:
         self.off_first: float | None = None
         self.obstacle: tuple[float, float] | None = None
         self.phase_obstacle: dict[int, float] = {}
-        self.collisions: list[float] = []
-        self.prev_collision = False
         self.prev_row: tuple[float, np.ndarray] | None = None  # (t, p) of the last sample read
         self.touch: dict[str, Any] | None = None  # the last sample off the floor, the one before, the next time
 
@@ -430,19 +419,12 @@ class _Clearance:
             return
         p = np.asarray(cols["p"]) if "p" in cols else None
         phase_idx = self.p.phase_of(t)
-        obs = None
-        if self.min_distance:
-            obs = np.asarray(cols["min_distance"], float).reshape(n, -1).min(axis=1)
-        elif self.world is not None:
-            obs = self.world.signed_distance(p) - self.d_q
+        obs = self.obstacles.distance(cols.get("min_distance"), p)
         if obs is not None:
             self.obstacle = first_min(self.obstacle, obs, t)
             fold_phase(self.phase_obstacle, phase_idx, obs, np.minimum)
         if "collision" in cols:
-            fl = np.asarray(cols["collision"], bool)
-            starts = np.flatnonzero(fl & ~np.concatenate([[self.prev_collision], fl[:-1]]))
-            self.collisions += t[starts].tolist()
-            self.prev_collision = bool(fl[-1])
+            self.obstacles.add_collisions(cols["collision"], t)
         self._floor(t, p, cols, obs, phase_idx)
         if p is not None:
             self.prev_row = (float(t[-1]), np.array(p[-1]))
@@ -512,7 +494,7 @@ class _Clearance:
         if c.clear is not None and c.finite:
             ev.dmin, ev.t_dmin = c.clear
             ev.dmin_to = "the floor" if c.to_floor else "an obstacle"
-        ev.truth_collisions = self.collisions
+        ev.truth_collisions = self.obstacles.collisions
         ev.obstacle_min = self.obstacle
         ev.floor_min = c.floor_min
         ev.touchdown = self.touchdown()
@@ -534,13 +516,7 @@ class _Controller:
         self.violations = 0
         self.theorem: th.Theorem1Grouped | None = None
         if m:
-            eps = None
-            first = p.pos_first
-            if "eps_lo" in first and "eps_hi" in first and p.shapes[POS].get("eps_lo") == (m,):
-                eps = (np.asarray(first["eps_lo"]), np.asarray(first["eps_hi"]))
-            elif "eps_lo" in p.meta and "eps_hi" in p.meta:
-                eps = (np.broadcast_to(np.asarray(p.meta["eps_lo"], float), (m,)),
-                       np.broadcast_to(np.asarray(p.meta["eps_hi"], float), (m,)))
+            eps = law_bound(p.pos_first, p.shapes[POS], p.meta, m)
             self.theorem = th.Theorem1Grouped(rp.theorem_law(p.meta, eps), set(th.POSITION_FIELDS) <= f,
                                               p.names, "")
         checks = self.theorem is not None and self.theorem.fields_ok and not isinstance(self.theorem.law, str)

@@ -24,7 +24,7 @@ import numpy as np
 from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
-from spgc_drone.log.judged import Bound, JudgedFold, first_min, fold_phase, groups, held
+from spgc_drone.log.judged import Bound, JudgedFold, Obstacles, first_min, fold_phase, groups, held, law_bound
 from spgc_drone.log.reader import RunLog
 
 TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, rp.TOPIC_TUBE
@@ -444,17 +444,8 @@ class _Clearance:
 
     def __init__(self, plan: _Plan) -> None:
         self.plan = plan
-        meta = plan.data.metadata
-        self.d_q = float(meta.get("d_q", 0.0))
-        f = plan.fields[TRUTH]
-        self.min_distance = "min_distance" in f
-        self.world = None
-        if not self.min_distance and "p" in f and plan.shapes[TRUTH].get("p") == (3,):
-            world = rp._world(meta)
-            if world is not None:
-                from sim.physics.collision import without_floor
-
-                self.world = without_floor(world)
+        self.obstacles = Obstacles(plan.data.metadata, plan.fields[TRUTH], plan.shapes[TRUTH])
+        self.d_q = self.obstacles.d_q
         self.floor, self.floor_judged = rp.floor_plan(plan.shape, plan.ground_z)
         self.airborne = np.array([p.airborne for p in plan.shape.phases], bool)
         self.n = 0
@@ -466,8 +457,6 @@ class _Clearance:
         self.phase_clear: dict[int, float] = {}
         self.phase_finite: set[int] = set()
         self.phase_obstacle: dict[int, float] = {}
-        self.collisions: list[float] = []
-        self.prev_collision = False
         self.touch_rows: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
 
     def feed(self, cols: dict[str, np.ndarray], keep: np.ndarray) -> None:
@@ -479,11 +468,8 @@ class _Clearance:
         t = self.plan.tt[base : base + n]
         p = np.asarray(cols["p"])[keep] if "p" in cols else None
         phase_idx = _phase_of(self.plan, t)
-        obs = None
-        if self.min_distance:
-            obs = np.asarray(cols["min_distance"], float)[keep].reshape(n, -1).min(axis=1)
-        elif self.world is not None:
-            obs = self.world.signed_distance(p) - self.d_q
+        md = cols.get("min_distance")
+        obs = self.obstacles.distance(None if md is None else np.asarray(md)[keep], p)
         flo = self._floor(p, phase_idx, base, n)
         clear = flo if obs is None else (obs if flo is None else np.minimum(obs, flo))
         if clear is not None:
@@ -494,10 +480,7 @@ class _Clearance:
         if flo is not None:
             self.floor_min = first_min(self.floor_min, flo, base)
         if "collision" in cols:
-            f = np.asarray(cols["collision"], bool)[keep]
-            starts = np.flatnonzero(f & ~np.concatenate([[self.prev_collision], f[:-1]]))
-            self.collisions += t[starts].tolist()
-            self.prev_collision = bool(f[-1])
+            self.obstacles.add_collisions(np.asarray(cols["collision"])[keep], t)
         self._touch_rows(cols, keep, p, base, n)
         self.n += n
 
@@ -567,13 +550,7 @@ class _Controller:
         self.n = 0
         self.theorem = None
         if m:
-            eps = None
-            first = plan.pos_first
-            if "eps_lo" in first and "eps_hi" in first and plan.shapes[POS].get("eps_lo") == (m,):
-                eps = (np.asarray(first["eps_lo"]), np.asarray(first["eps_hi"]))
-            elif "eps_lo" in plan.data.metadata and "eps_hi" in plan.data.metadata:
-                eps = (np.broadcast_to(np.asarray(plan.data.metadata["eps_lo"], float), (m,)),
-                       np.broadcast_to(np.asarray(plan.data.metadata["eps_hi"], float), (m,)))
+            eps = law_bound(plan.pos_first, plan.shapes[POS], plan.data.metadata, m)
             judged = [p.name for k, p in enumerate(plan.shape.phases) if plan.judged_phase[k]]
             t = plan.pos_t
             dt = np.diff(t) if t is not None and len(t) > 1 else np.zeros(0)
@@ -633,7 +610,7 @@ def _clearance_evidence(ev: rp.Evidence, plan: _Plan, c: _Clearance) -> None:
     if c.clear is not None and c.clear_finite:
         ev.dmin, ev.t_dmin = c.clear[0], float(tt[c.clear[1]])
         ev.dmin_to = "the floor" if c.clear_to_floor else "an obstacle"
-    ev.truth_collisions = c.collisions
+    ev.truth_collisions = c.obstacles.collisions
     ev.obstacle_min = (c.obstacle[0], float(tt[c.obstacle[1]])) if c.obstacle is not None else None
     ev.floor_min = (c.floor_min[0], float(tt[c.floor_min[1]])) if c.floor_min is not None else None
     ev.touchdown = c.touchdown()
