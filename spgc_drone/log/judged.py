@@ -220,3 +220,21 @@ class Obstacles:
         starts = np.flatnonzero(fl & ~np.concatenate([[self.prev_collision], fl[:-1]]))
         self.collisions += t[starts].tolist()
         self.prev_collision = bool(fl[-1])
+
+
+class ControllerFold:
+    """/control/position's samples where the law was in command (``use``): max|e1| per axis, violation flags."""
+
+    def __init__(self, pos_fields: set[str], pos_shapes: Mapping[str, tuple[int, ...]], m: int) -> None:
+        self.e1 = "e1" in pos_fields and pos_shapes.get("e1") == (m,)
+        self.e1_max = np.full(m, -np.inf)
+        self.any_use = False
+        self.violation = "violation" in pos_fields
+        self.violations = 0
+
+    def add_used(self, cols: Mapping[str, np.ndarray], use: np.ndarray) -> None:
+        self.any_use |= bool(use.any())
+        if self.violation:
+            self.violations += int(np.count_nonzero(np.asarray(cols["violation"])[use]))
+        if self.e1 and use.any():
+            self.e1_max = np.maximum(self.e1_max, np.abs(np.asarray(cols["e1"])[use]).max(axis=0))

@@ -32,7 +32,17 @@ import numpy as np
 from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
-from spgc_drone.log.judged import Bound, JudgedFold, Obstacles, first_min, fold_phase, groups, later_min, law_bound
+from spgc_drone.log.judged import (
+    Bound,
+    ControllerFold,
+    JudgedFold,
+    Obstacles,
+    first_min,
+    fold_phase,
+    groups,
+    later_min,
+    law_bound,
+)
 from spgc_drone.log.reader import RunLog
 
 TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, rp.TOPIC_TUBE
@@ -503,17 +513,13 @@ class _Clearance:
         ev.has_truth = True
 
 
-class _Controller:
+class _Controller(ControllerFold):
     """/control/position where the law was in command: max|e1|, violation flags, Theorem 1."""
 
     def __init__(self, p: _Pass) -> None:
         self.p = p
         f, m = p.fields[POS], p.m
-        self.e1 = "e1" in f and p.shapes[POS].get("e1") == (m,)
-        self.e1_max = np.full(m, -np.inf)
-        self.any_use = False
-        self.violation = "violation" in f
-        self.violations = 0
+        super().__init__(f, p.shapes[POS], m)
         self.theorem: th.Theorem1Grouped | None = None
         if m:
             eps = law_bound(p.pos_first, p.shapes[POS], p.meta, m)
@@ -530,11 +536,7 @@ class _Controller:
         cols = {n: v[:b] for n, v in rows.cols.items()}
         cols["t"] = rows.t[:b]
         use = self.p.covered(rows.t[:b], self.p.ref) if REF in self.p.present else np.zeros(b, bool)
-        self.any_use |= bool(use.any())
-        if self.violation:
-            self.violations += int(np.count_nonzero(np.asarray(cols["violation"])[use]))
-        if self.e1 and use.any():
-            self.e1_max = np.maximum(self.e1_max, np.abs(np.asarray(cols["e1"])[use]).max(axis=0))
+        self.add_used(cols, use)
         if self.theorem is not None:
             self.theorem.add(cols, use)
             if self.theorem.too_many:

@@ -24,7 +24,17 @@ import numpy as np
 from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
-from spgc_drone.log.judged import Bound, JudgedFold, Obstacles, first_min, fold_phase, groups, held, law_bound
+from spgc_drone.log.judged import (
+    Bound,
+    ControllerFold,
+    JudgedFold,
+    Obstacles,
+    first_min,
+    fold_phase,
+    groups,
+    held,
+    law_bound,
+)
 from spgc_drone.log.reader import RunLog
 
 TRUTH, POS, REF, TUBE = rp.TOPIC_TRUTH, rp.TOPIC_POSITION, rp.TOPIC_REFERENCE, rp.TOPIC_TUBE
@@ -537,16 +547,13 @@ class _Clearance:
         return float(plan.tt[k + 1]), speed
 
 
-class _Controller:
+class _Controller(ControllerFold):
     """/control/position where the law was in command: max|e1|, violation flags, Theorem 1."""
 
     def __init__(self, plan: _Plan) -> None:
         self.plan = plan
         f, m = plan.fields[POS], plan.m
-        self.e1 = "e1" in f and plan.shapes[POS].get("e1") == (m,)
-        self.e1_max = np.full(m, -np.inf)
-        self.violation = "violation" in f
-        self.violations = 0
+        super().__init__(f, plan.shapes[POS], m)
         self.n = 0
         self.theorem = None
         if m:
@@ -563,10 +570,7 @@ class _Controller:
         n = len(cols["t"])
         assert self.plan.pos_use is not None  # a _Controller is made only when /control/position has times
         use = self.plan.pos_use[self.n : self.n + n]
-        if self.violation:
-            self.violations += int(np.count_nonzero(np.asarray(cols["violation"])[use]))
-        if self.e1 and use.any():
-            self.e1_max = np.maximum(self.e1_max, np.abs(np.asarray(cols["e1"])[use]).max(axis=0))
+        self.add_used(cols, use)
         if self.theorem is not None:
             self.theorem.add(cols, use)
         self.n += n
