@@ -40,7 +40,7 @@ with open(path, "rb") as f:
     for ci in chunks:
         f.seek(ci.chunk_start_offset)
         rec = f.read(ci.chunk_length)
-        data = rec[len(rec) - ci.compressed_size:]
+        data = memoryview(rec)[len(rec) - ci.compressed_size:]
         if ci.compression == "lz4":
             total += len(lz4.frame.decompress(data))
         else:
