@@ -366,7 +366,8 @@ class RunLog:
         """One pass over the chunks, batch by batch (a few MB of chunks), in file order: {topic: {field:
         column}} for the wanted topics with messages in the batch (``topics`` as for load; every column
         has 't'). Nothing is cached and columns may be views of the batch's buffer, overwritten by the next
-        batch: copy what you keep. Memory is one batch, whatever the length of the log."""
+        batch: copy what you keep. The batches are read and decoded ahead in a thread of their own
+        (STREAM_AHEAD of them at most). Memory is a few batches, whatever the length of the log."""
         by_cid: dict[int, tuple[str, Any, set[str] | None]] = {}
         for topic, names in self._wanted(topics, fields).items():
             if not self.has(topic):
@@ -558,7 +559,7 @@ _T = TypeVar("_T")
 
 def _ahead(items: Iterator[_T], depth: int) -> Iterator[_T]:
     """``items``, produced in a thread of their own up to ``depth`` ahead of the consumer, so reading,
-    decompressing (zstandard releases the GIL) and decoding the next batches overlap the consumer's work on
+    decompressing (lz4 and zstandard release the GIL) and decoding the next batches overlap the consumer's work on
     this one: two cores instead of one, memory bounded by ``depth``. Errors of the producer are raised here,
     in order; a consumer that stops early stops the producer."""
     q: queue.Queue[tuple[int, Any]] = queue.Queue(maxsize=depth)
