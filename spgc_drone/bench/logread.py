@@ -32,7 +32,12 @@ t0, c0 = time.perf_counter(), time.process_time()
 
 _JOBS = {
     "baseline": """
-import lz4.frame
+import ctypes, lz4.frame
+try:  # lz4 returns a fresh 256 KiB buffer a chunk: keep glibc from mmap/munmap-ing (and faulting) each one,
+    ctypes.CDLL("libc.so.6").mallopt(-3, 1 << 24)  # M_MMAP_THRESHOLD, so the baseline is the decompressor's
+    ctypes.CDLL("libc.so.6").mallopt(-1, 1 << 26)  # M_TRIM_THRESHOLD; (the reader's heap does not fault so)
+except OSError:
+    pass
 with open(path, "rb") as f:
     chunks = make_reader(f).get_summary().chunk_indexes
     total = 0
