@@ -1,6 +1,6 @@
-"""stream() reads ahead in a thread of its own: the same batches as one thread, errors raised where they were,
-nothing left running when the consumer stops; lz4 chunks (the recorder's default) and zstd chunks (older
-logs) read and report the same. Real MCAP files throughout."""
+"""stream() may read ahead in a thread of its own (STREAM_AHEAD): the same batches as one thread, errors
+raised where they were, nothing left running when the consumer stops; lz4 chunks (the recorder's default)
+and zstd chunks (older logs) read and report the same. Real MCAP files throughout."""
 
 from __future__ import annotations
 
@@ -52,7 +52,8 @@ def test_reading_ahead_gives_the_batches_of_one_thread(logs, monkeypatch):
     assert not _reader_threads()
 
 
-def test_a_consumer_that_stops_early_stops_the_reader_thread(logs):
+def test_a_consumer_that_stops_early_stops_the_reader_thread(logs, monkeypatch):
+    monkeypatch.setattr(reader_mod, "STREAM_AHEAD", 2)
     run = open_log(logs["lz4"])
     stream = run.stream(rp.REPORT_FIELDS)
     first = next(stream)
@@ -61,7 +62,9 @@ def test_a_consumer_that_stops_early_stops_the_reader_thread(logs):
     assert not _reader_threads()
 
 
-def test_a_damaged_chunk_is_raised_to_the_consumer_naming_the_chunk(logs, tmp_path):
+@pytest.mark.parametrize("ahead", [0, 2])
+def test_a_damaged_chunk_is_raised_to_the_consumer_naming_the_chunk(logs, tmp_path, monkeypatch, ahead):
+    monkeypatch.setattr(reader_mod, "STREAM_AHEAD", ahead)
     src = logs["lz4"]
     with open(src, "rb") as f:
         chunks = make_reader(f).get_summary().chunk_indexes

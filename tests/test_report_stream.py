@@ -104,8 +104,8 @@ def _peak_bytes(report, path) -> int:
 
 def test_the_one_pass_report_holds_no_memory_that_grows_with_the_log(tmp_path_factory, monkeypatch):
     # 30 s and 90 s at 1 kHz: both span several full reading batches, so only the length differs. Read
-    # without the read-ahead thread: how many batches it holds ready depends on scheduling (bounded, and
-    # tested in test_log_stream_ahead), which would blur a difference of a few bytes a sample
+    # without the read-ahead thread (the default): how many batches it holds ready depends on scheduling
+    # (bounded, and tested in test_log_stream_ahead), which would blur a difference of a few bytes a sample
     monkeypatch.setattr(reader_mod, "STREAM_AHEAD", 0)
     short, long = (write_synthetic_run(tmp_path_factory.mktemp(f"len{s:.0f}"), s, mavlink=False).path
                    for s in (30.0, 90.0))
