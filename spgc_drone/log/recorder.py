@@ -168,7 +168,7 @@ class Recorder:
 
         ``metadata``: a mapping such as collect_metadata(mission) returns, or a Mission (collected for
         you); None collects the basics (code revision, package versions). Options: chunk_size,
-        compression ('lz4', the default: chunks decompress about 3x faster than 'zstd' for about 15 % more
+        compression ('lz4', the default: chunks decompress about 2.4x faster than 'zstd' for about 12 % more
         bytes; 'zstd'; or '' for none), pose_rate_hz (None: every pose), republish_period (s), unix_epoch_ns
         (Unix time of sim time 0; default: now).
         """
