@@ -105,7 +105,7 @@ def rows_for(path: Path, seconds: float) -> list[dict]:
              f"wall; target < 5 s for 30 min; CPU {rep['cpu']:.2f} s; {rep['samples']} samples, ok={rep['ok']}; "
              f"{what}, wall (CPU {base['cpu']:.2f} s)"),
         _row(f"spgc log report CPU, {label} log", rep["cpu"], "s", base["cpu"],
-             f"process CPU time (both threads); {what}, CPU"),
+             f"process CPU time (every thread); {what}, CPU"),
         _row(f"spgc log report peak RSS, {label} log", rep["rss_mb"], "MB", base["rss_mb"],
              "target < 500 MB for 30 min; ru_maxrss of its own process (imports included); "
              "baseline = the read + decompress process", digits=0),
