@@ -79,15 +79,19 @@ def _scalar(meas, ref, i):
     return m, r
 
 
-def _compare(batch, scalars, samples):
+def _compare(batch, scalars, samples, scalar_of=None):
+    """Each vehicle of the batch against its scalar twin, sample by sample; the last batched output."""
+    scalar_of = scalar_of or _scalar
+    got = None
     for meas, ref in samples:
         got = batch.update_batch(meas, ref)
         for i, c in enumerate(scalars):
-            want = c.update(*_scalar(meas, ref, i))
+            want = c.update(*scalar_of(meas, ref, i))
             np.testing.assert_allclose(got.torque[i], want.command.torque, rtol=1e-9, atol=1e-12)
             np.testing.assert_allclose(got.thrust_norm[i], want.command.thrust, rtol=1e-9, atol=1e-12)
             assert bool(got.saturated[i]) == want.saturated
             assert bool(got.violation[i]) == want.position.violation
+    return got
 
 
 def test_px4_baseline_for_n_vehicles_equals_n_scalar_baselines():
@@ -144,14 +148,7 @@ def test_indi_peer_for_n_vehicles_equals_n_scalar_peers(gains):
     samples = _indi_samples(np.random.default_rng(3), 30)
     batch = INDIPositionPeer(vehicle, lo, hi, 1000.0, g, n=N)
     scalars = [INDIPositionPeer(vehicle, lo[i], hi[i], 1000.0, g) for i in range(N)]
-    for meas, ref in samples:
-        got = batch.update_batch(meas, ref)
-        for i, c in enumerate(scalars):
-            want = c.update(*_indi_scalar(meas, ref, i))
-            np.testing.assert_allclose(got.torque[i], want.command.torque, rtol=1e-9, atol=1e-12)
-            np.testing.assert_allclose(got.thrust_norm[i], want.command.thrust, rtol=1e-9, atol=1e-12)
-            assert bool(got.saturated[i]) == want.saturated
-            assert bool(got.violation[i]) == want.position.violation
+    got = _compare(batch, scalars, samples, _indi_scalar)
     assert np.ptp(batch._int[0]) > 0 if max(g.ki) > 0 else not np.any(batch._int[0])  # per-vehicle integrals
     assert not np.all(np.abs(got.torque) == 1.0)  # not every command clipped: the comparison saw the law
 
