@@ -114,7 +114,7 @@ class Autopilot:
         self.terminated = False
         self.mode = FlightMode.HOLD
         self.failsafe = False
-        self.rotor_cmd = np.zeros(4)
+        self.rotor_cmd: np.ndarray | tuple[float, ...] = np.zeros(4)  # N per rotor, PX4 order
         self.meas = self.quad.measure()
         self.home = self.quad.state.p.copy()
         self.home_yaw = self.config.start_yaw
@@ -538,7 +538,8 @@ class Autopilot:
         self.cascade.landed = not self.in_air()
         if isinstance(sp, ActuatorSetpoint):
             # Straight to the mixer (validated in range on receipt); the cascade is bypassed, as in PX4 <= 1.13.
-            self.rotor_cmd = self.mixer.from_normalized(sp.torque, sp.thrust)
+            r, p, y = sp.torque
+            self.rotor_cmd = self.mixer.from_normalized_scalar(r, p, y, sp.thrust)
             return
         state = self.meas_state()
         if isinstance(sp, TrajectorySetpoint):

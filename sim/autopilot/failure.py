@@ -62,7 +62,7 @@ class Failures:
     def any(self) -> bool:
         return bool(self.motors_off or self.gps_off or self.gyro or self.accel)
 
-    def apply_rotors(self, rotor_cmd: np.ndarray) -> np.ndarray:
+    def apply_rotors(self, rotor_cmd: np.ndarray | tuple[float, ...]) -> np.ndarray | tuple[float, ...]:
         if not self.motors_off:
             return rotor_cmd
         out = np.array(rotor_cmd, dtype=float)

@@ -83,8 +83,13 @@ class Mixer:
 
     def from_normalized(self, torque_norm: ArrayLike, thrust_norm: float) -> np.ndarray:
         """Rotor thrusts (4,) N from normalised torque in [-1, 1]^3 and thrust in [0, 1] (clipped to them)."""
-        return np.array(self.from_wrench_scalar(*normalised_wrench(self.scales, *_three(torque_norm),
-                                                                   float(thrust_norm))))
+        return np.array(self.from_normalized_scalar(*_three(torque_norm), float(thrust_norm)))
+
+    def from_normalized_scalar(self, roll: float, pitch: float, yaw: float, thrust: float) -> tuple[float, ...]:
+        """``from_normalized`` on plain floats (returns a 4-tuple): the simulator's step, which hands the
+        thrusts to the plant as floats."""
+        return allocate(self.lever, self.k_yaw, self.thrust_max,
+                        *normalised_wrench(self.scales, roll, pitch, yaw, thrust))
 
     def to_normalized(self, torque: ArrayLike, thrust: float) -> tuple[np.ndarray, float]:
         """Inverse of the normalisation (no clipping): (torque_norm (3,), thrust_norm)."""

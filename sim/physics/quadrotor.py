@@ -101,6 +101,7 @@ class Quadrotor:
         self._crash_cos = math.cos(crash_tilt)
         self._t_max = float(veh.rotor_thrust_max)
         self._k = 0  # step count; t = k * dt avoids accumulating rounding
+        self.t = 0.0  # sim time (s), k * dt: an attribute, read many times per step
         x, y, z = (float(c) for c in np.asarray(start, dtype=float).reshape(3))
         qw, qz = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
         self.on_ground = bool(on_ground)
@@ -113,11 +114,6 @@ class Quadrotor:
         self._track_collision()
 
     # --- time and state -------------------------------------------------------------------------------
-    @property
-    def t(self) -> float:
-        """Sim time (s)."""
-        return self._k * self.dt
-
     @property
     def position(self) -> tuple[float, float, float]:
         """True position (NED, m) as plain floats: the cheap accessor for per-step loops."""
@@ -188,6 +184,7 @@ class Quadrotor:
         c1, c2, c3, c4 = float(c1), float(c2), float(c3), float(c4)
         s = rigid_body.step(self._s, c1, c2, c3, c4, mass, self.consts, wind, push)
         self._k += 1
+        self.t = self._k * self.dt
         if s[2] >= self.ground_z:  # at or below the ground: contact
             if not self.on_ground:
                 self._touch_down(s)
@@ -230,7 +227,7 @@ class Quadrotor:
 
     def measure(self) -> Measurement:
         """Sensor readings now (noise per SimConfig.sensors, one draw per call)."""
-        return self.sensors.measure(self._k * self.dt, self._s, self.acceleration(), self.params.gravity)
+        return self.sensors.measure(self.t, self._s, self.acceleration(), self.params.gravity)
 
     def measure_values(self) -> list[float]:
         """``measure`` as 20 floats (p, v, q, gyro, accel, rotor speeds; time is ``t``), one draw per call: for
