@@ -71,8 +71,6 @@ class Failures:
         return out
 
     def apply_sensors(self, meas: Measurement) -> Measurement:
-        if self.gyro is not None or self.accel is not None or self.gps_off:
-            meas.floats = None  # its arrays change below: the float copy would be stale
         if self.gyro is not None:
             meas.gyro = self.gyro[1].copy()
         if self.accel is not None:

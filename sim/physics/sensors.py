@@ -11,7 +11,6 @@ for ESC rpm feedback, omega_i = sqrt(T_i / thrust_coeff), with their own noise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from operator import add
 
 import numpy as np
@@ -25,20 +24,67 @@ BLOCK = 1024
 _NOISY = [0, 1, 2, 3, 4, 5, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
 
 
-@dataclass
-class Measurement:
-    """Sensor readings at time t (seconds of sim time); frames as in the contracts (NED world, FRD body)."""
+_CHANNELS = ((0, 3), (3, 6), (6, 10), (10, 13), (13, 16), (16, 20))  # p, v, q, gyro, accel, rotor speeds
 
-    t: float
-    p: np.ndarray  # (3,) NED m
-    v: np.ndarray  # (3,) NED m/s
-    q: np.ndarray  # (4,) w x y z body->world
-    gyro: np.ndarray  # (3,) body FRD rad/s
-    accel: np.ndarray  # (3,) specific force R^T (a - g_ned), body FRD m/s^2
-    rotor_speed: np.ndarray  # (4,) rad/s, PX4 order
-    # The same 20 channels as plain floats (p, v, q, gyro, accel, rotor speeds) while no array above has been
-    # replaced (sim.autopilot.failure drops them): what a per-step encoder reads without a tolist() per array.
-    floats: list[float] | None = field(default=None, repr=False, compare=False)
+
+def _channel(i: int, doc: str) -> property:
+    return property(lambda m: m._array(i), lambda m, value: m._replace(i, value), doc=doc)
+
+
+class Measurement:
+    """Sensor readings at time t (seconds of sim time); frames as in the contracts (NED world, FRD body).
+
+    Made by the sensors from 20 plain floats (``floats``); each array is built from them on its first read, so a
+    step that only encodes the floats (the simulator's telemetry) builds none. Replacing an array (as
+    sim.autopilot.failure does) drops ``floats``: they would be stale.
+    """
+
+    __slots__ = ("_arrays", "_floats", "t")
+
+    def __init__(self, t: float, p: np.ndarray, v: np.ndarray, q: np.ndarray, gyro: np.ndarray,
+                 accel: np.ndarray, rotor_speed: np.ndarray) -> None:
+        self.t = t
+        self._arrays: list[np.ndarray | None] = [p, v, q, gyro, accel, rotor_speed]
+        self._floats: list[float] | None = None
+
+    @classmethod
+    def of_floats(cls, t: float, floats: list[float]) -> Measurement:
+        """The readings of 20 floats in the channel order of ``sim.physics.sensors.readings``."""
+        m = cls.__new__(cls)
+        m.t = t
+        m._arrays = [None] * 6
+        m._floats = floats
+        return m
+
+    p = _channel(0, "(3,) NED m")
+    v = _channel(1, "(3,) NED m/s")
+    q = _channel(2, "(4,) w x y z body->world")
+    gyro = _channel(3, "(3,) body FRD rad/s")
+    accel = _channel(4, "(3,) specific force R^T (a - g_ned), body FRD m/s^2")
+    rotor_speed = _channel(5, "(4,) rad/s, PX4 order")
+
+    @property
+    def floats(self) -> list[float] | None:
+        """The 20 channels as plain floats (p, v, q, gyro, accel, rotor speeds) while no array has been replaced:
+        what a per-step encoder reads."""
+        return self._floats
+
+    def _array(self, i: int) -> np.ndarray:
+        a = self._arrays[i]
+        if a is None:
+            lo, hi = _CHANNELS[i]
+            a = self._arrays[i] = np.array(self._floats[lo:hi])  # type: ignore[index]
+        return a
+
+    def _replace(self, i: int, value: np.ndarray) -> None:
+        for k in range(6):  # every channel from the floats first: they go now
+            self._array(k)
+        self._arrays[i] = value
+        self._floats = None
+
+    def __repr__(self) -> str:
+        return (f"Measurement(t={self.t!r}, p={self.p!r}, v={self.v!r}, q={self.q!r}, gyro={self.gyro!r}, "
+                f"accel={self.accel!r}, rotor_speed={self.rotor_speed!r})")
 
 
 class Sensors:
@@ -75,9 +121,7 @@ class Sensors:
     def measure(self, t: float, s: tuple[float, ...], a: tuple[float, float, float],
                 gravity: float) -> Measurement:
         """Readings for the true state s (17-tuple of sim.physics.rigid_body) and world acceleration a."""
-        v = self.values(s, a, gravity)
-        y = np.array(v)
-        return Measurement(t, y[0:3], y[3:6], y[6:10], y[10:13], y[13:16], y[16:20], v)
+        return Measurement.of_floats(t, self.values(s, a, gravity))
 
     def values(self, s: tuple[float, ...], a: tuple[float, float, float], gravity: float) -> list[float]:
         """The 20 channels of ``measure`` as floats (p, v, q, gyro, accel, rotor speeds), one noise draw: the
