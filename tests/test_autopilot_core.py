@@ -188,13 +188,13 @@ def _circle_error(feed_forward: bool) -> float:
         return dec.decode(bytearray(msg.pack(enc))), p
 
     msg, _ = setpoint(0.0)
-    ap.offboard.handle(msg, ap.t, ap.meas.q)
+    ap.offboard.handle(msg, ap.t, ap.attitude)
     assert ap.set_mode(FlightMode.OFFBOARD)[0]
     lap = 2 * math.pi / w
     worst = 0.0
     for k in range(int(1.5 * lap / ap.dt)):
         msg, p = setpoint(k * ap.dt)
-        ap.offboard.handle(msg, ap.t, ap.meas.q)
+        ap.offboard.handle(msg, ap.t, ap.attitude)
         ap.step()
         if k * ap.dt > lap:  # past the start-up transient
             worst = max(worst, float(np.linalg.norm(ap.quad.state.p - p)))

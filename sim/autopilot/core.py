@@ -175,6 +175,10 @@ class Autopilot:
     def event(self, severity: Severity, text: str) -> None:
         self.events.append(Event(self.t, severity, text))
 
+    def attitude(self) -> np.ndarray:
+        """The measured attitude (w, x, y, z) now."""
+        return self.meas.q
+
     def global_to_local(self, lat: float, lon: float, alt: float, ref: str) -> np.ndarray:
         """NED position of a geodetic point; alt is AMSL (ref "amsl") or above home (ref "home")."""
         p = self.config.origin.to_local(lat, lon, 0.0)

@@ -58,6 +58,7 @@ MAX_RATE = 20.0  # rad/s
 
 # (lat deg, lon deg, alt m, "amsl" | "home") -> NED position
 ToLocal = Callable[[float, float, float, str], np.ndarray]
+Attitude = Callable[[], np.ndarray]  # the current attitude (w, x, y, z), asked only by a body-frame setpoint
 
 
 class Rejected(ValueError):
@@ -74,8 +75,9 @@ def _vec(values: tuple[float, float, float], ignore: bool, limit: float, what: s
     return tuple(float(v) for v in values)
 
 
-def decode_local_ned(msg: mavlink.MAVLink_message, q_now: np.ndarray) -> TrajectorySetpoint:
-    """SET_POSITION_TARGET_LOCAL_NED -> TrajectorySetpoint, with PX4's frame and type_mask rules."""
+def decode_local_ned(msg: mavlink.MAVLink_message, attitude: Attitude) -> TrajectorySetpoint:
+    """SET_POSITION_TARGET_LOCAL_NED -> TrajectorySetpoint, with PX4's frame and type_mask rules; ``attitude``
+    gives the current attitude for a body-frame setpoint."""
     mask = int(msg.type_mask)
     frame = int(msg.coordinate_frame)
     if frame not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_NED):
@@ -92,7 +94,7 @@ def decode_local_ned(msg: mavlink.MAVLink_message, q_now: np.ndarray) -> Traject
         raise Rejected("setpoint has neither position, velocity nor acceleration")
     if frame == mavlink.MAV_FRAME_BODY_NED:
         # PX4 <= 1.13: velocity and acceleration rotated by the current heading-and-tilt, position ignored.
-        R = quat_to_dcm(q_now)
+        R = quat_to_dcm(attitude())
         pos = (math.nan, math.nan, math.nan)
         if not ignore_vel:
             vel = tuple(R @ np.array(vel))
@@ -215,13 +217,13 @@ class OffboardState:
         return self.setpoint is not None and t - self.last_valid_t <= timeout
 
     def handle(
-        self, msg: mavlink.MAVLink_message, t: float, q_now: np.ndarray, to_local: ToLocal | None = None
+        self, msg: mavlink.MAVLink_message, t: float, attitude: Attitude, to_local: ToLocal | None = None
     ) -> bool:
         """Decode one setpoint message; True if it was valid (and became the current setpoint)."""
         mid = msg.get_msgId()
         try:
             if mid == mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
-                sp: Setpoint | None = decode_local_ned(msg, q_now)
+                sp: Setpoint | None = decode_local_ned(msg, attitude)
             elif mid == mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
                 if to_local is None:
                     raise Rejected("global setpoints need a geodetic origin")

@@ -423,7 +423,7 @@ class Server:
         ap = self.ap
         self.counters.setpoints += 1
         self._setpoint_seen = True
-        if not ap.offboard.handle(msg, ap.t, ap.meas.q, ap.global_to_local) and ap.offboard.last_reason:
+        if not ap.offboard.handle(msg, ap.t, ap.attitude, ap.global_to_local) and ap.offboard.last_reason:
             # Say why, at most once a second of sim time (PX4 sends a critical STATUSTEXT per bad frame).
             if ap.t - self._last_reject_text >= 1.0:
                 self._last_reject_text = ap.t
