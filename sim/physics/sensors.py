@@ -39,13 +39,15 @@ class Measurement:
     sim.autopilot.failure does) drops ``floats``: they would be stale.
     """
 
-    __slots__ = ("_arrays", "_floats", "t")
+    __slots__ = ("_arrays", "floats", "t")
 
     def __init__(self, t: float, p: np.ndarray, v: np.ndarray, q: np.ndarray, gyro: np.ndarray,
                  accel: np.ndarray, rotor_speed: np.ndarray) -> None:
         self.t = t
         self._arrays: list[np.ndarray | None] = [p, v, q, gyro, accel, rotor_speed]
-        self._floats: list[float] | None = None
+        # The 20 channels as plain floats (p, v, q, gyro, accel, rotor speeds) while no array has been replaced:
+        # what a per-step encoder reads. Read-only: the arrays not yet built are made from them.
+        self.floats: list[float] | None = None
 
     @classmethod
     def of_floats(cls, t: float, floats: list[float]) -> Measurement:
@@ -53,7 +55,7 @@ class Measurement:
         m = cls.__new__(cls)
         m.t = t
         m._arrays = [None] * 6
-        m._floats = floats
+        m.floats = floats
         return m
 
     p = _channel(0, "(3,) NED m")
@@ -63,24 +65,18 @@ class Measurement:
     accel = _channel(4, "(3,) specific force R^T (a - g_ned), body FRD m/s^2")
     rotor_speed = _channel(5, "(4,) rad/s, PX4 order")
 
-    @property
-    def floats(self) -> list[float] | None:
-        """The 20 channels as plain floats (p, v, q, gyro, accel, rotor speeds) while no array has been replaced:
-        what a per-step encoder reads."""
-        return self._floats
-
     def _array(self, i: int) -> np.ndarray:
         a = self._arrays[i]
         if a is None:
             lo, hi = _CHANNELS[i]
-            a = self._arrays[i] = np.array(self._floats[lo:hi])  # type: ignore[index]
+            a = self._arrays[i] = np.array(self.floats[lo:hi])  # type: ignore[index]
         return a
 
     def _replace(self, i: int, value: np.ndarray) -> None:
         for k in range(6):  # every channel from the floats first: they go now
             self._array(k)
         self._arrays[i] = value
-        self._floats = None
+        self.floats = None
 
     def __repr__(self) -> str:
         return (f"Measurement(t={self.t!r}, p={self.p!r}, v={self.v!r}, q={self.q!r}, gyro={self.gyro!r}, "
