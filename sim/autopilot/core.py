@@ -39,6 +39,7 @@ from sim.physics.wind import Wind
 MANUAL_MODES = (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.STABILIZED)
 # Modes PX4 will not arm in (mode requirement prevent_arming) and Takeoff: left on disarm.
 PREVENTS_ARMING = (FlightMode.LAND, FlightMode.RTL, FlightMode.ORBIT, FlightMode.TAKEOFF)
+IN_AIR_STATES = (LandedState.IN_AIR, LandedState.TAKEOFF, LandedState.LANDING)
 POSITION_LOOP_HZ = 100.0  # PX4 runs mc_pos_control at the estimator rate; 100 Hz here, rate loop every step
 
 
@@ -195,7 +196,7 @@ class Autopilot:
         self._cruise = speed
 
     def in_air(self) -> bool:
-        return self.landed_state in (LandedState.IN_AIR, LandedState.TAKEOFF, LandedState.LANDING)
+        return self.landed_state in IN_AIR_STATES
 
     # -- arming and modes ------------------------------------------------------------------------------------
 
@@ -511,6 +512,12 @@ class Autopilot:
     def _setpoint(self) -> Setpoint | None:
         if self.motor_test is not None:
             return None
+        if self.mode is FlightMode.OFFBOARD:  # first: the mode of every lockstep step
+            sp = self.offboard.setpoint
+            if isinstance(sp, TrajectorySetpoint):
+                g = self.params
+                self._limits(g.get("MPC_XY_VEL_MAX"), g.get("MPC_Z_VEL_MAX_UP"), g.get("MPC_Z_VEL_MAX_DN"))
+            return sp
         if self.mode is FlightMode.ORBIT and self.orbit is not None:
             g = self.params.get
             self._limits(g("MPC_XY_VEL_MAX"), g("MPC_Z_V_AUTO_UP"), g("MPC_Z_V_AUTO_DN"))
@@ -521,12 +528,6 @@ class Autopilot:
             return self._manual_task.setpoint(
                 self.manual, g, self.meas.p, self.dt * self._pos_every, self.mode is FlightMode.POSCTL
             )
-        if self.mode is FlightMode.OFFBOARD:
-            sp = self.offboard.setpoint
-            if isinstance(sp, TrajectorySetpoint):
-                g = self.params
-                self._limits(g.get("MPC_XY_VEL_MAX"), g.get("MPC_Z_VEL_MAX_UP"), g.get("MPC_Z_VEL_MAX_DN"))
-            return sp
         if self.mode.is_auto:
             return self._auto_setpoint()
         return TrajectorySetpoint(position=tuple(self.quad.state.p), yaw=self._hold_yaw)  # no RC: hold
@@ -600,7 +601,7 @@ class Autopilot:
             new = LandedState.LANDING
         else:
             new = LandedState.IN_AIR
-        if new is LandedState.ON_GROUND and self.landed_state is not LandedState.ON_GROUND and self._has_flown:
+        if landed and self.landed_state is not LandedState.ON_GROUND and self._has_flown:
             self.event(Severity.INFO, "Landing detected")
         self.landed_state = new
 
