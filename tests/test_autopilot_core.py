@@ -153,7 +153,7 @@ def test_global_position_setpoint_is_converted_to_local_ned():
     )
     msg = M.MAVLink(None).decode(bytearray(msg.pack(M.MAVLink(None, 255, 190))))
     off = OffboardState()
-    assert off.handle(msg, 0.0, ap.meas.q, ap.global_to_local)
+    assert off.handle(msg, 0.0, ap.attitude, ap.global_to_local)
     assert np.allclose(off.setpoint.position, (3.0, 4.0, -5.0), atol=0.02)
 
 

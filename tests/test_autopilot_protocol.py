@@ -104,7 +104,9 @@ def test_param_list_indexes_are_contiguous():
     assert idx == list(range(len(store.names)))
 
 
-Q0 = np.array([1.0, 0.0, 0.0, 0.0])
+def level() -> np.ndarray:
+    """The attitude the offboard decoder is given (it asks for it only for a body-frame setpoint)."""
+    return np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _pos_target(frame=M.MAV_FRAME_LOCAL_NED, mask=2552, x=1.0, y=2.0, z=-3.0, vx=0.0, yaw=0.0):
@@ -118,7 +120,7 @@ def _pos_target(frame=M.MAV_FRAME_LOCAL_NED, mask=2552, x=1.0, y=2.0, z=-3.0, vx
 
 def test_position_setpoint_is_decoded_with_type_mask():
     off = OffboardState()
-    assert off.handle(_pos_target(), 0.0, Q0)
+    assert off.handle(_pos_target(), 0.0, level)
     sp = off.setpoint
     assert isinstance(sp, TrajectorySetpoint)
     assert sp.position == (1.0, 2.0, -3.0) and all(math.isnan(v) for v in sp.velocity)
@@ -138,40 +140,40 @@ def test_position_setpoint_is_decoded_with_type_mask():
 )
 def test_bad_position_setpoints_are_rejected_and_last_valid_kept(bad):
     off = OffboardState()
-    off.handle(_pos_target(), 0.0, Q0)
+    off.handle(_pos_target(), 0.0, level)
     good = off.setpoint
-    assert not off.handle(_pos_target(**bad), 0.1, Q0)
+    assert not off.handle(_pos_target(**bad), 0.1, level)
     assert off.setpoint is good and off.rejected == 1 and off.last_valid_t == 0.0
 
 
 def test_body_ned_velocity_is_rotated_into_ned():
     off = OffboardState()
     q_yaw90 = np.array([math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)])
-    assert off.handle(_pos_target(frame=M.MAV_FRAME_BODY_NED, mask=1479, vx=1.0), 0.0, q_yaw90)
+    assert off.handle(_pos_target(frame=M.MAV_FRAME_BODY_NED, mask=1479, vx=1.0), 0.0, lambda: q_yaw90)
     assert np.allclose(off.setpoint.velocity, (0.0, 1.0, 0.0), atol=1e-9)
 
 
 def test_attitude_and_rate_setpoints():
     off = OffboardState()
     msg, _ = _decoded(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.6))
-    assert off.handle(msg, 0.0, Q0) and isinstance(off.setpoint, AttitudeSetpoint)
+    assert off.handle(msg, 0.0, level) and isinstance(off.setpoint, AttitudeSetpoint)
     msg, _ = _decoded(M.MAVLink_set_attitude_target_message(0, 1, 1, 128, [0, 0, 0, 0], 0.1, 0, 0, 0.5))
-    assert off.handle(msg, 0.0, Q0) and isinstance(off.setpoint, RatesSetpoint)
+    assert off.handle(msg, 0.0, level) and isinstance(off.setpoint, RatesSetpoint)
     for bad in ([NAN, 0, 0, 0], [0.2, 0, 0, 0]):
         msg, _ = _decoded(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, bad, 0, 0, 0, 0.6))
-        assert not off.handle(msg, 0.0, Q0)
+        assert not off.handle(msg, 0.0, level)
     msg, _ = _decoded(M.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 1.5))
-    assert not off.handle(msg, 0.0, Q0)
+    assert not off.handle(msg, 0.0, level)
 
 
 def test_actuator_setpoint_range_checked():
     off = OffboardState()
     msg, _ = _decoded(M.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.1, 0, 0, 0.5, 0, 0, 0, 0]))
-    assert off.handle(msg, 0.0, Q0) and isinstance(off.setpoint, ActuatorSetpoint)
+    assert off.handle(msg, 0.0, level) and isinstance(off.setpoint, ActuatorSetpoint)
     msg, _ = _decoded(M.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [2.0, 0, 0, 0.5, 0, 0, 0, 0]))
-    assert not off.handle(msg, 0.0, Q0)
+    assert not off.handle(msg, 0.0, level)
     msg, _ = _decoded(M.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0, 0, 0, NAN, 0, 0, 0, 0]))
-    assert not off.handle(msg, 0.0, Q0)
+    assert not off.handle(msg, 0.0, level)
 
 
 def _item(seq, cmd=16, x=473977420, y=85455940, z=5.0, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
