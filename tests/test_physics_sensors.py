@@ -100,3 +100,19 @@ def test_position_and_velocity_biases_when_configured():
     m = sens.measure(0.0, (1, 2, 3, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), (0, 0, 9.81), 9.81)
     np.testing.assert_allclose(m.p, [1.1, 2.0, 2.8])
     np.testing.assert_allclose(m.v, [0.0, 0.05, 0.0])
+
+
+def test_measurement_arrays_are_its_floats_and_replacing_one_drops_them():
+    q = hovering(seed=3)
+    m = q.measure()
+    f = list(m.floats)
+    channels = {"p": f[0:3], "v": f[3:6], "q": f[6:10], "gyro": f[10:13], "accel": f[13:16], "rotor_speed": f[16:20]}
+    assert m.p is m.p  # built once, on the first read
+    for name, values in channels.items():
+        assert getattr(m, name).tolist() == values
+    m = q.measure()
+    f = list(m.floats)
+    m.gyro = np.zeros(3)  # as a stuck or failed sensor does
+    assert m.floats is None  # stale: the encoder falls back to the arrays
+    assert m.gyro.tolist() == [0.0, 0.0, 0.0]
+    assert m.p.tolist() == f[0:3] and m.accel.tolist() == f[13:16] and m.rotor_speed.tolist() == f[16:20]
