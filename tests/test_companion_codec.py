@@ -1,11 +1,12 @@
 """The companion's fast decoder agrees with pymavlink on every field, and refuses what pymavlink refuses."""
 
 import random
+import struct
 
 import pytest
 
 from spgc_drone.companion.codec import mavlink
-from spgc_drone.companion.fastmav import FastDecoder, FastMessage, LazyMessage
+from spgc_drone.companion.fastmav import LOGGED_STREAMS, FastDecoder, FastMessage, LazyMessage
 
 
 def _frames():
@@ -60,3 +61,32 @@ def test_other_messages_and_noise_go_through_pymavlink():
     noise = bytes(rng.randrange(256) for _ in range(200))
     for msg in FastDecoder(dec).decode(noise):
         assert msg is None or msg.get_type() == "BAD_DATA"
+
+
+def _random_field(rng: random.Random, kind: str):
+    if kind in ("float", "double"):
+        return float(struct.unpack("<f", struct.pack("<f", rng.uniform(-1e3, 1e3)))[0])  # exact as a float32
+    bits = int(kind.rstrip("_t").lstrip("uint"))
+    lo, hi = (0, (1 << bits) - 1) if kind.startswith("u") else (-(1 << (bits - 1)), (1 << (bits - 1)) - 1)
+    return rng.choice((0, lo, hi, rng.randint(lo, hi)))  # zeros too: MAVLink 2 trims trailing zero bytes
+
+
+@pytest.mark.parametrize("cls", LOGGED_STREAMS, ids=lambda c: c.msgname)
+def test_logged_streams_are_checked_and_unpacked_as_pymavlink_does(cls):
+    """The streams the companion only logs: lazy, fields on first read equal pymavlink's, corruption refused."""
+    rng = random.Random(cls.id)
+    enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    for _ in range(20):
+        args = [[_random_field(rng, kind) for _ in range(n)] if n > 1 else _random_field(rng, kind)
+                for kind, n in zip(cls.fieldtypes, cls.lengths, strict=True)]
+        raw = cls(*args).pack(enc)
+        ref = mavlink.MAVLink(None).parse_buffer(raw)[0]
+        fast = FastDecoder(mavlink.MAVLink(None)).decode(raw)[0]
+        assert isinstance(fast, LazyMessage) and not fast.__dict__
+        assert fast.get_type() == ref.get_type() and fast.get_msgbuf() == raw
+        for name in ref.fieldnames:
+            want = getattr(ref, name)
+            assert (list(getattr(fast, name)) if isinstance(want, list) else getattr(fast, name)) == want, name
+        bad = bytearray(raw)
+        bad[10] ^= 0x01
+        assert FastDecoder(mavlink.MAVLink(None)).decode(bytes(bad)) == [None]

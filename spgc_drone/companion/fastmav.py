@@ -5,8 +5,9 @@ companion receives four such frames per 1 kHz step. This decoder checks the fram
 same X.25 / MCRF4XX checksum and crc_extra byte as pymavlink) and unpacks the payload with the message's own
 ``struct`` format from pymavlink's generated class, restoring MAVLink 2's trimmed trailing zeros. Signed
 frames and any other message go to pymavlink unchanged, so nothing is decoded two ways. Frames of a
-``lazy_components`` source (the simulator's ground truth, which no command needs) are checked at once and
-unpacked on their first field read, which the flight loop makes after its setpoint is out.
+``lazy_components`` source (the simulator's ground truth, which no command needs) and the LOGGED_STREAMS are
+checked at once and unpacked on their first field read, which the flight loop makes after its setpoint is out
+(the ground truth) or never (the streams).
 """
 
 from __future__ import annotations
@@ -20,6 +21,19 @@ HOT_MESSAGES = (
     mavlink.MAVLink_odometry_message,
     mavlink.MAVLink_actuator_output_status_message,
 )
+LOGGED_STREAMS = (
+    mavlink.MAVLink_attitude_message,
+    mavlink.MAVLink_attitude_quaternion_message,
+    mavlink.MAVLink_global_position_int_message,
+    mavlink.MAVLink_local_position_ned_message,
+    mavlink.MAVLink_vfr_hud_message,
+    mavlink.MAVLink_altitude_message,
+    mavlink.MAVLink_sys_status_message,
+    mavlink.MAVLink_gps_raw_int_message,
+)
+"""Streams an autopilot sends at 1-100 Hz that the companion only counts and logs (no field is read at 1 kHz):
+checked here like the hot ones and unpacked only if a field is read, instead of pymavlink's byte-by-byte parse
+(a quarter of the steps carry one)."""
 _STX2 = 0xFD
 _FRESH_EXPECTED_LENGTH = mavlink.MAVLink(None).expected_length
 _SIGNED = 0x01
@@ -61,8 +75,9 @@ class LazyMessage(FastMessage):
 
 
 class _Spec:
-    def __init__(self, cls) -> None:
+    def __init__(self, cls, lazy: bool = False) -> None:
         self.name = cls.msgname
+        self.lazy = lazy  # unpacked on the first field read, whatever the source
         self.crc_extra = bytes([cls.crc_extra])
         self.unpacker = cls.unpacker
         self.size = cls.unpacker.size
@@ -95,6 +110,7 @@ class FastDecoder:
     def __init__(self, fallback: mavlink.MAVLink, lazy_components: frozenset[int] = frozenset()) -> None:
         self.fallback = fallback
         self._specs = {cls.id: _Spec(cls) for cls in HOT_MESSAGES}
+        self._specs.update({cls.id: _Spec(cls, lazy=True) for cls in LOGGED_STREAMS})
         self.lazy_components = lazy_components
 
     def decode(self, data: bytes) -> list:
@@ -119,7 +135,7 @@ class FastDecoder:
                 out.append(None)
                 i = end
                 continue
-            if data[i + 6] in self.lazy_components:
+            if spec.lazy or data[i + 6] in self.lazy_components:
                 msg = LazyMessage()
                 msg._spec = spec
             else:

@@ -134,6 +134,10 @@ class MavlinkLink:
             self._sock.close()
             raise LinkError(f"cannot open {url!r}: {exc}") from exc
         self._sock.setblocking(False)
+        # recvfrom(65535) allocates and shrinks a 64 KiB bytes object per datagram: every datagram is received
+        # into this one buffer instead and copied out at its own length (as the simulator's transport does).
+        self._rx = bytearray(65535)
+        self._rx_view = memoryview(self._rx)
         self._poll = select.poll()  # registered once: select() builds its descriptor sets on every call
         self._poll.register(self._sock, select.POLLIN)
 
@@ -210,12 +214,13 @@ class MavlinkLink:
             ready = poll.poll(timeout * 1e3)
         except InterruptedError:
             return out
-        sock = self._sock
+        sock, rx, view = self._sock, self._rx, self._rx_view
         while ready:
             try:
-                data, addr = sock.recvfrom(65535)
+                n, addr = sock.recvfrom_into(rx)
             except BlockingIOError:
                 break
+            data = bytes(view[:n])
             self.stats.bytes_in += len(data)
             before = len(out)
             self._accept(self._parse(data), out)

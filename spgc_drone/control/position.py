@@ -260,11 +260,12 @@ class SPGCController:
         w, z, zd, e2, Ps, inside, margin = zip(*terms)  # noqa: B905
         du = apply_pinv(self._pinv_rows, w)
         u = [a + b for a, b in zip(u_0, du)]  # noqa: B905
-        # One array construction (two when n != m) instead of eight: this runs at 1 kHz.
+        # One array construction (two when n != m) instead of eight, from one flat sequence (numpy builds a 2-D
+        # array from nested sequences at about twice the cost): this runs at 1 kHz.
         if self.m == self.n:
-            a = np.array((u, du, e1, e2, z, zd, Ps, margin), dtype=float)
+            a = np.array((*u, *du, *e1, *e2, *z, *zd, *Ps, *margin), dtype=float).reshape(8, self.m)
             return SPGCOutput(a[0], a[1], a[2], a[3], a[4], a[5], a[6], not all(inside), a[7])
-        inputs = np.array((u, du), dtype=float)
-        task = np.array((e1, e2, z, zd, Ps, margin), dtype=float)
+        inputs = np.array((*u, *du), dtype=float).reshape(2, self.n)
+        task = np.array((*e1, *e2, *z, *zd, *Ps, *margin), dtype=float).reshape(6, self.m)
         return SPGCOutput(inputs[0], inputs[1], task[0], task[1], task[2], task[3], task[4], not all(inside),
                           task[5])
