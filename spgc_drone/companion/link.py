@@ -236,21 +236,23 @@ class MavlinkLink:
     def _accept(self, msgs: list, out: list) -> None:
         """Keep the target system's frames of one datagram; log them as one record (cheaper at 1 kHz)."""
         raws = []
+        stats, target = self.stats, self.target_system
+        by_type = stats.by_type
         for msg in msgs:
             if msg is None:
-                self.stats.bad_frames += 1
+                stats.bad_frames += 1
                 continue
             name = msg.get_type()
             if name == "BAD_DATA":
-                self.stats.bad_frames += 1
+                stats.bad_frames += 1
                 continue
-            if msg.get_srcSystem() != self.target_system:
-                self.stats.other_system += 1
+            if msg.get_srcSystem() != target:
+                stats.other_system += 1
                 continue
-            self.stats.received += 1
-            self.stats.by_type[name] = self.stats.by_type.get(name, 0) + 1
+            by_type[name] = by_type.get(name, 0) + 1
             raws.append(msg.get_msgbuf())
             out.append(msg)
+        stats.received += len(raws)
         if raws and self.on_frame is not None:
             self.on_frame("in", b"".join(raws))
 

@@ -250,7 +250,7 @@ class Recorder:
         if ns >= self._next_periodic_ns:
             self._periodic(ns)
         self._seq += 1
-        self._writer.add_message(channel, ns, encode_mavlink_frame(t, bytes(raw)), ns, self._seq)
+        self._writer.add_message(channel, ns, encode_mavlink_frame(t, raw), ns, self._seq)
 
     def event(self, t: float, level: int | str | ev.LogLevel, text: str) -> None:
         """A mission event (foxglove.Log on /events); use the texts in spgc_drone.log.events."""

@@ -87,7 +87,7 @@ def _float_array_bytes(v: Any) -> bytes:
     """Little-endian doubles of a list/tuple (struct is ~3x faster than numpy for short ones) or array."""
     if v.__class__ is list or v.__class__ is tuple:
         try:
-            return _pack_doubles(len(v))(*v)
+            return (_DOUBLES.get(len(v)) or _pack_doubles(len(v)))(*v)  # the cached packer: no extra call
         except struct.error:  # nested or non-numeric: let numpy say what is wrong
             pass
     return np.asarray(v, dtype=np.float64).tobytes()
@@ -320,5 +320,9 @@ def mavlink_frame_schema() -> bytes:
     return fds.SerializeToString()
 
 
+_DATA_HEADERS = _Headers(b"\x12")
+
+
 def encode_mavlink_frame(t: float, raw: bytes) -> bytes:
-    return b"\x09" + _PACK_D(t) + b"\x12" + varint(len(raw)) + raw
+    """MavlinkFrame {t = 1; data = 2} of one frame (or a datagram's frames), in one allocation."""
+    return b"".join((b"\x09", _PACK_D(t), _DATA_HEADERS[len(raw)], raw))
