@@ -134,6 +134,10 @@ class MavlinkLink:
             self._sock.close()
             raise LinkError(f"cannot open {url!r}: {exc}") from exc
         self._sock.setblocking(False)
+        # recvfrom(65535) allocates and shrinks a 64 KiB bytes object per datagram: every datagram is received
+        # into this one buffer instead and copied out at its own length (as the simulator's transport does).
+        self._rx = bytearray(65535)
+        self._rx_view = memoryview(self._rx)
         self._poll = select.poll()  # registered once: select() builds its descriptor sets on every call
         self._poll.register(self._sock, select.POLLIN)
 
@@ -210,12 +214,13 @@ class MavlinkLink:
             ready = poll.poll(timeout * 1e3)
         except InterruptedError:
             return out
-        sock = self._sock
+        sock, rx, view = self._sock, self._rx, self._rx_view
         while ready:
             try:
-                data, addr = sock.recvfrom(65535)
+                n, addr = sock.recvfrom_into(rx)
             except BlockingIOError:
                 break
+            data = bytes(view[:n])
             self.stats.bytes_in += len(data)
             before = len(out)
             self._accept(self._parse(data), out)
@@ -231,21 +236,23 @@ class MavlinkLink:
     def _accept(self, msgs: list, out: list) -> None:
         """Keep the target system's frames of one datagram; log them as one record (cheaper at 1 kHz)."""
         raws = []
+        stats, target = self.stats, self.target_system
+        by_type = stats.by_type
         for msg in msgs:
             if msg is None:
-                self.stats.bad_frames += 1
+                stats.bad_frames += 1
                 continue
             name = msg.get_type()
             if name == "BAD_DATA":
-                self.stats.bad_frames += 1
+                stats.bad_frames += 1
                 continue
-            if msg.get_srcSystem() != self.target_system:
-                self.stats.other_system += 1
+            if msg.get_srcSystem() != target:
+                stats.other_system += 1
                 continue
-            self.stats.received += 1
-            self.stats.by_type[name] = self.stats.by_type.get(name, 0) + 1
+            by_type[name] = by_type.get(name, 0) + 1
             raws.append(msg.get_msgbuf())
             out.append(msg)
+        stats.received += len(raws)
         if raws and self.on_frame is not None:
             self.on_frame("in", b"".join(raws))
 
