@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import fcntl
 import os
+import tempfile
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 # A small valid mission (ENU, one box): what the loader's and the CLI's bad-input tests break one key of.
@@ -22,18 +25,40 @@ eps: 0.05
 """
 
 
+FLIGHT_STACK_LOCK = Path(tempfile.gettempdir()) / "spgc-drone-flight-stack.lock"
+_flight_stack_depth = 0
+
+
 @contextlib.contextmanager
 def flight_stack_priority() -> Iterator[None]:
     """Run this process and the simulators it starts (they inherit it) above the machine's other work, as a flight
-    stack is deployed on a shared computer; where the user may not raise priority, nothing changes."""
-    before = os.getpriority(os.PRIO_PROCESS, 0)
-    with contextlib.suppress(OSError):
-        os.setpriority(os.PRIO_PROCESS, 0, max(-20, before - 10))
-    try:
-        yield
-    finally:
+    stack is deployed on a shared computer; where the user may not raise priority, nothing changes.
+
+    One flight stack at a time on the machine (a lock file every test process shares): a computer flies one
+    vehicle, and the suite's workers (and any other checkout's suite) would otherwise run several real-time
+    simulators and clients at once, each at the raised priority, starving one another of the real time each one
+    is judged in, while the machine's other work goes on beside them. Re-entrant within a process."""
+    global _flight_stack_depth
+    if _flight_stack_depth:
+        _flight_stack_depth += 1
+        try:
+            yield
+        finally:
+            _flight_stack_depth -= 1
+        return
+    with open(FLIGHT_STACK_LOCK, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        _flight_stack_depth = 1
+        before = os.getpriority(os.PRIO_PROCESS, 0)
         with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, 0, before)
+            os.setpriority(os.PRIO_PROCESS, 0, max(-20, before - 10))
+        try:
+            yield
+        finally:
+            _flight_stack_depth = 0
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, 0, before)
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def mavsdk_session(make_drone: Callable[[asyncio.AbstractEventLoop, Any], Any], *sim_args: str) -> Iterator[Any]:

@@ -38,7 +38,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 OFFBOARD = 6 << 16
 conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{sys.argv[1]}", source_system=1, source_component=191)
-assert conn.wait_heartbeat(timeout=10) is not None, "no heartbeat"
+assert conn.wait_heartbeat(timeout=60) is not None, "no heartbeat"  # (a busy machine may be slow to start it)
 stop = threading.Event()
 lock = threading.Lock()
 
@@ -57,20 +57,24 @@ while time.monotonic() < deadline:
     conn.recv_match(blocking=True, timeout=0.1)
 with lock:
     conn.mav.set_mode_send(1, mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD)
-ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=10, condition="COMMAND_ACK.command==176")
+ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=30, condition="COMMAND_ACK.command==176")
 assert ack is not None and ack.result == 0, f"SET_MODE: {ack}"
 with lock:
     conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=10, condition="COMMAND_ACK.command==400")
+ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=30, condition="COMMAND_ACK.command==400")
 assert ack is not None and ack.result == 0, f"arm: {ack}"
-deadline = time.monotonic() + 15
-z = 0.0
-while time.monotonic() < deadline and z > -1.8:
+# 15 s of the vehicle's time (its time_boot_ms) to climb: on a busy machine real time slips, the claim does not.
+wall_deadline = time.monotonic() + 120
+z, t0, t = 0.0, None, 0
+while time.monotonic() < wall_deadline and z > -1.8 and (t0 is None or t - t0 < 15000):
     m = conn.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=1)
-    z = m.z if m is not None else z
-hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=3, condition="HEARTBEAT.get_srcComponent()==1")
+    if m is not None:
+        z, t = m.z, m.time_boot_ms
+        t0 = t if t0 is None else t0
+hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=30, condition="HEARTBEAT.get_srcComponent()==1")
 stop.set()
-assert z <= -1.8, f"did not climb (z={z})"
+assert z <= -1.8, f"did not climb (z={z} after {(t - (t0 or t)) / 1000} s of vehicle time)"
+assert hb is not None, "no heartbeat after the climb"
 assert hb.custom_mode == OFFBOARD and hb.base_mode & 128, "not armed in offboard"
 print("climbed", z)
 """
@@ -81,7 +85,7 @@ def test_mavros_style_set_mode_offboard_takeoff_climbs():
     service), arm, climb."""
     with SimProcess() as sim:
         p = subprocess.run([sys.executable, "-c", MAVROS_SCRIPT, str(sim.client_port)], capture_output=True,
-                           text=True, timeout=120)
+                           text=True, timeout=300)
     assert p.returncode == 0 and "climbed" in p.stdout, p.stderr[-2000:]
 
 

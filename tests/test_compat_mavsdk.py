@@ -275,19 +275,26 @@ def test_manual_control_position_mode(drone):
                 modes.append(m)
 
         watcher = asyncio.ensure_future(watch())
-        async def north_now() -> float:
+
+        # POSCTL's sticks are in the heading frame, and the heading is where the flights before left it (the
+        # orbit's, however far round it went): forward is along it, not north. No yaw stick: it stays.
+        async for h in d.telemetry.subscribe_heading():
+            yaw = math.radians(h.heading_deg)
+            break
+
+        async def forward_now() -> float:
             async for pv in d.telemetry.subscribe_position_velocity_ned():
-                return pv.position.north_m
+                return pv.position.north_m * math.cos(yaw) + pv.position.east_m * math.sin(yaw)
 
-        n0 = await north_now()
+        f0 = await forward_now()
         await sticks(0.7, 3.0)  # the example's loop: sticks at 10 Hz (COM_RC_LOSS_T is 0.5 s)
-        n1 = await north_now()
+        f1 = await forward_now()
         watcher.cancel()
-        return n0, n1, modes
+        return f0, f1, modes
 
-    n0, n1, modes = d.run(fly())
+    f0, f1, modes = d.run(fly())
     assert modes and all(m == FlightMode.POSCTL for m in modes), modes
-    assert n1 > n0 + 2.0  # stick forward: it flies forward
+    assert f1 > f0 + 2.0  # stick forward: it flies forward
     d.run(d.action.land())
     d.landed_disarmed()
     # Disarmed, PX4 is back in the last requested mode, POSCTL, where it will not arm without sticks.

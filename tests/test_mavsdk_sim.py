@@ -11,7 +11,7 @@ import math
 import time
 
 import pytest
-from conftest import mavsdk_session
+from conftest import flight_stack_priority, mavsdk_session
 
 mavsdk = pytest.importorskip("mavsdk")
 
@@ -51,8 +51,14 @@ async def first(gen, cond=lambda x: True):
     return None
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _flight_stack_priority():
+    with flight_stack_priority():  # the simulator this client flies runs in real time
+        yield
+
+
 @pytest.fixture(scope="module")
-def drone():
+def drone(_flight_stack_priority):
     yield from mavsdk_session(Drone, "--param", "RTL_RETURN_ALT=3.0", "--param", "COM_DISARM_LAND=0.5")
 
 

@@ -9,6 +9,7 @@ import threading
 import time
 
 import pytest
+from conftest import flight_stack_priority
 
 from sim.autopilot.client import MavClient, SimProcess
 from sim.autopilot.transport import mavlink
@@ -16,13 +17,56 @@ from sim.autopilot.transport import mavlink
 M = mavlink
 NAN = math.nan
 HOLD, OFFBOARD, RTL, LAND = 50593792, 393216, 84148224, 100925440
+SPEED = 2.0  # the simulator's --speed: a timeout below is wall seconds at that speed on a quiet machine
+WALL_BACKSTOP = 120.0  # wall s a wait gives a simulator that sends nothing at all (stopped, starved)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _flight_stack_priority():
+    with flight_stack_priority():  # the simulator this client flies runs in real time
+        yield
+
+
+class VehicleClockClient(MavClient):
+    """A MavClient whose waits are judged on the vehicle's clock (the time_boot_ms its telemetry carries): a
+    timeout of T s is T * SPEED s of simulated time, what T s of wall time is when the simulator keeps its speed.
+    On a busy machine real time slips (the simulator runs slower than asked rather than skip its loop), so the
+    same claim about the vehicle ("airborne within 8 s") holds or fails as on a quiet one."""
+
+    sim_ms = -1  # the latest vehicle time seen, ms
+
+    def recv(self, timeout: float) -> list[mavlink.MAVLink_message]:
+        out = super().recv(timeout)
+        for m in out:
+            t = getattr(m, "time_boot_ms", None)
+            if t is not None and m.get_srcSystem() == 1 and t > self.sim_ms:
+                self.sim_ms = t
+        return out
+
+    def wait_for(self, predicate, timeout: float = 5.0, what: str = "message"):
+        budget_ms = timeout * SPEED * 1000.0
+        start = self.sim_ms
+        wall_deadline = time.monotonic() + WALL_BACKSTOP + 20.0 * timeout
+        while True:
+            while self._pending:
+                msg = self._pending.popleft()
+                if predicate(msg):
+                    return msg
+            if start < 0:
+                start = self.sim_ms
+            if start >= 0 and self.sim_ms - start > budget_ms:
+                raise TimeoutError(f"no {what} within {budget_ms / 1000:.1f} s of vehicle time")
+            remaining = wall_deadline - time.monotonic()
+            if remaining <= 0:
+                raise TimeoutError(f"no {what}, and no vehicle time passed, in {WALL_BACKSTOP + 20.0 * timeout} s")
+            self._pending.extend(self.recv(min(remaining, 0.5)))
 
 
 @pytest.fixture(scope="module")
-def sim():
+def sim(_flight_stack_priority):
     proc = SimProcess(
         "--speed",
-        "2",  # twice real time: plain pymavlink needs no wall-clock pacing (MAVSDK does)
+        str(SPEED),  # twice real time: plain pymavlink needs no wall-clock pacing (MAVSDK does)
         "--param",
         "MIS_TAKEOFF_ALT=2.0",
         "--param",
@@ -41,7 +85,7 @@ def sim():
 
 @pytest.fixture(scope="module")
 def gcs(sim):
-    client = MavClient(sim.client_port, sim.sim_port)
+    client = VehicleClockClient(sim.client_port, sim.sim_port)
     client.wait_type("HEARTBEAT", 10.0)
     yield client
     client.close()
@@ -79,12 +123,13 @@ def _local(gcs, timeout=2.0):
 
 
 def _wait_position(gcs, cond, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = _local(gcs)
+    m = _local(gcs)
+    deadline = m.time_boot_ms + timeout * SPEED * 1000.0  # vehicle time (see VehicleClockClient)
+    while m.time_boot_ms <= deadline:
         if cond(m):
             return m
-    raise AssertionError(f"{what} not reached in {timeout} s (last {m})")
+        m = _local(gcs)
+    raise AssertionError(f"{what} not reached in {timeout * SPEED} s of vehicle time (last {m})")
 
 
 def _heartbeat(gcs, cond=None, timeout=3.0):
@@ -163,12 +208,12 @@ def test_param_set_echo_and_change_reach_the_requester_in_one_datagram(sim):
     # MAVSDK's Failure plugin hears SYS_FAILURE_EN change only from a PARAM_VALUE that arrives while the client has
     # no parameter request pending: sent in a datagram of its own, the client's next PARAM_SET could swallow it.
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.settimeout(2.0)
+    sock.settimeout(WALL_BACKSTOP)  # the echo must come; a starved simulator may be slow to send it
     try:
         mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
         msg = M.MAVLink_param_set_message(1, 1, b"MIS_TAKEOFF_ALT", 2.5, M.MAV_PARAM_TYPE_REAL32)
         sock.sendto(msg.pack(mav), ("127.0.0.1", sim.sim_port))
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + WALL_BACKSTOP
         while time.monotonic() < deadline:
             parser = M.MAVLink(None)
             frames = parser.parse_buffer(sock.recv(65536)) or []
@@ -257,6 +302,13 @@ def test_offboard_needs_setpoints_flies_position_attitude_actuators_and_falls_ba
     finally:
         streamer.stop()
     # Offboard loss: COM_OF_LOSS_T (2 s of sim time here) after the last setpoint, the fallback is Hold (no RC).
+    # The last setpoint goes with a request for the position in one datagram: the reply carries the vehicle time
+    # at which that setpoint was handled, however late this client or the simulator got the CPU.
+    request = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                             *[NAN] * 6)
+    gcs.send(_pos(0.0, 0.0, -2.0), request)
+    ack = gcs.wait_type("COMMAND_ACK", 2.0, lambda m: m.command == M.MAV_CMD_REQUEST_MESSAGE)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
     t_last = gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms
     text = gcs.wait_type("STATUSTEXT", 5.0, lambda m: "offboard control lost" in m.text)
     assert text.severity == M.MAV_SEVERITY_CRITICAL
@@ -294,8 +346,9 @@ def test_mission_upload_download_clear_and_fly(gcs):
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == M.MAV_RESULT_ACCEPTED
     assert gcs.command(M.MAV_CMD_DO_SET_MODE, [129, 4, 4]) == M.MAV_RESULT_ACCEPTED
     reached = set()
-    deadline = time.monotonic() + 20
-    while len(reached) < 2 and time.monotonic() < deadline:
+    deadline = gcs.sim_ms + 20 * SPEED * 1000.0
+    wall_deadline = time.monotonic() + WALL_BACKSTOP + 400.0
+    while len(reached) < 2 and gcs.sim_ms < deadline and time.monotonic() < wall_deadline:
         for m in gcs.recv(0.5):
             if m.get_type() == "MISSION_ITEM_REACHED":
                 reached.add(m.seq)

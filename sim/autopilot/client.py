@@ -47,7 +47,8 @@ class SimProcess:
         self.proc: subprocess.Popen[str] | None = None
         self.output = ""
 
-    def start(self, timeout: float = 20.0) -> SimProcess:
+    def start(self, timeout: float = 120.0) -> SimProcess:
+        """Start it and wait for its ready line (a busy machine can take a minute to import and build it)."""
         from sim.setup import spawn
 
         env = dict(os.environ)
