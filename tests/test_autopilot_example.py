@@ -9,10 +9,17 @@ import sys
 import time
 
 import pytest
+from conftest import flight_stack_priority
 
 from sim.autopilot.client import ROOT, MavClient, SimProcess, free_udp_port
 
 pytest.importorskip("mavsdk")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _flight_stack_priority():
+    with flight_stack_priority():  # the simulators these clients fly run in real time
+        yield
 
 
 def _env() -> dict[str, str]:
@@ -49,7 +56,7 @@ def test_mavsdk_example_script_flies_the_simulator():
             env=_env(),
             capture_output=True,
             text=True,
-            timeout=90,
+            timeout=300,  # the flight must end; a busy machine slows the real time it flies in
         )
     finally:
         sim.send_signal(signal.SIGINT)
@@ -62,7 +69,7 @@ def test_mavsdk_example_script_flies_the_simulator():
 
 def test_python_m_sim_exits_cleanly_on_sigterm_and_reports_counters():
     sim = SimProcess().start()
-    with MavClient(sim.client_port, sim.sim_port) as c:
+    with MavClient(sim.client_port, sim.sim_port, speed=1.0) as c:
         c.wait_type("HEARTBEAT", 5.0)
     t0 = time.monotonic()
     code = sim.stop()
@@ -99,8 +106,8 @@ def test_two_vehicles_in_two_processes_each_answer_only_for_their_sysid():
     with (
         SimProcess("--sysid", "1") as a,
         SimProcess("--sysid", "2") as b,
-        MavClient(a.client_port, a.sim_port) as ca,
-        MavClient(b.client_port, b.sim_port) as cb,
+        MavClient(a.client_port, a.sim_port, speed=1.0) as ca,
+        MavClient(b.client_port, b.sim_port, speed=1.0) as cb,
     ):
         assert ca.wait_type("HEARTBEAT", 5.0).get_srcSystem() == 1
         assert cb.wait_type("HEARTBEAT", 5.0).get_srcSystem() == 2

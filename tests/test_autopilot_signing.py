@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from conftest import flight_stack_priority
 
 from sim.autopilot.client import MavClient, SimProcess
 from sim.autopilot.transport import Signing, mavlink
@@ -13,8 +14,14 @@ M = mavlink
 KEY = Signing.key_from_passphrase("correct horse battery staple")
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _flight_stack_priority():
+    with flight_stack_priority():  # the simulators these clients talk to run in real time
+        yield
+
+
 @pytest.fixture(scope="module")
-def signed_sim():
+def signed_sim(_flight_stack_priority):
     with SimProcess("--signing-key", "correct horse battery staple") as sim:
         yield sim
 
@@ -30,7 +37,7 @@ def _armed(client: MavClient) -> bool:
 
 def test_unsigned_and_wrongly_signed_commands_are_refused(signed_sim):
     for key in (None, Signing.key_from_passphrase("wrong")):
-        with MavClient(signed_sim.client_port, signed_sim.sim_port, signing_key=key) as client:
+        with MavClient(signed_sim.client_port, signed_sim.sim_port, signing_key=key, speed=1.0) as client:
             client.wait_type("HEARTBEAT", 5.0)
             _arm(client)
             with pytest.raises(TimeoutError):
@@ -39,7 +46,7 @@ def test_unsigned_and_wrongly_signed_commands_are_refused(signed_sim):
 
 
 def test_signed_command_is_accepted_and_telemetry_is_signed(signed_sim):
-    with MavClient(signed_sim.client_port, signed_sim.sim_port, signing_key=KEY) as client:
+    with MavClient(signed_sim.client_port, signed_sim.sim_port, signing_key=KEY, speed=1.0) as client:
         raw = None
         while raw is None or raw[0] != 0xFD:
             raw = client.recv_raw(3.0)

@@ -11,55 +11,19 @@ import time
 import pytest
 from conftest import flight_stack_priority
 
-from sim.autopilot.client import MavClient, SimProcess
+from sim.autopilot.client import WALL_BACKSTOP, MavClient, SimProcess
 from sim.autopilot.transport import mavlink
 
 M = mavlink
 NAN = math.nan
 HOLD, OFFBOARD, RTL, LAND = 50593792, 393216, 84148224, 100925440
 SPEED = 2.0  # the simulator's --speed: a timeout below is wall seconds at that speed on a quiet machine
-WALL_BACKSTOP = 120.0  # wall s a wait gives a simulator that sends nothing at all (stopped, starved)
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _flight_stack_priority():
     with flight_stack_priority():  # the simulator this client flies runs in real time
         yield
-
-
-class VehicleClockClient(MavClient):
-    """A MavClient whose waits are judged on the vehicle's clock (the time_boot_ms its telemetry carries): a
-    timeout of T s is T * SPEED s of simulated time, what T s of wall time is when the simulator keeps its speed.
-    On a busy machine real time slips (the simulator runs slower than asked rather than skip its loop), so the
-    same claim about the vehicle ("airborne within 8 s") holds or fails as on a quiet one."""
-
-    sim_ms = -1  # the latest vehicle time seen, ms
-
-    def recv(self, timeout: float) -> list[mavlink.MAVLink_message]:
-        out = super().recv(timeout)
-        for m in out:
-            t = getattr(m, "time_boot_ms", None)
-            if t is not None and m.get_srcSystem() == 1 and t > self.sim_ms:
-                self.sim_ms = t
-        return out
-
-    def wait_for(self, predicate, timeout: float = 5.0, what: str = "message"):
-        budget_ms = timeout * SPEED * 1000.0
-        start = self.sim_ms
-        wall_deadline = time.monotonic() + WALL_BACKSTOP + 20.0 * timeout
-        while True:
-            while self._pending:
-                msg = self._pending.popleft()
-                if predicate(msg):
-                    return msg
-            if start < 0:
-                start = self.sim_ms
-            if start >= 0 and self.sim_ms - start > budget_ms:
-                raise TimeoutError(f"no {what} within {budget_ms / 1000:.1f} s of vehicle time")
-            remaining = wall_deadline - time.monotonic()
-            if remaining <= 0:
-                raise TimeoutError(f"no {what}, and no vehicle time passed, in {WALL_BACKSTOP + 20.0 * timeout} s")
-            self._pending.extend(self.recv(min(remaining, 0.5)))
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +49,7 @@ def sim(_flight_stack_priority):
 
 @pytest.fixture(scope="module")
 def gcs(sim):
-    client = VehicleClockClient(sim.client_port, sim.sim_port)
+    client = MavClient(sim.client_port, sim.sim_port, speed=SPEED)  # waits judged on the vehicle's clock
     client.wait_type("HEARTBEAT", 10.0)
     yield client
     client.close()
@@ -124,7 +88,7 @@ def _local(gcs, timeout=2.0):
 
 def _wait_position(gcs, cond, timeout, what):
     m = _local(gcs)
-    deadline = m.time_boot_ms + timeout * SPEED * 1000.0  # vehicle time (see VehicleClockClient)
+    deadline = m.time_boot_ms + timeout * SPEED * 1000.0  # vehicle time, as the client's waits
     while m.time_boot_ms <= deadline:
         if cond(m):
             return m

@@ -92,12 +92,25 @@ class SimProcess:
         self.stop()
 
 
+WALL_BACKSTOP = 120.0
+"""Wall s a wait on the vehicle's clock gives a simulator that sends nothing at all (stopped, or starved)."""
+
+
 class MavClient:
-    """A pymavlink peer on a raw UDP socket: listens on ``listen_port`` and sends to the simulator."""
+    """A pymavlink peer on a raw UDP socket: listens on ``listen_port`` and sends to the simulator.
+
+    ``speed`` (the simulator's --speed) judges every wait on the vehicle's clock, the time_boot_ms its telemetry
+    carries: a timeout of T s is T * speed s of simulated time, what T s of wall time is while the simulator keeps
+    its speed. On a busy machine real time slips (the simulator runs slower rather than skip its loop), and a
+    claim about the vehicle ("an ACK within 1 s", "no ACK within 1 s") holds or fails as on a quiet one; without
+    ``speed`` timeouts are wall seconds."""
 
     def __init__(
-        self, listen_port: int, sim_port: int, sysid: int = 255, compid: int = 190, signing_key: bytes | None = None
+        self, listen_port: int, sim_port: int, sysid: int = 255, compid: int = 190, signing_key: bytes | None = None,
+        speed: float | None = None,
     ) -> None:
+        self.speed = speed
+        self.sim_ms = -1  # the latest vehicle time seen (ms), from the autopilot's time_boot_ms
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.sock.bind(("127.0.0.1", listen_port))
@@ -137,6 +150,9 @@ class MavClient:
             except mavlink.MAVError:
                 continue
             out.append(msg)
+            t = getattr(msg, "time_boot_ms", None)
+            if t is not None and t > self.sim_ms and msg.get_srcComponent() == 1:
+                self.sim_ms = t
         if self.keep_log:
             self.log.extend(out)
         return out
@@ -144,6 +160,8 @@ class MavClient:
     def wait_for(
         self, predicate: Callable[[mavlink.MAVLink_message], bool], timeout: float = 5.0, what: str = "message"
     ) -> mavlink.MAVLink_message:
+        if self.speed is not None:
+            return self._wait_vehicle_time(predicate, timeout, what)
         deadline = time.monotonic() + timeout
         while True:
             while self._pending:
@@ -154,6 +172,28 @@ class MavClient:
             if remaining <= 0:
                 raise TimeoutError(f"no {what} within {timeout} s")
             self._pending.extend(self.recv(remaining))
+
+    def _wait_vehicle_time(
+        self, predicate: Callable[[mavlink.MAVLink_message], bool], timeout: float, what: str
+    ) -> mavlink.MAVLink_message:
+        assert self.speed is not None
+        budget_ms = timeout * self.speed * 1000.0
+        start = self.sim_ms
+        wall = WALL_BACKSTOP + 20.0 * timeout
+        wall_deadline = time.monotonic() + wall
+        while True:
+            while self._pending:
+                msg = self._pending.popleft()
+                if predicate(msg):
+                    return msg
+            if start < 0:
+                start = self.sim_ms
+            if start >= 0 and self.sim_ms - start > budget_ms:
+                raise TimeoutError(f"no {what} within {budget_ms / 1000:.1f} s of vehicle time")
+            remaining = wall_deadline - time.monotonic()
+            if remaining <= 0:
+                raise TimeoutError(f"no {what}, and no vehicle time passed, in {wall:.0f} s")
+            self._pending.extend(self.recv(min(remaining, 0.5)))
 
     def wait_type(
         self, name: str, timeout: float = 5.0, cond: Callable[[mavlink.MAVLink_message], bool] | None = None
