@@ -9,20 +9,28 @@ import threading
 import time
 
 import pytest
+from conftest import flight_stack_priority
 
-from sim.autopilot.client import MavClient, SimProcess
+from sim.autopilot.client import WALL_BACKSTOP, MavClient, SimProcess
 from sim.autopilot.transport import mavlink
 
 M = mavlink
 NAN = math.nan
 HOLD, OFFBOARD, RTL, LAND = 50593792, 393216, 84148224, 100925440
+SPEED = 2.0  # the simulator's --speed: a timeout below is wall seconds at that speed on a quiet machine
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _flight_stack_priority():
+    with flight_stack_priority():  # the simulator this client flies runs in real time
+        yield
 
 
 @pytest.fixture(scope="module")
-def sim():
+def sim(_flight_stack_priority):
     proc = SimProcess(
         "--speed",
-        "2",  # twice real time: plain pymavlink needs no wall-clock pacing (MAVSDK does)
+        str(SPEED),  # twice real time: plain pymavlink needs no wall-clock pacing (MAVSDK does)
         "--param",
         "MIS_TAKEOFF_ALT=2.0",
         "--param",
@@ -41,7 +49,7 @@ def sim():
 
 @pytest.fixture(scope="module")
 def gcs(sim):
-    client = MavClient(sim.client_port, sim.sim_port)
+    client = MavClient(sim.client_port, sim.sim_port, speed=SPEED)  # waits judged on the vehicle's clock
     client.wait_type("HEARTBEAT", 10.0)
     yield client
     client.close()
@@ -79,12 +87,13 @@ def _local(gcs, timeout=2.0):
 
 
 def _wait_position(gcs, cond, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = _local(gcs)
+    m = _local(gcs)
+    deadline = m.time_boot_ms + timeout * SPEED * 1000.0  # vehicle time, as the client's waits
+    while m.time_boot_ms <= deadline:
         if cond(m):
             return m
-    raise AssertionError(f"{what} not reached in {timeout} s (last {m})")
+        m = _local(gcs)
+    raise AssertionError(f"{what} not reached in {timeout * SPEED} s of vehicle time (last {m})")
 
 
 def _heartbeat(gcs, cond=None, timeout=3.0):
@@ -163,12 +172,12 @@ def test_param_set_echo_and_change_reach_the_requester_in_one_datagram(sim):
     # MAVSDK's Failure plugin hears SYS_FAILURE_EN change only from a PARAM_VALUE that arrives while the client has
     # no parameter request pending: sent in a datagram of its own, the client's next PARAM_SET could swallow it.
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.settimeout(2.0)
+    sock.settimeout(WALL_BACKSTOP)  # the echo must come; a starved simulator may be slow to send it
     try:
         mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
         msg = M.MAVLink_param_set_message(1, 1, b"MIS_TAKEOFF_ALT", 2.5, M.MAV_PARAM_TYPE_REAL32)
         sock.sendto(msg.pack(mav), ("127.0.0.1", sim.sim_port))
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + WALL_BACKSTOP
         while time.monotonic() < deadline:
             parser = M.MAVLink(None)
             frames = parser.parse_buffer(sock.recv(65536)) or []
@@ -257,6 +266,13 @@ def test_offboard_needs_setpoints_flies_position_attitude_actuators_and_falls_ba
     finally:
         streamer.stop()
     # Offboard loss: COM_OF_LOSS_T (2 s of sim time here) after the last setpoint, the fallback is Hold (no RC).
+    # The last setpoint goes with a request for the position in one datagram: the reply carries the vehicle time
+    # at which that setpoint was handled, however late this client or the simulator got the CPU.
+    request = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                             *[NAN] * 6)
+    gcs.send(_pos(0.0, 0.0, -2.0), request)
+    ack = gcs.wait_type("COMMAND_ACK", 2.0, lambda m: m.command == M.MAV_CMD_REQUEST_MESSAGE)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
     t_last = gcs.wait_type("LOCAL_POSITION_NED", 2.0).time_boot_ms
     text = gcs.wait_type("STATUSTEXT", 5.0, lambda m: "offboard control lost" in m.text)
     assert text.severity == M.MAV_SEVERITY_CRITICAL
@@ -294,8 +310,9 @@ def test_mission_upload_download_clear_and_fly(gcs):
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1]) == M.MAV_RESULT_ACCEPTED
     assert gcs.command(M.MAV_CMD_DO_SET_MODE, [129, 4, 4]) == M.MAV_RESULT_ACCEPTED
     reached = set()
-    deadline = time.monotonic() + 20
-    while len(reached) < 2 and time.monotonic() < deadline:
+    deadline = gcs.sim_ms + 20 * SPEED * 1000.0
+    wall_deadline = time.monotonic() + WALL_BACKSTOP + 400.0
+    while len(reached) < 2 and gcs.sim_ms < deadline and time.monotonic() < wall_deadline:
         for m in gcs.recv(0.5):
             if m.get_type() == "MISSION_ITEM_REACHED":
                 reached.add(m.seq)
