@@ -160,32 +160,40 @@ class MavClient:
     def wait_for(
         self, predicate: Callable[[mavlink.MAVLink_message], bool], timeout: float = 5.0, what: str = "message"
     ) -> mavlink.MAVLink_message:
-        if self.speed is not None:
-            return self._wait_vehicle_time(predicate, timeout, what)
-        deadline = time.monotonic() + timeout
+        """The first message, pending or arriving, that satisfies ``predicate``; TimeoutError after ``timeout`` s
+        (of the vehicle's clock with ``speed``, wall seconds without)."""
+        budget = self._vehicle_budget(timeout, what) if self.speed is not None else self._wall_budget(timeout, what)
         while True:
             while self._pending:
                 msg = self._pending.popleft()
                 if predicate(msg):
                     return msg
+            self._pending.extend(self.recv(budget()))
+
+    @staticmethod
+    def _wall_budget(timeout: float, what: str) -> Callable[[], float]:
+        """Wall seconds left to wait (raises TimeoutError when none are)."""
+        deadline = time.monotonic() + timeout
+
+        def left() -> float:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise TimeoutError(f"no {what} within {timeout} s")
-            self._pending.extend(self.recv(remaining))
+            return remaining
 
-    def _wait_vehicle_time(
-        self, predicate: Callable[[mavlink.MAVLink_message], bool], timeout: float, what: str
-    ) -> mavlink.MAVLink_message:
+        return left
+
+    def _vehicle_budget(self, timeout: float, what: str) -> Callable[[], float]:
+        """Wall seconds to wait next while ``timeout * speed`` s of vehicle time have not passed since the first
+        vehicle time seen (raises TimeoutError when they have, or at the wall backstop)."""
         assert self.speed is not None
         budget_ms = timeout * self.speed * 1000.0
         start = self.sim_ms
         wall = WALL_BACKSTOP + 20.0 * timeout
         wall_deadline = time.monotonic() + wall
-        while True:
-            while self._pending:
-                msg = self._pending.popleft()
-                if predicate(msg):
-                    return msg
+
+        def left() -> float:
+            nonlocal start
             if start < 0:
                 start = self.sim_ms
             if start >= 0 and self.sim_ms - start > budget_ms:
@@ -193,7 +201,9 @@ class MavClient:
             remaining = wall_deadline - time.monotonic()
             if remaining <= 0:
                 raise TimeoutError(f"no {what}, and no vehicle time passed, in {wall:.0f} s")
-            self._pending.extend(self.recv(min(remaining, 0.5)))
+            return min(remaining, 0.5)
+
+        return left
 
     def wait_type(
         self, name: str, timeout: float = 5.0, cond: Callable[[mavlink.MAVLink_message], bool] | None = None
