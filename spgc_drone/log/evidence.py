@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from spgc_drone.log import coverage as cv
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
 from spgc_drone.log.events import EventKind
@@ -115,6 +116,9 @@ class SafetyReport:
     touchdown_speed: float | None = None
     t_touchdown: float | None = None
     theorem1: th.Theorem1Check | None = None
+    coverage: tuple[cv.PhaseCoverage, ...] = ()  # the judged phases' ground truth in time
+    truth_period: float = 0.0  # the ground truth's nominal period (its median interval), s
+    control: cv.ControlPeriods | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -167,8 +171,24 @@ class SafetyReport:
         )
         if self.theorem1 is not None:
             L.append(self.theorem1.line())
+        L += self._coverage_lines()
         L.append(self.verdict_line())
         return "\n".join(L)
+
+    def _coverage_lines(self) -> list[str]:
+        L = []
+        if self.coverage:
+            c = self.coverage
+            worst = max(c, key=lambda r: r.max_gap)
+            ends = max(max(r.start_gap, r.end_gap) for r in c)
+            bad = sum(1 for r in c if r.problem)
+            L.append(f"ground-truth coverage of the judged phases (nominal {self.truth_period * 1e3:.3f} ms): "
+                     f"{sum(r.present for r in c)} samples of {sum(r.expected for r in c)} expected, largest gap "
+                     f"{worst.max_gap * 1e3:.3f} ms ({worst.name} at {worst.t_gap:.3f} s), phase ends within "
+                     f"{ends * 1e3:.3f} ms; " + (f"{bad} phase(s) NOT covered" if bad else "every phase covered"))
+        if self.control is not None:
+            L.append(self.control.line())
+        return L
 
     def _phase_lines(self) -> list[str]:
         if not self.phases:
@@ -403,6 +423,8 @@ class Evidence:
     step: float = 0.0  # median ground-truth sample time
     first_data: list[float] = dataclasses.field(default_factory=list)  # first /truth and /control/position t
     theorem1: th.Theorem1Check | None = None
+    coverage: cv.Coverage | None = None  # of the judged ground-truth samples (source "truth")
+    periods: dict[int, int] = dataclasses.field(default_factory=dict)  # controller periods in command, us -> n
 
 
 def floor_plan(shape: ph.FlightShape, ground_z: float | None) -> tuple[bool, str]:
@@ -443,7 +465,12 @@ def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:
     ev.phase_e = [None] * len(shape.phases)
     if e is not None and len(t):
         _bound_evidence(ev, data, shape, t, e, pos_use)
+        if source == "truth":
+            ev.coverage = cv.Coverage()
+            ev.coverage.add(t, np.searchsorted([p.t0 for p in shape.phases[1:]], t, side="right"))
     pos = data.pos
+    if pos is not None and pos_use is not None:
+        cv.count_periods(ev.periods, pos["t"], pos_use, None)
     if pos is not None and "violation" in pos:
         ev.violations = int(np.count_nonzero(pos["violation"][pos_use]))
     _clearance_evidence(ev, data, shape)
@@ -468,13 +495,14 @@ def _judged_error(data: FlightData, shape: ph.FlightShape):
     ref_phase = [False] * n_ph
     judged_phase = [0] * n_ph
     pos_use = np.zeros(len(pos["t"]), bool) if pos is not None else None
+    starts = np.array([p.t0 for p in shape.phases[1:]], float)
     for k, phase in enumerate(shape.phases):
         last = k == n_ph - 1
         if ref is not None and len(ref["t"]):
-            rsel = _in(ref["t"], phase, last)
-            if rsel.any():
+            rsel = np.flatnonzero(_in(ref["t"], phase, last))
+            if rsel.size:
                 ref_phase[k] = True
-                r0, r1 = float(ref["t"][rsel][0]), float(ref["t"][rsel][-1])
+                r0, r1 = cv.reference_window(ref["t"], int(rsel[0]), int(rsel[-1]), k, starts)
                 if pos_use is not None:
                     pos_use |= (pos["t"] >= r0) & (pos["t"] <= r1) & _in(pos["t"], phase, last)
         if source == "truth" and ref_phase[k]:
@@ -664,9 +692,22 @@ def _failsafe_findings(data: FlightData, ev: Evidence, failures: list[str],
     return failsafes
 
 
+def _coverage_findings(ev: Evidence, data: FlightData, shape: ph.FlightShape, missing: list[str]
+                       ) -> tuple[list[cv.PhaseCoverage], cv.ControlPeriods | None]:
+    """The judged phases' coverage by ground truth (a gap: INCOMPLETE, never FAIL) and the control periods."""
+    control = cv.control_periods(ev.periods, [e.text for e in data.events], data.metadata)
+    if ev.coverage is None:
+        return [], control
+    end_period = max(ev.step, control.median if control is not None else 0.0)
+    coverage = cv.phase_coverage(ev.coverage, shape.phases, ev.step, end_period)
+    missing += [c.problem for c in coverage if c.problem]
+    return coverage, control
+
+
 def _phase_rows(ev: Evidence, shape: ph.FlightShape, collisions: list[Incident], failsafes: tuple[Incident, ...],
-                missing: list[str]) -> list[PhaseReport]:
+                missing: list[str], coverage: list[cv.PhaseCoverage]) -> list[PhaseReport]:
     rows: list[PhaseReport] = []
+    gaps = {(c.name, c.t0) for c in coverage if c.problem}
     n_ph = len(shape.phases)
     for k, phase in enumerate(shape.phases):
         last = k == n_ph - 1
@@ -687,6 +728,8 @@ def _phase_rows(ev: Evidence, shape: ph.FlightShape, collisions: list[Incident],
             problems.append(f"{n_col} collision(s)")
         if n_fs:
             problems.append(f"{n_fs} failsafe(s)")
+        if (phase.name, float(phase.t0)) in gaps:
+            problems.append("gap in ground truth")
         if ev.has_truth and phase.airborne and not n_truth and ev.step > 0 and phase.t1 - phase.t0 > 2.0 * ev.step:
             problems.append("no ground truth")
             missing.append(f"phase {phase.name} ({phase.t0:.2f}-{phase.t1:.2f} s) has no ground-truth samples")
@@ -740,7 +783,8 @@ def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, 
     _contact_findings(ev, collisions, failures)
     failsafes = _failsafe_findings(data, ev, failures, missing)
     safety = tuple(Incident(e.t, e.text) for e in data.events if e.kind is EventKind.SAFETY)
-    rows = _phase_rows(ev, shape, collisions, failsafes, missing)
+    coverage, control = _coverage_findings(ev, data, shape, missing)
+    rows = _phase_rows(ev, shape, collisions, failsafes, missing, coverage)
     flight_end, mark = _completeness(data, shape, missing)
     verdict = "FAIL" if failures else ("INCOMPLETE" if missing else "PASS")
     touch = ev.touchdown
@@ -781,4 +825,7 @@ def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, 
         touchdown_speed=None if touch is None else touch[1],
         t_touchdown=None if touch is None else touch[0],
         theorem1=ev.theorem1,
+        coverage=tuple(coverage),
+        truth_period=ev.step,
+        control=control,
     )

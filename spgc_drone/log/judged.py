@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from spgc_drone.log import coverage as cv
 from spgc_drone.log import evidence as rp
 
 Best = tuple[float, Any]  # (value, key of the sample where it is)
@@ -107,6 +108,7 @@ class JudgedFold:
         self.phase_max: dict[int, float] = {}
         self.phase_min: dict[int, float] = {}
         self.window: tuple[float, float] | None = None  # times of the first and last judged sample
+        self.coverage = cv.Coverage()
 
     def add(self, keys: np.ndarray, t: np.ndarray, phase_idx: np.ndarray, e: np.ndarray, lo: np.ndarray,
             hi: np.ndarray) -> None:
@@ -137,6 +139,7 @@ class JudgedFold:
         fold_phase(self.phase_max, phase_idx, abs_e, np.maximum)
         fold_phase(self.phase_min, phase_idx, margin, np.minimum)
         self.window = (self.window[0] if self.window else float(t[0]), float(t[-1]))
+        self.coverage.add(t, phase_idx)
         self.n += len(t)
 
     def add_tube(self, e: np.ndarray, k_lo: np.ndarray, k_hi: np.ndarray) -> None:
@@ -172,6 +175,8 @@ class JudgedFold:
         ev.phase_e = [(self.phase_max[k], self.phase_min[k]) if k in self.phase_max else None
                       for k in range(n_phases)]
         ev.window = self.window
+        if ev.source == "truth":
+            ev.coverage = self.coverage
 
 
 def law_bound(first: Mapping[str, np.ndarray], pos_shapes: Mapping[str, tuple[int, ...]], meta: Mapping[str, Any],
@@ -231,9 +236,12 @@ class ControllerFold:
         self.any_use = False
         self.violation = "violation" in pos_fields
         self.violations = 0
+        self.periods: dict[int, int] = {}  # the periods between samples in command (coverage.count_periods)
+        self._last: tuple[float, bool] | None = None
 
     def add_used(self, cols: Mapping[str, np.ndarray], use: np.ndarray) -> None:
         self.any_use |= bool(use.any())
+        self._last = cv.count_periods(self.periods, cols["t"], use, self._last)
         if self.violation:
             self.violations += int(np.count_nonzero(np.asarray(cols["violation"])[use]))
         if self.e1 and use.any():

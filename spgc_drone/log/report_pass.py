@@ -214,18 +214,19 @@ class _Pass:
         return np.searchsorted(self.phase_starts, t, side="right")
 
     def covered(self, t: np.ndarray, ref: _Window) -> np.ndarray:
-        """Samples at t inside their phase's reference window: a reference sample of the phase at or before
-        t and one at or after it (the reference is read past t, or has no more samples)."""
+        """Samples at t inside their phase's reference window (coverage.reference_window): the reference
+        samples at or before t and at or after it, one in the phase and the other in it or the phase next to
+        it (the reference is read past t, or has no more samples)."""
         if not len(ref.t) or not len(t):
             return np.zeros(len(t), bool)
         k = self.phase_of(t)
-        t0 = np.concatenate([[-np.inf], self.phase_starts])[k]
-        t1 = np.concatenate([self.phase_starts, [np.inf]])[k]
+        starts = np.concatenate([[-np.inf, -np.inf], self.phase_starts, [np.inf, np.inf]])
+        t_prev, t0, t1, t2 = starts[k], starts[k + 1], starts[k + 2], starts[k + 3]  # phases k-1 .. k+1
         a = np.searchsorted(ref.t, t, side="right") - 1
         b = np.searchsorted(ref.t, t, side="left")
         ta = ref.t[np.clip(a, 0, len(ref.t) - 1)]
         tb = ref.t[np.clip(b, 0, len(ref.t) - 1)]
-        return (a >= 0) & (ta >= t0) & (b < len(ref.t)) & (tb < t1)
+        return (a >= 0) & (b < len(ref.t)) & (ta >= t_prev) & (tb < t2) & ((ta >= t0) | (tb < t1))
 
     # -- the pass --------------------------------------------------------------------------------------
     def read(self) -> None:
@@ -332,6 +333,7 @@ class _Pass:
             judge.evidence(ev, self.controller)
         if self.controller is not None:
             ev.violations = self.controller.violations
+            ev.periods = self.controller.periods
             if self.controller.theorem is not None:
                 where = ", ".join(dict.fromkeys(p.name for k, p in enumerate(shape.phases) if self.judged_phase[k]))
                 self.controller.theorem.where = where

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from spgc_drone.log import coverage as cv
 from spgc_drone.log import evidence as rp
 from spgc_drone.log import phases as ph
 from spgc_drone.log import theorem as th
@@ -276,7 +277,7 @@ def _select(plan: _Plan, present: set[str]) -> None:
         if ref_t is not None and len(ref_t):
             rsel = np.flatnonzero(_in(ref_t, phase, last))
             if rsel.size:
-                r = float(ref_t[rsel[0]]), float(ref_t[rsel[-1]])
+                r = cv.reference_window(ref_t, int(rsel[0]), int(rsel[-1]), k, plan.phase_starts)
                 if plan.pos_use is not None and pos_t is not None:  # pos_use is made exactly when pos_t exists
                     plan.pos_use |= (pos_t >= r[0]) & (pos_t <= r[1]) & _in(pos_t, phase, last)
         if driver is None or plan.judged is None:  # no driver's times: the source is "none", nothing judged
@@ -638,6 +639,7 @@ def _evidence(plan: _Plan, judge: _Judge | None, clearance: _Clearance | None,
         _judged_evidence(ev, plan, judge, controller)
     if controller is not None:
         ev.violations = controller.violations
+        ev.periods = controller.periods
         if controller.theorem is not None:
             ev.theorem1 = controller.theorem.result()
     _, ev.floor_judged = rp.floor_plan(plan.shape, plan.ground_z)
