@@ -162,6 +162,7 @@ class FlightRunner:
         self._ended = False
         self.safety_events = 0
         self.samples = 0
+        self.received = 0  # complete measurements read; more than ``samples`` when the loop ran on the newest
         self.step_seconds = 0.0  # time spent handling samples (control, commands, logging), for the benchmark
         self._truth_buf: list = []
         self._last_truth_t = -math.inf
@@ -252,6 +253,7 @@ class FlightRunner:
                     m = self.asm.feed(msg)
                     if m is not None:
                         meas = m
+                        self.received += 1
                 self._texts()
                 if meas is not None:
                     t_step = time.perf_counter()
@@ -274,6 +276,8 @@ class FlightRunner:
     def _end(self, outcome: str, reason: str) -> None:
         if not self._ended:
             self._ended = True
+            self.event("debug", f"{ev.TELEMETRY}: {self.received} measurement samples received, {self.samples} "
+                                "used by the controller")
             self.event("info" if outcome == "complete" else "warning", f"{ev.FLIGHT_END}: {outcome}: {reason}")
 
     def _texts(self) -> None:

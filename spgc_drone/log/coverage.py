@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from spgc_drone.log import events as ev
+
 
 def _runs(phase_idx: np.ndarray) -> tuple[np.ndarray, list[int]]:
     """Starts and phase numbers of the runs of one phase in a block (samples are in time order)."""
@@ -161,17 +163,15 @@ def reference_window(ref_t: np.ndarray, first: int, last: int, k: int, phase_sta
     return r0, r1
 
 
-TELEMETRY = "telemetry"
-"""The companion's count of the vehicle's measurements, logged once before the flight end:
-``"telemetry: <received> measurement samples received, <used> used by the controller"``."""
-_TELEMETRY = re.compile(r"^telemetry: (\d+) measurement samples received, (\d+) used by the controller")
+_TELEMETRY = re.compile(rf"^{ev.TELEMETRY}: (\d+) measurement samples received, (\d+) used by the controller")
 PERIOD_TOLERANCE = 0.01
 """The controller ran at the law's period T when its median period is within this fraction of T and no
 period reached 1.5 T (no measurement skipped, none late by half a period)."""
 
 
 def telemetry_counts(texts: Sequence[str]) -> tuple[int, int] | None:
-    """(received, used) from the companion's telemetry event (the last one), None if the log has none."""
+    """(received, used) from the companion's telemetry event (events.TELEMETRY; the last one), None if the log
+    has none."""
     found = None
     for text in texts:
         m = _TELEMETRY.match(text)

@@ -25,6 +25,10 @@ PHASE = "phase"
 #: one of FLIGHT_OUTCOMES. A log without it (killed, crashed, recovered) is an incomplete flight.
 FLIGHT_END = "flight end"
 FLIGHT_OUTCOMES = ("complete", "interrupted", "aborted", "time cap")
+#: The companion's count of the vehicle's measurements, once, right before the flight end:
+#: ``"telemetry: <received> measurement samples received, <used> used by the controller"`` (in real time the
+#: control loop runs on the newest sample, so fewer are used than received when it falls behind).
+TELEMETRY = "telemetry"
 
 
 class LogLevel(IntEnum):
