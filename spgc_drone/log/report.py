@@ -22,12 +22,14 @@ The verdict covers the whole flight. FAIL: evidence that the guarantee was broke
 a collision, the body inside an obstacle or the floor, a failsafe, a hard touchdown). Otherwise PASS only on a
 complete flight: a ``flight end: complete`` event, landed and disarmed after the last arming (a log with no
 arming is a segment flown in the air and needs neither), the log neither truncated nor rebuilt by ``spgc log
-recover`` from a cut-short file, and every airborne phase covered by ground truth. Anything missing makes it
-INCOMPLETE, with what is missing.
+recover`` from a cut-short file, and every airborne phase covered by ground truth: in each judged phase no
+gap between judged truth samples, nor at its start or end, over spgc_drone.log.coverage.GAP_PERIODS periods.
+Anything missing makes it INCOMPLETE, with what is missing.
 
 The report also says whether Theorem 1's hypothesis held (spgc_drone.log.theorem): an estimate of the
 estimation error sup|gbar xi| against what the proof needs for the gains flown. It is evidence about the proof,
-not about the flight, and does not change the verdict.
+not about the flight, and does not change the verdict. So does the control-period line: the controller's
+period against the law's T, and how many of the measurement samples that reached the companion it used.
 """
 
 from __future__ import annotations
