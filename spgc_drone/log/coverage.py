@@ -181,10 +181,13 @@ def telemetry_counts(texts: Sequence[str]) -> tuple[int, int] | None:
 
 
 def law_period(meta: Mapping[str, Any]) -> float | None:
-    """T: the period the controller's law was built for (the simulator's rate in the metadata), s."""
+    """T: the period the controller's law was built for (the simulator's rate in the metadata, or the arm
+    case's), s."""
     params = meta.get("parameters")
-    sim = params.get("sim") if isinstance(params, dict) else None
-    rate = sim.get("rate_hz") if isinstance(sim, dict) else None
+    rate = None
+    for section in ("sim", "arm_case"):
+        sec = params.get(section) if isinstance(params, dict) else None
+        rate = sec.get("rate_hz") if isinstance(sec, dict) and rate is None else rate
     return 1.0 / float(rate) if isinstance(rate, (int, float)) and rate > 0 else None
 
 
