@@ -157,7 +157,7 @@ def test_a_real_time_flight_says_how_many_samples_the_controller_used(tmp_path):
     assert ctrl.held is False and ctrl.median <= ctrl.p99 <= ctrl.max == pytest.approx(np.diff(pos_t).max())
     skipped = ctrl.received - ctrl.used
     line = ctrl.line()
-    assert "not the law's period" in line and f"{ctrl.used} of {ctrl.received} measurement samples used" in line
+    assert "not the law's period" in line and f"reached the companion, {ctrl.used} of {ctrl.received} used, " in line
     assert (f"{skipped} skipped" in line) if skipped else ("none skipped" in line)
     assert line in rep.text()
     assert_same_report(out.log_path)

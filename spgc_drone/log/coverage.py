@@ -208,7 +208,8 @@ class ControlPeriods:
         counts = ""
         if self.received is not None and self.used is not None:
             skipped = self.received - self.used
-            counts = (f"; {self.used} of {self.received} measurement samples used, "
+            counts = (f"; of the flight's measurement samples that reached the companion, {self.used} of "
+                      f"{self.received} used, "
                       + (f"{skipped} skipped (the controller ran on the newest)" if skipped else "none skipped"))
         else:
             counts = "; measurement samples received: not logged"
