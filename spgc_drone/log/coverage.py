@@ -127,6 +127,9 @@ def count_periods(counts: dict[int, int], t: np.ndarray, use: np.ndarray, prev: 
     ok = use[1:] & use[:-1]
     if ok.any():
         us = np.rint(np.diff(t)[ok] * 1e6).astype(np.int64)
+        if (us == us[0]).all():  # a steady loop (lockstep): no sort
+            counts[int(us[0])] = counts.get(int(us[0]), 0) + len(us)
+            return float(t[-1]), bool(use[-1])
         vals, cnt = np.unique(us, return_counts=True)
         for v, c in zip(vals.tolist(), cnt.tolist(), strict=True):
             counts[v] = counts.get(v, 0) + c
