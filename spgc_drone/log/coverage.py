@@ -95,18 +95,19 @@ def phase_coverage(cov: Coverage, phases: Sequence[Any], nominal: float, end_per
         n, first, last, gap, t_gap = row
         t0, t1 = float(phase.t0), float(phase.t1)
         start, end = max(first - t0, 0.0), max(t1 - last, 0.0)
-        problem = ""
+        problems = []
         if nominal > 0:
             name = f"phase {phase.name}"
             if gap > GAP_PERIODS * nominal:
-                problem = (f"{name} has a {gap * 1e3:.0f} ms gap in ground truth at {t_gap:.3f} s (nominal "
-                           f"{nominal * 1e3:.3g} ms): the bound is unproven there")
-            elif start > GAP_PERIODS * end_period:
-                problem = (f"{name} has no ground truth judged for its first {start * 1e3:.0f} ms ({t0:.3f} - "
-                           f"{first:.3f} s): the bound is unproven there")
-            elif end > GAP_PERIODS * end_period:
-                problem = (f"{name} has no ground truth judged for its last {end * 1e3:.0f} ms ({last:.3f} - "
-                           f"{t1:.3f} s): the bound is unproven there")
+                problems.append(f"{name} has a {gap * 1e3:.0f} ms gap in ground truth at {t_gap:.3f} s (nominal "
+                                f"{nominal * 1e3:.3g} ms): the bound is unproven there")
+            if start > GAP_PERIODS * end_period:
+                problems.append(f"{name} has no ground truth judged for its first {start * 1e3:.0f} ms ({t0:.3f} "
+                                f"- {first:.3f} s): the bound is unproven there")
+            if end > GAP_PERIODS * end_period:
+                problems.append(f"{name} has no ground truth judged for its last {end * 1e3:.0f} ms ({last:.3f} - "
+                                f"{t1:.3f} s): the bound is unproven there")
+        problem = "; ".join(problems)
         expected = int(round((t1 - t0) / nominal)) if nominal > 0 else n
         out.append(PhaseCoverage(phase.name, t0, t1, int(n), expected, float(gap), float(t_gap), start, end,
                                  problem))
