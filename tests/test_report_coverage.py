@@ -160,6 +160,12 @@ def test_a_real_time_flight_says_how_many_samples_the_controller_used(tmp_path):
     assert "not the law's period" in line and f"reached the companion, {ctrl.used} of {ctrl.received} used, " in line
     assert (f"{skipped} skipped" in line) if skipped else ("none skipped" in line)
     assert line in rep.text()
+    # Every truth sample of a judged phase is judged, also those between the phase's last (or first)
+    # reference sample and the phase change: consecutive reference samples bracket them. Only after the last
+    # reference sample of the flight, up to one controller period, there is none to judge against.
+    judged = [p for p in rep.phases if p.judged]
+    assert len(judged) >= 3 and all(p.judged == p.samples for p in judged[:-1])
+    assert 0 <= judged[-1].samples - judged[-1].judged <= round(ctrl.max / rep.truth_period)
     assert_same_report(out.log_path)
 
 
