@@ -38,7 +38,7 @@ _WIND = (3.0, 0.0, 0.0)
 
 
 def acceptance_cases() -> list[Case]:
-    """Hover then a 2 m circle at 2 m/s, under each uncertainty the issue lists."""
+    """Hover then a 2 m circle at 2 m/s, under each uncertainty of the acceptance table."""
     return [
         Case("nominal", _sim(), _CIRCLE),
         Case("mass +30%", _sim(mass_scale=1.3), _CIRCLE),

@@ -1,4 +1,4 @@
-"""Arm runs log to MCAP like a flight: contract topics, per-link /tf frames, the report's verdict, figures."""
+"""Arm runs log to MCAP like a flight: the flight's topics, per-link /tf frames, the report's verdict, figures."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from spgc_drone.log.report import safety_report
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 
-def test_arm_run_writes_contract_topics_and_link_frames(tmp_path):
+def test_arm_run_writes_the_flight_topics_and_link_frames(tmp_path):
     mf = load_arm_case(MISSIONS / "arm_task4.yaml")
     run = run_case(mf.case, duration=0.5)
     path = write_run_log(run, mf, tmp_path, compute_metrics(run))

@@ -204,4 +204,4 @@ def _circle_error(feed_forward: bool) -> float:
 def test_offboard_velocity_and_acceleration_feed_forward_are_honoured():
     with_ff, without = _circle_error(True), _circle_error(False)
     assert with_ff < 0.5 * without  # PX4's cascade tracks far better with the feed-forward it is given
-    assert with_ff < 0.2  # PX4 defaults: ~0.15 m here (reference/sim-control.md measured 22 cm elsewhere)
+    assert with_ff < 0.2  # PX4 defaults: ~0.15 m here

@@ -1,4 +1,4 @@
-# Issue 8's headline campaign: 200 random certified worlds x 4 controllers, the whole plan flown, with the
+# The headline campaign: 200 random certified worlds x 4 controllers, the whole plan flown, with the
 # uncertainty mix inside SP-PGC's assumptions (moderate mass error and payload, motor lag 20-50 ms against an
 # assumed 30 ms, steady wind and a 1-cos gust, sensor noise up to the paper's case 6, 500 Hz or 1 kHz loop).
 # Run (about 5 min on 2 cores): spgc campaign missions/campaigns/certified_200.yaml --out logs/campaigns/c200

@@ -7,7 +7,7 @@ Presets (``PRESETS``, swappable by name in a mission):
 
 - ``vertical_2dof_115``: the Section V-A arm. The paper's parameters come from its ref. [10], which we do not
   have. With 1 m + 1 m links every task circle lies 0.11-0.21 m beyond the tool tip's reach (the arm
-  stretches into its singularity whatever the gains, see shared/reference/arm-feasibility.md), and with
+  stretches into its singularity whatever the gains; tests/test_arm_cases.py shows it), and with
   q(0) = 0 the initial-error condition |e1(0)| < 0.3 caps l1 + l2 at about 2.43 m (Task 1). Links of 1.15 m
   satisfy both for all four tasks with at least 0.08 m of reach to spare, so this is the default.
   Point masses of 1 kg at the link ends, viscous friction 0.05 N m s/rad, gravity 9.81 along -y.

@@ -9,7 +9,7 @@ obstacle and re-evaluates only the obstacles that could have come close, with th
 - sphere: |p - c| - r;
 - vertical cylinder: the same product form over (|p_xy - c| - r, max(z_lo - z, z - z_hi));
 - world-box walls and ceiling (NED lo z), not the floor: min over the five faces of the distance inside.
-Obstacles are recognised by their contract attributes (lo/hi, center/radius, center_xy/radius/z_lo/z_hi).
+Obstacles are recognised by their attributes (lo/hi, center/radius, center_xy/radius/z_lo/z_hi).
 """
 
 from __future__ import annotations

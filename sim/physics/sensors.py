@@ -32,7 +32,7 @@ def _channel(i: int, doc: str) -> property:
 
 
 class Measurement:
-    """Sensor readings at time t (seconds of sim time); frames as in the contracts (NED world, FRD body).
+    """Sensor readings at time t (seconds of sim time); frames as everywhere here (NED world, FRD body).
 
     Made by the sensors from 20 plain floats (``floats``); each array is built from them on its first read, so a
     step that only encodes the floats (the simulator's telemetry) builds none. Replacing an array (as

@@ -1,4 +1,4 @@
-"""Write an arm run to MCAP like a flight: contract-6 topics, per-link /tf frames and the working region.
+"""Write an arm run to MCAP like a flight: the flight's topics, per-link /tf frames and the working region.
 
 Frames: the arm plane is embedded in the world frame "world" (NED). A vertical arm (gravity along -y of its
 plane) has plane x -> north and plane y -> up (-z), joints turning about +y (east); a horizontal arm has

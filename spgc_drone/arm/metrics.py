@@ -9,7 +9,7 @@ import numpy as np
 from spgc_drone.arm.runner import ArmRun
 
 TRANSIENT_S = 2.0
-"""RMS and 'max after' are taken over t > 2 s, after the initial transient (the issue's acceptance)."""
+"""RMS and 'max after' are taken over t > 2 s, after the initial transient (as the paper's figures judge it)."""
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import numpy as np
 class CircleReference:
     """p_d(t) = c + r (cos(omega t + phase), sin(omega t + phase)), analytic up to jerk.
 
-    ``evaluate`` follows the planner's Plan.reference contract: (N,) times to four (N, 2) arrays, clamped to
+    ``evaluate`` follows the planner's Plan.reference interface: (N,) times to four (N, 2) arrays, clamped to
     [0, duration] (held at the end point with zero derivatives beyond it).
     """
 

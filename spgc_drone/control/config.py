@@ -102,7 +102,7 @@ def paper_config() -> ControllerConfig:
 
     gbar is taken as the paper intends it for this vehicle's units: with u the thrust vector in newtons,
     g = R/m, so gbar = 1/m_nominal (0.667 1/kg for 1.5 kg); the printed 6.5 belongs to the paper's own
-    unstated units and loses control here (reference/sp-pgc-feasibility.md).
+    unstated units and loses control here (tests/test_closed_loop.py shows it).
     """
     return ControllerConfig(
         preset="paper",
