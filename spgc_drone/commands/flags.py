@@ -17,6 +17,15 @@ def preset(name: str) -> str:
     return name
 
 
+def controller_name(name: str) -> str:
+    """A controller of the registry, spgc_drone.evaluation.registry.CONTROLLERS."""
+    from spgc_drone.evaluation.registry import CONTROLLERS
+
+    if name not in CONTROLLERS:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(sorted(CONTROLLERS))}, found {name!r}")
+    return name
+
+
 def _checked(text: str, kind: type, ok, expected: str, kind_name: str):
     """``text`` read as ``kind`` and accepted by ``ok``, else one usage error naming what was expected."""
     try:

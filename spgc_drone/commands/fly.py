@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 import sys
 
-from spgc_drone.commands.flags import fraction, mavlink_url, preset
-from spgc_drone.control.config import ControlMode
+from spgc_drone.commands.flags import controller_name, fraction, mavlink_url, preset
+from spgc_drone.control.config import PRESETS, ControlMode
 
 
 def register(subparsers) -> None:
@@ -23,10 +23,10 @@ def register(subparsers) -> None:
     p.add_argument("--mode", choices=[m.value for m in ControlMode], default=None,
                    help="how to command the autopilot (default: the mission's controller.mode)")
     p.add_argument("--preset", default=None, type=preset,
-                   help="controller preset (default, paper, no-barrier, attitude)")
-    p.add_argument("--controller", default=None, metavar="NAME",
+                   help=f"controller preset ({', '.join(PRESETS)})")
+    p.add_argument("--controller", default=None, metavar="NAME", type=controller_name,
                    help="a registry controller in torque mode instead of the mission's SP-PGC "
-                        "(spgc, spgc-no-barrier, spgc-paper, px4, se3)")
+                        "(spgc, spgc-no-barrier, spgc-paper, px4, se3, indi, px4-tuned, se3-tuned, indi-tuned)")
     p.add_argument("--log-dir", default=None, help="where to write the MCAP log (default: the mission's)")
     p.add_argument("--safety-response", choices=["log", "hold", "land"], default="log",
                    help="what a violated or predicted violation triggers (default: log it)")

@@ -1,0 +1,40 @@
+"""The flags `spgc fly --help` names are the ones it takes: every controller preset, every registry controller,
+and a name it does not know refused as a usage error before anything is planned (the real CLI, a subprocess)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from spgc_drone.control.config import PRESETS
+from spgc_drone.evaluation.registry import CONTROLLERS
+
+SPGC = [sys.executable, "-m", "spgc_drone"]
+HOVER = Path(__file__).resolve().parent.parent / "missions" / "hover.yaml"
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "COLUMNS": "1000"}  # one line per flag: names are not wrapped at their hyphens
+    return subprocess.run([*SPGC, *args], capture_output=True, text=True, timeout=120, env=env)
+
+
+def _help_of(flag: str) -> str:
+    out = _run("fly", "--help")
+    assert out.returncode == 0, out.stderr
+    return next(line for line in out.stdout.splitlines() if line.strip().startswith(flag))
+
+
+def test_fly_help_names_every_preset_and_every_controller():
+    presets, controllers = _help_of("--preset"), _help_of("--controller")
+    assert [p for p in PRESETS if p not in presets] == []
+    assert [c for c in CONTROLLERS if c not in controllers] == []
+
+
+def test_an_unknown_controller_is_a_usage_error_before_the_plan(tmp_path):
+    out = _run("fly", str(HOVER), "--controller", "nope", "--log-dir", str(tmp_path))
+    assert out.returncode == 2
+    assert "argument --controller: expected one of" in out.stderr and "'nope'" in out.stderr
+    assert "Traceback" not in out.stderr and "plan:" not in out.stdout
+    assert list(tmp_path.iterdir()) == []
