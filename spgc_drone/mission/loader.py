@@ -459,7 +459,7 @@ def _world(node: yaml.Node, src: str, dim: int, fr: _Frame, seed: int, keep: np.
     wlo, whi = _bounds(parts["bounds"][1], src, dim, fr)
     obstacles: list = []
     if "obstacles" in parts:
-        obstacles = _obstacles(parts["obstacles"][1], src, dim, fr)
+        obstacles = _obstacles(parts["obstacles"][1], src, dim, fr, wlo, whi)
     if "generator" in parts:
         obstacles += _generated(parts["generator"][1], src, dim, fr, seed, keep, wlo, whi, len(obstacles))
     return World(wlo, whi, tuple(obstacles))
@@ -477,14 +477,25 @@ def _bounds(bnode: yaml.Node, src: str, dim: int, fr: _Frame) -> tuple[np.ndarra
     return fr.interval(blo, bhi)
 
 
-def _obstacles(onode: yaml.Node, src: str, dim: int, fr: _Frame) -> list:
-    """world.obstacles: a list of obstacles, each within the coordinate range."""
+def _shown(v: np.ndarray) -> list[float]:
+    """A point as errors print it: to the millimetre, and no -0.0."""
+    return (np.round(v, 3) + 0.0).tolist()
+
+
+def _obstacles(onode: yaml.Node, src: str, dim: int, fr: _Frame, wlo: np.ndarray, whi: np.ndarray) -> list:
+    """world.obstacles: a list of obstacles, each within the coordinate range and reaching into the world box
+    (one wholly outside can never be met: a typo or the wrong frame, which would fly through it)."""
     if not isinstance(onode, yaml.SequenceNode):
         fail(src, onode, "world.obstacles", "a list of obstacles")
     obstacle_count(src, onode, "world.obstacles", len(onode.value))
     obstacles = [_obstacle(v, src, f"world.obstacles[{i}]", dim, fr) for i, v in enumerate(onode.value)]
     for i, (o, v) in enumerate(zip(obstacles, onode.value, strict=True)):
         within_coordinates(src, v, f"world.obstacles[{i}]", np.concatenate(o.aabb()))
+        lo, hi = o.aabb()
+        if np.any(lo >= whi) or np.any(hi <= wlo):
+            fail(src, v, f"world.obstacles[{i}]",
+                 f"an obstacle reaching into the world box (NED {_shown(wlo)} .. {_shown(whi)})",
+                 f"it wholly outside, at NED {_shown(lo)} .. {_shown(hi)} (a typo, or the other frame?)")
     return obstacles
 
 
