@@ -239,7 +239,9 @@ class FlightRunner:
                     connected = True
                 elif now - last_rx > timeout:
                     reason = (f"telemetry lost for {timeout:.1f} s in phase {self.phase.value}: stopped "
-                              "commanding (the autopilot's failsafe acts)")
+                              "commanding (the autopilot's failsafe acts)") if connected else (
+                        f"no autopilot answered in {timeout:.1f} s: nothing received on the link (is the "
+                        "autopilot running, and is the URL right?)")
                     self.event("error", f"{ev.FAILSAFE}: {reason}")
                     self._abort_reason = reason
                     self._goto(Phase.ABORTED)

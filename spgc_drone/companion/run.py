@@ -333,6 +333,9 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
         f.sim = start_sim(f.mission, lockstep=f.lockstep, extra=list(req.sim_args) + epoch)
         url = f.sim.url
         _say(req, f"simulator started ({'lockstep' if f.lockstep else 'real time'}), companion on {url}")
+    else:  # an autopilot already running, or nothing there: say what is awaited, and for how long
+        assert f.options is not None
+        _say(req, f"connecting to {url}: waiting up to {f.options.connect_timeout:.0f} s for the autopilot")
     try:
         f.link = MavlinkLink(url, on_frame=on_frame)
         if f.sim is not None:
@@ -371,9 +374,10 @@ def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
     sim = f.sim
     if sim is not None and not sim.alive() and result.phase.value != "done":
         result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
+    steps = (f"companion {result.stats['process_cpu_per_step_us']:.0f} us CPU per control step" if result.samples
+             else "no control step")
     _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
-              f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion "
-              f"{result.stats['process_cpu_per_step_us']:.0f} us CPU per control step "
+              f"({result.sim_time / max(wall, 1e-9):.1f}x real time), {steps} "
               f"(busy {cpu / max(wall, 1e-9) * 100:.0f} % of the wall time)")
     return result
 
