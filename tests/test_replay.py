@@ -42,3 +42,19 @@ def test_frames_differing_only_in_the_sequence_number_are_the_same_command():
     assert a != b and _same_frame(a, b)
     other = mavlink.MAVLink_set_actuator_control_target_message(5, 0, 1, 1, [0.1, 0.0, 0.0, 0.6, 0, 0, 0, 0])
     assert not _same_frame(a, other.pack(new))
+
+
+def test_a_cut_short_log_replays_bit_for_bit_up_to_its_last_command(hover_log, tmp_path):
+    """A killed run's log (cut at any byte, as a crash leaves it) holds frames after its last recorded command:
+    what answered them is not in the file, so it is not compared, and every command it holds is reproduced."""
+    data = Path(hover_log).read_bytes()
+    tails = 0
+    for k in range(2, 9):
+        cut = tmp_path / f"cut_{k}.mcap"
+        cut.write_bytes(data[:len(data) * k // 10])
+        result = replay_log(cut)
+        assert result.cut_short and result.frames_compared > 0
+        assert result.bit_identical, (k, result.text())
+        assert "cut-short log holds" in result.text()
+        tails += result.beyond_log > 0
+    assert tails > 0  # some cuts fall between a measurement and its command: the case this guards

@@ -31,6 +31,8 @@ class ReplayResult:
     first_mismatch: int | None = None
     missing: int = 0
     extra: int = 0
+    beyond_log: int = 0  # a cut-short log: commands answering frames recorded after its last command
+    cut_short: bool = False  # truncated, or rebuilt by `spgc log recover` from a truncated file
     setpoint_diff: dict[str, tuple[float, float]] = field(default_factory=dict)  # name -> (RMS, peak)
 
     @property
@@ -44,11 +46,15 @@ class ReplayResult:
                     else "")]
         if self.missing or self.extra:
             lines.append(f"{self.missing} recorded commands were not reproduced, {self.extra} new ones were sent")
+        if self.beyond_log:
+            lines.append(f"{self.beyond_log} command(s) answered frames the log holds after its last command (the "
+                         "log is cut short: what was sent then is not in it): not compared")
         if self.setpoint_diff:
             lines.append("actuator command difference (new - recorded), RMS / max over the run:")
             for name, (rms, peak) in self.setpoint_diff.items():
                 lines.append(f"  {name:<8} {rms:.6f} / {peak:.6f}")
-        lines.append("verdict: BIT-IDENTICAL" if self.bit_identical else "verdict: commands differ")
+        held = f" (the {self.frames_compared} commands this cut-short log holds)" if self.cut_short else ""
+        lines.append(f"verdict: BIT-IDENTICAL{held}" if self.bit_identical else "verdict: commands differ")
         return "\n".join(lines)
 
 
@@ -71,8 +77,10 @@ class ReplayLink(MavlinkLink):
                     self._batches.append(batch)
                     batch = []
                 self.recorded_out.append(raw)
-        if batch:
+        if batch:  # frames after the last recorded command: what answered them is not in the log
             self._batches.append(batch)
+        self._tail = len(self._batches) - 1 if batch else None
+        self.sent_before_tail: int | None = None
         self._next = 0
         self.sent: list[bytes] = []
 
@@ -84,6 +92,8 @@ class ReplayLink(MavlinkLink):
     def receive(self, timeout: float) -> list:
         if self._next >= len(self._batches):
             raise ReplayFinished
+        if self._next == self._tail:
+            self.sent_before_tail = len(self.sent)
         out: list = []
         for raw in self._batches[self._next]:
             self._accept(self._parse(raw), out)
@@ -118,6 +128,7 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
     from spgc_drone.companion.flight import FlightOptions, FlightRunner
     from spgc_drone.control.config import controller_preset
     from spgc_drone.control.quad import SPGCQuadController
+    from spgc_drone.log.phases import recovered_from_crash
     from spgc_drone.log.reader import open_log
     from spgc_drone.mission import load_mission
     from spgc_drone.planning import plan_mission
@@ -149,6 +160,10 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
         runner.run()
     result = ReplayResult()
     rec, new = link.recorded_out, link.sent
+    result.cut_short = cut_short = bool(log.stopped) or recovered_from_crash(log.other_metadata) is not None
+    if cut_short and link.sent_before_tail is not None:
+        result.beyond_log = len(new) - link.sent_before_tail
+        new = new[:link.sent_before_tail]
     n = min(len(rec), len(new))
     result.frames_compared = n
     for i in range(n):
