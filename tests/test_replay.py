@@ -58,3 +58,19 @@ def test_a_cut_short_log_replays_bit_for_bit_up_to_its_last_command(hover_log, t
         assert "cut-short log holds" in result.text()
         tails += result.beyond_log > 0
     assert tails > 0  # some cuts fall between a measurement and its command: the case this guards
+
+
+def test_replay_of_an_arm_log_is_refused_in_one_line(tmp_path):
+    """The real CLI: an arm run's log (kind: arm) is not a flight to replay; it says so, exit 2, no traceback."""
+    import subprocess
+    import sys
+
+    spgc = [sys.executable, "-m", "spgc_drone"]
+    run = subprocess.run([*spgc, "arm", str(MISSIONS / "arm_task1.yaml"), "--duration", "0.2", "--log-dir",
+                          str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    (log,) = tmp_path.glob("*.mcap")
+    out = subprocess.run([*spgc, "replay", str(log)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert out.stderr.strip() == (f"spgc replay: {log}: the log of a robot-arm run (arm_task1, kind: arm); replay "
+                                  "rebuilds quadrotor flights, the logs `spgc fly` writes")

@@ -142,6 +142,9 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
         mfile = Path(tmp) / Path(meta.get("mission_path", "mission.yaml")).name
         mfile.write_text(text)
         mission = load_mission(mfile)
+    if mission.kind != "quadrotor":
+        raise ValueError(f"{path}: the log of a robot-arm run ({mission.name}, kind: {mission.kind}); replay "
+                         "rebuilds quadrotor flights, the logs `spgc fly` writes")
     plan = plan_mission(mission)
     mode = ControlMode(meta.get("controller_mode", mission.controller.mode))
     recorded_preset = meta.get("controller_preset", mission.controller.preset)
