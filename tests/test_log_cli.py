@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from spgc_drone.cli import main
 from spgc_drone.log.synthetic import write_synthetic_run
 
@@ -44,3 +46,18 @@ def test_compare_and_export(tmp_path, capsys):
     assert main(["log", "export", str(a.path), "-o", str(tmp_path / "exp")]) == 0
     out = capsys.readouterr().out
     assert "frames)" in out and (tmp_path / "exp" / "truth.csv").exists()
+
+
+def test_compare_with_an_incomplete_run_exits_5_as_its_help_says(tmp_path, capsys):
+    good = write_synthetic_run(tmp_path, 0.4, name="good")
+    data = good.path.read_bytes()
+    cut = tmp_path / "cut" / "cut.mcap"
+    cut.parent.mkdir()
+    cut.write_bytes(data[: len(data) // 2])  # a killed run: INCOMPLETE, never PASS
+    assert main(["log", "compare", str(good.path), str(cut)]) == 5
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(["log", "--help"])
+    listed = " ".join(capsys.readouterr().out.split())  # argparse wraps the help: compare it word by word
+    assert "compare two or more runs side by side; exit status 1 if any failed, else 5 if any is incomplete" in listed
+    assert "report safety and performance report; exit status 0 PASS, 1 FAIL, 5 INCOMPLETE" in listed

@@ -175,14 +175,15 @@ def register(subparsers) -> None:
     )
     sub = log.add_subparsers(dest="log_command", metavar="SUBCOMMAND", required=True)
     _add_info(sub, "info", "topics, counts, duration, metadata of a log")
-    _add_report(sub, "report", "safety and performance report; exit status 1 if the run broke its guarantee")
+    _add_report(sub, "report", "safety and performance report; exit status 0 PASS, 1 FAIL, 5 INCOMPLETE")
     p = sub.add_parser("plot", help="PNG figures: errors against bounds, tracking, top/side views, inputs")
     p.add_argument("log")
     p.add_argument("-o", "--out", help="output directory (default: next to the log, named after it)")
     p.add_argument("--foxglove-layout", metavar="FILE",
                    help="also write a Foxglove layout JSON: the 3-D scene, e against its bounds, the events")
     p.set_defaults(func=cmd_plot)
-    p = sub.add_parser("compare", help="two or more runs side by side")
+    p = sub.add_parser("compare", help="two or more runs side by side; exit status 1 if any failed, else 5 if any "
+                                       "is incomplete")
     p.add_argument("logs", nargs="+")
     p.add_argument("--labels", help="comma-separated names, one per log")
     p.add_argument("--plot", metavar="PNG", help="also draw the errors of all runs into this file")
