@@ -1,5 +1,6 @@
 """The flags `spgc fly --help` names are the ones it takes: every controller preset, every registry controller,
-and a name it does not know refused as a usage error before anything is planned (the real CLI, a subprocess)."""
+a name it does not know and flags that exclude each other refused as usage errors before anything is planned
+(the real CLI, a subprocess)."""
 
 from __future__ import annotations
 
@@ -38,3 +39,14 @@ def test_an_unknown_controller_is_a_usage_error_before_the_plan(tmp_path):
     assert "argument --controller: expected one of" in out.stderr and "'nope'" in out.stderr
     assert "Traceback" not in out.stderr and "plan:" not in out.stdout
     assert list(tmp_path.iterdir()) == []
+
+
+def test_flags_that_exclude_each_other_are_refused_before_the_plan(tmp_path):
+    for flags, says in ((["--realtime", "--lockstep"], "--realtime and --lockstep exclude each other"),
+                        (["--inprocess", "--realtime"], "--inprocess and --realtime exclude each other"),
+                        (["--inprocess", "--connect", "udpin://127.0.0.1:14550"],
+                         "--inprocess and --connect exclude each other")):
+        out = _run("fly", str(HOVER), *flags, "--log-dir", str(tmp_path))
+        assert out.returncode == 2, (flags, out.stdout[-300:])
+        assert out.stderr.startswith(f"spgc fly: {says}") and "Traceback" not in out.stderr
+        assert "plan:" not in out.stdout and list(tmp_path.iterdir()) == []

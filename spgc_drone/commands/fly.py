@@ -58,6 +58,16 @@ def _sim_args(args) -> tuple[str, ...]:
     return tuple(out)
 
 
+def _exclusive(args) -> str | None:
+    """Two flags that cannot go together, and why (a usage error before anything is planned)."""
+    for a, b, why in (("realtime", "lockstep", ""),
+                      ("inprocess", "realtime", " (the in-process simulator is step-locked)"),
+                      ("inprocess", "connect", " (--inprocess runs the bundled simulator in this process)")):
+        if getattr(args, a) and getattr(args, b):
+            return f"--{a} and --{b} exclude each other{why}"
+    return None
+
+
 def fly(args) -> int:
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
@@ -65,8 +75,9 @@ def fly(args) -> int:
         if value is not None and not (math.isfinite(value) and value > 0):
             print(f"spgc fly: {flag}: expected a positive number of seconds, found {value}", file=sys.stderr)
             return 2
-    if args.realtime and args.lockstep:
-        print("spgc fly: --realtime and --lockstep exclude each other", file=sys.stderr)
+    problem = _exclusive(args)
+    if problem:
+        print(f"spgc fly: {problem}", file=sys.stderr)
         return 2
     lockstep = False if args.realtime else (True if args.lockstep else None)
     sim_args = _sim_args(args)
