@@ -61,3 +61,16 @@ def test_compare_with_an_incomplete_run_exits_5_as_its_help_says(tmp_path, capsy
     listed = " ".join(capsys.readouterr().out.split())  # argparse wraps the help: compare it word by word
     assert "compare two or more runs side by side; exit status 1 if any failed, else 5 if any is incomplete" in listed
     assert "report safety and performance report; exit status 0 PASS, 1 FAIL, 5 INCOMPLETE" in listed
+
+
+def test_export_of_a_topic_the_log_lacks_is_refused_naming_it(tmp_path, capsys):
+    src = write_synthetic_run(tmp_path, 0.3, mavlink=False)
+    out = tmp_path / "csv"
+    assert main(["log", "export", str(src.path), "--format", "csv", "--topics", "/control/position,/nope",
+                 "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--topics: no topic '/nope' in this log; it has " in err and "/control/position" in err
+    assert not out.exists()  # nothing half-written
+    assert main(["log", "export", str(src.path), "--format", "csv", "--topics", "/control/position",
+                 "-o", str(out)]) == 0
+    assert [p.name for p in out.iterdir()] == ["control_position.csv"]

@@ -134,6 +134,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else run.path.with_suffix("")
     if args.format in ("csv", "all"):
         topics = args.topics.split(",") if args.topics else None
+        unknown = [t for t in topics or () if t not in run.topics]
+        if unknown:  # a typo'd topic would otherwise export nothing for it, and say nothing
+            raise ValueError(f"{run.path}: --topics: no topic {', '.join(map(repr, unknown))} in this log; it has "
+                             + ", ".join(run.topics))
         for p in export_csv(run, out, topics):
             print(p)
     if args.format in ("tlog", "all"):
