@@ -39,7 +39,8 @@ def plan_command(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if mission.kind != "quadrotor":
-        print(f"{mission.path}: kind: expected 'quadrotor' for spgc plan, found {mission.kind!r}", file=sys.stderr)
+        print(f"error: {mission.path}: kind: expected 'quadrotor' for spgc plan, found '{mission.kind}' (`spgc arm` "
+              "runs an arm case)", file=sys.stderr)
         return 2
     if args.eps is not None:
         e = np.full(3, args.eps)

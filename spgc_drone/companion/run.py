@@ -212,6 +212,12 @@ def _fly_arm(req: FlyRequest, mission: Mission) -> FlyOutcome:
         return FlyOutcome(ExitCode.BAD_MISSION, problem)
     arm = run_arm_mission(req.mission, log_dir=req.log_dir or mission.logging.dir,
                           say=(lambda *_: None) if req.quiet else print)
+    if arm.metrics is not None:  # the table `spgc arm` prints, and the verdict line it stands for
+        from spgc_drone.arm.metrics import HEADER
+
+        print(f"{HEADER}\n{arm.metrics.row(arm.mission.name)}", flush=True)
+    if req.quiet and arm.log_path is not None:
+        print(f"log: {arm.log_path}", flush=True)
     return FlyOutcome(ExitCode.OK if arm.ok else ExitCode.BROKEN, "", arm.log_path)
 
 
