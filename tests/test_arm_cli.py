@@ -39,3 +39,16 @@ def test_arm_errors_go_to_stderr(tmp_path):
     out = _run("arm", str(tmp_path / "missing.yaml"))
     assert out.returncode == 2 and out.stdout == ""
     assert out.stderr.startswith(f"error: {tmp_path / 'missing.yaml'}: ") and "Traceback" not in out.stderr
+
+
+def test_fly_on_an_arm_mission_whose_region_fails_its_certificate_exits_3_refused(tmp_path):
+    text = (MISSIONS / "arm_task1.yaml").read_text()
+    tight = text.replace("bounds: {lo: [1.55, -0.55], hi: [2.65, 0.55]}",
+                         "bounds: {lo: [1.85, -0.25], hi: [2.35, 0.25]}")
+    assert tight != text
+    mission = tmp_path / "arm_tight.yaml"
+    mission.write_text(tight)
+    out = _run("fly", str(mission), "--log-dir", str(tmp_path / "logs"))
+    assert out.returncode == 3  # as a drone's refused plan: nothing was run
+    assert out.stderr.startswith("spgc fly: arm_task1: refused before the run: collision possible")
+    assert list((tmp_path / "logs").glob("*.mcap")) == []

@@ -218,6 +218,8 @@ def _fly_arm(req: FlyRequest, mission: Mission) -> FlyOutcome:
         print(f"{HEADER}\n{arm.metrics.row(arm.mission.name)}", flush=True)
     if req.quiet and arm.log_path is not None:
         print(f"log: {arm.log_path}", flush=True)
+    if not arm.certified:  # refused before the run, as a drone's refused plan
+        return FlyOutcome(ExitCode.REFUSED, f"{mission.name}: refused before the run: {arm.certificate_text}")
     return FlyOutcome(ExitCode.OK if arm.ok else ExitCode.BROKEN, "", arm.log_path)
 
 
