@@ -128,10 +128,20 @@ def run(quick: bool = False) -> list[dict]:
         return rows_for(path, seconds)
 
 
-if __name__ == "__main__":
-    if len(sys.argv) > 2 and sys.argv[1] == "--file":  # measure an existing log: --file LOG SECONDS
-        rows = rows_for(Path(sys.argv[2]), float(sys.argv[3]))
-    else:
-        rows = run(quick="--quick" in sys.argv)
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m spgc_drone.bench.logread",
+                                description="Read a long log with spgc log report, info, plot and compare; "
+                                            "one row per measurement (writes a 30-minute log first, unless --file).")
+    p.add_argument("--file", nargs=2, metavar=("LOG", "SECONDS"), help="measure an existing log of SECONDS")
+    p.add_argument("--quick", action="store_true", help="a 60 s log instead of 30 minutes")
+    args = p.parse_args(argv)
+    rows = rows_for(Path(args.file[0]), float(args.file[1])) if args.file else run(quick=args.quick)
     for row in rows:
         print(row)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

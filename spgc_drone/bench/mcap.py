@@ -309,8 +309,19 @@ def run(quick: bool = False) -> list[dict]:
     return rows
 
 
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m spgc_drone.bench.mcap",
+                                description="The MCAP recorder's and reader's speed; one row per measurement.")
+    p.add_argument("--quick", action="store_true", help="shorter runs (noisier figures)")
+    args = p.parse_args(argv)
+    for row in run(quick=args.quick):
+        print(row)
+    return 0
+
+
 if __name__ == "__main__":
     import sys
 
-    for row in run(quick="--quick" in sys.argv):
-        print(row)
+    sys.exit(main())
