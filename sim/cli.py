@@ -220,8 +220,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         host, port = server.address
         mode = "lockstep" if args.lockstep else "real time"
+        to = "the peers that send to it (--no-remote)" if args.no_remote else f"{args.remote[0]}:{args.remote[1]}"
         print(
-            f"sim: sysid {args.sysid} on udp {host}:{port} -> {args.remote[0]}:{args.remote[1]} ({mode}, "
+            f"sim: sysid {args.sysid} on udp {host}:{port} -> {to} ({mode}, "
             f"{server.ap.sim_config.rate_hz:g} Hz physics)",
             flush=True,
         )
