@@ -155,6 +155,7 @@ def load_campaign(path) -> CampaignSpec:
     nodes = {name: v for name, _, v in items(root, src, "")}
     _check_top(spec, nodes, src)
     _check_values(spec, nodes, src)
+    _check_geometry(spec, nodes, src)
     return replace(spec, text=text, path=src)
 
 
@@ -209,6 +210,22 @@ def _check_values(spec: CampaignSpec, nodes: dict, src: str) -> None:
         if not (rate > 0 and abs(hold - round(hold)) < 1e-9 and hold >= 1):
             fail(src, unc.get("control_rate_hz"), "uncertainty.control_rate_hz",
                  f"rates that divide physics_rate_hz = {spec.physics_rate_hz:g} Hz", f"{rate:g} Hz")
+
+
+def _check_geometry(spec: CampaignSpec, nodes: dict, src: str) -> None:
+    """eps > 0 on every value it can take, and start and goal inside the world box: else every case would fail
+    in code or be refused, and the campaign would say so only in its rows."""
+    eps = (spec.eps.lo,) if isinstance(spec.eps, Range) else _choices(spec.eps)
+    if not all(math.isfinite(e) and e > 0 for e in eps):
+        fail(src, nodes.get("eps"), "eps", "bounds > 0 m (one number, a list, or {lo, hi})")
+    w = spec.world
+    world = {name: v for name, _, v in items(nodes["world"], src, "world")} if "world" in nodes else {}
+    for key in ("start", "goal"):
+        p = np.asarray(getattr(w, key), float)
+        if not (np.all(p > np.asarray(w.bounds_lo)) and np.all(p < np.asarray(w.bounds_hi))):
+            fail(src, world.get(key, nodes.get("world")), f"world.{key}",
+                 f"a point inside the world box (NED {list(w.bounds_lo)} .. {list(w.bounds_hi)})",
+                 f"{[float(v) for v in p]}")
 
 
 def _choices(value: Value) -> tuple[float, ...]:
