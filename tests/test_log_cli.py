@@ -74,3 +74,12 @@ def test_export_of_a_topic_the_log_lacks_is_refused_naming_it(tmp_path, capsys):
     assert main(["log", "export", str(src.path), "--format", "csv", "--topics", "/control/position",
                  "-o", str(out)]) == 0
     assert [p.name for p in out.iterdir()] == ["control_position.csv"]
+
+
+def test_info_lines_its_values_up_in_one_column(tmp_path, capsys):
+    src = write_synthetic_run(tmp_path, 0.3, mavlink=False)
+    assert main(["log", "info", str(src.path)]) == 0
+    head = capsys.readouterr().out.split("\n\n")[0].splitlines()  # the key-value block before the topic table
+    assert len(head) >= 4 and head[0].startswith("file ")
+    columns = {len(line) - len(line.split(maxsplit=1)[1]) for line in head}
+    assert len(columns) == 1, head

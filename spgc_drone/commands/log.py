@@ -55,17 +55,17 @@ def _guarded(fn):
 def cmd_info(args: argparse.Namespace) -> int:
     run = _open(args.log)
     meta = run.metadata
-    print(f"file       {run.path}")
-    print(f"state      {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (see spgc log recover)'}")
+    print(f"file           {run.path}")
+    print(f"state          {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (see spgc log recover)'}")
     print(
-        f"time       {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
+        f"time           {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
         f"{run.message_count} messages in {run.chunks} chunks"
     )
     for key in ("name", "mission_name", "kind", "seed", "code_revision", "wall_start_utc", "mission_path"):
         if key in meta:
-            print(f"{key:<10} {meta[key]}")
+            print(f"{key:<14} {meta[key]}")
     if "packages" in meta:
-        print("packages   " + ", ".join(f"{k} {v}" for k, v in meta["packages"].items()))
+        print("packages       " + ", ".join(f"{k} {v}" for k, v in meta["packages"].items()))
     print(f"\n{'topic':<22} {'schema':<34} {'messages':>9} {'rate Hz':>8}")
     for info in run.topics.values():
         rate = info.count / run.duration if run.duration > 0 else 0.0
