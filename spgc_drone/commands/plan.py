@@ -91,14 +91,21 @@ def bound_summary(mission, plan) -> str:
             f"(tightest axis and side: median {median:.3f} m), {b.message}")
 
 
+def _shown(v, digits: int = 3) -> list[float]:
+    """A vector as printed: rounded (an eps from the envelope search has 17 digits) and without -0.0."""
+    import numpy as np
+
+    return (np.round(np.asarray(v, float), digits) + 0.0).tolist()
+
+
 def summary(mission, plan) -> str:
     t = plan.timings
     lo, hi = plan.tube_margin_lo, plan.tube_margin_hi
     rows = [
         f"mission      {mission.name}  ({mission.path})",
-        f"world        {len(plan.world.obstacles)} obstacles, box {plan.world.bounds_lo.tolist()} .. "
-        f"{plan.world.bounds_hi.tolist()} (NED)",
-        f"eps          lo {plan.eps_lo.tolist()}  hi {plan.eps_hi.tolist()} m, d_q {plan.d_q} m",
+        f"world        {len(plan.world.obstacles)} obstacles, box {_shown(plan.world.bounds_lo)} .. "
+        f"{_shown(plan.world.bounds_hi)} (NED)",
+        f"eps          lo {_shown(plan.eps_lo, 5)}  hi {_shown(plan.eps_hi, 5)} m, d_q {plan.d_q} m",
         f"reference    {plan.reference.ctrl.shape[0]} segments, length {plan.length:.2f} m, "
         f"duration {plan.duration:.2f} s (grid {plan.grid} m, clearance {plan.clearance:.2f} m)",
         "tube margin  min over t of k - eps per axis (m): "
