@@ -1,5 +1,6 @@
 """`spgc fly --connect URL` where nothing answers: it says what it waits for and how long, and ends saying that no
-autopilot answered (not that telemetry was lost, which it never had), with no figures of steps it never took."""
+autopilot answered (not that telemetry was lost, which it never had), with no figures of steps it never took;
+what it printed before, the whole flight's line, reads as a person writes it (no -0.0)."""
 
 from __future__ import annotations
 
@@ -27,3 +28,4 @@ def test_connect_to_a_port_nothing_listens_on_says_no_autopilot_answered(tmp_pat
     assert out.error.startswith("no autopilot answered in 1.0 s") and "telemetry lost" not in out.error
     assert f"connecting to {url}: waiting up to 1 s for the autopilot" in printed
     assert "no control step" in printed and "us CPU per control step" not in printed
+    assert "descent to the landing spot [5.0, 6.0, 0.0])" in printed  # the floor is z = 0.0, not -0.0

@@ -250,7 +250,7 @@ def _plan(req: FlyRequest, f: _Flight) -> None:
               f"{(time.perf_counter() - t0) * 1e3:.0f} ms")
     columns = min(flight_plan.climb_certificate.min_margin, flight_plan.descent_certificate.min_margin)
     _say(req, f"whole flight: {flight_plan.duration:.1f} s (climb, capture, track, hold, descent to the landing "
-              f"spot {np.round(flight_plan.landing_spot, 2).tolist()}), take-off and landing columns certified "
+              f"spot {(np.round(flight_plan.landing_spot, 2) + 0.0).tolist()}), take-off and landing columns certified "
               f"(margin >= {columns:.3f} m)")
     if f.bound is not None:
         lo, hi = f.bound.track_min(flight_plan.tracking_start, flight_plan.tracking_end)
