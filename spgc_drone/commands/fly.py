@@ -75,15 +75,15 @@ def fly(args) -> int:
         if value is not None and not (math.isfinite(value) and value > 0):
             print(f"spgc fly: {flag}: expected a positive number of seconds, found {value}", file=sys.stderr)
             return 2
-    problem = _exclusive(args)
-    if problem:
-        print(f"spgc fly: {problem}", file=sys.stderr)
-        return 2
     lockstep = False if args.realtime else (True if args.lockstep else None)
     sim_args = _sim_args(args)
     if sim_args and (not args.realtime or args.connect or args.inprocess):
         print("spgc fly: --telemetry-rate, --telemetry-jitter and --latency set the bundled simulator's "
               "real-time link: they need --realtime (and no --connect or --inprocess)", file=sys.stderr)
+        return 2
+    problem = _exclusive(args)  # after the stream flags: their message names what the user added
+    if problem:
+        print(f"spgc fly: {problem}", file=sys.stderr)
         return 2
     if sim_args:
         from argparse import Namespace
