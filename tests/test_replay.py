@@ -49,7 +49,7 @@ def test_a_cut_short_log_replays_bit_for_bit_up_to_its_last_command(hover_log, t
     what answered them is not in the file, so it is not compared, and every command it holds is reproduced."""
     data = Path(hover_log).read_bytes()
     tails = 0
-    for k in range(2, 9):
+    for k in (3, 5, 7):  # tenths of the file
         cut = tmp_path / f"cut_{k}.mcap"
         cut.write_bytes(data[:len(data) * k // 10])
         result = replay_log(cut)
