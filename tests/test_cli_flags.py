@@ -21,16 +21,17 @@ def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*SPGC, *args], capture_output=True, text=True, timeout=120, env=env)
 
 
-def _help_of(flag: str) -> str:
-    out = _run("fly", "--help")
+def _help_of(flag: str, command: str = "fly") -> str:
+    out = _run(command, "--help")
     assert out.returncode == 0, out.stderr
     return next(line for line in out.stdout.splitlines() if line.strip().startswith(flag))
 
 
-def test_fly_help_names_every_preset_and_every_controller():
+def test_fly_and_demo_help_name_every_preset_and_fly_every_controller():
     presets, controllers = _help_of("--preset"), _help_of("--controller")
     assert [p for p in PRESETS if p not in presets] == []
     assert [c for c in CONTROLLERS if c not in controllers] == []
+    assert [p for p in PRESETS if p not in _help_of("--preset", "demo")] == []
 
 
 def test_an_unknown_controller_is_a_usage_error_before_the_plan(tmp_path):

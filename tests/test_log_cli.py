@@ -83,3 +83,12 @@ def test_info_lines_its_values_up_in_one_column(tmp_path, capsys):
     assert len(head) >= 4 and head[0].startswith("file ")
     columns = {len(line) - len(line.split(maxsplit=1)[1]) for line in head}
     assert len(columns) == 1, head
+
+
+@pytest.mark.parametrize("command", ["plot", "export"])
+def test_an_output_folder_that_is_a_file_is_named_as_such(tmp_path, capsys, command):
+    src = write_synthetic_run(tmp_path, 0.3, mavlink=False)
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    assert main(["log", command, str(src.path), "-o", str(a_file)]) == 2
+    assert capsys.readouterr().err == f"spgc: {a_file}: -o: expected a folder for the files, found a file\n"

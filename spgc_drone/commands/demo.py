@@ -5,12 +5,13 @@ from __future__ import annotations
 import sys
 
 from spgc_drone.commands.flags import preset
+from spgc_drone.control.config import PRESETS
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("demo", help="fly one controller acceptance case in-process and print the report")
     p.add_argument("--case", default="nominal", help="case name (see --list)")
-    p.add_argument("--preset", default="default", type=preset, help="controller preset: default, paper, no-barrier")
+    p.add_argument("--preset", default="default", type=preset, help=f"controller preset: {', '.join(PRESETS)}")
     p.add_argument("--list", action="store_true", help="list the cases and exit")
     p.set_defaults(func=demo)
     a = subparsers.add_parser("ablation", help="barrier on / off / paper gains on the acceptance and stress cases")

@@ -51,6 +51,14 @@ def _guarded(fn):
     return run
 
 
+def _out_dir(args: argparse.Namespace, run) -> Path:
+    """-o, or the folder next to the log named after it: a folder to write into, not a file."""
+    out = Path(args.out) if args.out else run.path.with_suffix("")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: -o: expected a folder for the files, found a file")
+    return out
+
+
 @_guarded
 def cmd_info(args: argparse.Namespace) -> int:
     run = _open(args.log)
@@ -92,7 +100,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from spgc_drone.log.plots import plot_run
 
     run = _open(args.log)
-    out = Path(args.out) if args.out else run.path.with_suffix("")
+    out = _out_dir(args, run)
     for p in plot_run(run, out):
         print(p)
     if args.foxglove_layout:
@@ -131,7 +139,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from spgc_drone.log.export import export_csv, export_tlog
 
     run = _open(args.log)
-    out = Path(args.out) if args.out else run.path.with_suffix("")
+    out = _out_dir(args, run)
     if args.format in ("csv", "all"):
         topics = args.topics.split(",") if args.topics else None
         unknown = [t for t in topics or () if t not in run.topics]
