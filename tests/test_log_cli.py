@@ -92,3 +92,15 @@ def test_an_output_folder_that_is_a_file_is_named_as_such(tmp_path, capsys, comm
     a_file.write_text("")
     assert main(["log", command, str(src.path), "-o", str(a_file)]) == 2
     assert capsys.readouterr().err == f"spgc: {a_file}: -o: expected a folder for the files, found a file\n"
+
+
+def test_export_of_a_log_that_holds_no_message_writes_nothing_and_says_so(tmp_path, capsys):
+    src = write_synthetic_run(tmp_path, 0.3, mavlink=True)
+    stub = tmp_path / "stub" / "stub.mcap"
+    stub.parent.mkdir()
+    stub.write_bytes(src.path.read_bytes()[:100])  # killed before its first chunk
+    out = tmp_path / "out"
+    assert main(["log", "export", str(stub), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"spgc: {stub}: nothing to export: the log holds no messages; the log is truncated: ")
+    assert not out.exists()

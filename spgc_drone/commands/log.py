@@ -140,6 +140,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     run = _open(args.log)
     out = _out_dir(args, run)
+    if run.message_count == 0:  # as plot and recover: no empty files for a log that holds nothing
+        why = "" if run.complete else f"; the log is truncated: {run.stopped}"
+        raise ValueError(f"{run.path}: nothing to export: the log holds no messages{why}")
     if args.format in ("csv", "all"):
         topics = args.topics.split(",") if args.topics else None
         unknown = [t for t in topics or () if t not in run.topics]
