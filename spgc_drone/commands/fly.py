@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 import sys
 
-from spgc_drone.commands.flags import fraction, mavlink_url, preset
-from spgc_drone.control.config import ControlMode
+from spgc_drone.commands.flags import controller_name, fraction, mavlink_url, preset
+from spgc_drone.control.config import PRESETS, ControlMode
 
 
 def register(subparsers) -> None:
@@ -23,10 +23,10 @@ def register(subparsers) -> None:
     p.add_argument("--mode", choices=[m.value for m in ControlMode], default=None,
                    help="how to command the autopilot (default: the mission's controller.mode)")
     p.add_argument("--preset", default=None, type=preset,
-                   help="controller preset (default, paper, no-barrier, attitude)")
-    p.add_argument("--controller", default=None, metavar="NAME",
+                   help=f"controller preset ({', '.join(PRESETS)})")
+    p.add_argument("--controller", default=None, metavar="NAME", type=controller_name,
                    help="a registry controller in torque mode instead of the mission's SP-PGC "
-                        "(spgc, spgc-no-barrier, spgc-paper, px4, se3)")
+                        "(spgc, spgc-no-barrier, spgc-paper, px4, se3, indi, px4-tuned, se3-tuned, indi-tuned)")
     p.add_argument("--log-dir", default=None, help="where to write the MCAP log (default: the mission's)")
     p.add_argument("--safety-response", choices=["log", "hold", "land"], default="log",
                    help="what a violated or predicted violation triggers (default: log it)")
@@ -58,6 +58,16 @@ def _sim_args(args) -> tuple[str, ...]:
     return tuple(out)
 
 
+def _exclusive(args) -> str | None:
+    """Two flags that cannot go together, and why (a usage error before anything is planned)."""
+    for a, b, why in (("realtime", "lockstep", ""),
+                      ("inprocess", "realtime", " (the in-process simulator is step-locked)"),
+                      ("inprocess", "connect", " (--inprocess runs the bundled simulator in this process)")):
+        if getattr(args, a) and getattr(args, b):
+            return f"--{a} and --{b} exclude each other{why}"
+    return None
+
+
 def fly(args) -> int:
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
@@ -65,14 +75,15 @@ def fly(args) -> int:
         if value is not None and not (math.isfinite(value) and value > 0):
             print(f"spgc fly: {flag}: expected a positive number of seconds, found {value}", file=sys.stderr)
             return 2
-    if args.realtime and args.lockstep:
-        print("spgc fly: --realtime and --lockstep exclude each other", file=sys.stderr)
-        return 2
     lockstep = False if args.realtime else (True if args.lockstep else None)
     sim_args = _sim_args(args)
     if sim_args and (not args.realtime or args.connect or args.inprocess):
         print("spgc fly: --telemetry-rate, --telemetry-jitter and --latency set the bundled simulator's "
               "real-time link: they need --realtime (and no --connect or --inprocess)", file=sys.stderr)
+        return 2
+    problem = _exclusive(args)  # after the stream flags: their message names what the user added
+    if problem:
+        print(f"spgc fly: {problem}", file=sys.stderr)
         return 2
     if sim_args:
         from argparse import Namespace

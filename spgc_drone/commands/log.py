@@ -51,21 +51,29 @@ def _guarded(fn):
     return run
 
 
+def _out_dir(args: argparse.Namespace, run) -> Path:
+    """-o, or the folder next to the log named after it: a folder to write into, not a file."""
+    out = Path(args.out) if args.out else run.path.with_suffix("")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: -o: expected a folder for the files, found a file")
+    return out
+
+
 @_guarded
 def cmd_info(args: argparse.Namespace) -> int:
     run = _open(args.log)
     meta = run.metadata
-    print(f"file       {run.path}")
-    print(f"state      {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (see spgc log recover)'}")
+    print(f"file           {run.path}")
+    print(f"state          {'complete' if run.complete else 'TRUNCATED: ' + run.stopped + ' (see spgc log recover)'}")
     print(
-        f"time       {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
+        f"time           {run.start_time:.3f} - {run.end_time:.3f} s ({run.duration:.3f} s), "
         f"{run.message_count} messages in {run.chunks} chunks"
     )
     for key in ("name", "mission_name", "kind", "seed", "code_revision", "wall_start_utc", "mission_path"):
         if key in meta:
-            print(f"{key:<10} {meta[key]}")
+            print(f"{key:<14} {meta[key]}")
     if "packages" in meta:
-        print("packages   " + ", ".join(f"{k} {v}" for k, v in meta["packages"].items()))
+        print("packages       " + ", ".join(f"{k} {v}" for k, v in meta["packages"].items()))
     print(f"\n{'topic':<22} {'schema':<34} {'messages':>9} {'rate Hz':>8}")
     for info in run.topics.values():
         rate = info.count / run.duration if run.duration > 0 else 0.0
@@ -92,7 +100,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from spgc_drone.log.plots import plot_run
 
     run = _open(args.log)
-    out = Path(args.out) if args.out else run.path.with_suffix("")
+    out = _out_dir(args, run)
     for p in plot_run(run, out):
         print(p)
     if args.foxglove_layout:
@@ -131,9 +139,16 @@ def cmd_export(args: argparse.Namespace) -> int:
     from spgc_drone.log.export import export_csv, export_tlog
 
     run = _open(args.log)
-    out = Path(args.out) if args.out else run.path.with_suffix("")
+    out = _out_dir(args, run)
+    if run.message_count == 0:  # as plot and recover: no empty files for a log that holds nothing
+        why = "" if run.complete else f"; the log is truncated: {run.stopped}"
+        raise ValueError(f"{run.path}: nothing to export: the log holds no messages{why}")
     if args.format in ("csv", "all"):
         topics = args.topics.split(",") if args.topics else None
+        unknown = [t for t in topics or () if t not in run.topics]
+        if unknown:  # a typo'd topic would otherwise export nothing for it, and say nothing
+            raise ValueError(f"{run.path}: --topics: no topic {', '.join(map(repr, unknown))} in this log; it has "
+                             + ", ".join(run.topics))
         for p in export_csv(run, out, topics):
             print(p)
     if args.format in ("tlog", "all"):
@@ -175,14 +190,15 @@ def register(subparsers) -> None:
     )
     sub = log.add_subparsers(dest="log_command", metavar="SUBCOMMAND", required=True)
     _add_info(sub, "info", "topics, counts, duration, metadata of a log")
-    _add_report(sub, "report", "safety and performance report; exit status 1 if the run broke its guarantee")
+    _add_report(sub, "report", "safety and performance report; exit status 0 PASS, 1 FAIL, 5 INCOMPLETE")
     p = sub.add_parser("plot", help="PNG figures: errors against bounds, tracking, top/side views, inputs")
     p.add_argument("log")
     p.add_argument("-o", "--out", help="output directory (default: next to the log, named after it)")
     p.add_argument("--foxglove-layout", metavar="FILE",
                    help="also write a Foxglove layout JSON: the 3-D scene, e against its bounds, the events")
     p.set_defaults(func=cmd_plot)
-    p = sub.add_parser("compare", help="two or more runs side by side")
+    p = sub.add_parser("compare", help="two or more runs side by side; exit status 1 if any failed, else 5 if any "
+                                       "is incomplete")
     p.add_argument("logs", nargs="+")
     p.add_argument("--labels", help="comma-separated names, one per log")
     p.add_argument("--plot", metavar="PNG", help="also draw the errors of all runs into this file")

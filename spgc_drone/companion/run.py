@@ -212,6 +212,14 @@ def _fly_arm(req: FlyRequest, mission: Mission) -> FlyOutcome:
         return FlyOutcome(ExitCode.BAD_MISSION, problem)
     arm = run_arm_mission(req.mission, log_dir=req.log_dir or mission.logging.dir,
                           say=(lambda *_: None) if req.quiet else print)
+    if arm.metrics is not None:  # the table `spgc arm` prints, and the verdict line it stands for
+        from spgc_drone.arm.metrics import HEADER
+
+        print(f"{HEADER}\n{arm.metrics.row(arm.mission.name)}", flush=True)
+    if req.quiet and arm.log_path is not None:
+        print(f"log: {arm.log_path}", flush=True)
+    if not arm.certified:  # refused before the run, as a drone's refused plan
+        return FlyOutcome(ExitCode.REFUSED, f"{mission.name}: refused before the run: {arm.certificate_text}")
     return FlyOutcome(ExitCode.OK if arm.ok else ExitCode.BROKEN, "", arm.log_path)
 
 
@@ -242,7 +250,7 @@ def _plan(req: FlyRequest, f: _Flight) -> None:
               f"{(time.perf_counter() - t0) * 1e3:.0f} ms")
     columns = min(flight_plan.climb_certificate.min_margin, flight_plan.descent_certificate.min_margin)
     _say(req, f"whole flight: {flight_plan.duration:.1f} s (climb, capture, track, hold, descent to the landing "
-              f"spot {np.round(flight_plan.landing_spot, 2).tolist()}), take-off and landing columns certified "
+              f"spot {(np.round(flight_plan.landing_spot, 2) + 0.0).tolist()}), take-off and landing columns certified "
               f"(margin >= {columns:.3f} m)")
     if f.bound is not None:
         lo, hi = f.bound.track_min(flight_plan.tracking_start, flight_plan.tracking_end)
@@ -333,6 +341,9 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
         f.sim = start_sim(f.mission, lockstep=f.lockstep, extra=list(req.sim_args) + epoch)
         url = f.sim.url
         _say(req, f"simulator started ({'lockstep' if f.lockstep else 'real time'}), companion on {url}")
+    else:  # an autopilot already running, or nothing there: say what is awaited, and for how long
+        assert f.options is not None
+        _say(req, f"connecting to {url}: waiting up to {f.options.connect_timeout:.0f} s for the autopilot")
     try:
         f.link = MavlinkLink(url, on_frame=on_frame)
         if f.sim is not None:
@@ -371,9 +382,10 @@ def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
     sim = f.sim
     if sim is not None and not sim.alive() and result.phase.value != "done":
         result.reason = f"the simulator exited (code {sim.process.returncode}) mid-flight; {result.reason}"
+    steps = (f"companion {result.stats['process_cpu_per_step_us']:.0f} us CPU per control step" if result.samples
+             else "no control step")
     _say(req, f"flight: {result.reason}; {result.sim_time:.1f} s of sim time in {wall:.1f} s wall "
-              f"({result.sim_time / max(wall, 1e-9):.1f}x real time), companion "
-              f"{result.stats['process_cpu_per_step_us']:.0f} us CPU per control step "
+              f"({result.sim_time / max(wall, 1e-9):.1f}x real time), {steps} "
               f"(busy {cpu / max(wall, 1e-9) * 100:.0f} % of the wall time)")
     return result
 
