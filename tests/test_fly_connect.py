@@ -1,6 +1,7 @@
 """`spgc fly --connect URL` where nothing answers: it says what it waits for and how long, and ends saying that no
 autopilot answered (not that telemetry was lost, which it never had), with no figures of steps it never took;
-what it printed before, the whole flight's line, reads as a person writes it (no -0.0)."""
+what it printed before, the whole flight's line, reads as a person writes it (no -0.0), and its report says
+nothing was flown (no segment in the air) and gives no PASS."""
 
 from __future__ import annotations
 
@@ -29,3 +30,6 @@ def test_connect_to_a_port_nothing_listens_on_says_no_autopilot_answered(tmp_pat
     assert f"connecting to {url}: waiting up to 1 s for the autopilot" in printed
     assert "no control step" in printed and "us CPU per control step" not in printed
     assert "descent to the landing spot [5.0, 6.0, 0.0])" in printed  # the floor is z = 0.0, not -0.0
+    assert "nothing flown (no arming and no vehicle data in the log)" in printed
+    assert "a segment flown in the air" not in printed
+    assert "VERDICT: INCOMPLETE" in printed

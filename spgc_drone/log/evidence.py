@@ -763,8 +763,10 @@ def _completeness(data: FlightData, shape: ph.FlightShape, missing: list[str]) -
         missing.append("the log is truncated (the run did not finish cleanly; see `spgc log recover`)")
     if flight_end and shape.armed:
         flight_end += "; " + ("landed and disarmed" if shape.landed and shape.disarmed else "NOT landed and disarmed")
-    elif flight_end:
+    elif flight_end and any(s is not None and len(s["t"]) for s in (data.truth, data.pos)):
         flight_end += "; a segment flown in the air (no arming, nothing to land)"
+    elif flight_end:
+        flight_end += "; nothing flown (no arming and no vehicle data in the log)"
     return flight_end, mark
 
 
