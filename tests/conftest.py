@@ -5,11 +5,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import fcntl
-import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
+
+from spgc_drone.companion.priority import raise_priority, restore_priority
 
 # A small valid mission (ENU, one box): what the loader's and the CLI's bad-input tests break one key of.
 GOOD_MISSION = """version: 1
@@ -49,15 +50,12 @@ def flight_stack_priority() -> Iterator[None]:
     with open(FLIGHT_STACK_LOCK, "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         _flight_stack_depth = 1
-        before = os.getpriority(os.PRIO_PROCESS, 0)
-        with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, 0, max(-20, before - 10))
+        priority = raise_priority()  # the product's own raise (`spgc fly`): never raises, restored below
         try:
             yield
         finally:
             _flight_stack_depth = 0
-            with contextlib.suppress(OSError):
-                os.setpriority(os.PRIO_PROCESS, 0, before)
+            restore_priority(priority)
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 

@@ -45,6 +45,9 @@ def register(subparsers) -> None:
     p.add_argument("--max-flight-time", type=float, default=None, metavar="S",
                    help="land along the certified path after S s of sim time since the offboard switch "
                         "(default: the mission's max_flight_time, else 2 x the whole flight + 30 s)")
+    p.add_argument("--no-priority", action="store_true",
+                   help="fly at this process's priority (default: the companion and the simulator it starts run "
+                        "10 nice steps above the machine's other work, where the user may raise it)")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 
@@ -89,7 +92,7 @@ def fly(args) -> int:
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
                      controller=args.controller, telemetry_timeout=args.telemetry_timeout,
-                     max_flight_time=args.max_flight_time, sim_args=sim_args)
+                     max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

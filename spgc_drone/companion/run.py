@@ -23,6 +23,7 @@ from spgc_drone.companion.flight import FlightOptions, FlightResult, FlightRunne
 from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 from spgc_drone.companion.launcher import SimProcess, start_sim
 from spgc_drone.companion.link import LinkError, MavlinkLink
+from spgc_drone.companion.priority import Priority, flight_priority
 from spgc_drone.control.config import ControllerConfig, ControlMode, controller_preset
 from spgc_drone.control.position import GainError
 from spgc_drone.control.quad import SPGCQuadController
@@ -80,6 +81,9 @@ class FlyRequest:
     controller: str | None = None
     record: bool = True  # False only to measure what logging costs (spgc bench): no log, no report
     sim_args: tuple[str, ...] = ()  # extra `python -m sim` flags for the bundled simulator (stream timing)
+    # Raise the flight stack's priority for the flight (spgc_drone.companion.priority): `spgc fly` does; a
+    # campaign's parallel workers do not (they would only compete with each other above the machine's work).
+    priority: bool = False
 
 
 @dataclass
@@ -89,6 +93,7 @@ class FlyOutcome:
     log_path: Path | None = None
     report: object | None = None
     flight: FlightResult | None = None
+    priority: Priority | None = None  # the nice value the flight ran at (None: it stopped before connecting)
 
 
 class _Stop(Exception):
@@ -175,16 +180,22 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         _plan(req, f)
         _build_controller(req, f)
         _options(req, f)
-        _open_log(req, f)
-        try:
-            _connect(req, f)
-            result = _fly(req, f)
-        finally:
-            if f.sim is not None:
-                f.sim.stop()
-            if f.rec is not None:
-                f.rec.close()
-        return _report(req, f, result)
+        # Raised before the simulator starts, so that it inherits it; restored when the flight is over.
+        with flight_priority(req.priority) as priority:
+            if priority.requested and not priority.obtained:
+                print(f"priority: {priority.text()}", file=sys.stderr, flush=True)
+            _open_log(req, f, priority)
+            try:
+                _connect(req, f)
+                result = _fly(req, f)
+            finally:
+                if f.sim is not None:
+                    f.sim.stop()
+                if f.rec is not None:
+                    f.rec.close()
+        outcome = _report(req, f, result)
+        outcome.priority = priority
+        return outcome
     except _Stop as stop:
         return stop.outcome
 
@@ -285,7 +296,7 @@ def _options(req: FlyRequest, f: _Flight) -> None:
                               connect_timeout=max(req.startup_timeout, timeout), max_flight_time=max_flight_time)
 
 
-def _open_log(req: FlyRequest, f: _Flight) -> None:
+def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
     """The MCAP log with the run's metadata and scene, after checking its folder (no log file on bad input)."""
     if not req.record:
         return
@@ -297,7 +308,7 @@ def _open_log(req: FlyRequest, f: _Flight) -> None:
     meta = collect_metadata(mission, controller_mode=f.mode.value, controller_preset=f.config.preset,
                             controller_name=req.controller or f"spgc ({f.config.preset})",
                             lockstep=f.lockstep, connect=f.connect or "bundled simulator",
-                            controller_P_max=_effective_cap(f.controller))
+                            controller_P_max=_effective_cap(f.controller), priority=priority.to_dict())
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
     f.rec = Recorder.create(log_dir, mission.name, meta)
     _log_auto_eps(f.rec, mission)

@@ -115,6 +115,7 @@ class SafetyReport:
     touchdown_speed: float | None = None
     t_touchdown: float | None = None
     theorem1: th.Theorem1Check | None = None
+    priority: str = ""  # the scheduling priority the flight ran at (metadata ``priority``), "" if not recorded
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -128,6 +129,8 @@ class SafetyReport:
             + ("  (RECOVERED from a cut-short log)" if self.recovered else "")
         )
         L.append(f"flight: {self.flight_end or 'no flight-end event'}")
+        if self.priority:
+            L.append(f"priority: {self.priority}")
         L.append(
             "error from "
             + (
@@ -781,4 +784,5 @@ def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, 
         touchdown_speed=None if touch is None else touch[1],
         t_touchdown=None if touch is None else touch[0],
         theorem1=ev.theorem1,
+        priority=str(prio.get("text", "")) if isinstance(prio := meta.get("priority"), dict) else "",
     )
