@@ -65,17 +65,19 @@ def current_nice() -> int:
     return os.getpriority(os.PRIO_PROCESS, 0)
 
 
-def _rlimit_floor() -> int | None:
-    """The lowest nice value RLIMIT_NICE lets an unprivileged process reach (20 - the soft limit), or None."""
+def _nice_rlimit() -> int | None:
+    """RLIMIT_NICE's soft limit (``ulimit -e``: an unprivileged process may reach nice 20 - it), or None."""
     soft, _ = resource.getrlimit(resource.RLIMIT_NICE)
-    return None if soft == resource.RLIM_INFINITY else 20 - int(soft)
+    return None if soft == resource.RLIM_INFINITY else int(soft)
 
 
-def _not_permitted(target: int, floor: int | None) -> str:
-    limit = f"RLIMIT_NICE allows nice >= {floor}" if floor is not None else "RLIMIT_NICE does not allow it"
-    return (f"not permitted: no CAP_SYS_NICE and {limit}; allow it with `ulimit -e {20 - target}` (a hard limit "
-            f"set by root, e.g. '<user> - nice {target}' in /etc/security/limits.conf, or LimitNICE= in a systemd "
-            f"unit) or run with CAP_SYS_NICE")
+def _not_permitted(before: int, target: int, limit: int | None) -> str:
+    shown = "unlimited" if limit is None else limit
+    allows = "" if limit is None else (f", which allows nice >= {20 - limit} only" if 20 - limit < before
+                                       else ", which allows no raise")
+    return (f"not permitted (no CAP_SYS_NICE; `ulimit -e` is {shown}{allows}): raise it to {20 - target} (root "
+            f"sets the hard limit: '<user> - nice {target}' in /etc/security/limits.conf, or LimitNICE={20 - target} "
+            f"in a systemd unit), or run with CAP_SYS_NICE")
 
 
 def not_requested() -> Priority:
@@ -98,12 +100,11 @@ def raise_priority(by: int = RAISE_BY) -> Priority:
     except OSError as exc:
         if exc.errno not in (errno.EPERM, errno.EACCES):
             return Priority(True, before, current_nice(), target, f"setpriority failed: {exc}")
-    floor = _rlimit_floor()
-    reason = _not_permitted(target, floor)
-    if floor is not None and target < floor < before:
+    limit = _nice_rlimit()
+    if limit is not None and target < 20 - limit < before:  # as far as RLIMIT_NICE allows
         with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, 0, floor)
-    return Priority(True, before, current_nice(), target, reason)
+            os.setpriority(os.PRIO_PROCESS, 0, 20 - limit)
+    return Priority(True, before, current_nice(), target, _not_permitted(before, target, limit))
 
 
 def restore_priority(priority: Priority) -> None:

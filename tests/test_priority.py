@@ -1,0 +1,159 @@
+"""The flight stack's scheduling priority: `spgc fly` raises it for the companion and the simulator it starts,
+``--no-priority`` leaves both alone, and without permission it flies anyway and says why.
+
+Real processes only: a real `spgc fly` and its simulator child (their nice values read from the kernel), a child
+that drops root before it asks, real MCAP logs and their report.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from spgc_drone.companion.priority import NICE_FLOOR, RAISE_BY, flight_priority
+from spgc_drone.log.reader import open_log
+from spgc_drone.log.report import safety_report
+
+ROOT = Path(__file__).resolve().parents[1]
+HOVER = ROOT / "missions" / "hover.yaml"
+NOBODY = 65534
+
+
+def _nice() -> int:
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def _simulator_child(pid: int) -> int | None:
+    """The pid of ``pid``'s `python -m sim` child, if it has one now."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"\0-m\0sim\0" in cmdline:
+            return int(entry.name)
+    return None
+
+
+def _fly_and_read_nice(tmp_path: Path, *flags: str) -> tuple[int, int, int, Path]:
+    """A real `spgc fly` of the hover mission: (its exit code, its nice and its simulator's, read while both run,
+    the log)."""
+    proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(HOVER), "--quiet",
+                             "--log-dir", str(tmp_path), *flags], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    companion = simulator = None
+    try:
+        deadline = time.monotonic() + 120.0
+        while simulator is None and proc.poll() is None and time.monotonic() < deadline:
+            child = _simulator_child(proc.pid)
+            if child is not None:
+                try:
+                    companion = os.getpriority(os.PRIO_PROCESS, proc.pid)
+                    simulator = os.getpriority(os.PRIO_PROCESS, child)
+                except ProcessLookupError:
+                    pass
+            time.sleep(0.01)
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert companion is not None and simulator is not None, "no simulator child seen while spgc fly ran"
+    log = Path(out.strip().splitlines()[-1].removeprefix("log: "))
+    return proc.returncode, companion, simulator, log
+
+
+def test_spgc_fly_raises_the_companion_and_the_simulator_inherits_it(tmp_path):
+    code, companion, simulator, log = _fly_and_read_nice(tmp_path)
+    raised = max(NICE_FLOOR, _nice() - RAISE_BY)
+    assert code == 0
+    assert companion == raised and simulator == raised
+    meta = open_log(log).metadata["priority"]
+    assert meta["obtained"] and meta["nice"] == raised and meta["nice_before"] == _nice()
+    assert f"priority: nice {raised} (raised from {_nice()}" in safety_report(open_log(log)).text()
+
+
+def test_no_priority_leaves_both_processes_where_they_were(tmp_path):
+    code, companion, simulator, log = _fly_and_read_nice(tmp_path, "--no-priority")
+    assert code == 0
+    assert companion == _nice() and simulator == _nice()
+    meta = open_log(log).metadata["priority"]
+    assert not meta["requested"] and not meta["raised"] and meta["nice"] == _nice()
+    assert "priority: nice" in safety_report(open_log(log)).text() and "not asked for" in meta["text"]
+
+
+_AS_NOBODY = f"""
+import json, os, resource, sys
+from spgc_drone.companion.priority import flight_priority
+limit = int(sys.argv[1])
+resource.setrlimit(resource.RLIMIT_NICE, (limit, limit))
+os.setgroups([])
+os.setgid({NOBODY})
+os.setuid({NOBODY})
+with flight_priority() as p:
+    inside = os.getpriority(os.PRIO_PROCESS, 0)
+print(json.dumps({{**p.to_dict(), "inside": inside, "after": os.getpriority(os.PRIO_PROCESS, 0)}}))
+"""
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="drops root to nobody in a child: needs the suite to run as root")
+@pytest.mark.parametrize("limit", [0, 25, 30])
+def test_without_permission_it_goes_as_far_as_rlimit_nice_allows_and_says_why(limit):
+    """As nobody (no CAP_SYS_NICE), RLIMIT_NICE ``limit`` allows nice >= 20 - limit: none, part or all of the raise."""
+    hard = resource.getrlimit(resource.RLIMIT_NICE)[1]
+    if hard != resource.RLIM_INFINITY and limit > hard:
+        pytest.skip(f"RLIMIT_NICE's hard limit here is {hard} and this root may not raise it (no CAP_SYS_RESOURCE)")
+    done = subprocess.run([sys.executable, "-c", _AS_NOBODY, str(limit)], cwd=ROOT, capture_output=True, text=True,
+                          check=False)
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout)
+    before = _nice()
+    target = max(NICE_FLOOR, before - RAISE_BY)
+    expected = max(target, min(before, 20 - limit))
+    assert got["nice_before"] == before and got["target"] == target
+    assert got["nice"] == expected == got["inside"]
+    assert got["after"] == before  # restored: lowering one's priority is always permitted
+    assert got["obtained"] == (expected == target)
+    if expected != target:
+        assert "not permitted" in got["reason"] and "ulimit -e" in got["reason"] and "CAP_SYS_NICE" in got["reason"]
+        assert got["text"].startswith(f"nice {expected} (")
+    else:
+        assert got["reason"] == ""
+
+
+def test_not_asked_for_changes_nothing():
+    before = _nice()
+    with flight_priority(enabled=False) as p:
+        assert _nice() == before
+    assert not p.requested and not p.raised and p.nice == before and _nice() == before
+
+
+@pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs util-linux setpriv to drop CAP_SYS_NICE")
+@pytest.mark.skipif(os.geteuid() != 0, reason="drops CAP_SYS_NICE from root: needs the suite to run as root")
+def test_a_flight_without_permission_still_flies_and_its_log_says_why(tmp_path):
+    """Root without CAP_SYS_NICE (and RLIMIT_NICE 0) may not raise: `spgc fly` says so in one line, flies, and the
+    log's metadata and report record the priority it flew at and why."""
+    done = subprocess.run(["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice", "--",
+                           "prlimit", "--nice=0", "--",
+                           sys.executable, "-m", "spgc_drone", "fly", str(HOVER), "--inprocess", "--quiet",
+                           "--log-dir", str(tmp_path)], cwd=ROOT, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    lines = [ln for ln in done.stderr.splitlines() if ln.startswith("priority:")]
+    assert len(lines) == 1 and "not permitted" in lines[0], done.stderr
+    log = Path(done.stdout.strip().splitlines()[-1].removeprefix("log: "))
+    meta = open_log(log).metadata["priority"]
+    assert meta["requested"] and not meta["obtained"] and meta["nice"] == _nice()
+    report = safety_report(open_log(log))
+    assert report.verdict == "PASS"
+    assert f"priority: nice {_nice()} (not raised to {max(NICE_FLOOR, _nice() - RAISE_BY)}: not permitted" \
+        in report.text()
