@@ -2,7 +2,9 @@
 and in-process, with the CPU each process spends per control step and what a waiting companion costs.
 
 Targets: >= 5x real time over UDP on a quiet machine, >= 2x with two busy loops running beside it (the bench
-starts and stops them). CPU figures are process CPU time (user + system), which load does not inflate the way
+starts and stops them). These fly as `spgc fly` does by default, the companion and its simulator at a raised
+priority (spgc_drone.companion.priority) above the busy loops; beside the busy loops, a same-run baseline flies
+with --no-priority, interleaved. CPU figures are process CPU time (user + system), which load does not inflate the way
 it inflates wall time: the companion's is all it spends over the flight per step, the simulator's its physics
 and MAVLink.
 
@@ -47,17 +49,22 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def fly(tmp: str, inprocess: bool = False, record: bool = True):
-    """One paper_world_1 flight; (flight result, simulator CPU seconds per step or None in-process)."""
+def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool = False):
+    """One paper_world_1 flight; (flight result, simulator CPU seconds per step or None in-process).
+
+    ``priority``: as `spgc fly` flies by default, the companion and its simulator raised above the machine's
+    other work (the bench's busy loops stay at the bench's own nice); the result's stats hold the nice flown at."""
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
     # Busy loops are children too, but they are reaped only after this returns: the delta is the simulator's.
     c0 = _children_cpu()
     out = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
-                                 telemetry_timeout=30.0))
+                                 telemetry_timeout=30.0, priority=priority))
     f = out.flight
     if f is None or not f.ok:
         raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
+    if out.priority is not None:
+        f.stats["nice"] = out.priority.nice
     sim_cpu = None if inprocess else (_children_cpu() - c0) / max(f.samples, 1)
     return f, sim_cpu
 
@@ -148,7 +155,8 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     rate = f.sim_time / wall
     rows = [{"area": "fly", "name": f"paper_world_1 {f.sim_time:.0f} s mission, {label}", "value": rate,
              "unit": "x realtime", "baseline": target, "ratio": rate / target,
-             "note": f"wall {wall:.1f} s; baseline = the {target:g}x target"}]
+             "note": f"wall {wall:.1f} s; companion and simulator at nice {f.stats.get('nice', '?')} (the bench and "
+                     f"its busy loops at {os.getpriority(os.PRIO_PROCESS, 0)}); baseline = the {target:g}x target"}]
     cpu = f.stats["process_cpu_per_step_us"]
     wall_step = wall / max(f.samples, 1) * 1e6
     rows.append({"area": "fly", "name": f"companion CPU per control step, {label}", "value": cpu, "unit": "us",
@@ -162,15 +170,40 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     return rows
 
 
+def busy_rows(tmp: str, quick: bool) -> list[dict]:
+    """Beside two busy loops: `spgc fly`'s default (raised priority) and, at the same load, --no-priority;
+    interleaved, the median of each (one each with --quick)."""
+    raised, plain = [], []
+    with busy_loops(2):
+        for _ in range(1 if quick else 2):
+            raised.append(fly(tmp, priority=True))
+            plain.append(fly(tmp, priority=False))
+
+    def median(runs):
+        return sorted(runs, key=lambda r: r[0].sim_time / r[0].stats["wall_s"])[(len(runs) - 1) // 2]
+
+    f_up, sim_up = median(raised)
+    f_plain, sim_plain = median(plain)
+    rows = _rows("UDP lockstep, two busy loops beside it", f_up, sim_up, 2.0)
+    rows += _rows("UDP lockstep, two busy loops beside it, --no-priority", f_plain, sim_plain, 2.0)
+    rate_up, rate_plain = (f.sim_time / f.stats["wall_s"] for f in (f_up, f_plain))
+    rows.append({"area": "fly", "name": "two busy loops beside it: raised priority against --no-priority",
+                 "value": rate_up, "unit": "x realtime", "baseline": rate_plain, "ratio": rate_up / rate_plain,
+                 "note": f"same load, interleaved, {len(raised)} flights each (median); rates "
+                         f"{[round(r[0].sim_time / r[0].stats['wall_s'], 2) for r in raised]} at nice "
+                         f"{f_up.stats.get('nice')} against "
+                         f"{[round(r[0].sim_time / r[0].stats['wall_s'], 2) for r in plain]} at nice "
+                         f"{f_plain.stats.get('nice')}"})
+    return rows
+
+
 def run(quick: bool = False) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        f_udp, sim_cpu = fly(tmp)
+        f_udp, sim_cpu = fly(tmp, priority=True)
         rows += _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
-        with busy_loops(2):
-            f_busy, sim_busy = fly(tmp)
-        rows += _rows("UDP lockstep, two busy loops beside it", f_busy, sim_busy, 2.0)
-        f_in, _ = fly(tmp, inprocess=True)
+        rows += busy_rows(tmp, quick)
+        f_in, _ = fly(tmp, inprocess=True, priority=True)
         rate_in = f_in.sim_time / f_in.stats["wall_s"]
         rate_udp = f_udp.sim_time / f_udp.stats["wall_s"]
         rows.append({"area": "fly", "name": "paper_world_1, in-process (no sockets)", "value": rate_in,
