@@ -172,10 +172,10 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
 
 def busy_rows(tmp: str, quick: bool) -> list[dict]:
     """Beside two busy loops: `spgc fly`'s default (raised priority) and, at the same load, --no-priority;
-    interleaved, the median of each (one each with --quick)."""
+    interleaved, the median of three each (one each with --quick)."""
     raised, plain = [], []
     with busy_loops(2):
-        for _ in range(1 if quick else 2):
+        for _ in range(1 if quick else 3):
             raised.append(fly(tmp, priority=True))
             plain.append(fly(tmp, priority=False))
 
