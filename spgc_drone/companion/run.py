@@ -93,7 +93,7 @@ class FlyOutcome:
     log_path: Path | None = None
     report: object | None = None
     flight: FlightResult | None = None
-    priority: Priority | None = None  # the nice value the flight ran at (None: it stopped before connecting)
+    priority: Priority | None = None  # the nice value the flight ran at (None: it stopped before it flew)
 
 
 class _Stop(Exception):
