@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import flight_stack_priority
 
 from spgc_drone.companion.priority import NICE_FLOOR, RAISE_BY, flight_priority
 from spgc_drone.log.reader import open_log
@@ -73,14 +74,18 @@ def _fly_and_read_nice(tmp_path: Path, *flags: str) -> tuple[int, int, int, Path
     return proc.returncode, companion, simulator, log
 
 
+# The flights that raise their priority hold the suite's flight-stack lock, as its real-time tests do: one
+# raised flight stack at a time on the machine (inside it the test runs raised already, and spgc fly from there).
 def test_spgc_fly_raises_the_companion_and_the_simulator_inherits_it(tmp_path):
-    code, companion, simulator, log = _fly_and_read_nice(tmp_path)
-    raised = max(NICE_FLOOR, _nice() - RAISE_BY)
+    with flight_stack_priority():
+        code, companion, simulator, log = _fly_and_read_nice(tmp_path)
+        raised = max(NICE_FLOOR, _nice() - RAISE_BY)
+        before = _nice()
     assert code == 0
     assert companion == raised and simulator == raised
     meta = open_log(log).metadata["priority"]
-    assert meta["obtained"] and meta["nice"] == raised and meta["nice_before"] == _nice()
-    assert f"priority: nice {raised} (raised from {_nice()}" in safety_report(open_log(log)).text()
+    assert meta["obtained"] and meta["nice"] == raised and meta["nice_before"] == before
+    assert f"priority: nice {raised} (raised from {before}" in safety_report(open_log(log)).text()
 
 
 def test_no_priority_leaves_both_processes_where_they_were(tmp_path):
