@@ -119,6 +119,7 @@ class SafetyReport:
     coverage: tuple[cv.PhaseCoverage, ...] = ()  # the judged phases' ground truth in time
     truth_period: float = 0.0  # the ground truth's nominal period (its median interval), s
     control: cv.ControlPeriods | None = None
+    priority: str = ""  # the scheduling priority the flight ran at (metadata ``priority``), "" if not recorded
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -132,6 +133,8 @@ class SafetyReport:
             + ("  (RECOVERED from a cut-short log)" if self.recovered else "")
         )
         L.append(f"flight: {self.flight_end or 'no flight-end event'}")
+        if self.priority:
+            L.append(f"priority: {self.priority}")
         L.append(
             "error from "
             + (
@@ -830,4 +833,5 @@ def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, 
         coverage=tuple(coverage),
         truth_period=ev.step,
         control=control,
+        priority=str(prio.get("text", "")) if isinstance(prio := meta.get("priority"), dict) else "",
     )
