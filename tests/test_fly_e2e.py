@@ -229,9 +229,10 @@ def test_ctrl_c_lands_disarms_and_leaves_a_complete_log(tmp_path):
     import subprocess
     import sys
 
+    # --no-priority: below the real-time tests that hold the flight-stack lock (the default: test_priority)
     proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(MISSIONS / "paper_world_1.yaml"),
-                             "--log-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+                             "--log-dir", str(tmp_path), "--no-priority"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.time() + 120
         for line in proc.stdout:

@@ -125,8 +125,11 @@ def _running(pid: int) -> bool:
 
 
 def _spgc_fly(tmp_path: Path, *args: str) -> subprocess.Popen:
+    """`spgc fly` on the hover mission at the priority of the machine's other work (``--no-priority``): these
+    flights are about starvation and signals, and must stay below the real-time tests that hold the flight-stack
+    lock; the raised default is tested in test_priority."""
     return subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(HOVER), "--log-dir", str(tmp_path),
-                             *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                             "--no-priority", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def _read_until(proc: subprocess.Popen, marker: str, timeout: float = 600.0) -> str:
