@@ -26,6 +26,19 @@ eps: 0.05
 """
 
 
+HOVER_MISSION = Path(__file__).resolve().parents[1] / "missions" / "hover.yaml"
+
+
+def hover_flown_inprocess(log_dir: Path) -> Any:
+    """The hover mission flown in-process (lockstep, no sockets), quietly: a real log and its report, what the
+    report tests read and rewrite."""
+    from spgc_drone.companion.run import FlyRequest, fly_mission
+
+    out = fly_mission(FlyRequest(mission=str(HOVER_MISSION), log_dir=str(log_dir), inprocess=True, quiet=True))
+    assert out.log_path is not None and out.report is not None, out.error
+    return out
+
+
 FLIGHT_STACK_LOCK = Path(tempfile.gettempdir()) / "spgc-drone-flight-stack.lock"
 _flight_stack_depth = 0
 

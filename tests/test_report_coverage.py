@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import flight_stack_priority
+from conftest import flight_stack_priority, hover_flown_inprocess
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -26,10 +26,7 @@ HOVER = Path(__file__).resolve().parents[1] / "missions" / "hover.yaml"
 
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory):
-    out = fly_mission(FlyRequest(mission=str(HOVER), log_dir=str(tmp_path_factory.mktemp("cover")), inprocess=True,
-                                 quiet=True))
-    assert out.log_path is not None and out.report is not None, out.error
-    return out
+    return hover_flown_inprocess(tmp_path_factory.mktemp("cover"))
 
 
 def without_truth(src: Path, dst: Path, t0: float, t1: float) -> int:

@@ -6,9 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import hover_flown_inprocess
 
 from spgc_drone.cli import main
-from spgc_drone.companion.run import EXIT_INCOMPLETE, EXIT_OK, FlyRequest, fly_mission
+from spgc_drone.companion.run import EXIT_INCOMPLETE, EXIT_OK
 from spgc_drone.log import events as ev
 from spgc_drone.log.reader import open_log
 
@@ -17,10 +18,7 @@ HOVER = Path(__file__).resolve().parents[1] / "missions" / "hover.yaml"
 
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory):
-    out = fly_mission(FlyRequest(mission=str(HOVER), log_dir=str(tmp_path_factory.mktemp("fly")), inprocess=True,
-                                 quiet=True))
-    assert out.log_path is not None and out.report is not None, out.error
-    return out
+    return hover_flown_inprocess(tmp_path_factory.mktemp("fly"))
 
 
 def test_the_verdict_covers_the_whole_flight_and_sets_the_exit_code(flown, capsys):
