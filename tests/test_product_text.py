@@ -1,5 +1,5 @@
 """The code and the README speak of the product only: no issue numbers or contract items of the project's
-history, no links to files outside the repository (a clone has no ../shared), no TODO or XXX left behind."""
+history, no links to files outside the repository (a clone holds only its own files), no TODO or XXX left behind."""
 
 from __future__ import annotations
 
