@@ -41,13 +41,25 @@ def test_arm_errors_go_to_stderr(tmp_path):
     assert out.stderr.startswith(f"error: {tmp_path / 'missing.yaml'}: ") and "Traceback" not in out.stderr
 
 
-def test_fly_on_an_arm_mission_whose_region_fails_its_certificate_exits_3_refused(tmp_path):
+def _tight_region_mission(tmp_path: Path) -> Path:
+    """arm_task1 with a working region its certificate refuses (a collision possible inside it)."""
     text = (MISSIONS / "arm_task1.yaml").read_text()
     tight = text.replace("bounds: {lo: [1.55, -0.55], hi: [2.65, 0.55]}",
                          "bounds: {lo: [1.85, -0.25], hi: [2.35, 0.25]}")
     assert tight != text
     mission = tmp_path / "arm_tight.yaml"
     mission.write_text(tight)
+    return mission
+
+
+def test_arm_on_a_region_that_fails_its_certificate_exits_3_refused(tmp_path):
+    out = _run("arm", str(_tight_region_mission(tmp_path)), "--log-dir", str(tmp_path / "logs"))
+    assert out.returncode == 3, out.stderr  # refused before the run, as `spgc fly` says it
+    assert list((tmp_path / "logs").glob("*.mcap")) == []
+
+
+def test_fly_on_an_arm_mission_whose_region_fails_its_certificate_exits_3_refused(tmp_path):
+    mission = _tight_region_mission(tmp_path)
     out = _run("fly", str(mission), "--log-dir", str(tmp_path / "logs"))
     assert out.returncode == 3  # as a drone's refused plan: nothing was run
     assert out.stderr.startswith("spgc fly: arm_task1: refused before the run: collision possible")

@@ -37,7 +37,7 @@ def _handler(args: argparse.Namespace) -> int:
 
     if args.push_limit:
         return _push_limits(args)
-    rows, status = [], 0
+    rows, broken, refused = [], False, False
     for path in args.missions:
         try:
             res = run_arm_mission(path, duration=args.duration, seed=args.seed,
@@ -47,13 +47,13 @@ def _handler(args: argparse.Namespace) -> int:
             return 2
         if res.metrics is not None:
             rows.append(res.metrics.row(res.mission.name))
-        if not res.ok:
-            status = 1
+        refused |= not res.certified  # nothing was run, as a drone's refused plan
+        broken |= res.certified and not res.ok
     print()
     print(HEADER)
     for row in rows:
         print(row)
-    return status
+    return 1 if broken else (3 if refused else 0)
 
 
 def _push_limits(args: argparse.Namespace) -> int:
