@@ -90,9 +90,14 @@ def fly_other_tree(tree: Path) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def rate_of(f) -> float:
+    """A flight's speed: sim seconds per wall second (x real time)."""
+    return f.sim_time / f.stats["wall_s"]
+
+
 def _this_tree(tmp: str) -> dict:
     f, sim_cpu = fly(tmp)
-    return {"rate": f.sim_time / f.stats["wall_s"], "cpu_us": f.stats["process_cpu_per_step_us"],
+    return {"rate": rate_of(f), "cpu_us": f.stats["process_cpu_per_step_us"],
             "sim_us": sim_cpu * 1e6}
 
 
@@ -152,7 +157,7 @@ def idle_companion_cpu(seconds: float = 1.0) -> float:
 
 def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     wall = f.stats["wall_s"]
-    rate = f.sim_time / wall
+    rate = rate_of(f)
     rows = [{"area": "fly", "name": f"paper_world_1 {f.sim_time:.0f} s mission, {label}", "value": rate,
              "unit": "x realtime", "baseline": target, "ratio": rate / target,
              "note": f"wall {wall:.1f} s; companion and simulator at nice {f.stats.get('nice', '?')} (the bench and "
@@ -180,19 +185,19 @@ def busy_rows(tmp: str, quick: bool) -> list[dict]:
             plain.append(fly(tmp, priority=False))
 
     def median(runs):
-        return sorted(runs, key=lambda r: r[0].sim_time / r[0].stats["wall_s"])[(len(runs) - 1) // 2]
+        return sorted(runs, key=lambda r: rate_of(r[0]))[(len(runs) - 1) // 2]
 
     f_up, sim_up = median(raised)
     f_plain, sim_plain = median(plain)
     rows = _rows("UDP lockstep, two busy loops beside it", f_up, sim_up, 2.0)
     rows += _rows("UDP lockstep, two busy loops beside it, --no-priority", f_plain, sim_plain, 2.0)
-    rate_up, rate_plain = (f.sim_time / f.stats["wall_s"] for f in (f_up, f_plain))
+    rate_up, rate_plain = rate_of(f_up), rate_of(f_plain)
     rows.append({"area": "fly", "name": "two busy loops beside it: raised priority against --no-priority",
                  "value": rate_up, "unit": "x realtime", "baseline": rate_plain, "ratio": rate_up / rate_plain,
                  "note": f"same load, interleaved, {len(raised)} flights each (median); rates "
-                         f"{[round(r[0].sim_time / r[0].stats['wall_s'], 2) for r in raised]} at nice "
+                         f"{[round(rate_of(r[0]), 2) for r in raised]} at nice "
                          f"{f_up.stats.get('nice')} against "
-                         f"{[round(r[0].sim_time / r[0].stats['wall_s'], 2) for r in plain]} at nice "
+                         f"{[round(rate_of(r[0]), 2) for r in plain]} at nice "
                          f"{f_plain.stats.get('nice')}"})
     return rows
 
@@ -204,8 +209,7 @@ def run(quick: bool = False) -> list[dict]:
         rows += _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
         rows += busy_rows(tmp, quick)
         f_in, _ = fly(tmp, inprocess=True, priority=True)
-        rate_in = f_in.sim_time / f_in.stats["wall_s"]
-        rate_udp = f_udp.sim_time / f_udp.stats["wall_s"]
+        rate_in, rate_udp = rate_of(f_in), rate_of(f_udp)
         rows.append({"area": "fly", "name": "paper_world_1, in-process (no sockets)", "value": rate_in,
                      "unit": "x realtime", "baseline": rate_udp, "ratio": rate_in / rate_udp,
                      "note": f"wall {f_in.stats['wall_s']:.1f} s; baseline: the UDP lockstep flight above"})
@@ -220,7 +224,7 @@ def run(quick: bool = False) -> list[dict]:
                 rates = []
                 for _ in range(3):
                     f, _ = fly(tmp, inprocess=True, record=record)
-                    rates.append(f.sim_time / f.stats["wall_s"])
+                    rates.append(rate_of(f))
                 return max(rates)
 
             logged, unlogged = best(True), best(False)

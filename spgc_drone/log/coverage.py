@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from spgc_drone.log import events as ev
+from spgc_drone.log import phases as ph
 
 
 def _runs(phase_idx: np.ndarray) -> tuple[np.ndarray, list[int]]:
@@ -160,9 +161,9 @@ def reference_window(ref_t: np.ndarray, first: int, last: int, k: int, phase_sta
     change are bracketed by consecutive reference samples as they are inside a phase, so they are judged too
     (at a controller period slower than the truth's, each phase's first and last few would be left out)."""
     r0, r1 = float(ref_t[first]), float(ref_t[last])
-    if first > 0 and int(np.searchsorted(phase_starts, ref_t[first - 1], side="right")) == k - 1:
+    if first > 0 and int(ph.phase_index(phase_starts, ref_t[first - 1])) == k - 1:
         r0 = float(ref_t[first - 1])
-    if last + 1 < len(ref_t) and int(np.searchsorted(phase_starts, ref_t[last + 1], side="right")) == k + 1:
+    if last + 1 < len(ref_t) and int(ph.phase_index(phase_starts, ref_t[last + 1])) == k + 1:
         r1 = float(ref_t[last + 1])
     return r0, r1
 

@@ -470,7 +470,7 @@ def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:
         _bound_evidence(ev, data, shape, t, e, pos_use)
         if source == "truth":
             ev.coverage = cv.Coverage()
-            ev.coverage.add(t, np.searchsorted([p.t0 for p in shape.phases[1:]], t, side="right"))
+            ev.coverage.add(t, ph.phase_index(ph.phase_starts(shape.phases), t))
     pos = data.pos
     if pos is not None and pos_use is not None:
         cv.count_periods(ev.periods, pos["t"], pos_use, None)
@@ -498,7 +498,7 @@ def _judged_error(data: FlightData, shape: ph.FlightShape):
     ref_phase = [False] * n_ph
     judged_phase = [0] * n_ph
     pos_use = np.zeros(len(pos["t"]), bool) if pos is not None else None
-    starts = np.array([p.t0 for p in shape.phases[1:]], float)
+    starts = ph.phase_starts(shape.phases)
     for k, phase in enumerate(shape.phases):
         last = k == n_ph - 1
         if ref is not None and len(ref["t"]):

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from spgc_drone.log import events as ev
 
 GROUND_WORDS = ("connect", "preflight", "arming", "takeoff", "take-off", "take off", "climb", "land",
@@ -52,6 +54,17 @@ class FlightShape:
     armed: bool  # the log records an arming
     landed: bool  # ... and a landing after the last arming
     disarmed: bool  # ... and a disarm after the last arming
+
+
+def phase_starts(phases: Sequence[Phase]) -> np.ndarray:
+    """Every phase's start time but the first's, for ``phase_index``."""
+    return np.array([p.t0 for p in phases[1:]], float)
+
+
+def phase_index(starts: np.ndarray, t: Any) -> Any:
+    """The phase (its index) each time in ``t`` falls in, a phase holding [its t0, the next one's t0);
+    ``starts`` from ``phase_starts``."""
+    return np.searchsorted(starts, t, side="right")
 
 
 def is_ground_phase(name: str) -> bool:

@@ -148,7 +148,7 @@ class _Pass:
         self.events = list(run.events)
         shape = ph.flight_shape(self.events, np.inf, -np.inf)  # the phases' starts; the ends come at the end
         self.armed = shape.armed
-        self.phase_starts = np.array([p.t0 for p in shape.phases[1:]], float)
+        self.phase_starts = ph.phase_starts(shape.phases)
         self.n_ph = len(shape.phases)
         self.airborne = np.array([p.airborne for p in shape.phases], bool)
         self.present = {t for t in TOPICS if run.has(t)}
@@ -211,7 +211,7 @@ class _Pass:
         self.phase_truth = np.zeros(self.n_ph, np.int64)
 
     def phase_of(self, t: np.ndarray) -> np.ndarray:
-        return np.searchsorted(self.phase_starts, t, side="right")
+        return ph.phase_index(self.phase_starts, t)
 
     def covered(self, t: np.ndarray, ref: _Window) -> np.ndarray:
         """Samples at t inside their phase's reference window (coverage.reference_window): the reference

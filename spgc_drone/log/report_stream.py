@@ -260,7 +260,7 @@ def _select(plan: _Plan, present: set[str]) -> None:
     plan.source = rp.error_source(truth_p, has[REF] and "p_d" in plan.fields[REF],
                                   has[POS] and "e1" in plan.fields[POS])
     phases = plan.shape.phases
-    plan.phase_starts = np.array([p.t0 for p in phases[1:]], float)
+    plan.phase_starts = ph.phase_starts(phases)
     driver = plan.tt if plan.source == "truth" else plan.pos_t
     dshape = plan.shapes[TRUTH].get("p") if plan.source == "truth" else plan.shapes[POS].get("e1")
     if plan.source != "none" and (dshape is None or len(dshape) != 1):
@@ -297,7 +297,7 @@ def _select(plan: _Plan, present: set[str]) -> None:
 
 
 def _phase_of(plan: _Plan, t: np.ndarray) -> np.ndarray:
-    return np.searchsorted(plan.phase_starts, t, side="right")
+    return ph.phase_index(plan.phase_starts, t)
 
 
 # -- running reductions ---------------------------------------------------------------------------------------
