@@ -175,6 +175,9 @@ def _set_message_interval(ap: Autopilot, cmd: Command) -> CommandResult:
     mid, interval = cmd.params[0], cmd.params[1]
     if not (_finite(mid) and _finite(interval)):
         return CommandResult(FAILED, "message interval: params not set")
+    cap = ap.params.get("SIM_MAX_STREAM_HZ")
+    if interval > 0 and cap > 0:  # accepted, as PX4 does, and streamed at what the link allows
+        interval = max(float(interval), 1e6 / cap)
     return CommandResult(ACCEPTED, interval_changed=(int(mid), float(interval)))
 
 

@@ -133,6 +133,8 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
         1000.0,
         "HIGHRES_IMU/ODOMETRY/ACTUATOR_OUTPUT_STATUS rate in real time (Hz; lockstep sends every step)",
     ),
+    ParamSpec("SIM_MAX_STREAM_HZ", F, 0.0, 0.0, 1000.0,
+              "the fastest rate a SET_MESSAGE_INTERVAL is honoured at, as a slow link (Hz, 0 no limit)"),
     ParamSpec("SIM_WIND_N", F, 0.0, -30.0, 30.0, "steady wind north (m/s, live)"),
     ParamSpec("SIM_WIND_E", F, 0.0, -30.0, 30.0, "steady wind east (m/s, live)"),
     ParamSpec("SIM_WIND_D", F, 0.0, -30.0, 30.0, "steady wind down (m/s, live)"),

@@ -441,6 +441,12 @@ class Streams:
         else:
             self.intervals_us[mid] = max(int(interval_us), 1000 if not self.lockstep else 0)
         self.next_due.pop(mid, None)
+        if mid in FAST_IDS:
+            # The trio is one sample: a fast message re-timed alone starts where its siblings are next due, so
+            # all three keep meeting on one time_usec (each asked in turn, as a companion does).
+            sibling = next((self.next_due[m] for m in FAST_IDS if m != mid and m in self.next_due), None)
+            if sibling is not None and self.intervals_us[mid] > 0:
+                self.next_due[mid] = sibling
         self._earliest = 0.0
         self._every_step = self._fast_every_step()
         return True

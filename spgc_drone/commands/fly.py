@@ -32,9 +32,13 @@ def register(subparsers) -> None:
                    help="what a violated or predicted violation triggers (default: log it)")
     p.add_argument("--margin-threshold", type=fraction, default=0.2, metavar="F",
                    help="predicted violation: margin under F x eps on an axis (default 0.2)")
+    p.add_argument("--control-rate", type=float, default=None, metavar="HZ",
+                   help="with --realtime or --connect: the rate the law is built for and asked of the autopilot "
+                        "before arming (default: the mission's connection.control_rate_hz, else 250; lockstep "
+                        "flights run at the physics rate)")
     p.add_argument("--telemetry-rate", type=float, default=None, metavar="HZ",
-                   help="with --realtime: the simulator streams the vehicle's state at HZ, as a PX4 does "
-                        "(default 250)")
+                   help="with --realtime: the simulator streams the vehicle's state at HZ until the companion "
+                        "asks for its control rate, as a PX4 does (default 250)")
     p.add_argument("--telemetry-jitter", type=float, default=None, metavar="S",
                    help="with --realtime: each sample taken up to S seconds late (e.g. 0.002)")
     p.add_argument("--latency", type=float, default=None, metavar="S",
@@ -99,11 +103,16 @@ def fly(args) -> int:
         if problem:
             print(f"spgc fly: {problem}", file=sys.stderr)
             return 2
+    if args.control_rate is not None and not (args.realtime or args.connect):
+        print("spgc fly: --control-rate sets the real-time law's rate: it needs --realtime or --connect (a "
+              "lockstep flight runs at the physics rate)", file=sys.stderr)
+        return 2
     req = FlyRequest(mission=args.mission, connect=args.connect, lockstep=lockstep, mode=args.mode,
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
                      controller=args.controller, telemetry_timeout=args.telemetry_timeout,
-                     max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority)
+                     max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority,
+                     control_rate_hz=args.control_rate)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

@@ -40,6 +40,7 @@ from spgc_drone.companion.link import MavlinkLink, mavlink
 from spgc_drone.companion.offboard import Offboard
 from spgc_drone.companion.params import Params
 from spgc_drone.companion.px4 import FlightMode
+from spgc_drone.companion.streamrate import StreamRequest
 from spgc_drone.companion.telemetry import SIM_TRUTH_COMPID, TelemetryAssembler, is_finite_measurement
 from spgc_drone.companion.timeline import SampledTimeline, Warp, warped
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
@@ -82,7 +83,11 @@ class FlightOptions:
     """Rates, the flight's timing and every timeout (s; sim time unless marked wall)."""
 
     mode: setpoints.ControlMode = setpoints.ControlMode.TORQUE
-    rate_hz: float = 1000.0
+    rate_hz: float = 1000.0  # the control rate the law is built for
+    # Real time and --connect: ask the autopilot for the measurement at this rate before arming, and check it
+    # (spgc_drone.companion.streamrate); None (lockstep): every physics step comes anyway.
+    stream_rate_hz: float | None = None
+    grid_rate_hz: float | None = None  # the reference's grid: the autopilot's sample clock (None: rate_hz)
     takeoff_altitude: float = 5.0
     ground_z: float = 0.0
     capture_time: float = 1.0
@@ -145,6 +150,10 @@ class FlightRunner:
         self.command = Command(link, self.asm.status, options.command_retry)
         self.params = Params(link, self.asm.status)
         self.offboard = Offboard(link, options.mode, controller)
+        self.stream = (StreamRequest(Command(link, self.asm.status, options.command_retry), options.stream_rate_hz)
+                       if options.stream_rate_hz else None)
+        self._watch: Callable | None = None  # the stream check's look at every message while it measures
+        self._grid_hz = options.grid_rate_hz or options.rate_hz
         self.phase = Phase.CONNECT
         self.t = 0.0
         self._phase_t = 0.0
@@ -175,7 +184,7 @@ class FlightRunner:
         self.eps_lo = np.asarray(mission.eps_lo, float)
         self.eps_hi = np.asarray(mission.eps_hi, float)
         spec = getattr(mission, "bound", None)  # `bound: corridor`: eps(t) from the plan, fed with the reference
-        self.bound = bound if bound is not None or spec is None else corridor_bound(plan, spec, options.rate_hz)
+        self.bound = bound if bound is not None or spec is None else corridor_bound(plan, spec, self._grid_hz)
         # The 1 kHz checks in Python floats (numpy scalars cost more per operation; the values are the same).
         self._eps_pairs = tuple(zip(self.eps_lo.tolist(), self.eps_hi.tolist(), strict=True))
         # FlightPlan.phase_at without numpy per sample: the same right-bisection of the phase ends.
@@ -248,10 +257,13 @@ class FlightRunner:
                     self._goto(Phase.ABORTED)
                     break
                 meas = None
+                watch = self._watch
                 for msg in msgs:
                     if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
                         after.call(self._on_truth, msg)  # no command needs it: after the setpoint
                         continue
+                    if watch is not None:
+                        watch(msg)
                     m = self.asm.feed(msg)
                     if m is not None:
                         meas = m
@@ -489,20 +501,39 @@ class FlightRunner:
             self._goto(Phase.PREFLIGHT)
 
     def _on_preflight(self, meas: VehicleMeasurement) -> None:
-        # Healthy enough to fly: heartbeats, a position (this sample), a home position, and standing on the
-        # certified take-off point.
+        # Healthy enough to fly: heartbeats, a position (this sample), a home position, standing on the
+        # certified take-off point, and (real time) the measurement at the law's rate.
+        stream_ready = self._stream_ready()
+        if self.phase is not Phase.PREFLIGHT:
+            return
         if self.asm.status.home_received:
             off = np.asarray(meas.p) - self.flight_plan.takeoff_point
             tol = self.opt.start_tolerance * float(min(self.eps_lo.min(), self.eps_hi.min()))
             if np.any(np.abs(off) > tol):
                 self._abort(f"the vehicle stands at {np.round(meas.p, 3).tolist()}, not on the certified take-off "
                             f"point {np.round(self.flight_plan.takeoff_point, 3).tolist()} (tolerance {tol:.3f} m)")
-            else:
+            elif stream_ready:
                 self._goto(Phase.ARMING)
         elif self.t - self._phase_t > self.opt.preflight_timeout:
             self._abort(f"the autopilot sent no HOME_POSITION in {self.opt.preflight_timeout:.0f} s")
         elif self._retry_due():
             self.command.request_message(self.t, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+
+    def _stream_ready(self) -> bool:
+        """Whether the measurement comes at the law's rate (asked for and measured); aborts when it will not."""
+        stream = self.stream
+        if stream is None:
+            return True
+        state, text = stream.step(self.t)
+        self._watch = stream.feed if stream.measuring else None
+        if state == "wait":
+            return False
+        self.stream = None
+        if state == "refused":
+            self._abort(text)
+            return False
+        self.event("info", text)
+        return True
 
     def _on_arming(self, meas: VehicleMeasurement) -> None:
         s = self.asm.status
@@ -522,7 +553,7 @@ class FlightRunner:
             self.event("info", ev.OFFBOARD)
             self._t0 = self.t
             fp = self.flight_plan
-            self._sampled = SampledTimeline(fp.reference, self.opt.rate_hz, fp.tube, fp.tracking_start,
+            self._sampled = SampledTimeline(fp.reference, self._grid_hz, fp.tube, fp.tracking_start,
                                             fp.tracking_end)
             self._goto(Phase.TAKEOFF, "take-off along the certified climb")
         elif not s.armed and self.t - self._phase_t > self.opt.disarm_grace:

@@ -149,14 +149,19 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
     mode = ControlMode(meta.get("controller_mode", mission.controller.mode))
     recorded_preset = meta.get("controller_preset", mission.controller.preset)
     config = mission.controller if preset in (None, recorded_preset) else controller_preset(preset)
-    rate = mission.sim.rate_hz
+    physics = mission.sim.rate_hz
+    # The law at the rate it was built for in the flight (a log written before the companion logged it: the
+    # physics rate); a real-time flight asked the autopilot for it before arming, and so does its replay.
+    logged = meta.get("control_rate_hz")
+    rate = float(logged) if isinstance(logged, (int, float)) and logged > 0 else physics
+    asked = rate if logged is not None and meta.get("lockstep") is False else None
     controller = None if mode is ControlMode.BASELINE else SPGCQuadController(
         config, mission.eps_lo, mission.eps_hi, rate)
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
     assert mission.start is not None  # a quadrotor mission has one
-    options = FlightOptions(mode=mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
-                            ground_z=ground_z, hold_time=mission.duration_hold, truth_rate_hz=rate,
-                            telemetry_timeout=1e9)
+    options = FlightOptions(mode=mode, rate_hz=rate, stream_rate_hz=asked, grid_rate_hz=physics,
+                            takeoff_altitude=ground_z - float(mission.start[2]), ground_z=ground_z,
+                            hold_time=mission.duration_hold, truth_rate_hz=physics, telemetry_timeout=1e9)
     link = ReplayLink(list(log.mavlink_sequence()))
     runner = FlightRunner(link, mission, plan, controller, None, options)
     with contextlib.suppress(ReplayFinished):  # the recorded stream ran out: the replay is complete

@@ -24,6 +24,7 @@ from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 from spgc_drone.companion.launcher import SimProcess, start_sim
 from spgc_drone.companion.link import LinkError, MavlinkLink
 from spgc_drone.companion.priority import Priority, flight_priority
+from spgc_drone.companion.streamrate import control_rate
 from spgc_drone.control.config import ControllerConfig, ControlMode, controller_preset
 from spgc_drone.control.position import GainError
 from spgc_drone.control.quad import SPGCQuadController
@@ -33,7 +34,7 @@ from spgc_drone.log.reader import open_log
 from spgc_drone.log.recorder import Recorder
 from spgc_drone.log.report import safety_report
 from spgc_drone.mission import MissionError, load_mission
-from spgc_drone.mission.limits import log_dir_error
+from spgc_drone.mission.limits import control_rate_problem, log_dir_error
 from spgc_drone.mission.schema import Mission
 from spgc_drone.planning import PlanError, plan_mission, plan_mission_flight
 from spgc_drone.planning.tvbound import corridor_bound
@@ -75,6 +76,7 @@ class FlyRequest:
     quiet: bool = False
     inprocess: bool = False
     telemetry_timeout: float | None = None  # None: connection.telemetry_timeout, else a default per link
+    control_rate_hz: float | None = None  # real time and --connect: None: connection.control_rate_hz, else 250
     max_flight_time: float | None = None  # None: the mission's max_flight_time, else 2 x the plan + 30 s
     startup_timeout: float = STARTUP_TIMEOUT
     margin_threshold: float = 0.2
@@ -121,6 +123,8 @@ class _Flight:
     options: FlightOptions | None = None
     connect: str | None = None
     lockstep: bool = True
+    timeout: float = REALTIME_TELEMETRY_TIMEOUT
+    rate_hz: float = 1000.0  # the control rate the law is built for (spgc_drone.companion.streamrate)
     rec: Recorder | None = None
     sim: SimProcess | None = None
     link: MavlinkLink | None = None
@@ -270,9 +274,28 @@ def _plan(req: FlyRequest, f: _Flight) -> None:
     f.plan, f.flight_plan = plan, flight_plan
 
 
+def _control_rate(req: FlyRequest, f: _Flight) -> None:
+    """The link (lockstep or not) and the control rate: the physics rate in lockstep, else the flag's, the
+    mission's connection.control_rate_hz or the default."""
+    mission = f.mission
+    f.connect, f.lockstep, f.timeout = resolve_connection(req, mission)
+    physics = mission.sim.rate_hz
+    if req.control_rate_hz is not None:
+        if f.lockstep:
+            raise _stop(ExitCode.BAD_MISSION, f"control rate {req.control_rate_hz:g} Hz: a lockstep flight runs at "
+                                              f"the physics rate (sim.rate_hz = {physics:g} Hz); the control rate "
+                                              "is for real time and --connect")
+        problem = control_rate_problem(req.control_rate_hz, physics)
+        if problem:
+            raise _stop(ExitCode.BAD_MISSION, f"control rate: expected {problem}, found {req.control_rate_hz:g}")
+    asked = req.control_rate_hz if req.control_rate_hz is not None else mission.connection.control_rate_hz
+    f.rate_hz = control_rate(f.lockstep or req.inprocess, physics, asked)  # in-process: step-locked
+
+
 def _build_controller(req: FlyRequest, f: _Flight) -> None:
     """SP-PGC with the chosen preset, a registry controller (--controller), or none (baseline mode)."""
-    mission, rate = f.mission, f.mission.sim.rate_hz
+    _control_rate(req, f)
+    mission, rate = f.mission, f.rate_hz
     if req.controller is not None:
         from spgc_drone.evaluation.registry import make_controller  # baselines: 0.5 s of imports, on request
 
@@ -292,12 +315,13 @@ def _build_controller(req: FlyRequest, f: _Flight) -> None:
 def _options(req: FlyRequest, f: _Flight) -> None:
     """The flight's options: rates, the take-off altitude, the safety response and every timeout."""
     mission = f.mission
-    rate = mission.sim.rate_hz
+    rate, timeout = mission.sim.rate_hz, f.timeout
     ground_z = float(np.asarray(mission.world.bounds_hi)[2]) if mission.world is not None else 0.0
     assert mission.start is not None  # a quadrotor mission has one
-    f.connect, f.lockstep, timeout = resolve_connection(req, mission)
     max_flight_time = req.max_flight_time or getattr(mission, "max_flight_time", None)
-    f.options = FlightOptions(mode=f.mode, rate_hz=rate, takeoff_altitude=ground_z - float(mission.start[2]),
+    asked = None if f.lockstep or req.inprocess else f.rate_hz  # real time: asked of the autopilot, and checked
+    f.options = FlightOptions(mode=f.mode, rate_hz=f.rate_hz, stream_rate_hz=asked, grid_rate_hz=rate,
+                              takeoff_altitude=ground_z - float(mission.start[2]),
                               ground_z=ground_z, capture_time=CAPTURE_TIME, hold_time=mission.duration_hold,
                               safety_response=SafetyResponse(req.safety_response), truth_rate_hz=rate,
                               margin_threshold=req.margin_threshold, telemetry_timeout=timeout,
@@ -315,8 +339,9 @@ def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
         raise _stop(ExitCode.BAD_MISSION, problem)
     meta = collect_metadata(mission, controller_mode=f.mode.value, controller_preset=f.config.preset,
                             controller_name=req.controller or f"spgc ({f.config.preset})",
-                            lockstep=f.lockstep, connect=f.connect or "bundled simulator",
-                            controller_P_max=_effective_cap(f.controller), priority=priority.to_dict())
+                            lockstep=f.lockstep or req.inprocess, connect=f.connect or "bundled simulator",
+                            controller_P_max=_effective_cap(f.controller), priority=priority.to_dict(),
+                            control_rate_hz=f.rate_hz)
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
     f.rec = Recorder.create(log_dir, mission.name, meta)
     _log_auto_eps(f.rec, mission)

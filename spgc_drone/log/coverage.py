@@ -186,8 +186,11 @@ def telemetry_counts(texts: Sequence[str]) -> tuple[int, int] | None:
 
 
 def law_period(meta: Mapping[str, Any]) -> float | None:
-    """T: the period the controller's law was built for (the simulator's rate in the metadata, or the arm
-    case's), s."""
+    """T: the period the controller's law was built for (the control rate the companion logged; a log written
+    before it did: the simulator's rate in the metadata, or the arm case's), s."""
+    rate = meta.get("control_rate_hz")
+    if isinstance(rate, (int, float)) and rate > 0:
+        return 1.0 / float(rate)
     params = meta.get("parameters")
     rate = None
     for section in ("sim", "arm_case"):

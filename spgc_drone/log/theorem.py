@@ -240,6 +240,8 @@ def _loop_derived_cap(meta: dict[str, Any], preset: Any) -> float | str:
 
     sim = (meta.get("parameters") or {}).get("sim") or {}
     rate = float(sim.get("rate_hz", 1000.0)) if isinstance(sim, dict) else 1000.0
+    if isinstance(meta.get("control_rate_hz"), (int, float)) and meta["control_rate_hz"] > 0:
+        rate = float(meta["control_rate_hz"])  # the rate the law was built for (older logs: the physics rate)
     try:
         gains = position_gains(controller_preset(preset), [0.05] * 3, [0.05] * 3, rate)
     except ValueError:

@@ -94,10 +94,29 @@ def url_ok(url: str) -> bool:
     return bool((m and 0 < int(m["port"]) < 65536) or _SERIAL.match(url))
 
 
-def check_connection(src: str, cnode: yaml.Node | None, connection) -> None:
+def check_connection(src: str, cnode: yaml.Node | None, connection, physics_rate_hz: float = 1000.0) -> None:
     if connection.url is not None and not url_ok(connection.url):
         fail(src, child(cnode, "url"), "connection.url", "a MAVLink URL: " + ", ".join(URL_FORMS),
              repr(connection.url))
+    rate = connection.control_rate_hz
+    problem = None if rate is None else control_rate_problem(rate, physics_rate_hz)
+    if problem:
+        fail(src, child(cnode, "control_rate_hz"), "connection.control_rate_hz", problem, f"{rate:g}")
+
+
+MIN_CONTROL_RATE_HZ = 10.0
+
+
+def control_rate_problem(rate_hz: float, physics_rate_hz: float) -> str | None:
+    """What a control rate for a vehicle simulated at ``physics_rate_hz`` must be ('expected ...'), or None when
+    ``rate_hz`` is one. The samples are stamped on the physics step, so a control period is a whole number of
+    steps."""
+    if not MIN_CONTROL_RATE_HZ <= rate_hz <= physics_rate_hz:  # NaN fails too
+        return f"a rate from {MIN_CONTROL_RATE_HZ:g} Hz to sim.rate_hz = {physics_rate_hz:g} Hz"
+    steps = physics_rate_hz / rate_hz
+    if abs(steps - round(steps)) > 1e-9:
+        return f"a rate that divides sim.rate_hz = {physics_rate_hz:g} Hz (a whole number of physics steps)"
+    return None
 
 
 LOG_BYTES_PER_S = 0.5e6

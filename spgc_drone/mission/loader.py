@@ -174,7 +174,7 @@ def mission_from_text(text: str, source: str, default_name: str = "mission") -> 
     limits = _limits(doc)
     planner = _planner(doc, world, kind)
     connection = doc.section(Connection, "connection")
-    check_connection(src, doc.get("connection"), connection)
+    check_connection(src, doc.get("connection"), connection, sim.rate_hz)
     logging = doc.section(LoggingSettings, "logging")
     hold, cap = _times(doc, connection)
     arm = _arm(doc, kind)

@@ -37,6 +37,7 @@ class Connection:
     url: str | None = None
     lockstep: bool = True
     telemetry_timeout: float | None = None  # wall s without telemetry before the flight ends (None: per link)
+    control_rate_hz: float | None = None  # real time and a url: the law's rate, asked of the autopilot (None: 250)
 
 
 @dataclass(frozen=True)
