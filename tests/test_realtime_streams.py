@@ -55,7 +55,7 @@ def test_real_time_at_an_autopilots_stream_rate_keeps_the_bound(tmp_path, rate_h
     sim_args = ("--telemetry-rate", str(rate_hz), "--telemetry-jitter", "0.002", "--latency", str(latency))
     with flight_stack_priority():
         out = fly_mission(FlyRequest(mission=str(mission), lockstep=False, quiet=True, log_dir=str(tmp_path),
-                                     telemetry_timeout=10.0, sim_args=sim_args))
+                                     telemetry_timeout=10.0, sim_args=sim_args, control_rate_hz=rate_hz))
     assert out.exit_code == EXIT_OK, (out.error, out.report.text() if out.report else "")
     log = open_log(out.log_path)
     # The controller flew what the autopilot streamed: its samples are 1/rate apart on average, jittered.

@@ -149,12 +149,15 @@ def test_a_real_time_flight_says_how_many_samples_the_controller_used(tmp_path):
     assert [e.kind for e in run.events][-1] is ev.EventKind.FLIGHT_END  # still the last word
     pos_t = np.asarray(run.series("/control/position")["t"])
     assert ctrl.steps < len(pos_t) <= ctrl.used
-    # 250 Hz telemetry to a law built for the simulator's 1 kHz: the line says it was not the law's period
-    assert ctrl.T is not None and abs(ctrl.T - 1e-3) < 1e-12 and ctrl.median == pytest.approx(4e-3, abs=1.1e-3)
-    assert ctrl.held is False and ctrl.median <= ctrl.p99 <= ctrl.max == pytest.approx(np.diff(pos_t).max())
+    # 250 Hz telemetry to a law built for 250 Hz (the real-time control rate): T is 4 ms; a skipped sample
+    # (a period of 2 T) makes it not the law's period
+    assert ctrl.T is not None and abs(ctrl.T - 4e-3) < 1e-12 and ctrl.median == pytest.approx(4e-3, abs=1.1e-3)
+    assert ctrl.median <= ctrl.p99 <= ctrl.max == pytest.approx(np.diff(pos_t).max())
     skipped = ctrl.received - ctrl.used
+    assert ctrl.held is (ctrl.max < 1.5 * ctrl.T and not skipped and abs(ctrl.median - ctrl.T) <= 0.01 * ctrl.T)
     line = ctrl.line()
-    assert "not the law's period" in line and f"reached the companion, {ctrl.used} of {ctrl.received} used, " in line
+    assert f"reached the companion, {ctrl.used} of {ctrl.received} used, " in line
+    assert ("T = 4.000 ms" in line) if not ctrl.held else ("the law's period T" in line)
     assert (f"{skipped} skipped" in line) if skipped else ("none skipped" in line)
     assert line in rep.text()
     # Every truth sample of a judged phase is judged, also those between the phase's last (or first)

@@ -148,7 +148,8 @@ def replay_log(path: str | Path, preset: str | None = None) -> ReplayResult:
     plan = plan_mission(mission)
     mode = ControlMode(meta.get("controller_mode", mission.controller.mode))
     recorded_preset = meta.get("controller_preset", mission.controller.preset)
-    config = mission.controller if preset in (None, recorded_preset) else controller_preset(preset)
+    wanted = preset or recorded_preset  # the flight's own (a --preset flag is not in the mission text)
+    config = mission.controller if wanted == mission.controller.preset else controller_preset(wanted)
     physics = mission.sim.rate_hz
     # The law at the rate it was built for in the flight (a log written before the companion logged it: the
     # physics rate); a real-time flight asked the autopilot for it before arming, and so does its replay.
