@@ -8,6 +8,10 @@ on free loopback ports, the companion over UDP, MCAP logs read back.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import flight_stack_priority
@@ -15,17 +19,23 @@ from test_realtime_streams import SHORT_HOP
 
 from sim.autopilot.telemetry import FAST_IDS, Streams
 from spgc_drone.companion.codec import mavlink
-from spgc_drone.companion.replay import replay_log
+from spgc_drone.companion.command import Command
+from spgc_drone.companion.replay import ReplayLink, replay_log
 from spgc_drone.companion.run import EXIT_ABORTED, EXIT_BAD_MISSION, EXIT_OK, FlyRequest, fly_mission
-from spgc_drone.companion.streamrate import DEFAULT_CONTROL_RATE_HZ, control_rate
+from spgc_drone.companion.streamrate import DEFAULT_CONTROL_RATE_HZ, StreamRequest, control_rate
+from spgc_drone.companion.telemetry import TelemetryAssembler
 from spgc_drone.control.config import controller_preset
 from spgc_drone.control.quad import loop_derived_cap
 from spgc_drone.log import events as ev
 from spgc_drone.log.coverage import law_period
 from spgc_drone.log.reader import open_log
+from spgc_drone.log.theorem import _loop_derived_cap
 from spgc_drone.mission import MissionError
 from spgc_drone.mission.limits import control_rate_problem
 from spgc_drone.mission.loader import mission_from_text
+
+M = mavlink
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 
 def _hop(tmp_path, extra: str = ""):
@@ -150,3 +160,111 @@ def test_an_autopilot_that_streams_slower_than_the_law_keeps_the_vehicle_on_the_
     texts = [e.text for e in open_log(out.log_path).events]
     assert ev.ARMED not in texts and not any(t.startswith("autopilot: Armed") for t in texts)
     assert texts[-1].startswith(f"{ev.FLIGHT_END}: aborted: the autopilot streams")
+
+
+# -- the request and the check, message by message (real MAVLink messages, the companion's own link codec) ----
+
+def _trio(t_us: int) -> list:
+    return [M.MAVLink_highres_imu_message(t_us, *[0.0] * 13, 0, 0),
+            M.MAVLink_odometry_message(t_us, 1, 8, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                       [0.0] * 21, [0.0] * 21, 0, 0, 0),
+            M.MAVLink_actuator_output_status_message(t_us, 15, [0.0] * 32)]
+
+
+class _Autopilot:
+    """The companion's side of the exchange: its StreamRequest on a link that keeps what it sends, and the ACKs
+    and samples an autopilot would answer with, fed through the companion's telemetry assembler."""
+
+    def __init__(self, rate_hz: float = 250.0) -> None:
+        self.link = ReplayLink([])
+        self.asm = TelemetryAssembler()
+        self.req = StreamRequest(Command(self.link, self.asm.status, 1.0), rate_hz)
+        self.t = 0.0
+
+    def asked(self) -> list[tuple[int, int]]:
+        dec = M.MAVLink(None)
+        msgs = [m for raw in self.link.sent for m in (dec.parse_buffer(raw) or [])]
+        return [(int(m.param1), int(m.param2)) for m in msgs if m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL]
+
+    def ack(self, result: int) -> None:
+        self.asm.feed(M.MAVLink_command_ack_message(M.MAV_CMD_SET_MESSAGE_INTERVAL, result, 0, 0, 255, 191))
+
+    def step(self, dt: float = 0.004) -> tuple[str, str]:
+        self.t += dt
+        return self.req.step(self.t)
+
+    def stream(self, interval_us: int, seconds: float, ids=FAST_IDS) -> tuple[str, str]:
+        state = ("wait", "")
+        t_us = int(round(self.t * 1e6))
+        while state[0] == "wait" and t_us < (self.t + seconds) * 1e6:
+            t_us += interval_us
+            for msg in _trio(t_us):
+                if msg.get_msgId() in ids:
+                    self.req.feed(msg)
+            state = self.req.step(t_us * 1e-6)
+        return state
+
+
+def test_each_message_is_asked_for_in_turn_and_a_refusal_names_it():
+    ap = _Autopilot()
+    assert ap.step() == ("wait", "") and ap.asked() == [(FAST_IDS[0], 4000)]
+    ap.ack(M.MAV_RESULT_TEMPORARILY_REJECTED)
+    assert ap.step() == ("wait", "") and len(ap.asked()) == 1  # retried after a second, not at once
+    for _ in range(300):
+        ap.step()
+    assert ap.asked() == [(FAST_IDS[0], 4000)] * 2
+    ap.ack(M.MAV_RESULT_ACCEPTED)
+    assert ap.step() == ("wait", "") and ap.asked()[-1] == (FAST_IDS[1], 4000)
+    ap.ack(M.MAV_RESULT_DENIED)
+    state, why = ap.step()
+    assert state == "refused" and "ODOMETRY" in why and "250 Hz" in why and "DENIED" in why
+
+
+def test_an_autopilot_that_does_not_answer_is_refused():
+    ap = _Autopilot()
+    state = ap.step()
+    while state[0] == "wait" and ap.t < 10.0:
+        state = ap.step(0.01)
+    assert state[0] == "refused" and "did not answer" in state[1] and "HIGHRES_IMU" in state[1]
+    assert 5.0 < ap.t < 5.1
+
+
+def _accepted(ap: _Autopilot) -> None:
+    for _ in FAST_IDS:
+        ap.step()
+        ap.ack(M.MAV_RESULT_ACCEPTED)
+    assert ap.step() == ("wait", "") and ap.req.measuring
+
+
+def test_the_measured_stream_is_judged_against_the_law_period():
+    ap = _Autopilot()
+    _accepted(ap)
+    state, text = ap.stream(4000, 1.0)
+    assert state == "ok" and "HIGHRES_IMU 250.0 Hz" in text and "faster" not in text
+    slow = _Autopilot()
+    _accepted(slow)
+    state, why = slow.stream(10_000, 3.0)
+    assert state == "refused" and "asked 250 Hz, seen 100.0 Hz" in why and "HIGHRES_IMU" in why
+    fast = _Autopilot(100.0)
+    _accepted(fast)
+    state, text = fast.stream(4000, 1.0)
+    assert state == "ok" and "faster than asked" in text
+    missing = _Autopilot()
+    _accepted(missing)
+    state, why = missing.stream(4000, 3.0, ids=FAST_IDS[:2])  # no ACTUATOR_OUTPUT_STATUS at all
+    assert state == "refused" and "ACTUATOR_OUTPUT_STATUS" in why and "seen none" in why
+
+
+def test_the_theorem_check_recomputes_a_cap_at_the_logged_control_rate():
+    meta = {"parameters": {"sim": {"rate_hz": 1000.0}}, "control_rate_hz": 250.0}
+    cap = _loop_derived_cap(meta, "fast-loop")
+    assert cap == pytest.approx(loop_derived_cap(controller_preset("fast-loop"), 250.0), rel=1e-12)
+    assert _loop_derived_cap({"parameters": meta["parameters"]}, "fast-loop") == pytest.approx(
+        loop_derived_cap(controller_preset("fast-loop"), 1000.0), rel=1e-12)
+
+
+def test_the_control_rate_flag_needs_a_real_time_link(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "spgc_drone", "fly", str(MISSIONS / "hover.yaml"), "--control-rate",
+                          "250", "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "--control-rate" in out.stderr and "--realtime or --connect" in out.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -89,8 +89,10 @@ class StreamRequest:
     def step(self, t: float) -> tuple[str, str]:
         """("wait", ""), ("ok", what was measured) or ("refused", why)."""
         if self._todo:
-            return self._ask(t)
-        if not self.measuring:
+            state = self._ask(t)
+            if self._todo or state[0] != "wait":
+                return state
+        if not self.measuring:  # every message accepted: measure from here on
             self.measuring, self._t_measure, self._start_us = True, t, int(round(t * 1e6))
             return "wait", ""
         enough = all(len(w.times) > MEASURED_INTERVALS for w in self._watch.values())
@@ -109,7 +111,7 @@ class StreamRequest:
             self._todo.pop(0)
             self._asked_t = None
             self.command.reset()
-            return self._ask(t) if self._todo else ("wait", "")
+            return self._ask(t) if self._todo else ("wait", "")  # the next message, or measure now
         if ack is not None and ack not in (MavResult.TEMPORARILY_REJECTED, MavResult.IN_PROGRESS):
             return "refused", (f"the autopilot refused SET_MESSAGE_INTERVAL for {name} at {self.rate_hz:g} Hz "
                                f"({self.interval_us} us; MAV_RESULT {_result_name(ack)}): the law is built for "
