@@ -281,7 +281,7 @@ def _control_rate(req: FlyRequest, f: _Flight) -> None:
     f.connect, f.lockstep, f.timeout = resolve_connection(req, mission)
     physics = mission.sim.rate_hz
     if req.control_rate_hz is not None:
-        if f.lockstep:
+        if f.lockstep or req.inprocess:
             raise _stop(ExitCode.BAD_MISSION, f"control rate {req.control_rate_hz:g} Hz: a lockstep flight runs at "
                                               f"the physics rate (sim.rate_hz = {physics:g} Hz); the control rate "
                                               "is for real time and --connect")
