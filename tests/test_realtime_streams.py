@@ -51,13 +51,16 @@ def _tracking_error(log) -> tuple[np.ndarray, int]:
 @pytest.mark.parametrize(("rate_hz", "latency"), [(250.0, 0.0), (100.0, 0.002)], ids=["250Hz", "100Hz+latency"])
 def test_real_time_at_an_autopilots_stream_rate_keeps_the_bound(tmp_path, rate_hz, latency):
     mission = tmp_path / "rt_hop.yaml"
-    mission.write_text(SHORT_HOP)
+    # The law is built for the autopilot's rate: the mission says so (250 Hz is the default); the companion asks
+    # the simulator for it
+    mission.write_text(SHORT_HOP + ("" if rate_hz == 250.0 else f"connection: {{control_rate_hz: {rate_hz:g}}}\n"))
     sim_args = ("--telemetry-rate", str(rate_hz), "--telemetry-jitter", "0.002", "--latency", str(latency))
     with flight_stack_priority():
         out = fly_mission(FlyRequest(mission=str(mission), lockstep=False, quiet=True, log_dir=str(tmp_path),
-                                     telemetry_timeout=10.0, sim_args=sim_args, control_rate_hz=rate_hz))
+                                     telemetry_timeout=10.0, sim_args=sim_args))
     assert out.exit_code == EXIT_OK, (out.error, out.report.text() if out.report else "")
     log = open_log(out.log_path)
+    assert log.metadata["control_rate_hz"] == rate_hz
     # The controller flew what the autopilot streamed: its samples are 1/rate apart on average, jittered.
     t = np.asarray(log.series("/control/position")["t"])
     dt = np.diff(t)
