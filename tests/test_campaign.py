@@ -110,6 +110,29 @@ def test_killed_half_way_resumes_to_the_same_table(tmp_path):
     assert part.read_bytes() == whole
 
 
+def test_a_crashed_case_fails_the_run_and_is_flown_again_on_resume(tmp_path):
+    """A file where the MCAP folder must go makes every case crash for real: the run exits 1 and says so, and
+    the same command, once the file is gone, flies those cases (their rows replace the crashed ones)."""
+    path = write(tmp_path, cases=1)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mcap").write_text("in the way")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "spgc_drone", "campaign", str(path), "--jobs", "1", "--quiet", "--mcap",
+           "--out", str(out)]
+    crashed = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert crashed.returncode == 1, crashed.stderr
+    assert "2 of 2 cases crashed in code" in crashed.stderr
+    assert "0 certified worlds flown" in crashed.stdout and "FileExistsError" in crashed.stdout
+    assert [r.status for r in read_rows(out / ROWS)] == ["error", "error"]
+    (out / "mcap").unlink()
+    again = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    rows = read_rows(out / ROWS)
+    assert [r.case for r in rows] == [0, 1] and {r.status for r in rows} == {"flown"}
+    assert len(list((out / "mcap").glob("*.mcap"))) == 2
+
+
 def test_a_folder_of_another_campaign_is_refused(tmp_path):
     out = tmp_path / "out"
     run_campaign(load_campaign(write(tmp_path, cases=1)), out, progress=None)

@@ -11,8 +11,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "campaign",
         help="run a campaign of cases (worlds x controllers x uncertainty), or 'report DIR'",
-        description="Run every case of CAMPAIGN.yaml (resumable: finished cases are kept), or "
-                    "'spgc campaign report DIR' for the tables and plots of a results folder.",
+        description="Run every case of CAMPAIGN.yaml (resumable: finished cases are kept, crashed ones run "
+                    "again), or 'spgc campaign report DIR' for the tables and plots of a results folder. Exit "
+                    "status: 0 every case has its row, 1 some cases crashed in code, 2 bad input.",
     )
     p.add_argument("campaign", help="campaign YAML file (see missions/campaigns/), or 'report'")
     p.add_argument("dir", nargs="?", help="with 'report': the results folder")
@@ -75,4 +76,9 @@ def _run(args) -> int:
                         batch=args.batch)
     print(controller_table(rows))
     print(f"rows: {out / 'rows.csv'}; tables and plots: spgc campaign report {out}")
+    crashed = sum(r.status == "error" for r in rows)
+    if crashed:  # a crash is a defect of the run, not a result about the controller: say so in the status
+        print(f"spgc campaign: {crashed} of {len(rows)} cases crashed in code (the rows' message says why); the "
+              f"same command runs them again and keeps the rest", file=sys.stderr)
+        return 1
     return 0

@@ -7,8 +7,9 @@ Layout of a results folder ``OUT``:
   same file, byte for byte, as an uninterrupted one; floats are written with repr (exact round trip);
 - ``mcap/``: with ``mcap=True``, the full log of each case (``<case_id>`` in the file name).
 
-Work unit: one scenario (plan once, fly each controller still missing). A case that was finished is never
-run again; a torn last line (a crash while writing) is dropped and that case re-run.
+Work unit: one scenario (plan once, fly each controller still missing). A case that was finished (flown, or
+refused by the planner) is never run again; a case that crashed in code (status ``error``) is run again on
+resume, its new row replacing the old; a torn last line (a crash while writing) is dropped and that case re-run.
 """
 
 from __future__ import annotations
@@ -149,7 +150,9 @@ class RowStore:
         os.replace(tmp, self.path)
 
     def done(self, case: int) -> bool:
-        return case in self.rows
+        """A case is done once it has a row that is not a crash: a crashed case is flown again on resume."""
+        row = self.rows.get(case)
+        return row is not None and row.status != "error"
 
     def add(self, rows: list[CaseRow]) -> None:
         with open(self.path, "a") as f:
@@ -280,7 +283,7 @@ def run_campaign(spec: CampaignSpec, out, backend=None, mcap: bool = False, prog
     workers = getattr(backend, "jobs", 1)  # LocalBackend, RayBackend: batches cut so every worker gets several
     tasks = make_tasks(spec, todo, workers, mcap_dir, batched, batch)
     total = len(scenarios(spec)) * len(spec.controllers)
-    bar = Progress(total, len(store.rows), progress)
+    bar = Progress(total, total - sum(len(names) for _, names in todo), progress)
     for rows in backend.map(run_task, tasks):
         store.add(rows)
         bar.update(len(rows))

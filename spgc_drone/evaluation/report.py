@@ -31,8 +31,9 @@ def controller_table(rows: list[CaseRow]) -> str:
     refused = {r.scenario for r in rows if r.status == "refused"}
     errors = [r for r in rows if r.status == "error"]
     scen = {r.scenario for r in rows}
-    lines.append(f"scenarios {len(scen)}: {len(scen) - len(refused)} certified worlds flown, {len(refused)} refused "
-                 f"by the planner (not flown); {len(errors)} cases crashed in code")
+    flown = {r.scenario for r in rows if r.status == "flown"}
+    lines.append(f"scenarios {len(scen)}: {len(flown)} certified worlds flown, {len(refused)} refused by the "
+                 f"planner (not flown); {len(errors)} cases crashed in code")
     for r in errors[:5]:
         lines.append(f"  error {r.case_id}: {r.message}")
     return "\n".join(lines)
