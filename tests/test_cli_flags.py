@@ -51,3 +51,11 @@ def test_flags_that_exclude_each_other_are_refused_before_the_plan(tmp_path):
         assert out.returncode == 2, (flags, out.stdout[-300:])
         assert out.stderr.startswith(f"spgc fly: {says}") and "Traceback" not in out.stderr
         assert "plan:" not in out.stdout and list(tmp_path.iterdir()) == []
+
+
+def test_telemetry_timeout_help_gives_the_start_up_wait_the_flight_uses():
+    from spgc_drone.companion.run import STARTUP_TIMEOUT
+
+    out = _run("fly", "--help").stdout
+    text = out[out.index("--telemetry-timeout S\n"):].split("\n  --", 1)[0]
+    assert f"max(S, {STARTUP_TIMEOUT:.0f}) s" in text and "once it has started" in text

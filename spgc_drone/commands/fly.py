@@ -40,8 +40,9 @@ def register(subparsers) -> None:
     p.add_argument("--latency", type=float, default=None, metavar="S",
                    help="with --realtime: one-way link latency in seconds, each way")
     p.add_argument("--telemetry-timeout", type=float, default=None, metavar="S",
-                   help="end the flight after S wall seconds without telemetry (default: the mission's "
-                        "connection.telemetry_timeout, else 10 in lockstep, 2 in real time, 5 with --connect)")
+                   help="end the flight after S wall seconds without telemetry once it has started (default: "
+                        "the mission's connection.telemetry_timeout, else 10 in lockstep, 2 in real time, 5 with "
+                        "--connect); the first telemetry may take up to max(S, 60) s, the autopilot's start-up")
     p.add_argument("--max-flight-time", type=float, default=None, metavar="S",
                    help="land along the certified path after S s of sim time since the offboard switch "
                         "(default: the mission's max_flight_time, else 2 x the whole flight + 30 s)")

@@ -92,12 +92,14 @@ def as_float(node: yaml.Node, source, key: str) -> float:
 
 def as_floats(node: yaml.Node, source, key: str, n: int | None = None, broadcast: bool = False) -> tuple:
     """A list of n numbers; a scalar is broadcast to n entries when ``broadcast``."""
-    if broadcast and isinstance(node, yaml.ScalarNode):
-        assert n is not None, "broadcast needs the length"
-        return (as_float(node, source, key),) * n
     what = f"a list of {n} numbers" if n else "a list of numbers"
     if broadcast:
         what = f"a number or {what}"
+    if broadcast and isinstance(node, yaml.ScalarNode):
+        assert n is not None, "broadcast needs the length"
+        if not (node.tag.endswith(":int") or node.tag.endswith(":float")):
+            fail(source, node, key, what)  # a word where either form would do: say both
+        return (as_float(node, source, key),) * n
     if not isinstance(node, yaml.SequenceNode) or (n is not None and len(node.value) != n):
         fail(source, node, key, what)
     return tuple(as_float(v, source, f"{key}[{i}]") for i, v in enumerate(node.value))
