@@ -31,14 +31,14 @@ def test_fly_on_an_arm_mission_prints_the_arm_table_and_quiet_keeps_it_and_the_l
 def test_plan_on_an_arm_mission_names_its_kind_and_the_command_for_it():
     out = _run("plan", str(MISSIONS / "arm_task1.yaml"))
     assert out.returncode == 2 and out.stdout == ""
-    assert out.stderr.strip() == (f"error: {MISSIONS / 'arm_task1.yaml'}: kind: expected 'quadrotor' for spgc "
+    assert out.stderr.strip() == (f"spgc plan: {MISSIONS / 'arm_task1.yaml'}: kind: expected 'quadrotor' for spgc "
                                   "plan, found 'arm' (`spgc arm` runs an arm case)")
 
 
 def test_arm_errors_go_to_stderr(tmp_path):
     out = _run("arm", str(tmp_path / "missing.yaml"))
     assert out.returncode == 2 and out.stdout == ""
-    assert out.stderr.startswith(f"error: {tmp_path / 'missing.yaml'}: ") and "Traceback" not in out.stderr
+    assert out.stderr.startswith(f"spgc arm: {tmp_path / 'missing.yaml'}: ") and "Traceback" not in out.stderr
 
 
 def _tight_region_mission(tmp_path: Path) -> Path:

@@ -122,6 +122,8 @@ def check(runs, key: str, code: int, expect: str) -> None:
     assert rc == code, f"{key}: exit {rc}, stderr {err!r}"
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert any(expect in ln for ln in lines), f"{key}: {expect!r} not in {err!r}"
+    prefix = f"spgc {key.split(':')[0]}: "  # every command names itself first, as argparse's usage errors do
+    assert any(ln.startswith(prefix) and expect in ln for ln in lines), f"{key}: no line starts {prefix!r}: {err!r}"
     assert not list(cwd.rglob("*.mcap")), f"{key}: a log was written"
 
 

@@ -43,7 +43,7 @@ def _handler(args: argparse.Namespace) -> int:
             res = run_arm_mission(path, duration=args.duration, seed=args.seed,
                                   log_dir=None if args.no_log else args.log_dir, plot_dir=args.plot)
         except MissionError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"spgc arm: {exc}", file=sys.stderr)
             return 2
         if res.metrics is not None:
             rows.append(res.metrics.row(res.mission.name))

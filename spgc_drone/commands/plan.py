@@ -36,10 +36,10 @@ def plan_command(args) -> int:
     try:
         mission = load_mission(args.mission)
     except MissionError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"spgc plan: {exc}", file=sys.stderr)
         return 2
     if mission.kind != "quadrotor":
-        print(f"error: {mission.path}: kind: expected 'quadrotor' for spgc plan, found '{mission.kind}' (`spgc arm` "
+        print(f"spgc plan: {mission.path}: kind: expected 'quadrotor' for spgc plan, found '{mission.kind}' (`spgc arm` "
               "runs an arm case)", file=sys.stderr)
         return 2
     if args.eps is not None:
@@ -51,19 +51,19 @@ def plan_command(args) -> int:
         try:
             mission = resolve_eps(mission, progress=print)
         except (ValueError, PlanError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"spgc plan: {exc}", file=sys.stderr)
             return 3
     try:
         plan = plan_mission(mission)
     except PlanError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"spgc plan: {exc}", file=sys.stderr)
         return 3
     print(summary(mission, plan))
     if mission.bound is not None:
         try:
             print(bound_summary(mission, plan))
         except PlanError as exc:
-            print(f"error: {mission.path}: bound: {exc}", file=sys.stderr)
+            print(f"spgc plan: {mission.path}: bound: {exc}", file=sys.stderr)
             return 3
     if args.png:
         try:
