@@ -104,3 +104,22 @@ def test_export_of_a_log_that_holds_no_message_writes_nothing_and_says_so(tmp_pa
     err = capsys.readouterr().err
     assert err.startswith(f"spgc: {stub}: nothing to export: the log holds no messages; the log is truncated: ")
     assert not out.exists()
+
+
+def test_compare_names_runs_by_mission_then_what_tells_them_apart(tmp_path, capsys):
+    from spgc_drone.log.report import run_labels
+
+    a = write_synthetic_run(tmp_path / "a", 0.3, name="paper_world_1")
+    b = write_synthetic_run(tmp_path / "b", 0.3, name="hover")
+    c = write_synthetic_run(tmp_path / "c", 0.3, name="hover")
+    assert main(["log", "compare", str(a.path), str(b.path), str(c.path)]) == 0
+    header = capsys.readouterr().out.splitlines()[0].split()
+    assert header == ["paper_world_1", "hover", "#2", "hover", "#3"]  # one name twice, nothing else differs
+    at = "2026-12-18T01:04:50.678645+00:00"
+    flown = [{"name": "hover", "controller_name": "spgc (default)", "wall_start_utc": at},
+             {"name": "hover", "controller_name": "se3", "wall_start_utc": at},
+             {"name": "hover", "controller_name": "se3", "wall_start_utc": at.replace("01:04", "02:10")},
+             {"name": "circle", "controller_name": "se3", "label": "mine"}]
+    assert run_labels(flown, ["s"] * 4) == ["hover spgc (default)", "hover se3 01:04:50", "hover se3 02:10:50",
+                                            "mine"]
+    assert run_labels([{}, {}], ["20261218T010450.680453Z_a", "b"]) == ["20261218T010450.680453Z_a", "b"]

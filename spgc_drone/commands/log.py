@@ -112,7 +112,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 @_guarded
 def cmd_compare(args: argparse.Namespace) -> int:
-    from spgc_drone.log.report import Comparison, safety_report
+    from spgc_drone.log.report import Comparison, run_labels, safety_report
 
     runs = [_open(p) for p in args.logs]
     labels = args.labels.split(",") if args.labels else None
@@ -123,7 +123,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         reports.append(safety_report(r))
         r.release()
     if labels is None:
-        labels = [r.metadata.get("label") or r.path.stem[-24:] for r in runs]
+        labels = run_labels([r.metadata for r in runs], [r.path.stem for r in runs])
     cmp = Comparison(tuple(reports), tuple(labels))
     print(json.dumps(cmp.to_dict(), indent=2) if args.json else cmp.text())
     if args.plot:

@@ -39,8 +39,8 @@ def plan_command(args) -> int:
         print(f"spgc plan: {exc}", file=sys.stderr)
         return 2
     if mission.kind != "quadrotor":
-        print(f"spgc plan: {mission.path}: kind: expected 'quadrotor' for spgc plan, found '{mission.kind}' (`spgc arm` "
-              "runs an arm case)", file=sys.stderr)
+        print(f"spgc plan: {mission.path}: kind: expected 'quadrotor' for spgc plan, found '{mission.kind}' "
+              "(`spgc arm` runs an arm case)", file=sys.stderr)
         return 2
     if args.eps is not None:
         e = np.full(3, args.eps)

@@ -34,6 +34,7 @@ period against the law's T, and how many of the measurement samples that reached
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,7 +42,7 @@ from spgc_drone.log import report_pass, report_stream
 from spgc_drone.log.evidence import AxisReport, PhaseReport, SafetyReport
 from spgc_drone.log.reader import RunLog
 
-__all__ = ["AxisReport", "Comparison", "PhaseReport", "SafetyReport", "compare_runs", "safety_report"]
+__all__ = ["AxisReport", "Comparison", "PhaseReport", "SafetyReport", "compare_runs", "run_labels", "safety_report"]
 
 
 def safety_report(run: RunLog) -> SafetyReport:
@@ -99,8 +100,27 @@ class Comparison:
         return {label: r.to_dict() for label, r in zip(self.labels, self.reports, strict=True)}
 
 
+def run_labels(metadata: Sequence[Mapping[str, Any]], stems: Sequence[str]) -> list[str]:
+    """Column names for runs side by side (their metadata and file stems): a run's ``label`` if it has one, else
+    its mission's name, with the controller, then the start time (UTC), then its place added only where names
+    would repeat."""
+    parts = []
+    for m, stem in zip(metadata, stems, strict=True):
+        started = str(m.get("wall_start_utc") or "")
+        parts.append((str(m.get("name") or stem), str(m.get("controller_name") or ""),
+                      started[11:19] if len(started) >= 19 else ""))
+    labels = [p[0] for p in parts]
+    for extra in (1, 2):
+        if len(set(labels)) < len(labels):
+            labels = [f"{lab} {p[extra]}" if p[extra] and labels.count(lab) > 1 else lab
+                      for lab, p in zip(labels, parts, strict=True)]
+    if len(set(labels)) < len(labels):
+        labels = [f"{lab} #{i + 1}" if labels.count(lab) > 1 else lab for i, lab in enumerate(labels)]
+    return [str(m.get("label") or lab) for m, lab in zip(metadata, labels, strict=True)]
+
+
 def compare_runs(runs: list[RunLog], labels: list[str] | None = None) -> Comparison:
     reports = tuple(safety_report(r) for r in runs)
     if labels is None:
-        labels = [r.metadata.get("label") or r.path.stem[-24:] for r in runs]
+        labels = run_labels([r.metadata for r in runs], [r.path.stem for r in runs])
     return Comparison(reports, tuple(labels))
