@@ -248,3 +248,35 @@ def control_periods(counts: Mapping[int, int], texts: Sequence[str], meta: Mappi
         if tele is not None and tele[0] != tele[1]:
             held = False
     return ControlPeriods(tele[0] if tele else None, tele[1] if tele else None, n, med, p99, mx, T, held)
+
+
+def judged_samples(phases: Sequence[ph.Phase], source: str, driver: np.ndarray | None, ref_t: np.ndarray | None,
+                   pos_t: np.ndarray | None) -> tuple[list[np.ndarray], np.ndarray | None]:
+    """Which samples the error is judged at, for every reader of a log: per phase the indices into ``driver``
+    (the ground truth's times for the source "truth", the controller's for "measured"), and which
+    /control/position samples count (``pos_use``, None without ``pos_t``).
+
+    With ground truth, a phase is judged where it has a reference, inside its reference_window; from the
+    measured e1, in every phase with a reference, or in every phase when the log has no reference at all."""
+    picked: list[np.ndarray] = []
+    pos_use = np.zeros(len(pos_t), bool) if pos_t is not None else None
+    starts = ph.phase_starts(phases)
+    no_ref = ref_t is None
+    for k, phase in enumerate(phases):
+        last = k == len(phases) - 1
+        r = None
+        if ref_t is not None and len(ref_t):
+            rsel = np.flatnonzero(ph.in_phase(ref_t, phase, last))
+            if rsel.size:
+                r = reference_window(ref_t, int(rsel[0]), int(rsel[-1]), k, starts)
+                if pos_use is not None and pos_t is not None:
+                    pos_use |= (pos_t >= r[0]) & (pos_t <= r[1]) & ph.in_phase(pos_t, phase, last)
+        sel = None
+        if driver is not None and source == "truth" and r is not None:
+            sel = ph.in_phase(driver, phase, last) & (driver >= r[0]) & (driver <= r[1])
+        elif driver is not None and source == "measured" and (r is not None or no_ref):
+            sel = ph.in_phase(driver, phase, last)
+        picked.append(np.flatnonzero(sel) if sel is not None else np.zeros(0, np.int64))
+    if source == "measured" and no_ref and pos_use is not None:
+        pos_use[:] = True
+    return picked, pos_use

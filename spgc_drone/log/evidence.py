@@ -340,10 +340,6 @@ def load_flight(run: RunLog) -> FlightData:
                       run.complete, t_first, t_last)
 
 
-def _in(t: np.ndarray, phase: ph.Phase, last: bool) -> np.ndarray:
-    return (t >= phase.t0) & ((t <= phase.t1) if last else (t < phase.t1))
-
-
 def _world(meta: dict[str, Any]):
     from spgc_drone.log.metadata import world_from_dict
 
@@ -488,45 +484,22 @@ def flight_evidence(data: FlightData, shape: ph.FlightShape) -> Evidence:
 
 def _judged_error(data: FlightData, shape: ph.FlightShape):
     """(source, t, e, judged samples per phase, which /control/position samples count): the error in the phases
-    with a reference, from the truth (or the measured e1)."""
+    with a reference, from the truth (or the measured e1), at coverage.judged_samples."""
     truth, pos, ref = data.truth, data.pos, data.ref
-    n_ph = len(shape.phases)
     source = error_source(truth is not None and "p" in truth, ref is not None and "p_d" in ref,
                           pos is not None and "e1" in pos)
-    t_parts: list[np.ndarray] = []
-    e_parts: list[np.ndarray] = []
-    ref_phase = [False] * n_ph
-    judged_phase = [0] * n_ph
-    pos_use = np.zeros(len(pos["t"]), bool) if pos is not None else None
-    starts = ph.phase_starts(shape.phases)
-    for k, phase in enumerate(shape.phases):
-        last = k == n_ph - 1
-        if ref is not None and len(ref["t"]):
-            rsel = np.flatnonzero(_in(ref["t"], phase, last))
-            if rsel.size:
-                ref_phase[k] = True
-                r0, r1 = cv.reference_window(ref["t"], int(rsel[0]), int(rsel[-1]), k, starts)
-                if pos_use is not None:
-                    pos_use |= (pos["t"] >= r0) & (pos["t"] <= r1) & _in(pos["t"], phase, last)
-        if source == "truth" and ref_phase[k]:
-            tt = truth["t"]
-            sel = _in(tt, phase, last) & (tt >= r0) & (tt <= r1)
-            if sel.any():
-                t_parts.append(tt[sel])
-                e_parts.append(truth["p"][sel] - _interp(ref["t"], ref["p_d"], tt[sel]))
-                judged_phase[k] = int(sel.sum())
-        elif source == "measured" and (ref_phase[k] or ref is None):
-            sel = _in(pos["t"], phase, last)
-            if sel.any():
-                t_parts.append(pos["t"][sel])
-                e_parts.append(pos["e1"][sel])
-                judged_phase[k] = int(sel.sum())
-                ref_phase[k] = True
-    if source == "measured" and ref is None and pos_use is not None:
-        pos_use[:] = True
-    t = np.concatenate(t_parts) if t_parts else np.zeros(0)
-    e = np.concatenate(e_parts) if e_parts else None
-    return source, t, e, judged_phase, pos_use
+    driver = truth["t"] if source == "truth" and truth is not None else (
+        pos["t"] if source == "measured" and pos is not None else None)
+    picked, pos_use = cv.judged_samples(shape.phases, source, driver, ref["t"] if ref is not None else None,
+                                        pos["t"] if pos is not None else None)
+    idx = np.concatenate(picked) if picked else np.zeros(0, np.int64)
+    judged_phase = [int(p.size) for p in picked]
+    if driver is None or not idx.size:
+        return source, np.zeros(0), None, judged_phase, pos_use
+    t = driver[idx]
+    if source == "truth":
+        return source, t, truth["p"][idx] - _interp(ref["t"], ref["p_d"], t), judged_phase, pos_use
+    return source, t, pos["e1"][idx], judged_phase, pos_use
 
 
 def _bound_evidence(ev: Evidence, data: FlightData, shape: ph.FlightShape, t: np.ndarray, e: np.ndarray,
@@ -574,7 +547,7 @@ def _bound_evidence(ev: Evidence, data: FlightData, shape: ph.FlightShape, t: np
         ev.first_outside = float(t[np.argmax(~all_inside)])
     for k, phase in enumerate(shape.phases):
         if ev.judged_phase[k]:
-            sel = _in(t, phase, k == n_ph - 1)
+            sel = ph.in_phase(t, phase, k == n_ph - 1)
             ev.phase_e[k] = (float(np.abs(e[sel]).max()), float(margin[sel].min()))
 
 
@@ -625,7 +598,7 @@ def _clearance_evidence(ev: Evidence, data: FlightData, shape: ph.FlightShape) -
     if truth_t is None:
         return
     for k, phase in enumerate(shape.phases):
-        sel = _in(truth_t, phase, k == n_ph - 1)
+        sel = ph.in_phase(truth_t, phase, k == n_ph - 1)
         ev.phase_truth[k] = int(sel.sum())
         if clear is not None and sel.any() and np.isfinite(clear[sel]).any():
             ev.phase_clear[k] = (float(clear[sel].min()), bool(clear_obs is not None and clear_obs[sel].min() < 0))
@@ -638,7 +611,7 @@ def _floor_counts(truth: dict[str, np.ndarray], shape: ph.FlightShape, ground_z:
     mask = np.zeros(len(truth["t"]), bool)
     for k, phase in enumerate(shape.phases):
         if phase.airborne:
-            mask |= _in(truth["t"], phase, k == n_ph - 1)
+            mask |= ph.in_phase(truth["t"], phase, k == n_ph - 1)
     off = np.flatnonzero(truth["p"][:, 2] < ground_z - GROUND_TOLERANCE)
     flying = np.zeros(len(truth["t"]), bool)
     if off.size:

@@ -67,6 +67,11 @@ def phase_index(starts: np.ndarray, t: Any) -> Any:
     return np.searchsorted(starts, t, side="right")
 
 
+def in_phase(t: np.ndarray, phase: Phase, last: bool) -> np.ndarray:
+    """Which times fall in the phase: [t0, t1), and [t0, t1] for the flight's ``last`` phase."""
+    return (t >= phase.t0) & ((t <= phase.t1) if last else (t < phase.t1))
+
+
 def is_ground_phase(name: str) -> bool:
     low = name.lower()
     return any(word in low for word in GROUND_WORDS)

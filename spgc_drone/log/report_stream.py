@@ -248,10 +248,6 @@ def _first_pass(run: RunLog) -> _Plan:
     return plan
 
 
-def _in(t: np.ndarray, phase: ph.Phase, last: bool) -> np.ndarray:
-    return (t >= phase.t0) & ((t <= phase.t1) if last else (t < phase.t1))
-
-
 def _select(plan: _Plan, present: set[str]) -> None:
     """The selections of report.flight_evidence, from the times: which samples are judged, in which phase."""
     has = {topic: (topic in present) for topic in _TIME_FIELDS}
@@ -267,31 +263,13 @@ def _select(plan: _Plan, present: set[str]) -> None:
         raise _FullArrays  # an error that is not (N, m)
     plan.m = int(dshape[0]) if plan.source != "none" and dshape is not None else 0
     plan.names = rp.axis_names(plan.m, plan.data.metadata.get("kind"))
-    plan.judged = np.zeros(len(driver), bool) if driver is not None else None
-    plan.pos_use = np.zeros(len(plan.pos_t), bool) if plan.pos_t is not None else None
-    plan.judged_phase = [0] * len(phases)
-    ref_t, pos_t = plan.ref_t, plan.pos_t
-    for k, phase in enumerate(phases):
-        last = k == len(phases) - 1
-        r = None
-        if ref_t is not None and len(ref_t):
-            rsel = np.flatnonzero(_in(ref_t, phase, last))
-            if rsel.size:
-                r = cv.reference_window(ref_t, int(rsel[0]), int(rsel[-1]), k, plan.phase_starts)
-                if plan.pos_use is not None and pos_t is not None:  # pos_use is made exactly when pos_t exists
-                    plan.pos_use |= (pos_t >= r[0]) & (pos_t <= r[1]) & _in(pos_t, phase, last)
-        if driver is None or plan.judged is None:  # no driver's times: the source is "none", nothing judged
-            continue
-        if plan.source == "truth" and r is not None:
-            sel = _in(driver, phase, last) & (driver >= r[0]) & (driver <= r[1])
-        elif plan.source == "measured" and (r is not None or ref_t is None):
-            sel = _in(driver, phase, last)
-        else:
-            continue
-        plan.judged |= sel
-        plan.judged_phase[k] = int(sel.sum())
-    if plan.source == "measured" and ref_t is None and plan.pos_use is not None:
-        plan.pos_use[:] = True
+    picked, plan.pos_use = cv.judged_samples(phases, plan.source, driver, plan.ref_t, plan.pos_t)
+    plan.judged_phase = [int(p.size) for p in picked]
+    plan.judged = None
+    if driver is not None:
+        plan.judged = np.zeros(len(driver), bool)
+        for p in picked:
+            plan.judged[p] = True
     if not plan.m and plan.judged is not None and plan.judged.any():
         raise _FullArrays
 
