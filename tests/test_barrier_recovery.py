@@ -3,6 +3,8 @@ disturbance ending and staying there (no limit cycle), and the bound held at 8x 
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from spgc_drone.cases import family_cases
 from spgc_drone.control.config import controller_preset
@@ -87,3 +89,99 @@ def test_filtered_barrier_gain_ignores_measurement_noise():
     cap = SPGCQuadController(cfg, eps, eps, 1000.0).position.gains.P_max
     assert peaks["raw"] == pytest.approx(cap)
     assert peaks["filtered"] < 2.0
+
+
+# -- the paper's uncapped barrier outside the bound: the recovery law ---------------------------------------
+
+def _paper_controller(eps: float = 0.05):
+    from spgc_drone.control.position import SPGCController
+    from spgc_drone.control.quad import position_gains
+
+    gains = position_gains(controller_preset("paper"), [eps] * 3, [eps] * 3, 1000.0)
+    return gains, SPGCController(gains)
+
+
+def _step(ctrl, e: float):
+    """One sample at error e on x (the other axes at 0), nothing moving: (P on x, du on x)."""
+    zero = [0.0, 0.0, 0.0]
+    out = ctrl.update([e, 0.0, 0.0], zero, zero, zero, zero, zero, zero)
+    return float(out.P[0]), float(out.du[0])
+
+
+def test_paper_law_recovers_at_the_loop_stiffness_and_hands_back_under_it():
+    import copy
+
+    from spgc_drone.control import blf
+    from spgc_drone.control.quad import loop_derived_cap
+
+    eps = 0.05
+    gains, ctrl = _paper_controller(eps)
+    P_rec = gains.P_recover
+    assert gains.P_max is None and P_rec == loop_derived_cap(controller_preset("paper"), 1000.0) > 1.0
+    assert _step(ctrl, 0.3 * eps)[0] == blf.barrier_terms(0.3 * eps, eps, eps)[0]  # inside: the paper's law exactly
+    assert ctrl.recovering == [False, False, False]
+    before = copy.deepcopy(ctrl)
+    P_out, du = _step(ctrl, 1.5 * eps)
+    assert P_out == P_rec and ctrl.recovering[0] and np.isfinite(du)  # the guard's P there is about 2.5e8
+    # Outside, the law is linear in the true error at P_rec: d(du)/de = gbar^-1 (-(L2 L1 / P_rec + P_rec)).
+    h = 1e-6
+    lo, hi = copy.deepcopy(before), copy.deepcopy(before)
+    slope = (_step(hi, 1.5 * eps + h)[1] - _step(lo, 1.5 * eps - h)[1]) / (2 * h)
+    L1, L2, g = gains.L1[0], gains.L2[0], gains.gbar[0, 0]
+    assert slope == pytest.approx(-(L2 * L1 / P_rec + P_rec) / g, rel=1e-6)
+    c_lo, c_hi = blf.cap_error(eps, eps, P_rec)
+    assert 0.5 * eps < c_hi < 0.9 * eps
+    assert _step(ctrl, 0.9 * eps)[0] == P_rec and ctrl.recovering[0]  # back inside, P(e) still above P_rec
+    assert _step(ctrl, 0.5 * eps)[0] == blf.barrier_terms(0.5 * eps, eps, eps)[0]  # under it: the paper's law again
+    assert ctrl.recovering == [False, False, False]
+
+
+@pytest.mark.parametrize("name", ["shove 30 N for 0.4 s", "step gust 16", "tug 10 N over 0.5 s, 1 s, off"])
+def test_paper_law_comes_back_inside_after_leaving_the_bound(name):
+    # The law as printed lost control in each of these (its guarded P of about 1e8 outside the bound).
+    case = CASES[name]
+    run = run_case(case, controller_preset("paper"))
+    assert not run.inside and not run.diverged
+    assert settled(run, case.settle_from)
+
+
+@pytest.mark.parametrize("preset", ["fast-loop", "no-barrier"])
+def test_a_finite_stiffness_is_linear_in_the_true_error_outside_the_bound(preset):
+    from spgc_drone.control.position import law_terms
+    from spgc_drone.control.quad import position_gains
+
+    eps = 0.05
+    gains = position_gains(controller_preset(preset), [eps] * 3, [eps] * 3, 1000.0)
+    L1, L2, K1 = float(gains.L1[0]), float(gains.L2[0]), float(gains.K1[0])
+    cap = None
+    if gains.barrier:
+        from spgc_drone.control import blf
+
+        cap = (*blf.cap_error(eps, eps, gains.P_max), float(gains.P_max))
+    P = float(gains.P_max) if gains.barrier else 1.0
+
+    def w(e: float) -> float:
+        return law_terms(e, 0.3, 0.0, 0.0, 0.0, eps, eps, L1, K1, L2, gains.barrier, cap)[0]
+
+    h = 1e-6
+    for e in (-4.0 * eps, 1.5 * eps, 20.0 * eps):
+        assert (w(e + h) - w(e - h)) / (2 * h) == pytest.approx(-(L2 * (L1 / P + K1) + P), rel=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=5, max_size=40))
+def test_batched_recovery_matches_the_scalar_controller(errors_in_eps):
+    """The batched runner's recovery state follows the scalar controller's, sample by sample."""
+    from spgc_drone.control.batch import BatchSPGCQuadController
+
+    eps = 0.05
+    _, scalar = _paper_controller(eps)
+    batch = BatchSPGCQuadController(controller_preset("paper"), np.full(3, eps), np.full(3, eps), 1000.0, n=1)
+    zero = np.zeros((1, 3))
+    for k in errors_in_eps:
+        e = np.array([[k * eps, -0.5 * k * eps, 0.0]])
+        out = scalar.update(e[0].tolist(), [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3)
+        got = batch._position(e, zero, zero, zero, zero, zero, zero)
+        assert batch.recovering[0].tolist() == scalar.recovering
+        np.testing.assert_array_equal(got[6][0], out.P)
+        np.testing.assert_allclose(got[1][0], out.du, rtol=1e-12, atol=1e-12)

@@ -97,6 +97,7 @@ class BatchSPGCQuadController:
         # Validation and the pinv of gbar come from the scalar controller, built once per distinct bound.
         scalar: dict[tuple, SPGCController] = {}
         caps = np.zeros((n, 2, 3))
+        rec_caps = np.zeros((n, 2, 3))
         for i in range(n):
             key = (*lo[i].tolist(), *hi[i].tolist())
             if key not in scalar:
@@ -104,6 +105,8 @@ class BatchSPGCQuadController:
             ctrl = scalar[key]
             for ax, cap in enumerate(ctrl.caps):
                 caps[i, :, ax] = cap if cap is not None else (-np.inf, np.inf)
+            for ax, (c_lo, c_hi) in enumerate(ctrl.recovery_caps):
+                rec_caps[i, :, ax] = c_lo, c_hi
         first = next(iter(scalar.values()))
         self.gains = first.gains
         self.gbar_pinv = first.gbar_pinv
@@ -122,6 +125,9 @@ class BatchSPGCQuadController:
         self._sched_alpha = 1.0 - np.exp(-2.0 * np.pi * fc / rate_hz) if fc else None
         self._e_sched: np.ndarray | None = None
         self.cap_lo, self.cap_hi = caps[:, 0, :], caps[:, 1, :]
+        self.P_recover = first.P_recover  # SPGCController's recovery of an uncapped barrier, per vehicle and axis
+        self.rec_lo, self.rec_hi = rec_caps[:, 0, :], rec_caps[:, 1, :]
+        self.recovering = np.zeros((n, 3), bool)
         cut = pg.accel_filter_hz
         self._fx = BatchButterworth2(cut, rate_hz, (n, 3)) if cut else None
         self._fu = BatchButterworth2(cut, rate_hz, (n, 3)) if cut else None
@@ -161,6 +167,11 @@ class BatchSPGCQuadController:
         """SPGCController.update, eqs. (16)-(22): position.law_terms on (N, 3) arrays."""
         e = x1 - p_d
         cap = (self.cap_lo, self.cap_hi, self.P_max) if self.capped else None
+        if self.P_recover is not None:
+            s = e if e_sched is None else e_sched
+            outside = ~((-self.eps_lo < e) & (e < self.eps_hi))
+            rec = self.recovering = outside | (self.recovering & ~((self.rec_lo < s) & (s < self.rec_hi)))
+            cap = (np.where(rec, np.inf, -np.inf), np.where(rec, -np.inf, np.inf), self.P_recover)  # held at P_recover
         with np.errstate(all="ignore"):
             w, z, zd, e2, P, inside, margin = law_terms(
                 e, x2, v_d, a_d, x2dot_0, self.eps_lo, self.eps_hi, self.L1, self.K1, self.L2, self.barrier, cap,

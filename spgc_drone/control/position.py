@@ -13,6 +13,7 @@ z_dot is analytic: z_dot = p_d_ddot - (L1 phi'(e1) + K1) (x2 - p_d_dot), with ph
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,10 @@ class SPGCGainsND:
     """Gains of eqs. (16)-(22): gbar is m x n; L1, L2, K1, eps_lo, eps_hi are per task axis (m,).
 
     ``barrier`` False gives the P = I ablation. ``P_max`` caps the barrier gain (None: uncapped, the paper).
+    ``P_recover`` (uncapped barrier only; None: none) is the recovery stiffness: the paper's law is undefined
+    outside the bound, and its guarded P there (about 1e8) is a gain no inner loop follows, so from a sample
+    outside the bound until P(e) has fallen back to P_recover the law is the capped one at P_recover
+    (SPGCController.update).
     """
 
     gbar: np.ndarray
@@ -40,6 +45,7 @@ class SPGCGainsND:
     K1: np.ndarray | None = None
     barrier: bool = True
     P_max: float | None = None
+    P_recover: float | None = None
 
     @property
     def m(self) -> int:
@@ -76,8 +82,9 @@ def validate_gains(gains: SPGCGainsND) -> None:
     if np.linalg.matrix_rank(gbar) < m:
         raise GainError(f"gbar = {gbar.tolist()} is not of full rank {m}: its pseudo-inverse cannot invert it")
     _validate_axes(gains, m, n)
-    if gains.P_max is not None and not (gains.P_max >= 1.0 and np.isfinite(gains.P_max)):
-        raise GainError(f"P_max = {gains.P_max} must be finite and at least 1 (P(0) = 1)")
+    for name, cap in (("P_max", gains.P_max), ("P_recover", gains.P_recover)):
+        if cap is not None and not (cap >= 1.0 and np.isfinite(cap)):
+            raise GainError(f"{name} = {cap} must be finite and at least 1 (P(0) = 1)")
 
 
 
@@ -111,7 +118,9 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
 
     e = x1 - p_d. Returns (w, z, z_dot, e2, P, inside, margin) with du = gbar^+ w. The barrier's P, phi, phi'
     come with the guard (beyond it phi is frozen: its slope is zero there, not the steep value at the clip)
-    and the optional stiffness cap ``cap`` = (cap_lo, cap_hi, P_max): beyond those errors P is held at P_max.
+    and the optional stiffness cap ``cap`` = (cap_lo, cap_hi, P_max): beyond those errors P is held at P_max
+    and the law is linear in the true error, outside the bound too (P is finite there: clipping e would cap
+    the restoring force at P_max eps and leave a shoved vehicle metres off its path).
     ``es`` (None: e) is the error the barrier's gain is scheduled on, the law then using phi = e / P(es).
     """
     inside = (-lo < e) & (e < hi)
@@ -146,10 +155,12 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     z = v_d - L1 * ph - K1 * e
     zd = a_d - (L1 * dph + K1) * (x2 - v_d)
     e2 = x2 - z
-    if ops.all(inside):
+    if ops.all(inside) or not barrier:  # P = I is finite too: the true error, as beyond a cap
         w = zd - x2dot_0 - L2 * e2 - P * e
     else:
         eg = ops.clip(e, g_lo, g_hi) if eg is None else eg
+        if cap is not None:
+            eg = ops.where(capped, e, eg)
         w = zd - x2dot_0 - L2 * e2 - P * ops.where(inside, e, eg)
     return w, z, zd, e2, P, inside, ops.minimum(hi - e, e + lo)
 
@@ -206,7 +217,8 @@ def lemma1_report(gbar: np.ndarray, g: np.ndarray) -> Lemma1Report:
 
 
 class SPGCController:
-    """SP-PGC tracking controller (16)-(22); ``update`` is one sample, pure apart from nothing (no state)."""
+    """SP-PGC tracking controller (16)-(22); ``update`` is one sample. Its only state is, per axis, whether an
+    uncapped barrier is recovering from a sample outside the bound (``recovering``, see SPGCGainsND)."""
 
     def __init__(self, gains: SPGCGainsND) -> None:
         validate_gains(gains)
@@ -228,6 +240,31 @@ class SPGCController:
         self._cap_terms = [None if c is None else (c[0], c[1], self._P_max) for c in self._caps]
         self._P_max_tv = float(gains.P_max) if (gains.barrier and gains.P_max is not None) else None
         self._no_sched = [None] * self.m
+        rec = gains.P_recover if (gains.barrier and gains.P_max is None) else None
+        self.P_recover = float(rec) if rec is not None else None
+        self.recovery_caps = [] if rec is None else [blf.cap_error(lo, hi, rec)
+                                                     for lo, hi in zip(self._lo, self._hi, strict=True)]
+        self._held = (math.inf, -math.inf, float(rec or 1.0))  # a cap that holds whatever the error: P_recover
+        self.recovering = [False] * self.m
+
+    def _recovery(self, e1, es, lo, hi, bound_gain=None) -> list[bool]:
+        """Per axis: recovering now. From a sample outside the bound until P of the scheduled error is back
+        under P_recover inside it (the cap errors of P_recover, or ``bound_gain(i, s)`` for a moving bound)."""
+        rec = self.recovering
+        out = []
+        for i in range(self.m):
+            e, s = e1[i], (e1[i] if es[i] is None else es[i])
+            if not (-lo[i] < e < hi[i]):
+                out.append(True)
+            elif not rec[i]:
+                out.append(False)
+            elif bound_gain is None:
+                c_lo, c_hi = self.recovery_caps[i]
+                out.append(not (c_lo < s < c_hi))
+            else:
+                out.append(bound_gain(i, s) >= self.P_recover)
+        self.recovering = out
+        return out
 
     @property
     def caps(self) -> list[tuple[float, float] | None]:
@@ -249,13 +286,18 @@ class SPGCController:
         es = e_sched if e_sched is not None else self._no_sched
         if bound is None:
             caps = self._cap_terms
+            if self.P_recover is not None:
+                caps = [self._held if r else None for r in self._recovery(e1, es, lo, hi)]
             terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i], barrier,
                                caps[i], es[i]) for i in range(self.m)]
         else:
             b_lo, b_hi, lo1, hi1, lo2, hi2 = bound
-            P_max = self._P_max_tv
+            P_caps = [self._P_max_tv] * self.m
+            if self.P_recover is not None:
+                rec = self._recovery(e1, es, b_lo, b_hi, lambda i, s: blf.barrier_gain(s, b_lo[i], b_hi[i]))
+                P_caps = [self.P_recover if r else None for r in rec]
             terms = [tvblf.law_terms_tv(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], b_lo[i], b_hi[i], lo1[i], hi1[i],
-                                        lo2[i], hi2[i], L1[i], K1[i], L2[i], barrier, P_max, es[i])
+                                        lo2[i], hi2[i], L1[i], K1[i], L2[i], barrier, P_caps[i], es[i])
                      for i in range(self.m)]
         w, z, zd, e2, Ps, inside, margin = zip(*terms)  # noqa: B905
         du = apply_pinv(self._pinv_rows, w)

@@ -103,13 +103,18 @@ def loop_derived_cap(config: ControllerConfig, rate_hz: float) -> float:
 def position_gains(config: ControllerConfig, eps_lo, eps_hi, rate_hz: float = 1000.0) -> SPGCGainsND:
     """The drone's 3 x 3 gains of (16)-(22) from the mission's controller section and bounds.
 
-    With ``cap_margin_deg`` set, P_max comes from the loop at ``rate_hz`` (loop_derived_cap).
+    With ``cap_margin_deg`` set, P_max comes from the loop at ``rate_hz`` (loop_derived_cap). An uncapped
+    barrier recovers from a sample outside the bound at the same loop-derived stiffness (SPGCGainsND.P_recover,
+    at the default phase margin).
     """
     pg = config.position
     f = pg.design_fraction
     P_max = pg.P_max
+    P_recover = None
     if pg.barrier and pg.cap_margin_deg is not None:
         P_max = max(1.0, loop_derived_cap(config, rate_hz))
+    elif pg.barrier and P_max is None:
+        P_recover = max(1.0, loop_derived_cap(config, rate_hz))
     return SPGCGainsND(
         gbar=np.diag(pg.gbar),
         L1=np.asarray(pg.L1, float),
@@ -119,6 +124,7 @@ def position_gains(config: ControllerConfig, eps_lo, eps_hi, rate_hz: float = 10
         eps_hi=f * np.asarray(eps_hi, float),
         barrier=pg.barrier,
         P_max=P_max,
+        P_recover=P_recover,
     )
 
 
