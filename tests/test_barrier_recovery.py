@@ -145,29 +145,6 @@ def test_paper_law_comes_back_inside_after_leaving_the_bound(name):
     assert settled(run, case.settle_from)
 
 
-@pytest.mark.parametrize("preset", ["fast-loop", "no-barrier"])
-def test_a_finite_stiffness_is_linear_in_the_true_error_outside_the_bound(preset):
-    from spgc_drone.control.position import law_terms
-    from spgc_drone.control.quad import position_gains
-
-    eps = 0.05
-    gains = position_gains(controller_preset(preset), [eps] * 3, [eps] * 3, 1000.0)
-    L1, L2, K1 = float(gains.L1[0]), float(gains.L2[0]), float(gains.K1[0])
-    cap = None
-    if gains.barrier:
-        from spgc_drone.control import blf
-
-        cap = (*blf.cap_error(eps, eps, gains.P_max), float(gains.P_max))
-    P = float(gains.P_max) if gains.barrier else 1.0
-
-    def w(e: float) -> float:
-        return law_terms(e, 0.3, 0.0, 0.0, 0.0, eps, eps, L1, K1, L2, gains.barrier, cap)[0]
-
-    h = 1e-6
-    for e in (-4.0 * eps, 1.5 * eps, 20.0 * eps):
-        assert (w(e + h) - w(e - h)) / (2 * h) == pytest.approx(-(L2 * (L1 / P + K1) + P), rel=1e-6)
-
-
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.floats(-3.0, 3.0), min_size=5, max_size=40))
 def test_batched_recovery_matches_the_scalar_controller(errors_in_eps):

@@ -167,6 +167,7 @@ class BatchSPGCQuadController:
         """SPGCController.update, eqs. (16)-(22): position.law_terms on (N, 3) arrays."""
         e = x1 - p_d
         cap = (self.cap_lo, self.cap_hi, self.P_max) if self.capped else None
+        rec: np.ndarray | bool = False
         if self.P_recover is not None:
             s = e if e_sched is None else e_sched
             outside = ~((-self.eps_lo < e) & (e < self.eps_hi))
@@ -175,7 +176,7 @@ class BatchSPGCQuadController:
         with np.errstate(all="ignore"):
             w, z, zd, e2, P, inside, margin = law_terms(
                 e, x2, v_d, a_d, x2dot_0, self.eps_lo, self.eps_hi, self.L1, self.K1, self.L2, self.barrier, cap,
-                e_sched, ARRAY)
+                e_sched, ARRAY, rec)
         du = np.stack(apply_pinv(self._pinv_rows, list(w.T)), axis=1)
         return u_0 + du, du, e, e2, z, zd, P, margin, ~inside.all(axis=1)
 

@@ -113,14 +113,15 @@ def _validate_axes(gains: SPGCGainsND, m: int, n: int) -> None:
             raise GainError(f"K1 = {K1.tolist()} must be ({m},) and non-negative")
 
 def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=None, es=None,
-              ops: Elementwise = SCALAR):
+              ops: Elementwise = SCALAR, recover=False):
     """Step 1 and the bracket of (21) for one axis (floats) or every vehicle and axis at once (arrays).
 
     e = x1 - p_d. Returns (w, z, z_dot, e2, P, inside, margin) with du = gbar^+ w. The barrier's P, phi, phi'
     come with the guard (beyond it phi is frozen: its slope is zero there, not the steep value at the clip)
-    and the optional stiffness cap ``cap`` = (cap_lo, cap_hi, P_max): beyond those errors P is held at P_max
-    and the law is linear in the true error, outside the bound too (P is finite there: clipping e would cap
-    the restoring force at P_max eps and leave a shoved vehicle metres off its path).
+    and the optional stiffness cap ``cap`` = (cap_lo, cap_hi, P_max): beyond those errors P is held at P_max.
+    Outside the bound the term P e takes the guarded error, except where ``recover`` (a bool, or per sample):
+    the recovery law (SPGCGainsND.P_recover) is linear in the true error, at a stiffness its loop follows,
+    since a clipped error caps the restoring force at P eps and leaves a shoved vehicle metres off its path.
     ``es`` (None: e) is the error the barrier's gain is scheduled on, the law then using phi = e / P(es).
     """
     inside = (-lo < e) & (e < hi)
@@ -155,12 +156,12 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     z = v_d - L1 * ph - K1 * e
     zd = a_d - (L1 * dph + K1) * (x2 - v_d)
     e2 = x2 - z
-    if ops.all(inside) or not barrier:  # P = I is finite too: the true error, as beyond a cap
+    if ops.all(inside):
         w = zd - x2dot_0 - L2 * e2 - P * e
     else:
         eg = ops.clip(e, g_lo, g_hi) if eg is None else eg
-        if cap is not None:
-            eg = ops.where(capped, e, eg)
+        if recover is not False:
+            eg = ops.where(recover, e, eg)
         w = zd - x2dot_0 - L2 * e2 - P * ops.where(inside, e, eg)
     return w, z, zd, e2, P, inside, ops.minimum(hi - e, e + lo)
 
@@ -287,18 +288,22 @@ class SPGCController:
         if bound is None:
             caps = self._cap_terms
             if self.P_recover is not None:
-                caps = [self._held if r else None for r in self._recovery(e1, es, lo, hi)]
-            terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i], barrier,
-                               caps[i], es[i]) for i in range(self.m)]
+                rec = self._recovery(e1, es, lo, hi)
+                caps = [self._held if r else None for r in rec]
+                terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i],
+                                   barrier, caps[i], es[i], recover=rec[i]) for i in range(self.m)]
+            else:
+                terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i],
+                                   barrier, caps[i], es[i]) for i in range(self.m)]
         else:
             b_lo, b_hi, lo1, hi1, lo2, hi2 = bound
-            P_caps = [self._P_max_tv] * self.m
+            P_caps, rec = [self._P_max_tv] * self.m, [False] * self.m
             if self.P_recover is not None:
                 rec = self._recovery(e1, es, b_lo, b_hi, lambda i, s: blf.barrier_gain(s, b_lo[i], b_hi[i]))
                 P_caps = [self.P_recover if r else None for r in rec]
             terms = [tvblf.law_terms_tv(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], b_lo[i], b_hi[i], lo1[i], hi1[i],
-                                        lo2[i], hi2[i], L1[i], K1[i], L2[i], barrier, P_caps[i], es[i])
-                     for i in range(self.m)]
+                                        lo2[i], hi2[i], L1[i], K1[i], L2[i], barrier, P_caps[i], es[i],
+                                        recover=rec[i]) for i in range(self.m)]
         w, z, zd, e2, Ps, inside, margin = zip(*terms)  # noqa: B905
         du = apply_pinv(self._pinv_rows, w)
         u = [a + b for a, b in zip(u_0, du)]  # noqa: B905

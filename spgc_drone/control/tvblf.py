@@ -90,21 +90,20 @@ def theta_terms(e, eps_lo, eps_hi, lo_dot, hi_dot, lo_ddot, hi_ddot):
 
 
 def law_terms_tv(e, x2, v_d, a_d, x2dot_0, lo, hi, lo_dot, hi_dot, lo_ddot, hi_ddot, L1, K1, L2,
-                 barrier: bool, P_max=None, es=None, ops: Elementwise = SCALAR):
+                 barrier: bool, P_max=None, es=None, ops: Elementwise = SCALAR, recover=False):
     """spgc_drone.control.position.law_terms with the bound (lo, hi) moving at (lo_dot, hi_dot), (lo_ddot, hi_ddot).
 
     Returns (w, z, z_dot, e2, P, inside, margin) with du = gbar^+ w, as law_terms does. ``P_max`` (None: no cap)
     is the stiffness cap: a sample is capped where P of the scheduled error reaches P_max (at P_max <= 1,
     every sample, as blf.cap_error's zero cap errors give). The guard, the frozen slopes beyond it and the
-    scheduled error ``es`` are law_terms'; the moving bound's terms are evaluated at the guarded error, and a
-    capped sample is linear in the true error, as in law_terms.
+    scheduled error ``es`` are law_terms'; the moving bound's terms are evaluated at the guarded error, and
+    ``recover`` is law_terms' (the recovery law is linear in the true error).
     Without the barrier (P = I) V1 plays no part and neither does its moving bound: the law is law_terms'.
     """
     inside = (-lo < e) & (e < hi)
     g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
     eg = ops.clip(e, g_lo, g_hi)
     ed = x2 - v_d
-    capped = None
     if barrier:
         if es is None:
             s, sg, inside_s = e, eg, inside
@@ -116,6 +115,7 @@ def law_terms_tv(e, x2, v_d, a_d, x2dot_0, lo, hi, lo_dot, hi_dot, lo_ddot, hi_d
             dph = ops.where(within, dph, 0.0)
         P_lo, P_hi = gain_partials(sg, lo, hi)
         e_ph = sg
+        capped = None
         if P_max is not None:
             capped = (P_max <= P) | (P_max <= 1.0)
             if ops.any(capped):
@@ -140,9 +140,7 @@ def law_terms_tv(e, x2, v_d, a_d, x2dot_0, lo, hi, lo_dot, hi_dot, lo_ddot, hi_d
         z = v_d - L1 * e - K1 * e
         zd = a_d - (L1 * dph + K1) * ed
     e2 = x2 - z
-    if not barrier:
-        eg = e  # P = I is finite: the true error, as law_terms
-    elif capped is not None and not ops.all(inside):
-        eg = ops.where(capped, e, eg)  # a capped P is finite: the law is linear in the true error (law_terms)
+    if recover is not False:
+        eg = ops.where(recover, e, eg)  # the recovery law is linear in the true error (law_terms)
     w = zd - x2dot_0 - L2 * e2 - P * (e if ops.all(inside) else ops.where(inside, e, eg))
     return w, z, zd, e2, P, inside, ops.minimum(hi - e, e + lo)
