@@ -114,7 +114,7 @@ def test_compare_names_runs_by_mission_then_what_tells_them_apart(tmp_path, caps
     c = write_synthetic_run(tmp_path / "c", 0.3, name="hover")
     assert main(["log", "compare", str(a.path), str(b.path), str(c.path)]) == 0
     header = capsys.readouterr().out.splitlines()[0].split()
-    assert header == ["paper_world_1", "hover", "#2", "hover", "#3"]  # one name twice, nothing else differs
+    assert header == ["paper_world_1", "hover", "(2)", "hover", "(3)"]  # one name twice, nothing else differs
     at = "2026-12-18T01:04:50.678645+00:00"
     flown = [{"name": "hover", "controller_name": "spgc (default)", "wall_start_utc": at},
              {"name": "hover", "controller_name": "se3", "wall_start_utc": at},

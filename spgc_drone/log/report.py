@@ -115,7 +115,7 @@ def run_labels(metadata: Sequence[Mapping[str, Any]], stems: Sequence[str]) -> l
             labels = [f"{lab} {p[extra]}" if p[extra] and labels.count(lab) > 1 else lab
                       for lab, p in zip(labels, parts, strict=True)]
     if len(set(labels)) < len(labels):
-        labels = [f"{lab} #{i + 1}" if labels.count(lab) > 1 else lab for i, lab in enumerate(labels)]
+        labels = [f"{lab} ({i + 1})" if labels.count(lab) > 1 else lab for i, lab in enumerate(labels)]
     return [str(m.get("label") or lab) for m, lab in zip(metadata, labels, strict=True)]
 
 
