@@ -81,3 +81,55 @@ def test_heartbeat_and_ack_become_enums():
     ack.pack(mav)
     asm.feed(mavlink.MAVLink(None).parse_char(ack.get_msgbuf()))
     assert asm.status.acks[mavlink.MAV_CMD_COMPONENT_ARM_DISARM] is MavResult.DENIED
+
+
+def _trio_frames(mav, t_imu: int, t_odom: int, t_act: int) -> dict[str, bytes]:
+    """HIGHRES_IMU, ODOMETRY and ACTUATOR_OUTPUT_STATUS on the wire, each with its own time_usec (us)."""
+    cov = [float("nan")] + [0.0] * 20
+    msgs = {
+        "imu": mav.highres_imu_encode(t_imu, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 1013.0, 0.0, 0.0, 20.0,
+                                      0x1FFF, 0),
+        "odom": mav.odometry_encode(t_odom, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+                                    1e-6 * t_odom, 0.0, -2.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    cov, cov, 0, mavlink.MAV_ESTIMATOR_TYPE_VIO, 100),
+        "act": mav.actuator_output_status_encode(t_act, 15, [700.0] * 4 + [0.0] * 28),
+    }
+    return {k: m.pack(mav) for k, m in msgs.items()}
+
+
+def _feed(asm, frame: bytes):
+    return asm.feed(mavlink.MAVLink(None).parse_char(frame))
+
+
+def test_a_px4s_streams_with_their_own_timestamps_make_measurements_at_the_newest():
+    # A real PX4 stamps each stream with its own uORB topic's time: the three never share a time_usec.
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    asm = TelemetryAssembler()
+    times = []
+    for k in range(20):
+        base = 4000 * k
+        f = _trio_frames(mav, base, base + 1300, base + 2600)
+        for name in ("imu", "odom", "act"):
+            m = _feed(asm, f[name])
+            if m is not None:
+                times.append(round(m.t * 1e6))
+                assert name == "act" and m.p[0] == pytest.approx(1e-6 * (base + 1300))
+    assert not asm.stamped_alike
+    assert times == [4000 * k + 2600 for k in range(20)]  # one a period, at the newest of the three
+
+
+def test_a_trio_stamped_alike_makes_a_measurement_only_when_complete():
+    # The simulator stamps a step's three alike: a lost datagram skips that step, it never mixes two.
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    asm = TelemetryAssembler()
+    got = []
+    for k in range(6):
+        f = _trio_frames(mav, 1000 * k, 1000 * k, 1000 * k)
+        for name in ("imu", "odom", "act"):
+            if k == 3 and name == "odom":
+                continue  # lost
+            m = _feed(asm, f[name])
+            if m is not None:
+                got.append((round(m.t * 1e6), name))
+    assert asm.stamped_alike
+    assert got == [(0, "act"), (1000, "act"), (2000, "act"), (4000, "act"), (5000, "act")]

@@ -1,8 +1,11 @@
 """Turn the autopilot's MAVLink telemetry into the controller's measurements and the vehicle's status.
 
 A measurement is complete when HIGHRES_IMU, ODOMETRY and ACTUATOR_OUTPUT_STATUS of the same ``time_usec`` have
-arrived (the simulator sends them together after every physics step; a real autopilot's streams are merged on
-the newest sample of each, which is what ``strict=False`` does). Time comes from the messages, never the clock.
+arrived: the simulator stamps the three of a physics step alike. A real PX4 does not (each comes from its own
+uORB topic, with that topic's timestamp): for an autopilot never seen to stamp them alike, a measurement is
+complete once each of the three has a sample newer than the last measurement's, at the newest of their times.
+Once the three have arrived alike, only alike ones make a measurement (a lost datagram then skips that sample
+instead of mixing two steps). Time comes from the messages, never the clock.
 """
 
 from __future__ import annotations
@@ -104,8 +107,8 @@ class VehicleStatus:
 class TelemetryAssembler:
     """Feeds on messages; yields a VehicleMeasurement each time a new sample is complete."""
 
-    def __init__(self, strict: bool = True) -> None:
-        self.strict = strict
+    def __init__(self) -> None:
+        self.stamped_alike = False  # the autopilot stamps the trio alike (the simulator): then only alike ones
         self.status = VehicleStatus()
         self._imu = None
         self._odom = None
@@ -138,11 +141,13 @@ class TelemetryAssembler:
         imu, odom, act = self._imu, self._odom, self._act
         if imu is None or odom is None or act is None:
             return None
-        t_us = imu.time_usec
-        if self.strict and not (odom.time_usec == t_us == act.time_usec):
-            return None
+        t_us, last = imu.time_usec, self._last_time_usec
+        if odom.time_usec == t_us == act.time_usec:
+            self.stamped_alike = True
+        elif self.stamped_alike or min(odom.time_usec, act.time_usec, t_us) <= last:
+            return None  # a step's trio still arriving, or one of the three not renewed since the last one
         t_us = max(t_us, odom.time_usec, act.time_usec)
-        if t_us <= self._last_time_usec:
+        if t_us <= last:
             return None
         self._last_time_usec = t_us
         q = tuple(odom.q)
