@@ -162,3 +162,23 @@ def test_batched_recovery_matches_the_scalar_controller(errors_in_eps):
         assert batch.recovering[0].tolist() == scalar.recovering
         np.testing.assert_array_equal(got[6][0], out.P)
         np.testing.assert_allclose(got[1][0], out.du, rtol=1e-12, atol=1e-12)
+
+
+def test_a_shoved_paper_flight_fails_its_verdict_but_comes_back_and_lands(tmp_path):
+    """The whole product: the hover mission on the printed law, shoved sideways by 20 N for 0.2 s mid-track. The
+    verdict says the bound broke; the vehicle comes back, hits nothing and lands (the printed law's guarded P
+    sent it 5 m off and into 9 collisions)."""
+    from conftest import HOVER_MISSION
+
+    from spgc_drone.companion.run import FlyRequest, fly_mission
+
+    text = HOVER_MISSION.read_text().replace("preset: default", "preset: paper")
+    text += "sim:\n  disturbances:\n    pushes: [{t_start: 9.0, duration: 0.2, force: [0.0, 20.0, 0.0]}]\n"
+    mission = tmp_path / "hover_shoved.yaml"
+    mission.write_text(text)
+    out = fly_mission(FlyRequest(mission=str(mission), log_dir=str(tmp_path), inprocess=True, quiet=True))
+    rep = out.report
+    assert rep is not None and rep.verdict == "FAIL" and rep.inside_pct < 100.0
+    assert not rep.collisions and out.flight.phase.value == "done"
+    assert max(a.max_abs_e for a in rep.axes) < 0.5
+    assert rep.min_tube_margin is not None and rep.min_tube_margin > 0.0  # inside the planner's tube throughout
