@@ -29,16 +29,16 @@ def _server(fast: bool):
     return server
 
 
-def _fly(server, steps: int, inject: bool = False) -> list[bytes]:
-    """Ground truth on, arm, hover in offboard, then cut the motors (zero rotor speeds, disarm, status texts);
-    inject: a stuck gyro, then GPS off, in flight (the measurement's arrays replaced after the sensors)."""
+def _fly(server, steps: int, inject: bool = False, truth: bool = True) -> list[bytes]:
+    """Ground truth on (truth), arm, hover in offboard, then cut the motors (zero rotor speeds, disarm, status
+    texts); inject: a stuck gyro, then GPS off, in flight (the measurement's arrays replaced after the sensors)."""
     mav = M.MAVLink(None, srcSystem=1, srcComponent=191)
     box = server.transport
     out: list[bytes] = []
     for k in range(steps):
         thrust = 0.0 if k > steps * 3 // 4 else 0.47 + 0.02 * math.sin(k / 30)
         msgs = [M.MAVLink_set_actuator_control_target_message(k, 0, 1, 1, [0.01, -0.02, 0.0, thrust, 0, 0, 0, 0])]
-        if k == 1:
+        if k == 1 and truth:
             msgs.insert(0, M.MAVLink_param_set_message(1, 1, b"SIM_GT_RATE_HZ", 1000.0, M.MAV_PARAM_TYPE_REAL32))
         if k == 2:
             msgs.insert(0, M.MAVLink_command_long_message(1, 1, 400, 0, 1, *[math.nan] * 6))
@@ -81,6 +81,21 @@ def test_fast_telemetry_is_byte_identical_to_the_generic_packer():
               if int.from_bytes(f[7:10], "little") == aos]
     assert max(speeds[0]) == 0.0 and max(speeds[len(speeds) // 2]) > 100.0  # both trims were exercised
     assert stats.bad_frames == 0
+
+
+def test_lockstep_trio_without_ground_truth_is_byte_identical_to_the_generic_packer():
+    """The usual lockstep step (HIGHRES_IMU, ODOMETRY, ACTUATOR_OUTPUT_STATUS and nothing from compid 25) is
+    packed in one go (FastTelemetry.trio): the same bytes, with rotor speeds both running and stopped."""
+    steps = 400
+    fast, generic = _fly(_server(True), steps, truth=False), _fly(_server(False), steps, truth=False)
+    assert len(fast) == len(generic) > steps
+    for i, (a, b) in enumerate(zip(fast, generic, strict=True)):
+        assert a == b, f"datagram {i} differs"
+    frames = [f for d in fast for f in split_frames(d, LinkStats())]
+    assert not [f for f in frames if f[6] == 25]
+    aos = M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
+    lengths = {f[1] for f in frames if int.from_bytes(f[7:10], "little") == aos}
+    assert 28 in lengths and min(lengths) < 28  # rotor 4 running (the packed frame) and stopped (trimmed)
 
 
 def test_fast_telemetry_stays_byte_identical_with_failed_sensors():

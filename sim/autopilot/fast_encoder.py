@@ -36,6 +36,20 @@ _HEADER_FMT = "BBBBBBBHB"
 _HEADER_LEN = 10
 _PREFIX_ROOM = 1 << 16  # the step's other frames go in front of the fast ones; more than this: slow path
 _FAST_ROOM = 2048
+_IMU_ID = M.MAVLINK_MSG_ID_HIGHRES_IMU
+_ODOM_ID = M.MAVLINK_MSG_ID_ODOMETRY
+_AOS_ID = M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
+_IMU_CRC_EXTRA = M.MAVLink_highres_imu_message.crc_extra
+_ODOM_CRC_EXTRA = M.MAVLink_odometry_message.crc_extra
+_AOS_CRC_EXTRA = M.MAVLink_actuator_output_status_message.crc_extra
+_ODOM_LEN = M.MAVLink_odometry_message.unpacker.size  # never trimmed: quality (100) is its last byte
+_ODOM_CONST = 173  # ODOMETRY's bytes after the 14 leading values (covariances, frames, estimator, quality)
+_AOS_LEN = 28  # time_usec, active, four rotor speeds: the 28 zero actuators are trimmed
+# The three frames of trio() back to back, each header + payload + (crc_extra, checksum high byte placeholder).
+_TRIO = struct.Struct("<" + _HEADER_FMT + "Q13fH" + "BB" + _HEADER_FMT + "Q13f" + f"{_ODOM_CONST}s" + "BB"
+                      + _HEADER_FMT + "QI4f" + "BB")
+_TRIO_LEN = _PREFIX_ROOM + _TRIO.size  # where trio()'s datagram ends
+_AOS_AT = _TRIO_LEN - (_HEADER_LEN + _AOS_LEN + 2)  # where its closing frame starts
 
 
 class _Frame:
@@ -90,6 +104,10 @@ class FastTelemetry:
         self._aos = _Frame(tm.ACTUATOR_OUTPUT_STATUS, own, transport.compid, 6)
         self._mag = tm.MAG_NED_T
         self._n = _PREFIX_ROOM
+        imu_end = _PREFIX_ROOM + _HEADER_LEN + 62
+        odom_end = imu_end + 2 + _HEADER_LEN + _ODOM_LEN
+        self._trio_crcs = ((_PREFIX_ROOM + 1, imu_end), (imu_end + 3, odom_end), (odom_end + 3, _TRIO_LEN - 2))
+        self._trio_packer = _TRIO
 
     def begin(self) -> None:
         self._n = _PREFIX_ROOM
@@ -153,6 +171,56 @@ class FastTelemetry:
         """As telemetry.actuator_output_status_fields: the four rotor speeds (the 28 zeros are trimmed)."""
         f = ap.meas.floats
         self._put(self._aos, (t_us, 0b1111, *(f[16:20] if f is not None else ap.meas.rotor_speed.tolist())))
+
+    def trio(self, ap: Autopilot, t_us: int) -> bool:
+        """HIGHRES_IMU, ODOMETRY and ACTUATOR_OUTPUT_STATUS, the lockstep step's usual mix, by one pack_into of
+        all three frames; False (nothing packed) when the measurement has no floats (a failure replaced them).
+
+        The same bytes as the three calls above: HIGHRES_IMU's payload is always 62 bytes on the wire (its last
+        byte, id 0, is trimmed; fields_updated is 0x1FFF), ODOMETRY's always whole (quality 100 ends it), so
+        both frames sit at fixed offsets; only the closing ACTUATOR_OUTPUT_STATUS can trim further (a stopped
+        rotor 4), and it is last. The checksum placeholder of each frame is the type's crc_extra byte, where
+        MAVLink's checksum covers it."""
+        f = ap.meas.floats
+        if f is None or self._n != _PREFIX_ROOM:
+            return False
+        px, py, pz, vx, vy, vz, w, x, y, z, wx, wy, wz, ax, ay, az, r1, r2, r3, r4 = f
+        ma, mb, mc = self._mag
+        alt = ap.config.origin.alt_m - pz
+        pressure = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
+        # _to_body twice (the magnetic field and the velocity), inlined: the same arithmetic, so the same bits.
+        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)
+        r10, r11, r12 = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)
+        r20, r21, r22 = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
+        enc = self._imu.enc
+        seq = enc.seq
+        buf, off = self.buf, _PREFIX_ROOM
+        sysid, comp = self.sysid, self._imu.compid
+        self._trio_packer.pack_into(
+            buf, off,
+            0xFD, 62, 0, 0, seq, sysid, comp, _IMU_ID, 0,
+            t_us, ax, ay, az, wx, wy, wz,
+            r00 * ma + r01 * mb + r02 * mc, r10 * ma + r11 * mb + r12 * mc, r20 * ma + r21 * mb + r22 * mc,
+            pressure, 0.0, alt, 25.0, 0x1FFF, _IMU_CRC_EXTRA, 0,
+            0xFD, _ODOM_LEN, 0, 0, (seq + 1) & 0xFF, sysid, comp, _ODOM_ID, 0,
+            t_us, px, py, pz, w, x, y, z,
+            r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz, r20 * vx + r21 * vy + r22 * vz,
+            wx, wy, wz, self._odom.const, _ODOM_CRC_EXTRA, 0,
+            0xFD, _AOS_LEN, 0, 0, (seq + 2) & 0xFF, sysid, comp, _AOS_ID, 0,
+            t_us, 0b1111, r1, r2, r3, r4, _AOS_CRC_EXTRA, 0,
+        )
+        crc, view = _crc, self.view
+        for start, end in self._trio_crcs:  # the checksum over header and payload, then crc_extra
+            c = crc(view[start:end + 1])
+            buf[end] = c & 0xFF
+            buf[end + 1] = c >> 8
+        enc.seq = (seq + 3) & 0xFF
+        self._n = _TRIO_LEN
+        if buf[_TRIO_LEN - 3] == 0:  # rotor 4's speed trimmed: the closing frame again, the general way
+            enc.seq = (seq + 2) & 0xFF
+            self._n = _AOS_AT
+            self._put(self._aos, (t_us, 0b1111, r1, r2, r3, r4))
+        return True
 
     def datagram(self, prefix: bytes) -> memoryview:
         """The step's datagram: ``prefix`` (the step's other frames, in order) then the fast frames."""
