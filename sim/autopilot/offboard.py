@@ -181,14 +181,23 @@ def decode_actuator(msg: mavlink.MAVLink_message) -> ActuatorSetpoint | None:
     """SET_ACTUATOR_CONTROL_TARGET group 0 -> torque + thrust; other groups carry nothing for a quad (None)."""
     if int(msg.group_mlx) != 0:
         return None
-    # Every lockstep step: plain comparisons, no generators (a NaN fails every one of them).
     c = msg.controls
     r, p, y, thrust = float(c[0]), float(c[1]), float(c[2]), float(c[3])
-    if -1.0 <= r <= 1.0 and -1.0 <= p <= 1.0 and -1.0 <= y <= 1.0 and 0.0 <= thrust <= 1.0:
-        return ActuatorSetpoint(torque=(r, p, y), thrust=thrust)
+    sp = actuator_in_range(r, p, y, thrust)
+    if sp is not None:
+        return sp
     if not all(math.isfinite(x) for x in (r, p, y, thrust)):
         raise Rejected("actuator controls not finite")
     raise Rejected(f"actuator controls out of range (torque in [-1, 1], thrust in [0, 1]): {[r, p, y, thrust]}")
+
+
+def actuator_in_range(r: float, p: float, y: float, thrust: float) -> ActuatorSetpoint | None:
+    """The setpoint of group 0's controls when all are in range (torque in [-1, 1], thrust in [0, 1]); None
+    otherwise (decode_actuator says why)."""
+    # Every lockstep step: plain comparisons, no generators (a NaN fails every one of them).
+    if -1.0 <= r <= 1.0 and -1.0 <= p <= 1.0 and -1.0 <= y <= 1.0 and 0.0 <= thrust <= 1.0:
+        return ActuatorSetpoint(torque=(r, p, y), thrust=thrust)
+    return None
 
 
 @dataclass

@@ -14,17 +14,20 @@ Two clocks:
 from __future__ import annotations
 
 import os
+import struct
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import cached_property
+
+from fastcrc.crc16 import mcrf4xx as _hot_crc
 
 from sim.autopilot import commands, params, px4_messages, telemetry
 from sim.autopilot import logs as px4_logs
 from sim.autopilot.core import Autopilot, Severity
 from sim.autopilot.fast_encoder import FastTelemetry
 from sim.autopilot.link_timing import LinkTiming
-from sim.autopilot.offboard import SETPOINT_IDS
+from sim.autopilot.offboard import SETPOINT_IDS, actuator_in_range
 from sim.autopilot.telemetry import COMPID_SIM_TRUTH, FAST_IDS, Streams
 from sim.autopilot.transport import Address, Received, Signing, Transport, mavlink
 
@@ -32,6 +35,10 @@ M = mavlink
 MAX_DATAGRAM = 1400  # MAVSDK reads 2 kB datagrams; stay under a typical MTU like PX4
 FAST_ORDER = list(FAST_IDS)  # Streams.due's list in lockstep when no slow stream is due
 MAX_DATAGRAMS_PER_POLL = 512  # a flood cannot starve the physics
+_HOT_ACTUATOR = struct.Struct(M.MAVLink_set_actuator_control_target_message.unpacker.format)
+_HOT_ACTUATOR_ID = M.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET  # < 256: one id byte
+_HOT_ACTUATOR_CRC_EXTRA = bytes((M.MAVLink_set_actuator_control_target_message.crc_extra,))
+_HOT_ACTUATOR_LEN = 12 + _HOT_ACTUATOR.size  # untrimmed: target_component, its last byte, is 1 for us
 REALTIME_MAX_LAG = 0.004  # wall s of catch-up burst at most (one sample at 250 Hz); beyond, real time slips
 MISSION_IDS = frozenset(
     {
@@ -107,6 +114,7 @@ class Server:
             self.timing = LinkTiming(config.telemetry_jitter, config.latency, autopilot.dt,
                                      autopilot.sim_config.seed)
         self._commanded = False  # lockstep: a setpoint has been received (the beacon has done its job)
+        self._take_hot(transport)
         self._fast: FastTelemetry | None = None
         self.logs = px4_logs.log_server(config.log_dir, self.sysid, self.unix_epoch_us)
         autopilot.params.on_change.append(self._param_changed)
@@ -119,8 +127,14 @@ class Server:
         if transport is not self.transport:
             self.transport.close()
             self.transport = transport
+            self._take_hot(transport)
         self.running = True
         self.publish_initial()
+
+    def _take_hot(self, transport: Transport) -> None:
+        """In lockstep, the transport's blocking wait hands each datagram to _hot_actuator first."""
+        if self.config.lockstep and hasattr(transport, "hot"):
+            transport.hot = self._hot_actuator
 
     def stop(self, *_args: object) -> None:
         self.running = False
@@ -417,6 +431,28 @@ class Server:
         if (target is not None and target not in (0, self.sysid)) or (tcomp is not None and tcomp not in (0, 1)):
             self.counters.not_for_us += 1
             return False
+        return True
+
+    def _hot_actuator(self, buf: bytearray, n: int, addr: Address) -> bool:
+        """The lockstep step's usual datagram, one unsigned SET_ACTUATOR_CONTROL_TARGET for us with group 0's
+        controls in range, applied straight from its bytes: what decoding it, dispatch and _setpoint do, without
+        building the message. False (nothing done) for anything else, which then takes the general path."""
+        if (n != _HOT_ACTUATOR_LEN or buf[0] != 0xFD or buf[2] or buf[7] != _HOT_ACTUATOR_ID or buf[8] or buf[9]
+                or (buf[5] == self.sysid and buf[6] == 1)):
+            return False
+        view = memoryview(buf)
+        if _hot_crc(_HOT_ACTUATOR_CRC_EXTRA, _hot_crc(view[1:_HOT_ACTUATOR_LEN - 2])) != buf[53] | (buf[54] << 8):
+            return False  # the general path counts the bad checksum
+        _, r, p, y, thrust, _, _, _, _, group, target, tcomp = _HOT_ACTUATOR.unpack_from(buf, 10)
+        if group or target not in (0, self.sysid) or tcomp not in (0, 1):
+            return False
+        sp = actuator_in_range(r, p, y, thrust)
+        if sp is None:
+            return False  # rejected the general way, with its reason
+        ap = self.ap
+        self.counters.setpoints += 1
+        self._setpoint_seen = True
+        ap.offboard.accept(sp, ap.t)
         return True
 
     def _setpoint(self, msg: M.MAVLink_message) -> None:

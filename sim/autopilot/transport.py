@@ -18,6 +18,7 @@ import select
 import socket
 import struct
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -230,6 +231,8 @@ class Transport:
         self._encoders: dict[int, mavlink.MAVLink] = {}
         self.encoder(compid)
         self.compid = compid
+        # The lockstep wait's shortcut for the one datagram every step brings (see receive_datagram).
+        self.hot: Callable[[bytearray, int, Address], bool] | None = None
 
     def encoder(self, compid: int) -> mavlink.MAVLink:
         """The packer for messages sent as (sysid, compid); each keeps its own sequence number."""
@@ -332,6 +335,16 @@ class Transport:
             self.stats.send_errors += 1  # e.g. ECONNREFUSED reported for an earlier send
             return []
         out: list[Received] = []
+        hot = self.hot
+        if hot is not None and self.signing is None and hot(self._rx, n, addr):
+            # The datagram was one valid frame, taken whole by ``hot`` (a setpoint): counted as a decoded one.
+            stats = self.stats
+            stats.datagrams += 1
+            stats.frames += 1
+            mid = self._rx[7] | (self._rx[8] << 8) | (self._rx[9] << 16)
+            stats.by_id[mid] = stats.by_id.get(mid, 0) + 1
+            self._learn(addr)
+            return out
         self._frames_of(bytes(self._rx_view[:n]), addr, out)
         return out
 
