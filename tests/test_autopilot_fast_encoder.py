@@ -85,7 +85,7 @@ def test_fast_telemetry_is_byte_identical_to_the_generic_packer():
 
 def test_lockstep_trio_without_ground_truth_is_byte_identical_to_the_generic_packer():
     """The usual lockstep step (HIGHRES_IMU, ODOMETRY, ACTUATOR_OUTPUT_STATUS and nothing from compid 25) is
-    packed in one go (FastTelemetry.trio): the same bytes, with rotor speeds both running and stopped."""
+    packed in one go (FastTelemetry.lockstep): the same bytes, with rotor speeds both running and stopped."""
     steps = 400
     fast, generic = _fly(_server(True), steps, truth=False), _fly(_server(False), steps, truth=False)
     assert len(fast) == len(generic) > steps

@@ -45,11 +45,14 @@ _AOS_CRC_EXTRA = M.MAVLink_actuator_output_status_message.crc_extra
 _ODOM_LEN = M.MAVLink_odometry_message.unpacker.size  # never trimmed: quality (100) is its last byte
 _ODOM_CONST = 173  # ODOMETRY's bytes after the 14 leading values (covariances, frames, estimator, quality)
 _AOS_LEN = 28  # time_usec, active, four rotor speeds: the 28 zero actuators are trimmed
-# The three frames of trio() back to back, each header + payload + (crc_extra, checksum high byte placeholder).
-_TRIO = struct.Struct("<" + _HEADER_FMT + "Q13fH" + "BB" + _HEADER_FMT + "Q13f" + f"{_ODOM_CONST}s" + "BB"
-                      + _HEADER_FMT + "QI4f" + "BB")
-_TRIO_LEN = _PREFIX_ROOM + _TRIO.size  # where trio()'s datagram ends
-_AOS_AT = _TRIO_LEN - (_HEADER_LEN + _AOS_LEN + 2)  # where its closing frame starts
+# The frames of lockstep() back to back, each header + payload + (crc_extra, checksum high byte placeholder):
+# HIGHRES_IMU and ODOMETRY, then the ground-truth ODOMETRY when due, then ACTUATOR_OUTPUT_STATUS.
+_ODOM_FRAME = _HEADER_FMT + "Q13f" + f"{_ODOM_CONST}s" + "BB"
+_PAIR = struct.Struct("<" + _HEADER_FMT + "Q13fH" + "BB" + _ODOM_FRAME)
+_TRUTH = struct.Struct("<" + _ODOM_FRAME)
+_AOS = struct.Struct("<" + _HEADER_FMT + "QI4f" + "BB")
+_PAIR_END = _PREFIX_ROOM + _PAIR.size
+_TRUTH_END = _PAIR_END + _TRUTH.size
 
 
 class _Frame:
@@ -105,9 +108,9 @@ class FastTelemetry:
         self._mag = tm.MAG_NED_T
         self._n = _PREFIX_ROOM
         imu_end = _PREFIX_ROOM + _HEADER_LEN + 62
-        odom_end = imu_end + 2 + _HEADER_LEN + _ODOM_LEN
-        self._trio_crcs = ((_PREFIX_ROOM + 1, imu_end), (imu_end + 3, odom_end), (odom_end + 3, _TRIO_LEN - 2))
-        self._trio_packer = _TRIO
+        # (first byte after the magic, crc_extra's position) of each frame lockstep() packs.
+        self._pair_crcs = ((_PREFIX_ROOM + 1, imu_end), (imu_end + 3, _PAIR_END - 2))
+        self._truth_crc = (_PAIR_END + 1, _TRUTH_END - 2)
 
     def begin(self) -> None:
         self._n = _PREFIX_ROOM
@@ -172,15 +175,16 @@ class FastTelemetry:
         f = ap.meas.floats
         self._put(self._aos, (t_us, 0b1111, *(f[16:20] if f is not None else ap.meas.rotor_speed.tolist())))
 
-    def trio(self, ap: Autopilot, t_us: int) -> bool:
-        """HIGHRES_IMU, ODOMETRY and ACTUATOR_OUTPUT_STATUS, the lockstep step's usual mix, by one pack_into of
-        all three frames; False (nothing packed) when the measurement has no floats (a failure replaced them).
+    def lockstep(self, ap: Autopilot, t_us: int, truth: bool) -> bool:
+        """HIGHRES_IMU, ODOMETRY, the ground-truth ODOMETRY (``truth``) and ACTUATOR_OUTPUT_STATUS, the lockstep
+        step's usual mix, by one pack_into a frame; False (nothing packed) when the measurement has no floats (a
+        failure replaced them) or something is packed already.
 
-        The same bytes as the three calls above: HIGHRES_IMU's payload is always 62 bytes on the wire (its last
-        byte, id 0, is trimmed; fields_updated is 0x1FFF), ODOMETRY's always whole (quality 100 ends it), so
-        both frames sit at fixed offsets; only the closing ACTUATOR_OUTPUT_STATUS can trim further (a stopped
-        rotor 4), and it is last. The checksum placeholder of each frame is the type's crc_extra byte, where
-        MAVLink's checksum covers it."""
+        The same bytes as the calls above: HIGHRES_IMU's payload is always 62 bytes on the wire (its last byte,
+        id 0, is trimmed; fields_updated is 0x1FFF), ODOMETRY's always whole (quality 100 ends it), so these
+        frames sit at fixed offsets; only the closing ACTUATOR_OUTPUT_STATUS can trim further (a stopped rotor
+        4), and it is last. Each frame's checksum placeholder starts with the type's crc_extra byte, which
+        MAVLink's checksum covers."""
         f = ap.meas.floats
         if f is None or self._n != _PREFIX_ROOM:
             return False
@@ -194,10 +198,10 @@ class FastTelemetry:
         r20, r21, r22 = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
         enc = self._imu.enc
         seq = enc.seq
-        buf, off = self.buf, _PREFIX_ROOM
+        buf, view, crc = self.buf, self.view, _crc
         sysid, comp = self.sysid, self._imu.compid
-        self._trio_packer.pack_into(
-            buf, off,
+        _PAIR.pack_into(
+            buf, _PREFIX_ROOM,
             0xFD, 62, 0, 0, seq, sysid, comp, _IMU_ID, 0,
             t_us, ax, ay, az, wx, wy, wz,
             r00 * ma + r01 * mb + r02 * mc, r10 * ma + r11 * mb + r12 * mc, r20 * ma + r21 * mb + r22 * mc,
@@ -206,19 +210,31 @@ class FastTelemetry:
             t_us, px, py, pz, w, x, y, z,
             r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz, r20 * vx + r21 * vy + r22 * vz,
             wx, wy, wz, self._odom.const, _ODOM_CRC_EXTRA, 0,
-            0xFD, _AOS_LEN, 0, 0, (seq + 2) & 0xFF, sysid, comp, _AOS_ID, 0,
-            t_us, 0b1111, r1, r2, r3, r4, _AOS_CRC_EXTRA, 0,
         )
-        crc, view = _crc, self.view
-        for start, end in self._trio_crcs:  # the checksum over header and payload, then crc_extra
-            c = crc(view[start:end + 1])
-            buf[end] = c & 0xFF
-            buf[end + 1] = c >> 8
+        spans = self._pair_crcs
+        off = _PAIR_END
+        if truth:
+            fr = self._truth
+            tseq = fr.enc.seq
+            tx, ty, tz, vn, ve, vd, qw, qx, qy, qz, twx, twy, twz = ap.quad._s[:13]
+            _TRUTH.pack_into(buf, off, 0xFD, _ODOM_LEN, 0, 0, tseq, sysid, fr.compid, _ODOM_ID, 0,
+                             t_us, tx, ty, tz, qw, qx, qy, qz, *_to_body(qw, qx, qy, qz, vn, ve, vd), twx, twy, twz,
+                             fr.const, _ODOM_CRC_EXTRA, 0)
+            fr.enc.seq = (tseq + 1) & 0xFF
+            spans = (*spans, self._truth_crc)
+            off = _TRUTH_END
+        _AOS.pack_into(buf, off, 0xFD, _AOS_LEN, 0, 0, (seq + 2) & 0xFF, sysid, comp, _AOS_ID, 0,
+                       t_us, 0b1111, r1, r2, r3, r4, _AOS_CRC_EXTRA, 0)
+        end = off + _AOS.size
+        for start, at in (*spans, (off + 1, end - 2)):  # the checksum over header and payload, then crc_extra
+            c = crc(view[start:at + 1])
+            buf[at] = c & 0xFF
+            buf[at + 1] = c >> 8
         enc.seq = (seq + 3) & 0xFF
-        self._n = _TRIO_LEN
-        if buf[_TRIO_LEN - 3] == 0:  # rotor 4's speed trimmed: the closing frame again, the general way
+        self._n = end
+        if buf[end - 3] == 0:  # rotor 4's speed trimmed: the closing frame again, the general way
             enc.seq = (seq + 2) & 0xFF
-            self._n = _AOS_AT
+            self._n = off
             self._put(self._aos, (t_us, 0b1111, r1, r2, r3, r4))
         return True
 

@@ -564,7 +564,7 @@ class Server:
 def _encode_fast(enc: FastTelemetry, ap: Autopilot, t_us: int, fast: list[int], truth: bool) -> None:
     """The step's fast frames into the encoder's buffer, in the order the step closes with."""
     enc.begin()
-    if not truth and fast == FAST_ORDER and enc.trio(ap, t_us):  # the lockstep step's mix, in one go
+    if fast == FAST_ORDER and enc.lockstep(ap, t_us, truth):  # the lockstep step's mix, in one go
         return
     if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
         enc.highres_imu(ap, t_us)
