@@ -201,11 +201,13 @@ class Server:
         while self.running and not self._done():
             while self.running and not self._setpoint_seen:
                 # One blocking read per wait (no select() before it); once a setpoint is in, what else has
-                # already arrived is handled too before the step, as a full poll would.
+                # already arrived is handled too before the step, as a full poll would (pending() first: one
+                # poll(0) and nothing else when, as almost always, nothing has).
                 received = self.transport.receive_datagram(0.1)
                 if received is not None:
-                    self._handle(received)
-                    if self._setpoint_seen:
+                    if received:
+                        self._handle(received)
+                    if self._setpoint_seen and self.transport.pending():
                         self.poll()
                     continue
                 now = time.monotonic()

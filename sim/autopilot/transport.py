@@ -302,6 +302,11 @@ class Transport:
             return False
         return bool(readable)
 
+    def pending(self) -> bool:
+        """Whether a datagram is waiting (one poll, nothing received): the lockstep step's look behind its
+        setpoint, which almost always finds nothing."""
+        return self._poller is None or bool(self._poller.poll(0))
+
     def receive_bounded(self, max_datagrams: int = 1 << 30) -> list[Received]:
         """What is waiting on the socket (up to max_datagrams), decoded; bad frames are counted, never raised."""
         out: list[Received] = []
