@@ -264,9 +264,12 @@ class Server:
             self._gt_next = self.ap.t
 
     def _queue(self, msg: M.MAVLink_message, compid: int | None = None) -> None:
-        self._outbox.append(self.transport.pack(msg, compid))
+        self._queue_frame(self.transport.pack(msg, compid))
+
+    def _queue_frame(self, frame: bytes) -> None:
+        self._outbox.append(frame)
         if self.logs.recorder is not None:
-            self.logs.recorder.record(self.ap.t, self._outbox[-1])
+            self.logs.recorder.record(self.ap.t, frame)
 
     def _send_due(self) -> None:
         """Queue this step's messages; the fast trio goes last, ACTUATOR_OUTPUT_STATUS closing the step."""
@@ -308,11 +311,15 @@ class Server:
         if len(due) == len(FAST_ORDER) and due == FAST_ORDER:  # lockstep: only the fast trio, every step
             return due
         fast = []
+        floats = self.ap.meas.floats
         for mid in due:
             if mid in FAST_IDS:
                 fast.append(mid)
             elif mid == M.MAVLINK_MSG_ID_SYSTEM_TIME:
                 self._queue(telemetry.system_time(self.ap, self.unix_epoch_us))
+            elif floats is not None and mid in telemetry.FIELDS:  # the 30-100 Hz streams: no message object
+                spec, fields = telemetry.FIELDS[mid]
+                self._queue_frame(self.transport.pack_fields(spec, fields(self.ap, floats)))
             else:
                 self._queue(telemetry.BUILDERS[mid](self.ap))
         return fast

@@ -11,7 +11,7 @@ Frames (as PX4): ODOMETRY frame_id LOCAL_NED, child_frame_id BODY_FRD, so its *v
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -378,6 +378,41 @@ def autopilot_version(ap: Autopilot) -> M.MAVLink_message:
     return M.MAVLink_autopilot_version_message(
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5350474300000000 | ap.config.sysid
     )
+
+
+def _global_position_int_fields(ap: Autopilot, f: list[float]) -> tuple:
+    """global_position_int's fields from the measurement's floats (the same arithmetic, so the same bits)."""
+    p = f[0:3]
+    lat, lon, alt = ap.config.origin.to_global(p)
+    return (_ms(ap.t), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+            int(round((float(ap.home[2]) - p[2]) * 1000)), _clip16(f[3] * 100), _clip16(f[4] * 100),
+            _clip16(f[5] * 100), int(round(math.degrees(_yaw(f[6:10])) * 100)) % 36000)
+
+
+def _local_position_ned_fields(ap: Autopilot, f: list[float]) -> tuple:
+    return (_ms(ap.t), *f[0:6])
+
+
+def _attitude_fields(ap: Autopilot, f: list[float]) -> tuple:
+    return (_ms(ap.t), *_euler(f[6:10]), *f[10:13])
+
+
+def _attitude_quaternion_fields(ap: Autopilot, f: list[float]) -> tuple:
+    return (_ms(ap.t), *f[6:13], 0.0, 0.0, 0.0, 0.0)
+
+
+FIELDS: dict[int, tuple[FastSpec, Callable[[Autopilot, list[float]], tuple]]] = {
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (FastSpec.of(M.MAVLink_global_position_int_message),
+                                           _global_position_int_fields),
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (FastSpec.of(M.MAVLink_local_position_ned_message),
+                                          _local_position_ned_fields),
+    M.MAVLINK_MSG_ID_ATTITUDE: (FastSpec.of(M.MAVLink_attitude_message), _attitude_fields),
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (FastSpec.of(M.MAVLink_attitude_quaternion_message),
+                                           _attitude_quaternion_fields),
+}
+"""The streams at 30-100 Hz as field values in wire order from the measurement's 20 floats (``Measurement.floats``),
+packed by ``Transport.pack_fields``: the bytes of their builders' messages, without building a message or the
+measurement's arrays (a test compares them)."""
 
 
 BUILDERS = {
