@@ -488,16 +488,18 @@ class Streams:
         out = list(self._every_step)
         if t + 1e-9 < self._earliest:
             return out
+        next_due = self.next_due
+        earliest = math.inf  # the soonest next due time of any stream, found in the same pass
         for mid, iv in self.intervals_us.items():
             if iv <= 0:
                 continue
-            nxt = self.next_due.get(mid, 0.0)
+            nxt = next_due.get(mid, 0.0)
             if t + 1e-9 >= nxt:
                 out.append(mid)
                 step = iv * 1e-6
                 # Keep a fixed grid, but never queue a burst after a stall.
-                self.next_due[mid] = nxt + step if nxt + step > t else t + step
-        self._earliest = min(
-            (self.next_due.get(m, 0.0) for m, iv in self.intervals_us.items() if iv > 0), default=math.inf
-        )
+                nxt = next_due[mid] = nxt + step if nxt + step > t else t + step
+            if nxt < earliest:
+                earliest = nxt
+        self._earliest = earliest
         return out
