@@ -36,6 +36,23 @@ _HEADER_FMT = "BBBBBBBHB"
 _HEADER_LEN = 10
 _PREFIX_ROOM = 1 << 16  # the step's other frames go in front of the fast ones; more than this: slow path
 _FAST_ROOM = 2048
+_IMU_ID = M.MAVLINK_MSG_ID_HIGHRES_IMU
+_ODOM_ID = M.MAVLINK_MSG_ID_ODOMETRY
+_AOS_ID = M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
+_IMU_CRC_EXTRA = M.MAVLink_highres_imu_message.crc_extra
+_ODOM_CRC_EXTRA = M.MAVLink_odometry_message.crc_extra
+_AOS_CRC_EXTRA = M.MAVLink_actuator_output_status_message.crc_extra
+_ODOM_LEN = M.MAVLink_odometry_message.unpacker.size  # never trimmed: quality (100) is its last byte
+_ODOM_CONST = 173  # ODOMETRY's bytes after the 14 leading values (covariances, frames, estimator, quality)
+_AOS_LEN = 28  # time_usec, active, four rotor speeds: the 28 zero actuators are trimmed
+# The frames of lockstep() back to back, each header + payload + (crc_extra, checksum high byte placeholder):
+# HIGHRES_IMU and ODOMETRY, then the ground-truth ODOMETRY when due, then ACTUATOR_OUTPUT_STATUS.
+_ODOM_FRAME = _HEADER_FMT + "Q13f" + f"{_ODOM_CONST}s" + "BB"
+_PAIR = struct.Struct("<" + _HEADER_FMT + "Q13fH" + "BB" + _ODOM_FRAME)
+_TRUTH = struct.Struct("<" + _ODOM_FRAME)
+_AOS = struct.Struct("<" + _HEADER_FMT + "QI4f" + "BB")
+_PAIR_END = _PREFIX_ROOM + _PAIR.size
+_TRUTH_END = _PAIR_END + _TRUTH.size
 
 
 class _Frame:
@@ -90,6 +107,10 @@ class FastTelemetry:
         self._aos = _Frame(tm.ACTUATOR_OUTPUT_STATUS, own, transport.compid, 6)
         self._mag = tm.MAG_NED_T
         self._n = _PREFIX_ROOM
+        imu_end = _PREFIX_ROOM + _HEADER_LEN + 62
+        # (first byte after the magic, crc_extra's position) of each frame lockstep() packs.
+        self._pair_crcs = ((_PREFIX_ROOM + 1, imu_end), (imu_end + 3, _PAIR_END - 2))
+        self._truth_crc = (_PAIR_END + 1, _TRUTH_END - 2)
 
     def begin(self) -> None:
         self._n = _PREFIX_ROOM
@@ -153,6 +174,69 @@ class FastTelemetry:
         """As telemetry.actuator_output_status_fields: the four rotor speeds (the 28 zeros are trimmed)."""
         f = ap.meas.floats
         self._put(self._aos, (t_us, 0b1111, *(f[16:20] if f is not None else ap.meas.rotor_speed.tolist())))
+
+    def lockstep(self, ap: Autopilot, t_us: int, truth: bool) -> bool:
+        """HIGHRES_IMU, ODOMETRY, the ground-truth ODOMETRY (``truth``) and ACTUATOR_OUTPUT_STATUS, the lockstep
+        step's usual mix, by one pack_into a frame; False (nothing packed) when the measurement has no floats (a
+        failure replaced them) or something is packed already.
+
+        The same bytes as the calls above: HIGHRES_IMU's payload is always 62 bytes on the wire (its last byte,
+        id 0, is trimmed; fields_updated is 0x1FFF), ODOMETRY's always whole (quality 100 ends it), so these
+        frames sit at fixed offsets; only the closing ACTUATOR_OUTPUT_STATUS can trim further (a stopped rotor
+        4), and it is last. Each frame's checksum placeholder starts with the type's crc_extra byte, which
+        MAVLink's checksum covers."""
+        f = ap.meas.floats
+        if f is None or self._n != _PREFIX_ROOM:
+            return False
+        px, py, pz, vx, vy, vz, w, x, y, z, wx, wy, wz, ax, ay, az, r1, r2, r3, r4 = f
+        ma, mb, mc = self._mag
+        alt = ap.config.origin.alt_m - pz
+        pressure = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
+        # _to_body twice (the magnetic field and the velocity), inlined: the same arithmetic, so the same bits.
+        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)
+        r10, r11, r12 = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)
+        r20, r21, r22 = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
+        enc = self._imu.enc
+        seq = enc.seq
+        buf, view, crc = self.buf, self.view, _crc
+        sysid, comp = self.sysid, self._imu.compid
+        _PAIR.pack_into(
+            buf, _PREFIX_ROOM,
+            0xFD, 62, 0, 0, seq, sysid, comp, _IMU_ID, 0,
+            t_us, ax, ay, az, wx, wy, wz,
+            r00 * ma + r01 * mb + r02 * mc, r10 * ma + r11 * mb + r12 * mc, r20 * ma + r21 * mb + r22 * mc,
+            pressure, 0.0, alt, 25.0, 0x1FFF, _IMU_CRC_EXTRA, 0,
+            0xFD, _ODOM_LEN, 0, 0, (seq + 1) & 0xFF, sysid, comp, _ODOM_ID, 0,
+            t_us, px, py, pz, w, x, y, z,
+            r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz, r20 * vx + r21 * vy + r22 * vz,
+            wx, wy, wz, self._odom.const, _ODOM_CRC_EXTRA, 0,
+        )
+        spans = self._pair_crcs
+        off = _PAIR_END
+        if truth:
+            fr = self._truth
+            tseq = fr.enc.seq
+            tx, ty, tz, vn, ve, vd, qw, qx, qy, qz, twx, twy, twz = ap.quad._s[:13]
+            _TRUTH.pack_into(buf, off, 0xFD, _ODOM_LEN, 0, 0, tseq, sysid, fr.compid, _ODOM_ID, 0,
+                             t_us, tx, ty, tz, qw, qx, qy, qz, *_to_body(qw, qx, qy, qz, vn, ve, vd), twx, twy, twz,
+                             fr.const, _ODOM_CRC_EXTRA, 0)
+            fr.enc.seq = (tseq + 1) & 0xFF
+            spans = (*spans, self._truth_crc)
+            off = _TRUTH_END
+        _AOS.pack_into(buf, off, 0xFD, _AOS_LEN, 0, 0, (seq + 2) & 0xFF, sysid, comp, _AOS_ID, 0,
+                       t_us, 0b1111, r1, r2, r3, r4, _AOS_CRC_EXTRA, 0)
+        end = off + _AOS.size
+        for start, at in (*spans, (off + 1, end - 2)):  # the checksum over header and payload, then crc_extra
+            c = crc(view[start:at + 1])
+            buf[at] = c & 0xFF
+            buf[at + 1] = c >> 8
+        enc.seq = (seq + 3) & 0xFF
+        self._n = end
+        if buf[end - 3] == 0:  # rotor 4's speed trimmed: the closing frame again, the general way
+            enc.seq = (seq + 2) & 0xFF
+            self._n = off
+            self._put(self._aos, (t_us, 0b1111, r1, r2, r3, r4))
+        return True
 
     def datagram(self, prefix: bytes) -> memoryview:
         """The step's datagram: ``prefix`` (the step's other frames, in order) then the fast frames."""
