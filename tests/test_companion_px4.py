@@ -133,3 +133,30 @@ def test_a_trio_stamped_alike_makes_a_measurement_only_when_complete():
                 got.append((round(m.t * 1e6), name))
     assert asm.stamped_alike
     assert got == [(0, "act"), (1000, "act"), (2000, "act"), (4000, "act"), (5000, "act")]
+
+
+def test_a_real_time_flight_on_streams_stamped_as_a_px4_stamps_them_passes(tmp_path):
+    """The simulator stamps ODOMETRY 1 ms and ACTUATOR_OUTPUT_STATUS 2 ms before HIGHRES_IMU (SIM_STAMP_SKEW_US), as
+    a PX4's topics each carry their own time: the companion still gets its measurements and flies the whole hop."""
+    from conftest import flight_stack_priority
+    from test_realtime_streams import SHORT_HOP
+
+    from spgc_drone.companion.run import EXIT_OK, FlyRequest, fly_mission
+    from spgc_drone.log.mavstream import iter_mavlink
+    from spgc_drone.log.reader import open_log
+
+    mission = tmp_path / "rt_hop.yaml"
+    mission.write_text(SHORT_HOP)
+    with flight_stack_priority():
+        out = fly_mission(FlyRequest(mission=str(mission), lockstep=False, quiet=True, log_dir=str(tmp_path),
+                                     sim_args=("--param", "SIM_STAMP_SKEW_US=1000")))
+    assert out.exit_code == EXIT_OK, out.error
+    assert out.report is not None and out.report.verdict == "PASS"
+    stamps: dict[str, list[int]] = {}
+    for rec in iter_mavlink(open_log(out.log_path), ("in",), types={"HIGHRES_IMU", "ODOMETRY",
+                                                                     "ACTUATOR_OUTPUT_STATUS"}):
+        if rec.msg.get_srcComponent() == 1:
+            stamps.setdefault(rec.msg.get_type(), []).append(rec.msg.time_usec)
+    imu, odom, act = (set(stamps[k][-200:]) for k in ("HIGHRES_IMU", "ODOMETRY", "ACTUATOR_OUTPUT_STATUS"))
+    assert imu.isdisjoint(odom) and imu.isdisjoint(act)  # no time_usec shared: never stamped alike
+    assert {t - 1000 for t in imu} & odom and {t - 2000 for t in imu} & act

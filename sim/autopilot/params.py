@@ -135,6 +135,9 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("SIM_MAX_STREAM_HZ", F, 0.0, 0.0, 1000.0,
               "the fastest rate a SET_MESSAGE_INTERVAL is honoured at, as a slow link (Hz, 0 no limit)"),
+    ParamSpec("SIM_STAMP_SKEW_US", F, 0.0, 0.0, 100000.0,
+              "real time: ODOMETRY stamped this much before HIGHRES_IMU and ACTUATOR_OUTPUT_STATUS twice as much, "
+              "as a PX4's uORB topics each carry their own time (us, 0 alike)"),
     ParamSpec("SIM_WIND_N", F, 0.0, -30.0, 30.0, "steady wind north (m/s, live)"),
     ParamSpec("SIM_WIND_E", F, 0.0, -30.0, 30.0, "steady wind east (m/s, live)"),
     ParamSpec("SIM_WIND_D", F, 0.0, -30.0, 30.0, "steady wind down (m/s, live)"),

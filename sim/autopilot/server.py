@@ -108,6 +108,7 @@ class Server:
         self._gt_next = 0.0
         self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
+        self._skew_us = 0 if config.lockstep else int(autopilot.params.get("SIM_STAMP_SKEW_US"))
         self._last_batch = b""
         self.timing = None
         if not config.lockstep and (config.telemetry_jitter > 0 or config.latency > 0):
@@ -262,6 +263,8 @@ class Server:
         elif name == "SIM_GT_RATE_HZ":
             self._gt_rate = value
             self._gt_next = self.ap.t
+        elif name == "SIM_STAMP_SKEW_US" and not self.config.lockstep:
+            self._skew_us = int(value)
 
     def _queue(self, msg: M.MAVLink_message, compid: int | None = None) -> None:
         self._queue_frame(self.transport.pack(msg, compid))
@@ -285,7 +288,7 @@ class Server:
         if enc is None or enc.transport is not self.transport:
             enc = self._fast = self._fast_encoder()
         if enc is not None:  # the same frames, packed into one preallocated datagram (sim.autopilot.fast_encoder)
-            _encode_fast(enc, ap, telemetry._us(t), fast, truth)
+            _encode_fast(enc, ap, telemetry._us(t), fast, truth, self._skew_us)
         else:
             self._pack_fast(fast, truth)
 
@@ -334,15 +337,18 @@ class Server:
 
     def _pack_fast(self, fast: list[int], truth: bool) -> None:
         """The fast frames one by one (signed links, emulated link timing)."""
-        ap, pack = self.ap, self.transport.pack_fields
+        ap, pack, skew = self.ap, self.transport.pack_fields, self._skew_us
+        if skew and telemetry._us(ap.t) < 2 * skew:  # a PX4's estimator and outputs publish after the IMU
+            fast = [m for m in fast if m == M.MAVLINK_MSG_ID_HIGHRES_IMU]
         if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
             self._outbox.append(pack(telemetry.HIGHRES_IMU, telemetry.highres_imu_fields(ap)))
         if M.MAVLINK_MSG_ID_ODOMETRY in fast:
-            self._outbox.append(pack(telemetry.ODOMETRY, telemetry.odometry_fields(ap)))
+            self._outbox.append(pack(telemetry.ODOMETRY, _skewed(telemetry.odometry_fields(ap), skew)))
         if truth:
             self._outbox.append(pack(telemetry.ODOMETRY, telemetry.odometry_fields(ap, truth=True), COMPID_SIM_TRUTH))
         if M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS in fast:
-            self._outbox.append(pack(telemetry.ACTUATOR_OUTPUT_STATUS, telemetry.actuator_output_status_fields(ap)))
+            self._outbox.append(pack(telemetry.ACTUATOR_OUTPUT_STATUS,
+                                     _skewed(telemetry.actuator_output_status_fields(ap), 2 * skew)))
 
     def _fast_encoder(self) -> FastTelemetry | None:
         """Unsigned lockstep-style links pack the step's telemetry into one preallocated buffer; signing and
@@ -570,19 +576,28 @@ class Server:
         return self.transport.pack_payload(msg, payload)
 
 
-def _encode_fast(enc: FastTelemetry, ap: Autopilot, t_us: int, fast: list[int], truth: bool) -> None:
-    """The step's fast frames into the encoder's buffer, in the order the step closes with."""
+def _skewed(fields: tuple, skew_us: int) -> tuple:
+    """A message's fields with its time_usec (the first) skew_us earlier (SIM_STAMP_SKEW_US)."""
+    return fields if not skew_us else (fields[0] - skew_us, *fields[1:])
+
+
+def _encode_fast(enc: FastTelemetry, ap: Autopilot, t_us: int, fast: list[int], truth: bool,
+                 skew_us: int = 0) -> None:
+    """The step's fast frames into the encoder's buffer, in the order the step closes with; ODOMETRY and
+    ACTUATOR_OUTPUT_STATUS stamped skew_us and twice that earlier than the IMU (SIM_STAMP_SKEW_US, real time)."""
     enc.begin()
-    if fast == FAST_ORDER and enc.lockstep(ap, t_us, truth):  # the lockstep step's mix, in one go
+    if fast == FAST_ORDER and not skew_us and enc.lockstep(ap, t_us, truth):  # the lockstep step's mix, in one go
         return
+    if skew_us and t_us < 2 * skew_us:  # a PX4's estimator and outputs publish their first sample after the IMU
+        fast = [m for m in fast if m == M.MAVLINK_MSG_ID_HIGHRES_IMU]
     if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
         enc.highres_imu(ap, t_us)
     if M.MAVLINK_MSG_ID_ODOMETRY in fast:
-        enc.odometry(ap, t_us)
+        enc.odometry(ap, t_us - skew_us)
     if truth:
         enc.odometry(ap, t_us, truth=True)
     if M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS in fast:
-        enc.actuator_output_status(ap, t_us)
+        enc.actuator_output_status(ap, t_us - 2 * skew_us)
 
 
 def _statustext(severity: int, text: str, text_id: int) -> list[M.MAVLink_message]:
