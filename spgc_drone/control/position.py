@@ -32,9 +32,9 @@ class SPGCGainsND:
 
     ``barrier`` False gives the P = I ablation. ``P_max`` caps the barrier gain (None: uncapped, the paper).
     ``P_recover`` (uncapped barrier only; None: none) is the recovery stiffness: the paper's law is undefined
-    outside the bound, and its guarded P there (about 1e8) is a gain no inner loop follows, so from a sample
-    outside the bound until P(e) has fallen back to P_recover the law is the capped one at P_recover
-    (SPGCController.update).
+    outside the bound, and its guarded P there (2.5e8 for a symmetric bound) is a gain no inner loop follows,
+    so from a sample outside the bound until P(e) has fallen back to P_recover the law is the capped one at
+    P_recover (SPGCController.update).
     """
 
     gbar: np.ndarray
@@ -247,6 +247,7 @@ class SPGCController:
                                                      for lo, hi in zip(self._lo, self._hi, strict=True)]
         self._held = (math.inf, -math.inf, float(rec or 1.0))  # a cap that holds whatever the error: P_recover
         self.recovering = [False] * self.m
+        self._no_recovery = [False] * self.m
 
     def _recovery(self, e1, es, lo, hi, bound_gain=None) -> list[bool]:
         """Per axis: recovering now. From a sample outside the bound until P of the scheduled error is back
@@ -286,18 +287,15 @@ class SPGCController:
         e1 = [a - b for a, b in zip(x1, p_d)]  # noqa: B905  (the hot path; every vector is m long)
         es = e_sched if e_sched is not None else self._no_sched
         if bound is None:
-            caps = self._cap_terms
-            if self.P_recover is not None:
+            caps, rec = self._cap_terms, self._no_recovery
+            if self.P_recover is not None:  # an uncapped barrier: its cap is None but while recovering
                 rec = self._recovery(e1, es, lo, hi)
                 caps = [self._held if r else None for r in rec]
-                terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i],
-                                   barrier, caps[i], es[i], recover=rec[i]) for i in range(self.m)]
-            else:
-                terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i],
-                                   barrier, caps[i], es[i]) for i in range(self.m)]
+            terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i], barrier,
+                               caps[i], es[i], recover=rec[i]) for i in range(self.m)]
         else:
             b_lo, b_hi, lo1, hi1, lo2, hi2 = bound
-            P_caps, rec = [self._P_max_tv] * self.m, [False] * self.m
+            P_caps, rec = [self._P_max_tv] * self.m, self._no_recovery
             if self.P_recover is not None:
                 rec = self._recovery(e1, es, b_lo, b_hi, lambda i, s: blf.barrier_gain(s, b_lo[i], b_hi[i]))
                 P_caps = [self.P_recover if r else None for r in rec]
