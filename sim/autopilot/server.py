@@ -283,12 +283,15 @@ class Server:
         fast = self._queue_streams(t)
         if self.timing is not None:
             fast = self.timing.fast_ids(t, fast)
+        skew = self._skew_us
+        if skew and telemetry._us(t) < 2 * skew:  # a PX4's estimator and outputs publish after the IMU's first
+            fast = [m for m in fast if m == M.MAVLINK_MSG_ID_HIGHRES_IMU]
         truth = self._truth_due(t)
         enc = self._fast
         if enc is None or enc.transport is not self.transport:
             enc = self._fast = self._fast_encoder()
         if enc is not None:  # the same frames, packed into one preallocated datagram (sim.autopilot.fast_encoder)
-            _encode_fast(enc, ap, telemetry._us(t), fast, truth, self._skew_us)
+            _encode_fast(enc, ap, telemetry._us(t), fast, truth, skew)
         else:
             self._pack_fast(fast, truth)
 
@@ -338,8 +341,6 @@ class Server:
     def _pack_fast(self, fast: list[int], truth: bool) -> None:
         """The fast frames one by one (signed links, emulated link timing)."""
         ap, pack, skew = self.ap, self.transport.pack_fields, self._skew_us
-        if skew and telemetry._us(ap.t) < 2 * skew:  # a PX4's estimator and outputs publish after the IMU
-            fast = [m for m in fast if m == M.MAVLINK_MSG_ID_HIGHRES_IMU]
         if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
             self._outbox.append(pack(telemetry.HIGHRES_IMU, telemetry.highres_imu_fields(ap)))
         if M.MAVLINK_MSG_ID_ODOMETRY in fast:
@@ -588,8 +589,6 @@ def _encode_fast(enc: FastTelemetry, ap: Autopilot, t_us: int, fast: list[int], 
     enc.begin()
     if fast == FAST_ORDER and not skew_us and enc.lockstep(ap, t_us, truth):  # the lockstep step's mix, in one go
         return
-    if skew_us and t_us < 2 * skew_us:  # a PX4's estimator and outputs publish their first sample after the IMU
-        fast = [m for m in fast if m == M.MAVLINK_MSG_ID_HIGHRES_IMU]
     if M.MAVLINK_MSG_ID_HIGHRES_IMU in fast:
         enc.highres_imu(ap, t_us)
     if M.MAVLINK_MSG_ID_ODOMETRY in fast:
