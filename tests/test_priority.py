@@ -19,7 +19,15 @@ from pathlib import Path
 import pytest
 from conftest import flight_stack_priority
 
-from spgc_drone.companion.priority import NICE_FLOOR, RAISE_BY, flight_priority
+from spgc_drone.companion.priority import (
+    NICE_FLOOR,
+    RAISE_BY,
+    ROUND_ROBIN,
+    RT_PRIORITY,
+    TIME_SHARING,
+    current_policy,
+    flight_priority,
+)
 from spgc_drone.log.reader import open_log
 from spgc_drone.log.report import safety_report
 
@@ -50,9 +58,17 @@ def _simulator_child(pid: int) -> int | None:
 def _fly_and_read_nice(tmp_path: Path, *flags: str) -> tuple[int, int, int, Path]:
     """A real `spgc fly` of the hover mission: (its exit code, its nice and its simulator's, read while both run,
     the log)."""
+    code, (companion, simulator), _, log = _fly_and_read(tmp_path, *flags)
+    return code, companion, simulator, log
+
+
+def _fly_and_read(tmp_path: Path, *flags: str) -> tuple[int, tuple[int, int], tuple[int, int], Path]:
+    """A real `spgc fly` of the hover mission: (its exit code, the nice values and the scheduling policies of it
+    and its simulator, read while both run, the log)."""
     proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(HOVER), "--quiet",
                              "--log-dir", str(tmp_path), *flags], cwd=ROOT, stdout=subprocess.PIPE, text=True)
     companion = simulator = None
+    policies = (-1, -1)
     try:
         deadline = time.monotonic() + 120.0
         while simulator is None and proc.poll() is None and time.monotonic() < deadline:
@@ -61,6 +77,7 @@ def _fly_and_read_nice(tmp_path: Path, *flags: str) -> tuple[int, int, int, Path
                 try:
                     companion = os.getpriority(os.PRIO_PROCESS, proc.pid)
                     simulator = os.getpriority(os.PRIO_PROCESS, child)
+                    policies = (os.sched_getscheduler(proc.pid), os.sched_getscheduler(child))
                 except ProcessLookupError:
                     pass
             time.sleep(0.01)
@@ -71,7 +88,7 @@ def _fly_and_read_nice(tmp_path: Path, *flags: str) -> tuple[int, int, int, Path
             proc.wait()
     assert companion is not None and simulator is not None, "no simulator child seen while spgc fly ran"
     log = Path(out.strip().splitlines()[-1].removeprefix("log: "))
-    return proc.returncode, companion, simulator, log
+    return proc.returncode, (companion, simulator), policies, log
 
 
 # The flights that raise their priority hold the suite's flight-stack lock, as its real-time tests do: one
@@ -86,6 +103,72 @@ def test_spgc_fly_raises_the_companion_and_the_simulator_inherits_it(tmp_path):
     meta = open_log(log).metadata["priority"]
     assert meta["obtained"] and meta["nice"] == raised and meta["nice_before"] == before
     assert f"priority: nice {raised} (raised from {before}" in safety_report(open_log(log)).text()
+
+
+def _round_robin_permitted() -> bool:
+    """Whether this process may take SCHED_RR (asked in a child, so that this one stays as it is)."""
+    probe = "import os; os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))"
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True, check=False).returncode == 0
+
+
+def test_a_lockstep_flight_stays_on_the_time_sharing_policy(tmp_path):
+    """A lockstep flight computes flat out: under SCHED_RR it would take the machine, so it stays niced only."""
+    with flight_stack_priority():
+        code, _, policies, log = _fly_and_read(tmp_path)
+    assert code == 0
+    assert policies == (os.SCHED_OTHER, os.SCHED_OTHER)
+    meta = open_log(log).metadata["priority"]
+    assert not meta["policy_requested"] and meta["policy"] == TIME_SHARING
+
+
+@pytest.mark.skipif(not _round_robin_permitted(), reason="this process may not take SCHED_RR (no CAP_SYS_NICE, "
+                    "`ulimit -r` 0)")
+def test_a_realtime_flight_runs_under_sched_rr_and_the_simulator_inherits_it(tmp_path):
+    """Real time: the companion and its simulator run under SCHED_RR at RT_PRIORITY, as a PX4 on Linux runs its
+    tasks, and the log's metadata and report say so."""
+    with flight_stack_priority():
+        code, _, policies, log = _fly_and_read(tmp_path, "--realtime")
+    assert code == 0
+    assert policies == (os.SCHED_RR, os.SCHED_RR)
+    meta = open_log(log).metadata["priority"]
+    assert meta["policy_requested"] and meta["obtained"]
+    assert meta["policy"] == ROUND_ROBIN and meta["rt_priority"] == RT_PRIORITY
+    text = safety_report(open_log(log)).text()
+    assert f"priority: SCHED_RR {RT_PRIORITY} (real time" in text
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the suite's own process is left as it was
+
+
+@pytest.mark.skipif(not _round_robin_permitted(), reason="this process may not take SCHED_RR")
+def test_the_realtime_policy_is_restored_after_the_block():
+    with flight_priority(realtime=True) as p:
+        inside = current_policy()
+    assert p.policy == ROUND_ROBIN == inside and p.obtained
+    assert current_policy() == TIME_SHARING and os.sched_getparam(0).sched_priority == 0
+
+
+_WITHOUT_CAP = """
+import json
+from spgc_drone.companion.priority import current_policy, flight_priority
+with flight_priority(realtime=True) as p:
+    inside = current_policy()
+print(json.dumps({**p.to_dict(), "inside": inside, "after": current_policy()}))
+"""
+
+
+@pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs util-linux setpriv to drop CAP_SYS_NICE")
+@pytest.mark.skipif(os.geteuid() != 0, reason="drops CAP_SYS_NICE from root: needs the suite to run as root")
+def test_without_permission_a_realtime_flight_stays_time_shared_and_says_how_to_allow_it():
+    """Root without CAP_SYS_NICE and with RLIMIT_RTPRIO 0 may not take SCHED_RR: the flight runs time-shared,
+    the result is not 'obtained', and its line names the limit and the two ways to allow it."""
+    done = subprocess.run(["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice", "--",
+                           "prlimit", "--rtprio=0", "--", sys.executable, "-c", _WITHOUT_CAP],
+                          cwd=ROOT, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout)
+    assert got["policy_requested"] and got["policy"] == TIME_SHARING == got["inside"] == got["after"]
+    assert not got["obtained"] and got["rt_priority"] == 0
+    assert "`ulimit -r` is 0" in got["policy_reason"] and "CAP_SYS_NICE" in got["policy_reason"]
+    assert "rtprio" in got["policy_reason"] and "SCHED_RR not obtained: not permitted" in got["text"]
 
 
 def test_no_priority_leaves_both_processes_where_they_were(tmp_path):

@@ -52,7 +52,11 @@ def register(subparsers) -> None:
                         "(default: the mission's max_flight_time, else 2 x the whole flight + 30 s)")
     p.add_argument("--no-priority", action="store_true",
                    help="fly at this process's priority (default: the companion and the simulator it starts run "
-                        "10 nice steps above the machine's other work, where the user may raise it)")
+                        "10 nice steps above the machine's other work, where the user may raise it, and a "
+                        "real-time flight under SCHED_RR)")
+    p.add_argument("--nice-only", action="store_true",
+                   help="in real time, raise the nice value only (default: a real-time flight also runs under the "
+                        "real-time policy SCHED_RR, as a PX4 on Linux does, where permitted)")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 
@@ -113,7 +117,7 @@ def fly(args) -> int:
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
                      controller=args.controller, telemetry_timeout=args.telemetry_timeout,
                      max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority,
-                     control_rate_hz=args.control_rate)
+                     realtime_policy=not args.nice_only, control_rate_hz=args.control_rate)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

@@ -86,6 +86,8 @@ class FlyRequest:
     # Raise the flight stack's priority for the flight (spgc_drone.companion.priority): `spgc fly` does; a
     # campaign's parallel workers do not (they would only compete with each other above the machine's work).
     priority: bool = False
+    # With priority, a real-time flight also asks for the real-time policy (SCHED_RR); False: the nice value only.
+    realtime_policy: bool = True
 
 
 @dataclass
@@ -95,7 +97,7 @@ class FlyOutcome:
     log_path: Path | None = None
     report: object | None = None
     flight: FlightResult | None = None
-    priority: Priority | None = None  # the nice value the flight ran at (None: it stopped before it flew)
+    priority: Priority | None = None  # the nice value and policy it ran at (None: it stopped before it flew)
 
 
 class _Stop(Exception):
@@ -185,7 +187,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         _build_controller(req, f)
         _options(req, f)
         # Raised before the simulator starts, so that it inherits it; restored when the flight is over.
-        with flight_priority(req.priority) as priority:
+        realtime = req.realtime_policy and not (f.lockstep or req.inprocess)
+        with flight_priority(req.priority, realtime=realtime) as priority:
             if priority.requested and not priority.obtained:
                 print(f"priority: {priority.text()}", file=sys.stderr, flush=True)
             _open_log(req, f, priority)
