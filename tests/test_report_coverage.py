@@ -3,6 +3,7 @@ INCOMPLETE, never FAIL), and the controller's samples and periods are said, in l
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +78,8 @@ def test_a_lockstep_flight_is_covered_at_its_period_every_measurement_used(flown
     run = open_log(flown.log_path)
     assert ctrl is not None and ctrl.held and ctrl.T is not None and abs(ctrl.T - 1e-3) < 1e-12
     assert ctrl.median == ctrl.max == pytest.approx(1e-3)
-    assert ctrl.received == ctrl.used == flown.flight.samples  # lockstep: one measurement a step, each used
+    # lockstep: one measurement a step, each used; counted in the phases flown under SP-PGC, not before take-off
+    assert ctrl.received == ctrl.used < flown.flight.samples and not ctrl.whole_flight
     assert ctrl.steps < run.topics["/control/position"].count <= ctrl.used
     text = rep.text()
     assert "every phase covered" in text and "the law's period T; " in text and "none skipped" in text
@@ -142,10 +144,12 @@ def test_a_real_time_flight_says_how_many_samples_the_controller_used(tmp_path):
     rep, run = out.report, open_log(out.log_path)
     ctrl = rep.control
     assert ctrl is not None and ctrl.received is not None and ctrl.used is not None
-    assert ctrl.used == out.flight.samples and ctrl.received >= ctrl.used
+    assert ctrl.used < out.flight.samples and ctrl.received >= ctrl.used and not ctrl.whole_flight
     tele = [e.text for e in run.events if e.text.startswith(ev.TELEMETRY)]
-    assert tele == [f"{ev.TELEMETRY}: {ctrl.received} measurement samples received, {ctrl.used} used by the "
-                    "controller"]
+    assert len(tele) == 1 and tele[0].endswith(f"used by the controller; {ev.TELEMETRY_FLOWN} {ctrl.received} "
+                                               f"received, {ctrl.used} used")
+    whole = cv.telemetry_counts([tele[0].split("; ")[0]])  # the event as a log written before the scope had it
+    assert whole is not None and whole[1] == out.flight.samples and whole[0] >= whole[1] and not whole[2]
     assert [e.kind for e in run.events][-1] is ev.EventKind.FLIGHT_END  # still the last word
     pos_t = np.asarray(run.series("/control/position")["t"])
     assert ctrl.steps < len(pos_t) <= ctrl.used
@@ -156,7 +160,10 @@ def test_a_real_time_flight_says_how_many_samples_the_controller_used(tmp_path):
     skipped = ctrl.received - ctrl.used
     assert ctrl.held is (ctrl.max < 1.5 * ctrl.T and not skipped and abs(ctrl.median - ctrl.T) <= 0.01 * ctrl.T)
     line = ctrl.line()
-    assert f"reached the companion, {ctrl.used} of {ctrl.received} used, " in line
+    assert f"of the measurement samples {ev.TELEMETRY_FLOWN} that reached the companion, {ctrl.used} of " \
+        f"{ctrl.received} used, " in line
+    old = dataclasses.replace(ctrl, whole_flight=True).line()
+    assert f"of the flight's measurement samples that reached the companion, {ctrl.used} of " in old
     assert ("T = 4.000 ms" in line) if not ctrl.held else ("the law's period T" in line)
     assert (f"{skipped} skipped" in line) if skipped else ("none skipped" in line)
     assert line in rep.text()

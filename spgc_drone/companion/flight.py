@@ -172,6 +172,10 @@ class FlightRunner:
         self.safety_events = 0
         self.samples = 0
         self.received = 0  # complete measurements read; more than ``samples`` when the loop ran on the newest
+        # The same two counts in the phases flown under SP-PGC, the control-period evidence: a start-up wait
+        # reads several measurements at once before take-off, where no law runs.
+        self.flown_received = 0
+        self.flown_used = 0
         self.step_seconds = 0.0  # time spent handling samples (control, commands, logging), for the benchmark
         self._truth_buf: list = []
         self._last_truth_t = -math.inf
@@ -258,6 +262,7 @@ class FlightRunner:
                     break
                 meas = None
                 watch = self._watch
+                received_before = self.received
                 for msg in msgs:
                     if msg.get_type() == "ODOMETRY" and msg.get_srcComponent() == SIM_TRUTH_COMPID:
                         after.call(self._on_truth, msg)  # no command needs it: after the setpoint
@@ -270,6 +275,7 @@ class FlightRunner:
                         self.received += 1
                 self._texts()
                 if meas is not None:
+                    self._count_flown(self.received - received_before)
                     t_step = time.perf_counter()
                     self._on_measurement(meas)
                     self.step_seconds += time.perf_counter() - t_step
@@ -287,11 +293,19 @@ class FlightRunner:
         return FlightResult(ok=outcome == "complete", phase=self.phase, reason=reason, sim_time=self.t,
                             safety_events=self.safety_events, samples=self.samples, stats=stats, outcome=outcome)
 
+    def _count_flown(self, received: int) -> None:
+        """One controller sample on the newest of ``received`` measurements: counted in the phases flown under
+        SP-PGC."""
+        if self.phase in SPGC_PHASES:
+            self.flown_received += received
+            self.flown_used += 1
+
     def _end(self, outcome: str, reason: str) -> None:
         if not self._ended:
             self._ended = True
             self.event("debug", f"{ev.TELEMETRY}: {self.received} measurement samples received, {self.samples} "
-                                "used by the controller")
+                                f"used by the controller; {ev.TELEMETRY_FLOWN} {self.flown_received} received, "
+                                f"{self.flown_used} used")
             self.event("info" if outcome == "complete" else "warning", f"{ev.FLIGHT_END}: {outcome}: {reason}")
 
     def _texts(self) -> None:

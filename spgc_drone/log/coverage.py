@@ -168,20 +168,23 @@ def reference_window(ref_t: np.ndarray, first: int, last: int, k: int, phase_sta
     return r0, r1
 
 
-_TELEMETRY = re.compile(rf"^{ev.TELEMETRY}: (\d+) measurement samples received, (\d+) used by the controller")
+_TELEMETRY = re.compile(rf"^{ev.TELEMETRY}: (\d+) measurement samples received, (\d+) used by the controller"
+                        rf"(?:; {ev.TELEMETRY_FLOWN} (\d+) received, (\d+) used)?")
 PERIOD_TOLERANCE = 0.01
 """The controller ran at the law's period T when its median period is within this fraction of T and no
 period reached 1.5 T (no measurement skipped, none late by half a period)."""
 
 
-def telemetry_counts(texts: Sequence[str]) -> tuple[int, int] | None:
-    """(received, used) from the companion's telemetry event (events.TELEMETRY; the last one), None if the log
-    has none."""
+def telemetry_counts(texts: Sequence[str]) -> tuple[int, int, bool] | None:
+    """(received, used, in the phases flown under SP-PGC) from the companion's telemetry event (events.TELEMETRY;
+    the last one): the counts of those phases where it gives them, else (a log written before it did) the whole
+    flight's; None if the log has none."""
     found = None
     for text in texts:
         m = _TELEMETRY.match(text)
         if m:
-            found = (int(m.group(1)), int(m.group(2)))
+            flown = m.group(3) is not None
+            found = (int(m.group(3 if flown else 1)), int(m.group(4 if flown else 2)), flown)
     return found
 
 
@@ -203,7 +206,7 @@ def law_period(meta: Mapping[str, Any]) -> float | None:
 class ControlPeriods:
     """The controller's samples and periods in the phases with a reference, against the law's period T."""
 
-    received: int | None  # measurement samples that reached the companion (the whole flight)
+    received: int | None  # measurement samples that reached the companion in the phases flown under SP-PGC
     used: int | None  # of those, the ones the controller ran on
     steps: int  # periods between consecutive /control/position samples in command
     median: float
@@ -211,13 +214,15 @@ class ControlPeriods:
     max: float
     T: float | None
     held: bool | None  # ran at T (see PERIOD_TOLERANCE); None without T
+    whole_flight: bool = False  # received and used count the whole flight (a log written before it said)
 
     def line(self) -> str:
         counts = ""
         if self.received is not None and self.used is not None:
             skipped = self.received - self.used
-            counts = (f"; of the flight's measurement samples that reached the companion, {self.used} of "
-                      f"{self.received} used, "
+            scope = "of the flight's measurement samples" if self.whole_flight else \
+                f"of the measurement samples {ev.TELEMETRY_FLOWN}"
+            counts = (f"; {scope} that reached the companion, {self.used} of {self.received} used, "
                       + (f"{skipped} skipped (the controller ran on the newest)" if skipped else "none skipped"))
         else:
             counts = "; measurement samples received: not logged"
@@ -250,7 +255,8 @@ def control_periods(counts: Mapping[int, int], texts: Sequence[str], meta: Mappi
         held = abs(med - T) <= PERIOD_TOLERANCE * T and mx < 1.5 * T
         if tele is not None and tele[0] != tele[1]:
             held = False
-    return ControlPeriods(tele[0] if tele else None, tele[1] if tele else None, n, med, p99, mx, T, held)
+    return ControlPeriods(tele[0] if tele else None, tele[1] if tele else None, n, med, p99, mx, T, held,
+                          whole_flight=tele is not None and not tele[2])
 
 
 def judged_samples(phases: Sequence[ph.Phase], source: str, driver: np.ndarray | None, ref_t: np.ndarray | None,

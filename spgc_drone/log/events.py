@@ -26,9 +26,12 @@ PHASE = "phase"
 FLIGHT_END = "flight end"
 FLIGHT_OUTCOMES = ("complete", "interrupted", "aborted", "time cap")
 #: The companion's count of the vehicle's measurements, once, right before the flight end:
-#: ``"telemetry: <received> measurement samples received, <used> used by the controller"`` (in real time the
-#: control loop runs on the newest sample, so fewer are used than received when it falls behind).
+#: ``"telemetry: <received> measurement samples received, <used> used by the controller; in the phases flown
+#: under SP-PGC <received> received, <used> used"`` (in real time the control loop runs on the newest sample, so
+#: fewer are used than received when it falls behind; the second pair is the control-period evidence, the first
+#: the whole flight's, start-up waits included; logs written before the second pair have the first only).
 TELEMETRY = "telemetry"
+TELEMETRY_FLOWN = "in the phases flown under SP-PGC"  # the scope of the telemetry event's second counts
 
 
 class LogLevel(IntEnum):
