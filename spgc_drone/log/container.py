@@ -2,8 +2,10 @@
 
 Why not ``mcap.writer.Writer`` directly: its ``add_message`` builds a ``Message`` dataclass and writes it
 field by field through a BytesIO (about 3.7 us a message measured here), which alone would eat the
-recorder's 100k messages/s budget. This writer packs each message record with one ``struct`` call into a
-list and builds the per-channel message index from plain lists; everything that is not per-message
+recorder's 100k messages/s budget. This writer keeps each message as one record (``bytes``: header and
+payload) in a list and builds the per-channel message index from typed arrays; ``add_record`` takes a record
+the caller packed itself (the recorder packs a signal's header and fields with one ``struct`` call, see
+``message_record``). Everything that is not per-message
 (header, schemas, channels, chunk records, indexes, statistics, summary, footer) is serialised by the
 ``mcap`` package's own record classes, so the file layout is the reference implementation's. Files are
 checked against ``mcap.reader`` in tests.
@@ -44,9 +46,30 @@ from mcap.records import (
 )
 
 MAGIC = b"\x89MCAP0\r\n"
-MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log_time, publish_time
+MESSAGE_HEADER_FORMAT = "<BQHIQQ"  # opcode, record length, channel, sequence, log_time, publish_time
+MESSAGE_HEADER = struct.Struct(MESSAGE_HEADER_FORMAT)
 MESSAGE_HEADER_SIZE = MESSAGE_HEADER.size  # 31 bytes; the payload follows
-_MESSAGE_FIXED = 22  # record-content bytes before the payload (channel 2 + sequence 4 + two times 8)
+MESSAGE_FIXED = 22  # record-content bytes before the payload (channel 2 + sequence 4 + two times 8)
+_TIMES_AT = struct.Struct("<IQQ")  # sequence, log_time, publish_time: at byte 11 of a message record
+
+
+def message_record(channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> bytes:
+    """One MCAP Message record (opcode, length, channel, sequence, times, payload) as it goes in a chunk."""
+    try:
+        header = MESSAGE_HEADER.pack(5, MESSAGE_FIXED + len(data), channel_id, sequence, log_time, publish_time)
+    except struct.error:
+        raise ValueError(
+            f"message time {log_time} ns / sequence {sequence} out of range: MCAP times are "
+            f"unsigned 64-bit ns, so sim time must be >= 0"
+        ) from None
+    return header + data
+
+
+def _pick(items: list[bytes], index: np.ndarray) -> tuple[bytes, ...]:
+    """items[i] for i in index (one or more), as a tuple, in C."""
+    if index.size == 1:
+        return (items[int(index[0])],)
+    return operator.itemgetter(*index.tolist())(items)
 
 
 class FastMcapWriter:
@@ -96,9 +119,9 @@ class FastMcapWriter:
         self._reset_messages()
 
     def _reset_messages(self) -> None:
-        # the open chunk's messages in arrival order: record pieces (header, payload, ...), then one entry per
-        # message in each list; see _finalize_chunk
-        self._pieces: list[bytes] = []
+        # the open chunk's messages in arrival order, one entry per message in each: the record (header and
+        # payload), its log time and channel; see _finalize_chunk
+        self._records: list[bytes] = []
         self._times = array.array("Q")  # typed: numpy reads them without a per-item conversion
         self._chans = array.array("H")
         self._chunk_bytes = 0
@@ -156,7 +179,7 @@ class FastMcapWriter:
         return channel_id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
-        """The hot path: one struct pack and a few list appends; ordering and indexes are built per chunk.
+        """One message: its record packed here, then as ``add_record``.
 
         A message older than what is already on disk (later than the reorder window) is written at the
         oldest time still allowed (``clamped`` counts them), so the file stays in log-time order."""
@@ -169,21 +192,35 @@ class FastMcapWriter:
                 publish_time = log_time
         elif self._now - log_time > self._lag:
             self._lag = min(self._now - log_time, self._max_lag)
-        n = len(data)
-        try:
-            header = MESSAGE_HEADER.pack(5, _MESSAGE_FIXED + n, channel_id, sequence, log_time, publish_time)
-        except struct.error:
-            raise ValueError(
-                f"message time {log_time} ns / sequence {sequence} out of range: MCAP times are "
-                f"unsigned 64-bit ns, so sim time must be >= 0"
-            ) from None
+        self._append(channel_id, log_time, message_record(channel_id, log_time, data, publish_time, sequence))
+
+    def add_record(self, channel_id: int, log_time: int, record: bytes) -> None:
+        """The hot path: a whole Message record as ``message_record`` builds it, ``log_time`` the one in it;
+        a few appends, ordering and indexes are built per chunk (see add_message for a late message)."""
+        if log_time >= self._now:
+            self._now = log_time
+        elif log_time < self._floor:
+            sequence, _, publish_time = _TIMES_AT.unpack_from(record, 11)
+            self.add_message(channel_id, log_time, record[MESSAGE_HEADER_SIZE:], publish_time, sequence)
+            return
+        elif self._now - log_time > self._lag:
+            self._lag = min(self._now - log_time, self._max_lag)
         if channel_id not in self._channels:
             raise ValueError(f"message on unregistered channel {channel_id}")
-        self._pieces.append(header)
-        self._pieces.append(data)
+        self._records.append(record)  # _append inlined: this runs for every message
         self._times.append(log_time)
         self._chans.append(channel_id)
-        self._chunk_bytes += MESSAGE_HEADER_SIZE + n
+        self._chunk_bytes += len(record)
+        if self._chunk_bytes > self._limit:
+            self._finalize_chunk(self._now - self._lag)
+
+    def _append(self, channel_id: int, log_time: int, record: bytes) -> None:
+        if channel_id not in self._channels:
+            raise ValueError(f"message on unregistered channel {channel_id}")
+        self._records.append(record)
+        self._times.append(log_time)
+        self._chans.append(channel_id)
+        self._chunk_bytes += len(record)
         if self._chunk_bytes > self._limit:
             self._finalize_chunk(self._now - self._lag)
 
@@ -252,23 +289,18 @@ class FastMcapWriter:
         if k == 0:
             return
         chans = np.frombuffer(self._chans, dtype=np.uint16).astype(np.int64)
-        pieces = self._pieces
-        sizes = np.fromiter(map(len, pieces[1::2]), dtype=np.int64, count=n_all)
+        records = self._records
+        sizes = np.fromiter(map(len, records), dtype=np.int64, count=n_all)
         if order is None and k == n_all:
             emit = None
-            body = b"".join(pieces)
+            body = b"".join(records)
         else:
             emit = np.arange(k) if order is None else order[:k]
-            pick = np.empty(2 * k, dtype=np.int64)
-            pick[0::2] = 2 * emit
-            pick[1::2] = 2 * emit + 1
-            picked = operator.itemgetter(*pick.tolist())(pieces)  # a tuple: k >= 1 gives 2 or more items
-            body = b"".join(picked)
+            body = b"".join(_pick(records, emit))
         e_times = sorted_times[:k]
         e_chans = chans if emit is None else chans[emit]
-        e_sizes = sizes if emit is None else sizes[emit]
+        rec_sizes = sizes if emit is None else sizes[emit]
         head = b"".join(self._parts)
-        rec_sizes = e_sizes + MESSAGE_HEADER_SIZE
         offsets = len(head) + np.concatenate([[0], np.cumsum(rec_sizes[:-1])])
         raw = head + body
         start, end = int(e_times[0]), int(e_times[-1])
@@ -335,11 +367,10 @@ class FastMcapWriter:
             self._reset_messages()
         else:  # the messages inside the reorder window start the next chunk
             keep = order[k:] if order is not None else np.arange(k, n_all)
-            keep_list = keep.tolist()
-            self._pieces = [p for i in keep_list for p in (pieces[2 * i], pieces[2 * i + 1])]
+            self._records = list(_pick(records, keep))
             self._times = array.array("Q", sorted_times[k:].astype(np.uint64).tobytes())
             self._chans = array.array("H", chans[keep].astype(np.uint16).tobytes())
-            self._chunk_bytes = int(sizes[keep].sum()) + MESSAGE_HEADER_SIZE * len(keep_list)
+            self._chunk_bytes = int(sizes[keep].sum())
         self._limit = self._chunk_size + self._chunk_bytes
 
     def finish(self) -> None:

@@ -71,8 +71,8 @@ from spgc_drone.log.metadata import (
 from spgc_drone.log.schemas import (
     MAVLINK_FRAME_TYPE,
     SignalLayout,
-    encode_mavlink_frame,
     foxglove_schema,
+    mavlink_frame_record,
     mavlink_frame_schema,
 )
 
@@ -216,7 +216,7 @@ class Recorder:
             if ns >= self._next_periodic_ns:
                 self._periodic(ns)
             self._seq += 1
-            self._writer.add_message(entry[0], ns, entry[1](t, fields), ns, self._seq)
+            self._writer.add_record(entry[0], ns, entry[1](self._seq, ns, t, fields))
 
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
         """Raw MAVLink frames received ("in") or sent ("out") by the companion: one frame, or the accepted frames
@@ -250,7 +250,7 @@ class Recorder:
         if ns >= self._next_periodic_ns:
             self._periodic(ns)
         self._seq += 1
-        self._writer.add_message(channel, ns, encode_mavlink_frame(t, raw), ns, self._seq)
+        self._writer.add_record(channel, ns, mavlink_frame_record(channel, self._seq, ns, t, raw))
 
     def event(self, t: float, level: int | str | ev.LogLevel, text: str) -> None:
         """A mission event (foxglove.Log on /events); use the texts in spgc_drone.log.events."""
@@ -348,7 +348,7 @@ class Recorder:
             raise ValueError(f"topic {topic!r} is already used by a non-signal message type")
         layout = SignalLayout.infer(topic, fields)
         channel = self._new_channel(topic, layout.full_name, layout.file_descriptor_set(), {})
-        entry = (channel, layout.encode)
+        entry = (channel, layout.record_encoder(channel, fields))
         self._signals[topic] = entry
         return entry
 

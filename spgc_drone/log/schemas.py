@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import re
 import struct
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from google.protobuf import descriptor_pb2
 from mcap_protobuf.schema import build_file_descriptor_set
+
+from spgc_drone.log.container import MESSAGE_FIXED, MESSAGE_HEADER_FORMAT, message_record
 
 SIGNAL_PACKAGE = "spgc.signals"
 MAVLINK_FRAME_TYPE = "spgc.MavlinkFrame"
@@ -164,6 +166,83 @@ class SignalLayout:
         self._plan = tuple((f.name, f.kind, varint((f.number << 3) | _WIRE[f.kind]), {}) for f in fields)
         self.encode = self._compile()
 
+    def record_encoder(self, channel_id: int, fields: Mapping[str, Any]) -> Callable[[int, int, float, Mapping], bytes]:
+        """``record(sequence, log_time, t, fields)``: the whole MCAP Message record of one sample on
+        ``channel_id`` (publish time = log time), the same bytes as ``message_record`` of ``encode``.
+
+        Where the topic's fields are numbers, bools and float arrays, the record is one ``struct`` call with
+        the header, the tags and every value, for samples whose arrays have the lengths of ``fields`` (the
+        topic's first sample): lists and tuples go in item by item, 1-D float64 arrays as their ``tolist``
+        (the same doubles). Any other sample (other lengths or types, a bad field) takes the general path,
+        which encodes it or raises as ``encode`` does."""
+        return self._compile_record(channel_id, fields, positional=False)
+
+    def values_encoder(self, channel_id: int, fields: Mapping[str, Any]) -> Callable[..., bytes]:
+        """``record(sequence, log_time, t, *values)``: as ``record_encoder``, the values in field order."""
+        return self._compile_record(channel_id, fields, positional=True)
+
+    def _compile_record(self, channel_id: int, first: Mapping[str, Any], positional: bool) -> Callable[..., bytes]:
+        names = [name for name, _, _, _ in self._plan]
+        env: dict[str, Any] = {"_nd": np.ndarray, "_f8": _F8, "_farr": _float_array_bytes, "_ch": channel_id,
+                               "_enc": self.encode, "_rec": message_record, "_names": tuple(names)}
+        args = ", ".join(f"v{i}" for i in range(len(names)))
+        if positional:
+            head = [f"def record(seq, ns, t, {args}):" if names else "def record(seq, ns, t):"]
+            slow = f"_rec(_ch, ns, _enc(t, dict(zip(_names, ({args}{',' if len(names) == 1 else ''})))), ns, seq)"
+        else:
+            slow = "_rec(_ch, ns, _enc(t, f), ns, seq)"
+            head = ["def record(seq, ns, t, f):", f"    if len(f) != {len(names)}:", f"        return {slow}"]
+            if names:
+                head += ["    try:", *(f"        v{i} = f[{name!r}]" for i, name in enumerate(names)),
+                         "    except KeyError:", f"        return {slow}"]
+        plan = self._fast_plan(first)
+        if plan is None:  # strings, bool or int arrays: the general encoder
+            lines = [*head, f"    return {slow}"]
+        else:
+            fmt, consts, checks, values, size = plan
+            env["_pack"] = struct.Struct(MESSAGE_HEADER_FORMAT + fmt).pack
+            env.update(consts)
+            lines = [*head, "    try:"]
+            lines += ["    " + line.replace("SLOW", slow) for line in checks]
+            lines += [f"        return _pack(5, {MESSAGE_FIXED + size}, _ch, seq, ns, ns, 9, t, {', '.join(values)})",
+                      "    except Exception:",  # out of range, not a number: the general path says what
+                      f"        return {slow}"]
+        exec("\n".join(lines), env)  # noqa: S102 - source built above from validated identifiers only
+        return env["record"]
+
+    def _fast_plan(self, first: Mapping[str, Any]) -> tuple[str, dict[str, bytes], list[str], list[str], int] | None:
+        """(struct format after the header, tag constants, per-sample checks, pack arguments, payload size)
+        for the lengths of ``first``'s arrays; None if a field has no fixed-size struct code."""
+        fmt, consts, checks, values, size = "Bd", {}, [], [], 9
+        for i, (name, kind, tag, _) in enumerate(self._plan):
+            v = f"v{i}"
+            if kind is FieldKind.FLOAT_ARRAY:
+                n = int(np.asarray(first[name]).size)
+                header = tag + varint(8 * n)
+                consts[f"_h{i}"] = header
+                values.append(f"_h{i}")
+                size += len(header) + 8 * n
+                if first[name].__class__ is np.ndarray:  # the same bytes as encode's, packed as they are
+                    fmt += f"{len(header)}s{8 * n}s"
+                    checks += [f"    r{i} = {v}.tobytes() if {v}.__class__ is _nd and {v}.dtype is _f8 else _farr({v})",
+                               f"    if len(r{i}) != {8 * n}:",
+                               "        return SLOW"]
+                    values.append(f"r{i}")
+                else:  # a list or tuple: its items go in the one struct call
+                    fmt += f"{len(header)}s{n}d"
+                    checks += [f"    if ({v}.__class__ is not list and {v}.__class__ is not tuple) or len({v}) != {n}:",
+                               "        return SLOW"]
+                    values.append(f"*{v}")
+                continue
+            code = {FieldKind.FLOAT: "d", FieldKind.BOOL: "?", FieldKind.INT: "q"}.get(kind)
+            if code is None:
+                return None
+            fmt += f"{len(tag)}s{code}"
+            consts[f"_h{i}"] = tag
+            values += [f"_h{i}", f"int({v})" if kind is FieldKind.INT else v]
+            size += len(tag) + (1 if kind is FieldKind.BOOL else 8)
+        return fmt, consts, checks, values, size
+
     def _compile(self):
         """encode_reference unrolled for this topic (no per-field dispatch): about twice as fast."""
         env: dict[str, Any] = {
@@ -201,6 +280,8 @@ class SignalLayout:
                 lines.append(f"        r{i} = str(v{i}).encode()")
             env[f"_h{i}"] = _Headers(tag)
             out += [f"_h{i}[len(r{i})]", f"r{i}"]
+        if not self._plan:
+            lines.append("        pass")  # a topic of t alone
         lines += ["    except KeyError:", "        _mismatch(f)", f"    return b''.join(({', '.join(out)},))"]
         exec("\n".join(lines), env)  # noqa: S102 - source built above from validated identifiers only
         return env["encode"]
@@ -321,8 +402,21 @@ def mavlink_frame_schema() -> bytes:
 
 
 _DATA_HEADERS = _Headers(b"\x12")
+_FRAME_HEAD = struct.Struct(MESSAGE_HEADER_FORMAT + "Bd").pack  # the record's header, then MavlinkFrame.t
 
 
 def encode_mavlink_frame(t: float, raw: bytes) -> bytes:
     """MavlinkFrame {t = 1; data = 2} of one frame (or a datagram's frames), in one allocation."""
     return b"".join((b"\x09", _PACK_D(t), _DATA_HEADERS[len(raw)], raw))
+
+
+def mavlink_frame_record(channel_id: int, sequence: int, log_time: int, t: float, raw: bytes) -> bytes:
+    """The MCAP Message record of ``encode_mavlink_frame(t, raw)`` (publish time = log time): the same bytes
+    as ``message_record`` of it, with one struct call and one join."""
+    header = _DATA_HEADERS[len(raw)]
+    try:
+        head = _FRAME_HEAD(5, MESSAGE_FIXED + 9 + len(header) + len(raw), channel_id, sequence, log_time, log_time,
+                           9, t)
+    except struct.error:  # out of range: the general path says which
+        return message_record(channel_id, log_time, encode_mavlink_frame(t, raw), log_time, sequence)
+    return b"".join((head, header, raw))

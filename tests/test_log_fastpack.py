@@ -1,0 +1,132 @@
+"""The recorder's fast packers give the general path's bytes: signal records packed with one struct call,
+MAVLink frame records, and whole records handed to the writer (``add_record``) against ``add_message``."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from spgc_drone.log.container import FastMcapWriter, message_record
+from spgc_drone.log.schemas import SignalLayout, encode_mavlink_frame, mavlink_frame_record
+
+floats = st.floats(width=64)  # NaN and infinities included: the bytes must still agree
+NAMES = ("a", "b", "c", "d", "e")
+
+
+def _array(draw, n: int):
+    """A float array of n items as a list, a tuple or a float64 (or other dtype) ndarray."""
+    items = draw(st.lists(floats, min_size=n, max_size=n))
+    form = draw(st.sampled_from(["list", "tuple", "f8", "f4", "col", "i8"]))
+    if form == "list":
+        return items
+    if form == "tuple":
+        return tuple(items)
+    if form == "f4":
+        return np.array(items, dtype=np.float32) if all(map(math.isfinite, items)) else np.array(items)
+    if form == "col":  # a column: encode flattens it
+        return np.array(items, dtype=float).reshape(-1, 1)
+    if form == "i8":
+        return np.arange(n, dtype=np.int64)
+    return np.array(items, dtype=float)
+
+
+@st.composite
+def layout_and_samples(draw):
+    """A topic's first sample (fixing its layout) and later samples, some with other lengths or types."""
+    kinds = draw(st.lists(st.sampled_from(["float", "bool", "int", "array", "str"]), min_size=0, max_size=5))
+    lengths = [draw(st.integers(0, 5)) for _ in kinds]
+
+    def sample(vary: bool):
+        fields = {}
+        for name, kind, n in zip(NAMES, kinds, lengths, strict=False):
+            if kind == "float":
+                fields[name] = draw(floats)
+            elif kind == "bool":
+                fields[name] = draw(st.booleans())
+            elif kind == "int":
+                fields[name] = draw(st.integers(-(2**63), 2**63 - 1))
+            elif kind == "str":
+                fields[name] = draw(st.text(max_size=8))
+            else:
+                fields[name] = _array(draw, draw(st.integers(0, 6)) if vary and draw(st.booleans()) else n)
+        return fields
+
+    return sample(False), [sample(True) for _ in range(draw(st.integers(1, 4)))]
+
+
+def _same(fast, general):
+    """Both give the same bytes, or both raise the same kind of error."""
+    try:
+        want = general()
+    except Exception as exc:  # noqa: BLE001 - whatever the general path raises, the fast one must too
+        with pytest.raises(type(exc)):
+            fast()
+        return
+    assert fast() == want
+
+
+@settings(max_examples=300, deadline=None)
+@given(case=layout_and_samples(), t=floats.filter(math.isfinite), seq=st.integers(0, 2**32 - 1),
+       ns=st.integers(0, 2**64 - 1), channel=st.integers(1, 2**16 - 1))
+def test_signal_records_are_the_general_encoding(case, t, seq, ns, channel):
+    first, later = case
+    layout = SignalLayout.infer("/any/topic", first)
+    by_name = layout.record_encoder(channel, first)
+    by_value = layout.values_encoder(channel, first)
+    for fields in [first, *later]:
+        def general(fields=fields):
+            return message_record(channel, ns, layout.encode_reference(t, fields), ns, seq)
+
+        _same(lambda fields=fields: by_name(seq, ns, t, fields), general)
+        _same(lambda fields=fields: by_value(seq, ns, t, *fields.values()), general)
+
+
+def test_signal_records_refuse_what_the_general_path_refuses():
+    first = {"e1": np.zeros(3), "k": 1.0}
+    layout = SignalLayout.infer("/s", first)
+    record = layout.record_encoder(1, first)
+    with pytest.raises(ValueError, match="missing"):
+        record(1, 0, 0.0, {"e1": np.zeros(3), "j": 1.0})
+    with pytest.raises(ValueError, match="out of range"):
+        record(2**32, 0, 0.0, first)  # the sequence is 32-bit
+    assert record(1, 5, 0.5, {"e1": [1.0, 2.0], "k": 2.0}) == message_record(
+        1, 5, layout.encode(0.5, {"e1": [1.0, 2.0], "k": 2.0}), 5, 1)  # another length: the general path
+
+
+@settings(max_examples=200, deadline=None)
+@given(raw=st.binary(max_size=600), t=floats, seq=st.integers(0, 2**32 - 1), ns=st.integers(0, 2**64 - 1),
+       channel=st.integers(1, 2**16 - 1))
+def test_mavlink_frame_records_are_the_general_encoding(raw, t, seq, ns, channel):
+    want = message_record(channel, ns, encode_mavlink_frame(t, raw), ns, seq)
+    assert mavlink_frame_record(channel, seq, ns, t, raw) == want
+
+
+def _write(messages, use_records: bool, chunk_size: int) -> bytes:
+    out = io.BytesIO()
+    w = FastMcapWriter(out, chunk_size=chunk_size, compression="", max_lag_s=0.002)
+    w.start()
+    schema = w.register_schema("x", "jsonschema", b"{}")
+    channels = [w.register_channel(f"/c{k}", "json", schema) for k in range(3)]
+    for k, (c, log_time, data) in enumerate(messages):
+        if k % 7 == 6:
+            w.flush()
+        if use_records:
+            w.add_record(channels[c], log_time, message_record(channels[c], log_time, data, log_time, k))
+        else:
+            w.add_message(channels[c], log_time, data, log_time, k)
+    w.finish()
+    return out.getvalue()
+
+
+@settings(max_examples=100, deadline=None)
+@given(messages=st.lists(st.tuples(st.integers(0, 2), st.integers(0, 5_000_000), st.binary(max_size=40)),
+                         max_size=60),
+       chunk_size=st.sampled_from([64, 512, 1 << 20]))
+def test_whole_records_make_the_same_file_as_messages(messages, chunk_size):
+    """Late messages (inside the reorder window and past it: clamped), chunk cuts and flushes included."""
+    assert _write(messages, True, chunk_size) == _write(messages, False, chunk_size)
