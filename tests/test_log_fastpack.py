@@ -130,3 +130,87 @@ def _write(messages, use_records: bool, chunk_size: int) -> bytes:
 def test_whole_records_make_the_same_file_as_messages(messages, chunk_size):
     """Late messages (inside the reorder window and past it: clamped), chunk cuts and flushes included."""
     assert _write(messages, True, chunk_size) == _write(messages, False, chunk_size)
+
+
+class _Kept(io.BytesIO):
+    def close(self) -> None:  # the recorder closes its stream; keep the bytes readable
+        pass
+
+
+def _recorder():
+    from spgc_drone.log.recorder import Recorder
+
+    stream = _Kept()
+    return Recorder("/dev/null", stream, {"mission_name": "fastpack"}, chunk_size=2048,
+                    unix_epoch_ns=1_700_000_000 * 10**9), stream
+
+
+TOPICS = {"/a": ("x", "v"), "/b": ("q", "flag", "n"), "/c": ("w",)}
+
+
+@st.composite
+def steps(draw):
+    """A run: per step, frames received, some topics' samples (other lengths now and then), sometimes a
+    series of past samples of /c (as the truth is logged) and an event."""
+    out = []
+    for k in range(draw(st.integers(1, 40))):
+        frames = draw(st.lists(st.binary(min_size=1, max_size=30), max_size=2))
+        topics = draw(st.lists(st.sampled_from(sorted(TOPICS)), unique=True, max_size=3))
+        samples = []
+        for topic in topics:
+            n = draw(st.sampled_from([3, 3, 3, 2]))
+            if topic == "/a":
+                values = (draw(floats), draw(st.sampled_from([np.arange(n, dtype=float), [0.5] * n])))
+            elif topic == "/b":
+                values = ((1.0, 0.0, 0.0, 0.0), draw(st.booleans()), draw(st.integers(-5, 5)))
+            else:
+                values = ([float(k)] * n,)
+            samples.append((topic, TOPICS[topic], values))
+        series = draw(st.integers(0, 3)) if k % 5 == 4 else 0
+        out.append((k * 0.25, frames, samples, series, draw(st.booleans())))
+    return out
+
+
+def _replay(run, batched: bool) -> bytes:
+    rec, stream = _recorder()
+    for t, frames, samples, series, event in run:
+        for raw in frames:
+            rec.mavlink(t, "in", raw)
+        if batched:
+            rec.signals(t, *samples)
+        else:
+            for topic, names, values in samples:
+                rec.signal(topic, t, **dict(zip(names, values, strict=True)))
+        ts = [t - 0.1 * (j + 1) for j in range(series)][::-1]
+        ts = [x for x in ts if x >= 0.0]
+        rows = [([x, x, x],) for x in ts]
+        if batched:
+            rec.signal_series("/c", TOPICS["/c"], ts, rows)
+        else:
+            for x, row in zip(ts, rows, strict=True):
+                rec.signal("/c", x, w=row[0])
+        rec.mavlink(t, "out", b"sp")
+        if event:
+            rec.event(t, "info", "step")
+    rec.close()
+    return stream.getvalue()
+
+
+@settings(max_examples=60, deadline=None)
+@given(run=steps())
+def test_batched_signals_write_the_same_file_as_one_call_each(run):
+    """Recorder.signals and signal_series against signal: the same file, byte for byte (first samples,
+    other lengths, periodic re-publication and chunk cuts included)."""
+    assert _replay(run, True) == _replay(run, False)
+
+
+def test_batched_signals_refuse_other_fields_as_signal_does():
+    from spgc_drone.log.schemas import SignalError
+
+    rec, _ = _recorder()
+    rec.signals(0.0, ("/a", ("x", "v"), (1.0, [1.0, 2.0])))
+    with pytest.raises(SignalError, match=r"missing \['v'\], unexpected \['y'\]"):
+        rec.signals(0.001, ("/a", ("x", "y"), (1.0, [1.0, 2.0])))
+    with pytest.raises(SignalError, match="2 field names"):
+        rec.signals(0.002, ("/a", ("x", "v"), (1.0,)))
+    rec.close()

@@ -386,25 +386,33 @@ class FlightRunner:
         if self._sampled is not None and self._t0 is not None:
             self._sampled.prefetch(self.sigma() + 1.0 / self.opt.rate_hz)  # the next step's grid block
 
+    # A sample's topics and their fields, in the order written (Recorder.signals: one call a step).
+    _REFERENCE = ("/reference", ("p_d", "v_d", "a_d", "j_d"))
+    _TUBE = ("/tube", ("k_lo", "k_hi"))
+    _BASELINE = ("/control/position", ("e1", "eps_lo", "eps_hi", "violation"))
+    _POSITION = ("/control/position", ("e1", "e2", "P", "z", "z_dot", "u", "du", "x2dot_0", "u_0", "eps_lo",
+                                       "eps_hi", "violation", "margin"))
+    _ATTITUDE = ("/control/attitude", ("q_des", "omega", "alpha_des", "alpha_f", "tau", "thrust"))
+    _TRUTH = ("p", "v", "q", "w", "min_distance", "collision")
+
     def _log_sample(self, meas, ref, tube, step) -> None:
         rec = self.rec
         e = [meas.p[i] - ref.p[i] for i in range(3)]
         eps_lo, eps_hi = (self.eps_lo, self.eps_hi) if ref.bound is None else (ref.bound[0], ref.bound[1])
         if rec is not None:
-            rec.signal("/reference", self.t, p_d=ref.p, v_d=ref.v, a_d=ref.a, j_d=ref.j)
+            samples = [(*self._REFERENCE, (ref.p, ref.v, ref.a, ref.j))]
             if tube is not None:
-                rec.signal("/tube", self.t, k_lo=tube[0], k_hi=tube[1])
+                samples.append((*self._TUBE, (tube[0], tube[1])))
             if step is not None and not hasattr(step, "attitude"):  # a registry baseline: its error only
-                rec.signal("/control/position", self.t, e1=step.position.e1, eps_lo=eps_lo,
-                           eps_hi=eps_hi, violation=bool(step.position.violation))
+                samples.append((*self._BASELINE, (step.position.e1, eps_lo, eps_hi, bool(step.position.violation))))
             elif step is not None:
                 o = step.position
-                rec.signal("/control/position", self.t, e1=o.e1, e2=o.e2, P=o.P, z=o.z, z_dot=o.z_dot,
-                           u=step.u_applied, du=o.du, x2dot_0=step.x2dot_0, u_0=step.u_0, eps_lo=eps_lo,
-                           eps_hi=eps_hi, violation=bool(o.violation), margin=o.margin)
+                samples.append((*self._POSITION, (o.e1, o.e2, o.P, o.z, o.z_dot, step.u_applied, o.du, step.x2dot_0,
+                                                  step.u_0, eps_lo, eps_hi, bool(o.violation), o.margin)))
                 a = step.attitude
-                rec.signal("/control/attitude", self.t, q_des=step.q_des, omega=meas.gyro,
-                           alpha_des=a.alpha_des, alpha_f=a.alpha_f, tau=a.tau, thrust=step.thrust)
+                samples.append((*self._ATTITUDE, (step.q_des, meas.gyro, a.alpha_des, a.alpha_f, a.tau,
+                                                  step.thrust)))
+            rec.signals(self.t, *samples)
             if self.samples % 20 == 0:
                 rec.pose(self.t, meas.p, meas.q)
         pairs = self._eps_pairs if ref.bound is None else tuple(zip(eps_lo, eps_hi, strict=True))
@@ -479,9 +487,10 @@ class FlightRunner:
             dist = self.world.signed_distance(P) - self.mission.d_q
         else:
             dist = np.full(len(P), math.inf)
-        for tr, d in zip(self._truth_buf, dist, strict=True):
-            self.rec.signal("/truth", tr.t, p=tr.p, v=tr.v, q=tr.q, w=tr.w,
-                            min_distance=float(d), collision=bool(d < 0.0))
+        buf = self._truth_buf
+        d = dist.tolist()  # Python floats: float(d) and bool(d < 0) of each, as one list each
+        self.rec.signal_series("/truth", self._TRUTH, [tr.t for tr in buf],
+                               [(tr.p, tr.v, tr.q, tr.w, x, x < 0.0) for tr, x in zip(buf, d, strict=True)])
         self._truth_buf.clear()
 
     # --- the state machine: one handler per phase -------------------------------------------------------

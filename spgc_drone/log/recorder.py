@@ -70,6 +70,7 @@ from spgc_drone.log.metadata import (
 )
 from spgc_drone.log.schemas import (
     MAVLINK_FRAME_TYPE,
+    SignalError,
     SignalLayout,
     foxglove_schema,
     mavlink_frame_record,
@@ -90,6 +91,10 @@ _MAX_TUBE_CUBES = 300
 
 def _negative(t: float) -> None:
     raise ValueError(f"sim time {t} s out of range: MCAP times are unsigned 64-bit ns, so sim time must be >= 0")
+
+
+def _count_mismatch(topic: str, names: Sequence[str], values: Sequence[Any]) -> None:
+    raise SignalError(f"signal {topic!r}: {len(names)} field names {tuple(names)} for {len(values)} values")
 
 
 def _stamp(ns: int) -> Timestamp:
@@ -138,7 +143,10 @@ class Recorder:
         self._lock = threading.Lock()
         self._seq = 0
         self._closed = False
-        self._signals: dict[str, tuple[int, Any]] = {}
+        self._signals: dict[str, tuple[int, Any]] = {}  # topic: (channel, record encoder)
+        self._values: dict[str, tuple[int, Any, tuple[str, ...]]] = {}  # topic: (channel, values encoder, names)
+        self._layouts: dict[str, SignalLayout] = {}
+        self._firsts: dict[str, dict[str, Any]] = {}
         self._channels: dict[str, int] = {}
         self._period_ns = int(republish_period * 1e9)
         self._next_periodic_ns = 0
@@ -218,6 +226,82 @@ class Recorder:
             self._seq += 1
             self._writer.add_record(entry[0], ns, entry[1](self._seq, ns, t, fields))
 
+    def signals(self, t: float, *samples: tuple[str, tuple[str, ...], Sequence[Any]]) -> None:
+        """Samples of several signal topics at one time t, each ``(topic, field names, values)``: the file
+        is what ``signal(topic, t, **dict(zip(names, values)))`` for each in turn writes, message for message,
+        with the per-message work (time, lock, periodic check) done once for the batch."""
+        if not samples:
+            return
+        ns = round(t * 1e9)
+        if ns < 0:
+            _negative(t)
+        ns += self._epoch
+        with self._lock:
+            known = self._values
+            for topic, names, _ in samples:
+                entry = known.get(topic)
+                if entry is None or (entry[2] is not names and entry[2] != names):
+                    break
+            else:
+                if self._held:
+                    self._write_held()
+                if ns >= self._next_periodic_ns:
+                    self._periodic(ns)
+                add = self._writer.add_record
+                for topic, names, values in samples:
+                    channel, record, _ = known[topic]
+                    self._seq += 1
+                    try:
+                        data = record(self._seq, ns, t, *values)
+                    except TypeError:
+                        if len(values) == len(names):
+                            raise
+                        self._seq -= 1
+                        _count_mismatch(topic, names, values)
+                    add(channel, ns, data)
+                return
+        for topic, names, values in samples:  # a topic's first sample, or other names: one at a time
+            self._signal_values(topic, t, names, values)
+
+    def signal_series(self, topic: str, names: tuple[str, ...], ts: Sequence[float],
+                      rows: Sequence[Sequence[Any]]) -> None:
+        """Samples of one signal topic at the times ``ts``, the values of each in ``names`` order: the file is
+        what ``signal`` of each in turn writes."""
+        if not ts:
+            return
+        with self._lock:
+            entry = self._values.get(topic)
+            if entry is not None and (entry[2] is names or entry[2] == names):
+                channel, record, _ = entry
+                if self._held:
+                    self._write_held()
+                add = self._writer.add_record
+                epoch = self._epoch
+                for t, values in zip(ts, rows, strict=True):
+                    ns = round(t * 1e9)
+                    if ns < 0:
+                        _negative(t)
+                    ns += epoch
+                    if ns >= self._next_periodic_ns:
+                        self._periodic(ns)
+                    self._seq += 1
+                    add(channel, ns, record(self._seq, ns, t, *values))
+                return
+        for t, values in zip(ts, rows, strict=True):
+            self._signal_values(topic, t, names, values)
+
+    def _signal_values(self, topic: str, t: float, names: tuple[str, ...], values: Sequence[Any]) -> None:
+        """``signal`` of one sample given as names and values; registers the values encoder for the batch
+        paths (``signals``, ``signal_series``) once the topic's layout is known."""
+        if len(names) != len(values):
+            _count_mismatch(topic, names, values)
+        self.signal(topic, t, **dict(zip(names, values, strict=True)))
+        if topic not in self._values:
+            channel, _ = self._signals[topic]
+            layout = self._layouts[topic]
+            if tuple(names) == tuple(f.name for f in layout.fields):
+                self._values[topic] = (channel, layout.values_encoder(channel, self._firsts[topic]), tuple(names))
+
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
         """Raw MAVLink frames received ("in") or sent ("out") by the companion: one frame, or the accepted frames
         of one datagram back to back (the reader splits them again)."""
@@ -240,8 +324,17 @@ class Recorder:
 
     def _write_held(self) -> None:
         held, self._held = self._held, []
-        for ns, t, raw in held:
-            self._write_frame(TOPIC_MAVLINK["in"], "in", ns, t, raw)
+        channel = self._channels.get(TOPIC_MAVLINK["in"])
+        if channel is None:
+            for ns, t, raw in held:
+                self._write_frame(TOPIC_MAVLINK["in"], "in", ns, t, raw)
+            return
+        add = self._writer.add_record
+        for ns, t, raw in held:  # _write_frame, the channel known
+            if ns >= self._next_periodic_ns:
+                self._periodic(ns)
+            self._seq += 1
+            add(channel, ns, mavlink_frame_record(channel, self._seq, ns, t, raw))
 
     def _write_frame(self, topic: str, direction: str, ns: int, t: float, raw: bytes) -> None:
         channel = self._channels.get(topic)
@@ -350,6 +443,8 @@ class Recorder:
         channel = self._new_channel(topic, layout.full_name, layout.file_descriptor_set(), {})
         entry = (channel, layout.record_encoder(channel, fields))
         self._signals[topic] = entry
+        self._layouts[topic] = layout
+        self._firsts[topic] = dict(fields)  # the lengths the packers are built for
         return entry
 
     def _new_channel(self, topic: str, schema_name: str, schema_data: bytes, metadata: dict[str, str]) -> int:
