@@ -18,17 +18,18 @@ class AfterSetpoint:
     """Calls made while held wait for ``release``; otherwise they run at once."""
 
     def __init__(self) -> None:
-        self._queue: list[tuple[Callable[..., Any], tuple, dict]] = []
+        self._queue: list[tuple[Callable[..., Any], tuple]] = []
         self.held = False
 
     def hold(self) -> None:
         self.held = True
 
-    def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+    def call(self, fn: Callable[..., Any], *args: Any) -> None:
+        """fn(*args) now, or at the release if held (positional only: no keyword dict made per call)."""
         if self.held:
-            self._queue.append((fn, args, kwargs))
+            self._queue.append((fn, args))
         else:
-            fn(*args, **kwargs)
+            fn(*args)
 
     def release(self) -> None:
         """Run what waited, in order (what it asks for in turn runs at once: the step is no longer held)."""
@@ -36,8 +37,8 @@ class AfterSetpoint:
         queue = self._queue
         if queue:
             self._queue = []
-            for fn, args, kwargs in queue:
-                fn(*args, **kwargs)
+            for fn, args in queue:
+                fn(*args)
 
 
 class HeldRecorder:
@@ -50,12 +51,20 @@ class HeldRecorder:
     def __init__(self, rec: Any, after: AfterSetpoint) -> None:
         self.rec = rec
         self.after = after
+        self._mavlink = rec.mavlink  # bound once: a step queues two or more frames
 
     def signal(self, topic: str, t: float, **fields: Any) -> None:
-        self.after.call(self.rec.signal, topic, t, **fields)
+        self.after.call(self._signal, topic, t, fields)
+
+    def _signal(self, topic: str, t: float, fields: dict[str, Any]) -> None:
+        self.rec.signal(topic, t, **fields)
 
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
-        self.after.call(self.rec.mavlink, t, direction, raw)
+        after = self.after
+        if after.held:  # AfterSetpoint.call inlined: this runs for every frame
+            after._queue.append((self._mavlink, (t, direction, raw)))
+        else:
+            self._mavlink(t, direction, raw)
 
     def event(self, t: float, level: Any, text: str) -> None:
         self.after.call(self.rec.event, t, level, text)
