@@ -124,6 +124,7 @@ class FastMcapWriter:
         self._records: list[bytes] = []
         self._times = array.array("Q")  # typed: numpy reads them without a per-item conversion
         self._chans = array.array("H")
+        self._sizes = array.array("Q")  # record sizes: kept as they come (measuring them per chunk cost more)
         self._chunk_bytes = 0
 
     def _write(self, data: bytes) -> None:
@@ -207,20 +208,24 @@ class FastMcapWriter:
             self._lag = min(self._now - log_time, self._max_lag)
         if channel_id not in self._channels:
             raise ValueError(f"message on unregistered channel {channel_id}")
+        n = len(record)
         self._records.append(record)  # _append inlined: this runs for every message
         self._times.append(log_time)
         self._chans.append(channel_id)
-        self._chunk_bytes += len(record)
+        self._sizes.append(n)
+        self._chunk_bytes += n
         if self._chunk_bytes > self._limit:
             self._finalize_chunk(self._now - self._lag)
 
     def _append(self, channel_id: int, log_time: int, record: bytes) -> None:
         if channel_id not in self._channels:
             raise ValueError(f"message on unregistered channel {channel_id}")
+        n = len(record)
         self._records.append(record)
         self._times.append(log_time)
         self._chans.append(channel_id)
-        self._chunk_bytes += len(record)
+        self._sizes.append(n)
+        self._chunk_bytes += n
         if self._chunk_bytes > self._limit:
             self._finalize_chunk(self._now - self._lag)
 
@@ -290,7 +295,7 @@ class FastMcapWriter:
             return
         chans = np.frombuffer(self._chans, dtype=np.uint16).astype(np.int64)
         records = self._records
-        sizes = np.fromiter(map(len, records), dtype=np.int64, count=n_all)
+        sizes = np.frombuffer(self._sizes, dtype=np.uint64).astype(np.int64)
         if order is None and k == n_all:
             emit = None
             body = b"".join(records)
@@ -370,6 +375,7 @@ class FastMcapWriter:
             self._records = list(_pick(records, keep))
             self._times = array.array("Q", sorted_times[k:].astype(np.uint64).tobytes())
             self._chans = array.array("H", chans[keep].astype(np.uint16).tobytes())
+            self._sizes = array.array("Q", sizes[keep].astype(np.uint64).tobytes())
             self._chunk_bytes = int(sizes[keep].sum())
         self._limit = self._chunk_size + self._chunk_bytes
 
