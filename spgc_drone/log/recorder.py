@@ -3,7 +3,8 @@
     with Recorder.create("logs", "forest_1", collect_metadata(mission)) as rec:
         rec.event(0.0, "info", events.ARMED)
         rec.signal("/control/position", t, e1=out.e1, e2=out.e2, ...)   # any keywords; layout fixed by the
-        rec.mavlink(t, "in", raw_frame)                                  # topic's first message
+        rec.signals(t, ("/reference", ("p_d", "v_d"), (p_d, v_d)), ...)  # topic's first message; a step's
+        rec.mavlink(t, "in", raw_frame)                                  # topics in one call
         rec.pose(t, p, q)
         rec.scene(t, world, path_points, (k_lo, k_hi))
 
