@@ -400,7 +400,7 @@ class FlightRunner:
         e = [meas.p[i] - ref.p[i] for i in range(3)]
         eps_lo, eps_hi = (self.eps_lo, self.eps_hi) if ref.bound is None else (ref.bound[0], ref.bound[1])
         if rec is not None:
-            samples = [(*self._REFERENCE, (ref.p, ref.v, ref.a, ref.j))]
+            samples: list[tuple[str, tuple[str, ...], tuple]] = [(*self._REFERENCE, (ref.p, ref.v, ref.a, ref.j))]
             if tube is not None:
                 samples.append((*self._TUBE, (tube[0], tube[1])))
             if step is not None and not hasattr(step, "attitude"):  # a registry baseline: its error only
