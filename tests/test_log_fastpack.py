@@ -214,3 +214,16 @@ def test_batched_signals_refuse_other_fields_as_signal_does():
     with pytest.raises(SignalError, match="2 field names"):
         rec.signals(0.002, ("/a", ("x", "v"), (1.0,)))
     rec.close()
+
+
+@settings(max_examples=300, deadline=None)
+@given(ns=st.integers(0, 2**63 - 1), position=st.tuples(floats, floats, floats),
+       orientation=st.tuples(floats, floats, floats, floats),
+       frames=st.sampled_from([("world", "base_link", "map"), ("", "b", "m"), ("wörld", "", "")]))
+def test_pose_wire_bytes_are_the_protobuf_librarys(ns, position, orientation, frames):
+    from spgc_drone.log.posewire import pose_messages
+    from spgc_drone.log.recorder import _pose_wire_agrees, pose_messages_library
+
+    assert _pose_wire_agrees()  # else the recorder writes through the library (slower, the same bytes)
+    assert pose_messages(ns, *frames, position, orientation) == pose_messages_library(ns, *frames, position,
+                                                                                      orientation)

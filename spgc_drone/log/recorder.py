@@ -32,6 +32,7 @@ import atexit
 import contextlib
 import copy
 import datetime as _dt
+import functools
 import math
 import re
 import threading
@@ -69,6 +70,7 @@ from spgc_drone.log.metadata import (
     encode_metadata,
     world_to_dict,
 )
+from spgc_drone.log.posewire import pose_messages
 from spgc_drone.log.schemas import (
     MAVLINK_FRAME_TYPE,
     SignalError,
@@ -362,21 +364,11 @@ class Recorder:
         if p.size == 2:  # planar cases (the arm's end effector): z = 0
             p = np.append(p, 0.0)
         w, x, y, z = (float(c) for c in q)
-        position = Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-        orientation = Quaternion(x=x, y=y, z=z, w=w)
-        pose = PoseInFrame(
-            timestamp=_stamp(ns), frame_id=WORLD_FRAME, pose=Pose(position=position, orientation=orientation)
-        )
-        self._foxglove(TOPIC_POSE, PoseInFrame, ns, pose.SerializeToString())
-        body = FrameTransform(
-            timestamp=_stamp(ns),
-            parent_frame_id=WORLD_FRAME,
-            child_frame_id=BODY_FRAME,
-            translation=position,
-            rotation=orientation,
-        )
-        tf = FrameTransforms(transforms=[self._map_transform(ns), body])
-        self._foxglove(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
+        position, orientation = (float(p[0]), float(p[1]), float(p[2])), (x, y, z, w)
+        build = pose_messages if _pose_wire_agrees() else pose_messages_library
+        pose, tf = build(ns, WORLD_FRAME, BODY_FRAME, MAP_FRAME, position, orientation)
+        self._foxglove(TOPIC_POSE, PoseInFrame, ns, pose)
+        self._foxglove(TOPIC_TF, FrameTransforms, ns, tf)
 
     def transforms(self, t: float, transforms: Sequence[FrameTransform]) -> None:
         """Extra frames on /tf (e.g. the arm's links from forward kinematics), as one FrameTransforms
@@ -507,6 +499,32 @@ class Recorder:
             translation=Vector3(x=0.0, y=0.0, z=0.0),
             rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0),
         )
+
+
+def pose_messages_library(ns: int, world: str, body: str, map_frame: str, position: tuple[float, float, float],
+                          orientation: tuple[float, float, float, float]) -> tuple[bytes, bytes]:
+    """posewire.pose_messages through the protobuf library's objects: the definition it must match."""
+    px, py, pz = position
+    x, y, z, w = orientation
+    translation = Vector3(x=px, y=py, z=pz)
+    rotation = Quaternion(x=x, y=y, z=z, w=w)
+    pose = PoseInFrame(timestamp=_stamp(ns), frame_id=world, pose=Pose(position=translation, orientation=rotation))
+    to_map = FrameTransform(timestamp=_stamp(ns), parent_frame_id=map_frame, child_frame_id=world,
+                            translation=Vector3(x=0.0, y=0.0, z=0.0),
+                            rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0))
+    to_body = FrameTransform(timestamp=_stamp(ns), parent_frame_id=world, child_frame_id=body,
+                             translation=translation, rotation=rotation)
+    return pose.SerializeToString(), FrameTransforms(transforms=[to_map, to_body]).SerializeToString()
+
+
+@functools.cache
+def _pose_wire_agrees() -> bool:
+    """Whether posewire writes what the installed protobuf writes (zeros of both signs, a NaN, 0 ns and a
+    present-day time); checked once."""
+    cases = [(0, (0.0, -0.0, 1.5), (-0.0, 0.0, math.nan, 1.0)),
+             (1_766_000_000_123_456_789, (-2.5, 1e-300, math.inf), (0.5, -0.5, 0.5, -0.5))]
+    return all(pose_messages(ns, WORLD_FRAME, BODY_FRAME, MAP_FRAME, p, q)
+               == pose_messages_library(ns, WORLD_FRAME, BODY_FRAME, MAP_FRAME, p, q) for ns, p, q in cases)
 
 
 def _color(r: float, g: float, b: float, a: float) -> Color:
