@@ -172,9 +172,9 @@ class SignalLayout:
 
         Where the topic's fields are numbers, bools and float arrays, the record is one ``struct`` call with
         the header, the tags and every value, for samples whose arrays have the lengths of ``fields`` (the
-        topic's first sample): lists and tuples go in item by item, 1-D float64 arrays as their ``tolist``
-        (the same doubles). Any other sample (other lengths or types, a bad field) takes the general path,
-        which encodes it or raises as ``encode`` does."""
+        topic's first sample): a field whose first value was an array goes in as encode's bytes of it, one
+        that was a list or tuple item by item. Any other sample (other lengths or types, a bad field) takes
+        the general path, which encodes it or raises as ``encode`` does."""
         return self._compile_record(channel_id, fields, positional=False)
 
     def values_encoder(self, channel_id: int, fields: Mapping[str, Any]) -> Callable[..., bytes]:
