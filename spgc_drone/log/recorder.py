@@ -3,7 +3,8 @@
     with Recorder.create("logs", "forest_1", collect_metadata(mission)) as rec:
         rec.event(0.0, "info", events.ARMED)
         rec.signal("/control/position", t, e1=out.e1, e2=out.e2, ...)   # any keywords; layout fixed by the
-        rec.mavlink(t, "in", raw_frame)                                  # topic's first message
+        rec.signals(t, ("/reference", ("p_d", "v_d"), (p_d, v_d)), ...)  # topic's first message; a step's
+        rec.mavlink(t, "in", raw_frame)                                  # topics in one call
         rec.pose(t, p, q)
         rec.scene(t, world, path_points, (k_lo, k_hi))
 
@@ -31,6 +32,7 @@ import atexit
 import contextlib
 import copy
 import datetime as _dt
+import functools
 import math
 import re
 import threading
@@ -68,11 +70,13 @@ from spgc_drone.log.metadata import (
     encode_metadata,
     world_to_dict,
 )
+from spgc_drone.log.posewire import pose_messages
 from spgc_drone.log.schemas import (
     MAVLINK_FRAME_TYPE,
+    SignalError,
     SignalLayout,
-    encode_mavlink_frame,
     foxglove_schema,
+    mavlink_frame_record,
     mavlink_frame_schema,
 )
 
@@ -90,6 +94,10 @@ _MAX_TUBE_CUBES = 300
 
 def _negative(t: float) -> None:
     raise ValueError(f"sim time {t} s out of range: MCAP times are unsigned 64-bit ns, so sim time must be >= 0")
+
+
+def _count_mismatch(topic: str, names: Sequence[str], values: Sequence[Any]) -> None:
+    raise SignalError(f"signal {topic!r}: {len(names)} field names {tuple(names)} for {len(values)} values")
 
 
 def _stamp(ns: int) -> Timestamp:
@@ -138,7 +146,10 @@ class Recorder:
         self._lock = threading.Lock()
         self._seq = 0
         self._closed = False
-        self._signals: dict[str, tuple[int, Any]] = {}
+        self._signals: dict[str, tuple[int, Any]] = {}  # topic: (channel, record encoder)
+        self._values: dict[str, tuple[int, Any, tuple[str, ...]]] = {}  # topic: (channel, values encoder, names)
+        self._layouts: dict[str, SignalLayout] = {}
+        self._firsts: dict[str, dict[str, Any]] = {}
         self._channels: dict[str, int] = {}
         self._period_ns = int(republish_period * 1e9)
         self._next_periodic_ns = 0
@@ -216,7 +227,83 @@ class Recorder:
             if ns >= self._next_periodic_ns:
                 self._periodic(ns)
             self._seq += 1
-            self._writer.add_message(entry[0], ns, entry[1](t, fields), ns, self._seq)
+            self._writer.add_record(entry[0], ns, entry[1](self._seq, ns, t, fields))
+
+    def signals(self, t: float, *samples: tuple[str, tuple[str, ...], Sequence[Any]]) -> None:
+        """Samples of several signal topics at one time t, each ``(topic, field names, values)``: the file
+        is what ``signal(topic, t, **dict(zip(names, values)))`` for each in turn writes, message for message,
+        with the per-message work (time, lock, periodic check) done once for the batch."""
+        if not samples:
+            return
+        ns = round(t * 1e9)
+        if ns < 0:
+            _negative(t)
+        ns += self._epoch
+        with self._lock:
+            known = self._values
+            for topic, names, _ in samples:
+                entry = known.get(topic)
+                if entry is None or (entry[2] is not names and entry[2] != names):
+                    break
+            else:
+                if self._held:
+                    self._write_held()
+                if ns >= self._next_periodic_ns:
+                    self._periodic(ns)
+                add = self._writer.add_record
+                for topic, names, values in samples:
+                    channel, record, _ = known[topic]
+                    self._seq += 1
+                    try:
+                        data = record(self._seq, ns, t, *values)
+                    except TypeError:
+                        if len(values) == len(names):
+                            raise
+                        self._seq -= 1
+                        _count_mismatch(topic, names, values)
+                    add(channel, ns, data)
+                return
+        for topic, names, values in samples:  # a topic's first sample, or other names: one at a time
+            self._signal_values(topic, t, names, values)
+
+    def signal_series(self, topic: str, names: tuple[str, ...], ts: Sequence[float],
+                      rows: Sequence[Sequence[Any]]) -> None:
+        """Samples of one signal topic at the times ``ts``, the values of each in ``names`` order: the file is
+        what ``signal`` of each in turn writes."""
+        if not ts:
+            return
+        with self._lock:
+            entry = self._values.get(topic)
+            if entry is not None and (entry[2] is names or entry[2] == names):
+                channel, record, _ = entry
+                if self._held:
+                    self._write_held()
+                add = self._writer.add_record
+                epoch = self._epoch
+                for t, values in zip(ts, rows, strict=True):
+                    ns = round(t * 1e9)
+                    if ns < 0:
+                        _negative(t)
+                    ns += epoch
+                    if ns >= self._next_periodic_ns:
+                        self._periodic(ns)
+                    self._seq += 1
+                    add(channel, ns, record(self._seq, ns, t, *values))
+                return
+        for t, values in zip(ts, rows, strict=True):
+            self._signal_values(topic, t, names, values)
+
+    def _signal_values(self, topic: str, t: float, names: tuple[str, ...], values: Sequence[Any]) -> None:
+        """``signal`` of one sample given as names and values; registers the values encoder for the batch
+        paths (``signals``, ``signal_series``) once the topic's layout is known."""
+        if len(names) != len(values):
+            _count_mismatch(topic, names, values)
+        self.signal(topic, t, **dict(zip(names, values, strict=True)))
+        if topic not in self._values:
+            channel, _ = self._signals[topic]
+            layout = self._layouts[topic]
+            if tuple(names) == tuple(f.name for f in layout.fields):
+                self._values[topic] = (channel, layout.values_encoder(channel, self._firsts[topic]), tuple(names))
 
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
         """Raw MAVLink frames received ("in") or sent ("out") by the companion: one frame, or the accepted frames
@@ -240,8 +327,17 @@ class Recorder:
 
     def _write_held(self) -> None:
         held, self._held = self._held, []
-        for ns, t, raw in held:
-            self._write_frame(TOPIC_MAVLINK["in"], "in", ns, t, raw)
+        channel = self._channels.get(TOPIC_MAVLINK["in"])
+        if channel is None:
+            for ns, t, raw in held:
+                self._write_frame(TOPIC_MAVLINK["in"], "in", ns, t, raw)
+            return
+        add = self._writer.add_record
+        for ns, t, raw in held:  # _write_frame, the channel known
+            if ns >= self._next_periodic_ns:
+                self._periodic(ns)
+            self._seq += 1
+            add(channel, ns, mavlink_frame_record(channel, self._seq, ns, t, raw))
 
     def _write_frame(self, topic: str, direction: str, ns: int, t: float, raw: bytes) -> None:
         channel = self._channels.get(topic)
@@ -250,7 +346,7 @@ class Recorder:
         if ns >= self._next_periodic_ns:
             self._periodic(ns)
         self._seq += 1
-        self._writer.add_message(channel, ns, encode_mavlink_frame(t, raw), ns, self._seq)
+        self._writer.add_record(channel, ns, mavlink_frame_record(channel, self._seq, ns, t, raw))
 
     def event(self, t: float, level: int | str | ev.LogLevel, text: str) -> None:
         """A mission event (foxglove.Log on /events); use the texts in spgc_drone.log.events."""
@@ -268,21 +364,11 @@ class Recorder:
         if p.size == 2:  # planar cases (the arm's end effector): z = 0
             p = np.append(p, 0.0)
         w, x, y, z = (float(c) for c in q)
-        position = Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-        orientation = Quaternion(x=x, y=y, z=z, w=w)
-        pose = PoseInFrame(
-            timestamp=_stamp(ns), frame_id=WORLD_FRAME, pose=Pose(position=position, orientation=orientation)
-        )
-        self._foxglove(TOPIC_POSE, PoseInFrame, ns, pose.SerializeToString())
-        body = FrameTransform(
-            timestamp=_stamp(ns),
-            parent_frame_id=WORLD_FRAME,
-            child_frame_id=BODY_FRAME,
-            translation=position,
-            rotation=orientation,
-        )
-        tf = FrameTransforms(transforms=[self._map_transform(ns), body])
-        self._foxglove(TOPIC_TF, FrameTransforms, ns, tf.SerializeToString())
+        position, orientation = (float(p[0]), float(p[1]), float(p[2])), (x, y, z, w)
+        build = pose_messages if _pose_wire_agrees() else pose_messages_library
+        pose, tf = build(ns, WORLD_FRAME, BODY_FRAME, MAP_FRAME, position, orientation)
+        self._foxglove(TOPIC_POSE, PoseInFrame, ns, pose)
+        self._foxglove(TOPIC_TF, FrameTransforms, ns, tf)
 
     def transforms(self, t: float, transforms: Sequence[FrameTransform]) -> None:
         """Extra frames on /tf (e.g. the arm's links from forward kinematics), as one FrameTransforms
@@ -348,8 +434,10 @@ class Recorder:
             raise ValueError(f"topic {topic!r} is already used by a non-signal message type")
         layout = SignalLayout.infer(topic, fields)
         channel = self._new_channel(topic, layout.full_name, layout.file_descriptor_set(), {})
-        entry = (channel, layout.encode)
+        entry = (channel, layout.record_encoder(channel, fields))
         self._signals[topic] = entry
+        self._layouts[topic] = layout
+        self._firsts[topic] = dict(fields)  # the lengths the packers are built for
         return entry
 
     def _new_channel(self, topic: str, schema_name: str, schema_data: bytes, metadata: dict[str, str]) -> int:
@@ -411,6 +499,32 @@ class Recorder:
             translation=Vector3(x=0.0, y=0.0, z=0.0),
             rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0),
         )
+
+
+def pose_messages_library(ns: int, world: str, body: str, map_frame: str, position: tuple[float, float, float],
+                          orientation: tuple[float, float, float, float]) -> tuple[bytes, bytes]:
+    """posewire.pose_messages through the protobuf library's objects: the definition it must match."""
+    px, py, pz = position
+    x, y, z, w = orientation
+    translation = Vector3(x=px, y=py, z=pz)
+    rotation = Quaternion(x=x, y=y, z=z, w=w)
+    pose = PoseInFrame(timestamp=_stamp(ns), frame_id=world, pose=Pose(position=translation, orientation=rotation))
+    to_map = FrameTransform(timestamp=_stamp(ns), parent_frame_id=map_frame, child_frame_id=world,
+                            translation=Vector3(x=0.0, y=0.0, z=0.0),
+                            rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0))
+    to_body = FrameTransform(timestamp=_stamp(ns), parent_frame_id=world, child_frame_id=body,
+                             translation=translation, rotation=rotation)
+    return pose.SerializeToString(), FrameTransforms(transforms=[to_map, to_body]).SerializeToString()
+
+
+@functools.cache
+def _pose_wire_agrees() -> bool:
+    """Whether posewire writes what the installed protobuf writes (zeros of both signs, a NaN, 0 ns and a
+    present-day time); checked once."""
+    cases = [(0, (0.0, -0.0, 1.5), (-0.0, 0.0, math.nan, 1.0)),
+             (1_766_000_000_123_456_789, (-2.5, 1e-300, math.inf), (0.5, -0.5, 0.5, -0.5))]
+    return all(pose_messages(ns, WORLD_FRAME, BODY_FRAME, MAP_FRAME, p, q)
+               == pose_messages_library(ns, WORLD_FRAME, BODY_FRAME, MAP_FRAME, p, q) for ns, p, q in cases)
 
 
 def _color(r: float, g: float, b: float, a: float) -> Color:
