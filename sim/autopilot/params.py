@@ -138,6 +138,12 @@ PX4_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("SIM_STAMP_SKEW_US", F, 0.0, 0.0, 100000.0,
               "real time: ODOMETRY stamped this much before HIGHRES_IMU and ACTUATOR_OUTPUT_STATUS twice as much, "
               "as a PX4's uORB topics each carry their own time (us, 0 alike)"),
+    ParamSpec("SIM_REFUSE_INTERVAL", I, 0, 0, 1,
+              "1: answer every SET_MESSAGE_INTERVAL with MAV_RESULT_DENIED, as an autopilot that will not stream"),
+    ParamSpec("SIM_DROP_MSG_ID", I, 0, 0, 65535,
+              "stop sending this fast stream (105 HIGHRES_IMU, 331 ODOMETRY, 375 ACTUATOR_OUTPUT_STATUS) from "
+              "SIM_DROP_AT on, as a dead estimator or component; heartbeats go on (0 off)"),
+    ParamSpec("SIM_DROP_AT", F, 0.0, 0.0, 1e6, "sim time SIM_DROP_MSG_ID stops at (s; 0 never sent)"),
     ParamSpec("SIM_WIND_N", F, 0.0, -30.0, 30.0, "steady wind north (m/s, live)"),
     ParamSpec("SIM_WIND_E", F, 0.0, -30.0, 30.0, "steady wind east (m/s, live)"),
     ParamSpec("SIM_WIND_D", F, 0.0, -30.0, 30.0, "steady wind down (m/s, live)"),

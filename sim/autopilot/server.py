@@ -109,6 +109,7 @@ class Server:
         self._last_reject_text = -1e9
         self._gt_rate = autopilot.params.get("SIM_GT_RATE_HZ")
         self._skew_us = 0 if config.lockstep else int(autopilot.params.get("SIM_STAMP_SKEW_US"))
+        self._drop = _drop(autopilot.params)
         self._last_batch = b""
         self.timing = None
         if not config.lockstep and (config.telemetry_jitter > 0 or config.latency > 0):
@@ -265,6 +266,8 @@ class Server:
             self._gt_next = self.ap.t
         elif name == "SIM_STAMP_SKEW_US" and not self.config.lockstep:
             self._skew_us = int(value)
+        elif name in ("SIM_DROP_MSG_ID", "SIM_DROP_AT"):
+            self._drop = _drop(self.ap.params)
 
     def _queue(self, msg: M.MAVLink_message, compid: int | None = None) -> None:
         self._queue_frame(self.transport.pack(msg, compid))
@@ -286,6 +289,9 @@ class Server:
         skew = self._skew_us
         if skew and telemetry._us(t) < 2 * skew:  # a PX4's estimator and outputs publish after the IMU's first
             fast = [m for m in fast if m == M.MAVLINK_MSG_ID_HIGHRES_IMU]
+        drop = self._drop
+        if drop is not None and t + 1e-9 >= drop[1]:  # SIM_DROP_MSG_ID: a stream that died
+            fast = [m for m in fast if m != drop[0]]
         truth = self._truth_due(t)
         enc = self._fast
         if enc is None or enc.transport is not self.transport:
@@ -524,7 +530,9 @@ class Server:
         res = commands.handle(self.ap, cmd)
         if res.interval_changed is not None:
             mid, interval = res.interval_changed
-            if not self.streams.set_interval(mid, interval):
+            if self.ap.params.get("SIM_REFUSE_INTERVAL"):
+                res = commands.CommandResult(commands.DENIED, f"message intervals refused (SIM_REFUSE_INTERVAL): {mid}")
+            elif not self.streams.set_interval(mid, interval):
                 res = commands.CommandResult(commands.FAILED, f"cannot stream message {mid}")
         out: list[M.MAVLink_message] = [
             M.MAVLink_command_ack_message(cmd.command, res.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
@@ -575,6 +583,12 @@ class Server:
     def _pack_param(self, name: str) -> bytes:
         msg, payload = self.ap.params.value_message(name)
         return self.transport.pack_payload(msg, payload)
+
+
+def _drop(store) -> tuple[int, float] | None:
+    """(message id, sim time) of the fast stream SIM_DROP_MSG_ID stops, or None."""
+    mid = int(store.get("SIM_DROP_MSG_ID"))
+    return (mid, float(store.get("SIM_DROP_AT"))) if mid else None
 
 
 def _skewed(fields: tuple, skew_us: int) -> tuple:

@@ -18,8 +18,10 @@ command needs (its log writes, the ground truth and its distances to the world, 
 until its setpoint is out, so in lockstep it runs while the simulator steps (spgc_drone.companion.aftersend);
 the log is written as it would be without the wait, message for message. Telemetry that stops for
 ``telemetry_timeout`` wall seconds ends the flight without another command (the autopilot's offboard-loss
-failsafe takes over). Every phase change is an event ``phase: <from> -> <to>``; the last event is exactly one
-``flight end: <outcome>: <reason>`` (complete, interrupted, aborted, time cap).
+failsafe takes over); so do heartbeats or other streams without a complete measurement
+(spgc_drone.companion.measurewatch names what is missing). Every phase change is an event
+``phase: <from> -> <to>``; the last event is exactly one ``flight end: <outcome>: <reason>`` (complete,
+interrupted, aborted, time cap).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from spgc_drone.companion import setpoints
 from spgc_drone.companion.aftersend import AfterSetpoint, HeldRecorder
 from spgc_drone.companion.command import Command, refused
 from spgc_drone.companion.link import MavlinkLink, mavlink
+from spgc_drone.companion.measurewatch import FIRST_MEASUREMENT_TIMEOUT, MeasurementWatch
 from spgc_drone.companion.offboard import Offboard
 from spgc_drone.companion.params import Params
 from spgc_drone.companion.px4 import FlightMode
@@ -95,6 +98,7 @@ class FlightOptions:
     pause_time: float = 1.0
     telemetry_timeout: float = 2.0  # wall s without telemetry once connected
     connect_timeout: float = 60.0  # wall s for the first telemetry
+    measurement_timeout: float = FIRST_MEASUREMENT_TIMEOUT  # wall s from the first frame to the first measurement
     margin_threshold: float = 0.2
     safety_response: SafetyResponse = SafetyResponse.LOG
     truth_rate_hz: float = 1000.0
@@ -227,8 +231,9 @@ class FlightRunner:
 
     # --- main loop --------------------------------------------------------------------------------------
     def run(self) -> FlightResult:
-        last_rx = time.monotonic()
-        connected = False
+        opt = self.opt
+        loss = MeasurementWatch(time.monotonic(), opt.connect_timeout, opt.measurement_timeout,
+                                opt.telemetry_timeout)
         reason = ""
         try:
             after = self.after
@@ -242,20 +247,6 @@ class FlightRunner:
                     except KeyboardInterrupt:
                         self.interrupt()
                         continue
-                now = time.monotonic()
-                timeout = self.opt.telemetry_timeout if connected else self.opt.connect_timeout
-                if msgs:
-                    last_rx = now
-                    connected = True
-                elif now - last_rx > timeout:
-                    reason = (f"telemetry lost for {timeout:.1f} s in phase {self.phase.value}: stopped "
-                              "commanding (the autopilot's failsafe acts)") if connected else (
-                        f"no autopilot answered in {timeout:.1f} s: nothing received on the link (is the "
-                        "autopilot running, and is the URL right?)")
-                    self.event("error", f"{ev.FAILSAFE}: {reason}")
-                    self._abort_reason = reason
-                    self._goto(Phase.ABORTED)
-                    break
                 meas = None
                 watch = self._watch
                 for msg in msgs:
@@ -269,10 +260,17 @@ class FlightRunner:
                         meas = m
                         self.received += 1
                 self._texts()
+                now = time.monotonic()
+                loss.batch(now, msgs, meas is not None)
                 if meas is not None:
                     t_step = time.perf_counter()
                     self._on_measurement(meas)
                     self.step_seconds += time.perf_counter() - t_step
+                else:  # lost when no complete measurement comes for long enough, whatever else still comes
+                    reason = loss.expired(now, self.phase.value) or ""
+                    if reason:
+                        self._telemetry_lost(reason)
+                        break
                 after.release()
         finally:
             self.after.release()
@@ -286,6 +284,12 @@ class FlightRunner:
         stats["step_us"] = round(self.step_seconds / max(self.samples, 1) * 1e6, 1)
         return FlightResult(ok=outcome == "complete", phase=self.phase, reason=reason, sim_time=self.t,
                             safety_events=self.safety_events, samples=self.samples, stats=stats, outcome=outcome)
+
+    def _telemetry_lost(self, reason: str) -> None:
+        """No complete measurement for too long: end without another command (the autopilot's failsafe acts)."""
+        self.event("error", f"{ev.FAILSAFE}: {reason}")
+        self._abort_reason = reason
+        self._goto(Phase.ABORTED)
 
     def _end(self, outcome: str, reason: str) -> None:
         if not self._ended:
