@@ -141,8 +141,8 @@ def _wait_until_flying(log_dir: Path, thread: threading.Thread, min_bytes: int =
 def test_the_simulator_killed_mid_flight_ends_the_run_with_a_clear_message(tmp_path):
     sim = start_sim(str(MISSIONS / "hover.yaml"), lockstep=True)
     try:
-        th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
-                                            log_dir=str(tmp_path)))
+        th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, lockstep=True,
+                                            quiet=True, log_dir=str(tmp_path)))
         _wait_until_flying(tmp_path, th)
         sim.process.kill()
         th.join(60)
@@ -172,7 +172,7 @@ def test_a_stream_of_garbage_packets_is_ignored_and_counted(tmp_path):
     g = threading.Thread(target=garbage, daemon=True)
     try:
         g.start()
-        out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
+        out = fly_mission(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, lockstep=True, quiet=True,
                                      log_dir=str(tmp_path)))
     finally:
         stop.set()
@@ -204,8 +204,8 @@ def test_telemetry_that_stalls_stops_the_commands_and_fails_the_run(tmp_path):
 
     sim = start_sim(str(MISSIONS / "hover.yaml"), lockstep=True)
     try:
-        th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, quiet=True,
-                                            log_dir=str(tmp_path), telemetry_timeout=1.0))
+        th, box = _fly_in_thread(FlyRequest(mission=str(MISSIONS / "hover.yaml"), connect=sim.url, lockstep=True,
+                                            quiet=True, log_dir=str(tmp_path), telemetry_timeout=1.0))
         _wait_until_flying(tmp_path, th)
         os.kill(sim.process.pid, sig.SIGSTOP)
         th.join(30)

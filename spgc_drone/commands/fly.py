@@ -14,10 +14,13 @@ def register(subparsers) -> None:
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--connect", metavar="URL", type=mavlink_url,
                    help="fly an already running autopilot (udpin://, udpout://, tcp:, serial) instead of starting "
-                        "the simulator")
+                        "the simulator; in real time, as a PX4 runs, unless --lockstep (or a connection block "
+                        "with a url that sets lockstep)")
     p.add_argument("--realtime", action="store_true", help="pace the simulator to the wall clock "
-                   "(default: the mission's connection.lockstep, true)")
-    p.add_argument("--lockstep", action="store_true", help="step-locked simulator even if the mission says not")
+                   "(default: the mission's connection.lockstep, true; with --connect: real time)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="step-locked simulator even if the mission says not; with --connect: an autopilot that "
+                        "steps only on the companion's setpoints (python -m sim --lockstep)")
     p.add_argument("--inprocess", action="store_true",
                    help="run the simulator's autopilot inside this process (lockstep, no sockets)")
     p.add_argument("--mode", choices=[m.value for m in ControlMode], default=None,

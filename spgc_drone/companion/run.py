@@ -139,10 +139,19 @@ def _say(req: FlyRequest, text: str) -> None:
 
 
 def resolve_connection(req: FlyRequest, mission) -> tuple[str | None, bool, float]:
-    """(url, lockstep, telemetry timeout): the flags first, then the mission's ``connection`` keys, then defaults."""
+    """(url, lockstep, telemetry timeout): the flags first, then the mission's ``connection`` keys, then defaults.
+
+    Lockstep: ``--lockstep``/``--realtime``; else for the bundled simulator ``connection.lockstep`` (default
+    true); for an autopilot at a url (``--connect`` or ``connection.url``) real time, as a real autopilot runs,
+    unless the mission's connection block names a url and sets ``lockstep`` itself."""
     conn = mission.connection
     connect = req.connect if req.connect is not None else conn.url
-    lockstep = req.lockstep if req.lockstep is not None else conn.lockstep
+    if req.lockstep is not None:
+        lockstep = req.lockstep
+    elif connect is None:
+        lockstep = conn.lockstep is not False
+    else:
+        lockstep = conn.url is not None and bool(conn.lockstep)
     timeout = req.telemetry_timeout or getattr(conn, "telemetry_timeout", None) or (
         (LOCKSTEP_TELEMETRY_TIMEOUT if lockstep else REALTIME_TELEMETRY_TIMEOUT) if connect is None
         else EXTERNAL_TELEMETRY_TIMEOUT)

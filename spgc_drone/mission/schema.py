@@ -32,10 +32,11 @@ class Frame(StrEnum):
 
 @dataclass(frozen=True)
 class Connection:
-    """Where the companion connects. url None: start the bundled simulator; lockstep: step-locked sim."""
+    """Where the companion connects. url None: start the bundled simulator; lockstep: step-locked (None: not
+    set: the bundled simulator is step-locked, an autopilot at a url runs in real time)."""
 
     url: str | None = None
-    lockstep: bool = True
+    lockstep: bool | None = None
     telemetry_timeout: float | None = None  # wall s without telemetry before the flight ends (None: per link)
     control_rate_hz: float | None = None  # real time and a url: the law's rate, asked of the autopilot (None: 250)
 
