@@ -194,3 +194,37 @@ def test_connect_flies_in_real_time_unless_told(tmp_path, block, connect, flag, 
     path.write_text(HOVER.read_text().replace("connection: {lockstep: true}\n", block + "\n" if block else ""))
     mission = load_mission(path)
     assert resolve_connection(FlyRequest(mission="", connect=connect, lockstep=flag), mission)[1] is lockstep
+
+
+def test_sigterm_while_no_measurement_comes_ends_the_wait_at_once(tmp_path):
+    """Before arming, with heartbeats but no measurement, SIGTERM stops `spgc fly` now (exit 5, interrupted), not
+    after the first-measurement limit (which would be exit 4): there is nothing to land."""
+    import signal as sig
+    import subprocess
+    import sys
+    import time
+
+    from spgc_drone.companion.run import EXIT_INCOMPLETE
+
+    sim = start_sim(_hop(tmp_path), lockstep=True, extra=list(_drop(ODOMETRY_ID, 0.0)))
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", _hop(tmp_path), "--connect", sim.url,
+                                 "--lockstep", "--log-dir", str(tmp_path), "--no-priority"],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            assert proc.stdout is not None
+            for line in proc.stdout:
+                if line.startswith("connecting to"):
+                    break
+            time.sleep(1.0)  # into the flight loop (its signal handlers are set right after the line)
+            proc.send_signal(sig.SIGTERM)
+            output, _ = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    finally:
+        sim.stop()
+    assert proc.returncode == EXIT_INCOMPLETE, output
+    texts = [e.text for e in open_log(next(tmp_path.glob("*.mcap"))).events]
+    assert texts[-1].startswith(f"{ev.FLIGHT_END}: interrupted: interrupted by SIGTERM"), texts
+    assert ev.ARMED not in texts and not any("no complete measurement" in t for t in texts)

@@ -267,6 +267,7 @@ class FlightRunner:
                     self._on_measurement(meas)
                     self.step_seconds += time.perf_counter() - t_step
                 else:  # lost when no complete measurement comes for long enough, whatever else still comes
+                    self._interrupt_on_the_ground()
                     reason = loss.expired(now, self.phase.value) or ""
                     if reason:
                         self._telemetry_lost(reason)
@@ -284,6 +285,13 @@ class FlightRunner:
         stats["step_us"] = round(self.step_seconds / max(self.samples, 1) * 1e6, 1)
         return FlightResult(ok=outcome == "complete", phase=self.phase, reason=reason, sim_time=self.t,
                             safety_events=self.safety_events, samples=self.samples, stats=stats, outcome=outcome)
+
+    def _interrupt_on_the_ground(self) -> None:
+        """Ctrl-C or SIGTERM while no measurement comes, before arming: stop now (nothing to land, nothing to
+        wait for); once armed, only a measurement or the telemetry loss ends the flight."""
+        if (self._interrupt_reason and self.phase in (Phase.CONNECT, Phase.PREFLIGHT)
+                and not self.asm.status.armed):
+            self._on_interrupt()
 
     def _telemetry_lost(self, reason: str) -> None:
         """No complete measurement for too long: end without another command (the autopilot's failsafe acts)."""
