@@ -30,7 +30,7 @@ class MeasurementWatch:
     """Wall times of the last frame and of the last complete measurement, and which messages came since then.
 
     ``batch`` once per receive; ``expired`` says why the flight must end, or None. Only the batches without a
-    measurement are looked into, so a flowing measurement costs one comparison per receive."""
+    measurement are looked into, so a flowing measurement costs a few assignments per receive."""
 
     def __init__(self, now: float, connect_timeout: float, first_timeout: float, timeout: float) -> None:
         self.connect_timeout = connect_timeout
@@ -73,7 +73,7 @@ class MeasurementWatch:
             return None
         what = self.missing()
         if not self.measured:
-            return (f"no complete measurement in {limit:.1f} s since the autopilot answered in phase {phase}: "
+            return (f"no complete measurement in {limit:.1f} s since the autopilot answered: "
                     f"{what}; the law needs {_names(list(MEASUREMENT_NAMES))} (the vehicle was not armed)")
         return (f"telemetry lost for {limit:.1f} s in phase {phase}: {what}: stopped commanding (the autopilot's "
                 "failsafe acts)")
