@@ -7,10 +7,14 @@ same X.25 / MCRF4XX checksum and crc_extra byte as pymavlink) and unpacks the pa
 frames and any other message go to pymavlink unchanged, so nothing is decoded two ways. Frames of a
 ``lazy_components`` source (the simulator's ground truth, which no command needs) and the LOGGED_STREAMS are
 checked at once and unpacked on their first field read, which the flight loop makes after its setpoint is out
-(the ground truth) or never (the streams).
+(the ground truth) or never (the streams). ODOMETRY's two covariance arrays (42 of its 60 values, which no
+1 kHz reader needs) are unpacked only when read.
 """
 
 from __future__ import annotations
+
+import re
+import struct
 
 from fastcrc import crc16
 
@@ -34,6 +38,9 @@ LOGGED_STREAMS = (
 """Streams an autopilot sends at 1-100 Hz that the companion only counts and logs (no field is read at 1 kHz):
 checked here like the hot ones and unpacked only if a field is read, instead of pymavlink's byte-by-byte parse
 (a quarter of the steps carry one)."""
+DEFERRED_FIELDS = {mavlink.MAVLink_odometry_message: ("pose_covariance", "velocity_covariance")}
+"""Array fields unpacked on their first read rather than with the frame: the covariances an autopilot fills
+with NaN or zeros, which cost more to unpack and hold than the rest of the message."""
 _STX2 = 0xFD
 _FRESH_EXPECTED_LENGTH = mavlink.MAVLink(None).expected_length
 _SIGNED = 0x01
@@ -42,7 +49,23 @@ _SIGNED = 0x01
 class FastMessage:
     """The attributes and the few methods of a pymavlink message that the companion uses."""
 
-    __slots__ = ("_raw", "_src_component", "_src_system", "_type", "__dict__")
+    __slots__ = ("_raw", "_spec", "_src_component", "_src_system", "_type", "__dict__")
+
+    def __getattr__(self, name: str):
+        # Reached only for an attribute not set: a lazy frame's field before its unpack, a deferred array
+        # before its first read, or a name the message lacks.
+        if name.startswith("_"):
+            raise AttributeError(name)
+        fields = self.__dict__
+        if not fields:  # a lazy frame: every field but the deferred ones at once
+            fields = self.__dict__ = self._spec.build(self._raw, 0)
+            if name in fields:
+                return fields[name]
+        unpack = self._spec.deferred.get(name)
+        if unpack is None:
+            raise AttributeError(name)
+        value = fields[name] = unpack(self._raw)
+        return value
 
     def get_type(self) -> str:
         return self._type
@@ -60,18 +83,10 @@ class FastMessage:
 class LazyMessage(FastMessage):
     """A checked hot frame whose fields are unpacked when the first one is read."""
 
-    __slots__ = ("_spec",)
+    __slots__ = ()
 
-    def __getattr__(self, name: str):
-        # Reached only for an attribute not set: before the unpack, any field; after it, a name it lacks.
-        if name.startswith("_") or self.__dict__:
-            raise AttributeError(name)
-        spec = self._spec
-        self.__dict__ = spec.attributes(spec.values(self._raw, 0))
-        try:
-            return self.__dict__[name]
-        except KeyError:
-            raise AttributeError(name) from None
+
+_TOKEN = re.compile(r"(\d*)([a-zA-Z?])")
 
 
 class _Spec:
@@ -82,26 +97,52 @@ class _Spec:
         self.unpacker = cls.unpacker
         self.size = cls.unpacker.size
         self.fields: list[tuple[str, int]] = list(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
-        self.attributes = self._compile()
+        tokens = _TOKEN.findall(cls.unpacker.format.lstrip("<"))
+        if len(tokens) != len(self.fields) or any(code == "s" for _, code in tokens):
+            raise ValueError(f"{self.name}: its struct format {cls.unpacker.format!r} is not one number or array "
+                             "per field")
+        self.deferred: dict = {}
+        self.build = self._compile(tokens, DEFERRED_FIELDS.get(cls, ()))
 
-    def values(self, data: bytes, i: int) -> tuple:
-        """The payload values of the frame at data[i:], its trimmed trailing zeros restored."""
-        length = data[i + 1]
-        if length >= self.size:
-            return self.unpacker.unpack_from(data, i + 10)
-        return self.unpacker.unpack(data[i + 10:i + 10 + length] + bytes(self.size - length))
-
-    def _compile(self):
-        """values -> the message's attribute dict, as one dict display (no per-field loop at 1 kHz)."""
-        items, k = [], 0
-        for name, count in self.fields:
+    def _compile(self, tokens: list[tuple[str, str]], deferred: tuple[str, ...]):
+        """build(data, i) -> the attribute dict of the frame at data[i:]: one unpack (the deferred arrays
+        skipped as pad bytes) and one dict display, no per-field loop at 1 kHz; and the deferred arrays' own
+        unpackers (``self.deferred``)."""
+        items, fmt, k, offset = [], "<", 0, 0
+        for (name, count), (repeat, code) in zip(self.fields, tokens, strict=True):
             if not name.isidentifier():
                 raise ValueError(f"MAVLink field name {name!r} of {self.name} is not an identifier")
-            items.append(f"{name!r}: v[{k}:{k + count}]" if count else f"{name!r}: v[{k}]")
-            k += count or 1
-        env: dict = {}
-        exec(f"def attributes(v):\n    return {{{', '.join(items)}}}", env)  # noqa: S102 - names checked above
-        return env["attributes"]
+            token = f"{repeat}{code}"
+            width = struct.calcsize("<" + token)
+            if name in deferred:
+                self.deferred[name] = self._array_unpacker(struct.Struct("<" + token), offset)
+                fmt += f"{width}x"
+            else:
+                items.append(f"{name!r}: v[{k}:{k + count}]" if count else f"{name!r}: v[{k}]")
+                k += count or 1
+                fmt += token
+            offset += width
+        env: dict = {"eager": struct.Struct(fmt), "size": self.size}
+        exec(  # noqa: S102 - names checked above
+            "def build(data, i):\n"
+            "    length = data[i + 1]\n"
+            "    if length >= size:\n"
+            "        v = eager.unpack_from(data, i + 10)\n"
+            "    else:  # MAVLink 2 trimmed its trailing zeros\n"
+            "        v = eager.unpack(data[i + 10:i + 10 + length] + bytes(size - length))\n"
+            f"    return {{{', '.join(items)}}}", env)
+        return env["build"]
+
+    def _array_unpacker(self, unpacker: struct.Struct, offset: int):
+        size = self.size
+
+        def unpack(raw: bytes) -> tuple:
+            length = raw[1]
+            if length >= size:
+                return unpacker.unpack_from(raw, 10 + offset)
+            return unpacker.unpack_from(raw[10:10 + length] + bytes(size - length), offset)
+
+        return unpack
 
 
 class FastDecoder:
@@ -137,10 +178,10 @@ class FastDecoder:
                 continue
             if spec.lazy or data[i + 6] in self.lazy_components:
                 msg = LazyMessage()
-                msg._spec = spec
             else:
                 msg = FastMessage()
-                msg.__dict__ = spec.attributes(spec.values(data, i))
+                msg.__dict__ = spec.build(data, i)
+            msg._spec = spec
             msg._type, msg._src_system, msg._src_component = spec.name, data[i + 5], data[i + 6]
             msg._raw = data[i:end]
             out.append(msg)
