@@ -120,20 +120,19 @@ class TelemetryAssembler:
 
     def feed(self, msg) -> VehicleMeasurement | None:
         name = msg.get_type()
-        comp = msg.get_srcComponent()
-        if name == "ODOMETRY" and comp == SIM_TRUTH_COMPID:
-            q = tuple(msg.q)
-            self.truth = TruthSample(msg.time_usec * 1e-6, (msg.x, msg.y, msg.z), _velocity_world(msg, q), q,
-                                     (msg.rollspeed, msg.pitchspeed, msg.yawspeed))
-            return None
         if name == "HIGHRES_IMU":
             self._imu = msg
         elif name == "ODOMETRY":
+            if msg.get_srcComponent() == SIM_TRUTH_COMPID:
+                q = tuple(msg.q)
+                self.truth = TruthSample(msg.time_usec * 1e-6, (msg.x, msg.y, msg.z), _velocity_world(msg, q), q,
+                                         (msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+                return None
             self._odom = msg
         elif name == "ACTUATOR_OUTPUT_STATUS":
             self._act = msg
         else:
-            self._status(name, msg, comp)
+            self._status(name, msg, msg.get_srcComponent())
             return None
         return self._complete()
 
@@ -142,24 +141,20 @@ class TelemetryAssembler:
         if imu is None or odom is None or act is None:
             return None
         t_us, last = imu.time_usec, self._last_time_usec
-        if odom.time_usec == t_us == act.time_usec:
+        t_odom, t_act = odom.time_usec, act.time_usec
+        if t_odom == t_us == t_act:
             self.stamped_alike = True
-        elif self.stamped_alike or min(odom.time_usec, act.time_usec, t_us) <= last:
+        elif self.stamped_alike or min(t_odom, t_act, t_us) <= last:
             return None  # a step's trio still arriving, or one of the three not renewed since the last one
-        t_us = max(t_us, odom.time_usec, act.time_usec)
+        t_us = max(t_us, t_odom, t_act)
         if t_us <= last:
             return None
         self._last_time_usec = t_us
         q = tuple(odom.q)
-        return VehicleMeasurement(
-            t=t_us * 1e-6,
-            p=(odom.x, odom.y, odom.z),
-            v=_velocity_world(odom, q),
-            q=q,
-            gyro=(imu.xgyro, imu.ygyro, imu.zgyro),
-            accel=(imu.xacc, imu.yacc, imu.zacc),
-            rotor_speed=tuple(act.actuator[:4]),
-        )
+        # Positional, in the field order (t, p, v, q, gyro, accel, rotor_speed): the 1 kHz path.
+        return VehicleMeasurement(t_us * 1e-6, (odom.x, odom.y, odom.z), _velocity_world(odom, q), q,
+                                  (imu.xgyro, imu.ygyro, imu.zgyro), (imu.xacc, imu.yacc, imu.zacc),
+                                  tuple(act.actuator[:4]))
 
     def _status(self, name: str, msg, comp: int) -> None:
         s = self.status

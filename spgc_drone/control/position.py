@@ -253,6 +253,9 @@ class SPGCController:
         """Per axis: recovering now. From a sample outside the bound until P of the scheduled error is back
         under P_recover inside it (the cap errors of P_recover, or ``bound_gain(i, s)`` for a moving bound)."""
         rec = self.recovering
+        if True not in rec:  # none recovering (the usual sample): recovering now exactly where outside the bound
+            self.recovering = out = [not (-lo_i < e < hi_i) for e, lo_i, hi_i in zip(e1, lo, hi)]  # noqa: B905
+            return out
         out = []
         for i in range(self.m):
             e, s = e1[i], (e1[i] if es[i] is None else es[i])
@@ -283,6 +286,12 @@ class SPGCController:
         (eps_lo, eps_hi, their rates, their second derivatives): the time-varying barrier of
         spgc_drone.control.tvblf, the cap still P_max.
         """
+        return self.output(self.law(x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched, bound))
+
+    def law(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None, bound=None) -> tuple:
+        """update's arithmetic without its arrays: the signals (u, du, e1, e2, z, z_dot, P, margin, violation) as
+        sequences of floats, for ``output``. A loop that needs only u now (the drone's, before its setpoint is
+        out) leaves the arrays to whoever reads them later."""
         barrier, lo, hi, L1, K1, L2 = self.gains.barrier, self._lo, self._hi, self._L1, self._K1, self._L2
         e1 = [a - b for a, b in zip(x1, p_d)]  # noqa: B905  (the hot path; every vector is m long)
         es = e_sched if e_sched is not None else self._no_sched
@@ -290,7 +299,8 @@ class SPGCController:
             caps, rec = self._cap_terms, self._no_recovery
             if self.P_recover is not None:  # an uncapped barrier: its cap is None but while recovering
                 rec = self._recovery(e1, es, lo, hi)
-                caps = [self._held if r else None for r in rec]
+                if True in rec:
+                    caps = [self._held if r else None for r in rec]
             terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i], barrier,
                                caps[i], es[i], recover=rec[i]) for i in range(self.m)]
         else:
@@ -305,12 +315,16 @@ class SPGCController:
         w, z, zd, e2, Ps, inside, margin = zip(*terms)  # noqa: B905
         du = apply_pinv(self._pinv_rows, w)
         u = [a + b for a, b in zip(u_0, du)]  # noqa: B905
+        return u, du, e1, e2, z, zd, Ps, margin, not all(inside)
+
+    def output(self, signals: tuple) -> SPGCOutput:
+        """The SPGCOutput of ``law``'s signals."""
+        u, du, e1, e2, z, zd, Ps, margin, violation = signals
         # One array construction (two when n != m) instead of eight, from one flat sequence (numpy builds a 2-D
         # array from nested sequences at about twice the cost): this runs at 1 kHz.
         if self.m == self.n:
             a = np.array((*u, *du, *e1, *e2, *z, *zd, *Ps, *margin), dtype=float).reshape(8, self.m)
-            return SPGCOutput(a[0], a[1], a[2], a[3], a[4], a[5], a[6], not all(inside), a[7])
+            return SPGCOutput(a[0], a[1], a[2], a[3], a[4], a[5], a[6], violation, a[7])
         inputs = np.array((*u, *du), dtype=float).reshape(2, self.n)
         task = np.array((*e1, *e2, *z, *zd, *Ps, *margin), dtype=float).reshape(6, self.m)
-        return SPGCOutput(inputs[0], inputs[1], task[0], task[1], task[2], task[3], task[4], not all(inside),
-                          task[5])
+        return SPGCOutput(inputs[0], inputs[1], task[0], task[1], task[2], task[3], task[4], violation, task[5])

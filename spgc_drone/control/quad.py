@@ -73,10 +73,14 @@ class ActuatorCommand:
 
 @dataclass(slots=True)
 class QuadStep:
-    """One control step: the command and the internals the log keeps."""
+    """One control step: the command and the internals the log keeps.
+
+    ``position`` (the law's SPGCOutput) is built from ``law_signals`` on its first read: the companion reads it
+    for the log after the setpoint is out, so its arrays are not on the way from measurement to command."""
 
     command: ActuatorCommand
-    position: SPGCOutput
+    law_signals: tuple
+    law: SPGCController
     attitude: AttitudeOutput
     x2dot_0: list[float]
     u_0: list[float]
@@ -85,6 +89,13 @@ class QuadStep:
     omega_ff: tuple[float, float, float]
     thrust: float
     saturated: bool
+    _position: SPGCOutput | None = None
+
+    @property
+    def position(self) -> SPGCOutput:
+        if self._position is None:
+            self._position = self.law.output(self.law_signals)
+        return self._position
 
 
 @functools.lru_cache(maxsize=64)
@@ -223,8 +234,9 @@ class SPGCQuadController:
         if bound is not None:  # the law runs on design_fraction of the safety bound, as position_gains does
             f = self._design_fraction
             bound = tuple([f * float(x) for x in b] for b in bound)
-        out = self.position.update(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a, e_sched, bound)
-        u, saturated = self._limit(out.u.tolist())
+        law = self.position
+        signals = law.law(meas.p, meas.v, x2dot_0, u_0, ref.p, ref.v, ref.a, e_sched, bound)
+        u, saturated = self._limit(signals[0])
         u_dot = None
         if self._jerk_ff:
             g_inv, j = self._gbar_inv, ref.j
@@ -235,5 +247,5 @@ class SPGCQuadController:
         roll, pitch, yaw, _ = quadx_wrench(al.a, al.k, T[0], T[1], T[2], T[3])
         att = self.attitude.update(meas.q, meas.gyro, (roll, pitch, yaw), q_des, omega_ff, dt)
         torque_n, thrust_n = al.normalise(att.tau, thrust)
-        return QuadStep(ActuatorCommand(torque_n, thrust_n), out, att, x2dot_0, u_0, u, q_des, omega_ff, thrust,
-                        saturated)
+        return QuadStep(ActuatorCommand(torque_n, thrust_n), signals, law, att, x2dot_0, u_0, u, q_des, omega_ff,
+                        thrust, saturated)
