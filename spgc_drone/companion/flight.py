@@ -70,6 +70,8 @@ PLAN_PHASES = (Phase.TAKEOFF, Phase.CAPTURE, Phase.TRACK, Phase.HOLD, Phase.LAND
 """Phases that follow the whole-flight plan's clock."""
 SPGC_PHASES = (*PLAN_PHASES, Phase.PAUSE)
 """Airborne phases flown under SP-PGC (offboard, the companion's reference): monitored and logged."""
+_HANDLERS = {ph: f"_on_{ph.name.lower()}" for ph in Phase}
+"""Each phase's handler method (named once: an Enum's name is a property, read per sample otherwise)."""
 
 
 class SafetyResponse(str, Enum):
@@ -326,8 +328,8 @@ class FlightRunner:
         # Commands first, the setpoint last: in lockstep the setpoint closes the step, so the autopilot
         # handles this sample's commands before it advances, over UDP and in-process alike.
         self._advance(meas)
-        ref, tube = self._reference(meas)
-        self._send_setpoint(meas, ref, tube)
+        ref, tube_sigma = self._reference(meas)
+        self._send_setpoint(meas, ref, tube_sigma)
         self._report_progress(meas, ref)
 
     def _on_interrupt(self) -> None:
@@ -355,7 +357,8 @@ class FlightRunner:
         return self.t - self._t0
 
     def _reference(self, meas: VehicleMeasurement):
-        """This sample's reference: the whole-flight plan once offboard, else a shadow hold at the vehicle."""
+        """This sample's reference: the whole-flight plan once offboard, else a shadow hold at the vehicle; and the
+        plan time of the track's tube (None: no tube), which only the log reads: looked up after the send."""
         if self.phase in SPGC_PHASES or (self.phase is Phase.TOUCHDOWN and self._t0 is not None):
             if self._descent is not None:
                 p, v, a, j = (x[0].tolist() for x in self._descent.evaluate(np.array([self.t - self._descent_t0])))
@@ -369,17 +372,18 @@ class FlightRunner:
                 assert sampled is not None and self._t0 is not None  # set together at the offboard switch
                 sigma = self.t - self._t0
                 p, v, a, j = sampled.at(sigma)
-            tube = self._sampled.tube_at(sigma) if self.phase is Phase.TRACK and self._sampled else None
+            tube_sigma = sigma if self.phase is Phase.TRACK and self._sampled else None
             bound = None if self.bound is None else self.bound.at(sigma, r, r_dot)
-            return Reference(p=p, v=v, a=a, j=j, bound=bound), tube
+            return Reference(p=p, v=v, a=a, j=j, bound=bound), tube_sigma
         if self._hold_p is None or self.phase in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARMING,
                                                    Phase.OFFBOARD_SWITCH):
             self._hold_p = tuple(meas.p)
         zero = (0.0, 0.0, 0.0)
         return Reference(p=self._hold_p, v=zero, a=zero, j=zero), None
 
-    def _send_setpoint(self, meas: VehicleMeasurement, ref: Reference, tube) -> None:
+    def _send_setpoint(self, meas: VehicleMeasurement, ref: Reference, tube_sigma: float | None) -> None:
         step = self.offboard.send(self.t, meas, ref)
+        tube = None if tube_sigma is None or self._sampled is None else self._sampled.tube_at(tube_sigma)
         self.after.release()  # the setpoint is out: the simulator steps while the step's bookkeeping runs
         if self.phase in SPGC_PHASES:
             self._log_sample(meas, ref, tube, step)
@@ -491,7 +495,7 @@ class FlightRunner:
         if self.phase in PLAN_PHASES and self._descent is None:
             self._plan_phase(meas)
         else:
-            getattr(self, f"_on_{self.phase.name.lower()}")(meas)
+            getattr(self, _HANDLERS[self.phase])(meas)
 
     def _on_connect(self, meas: VehicleMeasurement) -> None:
         if self.asm.status.heartbeat_count > 0:
