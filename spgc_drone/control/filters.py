@@ -102,12 +102,13 @@ class Butterworth2:
             dt = self.dt
         if dt != self._last_dt:
             self._last_coef, self._last_dt = self.coefficients(dt), dt
-        c = self._last_coef
+        p00, p01, p10, p11, c0, c1, d0, d1 = self._last_coef
         if type(x) is not list:
             x = float_list(x)
         y, v, u = self.y, self._v, self._u
-        for i, xi in enumerate(x):
-            y[i], v[i] = butterworth_step(c, y[i], v[i], u[i], xi)
+        for i, (yi, vi, ui, xi) in enumerate(zip(y, v, u, x)):  # noqa: B905 - butterworth_step inline, in order
+            y[i] = p00 * yi + p01 * vi + c0 * ui + d0 * xi
+            v[i] = p10 * yi + p11 * vi + c1 * ui + d1 * xi
         u[:] = x
         return y[:]
 
