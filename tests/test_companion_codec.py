@@ -94,8 +94,9 @@ def test_logged_streams_are_checked_and_unpacked_as_pymavlink_does(cls):
 
 @pytest.mark.parametrize("lazy", [frozenset(), frozenset({25})])
 def test_odometry_covariances_read_later_equal_pymavlink_even_when_trimmed(lazy):
-    """The covariances are unpacked on their first read: the same values as pymavlink's, also when MAVLink 2
-    trimmed the frame into them (every field after them zero, and their own tail zero)."""
+    """A lazy frame's covariances are unpacked on their own first read (an eager frame's with the frame): the
+    same values as pymavlink's, also when MAVLink 2 trimmed the frame into them (every field after them zero,
+    and their own tail zero)."""
     rng = random.Random(7)
     enc = mavlink.MAVLink(None, srcSystem=1, srcComponent=25)
     for tail in (0, 3, 21):  # trailing zeros of velocity_covariance (21: trimmed into pose_covariance)
@@ -105,7 +106,8 @@ def test_odometry_covariances_read_later_equal_pymavlink_even_when_trimmed(lazy)
                                   pose, vel, 0, 0, 0).pack(enc)
         ref = mavlink.MAVLink(None).parse_buffer(raw)[0]
         fast = FastDecoder(mavlink.MAVLink(None), lazy).decode(raw)[0]
-        assert "pose_covariance" not in fast.__dict__  # not unpacked with the frame
+        assert fast.x == 1.0
+        assert ("pose_covariance" in fast.__dict__) is not lazy  # a lazy frame's: not with its other fields
         assert list(fast.velocity_covariance) == ref.velocity_covariance
         assert list(fast.pose_covariance) == ref.pose_covariance
         assert fast.x == 1.0 and fast.time_usec == 42 and fast.quality == 0

@@ -7,8 +7,8 @@ same X.25 / MCRF4XX checksum and crc_extra byte as pymavlink) and unpacks the pa
 frames and any other message go to pymavlink unchanged, so nothing is decoded two ways. Frames of a
 ``lazy_components`` source (the simulator's ground truth, which no command needs) and the LOGGED_STREAMS are
 checked at once and unpacked on their first field read, which the flight loop makes after its setpoint is out
-(the ground truth) or never (the streams). ODOMETRY's two covariance arrays (42 of its 60 values, which no
-1 kHz reader needs) are unpacked only when read.
+(the ground truth) or never (the streams). A lazy ODOMETRY's two covariance arrays (42 of its 60 values) are
+unpacked only when read.
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ LOGGED_STREAMS = (
 checked here like the hot ones and unpacked only if a field is read, instead of pymavlink's byte-by-byte parse
 (a quarter of the steps carry one)."""
 DEFERRED_FIELDS = {mavlink.MAVLink_odometry_message: ("pose_covariance", "velocity_covariance")}
-"""Array fields unpacked on their first read rather than with the frame: the covariances an autopilot fills
-with NaN or zeros, which cost more to unpack and hold than the rest of the message."""
+"""Array fields a lazy frame unpacks on their own first read, not with its other fields: the covariances an
+autopilot fills with NaN or zeros, which cost more to unpack and hold than the rest of the message."""
 _STX2 = 0xFD
 _FRESH_EXPECTED_LENGTH = mavlink.MAVLink(None).expected_length
 _SIGNED = 0x01
@@ -50,22 +50,6 @@ class FastMessage:
     """The attributes and the few methods of a pymavlink message that the companion uses."""
 
     __slots__ = ("_raw", "_spec", "_src_component", "_src_system", "_type", "__dict__")
-
-    def __getattr__(self, name: str):
-        # Reached only for an attribute not set: a lazy frame's field before its unpack, a deferred array
-        # before its first read, or a name the message lacks.
-        if name.startswith("_"):
-            raise AttributeError(name)
-        fields = self.__dict__
-        if not fields:  # a lazy frame: every field but the deferred ones at once
-            fields = self.__dict__ = self._spec.build(self._raw, 0)
-            if name in fields:
-                return fields[name]
-        unpack = self._spec.deferred.get(name)
-        if unpack is None:
-            raise AttributeError(name)
-        value = fields[name] = unpack(self._raw)
-        return value
 
     def get_type(self) -> str:
         return self._type
@@ -81,9 +65,27 @@ class FastMessage:
 
 
 class LazyMessage(FastMessage):
-    """A checked hot frame whose fields are unpacked when the first one is read."""
+    """A checked hot frame whose fields are unpacked when the first one is read (its deferred arrays, when they
+    are). FastMessage has no ``__getattr__``: a class with one loses the interpreter's fast attribute reads,
+    which the 1 kHz frames' many reads need."""
 
     __slots__ = ()
+
+    def __getattr__(self, name: str):
+        # Reached only for an attribute not set: a lazy frame's field before its unpack, a deferred array
+        # before its first read, or a name the message lacks.
+        if name.startswith("_"):
+            raise AttributeError(name)
+        fields = self.__dict__
+        if not fields:  # a lazy frame: every field but the deferred ones at once
+            fields = self.__dict__ = self._spec.build_lazy(self._raw, 0)
+            if name in fields:
+                return fields[name]
+        unpack = self._spec.deferred.get(name)
+        if unpack is None:
+            raise AttributeError(name)
+        value = fields[name] = unpack(self._raw)
+        return value
 
 
 _TOKEN = re.compile(r"(\d*)([a-zA-Z?])")
@@ -102,7 +104,8 @@ class _Spec:
             raise ValueError(f"{self.name}: its struct format {cls.unpacker.format!r} is not one number or array "
                              "per field")
         self.deferred: dict = {}
-        self.build = self._compile(tokens, DEFERRED_FIELDS.get(cls, ()))
+        self.build = self._compile(tokens, ())  # every field (a frame read at once)
+        self.build_lazy = self._compile(tokens, DEFERRED_FIELDS.get(cls, ()))  # all but the deferred arrays
 
     def _compile(self, tokens: list[tuple[str, str]], deferred: tuple[str, ...]):
         """build(data, i) -> the attribute dict of the frame at data[i:]: one unpack (the deferred arrays
