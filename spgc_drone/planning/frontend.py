@@ -7,10 +7,12 @@ exact interval test on those boxes, so a segment declared free really is free of
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sp
-from scipy import ndimage
-from scipy.sparse.csgraph import breadth_first_order
+
+if TYPE_CHECKING:  # scipy is imported where a grid is searched: a simulator loading a mission never needs it
+    import scipy.sparse as sp
 
 MAX_GRID_NODES = 8_000_000
 """Largest search grid (nodes) the front end builds: about 1 GB and a few seconds of search at the limit."""
@@ -155,6 +157,8 @@ class Grid:
     @property
     def graph(self) -> sp.csr_matrix:
         if self._graph is None:
+            import scipy.sparse as sp
+
             n = self.free.size
             ids = np.arange(n).reshape(self.shape)
             rows, cols = [], []
@@ -173,6 +177,8 @@ class Grid:
     def labels(self) -> np.ndarray:
         """Connected component of every node (6-neighbourhood; 0 = occupied), flat."""
         if self._labels is None:
+            from scipy import ndimage
+
             self._labels = ndimage.label(self.free)[0].reshape(-1)
         return self._labels
 
@@ -180,6 +186,8 @@ class Grid:
         """Fewest-steps node path (flat ids) from src to dst, or None when dst is not reachable."""
         if self.labels[src] != self.labels[dst]:  # a labelling pass is far cheaper than a failed search
             return None
+        from scipy.sparse.csgraph import breadth_first_order
+
         _, pred = breadth_first_order(self.graph, src, directed=False, return_predecessors=True)
         if dst != src and pred[dst] < 0:
             return None

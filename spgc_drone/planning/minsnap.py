@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from spgc_drone.planning.bezier import PiecewiseBezier, diff_matrix_r, gram
+
+if TYPE_CHECKING:  # scipy is imported where a plan is solved: a simulator loading a mission never needs it
+    import scipy.sparse as sp
 
 DEGREE = 7
 CONTINUITY = 3  # C^3: position, velocity, acceleration, jerk
@@ -91,6 +93,8 @@ def _cost(T: np.ndarray) -> sp.csc_matrix:
 
     Sparse: the blocks are 8 x 8, the dense matrix (8 S)^2.
     """
+    import scipy.sparse as sp
+
     n = DEGREE
     D4 = diff_matrix_r(n, 4)
     Q = D4.T @ gram(n - 4) @ D4
@@ -107,6 +111,9 @@ def solve_min_snap(
     points (S+1, m): start, junctions, goal (junction positions are free unless ``fixed``); T (S,) durations;
     box_lo/box_hi (S, m): segment boxes. Returns the PiecewiseBezier with knots cumsum(T).
     """
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
     S, m = box_lo.shape
     n = DEGREE
     fixed = np.zeros(S + 1, bool) if fixed is None else np.asarray(fixed, bool)
@@ -150,6 +157,7 @@ def solve_min_snap(
 
 def _clarabel_qp(H: sp.csc_matrix, eqs: list, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
     import clarabel
+    import scipy.sparse as sp
 
     k, nv = len(eqs), H.shape[0]
     P = sp.block_diag([sp.triu(H, format="csc")] * k, format="csc")

@@ -24,7 +24,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from spgc_drone.planning.planner import PlanError, PlanFailure
 
@@ -90,6 +89,8 @@ def lipschitz_envelope(k: np.ndarray, r: float, dt: float) -> np.ndarray:
 
 def smooth_under(g: np.ndarray, half: int) -> np.ndarray:
     """Erosion over +-half samples, then the raised-cosine average over the same window: at most g pointwise."""
+    from scipy import ndimage  # here: a simulator loading a mission never needs scipy
+
     if half < 1:
         return g.copy()
     G = ndimage.minimum_filter1d(g, size=2 * half + 1, axis=0, mode="nearest")
