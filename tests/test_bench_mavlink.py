@@ -36,3 +36,11 @@ def test_transport_receives_each_datagram_whole_and_in_order_from_its_reused_buf
     assert [r.raw for r in rest] == [small]
     assert tr.receive_bounded() == []  # nothing waiting: answered by poll(), no exception
     tr.close()
+
+
+def test_a_busy_peer_paces_the_lockstep_at_its_own_pace() -> None:
+    from spgc_drone.bench.mavlink import lockstep_rate
+
+    rate, steps, _ = lockstep_rate(40, work_us=5000.0)
+    # Busy 5 ms before each answer: 40 steps cannot take less than 0.2 s (a bound, not a speed measurement).
+    assert steps == 40 and 0.0 < rate <= 200.0, rate

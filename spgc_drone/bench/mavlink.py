@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 AREA = "mavlink"
+PACED_WORK_US = 300.0  # a companion's CPU per control step is a few hundred us (the fly bench's rows)
 
 
 def _hover_setpoint(thrust: float):  # noqa: ANN202
@@ -47,11 +48,12 @@ def _cpu_s(pid: int) -> float:
         return float("nan")
 
 
-def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None) -> float:
+def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None, work_us: float = 0.0) -> float:
     """The trivial controller: answer each step's closing ACTUATOR_OUTPUT_STATUS with a pre-packed setpoint.
 
     It only looks for the closing message's id in the MAVLink 2 headers (or, with decode_all, decodes every
-    frame with pymavlink as a companion would); returns steps per second."""
+    frame with pymavlink as a companion would); ``work_us``: busy for that long before each answer, as a
+    companion computing its law is; returns steps per second."""
     import select
 
     from sim.autopilot.transport import LinkStats, mavlink, split_frames
@@ -71,17 +73,23 @@ def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None) 
             for f in frames:
                 decoder.decode(bytearray(f))
         if any(f[7:10] == marker for f in frames):
+            if work_us:
+                until = time.perf_counter() + work_us * 1e-6
+                while time.perf_counter() < until:
+                    pass
             sock.sendto(sp_raw, far)
             done += 1
     return done / (time.perf_counter() - t0)
 
 
-def lockstep_rate(steps: int, decode_all: bool = False, root: str | None = None) -> tuple[float, int, float]:
+def lockstep_rate(steps: int, decode_all: bool = False, root: str | None = None,
+                  work_us: float = 0.0) -> tuple[float, int, float]:
     """(steps per second, steps done, simulator CPU seconds per step) of a lockstep run with a trivial hover
     controller on the other end.
 
     decode_all: the controller decodes every frame with pymavlink (as a companion would) instead of only
     spotting the step's closing message. root: run the simulator from that source tree (default: this one).
+    work_us: the controller is busy that long before each answer (a companion's pace; see _peer).
     """
     from sim.autopilot.client import MavClient, SimProcess
     from sim.autopilot.transport import mavlink
@@ -97,7 +105,7 @@ def lockstep_rate(steps: int, decode_all: bool = False, root: str | None = None)
         client.wait_type("ACTUATOR_OUTPUT_STATUS", 5.0)
         client.send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *[float("nan")] * 4), sp)
         cpu = _cpu_s(sim.proc.pid)
-        rate = _peer(client.sock, client.sim, sp.pack(client.mav), steps, decode_all, client._decoder)
+        rate = _peer(client.sock, client.sim, sp.pack(client.mav), steps, decode_all, client._decoder, work_us)
         cpu = _cpu_s(sim.proc.pid) - cpu
     return rate, steps, cpu / steps
 
@@ -369,6 +377,7 @@ def run(quick: bool = False) -> list[dict]:
     (rate, sim_cpu), old = _lockstep_rounds(steps, before)
     done = steps
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
+    _, _, paced_cpu = lockstep_rate(steps // 5, work_us=PACED_WORK_US)
     old_split = new_split = None
     if before:  # each in a fresh process of its own, one after the other (this process has run much already)
         from sim.autopilot.client import ROOT
@@ -419,6 +428,17 @@ def run(quick: bool = False) -> list[dict]:
             "baseline": rate,
             "ratio": rate_dec / rate,
             "note": "baseline: the first row",
+        },
+        {
+            "area": AREA,
+            "name": f"simulator CPU per lockstep step, the peer busy {PACED_WORK_US:.0f} us before each answer",
+            "value": paced_cpu * 1e6,
+            "unit": "us",
+            "baseline": sim_cpu * 1e6,
+            "ratio": paced_cpu / sim_cpu,
+            "note": "baseline: the same simulator answered at once (the first rows); the same work costs more CPU "
+                    "when the simulator waits for a peer at a companion's pace (it starts each step cold), which "
+                    "is why a flight's simulator CPU per step is above the trivial peer's",
         },
         {
             "area": AREA,
