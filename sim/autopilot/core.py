@@ -536,6 +536,13 @@ class Autopilot:
         if not self.armed:
             self.rotor_cmd = np.zeros(4)
             return
+        if self.mode is FlightMode.OFFBOARD and self.motor_test is None:  # every lockstep step: what _setpoint does
+            sp = self.offboard.setpoint
+            if type(sp) is ActuatorSetpoint:
+                self.cascade.landed = self.landed_state not in IN_AIR_STATES
+                r, p, y = sp.torque
+                self.rotor_cmd = self.mixer.from_normalized_scalar(r, p, y, sp.thrust)
+                return
         sp = self._setpoint()
         if sp is None:
             self.rotor_cmd = self.mixer.from_normalized((0.0, 0.0, 0.0), 0.0)
@@ -564,9 +571,11 @@ class Autopilot:
         self._control()
         if self.motor_test is not None:
             self._motor_test_output()
-        self.quad.step(self.failures.apply_rotors(self.rotor_cmd))
+        failures = self.failures
+        self.quad.step(failures.apply_rotors(self.rotor_cmd) if failures.motors_off else self.rotor_cmd)
         self._step_count += 1
-        self.meas = self.failures.apply_sensors(self.quad.measure())
+        meas = self.quad.measure()
+        self.meas = failures.apply_sensors(meas) if failures.gyro or failures.accel or failures.gps_off else meas
         self._land_detector()
         self._failsafes()
         if self.mission.fence_changed:
@@ -576,7 +585,8 @@ class Autopilot:
         if breach:
             self._geofence_action(breach)
         self._px4_failsafes()
-        self._check_collisions()
+        if self._collisions_seen < len(self.quad.collisions):
+            self._check_collisions()
         if self.armed:
             drain = self.params.get("SIM_BAT_DRAIN")
             self.battery_remaining = max(0.0, self.battery_remaining - drain / 100.0 / 60.0 * self.dt)

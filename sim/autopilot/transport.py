@@ -287,13 +287,20 @@ class Transport:
     def send(self, data: bytes, to: Address | None = None) -> None:
         if not data:
             return
-        for addr in [to] if to is not None else self.destinations():
+        if to is None:
+            peers, remote = self.peers, self.remote
+            # Every step sends to the one peer that is also the remote: no list built for it.
+            addrs = (remote,) if len(peers) == 1 and peers[0] == remote else self.destinations()
+        else:
+            addrs = (to,)
+        sendto, stats = self.sock.sendto, self.stats
+        for addr in addrs:
             try:
-                self.sock.sendto(data, _DONTWAIT, addr)
-                self.stats.sent_datagrams += 1
+                sendto(data, _DONTWAIT, addr)
+                stats.sent_datagrams += 1
             except OSError:
                 # ICMP port-unreachable from a peer that went away, or a full buffer: not fatal for a UDP link.
-                self.stats.send_errors += 1
+                stats.send_errors += 1
 
     def wait(self, timeout: float) -> bool:
         try:

@@ -218,9 +218,11 @@ class Quadrotor:
     def acceleration(self) -> tuple[float, float, float]:
         """True world acceleration (NED m/s^2) now: zero while resting on the ground."""
         t = self.t
+        sched = self.schedule
         wind = self.wind.steady if self.wind.is_constant else self.wind.at(t)
-        push = self.schedule.push(t) if self.schedule.has_pushes else _ZERO6
-        a = rigid_body.acceleration(self._s, self.schedule.mass(t), self.consts, wind, push)
+        push = sched.push(t) if sched.has_pushes else _ZERO6
+        mass = sched.base_mass if sched.payload is None else sched.mass(t)
+        a = rigid_body.acceleration(self._s, mass, self.consts, wind, push)
         if self.on_ground and a[2] >= 0.0:
             return _ZERO3
         return a
