@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import socket
 
 from sim.autopilot.transport import Transport, mavlink
@@ -44,3 +45,29 @@ def test_a_busy_peer_paces_the_lockstep_at_its_own_pace() -> None:
     rate, steps, _ = lockstep_rate(40, work_us=5000.0)
     # Busy 5 ms before each answer: 40 steps cannot take less than 0.2 s (a bound, not a speed measurement).
     assert steps == 40 and 0.0 < rate <= 200.0, rate
+
+
+def test_transport_sends_a_step_to_the_remote_once_and_to_every_other_peer() -> None:
+    mav = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
+    hb = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as companion, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+        companion.bind(("127.0.0.1", 0))
+        gcs.bind(("127.0.0.1", 0))
+        companion.settimeout(2.0)
+        gcs.settimeout(2.0)
+        tr = Transport(("127.0.0.1", 0), companion.getsockname(), 1, 1)
+        companion.sendto(hb, tr.local)  # the remote talks first: it is then a peer too, and is sent to once
+        assert tr.receive_datagram(1.0)
+        tr.send(b"step 1")
+        assert companion.recv(100) == b"step 1"
+        gcs.sendto(hb, tr.local)  # a second peer joins
+        assert tr.receive_datagram(1.0)
+        tr.send(b"step 2")
+        assert companion.recv(100) == b"step 2" and gcs.recv(100) == b"step 2"
+        companion.settimeout(0.2)
+        with contextlib.suppress(TimeoutError):
+            extra = companion.recv(100)
+            raise AssertionError(f"the remote got a step twice: {extra!r}")
+        assert tr.stats.sent_datagrams == 3
+        tr.close()
