@@ -206,16 +206,7 @@ class FastMcapWriter:
             return
         elif self._now - log_time > self._lag:
             self._lag = min(self._now - log_time, self._max_lag)
-        if channel_id not in self._channels:
-            raise ValueError(f"message on unregistered channel {channel_id}")
-        n = len(record)
-        self._records.append(record)  # _append inlined: this runs for every message
-        self._times.append(log_time)
-        self._chans.append(channel_id)
-        self._sizes.append(n)
-        self._chunk_bytes += n
-        if self._chunk_bytes > self._limit:
-            self._finalize_chunk(self._now - self._lag)
+        self._append(channel_id, log_time, record)
 
     def _append(self, channel_id: int, log_time: int, record: bytes) -> None:
         if channel_id not in self._channels:
