@@ -33,13 +33,21 @@ class _AccelerationCommand:
     def __init__(self, gbar_pinv: np.ndarray) -> None:
         self._pinv = np.asarray(gbar_pinv, float)
 
+    def law(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None, bound=None) -> tuple:
+        """The signals as SPGCController.law gives them: (u, du, e1, e2, z, z_dot, P, margin, violation)."""
+        du = self._pinv @ (np.asarray(a_d, float) - np.asarray(x2dot_0, float))
+        zero = [0.0, 0.0, 0.0]
+        return ((np.asarray(u_0, float) + du).tolist(), du.tolist(),
+                (np.asarray(x1, float) - np.asarray(p_d, float)).tolist(), zero, zero,
+                [float(a) for a in a_d], [1.0, 1.0, 1.0], [math.inf] * 3, False)
+
+    def output(self, signals: tuple) -> SPGCOutput:
+        u, du, e1, e2, z, z_dot, P, margin, violation = signals
+        return SPGCOutput(u=np.array(u), du=np.array(du), e1=np.array(e1), e2=np.array(e2), z=np.array(z),
+                          z_dot=np.array(z_dot), P=np.array(P), violation=violation, margin=np.array(margin))
+
     def update(self, x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched=None, bound=None) -> SPGCOutput:
-        w = np.asarray(a_d, float) - np.asarray(x2dot_0, float)
-        du = self._pinv @ w
-        zero = np.zeros(3)
-        return SPGCOutput(u=np.asarray(u_0, float) + du, du=du, e1=np.asarray(x1, float) - np.asarray(p_d, float),
-                          e2=zero, z=zero, z_dot=np.asarray(a_d, float), P=np.ones(3), violation=False,
-                          margin=np.full(3, np.inf))
+        return self.output(self.law(x1, x2, x2dot_0, u_0, p_d, v_d, a_d, e_sched, bound))
 
 
 @dataclass(frozen=True)
