@@ -32,9 +32,10 @@ _BUSY = "while True: pass"
 
 
 @contextmanager
-def busy_loops(n: int):
-    """n processes spinning on the CPU for as long as the block runs; always stopped."""
-    procs = [subprocess.Popen([sys.executable, "-c", _BUSY]) for _ in range(n)]
+def busy_loops(n: int, preexec_fn=None):
+    """n processes spinning on the CPU for as long as the block runs (each started after ``preexec_fn``, e.g.
+    at another nice value); always stopped."""
+    procs = [subprocess.Popen([sys.executable, "-c", _BUSY], preexec_fn=preexec_fn) for _ in range(n)]
     try:
         yield procs
     finally:

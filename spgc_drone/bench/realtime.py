@@ -11,33 +11,23 @@ from __future__ import annotations
 
 import contextlib
 import os
-import subprocess
-import sys
 import tempfile
-from pathlib import Path
 
-from spgc_drone.companion.priority import RAISE_BY
-
-MISSION = Path(__file__).resolve().parents[2] / "missions" / "paper_world_1.yaml"
-_BUSY = "while True: pass"
+from spgc_drone.bench.fly import MISSION, busy_loops
+from spgc_drone.companion.priority import NICE_FLOOR, RAISE_BY
 
 
 def _at_flight_nice() -> None:
     with contextlib.suppress(OSError):  # the row's note says at which nice the loops ran
-        os.setpriority(os.PRIO_PROCESS, 0, max(-20, os.getpriority(os.PRIO_PROCESS, 0) - RAISE_BY))
+        os.setpriority(os.PRIO_PROCESS, 0, max(NICE_FLOOR, os.getpriority(os.PRIO_PROCESS, 0) - RAISE_BY))
 
 
 @contextlib.contextmanager
 def busy_loops_at_flight_nice(n: int):
-    """n processes spinning at the nice value a flight raises itself to, for as long as the block runs."""
-    procs = [subprocess.Popen([sys.executable, "-c", _BUSY], preexec_fn=_at_flight_nice) for _ in range(n)]
-    try:
+    """n processes spinning at the nice value a flight raises itself to, for as long as the block runs; yields
+    their nice values."""
+    with busy_loops(n, preexec_fn=_at_flight_nice) as procs:
         yield [os.getpriority(os.PRIO_PROCESS, p.pid) for p in procs]
-    finally:
-        for p in procs:
-            p.kill()
-        for p in procs:
-            p.wait()
 
 
 def _fly(tmp: str, realtime_policy: bool) -> dict:

@@ -327,17 +327,8 @@ class Recorder:
 
     def _write_held(self) -> None:
         held, self._held = self._held, []
-        channel = self._channels.get(TOPIC_MAVLINK["in"])
-        if channel is None:
-            for ns, t, raw in held:
-                self._write_frame(TOPIC_MAVLINK["in"], "in", ns, t, raw)
-            return
-        add = self._writer.add_record
-        for ns, t, raw in held:  # _write_frame, the channel known
-            if ns >= self._next_periodic_ns:
-                self._periodic(ns)
-            self._seq += 1
-            add(channel, ns, mavlink_frame_record(channel, self._seq, ns, t, raw))
+        for ns, t, raw in held:
+            self._write_frame(TOPIC_MAVLINK["in"], "in", ns, t, raw)
 
     def _write_frame(self, topic: str, direction: str, ns: int, t: float, raw: bytes) -> None:
         channel = self._channels.get(topic)
@@ -490,12 +481,12 @@ class Recorder:
             entity.timestamp.CopyFrom(_stamp(ns))
 
     @staticmethod
-    def _map_transform(ns: int) -> FrameTransform:
+    def _map_transform(ns: int, map_frame: str = MAP_FRAME, world: str = WORLD_FRAME) -> FrameTransform:
         # map (ENU) <- world (NED): R = [[0,1,0],[1,0,0],[0,0,-1]], a half turn about (1,1,0)/sqrt(2)
         return FrameTransform(
             timestamp=_stamp(ns),
-            parent_frame_id=MAP_FRAME,
-            child_frame_id=WORLD_FRAME,
+            parent_frame_id=map_frame,
+            child_frame_id=world,
             translation=Vector3(x=0.0, y=0.0, z=0.0),
             rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0),
         )
@@ -509,9 +500,7 @@ def pose_messages_library(ns: int, world: str, body: str, map_frame: str, positi
     translation = Vector3(x=px, y=py, z=pz)
     rotation = Quaternion(x=x, y=y, z=z, w=w)
     pose = PoseInFrame(timestamp=_stamp(ns), frame_id=world, pose=Pose(position=translation, orientation=rotation))
-    to_map = FrameTransform(timestamp=_stamp(ns), parent_frame_id=map_frame, child_frame_id=world,
-                            translation=Vector3(x=0.0, y=0.0, z=0.0),
-                            rotation=Quaternion(x=_SQRT_HALF, y=_SQRT_HALF, z=0.0, w=0.0))
+    to_map = Recorder._map_transform(ns, map_frame, world)
     to_body = FrameTransform(timestamp=_stamp(ns), parent_frame_id=world, child_frame_id=body,
                              translation=translation, rotation=rotation)
     return pose.SerializeToString(), FrameTransforms(transforms=[to_map, to_body]).SerializeToString()
