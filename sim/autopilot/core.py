@@ -536,13 +536,6 @@ class Autopilot:
         if not self.armed:
             self.rotor_cmd = np.zeros(4)
             return
-        if self.mode is FlightMode.OFFBOARD and self.motor_test is None:  # every lockstep step: what _setpoint does
-            sp = self.offboard.setpoint
-            if type(sp) is ActuatorSetpoint:
-                self.cascade.landed = self.landed_state not in IN_AIR_STATES
-                r, p, y = sp.torque
-                self.rotor_cmd = self.mixer.from_normalized_scalar(r, p, y, sp.thrust)
-                return
         sp = self._setpoint()
         if sp is None:
             self.rotor_cmd = self.mixer.from_normalized((0.0, 0.0, 0.0), 0.0)
@@ -572,10 +565,10 @@ class Autopilot:
         if self.motor_test is not None:
             self._motor_test_output()
         failures = self.failures
-        self.quad.step(failures.apply_rotors(self.rotor_cmd) if failures.motors_off else self.rotor_cmd)
+        self.quad.step(failures.apply_rotors(self.rotor_cmd))
         self._step_count += 1
         meas = self.quad.measure()
-        self.meas = failures.apply_sensors(meas) if failures.gyro or failures.accel or failures.gps_off else meas
+        self.meas = failures.apply_sensors(meas) if failures.any else meas
         self._land_detector()
         self._failsafes()
         if self.mission.fence_changed:
