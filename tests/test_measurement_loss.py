@@ -21,7 +21,7 @@ from spgc_drone.companion.run import EXIT_ABORTED, FlyRequest, fly_mission, reso
 from spgc_drone.log import events as ev
 from spgc_drone.log.mavstream import iter_mavlink
 from spgc_drone.log.reader import open_log
-from spgc_drone.mission import load_mission
+from spgc_drone.mission import MissionError, load_mission
 
 M = mavlink
 ODOMETRY_ID = M.MAVLINK_MSG_ID_ODOMETRY
@@ -105,6 +105,39 @@ def test_a_simulator_that_never_sends_odometry_ends_the_flight_at_preflight_nami
     texts = _texts(out)
     assert ev.ARMED not in texts and texts[-1].startswith(f"{ev.FLIGHT_END}: aborted: no complete measurement")
     assert any(t.startswith(f"{ev.FAILSAFE}: no complete measurement") for t in texts)
+
+
+def test_the_first_measurement_limit_comes_from_the_mission_and_the_flag_overrides_it(tmp_path):
+    """A real simulator that never streams ODOMETRY: the mission's connection.measurement_timeout sets how long
+    the unarmed companion waits, and --measurement-timeout (FlyRequest.measurement_timeout) wins over it."""
+    mission = _hop(tmp_path, "connection: {measurement_timeout: 3}\n")
+    by_key = fly_mission(FlyRequest(mission=mission, lockstep=True, quiet=True, log_dir=str(tmp_path),
+                                    telemetry_timeout=1.0, sim_args=_drop(ODOMETRY_ID, 0.0)))
+    assert by_key.exit_code == EXIT_ABORTED
+    assert by_key.error.startswith("no complete measurement in 3.0 s since the autopilot answered"), by_key.error
+    by_flag = fly_mission(FlyRequest(mission=mission, lockstep=True, quiet=True, log_dir=str(tmp_path),
+                                     telemetry_timeout=1.0, measurement_timeout=1.5,
+                                     sim_args=_drop(ODOMETRY_ID, 0.0)))
+    assert by_flag.error.startswith("no complete measurement in 1.5 s since the autopilot answered"), by_flag.error
+    assert ev.ARMED not in _texts(by_flag)
+
+
+@pytest.mark.parametrize(("value", "expected"), [("0", "a positive time (s)"), ("-2", "a positive time (s)"),
+                                                 (".nan", "a finite number")])
+def test_a_measurement_timeout_that_is_not_a_positive_time_is_refused_with_its_line(tmp_path, value, expected):
+    path = _hop(tmp_path, f"connection:\n  lockstep: true\n  measurement_timeout: {value}\n")
+    with pytest.raises(MissionError) as err:
+        load_mission(path)
+    text = str(err.value)
+    assert "rt_hop.yaml:18: connection.measurement_timeout" in text, text
+    assert f"expected {expected}" in text, text
+
+
+def test_the_measurement_timeout_flag_refuses_a_time_that_is_not_positive(capsys):
+    from spgc_drone.cli import main
+
+    assert main(["fly", str(HOVER), "--measurement-timeout", "0"]) == 2
+    assert "--measurement-timeout: expected a positive number of seconds, found 0.0" in capsys.readouterr().err
 
 
 def _after_last_odometry(out) -> tuple[list[str], int]:

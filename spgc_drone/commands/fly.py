@@ -50,6 +50,11 @@ def register(subparsers) -> None:
                    help="end the flight after S wall seconds without telemetry once it has started (default: "
                         "the mission's connection.telemetry_timeout, else 10 in lockstep, 2 in real time, 5 with "
                         "--connect); the first telemetry may take up to max(S, 60) s, the autopilot's start-up")
+    p.add_argument("--measurement-timeout", type=float, default=None, metavar="S",
+                   help="end the flight before arming when no complete measurement (HIGHRES_IMU, ODOMETRY and "
+                        "ACTUATOR_OUTPUT_STATUS) came S wall seconds after the autopilot's first frame (default: "
+                        "the mission's connection.measurement_timeout, else 10; at least the telemetry timeout), "
+                        "e.g. longer for an estimator that takes a while to align")
     p.add_argument("--max-flight-time", type=float, default=None, metavar="S",
                    help="land along the certified path after S s of sim time since the offboard switch "
                         "(default: the mission's max_flight_time, else 2 x the whole flight + 30 s)")
@@ -86,7 +91,8 @@ def _exclusive(args) -> str | None:
 def fly(args) -> int:
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
-    for flag, value in (("--telemetry-timeout", args.telemetry_timeout), ("--max-flight-time", args.max_flight_time)):
+    for flag, value in (("--telemetry-timeout", args.telemetry_timeout), ("--max-flight-time", args.max_flight_time),
+                        ("--measurement-timeout", args.measurement_timeout)):
         if value is not None and not (math.isfinite(value) and value > 0):
             print(f"spgc fly: {flag}: expected a positive number of seconds, found {value}", file=sys.stderr)
             return 2
@@ -119,6 +125,7 @@ def fly(args) -> int:
                      preset=args.preset, log_dir=args.log_dir, safety_response=args.safety_response,
                      quiet=args.quiet, inprocess=args.inprocess, margin_threshold=args.margin_threshold,
                      controller=args.controller, telemetry_timeout=args.telemetry_timeout,
+                     measurement_timeout=args.measurement_timeout,
                      max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority,
                      realtime_policy=not args.nice_only, control_rate_hz=args.control_rate)
     outcome = fly_mission(req)

@@ -23,6 +23,7 @@ from spgc_drone.companion.flight import FlightOptions, FlightResult, FlightRunne
 from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 from spgc_drone.companion.launcher import SimProcess, start_sim
 from spgc_drone.companion.link import LinkError, MavlinkLink
+from spgc_drone.companion.measurewatch import FIRST_MEASUREMENT_TIMEOUT
 from spgc_drone.companion.priority import Priority, flight_priority
 from spgc_drone.companion.streamrate import control_rate
 from spgc_drone.control.config import ControllerConfig, ControlMode, controller_preset
@@ -76,6 +77,7 @@ class FlyRequest:
     quiet: bool = False
     inprocess: bool = False
     telemetry_timeout: float | None = None  # None: connection.telemetry_timeout, else a default per link
+    measurement_timeout: float | None = None  # None: connection.measurement_timeout, else 10 s
     control_rate_hz: float | None = None  # real time and --connect: None: connection.control_rate_hz, else 250
     max_flight_time: float | None = None  # None: the mission's max_flight_time, else 2 x the plan + 30 s
     startup_timeout: float = STARTUP_TIMEOUT
@@ -337,7 +339,9 @@ def _options(req: FlyRequest, f: _Flight) -> None:
                               ground_z=ground_z, capture_time=CAPTURE_TIME, hold_time=mission.duration_hold,
                               safety_response=SafetyResponse(req.safety_response), truth_rate_hz=rate,
                               margin_threshold=req.margin_threshold, telemetry_timeout=timeout,
-                              connect_timeout=max(req.startup_timeout, timeout), max_flight_time=max_flight_time)
+                              connect_timeout=max(req.startup_timeout, timeout), max_flight_time=max_flight_time,
+                              measurement_timeout=(req.measurement_timeout or mission.connection.measurement_timeout
+                                                   or FIRST_MEASUREMENT_TIMEOUT))
 
 
 def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:

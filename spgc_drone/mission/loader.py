@@ -328,7 +328,7 @@ def _planner(doc: _Document, world: World | None, kind: MissionKind) -> PlannerS
 
 
 def _times(doc: _Document, connection: Connection) -> tuple[float, float | None]:
-    """duration_hold, max_flight_time (None: the default) and a positive connection.telemetry_timeout."""
+    """duration_hold, max_flight_time (None: the default) and positive connection timeouts."""
     src, hold_node, cap_node = doc.src, doc.get("duration_hold"), doc.get("max_flight_time")
     hold = as_float(hold_node, src, "duration_hold") if hold_node else 2.0
     if not 0 <= hold <= MAX_HOLD_S:
@@ -336,10 +336,10 @@ def _times(doc: _Document, connection: Connection) -> tuple[float, float | None]
     cap = as_float(cap_node, src, "max_flight_time") if cap_node else None
     if cap is not None and not (math.isfinite(cap) and cap > 0):
         fail(src, cap_node, "max_flight_time", "a positive time (s)", str(cap))
-    tmo = connection.telemetry_timeout
-    if tmo is not None and not (math.isfinite(tmo) and tmo > 0):
-        fail(src, child(doc.get("connection"), "telemetry_timeout"), "connection.telemetry_timeout",
-             "a positive time (s)", str(tmo))
+    for key in ("telemetry_timeout", "measurement_timeout"):
+        tmo = getattr(connection, key)
+        if tmo is not None and not (math.isfinite(tmo) and tmo > 0):
+            fail(src, child(doc.get("connection"), key), f"connection.{key}", "a positive time (s)", str(tmo))
     return hold, cap
 
 

@@ -38,6 +38,7 @@ class Connection:
     url: str | None = None
     lockstep: bool | None = None
     telemetry_timeout: float | None = None  # wall s without telemetry before the flight ends (None: per link)
+    measurement_timeout: float | None = None  # wall s from the first frame to the first measurement (None: 10)
     control_rate_hz: float | None = None  # real time and a url: the law's rate, asked of the autopilot (None: 250)
 
 
