@@ -184,6 +184,8 @@ class FlightRunner:
         self.flown_used = 0
         self.step_seconds = 0.0  # time spent handling samples (control, commands, logging), for the benchmark
         self._truth_buf: list = []
+        self._declared = False  # the flown phases' topics declared to the recorder (before arming)
+        self._truth_declared = False
         self._last_truth_t = -math.inf
         self._last_progress = -1e9
         self._interrupt_reason = ""
@@ -413,6 +415,8 @@ class FlightRunner:
         self.after.release()  # the setpoint is out: the simulator steps while the step's bookkeeping runs
         if self.phase in SPGC_PHASES:
             self._log_sample(meas, ref, tube, step)
+        elif not self._declared and self.rec is not None:
+            self._declare_topics(meas, ref, step)
         if self._sampled is not None and self._t0 is not None:
             self._sampled.prefetch(self.sigma() + 1.0 / self.opt.rate_hz)  # the next step's grid block
 
@@ -430,23 +434,38 @@ class FlightRunner:
         e = [meas.p[i] - ref.p[i] for i in range(3)]
         eps_lo, eps_hi = (self.eps_lo, self.eps_hi) if ref.bound is None else (ref.bound[0], ref.bound[1])
         if rec is not None:
-            samples: list[tuple[str, tuple[str, ...], tuple]] = [(*self._REFERENCE, (ref.p, ref.v, ref.a, ref.j))]
-            if tube is not None:
-                samples.append((*self._TUBE, (tube[0], tube[1])))
-            if step is not None and not hasattr(step, "attitude"):  # a registry baseline: its error only
-                samples.append((*self._BASELINE, (step.position.e1, eps_lo, eps_hi, bool(step.position.violation))))
-            elif step is not None:
-                o = step.position
-                samples.append((*self._POSITION, (o.e1, o.e2, o.P, o.z, o.z_dot, step.u_applied, o.du, step.x2dot_0,
-                                                  step.u_0, eps_lo, eps_hi, bool(o.violation), o.margin)))
-                a = step.attitude
-                samples.append((*self._ATTITUDE, (step.q_des, meas.gyro, a.alpha_des, a.alpha_f, a.tau,
-                                                  step.thrust)))
-            rec.signals(self.t, *samples)
+            rec.signals(self.t, *self._samples(meas, ref, tube, step, eps_lo, eps_hi))
             if self.samples % 20 == 0:
                 rec.pose(self.t, meas.p, meas.q)
         pairs = self._eps_pairs if ref.bound is None else tuple(zip(eps_lo, eps_hi, strict=True))
         self._check_margin(e, pairs)
+
+    def _samples(self, meas, ref, tube, step, eps_lo, eps_hi) -> list[tuple[str, tuple[str, ...], tuple]]:
+        """A sample's topics, (topic, field names, values) each, in the order written."""
+        samples: list[tuple[str, tuple[str, ...], tuple]] = [(*self._REFERENCE, (ref.p, ref.v, ref.a, ref.j))]
+        if tube is not None:
+            samples.append((*self._TUBE, (tube[0], tube[1])))
+        if step is not None and not hasattr(step, "attitude"):  # a registry baseline: its error only
+            samples.append((*self._BASELINE, (step.position.e1, eps_lo, eps_hi, bool(step.position.violation))))
+        elif step is not None:
+            o = step.position
+            samples.append((*self._POSITION, (o.e1, o.e2, o.P, o.z, o.z_dot, step.u_applied, o.du, step.x2dot_0,
+                                              step.u_0, eps_lo, eps_hi, bool(o.violation), o.margin)))
+            a = step.attitude
+            samples.append((*self._ATTITUDE, (step.q_des, meas.gyro, a.alpha_des, a.alpha_f, a.tau, step.thrust)))
+        return samples
+
+    def _declare_topics(self, meas, ref, step) -> None:
+        """Compile the encoders of the topics a flown phase writes from this pre-flight sample (the same code
+        path, the same value types), so that no flown sample pays for it (a real-time loop would skip the
+        next one); the tube's from the plan's first tube sample. Writes nothing."""
+        self._declared = True
+        fp = self.flight_plan
+        lo, hi = fp.tube(np.array([fp.tracking_start]))
+        tube = (np.asarray(lo).tolist()[0], np.asarray(hi).tolist()[0])  # as SampledTimeline.tube_at gives it
+        for topic, names, values in self._samples(meas, ref, tube, step, self.eps_lo, self.eps_hi):
+            self.rec.declare(topic, names, values)
+        self.rec.declare_pose()
 
     def _check_margin(self, e, eps_pairs) -> None:
         """Safety events: a violation of the bound in force, or a margin under the threshold (a predicted one)."""
@@ -504,6 +523,9 @@ class FlightRunner:
         if tr is None or tr.t <= self._last_truth_t:
             return  # each truth sample once, in time order
         self._last_truth_t = tr.t
+        if not self._truth_buf and self.rec is not None and not self._truth_declared:
+            self._truth_declared = True  # the first sample, long before arming: its encoder compiled now
+            self.rec.declare("/truth", self._TRUTH, (tr.p, tr.v, tr.q, tr.w, math.inf, False))
         self._truth_buf.append(tr)
         if len(self._truth_buf) >= 200:
             self._flush_truth()

@@ -300,10 +300,36 @@ class Recorder:
             _count_mismatch(topic, names, values)
         self.signal(topic, t, **dict(zip(names, values, strict=True)))
         if topic not in self._values:
-            channel, _ = self._signals[topic]
-            layout = self._layouts[topic]
-            if tuple(names) == tuple(f.name for f in layout.fields):
-                self._values[topic] = (channel, layout.values_encoder(channel, self._firsts[topic]), tuple(names))
+            self._register_values(topic, names)
+
+    def _register_values(self, topic: str, names: tuple[str, ...]) -> None:
+        channel, _ = self._signals[topic]
+        layout = self._layouts[topic]
+        if tuple(names) == tuple(f.name for f in layout.fields):
+            self._values[topic] = (channel, layout.values_encoder(channel, self._firsts[topic]), tuple(names))
+
+    def declare(self, topic: str, names: tuple[str, ...], values: Sequence[Any]) -> None:
+        """Fix a signal topic's layout and compile its encoders from an example sample (the names and values
+        ``signals`` will be given), writing nothing: what the topic's first sample would do, done before it
+        (compiling takes milliseconds, which a real-time loop must not spend mid-flight). A topic already
+        known is left as it is; its samples are then written exactly as without the declaration."""
+        if len(names) != len(values):
+            _count_mismatch(topic, names, values)
+        with self._lock:
+            if topic in self._signals:
+                return
+            self._new_signal(topic, dict(zip(names, values, strict=True)))
+            self._register_values(topic, tuple(names))
+
+    def declare_pose(self) -> None:
+        """Register /vehicle/pose and /tf and check the pose's wire encoder now, writing nothing: the first
+        ``pose`` then costs what every later one does."""
+        _pose_wire_agrees()
+        with self._lock:
+            for topic, cls in ((TOPIC_POSE, PoseInFrame), (TOPIC_TF, FrameTransforms)):
+                if topic not in self._channels:
+                    name, fds = foxglove_schema(cls)
+                    self._new_channel(topic, name, fds, {})
 
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
         """Raw MAVLink frames received ("in") or sent ("out") by the companion: one frame, or the accepted frames
