@@ -92,3 +92,27 @@ def test_a_prefetched_grid_block_is_a_lookup_with_the_same_numbers():
     assert counted.calls == calls  # a lookup: the block was filled by prefetch
     want = plain.at(t), plain.tube_at(t)
     assert got == want and all(np.isfinite(want[0][0]))
+
+
+def test_a_prefetch_skipped_inside_the_ready_span_never_leaves_a_block_unfilled():
+    """prefetch returns at once inside the span its last fill made ready: every time in that span must find
+    its reference and tube blocks filled (walked here step by step across block and tube-window edges)."""
+    from spgc_drone.companion.timeline import SampledTimeline
+    from spgc_drone.mission import load_mission
+    from spgc_drone.planning import plan_mission
+    from spgc_drone.planning.whole_flight import plan_flight
+
+    mission = load_mission(Path(__file__).resolve().parents[1] / "missions" / "hover.yaml")
+    fp = plan_flight(plan_mission(mission), ground_z=0.0, hold_time=mission.duration_hold)
+    for rate, step in ((1000.0, 1e-3), (250.0, 1.3e-3)):  # on the grid, and off it (a jittered stream)
+        timeline = SampledTimeline(fp.reference, rate, fp.tube, fp.tracking_start, fp.tracking_end, block_s=0.05)
+        t, skipped = -0.01, 0
+        while t < fp.duration + 1.5:
+            skipped += timeline._ready_lo <= t < timeline._ready_hi  # the quick return
+            timeline.prefetch(t)
+            assert timeline.index(t) // timeline._block in timeline._blocks, t
+            if timeline.tube_start - 0.5 / rate <= t <= timeline.tube_end + 0.5 / rate:
+                k = min(max(round((t - timeline.tube_start) * rate), 0), timeline._n_tube - 1)
+                assert k // timeline._block in timeline._tube_blocks, t
+            t += step
+        assert skipped > 0.8 * (fp.duration / step)  # most calls are the quick return

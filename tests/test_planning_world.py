@@ -115,3 +115,36 @@ def test_two_dimensional_world():
     )
     d = w.signed_distance(np.array([[2.0, 1.0], [0.5, 2.5], [2.0, 2.0]]))
     np.testing.assert_allclose(d, [0.5, 0.5, -0.5])
+
+
+FOREST = random_world(3, [0.0, 0.0, -6.0], [20.0, 20.0, 0.0], n_cylinders=10, n_boxes=10, n_spheres=6)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(1e-4, 3.0), st.integers(2, 250), st.sampled_from([FOREST, W]))
+def test_the_local_signed_distance_is_the_signed_distance_bit_for_bit(seed, spread, n, world):
+    """A cluster of points (a flight's consecutive samples, some inside obstacles or outside the world box):
+    leaving out the obstacles the Lipschitz bound proves never nearest changes no distance, not even a bit,
+    so a collision (a negative distance) is never missed."""
+    rng = np.random.default_rng(seed)
+    centre = rng.uniform([-1.0, -1.0, -7.0], [21.0, 21.0, 1.0])
+    walk = np.cumsum(rng.normal(0.0, spread / np.sqrt(n), (n, 3)), axis=0)
+    pts = centre + walk
+    want = world.signed_distance(pts)
+    got = world.signed_distance_local(pts)
+    assert got.tobytes() == want.tobytes()
+
+
+def test_the_local_signed_distance_leaves_out_far_obstacles_and_finds_contacts():
+    """Near one obstacle of the forest, most are left out (the point of it), and a path into an obstacle
+    still reads negative inside it, exactly where signed_distance does."""
+    box = next(o for o in FOREST.obstacles if isinstance(o, Box))
+    centre = (box.lo + box.hi) / 2
+    pts = centre + np.linspace(-1.0, 0.0, 50)[:, None] * np.array([box.hi[0] - box.lo[0] + 1.0, 0.0, 0.0])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    at_c = FOREST._point_sdf(((lo + hi) / 2)[None])[0]
+    kept = at_c[:-1] <= at_c.min() + np.linalg.norm(hi - lo) + 1e-6
+    assert kept.sum() < len(FOREST.obstacles) / 2
+    d = FOREST.signed_distance_local(pts)
+    assert (d < 0).any() and (d > 0).any()
+    assert np.array_equal(d, FOREST.signed_distance(pts))

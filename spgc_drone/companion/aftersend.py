@@ -52,6 +52,9 @@ class HeldRecorder:
         self.rec = rec
         self.after = after
         self._mavlink = rec.mavlink  # bound once: a step queues two or more frames
+        # A queued frame runs after the setpoint: written at once (the recorder would hold a received one
+        # until its next write, which is where it goes anyway).
+        self._released_frame = getattr(rec, "write_frame", rec.mavlink)
 
     def signal(self, topic: str, t: float, **fields: Any) -> None:
         self.after.call(self._signal, topic, t, fields)
@@ -62,7 +65,7 @@ class HeldRecorder:
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
         after = self.after
         if after.held:  # AfterSetpoint.call inlined: this runs for every frame
-            after._queue.append((self._mavlink, (t, direction, raw)))
+            after._queue.append((self._released_frame, (t, direction, raw)))
         else:
             self._mavlink(t, direction, raw)
 

@@ -536,7 +536,10 @@ class FlightRunner:
             return
         P = np.array([tr.p for tr in self._truth_buf])
         if self.world is not None:
-            dist = self.world.signed_distance(P) - self.mission.d_q
+            # 200 consecutive samples lie close together: the obstacles that can be nearest only (the same
+            # numbers, see World.signed_distance_local; any other world object, its own signed_distance).
+            local = getattr(self.world, "signed_distance_local", self.world.signed_distance)
+            dist = local(P) - self.mission.d_q
         else:
             dist = np.full(len(P), math.inf)
         buf = self._truth_buf

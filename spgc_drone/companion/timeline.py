@@ -11,6 +11,8 @@ what the certificate proves free) and, with r = 1 - S or S for the 7th-order smo
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 SMOOTHSTEP7 = np.array([35.0, -84.0, 70.0, -20.0])  # S(x) = 35x^4 - 84x^5 + 70x^6 - 20x^7
@@ -76,6 +78,7 @@ class SampledTimeline:
         self.tube_end = reference.duration if tube_end is None else float(tube_end)
         self._n_tube = int((self.tube_end - self.tube_start) * self.rate) + 1
         self._tube_blocks: dict[int, tuple[list, list]] = {}
+        self._ready_lo, self._ready_hi = 0.0, 0.0  # prefetch: times whose blocks are filled (none yet)
         self.at(0.0)
 
     @property
@@ -118,8 +121,27 @@ class SampledTimeline:
     def prefetch(self, t: float) -> None:
         """Fill the grid blocks that hold reference time t, if not yet filled: called once a setpoint is out, so
         the step that reaches a new block finds a lookup there, not a block's evaluation before its command.
-        The blocks are the ones ``at`` and ``tube_at`` would fill (the same times, the same numbers)."""
-        self._rows(self.index(t) // self._block)
-        if self._tube is not None and self.tube_start - 0.5 / self.rate <= t <= self.tube_end + 0.5 / self.rate:
-            k = min(max(int(round((t - self.tube_start) * self.rate)), 0), self._n_tube - 1)
-            self._tube_rows(k // self._block)
+        The blocks are the ones ``at`` and ``tube_at`` would fill (the same times, the same numbers). A call
+        inside the span the last one made ready (``ready``) is two comparisons: a step's call, but a block's
+        work."""
+        if self._ready_lo <= t < self._ready_hi:
+            return
+        rate, block = self.rate, self._block
+        b = self.index(t) // block
+        self._rows(b)
+        # Times whose grid index is surely in block b (index = round(t * rate)): its first to its last point.
+        lo = -math.inf if b == 0 else b * block / rate
+        hi = math.inf if (b + 1) * block >= self._n else ((b + 1) * block - 1) / rate
+        if self._tube is not None:
+            start, end, half = self.tube_start, self.tube_end, 0.5 / rate
+            if start - half <= t <= end + half:
+                k = min(max(int(round((t - start) * rate)), 0), self._n_tube - 1) // block
+                self._tube_rows(k)
+                lo = max(lo, -math.inf if k == 0 else start + k * block / rate)
+                hi = min(hi, math.inf if (k + 1) * block >= self._n_tube else start + ((k + 1) * block - 1) / rate)
+                lo, hi = max(lo, start - half), min(hi, end + half)  # the window's edges close the span too
+            elif t < start - half:
+                hi = min(hi, start - half)
+            else:
+                lo = max(lo, end + half + 1e-9)
+        self._ready_lo, self._ready_hi = lo, hi

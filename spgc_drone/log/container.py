@@ -17,7 +17,6 @@ per simulated second).
 
 from __future__ import annotations
 
-import array
 import operator
 import struct
 import zlib
@@ -50,6 +49,7 @@ MESSAGE_HEADER_FORMAT = "<BQHIQQ"  # opcode, record length, channel, sequence, l
 MESSAGE_HEADER = struct.Struct(MESSAGE_HEADER_FORMAT)
 MESSAGE_HEADER_SIZE = MESSAGE_HEADER.size  # 31 bytes; the payload follows
 MESSAGE_FIXED = 22  # record-content bytes before the payload (channel 2 + sequence 4 + two times 8)
+_CHANNEL = struct.Struct("<H")  # a record's channel: at byte 9
 _TIMES_AT = struct.Struct("<IQQ")  # sequence, log_time, publish_time: at byte 11 of a message record
 
 
@@ -63,6 +63,21 @@ def message_record(channel_id: int, log_time: int, data: bytes, publish_time: in
             f"unsigned 64-bit ns, so sim time must be >= 0"
         ) from None
     return header + data
+
+
+_TIME_AT = np.arange(15, 23)  # a record's log_time bytes: after opcode 1, length 8, channel 2, sequence 4
+_CHANNEL_AT = np.arange(9, 11)
+
+
+def _record_columns(records: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(log times uint64, channels int64, sizes int64) of Message records, read from their headers."""
+    sizes = np.fromiter(map(len, records), dtype=np.int64, count=len(records))
+    starts = np.zeros(len(records), dtype=np.int64)
+    np.cumsum(sizes[:-1], out=starts[1:])
+    flat = np.frombuffer(b"".join(records), dtype=np.uint8)
+    times = flat[starts[:, None] + _TIME_AT].view("<u8").reshape(-1).astype(np.uint64)
+    chans = flat[starts[:, None] + _CHANNEL_AT].view("<u2").reshape(-1).astype(np.int64)
+    return times, chans, sizes
 
 
 def _pick(items: list[bytes], index: np.ndarray) -> tuple[bytes, ...]:
@@ -119,12 +134,10 @@ class FastMcapWriter:
         self._reset_messages()
 
     def _reset_messages(self) -> None:
-        # the open chunk's messages in arrival order, one entry per message in each: the record (header and
-        # payload), its log time and channel; see _finalize_chunk
+        # the open chunk's messages in arrival order, each its whole record (header and payload): the log time
+        # and channel of each are read back from the records' headers per chunk (see _record_columns), so a
+        # message costs one append here
         self._records: list[bytes] = []
-        self._times = array.array("Q")  # typed: numpy reads them without a per-item conversion
-        self._chans = array.array("H")
-        self._sizes = array.array("Q")  # record sizes: kept as they come (measuring them per chunk cost more)
         self._chunk_bytes = 0
 
     def _write(self, data: bytes) -> None:
@@ -208,15 +221,27 @@ class FastMcapWriter:
             self._lag = min(self._now - log_time, self._max_lag)
         self._append(channel_id, log_time, record)
 
+    def add_records(self, log_time: int, records: list[bytes]) -> None:
+        """Whole Message records of one ``log_time`` (a step's topics, on registered channels): the file is
+        what ``add_record`` of each in turn writes, with the ordering and size checks done once for the step
+        (record by record where one is late or the chunk fills)."""
+        size = sum(map(len, records))
+        if log_time < self._floor or self._chunk_bytes + size > self._limit:
+            for record in records:
+                self.add_record(_CHANNEL.unpack_from(record, 9)[0], log_time, record)
+            return
+        if log_time >= self._now:
+            self._now = log_time
+        elif self._now - log_time > self._lag:
+            self._lag = min(self._now - log_time, self._max_lag)
+        self._records += records
+        self._chunk_bytes += size
+
     def _append(self, channel_id: int, log_time: int, record: bytes) -> None:
         if channel_id not in self._channels:
             raise ValueError(f"message on unregistered channel {channel_id}")
-        n = len(record)
         self._records.append(record)
-        self._times.append(log_time)
-        self._chans.append(channel_id)
-        self._sizes.append(n)
-        self._chunk_bytes += n
+        self._chunk_bytes += len(record)
         if self._chunk_bytes > self._limit:
             self._finalize_chunk(self._now - self._lag)
 
@@ -260,7 +285,7 @@ class FastMcapWriter:
 
     @property
     def message_count(self) -> int:
-        return self._message_count + len(self._times)
+        return self._message_count + len(self._records)
 
     @property
     def last_time(self) -> int:
@@ -274,9 +299,10 @@ class FastMcapWriter:
         the next chunk, so the file is in log-time order from start to end even when a source logs a
         buffered batch of past samples (the window is the largest lateness seen, up to ``max_lag``).
         """
-        if not self._times:
+        if not self._records:
             return  # schemas/channels registered but no message yet stay for the next chunk
-        times = np.frombuffer(self._times, dtype=np.uint64).copy()
+        records = self._records
+        times, chans, sizes = _record_columns(records)
         ordered = bool(np.all(times[1:] >= times[:-1])) if times.size > 1 else True
         order = None if ordered else np.argsort(times, kind="stable")
         sorted_times = times if order is None else times[order]
@@ -284,9 +310,6 @@ class FastMcapWriter:
         k = n_all if cut is None else int(np.searchsorted(sorted_times, np.uint64(max(cut, 0)), side="right"))
         if k == 0:
             return
-        chans = np.frombuffer(self._chans, dtype=np.uint16).astype(np.int64)
-        records = self._records
-        sizes = np.frombuffer(self._sizes, dtype=np.uint64).astype(np.int64)
         if order is None and k == n_all:
             emit = None
             body = b"".join(records)
@@ -364,9 +387,6 @@ class FastMcapWriter:
         else:  # the messages inside the reorder window start the next chunk
             keep = order[k:] if order is not None else np.arange(k, n_all)
             self._records = list(_pick(records, keep))
-            self._times = array.array("Q", sorted_times[k:].astype(np.uint64).tobytes())
-            self._chans = array.array("H", chans[keep].astype(np.uint16).tobytes())
-            self._sizes = array.array("Q", sizes[keep].astype(np.uint64).tobytes())
             self._chunk_bytes = int(sizes[keep].sum())
         self._limit = self._chunk_size + self._chunk_bytes
 
@@ -374,7 +394,7 @@ class FastMcapWriter:
         """Write the last chunk, DataEnd, the summary section and the footer. Idempotent."""
         if self._finished:
             return
-        if self._parts and not self._times:
+        if self._parts and not self._records:
             # schemas or channels registered after the last message: they must still be in the data section
             self._write(b"".join(self._parts))
             self._reset_chunk()

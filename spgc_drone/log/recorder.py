@@ -250,18 +250,21 @@ class Recorder:
                     self._write_held()
                 if ns >= self._next_periodic_ns:
                     self._periodic(ns)
-                add = self._writer.add_record
-                for topic, names, values in samples:
-                    channel, record, _ = known[topic]
-                    self._seq += 1
-                    try:
-                        data = record(self._seq, ns, t, *values)
-                    except TypeError:
-                        if len(values) == len(names):
-                            raise
-                        self._seq -= 1
-                        _count_mismatch(topic, names, values)
-                    add(channel, ns, data)
+                records: list[bytes] = []
+                try:
+                    for topic, names, values in samples:
+                        record = known[topic][1]
+                        self._seq += 1
+                        try:
+                            records.append(record(self._seq, ns, t, *values))
+                        except TypeError:
+                            if len(values) == len(names):
+                                raise
+                            self._seq -= 1
+                            _count_mismatch(topic, names, values)
+                finally:  # what came before a bad sample is written, as one call per topic would
+                    if records:
+                        self._writer.add_records(ns, records)
                 return
         for topic, names, values in samples:  # a topic's first sample, or other names: one at a time
             self._signal_values(topic, t, names, values)
@@ -350,6 +353,21 @@ class Recorder:
             if self._held:
                 self._write_held()
             self._write_frame(topic, direction, ns, t, raw)
+
+    def write_frame(self, t: float, direction: str, raw: bytes) -> None:
+        """``mavlink`` for a caller that writes once its setpoint is out (the held recorder's release): a
+        received frame is written now instead of held for the next message, which is where ``mavlink`` would
+        have written it, so the file is the same."""
+        topic = TOPIC_MAVLINK.get(direction)
+        if topic is None:
+            raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")
+        ns = round(t * 1e9)
+        if ns < 0:
+            _negative(t)
+        with self._lock:
+            if self._held:
+                self._write_held()
+            self._write_frame(topic, direction, ns + self._epoch, t, raw)
 
     def _write_held(self) -> None:
         held, self._held = self._held, []

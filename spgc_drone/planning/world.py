@@ -14,6 +14,7 @@ from functools import cached_property
 import numpy as np
 
 WALL = -1  # obstacle index reported when the nearest surface is a world-box wall (floor/ceiling included)
+_LIPSCHITZ_SLACK = 1e-6  # m: signed_distance_local's bound, widened past any rounding of distances ~1e3 m
 
 
 def _vec(x, name: str, dim: int | None = None) -> np.ndarray:
@@ -168,15 +169,21 @@ class World:
         hi = np.array([o.aabb()[1] for o in self.obstacles]).reshape(-1, m)
         return lo, hi
 
-    def _box_distances(self, qlo: np.ndarray, qhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _box_distances(self, qlo: np.ndarray, qhi: np.ndarray,
+                       keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances from query boxes (N, m) to every obstacle, (N, n_obs), and to the walls, (N,).
 
         Exact Euclidean distance when disjoint; when overlapping, minus the smallest overlap depth (an
-        indication of how much, used only in messages). Points are boxes with lo == hi.
+        indication of how much, used only in messages). Points are boxes with lo == hi. ``keep`` (n_obs,
+        bool): only those obstacles' columns are computed (the same numbers), the others are +inf.
         """
         n = qlo.shape[0]
-        out = np.empty((n, len(self.obstacles)))
-        g = self._groups
+        if keep is None:
+            out = np.empty((n, len(self.obstacles)))
+            g = self._groups
+        else:
+            out = np.full((n, len(self.obstacles)), np.inf)
+            g = {kind: tuple(a[keep[group[0]]] for a in group) for kind, group in self._groups.items()}
         ib, blo, bhi = g["box"]
         if ib.size:
             # per-axis gap between intervals; positive = separated along that axis
@@ -204,7 +211,10 @@ class World:
         """
         qlo = np.atleast_2d(np.asarray(qlo, float))
         qhi = np.atleast_2d(np.asarray(qhi, float))
-        per, walls = self._box_distances(qlo, qhi)
+        return self._nearest_of(*self._box_distances(qlo, qhi))
+
+    @staticmethod
+    def _nearest_of(per: np.ndarray, walls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if per.shape[1] == 0:
             return walls, np.full(walls.shape, WALL)
         j = per.argmin(axis=1)
@@ -212,10 +222,11 @@ class World:
         use_wall = walls < d
         return np.where(use_wall, walls, d), np.where(use_wall, WALL, j)
 
-    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distance (N,) from points (N, m) to the nearest obstacle surface or wall, and its index."""
+    def nearest(self, points: np.ndarray, keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (N,) from points (N, m) to the nearest obstacle surface or wall, and its index
+        (``keep``: among those obstacles and the walls only, see ``_box_distances``)."""
         p = np.atleast_2d(np.asarray(points, float))
-        d, j = self.box_distance(p, p)
+        d, j = self._nearest_of(*self._box_distances(p, p, keep))
         # a point is a degenerate box; the box formula is exact outside, the SDF is needed inside
         inside = d < 0
         if np.any(inside):
@@ -226,6 +237,24 @@ class World:
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Metres from each point (N, m) to the nearest obstacle surface or world wall; negative inside."""
         return self.nearest(points)[0]
+
+    def signed_distance_local(self, points: np.ndarray) -> np.ndarray:
+        """``signed_distance`` of points that lie close together (a flight's consecutive samples): the same
+        numbers, computed for the obstacles that can be nearest to one of them only.
+
+        Why that is exact: every distance here is an exact signed distance function, so 1-Lipschitz. The
+        points lie within h (half the diagonal of their bounding box) of its centre c; with D the least
+        distance from c to an obstacle or a wall, each point has one within D + h, and an obstacle o farther
+        than D + 2h from c is farther than D + h from every point: never the nearest, so leaving it out
+        changes no minimum (the slack covers the rounding of the bound). Walls are always kept."""
+        p = np.atleast_2d(np.asarray(points, float))
+        if p.shape[0] < 2 or not self.obstacles:
+            return self.signed_distance(p)
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        h = 0.5 * float(np.linalg.norm(hi - lo))
+        at_c = self._point_sdf((0.5 * (lo + hi))[None])[0]  # obstacles, then the walls
+        keep = at_c[:-1] <= float(at_c.min()) + 2.0 * h + _LIPSCHITZ_SLACK
+        return self.nearest(p, None if keep.all() else keep)[0]
 
     def _point_sdf(self, p: np.ndarray) -> np.ndarray:
         n = len(self.obstacles)
