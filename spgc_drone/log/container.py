@@ -69,15 +69,16 @@ _TIME_AT = np.arange(15, 23)  # a record's log_time bytes: after opcode 1, lengt
 _CHANNEL_AT = np.arange(9, 11)
 
 
-def _record_columns(records: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(log times uint64, channels int64, sizes int64) of Message records, read from their headers."""
-    sizes = np.fromiter(map(len, records), dtype=np.int64, count=len(records))
+def _record_columns(records: list[bytes]) -> tuple[bytes, np.ndarray, np.ndarray, np.ndarray]:
+    """(the records joined, their log times uint64, channels int64, sizes int64), read from their headers."""
+    sizes = np.array(list(map(len, records)), dtype=np.int64)  # a list first: np.fromiter on map is slower
     starts = np.zeros(len(records), dtype=np.int64)
     np.cumsum(sizes[:-1], out=starts[1:])
-    flat = np.frombuffer(b"".join(records), dtype=np.uint8)
+    joined = b"".join(records)
+    flat = np.frombuffer(joined, dtype=np.uint8)
     times = flat[starts[:, None] + _TIME_AT].view("<u8").reshape(-1).astype(np.uint64)
     chans = flat[starts[:, None] + _CHANNEL_AT].view("<u2").reshape(-1).astype(np.int64)
-    return times, chans, sizes
+    return joined, times, chans, sizes
 
 
 def _pick(items: list[bytes], index: np.ndarray) -> tuple[bytes, ...]:
@@ -302,7 +303,7 @@ class FastMcapWriter:
         if not self._records:
             return  # schemas/channels registered but no message yet stay for the next chunk
         records = self._records
-        times, chans, sizes = _record_columns(records)
+        joined, times, chans, sizes = _record_columns(records)
         ordered = bool(np.all(times[1:] >= times[:-1])) if times.size > 1 else True
         order = None if ordered else np.argsort(times, kind="stable")
         sorted_times = times if order is None else times[order]
@@ -312,7 +313,7 @@ class FastMcapWriter:
             return
         if order is None and k == n_all:
             emit = None
-            body = b"".join(records)
+            body = joined
         else:
             emit = np.arange(k) if order is None else order[:k]
             body = b"".join(_pick(records, emit))
