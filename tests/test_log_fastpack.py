@@ -174,8 +174,8 @@ def steps(draw):
 def _replay(run, batched: bool) -> bytes:
     rec, stream = _recorder()
     for t, frames, samples, series, event in run:
-        for raw in frames:
-            rec.mavlink(t, "in", raw)
+        for raw in frames:  # written at once (the held recorder's release) or held until the next write
+            (rec.write_frame if batched else rec.mavlink)(t, "in", raw)
         if batched:
             rec.signals(t, *samples)
         else:
@@ -199,8 +199,8 @@ def _replay(run, batched: bool) -> bytes:
 @settings(max_examples=60, deadline=None)
 @given(run=steps())
 def test_batched_signals_write_the_same_file_as_one_call_each(run):
-    """Recorder.signals and signal_series against signal: the same file, byte for byte (first samples,
-    other lengths, periodic re-publication and chunk cuts included)."""
+    """Recorder.signals, signal_series and write_frame against signal and mavlink: the same file, byte for
+    byte (first samples, other lengths, periodic re-publication and chunk cuts included)."""
     assert _replay(run, True) == _replay(run, False)
 
 

@@ -238,6 +238,21 @@ class FastMcapWriter:
         self._records += records
         self._chunk_bytes += size
 
+    def add_series(self, log_times: list[int], records: list[bytes]) -> None:
+        """Whole Message records at ``log_times`` none later than the latest time added (a buffered batch of
+        past samples, on registered channels): the file is what ``add_record`` of each in turn writes, with the
+        ordering and size checks done once (record by record where one is late or newer, or the chunk fills)."""
+        size = sum(map(len, records))
+        oldest = min(log_times)
+        if oldest < self._floor or max(log_times) > self._now or self._chunk_bytes + size > self._limit:
+            for log_time, record in zip(log_times, records, strict=True):
+                self.add_record(_CHANNEL.unpack_from(record, 9)[0], log_time, record)
+            return
+        if self._now - oldest > self._lag:  # the largest lateness in the batch: its oldest record's
+            self._lag = min(self._now - oldest, self._max_lag)
+        self._records += records
+        self._chunk_bytes += size
+
     def _append(self, channel_id: int, log_time: int, record: bytes) -> None:
         if channel_id not in self._channels:
             raise ValueError(f"message on unregistered channel {channel_id}")

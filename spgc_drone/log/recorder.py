@@ -281,8 +281,10 @@ class Recorder:
                 channel, record, _ = entry
                 if self._held:
                     self._write_held()
-                add = self._writer.add_record
                 epoch = self._epoch
+                if self._series_at_once(ts, rows, record):
+                    return
+                add = self._writer.add_record
                 for t, values in zip(ts, rows, strict=True):
                     ns = round(t * 1e9)
                     if ns < 0:
@@ -295,6 +297,24 @@ class Recorder:
                 return
         for t, values in zip(ts, rows, strict=True):
             self._signal_values(topic, t, names, values)
+
+    def _series_at_once(self, ts: Sequence[float], rows: Sequence[Sequence[Any]], record: Any) -> bool:
+        """signal_series' samples packed and handed to the writer in one call, when no periodic write falls
+        among them (nor a negative time, nor a sample its encoder refuses): the same messages, the same
+        sequence numbers. False (nothing written) otherwise: the caller writes them one by one."""
+        epoch = self._epoch
+        log_times = [round(t * 1e9) + epoch for t in ts]
+        if min(log_times) < epoch or max(log_times) >= self._next_periodic_ns or len(rows) != len(ts):
+            return False
+        seq = self._seq
+        try:
+            records = [record(seq + k, ns, t, *values)
+                       for k, (ns, t, values) in enumerate(zip(log_times, ts, rows, strict=True), start=1)]
+        except Exception:  # the one-by-one path writes what comes before it and raises as signal does
+            return False
+        self._seq = seq + len(records)
+        self._writer.add_series(log_times, records)
+        return True
 
     def _signal_values(self, topic: str, t: float, names: tuple[str, ...], values: Sequence[Any]) -> None:
         """``signal`` of one sample given as names and values; registers the values encoder for the batch
