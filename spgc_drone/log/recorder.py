@@ -250,18 +250,21 @@ class Recorder:
                     self._write_held()
                 if ns >= self._next_periodic_ns:
                     self._periodic(ns)
-                add = self._writer.add_record
-                for topic, names, values in samples:
-                    channel, record, _ = known[topic]
-                    self._seq += 1
-                    try:
-                        data = record(self._seq, ns, t, *values)
-                    except TypeError:
-                        if len(values) == len(names):
-                            raise
-                        self._seq -= 1
-                        _count_mismatch(topic, names, values)
-                    add(channel, ns, data)
+                records: list[bytes] = []
+                try:
+                    for topic, names, values in samples:
+                        record = known[topic][1]
+                        self._seq += 1
+                        try:
+                            records.append(record(self._seq, ns, t, *values))
+                        except TypeError:
+                            if len(values) == len(names):
+                                raise
+                            self._seq -= 1
+                            _count_mismatch(topic, names, values)
+                finally:  # what came before a bad sample is written, as one call per topic would
+                    if records:
+                        self._writer.add_records(ns, records)
                 return
         for topic, names, values in samples:  # a topic's first sample, or other names: one at a time
             self._signal_values(topic, t, names, values)
@@ -278,8 +281,10 @@ class Recorder:
                 channel, record, _ = entry
                 if self._held:
                     self._write_held()
-                add = self._writer.add_record
                 epoch = self._epoch
+                if self._series_at_once(ts, rows, record):
+                    return
+                add = self._writer.add_record
                 for t, values in zip(ts, rows, strict=True):
                     ns = round(t * 1e9)
                     if ns < 0:
@@ -293,6 +298,24 @@ class Recorder:
         for t, values in zip(ts, rows, strict=True):
             self._signal_values(topic, t, names, values)
 
+    def _series_at_once(self, ts: Sequence[float], rows: Sequence[Sequence[Any]], record: Any) -> bool:
+        """signal_series' samples packed and handed to the writer in one call, when no periodic write falls
+        among them (nor a negative time, nor a sample its encoder refuses): the same messages, the same
+        sequence numbers. False (nothing written) otherwise: the caller writes them one by one."""
+        epoch = self._epoch
+        log_times = [round(t * 1e9) + epoch for t in ts]
+        if min(log_times) < epoch or max(log_times) >= self._next_periodic_ns or len(rows) != len(ts):
+            return False
+        seq = self._seq
+        try:
+            records = [record(seq + k, ns, t, *values)
+                       for k, (ns, t, values) in enumerate(zip(log_times, ts, rows, strict=True), start=1)]
+        except Exception:  # the one-by-one path writes what comes before it and raises as signal does
+            return False
+        self._seq = seq + len(records)
+        self._writer.add_series(log_times, records)
+        return True
+
     def _signal_values(self, topic: str, t: float, names: tuple[str, ...], values: Sequence[Any]) -> None:
         """``signal`` of one sample given as names and values; registers the values encoder for the batch
         paths (``signals``, ``signal_series``) once the topic's layout is known."""
@@ -300,10 +323,36 @@ class Recorder:
             _count_mismatch(topic, names, values)
         self.signal(topic, t, **dict(zip(names, values, strict=True)))
         if topic not in self._values:
-            channel, _ = self._signals[topic]
-            layout = self._layouts[topic]
-            if tuple(names) == tuple(f.name for f in layout.fields):
-                self._values[topic] = (channel, layout.values_encoder(channel, self._firsts[topic]), tuple(names))
+            self._register_values(topic, names)
+
+    def _register_values(self, topic: str, names: tuple[str, ...]) -> None:
+        channel, _ = self._signals[topic]
+        layout = self._layouts[topic]
+        if tuple(names) == tuple(f.name for f in layout.fields):
+            self._values[topic] = (channel, layout.values_encoder(channel, self._firsts[topic]), tuple(names))
+
+    def declare(self, topic: str, names: tuple[str, ...], values: Sequence[Any]) -> None:
+        """Fix a signal topic's layout and compile its encoders from an example sample (the names and values
+        ``signals`` will be given), writing nothing: what the topic's first sample would do, done before it
+        (compiling takes milliseconds, which a real-time loop must not spend mid-flight). A topic already
+        known is left as it is; its samples are then written exactly as without the declaration."""
+        if len(names) != len(values):
+            _count_mismatch(topic, names, values)
+        with self._lock:
+            if topic in self._signals:
+                return
+            self._new_signal(topic, dict(zip(names, values, strict=True)))
+            self._register_values(topic, tuple(names))
+
+    def declare_pose(self) -> None:
+        """Register /vehicle/pose and /tf and check the pose's wire encoder now, writing nothing: the first
+        ``pose`` then costs what every later one does."""
+        _pose_wire_agrees()
+        with self._lock:
+            for topic, cls in ((TOPIC_POSE, PoseInFrame), (TOPIC_TF, FrameTransforms)):
+                if topic not in self._channels:
+                    name, fds = foxglove_schema(cls)
+                    self._new_channel(topic, name, fds, {})
 
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
         """Raw MAVLink frames received ("in") or sent ("out") by the companion: one frame, or the accepted frames
@@ -324,6 +373,21 @@ class Recorder:
             if self._held:
                 self._write_held()
             self._write_frame(topic, direction, ns, t, raw)
+
+    def write_frame(self, t: float, direction: str, raw: bytes) -> None:
+        """``mavlink`` for a caller that writes once its setpoint is out (the held recorder's release): a
+        received frame is written now instead of held for the next message, which is where ``mavlink`` would
+        have written it, so the file is the same."""
+        topic = TOPIC_MAVLINK.get(direction)
+        if topic is None:
+            raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")
+        ns = round(t * 1e9)
+        if ns < 0:
+            _negative(t)
+        with self._lock:
+            if self._held:
+                self._write_held()
+            self._write_frame(topic, direction, ns + self._epoch, t, raw)
 
     def _write_held(self) -> None:
         held, self._held = self._held, []
