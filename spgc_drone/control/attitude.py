@@ -19,11 +19,10 @@ from spgc_drone.geometry import (
     lever,
     normalisation_scales,
     quadx_wrench,
-    quat_conj,
-    quat_mul,
     rot_to_quat,
     rot_to_quat_batch,
 )
+from spgc_drone.geometry.quaternion import quat_conj_mul
 
 
 def _cross(a: Sequence, b: Sequence) -> tuple:
@@ -47,17 +46,19 @@ def thrust_vector_to_attitude(
     ux, uy, uz = u[0], u[1], u[2]
     n = ops.sqrt(ux * ux + uy * uy + uz * uz)
     tiny = n < 1e-6
-    if ops.any(tiny):
+    if tiny is not False and ops.any(tiny):  # on floats a condition is a bool: no call to ask it
         ux, uy, uz, n = ops.where(tiny, 0.0, ux), ops.where(tiny, 0.0, uy), ops.where(tiny, -1.0, uz), \
             ops.where(tiny, 1.0, n)
     zb = (-ux / n, -uy / n, -uz / n)
     zero = 0.0 * n
     yb = _cross(zb, (ops.cos(yaw), ops.sin(yaw), zero))
-    flat = _dot(yb, yb) < 1e-12
-    if ops.any(flat):  # thrust axis horizontal along the heading: pick any orthogonal y
+    yy = _dot(yb, yb)
+    flat = yy < 1e-12
+    if flat is not False and ops.any(flat):  # thrust axis horizontal along the heading: pick any orthogonal y
         alt = _cross(zb, (zero, zero, zero + 1.0))
         yb = tuple(ops.where(flat, a, b) for a, b in zip(alt, yb, strict=True))
-    ny = ops.sqrt(_dot(yb, yb))
+        yy = _dot(yb, yb)
+    ny = ops.sqrt(yy)
     yb = (yb[0] / ny, yb[1] / ny, yb[2] / ny)
     xb = _cross(yb, zb)
     R = ((xb[0], yb[0], zb[0]), (xb[1], yb[1], zb[1]), (xb[2], yb[2], zb[2]))
@@ -149,13 +150,13 @@ class INDIAttitude:
             self._f.reset(x)
             self._w_prev = x[:3]
         dt = self.dt if dt is None else dt
-        f = self._f.update(x, dt)
+        w0, w1, w2, tau0_0, tau0_1, tau0_2 = self._f.update(x, dt)
         inv_dt = 1.0 / dt
         w_prev = self._w_prev
-        alpha_f = ((f[0] - w_prev[0]) * inv_dt, (f[1] - w_prev[1]) * inv_dt, (f[2] - w_prev[2]) * inv_dt)
-        self._w_prev = f[:3]
-        tau, alpha_des, err = indi_terms(quat_mul(quat_conj(q), q_des), gyro, omega_ff, f[3:], alpha_f, self.Kp,
-                                         self.Kd, self.J, self._tilt_limit)
+        alpha_f = ((w0 - w_prev[0]) * inv_dt, (w1 - w_prev[1]) * inv_dt, (w2 - w_prev[2]) * inv_dt)
+        self._w_prev = (w0, w1, w2)
+        tau, alpha_des, err = indi_terms(quat_conj_mul(q, q_des), gyro, omega_ff, (tau0_0, tau0_1, tau0_2), alpha_f,
+                                         self.Kp, self.Kd, self.J, self._tilt_limit)
         if self._lead is not None:
             tau = self._motor_lead(tau, first, dt)
         return AttitudeOutput(tau=tau, alpha_des=alpha_des, alpha_f=alpha_f, att_error=err)
@@ -189,7 +190,9 @@ def indi_terms(qe, gyro, omega_ff, tau0, alpha_f, Kp, Kd, J, tilt_limit, ops: El
     """
     s = ops.where(qe[0] >= 0, 2.0, -2.0)
     err = (s * qe[1], s * qe[2], s * qe[3])
-    alpha_des = [Kp[i] * err[i] + Kd[i] * (omega_ff[i] - gyro[i]) for i in range(3)]
+    # Written out per axis (roll, pitch, yaw): the 1 kHz loop's floats then need no loop.
+    alpha_des = [Kp[0] * err[0] + Kd[0] * (omega_ff[0] - gyro[0]), Kp[1] * err[1] + Kd[1] * (omega_ff[1] - gyro[1]),
+                 Kp[2] * err[2] + Kd[2] * (omega_ff[2] - gyro[2])]
     if tilt_limit is not None:
         for i in range(2):
             e = err[i]
@@ -199,7 +202,8 @@ def indi_terms(qe, gyro, omega_ff, tau0, alpha_f, Kp, Kd, J, tilt_limit, ops: El
             if ops.any(over):
                 limited = Kd[i] * (ops.where(e > 0, w_max, -w_max) + omega_ff[i] - gyro[i])
                 alpha_des[i] = ops.where(over, limited, alpha_des[i])
-    tau = tuple([tau0[i] + J[i] * (alpha_des[i] - alpha_f[i]) for i in range(3)])
+    tau = (tau0[0] + J[0] * (alpha_des[0] - alpha_f[0]), tau0[1] + J[1] * (alpha_des[1] - alpha_f[1]),
+           tau0[2] + J[2] * (alpha_des[2] - alpha_f[2]))
     return tau, tuple(alpha_des), err
 
 

@@ -106,9 +106,10 @@ class Butterworth2:
         if type(x) is not list:
             x = float_list(x)
         y, v, u = self.y, self._v, self._u
-        for i, (yi, vi, ui, xi) in enumerate(zip(y, v, u, x)):  # noqa: B905 - butterworth_step inline, in order
-            y[i] = p00 * yi + p01 * vi + c0 * ui + d0 * xi
-            v[i] = p10 * yi + p11 * vi + c1 * ui + d1 * xi
+        for i in range(self.channels):  # butterworth_step inline, in its order (indexing beats zip's tuples here)
+            yi, vi = y[i], v[i]
+            y[i] = p00 * yi + p01 * vi + c0 * u[i] + d0 * x[i]
+            v[i] = p10 * yi + p11 * vi + c1 * u[i] + d1 * x[i]
         u[:] = x
         return y[:]
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import repeat
+from operator import add, lt, neg, sub
 
 import numpy as np
 
@@ -127,13 +129,14 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     inside = (-lo < e) & (e < hi)
     g_lo, g_hi = -blf.GUARD_FRACTION * lo, blf.GUARD_FRACTION * hi
     eg = None  # e through the guard, computed only where it is used (outside the guard, or the barrier of e)
+    # On floats a condition is a bool: ``c is True`` / ``c is False`` answer ops.all / ops.any without a call.
     if barrier:
         s = e if es is None else es
         capped = False
         if cap is not None:
             cap_lo, cap_hi, P_max = cap
             capped = (s <= cap_lo) | (s >= cap_hi)
-        if ops.all(capped):  # the cap holds for every error (a cap of 1 always): the barrier is not evaluated
+        if capped is not False and ops.all(capped):  # the cap holds for every error (a cap of 1 always)
             one = ops.where(capped, 1.0, 0.0)  # 1 everywhere, shaped as the error
             P, ph, dph = P_max * one, s / P_max, one / P_max
         else:
@@ -143,9 +146,9 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
                 sg, inside_s = ops.clip(es, g_lo, g_hi), (-lo < es) & (es < hi)
             P, ph, dph = blf.barrier_terms(sg, lo, hi)
             within = inside_s & (g_lo <= s) & (s <= g_hi)
-            if not ops.all(within):
+            if within is not True and not ops.all(within):
                 dph = ops.where(within, dph, 0.0)
-            if ops.any(capped):
+            if capped is not False and ops.any(capped):
                 P, ph, dph = (ops.where(capped, P_max, P), ops.where(capped, s / P_max, ph),
                               ops.where(capped, 1.0 / P_max, dph))
         if es is not None:
@@ -156,7 +159,7 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
     z = v_d - L1 * ph - K1 * e
     zd = a_d - (L1 * dph + K1) * (x2 - v_d)
     e2 = x2 - z
-    if ops.all(inside):
+    if inside is True or ops.all(inside):
         w = zd - x2dot_0 - L2 * e2 - P * e
     else:
         eg = ops.clip(e, g_lo, g_hi) if eg is None else eg
@@ -167,8 +170,14 @@ def law_terms(e, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, barrier: bool, cap=N
 
 
 def apply_pinv(rows, w) -> list:
-    """gbar^+ w, row by row in a fixed order of operations: w is per task axis (floats or arrays)."""
+    """gbar^+ w, row by row in a fixed order of operations, ((0 + r_0 w_0) + r_1 w_1) + ...: w is per task axis
+    (floats or arrays)."""
     out = []
+    if len(w) == 3:  # a task of three axes (the drone): the same sums, unrolled
+        w0, w1, w2 = w
+        for r0, r1, r2 in rows:
+            out.append(0.0 + r0 * w0 + r1 * w1 + r2 * w2)
+        return out
     for row in rows:
         acc = 0.0
         for r, wi in zip(row, w):  # noqa: B905  (the hot path; rows and w are built to match)
@@ -254,7 +263,10 @@ class SPGCController:
         under P_recover inside it (the cap errors of P_recover, or ``bound_gain(i, s)`` for a moving bound)."""
         rec = self.recovering
         if True not in rec:  # none recovering (the usual sample): recovering now exactly where outside the bound
-            self.recovering = out = [not (-lo_i < e < hi_i) for e, lo_i, hi_i in zip(e1, lo, hi)]  # noqa: B905
+            if all(map(lt, map(neg, lo), e1)) and all(map(lt, e1, hi)):  # inside on every axis, without a loop
+                self.recovering = out = [False] * self.m
+            else:
+                self.recovering = out = [not (-lo_i < e < hi_i) for e, lo_i, hi_i in zip(e1, lo, hi)]  # noqa: B905
             return out
         out = []
         for i in range(self.m):
@@ -293,7 +305,9 @@ class SPGCController:
         sequences of floats, for ``output``. A loop that needs only u now (the drone's, before its setpoint is
         out) leaves the arrays to whoever reads them later."""
         barrier, lo, hi, L1, K1, L2 = self.gains.barrier, self._lo, self._hi, self._L1, self._K1, self._L2
-        e1 = [a - b for a, b in zip(x1, p_d)]  # noqa: B905  (the hot path; every vector is m long)
+        # The hot path: map over operator's functions and law_terms runs each axis without a Python loop's frame
+        # and indexing (every vector is m long).
+        e1 = list(map(sub, x1, p_d))
         es = e_sched if e_sched is not None else self._no_sched
         if bound is None:
             caps, rec = self._cap_terms, self._no_recovery
@@ -301,8 +315,8 @@ class SPGCController:
                 rec = self._recovery(e1, es, lo, hi)
                 if True in rec:
                     caps = [self._held if r else None for r in rec]
-            terms = [law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i], barrier,
-                               caps[i], es[i], recover=rec[i]) for i in range(self.m)]
+            terms = list(map(law_terms, e1, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, repeat(barrier), caps, es,
+                             repeat(SCALAR), rec))
         else:
             b_lo, b_hi, lo1, hi1, lo2, hi2 = bound
             P_caps, rec = [self._P_max_tv] * self.m, self._no_recovery
@@ -314,7 +328,7 @@ class SPGCController:
                                         recover=rec[i]) for i in range(self.m)]
         w, z, zd, e2, Ps, inside, margin = zip(*terms)  # noqa: B905
         du = apply_pinv(self._pinv_rows, w)
-        u = [a + b for a, b in zip(u_0, du)]  # noqa: B905
+        u = list(map(add, u_0, du))
         return u, du, e1, e2, z, zd, Ps, margin, not all(inside)
 
     def output(self, signals: tuple) -> SPGCOutput:

@@ -184,7 +184,8 @@ class SPGCQuadController:
     def rotor_thrust(self, rotor_speed: Sequence[float]) -> list[float]:
         """Realised rotor thrusts from measured rotor speeds, with the nominal thrust coefficient."""
         k = self._thrust_coeff
-        return [k * w * w for w in rotor_speed]
+        w0, w1, w2, w3 = rotor_speed  # a quad's four (written out: the 1 kHz loop's)
+        return [k * w0 * w0, k * w1 * w1, k * w2 * w2, k * w3 * w3]
 
     def _limit(self, u: Sequence[float]) -> tuple[tuple[float, float, float], bool]:
         """Keep the thrust vector achievable: at least a minimum upward part, at most the total thrust."""
@@ -225,8 +226,8 @@ class SPGCQuadController:
         f0, f1, f2 = meas.accel
         a_world = [r00 * f0 + r01 * f1 + r02 * f2, r10 * f0 + r11 * f1 + r12 * f2,
                    r20 * f0 + r21 * f1 + r22 * f2 + self._gravity]
-        T = self.rotor_thrust(meas.rotor_speed)
-        T_total = T[0] + T[1] + T[2] + T[3]
+        T0, T1, T2, T3 = self.rotor_thrust(meas.rotor_speed)
+        T_total = T0 + T1 + T2 + T3
         u_real = [-r02 * T_total, -r12 * T_total, -r22 * T_total]
         x2dot_0, u_0 = self.estimator.update(a_world, u_real, dt)
         e_sched = self._schedule_error(meas, ref) if self._sched_wc is not None else None
@@ -244,7 +245,7 @@ class SPGCQuadController:
         q_des, omega_ff = thrust_vector_to_attitude(u, ref.yaw, u_dot)
         thrust = max(0.0, -(u[0] * r02 + u[1] * r12 + u[2] * r22))
         al = self.allocation
-        roll, pitch, yaw, _ = quadx_wrench(al.a, al.k, T[0], T[1], T[2], T[3])
+        roll, pitch, yaw, _ = quadx_wrench(al.a, al.k, T0, T1, T2, T3)
         att = self.attitude.update(meas.q, meas.gyro, (roll, pitch, yaw), q_des, omega_ff, dt)
         torque_n, thrust_n = al.normalise(att.tau, thrust)
         return QuadStep(ActuatorCommand(torque_n, thrust_n), signals, law, att, x2dot_0, u_0, u, q_des, omega_ff,

@@ -46,6 +46,19 @@ def quat_mul(a: Sequence, b: Sequence) -> tuple:
     )
 
 
+def quat_conj_mul(a: Sequence, b: Sequence) -> tuple:
+    """conj(a) * b (a^-1 b for a unit a: the rotation from a to b), in one pass: quat_mul(quat_conj(a), b) term
+    for term, bit for bit (a negated factor negates its product exactly, and x - (-y) is x + y)."""
+    aw, ax, ay, az = a if type(a) in _PLAIN else components(a)
+    bw, bx, by, bz = b if type(b) in _PLAIN else components(b)
+    return (
+        aw * bw + ax * bx + ay * by + az * bz,
+        aw * bx - ax * bw - ay * bz + az * by,
+        aw * by + ax * bz - ay * bw - az * bx,
+        aw * bz - ax * by + ay * bx - az * bw,
+    )
+
+
 def quat_conj(q: Sequence) -> tuple:
     """The conjugate (the inverse of a unit quaternion)."""
     w, x, y, z = q if type(q) in _PLAIN else components(q)
