@@ -49,22 +49,25 @@ def thrust_vector_to_attitude(
     if tiny is not False and ops.any(tiny):  # on floats a condition is a bool: no call to ask it
         ux, uy, uz, n = ops.where(tiny, 0.0, ux), ops.where(tiny, 0.0, uy), ops.where(tiny, -1.0, uz), \
             ops.where(tiny, 1.0, n)
-    zb = (-ux / n, -uy / n, -uz / n)
+    # The axes by component (the cross and dot products written out: the 1 kHz loop's floats, no calls).
+    zb0, zb1, zb2 = -ux / n, -uy / n, -uz / n
     zero = 0.0 * n
-    yb = _cross(zb, (ops.cos(yaw), ops.sin(yaw), zero))
-    yy = _dot(yb, yb)
+    c, s = ops.cos(yaw), ops.sin(yaw)
+    yb0, yb1, yb2 = zb1 * zero - zb2 * s, zb2 * c - zb0 * zero, zb0 * s - zb1 * c  # z_b x (cos yaw, sin yaw, 0)
+    yy = yb0 * yb0 + yb1 * yb1 + yb2 * yb2
     flat = yy < 1e-12
     if flat is not False and ops.any(flat):  # thrust axis horizontal along the heading: pick any orthogonal y
-        alt = _cross(zb, (zero, zero, zero + 1.0))
-        yb = tuple(ops.where(flat, a, b) for a, b in zip(alt, yb, strict=True))
-        yy = _dot(yb, yb)
+        alt = _cross((zb0, zb1, zb2), (zero, zero, zero + 1.0))
+        yb0, yb1, yb2 = (ops.where(flat, a, b) for a, b in zip(alt, (yb0, yb1, yb2), strict=True))
+        yy = yb0 * yb0 + yb1 * yb1 + yb2 * yb2
     ny = ops.sqrt(yy)
-    yb = (yb[0] / ny, yb[1] / ny, yb[2] / ny)
-    xb = _cross(yb, zb)
-    R = ((xb[0], yb[0], zb[0]), (xb[1], yb[1], zb[1]), (xb[2], yb[2], zb[2]))
+    yb0, yb1, yb2 = yb0 / ny, yb1 / ny, yb2 / ny
+    xb0, xb1, xb2 = yb1 * zb2 - yb2 * zb1, yb2 * zb0 - yb0 * zb2, yb0 * zb1 - yb1 * zb0  # y_b x z_b
+    R = ((xb0, yb0, zb0), (xb1, yb1, zb1), (xb2, yb2, zb2))
     q_des = rot_to_quat(R) if ops is SCALAR else rot_to_quat_batch(R)
     if u_dot is None:
         return q_des, (zero, zero, zero)
+    xb, yb, zb = (xb0, xb1, xb2), (yb0, yb1, yb2), (zb0, zb1, zb2)
     k = _dot(zb, u_dot)
     # (I - zb zb^T) applied to -u_dot/|u|, written with zb = -u/|u|
     zdot = (-(u_dot[0] + k * zb[0]) / n, -(u_dot[1] + k * zb[1]) / n, -(u_dot[2] + k * zb[2]) / n)

@@ -106,10 +106,12 @@ class Butterworth2:
         if type(x) is not list:
             x = float_list(x)
         y, v, u = self.y, self._v, self._u
-        for i in range(self.channels):  # butterworth_step inline, in its order (indexing beats zip's tuples here)
-            yi, vi = y[i], v[i]
-            y[i] = p00 * yi + p01 * vi + c0 * u[i] + d0 * x[i]
-            v[i] = p10 * yi + p11 * vi + c1 * u[i] + d1 * x[i]
+        i = 0
+        for xi in x:  # butterworth_step inline, in its order (a counter and indexing beat zip's tuples here)
+            yi, vi, ui = y[i], v[i], u[i]
+            y[i] = p00 * yi + p01 * vi + c0 * ui + d0 * xi
+            v[i] = p10 * yi + p11 * vi + c1 * ui + d1 * xi
+            i += 1
         u[:] = x
         return y[:]
 

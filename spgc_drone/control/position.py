@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from itertools import repeat
 from operator import add, lt, neg, sub
 
 import numpy as np
@@ -305,9 +304,7 @@ class SPGCController:
         sequences of floats, for ``output``. A loop that needs only u now (the drone's, before its setpoint is
         out) leaves the arrays to whoever reads them later."""
         barrier, lo, hi, L1, K1, L2 = self.gains.barrier, self._lo, self._hi, self._L1, self._K1, self._L2
-        # The hot path: map over operator's functions and law_terms runs each axis without a Python loop's frame
-        # and indexing (every vector is m long).
-        e1 = list(map(sub, x1, p_d))
+        e1 = list(map(sub, x1, p_d))  # the hot path: map over operator's C functions, no comprehension's frame
         es = e_sched if e_sched is not None else self._no_sched
         if bound is None:
             caps, rec = self._cap_terms, self._no_recovery
@@ -315,8 +312,10 @@ class SPGCController:
                 rec = self._recovery(e1, es, lo, hi)
                 if True in rec:
                     caps = [self._held if r else None for r in rec]
-            terms = list(map(law_terms, e1, x2, v_d, a_d, x2dot_0, lo, hi, L1, K1, L2, repeat(barrier), caps, es,
-                             repeat(SCALAR), rec))
+            terms = []
+            for i in range(self.m):  # a loop's call is the interpreter's own (map's is a C call into a new one)
+                terms.append(law_terms(e1[i], x2[i], v_d[i], a_d[i], x2dot_0[i], lo[i], hi[i], L1[i], K1[i], L2[i],
+                                       barrier, caps[i], es[i], SCALAR, rec[i]))
         else:
             b_lo, b_hi, lo1, hi1, lo2, hi2 = bound
             P_caps, rec = [self._P_max_tv] * self.m, self._no_recovery
