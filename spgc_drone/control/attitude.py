@@ -96,10 +96,11 @@ class QuadAllocation:
 
     def normalise(self, torque: Sequence[float], thrust: float) -> tuple[tuple[float, float, float], float]:
         s = self.torque_scale
-        clip = SCALAR.clip
+        # clip(x, lo, hi) as min(max(x, lo), hi): the same value (ties and NaN included) in two builtin calls.
         return (
-            (clip(torque[0] / s[0], -1, 1), clip(torque[1] / s[1], -1, 1), clip(torque[2] / s[2], -1, 1)),
-            clip(thrust / self.thrust_scale, 0.0, 1.0),
+            (min(max(torque[0] / s[0], -1), 1), min(max(torque[1] / s[1], -1), 1),
+             min(max(torque[2] / s[2], -1), 1)),
+            min(max(thrust / self.thrust_scale, 0.0), 1.0),
         )
 
 
@@ -162,7 +163,7 @@ class INDIAttitude:
                                          self.Kp, self.Kd, self.J, self._tilt_limit)
         if self._lead is not None:
             tau = self._motor_lead(tau, first, dt)
-        return AttitudeOutput(tau=tau, alpha_des=alpha_des, alpha_f=alpha_f, att_error=err)
+        return AttitudeOutput(tau, alpha_des, alpha_f, err)
 
     def _motor_lead(self, tau: tuple[float, float, float], first: bool, dt: float) -> tuple[float, float, float]:
         """Roll and pitch torque through the motor-inverse lead (yaw is left to the slow yaw loop)."""

@@ -111,7 +111,7 @@ class Butterworth2:
             yi, vi, ui = y[i], v[i], u[i]
             y[i] = p00 * yi + p01 * vi + c0 * ui + d0 * xi
             v[i] = p10 * yi + p11 * vi + c1 * ui + d1 * xi
-            i += 1
+            i += 1  # noqa: SIM113  (a counter: enumerate would build a tuple a channel)
         u[:] = x
         return y[:]
 

@@ -189,7 +189,7 @@ class SPGCQuadController:
 
     def _limit(self, u: Sequence[float]) -> tuple[tuple[float, float, float], bool]:
         """Keep the thrust vector achievable: at least a minimum upward part, at most the total thrust."""
-        ux, uy, uz = float(u[0]), float(u[1]), float(u[2])
+        ux, uy, uz = u  # floats: the law's u
         saturated = False
         if uz > -self._u_up_min:  # NED: upward thrust has negative z
             uz, saturated = -self._u_up_min, True

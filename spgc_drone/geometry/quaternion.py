@@ -118,28 +118,30 @@ def yaw_of(q: Sequence, ops: Elementwise = SCALAR) -> Any:
 
 def _shepperd(branch: int, R: Sequence[Sequence], sqrt: Any) -> tuple:
     """Shepperd's method, one branch: 0 from the trace, 1, 2, 3 from the dominant diagonal entry x, y, z."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R  # once, not an index pair per use
     if branch == 0:
-        s = 2.0 * sqrt(1.0 + (R[0][0] + R[1][1] + R[2][2]))
-        return (0.25 * s, (R[2][1] - R[1][2]) / s, (R[0][2] - R[2][0]) / s, (R[1][0] - R[0][1]) / s)
+        s = 2.0 * sqrt(1.0 + (r00 + r11 + r22))
+        return (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
     if branch == 1:
-        s = 2.0 * sqrt(1.0 + R[0][0] - R[1][1] - R[2][2])
-        return ((R[2][1] - R[1][2]) / s, 0.25 * s, (R[0][1] + R[1][0]) / s, (R[0][2] + R[2][0]) / s)
+        s = 2.0 * sqrt(1.0 + r00 - r11 - r22)
+        return ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
     if branch == 2:
-        s = 2.0 * sqrt(1.0 + R[1][1] - R[0][0] - R[2][2])
-        return ((R[0][2] - R[2][0]) / s, (R[0][1] + R[1][0]) / s, 0.25 * s, (R[1][2] + R[2][1]) / s)
-    s = 2.0 * sqrt(1.0 + R[2][2] - R[0][0] - R[1][1])
-    return ((R[1][0] - R[0][1]) / s, (R[0][2] + R[2][0]) / s, (R[1][2] + R[2][1]) / s, 0.25 * s)
+        s = 2.0 * sqrt(1.0 + r11 - r00 - r22)
+        return ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
+    s = 2.0 * sqrt(1.0 + r22 - r00 - r11)
+    return ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
 
 
 def rot_to_quat(R: Sequence[Sequence[float]], canonical: bool = True) -> Quat:
     """Unit quaternion of a rotation matrix (Shepperd's method, stable for every rotation); w >= 0 when
     ``canonical``."""
-    tr = R[0][0] + R[1][1] + R[2][2]
+    r00, r11, r22 = R[0][0], R[1][1], R[2][2]
+    tr = r00 + r11 + r22
     if tr > 0:
         branch = 0
-    elif R[0][0] > R[1][1] and R[0][0] > R[2][2]:
+    elif r00 > r11 and r00 > r22:
         branch = 1
-    elif R[1][1] > R[2][2]:
+    elif r11 > r22:
         branch = 2
     else:
         branch = 3
