@@ -185,7 +185,7 @@ def test_butterworth_update_is_butterworth_step(x0, x1, dt):
                 max_size=3),
        st.one_of(st.floats(-5.0, 40.0), st.sampled_from([-0.0, 0.0, 32.0, math.nan])))
 def test_normalise_clips_as_clip(torque_units, thrust):
-    """min(max(x, lo), hi) is SCALAR.clip for every value, the bounds, signed zeros and NaN included."""
+    """The normalised command is SCALAR.clip of torque and thrust over their full scales (bounds, signed zeros, NaN)."""
     alloc = QuadAllocation(controller_preset("paper").vehicle)
     s = alloc.torque_scale
     torque = [x * si for x, si in zip(torque_units, s, strict=True)]

@@ -96,11 +96,10 @@ class QuadAllocation:
 
     def normalise(self, torque: Sequence[float], thrust: float) -> tuple[tuple[float, float, float], float]:
         s = self.torque_scale
-        # clip(x, lo, hi) as min(max(x, lo), hi): the same value (ties and NaN included) in two builtin calls.
+        clip = SCALAR.clip
         return (
-            (min(max(torque[0] / s[0], -1), 1), min(max(torque[1] / s[1], -1), 1),
-             min(max(torque[2] / s[2], -1), 1)),
-            min(max(thrust / self.thrust_scale, 0.0), 1.0),
+            (clip(torque[0] / s[0], -1, 1), clip(torque[1] / s[1], -1, 1), clip(torque[2] / s[2], -1, 1)),
+            clip(thrust / self.thrust_scale, 0.0, 1.0),
         )
 
 

@@ -243,7 +243,8 @@ class SPGCQuadController:
             g_inv, j = self._gbar_inv, ref.j
             u_dot = [g_inv[0] * j[0], g_inv[1] * j[1], g_inv[2] * j[2]]
         q_des, omega_ff = thrust_vector_to_attitude(u, ref.yaw, u_dot)
-        thrust = max(0.0, -(u[0] * r02 + u[1] * r12 + u[2] * r22))
+        thrust = -(u[0] * r02 + u[1] * r12 + u[2] * r22)
+        thrust = thrust if thrust > 0.0 else 0.0  # max(0.0, thrust) (NaN included) without the builtin's slow call
         al = self.allocation
         roll, pitch, yaw, _ = quadx_wrench(al.a, al.k, T0, T1, T2, T3)
         att = self.attitude.update(meas.q, meas.gyro, (roll, pitch, yaw), q_des, omega_ff, dt)
