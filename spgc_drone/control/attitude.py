@@ -98,7 +98,7 @@ class QuadAllocation:
         s = self.torque_scale
         clip = SCALAR.clip
         return (
-            (clip(torque[0] / s[0], -1, 1), clip(torque[1] / s[1], -1, 1), clip(torque[2] / s[2], -1, 1)),
+            (clip(torque[0] / s[0], -1.0, 1.0), clip(torque[1] / s[1], -1.0, 1.0), clip(torque[2] / s[2], -1.0, 1.0)),
             clip(thrust / self.thrust_scale, 0.0, 1.0),
         )
 
@@ -191,7 +191,7 @@ def indi_terms(qe, gyro, omega_ff, tau0, alpha_f, Kp, Kd, J, tilt_limit, ops: El
     tilt_limit), the rate from which the vehicle can still brake to the target at a, so a tilt demand beyond the
     torque the rotors have does not overshoot into a saturated limit cycle.
     """
-    s = ops.where(qe[0] >= 0, 2.0, -2.0)
+    s = ops.where(qe[0] >= 0.0, 2.0, -2.0)
     err = (s * qe[1], s * qe[2], s * qe[3])
     # Written out per axis (roll, pitch, yaw): the 1 kHz loop's floats then need no loop.
     alpha_des = [Kp[0] * err[0] + Kd[0] * (omega_ff[0] - gyro[0]), Kp[1] * err[1] + Kd[1] * (omega_ff[1] - gyro[1]),

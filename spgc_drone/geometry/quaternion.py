@@ -75,10 +75,11 @@ def quat_normalise(q: Sequence, ops: Elementwise = SCALAR) -> tuple:
 def quat_to_rot(q: Sequence) -> Mat3:
     """Rotation matrix R (body-to-world) of a unit quaternion, as nested 3 x 3 tuples of components."""
     w, x, y, z = q if type(q) in _PLAIN else components(q)
+    # Float literals: the same values as 1 and 2, and float-float arithmetic is the interpreter's fast path.
     return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
     )
 
 
@@ -137,7 +138,7 @@ def rot_to_quat(R: Sequence[Sequence[float]], canonical: bool = True) -> Quat:
     ``canonical``."""
     r00, r11, r22 = R[0][0], R[1][1], R[2][2]
     tr = r00 + r11 + r22
-    if tr > 0:
+    if tr > 0.0:
         branch = 0
     elif r00 > r11 and r00 > r22:
         branch = 1
@@ -146,7 +147,7 @@ def rot_to_quat(R: Sequence[Sequence[float]], canonical: bool = True) -> Quat:
     else:
         branch = 3
     q = _shepperd(branch, R, math.sqrt)
-    if canonical and q[0] < 0:
+    if canonical and q[0] < 0.0:
         q = (-q[0], -q[1], -q[2], -q[3])
     return q
 
