@@ -46,6 +46,19 @@ def quat_mul(a: Sequence, b: Sequence) -> tuple:
     )
 
 
+def quat_conj_mul(a: Sequence, b: Sequence) -> tuple:
+    """conj(a) * b (a^-1 b for a unit a: the rotation from a to b), in one pass: quat_mul(quat_conj(a), b) term
+    for term, bit for bit (a negated factor negates its product exactly, and x - (-y) is x + y)."""
+    aw, ax, ay, az = a if type(a) in _PLAIN else components(a)
+    bw, bx, by, bz = b if type(b) in _PLAIN else components(b)
+    return (
+        aw * bw + ax * bx + ay * by + az * bz,
+        aw * bx - ax * bw - ay * bz + az * by,
+        aw * by + ax * bz - ay * bw - az * bx,
+        aw * bz - ax * by + ay * bx - az * bw,
+    )
+
+
 def quat_conj(q: Sequence) -> tuple:
     """The conjugate (the inverse of a unit quaternion)."""
     w, x, y, z = q if type(q) in _PLAIN else components(q)
@@ -62,10 +75,11 @@ def quat_normalise(q: Sequence, ops: Elementwise = SCALAR) -> tuple:
 def quat_to_rot(q: Sequence) -> Mat3:
     """Rotation matrix R (body-to-world) of a unit quaternion, as nested 3 x 3 tuples of components."""
     w, x, y, z = q if type(q) in _PLAIN else components(q)
+    # Float literals: the same values as 1 and 2, and float-float arithmetic is the interpreter's fast path.
     return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
     )
 
 
@@ -105,33 +119,35 @@ def yaw_of(q: Sequence, ops: Elementwise = SCALAR) -> Any:
 
 def _shepperd(branch: int, R: Sequence[Sequence], sqrt: Any) -> tuple:
     """Shepperd's method, one branch: 0 from the trace, 1, 2, 3 from the dominant diagonal entry x, y, z."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R  # once, not an index pair per use
     if branch == 0:
-        s = 2.0 * sqrt(1.0 + (R[0][0] + R[1][1] + R[2][2]))
-        return (0.25 * s, (R[2][1] - R[1][2]) / s, (R[0][2] - R[2][0]) / s, (R[1][0] - R[0][1]) / s)
+        s = 2.0 * sqrt(1.0 + (r00 + r11 + r22))
+        return (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
     if branch == 1:
-        s = 2.0 * sqrt(1.0 + R[0][0] - R[1][1] - R[2][2])
-        return ((R[2][1] - R[1][2]) / s, 0.25 * s, (R[0][1] + R[1][0]) / s, (R[0][2] + R[2][0]) / s)
+        s = 2.0 * sqrt(1.0 + r00 - r11 - r22)
+        return ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
     if branch == 2:
-        s = 2.0 * sqrt(1.0 + R[1][1] - R[0][0] - R[2][2])
-        return ((R[0][2] - R[2][0]) / s, (R[0][1] + R[1][0]) / s, 0.25 * s, (R[1][2] + R[2][1]) / s)
-    s = 2.0 * sqrt(1.0 + R[2][2] - R[0][0] - R[1][1])
-    return ((R[1][0] - R[0][1]) / s, (R[0][2] + R[2][0]) / s, (R[1][2] + R[2][1]) / s, 0.25 * s)
+        s = 2.0 * sqrt(1.0 + r11 - r00 - r22)
+        return ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
+    s = 2.0 * sqrt(1.0 + r22 - r00 - r11)
+    return ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
 
 
 def rot_to_quat(R: Sequence[Sequence[float]], canonical: bool = True) -> Quat:
     """Unit quaternion of a rotation matrix (Shepperd's method, stable for every rotation); w >= 0 when
     ``canonical``."""
-    tr = R[0][0] + R[1][1] + R[2][2]
-    if tr > 0:
+    r00, r11, r22 = R[0][0], R[1][1], R[2][2]
+    tr = r00 + r11 + r22
+    if tr > 0.0:
         branch = 0
-    elif R[0][0] > R[1][1] and R[0][0] > R[2][2]:
+    elif r00 > r11 and r00 > r22:
         branch = 1
-    elif R[1][1] > R[2][2]:
+    elif r11 > r22:
         branch = 2
     else:
         branch = 3
     q = _shepperd(branch, R, math.sqrt)
-    if canonical and q[0] < 0:
+    if canonical and q[0] < 0.0:
         q = (-q[0], -q[1], -q[2], -q[3])
     return q
 
