@@ -11,12 +11,11 @@ from spgc_drone.bench.mavlink import udp_step_sections
 
 def test_udp_step_sections_time_every_part_of_an_armed_offboard_lockstep_run() -> None:
     cpu, sections = udp_step_sections(200)
-    every_step = {"blocking receive (wait, wake-up, decode)", "look behind the setpoint", "autopilot and physics step",
-                  "telemetry encode", "sendto"}
+    every_step = {"blocking receive (wait, wake-up, decode)", "autopilot and physics step", "telemetry encode",
+                  "sendto"}
     # The plain setpoint is applied inside the receive; dispatch runs for the arm and mode commands, a drain
-    # only when something arrived behind a setpoint.
-    assert every_step | {"dispatch and setpoint"} <= set(sections) <= every_step | {"dispatch and setpoint",
-                                                                                   "drain after the setpoint"}
+    # never (the step starts on its setpoint's datagram; nothing is drained behind it).
+    assert set(sections) == every_step | {"dispatch and setpoint"}
     assert all(v > 0 for v in sections.values()), sections
     # The nested sections never add up to more than the process spent.
     outer = sum(v for k, v in sections.items() if k not in ("telemetry encode", "sendto"))

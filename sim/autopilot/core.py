@@ -540,12 +540,12 @@ class Autopilot:
         if sp is None:
             self.rotor_cmd = self.mixer.from_normalized((0.0, 0.0, 0.0), 0.0)
             return
-        self.cascade.landed = not self.in_air()
-        if isinstance(sp, ActuatorSetpoint):
+        if type(sp) is ActuatorSetpoint:
             # Straight to the mixer (validated in range on receipt); the cascade is bypassed, as in PX4 <= 1.13.
-            r, p, y = sp.torque
-            self.rotor_cmd = self.mixer.from_normalized_scalar(r, p, y, sp.thrust)
+            (r, p, y), thrust = sp
+            self.rotor_cmd = self.mixer.from_normalized_scalar(r, p, y, thrust)
             return
+        self.cascade.landed = not self.in_air()
         state = self.meas_state()
         if isinstance(sp, TrajectorySetpoint):
             if self._att_sp is None or self._step_count % self._pos_every == 0:
@@ -564,10 +564,10 @@ class Autopilot:
         self._control()
         if self.motor_test is not None:
             self._motor_test_output()
-        failures = self.failures
-        self.quad.step(failures.apply_rotors(self.rotor_cmd))
+        quad, failures = self.quad, self.failures
+        quad.step(failures.apply_rotors(self.rotor_cmd) if failures.motors_off else self.rotor_cmd)
         self._step_count += 1
-        meas = self.quad.measure()
+        meas = quad.measure()
         self.meas = failures.apply_sensors(meas) if failures.any else meas
         self._land_detector()
         self._failsafes()
@@ -585,8 +585,9 @@ class Autopilot:
             self.battery_remaining = max(0.0, self.battery_remaining - drain / 100.0 / 60.0 * self.dt)
 
     def _land_detector(self) -> None:
-        t = self.t
-        on_ground = self.quad.landed
+        quad = self.quad
+        t = quad.t
+        on_ground = quad.on_ground
         if on_ground:
             if self._landed_since is None:
                 self._landed_since = t
@@ -609,7 +610,7 @@ class Autopilot:
         self.landed_state = new
 
     def _failsafes(self) -> None:
-        t = self.t
+        t = self.quad.t
         if self.armed and self.mode is FlightMode.OFFBOARD:
             if not self.offboard.fresh(t, self.params.get("COM_OF_LOSS_T")):
                 self.offboard_fallback()

@@ -40,9 +40,6 @@ class MemoryTransport(Transport):
     def wait(self, timeout: float) -> bool:
         return bool(self.inbox)
 
-    def pending(self) -> bool:
-        return bool(self.inbox)
-
     def receive_bounded(self, max_datagrams: int = 1 << 30) -> list[Received]:
         out: list[Received] = []
         while self.inbox and max_datagrams > 0:

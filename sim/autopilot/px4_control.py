@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -109,9 +109,11 @@ class RatesSetpoint:
     thrust: float
 
 
-@dataclass(frozen=True)
-class ActuatorSetpoint:
-    """Normalised roll, pitch, yaw torque in [-1, 1] and collective thrust in [0, 1], straight to the mixer."""
+class ActuatorSetpoint(NamedTuple):
+    """Normalised roll, pitch, yaw torque in [-1, 1] and collective thrust in [0, 1], straight to the mixer.
+
+    A NamedTuple (immutable as the other setpoints' frozen dataclasses): one is made every lockstep step, and a
+    frozen dataclass's __init__ costs three times as much."""
 
     torque: tuple[float, float, float]
     thrust: float

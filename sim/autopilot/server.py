@@ -202,15 +202,14 @@ class Server:
         ever = False
         while self.running and not self._done():
             while self.running and not self._setpoint_seen:
-                # One blocking read per wait (no select() before it); once a setpoint is in, what else has
-                # already arrived is handled too before the step, as a full poll would (pending() first: one
-                # poll(0) and nothing else when, as almost always, nothing has).
+                # One blocking read per wait (no select() before it), and the step starts on the datagram that
+                # brings its setpoint: no look behind it (a system call every step). A lockstep peer sends its
+                # commands before the setpoint; what comes after it is handled in the next wait, before the next
+                # step, which also makes the step it lands in independent of when it arrived.
                 received = self.transport.receive_datagram(0.1)
                 if received is not None:
                     if received:
                         self._handle(received)
-                    if self._setpoint_seen and self.transport.pending():
-                        self.poll()
                     continue
                 now = time.monotonic()
                 if not ever and now >= beacon_at and self._last_batch:

@@ -215,8 +215,8 @@ class Transport:
         # call against 7 us for recvfrom_into); every receive goes into this buffer and copies out the datagram.
         self._rx = bytearray(RECEIVE_BUFFER)
         self._rx_view = memoryview(self._rx)
-        # An empty drain (the lockstep step's look for anything behind its setpoint) asks poll(), which answers
-        # without raising, instead of a recvfrom that fails with BlockingIOError.
+        # An empty drain asks poll(), which answers without raising, instead of a recvfrom that fails with
+        # BlockingIOError.
         self._poller = select.poll() if hasattr(select, "poll") else None
         if self._poller is not None:
             self._poller.register(self.sock, select.POLLIN)
@@ -308,11 +308,6 @@ class Transport:
         except InterruptedError:
             return False
         return bool(readable)
-
-    def pending(self) -> bool:
-        """Whether a datagram is waiting (one poll, nothing received): the lockstep step's look behind its
-        setpoint, which almost always finds nothing."""
-        return self._poller is None or bool(self._poller.poll(0))
 
     def receive_bounded(self, max_datagrams: int = 1 << 30) -> list[Received]:
         """What is waiting on the socket (up to max_datagrams), decoded; bad frames are counted, never raised."""

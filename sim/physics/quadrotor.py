@@ -228,8 +228,9 @@ class Quadrotor:
         return a
 
     def measure(self) -> Measurement:
-        """Sensor readings now (noise per SimConfig.sensors, one draw per call)."""
-        return self.sensors.measure(self.t, self._s, self.acceleration(), self.params.gravity)
+        """Sensor readings now (noise per SimConfig.sensors, one draw per call): Sensors.measure's, without its
+        call (every physics step)."""
+        return Measurement.of_floats(self.t, self.sensors.values(self._s, self.acceleration(), self.params.gravity))
 
     def measure_values(self) -> list[float]:
         """``measure`` as 20 floats (p, v, q, gyro, accel, rotor speeds; time is ``t``), one draw per call: for

@@ -280,8 +280,6 @@ def udp_step_sections(steps: int) -> tuple[float, dict[str, float]]:
     tr = srv.transport
     timed(tr, "receive_datagram", "blocking receive (wait, wake-up, decode)")
     timed(srv, "_handle", "dispatch and setpoint")
-    timed(tr, "pending", "look behind the setpoint")
-    timed(srv, "poll", "drain after the setpoint")
     timed(srv.ap, "step", "autopilot and physics step")
     timed(srv, "_send_due", "telemetry encode")
     timed(tr, "send", "sendto")
