@@ -244,10 +244,12 @@ class Server:
         return True
 
     def step(self) -> None:
-        self.ap.step()
+        ap = self.ap
+        ap.step()
         self._send_due()
-        for reply in self.ap.mission.retry(self.ap.t):
-            self._queue(reply)
+        if ap.mission.upload is not None:  # an upload in progress: a missing item is asked for again when due
+            for reply in ap.mission.retry(ap.t):
+                self._queue(reply)
         self._flush()
         if self.logs.transfer is not None:
             addr, chunks = self.logs.pending()
@@ -279,10 +281,12 @@ class Server:
     def _send_due(self) -> None:
         """Queue this step's messages; the fast trio goes last, ACTUATOR_OUTPUT_STATUS closing the step."""
         ap = self.ap
-        t = ap.t
+        t = ap.quad.t
         if ap.events or ap.home_changed or ap.mission.changed:
             self._queue_events()
-        fast = self._queue_streams(t)
+        fast = self.streams.due(t)
+        if fast != FAST_ORDER:  # lockstep: only the fast trio, every step but when a slow stream is due
+            fast = self._queue_streams(fast)
         if self.timing is not None:
             fast = self.timing.fast_ids(t, fast)
         skew = self._skew_us
@@ -291,7 +295,7 @@ class Server:
         drop = self._drop
         if drop is not None and t + 1e-9 >= drop[1]:  # SIM_DROP_MSG_ID: a stream that died
             fast = [m for m in fast if m != drop[0]]
-        truth = self._truth_due(t)
+        truth = self._gt_rate > 0 and self._truth_due(t)
         enc = self._fast
         if enc is None or enc.transport is not self.transport:
             enc = self._fast = self._fast_encoder()
@@ -316,11 +320,9 @@ class Server:
                 self._queue(M.MAVLink_mission_item_reached_message(ap.mission.reached.pop(0)))
             self._queue(telemetry.mission_current(ap))
 
-    def _queue_streams(self, t: float) -> list[int]:
-        """Queue the due slow streams; return the due fast ids (they go last, packed together)."""
-        due = self.streams.due(t)
-        if len(due) == len(FAST_ORDER) and due == FAST_ORDER:  # lockstep: only the fast trio, every step
-            return due
+    def _queue_streams(self, due: list[int]) -> list[int]:
+        """Queue the due slow streams of ``due`` (Streams.due's list); return the due fast ids (they go last,
+        packed together)."""
         fast = []
         floats = self.ap.meas.floats
         for mid in due:

@@ -350,7 +350,8 @@ class Transport:
             stats.frames += 1
             mid = self._rx[7] | (self._rx[8] << 8) | (self._rx[9] << 16)
             stats.by_id[mid] = stats.by_id.get(mid, 0) + 1
-            self._learn(addr)
+            if addr not in self.peers:
+                self._learn(addr)
             return out
         self._frames_of(bytes(self._rx_view[:n]), addr, out)
         return out
