@@ -108,9 +108,11 @@ class FastTelemetry:
         self._mag = tm.MAG_NED_T
         self._n = _PREFIX_ROOM
         imu_end = _PREFIX_ROOM + _HEADER_LEN + 62
-        # (first byte after the magic, crc_extra's position) of each frame lockstep() packs.
-        self._pair_crcs = ((_PREFIX_ROOM + 1, imu_end), (imu_end + 3, _PAIR_END - 2))
-        self._truth_crc = (_PAIR_END + 1, _TRUTH_END - 2)
+        # (first byte after the magic, one past crc_extra's position) of each frame lockstep() packs, without and
+        # with the truth: the frames sit at fixed offsets, so these never change.
+        pair = ((_PREFIX_ROOM + 1, imu_end + 1), (imu_end + 3, _PAIR_END - 1))
+        self._spans = (*pair, (_PAIR_END + 1, _PAIR_END + _AOS.size - 1))
+        self._spans_truth = (*pair, (_PAIR_END + 1, _TRUTH_END - 1), (_TRUTH_END + 1, _TRUTH_END + _AOS.size - 1))
 
     def begin(self) -> None:
         self._n = _PREFIX_ROOM
@@ -212,7 +214,7 @@ class FastTelemetry:
             r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz, r20 * vx + r21 * vy + r22 * vz,
             wx, wy, wz, self._odom.const, _ODOM_CRC_EXTRA, 0,
         )
-        spans = self._pair_crcs
+        spans = self._spans
         off = _PAIR_END
         if truth:
             fr = self._truth
@@ -225,15 +227,15 @@ class FastTelemetry:
                              2 * (x * z + w * y) * vn + 2 * (y * z - w * x) * ve + (1 - 2 * (x * x + y * y)) * vd,
                              twx, twy, twz, fr.const, _ODOM_CRC_EXTRA, 0)
             fr.enc.seq = (tseq + 1) & 0xFF
-            spans = (*spans, self._truth_crc)
+            spans = self._spans_truth
             off = _TRUTH_END
         _AOS.pack_into(buf, off, 0xFD, _AOS_LEN, 0, 0, (seq + 2) & 0xFF, sysid, comp, _AOS_ID, 0,
                        t_us, 0b1111, r1, r2, r3, r4, _AOS_CRC_EXTRA, 0)
         end = off + _AOS.size
-        for start, at in (*spans, (off + 1, end - 2)):  # the checksum over header and payload, then crc_extra
-            c = crc(view[start:at + 1])
-            buf[at] = c & 0xFF
-            buf[at + 1] = c >> 8
+        for start, stop in spans:  # the checksum over header, payload and crc_extra, then in crc_extra's place
+            c = crc(view[start:stop])
+            buf[stop - 1] = c & 0xFF
+            buf[stop] = c >> 8
         enc.seq = (seq + 3) & 0xFF
         self._n = end
         if buf[end - 3] == 0:  # rotor 4's speed trimmed: the closing frame again, the general way
