@@ -7,6 +7,7 @@ it sends the same bytes as one over UDP, minus the kernel; the two can be compar
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 
 from sim.autopilot.transport import Address, LinkStats, Received, Transport, mavlink, split_frames
 
@@ -31,6 +32,7 @@ class MemoryTransport(Transport):
         self.compid = compid
         self.inbox: deque[bytes] = deque()
         self.outbox: deque[bytes] = deque()
+        self.hot: Callable[[bytes | bytearray, int, Address], bool] | None = None  # as Transport.hot
 
     def send(self, data: bytes, to: Address | None = None) -> None:
         if data:
@@ -42,9 +44,15 @@ class MemoryTransport(Transport):
 
     def receive_bounded(self, max_datagrams: int = 1 << 30) -> list[Received]:
         out: list[Received] = []
+        hot = self.hot
         while self.inbox and max_datagrams > 0:
             max_datagrams -= 1
             data = self.inbox.popleft()
+            # The step's plain setpoint datagram goes the way a socket's lockstep wait takes it (straight from its
+            # bytes), when nothing received before it still waits for dispatch: arrival order is kept.
+            if hot is not None and not out and hot(data, len(data), PEER):
+                self._hot_taken(data, PEER)
+                continue
             self.stats.datagrams += 1
             for frame in split_frames(data, self.stats):
                 rec = self._decode(frame, PEER)

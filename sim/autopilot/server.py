@@ -134,7 +134,8 @@ class Server:
         self.publish_initial()
 
     def _take_hot(self, transport: Transport) -> None:
-        """In lockstep, the transport's blocking wait hands each datagram to _hot_actuator first."""
+        """In lockstep, the transport hands each datagram to _hot_actuator first (a socket's blocking wait; the
+        in-memory queues' receive, when no frame received before it waits for dispatch)."""
         if self.config.lockstep and hasattr(transport, "hot"):
             transport.hot = self._hot_actuator
 
@@ -456,7 +457,7 @@ class Server:
             return False
         return True
 
-    def _hot_actuator(self, buf: bytearray, n: int, addr: Address) -> bool:
+    def _hot_actuator(self, buf: bytes | bytearray, n: int, addr: Address) -> bool:
         """The lockstep step's usual datagram, one unsigned SET_ACTUATOR_CONTROL_TARGET for us with group 0's
         controls in range, applied straight from its bytes: what decoding it, dispatch and _setpoint do, without
         building the message. False (nothing done) for anything else, which then takes the general path."""

@@ -232,7 +232,7 @@ class Transport:
         self.encoder(compid)
         self.compid = compid
         # The lockstep wait's shortcut for the one datagram every step brings (see receive_datagram).
-        self.hot: Callable[[bytearray, int, Address], bool] | None = None
+        self.hot: Callable[[bytes | bytearray, int, Address], bool] | None = None
 
     def encoder(self, compid: int) -> mavlink.MAVLink:
         """The packer for messages sent as (sysid, compid); each keeps its own sequence number."""
@@ -344,17 +344,21 @@ class Transport:
         out: list[Received] = []
         hot = self.hot
         if hot is not None and self.signing is None and hot(self._rx, n, addr):
-            # The datagram was one valid frame, taken whole by ``hot`` (a setpoint): counted as a decoded one.
-            stats = self.stats
-            stats.datagrams += 1
-            stats.frames += 1
-            mid = self._rx[7] | (self._rx[8] << 8) | (self._rx[9] << 16)
-            stats.by_id[mid] = stats.by_id.get(mid, 0) + 1
-            if addr not in self.peers:
-                self._learn(addr)
+            self._hot_taken(self._rx, addr)
             return out
         self._frames_of(bytes(self._rx_view[:n]), addr, out)
         return out
+
+    def _hot_taken(self, buf: bytes | bytearray, addr: Address) -> None:
+        """The datagram in ``buf`` was one valid frame, taken whole by ``hot`` (a setpoint): counted as a decoded
+        one, and its sender learnt as a decoded frame's is."""
+        stats = self.stats
+        stats.datagrams += 1
+        stats.frames += 1
+        mid = buf[7] | (buf[8] << 8) | (buf[9] << 16)
+        stats.by_id[mid] = stats.by_id.get(mid, 0) + 1
+        if addr not in self.peers:
+            self._learn(addr)
 
     def _frames_of(self, data: bytes, addr: Address, out: list[Received]) -> None:
         self.stats.datagrams += 1
