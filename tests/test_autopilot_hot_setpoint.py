@@ -83,3 +83,38 @@ def test_hot_setpoint_path_leaves_the_same_state_as_the_general_path():
     assert final["setpoint"].thrust == 0.25  # the last one, taken by the shortcut over UDP
     for srv in (memory, udp, general, probe):
         srv.close()
+
+
+def test_in_process_queues_take_the_plain_setpoint_the_socket_way_and_keep_arrival_order():
+    srv = _server()
+    srv.attach(MemoryTransport(srv.sysid, 1))
+    taken: list[bool] = []
+    real = srv._hot_actuator
+
+    def spy(buf, n, addr):  # the real shortcut, its answers recorded
+        taken.append(real(buf, n, addr))
+        return taken[-1]
+
+    srv.transport.hot = spy
+    peer = M.MAVLink(None, srcSystem=1, srcComponent=191)
+    nan = [math.nan] * 6
+    offboard = M.MAVLink_command_long_message(1, 1, 176, 0, 129, 6, 0, *nan[:4]).pack(peer)
+    arm = M.MAVLink_command_long_message(1, 1, 400, 0, 1, *nan).pack(peer)
+    setpoint = _actuator(peer, [0.0, 0.0, 0.0, 0.5, 0, 0, 0, 0])
+    srv.transport.inbox.append(offboard)
+    srv.poll()
+    assert srv.ap.mode.name == "OFFBOARD" and not srv.ap.armed
+    # The arm command arrives before the first setpoint, in one poll: it is handled first and denied (no setpoint
+    # yet); the setpoint behind a frame still waiting for dispatch is decoded the general way, so it stays behind.
+    srv.transport.inbox.extend([arm, setpoint])
+    srv.poll()
+    assert not srv.ap.armed and srv.ap.offboard.received == 1
+    assert taken == [False, False]
+    srv.transport.inbox.append(setpoint)  # the lockstep step's usual datagram: the shortcut takes it
+    srv.poll()
+    assert taken == [False, False, True] and srv.ap.offboard.received == 2
+    srv.transport.inbox.append(arm)
+    srv.poll()
+    assert srv.ap.armed  # now a setpoint is fresh
+    assert srv.transport.stats.frames == 5 and srv.counters.setpoints == 2
+    srv.close()
