@@ -99,3 +99,30 @@ def test_another_seed_gives_other_noise():
     _, _, acc_a = _run(seed=7, steps=300)
     _, _, acc_c = _run(seed=8, steps=300)
     assert acc_a[:300] != acc_c[:300]
+
+
+def test_a_message_behind_the_setpoint_is_handled_before_the_next_step_not_this_one():
+    """The step starts on its setpoint's datagram: a PING sent right behind it (its own datagram) is answered
+    after that step's telemetry, in the wait for the next setpoint (as in-process, where each datagram is
+    handled as it comes)."""
+    with SimProcess("--lockstep", "--lockstep-timeout", "20") as sim, \
+            MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as ctl:
+        decoder = M.MAVLink(None)
+        stats = LinkStats()
+
+        def next_datagram() -> list:
+            data = ctl.recv_raw(10.0)
+            assert data is not None, "the simulator stopped answering"
+            return [decoder.decode(bytearray(f)) for f in split_frames(data, stats)]
+
+        while not any(m.get_msgId() == AOS for m in next_datagram()):
+            pass  # step 0's telemetry (the beacon)
+        for step, token in enumerate((11, 12, 13), start=1):
+            ctl.send(_actuators(0.0))
+            ctl.send(M.MAVLink_ping_message(token, 0, 0, 0))
+            first = next_datagram()
+            while first[-1].get_msgId() == AOS and first[-1].time_usec == 0:
+                first = next_datagram()  # a repeat of step 0's beacon sent before the first setpoint came
+            assert [first[-1].get_msgId(), first[-1].time_usec] == [AOS, step * 1000]  # the step's telemetry first
+            pong = next_datagram()
+            assert [(m.get_type(), m.time_usec) for m in pong] == [("PING", token)]
