@@ -134,7 +134,8 @@ class Server:
         self.publish_initial()
 
     def _take_hot(self, transport: Transport) -> None:
-        """In lockstep, the transport's blocking wait hands each datagram to _hot_actuator first."""
+        """In lockstep, the transport hands each datagram to _hot_actuator first (a socket's blocking wait; the
+        in-memory queues' receive, when no frame received before it waits for dispatch)."""
         if self.config.lockstep and hasattr(transport, "hot"):
             transport.hot = self._hot_actuator
 
@@ -202,15 +203,14 @@ class Server:
         ever = False
         while self.running and not self._done():
             while self.running and not self._setpoint_seen:
-                # One blocking read per wait (no select() before it); once a setpoint is in, what else has
-                # already arrived is handled too before the step, as a full poll would (pending() first: one
-                # poll(0) and nothing else when, as almost always, nothing has).
+                # One blocking read per wait (no select() before it), and the step starts on the datagram that
+                # brings its setpoint: no look behind it (a system call every step). A lockstep peer sends its
+                # commands before the setpoint; what comes after it is handled in the next wait, before the next
+                # step, which also makes the step it lands in independent of when it arrived.
                 received = self.transport.receive_datagram(0.1)
                 if received is not None:
                     if received:
                         self._handle(received)
-                    if self._setpoint_seen and self.transport.pending():
-                        self.poll()
                     continue
                 now = time.monotonic()
                 if not ever and now >= beacon_at and self._last_batch:
@@ -245,10 +245,12 @@ class Server:
         return True
 
     def step(self) -> None:
-        self.ap.step()
+        ap = self.ap
+        ap.step()
         self._send_due()
-        for reply in self.ap.mission.retry(self.ap.t):
-            self._queue(reply)
+        if ap.mission.upload is not None:  # an upload in progress: a missing item is asked for again when due
+            for reply in ap.mission.retry(ap.t):
+                self._queue(reply)
         self._flush()
         if self.logs.transfer is not None:
             addr, chunks = self.logs.pending()
@@ -280,10 +282,12 @@ class Server:
     def _send_due(self) -> None:
         """Queue this step's messages; the fast trio goes last, ACTUATOR_OUTPUT_STATUS closing the step."""
         ap = self.ap
-        t = ap.t
+        t = ap.quad.t
         if ap.events or ap.home_changed or ap.mission.changed:
             self._queue_events()
-        fast = self._queue_streams(t)
+        fast = self.streams.due(t)
+        if fast != FAST_ORDER:  # lockstep: only the fast trio, every step but when a slow stream is due
+            fast = self._queue_streams(fast)
         if self.timing is not None:
             fast = self.timing.fast_ids(t, fast)
         skew = self._skew_us
@@ -292,7 +296,7 @@ class Server:
         drop = self._drop
         if drop is not None and t + 1e-9 >= drop[1]:  # SIM_DROP_MSG_ID: a stream that died
             fast = [m for m in fast if m != drop[0]]
-        truth = self._truth_due(t)
+        truth = self._gt_rate > 0 and self._truth_due(t)
         enc = self._fast
         if enc is None or enc.transport is not self.transport:
             enc = self._fast = self._fast_encoder()
@@ -317,11 +321,9 @@ class Server:
                 self._queue(M.MAVLink_mission_item_reached_message(ap.mission.reached.pop(0)))
             self._queue(telemetry.mission_current(ap))
 
-    def _queue_streams(self, t: float) -> list[int]:
-        """Queue the due slow streams; return the due fast ids (they go last, packed together)."""
-        due = self.streams.due(t)
-        if len(due) == len(FAST_ORDER) and due == FAST_ORDER:  # lockstep: only the fast trio, every step
-            return due
+    def _queue_streams(self, due: list[int]) -> list[int]:
+        """Queue the due slow streams of ``due`` (Streams.due's list); return the due fast ids (they go last,
+        packed together)."""
         fast = []
         floats = self.ap.meas.floats
         for mid in due:
@@ -455,7 +457,7 @@ class Server:
             return False
         return True
 
-    def _hot_actuator(self, buf: bytearray, n: int, addr: Address) -> bool:
+    def _hot_actuator(self, buf: bytes | bytearray, n: int, addr: Address) -> bool:
         """The lockstep step's usual datagram, one unsigned SET_ACTUATOR_CONTROL_TARGET for us with group 0's
         controls in range, applied straight from its bytes: what decoding it, dispatch and _setpoint do, without
         building the message. False (nothing done) for anything else, which then takes the general path."""
