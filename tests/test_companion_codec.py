@@ -6,7 +6,7 @@ import struct
 import pytest
 
 from spgc_drone.companion.codec import mavlink
-from spgc_drone.companion.fastmav import LOGGED_STREAMS, FastDecoder, FastMessage, LazyMessage
+from spgc_drone.companion.fastmav import LOGGED_STREAMS, FastDecoder, FastMessage
 
 
 def _frames():
@@ -25,8 +25,9 @@ def test_fast_decoder_matches_pymavlink_field_by_field(index, lazy):
     raw = _frames()[index]
     ref = mavlink.MAVLink(None).parse_buffer(raw)[0]
     fast = FastDecoder(mavlink.MAVLink(None), frozenset({25}) if lazy else frozenset()).decode(raw)[0]
-    assert isinstance(fast, LazyMessage if lazy else FastMessage)
-    assert bool(fast.__dict__) is not lazy  # a lazy frame's fields wait for the first read
+    assert isinstance(fast, FastMessage)
+    assert (fast._values is None) is lazy  # a lazy frame's hot tuple waits for its first read
+    assert fast._fields is None  # every frame's other fields wait for the first read of one
     assert fast.get_type() == ref.get_type() and fast.get_srcComponent() == 25 and fast.get_srcSystem() == 1
     assert fast.get_msgbuf() == raw
     for name in ref.fieldnames:
@@ -82,7 +83,7 @@ def test_logged_streams_are_checked_and_unpacked_as_pymavlink_does(cls):
         raw = cls(*args).pack(enc)
         ref = mavlink.MAVLink(None).parse_buffer(raw)[0]
         fast = FastDecoder(mavlink.MAVLink(None)).decode(raw)[0]
-        assert isinstance(fast, LazyMessage) and not fast.__dict__
+        assert isinstance(fast, FastMessage) and fast._fields is None and fast._values is None
         assert fast.get_type() == ref.get_type() and fast.get_msgbuf() == raw
         for name in ref.fieldnames:
             want = getattr(ref, name)
@@ -107,7 +108,7 @@ def test_odometry_covariances_read_later_equal_pymavlink_even_when_trimmed(lazy)
         ref = mavlink.MAVLink(None).parse_buffer(raw)[0]
         fast = FastDecoder(mavlink.MAVLink(None), lazy).decode(raw)[0]
         assert fast.x == 1.0
-        assert ("pose_covariance" in fast.__dict__) is not lazy  # a lazy frame's: not with its other fields
+        assert "pose_covariance" not in fast._fields  # not with the other fields
         assert list(fast.velocity_covariance) == ref.velocity_covariance
         assert list(fast.pose_covariance) == ref.pose_covariance
         assert fast.x == 1.0 and fast.time_usec == 42 and fast.quality == 0

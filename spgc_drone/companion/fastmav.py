@@ -3,12 +3,15 @@
 pymavlink's generic parser walks every frame byte by byte in Python (about 40 us a message here); the
 companion receives four such frames per 1 kHz step. This decoder checks the frame's CRC with fastcrc (the
 same X.25 / MCRF4XX checksum and crc_extra byte as pymavlink) and unpacks the payload with the message's own
-``struct`` format from pymavlink's generated class, restoring MAVLink 2's trimmed trailing zeros. Signed
-frames and any other message go to pymavlink unchanged, so nothing is decoded two ways. Frames of a
-``lazy_components`` source (the simulator's ground truth, which no command needs) and the LOGGED_STREAMS are
-checked at once and unpacked on their first field read, which the flight loop makes after its setpoint is out
-(the ground truth) or never (the streams). A lazy ODOMETRY's two covariance arrays (42 of its 60 values) are
-unpacked only when read.
+``struct`` layout from pymavlink's generated class, restoring MAVLink 2's trimmed trailing zeros. Signed
+frames and any other message go to pymavlink unchanged, so nothing is decoded two ways.
+
+A hot frame (HOT_FIELDS) is unpacked on arrival into one tuple of only the fields the telemetry assembler reads
+(``hot_values``), by one precompiled ``struct`` that skips the rest as pad bytes: no per-field loop, no dict,
+no list. Its other fields, and every field of a LOGGED_STREAMS frame, are unpacked on their first read. Frames
+of a ``lazy_components`` source (the simulator's ground truth, which no command needs) are checked at once and
+unpacked when first read, which the flight loop makes after its setpoint is out. An ODOMETRY's two covariance
+arrays (42 of its 60 values) are unpacked only when read.
 """
 
 from __future__ import annotations
@@ -20,11 +23,15 @@ from fastcrc import crc16
 
 from spgc_drone.companion.codec import mavlink
 
-HOT_MESSAGES = (
-    mavlink.MAVLink_highres_imu_message,
-    mavlink.MAVLink_odometry_message,
-    mavlink.MAVLink_actuator_output_status_message,
-)
+HOT_FIELDS: dict[type, tuple[str, ...]] = {
+    mavlink.MAVLink_highres_imu_message: ("time_usec", "xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro"),
+    mavlink.MAVLink_odometry_message: ("time_usec", "x", "y", "z", "q", "vx", "vy", "vz", "rollspeed", "pitchspeed",
+                                       "yawspeed", "child_frame_id"),
+    mavlink.MAVLink_actuator_output_status_message: ("time_usec", "actuator[:4]"),
+}
+"""What the telemetry assembler reads of each 1 kHz message, in wire order: a hot frame's ``hot_values`` tuple,
+arrays flattened (``name[:n]``: the array's first n elements)."""
+HOT_MESSAGES = tuple(HOT_FIELDS)
 LOGGED_STREAMS = (
     mavlink.MAVLink_attitude_message,
     mavlink.MAVLink_attitude_quaternion_message,
@@ -39,17 +46,25 @@ LOGGED_STREAMS = (
 checked here like the hot ones and unpacked only if a field is read, instead of pymavlink's byte-by-byte parse
 (a quarter of the steps carry one)."""
 DEFERRED_FIELDS = {mavlink.MAVLink_odometry_message: ("pose_covariance", "velocity_covariance")}
-"""Array fields a lazy frame unpacks on their own first read, not with its other fields: the covariances an
+"""Array fields a frame unpacks on their own first read, not with its other fields: the covariances an
 autopilot fills with NaN or zeros, which cost more to unpack and hold than the rest of the message."""
 _STX2 = 0xFD
 _FRESH_EXPECTED_LENGTH = mavlink.MAVLink(None).expected_length
 _SIGNED = 0x01
+_HOT_NAME = re.compile(r"([a-z_][a-z0-9_]*)(?:\[:(\d+)\])?$")
 
 
 class FastMessage:
-    """The attributes and the few methods of a pymavlink message that the companion uses."""
+    """The attributes and the few methods of a pymavlink message that the companion uses.
 
-    __slots__ = ("_raw", "_spec", "_src_component", "_src_system", "_type", "__dict__")
+    One subclass per message type (``_Spec.cls``) carries its ``_type`` and ``_spec``, so a frame sets only what
+    differs, and one property per field, unpacked from the raw frame on the first read of any field: the 1 kHz
+    reader reads the hot tuple instead (``hot_values``). No ``__getattr__``: a class with one loses the
+    interpreter's fast attribute and method reads, which every frame's handling makes."""
+
+    __slots__ = ("_fields", "_raw", "_src_component", "_src_system", "_values")
+    _type: str
+    _spec: _Spec
 
     def get_type(self) -> str:
         return self._type
@@ -63,40 +78,69 @@ class FastMessage:
     def get_msgbuf(self) -> bytes:
         return self._raw
 
+    def _unpacked(self) -> dict:
+        """Every field but the deferred arrays, unpacked on the first read of one."""
+        fields = self._fields
+        if fields is None:
+            fields = self._fields = self._spec.build(self._raw)
+        return fields
 
-class LazyMessage(FastMessage):
-    """A checked hot frame whose fields are unpacked when the first one is read (its deferred arrays, when they
-    are). FastMessage has no ``__getattr__``: a class with one loses the interpreter's fast attribute reads,
-    which the 1 kHz frames' many reads need."""
 
-    __slots__ = ()
+def _field(name: str) -> property:
+    return property(lambda msg: msg._unpacked()[name], doc=f"The frame's {name}.")
 
-    def __getattr__(self, name: str):
-        # Reached only for an attribute not set: a lazy frame's field before its unpack, a deferred array
-        # before its first read, or a name the message lacks.
-        if name.startswith("_"):
-            raise AttributeError(name)
-        fields = self.__dict__
-        if not fields:  # a lazy frame: every field but the deferred ones at once
-            fields = self.__dict__ = self._spec.build_lazy(self._raw, 0)
-            if name in fields:
-                return fields[name]
-        unpack = self._spec.deferred.get(name)
-        if unpack is None:
-            raise AttributeError(name)
-        value = fields[name] = unpack(self._raw)
+
+def _deferred_field(name: str, unpack) -> property:
+    def get(msg: FastMessage):
+        fields = msg._unpacked()
+        value = fields.get(name)
+        if value is None:
+            value = fields[name] = unpack(msg._raw)
         return value
 
+    return property(get, doc=f"The frame's {name}, unpacked on its own first read.")
 
+
+def hot_values(msg) -> tuple:
+    """The HOT_FIELDS tuple of a hot message, however it came: unpacked on arrival, left for its first read (a
+    lazy component's frame), or a pymavlink message (a signed frame, a mavutil link)."""
+    values = getattr(msg, "_values", None)
+    if values is None:
+        if isinstance(msg, FastMessage):
+            values = msg._values = msg._spec.hot_of_payload(msg._raw[10:-2])
+        else:
+            values = _HOT_READERS[msg.get_type()](msg)
+    return values
+
+
+def _hot_reader(cls: type):
+    """msg -> the HOT_FIELDS tuple read from a pymavlink message's attributes (the slow path's one rule)."""
+    parts = []
+    for entry in HOT_FIELDS[cls]:
+        name, count = _HOT_NAME.match(entry).groups()
+        n = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))[name]
+        parts.append((name, int(count) if count else n))
+
+    def read(msg) -> tuple:
+        out: list = []
+        for name, n in parts:
+            if n:
+                out.extend(getattr(msg, name)[:n])
+            else:
+                out.append(getattr(msg, name))
+        return tuple(out)
+
+    return read
+
+
+_HOT_READERS = {cls.msgname: _hot_reader(cls) for cls in HOT_FIELDS}
 _TOKEN = re.compile(r"(\d*)([a-zA-Z?])")
 
 
 class _Spec:
-    def __init__(self, cls, lazy: bool = False) -> None:
+    def __init__(self, cls) -> None:
         self.name = cls.msgname
-        self.lazy = lazy  # unpacked on the first field read, whatever the source
         self.crc_extra = bytes([cls.crc_extra])
-        self.unpacker = cls.unpacker
         self.size = cls.unpacker.size
         self.fields: list[tuple[str, int]] = list(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
         tokens = _TOKEN.findall(cls.unpacker.format.lstrip("<"))
@@ -104,13 +148,47 @@ class _Spec:
             raise ValueError(f"{self.name}: its struct format {cls.unpacker.format!r} is not one number or array "
                              "per field")
         self.deferred: dict = {}
-        self.build = self._compile(tokens, ())  # every field (a frame read at once)
-        self.build_lazy = self._compile(tokens, DEFERRED_FIELDS.get(cls, ()))  # all but the deferred arrays
+        self.build = self._compile(tokens, DEFERRED_FIELDS.get(cls, ()))  # all but the deferred arrays
+        self.hot = self._hot_struct(tokens, HOT_FIELDS[cls]) if cls in HOT_FIELDS else None
+        attrs = {name: _deferred_field(name, self.deferred[name]) if name in self.deferred else _field(name)
+                 for name, _ in self.fields}
+        self.cls = type(f"Fast_{self.name}", (FastMessage,), {"__slots__": (), "_type": self.name, "_spec": self,
+                                                             **attrs})
+
+    def _hot_struct(self, tokens: list[tuple[str, str]], wanted: tuple[str, ...]) -> struct.Struct:
+        """The struct of the hot fields alone, in wire order, every other byte skipped (none after the last)."""
+        take: dict[str, int | None] = {}
+        for entry in wanted:
+            m = _HOT_NAME.match(entry)
+            if m is None:
+                raise ValueError(f"{self.name}: bad hot field {entry!r} (expected NAME or NAME[:N])")
+            take[m.group(1)] = int(m.group(2)) if m.group(2) else None
+        names = [name for name, _ in self.fields]
+        if [n for n in names if n in take] != list(take):
+            raise ValueError(f"{self.name}: hot fields {wanted} are not its fields in wire order {names}")
+        fmt, pad = "<", 0
+        for (name, _), (repeat, code) in zip(self.fields, tokens, strict=True):
+            width = struct.calcsize(f"<{repeat}{code}")
+            if name not in take:
+                pad += width
+                continue
+            n = take[name]
+            token = f"{repeat}{code}" if n is None else f"{n}{code}"
+            fmt += (f"{pad}x" if pad else "") + token
+            pad = width - struct.calcsize("<" + token)
+        return struct.Struct(fmt)
+
+    def hot_of_payload(self, payload: bytes) -> tuple:
+        """The hot tuple of a payload, MAVLink 2's trimmed trailing zeros restored."""
+        hot = self.hot
+        assert hot is not None
+        if len(payload) < hot.size:
+            payload += bytes(hot.size - len(payload))
+        return hot.unpack_from(payload)
 
     def _compile(self, tokens: list[tuple[str, str]], deferred: tuple[str, ...]):
-        """build(data, i) -> the attribute dict of the frame at data[i:]: one unpack (the deferred arrays
-        skipped as pad bytes) and one dict display, no per-field loop at 1 kHz; and the deferred arrays' own
-        unpackers (``self.deferred``)."""
+        """build(raw) -> the attribute dict of a frame: one unpack (the deferred arrays skipped as pad bytes) and
+        one dict display, no per-field loop; and the deferred arrays' own unpackers (``self.deferred``)."""
         items, fmt, k, offset = [], "<", 0, 0
         for (name, count), (repeat, code) in zip(self.fields, tokens, strict=True):
             if not name.isidentifier():
@@ -127,12 +205,12 @@ class _Spec:
             offset += width
         env: dict = {"eager": struct.Struct(fmt), "size": self.size}
         exec(  # noqa: S102 - names checked above
-            "def build(data, i):\n"
-            "    length = data[i + 1]\n"
+            "def build(raw):\n"
+            "    length = raw[1]\n"
             "    if length >= size:\n"
-            "        v = eager.unpack_from(data, i + 10)\n"
+            "        v = eager.unpack_from(raw, 10)\n"
             "    else:  # MAVLink 2 trimmed its trailing zeros\n"
-            "        v = eager.unpack(data[i + 10:i + 10 + length] + bytes(size - length))\n"
+            "        v = eager.unpack(raw[10:10 + length] + bytes(size - length))\n"
             f"    return {{{', '.join(items)}}}", env)
         return env["build"]
 
@@ -153,40 +231,44 @@ class FastDecoder:
 
     def __init__(self, fallback: mavlink.MAVLink, lazy_components: frozenset[int] = frozenset()) -> None:
         self.fallback = fallback
-        self._specs = {cls.id: _Spec(cls) for cls in HOT_MESSAGES}
-        self._specs.update({cls.id: _Spec(cls, lazy=True) for cls in LOGGED_STREAMS})
+        self._specs = {cls.id: _Spec(cls) for cls in (*HOT_MESSAGES, *LOGGED_STREAMS)}
         self.lazy_components = lazy_components
 
     def decode(self, data: bytes) -> list:
+        """The messages of one datagram in order; None for each frame refused (a bad CRC, noise)."""
         out: list = []
         n = len(data)
         i = 0
+        specs, lazy_components, crc = self._specs, self.lazy_components, crc16.mcrf4xx
         while i < n:
             if data[i] != _STX2 or i + 12 > n:
                 out.extend(self._slow(data[i:]))
                 break
             length = data[i + 1]
-            incompat = data[i + 2]
-            end = i + 12 + length + (13 if incompat & _SIGNED else 0)
-            msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
-            spec = self._specs.get(msgid)
-            if spec is None or incompat & _SIGNED or end > n:
+            payload = i + 10
+            crc_at = payload + length
+            end = crc_at + 2
+            spec = specs.get(data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16))
+            if spec is None or data[i + 2] & _SIGNED or end > n:
+                if data[i + 2] & _SIGNED:
+                    end += 13
                 out.extend(self._slow(data[i:end]))
                 i = end
                 continue
-            crc = crc16.mcrf4xx(spec.crc_extra, crc16.mcrf4xx(data[i + 1:i + 10 + length]))
-            if crc != data[i + 10 + length] | (data[i + 11 + length] << 8):
+            if crc(spec.crc_extra, crc(data[i + 1:crc_at])) != data[crc_at] | (data[crc_at + 1] << 8):
                 out.append(None)
                 i = end
                 continue
-            if spec.lazy or data[i + 6] in self.lazy_components:
-                msg = LazyMessage()
+            msg = spec.cls()
+            comp = data[i + 6]
+            msg._src_system, msg._src_component, msg._raw, msg._fields = data[i + 5], comp, data[i:end], None
+            hot = spec.hot
+            if hot is None or comp in lazy_components:
+                msg._values = None  # unpacked when first read
+            elif length >= hot.size:
+                msg._values = hot.unpack_from(data, payload)
             else:
-                msg = FastMessage()
-                msg.__dict__ = spec.build(data, i)
-            msg._spec = spec
-            msg._type, msg._src_system, msg._src_component = spec.name, data[i + 5], data[i + 6]
-            msg._raw = data[i:end]
+                msg._values = spec.hot_of_payload(data[payload:crc_at])
             out.append(msg)
             i = end
         return out

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+from spgc_drone.companion.fastmav import hot_values
 from spgc_drone.companion.link import AUTOPILOT_COMPID, mavlink
 from spgc_drone.companion.px4 import FlightMode, MavResult, px4_mode_name
 from spgc_drone.control.quad import VehicleMeasurement
@@ -32,14 +33,21 @@ class TruthSample(NamedTuple):
     w: tuple[float, float, float]
 
 
-def _velocity_world(msg, q) -> tuple[float, float, float]:
-    v = (msg.vx, msg.vy, msg.vz)
-    if msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:
+def _velocity_world(v: tuple[float, float, float], q: tuple[float, ...], child_frame_id: int
+                    ) -> tuple[float, float, float]:
+    """ODOMETRY's velocity in the world frame (NED): rotated by R(q) when it is given in body FRD."""
+    if child_frame_id == mavlink.MAV_FRAME_BODY_FRD:
         R0, R1, R2 = quat_to_rot(q)
         vx, vy, vz = v
         return (R0[0] * vx + R0[1] * vy + R0[2] * vz, R1[0] * vx + R1[1] * vy + R1[2] * vz,
                 R2[0] * vx + R2[1] * vy + R2[2] * vz)
     return v
+
+
+def _truth_sample(odom: tuple) -> TruthSample:
+    """The ground truth of the simulator's ODOMETRY (its fastmav.HOT_FIELDS tuple)."""
+    q = odom[4:8]
+    return TruthSample(odom[0] * 1e-6, odom[1:4], _velocity_world(odom[8:11], q, odom[14]), q, odom[11:14])
 
 
 STATUSTEXT_CHUNK = 50
@@ -110,9 +118,10 @@ class TelemetryAssembler:
     def __init__(self) -> None:
         self.stamped_alike = False  # the autopilot stamps the trio alike (the simulator): then only alike ones
         self.status = VehicleStatus()
-        self._imu = None
-        self._odom = None
-        self._act = None
+        # The newest of each, as its fastmav.HOT_FIELDS tuple.
+        self._imu: tuple | None = None
+        self._odom: tuple | None = None
+        self._act: tuple | None = None
         self._last_time_usec = -1
         self.truth: TruthSample | None = None
         self.new_texts: list[tuple[int, str]] = []
@@ -121,27 +130,27 @@ class TelemetryAssembler:
     def feed(self, msg) -> VehicleMeasurement | None:
         name = msg.get_type()
         if name == "HIGHRES_IMU":
-            self._imu = msg
+            self._imu = hot_values(msg)
         elif name == "ODOMETRY":
             if msg.get_srcComponent() == SIM_TRUTH_COMPID:
-                q = tuple(msg.q)
-                self.truth = TruthSample(msg.time_usec * 1e-6, (msg.x, msg.y, msg.z), _velocity_world(msg, q), q,
-                                         (msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+                self.truth = _truth_sample(hot_values(msg))
                 return None
-            self._odom = msg
+            self._odom = hot_values(msg)
         elif name == "ACTUATOR_OUTPUT_STATUS":
-            self._act = msg
+            self._act = hot_values(msg)
         else:
             self._status(name, msg, msg.get_srcComponent())
             return None
         return self._complete()
 
     def _complete(self) -> VehicleMeasurement | None:
+        # The three are fastmav.HOT_FIELDS tuples: imu (t, accel, gyro), odom (t, p, q, v, rates,
+        # child_frame_id), act (t, the first four actuator outputs).
         imu, odom, act = self._imu, self._odom, self._act
         if imu is None or odom is None or act is None:
             return None
-        t_us, last = imu.time_usec, self._last_time_usec
-        t_odom, t_act = odom.time_usec, act.time_usec
+        t_us, last = imu[0], self._last_time_usec
+        t_odom, t_act = odom[0], act[0]
         if t_odom == t_us == t_act:
             self.stamped_alike = True
         elif self.stamped_alike or min(t_odom, t_act, t_us) <= last:
@@ -150,11 +159,10 @@ class TelemetryAssembler:
         if t_us <= last:
             return None
         self._last_time_usec = t_us
-        q = tuple(odom.q)
+        q = odom[4:8]
         # Positional, in the field order (t, p, v, q, gyro, accel, rotor_speed): the 1 kHz path.
-        return VehicleMeasurement(t_us * 1e-6, (odom.x, odom.y, odom.z), _velocity_world(odom, q), q,
-                                  (imu.xgyro, imu.ygyro, imu.zgyro), (imu.xacc, imu.yacc, imu.zacc),
-                                  tuple(act.actuator[:4]))
+        return VehicleMeasurement(t_us * 1e-6, odom[1:4], _velocity_world(odom[8:11], q, odom[14]), q, imu[4:7],
+                                  imu[1:4], act[1:5])
 
     def _status(self, name: str, msg, comp: int) -> None:
         s = self.status
