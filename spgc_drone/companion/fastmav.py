@@ -51,6 +51,9 @@ autopilot fills with NaN or zeros, which cost more to unpack and hold than the r
 _STX2 = 0xFD
 _FRESH_EXPECTED_LENGTH = mavlink.MAVLink(None).expected_length
 _SIGNED = 0x01
+_HEADER = struct.Struct("<xBBxxBBHB")
+"""A MAVLink 2 header after its start byte: length, incompat flags, (compat flags, seq skipped), system, component,
+message id (low 16 bits, high 8)."""
 _HOT_NAME = re.compile(r"([a-z_][a-z0-9_]*)(?:\[:(\d+)\])?$")
 
 
@@ -239,29 +242,29 @@ class FastDecoder:
         out: list = []
         n = len(data)
         i = 0
-        specs, lazy_components, crc = self._specs, self.lazy_components, crc16.mcrf4xx
+        specs, lazy_components, crc, header = self._specs, self.lazy_components, crc16.mcrf4xx, _HEADER.unpack_from
         while i < n:
             if data[i] != _STX2 or i + 12 > n:
                 out.extend(self._slow(data[i:]))
                 break
-            length = data[i + 1]
+            length, incompat, sysid, comp, msgid, msgid_hi = header(data, i)
             payload = i + 10
             crc_at = payload + length
             end = crc_at + 2
-            spec = specs.get(data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16))
-            if spec is None or data[i + 2] & _SIGNED or end > n:
-                if data[i + 2] & _SIGNED:
+            spec = specs.get(msgid | (msgid_hi << 16))
+            if spec is None or incompat & _SIGNED or end > n:
+                if incompat & _SIGNED:
                     end += 13
                 out.extend(self._slow(data[i:end]))
                 i = end
                 continue
-            if crc(spec.crc_extra, crc(data[i + 1:crc_at])) != data[crc_at] | (data[crc_at + 1] << 8):
+            # X.25 over the header and payload, then the message's crc_extra byte: one call over both.
+            if crc(data[i + 1:crc_at] + spec.crc_extra) != data[crc_at] | (data[crc_at + 1] << 8):
                 out.append(None)
                 i = end
                 continue
             msg = spec.cls()
-            comp = data[i + 6]
-            msg._src_system, msg._src_component, msg._raw, msg._fields = data[i + 5], comp, data[i:end], None
+            msg._src_system, msg._src_component, msg._raw, msg._fields = sysid, comp, data[i:end], None
             hot = spec.hot
             if hot is None or comp in lazy_components:
                 msg._values = None  # unpacked when first read
