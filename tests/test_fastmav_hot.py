@@ -127,3 +127,55 @@ def test_a_frame_trimmed_into_its_hot_fields_reads_zeros_there(cls):
     msg = FastDecoder(mavlink.MAVLink(None)).decode(raw + raw)[1]  # not the datagram's last: no short read
     assert hot_values(msg) == (5,) + (0,) * (len(hot_values(msg)) - 1)
     assert hot_values(msg) == _expected(cls, mavlink.MAVLink(None).parse_buffer(raw)[0])
+
+
+_SAMPLES = (
+    (mavlink.MAVLink_highres_imu_message, (9, 0.5, 0, -9.75, 0, 0, 0, 0, 0, 0, 1013.0, 0, 0, 21.5, 0, 0)),
+    (mavlink.MAVLink_odometry_message, (9, 1, 12, 1.0, 2.0, 3.0, [1.0, 0, 0, 0], 0.1, 0.2, 0.3, 0, 0, 0, [0.0] * 21,
+                                        [0.0] * 21, 0, 0, 100)),
+    (mavlink.MAVLink_actuator_output_status_message, (9, 4, [800.0, 801.0, 802.0, 803.0] + [0.0] * 28)),
+    (mavlink.MAVLink_attitude_message, (9, 0.1, 0.2, 0.3, 0, 0, 0)),
+    (mavlink.MAVLink_heartbeat_message, (2, 12, 1, 0, 4, 3)),  # pymavlink decodes it
+)
+
+
+@st.composite
+def _datagram(draw) -> bytes:
+    """Frames of system 1 or 2: hot ones, a logged stream, a heartbeat (pymavlink's), some corrupted, maybe noise."""
+    frames = []
+    for _ in range(draw(st.integers(0, 5))):
+        system = draw(st.sampled_from((1, 1, 1, 2)))
+        enc = mavlink.MAVLink(None, srcSystem=system, srcComponent=draw(st.sampled_from((1, 25))))
+        cls, args = draw(st.sampled_from(_SAMPLES))
+        msg = cls(*args)
+        raw = bytearray(msg.pack(enc))
+        if draw(st.integers(0, 5)) == 0:
+            raw[draw(st.integers(10, len(raw) - 1))] ^= 0x5A  # payload or CRC: the CRC refuses it
+        frames.append(bytes(raw))
+    if draw(st.booleans()) and draw(st.integers(0, 3)) == 0:
+        frames.append(draw(st.binary(min_size=1, max_size=20)))  # noise at the end
+    return b"".join(frames)
+
+
+@settings(max_examples=120, deadline=None)
+@given(data=_datagram())
+def test_take_keeps_and_counts_what_the_link_rule_keeps_and_counts(data):
+    """The fused pass (decode, filter, count) equals decoding every frame and then applying ``keep``."""
+    from spgc_drone.companion.fastmav import keep
+    from spgc_drone.companion.link import LinkStats
+
+    def fallback():
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        return parser
+
+    fused, fused_stats = [], LinkStats()
+    whole = FastDecoder(fallback(), frozenset({25})).take(data, fused, 1, fused_stats)
+    two_pass, stats = [], LinkStats()
+    keep(FastDecoder(fallback(), frozenset({25})).decode(data), two_pass, 1, stats)
+    assert [(m.get_type(), m.get_srcComponent(), m.get_msgbuf()) for m in fused] == \
+        [(m.get_type(), m.get_srcComponent(), m.get_msgbuf()) for m in two_pass]
+    assert vars(fused_stats) == vars(stats)
+    assert all(m.get_srcSystem() == 1 for m in fused)
+    if whole:  # the log's record of the datagram is the datagram
+        assert b"".join(m.get_msgbuf() for m in fused) == data

@@ -116,6 +116,30 @@ def hot_values(msg) -> tuple:
     return values
 
 
+def keep(msgs, out: list, system: int | None, stats) -> None:
+    """The link's rule for received messages: ``system``'s are kept in ``out`` and counted in ``stats``
+    (LinkStats) by type; a refused frame (None, pymavlink's BAD_DATA) is counted as bad, another system's as
+    other. With ``system`` and ``stats`` None, every message is kept as it is (FastDecoder.decode)."""
+    if stats is None:
+        out.extend(msgs)
+        return
+    by_type = stats.by_type
+    for msg in msgs:
+        if msg is None:
+            stats.bad_frames += 1
+            continue
+        name = msg.get_type()
+        if name == "BAD_DATA":
+            stats.bad_frames += 1
+            continue
+        if msg.get_srcSystem() != system:
+            stats.other_system += 1
+            continue
+        by_type[name] = by_type.get(name, 0) + 1
+        stats.received += 1
+        out.append(msg)
+
+
 def _hot_reader(cls: type):
     """msg -> the HOT_FIELDS tuple read from a pymavlink message's attributes (the slow path's one rule)."""
     parts = []
@@ -238,14 +262,29 @@ class FastDecoder:
         self.lazy_components = lazy_components
 
     def decode(self, data: bytes) -> list:
-        """The messages of one datagram in order; None for each frame refused (a bad CRC, noise)."""
+        """Every message of one datagram in order, of any source system; None for each frame refused (a bad CRC,
+        noise): pymavlink's parse_buffer's view, for tests and tools."""
         out: list = []
+        self.take(data, out, None, None)
+        return out
+
+    def take(self, data: bytes, out: list, system: int | None, stats) -> bool:
+        """Append the messages of ``system`` in one datagram to ``out``, each counted in ``stats`` (LinkStats:
+        received and by type; a refused frame as bad, another system's as other). None for both: keep every
+        system's, and a None in place of each refused frame.
+
+        The link's rule (``keep``) applied as each frame is decoded, not in a second pass over the messages. True
+        when every frame was one of this decoder's and kept: the kept frames are then ``data`` itself."""
         n = len(data)
         i = 0
+        whole = True
+        by_type: dict = stats.by_type if stats is not None else {}
+        took = 0  # this decoder's frames kept (``keep`` counts pymavlink's)
         specs, lazy_components, crc, header = self._specs, self.lazy_components, crc16.mcrf4xx, _HEADER.unpack_from
         while i < n:
             if data[i] != _STX2 or i + 12 > n:
-                out.extend(self._slow(data[i:]))
+                keep(self._slow(data[i:]), out, system, stats)
+                whole = False
                 break
             length, incompat, sysid, comp, msgid, msgid_hi = header(data, i)
             payload = i + 10
@@ -255,12 +294,19 @@ class FastDecoder:
             if spec is None or incompat & _SIGNED or end > n:
                 if incompat & _SIGNED:
                     end += 13
-                out.extend(self._slow(data[i:end]))
+                keep(self._slow(data[i:end]), out, system, stats)
+                whole = False
                 i = end
                 continue
             # X.25 over the header and payload, then the message's crc_extra byte: one call over both.
             if crc(data[i + 1:crc_at] + spec.crc_extra) != data[crc_at] | (data[crc_at + 1] << 8):
-                out.append(None)
+                keep((None,), out, system, stats)
+                whole = False
+                i = end
+                continue
+            if sysid != system and system is not None:
+                stats.other_system += 1
+                whole = False
                 i = end
                 continue
             msg = spec.cls()
@@ -272,9 +318,13 @@ class FastDecoder:
                 msg._values = hot.unpack_from(data, payload)
             else:
                 msg._values = spec.hot_of_payload(data[payload:crc_at])
+            by_type[spec.name] = by_type.get(spec.name, 0) + 1
             out.append(msg)
+            took += 1
             i = end
-        return out
+        if stats is not None:
+            stats.received += took
+        return whole
 
     def _slow(self, frame: bytes) -> list:
         parser = self.fallback

@@ -52,7 +52,7 @@ class InProcessLink(MavlinkLink):
         while box:
             data = box.popleft()
             self.stats.bytes_in += len(data)
-            self._accept(self._parse(data), out)
+            self._take(data, out)
         return out
 
     def close(self) -> None:

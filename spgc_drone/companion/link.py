@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from fastcrc.crc16 import mcrf4xx
 
 from spgc_drone.companion.codec import mavlink
-from spgc_drone.companion.fastmav import FastDecoder
+from spgc_drone.companion.fastmav import FastDecoder, keep
 
 COMPANION_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 AUTOPILOT_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -223,38 +223,28 @@ class MavlinkLink:
             data = bytes(view[:n])
             self.stats.bytes_in += len(data)
             before = len(out)
-            self._accept(self._parse(data), out)
+            self._take(data, out)
             if self._peer is None and len(out) > before:
                 # Learn where to reply only from a valid frame of the target system, never from noise.
                 self._peer = addr
             ready = poll.poll(0)
         return out
 
-    def _parse(self, data: bytes) -> list:
-        return self._decoder.decode(data)
+    def _take(self, data: bytes, out: list) -> None:
+        """Keep the target system's frames of one datagram, counted (fastmav.keep's rule); log them as one record
+        (cheaper at 1 kHz): the datagram itself when every frame was kept."""
+        before = len(out)
+        whole = self._decoder.take(data, out, self.target_system, self.stats)
+        if self.on_frame is not None and len(out) > before:
+            self.on_frame("in", data if whole else b"".join([msg.get_msgbuf() for msg in out[before:]]))
 
     def _accept(self, msgs: list, out: list) -> None:
-        """Keep the target system's frames of one datagram; log them as one record (cheaper at 1 kHz)."""
-        raws = []
-        stats, target = self.stats, self.target_system
-        by_type = stats.by_type
-        for msg in msgs:
-            if msg is None:
-                stats.bad_frames += 1
-                continue
-            name = msg.get_type()
-            if name == "BAD_DATA":
-                stats.bad_frames += 1
-                continue
-            if msg.get_srcSystem() != target:
-                stats.other_system += 1
-                continue
-            by_type[name] = by_type.get(name, 0) + 1
-            raws.append(msg.get_msgbuf())
-            out.append(msg)
-        stats.received += len(raws)
-        if raws and self.on_frame is not None:
-            self.on_frame("in", b"".join(raws))
+        """Keep the target system's messages of ``msgs`` (pymavlink's, off mavutil), counted; log them as one
+        record."""
+        before = len(out)
+        keep(msgs, out, self.target_system, self.stats)
+        if self.on_frame is not None and len(out) > before:
+            self.on_frame("in", b"".join([msg.get_msgbuf() for msg in out[before:]]))
 
     def _receive_mavutil(self, timeout: float) -> list:
         out: list = []

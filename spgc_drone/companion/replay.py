@@ -96,7 +96,7 @@ class ReplayLink(MavlinkLink):
             self.sent_before_tail = len(self.sent)
         out: list = []
         for raw in self._batches[self._next]:
-            self._accept(self._parse(raw), out)
+            self._take(raw, out)
         self._next += 1
         return out
 
