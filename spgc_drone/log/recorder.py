@@ -357,13 +357,7 @@ class Recorder:
     def mavlink(self, t: float, direction: str, raw: bytes) -> None:
         """Raw MAVLink frames received ("in") or sent ("out") by the companion: one frame, or the accepted frames
         of one datagram back to back (the reader splits them again)."""
-        topic = TOPIC_MAVLINK.get(direction)
-        if topic is None:
-            raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")
-        ns = round(t * 1e9)
-        if ns < 0:
-            _negative(t)
-        ns += self._epoch
+        topic, ns = self._frame_stamp(direction, t)
         with self._lock:
             if direction == "in" and not self._closed:
                 # Held until the next write of any message, so a companion writes what it received after its
@@ -378,16 +372,21 @@ class Recorder:
         """``mavlink`` for a caller that writes once its setpoint is out (the held recorder's release): a
         received frame is written now instead of held for the next message, which is where ``mavlink`` would
         have written it, so the file is the same."""
+        topic, ns = self._frame_stamp(direction, t)
+        with self._lock:
+            if self._held:
+                self._write_held()
+            self._write_frame(topic, direction, ns, t, raw)
+
+    def _frame_stamp(self, direction: str, t: float) -> tuple[str, int]:
+        """A frame's topic and log time (ns since the epoch), or a clear error for a bad direction or time."""
         topic = TOPIC_MAVLINK.get(direction)
         if topic is None:
             raise ValueError(f"MAVLink direction must be 'in' or 'out', got {direction!r}")
         ns = round(t * 1e9)
         if ns < 0:
             _negative(t)
-        with self._lock:
-            if self._held:
-                self._write_held()
-            self._write_frame(topic, direction, ns + self._epoch, t, raw)
+        return topic, ns + self._epoch
 
     def _write_held(self) -> None:
         held, self._held = self._held, []
