@@ -140,13 +140,25 @@ def keep(msgs, out: list, system: int | None, stats) -> None:
         out.append(msg)
 
 
+def _hot_take(msgname: str, names: list[str], wanted: tuple[str, ...]) -> dict[str, int | None]:
+    """Hot fields (HOT_FIELDS' entries) of a message whose fields in wire order are ``names``, parsed: field
+    name -> how many of an array's first elements (None: the whole field), in wire order."""
+    take: dict[str, int | None] = {}
+    for entry in wanted:
+        m = _HOT_NAME.match(entry)
+        if m is None:
+            raise ValueError(f"{msgname}: bad hot field {entry!r} (expected NAME or NAME[:N])")
+        take[m.group(1)] = int(m.group(2)) if m.group(2) else None
+    if [n for n in names if n in take] != list(take):
+        raise ValueError(f"{msgname}: hot fields {wanted} are not its fields in wire order {names}")
+    return take
+
+
 def _hot_reader(cls: type):
     """msg -> the HOT_FIELDS tuple read from a pymavlink message's attributes (the slow path's one rule)."""
-    parts = []
-    for entry in HOT_FIELDS[cls]:
-        name, count = _HOT_NAME.match(entry).groups()
-        n = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))[name]
-        parts.append((name, int(count) if count else n))
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+    take = _hot_take(cls.msgname, list(cls.ordered_fieldnames), HOT_FIELDS[cls])
+    parts = [(name, lengths[name] if count is None else count) for name, count in take.items()]
 
     def read(msg) -> tuple:
         out: list = []
@@ -184,15 +196,7 @@ class _Spec:
 
     def _hot_struct(self, tokens: list[tuple[str, str]], wanted: tuple[str, ...]) -> struct.Struct:
         """The struct of the hot fields alone, in wire order, every other byte skipped (none after the last)."""
-        take: dict[str, int | None] = {}
-        for entry in wanted:
-            m = _HOT_NAME.match(entry)
-            if m is None:
-                raise ValueError(f"{self.name}: bad hot field {entry!r} (expected NAME or NAME[:N])")
-            take[m.group(1)] = int(m.group(2)) if m.group(2) else None
-        names = [name for name, _ in self.fields]
-        if [n for n in names if n in take] != list(take):
-            raise ValueError(f"{self.name}: hot fields {wanted} are not its fields in wire order {names}")
+        take = _hot_take(self.name, [name for name, _ in self.fields], wanted)
         fmt, pad = "<", 0
         for (name, _), (repeat, code) in zip(self.fields, tokens, strict=True):
             width = struct.calcsize(f"<{repeat}{code}")

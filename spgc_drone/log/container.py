@@ -226,32 +226,34 @@ class FastMcapWriter:
         """Whole Message records of one ``log_time`` (a step's topics, on registered channels): the file is
         what ``add_record`` of each in turn writes, with the ordering and size checks done once for the step
         (record by record where one is late or the chunk fills)."""
-        size = sum(map(len, records))
-        if log_time < self._floor or self._chunk_bytes + size > self._limit:
-            for record in records:
-                self.add_record(_CHANNEL.unpack_from(record, 9)[0], log_time, record)
-            return
-        if log_time >= self._now:
-            self._now = log_time
-        elif self._now - log_time > self._lag:
-            self._lag = min(self._now - log_time, self._max_lag)
-        self._records += records
-        self._chunk_bytes += size
+        if not self._add_batch(log_time, log_time, records):
+            self._add_each([log_time] * len(records), records)
 
     def add_series(self, log_times: list[int], records: list[bytes]) -> None:
         """Whole Message records at ``log_times`` none later than the latest time added (a buffered batch of
         past samples, on registered channels): the file is what ``add_record`` of each in turn writes, with the
         ordering and size checks done once (record by record where one is late or newer, or the chunk fills)."""
+        newest = max(log_times)
+        if newest > self._now or not self._add_batch(min(log_times), newest, records):
+            self._add_each(log_times, records)
+
+    def _add_batch(self, oldest: int, newest: int, records: list[bytes]) -> bool:
+        """Records whose log times span [oldest, newest], appended at once with add_record's bookkeeping for
+        the batch as a whole; False (nothing done) when one may be past the floor or the chunk would fill."""
         size = sum(map(len, records))
-        oldest = min(log_times)
-        if oldest < self._floor or max(log_times) > self._now or self._chunk_bytes + size > self._limit:
-            for log_time, record in zip(log_times, records, strict=True):
-                self.add_record(_CHANNEL.unpack_from(record, 9)[0], log_time, record)
-            return
+        if oldest < self._floor or self._chunk_bytes + size > self._limit:
+            return False
+        if newest >= self._now:
+            self._now = newest
         if self._now - oldest > self._lag:  # the largest lateness in the batch: its oldest record's
             self._lag = min(self._now - oldest, self._max_lag)
         self._records += records
         self._chunk_bytes += size
+        return True
+
+    def _add_each(self, log_times: list[int], records: list[bytes]) -> None:
+        for log_time, record in zip(log_times, records, strict=True):
+            self.add_record(_CHANNEL.unpack_from(record, 9)[0], log_time, record)
 
     def _append(self, channel_id: int, log_time: int, record: bytes) -> None:
         if channel_id not in self._channels:
