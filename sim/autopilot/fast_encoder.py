@@ -194,8 +194,7 @@ class FastTelemetry:
         ma, mb, mc = self._mag
         alt = ap.config.origin.alt_m - pz
         pressure = 1013.25 * (1 - 2.25577e-5 * alt) ** 5.25588
-        # _to_body twice (the magnetic field and the velocity), inlined, and once more for the truth's velocity
-        # below: the same arithmetic, so the same bits.
+        # _to_body twice (the magnetic field and the velocity), inlined: the same arithmetic, so the same bits.
         r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)
         r10, r11, r12 = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)
         r20, r21, r22 = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
@@ -219,13 +218,10 @@ class FastTelemetry:
         if truth:
             fr = self._truth
             tseq = fr.enc.seq
-            tx, ty, tz, vn, ve, vd, w, x, y, z, twx, twy, twz = ap.quad._s[:13]
+            tx, ty, tz, vn, ve, vd, qw, qx, qy, qz, twx, twy, twz = ap.quad._s[:13]
             _TRUTH.pack_into(buf, off, 0xFD, _ODOM_LEN, 0, 0, tseq, sysid, fr.compid, _ODOM_ID, 0,
-                             t_us, tx, ty, tz, w, x, y, z,
-                             (1 - 2 * (y * y + z * z)) * vn + 2 * (x * y + w * z) * ve + 2 * (x * z - w * y) * vd,
-                             2 * (x * y - w * z) * vn + (1 - 2 * (x * x + z * z)) * ve + 2 * (y * z + w * x) * vd,
-                             2 * (x * z + w * y) * vn + 2 * (y * z - w * x) * ve + (1 - 2 * (x * x + y * y)) * vd,
-                             twx, twy, twz, fr.const, _ODOM_CRC_EXTRA, 0)
+                             t_us, tx, ty, tz, qw, qx, qy, qz, *_to_body(qw, qx, qy, qz, vn, ve, vd), twx, twy, twz,
+                             fr.const, _ODOM_CRC_EXTRA, 0)
             fr.enc.seq = (tseq + 1) & 0xFF
             spans = self._spans_truth
             off = _TRUTH_END

@@ -16,7 +16,7 @@ from operator import add
 import numpy as np
 
 from sim.params import SensorNoise
-from spgc_drone.geometry import SCALAR, Elementwise, quat_rotate
+from spgc_drone.geometry import SCALAR, Elementwise, quat_rotate_inverse
 
 BLOCK = 1024
 """Samples of noise drawn at once (Sensors.next_block)."""
@@ -134,10 +134,10 @@ def readings(s, a, gravity, inv_kt, ops: Elementwise = SCALAR) -> tuple:
     of sim.physics.rigid_body) and world acceleration a; floats, or (N,) arrays with ops = ARRAY.
 
     Specific force: a - g in world, rotated to body by R^T (the rotation by q's conjugate, cheaper than building
-    R; quat_rotate_inverse's arithmetic, the conjugate written out); rotor speeds omega_i = sqrt(T_i / thrust_coeff).
+    R); rotor speeds omega_i = sqrt(T_i / thrust_coeff).
     """
     px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t1, t2, t3, t4 = s
-    fbx, fby, fbz = quat_rotate((qw, -qx, -qy, -qz), (a[0], a[1], a[2] - gravity))
+    fbx, fby, fbz = quat_rotate_inverse((qw, qx, qy, qz), (a[0], a[1], a[2] - gravity))
     sqrt = ops.sqrt
     return (px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, fbx, fby, fbz,
             sqrt(t1 * inv_kt), sqrt(t2 * inv_kt), sqrt(t3 * inv_kt), sqrt(t4 * inv_kt))

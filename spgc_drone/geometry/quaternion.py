@@ -94,8 +94,10 @@ def quat_rotate(q: Sequence, v: Sequence) -> tuple:
 
 
 def quat_rotate_inverse(q: Sequence, v: Sequence) -> tuple:
-    """R(q)^T v (world to body): the rotation by q's conjugate (sign flips are exact, so no rounding is added)."""
-    return quat_rotate(quat_conj(q), v)
+    """R(q)^T v (world to body): the rotation by q's conjugate (sign flips are exact, so no rounding is added),
+    written out here rather than through quat_conj: the simulator's sensors call this every physics step."""
+    w, x, y, z = q if type(q) in _PLAIN else components(q)
+    return quat_rotate((w, -x, -y, -z), v)
 
 
 def quat_from_axis_angle(axis: Sequence, angle: Any, ops: Elementwise = SCALAR) -> tuple:
