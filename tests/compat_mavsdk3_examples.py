@@ -162,7 +162,7 @@ async def failure_injection(drone, _):
 async def logfile_download(drone, log_dir):
     entries = await drone.log_files.get_entries()
     assert len(entries) >= 2, entries
-    past = sorted(pathlib.Path(log_dir).glob("*.tlog"))[0]
+    past = min(pathlib.Path(log_dir).glob("*.tlog"), key=lambda p: p.stat().st_mtime)  # ended before this run
     target = pathlib.Path(tempfile.mkdtemp()) / "log.tlog"
     async for _progress in drone.log_files.download_log_file(entries[0], str(target)):
         pass

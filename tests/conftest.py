@@ -89,3 +89,18 @@ def mavsdk_session(make_drone: Callable[[asyncio.AbstractEventLoop, Any], Any], 
             d.mavsdk.destroy()
         sim.stop()
         loop.close()
+
+
+def simulator_child(pid: int) -> int | None:
+    """The pid of ``pid``'s `python -m sim` child, if it has one now (read from /proc)."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"\0-m\0sim\0" in cmdline:
+            return int(entry.name)
+    return None

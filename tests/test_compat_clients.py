@@ -154,7 +154,7 @@ def test_mavproxy_session_params_log_list_and_download(tmp_path):
                 proc.wait()
         reader.join(timeout=5)
         out = "".join(lines)
-    past = sorted(logs.glob("sim-*.tlog"))[0]
+    past = min(logs.glob("sim-*.tlog"), key=lambda p: p.stat().st_mtime)  # the past run ended before this one
     assert "SYS_AUTOSTART" in out and "4001" in out, out[-2000:]
     assert "numLogs 2" in out and "Mode LOITER" in out, out[-2000:]
     assert (tmp_path / "got.tlog").read_bytes() == past.read_bytes(), out[-2000:]

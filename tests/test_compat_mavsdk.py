@@ -97,7 +97,8 @@ class Drone:
 
 
 @pytest.fixture(scope="module")
-def log_dir(tmp_path_factory):
+def past_log(tmp_path_factory):
+    """A past run's log, the only file in the simulator's log folder before the session's own run starts."""
     d = tmp_path_factory.mktemp("simlogs")
     # A past run: the simulator's log of it is what LogFiles downloads later.
     subprocess.run(
@@ -105,7 +106,13 @@ def log_dir(tmp_path_factory):
          "--log-dir", str(d)],
         cwd=ROOT, check=True, timeout=60,
     )
-    return d
+    (past,) = d.glob("*.tlog")
+    return past
+
+
+@pytest.fixture(scope="module")
+def log_dir(past_log):
+    return past_log.parent
 
 
 @pytest.fixture(scope="module")
@@ -315,11 +322,11 @@ def test_failure_injection_gps_off_descends(drone):
     d.first(d.telemetry.subscribe_health(), lambda h: h.is_global_position_ok, 5.0)
 
 
-def test_log_files_lists_and_downloads_past_runs(drone, log_dir, tmp_path):
+def test_log_files_lists_and_downloads_past_runs(drone, past_log, tmp_path):
     d = drone
     entries = d.run(d.log_files.get_entries())
     assert len(entries) >= 2  # the past run and this one
-    past = sorted(log_dir.glob("*.tlog"))[0]
+    past = past_log  # the oldest is listed first, though the session's run started in the same second
     assert entries[0].size_bytes == past.stat().st_size
     target = tmp_path / "past.tlog"
 

@@ -48,7 +48,8 @@ def test_arrays_with_a_leading_axis_equal_floats():
         assert np.array_equal(A[:, i], a)
         assert np.array_equal(prod[:, i], g.quat_mul(a, b))
         assert np.allclose(back[:, i], g.rot_to_quat(g.quat_to_rot(a)), atol=1e-15, rtol=0)
-    assert np.allclose(g.yaw_of(A, g.ARRAY), [g.yaw_of(A[:, i]) for i in range(50)], atol=0, rtol=0)
+    # numpy's vectorised atan2 (its SIMD loops on AVX-512 machines) may round the last bit unlike libm's
+    np.testing.assert_array_max_ulp(g.yaw_of(A, g.ARRAY), np.array([g.yaw_of(A[:, i]) for i in range(50)]), maxulp=2)
 
 
 def test_yaw_and_axis_angle():

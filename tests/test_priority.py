@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import flight_stack_priority
+from conftest import flight_stack_priority, simulator_child
 
 from spgc_drone.companion.priority import (
     NICE_FLOOR,
@@ -40,21 +40,6 @@ def _nice() -> int:
     return os.getpriority(os.PRIO_PROCESS, 0)
 
 
-def _simulator_child(pid: int) -> int | None:
-    """The pid of ``pid``'s `python -m sim` child, if it has one now."""
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            cmdline = (entry / "cmdline").read_bytes()
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"\0-m\0sim\0" in cmdline:
-            return int(entry.name)
-    return None
-
-
 def _fly_and_read_nice(tmp_path: Path, *flags: str) -> tuple[int, int, int, Path]:
     """A real `spgc fly` of the hover mission: (its exit code, its nice and its simulator's, read while both run,
     the log)."""
@@ -72,7 +57,7 @@ def _fly_and_read(tmp_path: Path, *flags: str) -> tuple[int, tuple[int, int], tu
     try:
         deadline = time.monotonic() + 120.0
         while simulator is None and proc.poll() is None and time.monotonic() < deadline:
-            child = _simulator_child(proc.pid)
+            child = simulator_child(proc.pid)
             if child is not None:
                 try:
                     companion = os.getpriority(os.PRIO_PROCESS, proc.pid)

@@ -71,6 +71,14 @@ def _time_utc(path: Path) -> int:
     return int(path.stat().st_mtime)
 
 
+def _oldest_first(path: Path) -> tuple[int, int, str]:
+    """The list's order: start time, then (runs started in the same second) LogRecorder's -N, 0 for none; by
+    name alone ``...-sys1-1.tlog`` would come before the ``...-sys1.tlog`` it followed."""
+    parts = path.stem.split("-")
+    again = int(parts[4]) if len(parts) == 5 and parts[0] == "sim" and parts[4].isdigit() else 0
+    return _time_utc(path), again, path.name
+
+
 @dataclass
 class Transfer:
     peer: tuple[int, int]
@@ -93,7 +101,7 @@ class LogServer:
         if self.directory is None or not self.directory.is_dir():
             return []
         files = [p for p in self.directory.iterdir() if p.suffix in LOG_SUFFIXES and p.is_file()]
-        return sorted(files, key=lambda p: (_time_utc(p), p.name))
+        return sorted(files, key=_oldest_first)
 
     def handle(self, rec: Received) -> list[mavlink.MAVLink_message]:
         msg = rec.msg

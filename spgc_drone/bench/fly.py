@@ -50,17 +50,19 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool = False):
+def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool = False, share_core: bool = True):
     """One paper_world_1 flight; (flight result, simulator CPU seconds per step or None in-process).
 
     ``priority``: as `spgc fly` flies by default, the companion and its simulator raised above the machine's
-    other work (the bench's busy loops stay at the bench's own nice); the result's stats hold the nice flown at."""
+    other work (the bench's busy loops stay at the bench's own nice); the result's stats hold the nice flown at.
+    ``share_core``: as `spgc fly` flies by default, the companion and its simulator on one CPU (False:
+    --separate-cores)."""
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
     # Busy loops are children too, but they are reaped only after this returns: the delta is the simulator's.
     c0 = _children_cpu()
     out = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
-                                 telemetry_timeout=30.0, priority=priority))
+                                 telemetry_timeout=30.0, priority=priority, share_core=share_core))
     f = out.flight
     if f is None or not f.ok:
         raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
@@ -208,6 +210,14 @@ def run(quick: bool = False) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         f_udp, sim_cpu = fly(tmp, priority=True)
         rows += _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
+        f_sep, sim_sep = fly(tmp, priority=True, share_core=False)
+        rows += _rows("UDP lockstep, --separate-cores", f_sep, sim_sep, 5.0)
+        rate_sep, rate_shared = rate_of(f_sep), rate_of(f_udp)
+        rows.append({"area": "fly", "name": "UDP lockstep: one shared CPU against --separate-cores",
+                     "value": rate_shared, "unit": "x realtime", "baseline": rate_sep,
+                     "ratio": rate_shared / rate_sep,
+                     "note": "the same flight, the companion and the simulator on one CPU (the default) against "
+                             "wherever the scheduler puts each; a hand-over across cores wakes the other core"})
         rows += busy_rows(tmp, quick)
         f_in, _ = fly(tmp, inprocess=True, priority=True)
         rate_in, rate_udp = rate_of(f_in), rate_of(f_udp)

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spgc_drone.companion.cores import shared_core
+
 AREA = "mavlink"
 PACED_WORK_US = 300.0  # a companion's CPU per control step is a few hundred us (the fly bench's rows)
 
@@ -83,20 +85,23 @@ def _peer(sock, far, sp_raw: bytes, steps: int, decode_all: bool, decoder=None, 
 
 
 def lockstep_rate(steps: int, decode_all: bool = False, root: str | None = None,
-                  work_us: float = 0.0) -> tuple[float, int, float]:
+                  work_us: float = 0.0, share_core: bool = True) -> tuple[float, int, float]:
     """(steps per second, steps done, simulator CPU seconds per step) of a lockstep run with a trivial hover
     controller on the other end.
 
     decode_all: the controller decodes every frame with pymavlink (as a companion would) instead of only
     spotting the step's closing message. root: run the simulator from that source tree (default: this one).
     work_us: the controller is busy that long before each answer (a companion's pace; see _peer).
+    share_core: the simulator and the controller on one CPU, as `spgc fly` runs them (False: the scheduler
+    places each).
     """
     from sim.autopilot.client import MavClient, SimProcess
     from sim.autopilot.transport import mavlink
 
     args = ["--lockstep"]
     tree = Path(root) if root else None
-    with SimProcess(*args, root=tree) as sim, MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
+    with shared_core(share_core), SimProcess(*args, root=tree) as sim, \
+            MavClient(sim.client_port, sim.sim_port, sysid=1, compid=191) as client:
         sp = _hover_setpoint(0.46)
         # Start the lockstep, arm, enter offboard (setpoints are fresh: we just sent one).
         client.send(sp)
@@ -188,18 +193,24 @@ while n:
 """
 
 
-def baseline_rate(mode: str, steps: int) -> tuple[float, float]:
+def baseline_rate(mode: str, steps: int, share_core: bool = True) -> tuple[float, float]:
     """Steps per second of the same trivial controller against a bare second process instead of the simulator:
     'udp' answers each setpoint at once with a fixed datagram of the step's mix (the wire's limit), 'pymavlink'
     packs the mix with pymavlink and decodes the setpoint with it each step (no physics). Returns (steps per
-    second, the far end's CPU seconds per step)."""
+    second, the far end's CPU seconds per step). ``share_core``: both ends on one CPU, as lockstep_rate."""
+    from sim.autopilot.transport import mavlink
+
+    sp_raw = _hover_setpoint(0.46).pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=191))
+    with shared_core(share_core):
+        return _far_end_rate(mode, steps, sp_raw)
+
+
+def _far_end_rate(mode: str, steps: int, sp_raw: bytes) -> tuple[float, float]:
+    """baseline_rate's run: the far end started, answered ``steps`` times by the trivial controller, stopped."""
     import socket
     import subprocess
     import sys
 
-    from sim.autopilot.transport import mavlink
-
-    sp_raw = _hover_setpoint(0.46).pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=191))
     proc = subprocess.Popen([sys.executable, "-c", _FAR_END, mode], stdout=subprocess.PIPE, text=True)
     try:
         far = ("127.0.0.1", int(proc.stdout.readline()))
@@ -375,6 +386,12 @@ def run(quick: bool = False) -> list[dict]:
     (rate, sim_cpu), old = _lockstep_rounds(steps, before)
     done = steps
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
+    rate_apart, _, cpu_apart = lockstep_rate(steps, share_core=False)
+    udp_apart, _ = baseline_rate("udp", steps, share_core=False)
+    from spgc_drone.bench.fly import busy_loops
+
+    with busy_loops(2):
+        rate_busy, _, cpu_busy = lockstep_rate(steps)
     _, _, paced_cpu = lockstep_rate(steps // 5, work_us=PACED_WORK_US)
     old_split = new_split = None
     if before:  # each in a fresh process of its own, one after the other (this process has run much already)
@@ -382,7 +399,8 @@ def run(quick: bool = False) -> list[dict]:
 
         old_split, new_split = step_split_in(before, steps), step_split_in(str(ROOT), steps)
     physics_us, whole_us = step_split(steps)
-    udp_cpu, sections = udp_step_sections(steps)
+    with shared_core():  # the peer it starts shares this thread's CPU, as a flight's simulator does
+        udp_cpu, sections = udp_step_sections(steps)
     p50, p99, worst = realtime_jitter(2.0 if quick else 10.0)
     wire_us = sim_cpu * 1e6 - whole_us  # what the same step costs more with a socket and a wait between steps
     extra = (_before_rows(before, rate, sim_cpu, new_split[1], old, old_split)
@@ -395,8 +413,8 @@ def run(quick: bool = False) -> list[dict]:
             "unit": "steps/s",
             "baseline": pym,
             "ratio": rate / pym,
-            "note": f"{done} steps, target 10,000; baseline: pymavlink packing the same mix in a second process "
-                    "(no physics), same peer",
+            "note": f"{done} steps, the simulator and its peer on one CPU (as `spgc fly` runs them), target "
+                    "10,000; baseline: pymavlink packing the same mix in a second process (no physics), same peer",
         },
         {
             "area": AREA,
@@ -417,6 +435,27 @@ def run(quick: bool = False) -> list[dict]:
             "note": "process CPU time (steady under load); baseline: the pymavlink far end's, without physics; "
                     f"the same step in-process (no sockets) {whole_us:.0f} us, so {wire_us:.0f} us go to the "
                     "socket calls and waking up for each step",
+        },
+        {
+            "area": AREA,
+            "name": "lockstep steps/s, the scheduler's placement (--separate-cores)",
+            "value": rate_apart,
+            "unit": "steps/s",
+            "baseline": rate,
+            "ratio": rate_apart / rate,
+            "note": f"baseline: the first row (the simulator and its peer on one CPU); simulator CPU "
+                    f"{cpu_apart * 1e6:.0f} us a step; the raw UDP limit so placed {udp_apart:,.0f} steps/s (a "
+                    "hand-over to another core wakes it)",
+        },
+        {
+            "area": AREA,
+            "name": "lockstep steps/s, two busy loops beside it",
+            "value": rate_busy,
+            "unit": "steps/s",
+            "baseline": rate,
+            "ratio": rate_busy / rate,
+            "note": f"one CPU for both, as the first row, beside two processes spinning at the same nice; "
+                    f"simulator CPU {cpu_busy * 1e6:.0f} us a step; baseline: the first row",
         },
         {
             "area": AREA,
@@ -450,7 +489,7 @@ def run(quick: bool = False) -> list[dict]:
         },
         {
             "area": AREA,
-            "name": "UDP lockstep step CPU by section (server in the bench's process, trivial peer)",
+            "name": "UDP lockstep step CPU by section (server in the bench's process, trivial peer, one CPU)",
             "value": udp_cpu,
             "unit": "us",
             "baseline": whole_us,

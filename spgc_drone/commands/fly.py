@@ -65,6 +65,10 @@ def register(subparsers) -> None:
     p.add_argument("--nice-only", action="store_true",
                    help="in real time, raise the nice value only (default: a real-time flight also runs under the "
                         "real-time policy SCHED_RR, as a PX4 on Linux does, where permitted)")
+    p.add_argument("--separate-cores", action="store_true",
+                   help="in lockstep, let the scheduler place the companion and the simulator on any CPUs "
+                        "(default: both on the idlest CPU, where handing the step over is a context switch, "
+                        "not a wake-up of another core)")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 
@@ -82,9 +86,13 @@ def _exclusive(args) -> str | None:
     """Two flags that cannot go together, and why (a usage error before anything is planned)."""
     for a, b, why in (("realtime", "lockstep", ""),
                       ("inprocess", "realtime", " (the in-process simulator is step-locked)"),
-                      ("inprocess", "connect", " (--inprocess runs the bundled simulator in this process)")):
+                      ("inprocess", "connect", " (--inprocess runs the bundled simulator in this process)"),
+                      ("separate_cores", "inprocess", " (the in-process simulator is this process)"),
+                      ("separate_cores", "realtime", " (a real-time flight's processes go where the scheduler "
+                                                     "puts them)"),
+                      ("separate_cores", "connect", " (it places the bundled simulator)")):
         if getattr(args, a) and getattr(args, b):
-            return f"--{a} and --{b} exclude each other{why}"
+            return f"--{a.replace('_', '-')} and --{b} exclude each other{why}"
     return None
 
 
@@ -127,7 +135,8 @@ def fly(args) -> int:
                      controller=args.controller, telemetry_timeout=args.telemetry_timeout,
                      measurement_timeout=args.measurement_timeout,
                      max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority,
-                     realtime_policy=not args.nice_only, control_rate_hz=args.control_rate)
+                     realtime_policy=not args.nice_only, control_rate_hz=args.control_rate,
+                     share_core=not args.separate_cores)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

@@ -19,6 +19,7 @@ import numpy as np
 
 from sim.physics.collision import without_floor  # resting on the floor is not a collision
 from spgc_drone.companion.collector import young_collections_only
+from spgc_drone.companion.cores import Placement, shared_core
 from spgc_drone.companion.flight import FlightOptions, FlightResult, FlightRunner, SafetyResponse
 from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
 from spgc_drone.companion.launcher import SimProcess, start_sim
@@ -90,6 +91,9 @@ class FlyRequest:
     priority: bool = False
     # With priority, a real-time flight also asks for the real-time policy (SCHED_RR); False: the nice value only.
     realtime_policy: bool = True
+    # Lockstep with the bundled simulator: the companion and the simulator share one CPU core
+    # (spgc_drone.companion.cores); False: the scheduler places each.
+    share_core: bool = True
 
 
 @dataclass
@@ -100,6 +104,7 @@ class FlyOutcome:
     report: object | None = None
     flight: FlightResult | None = None
     priority: Priority | None = None  # the nice value and policy it ran at (None: it stopped before it flew)
+    placement: Placement | None = None  # the CPU it shared with its simulator, if any
 
 
 class _Stop(Exception):
@@ -135,6 +140,7 @@ class _Flight:
     pending: list = field(default_factory=list)
     runner: FlightRunner | None = None
     bound: Any = None  # `bound: corridor`: the proved eps(t) schedule (spgc_drone.planning.tvbound)
+    placement: Placement | None = None  # lockstep: the CPU the companion shares with its simulator
 
 
 def _say(req: FlyRequest, text: str) -> None:
@@ -199,10 +205,12 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         _options(req, f)
         # Raised before the simulator starts, so that it inherits it; restored when the flight is over.
         realtime = req.realtime_policy and not (f.lockstep or req.inprocess)
-        with flight_priority(req.priority, realtime=realtime) as priority:
+        share = req.share_core and f.lockstep and not req.inprocess and f.connect is None
+        with flight_priority(req.priority, realtime=realtime) as priority, shared_core(share) as placement:
             if priority.requested and not priority.obtained:
                 print(f"priority: {priority.text()}", file=sys.stderr, flush=True)
-            _open_log(req, f, priority)
+            f.placement = placement
+            _open_log(req, f, priority, placement)
             try:
                 _connect(req, f)
                 result = _fly(req, f)
@@ -212,7 +220,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                 if f.rec is not None:
                     f.rec.close()
         outcome = _report(req, f, result)
-        outcome.priority = priority
+        outcome.priority, outcome.placement = priority, placement
         return outcome
     except _Stop as stop:
         return stop.outcome
@@ -344,7 +352,7 @@ def _options(req: FlyRequest, f: _Flight) -> None:
                                                    or FIRST_MEASUREMENT_TIMEOUT))
 
 
-def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
+def _open_log(req: FlyRequest, f: _Flight, priority: Priority, placement: Placement) -> None:
     """The MCAP log with the run's metadata and scene, after checking its folder (no log file on bad input)."""
     if not req.record:
         return
@@ -357,7 +365,7 @@ def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
                             controller_name=req.controller or f"spgc ({f.config.preset})",
                             lockstep=f.lockstep or req.inprocess, connect=f.connect or "bundled simulator",
                             controller_P_max=_effective_cap(f.controller), priority=priority.to_dict(),
-                            control_rate_hz=f.rate_hz)
+                            placement=placement.to_dict(), control_rate_hz=f.rate_hz)
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
     f.rec = Recorder.create(log_dir, mission.name, meta)
     _log_auto_eps(f.rec, mission)
@@ -392,7 +400,9 @@ def _connect(req: FlyRequest, f: _Flight) -> None:
         epoch = ["--unix-epoch-us", str(rec.unix_epoch_ns // 1000)] if rec is not None else []
         f.sim = start_sim(f.mission, lockstep=f.lockstep, extra=list(req.sim_args) + epoch)
         url = f.sim.url
-        _say(req, f"simulator started ({'lockstep' if f.lockstep else 'real time'}), companion on {url}")
+        how = ("real time" if not f.lockstep else "lockstep" if f.placement is None
+               else f"lockstep; {f.placement.text()}")
+        _say(req, f"simulator started ({how}), companion on {url}")
     else:  # an autopilot already running, or nothing there: say what is awaited, and for how long
         assert f.options is not None
         _say(req, f"connecting to {url}: waiting up to {f.options.connect_timeout:.0f} s for the autopilot")

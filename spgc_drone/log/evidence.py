@@ -120,6 +120,7 @@ class SafetyReport:
     truth_period: float = 0.0  # the ground truth's nominal period (its median interval), s
     control: cv.ControlPeriods | None = None
     priority: str = ""  # the scheduling priority the flight ran at (metadata ``priority``), "" if not recorded
+    placement: str = ""  # the CPU the companion shared with its simulator (metadata ``placement``), "" if none
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -135,6 +136,8 @@ class SafetyReport:
         L.append(f"flight: {self.flight_end or 'no flight-end event'}")
         if self.priority:
             L.append(f"priority: {self.priority}")
+        if self.placement:
+            L.append(f"placement: {self.placement}")
         L.append(
             "error from "
             + (
@@ -806,5 +809,12 @@ def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, 
         coverage=tuple(coverage),
         truth_period=ev.step,
         control=control,
-        priority=str(prio.get("text", "")) if isinstance(prio := meta.get("priority"), dict) else "",
+        priority=_meta_text(meta, "priority"),
+        placement=_meta_text(meta, "placement"),
     )
+
+
+def _meta_text(meta: dict, key: str) -> str:
+    """The one-line ``text`` of a metadata record (priority, placement), "" where the log has none."""
+    record = meta.get(key)
+    return str(record.get("text", "")) if isinstance(record, dict) else ""

@@ -1,0 +1,148 @@
+"""A lockstep flight's placement: `spgc fly` puts the companion and the simulator it starts on one CPU, the
+idlest, and restores its own CPU set after; ``--separate-cores`` leaves both to the scheduler.
+
+Real processes only: a real `spgc fly` and its simulator child (their CPU sets read from the kernel while both
+run), real children of ``shared_core``, the kernel's own /proc/stat, real MCAP logs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from conftest import simulator_child
+from hypothesis import given
+from hypothesis import strategies as st
+
+from spgc_drone.companion.cores import _idle_ticks, idlest, shared_core
+from spgc_drone.log.reader import open_log
+from spgc_drone.log.report import safety_report
+
+ROOT = Path(__file__).resolve().parents[1]
+HOVER = ROOT / "missions" / "hover.yaml"
+ALLOWED = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+needs_two = pytest.mark.skipif(len(ALLOWED) < 2, reason="needs at least two allowed CPUs")
+_PRINT_CPUS = "import os; print(sorted(os.sched_getaffinity(0)))"
+
+
+def _child_cpus() -> list[int]:
+    return eval(subprocess.run([sys.executable, "-c", _PRINT_CPUS], capture_output=True, text=True,  # noqa: S307
+                               check=True).stdout)
+
+
+@needs_two
+def test_the_block_and_its_children_run_on_one_allowed_cpu_and_the_cpu_set_comes_back():
+    before = os.sched_getaffinity(0)
+    with shared_core() as placement:
+        inside = os.sched_getaffinity(0)
+        child = _child_cpus()
+    assert placement.requested and placement.cpu in before
+    assert inside == {placement.cpu} and child == [placement.cpu]
+    assert set(placement.allowed) == before and os.sched_getaffinity(0) == before
+    assert placement.text() == f"the companion and the simulator share CPU {placement.cpu}"
+    assert placement.to_dict()["cpu"] == placement.cpu and placement.to_dict()["text"] == placement.text()
+
+
+@needs_two
+def test_the_cpu_set_comes_back_when_the_block_raises():
+    before = os.sched_getaffinity(0)
+    with pytest.raises(RuntimeError, match="mid-flight"), shared_core():
+        raise RuntimeError("mid-flight")
+    assert os.sched_getaffinity(0) == before
+
+
+def test_not_asked_for_changes_nothing():
+    before = os.sched_getaffinity(0)
+    with shared_core(enabled=False) as placement:
+        assert os.sched_getaffinity(0) == before
+    assert not placement.requested and placement.cpu is None
+    assert placement.text() == "the companion and the simulator run on any CPU"
+
+
+def test_with_one_allowed_cpu_it_stays_there_and_says_why():
+    """In a thread confined to one CPU (as `taskset -c N` would run the flight): nothing to choose."""
+    seen: dict = {}
+    one = max(ALLOWED)
+
+    def confined() -> None:
+        os.sched_setaffinity(0, {one})
+        with shared_core() as placement:
+            seen["inside"] = os.sched_getaffinity(0)
+        seen["placement"], seen["after"] = placement, os.sched_getaffinity(0)
+
+    thread = threading.Thread(target=confined)
+    thread.start()
+    thread.join()
+    placement = seen["placement"]
+    assert seen["inside"] == seen["after"] == {one}
+    assert placement.requested and placement.cpu is None and placement.allowed == (one,)
+    assert placement.text().endswith("(only one CPU is allowed)")
+
+
+def test_proc_stat_gives_every_allowed_cpu_an_idle_count_that_only_grows():
+    before = _idle_ticks()
+    time.sleep(0.05)
+    after = _idle_ticks()
+    assert set(before) >= ALLOWED and set(before) == set(after)
+    assert all(after[cpu] >= before[cpu] >= 0 for cpu in before)
+
+
+@given(st.dictionaries(st.integers(0, 63), st.tuples(st.integers(0, 10**6), st.integers(0, 10**4)), min_size=1))
+def test_the_idlest_cpu_is_the_allowed_one_whose_idle_time_grew_most(ticks):
+    allowed = set(ticks)
+    before = {cpu: start for cpu, (start, _) in ticks.items()}
+    after = {cpu: start + grew for cpu, (start, grew) in ticks.items()}
+    chosen = idlest(allowed, before, after)
+    most = max(grew for _, grew in ticks.values())
+    assert ticks[chosen][1] == most
+    assert chosen == max(cpu for cpu, (_, grew) in ticks.items() if grew == most)  # ties: away from CPU 0
+
+
+def _fly_and_read_cpus(tmp_path: Path, *flags: str) -> tuple[int, set[int], set[int], dict]:
+    """A real lockstep `spgc fly` of the hover mission: (its exit code, its CPU set and its simulator's, read
+    while both run, the log's placement metadata)."""
+    proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(HOVER), "--quiet", "--no-priority",
+                             "--log-dir", str(tmp_path), *flags], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    companion = simulator = None
+    try:
+        deadline = time.monotonic() + 120.0
+        while simulator is None and proc.poll() is None and time.monotonic() < deadline:
+            child = simulator_child(proc.pid)
+            if child is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    companion, simulator = os.sched_getaffinity(proc.pid), os.sched_getaffinity(child)
+            time.sleep(0.01)
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert companion is not None and simulator is not None, "no simulator child seen while spgc fly ran"
+    log = Path(out.strip().splitlines()[-1].removeprefix("log: "))
+    report = safety_report(open_log(log)).text()
+    placement = open_log(log).metadata["placement"]
+    assert f"placement: {placement['text']}\n" in report  # the report says where the evidence was flown
+    return proc.returncode, companion, simulator, placement
+
+
+@needs_two
+def test_spgc_fly_runs_the_companion_and_its_simulator_on_one_cpu(tmp_path):
+    code, companion, simulator, placement = _fly_and_read_cpus(tmp_path)
+    assert code == 0
+    assert companion == simulator == {placement["cpu"]}
+    assert placement["requested"] and set(placement["allowed"]) == ALLOWED
+    assert placement["text"] == f"the companion and the simulator share CPU {placement['cpu']}"
+
+
+@needs_two
+def test_separate_cores_leaves_both_to_the_scheduler(tmp_path):
+    code, companion, simulator, placement = _fly_and_read_cpus(tmp_path, "--separate-cores")
+    assert code == 0
+    assert companion == simulator == ALLOWED
+    assert not placement["requested"] and placement["cpu"] is None
