@@ -4,7 +4,8 @@ Each command runs in its own process, so its peak resident memory (``ru_maxrss``
 bench's. The same-run baseline is the library limit: reading the same file and decompressing every chunk
 (``mcap`` summary, then ``zstandard`` or ``lz4`` as each chunk says), in one thread, nothing decoded. The
 workload is the recorder's full 1 kHz mix (spgc_drone.bench.mcap.write_workload: 9.2 messages a step,
-MAVLink frames included). Wall and CPU are both reported: the report reads ahead in a second thread.
+MAVLink frames included). Wall and CPU are both reported (they differ where ``reader.STREAM_AHEAD`` reads
+ahead in a second thread).
 """
 
 from __future__ import annotations

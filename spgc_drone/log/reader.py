@@ -366,8 +366,8 @@ class RunLog:
         """One pass over the chunks, batch by batch (a few MB of chunks), in file order: {topic: {field:
         column}} for the wanted topics with messages in the batch (``topics`` as for load; every column
         has 't'). Nothing is cached and columns may be views of the batch's buffer, overwritten by the next
-        batch: copy what you keep. The batches are read and decoded ahead in a thread of their own
-        (STREAM_AHEAD > 0, the default). Memory is a few batches, whatever the length of the log."""
+        batch: copy what you keep. With STREAM_AHEAD > 0 the batches are read and decoded ahead in a thread of
+        their own. Memory is a few batches, whatever the length of the log."""
         by_cid: dict[int, tuple[str, Any, set[str] | None]] = {}
         for topic, names in self._wanted(topics, fields).items():
             if not self.has(topic):
@@ -549,12 +549,14 @@ class RunLog:
             yield float(frames.t[i]), direction, frames.frames[i]
 
 
-STREAM_AHEAD = 2
-"""Decoded batches stream()'s reader thread may hold ready for the consumer (0: no thread, one batch at a
-time). Memory in flight is at most STREAM_AHEAD + 2 decoded batches (the queue's, the one being decoded,
-the one the consumer holds) and one buffer of decompressed chunks. Measured on the 30-minute log (lz4, 2
-cores): quiet (load 0.3-0.8), the report's wall time 3.7 s with it, 4.5 s without (CPU 5.7-5.9 s against
-4.5 s: GIL hand-offs); on a busy machine (load 3-13) no better wall time and 0.3-0.6 s more CPU."""
+STREAM_AHEAD = 0
+"""Decoded batches stream()'s reader thread may hold ready for the consumer (0, the default: no thread, one
+batch at a time). Memory in flight is at most STREAM_AHEAD + 2 decoded batches (the queue's, the one being
+decoded, the one the consumer holds) and one buffer of decompressed chunks. Measured on the 30-minute log (lz4,
+2 cores): on one VM, quiet, the report took 3.7 s with 2 ahead and 4.5 s without; on another, whose cores
+wake each other slowly, 7.2-8.0 s with 2 ahead (9.6-10.6 s of CPU, 1.5 s of it the kernel's) and 3.4-3.9 s
+without, and beside two busy loops (both cores awake) 5.2 s with 2 ahead and 6.5-7.9 s without. One thread is
+never far from the best quiet, and its worst is the thread's worst."""
 
 _T = TypeVar("_T")
 
