@@ -5,7 +5,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import fcntl
+import subprocess
+import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -104,3 +107,28 @@ def simulator_child(pid: int) -> int | None:
         if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"\0-m\0sim\0" in cmdline:
             return int(entry.name)
     return None
+
+
+def fly_and_watch(log_dir: Path, read: Callable[[int, int], Any], *flags: str) -> tuple[int, Any, Path]:
+    """A real `spgc fly` of the hover mission with ``flags``: (its exit code, ``read(its pid, its simulator's
+    pid)`` taken while both run, its log)."""
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(root / "missions" / "hover.yaml"),
+                             "--quiet", "--log-dir", str(log_dir), *flags], cwd=root, stdout=subprocess.PIPE,
+                            text=True)
+    seen = None
+    try:
+        deadline = time.monotonic() + 120.0
+        while seen is None and proc.poll() is None and time.monotonic() < deadline:
+            child = simulator_child(proc.pid)
+            if child is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    seen = read(proc.pid, child)
+            time.sleep(0.01)
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert seen is not None, "no simulator child seen while spgc fly ran"
+    return proc.returncode, seen, Path(out.strip().splitlines()[-1].removeprefix("log: "))

@@ -7,7 +7,6 @@ run), real children of ``shared_core``, the kernel's own /proc/stat, real MCAP l
 
 from __future__ import annotations
 
-import contextlib
 import os
 import subprocess
 import sys
@@ -16,7 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import simulator_child
+from conftest import fly_and_watch
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -107,28 +106,12 @@ def test_the_idlest_cpu_is_the_allowed_one_whose_idle_time_grew_most(ticks):
 def _fly_and_read_cpus(tmp_path: Path, *flags: str) -> tuple[int, set[int], set[int], dict]:
     """A real lockstep `spgc fly` of the hover mission: (its exit code, its CPU set and its simulator's, read
     while both run, the log's placement metadata)."""
-    proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(HOVER), "--quiet", "--no-priority",
-                             "--log-dir", str(tmp_path), *flags], cwd=ROOT, stdout=subprocess.PIPE, text=True)
-    companion = simulator = None
-    try:
-        deadline = time.monotonic() + 120.0
-        while simulator is None and proc.poll() is None and time.monotonic() < deadline:
-            child = simulator_child(proc.pid)
-            if child is not None:
-                with contextlib.suppress(ProcessLookupError):
-                    companion, simulator = os.sched_getaffinity(proc.pid), os.sched_getaffinity(child)
-            time.sleep(0.01)
-        out, _ = proc.communicate(timeout=300)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert companion is not None and simulator is not None, "no simulator child seen while spgc fly ran"
-    log = Path(out.strip().splitlines()[-1].removeprefix("log: "))
+    code, (companion, simulator), log = fly_and_watch(
+        tmp_path, lambda c, s: (os.sched_getaffinity(c), os.sched_getaffinity(s)), "--no-priority", *flags)
     report = safety_report(open_log(log)).text()
     placement = open_log(log).metadata["placement"]
     assert f"placement: {placement['text']}\n" in report  # the report says where the evidence was flown
-    return proc.returncode, companion, simulator, placement
+    return code, companion, simulator, placement
 
 
 @needs_two

@@ -13,11 +13,10 @@ import resource
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-from conftest import flight_stack_priority, simulator_child
+from conftest import flight_stack_priority, fly_and_watch
 
 from spgc_drone.companion.priority import (
     NICE_FLOOR,
@@ -50,30 +49,12 @@ def _fly_and_read_nice(tmp_path: Path, *flags: str) -> tuple[int, int, int, Path
 def _fly_and_read(tmp_path: Path, *flags: str) -> tuple[int, tuple[int, int], tuple[int, int], Path]:
     """A real `spgc fly` of the hover mission: (its exit code, the nice values and the scheduling policies of it
     and its simulator, read while both run, the log)."""
-    proc = subprocess.Popen([sys.executable, "-m", "spgc_drone", "fly", str(HOVER), "--quiet",
-                             "--log-dir", str(tmp_path), *flags], cwd=ROOT, stdout=subprocess.PIPE, text=True)
-    companion = simulator = None
-    policies = (-1, -1)
-    try:
-        deadline = time.monotonic() + 120.0
-        while simulator is None and proc.poll() is None and time.monotonic() < deadline:
-            child = simulator_child(proc.pid)
-            if child is not None:
-                try:
-                    companion = os.getpriority(os.PRIO_PROCESS, proc.pid)
-                    simulator = os.getpriority(os.PRIO_PROCESS, child)
-                    policies = (os.sched_getscheduler(proc.pid), os.sched_getscheduler(child))
-                except ProcessLookupError:
-                    pass
-            time.sleep(0.01)
-        out, _ = proc.communicate(timeout=300)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert companion is not None and simulator is not None, "no simulator child seen while spgc fly ran"
-    log = Path(out.strip().splitlines()[-1].removeprefix("log: "))
-    return proc.returncode, (companion, simulator), policies, log
+    def read(companion: int, simulator: int) -> tuple[tuple[int, int], tuple[int, int]]:
+        return ((os.getpriority(os.PRIO_PROCESS, companion), os.getpriority(os.PRIO_PROCESS, simulator)),
+                (os.sched_getscheduler(companion), os.sched_getscheduler(simulator)))
+
+    code, (nices, policies), log = fly_and_watch(tmp_path, read, *flags)
+    return code, nices, policies, log
 
 
 # The flights that raise their priority hold the suite's flight-stack lock, as its real-time tests do: one
