@@ -112,7 +112,11 @@ def _kkt_rows(quick: bool) -> list[dict]:
 
 def run(quick: bool = False) -> list[dict]:
     n = 6 if quick else 20
-    rows = []
+    # The process's first plan imports what planning needs (scipy's ndimage and sparse, the QP fallback):
+    # a row of its own, not the max of the plans that follow.
+    first = _time([_world(n, 30, 20.0)])
+    rows = [_row("first plan in this process (its imports included), 30 obstacles", *first, baseline=100.0,
+                 note="once per process; the rows below are warm; baseline: the 100 ms max target")]
     base30 = _time([_world(seed, 30, 20.0) for seed in range(n)])
     rows.append(_row("plan 20x20x5 m, 30 obstacles: median", *base30, baseline=30.0, note="target 30 ms"))
     rows.append(_row("plan 20x20x5 m, 30 obstacles: max", *base30, baseline=100.0, note="target 100 ms", stat=np.max))
