@@ -326,7 +326,7 @@ def test_log_files_lists_and_downloads_past_runs(drone, past_log, tmp_path):
     d = drone
     entries = d.run(d.log_files.get_entries())
     assert len(entries) >= 2  # the past run and this one
-    past = past_log  # the oldest is listed first, though the session's run started in the same second
+    past = past_log  # listed first, the oldest, even when the session's run started in the same second
     assert entries[0].size_bytes == past.stat().st_size
     target = tmp_path / "past.tlog"
 

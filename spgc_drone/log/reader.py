@@ -555,8 +555,8 @@ batch at a time). Memory in flight is at most STREAM_AHEAD + 2 decoded batches (
 decoded, the one the consumer holds) and one buffer of decompressed chunks. Measured on the 30-minute log (lz4,
 2 cores): on one VM, quiet, the report took 3.7 s with 2 ahead and 4.5 s without; on another, whose cores
 wake each other slowly, 7.2-8.0 s with 2 ahead (9.6-10.6 s of CPU, 1.5 s of it the kernel's) and 3.4-3.9 s
-without, and beside two busy loops (both cores awake) 5.2 s with 2 ahead and 6.5-7.9 s without. One thread is
-never far from the best quiet, and its worst is the thread's worst."""
+without, and beside two busy loops (both cores awake) 5.2 s with 2 ahead and 6.5-7.9 s without. Without the
+thread the report is at its best on a quiet machine, and its worst case is no worse than the thread's."""
 
 _T = TypeVar("_T")
 
