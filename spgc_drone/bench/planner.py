@@ -115,8 +115,9 @@ def run(quick: bool = False) -> list[dict]:
     # The process's first plan imports what planning needs (scipy's ndimage and sparse, the QP fallback):
     # a row of its own, not the max of the plans that follow.
     first = _time([_world(n, 30, 20.0)])
-    rows = [_row("first plan in this process (its imports included), 30 obstacles", *first, baseline=100.0,
-                 note="once per process; the rows below are warm; baseline: the 100 ms max target")]
+    rows = [_row("first plan in this process (with the imports it still needs), 30 obstacles", *first,
+                 baseline=100.0, note="once per process (the whole bench: other areas may have imported them "
+                                      "already); the rows below are warm; baseline: the 100 ms max target")]
     base30 = _time([_world(seed, 30, 20.0) for seed in range(n)])
     rows.append(_row("plan 20x20x5 m, 30 obstacles: median", *base30, baseline=30.0, note="target 30 ms"))
     rows.append(_row("plan 20x20x5 m, 30 obstacles: max", *base30, baseline=100.0, note="target 100 ms", stat=np.max))
