@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from spgc_drone.companion.cores import shared_core
+from spgc_drone.companion.priority import flight_priority
 
 AREA = "mavlink"
 PACED_WORK_US = 300.0  # a companion's CPU per control step is a few hundred us (the fly bench's rows)
@@ -392,6 +393,8 @@ def run(quick: bool = False) -> list[dict]:
 
     with busy_loops(2):
         rate_busy, _, cpu_busy = lockstep_rate(steps)
+        with flight_priority() as raised:  # as `spgc fly` runs the pair: above the busy loops
+            rate_raised, _, _ = lockstep_rate(steps)
     _, _, paced_cpu = lockstep_rate(steps // 5, work_us=PACED_WORK_US)
     old_split = new_split = None
     if before:  # each in a fresh process of its own, one after the other (this process has run much already)
@@ -456,6 +459,16 @@ def run(quick: bool = False) -> list[dict]:
             "ratio": rate_busy / rate,
             "note": f"one CPU for both, as the first row, beside two processes spinning at the same nice; "
                     f"simulator CPU {cpu_busy * 1e6:.0f} us a step; baseline: the first row",
+        },
+        {
+            "area": AREA,
+            "name": "lockstep steps/s, two busy loops beside it, at `spgc fly`'s raised priority",
+            "value": rate_raised,
+            "unit": "steps/s",
+            "baseline": rate_busy,
+            "ratio": rate_raised / rate_busy,
+            "note": f"the simulator and its peer at {raised.text()}; the busy loops at nice "
+                    f"{os.getpriority(os.PRIO_PROCESS, 0)}; baseline: the row above, at the same nice as the loops",
         },
         {
             "area": AREA,
