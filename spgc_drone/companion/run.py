@@ -104,7 +104,6 @@ class FlyOutcome:
     report: object | None = None
     flight: FlightResult | None = None
     priority: Priority | None = None  # the nice value and policy it ran at (None: it stopped before it flew)
-    placement: Placement | None = None  # the CPU it shared with its simulator, if any
 
 
 class _Stop(Exception):
@@ -210,7 +209,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
             if priority.requested and not priority.obtained:
                 print(f"priority: {priority.text()}", file=sys.stderr, flush=True)
             f.placement = placement
-            _open_log(req, f, priority, placement)
+            _open_log(req, f, priority)
             try:
                 _connect(req, f)
                 result = _fly(req, f)
@@ -220,7 +219,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                 if f.rec is not None:
                     f.rec.close()
         outcome = _report(req, f, result)
-        outcome.priority, outcome.placement = priority, placement
+        outcome.priority = priority
         return outcome
     except _Stop as stop:
         return stop.outcome
@@ -352,7 +351,7 @@ def _options(req: FlyRequest, f: _Flight) -> None:
                                                    or FIRST_MEASUREMENT_TIMEOUT))
 
 
-def _open_log(req: FlyRequest, f: _Flight, priority: Priority, placement: Placement) -> None:
+def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
     """The MCAP log with the run's metadata and scene, after checking its folder (no log file on bad input)."""
     if not req.record:
         return
@@ -365,7 +364,7 @@ def _open_log(req: FlyRequest, f: _Flight, priority: Priority, placement: Placem
                             controller_name=req.controller or f"spgc ({f.config.preset})",
                             lockstep=f.lockstep or req.inprocess, connect=f.connect or "bundled simulator",
                             controller_P_max=_effective_cap(f.controller), priority=priority.to_dict(),
-                            placement=placement.to_dict(), control_rate_hz=f.rate_hz)
+                            placement=f.placement.to_dict() if f.placement else None, control_rate_hz=f.rate_hz)
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
     f.rec = Recorder.create(log_dir, mission.name, meta)
     _log_auto_eps(f.rec, mission)
