@@ -1,5 +1,6 @@
 """The whole companion: a full mission in lockstep with logging, over UDP (quiet, and beside two busy loops)
-and in-process, with the CPU each process spends per control step and what a waiting companion costs.
+and in-process, with the CPU each process spends per control step and what a waiting companion costs. The quiet
+UDP flight is also flown without the recorder: the ceiling of any cheaper log over the same transport.
 
 Targets: >= 5x real time over UDP on a quiet machine, >= 2x with two busy loops running beside it (the bench
 starts and stops them). These fly as `spgc fly` does by default, the companion and its simulator at a raised
@@ -178,6 +179,11 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     return rows
 
 
+def _median(runs: list) -> tuple:
+    """The median run of (flight, simulator CPU) pairs by rate (the lower middle of an even count)."""
+    return sorted(runs, key=lambda r: rate_of(r[0]))[(len(runs) - 1) // 2]
+
+
 def busy_rows(tmp: str, quick: bool) -> list[dict]:
     """Beside two busy loops: `spgc fly`'s default (raised priority) and, at the same load, --no-priority;
     interleaved, the median of three each (one each with --quick)."""
@@ -187,11 +193,8 @@ def busy_rows(tmp: str, quick: bool) -> list[dict]:
             raised.append(fly(tmp, priority=True))
             plain.append(fly(tmp, priority=False))
 
-    def median(runs):
-        return sorted(runs, key=lambda r: rate_of(r[0]))[(len(runs) - 1) // 2]
-
-    f_up, sim_up = median(raised)
-    f_plain, sim_plain = median(plain)
+    f_up, sim_up = _median(raised)
+    f_plain, sim_plain = _median(plain)
     rows = _rows("UDP lockstep, two busy loops beside it", f_up, sim_up, 2.0)
     rows += _rows("UDP lockstep, two busy loops beside it, --no-priority", f_plain, sim_plain, 2.0)
     rate_up, rate_plain = rate_of(f_up), rate_of(f_plain)
@@ -205,19 +208,46 @@ def busy_rows(tmp: str, quick: bool) -> list[dict]:
     return rows
 
 
+def quiet_rows(tmp: str, quick: bool) -> tuple[list[dict], object]:
+    """The quiet UDP flight as `spgc fly` flies it, interleaved with --separate-cores and with the same flight
+    without the recorder: the median of three each (one with --quick). The unlogged flight is the ceiling of any
+    cheaper log over this transport. Returns the rows and the median default flight."""
+    shared, separate, unlogged = [], [], []
+    for _ in range(1 if quick else 3):
+        shared.append(fly(tmp, priority=True))
+        separate.append(fly(tmp, priority=True, share_core=False))
+        unlogged.append(fly(tmp, priority=True, record=False))
+    f_udp, sim_cpu = _median(shared)
+    f_sep, sim_sep = _median(separate)
+    f_bare, sim_bare = _median(unlogged)
+    runs = f"{len(shared)} flights each, interleaved (median)"
+    rows = _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
+    rows += _rows("UDP lockstep, --separate-cores", f_sep, sim_sep, 5.0)
+    rate_sep, rate_shared, rate_bare = rate_of(f_sep), rate_of(f_udp), rate_of(f_bare)
+    rows.append({"area": "fly", "name": "UDP lockstep: one shared CPU against --separate-cores",
+                 "value": rate_shared, "unit": "x realtime", "baseline": rate_sep,
+                 "ratio": rate_shared / rate_sep,
+                 "note": f"the same flight, the companion and the simulator on one CPU (the default) against "
+                         f"wherever the scheduler puts each; a hand-over across cores wakes the other core; {runs}: "
+                         f"{[round(rate_of(r[0]), 2) for r in shared]} against "
+                         f"{[round(rate_of(r[0]), 2) for r in separate]}"})
+    rows.append({"area": "fly", "name": "UDP lockstep without the recorder: the ceiling of a cheaper log",
+                 "value": rate_bare, "unit": "x realtime", "baseline": rate_shared,
+                 "ratio": rate_bare / rate_shared,
+                 "note": f"the same flight with no log written (companion "
+                         f"{f_bare.stats['process_cpu_per_step_us']:.0f} us, simulator {sim_bare * 1e6:.0f} us of "
+                         f"CPU a step); baseline: the logged flight; "
+                         f"{runs}: {[round(rate_of(r[0]), 2) for r in unlogged]}; "
+                         + ("under the 5x target even so: no cheaper log alone reaches it" if rate_bare < 5.0
+                            else "a log that cost nothing would reach the 5x target")})
+    return rows, f_udp
+
+
 def run(quick: bool = False) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        f_udp, sim_cpu = fly(tmp, priority=True)
-        rows += _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
-        f_sep, sim_sep = fly(tmp, priority=True, share_core=False)
-        rows += _rows("UDP lockstep, --separate-cores", f_sep, sim_sep, 5.0)
-        rate_sep, rate_shared = rate_of(f_sep), rate_of(f_udp)
-        rows.append({"area": "fly", "name": "UDP lockstep: one shared CPU against --separate-cores",
-                     "value": rate_shared, "unit": "x realtime", "baseline": rate_sep,
-                     "ratio": rate_shared / rate_sep,
-                     "note": "the same flight, the companion and the simulator on one CPU (the default) against "
-                             "wherever the scheduler puts each; a hand-over across cores wakes the other core"})
+        quiet, f_udp = quiet_rows(tmp, quick)
+        rows += quiet
         rows += busy_rows(tmp, quick)
         f_in, _ = fly(tmp, inprocess=True, priority=True)
         rate_in, rate_udp = rate_of(f_in), rate_of(f_udp)
