@@ -99,6 +99,26 @@ def rate_of(f) -> float:
     return f.sim_time / f.stats["wall_s"]
 
 
+def _rate_row(name: str, rate: float, baseline: float, note: str) -> dict:
+    """A row comparing two flights' speeds (x real time) of the same run."""
+    return {"area": "fly", "name": name, "value": rate, "unit": "x realtime", "baseline": baseline,
+            "ratio": rate / baseline, "note": note}
+
+
+def _flights(n: int) -> str:
+    return "1 flight" if n == 1 else f"{n} flights"
+
+
+def _rates(runs: list) -> list[float]:
+    """The rates of (flight, simulator CPU) pairs, rounded for a note."""
+    return [round(rate_of(r[0]), 2) for r in runs]
+
+
+def _median(runs: list) -> tuple:
+    """The median run of (flight, simulator CPU) pairs by rate (the lower middle of an even count)."""
+    return sorted(runs, key=lambda r: rate_of(r[0]))[(len(runs) - 1) // 2]
+
+
 def _this_tree(tmp: str) -> dict:
     f, sim_cpu = fly(tmp)
     return {"rate": rate_of(f), "cpu_us": f.stats["process_cpu_per_step_us"],
@@ -119,7 +139,7 @@ def baseline_rows(tree: Path, tmp: str, quick: bool) -> list[dict]:
         rate, base = med["rate"]
         rows.append({"area": "fly", "name": f"paper_world_1 UDP lockstep, {label}: this tree against the baseline",
                      "value": rate, "unit": "x realtime", "baseline": base, "ratio": rate / base,
-                     "note": f"interleaved, {len(ours)} flights each; rates {[round(r['rate'], 2) for r in ours]} "
+                     "note": f"interleaved, {_flights(len(ours))} each; rates {[round(r['rate'], 2) for r in ours]} "
                              f"against {[round(r['rate'], 2) for r in theirs]} ({tree})"})
         cpu, cpu_base = med["cpu_us"]
         rows.append({"area": "fly", "name": f"companion CPU per control step, {label}: this tree against the "
@@ -179,11 +199,6 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     return rows
 
 
-def _median(runs: list) -> tuple:
-    """The median run of (flight, simulator CPU) pairs by rate (the lower middle of an even count)."""
-    return sorted(runs, key=lambda r: rate_of(r[0]))[(len(runs) - 1) // 2]
-
-
 def busy_rows(tmp: str, quick: bool) -> list[dict]:
     """Beside two busy loops: `spgc fly`'s default (raised priority) and, at the same load, --no-priority;
     interleaved, the median of three each (one each with --quick)."""
@@ -198,13 +213,10 @@ def busy_rows(tmp: str, quick: bool) -> list[dict]:
     rows = _rows("UDP lockstep, two busy loops beside it", f_up, sim_up, 2.0)
     rows += _rows("UDP lockstep, two busy loops beside it, --no-priority", f_plain, sim_plain, 2.0)
     rate_up, rate_plain = rate_of(f_up), rate_of(f_plain)
-    rows.append({"area": "fly", "name": "two busy loops beside it: raised priority against --no-priority",
-                 "value": rate_up, "unit": "x realtime", "baseline": rate_plain, "ratio": rate_up / rate_plain,
-                 "note": f"same load, interleaved, {len(raised)} flights each (median); rates "
-                         f"{[round(rate_of(r[0]), 2) for r in raised]} at nice "
-                         f"{f_up.stats.get('nice')} against "
-                         f"{[round(rate_of(r[0]), 2) for r in plain]} at nice "
-                         f"{f_plain.stats.get('nice')}"})
+    rows.append(_rate_row("two busy loops beside it: raised priority against --no-priority", rate_up, rate_plain,
+                          f"same load, interleaved, {_flights(len(raised))} each (median); rates {_rates(raised)} "
+                          f"at nice {f_up.stats.get('nice')} against {_rates(plain)} at nice "
+                          f"{f_plain.stats.get('nice')}"))
     return rows
 
 
@@ -220,26 +232,20 @@ def quiet_rows(tmp: str, quick: bool) -> tuple[list[dict], object]:
     f_udp, sim_cpu = _median(shared)
     f_sep, sim_sep = _median(separate)
     f_bare, sim_bare = _median(unlogged)
-    runs = f"{len(shared)} flights each, interleaved (median)"
+    runs = f"{_flights(len(shared))} each, interleaved (median)"
     rows = _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
     rows += _rows("UDP lockstep, --separate-cores", f_sep, sim_sep, 5.0)
     rate_sep, rate_shared, rate_bare = rate_of(f_sep), rate_of(f_udp), rate_of(f_bare)
-    rows.append({"area": "fly", "name": "UDP lockstep: one shared CPU against --separate-cores",
-                 "value": rate_shared, "unit": "x realtime", "baseline": rate_sep,
-                 "ratio": rate_shared / rate_sep,
-                 "note": f"the same flight, the companion and the simulator on one CPU (the default) against "
-                         f"wherever the scheduler puts each; a hand-over across cores wakes the other core; {runs}: "
-                         f"{[round(rate_of(r[0]), 2) for r in shared]} against "
-                         f"{[round(rate_of(r[0]), 2) for r in separate]}"})
-    rows.append({"area": "fly", "name": "UDP lockstep without the recorder: the ceiling of a cheaper log",
-                 "value": rate_bare, "unit": "x realtime", "baseline": rate_shared,
-                 "ratio": rate_bare / rate_shared,
-                 "note": f"the same flight with no log written (companion "
-                         f"{f_bare.stats['process_cpu_per_step_us']:.0f} us, simulator {sim_bare * 1e6:.0f} us of "
-                         f"CPU a step); baseline: the logged flight; "
-                         f"{runs}: {[round(rate_of(r[0]), 2) for r in unlogged]}; "
-                         + ("under the 5x target even so: no cheaper log alone reaches it" if rate_bare < 5.0
-                            else "a log that cost nothing would reach the 5x target")})
+    rows.append(_rate_row("UDP lockstep: one shared CPU against --separate-cores", rate_shared, rate_sep,
+                          f"the same flight, the companion and the simulator on one CPU (the default) against "
+                          f"wherever the scheduler puts each; a hand-over across cores wakes the other core; "
+                          f"{runs}: {_rates(shared)} against {_rates(separate)}"))
+    rows.append(_rate_row("UDP lockstep without the recorder: the ceiling of a cheaper log", rate_bare, rate_shared,
+                          f"the same flight with no log written (companion "
+                          f"{f_bare.stats['process_cpu_per_step_us']:.0f} us, simulator {sim_bare * 1e6:.0f} us of "
+                          f"CPU a step); baseline: the logged flight; {runs}: {_rates(unlogged)}; "
+                          + ("under the 5x target even so: no cheaper log alone reaches it" if rate_bare < 5.0
+                             else "a log that cost nothing would reach the 5x target")))
     return rows, f_udp
 
 
@@ -251,9 +257,8 @@ def run(quick: bool = False) -> list[dict]:
         rows += busy_rows(tmp, quick)
         f_in, _ = fly(tmp, inprocess=True, priority=True)
         rate_in, rate_udp = rate_of(f_in), rate_of(f_udp)
-        rows.append({"area": "fly", "name": "paper_world_1, in-process (no sockets)", "value": rate_in,
-                     "unit": "x realtime", "baseline": rate_udp, "ratio": rate_in / rate_udp,
-                     "note": f"wall {f_in.stats['wall_s']:.1f} s; baseline: the UDP lockstep flight above"})
+        rows.append(_rate_row("paper_world_1, in-process (no sockets)", rate_in, rate_udp,
+                              f"wall {f_in.stats['wall_s']:.1f} s; baseline: the UDP lockstep flight above"))
         idle = idle_companion_cpu()
         rows.append({"area": "fly", "name": "waiting companion (simulator paused)", "value": idle * 100.0,
                      "unit": "% of a core", "baseline": 5.0, "ratio": idle * 100.0 / 5.0,
