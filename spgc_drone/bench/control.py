@@ -17,25 +17,37 @@ LOOP_TARGET_X = 20.0
 """The in-process loop's target (x real time at 1 kHz)."""
 
 
-def run(quick: bool = False) -> list[dict]:
-    from sim.params import SimConfig
+def controller_step_ns(n: int) -> np.ndarray:
+    """Wall time of each of ``n`` controller steps (SP-PGC position + INDI attitude, the default preset) on one
+    fixed measurement and reference, in ns: the same work every call, so its median tells how fast the machine
+    runs this code right now."""
     from spgc_drone.control.config import controller_preset
     from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
-    from spgc_drone.harness import run_closed_loop
-    from spgc_drone.planning.circle import CircleReference
 
     eps = np.full(3, 0.05)
     ctrl = SPGCQuadController(controller_preset("default"), eps, eps, 1000.0)
     meas = VehicleMeasurement(0.0, (0.0, 0.0, -5.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                               (0.0, 0.0, -9.81), (857.0,) * 4)
     ref = Reference((0.001, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    n = 2000 if quick else 10000
     samples = np.empty(n)
-    cpu0 = time.process_time()
     for k in range(n):
         t0 = time.perf_counter_ns()
         ctrl.update(meas, ref)
         samples[k] = time.perf_counter_ns() - t0
+    return samples
+
+
+def run(quick: bool = False) -> list[dict]:
+    from sim.params import SimConfig
+    from spgc_drone.control.config import controller_preset
+    from spgc_drone.control.quad import SPGCQuadController
+    from spgc_drone.harness import run_closed_loop
+    from spgc_drone.planning.circle import CircleReference
+
+    eps = np.full(3, 0.05)
+    n = 2000 if quick else 10000
+    cpu0 = time.process_time()
+    samples = controller_step_ns(n)
     cpu_step = (time.process_time() - cpu0) / n * 1e6
     median = float(np.median(samples)) / 1e3
     rows = [

@@ -28,6 +28,8 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "paper_world_1.yaml"
 _BUSY = "while True: pass"
 
@@ -46,6 +48,14 @@ def busy_loops(n: int, preexec_fn=None):
             p.wait()
 
 
+def machine_step_us() -> float:
+    """How fast this machine runs the companion's code right now: the median of 2,000 controller steps (about
+    50 ms), taken before each flight. On a shared VM the same flight's speed follows it from hour to hour."""
+    from spgc_drone.bench.control import controller_step_ns
+
+    return float(np.median(controller_step_ns(2000))) / 1e3
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -60,6 +70,7 @@ def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool =
     --separate-cores)."""
     from spgc_drone.companion.run import FlyRequest, fly_mission
 
+    speed = machine_step_us()
     # Busy loops are children too, but they are reaped only after this returns: the delta is the simulator's.
     c0 = _children_cpu()
     out = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
@@ -69,6 +80,7 @@ def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool =
         raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
     if out.priority is not None:
         f.stats["nice"] = out.priority.nice
+    f.stats["machine_step_us"] = speed
     sim_cpu = None if inprocess else (_children_cpu() - c0) / max(f.samples, 1)
     return f, sim_cpu
 
@@ -109,9 +121,10 @@ def _flights(n: int) -> str:
     return "1 flight" if n == 1 else f"{n} flights"
 
 
-def _rates(runs: list) -> list[float]:
-    """The rates of (flight, simulator CPU) pairs, rounded for a note."""
-    return [round(rate_of(r[0]), 2) for r in runs]
+def _rates(runs: list) -> str:
+    """The rates of (flight, simulator CPU) pairs for a note, each with the controller step timed just before it
+    (the machine's speed then)."""
+    return ", ".join(f"{rate_of(f):.2f}x ({f.stats['machine_step_us']:.1f} us)" for f, _ in runs)
 
 
 def _median(runs: list) -> tuple:
@@ -185,7 +198,8 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     rows = [{"area": "fly", "name": f"paper_world_1 {f.sim_time:.0f} s mission, {label}", "value": rate,
              "unit": "x realtime", "baseline": target, "ratio": rate / target,
              "note": f"wall {wall:.1f} s; companion and simulator at nice {f.stats.get('nice', '?')} (the bench and "
-                     f"its busy loops at {os.getpriority(os.PRIO_PROCESS, 0)}); baseline = the {target:g}x target"}]
+                     f"its busy loops at {os.getpriority(os.PRIO_PROCESS, 0)}); the controller step just before: "
+                     f"{f.stats['machine_step_us']:.1f} us; baseline = the {target:g}x target"}]
     cpu = f.stats["process_cpu_per_step_us"]
     wall_step = wall / max(f.samples, 1) * 1e6
     rows.append({"area": "fly", "name": f"companion CPU per control step, {label}", "value": cpu, "unit": "us",
@@ -239,7 +253,8 @@ def quiet_rows(tmp: str, quick: bool) -> tuple[list[dict], object]:
     rows.append(_rate_row("UDP lockstep: one shared CPU against --separate-cores", rate_shared, rate_sep,
                           f"the same flight, the companion and the simulator on one CPU (the default) against "
                           f"wherever the scheduler puts each; a hand-over across cores wakes the other core; "
-                          f"{runs}: {_rates(shared)} against {_rates(separate)}"))
+                          f"{runs}, each with the controller step just before it: {_rates(shared)} against "
+                          f"{_rates(separate)}"))
     rows.append(_rate_row("UDP lockstep without the recorder: the ceiling of a cheaper log", rate_bare, rate_shared,
                           f"the same flight with no log written (companion "
                           f"{f_bare.stats['process_cpu_per_step_us']:.0f} us, simulator {sim_bare * 1e6:.0f} us of "
