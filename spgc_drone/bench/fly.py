@@ -1,6 +1,8 @@
 """The whole companion: a full mission in lockstep with logging, over UDP (quiet, and beside two busy loops)
 and in-process, with the CPU each process spends per control step and what a waiting companion costs. The quiet
-UDP flight is also flown without the recorder: the ceiling of any cheaper log over the same transport.
+UDP flight is also flown without the recorder: the ceiling of any cheaper log over the same transport. Before
+each flight 2,000 controller steps are timed (machine_step_us) and printed beside its speed: on a shared VM the
+machine's own speed drifts by the hour, and a slow flight then shows beside a slow controller step.
 
 Targets: >= 5x real time over UDP on a quiet machine, >= 2x with two busy loops running beside it (the bench
 starts and stops them). These fly as `spgc fly` does by default, the companion and its simulator at a raised
