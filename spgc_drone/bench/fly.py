@@ -19,6 +19,8 @@ compare the medians.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import resource
@@ -27,16 +29,19 @@ import subprocess
 import sys
 import tempfile
 import time
-from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # imported where a flight runs: the bench's other areas need not load the companion
+    from spgc_drone.companion.run import FlyOutcome, FlyRequest
 
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "paper_world_1.yaml"
 _BUSY = "while True: pass"
 
 
-@contextmanager
+@contextlib.contextmanager
 def busy_loops(n: int, preexec_fn=None):
     """n processes spinning on the CPU for as long as the block runs (each started after ``preexec_fn``, e.g.
     at another nice value); always stopped."""
@@ -48,6 +53,22 @@ def busy_loops(n: int, preexec_fn=None):
             p.kill()
         for p in procs:
             p.wait()
+
+
+def bench_flight(request: FlyRequest, how: str) -> FlyOutcome:
+    """fly_mission with the report it prints kept out of the bench's table (stdout): one line on stderr instead,
+    the flight's speed and its verdict, so each timed flight's evidence is still shown."""
+    from spgc_drone.companion.run import fly_mission
+
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        out = fly_mission(request)
+    verdict = next((ln for ln in printed.getvalue().splitlines() if ln.startswith("VERDICT")),
+                   "no verdict" if request.record else "not logged, so no verdict")
+    f = out.flight
+    speed = f"{rate_of(f):.2f}x real time" if f is not None and f.stats.get("wall_s") else "not flown"
+    print(f"  flight ({how}): {speed}; {verdict.split(' - ')[0]}", file=sys.stderr, flush=True)
+    return out
 
 
 def machine_step_us() -> float:
@@ -63,20 +84,24 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool = False, share_core: bool = True):
+def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool = False, share_core: bool = True,
+        beside: str = ""):
     """One paper_world_1 flight; (flight result, simulator CPU seconds per step or None in-process).
 
     ``priority``: as `spgc fly` flies by default, the companion and its simulator raised above the machine's
     other work (the bench's busy loops stay at the bench's own nice); the result's stats hold the nice flown at.
     ``share_core``: as `spgc fly` flies by default, the companion and its simulator on one CPU (False:
     --separate-cores)."""
-    from spgc_drone.companion.run import FlyRequest, fly_mission
+    from spgc_drone.companion.run import FlyRequest
 
     speed = machine_step_us()
     # Busy loops are children too, but they are reaped only after this returns: the delta is the simulator's.
     c0 = _children_cpu()
-    out = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
-                                 telemetry_timeout=30.0, priority=priority, share_core=share_core))
+    how = ("in-process" if inprocess else "UDP lockstep, " + ("one CPU" if share_core else "separate cores"))
+    how += ("" if record else ", no log") + (", raised priority" if priority else ", --no-priority")
+    how += f", {beside}" if beside else ""
+    out = bench_flight(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
+                                  telemetry_timeout=30.0, priority=priority, share_core=share_core), how)
     f = out.flight
     if f is None or not f.ok:
         raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
@@ -221,8 +246,8 @@ def busy_rows(tmp: str, quick: bool) -> list[dict]:
     raised, plain = [], []
     with busy_loops(2):
         for _ in range(1 if quick else 3):
-            raised.append(fly(tmp, priority=True))
-            plain.append(fly(tmp, priority=False))
+            raised.append(fly(tmp, priority=True, beside="two busy loops"))
+            plain.append(fly(tmp, priority=False, beside="two busy loops"))
 
     f_up, sim_up = _median(raised)
     f_plain, sim_plain = _median(plain)

@@ -13,7 +13,7 @@ import contextlib
 import os
 import tempfile
 
-from spgc_drone.bench.fly import MISSION, busy_loops
+from spgc_drone.bench.fly import MISSION, bench_flight, busy_loops
 from spgc_drone.companion.priority import NICE_FLOOR, RAISE_BY
 
 
@@ -31,12 +31,13 @@ def busy_loops_at_flight_nice(n: int):
 
 
 def _fly(tmp: str, realtime_policy: bool) -> dict:
-    from spgc_drone.companion.run import FlyRequest, fly_mission
+    from spgc_drone.companion.run import FlyRequest
     from spgc_drone.log.reader import open_log
     from spgc_drone.log.report import safety_report
 
-    out = fly_mission(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, lockstep=False, priority=True,
-                                 realtime_policy=realtime_policy))
+    out = bench_flight(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, lockstep=False, priority=True,
+                                  realtime_policy=realtime_policy),
+                       "real time, " + ("the real-time policy" if realtime_policy else "--nice-only"))
     if out.log_path is None or out.priority is None:
         raise RuntimeError(f"the bench's real-time flight did not fly: {out.error}")
     report = safety_report(open_log(out.log_path))

@@ -15,39 +15,50 @@ def register(subparsers) -> None:
 
 
 def bench(args) -> int:
+    """Run the chosen areas in name order, printing each area's rows as soon as it ends: a run stopped with
+    Ctrl-C keeps the rows of every area that finished."""
     from spgc_drone import bench as package
 
-    rows = []
     names = sorted(m.name for m in pkgutil.iter_modules(package.__path__))
     unknown = [a for a in args.areas if a not in names]
     if unknown:
         print(f"spgc bench: expected areas among {', '.join(names)}, found {', '.join(unknown)}", file=sys.stderr)
         return 2
+    print(table_header(), flush=True)
     for name in names:
         if args.areas and name not in args.areas:
             continue
         print(f"running {name} ...", file=sys.stderr, flush=True)
-        module = importlib.import_module(f"{package.__name__}.{name}")
         try:
-            rows.extend(module.run(quick=args.quick))
-        except Exception as exc:  # a broken benchmark must not hide the others' figures
-            rows.append({"area": name, "name": "FAILED", "value": float("nan"), "unit": "", "note": repr(exc)})
-    print(format_table(rows))
+            rows = _area_rows(package.__name__, name, args.quick)
+        except KeyboardInterrupt:
+            print(f"spgc bench: interrupted in {name}; the rows above are the areas that finished", file=sys.stderr)
+            return 130
+        print("\n".join(format_row(r) for r in rows), flush=True)
     return 0
 
 
-def format_table(rows: list[dict]) -> str:
+def _area_rows(package: str, name: str, quick: bool) -> list[dict]:
+    module = importlib.import_module(f"{package}.{name}")
+    try:
+        return module.run(quick=quick)
+    except Exception as exc:  # a broken benchmark must not hide the others' figures
+        return [{"area": name, "name": "FAILED", "value": float("nan"), "unit": "", "note": repr(exc)}]
+
+
+def table_header() -> str:
+    """The table's column names and rule."""
     header = f"{'area':<10} {'benchmark':<44} {'value':>12} {'unit':<10} {'baseline':>12} {'ratio':>8}  note"
-    lines = [header, "-" * len(header)]
-    for r in rows:
-        base = r.get("baseline")
-        ratio = r.get("ratio")
-        lines.append(
-            f"{r.get('area', ''):<10} {r.get('name', ''):<44} {_num(r.get('value')):>12} {r.get('unit', ''):<10} "
+    return f"{header}\n{'-' * len(header)}"
+
+
+def format_row(r: dict) -> str:
+    """One row under table_header: area, name, value, unit, the same-run baseline, the ratio, the note."""
+    base = r.get("baseline")
+    ratio = r.get("ratio")
+    return (f"{r.get('area', ''):<10} {r.get('name', ''):<44} {_num(r.get('value')):>12} {r.get('unit', ''):<10} "
             f"{_num(base) if base is not None else '':>12} {f'{ratio:.2f}x' if ratio is not None else '':>8}  "
-            f"{r.get('note', '')}"
-        )
-    return "\n".join(lines)
+            f"{r.get('note', '')}")
 
 
 def _num(x) -> str:
