@@ -24,17 +24,19 @@ def bench(args) -> int:
     if unknown:
         print(f"spgc bench: expected areas among {', '.join(names)}, found {', '.join(unknown)}", file=sys.stderr)
         return 2
-    print(table_header(), flush=True)
-    for name in names:
-        if args.areas and name not in args.areas:
-            continue
-        print(f"running {name} ...", file=sys.stderr, flush=True)
-        try:
+    name = ""
+    try:
+        print(table_header(), flush=True)
+        for name in names:
+            if args.areas and name not in args.areas:
+                continue
+            print(f"running {name} ...", file=sys.stderr, flush=True)
             rows = _area_rows(package.__name__, name, args.quick)
-        except KeyboardInterrupt:
-            print(f"spgc bench: interrupted in {name}; the rows above are the areas that finished", file=sys.stderr)
-            return 130
-        print("\n".join(format_row(r) for r in rows), flush=True)
+            print("\n".join(format_row(r) for r in rows), flush=True)
+    except KeyboardInterrupt:  # wherever it lands, even in a print: the rows printed so far stand
+        print(f"spgc bench: interrupted in {name or 'the header'}; the rows above are the areas that finished",
+              file=sys.stderr)
+        return 130
     return 0
 
 
