@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spgc_drone.bench.fly import busy_loops
 from spgc_drone.companion.cores import shared_core
 from spgc_drone.companion.priority import flight_priority
 
@@ -389,8 +390,6 @@ def run(quick: bool = False) -> list[dict]:
     rate_dec, _, _ = lockstep_rate(steps, decode_all=True)
     rate_apart, _, cpu_apart = lockstep_rate(steps, share_core=False)
     udp_apart, _ = baseline_rate("udp", steps, share_core=False)
-    from spgc_drone.bench.fly import busy_loops
-
     with busy_loops(2):
         rate_busy, _, cpu_busy = lockstep_rate(steps)
         with flight_priority() as raised:  # as `spgc fly` runs the pair: above the busy loops

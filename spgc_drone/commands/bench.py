@@ -32,7 +32,8 @@ def bench(args) -> int:
                 continue
             print(f"running {name} ...", file=sys.stderr, flush=True)
             rows = _area_rows(package.__name__, name, args.quick)
-            print("\n".join(format_row(r) for r in rows), flush=True)
+            for r in rows:
+                print(format_row(r), flush=True)
     except KeyboardInterrupt:  # wherever it lands, even in a print: the rows printed so far stand
         print(f"spgc bench: interrupted in {name or 'the header'}; the rows above are the areas that finished",
               file=sys.stderr)
