@@ -50,7 +50,12 @@ def test_flags_that_exclude_each_other_are_refused_before_the_plan(tmp_path):
                         (["--separate-cores", "--inprocess"], "--separate-cores and --inprocess exclude each other"),
                         (["--separate-cores", "--realtime"], "--separate-cores and --realtime exclude each other"),
                         (["--separate-cores", "--connect", "udpin://127.0.0.1:14550"],
-                         "--separate-cores and --connect exclude each other")):
+                         "--separate-cores and --connect exclude each other"),
+                        (["--one-core", "--separate-cores"], "--one-core and --separate-cores exclude each other"),
+                        (["--one-core", "--inprocess"], "--one-core and --inprocess exclude each other"),
+                        (["--one-core", "--realtime"], "--one-core and --realtime exclude each other"),
+                        (["--one-core", "--connect", "udpin://127.0.0.1:14550"],
+                         "--one-core and --connect exclude each other")):
         out = _run("fly", str(HOVER), *flags, "--log-dir", str(tmp_path))
         assert out.returncode == 2, (flags, out.stdout[-300:])
         assert out.stderr.startswith(f"spgc fly: {says}") and "Traceback" not in out.stderr

@@ -1,8 +1,10 @@
-"""A lockstep flight's placement: `spgc fly` puts the companion and the simulator it starts on one CPU, the
-idlest, and restores its own CPU set after; ``--separate-cores`` leaves both to the scheduler.
+"""A lockstep flight's placement: `spgc fly` times a UDP round trip on one CPU and across two, then puts the
+companion and the simulator it starts on one CPU, the idlest, unless the trip across costs little more, and
+restores its own CPU set after; ``--one-core`` shares one CPU without timing, ``--separate-cores`` leaves both to
+the scheduler.
 
 Real processes only: a real `spgc fly` and its simulator child (their CPU sets read from the kernel while both
-run), real children of ``shared_core``, the kernel's own /proc/stat, real MCAP logs.
+run), real children of ``shared_core`` and of the round-trip probe, the kernel's own /proc/stat, real MCAP logs.
 """
 
 from __future__ import annotations
@@ -19,7 +21,15 @@ from conftest import fly_and_watch
 from hypothesis import given
 from hypothesis import strategies as st
 
-from spgc_drone.companion.cores import _idle_ticks, idlest, shared_core
+from spgc_drone.companion.cores import (
+    HANDOVER_GAIN_US,
+    Placement,
+    _idle_ticks,
+    handover_us,
+    idlest,
+    share_one_cpu,
+    shared_core,
+)
 from spgc_drone.log.reader import open_log
 from spgc_drone.log.report import safety_report
 
@@ -46,6 +56,69 @@ def test_the_block_and_its_children_run_on_one_allowed_cpu_and_the_cpu_set_comes
     assert set(placement.allowed) == before and os.sched_getaffinity(0) == before
     assert placement.text() == f"the companion and the simulator share CPU {placement.cpu}"
     assert placement.to_dict()["cpu"] == placement.cpu and placement.to_dict()["text"] == placement.text()
+
+
+def _echo_children() -> list[int]:
+    """This process's children running the round-trip probe's echo."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            if ppid == os.getpid() and b"getsockname" in (stat.parent / "cmdline").read_bytes():
+                found.append(int(stat.parent.name))
+        except (OSError, ValueError, IndexError):
+            continue
+    return found
+
+
+@needs_two
+def test_the_round_trip_probe_times_both_placements_and_leaves_nothing_behind():
+    before = os.sched_getaffinity(0)
+    cpu, other = sorted(before)[:2]
+    one_us, across_us = handover_us(cpu, other, rounds=2, per_round=20)
+    assert 0.0 < one_us < 1e6 and 0.0 < across_us < 1e6
+    assert os.sched_getaffinity(0) == before and _echo_children() == []
+
+
+@needs_two
+def test_a_probe_that_cannot_place_its_child_raises_and_still_cleans_up():
+    before = os.sched_getaffinity(0)
+    with pytest.raises(OSError):
+        handover_us(min(before), 4096)  # no such CPU: the kernel refuses the child's CPU set
+    assert os.sched_getaffinity(0) == before and _echo_children() == []
+
+
+@given(st.floats(0.0, 1e4), st.floats(0.0, 1e4), st.floats(0.0, 1e4))
+def test_one_cpu_is_shared_exactly_when_the_trip_across_costs_the_gain_or_more(one, across, more):
+    assert share_one_cpu(one, across) == (across - one >= HANDOVER_GAIN_US)
+    if share_one_cpu(one, across):
+        assert share_one_cpu(one, across + more)  # a slower trip across never tips it to two cores
+    whole = float(int(one))  # the gain itself, exactly: shared (a whole number of us added and taken again)
+    assert share_one_cpu(whole, whole + HANDOVER_GAIN_US) and not share_one_cpu(one, one + HANDOVER_GAIN_US / 2)
+
+
+def test_a_measured_placement_says_both_round_trips():
+    shared = Placement(True, 1, (0, 1), "", 6.2, 73.6)
+    assert shared.text() == ("the companion and the simulator share CPU 1: a UDP round trip took 6 us on one CPU, "
+                             "74 us across two")
+    spread = Placement(True, None, (0, 1), "", 9.5, 11.0)
+    assert spread.text() == ("the companion and the simulator run on any CPU: a UDP round trip took 10 us on one "
+                             "CPU, 11 us across two")
+    assert spread.to_dict()["one_us"] == 9.5 and spread.to_dict()["across_us"] == 11.0
+    assert Placement(True, 1, (0, 1), "not measured: no answer").text().endswith("CPU 1 (not measured: no answer)")
+
+
+@needs_two
+def test_a_measured_block_runs_where_its_round_trips_say():
+    before = os.sched_getaffinity(0)
+    with shared_core(measure=True) as placement:
+        inside = os.sched_getaffinity(0)
+    assert placement.one_us is not None and placement.across_us is not None
+    if share_one_cpu(placement.one_us, placement.across_us):
+        assert placement.cpu in before and inside == {placement.cpu}
+    else:
+        assert placement.cpu is None and inside == before
+    assert os.sched_getaffinity(0) == before and _echo_children() == []
 
 
 @needs_two
@@ -115,11 +188,27 @@ def _fly_and_read_cpus(tmp_path: Path, *flags: str) -> tuple[int, set[int], set[
 
 
 @needs_two
-def test_spgc_fly_runs_the_companion_and_its_simulator_on_one_cpu(tmp_path):
+def test_spgc_fly_places_the_companion_and_its_simulator_as_the_round_trips_say(tmp_path):
     code, companion, simulator, placement = _fly_and_read_cpus(tmp_path)
     assert code == 0
-    assert companion == simulator == {placement["cpu"]}
     assert placement["requested"] and set(placement["allowed"]) == ALLOWED
+    one, across = placement["one_us"], placement["across_us"]
+    assert one > 0.0 and across > 0.0
+    if share_one_cpu(one, across):
+        assert companion == simulator == {placement["cpu"]}
+        assert placement["text"].startswith(f"the companion and the simulator share CPU {placement['cpu']}: ")
+    else:
+        assert companion == simulator == ALLOWED and placement["cpu"] is None
+        assert placement["text"].startswith("the companion and the simulator run on any CPU: ")
+    assert placement["text"].endswith(f"took {one:.0f} us on one CPU, {across:.0f} us across two")
+
+
+@needs_two
+def test_one_core_shares_the_idlest_cpu_without_timing_it(tmp_path):
+    code, companion, simulator, placement = _fly_and_read_cpus(tmp_path, "--one-core")
+    assert code == 0
+    assert companion == simulator == {placement["cpu"]}
+    assert placement["one_us"] is None and placement["across_us"] is None
     assert placement["text"] == f"the companion and the simulator share CPU {placement['cpu']}"
 
 

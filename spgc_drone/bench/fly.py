@@ -90,14 +90,15 @@ def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool =
 
     ``priority``: as `spgc fly` flies by default, the companion and its simulator raised above the machine's
     other work (the bench's busy loops stay at the bench's own nice); the result's stats hold the nice flown at.
-    ``share_core``: as `spgc fly` flies by default, the companion and its simulator on one CPU (False:
-    --separate-cores)."""
+    ``share_core``: as `spgc fly` flies by default, the companion and its simulator on one CPU unless the round
+    trips timed first say two are faster (False: --separate-cores)."""
     from spgc_drone.companion.run import FlyRequest
 
     speed = machine_step_us()
     # Busy loops are children too, but they are reaped only after this returns: the delta is the simulator's.
     c0 = _children_cpu()
-    how = ("in-process" if inprocess else "UDP lockstep, " + ("one CPU" if share_core else "separate cores"))
+    how = ("in-process" if inprocess else "UDP lockstep, " + ("measured placement" if share_core else
+                                                              "separate cores"))
     how += ("" if record else ", no log") + (", raised priority" if priority else ", --no-priority")
     how += f", {beside}" if beside else ""
     out = bench_flight(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
@@ -107,6 +108,7 @@ def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool =
         raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
     if out.priority is not None:
         f.stats["nice"] = out.priority.nice
+    f.stats["placement"] = out.placement.text() if out.placement is not None else "not placed"
     f.stats["machine_step_us"] = speed
     sim_cpu = None if inprocess else (_children_cpu() - c0) / max(f.samples, 1)
     return f, sim_cpu
@@ -226,7 +228,8 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
              "unit": "x realtime", "baseline": target, "ratio": rate / target,
              "note": f"wall {wall:.1f} s; companion and simulator at nice {f.stats.get('nice', '?')} (the bench and "
                      f"its busy loops at {os.getpriority(os.PRIO_PROCESS, 0)}); the controller step just before: "
-                     f"{f.stats['machine_step_us']:.1f} us; baseline = the {target:g}x target"}]
+                     f"{f.stats['machine_step_us']:.1f} us; {f.stats['placement']}; baseline = the {target:g}x "
+                     "target"}]
     cpu = f.stats["process_cpu_per_step_us"]
     wall_step = wall / max(f.samples, 1) * 1e6
     rows.append({"area": "fly", "name": f"companion CPU per control step, {label}", "value": cpu, "unit": "us",
@@ -277,8 +280,9 @@ def quiet_rows(tmp: str, quick: bool) -> tuple[list[dict], object]:
     rows = _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
     rows += _rows("UDP lockstep, --separate-cores", f_sep, sim_sep, 5.0)
     rate_sep, rate_shared, rate_bare = rate_of(f_sep), rate_of(f_udp), rate_of(f_bare)
-    rows.append(_rate_row("UDP lockstep: one shared CPU against --separate-cores", rate_shared, rate_sep,
-                          f"the same flight, the companion and the simulator on one CPU (the default) against "
+    rows.append(_rate_row("UDP lockstep: the placement `spgc fly` measured against --separate-cores", rate_shared,
+                          rate_sep,
+                          f"the same flight placed as `spgc fly` places it ({f_udp.stats['placement']}) against "
                           f"wherever the scheduler puts each; a hand-over across cores wakes the other core; "
                           f"{runs}, each with the controller step just before it: {_rates(shared)} against "
                           f"{_rates(separate)}"))

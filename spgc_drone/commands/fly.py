@@ -68,7 +68,11 @@ def register(subparsers) -> None:
     p.add_argument("--separate-cores", action="store_true",
                    help="in lockstep, let the scheduler place the companion and the simulator on any CPUs "
                         "(default: both on the idlest CPU, where handing the step over is a context switch, "
-                        "not a wake-up of another core)")
+                        "unless a UDP round trip across two CPUs, timed first, costs under 30 us more than on "
+                        "one)")
+    p.add_argument("--one-core", action="store_true",
+                   help="in lockstep, the companion and the simulator on the idlest CPU without timing the "
+                        "round trips first")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 
@@ -90,9 +94,14 @@ def _exclusive(args) -> str | None:
                       ("separate_cores", "inprocess", " (the in-process simulator is this process)"),
                       ("separate_cores", "realtime", " (a real-time flight's processes go where the scheduler "
                                                      "puts them)"),
-                      ("separate_cores", "connect", " (it places the bundled simulator)")):
+                      ("separate_cores", "connect", " (it places the bundled simulator)"),
+                      ("one_core", "separate_cores", ""),
+                      ("one_core", "inprocess", " (the in-process simulator is this process)"),
+                      ("one_core", "realtime", " (a real-time flight's processes go where the scheduler puts "
+                                               "them)"),
+                      ("one_core", "connect", " (it places the bundled simulator)")):
         if getattr(args, a) and getattr(args, b):
-            return f"--{a.replace('_', '-')} and --{b} exclude each other{why}"
+            return f"--{a.replace('_', '-')} and --{b.replace('_', '-')} exclude each other{why}"
     return None
 
 
@@ -136,7 +145,7 @@ def fly(args) -> int:
                      measurement_timeout=args.measurement_timeout,
                      max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority,
                      realtime_policy=not args.nice_only, control_rate_hz=args.control_rate,
-                     share_core=not args.separate_cores)
+                     share_core=not args.separate_cores, measure_placement=not args.one_core)
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

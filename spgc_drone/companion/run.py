@@ -94,6 +94,9 @@ class FlyRequest:
     # Lockstep with the bundled simulator: the companion and the simulator share one CPU core
     # (spgc_drone.companion.cores); False: the scheduler places each.
     share_core: bool = True
+    # With share_core: only where this machine hands a step over to another core slowly (cores.shared_core's
+    # round trips, timed before the simulator starts); False: one CPU without the measurement (--one-core).
+    measure_placement: bool = True
 
 
 @dataclass
@@ -104,6 +107,7 @@ class FlyOutcome:
     report: object | None = None
     flight: FlightResult | None = None
     priority: Priority | None = None  # the nice value and policy it ran at (None: it stopped before it flew)
+    placement: Placement | None = None  # where a lockstep flight and its simulator ran (None: not placed)
 
 
 class _Stop(Exception):
@@ -205,7 +209,8 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
         # Raised before the simulator starts, so that it inherits it; restored when the flight is over.
         realtime = req.realtime_policy and not (f.lockstep or req.inprocess)
         share = req.share_core and f.lockstep and not req.inprocess and f.connect is None
-        with flight_priority(req.priority, realtime=realtime) as priority, shared_core(share) as placement:
+        with flight_priority(req.priority, realtime=realtime) as priority, \
+                shared_core(share, measure=req.measure_placement) as placement:
             if priority.requested and not priority.obtained:
                 print(f"priority: {priority.text()}", file=sys.stderr, flush=True)
             f.placement = placement
@@ -219,7 +224,7 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                 if f.rec is not None:
                     f.rec.close()
         outcome = _report(req, f, result)
-        outcome.priority = priority
+        outcome.priority, outcome.placement = priority, placement
         return outcome
     except _Stop as stop:
         return stop.outcome
