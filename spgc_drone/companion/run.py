@@ -107,7 +107,7 @@ class FlyOutcome:
     report: object | None = None
     flight: FlightResult | None = None
     priority: Priority | None = None  # the nice value and policy it ran at (None: it stopped before it flew)
-    placement: Placement | None = None  # where a lockstep flight and its simulator ran (None: not placed)
+    placement: Placement | None = None  # where a lockstep flight and its simulator ran (None: it stopped first)
 
 
 class _Stop(Exception):
