@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import socket
 import statistics
 import subprocess
@@ -100,13 +101,15 @@ def handover_us(cpu: int, other: int, rounds: int = 4, per_round: int = 50) -> t
     """The median UDP round trip (us) between this thread on ``cpu`` and an echo child on ``cpu``, and on
     ``other``: ``rounds`` rounds of ``per_round`` trips each way, interleaved (the first trips of a round, after
     the child moved, not counted). The thread's CPU set is restored; the child always stopped. Raises OSError
-    where a CPU set cannot be set or the child does not answer within 2 s."""
+    where a CPU set cannot be set, or the child gives no port within 5 s or no answer within 2 s."""
     child = subprocess.Popen([sys.executable, "-c", _ECHO], stdout=subprocess.PIPE, text=True)
     mine = os.sched_getaffinity(0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     trips: dict[int, list[float]] = {cpu: [], other: []}
     try:
         assert child.stdout is not None
+        if not select.select([child.stdout], [], [], 5.0)[0]:
+            raise TimeoutError("the echo child gave no port in 5 s")
         sock.settimeout(2.0)
         sock.connect(("127.0.0.1", int(child.stdout.readline())))
         os.sched_setaffinity(0, {cpu})
@@ -131,6 +134,8 @@ def handover_us(cpu: int, other: int, rounds: int = 4, per_round: int = 50) -> t
         except subprocess.TimeoutExpired:
             child.kill()
             child.wait()
+        if child.stdout is not None:
+            child.stdout.close()
     return statistics.median(trips[cpu]), statistics.median(trips[other])
 
 
