@@ -113,8 +113,9 @@ def test_a_measured_block_runs_where_its_round_trips_say():
     before = os.sched_getaffinity(0)
     with shared_core(measure=True) as placement:
         inside = os.sched_getaffinity(0)
-    assert placement.one_us is not None and placement.across_us is not None
-    if share_one_cpu(placement.one_us, placement.across_us):
+    if placement.one_us is None or placement.across_us is None:  # the probe failed: one CPU, saying why
+        assert placement.cpu in before and inside == {placement.cpu} and "not measured: " in placement.reason
+    elif share_one_cpu(placement.one_us, placement.across_us):
         assert placement.cpu in before and inside == {placement.cpu}
     else:
         assert placement.cpu is None and inside == before
@@ -193,6 +194,9 @@ def test_spgc_fly_places_the_companion_and_its_simulator_as_the_round_trips_say(
     assert code == 0
     assert placement["requested"] and set(placement["allowed"]) == ALLOWED
     one, across = placement["one_us"], placement["across_us"]
+    if one is None:  # the probe failed here: one CPU, as without it, and the report says why
+        assert companion == simulator == {placement["cpu"]} and "(not measured: " in placement["text"]
+        return
     assert one > 0.0 and across > 0.0
     if share_one_cpu(one, across):
         assert companion == simulator == {placement["cpu"]}
