@@ -3,7 +3,7 @@ machine hands a step over to another core about as fast.
 
 In lockstep the two processes take turns: the simulator waits for the setpoint, the companion for the
 telemetry, so neither needs a core while the other computes. Two cores buy the overlap of the companion's work
-after its setpoint (the log records, the ground truth: 35-50 us a step of paper_world_1) with the simulator's
+after its setpoint (the log records, the ground truth: 35-60 us a step of paper_world_1) with the simulator's
 step, and cost a wake-up of the other core at every hand-over, twice a step. What that wake-up costs depends on
 the machine. On a virtual machine whose idle vCPUs halt at once (cpuidle-haltpoll with ``guest_halt_poll_ns``
 0, as on this project's 2-core VM) it is the host rescheduling a halted vCPU: a UDP round trip between two
@@ -39,7 +39,7 @@ SAMPLE_S = 0.05
 HANDOVER_GAIN_US = 30.0
 """A round trip across cores may cost up to this much more than on one CPU (us) for the two cores to be worth it:
 a round trip is a step's two hand-overs, and the companion's work after its setpoint, which two cores overlap
-with the simulator's step, is 35-50 us a step (paper_world_1 logged against unlogged on this project's VM)."""
+with the simulator's step, is 35-60 us a step (paper_world_1 logged against unlogged on this project's VM)."""
 
 
 @dataclass(frozen=True)
