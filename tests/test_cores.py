@@ -10,6 +10,7 @@ run), real children of ``shared_core`` and of the round-trip probe, the kernel's
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import threading
@@ -22,6 +23,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from spgc_drone.companion.cores import (
+    _ECHO,
+    ECHO_IDLE_S,
     HANDOVER_GAIN_US,
     Placement,
     _idle_ticks,
@@ -86,6 +89,27 @@ def test_a_probe_that_cannot_place_its_child_raises_and_still_cleans_up():
     with pytest.raises(OSError):
         handover_us(min(before), 4096)  # no such CPU: the kernel refuses the child's CPU set
     assert os.sched_getaffinity(0) == before and _echo_children() == []
+
+
+def test_the_echo_child_ends_by_itself_when_nobody_talks_to_it():
+    """As after a probe killed mid-way: the child answers, then exits once idle, never left behind."""
+    child = subprocess.Popen([sys.executable, "-c", _ECHO], stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None
+        port = int(child.stdout.readline())
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.settimeout(5.0)
+            sock.sendto(b"p", ("127.0.0.1", port))
+            assert sock.recv(64) == b"p"
+        t0 = time.monotonic()
+        assert child.wait(ECHO_IDLE_S + 10.0) == 0
+        assert time.monotonic() - t0 >= ECHO_IDLE_S - 0.5
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        if child.stdout is not None:
+            child.stdout.close()
 
 
 @given(st.floats(0.0, 1e4), st.floats(0.0, 1e4), st.floats(0.0, 1e4))

@@ -92,8 +92,11 @@ def _no_share(why: str, allowed: tuple[int, ...] = ()) -> Placement:
     return Placement(True, None, allowed, why)
 
 
+ECHO_IDLE_S = 3.0
+"""The probe's echo child exits after this long without a datagram: it cannot outlive a probe whose process died."""
 _ECHO = ("import socket\ns = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)\ns.bind(('127.0.0.1', 0))\n"
-         "print(s.getsockname()[1], flush=True)\nwhile True:\n    data, addr = s.recvfrom(64)\n"
+         f"s.settimeout({ECHO_IDLE_S})\nprint(s.getsockname()[1], flush=True)\nwhile True:\n    try:\n"
+         "        data, addr = s.recvfrom(64)\n    except TimeoutError:\n        break\n"
          "    if data == b'x':\n        break\n    s.sendto(data, addr)\n")
 
 
