@@ -61,7 +61,7 @@ class Placement:
                  "the companion and the simulator run on any CPU")
         if measured:
             return f"{where}: {measured}"
-        return f"{where} ({self.reason})" if self.requested and self.reason else where
+        return f"{where} ({self.reason})" if self.reason else where
 
     def to_dict(self) -> dict[str, Any]:
         """For the log's metadata (``placement``)."""
