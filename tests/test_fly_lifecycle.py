@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 from spgc_drone.companion.launcher import start_sim
 from spgc_drone.companion.run import EXIT_INCOMPLETE, EXIT_OK, FlyRequest, fly_mission, resolve_connection
@@ -184,6 +185,34 @@ def test_a_killed_companion_leaves_no_simulator_behind(tmp_path, signum):
         texts = _texts(next(tmp_path.glob("*.mcap")))
         assert _flight_end(texts).startswith(f"{ev.FLIGHT_END}: interrupted: interrupted by SIGTERM")
         assert any(t.startswith(ev.LANDED) for t in texts) and any(t.startswith(ev.DISARMED) for t in texts)
+    else:  # no cleanup at all in the flight's process: its log's writer process still ends the file
+        with open(next(tmp_path.glob("*.mcap")), "rb") as f:
+            assert make_reader(f).get_summary() is not None, output
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def test_a_dead_log_writer_leaves_the_flight_flying_and_the_verdict_incomplete(tmp_path):
+    proc = _spgc_fly(tmp_path)
+    try:
+        head = _read_until(proc, "take-off along the certified climb")
+        writers = [p for p in _children(proc.pid) if "spgc_drone.log.pipewriter" in _cmdline(p)]
+        assert len(writers) == 1, head
+        os.kill(writers[0], signal.SIGKILL)
+        output = head + proc.communicate(timeout=600)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    assert proc.returncode == EXIT_INCOMPLETE, output
+    assert "log: the log writer process ended (killed by signal 9); the log ends here, the flight goes on" in output
+    assert "flight: mission complete" in output  # landed and disarmed all the same
+    assert "TRUNCATED log" in output and "VERDICT: INCOMPLETE" in output
 
 
 def test_spgc_fly_completes_and_passes_with_every_core_busy(tmp_path):

@@ -1,6 +1,7 @@
 """The whole companion: a full mission in lockstep with logging, over UDP (quiet, and beside two busy loops)
 and in-process, with the CPU each process spends per control step and what a waiting companion costs. The quiet
-UDP flight is also flown without the recorder: the ceiling of any cheaper log over the same transport. Before
+UDP flight is also flown without the recorder (the ceiling of any cheaper log over the same transport) and with
+its log written in the flight's process instead of a writer process of its own. Before
 each flight 2,000 controller steps are timed (machine_step_us) and printed beside its speed: on a shared VM the
 machine's own speed drifts by the hour, and a slow flight then shows beside a slow controller step.
 
@@ -85,13 +86,14 @@ def _children_cpu() -> float:
 
 
 def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool = False, share_core: bool = True,
-        beside: str = ""):
+        beside: str = "", log_writer: str = "process"):
     """One paper_world_1 flight; (flight result, simulator CPU seconds per step or None in-process).
 
     ``priority``: as `spgc fly` flies by default, the companion and its simulator raised above the machine's
     other work (the bench's busy loops stay at the bench's own nice); the result's stats hold the nice flown at.
     ``share_core``: as `spgc fly` flies by default, the companion and its simulator on one CPU unless the round
-    trips timed first say two are faster (False: --separate-cores)."""
+    trips timed first say two are faster (False: --separate-cores). ``log_writer``: as `spgc fly` writes its log,
+    in a process of its own ("inline": in the flight's process)."""
     from spgc_drone.companion.run import FlyRequest
 
     speed = machine_step_us()
@@ -99,10 +101,12 @@ def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool =
     c0 = _children_cpu()
     how = ("in-process" if inprocess else "UDP lockstep, " + ("measured placement" if share_core else
                                                               "separate cores"))
-    how += ("" if record else ", no log") + (", raised priority" if priority else ", --no-priority")
+    how += ("" if record else ", no log") + (", log written inline" if record and log_writer == "inline" else "")
+    how += ", raised priority" if priority else ", --no-priority"
     how += f", {beside}" if beside else ""
     out = bench_flight(FlyRequest(mission=str(MISSION), quiet=True, log_dir=tmp, inprocess=inprocess, record=record,
-                                  telemetry_timeout=30.0, priority=priority, share_core=share_core), how)
+                                  telemetry_timeout=30.0, priority=priority, share_core=share_core,
+                                  log_writer=log_writer), how)
     f = out.flight
     if f is None or not f.ok:
         raise RuntimeError(f"the bench flight did not complete: {out.error or getattr(f, 'reason', '')}")
@@ -110,7 +114,9 @@ def fly(tmp: str, inprocess: bool = False, record: bool = True, priority: bool =
         f.stats["nice"] = out.priority.nice
     f.stats["placement"] = out.placement.text() if out.placement is not None else "not placed"
     f.stats["machine_step_us"] = speed
-    sim_cpu = None if inprocess else (_children_cpu() - c0) / max(f.samples, 1)
+    # The log's writer process is a child too: its CPU time is its own row, not the simulator's.
+    writer_s = f.stats.get("writer_cpu_per_step_us", 0.0) * 1e-6
+    sim_cpu = None if inprocess else (_children_cpu() - c0) / max(f.samples, 1) - writer_s
     return f, sim_cpu
 
 
@@ -235,12 +241,20 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     rows.append({"area": "fly", "name": f"companion CPU per control step, {label}", "value": cpu, "unit": "us",
                  "baseline": wall_step, "ratio": cpu / wall_step,
                  "note": f"process CPU; baseline: wall time per step (ratio = busy fraction); control, commands "
-                         f"and logging take {f.stats['step_us']:.0f} us of wall time per step"})
+                         f"and logging take {f.stats['step_us']:.0f} us of wall time per step; "
+                         + _writer_note(f)})
     if sim_cpu is not None:
         rows.append({"area": "fly", "name": f"simulator CPU per step, {label}", "value": sim_cpu * 1e6, "unit": "us",
                      "baseline": wall_step, "ratio": sim_cpu * 1e6 / wall_step,
                      "note": "process CPU of the simulator child; baseline: wall time per step"})
     return rows
+
+
+def _writer_note(f) -> str:
+    writer = f.stats.get("writer_cpu_per_step_us")
+    if writer is None:
+        return "the log written in the companion's process"
+    return f"the log's writer process {writer:.0f} us of CPU a step, off the flight's CPU"
 
 
 def busy_rows(tmp: str, quick: bool) -> list[dict]:
@@ -268,14 +282,16 @@ def quiet_rows(tmp: str, quick: bool) -> tuple[list[dict], object]:
     """The quiet UDP flight as `spgc fly` flies it, interleaved with --separate-cores and with the same flight
     without the recorder: the median of three each (one with --quick). The unlogged flight is the ceiling of any
     cheaper log over this transport. Returns the rows and the median default flight."""
-    shared, separate, unlogged = [], [], []
+    shared, separate, unlogged, inline = [], [], [], []
     for _ in range(1 if quick else 3):
         shared.append(fly(tmp, priority=True))
         separate.append(fly(tmp, priority=True, share_core=False))
         unlogged.append(fly(tmp, priority=True, record=False))
+        inline.append(fly(tmp, priority=True, log_writer="inline"))
     f_udp, sim_cpu = _median(shared)
     f_sep, sim_sep = _median(separate)
     f_bare, sim_bare = _median(unlogged)
+    f_inline, _ = _median(inline)
     runs = f"{_flights(len(shared))} each, interleaved (median)"
     rows = _rows("UDP lockstep (sim process)", f_udp, sim_cpu, 5.0)
     rows += _rows("UDP lockstep, --separate-cores", f_sep, sim_sep, 5.0)
@@ -286,6 +302,11 @@ def quiet_rows(tmp: str, quick: bool) -> tuple[list[dict], object]:
                           f"wherever the scheduler puts each; a hand-over across cores wakes the other core; "
                           f"{runs}, each with the controller step just before it: {_rates(shared)} against "
                           f"{_rates(separate)}"))
+    rows.append(_rate_row("UDP lockstep: the log written by a process of its own against in the flight's process",
+                          rate_shared, rate_of(f_inline),
+                          f"companion {f_udp.stats['process_cpu_per_step_us']:.0f} us against "
+                          f"{f_inline.stats['process_cpu_per_step_us']:.0f} us of CPU a step; {_writer_note(f_udp)}; "
+                          f"{runs}: {_rates(shared)} against {_rates(inline)}"))
     rows.append(_rate_row("UDP lockstep without the recorder: the ceiling of a cheaper log", rate_bare, rate_shared,
                           f"the same flight with no log written (companion "
                           f"{f_bare.stats['process_cpu_per_step_us']:.0f} us, simulator {sim_bare * 1e6:.0f} us of "

@@ -73,6 +73,9 @@ def register(subparsers) -> None:
     p.add_argument("--one-core", action="store_true",
                    help="in lockstep, the companion and the simulator on the idlest CPU without timing the "
                         "round trips first")
+    p.add_argument("--inline-log", action="store_true",
+                   help="write the log file in the flight's process (default: a writer process of its own, on "
+                        "the CPUs a lockstep flight does not run on, takes the records the flight packs)")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 
@@ -145,7 +148,8 @@ def fly(args) -> int:
                      measurement_timeout=args.measurement_timeout,
                      max_flight_time=args.max_flight_time, sim_args=sim_args, priority=not args.no_priority,
                      realtime_policy=not args.nice_only, control_rate_hz=args.control_rate,
-                     share_core=not args.separate_cores, measure_placement=not args.one_core)
+                     share_core=not args.separate_cores, measure_placement=not args.one_core,
+                     log_writer="inline" if args.inline_log else "process")
     outcome = fly_mission(req)
     if outcome.error:
         print(f"spgc fly: {outcome.error}", file=sys.stderr)

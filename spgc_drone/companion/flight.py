@@ -448,9 +448,11 @@ class FlightRunner:
         if step is not None and not hasattr(step, "attitude"):  # a registry baseline: its error only
             samples.append((*self._BASELINE, (step.position.e1, eps_lo, eps_hi, bool(step.position.violation))))
         elif step is not None:
-            o = step.position
-            samples.append((*self._POSITION, (o.e1, o.e2, o.P, o.z, o.z_dot, step.u_applied, o.du, step.x2dot_0,
-                                              step.u_0, eps_lo, eps_hi, bool(o.violation), o.margin)))
+            # The law's signals as it computed them (sequences of floats): the bytes of step.position's arrays,
+            # without building them for the log alone.
+            _, du, e1, e2, z, z_dot, P, margin, violation = step.law_signals
+            samples.append((*self._POSITION, (e1, e2, P, z, z_dot, step.u_applied, du, step.x2dot_0, step.u_0,
+                                              eps_lo, eps_hi, bool(violation), margin)))
             a = step.attitude
             samples.append((*self._ATTITUDE, (step.q_des, meas.gyro, a.alpha_des, a.alpha_f, a.tau, step.thrust)))
         return samples

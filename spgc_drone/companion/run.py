@@ -6,10 +6,12 @@ cannot go on raises ``_Stop`` with the outcome to return; the exit codes are ``E
 
 from __future__ import annotations
 
+import functools
 import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -30,8 +32,10 @@ from spgc_drone.companion.streamrate import control_rate
 from spgc_drone.control.config import ControllerConfig, ControlMode, controller_preset
 from spgc_drone.control.position import GainError
 from spgc_drone.control.quad import SPGCQuadController
+from spgc_drone.log.container import FastMcapWriter
 from spgc_drone.log.events import FLIGHT_END
 from spgc_drone.log.metadata import collect_metadata
+from spgc_drone.log.pipewriter import PipedWriter, WriterProcessError
 from spgc_drone.log.reader import open_log
 from spgc_drone.log.recorder import Recorder
 from spgc_drone.log.report import safety_report
@@ -97,6 +101,9 @@ class FlyRequest:
     # With share_core: only where this machine hands a step over to another core slowly (cores.shared_core's
     # round trips, timed before the simulator starts); False: one CPU without the measurement (--one-core).
     measure_placement: bool = True
+    # Who writes the log file from the records the flight packs: "process", a writer process of its own (off the
+    # flight's CPU when it has one: spgc_drone.log.pipewriter), or "inline", the flight's process.
+    log_writer: str = "process"
 
 
 @dataclass
@@ -144,6 +151,7 @@ class _Flight:
     runner: FlightRunner | None = None
     bound: Any = None  # `bound: corridor`: the proved eps(t) schedule (spgc_drone.planning.tvbound)
     placement: Placement | None = None  # lockstep: the CPU the companion shares with its simulator
+    log_failure: str = ""  # why the log's writer process ended before the flight did ("" if it did not)
 
 
 def _say(req: FlyRequest, text: str) -> None:
@@ -222,7 +230,12 @@ def fly_mission(req: FlyRequest) -> FlyOutcome:
                 if f.sim is not None:
                     f.sim.stop()
                 if f.rec is not None:
-                    f.rec.close()
+                    try:
+                        f.rec.close()
+                    except WriterProcessError as exc:  # said on stderr when it happened; the report shows the cut
+                        f.log_failure = str(exc)
+        if f.rec is not None and f.rec.writer_cpu_s is not None:
+            result.stats["writer_cpu_per_step_us"] = round(f.rec.writer_cpu_s / max(result.samples, 1) * 1e6, 1)
         outcome = _report(req, f, result)
         outcome.priority, outcome.placement = priority, placement
         return outcome
@@ -371,13 +384,23 @@ def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
                             controller_P_max=_effective_cap(f.controller), priority=priority.to_dict(),
                             placement=f.placement.to_dict() if f.placement else None, control_rate_hz=f.rate_hz)
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
-    f.rec = Recorder.create(log_dir, mission.name, meta)
+    f.rec = Recorder.create(log_dir, mission.name, meta, container=_log_container(req, f.placement))
     _log_auto_eps(f.rec, mission)
     try:
         f.rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
     except BaseException:
         f.rec.close()
         raise
+
+
+def _log_container(req: FlyRequest, placement: Placement | None) -> Callable[..., Any]:
+    """What writes the log file: a writer process on the CPUs the flight does not run on, or this process."""
+    if req.log_writer == "inline":
+        return FastMcapWriter
+    if req.log_writer != "process":
+        raise ValueError(f"log_writer must be 'process' or 'inline', got {req.log_writer!r}")
+    cpus = None if placement is None or placement.cpu is None else set(placement.allowed) - {placement.cpu}
+    return functools.partial(PipedWriter, cpus=cpus)
 
 
 def _connect(req: FlyRequest, f: _Flight) -> None:
@@ -468,6 +491,10 @@ def _report(req: FlyRequest, f: _Flight, result: FlightResult) -> FlyOutcome:
         text = next((ln for ln in text.splitlines() if ln.startswith("VERDICT")), text.splitlines()[-1])
     print(text, flush=True)
     print(f"log: {rec.path}", flush=True)
+    if f.log_failure:  # the log ends before the flight did: it cannot show the flight whole
+        print(f"log: {f.log_failure}; the log ends where it stopped", flush=True)
+        return FlyOutcome(ExitCode.INCOMPLETE if report.verdict != "FAIL" else ExitCode.BROKEN, f.log_failure,
+                          rec.path, report, result)
     if not result.ok:
         code = ExitCode.INCOMPLETE if result.outcome in ("interrupted", "time cap") else ExitCode.ABORTED
         return FlyOutcome(code, result.reason, rec.path, report, result)

@@ -121,6 +121,7 @@ class SafetyReport:
     control: cv.ControlPeriods | None = None
     priority: str = ""  # the scheduling priority the flight ran at (metadata ``priority``), "" if not recorded
     placement: str = ""  # the CPU the companion shared with its simulator (metadata ``placement``), "" if none
+    log_writer: str = ""  # who wrote the log file (metadata ``recorder``), "" where the log does not say
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -138,6 +139,8 @@ class SafetyReport:
             L.append(f"priority: {self.priority}")
         if self.placement:
             L.append(f"placement: {self.placement}")
+        if self.log_writer:
+            L.append(f"log writer: {self.log_writer}")
         L.append(
             "error from "
             + (
@@ -811,7 +814,21 @@ def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, 
         control=control,
         priority=_meta_text(meta, "priority"),
         placement=_meta_text(meta, "placement"),
+        log_writer=_writer_text(meta),
     )
+
+
+def _writer_text(meta: dict) -> str:
+    """Who wrote the log file, from the recorder's metadata: a process of its own (on which CPUs), or the
+    recording process; "" where the log does not say."""
+    rec = meta.get("recorder")
+    if not isinstance(rec, dict) or rec.get("writer") not in ("process", "inline"):
+        return ""
+    if rec["writer"] == "inline":
+        return "the flight's process"
+    cpus = rec.get("writer_cpus") or []
+    where = f", on CPU{'s' if len(cpus) > 1 else ''} {', '.join(map(str, cpus))}" if cpus else ""
+    return f"a process of its own{where}"
 
 
 def _meta_text(meta: dict, key: str) -> str:

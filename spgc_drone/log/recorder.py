@@ -21,7 +21,8 @@ Foxglove: /vehicle/pose (foxglove.PoseInFrame, frame "world" = NED) and /tf (fox
 only backfill the last message of a topic on seek. Events are foxglove.Log on /events.
 
 Crash safety: every finished chunk is on disk; the chunk in progress is closed once per simulated second,
-so a killed process loses at most about a second (``spgc log recover`` rebuilds the index). ``close()``
+so a killed process loses at most about a second (``spgc log recover`` rebuilds the index); with the
+``PipedWriter`` container the writer process finishes the file when the recording process dies. ``close()``
 runs from the context manager and at interpreter exit. One lock guards writes, so a MAVLink receive
 thread may record while the control loop does.
 """
@@ -37,7 +38,7 @@ import math
 import re
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -136,12 +137,13 @@ class Recorder:
         pose_rate_hz: float | None = 100.0,
         republish_period: float = 1.0,
         unix_epoch_ns: int | None = None,
+        container: Callable[..., Any] = FastMcapWriter,
     ) -> None:
         self.path = Path(path)
         self.unix_epoch_ns = int(unix_epoch_ns) if unix_epoch_ns is not None else time.time_ns()
         self._epoch = self.unix_epoch_ns
         self._stream = stream
-        self._writer = FastMcapWriter(stream, chunk_size=chunk_size, compression=compression)
+        self._writer = container(stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="", library=f"spgc-drone/{__version__}")
         self._lock = threading.Lock()
         self._seq = 0
@@ -159,6 +161,7 @@ class Recorder:
         self._held: list[tuple[int, float, bytes]] = []  # MAVLink frames received, not yet written
         meta = dict(metadata)
         meta["unix_epoch_ns"] = self.unix_epoch_ns
+        writer_cpus = getattr(self._writer, "cpus", None)  # a writer process's
         meta.setdefault(
             "recorder",
             {
@@ -166,6 +169,8 @@ class Recorder:
                 "chunk_size": chunk_size,
                 "compression": compression or "none",
                 "encoding": "protobuf",
+                "writer": "inline" if writer_cpus is None else "process",
+                **({} if writer_cpus is None else {"writer_cpus": list(writer_cpus)}),
             },
         )
         self._writer.add_metadata(METADATA_NAME, encode_metadata(meta))
@@ -181,7 +186,9 @@ class Recorder:
         you); None collects the basics (code revision, package versions). Options: chunk_size,
         compression ('lz4', the default: chunks decompress about 2.4x faster than 'zstd' for about 12 % more
         bytes; 'zstd'; or '' for none), pose_rate_hz (None: every pose), republish_period (s), unix_epoch_ns
-        (Unix time of sim time 0; default: now).
+        (Unix time of sim time 0; default: now), container (what writes the file from the records:
+        FastMcapWriter, the default, in this process; spgc_drone.log.pipewriter.PipedWriter, a process of its
+        own, for a control loop that must not pay for it).
         """
         log_dir = Path(log_dir)
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -205,6 +212,11 @@ class Recorder:
                 t_end = max(self._writer.last_time - self._epoch, 0) / 1e9
                 self.event(t_end, ev.LogLevel.ERROR, f"run ended by {exc!r}")
         self.close()
+
+    @property
+    def writer_cpu_s(self) -> float | None:
+        """The CPU time a writer process spent on the file, once closed; None where this process wrote it."""
+        return getattr(self._writer, "cpu_s", None)
 
     @property
     def message_count(self) -> int:
