@@ -235,3 +235,57 @@ def test_a_bad_unit_ends_the_writer_with_the_file_finished(tmp_path):
         os.close(read_fd)
         with open(path, "rb") as f:
             assert [m.log_time for _, _, m in make_reader(f).iter_messages()] == [7]
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs two CPUs and CPU affinity")
+def test_a_flight_writes_its_log_in_a_process_of_its_own_where_it_has_a_cpu_to_spare(tmp_path):
+    from spgc_drone.companion.cores import Placement
+    from spgc_drone.companion.run import FlyRequest, _log_container, fly_mission
+    from spgc_drone.log.reader import open_log
+
+    hover = ROOT / "missions" / "hover.yaml"
+    shared = _log_container(FlyRequest(hover), Placement(True, 1, (0, 1, 2)))
+    assert shared.func is PipedWriter and shared.keywords == {"cpus": {0, 2}}  # off the lockstep pair's CPU
+    assert _log_container(FlyRequest(hover, log_writer="inline"), None) is FastMcapWriter
+    with pytest.raises(ValueError, match="log_writer must be"):
+        _log_container(FlyRequest(hover, log_writer="thread"), None)
+    writers = {}
+    allowed = os.sched_getaffinity(0)
+    for label, cpus in (("two", allowed), ("one", {min(allowed)})):
+        os.sched_setaffinity(0, cpus)
+        try:
+            out = fly_mission(FlyRequest(hover, inprocess=True, quiet=True, log_dir=str(tmp_path / label)))
+        finally:
+            os.sched_setaffinity(0, allowed)
+        assert out.exit_code == 0, out.error
+        writers[label] = open_log(out.log_path).metadata["recorder"]
+    assert writers["two"]["writer"] == "process" and writers["two"]["writer_cpus"] == sorted(allowed)
+    assert writers["one"] == {**writers["one"], "writer": "inline"} and "writer_cpus" not in writers["one"]
+
+
+def _may_run_real_time() -> bool:
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
+    except (AttributeError, OSError):
+        return False
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return True
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setscheduler") or not _may_run_real_time(),
+                    reason="SCHED_RR is not permitted here")
+def test_a_real_time_flights_writer_process_runs_under_the_normal_policy(tmp_path):
+    os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
+    try:
+        with open(tmp_path / "rr.mcap", "xb") as stream:
+            w = PipedWriter(stream)
+            w.start()
+            w.flush()
+            deadline = time.monotonic() + 30.0
+            while os.sched_getscheduler(w.pid) != os.SCHED_OTHER and time.monotonic() < deadline:
+                time.sleep(0.02)  # until the writer process has started and left the inherited policy
+            assert os.sched_getscheduler(w.pid) == os.SCHED_OTHER
+            w.finish()
+    finally:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

@@ -7,6 +7,7 @@ cannot go on raises ``_Stop`` with the outcome to return; the exit codes are ``E
 from __future__ import annotations
 
 import functools
+import os
 import signal
 import sys
 import threading
@@ -394,12 +395,19 @@ def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
 
 
 def _log_container(req: FlyRequest, placement: Placement | None) -> Callable[..., Any]:
-    """What writes the log file: a writer process on the CPUs the flight does not run on, or this process."""
-    if req.log_writer == "inline":
-        return FastMcapWriter
-    if req.log_writer != "process":
+    """What writes the log file: a writer process on the CPUs the flight does not run on, or this process (asked
+    for, or where the flight has one CPU only: a writer process there would take its time from the flight's)."""
+    if req.log_writer not in ("process", "inline"):
         raise ValueError(f"log_writer must be 'process' or 'inline', got {req.log_writer!r}")
-    cpus = None if placement is None or placement.cpu is None else set(placement.allowed) - {placement.cpu}
+    if placement is not None and placement.cpu is not None:
+        cpus: set[int] | None = set(placement.allowed) - {placement.cpu}
+    else:
+        cpus = None
+        allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(os.cpu_count() or 1)
+        if len(allowed) < 2:
+            return FastMcapWriter
+    if req.log_writer == "inline" or cpus == set():
+        return FastMcapWriter
     return functools.partial(PipedWriter, cpus=cpus)
 
 

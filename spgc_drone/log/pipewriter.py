@@ -4,14 +4,18 @@ them down a pipe to a writer process that makes them, in the same order, on a Fa
 Why: the recorder packs each message into its MCAP record in the control loop (one ``struct`` call), but
 keeping the records in time order, indexing them per channel, compressing each chunk and writing it is work
 that no command waits for. In a lockstep flight the companion and the simulator share one CPU, so all of it
-was on the flight's clock: about a tenth of the companion's step, and a millisecond spike at every chunk.
-The writer process runs on the other CPUs (``cpus``), at the priority it inherits.
+was on the flight's clock, with about a millisecond at every chunk, and the open chunk's quarter megabyte of
+records was held in the flight's memory. The writer process runs on the other CPUs (``cpus``), at the nice
+value it inherits, never under a real-time policy. And a flight process that dies, however it dies, leaves
+the writer process to finish its file.
 
 The pipe carries MCAP's own record framing (an opcode byte, a 64-bit length, the content): Message records as
-the recorder packed them, and one private opcode for every other call (pickled name and arguments). The
-writer process ends the file when the pipe closes, whether by ``finish`` or because the flight process died:
-a killed flight leaves a whole, indexed file of what reached the pipe (all but at most ``batch`` records). It
-runs in a session of its own, so the terminal's Ctrl-C, which the flight answers by landing, does not end it.
+the recorder packed them, ``batch`` at a time (one write a quarter second of a 1 kHz flight; at least once a
+simulated second, with the recorder's flush), and one private opcode for every other call (pickled name and
+arguments). The writer process ends the file when the pipe closes, whether by ``finish`` or because the
+flight process died: a killed flight leaves a whole, indexed file of what reached the pipe (all but at most
+``batch`` records). It runs in a session of its own, so the terminal's Ctrl-C, which the flight answers by
+landing, does not end it.
 """
 
 from __future__ import annotations
@@ -39,12 +43,12 @@ from spgc_drone.log.container import (
 CALL = 0x80
 """The pipe's opcode for a call other than a message (MCAP keeps 0x80-0xFF for private records)."""
 _UNIT = struct.Struct("<BQ")  # a record's opcode and content length, as in MCAP
-_MESSAGE_AT = struct.Struct("<HIQ")  # channel, sequence, log_time: at byte 9 of a Message record
+_LOG_TIME_AT = struct.Struct("<Q")  # a Message record's log_time: at byte 15
 _CALLS = frozenset({"start", "register_schema", "register_channel", "add_metadata", "add_attachment", "flush",
                     "finish"})
 PIPE_BYTES = 1 << 20
-"""The pipe's capacity asked for (Linux): about 0.7 s of a 1 kHz flight's log before a slow writer holds the
-flight back."""
+"""The pipe's capacity asked for (Linux): about 0.7 s of a 1 kHz flight's log (three batches) before a slow
+writer process holds the flight back."""
 FINISH_TIMEOUT_S = 120.0
 
 
@@ -62,7 +66,7 @@ class PipedWriter:
     file then ends where the writer process stopped: a truncated log, which the report fails as such."""
 
     def __init__(self, stream: BinaryIO, chunk_size: int = 256 * 1024, compression: str = "zstd",
-                 cpus: Collection[int] | None = None, batch: int = 512) -> None:
+                 cpus: Collection[int] | None = None, batch: int = 2048) -> None:
         if compression not in ("zstd", "lz4", ""):
             raise ValueError(f"compression must be 'zstd', 'lz4' or '' (none), got {compression!r}")
         stream.flush()
@@ -247,23 +251,35 @@ def serve(source_fd: int, writer: FastMcapWriter) -> None:
 
 
 def apply_units(data: bytes, writer: FastMcapWriter) -> int:
-    """Make the calls of the whole units in ``data`` on ``writer``; the offset of the first incomplete one."""
+    """Make the calls of the whole units in ``data`` on ``writer``; the offset of the first incomplete one.
+    Consecutive messages of one log time (a step's topics) go in one ``add_records``, which writes what
+    ``add_record`` of each in turn writes."""
     pos, n = 0, len(data)
-    unit, at = _UNIT.unpack_from, _MESSAGE_AT.unpack_from
-    add = writer.add_record
+    unit, at = _UNIT.unpack_from, _LOG_TIME_AT.unpack_from
+    run: list[bytes] = []  # messages of one log time, not yet added
+    run_time = -1
     while pos + 9 <= n:
         opcode, length = unit(data, pos)
         end = pos + 9 + length
         if end > n:
             break
         if opcode == 5 and length >= MESSAGE_HEADER_SIZE - 9:
-            channel, _, log_time = at(data, pos + 9)
-            add(channel, log_time, data[pos:end])
-        elif opcode == CALL:
-            _apply_call(writer, *pickle.loads(data[pos + 9:end]))
+            (log_time,) = at(data, pos + 15)
+            if log_time != run_time and run:
+                writer.add_records(run_time, run)
+                run = []
+            run_time = log_time
+            run.append(data[pos:end])
         else:
-            raise ValueError(f"log writer: unexpected record (opcode {opcode:#x}, {length} bytes) at {pos}")
+            if run:
+                writer.add_records(run_time, run)
+                run = []
+            if opcode != CALL:
+                raise ValueError(f"log writer: unexpected record (opcode {opcode:#x}, {length} bytes) at {pos}")
+            _apply_call(writer, *pickle.loads(data[pos + 9:end]))
         pos = end
+    if run:
+        writer.add_records(run_time, run)
     return pos
 
 
@@ -282,6 +298,11 @@ def _apply_call(writer: FastMcapWriter, name: str, args: tuple) -> None:
 def main(argv: list[str]) -> int:
     """``python -m spgc_drone.log.pipewriter FD CHUNK_SIZE COMPRESSION``: calls on stdin, the file on FD."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the flight's to answer; this process ends with its pipe
+    with contextlib.suppress(AttributeError, OSError):
+        # Inherited from a real-time flight (SCHED_RR): a chunk's compression must never hold its CPU from the
+        # control loop, so the file is written under the normal policy, at the nice value inherited.
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     fd, chunk_size, compression = int(argv[0]), int(argv[1]), argv[2]
     with os.fdopen(fd, "wb") as stream:
         serve(sys.stdin.fileno(), FastMcapWriter(stream, chunk_size=chunk_size,
