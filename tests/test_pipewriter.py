@@ -259,9 +259,11 @@ def test_a_flight_writes_its_log_in_a_process_of_its_own_where_it_has_a_cpu_to_s
         finally:
             os.sched_setaffinity(0, allowed)
         assert out.exit_code == 0, out.error
-        writers[label] = open_log(out.log_path).metadata["recorder"]
-    assert writers["two"]["writer"] == "process" and writers["two"]["writer_cpus"] == sorted(allowed)
-    assert writers["one"] == {**writers["one"], "writer": "inline"} and "writer_cpus" not in writers["one"]
+        writers[label] = (open_log(out.log_path).metadata["recorder"], out.report.text())
+    (two, two_text), (one, one_text) = writers["two"], writers["one"]
+    assert two["writer"] == "process" and two["writer_cpus"] == sorted(allowed)
+    assert f"log writer: a process of its own, on CPUs {', '.join(map(str, sorted(allowed)))}" in two_text
+    assert one["writer"] == "inline" and "writer_cpus" not in one and "log writer" not in one_text
 
 
 def _may_run_real_time() -> bool:

@@ -121,7 +121,7 @@ class SafetyReport:
     control: cv.ControlPeriods | None = None
     priority: str = ""  # the scheduling priority the flight ran at (metadata ``priority``), "" if not recorded
     placement: str = ""  # the CPU the companion shared with its simulator (metadata ``placement``), "" if none
-    log_writer: str = ""  # who wrote the log file (metadata ``recorder``), "" where the log does not say
+    log_writer: str = ""  # the writer process that wrote the log file (metadata ``recorder``), "" if none
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -819,13 +819,11 @@ def report_of(ev: Evidence, data: FlightData, shape: ph.FlightShape, path: str, 
 
 
 def _writer_text(meta: dict) -> str:
-    """Who wrote the log file, from the recorder's metadata: a process of its own (on which CPUs), or the
-    recording process; "" where the log does not say."""
+    """A writer process of its own wrote the log file (on which CPUs), from the recorder's metadata; "" where the
+    recording process wrote it, as every log did before."""
     rec = meta.get("recorder")
-    if not isinstance(rec, dict) or rec.get("writer") not in ("process", "inline"):
+    if not isinstance(rec, dict) or rec.get("writer") != "process":
         return ""
-    if rec["writer"] == "inline":
-        return "the flight's process"
     cpus = rec.get("writer_cpus") or []
     where = f", on CPU{'s' if len(cpus) > 1 else ''} {', '.join(map(str, cpus))}" if cpus else ""
     return f"a process of its own{where}"
