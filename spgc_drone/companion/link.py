@@ -205,21 +205,27 @@ class MavlinkLink:
         if self._mavutil is not None:
             return self._receive_mavutil(timeout)
         out: list[mavlink.MAVLink_message] = []
-        # One poll with the deadline, then drain what is queued: the process sleeps in the kernel until the
-        # autopilot's next datagram, so a waiting companion costs no CPU (in lockstep the two processes hand
-        # the CPU to each other, neither spins). Each read is followed by a poll(0), not by a read that fails
-        # (an exception per step), to learn that the queue is empty.
-        poll = self._poll
-        try:
-            ready = poll.poll(timeout * 1e3)
-        except InterruptedError:
-            return out
-        sock, rx, view = self._sock, self._rx, self._rx_view
-        while ready:
+        # Read first, and wait (one poll with the deadline) only when nothing is queued: in lockstep the simulator
+        # usually stepped while this process finished its own step (nine steps in ten of paper_world_1), so its
+        # datagram is there. Waiting, the process sleeps in the kernel until the autopilot's next datagram, so a
+        # waiting companion costs no CPU (in lockstep the two processes hand the CPU to each other, neither
+        # spins). Each datagram read is followed by a poll(0), not by a read that fails (an exception), to learn
+        # that the queue is empty.
+        poll, sock, rx, view = self._poll, self._sock, self._rx, self._rx_view
+        waited = False
+        while True:
             try:
                 n, addr = sock.recvfrom_into(rx)
             except BlockingIOError:
-                break
+                if waited:
+                    break
+                waited = True
+                try:
+                    if not poll.poll(timeout * 1e3):
+                        break
+                except InterruptedError:
+                    break
+                continue
             data = bytes(view[:n])
             self.stats.bytes_in += len(data)
             before = len(out)
@@ -227,7 +233,9 @@ class MavlinkLink:
             if self._peer is None and len(out) > before:
                 # Learn where to reply only from a valid frame of the target system, never from noise.
                 self._peer = addr
-            ready = poll.poll(0)
+            if not poll.poll(0):
+                break
+            waited = True  # draining: a read that fails now ends it
         return out
 
     def _take(self, data: bytes, out: list) -> None:
