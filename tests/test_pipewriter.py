@@ -100,6 +100,7 @@ def test_a_killed_recording_process_leaves_a_whole_indexed_file(tmp_path):
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
+        proc.stdout.close()
     assert _gone(int(pid_text)), "the writer process outlived the recording process"
     with open(path_text, "rb") as f:
         reader = make_reader(f)

@@ -166,15 +166,19 @@ class PipedWriter:
         finally:
             with contextlib.suppress(OSError):
                 self._stdin.close()
-        if self.failure:
-            raise WriterProcessError(self.failure)
-        code = self._reap(FINISH_TIMEOUT_S)
-        if code is None:
-            self._proc.kill()
-            self._proc.wait()
-            raise WriterProcessError(f"the log writer process did not finish within {FINISH_TIMEOUT_S:.0f} s")
-        if code != 0:
-            raise WriterProcessError(self._failure(code))
+        try:
+            if self.failure:
+                raise WriterProcessError(self.failure)
+            code = self._reap(FINISH_TIMEOUT_S)
+            if code is None:
+                self._proc.kill()
+                self._proc.wait()
+                raise WriterProcessError(f"the log writer process did not finish within {FINISH_TIMEOUT_S:.0f} s")
+            if code != 0:
+                raise WriterProcessError(self._failure(code))
+        finally:
+            if self._proc.stderr is not None:
+                self._proc.stderr.close()
 
     def _reap(self, timeout: float) -> int | None:
         """Wait for the writer process to end (its exit code, None after ``timeout`` s), and keep the CPU time it
