@@ -38,13 +38,20 @@ import numpy as np
 from spgc_drone.companion import setpoints
 from spgc_drone.companion.aftersend import AfterSetpoint, HeldRecorder
 from spgc_drone.companion.command import Command, refused
+from spgc_drone.companion.fastmav import hot_values
 from spgc_drone.companion.link import MavlinkLink, mavlink
 from spgc_drone.companion.measurewatch import FIRST_MEASUREMENT_TIMEOUT, MeasurementWatch
 from spgc_drone.companion.offboard import Offboard
 from spgc_drone.companion.params import Params
 from spgc_drone.companion.px4 import FlightMode
 from spgc_drone.companion.streamrate import StreamRequest
-from spgc_drone.companion.telemetry import SIM_TRUTH_COMPID, TelemetryAssembler, is_finite_measurement
+from spgc_drone.companion.telemetry import (
+    SIM_TRUTH_COMPID,
+    TelemetryAssembler,
+    is_finite_measurement,
+    truth_columns,
+    truth_sample,
+)
 from spgc_drone.companion.timeline import SampledTimeline, Warp, warped
 from spgc_drone.control.quad import Reference, SPGCQuadController, VehicleMeasurement
 from spgc_drone.log import events as ev
@@ -517,18 +524,18 @@ class FlightRunner:
 
     # --- truth ------------------------------------------------------------------------------------------
     def _on_truth(self, msg) -> None:
-        self.asm.feed(msg)
-        self._log_truth()
-
-    def _log_truth(self) -> None:
-        tr = self.asm.truth
-        if tr is None or tr.t <= self._last_truth_t:
-            return  # each truth sample once, in time order
-        self._last_truth_t = tr.t
+        """One ground-truth ODOMETRY: kept as its HOT_FIELDS tuple (each time once, in time order), logged 200 at
+        a time as columns (telemetry.truth_columns: the numbers truth_sample gives, the batch at once)."""
+        odom = hot_values(msg)
+        t = odom[0] * 1e-6
+        if t <= self._last_truth_t:
+            return
+        self._last_truth_t = t
         if not self._truth_buf and self.rec is not None and not self._truth_declared:
-            self._truth_declared = True  # the first sample, long before arming: its encoder compiled now
+            self._truth_declared = True  # the first sample, long before arming: its encoders compiled now
+            tr = truth_sample(odom)
             self.rec.declare("/truth", self._TRUTH, (tr.p, tr.v, tr.q, tr.w, math.inf, False))
-        self._truth_buf.append(tr)
+        self._truth_buf.append(odom)
         if len(self._truth_buf) >= 200:
             self._flush_truth()
 
@@ -536,18 +543,15 @@ class FlightRunner:
         if not self._truth_buf or self.rec is None:
             self._truth_buf.clear()
             return
-        P = np.array([tr.p for tr in self._truth_buf])
+        t, P, V, Q, W = truth_columns(self._truth_buf)
         if self.world is not None:
             # 200 consecutive samples lie close together: the obstacles that can be nearest only (the same
             # numbers, see World.signed_distance_local; any other world object, its own signed_distance).
             local = getattr(self.world, "signed_distance_local", self.world.signed_distance)
-            dist = local(P) - self.mission.d_q
+            dist = np.asarray(local(P), dtype=float) - self.mission.d_q
         else:
             dist = np.full(len(P), math.inf)
-        buf = self._truth_buf
-        d = dist.tolist()  # Python floats: float(d) and bool(d < 0) of each, as one list each
-        self.rec.signal_series("/truth", self._TRUTH, [tr.t for tr in buf],
-                               [(tr.p, tr.v, tr.q, tr.w, x, x < 0.0) for tr, x in zip(buf, d, strict=True)])
+        self.rec.signal_columns("/truth", self._TRUTH, t, (P, V, Q, W, dist, dist < 0.0))
         self._truth_buf.clear()
 
     # --- the state machine: one handler per phase -------------------------------------------------------

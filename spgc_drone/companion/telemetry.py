@@ -11,8 +11,11 @@ instead of mixing two steps). Time comes from the messages, never the clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
+
+import numpy as np
 
 from spgc_drone.companion.fastmav import hot_values
 from spgc_drone.companion.link import AUTOPILOT_COMPID, mavlink
@@ -44,10 +47,28 @@ def _velocity_world(v: tuple[float, float, float], q: tuple[float, ...], child_f
     return v
 
 
-def _truth_sample(odom: tuple) -> TruthSample:
+def truth_sample(odom: tuple) -> TruthSample:
     """The ground truth of the simulator's ODOMETRY (its fastmav.HOT_FIELDS tuple)."""
     q = odom[4:8]
     return TruthSample(odom[0] * 1e-6, odom[1:4], _velocity_world(odom[8:11], q, odom[14]), q, odom[11:14])
+
+
+def truth_columns(odoms: Sequence[tuple]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``truth_sample`` of each of the simulator's ODOMETRY HOT_FIELDS tuples, as columns: t (N,), p (N, 3),
+    v (N, 3, world frame), q (N, 4), w (N, 3). The same numbers: a body-frame velocity is rotated by the same
+    arithmetic in the same order, elementwise over the batch (the flight logs its ground truth 200 at a time)."""
+    a = np.array(odoms, dtype=float)
+    v = a[:, 8:11].copy()
+    body = a[:, 14] == mavlink.MAV_FRAME_BODY_FRD
+    if body.any():
+        w, x, y, z = a[body, 4:8].T
+        vx, vy, vz = v[body].T
+        # quat_to_rot's entries, then each row times v left to right: _velocity_world's sums.
+        v[body] = np.column_stack([
+            (1.0 - 2.0 * (y * y + z * z)) * vx + 2.0 * (x * y - w * z) * vy + 2.0 * (x * z + w * y) * vz,
+            2.0 * (x * y + w * z) * vx + (1.0 - 2.0 * (x * x + z * z)) * vy + 2.0 * (y * z - w * x) * vz,
+            2.0 * (x * z - w * y) * vx + 2.0 * (y * z + w * x) * vy + (1.0 - 2.0 * (x * x + y * y)) * vz])
+    return a[:, 0] * 1e-6, a[:, 1:4], v, a[:, 4:8], a[:, 11:14]
 
 
 STATUSTEXT_CHUNK = 50
@@ -133,7 +154,7 @@ class TelemetryAssembler:
             self._imu = hot_values(msg)
         elif name == "ODOMETRY":
             if msg.get_srcComponent() == SIM_TRUTH_COMPID:
-                self.truth = _truth_sample(hot_values(msg))
+                self.truth = truth_sample(hot_values(msg))
                 return None
             self._odom = hot_values(msg)
         elif name == "ACTUATOR_OUTPUT_STATUS":

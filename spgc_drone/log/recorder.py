@@ -150,6 +150,7 @@ class Recorder:
         self._closed = False
         self._signals: dict[str, tuple[int, Any]] = {}  # topic: (channel, record encoder)
         self._values: dict[str, tuple[int, Any, tuple[str, ...]]] = {}  # topic: (channel, values encoder, names)
+        self._columns: dict[str, Any] = {}  # topic: columns encoder (None: the topic's layout has none)
         self._layouts: dict[str, SignalLayout] = {}
         self._firsts: dict[str, dict[str, Any]] = {}
         self._channels: dict[str, int] = {}
@@ -310,6 +311,33 @@ class Recorder:
         for t, values in zip(ts, rows, strict=True):
             self._signal_values(topic, t, names, values)
 
+    def signal_columns(self, topic: str, names: tuple[str, ...], ts: np.ndarray, columns: Sequence[np.ndarray]) -> None:
+        """Samples of one signal topic at the times ``ts`` (N,), each field of ``names`` a column: (N,) for a number
+        or a bool, (N, n) for an array. The file is what ``signal_series`` of the rows writes; packed as one array
+        where the topic's layout is known and no periodic write falls among the samples, else row by row."""
+        n = len(ts)
+        if not n:
+            return
+        with self._lock:
+            entry = self._values.get(topic)
+            if entry is not None and (entry[2] is names or entry[2] == names) and len(columns) == len(names):
+                encode = self._columns[topic]
+                epoch = self._epoch
+                log_times = [round(t * 1e9) + epoch for t in ts.tolist()]
+                if encode is not None and min(log_times) >= epoch and max(log_times) < self._next_periodic_ns:
+                    try:
+                        records = encode(self._seq + 1, np.array(log_times, dtype=np.uint64), ts, *columns)
+                    except ValueError:  # columns of another shape: row by row, which says what is wrong
+                        records = None
+                    if records is not None:
+                        if self._held:
+                            self._write_held()
+                        self._seq += n
+                        self._writer.add_series(log_times, records)
+                        return
+        rows = list(zip(*(np.asarray(c).tolist() for c in columns), strict=True))
+        self.signal_series(topic, names, np.asarray(ts).tolist(), rows)
+
     def _series_at_once(self, ts: Sequence[float], rows: Sequence[Sequence[Any]], record: Any) -> bool:
         """signal_series' samples packed and handed to the writer in one call, when no periodic write falls
         among them (nor a negative time, nor a sample its encoder refuses): the same messages, the same
@@ -342,6 +370,7 @@ class Recorder:
         layout = self._layouts[topic]
         if tuple(names) == tuple(f.name for f in layout.fields):
             self._values[topic] = (channel, layout.values_encoder(channel, self._firsts[topic]), tuple(names))
+            self._columns[topic] = layout.columns_encoder(channel, self._firsts[topic])
 
     def declare(self, topic: str, names: tuple[str, ...], values: Sequence[Any]) -> None:
         """Fix a signal topic's layout and compile its encoders from an example sample (the names and values

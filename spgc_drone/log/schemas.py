@@ -73,6 +73,7 @@ _WIRE = {
     FieldKind.INT_ARRAY: 2,
 }
 _ARRAYS = (FieldKind.FLOAT_ARRAY, FieldKind.BOOL_ARRAY, FieldKind.INT_ARRAY)
+_FIXED = {FieldKind.FLOAT: ("<f8", 8), FieldKind.BOOL: ("?", 1), FieldKind.INT: ("<i8", 8)}  # numpy code, bytes
 
 
 _DOUBLES: dict[int, Any] = {}
@@ -209,6 +210,50 @@ class SignalLayout:
                       f"        return {slow}"]
         exec("\n".join(lines), env)  # noqa: S102 - source built above from validated identifiers only
         return env["record"]
+
+    def columns_encoder(self, channel_id: int, first: Mapping[str, Any]) -> Callable[..., list[bytes]] | None:
+        """``records(seq0, log_times, ts, *columns)``: the MCAP Message records of N samples at once, sequences
+        seq0, seq0 + 1, ..., each the bytes ``values_encoder``'s record of its row gives (publish time = log
+        time), built as one numpy structured array. Columns in field order: (N,) for a number or a bool, (N, n)
+        for a float array of the first sample's length n. None where a field has no fixed size (strings, int or
+        bool arrays); a ValueError for columns of other shapes."""
+        fields: list[tuple] = [("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("seq", "<u4"),
+                               ("log_time", "<u8"), ("publish_time", "<u8"), ("t_tag", "u1"), ("t", "<f8")]
+        headers: dict[str, np.ndarray] = {}
+        size = 9  # the payload: t's tag and value, then each field's tag (and length) and value
+        for i, (name, kind, tag, _) in enumerate(self._plan):
+            if kind is FieldKind.FLOAT_ARRAY:
+                n = int(np.asarray(first[name]).size)
+                header, value, width = tag + varint(8 * n), ("<f8", (n,)), 8 * n
+            elif kind in _FIXED:
+                header, (code, width) = tag, _FIXED[kind]
+                value = (code,)
+            else:
+                return None
+            headers[f"h{i}"] = np.frombuffer(header, dtype=np.uint8)
+            fields += [(f"h{i}", "u1", (len(header),)), (f"v{i}", *value)]
+            size += len(header) + width
+        dtype = np.dtype(fields)  # packed, as struct's "<": no alignment padding
+        width = dtype.itemsize
+        length = MESSAGE_FIXED + size
+
+        def records(seq0: int, log_times: np.ndarray, ts: np.ndarray, *columns: np.ndarray) -> list[bytes]:
+            n = len(ts)
+            if seq0 < 0 or seq0 + n > 1 << 32 or len(columns) != len(headers):
+                raise ValueError(f"{self.topic}: {len(columns)} columns for {len(headers)} fields, or sequence "
+                                 f"{seq0}..{seq0 + n} out of range")
+            arr = np.empty(n, dtype=dtype)
+            arr["op"], arr["length"], arr["channel"], arr["t_tag"] = 5, length, channel_id, 9
+            arr["seq"] = np.arange(seq0, seq0 + n)
+            arr["log_time"] = arr["publish_time"] = log_times
+            arr["t"] = ts
+            for i, column in enumerate(columns):
+                arr[f"h{i}"] = headers[f"h{i}"]
+                arr[f"v{i}"] = column
+            blob = arr.tobytes()
+            return [blob[k:k + width] for k in range(0, n * width, width)]
+
+        return records
 
     def _fast_plan(self, first: Mapping[str, Any]) -> tuple[str, dict[str, bytes], list[str], list[str], int] | None:
         """(struct format after the header, tag constants, per-sample checks, pack arguments, payload size)
