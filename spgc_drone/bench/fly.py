@@ -250,6 +250,10 @@ def _rows(label: str, f, sim_cpu, target: float) -> list[dict]:
     return rows
 
 
+def _rates_text(rates: list[float]) -> str:
+    return ", ".join(f"{r:.2f}x" for r in rates)
+
+
 def _writer_note(f) -> str:
     writer = f.stats.get("writer_cpu_per_step_us")
     if writer is None:
@@ -330,22 +334,19 @@ def run(quick: bool = False) -> list[dict]:
         rows.append({"area": "fly", "name": "waiting companion (simulator paused)", "value": idle * 100.0,
                      "unit": "% of a core", "baseline": 5.0, "ratio": idle * 100.0 / 5.0,
                      "note": "1 s of receive() with the simulator stopped; baseline = the 5 % target"})
-        # What logging costs on the main job: the same in-process flight without the recorder, best of
-        # three each (this machine is shared: the best run is the one least disturbed).
+        # What logging costs on the main job: the same in-process flight without the recorder, interleaved
+        # (this VM's speed drifts within minutes), best of three each (the run least disturbed).
         if not quick:
-            def best(record: bool) -> float:
-                rates = []
-                for _ in range(3):
-                    f, _ = fly(tmp, inprocess=True, record=record)
-                    rates.append(rate_of(f))
-                return max(rates)
-
-            logged, unlogged = best(True), best(False)
-            overhead = (unlogged / logged - 1.0) * 100.0
+            logged, unlogged = [], []
+            for _ in range(3):
+                logged.append(rate_of(fly(tmp, inprocess=True)[0]))
+                unlogged.append(rate_of(fly(tmp, inprocess=True, record=False)[0]))
+            overhead = (max(unlogged) / max(logged) - 1.0) * 100.0
             rows.append({"area": "fly", "name": "logging overhead, in-process flight (all topics, every frame)",
                          "value": overhead, "unit": "% slower", "baseline": 25.0, "ratio": overhead / 25.0,
-                         "note": f"best of 3: {logged:.2f}x real time logged, {unlogged:.2f}x without the "
-                                 "recorder; baseline = the 25 % target"})
+                         "note": f"best of 3, interleaved: {max(logged):.2f}x real time logged, "
+                                 f"{max(unlogged):.2f}x without the recorder (all: {_rates_text(logged)} against "
+                                 f"{_rates_text(unlogged)}); baseline = the 25 % target"})
         baseline = os.environ.get("SPGC_BENCH_FLY_BASELINE")
         if baseline:
             rows += baseline_rows(Path(baseline), tmp, quick)
