@@ -68,3 +68,15 @@ def test_telemetry_timeout_help_gives_the_start_up_wait_the_flight_uses():
     out = _run("fly", "--help").stdout
     text = out[out.index("--telemetry-timeout S\n"):].split("\n  --", 1)[0]
     assert f"max(S, {STARTUP_TIMEOUT:.0f}) s" in text and "once it has started" in text
+
+
+def test_inline_log_writes_the_log_in_the_flights_process(tmp_path):
+    from spgc_drone.log.reader import open_log
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    for args, writer in (((), "process"), (("--inline-log",), "inline")):
+        out = _run("fly", str(HOVER), "--inprocess", "--quiet", "--log-dir", str(tmp_path / writer), *args)
+        assert out.returncode == 0, out.stdout + out.stderr
+        (log,) = (tmp_path / writer).glob("*.mcap")
+        assert open_log(log).metadata["recorder"]["writer"] == (writer if cpus > 1 else "inline")  # one CPU: inline
+    assert "write the log file in the flight's process" in _help_of("--inline-log")
