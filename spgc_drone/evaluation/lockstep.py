@@ -104,7 +104,8 @@ def _fly_case(spec, sc, controller: str, mission, log_dir: str):
     from spgc_drone.evaluation.rows import Figures, case_row
 
     try:
-        out = fly_mission(FlyRequest(mission=mission, quiet=True, inprocess=True, log_dir=log_dir,
+        # The log in the case's own process: a campaign's workers fly their cases side by side on every core.
+        out = fly_mission(FlyRequest(mission=mission, quiet=True, inprocess=True, log_dir=log_dir, log_writer="inline",
                                      **FLY_ARGS[controller]))
     except Exception as exc:  # one case's crash is a result, not the end of the campaign
         return case_row(spec, sc, controller, "error", message=f"{type(exc).__name__}: {exc}")
