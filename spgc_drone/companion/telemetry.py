@@ -144,7 +144,6 @@ class TelemetryAssembler:
         self._odom: tuple | None = None
         self._act: tuple | None = None
         self._last_time_usec = -1
-        self.truth: TruthSample | None = None
         self.new_texts: list[tuple[int, str]] = []
         self._texts = StatusTextAssembler()
 
@@ -154,8 +153,7 @@ class TelemetryAssembler:
             self._imu = hot_values(msg)
         elif name == "ODOMETRY":
             if msg.get_srcComponent() == SIM_TRUTH_COMPID:
-                self.truth = truth_sample(hot_values(msg))
-                return None
+                return None  # the simulator's ground truth: logged by the flight, never a measurement
             self._odom = hot_values(msg)
         elif name == "ACTUATOR_OUTPUT_STATUS":
             self._act = hot_values(msg)
