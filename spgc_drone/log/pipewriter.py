@@ -116,13 +116,7 @@ class PipedWriter:
             self._send()
 
     def add_series(self, log_times: list[int], records: list[bytes]) -> None:
-        newest = max(log_times)
-        if newest > self._now:
-            self._now = newest
-        self._count += len(records)
-        self._out += records
-        if len(self._out) >= self._batch:
-            self._send()
+        self.add_records(max(log_times), records)  # the writer process orders them, as FastMcapWriter does
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
         """FastMcapWriter.add_message is add_record of the record it packs (a late one clamped there alike)."""

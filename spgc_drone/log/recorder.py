@@ -315,36 +315,29 @@ class Recorder:
         """Samples of one signal topic at the times ``ts`` (N,), each field of ``names`` a column: (N,) for a number
         or a bool, (N, n) for an array. The file is what ``signal_series`` of the rows writes; packed as one array
         where the topic's layout is known and no periodic write falls among the samples, else row by row."""
-        n = len(ts)
-        if not n:
+        if not len(ts):
             return
         with self._lock:
-            entry = self._values.get(topic)
-            if entry is not None and (entry[2] is names or entry[2] == names) and len(columns) == len(names):
-                encode = self._columns[topic]
-                epoch = self._epoch
-                log_times = [round(t * 1e9) + epoch for t in ts.tolist()]
-                if encode is not None and min(log_times) >= epoch and max(log_times) < self._next_periodic_ns:
-                    try:
-                        records = encode(self._seq + 1, np.array(log_times, dtype=np.uint64), ts, *columns)
-                    except ValueError:  # columns of another shape: row by row, which says what is wrong
-                        records = None
-                    if records is not None:
-                        if self._held:
-                            self._write_held()
-                        self._seq += n
-                        self._writer.add_series(log_times, records)
-                        return
+            if self._columns_at_once(topic, names, ts, columns):
+                return
         rows = list(zip(*(np.asarray(c).tolist() for c in columns), strict=True))
         self.signal_series(topic, names, np.asarray(ts).tolist(), rows)
+
+    def _at_once_times(self, ts: Sequence[float]) -> list[int] | None:
+        """The log times of samples at sim times ``ts``, or None where one is negative or a periodic write falls
+        among them (those are written one by one, each checked)."""
+        epoch = self._epoch
+        log_times = [round(t * 1e9) + epoch for t in ts]
+        if min(log_times) < epoch or max(log_times) >= self._next_periodic_ns:
+            return None
+        return log_times
 
     def _series_at_once(self, ts: Sequence[float], rows: Sequence[Sequence[Any]], record: Any) -> bool:
         """signal_series' samples packed and handed to the writer in one call, when no periodic write falls
         among them (nor a negative time, nor a sample its encoder refuses): the same messages, the same
         sequence numbers. False (nothing written) otherwise: the caller writes them one by one."""
-        epoch = self._epoch
-        log_times = [round(t * 1e9) + epoch for t in ts]
-        if min(log_times) < epoch or max(log_times) >= self._next_periodic_ns or len(rows) != len(ts):
+        log_times = self._at_once_times(ts)
+        if log_times is None or len(rows) != len(ts):
             return False
         seq = self._seq
         try:
@@ -353,6 +346,26 @@ class Recorder:
         except Exception:  # the one-by-one path writes what comes before it and raises as signal does
             return False
         self._seq = seq + len(records)
+        self._writer.add_series(log_times, records)
+        return True
+
+    def _columns_at_once(self, topic: str, names: tuple[str, ...], ts: np.ndarray,
+                         columns: Sequence[np.ndarray]) -> bool:
+        """signal_columns' samples packed as one array (SignalLayout.columns_encoder) and handed to the writer in
+        one call, as _series_at_once does for rows; False (nothing written) where that cannot be."""
+        entry, encode = self._values.get(topic), self._columns.get(topic)
+        if entry is None or encode is None or not (entry[2] is names or entry[2] == names):
+            return False
+        log_times = self._at_once_times(ts.tolist())
+        if log_times is None or len(columns) != len(names):
+            return False
+        try:
+            records = encode(self._seq + 1, np.array(log_times, dtype=np.uint64), ts, *columns)
+        except ValueError:  # columns of another shape: row by row, which says what is wrong
+            return False
+        if self._held:
+            self._write_held()
+        self._seq += len(records)
         self._writer.add_series(log_times, records)
         return True
 
