@@ -201,7 +201,7 @@ def test_a_dead_log_writer_leaves_the_flight_flying_and_the_verdict_incomplete(t
     proc = _spgc_fly(tmp_path)
     try:
         head = _read_until(proc, "take-off along the certified climb")
-        writers = [p for p in _children(proc.pid) if "spgc_drone.log.pipewriter" in _cmdline(p)]
+        writers = [p for p in _children(proc.pid) if "spgc_drone.log.recorder_process" in _cmdline(p)]
         assert len(writers) == 1, head
         os.kill(writers[0], signal.SIGKILL)
         output = head + proc.communicate(timeout=600)[0]

@@ -84,8 +84,9 @@ def test_no_encoder_is_compiled_once_the_vehicle_is_armed(tmp_path, monkeypatch)
             return super()._register_values(topic, names)
 
     monkeypatch.setattr(run, "Recorder", Watched)
+    # Recorded in this process, where the test watches it (a writer process makes the same calls on a Recorder).
     out = run.fly_mission(run.FlyRequest(mission=str(HOVER_MISSION), log_dir=str(tmp_path), inprocess=True,
-                                         quiet=True))
+                                         quiet=True, log_writer="inline"))
     assert out.log_path is not None and out.exit_code == 0, out.error
     with open(out.log_path, "rb") as fh:
         armed = [m.sequence for _, ch, m in make_reader(fh).iter_messages(topics=["/events"])

@@ -6,13 +6,11 @@ cannot go on raises ``_Stop`` with the outcome to return; the exit codes are ``E
 
 from __future__ import annotations
 
-import functools
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -33,12 +31,11 @@ from spgc_drone.companion.streamrate import control_rate
 from spgc_drone.control.config import ControllerConfig, ControlMode, controller_preset
 from spgc_drone.control.position import GainError
 from spgc_drone.control.quad import SPGCQuadController
-from spgc_drone.log.container import FastMcapWriter
 from spgc_drone.log.events import FLIGHT_END
 from spgc_drone.log.metadata import collect_metadata
-from spgc_drone.log.pipewriter import PipedWriter, WriterProcessError
 from spgc_drone.log.reader import open_log
 from spgc_drone.log.recorder import Recorder
+from spgc_drone.log.recorder_process import RecorderProcess, WriterProcessError
 from spgc_drone.log.report import safety_report
 from spgc_drone.mission import MissionError, load_mission
 from spgc_drone.mission.limits import control_rate_problem, log_dir_error
@@ -102,8 +99,8 @@ class FlyRequest:
     # With share_core: only where this machine hands a step over to another core slowly (cores.shared_core's
     # round trips, timed before the simulator starts); False: one CPU without the measurement (--one-core).
     measure_placement: bool = True
-    # Who writes the log file from the records the flight packs: "process", a writer process of its own (off the
-    # flight's CPU when it has one: spgc_drone.log.pipewriter), or "inline", the flight's process.
+    # Who records the log: "process", a recorder in a writer process of its own (off the flight's CPU when it has
+    # one: spgc_drone.log.recorder_process), or "inline", the flight's process.
     log_writer: str = "process"
 
 
@@ -145,7 +142,7 @@ class _Flight:
     lockstep: bool = True
     timeout: float = REALTIME_TELEMETRY_TIMEOUT
     rate_hz: float = 1000.0  # the control rate the law is built for (spgc_drone.companion.streamrate)
-    rec: Recorder | None = None
+    rec: Recorder | RecorderProcess | None = None
     sim: SimProcess | None = None
     link: MavlinkLink | None = None
     pending: list = field(default_factory=list)
@@ -385,7 +382,11 @@ def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
                             controller_P_max=_effective_cap(f.controller), priority=priority.to_dict(),
                             placement=f.placement.to_dict() if f.placement else None, control_rate_hz=f.rate_hz)
     log_dir = req.log_dir or getattr(mission.logging, "dir", None) or "logs"
-    f.rec = Recorder.create(log_dir, mission.name, meta, container=_log_container(req, f.placement))
+    cpus = _writer_cpus(req, f.placement)
+    if cpus is None:
+        f.rec = Recorder.create(log_dir, mission.name, meta)
+    else:
+        f.rec = RecorderProcess.create(log_dir, mission.name, meta, cpus=cpus)
     _log_auto_eps(f.rec, mission)
     try:
         f.rec.scene(0.0, mission.world, plan.reference.evaluate(np.linspace(0, plan.duration, 200))[0])
@@ -394,21 +395,19 @@ def _open_log(req: FlyRequest, f: _Flight, priority: Priority) -> None:
         raise
 
 
-def _log_container(req: FlyRequest, placement: Placement | None) -> Callable[..., Any]:
-    """What writes the log file: a writer process on the CPUs the flight does not run on, or this process (asked
-    for, or where the flight has one CPU only: a writer process there would take its time from the flight's)."""
+def _writer_cpus(req: FlyRequest, placement: Placement | None) -> set[int] | None:
+    """Where the log is recorded: the CPUs of a writer process, those the flight does not run on (empty: the
+    scheduler's choice), or None for this process (asked for, or where the flight has one CPU only: a writer
+    process there would take its time from the flight's)."""
     if req.log_writer not in ("process", "inline"):
         raise ValueError(f"log_writer must be 'process' or 'inline', got {req.log_writer!r}")
+    if req.log_writer == "inline":
+        return None
     if placement is not None and placement.cpu is not None:
-        cpus: set[int] | None = set(placement.allowed) - {placement.cpu}
-    else:
-        cpus = None
-        allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(os.cpu_count() or 1)
-        if len(allowed) < 2:
-            return FastMcapWriter
-    if req.log_writer == "inline" or cpus == set():
-        return FastMcapWriter
-    return functools.partial(PipedWriter, cpus=cpus)
+        cpus = set(placement.allowed) - {placement.cpu}
+        return cpus or None
+    allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else range(os.cpu_count() or 1)
+    return set() if len(allowed) >= 2 else None
 
 
 def _connect(req: FlyRequest, f: _Flight) -> None:

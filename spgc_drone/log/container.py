@@ -90,8 +90,7 @@ def _pick(items: list[bytes], index: np.ndarray) -> tuple[bytes, ...]:
 
 class Ids:
     """Schema and channel ids as a writer hands them out: one schema per distinct (name, encoding, data), and
-    schemas and channels each numbered from 1 in the order registered. A writer in another process
-    (spgc_drone.log.pipewriter) knows the ids its writer will give by keeping the same count."""
+    schemas and channels each numbered from 1 in the order registered."""
 
     def __init__(self) -> None:
         self.schemas: dict[tuple[str, str, bytes], int] = {}

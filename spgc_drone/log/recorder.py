@@ -21,8 +21,8 @@ Foxglove: /vehicle/pose (foxglove.PoseInFrame, frame "world" = NED) and /tf (fox
 only backfill the last message of a topic on seek. Events are foxglove.Log on /events.
 
 Crash safety: every finished chunk is on disk; the chunk in progress is closed once per simulated second,
-so a killed process loses at most about a second (``spgc log recover`` rebuilds the index); with the
-``PipedWriter`` container the writer process finishes the file when the recording process dies. ``close()``
+so a killed process loses at most about a second (``spgc log recover`` rebuilds the index); a recorder run in
+a writer process of its own (``RecorderProcess``) finishes the file when the recording process dies. ``close()``
 runs from the context manager and at interpreter exit. One lock guards writes, so a MAVLink receive
 thread may record while the control loop does.
 """
@@ -38,7 +38,7 @@ import math
 import re
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -123,8 +123,26 @@ def _unique_path(log_dir: Path, mission_name: str) -> tuple[Path, Any]:
     raise FileExistsError(f"{log_dir}: could not find a free file name for {base}.mcap")
 
 
+def new_log_file(log_dir: str | Path, mission_name: str, metadata: Any = None) -> tuple[Path, Any, dict[str, Any]]:
+    """A new log file for ``Recorder.create`` (its path and its stream, opened for writing) and the metadata it
+    records: ``metadata`` as given (a mapping), collected from a Mission, or the basics when None."""
+    log_dir = Path(log_dir)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    if metadata is None:
+        meta = collect_metadata()
+    elif isinstance(metadata, Mapping):
+        meta = dict(metadata)
+    else:  # a Mission: collect what it holds
+        meta = collect_metadata(metadata)
+    meta.setdefault("mission_name", mission_name)
+    path, stream = _unique_path(log_dir, mission_name)
+    return path, stream, meta
+
+
 class Recorder:
-    """Writes one run to one MCAP file; see the module docstring for topics and timing."""
+    """Writes one run to one MCAP file; see the module docstring for topics and timing. ``writer_cpus``: the CPUs
+    of the writer process this recorder runs in (RecorderProcess), recorded in the metadata; None where the
+    recording process writes its own file."""
 
     def __init__(
         self,
@@ -137,13 +155,13 @@ class Recorder:
         pose_rate_hz: float | None = 100.0,
         republish_period: float = 1.0,
         unix_epoch_ns: int | None = None,
-        container: Callable[..., Any] = FastMcapWriter,
+        writer_cpus: Sequence[int] | None = None,
     ) -> None:
         self.path = Path(path)
         self.unix_epoch_ns = int(unix_epoch_ns) if unix_epoch_ns is not None else time.time_ns()
         self._epoch = self.unix_epoch_ns
         self._stream = stream
-        self._writer = container(stream, chunk_size=chunk_size, compression=compression)
+        self._writer = FastMcapWriter(stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="", library=f"spgc-drone/{__version__}")
         self._lock = threading.Lock()
         self._seq = 0
@@ -162,7 +180,6 @@ class Recorder:
         self._held: list[tuple[int, float, bytes]] = []  # MAVLink frames received, not yet written
         meta = dict(metadata)
         meta["unix_epoch_ns"] = self.unix_epoch_ns
-        writer_cpus = getattr(self._writer, "cpus", None)  # a writer process's
         meta.setdefault(
             "recorder",
             {
@@ -171,7 +188,7 @@ class Recorder:
                 "compression": compression or "none",
                 "encoding": "protobuf",
                 "writer": "inline" if writer_cpus is None else "process",
-                **({} if writer_cpus is None else {"writer_cpus": list(writer_cpus)}),
+                **({} if writer_cpus is None else {"writer_cpus": [int(c) for c in writer_cpus]}),
             },
         )
         self._writer.add_metadata(METADATA_NAME, encode_metadata(meta))
@@ -187,21 +204,9 @@ class Recorder:
         you); None collects the basics (code revision, package versions). Options: chunk_size,
         compression ('lz4', the default: chunks decompress about 2.4x faster than 'zstd' for about 12 % more
         bytes; 'zstd'; or '' for none), pose_rate_hz (None: every pose), republish_period (s), unix_epoch_ns
-        (Unix time of sim time 0; default: now), container (what writes the file from the records:
-        FastMcapWriter, the default, in this process; spgc_drone.log.pipewriter.PipedWriter, a process of its
-        own, for a control loop that must not pay for it).
+        (Unix time of sim time 0; default: now).
         """
-        log_dir = Path(log_dir)
-        log_dir.mkdir(parents=True, exist_ok=True)
-        if metadata is None:
-            meta = collect_metadata()
-        elif isinstance(metadata, Mapping):
-            meta = dict(metadata)
-        else:  # a Mission: collect what it holds
-            meta = collect_metadata(metadata)
-        meta.setdefault("mission_name", mission_name)
-        path, stream = _unique_path(log_dir, mission_name)
-        return cls(path, stream, meta, **options)
+        return cls(*new_log_file(log_dir, mission_name, metadata), **options)
 
     # -- context manager ---------------------------------------------------------------------------------
     def __enter__(self) -> Recorder:
@@ -210,14 +215,15 @@ class Recorder:
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc is not None and not self._closed:
             with contextlib.suppress(Exception):  # never mask the original exception
-                t_end = max(self._writer.last_time - self._epoch, 0) / 1e9
-                self.event(t_end, ev.LogLevel.ERROR, f"run ended by {exc!r}")
+                self.ended_by(repr(exc))
         self.close()
 
-    @property
-    def writer_cpu_s(self) -> float | None:
-        """The CPU time a writer process spent on the file, once closed; None where this process wrote it."""
-        return getattr(self._writer, "cpu_s", None)
+    def ended_by(self, what: str) -> None:
+        """An error event at the latest time logged: the run ended by ``what`` (an exception's repr)."""
+        self.event(max(self._writer.last_time - self._epoch, 0) / 1e9, ev.LogLevel.ERROR, f"run ended by {what}")
+
+    writer_cpu_s: float | None = None
+    """The CPU time a writer process of its own spent on the file (RecorderProcess): None, this process writes it."""
 
     @property
     def message_count(self) -> int:
