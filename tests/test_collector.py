@@ -4,7 +4,7 @@ import gc
 
 import pytest
 
-from spgc_drone.companion.collector import young_collections_only
+from spgc_drone.companion.collector import LOCKSTEP_YOUNG, young_collections_only
 
 
 @pytest.fixture(autouse=True)
@@ -72,6 +72,24 @@ def test_the_block_restores_the_thresholds_and_unfreezes():
         assert gc.get_freeze_count() > 0
     assert gc.get_threshold() == before
     assert gc.get_freeze_count() == 0
+    with young_collections_only(LOCKSTEP_YOUNG):
+        assert gc.get_threshold()[0] == LOCKSTEP_YOUNG and gc.get_threshold()[1] == before[1]
+        assert gc.get_threshold()[2] > 10**9
+    assert gc.get_threshold() == before
+
+
+def test_a_young_threshold_makes_fewer_young_collections_of_the_same_work():
+    def steps():  # containers that live a while, as a batch of the log's calls does, then die together
+        for _ in range(50):
+            batch = [[i] for i in range(2_000)]
+            del batch
+
+    with young_collections_only():
+        default = _collections_by_generation(steps)
+    with young_collections_only(LOCKSTEP_YOUNG):
+        lockstep = _collections_by_generation(steps)
+    assert lockstep[2] == default[2] == 0
+    assert default[0] > 100 and lockstep[0] <= default[0] / 10, (lockstep, default)
 
 
 def test_cycles_made_in_the_block_are_freed_when_it_ends():

@@ -13,8 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
+from spgc_drone.companion.fastmav import FastDecoder, hot_values
 from spgc_drone.companion.link import mavlink
-from spgc_drone.companion.telemetry import truth_columns, truth_sample
+from spgc_drone.companion.telemetry import ODOMETRY_PAYLOAD, odometry_payload, truth_columns, truth_sample
 from spgc_drone.log.recorder import Recorder
 from spgc_drone.log.schemas import SignalLayout
 
@@ -118,9 +119,19 @@ odometry = st.tuples(
 @settings(max_examples=100, deadline=None)
 @given(st.lists(odometry, min_size=1, max_size=30))
 def test_the_batch_decode_of_the_ground_truth_gives_each_samples_numbers(odoms):
-    t, p, v, q, w = truth_columns(odoms)
-    for k, odom in enumerate(odoms):
-        one = truth_sample(odom)
+    """The payloads as the simulator sends them (MAVLink 2 trims their trailing zeros), decoded at once, against
+    truth_sample of each frame's hot tuple as the decoder unpacks it."""
+    coder = mavlink.MAVLink(None, srcSystem=1, srcComponent=197)
+    frames = []
+    for time_usec, x, y, z, *rest, child in odoms:
+        q, vel, rates = rest[0:4], rest[4:7], rest[7:10]
+        frames.append(coder.odometry_encode(time_usec, mavlink.MAV_FRAME_LOCAL_NED, child, x, y, z, q, *vel, *rates,
+                                            [0.0] * 21, [0.0] * 21).pack(coder))
+    t, p, v, q, w = truth_columns([odometry_payload(f) for f in frames])
+    decoder = FastDecoder(mavlink.MAVLink(None))
+    for k, frame in enumerate(frames):
+        one = truth_sample(hot_values(decoder.decode(frame)[0]))
         got = (float(t[k]), *p[k].tolist(), *v[k].tolist(), *q[k].tolist(), *w[k].tolist())
         want = (one.t, *one.p, *one.v, *one.q, *one.w)
         assert struct.pack(f"{len(want)}d", *got) == struct.pack(f"{len(want)}d", *want)
+    assert all(len(odometry_payload(f)) < ODOMETRY_PAYLOAD for f in frames)  # trimmed (quality 0): padded back

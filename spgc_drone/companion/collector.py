@@ -21,13 +21,21 @@ _NEVER = 2**31 - 1
 """A generation-2 threshold no flight reaches (it counts generation-1 collections)."""
 
 
+LOCKSTEP_YOUNG = 50_000
+"""The young generation's threshold of a lockstep flight. A lockstep step has no deadline, so a young collection
+may take longer and come less often: the containers one batch of the log holds (a sixth of a second of a 1 kHz
+flight) are then freed with their batch before one falls due, instead of walked twice on their way to the old
+generation, which took 3-5 us of each step at CPython's 700. A real-time flight keeps the short pauses."""
+
+
 @contextmanager
-def young_collections_only() -> Iterator[None]:
-    """Within the block: no automatic full collection, and the objects alive at its start are frozen."""
+def young_collections_only(young_threshold: int | None = None) -> Iterator[None]:
+    """Within the block: no automatic full collection, and the objects alive at its start are frozen;
+    ``young_threshold``, the young generation's threshold there (None: as it is)."""
     young, middle, old = gc.get_threshold()
     gc.collect()
     gc.freeze()
-    gc.set_threshold(young, middle, _NEVER)
+    gc.set_threshold(young if young_threshold is None else young_threshold, middle, _NEVER)
     try:
         yield
     finally:

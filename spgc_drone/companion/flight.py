@@ -49,6 +49,7 @@ from spgc_drone.companion.telemetry import (
     SIM_TRUTH_COMPID,
     TelemetryAssembler,
     is_finite_measurement,
+    odometry_payload,
     truth_columns,
     truth_sample,
 )
@@ -524,18 +525,18 @@ class FlightRunner:
 
     # --- truth ------------------------------------------------------------------------------------------
     def _on_truth(self, msg) -> None:
-        """One ground-truth ODOMETRY: kept as its HOT_FIELDS tuple (each time once, in time order), logged 200 at
-        a time as columns (telemetry.truth_columns: the numbers truth_sample gives, the batch at once)."""
-        odom = hot_values(msg)
-        t = odom[0] * 1e-6
+        """One ground-truth ODOMETRY: kept as its payload (each time once, in time order), logged 200 at a time as
+        columns (telemetry.truth_columns: the numbers truth_sample gives, the batch at once)."""
+        payload = odometry_payload(msg.get_msgbuf())
+        t = int.from_bytes(payload[:8], "little") * 1e-6  # time_usec, the payload's first field
         if t <= self._last_truth_t:
             return
         self._last_truth_t = t
         if not self._truth_buf and self.rec is not None and not self._truth_declared:
             self._truth_declared = True  # the first sample, long before arming: its encoders compiled now
-            tr = truth_sample(odom)
+            tr = truth_sample(hot_values(msg))
             self.rec.declare("/truth", self._TRUTH, (tr.p, tr.v, tr.q, tr.w, math.inf, False))
-        self._truth_buf.append(odom)
+        self._truth_buf.append(payload)
         if len(self._truth_buf) >= 200:
             self._flush_truth()
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from sim.physics.collision import without_floor  # resting on the floor is not a collision
-from spgc_drone.companion.collector import young_collections_only
+from spgc_drone.companion.collector import LOCKSTEP_YOUNG, young_collections_only
 from spgc_drone.companion.cores import Placement, shared_core
 from spgc_drone.companion.flight import FlightOptions, FlightResult, FlightRunner, SafetyResponse
 from spgc_drone.companion.inprocess import InProcessLink, inprocess_server
@@ -466,7 +466,7 @@ def _fly(req: FlyRequest, f: _Flight) -> FlightResult:
             previous[signum] = signal.signal(signum, lambda *_, n=name: runner.interrupt(f"interrupted by {n}"))
     try:
         wall, cpu = time.perf_counter(), time.process_time()
-        with young_collections_only():
+        with young_collections_only(LOCKSTEP_YOUNG if f.lockstep or req.inprocess else None):
             result = runner.run()
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         result.stats["process_cpu_per_step_us"] = round(cpu / max(result.samples, 1) * 1e6, 1)

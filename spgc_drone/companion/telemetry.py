@@ -53,22 +53,37 @@ def truth_sample(odom: tuple) -> TruthSample:
     return TruthSample(odom[0] * 1e-6, odom[1:4], _velocity_world(odom[8:11], q, odom[14]), q, odom[11:14])
 
 
-def truth_columns(odoms: Sequence[tuple]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``truth_sample`` of each of the simulator's ODOMETRY HOT_FIELDS tuples, as columns: t (N,), p (N, 3),
-    v (N, 3, world frame), q (N, 4), w (N, 3). The same numbers: a body-frame velocity is rotated by the same
-    arithmetic in the same order, elementwise over the batch (the flight logs its ground truth 200 at a time)."""
-    a = np.array(odoms, dtype=float)
-    v = a[:, 8:11].copy()
-    body = a[:, 14] == mavlink.MAV_FRAME_BODY_FRD
+ODOMETRY_PAYLOAD = mavlink.MAVLink_odometry_message.unpacker.size
+"""An ODOMETRY's whole payload (bytes); MAVLink 2 may trim its trailing zeros on the wire."""
+_ODOMETRY_COLUMNS = np.dtype({"names": ["time_usec", "pose", "child_frame_id"], "formats": ["<u8", ("<f4", 13), "u1"],
+                              "offsets": [0, 8, 229], "itemsize": ODOMETRY_PAYLOAD})
+"""What truth_sample reads of an ODOMETRY payload: time_usec, then x, y, z, q, vx, vy, vz and the three body rates
+(float32 on the wire), and child_frame_id."""
+
+
+def odometry_payload(frame: bytes) -> bytes:
+    """The payload of one MAVLink 2 ODOMETRY frame as it came (trimmed or not; a signature after it left out)."""
+    return frame[10:10 + frame[1]]
+
+
+def truth_columns(payloads: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``truth_sample`` of each of the simulator's ODOMETRY payloads (``odometry_payload``), as columns: t (N,), p
+    (N, 3), v (N, 3, world frame), q (N, 4), w (N, 3). The same numbers: float32 values widened as the hot tuple
+    widens them, and a body-frame velocity rotated by the same arithmetic in the same order, elementwise over the
+    batch (the flight logs its ground truth 200 at a time, and reads the bytes once: no tuple of floats a step)."""
+    rows = np.frombuffer(b"".join([b.ljust(ODOMETRY_PAYLOAD, b"\0") for b in payloads]), dtype=_ODOMETRY_COLUMNS)
+    a = rows["pose"].astype(float)
+    v = a[:, 7:10].copy()
+    body = rows["child_frame_id"] == mavlink.MAV_FRAME_BODY_FRD
     if body.any():
-        w, x, y, z = a[body, 4:8].T
+        w, x, y, z = a[body, 3:7].T
         vx, vy, vz = v[body].T
         # quat_to_rot's entries, then each row times v left to right: _velocity_world's sums.
         v[body] = np.column_stack([
             (1.0 - 2.0 * (y * y + z * z)) * vx + 2.0 * (x * y - w * z) * vy + 2.0 * (x * z + w * y) * vz,
             2.0 * (x * y + w * z) * vx + (1.0 - 2.0 * (x * x + z * z)) * vy + 2.0 * (y * z - w * x) * vz,
             2.0 * (x * z - w * y) * vx + 2.0 * (y * z + w * x) * vy + (1.0 - 2.0 * (x * x + y * y)) * vz])
-    return a[:, 0] * 1e-6, a[:, 1:4], v, a[:, 4:8], a[:, 11:14]
+    return rows["time_usec"].astype(float) * 1e-6, a[:, 0:3], v, a[:, 3:7], a[:, 10:13]
 
 
 STATUSTEXT_CHUNK = 50

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from math import comb
+from math import comb, factorial
 
 import numpy as np
 
@@ -67,7 +67,7 @@ class PiecewiseBezier:
     def dim(self) -> int:
         return self.ctrl.shape[2]
 
-    @property
+    @cached_property
     def duration(self) -> float:
         return float(self.knots[-1])
 
@@ -87,15 +87,38 @@ class PiecewiseBezier:
         """Segment index for each (clamped) time; junction times belong to the later segment."""
         return np.clip(np.searchsorted(self.knots, t, side="right") - 1, 0, self.ctrl.shape[0] - 1)
 
+    @cached_property
+    def power_coefficients(self) -> np.ndarray:
+        """p, v, a, j of each segment in the power basis of its local s: (S, n+1, 4, m), the coefficient of s^i
+        in row i (zero above the derivative's degree), so that one product with (1, s, ..., s^n) gives all four.
+        From the control points: p_j(s) = sum_i s^i sum_k C(n, i) C(i, k) (-1)^(i-k) c_jk, and the r-th time
+        derivative's s^i coefficient is the position's s^(i+r) one times (i+r)!/i! / T_j^r."""
+        n, T = self.degree, self.durations
+        to_power = np.array([[comb(n, i) * comb(i, k) * (-1) ** (i - k) if k <= i else 0 for k in range(n + 1)]
+                             for i in range(n + 1)], float)
+        a = np.einsum("ik,skm->sim", to_power, self.ctrl)  # (S, n+1, m)
+        out = np.zeros((a.shape[0], n + 1, 4, a.shape[2]))
+        for r in range(4):
+            for i in range(n + 1 - r):
+                out[:, i, r] = a[:, i + r] * (factorial(i + r) // factorial(i)) / T[:, None] ** r
+        return out
+
     def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """p_d, and its first three time derivatives, at times t (N,) -> four (N, m) arrays."""
+        """p_d, and its first three time derivatives, at times t (N,) -> four (N, m) arrays.
+
+        One product of the powers of s with the segments' power-basis coefficients gives all four: the
+        reference is sampled a block at a time in the flight loop, where evaluating each derivative in its
+        Bernstein basis (``bernstein``: powers and a product per derivative) was most of a block's cost. It
+        agrees with the Bernstein form to rounding (tests/test_bezier_eval.py)."""
         t = np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, self.duration)
         seg = self.segment_of(t)
         s = (t - self.knots[seg]) / self.durations[seg]
-        n = self.degree
-        return tuple(
-            np.einsum("nk,nkm->nm", bernstein(n - r, s), h[seg]) for r, h in enumerate(self.hodographs)
-        )
+        powers = np.empty((len(s), self.degree + 1))
+        powers[:, 0] = 1.0
+        powers[:, 1:] = s[:, None]
+        np.cumprod(powers, axis=1, out=powers)
+        p, v, a, j = np.einsum("ni,nirm->rnm", powers, self.power_coefficients[seg])
+        return p, v, a, j
 
     def derivative_bound(self, r: int, t0: float = 0.0, t1: float | None = None) -> float:
         """Upper bound of ||d^r p_d/dt^r||_2 over [t0, t1] from the hodograph hull (exact-safe, r = 0..3)."""
