@@ -79,4 +79,4 @@ def test_inline_log_writes_the_log_in_the_flights_process(tmp_path):
         assert out.returncode == 0, out.stdout + out.stderr
         (log,) = (tmp_path / writer).glob("*.mcap")
         assert open_log(log).metadata["recorder"]["writer"] == (writer if cpus > 1 else "inline")  # one CPU: inline
-    assert "write the log file in the flight's process" in _help_of("--inline-log")
+    assert "record the log in the flight's process" in _help_of("--inline-log")

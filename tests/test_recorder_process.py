@@ -188,6 +188,20 @@ def test_a_call_the_recorder_refuses_ends_the_file_at_the_calls_before_it(tmp_pa
         assert len([m for _, _, m in make_reader(f).iter_messages(topics=["/s"])]) == 100
 
 
+def test_a_call_whose_arguments_cannot_be_sent_is_said_and_left_out(tmp_path, capsys):
+    rec = RecorderProcess.create(tmp_path, "unpicklable", {"seed": 1})
+    rec.signal("/s", 0.001, x=1.0)
+    rec.event(0.002, "info", lambda: None)  # a lambda cannot cross to the writer process
+    rec.signal("/s", 0.003, x=3.0)
+    rec.close()
+    err = capsys.readouterr().err
+    assert "log: Recorder.event left out of the log: its arguments cannot be sent to the writer process" in err
+    with open(rec.path, "rb") as f:
+        assert [m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/s"])] == [
+            rec.unix_epoch_ns + 1_000_000, rec.unix_epoch_ns + 3_000_000]
+    assert open_log(rec.path).events == []
+
+
 def test_bad_options_are_refused_before_a_writer_process_starts(tmp_path):
     for options, error, said in (({"compression": "gzip"}, ValueError, "compression must be"),
                                  ({"container": None}, TypeError, "unknown options")):

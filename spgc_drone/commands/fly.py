@@ -74,8 +74,8 @@ def register(subparsers) -> None:
                    help="in lockstep, the companion and the simulator on the idlest CPU without timing the "
                         "round trips first")
     p.add_argument("--inline-log", action="store_true",
-                   help="write the log file in the flight's process (default: a writer process of its own, on "
-                        "the CPUs a lockstep flight does not run on, takes the records the flight packs)")
+                   help="record the log in the flight's process (default: a recorder in a writer process of its "
+                        "own, on the CPUs a lockstep flight does not run on, takes the flight's calls)")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the verdict and the log path stay)")
     p.set_defaults(func=fly)
 

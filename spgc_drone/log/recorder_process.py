@@ -109,7 +109,7 @@ class RecorderProcess:
         self.failure = ""  # why the writer process ended early: the calls since are dropped
         opened = {**options, "unix_epoch_ns": self.unix_epoch_ns, "writer_cpus": list(self.cpus)}
         self._put(_OPEN, (str(self.path), dict(metadata), opened))
-        self._send()  # the file's header and metadata at once: a bad one is said before the flight
+        self._send()  # the file's header and metadata written at once, before the first sample
         atexit.register(self.close)
 
     @classmethod
@@ -222,7 +222,10 @@ class RecorderProcess:
         self._sent_at = time.monotonic()
         if not calls or self.failure:
             return  # the log ended with the writer process; the loop that records goes on
-        content = pickle.dumps(calls, protocol=pickle.HIGHEST_PROTOCOL)
+        try:
+            content = pickle.dumps(calls, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # an argument that cannot cross (a lambda, a lock): that call is said and left out
+            content = pickle.dumps(_sendable(calls), protocol=pickle.HIGHEST_PROTOCOL)
         data = memoryview(_UNIT.pack(CALLS, len(content)) + content)
         try:
             while data:
@@ -259,6 +262,20 @@ class RecorderProcess:
         said = lines[-1] if lines else ""
         how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
         return f"the log writer process ended ({how})" + (f": {said}" if said else "")
+
+
+def _sendable(calls: list) -> list:
+    """The calls whose arguments pickle; each other one is said on stderr, with why."""
+    out = []
+    for call in calls:
+        try:
+            pickle.dumps(call, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as exc:
+            print(f"log: Recorder.{call[0]} left out of the log: its arguments cannot be sent to the writer process "
+                  f"({type(exc).__name__}: {exc})", file=sys.stderr, flush=True)
+            continue
+        out.append(call)
+    return out
 
 
 # -- the writer process --------------------------------------------------------------------------------------
