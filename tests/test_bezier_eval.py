@@ -3,11 +3,13 @@ its derivatives against finite differences of its position."""
 
 from __future__ import annotations
 
+from math import comb
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spgc_drone.planning.bezier import PiecewiseBezier, bernstein
+from spgc_drone.planning.bezier import PiecewiseBezier
 
 
 @st.composite
@@ -20,6 +22,14 @@ def curves(draw) -> PiecewiseBezier:
     durations = rng.uniform(0.05, 5.0, segments)
     ctrl = rng.uniform(-20.0, 20.0, (segments, degree + 1, dim))
     return PiecewiseBezier(np.concatenate([[0.0], np.cumsum(durations)]), ctrl)
+
+
+def bernstein(n: int, s: np.ndarray) -> np.ndarray:
+    """Bernstein basis b_k^n(s) for k = 0..n, shape (N, n+1)."""
+    s = np.asarray(s, float)[:, None]
+    k = np.arange(n + 1)[None]
+    coef = np.array([comb(n, i) for i in range(n + 1)], float)[None]
+    return coef * s**k * (1.0 - s) ** (n - k)
 
 
 def bernstein_form(ref: PiecewiseBezier, t: np.ndarray) -> tuple[np.ndarray, ...]:

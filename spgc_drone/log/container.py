@@ -88,35 +88,6 @@ def _pick(items: list[bytes], index: np.ndarray) -> tuple[bytes, ...]:
     return operator.itemgetter(*index.tolist())(items)
 
 
-class Ids:
-    """Schema and channel ids as a writer hands them out: one schema per distinct (name, encoding, data), and
-    schemas and channels each numbered from 1 in the order registered."""
-
-    def __init__(self) -> None:
-        self.schemas: dict[tuple[str, str, bytes], int] = {}
-        self.channels = 0
-
-    def schema(self, name: str, encoding: str, data: bytes) -> tuple[int, bool]:
-        """(the schema's id, whether it is new)."""
-        key = (name, encoding, bytes(data))
-        known = self.schemas.get(key)
-        if known is not None:
-            return known, False
-        self.schemas[key] = len(self.schemas) + 1
-        return self.schemas[key], True
-
-    def channel(self) -> int:
-        self.channels += 1
-        return self.channels
-
-
-def check_metadata(name: str, data: dict[str, str]) -> None:
-    """MCAP metadata maps str to str: a TypeError naming the offending keys otherwise."""
-    bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
-    if bad:
-        raise TypeError(f"MCAP metadata {name!r} must map str to str; offending keys: {bad}")
-
-
 class FastMcapWriter:
     """Write an MCAP file: zstd, lz4 (or uncompressed) chunks, message/chunk/metadata/attachment indexes,
     statistics and summary offsets, as ``mcap.writer.Writer(index_types=ALL)`` does.
@@ -147,7 +118,7 @@ class FastMcapWriter:
         self._start_time: int | None = None
         self._end_time = 0
         self._finished = False
-        self._ids = Ids()
+        self._schema_ids: dict[tuple[str, str, bytes], int] = {}
         # log-time order: _now is the latest time added, _lag the largest lateness seen (capped at max_lag),
         # _floor the latest time already on disk; see add_message and _finalize_chunk
         self._now = 0
@@ -195,17 +166,21 @@ class FastMcapWriter:
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         """The id of this schema; one schema record per distinct (name, encoding, data)."""
-        schema_id, new = self._ids.schema(name, encoding, data)
-        if new:
-            schema = Schema(id=schema_id, name=name, encoding=encoding, data=data)
-            self._schemas[schema_id] = schema
-            self._add_to_chunk(schema)
+        key = (name, encoding, bytes(data))
+        known = self._schema_ids.get(key)
+        if known is not None:
+            return known
+        schema_id = len(self._schemas) + 1
+        schema = Schema(id=schema_id, name=name, encoding=encoding, data=data)
+        self._schemas[schema_id] = schema
+        self._schema_ids[key] = schema_id
+        self._add_to_chunk(schema)
         return schema_id
 
     def register_channel(
         self, topic: str, message_encoding: str, schema_id: int, metadata: dict[str, str] | None = None
     ) -> int:
-        channel_id = self._ids.channel()
+        channel_id = len(self._channels) + 1
         channel = Channel(
             id=channel_id,
             topic=topic,
@@ -289,7 +264,9 @@ class FastMcapWriter:
             self._finalize_chunk(self._now - self._lag)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        check_metadata(name, data)
+        bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
+        if bad:
+            raise TypeError(f"MCAP metadata {name!r} must map str to str; offending keys: {bad}")
         record = Metadata(name=name, metadata=dict(data))
         builder = RecordBuilder()
         record.write(builder)

@@ -32,14 +32,6 @@ def diff_matrix_r(n: int, r: int) -> np.ndarray:
     return out
 
 
-def bernstein(n: int, s: np.ndarray) -> np.ndarray:
-    """Bernstein basis b_k^n(s) for k = 0..n, shape (N, n+1)."""
-    s = np.asarray(s, float)[:, None]
-    k = np.arange(n + 1)[None]
-    coef = np.array([comb(n, i) for i in range(n + 1)], float)[None]
-    return coef * s**k * (1.0 - s) ** (n - k)
-
-
 def gram(m: int) -> np.ndarray:
     """Bernstein Gram matrix G_m[a, b] = int_0^1 b_a^m b_b^m ds."""
     a = np.arange(m + 1)
@@ -108,8 +100,8 @@ class PiecewiseBezier:
 
         One product of the powers of s with the segments' power-basis coefficients gives all four: the
         reference is sampled a block at a time in the flight loop, where evaluating each derivative in its
-        Bernstein basis (``bernstein``: powers and a product per derivative) was most of a block's cost. It
-        agrees with the Bernstein form to rounding (tests/test_bezier_eval.py)."""
+        Bernstein basis (powers and a product per derivative) was most of a block's cost. It agrees with the
+        Bernstein form to rounding (tests/test_bezier_eval.py)."""
         t = np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, self.duration)
         seg = self.segment_of(t)
         s = (t - self.knots[seg]) / self.durations[seg]
