@@ -5,10 +5,10 @@ Why: everything a recorder does with a sample (fixing its time and sequence numb
 holding the received frames, the once-a-second re-publications, ordering, indexing and compressing the chunks,
 writing them) is work no command waits for. In a lockstep flight the companion and the simulator share one CPU,
 so all of it was on the flight's clock, about a sixth of the companion's step. Here a call is an append to a list;
-the list is pickled once a batch (``batch`` calls, about a sixth of a second of a 1 kHz flight, or half a second
-of wall time) and written to the pipe. The writer process runs on the other CPUs (``cpus``), at the nice value it
-inherits, never under a real-time policy. And a flight process that dies, however it dies, leaves the writer
-process to finish its file.
+the list is pickled once a batch (``batch`` calls, about a sixth of a second of a 1 kHz flight; at least every
+half second of wall time, and at once for an event) and written to the pipe. The writer process runs on the
+other CPUs (``cpus``), at the nice value it inherits, never under a real-time policy. And a flight process that
+dies, however it dies, leaves the writer process to finish its file.
 
 The calls' arguments are pickled when their batch is sent, not when they are made: a caller passes values that
 nothing changes afterwards (bytes, tuples, floats, strings, the lists and arrays of one step's output), as the
@@ -17,7 +17,7 @@ run in the writer process: a call that fails there ends the file at the calls be
 process learns it at its next batch (``failure``) and at ``close`` (WriterProcessError), as for a writer process
 that dies.
 
-The pipe carries units framed as MCAP frames its records (an opcode byte, a 64-bit length, the content), with one
+The pipe carries units framed as MCAP frames a record (an opcode byte, a 64-bit length, the content), with one
 private opcode: a pickled batch of calls, each ``(name, args, keywords or None)``. The first call opens the
 Recorder. The writer process closes the Recorder when the pipe closes, whether by ``close`` or because the
 recording process died: a killed flight leaves a whole, indexed file of what reached the pipe. It runs in a
